@@ -1,0 +1,36 @@
+# The README's two commands. Both set up .venv (and the Debian tools the tests
+# drive) on a fresh machine, and only redo that when pyproject.toml changes.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# Debian tools the tests compare against or drive: GeographicLib's CartConvert
+# (geodesy reference) and Chromium (the HTML report is opened headless).
+DEB_TOOLS := geographiclib-tools chromium
+
+.PHONY: demo test sysdeps venv clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test,dask,bench]'
+	touch $(STAMP)
+
+sysdeps:
+	@if ! command -v CartConvert >/dev/null || ! command -v chromium >/dev/null; then \
+	  echo "installing Debian packages: $(DEB_TOOLS)"; \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $(DEB_TOOLS); \
+	fi
+
+demo: $(STAMP)
+	$(BIN)/python -m pipelines.demo $(DEMO_ARGS)
+
+test: $(STAMP) sysdeps
+	$(BIN)/python -m pytest -n 2 $(PYTEST_ARGS)
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,1 @@
+"""The ``aerial-ldp`` command line (a click group, one module per subcommand)."""
