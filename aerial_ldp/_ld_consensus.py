@@ -1,0 +1,207 @@
+"""RANSAC/LD steps (3) and (4): candidate uncertainty and per-point error ellipses.
+
+Step (3) estimates the error of a P3P candidate from the expected error of the
+three image points. Two equivalent ways are offered:
+
+* ``"perturb"`` (the paper's words): move each of the six image coordinates
+  by +-sigma, solve P3P again, keep the solution nearest the candidate and
+  take the central differences; ``Cov = sum_k d_k d_k^T``.
+* ``"analytic"``: the first-order version of the same thing. The candidate
+  reprojects its three points exactly, so by the implicit-function theorem
+  ``d pose / d uv = J_p^-1`` with ``J_p`` the (6, 6) Jacobian of the three
+  projections w.r.t. the pose, and ``Cov = J_p^-1 diag(sigma^2) J_p^-T``.
+  Vectorised over candidates; ``tests/test_ld_steps.py`` checks it against
+  the perturbation estimate.
+
+Step (4) propagates a pose covariance to every control point
+(``J_j Cov J_j^T``, ``J_j`` the point's projection Jacobian), adds the point's
+own expected error ``sigma_j^2 I`` and accepts the point when its residual
+lies inside the ellipse ``r^T Sigma_j^-1 r <= chi2_2(G)``. Points behind the
+camera never join.
+
+Pose parameters everywhere: (X, Y, Z, theta) as in
+:mod:`aerial_ldp.solvers.resection`.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A steps (3)-(4); Sec. II.A (tolerance from
+perturbing the data).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from aerial_ldp.solvers.resection import projection_jacobian
+
+__all__ = [
+    "candidate_factor_analytic",
+    "candidate_factor_perturb",
+    "ellipse_test",
+    "pose_difference",
+]
+
+
+def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point):
+    """Square-root factors ``L`` with ``Cov = L L^T`` for P3P candidates.
+
+    Parameters
+    ----------
+    R : (M, 3, 3) array
+    t : (M, 3) array
+    X3 : (M, 3, 3) array
+        The three control points of each candidate's triple.
+    sigma3 : (M, 3) array
+        Expected image error of those points, pixels.
+
+    Returns
+    -------
+    L : (M, 6, 6) array
+        ``J_p^-1 diag(sigma)``; rows of a degenerate candidate (singular
+        ``J_p``, e.g. a triple on the danger cylinder) are ``inf``.
+    """
+    R = np.asarray(R, dtype=float)
+    M = len(R)
+    # One call per triple point keeps the (M, 3) layout: points differ per candidate.
+    J = np.empty((M, 6, 6))
+    for i in range(3):
+        x_cam = np.einsum("mij,mj->mi", R, X3[:, i]) + t
+        J[:, 2 * i : 2 * i + 2] = _point_jacobian(R, x_cam, focal_px)
+    s = np.repeat(np.asarray(sigma3, dtype=float), 2, axis=1)  # (M, 6): u1 v1 u2 v2 u3 v3
+    det = np.linalg.det(J)
+    scale = np.abs(J).max(axis=(1, 2)) ** 6
+    good = np.isfinite(det) & (np.abs(det) > 1e-12 * np.maximum(scale, 1e-300))
+    L = np.full((M, 6, 6), np.inf)
+    if np.any(good):
+        L[good] = np.linalg.inv(J[good]) * s[good, None, :]
+    return L
+
+
+def _point_jacobian(R, x_cam, focal_px):
+    """(M, 2, 6) Jacobian of one point's pixel per candidate (x_cam: (M, 3))."""
+    z = x_cam[:, 2]
+    fz = focal_px / z
+    xn, yn = x_cam[:, 0] / z, x_cam[:, 1] / z
+    D = np.zeros((len(z), 2, 3))
+    D[:, 0, 0] = fz
+    D[:, 0, 2] = -fz * xn
+    D[:, 1, 1] = fz
+    D[:, 1, 2] = -fz * yn
+    S = np.zeros((len(z), 3, 3))
+    S[:, 0, 1], S[:, 0, 2] = -x_cam[:, 2], x_cam[:, 1]
+    S[:, 1, 0], S[:, 1, 2] = x_cam[:, 2], -x_cam[:, 0]
+    S[:, 2, 0], S[:, 2, 1] = -x_cam[:, 1], x_cam[:, 0]
+    out = np.empty((len(z), 2, 6))
+    out[:, :, :3] = -D @ R
+    out[:, :, 3:] = -D @ S
+    return out
+
+
+def pose_difference(R_a, t_a, R_b, t_b):
+    """(..., 6) parameters (dC, dtheta) taking pose b to pose a: ``R_a = Exp(dtheta) R_b``."""
+    C_a = -np.einsum("...ji,...j->...i", R_a, t_a)
+    C_b = -np.einsum("...ji,...j->...i", R_b, t_b)
+    dR = np.einsum("...ij,...kj->...ik", R_a, R_b)
+    dtheta = Rotation.from_matrix(dR.reshape(-1, 3, 3)).as_rotvec().reshape(dR.shape[:-2] + (3,))
+    return np.concatenate([C_a - C_b, dtheta], axis=-1)
+
+
+def candidate_factor_perturb(R, t, cand_triple, bearings3, X3, sigma3, focal_px, p3p_batch):
+    """The paper's step (3): ``L`` (``Cov = L L^T``) by perturbing the image points.
+
+    Parameters
+    ----------
+    R, t : (M, 3, 3), (M, 3) arrays
+        Candidates.
+    cand_triple : (M,) int array
+        Row of ``bearings3`` / ``X3`` / ``sigma3`` each candidate came from.
+    bearings3 : (K, 3, 2) array
+        The triples' *pixel offsets from the principal point* divided by the
+        focal length (normalised image coordinates).
+    X3 : (K, 3, 3) array
+    sigma3 : (K, 3) array
+    p3p_batch : callable
+        ``solvers.p3p_batch``-like: (bearings (K,3,3), points (K,3,3)) ->
+        (R, t, triple_index).
+
+    Returns
+    -------
+    L : (M, 6, 6) array
+        Columns are the central differences ``(pose(+s e_k) - pose(-s e_k)) / 2``;
+        ``inf`` when a perturbed problem lost the candidate's solution.
+    """
+    K = len(X3)
+    # 12 perturbed copies per triple: coordinate k (u1 v1 u2 v2 u3 v3), sign +-.
+    xy = np.repeat(bearings3[:, None], 12, axis=1).copy()  # (K, 12, 3, 2)
+    for k in range(6):
+        p, c = divmod(k, 2)
+        step = sigma3[:, p] / focal_px
+        xy[:, 2 * k, p, c] += step
+        xy[:, 2 * k + 1, p, c] -= step
+    rays = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
+    rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
+    Rp, tp, idx = p3p_batch(rays.reshape(-1, 3, 3), np.repeat(X3, 12, axis=0))
+    Rp, tp, idx = np.asarray(Rp), np.asarray(tp), np.asarray(idx)
+    M = len(R)
+    L = np.full((M, 6, 6), np.inf)
+    if len(idx) == 0:
+        return L
+    triple_of = idx // 12
+    pert_of = idx % 12
+    for m in range(M):  # paper mode only: a handful of candidates per run
+        sel = triple_of == cand_triple[m]
+        if not np.any(sel):
+            continue
+        diffs = pose_difference(Rp[sel], tp[sel], np.broadcast_to(R[m], (sel.sum(), 3, 3)),
+                                np.broadcast_to(t[m], (sel.sum(), 3)))
+        size = np.linalg.norm(diffs[:, :3], axis=1) + np.linalg.norm(diffs[:, 3:], axis=1) * 1e3
+        cols = np.empty((12, 6))
+        ok = True
+        for q in range(12):
+            here = pert_of[sel] == q
+            if not np.any(here):
+                ok = False
+                break
+            j = np.argmin(np.where(here, size, np.inf))
+            cols[q] = diffs[j]
+        if ok:
+            L[m] = ((cols[0::2] - cols[1::2]) / 2.0).T
+    return L
+
+
+def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point, chi2):
+    """Step (4): which control points lie inside their error ellipse, per candidate.
+
+    Parameters
+    ----------
+    R, t : (M, 3, 3), (M, 3) arrays
+        Candidate poses.
+    L : (M, 6, 6) array
+        Square-root factors of their covariances (``Cov = L L^T``).
+    points_world : (N, 3) array
+    pixels : (N, 2) array
+    sigma : (N,) array
+        Each point's own expected error, pixels.
+    chi2 : float
+        Ellipse size, the chi-square quantile with 2 dof at confidence G.
+
+    Returns
+    -------
+    inside : (M, N) bool array
+        Inside the ellipse and in front of the camera.
+    d2 : (M, N) array
+        Squared Mahalanobis distance (``inf`` behind the camera).
+    """
+    uv, z, J = projection_jacobian(R, t, points_world, focal_px, principal_point)
+    r = pixels - uv  # (M, N, 2)
+    B = J @ L[:, None]  # (M, N, 2, 6): J_j L, so J_j Cov J_j^T = B B^T
+    s2 = np.asarray(sigma, dtype=float) ** 2
+    with np.errstate(invalid="ignore", over="ignore"):
+        a = np.einsum("mnk,mnk->mn", B[:, :, 0], B[:, :, 0]) + s2
+        b = np.einsum("mnk,mnk->mn", B[:, :, 0], B[:, :, 1])
+        c = np.einsum("mnk,mnk->mn", B[:, :, 1], B[:, :, 1]) + s2
+        det = a * c - b * b
+        d2 = (c * r[..., 0] ** 2 - 2 * b * r[..., 0] * r[..., 1] + a * r[..., 1] ** 2) / det
+    d2 = np.where((z > 0) & np.isfinite(d2), d2, np.inf)
+    return d2 <= chi2, d2

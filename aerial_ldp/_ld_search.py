@@ -1,0 +1,240 @@
+"""RANSAC/LD steps (1), (2), (5), (6): sampling triples, P3P, acceptance, refinement.
+
+The sampling loop is written for the LDP (it needs P3P's several candidates
+per triple, per-candidate covariances and per-point ellipses) but takes its
+samplers, stopping rules and statistics from :mod:`aerial_ldp.ransac`.
+
+Triples are drawn in vectorised batches; the *order* of the triples does not
+depend on the batching, and in paper mode (fixed ``k``, accept at ``t``) the
+counts of triples and camera positions are exactly those of a one-at-a-time
+loop: the batch is cut at the first candidate whose consensus reaches ``t``.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A; Sec. II (the second improvement: extend
+the consensus with the refined model and refit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aerial_ldp._ld_consensus import (
+    candidate_factor_analytic,
+    candidate_factor_perturb,
+    ellipse_test,
+)
+from aerial_ldp.camera import Camera, Pose
+from aerial_ldp.ransac.options import RansacStats, StopReason
+from aerial_ldp.solvers.resection import ResectionResult, resection
+
+# The stopping rule's k was made (the enum member's name has changed once).
+_STOP_TRIALS = getattr(StopReason, "TRIALS", None) or getattr(StopReason, "CONFIDENCE")
+
+__all__ = ["SearchOutcome", "search", "refine_consensus", "spread_accept", "image_strata"]
+
+
+def image_strata(pixels: np.ndarray, camera: Camera, grid: int) -> np.ndarray:
+    """(N,) label of the ``grid x grid`` image cell each pixel falls in."""
+    cx = np.clip((pixels[:, 0] / camera.width * grid).astype(int), 0, grid - 1)
+    cy = np.clip((pixels[:, 1] / camera.height * grid).astype(int), 0, grid - 1)
+    return cy * grid + cx
+
+
+def spread_accept(pixels: np.ndarray, min_area_frac: float, min_shape: float):
+    """Spread criterion for triples: not tiny, not near-collinear, in the image.
+
+    A triple passes when its image triangle covers at least ``min_area_frac``
+    of the bounding box of all measured pixels and its shape quality
+    ``4 sqrt(3) A / (a^2 + b^2 + c^2)`` (1 for an equilateral triangle, 0 for a
+    degenerate one) is at least ``min_shape``.
+    """
+    span = np.ptp(pixels, axis=0)
+    box = max(float(span[0] * span[1]), 1e-12)
+
+    def accept(samples: np.ndarray) -> np.ndarray:
+        p = pixels[samples]  # (K, 3, 2)
+        e1, e2, e3 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 2] - p[:, 1]
+        area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+        sides = (e1**2).sum(1) + (e2**2).sum(1) + (e3**2).sum(1)
+        shape = 4.0 * math.sqrt(3.0) * area / np.maximum(sides, 1e-300)
+        return (area >= min_area_frac * box) & (shape >= min_shape)
+
+    return accept
+
+
+@dataclass
+class SearchOutcome:
+    """What the sampling loop found (before the final refinement)."""
+
+    R: np.ndarray | None
+    t: np.ndarray | None
+    mask: np.ndarray
+    stats: RansacStats
+    accepted: bool = False
+    refined: ResectionResult | None = None
+    refined_mask: np.ndarray | None = None
+    refine_history: list = field(default_factory=list)
+
+
+def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np.ndarray,
+                     chi2: float, max_rounds: int, covariance_scale: str, sigma_given: bool):
+    """Step (5) and the second fit of Sec. IV.D: least squares, extend, refit until stable.
+
+    Returns ``(result, mask, history)``: the last :class:`ResectionResult`, the
+    consensus it was fitted on, and the consensus size after each fit. The
+    extension test is the step (4) ellipse with the least-squares covariance
+    (a-priori, i.e. in units of the expected errors) in place of the
+    candidate's; points behind the camera never join. ``None`` as result when
+    the consensus falls below 6 or the fit fails.
+    """
+    mask = mask0.copy()
+    seen = {mask.tobytes()}
+    history: list[int] = []
+    pose = pose0
+    result = None
+    sig_arg = sigma if sigma_given else None
+    for _ in range(max(1, max_rounds)):
+        if mask.sum() < 6:
+            return None, mask, history
+        fit = resection(pixels[mask], points_world[mask], camera, pose,
+                        sigma=sigma[mask], covariance_scale="apriori")
+        if not np.all(np.isfinite(fit.covariance)):
+            return None, mask, history
+        result, pose = fit, fit.pose
+        L = np.linalg.cholesky(fit.covariance + 1e-18 * np.eye(6))
+        inside, _ = ellipse_test(pose.R[None], pose.t[None], L[None], points_world, pixels,
+                                 sigma, camera.focal_px, camera.principal_point, chi2)
+        new = inside[0]
+        history.append(int(new.sum()))
+        if np.array_equal(new, mask):
+            break
+        key = new.tobytes()
+        if key in seen:  # a cycle between two sets: stop at the current one
+            break
+        seen.add(key)
+        mask = new
+    if mask.sum() < 6:
+        return None, mask, history
+    # The reported covariance: re-scaled as requested on the final set.
+    final = resection(pixels[mask], points_world[mask], camera, pose,
+                      sigma=sig_arg if sig_arg is None else sigma[mask],
+                      covariance_scale=covariance_scale)
+    if not final.converged and not result.converged:
+        return None, mask, history
+    return final, mask, history
+
+
+def _p3p_inputs(samples, bearings, points_world):
+    return bearings[samples], points_world[samples]
+
+
+def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stopping, chi2, t_accept,
+           rng, sigma_given):
+    """The sampling loop of steps (1)-(6); returns a :class:`SearchOutcome`."""
+    N = len(points_world)
+    f, pp = camera.focal_px, camera.principal_point
+    norm_xy = (pixels - pp) / f
+    bearings = np.column_stack([norm_xy, np.ones(N)])
+    bearings /= np.linalg.norm(bearings, axis=1, keepdims=True)
+    stats = RansacStats(num_data=N)
+    bound = sampler.bind(3, N)
+    best_score, best_count = -np.inf, 0
+    best_R = best_t = None
+    best_mask = np.zeros(N, bool)
+    best_lo = None  # (result, mask, history) of the best after local optimisation
+    accepted = False
+    k_req = stopping.trials(0, N, 3)
+    stats.required_trials = k_req
+    while True:
+        budget = opts.max_trials - stats.trials
+        if math.isfinite(k_req) and stats.trials >= max(opts.min_trials, math.ceil(k_req - 1e-9)):
+            stats.stop_reason = _STOP_TRIALS
+            break
+        if budget <= 0:
+            stats.stop_reason = StopReason.MAX_TRIALS
+            break
+        want = budget
+        if math.isfinite(k_req):
+            want = min(want, max(opts.min_trials, math.ceil(k_req - 1e-9)) - stats.trials)
+        want = max(1, min(want, opts.batch_size))
+        samples = bound.draw(want, rng)
+        stats.rejected_by_sampler = int(getattr(bound, "rejected", 0))
+        if len(samples) == 0:
+            stats.stop_reason = StopReason.EXHAUSTED
+            break
+        b3, X3 = _p3p_inputs(samples, bearings, points_world)
+        R, t, idx = p3p_batch(b3, X3)
+        R, t, idx = np.asarray(R, float).reshape(-1, 3, 3), np.asarray(t, float).reshape(-1, 3), \
+            np.asarray(idx, int).reshape(-1)
+        order = np.argsort(idx, kind="stable")  # candidates in trial order
+        R, t, idx = R[order], t[order], idx[order]
+        s3 = sigma[samples]
+        if len(idx):
+            if opts.uncertainty == "perturb":
+                L = candidate_factor_perturb(R, t, idx, norm_xy[samples], X3, s3, f, p3p_batch)
+            else:
+                L = candidate_factor_analytic(R, t, X3[idx], s3[idx], f, pp)
+            usable = np.all(np.isfinite(L), axis=(1, 2))
+            inside, d2 = ellipse_test(R, t, np.where(usable[:, None, None], L, 0.0),
+                                      points_world, pixels, sigma, f, pp, chi2)
+            inside &= usable[:, None]
+            counts = inside.sum(1)
+            if opts.scoring == "msac":
+                scores = -np.minimum(d2, chi2).sum(1)
+                scores = np.where(usable, scores, -np.inf)
+            else:
+                scores = counts.astype(float)
+        else:
+            counts = np.zeros(0, int)
+            scores = np.zeros(0)
+        n_samples = len(samples)
+        # Paper acceptance: cut the batch at the first candidate reaching t.
+        if t_accept is not None and len(counts) and np.any(counts >= t_accept):
+            m = int(np.argmax(counts >= t_accept))
+            s = int(idx[m])
+            stats.trials += s + 1
+            stats.hypotheses += m + 1
+            stats.samples_with_hypotheses += len(np.unique(idx[: m + 1]))
+            stats.degenerate += (s + 1) - len(np.unique(idx[: m + 1]))
+            best_R, best_t, best_mask = R[m], t[m], inside[m]
+            best_count, best_score = int(counts[m]), float(scores[m])
+            stats.best_trial = stats.trials
+            stats.history.append((stats.trials, best_count))
+            stats.stop_reason = StopReason.ACCEPTED
+            accepted = True
+            break
+        trials_before = stats.trials
+        stats.trials += n_samples
+        stats.hypotheses += len(idx)
+        n_with = len(np.unique(idx))
+        stats.samples_with_hypotheses += n_with
+        stats.degenerate += n_samples - n_with
+        if len(scores) and scores.max() > best_score:
+            m = int(np.argmax(scores))
+            best_R, best_t, best_mask = R[m], t[m], inside[m]
+            best_count, best_score = int(counts[m]), float(scores[m])
+            stats.best_trial = trials_before + int(idx[m]) + 1
+            stats.history.append((stats.best_trial, best_count))
+            support = best_count
+            if opts.local_optimization and best_count >= 6:
+                lo = refine_consensus(points_world, pixels, sigma, camera, Pose(best_R, best_t),
+                                      best_mask, chi2, opts.max_refits, opts.covariance_scale,
+                                      sigma_given)
+                stats.refinements += len(lo[2])
+                if lo[0] is not None:
+                    lo_count = int(lo[1].sum())
+                    if best_lo is None or lo_count >= int(best_lo[1].sum()):
+                        best_lo = lo
+                    support = max(support, int(best_lo[1].sum()))
+            k_req = stopping.trials(support, N, 3)
+            stats.required_trials = k_req
+    stats.best_consensus = best_count
+    stats.score = best_score
+    out = SearchOutcome(best_R, best_t, best_mask, stats, accepted=accepted)
+    if best_lo is not None:
+        out.refined, out.refined_mask, out.refine_history = best_lo
+    return out

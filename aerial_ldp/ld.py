@@ -1,0 +1,529 @@
+"""RANSAC/LD: location determination from error-prone landmark matches (Sec. IV.A).
+
+``locate(points_world, pixels, camera)`` returns the camera's pose, the
+consensus set, the 6x6 covariance and the standard deviations of X, Y, Z,
+heading, pitch and roll, or ``ok=False`` with a reason. The steps are those
+of Sec. IV.A:
+
+1. triples drawn quasi-randomly with a reasonable spatial spread
+   (:class:`aerial_ldp.ransac.samplers.QuasiRandomSampler`: one point per
+   image cell of a 3x3 grid, tiny or near-collinear image triangles refused);
+2. closed-form P3P (``solvers.p3p_batch``), every solution a separate
+   candidate ("camera positions considered");
+3. the candidate's error from the expected error of its three image points
+   (default 1 px): by perturbation as the paper says, or analytically
+   (:mod:`aerial_ldp._ld_consensus`);
+4. for every control point an image-plane error ellipse (candidate
+   uncertainty + the point's own expected error) of size ``chi2_2(G)``;
+   inside -> consensus member; behind the camera -> never;
+5. consensus >= t -> least-squares space resection
+   (:func:`aerial_ldp.solvers.resection.resection`), then the consensus is
+   extended with the refined pose and refitted until stable;
+6. after ``k = ceil(log(1-G) / log(1-w^3))`` triples the largest consensus is
+   used; fewer than six members -> ``ok=False``, never a pose.
+
+Presets: ``"paper"`` is exactly the above. ``"default"`` (beyond the paper,
+chosen from the measurements in docs/ld.md) keeps steps 1-5 but does not stop
+at the first consensus >= t: it keeps sampling under the exact
+(hypergeometric) stopping rule, scores candidates by MSAC and locally
+optimises every new best candidate.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A (the algorithm), Sec. IV.C-D (its
+experiments), Sec. II.B-C (k and t).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+from scipy.stats import chi2 as _chi2
+
+from aerial_ldp._ld_search import image_strata, refine_consensus, search, spread_accept
+from aerial_ldp.camera import Camera, Pose
+from aerial_ldp.errors import InputError
+from aerial_ldp.ransac import formulas
+from aerial_ldp.ransac.options import RansacStats
+from aerial_ldp.ransac.samplers import ProsacSampler, QuasiRandomSampler, UniformSampler
+from aerial_ldp.ransac.stopping import AdaptiveTrials, HypergeometricTrials, PaperTrials
+from aerial_ldp.solvers.resection import STD_KEYS, pose_std
+
+__all__ = ["LDOptions", "LDResult", "locate", "consensus_threshold", "PRESETS"]
+
+
+@dataclass(frozen=True)
+class LDOptions:
+    """How :func:`locate` samples, tests, stops and refines.
+
+    Parameters
+    ----------
+    outlier_prob : float in [0, 1)
+        ``1 - w``, the a-priori probability that a 6-tuple is a gross
+        mismatch (input (3) of Sec. IV.A). Sets ``k`` (``stopping="paper"``)
+        and ``t``.
+    confidence : float in (0, 1)
+        ``G`` (input (4)): the trial count ``k`` and the ellipse size.
+    ellipse_confidence : float or None
+        Ellipse quantile if it should differ from ``confidence``.
+    sigma_default : float
+        Expected image error of a tuple that gives none, pixels (the paper's
+        one pixel).
+    accept_consensus : int, "paper" or None
+        ``t``: stop at the first candidate with at least ``t`` members.
+        ``"paper"``: :func:`consensus_threshold`; ``None``: never stop early.
+    stopping : {"paper", "adaptive", "exact"}
+        ``k`` from the a-priori ``w`` (step 6), from ``w`` re-estimated from
+        the best consensus, or from the exact hypergeometric all-inlier
+        probability.
+    scoring : {"count", "msac"}
+        Largest consensus (the paper) or least truncated Mahalanobis cost.
+    local_optimization : bool
+        Refine (least squares + extend) every new best candidate while
+        sampling (LO-RANSAC); its consensus drives the stopping rule.
+    sampler : {"spread", "uniform", "prosac"}
+        Quasi-random with spread (step 1), plain uniform, or PROSAC ordering
+        by the ``scores`` given to :func:`locate` (falls back to "spread"
+        without scores).
+    uncertainty : {"analytic", "perturb"}
+        Step (3), see :mod:`aerial_ldp._ld_consensus`.
+    p3p : {"closed", "iterative"}
+        App. A closed form or the A.3 iterative solver (Sec. IV.D).
+    grid : int
+        Strata per image side for the spread sampler.
+    min_area_frac, min_shape : float
+        Spread criterion (:func:`aerial_ldp._ld_search.spread_accept`).
+    max_trials, min_trials : int
+        Hard cap and floor on triples.
+    max_refits : int
+        Cap on least-squares/extend rounds.
+    covariance_scale : {"auto", "apriori", "aposteriori"}
+        Scaling of the reported covariance (see
+        :func:`aerial_ldp.solvers.resection.resection`): ``"auto"`` is
+        a-priori when ``sigma`` is given, a-posteriori otherwise.
+    batch_size : int
+        Triples per vectorised batch (performance only).
+    """
+
+    outlier_prob: float = 0.5
+    confidence: float = 0.99
+    ellipse_confidence: float | None = None
+    sigma_default: float = 1.0
+    accept_consensus: int | str | None = None
+    stopping: str = "exact"
+    scoring: str = "msac"
+    local_optimization: bool = True
+    sampler: str = "spread"
+    uncertainty: str = "analytic"
+    p3p: str = "closed"
+    grid: int = 3
+    min_area_frac: float = 0.01
+    min_shape: float = 0.1
+    max_trials: int = 5000
+    min_trials: int = 0
+    max_refits: int = 10
+    covariance_scale: str = "auto"
+    batch_size: int = 32
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= float(self.outlier_prob) < 1.0:
+            raise InputError(f"`outlier_prob` must be in [0, 1), got {self.outlier_prob!r}")
+        if not 0.0 < float(self.confidence) < 1.0:
+            raise InputError(f"`confidence` must be in (0, 1), got {self.confidence!r}")
+        if self.ellipse_confidence is not None and not 0.0 < self.ellipse_confidence < 1.0:
+            raise InputError(f"`ellipse_confidence` must be in (0, 1), got {self.ellipse_confidence!r}")
+        if not (np.isfinite(self.sigma_default) and self.sigma_default > 0):
+            raise InputError(f"`sigma_default` must be positive, got {self.sigma_default!r}")
+        choices = {
+            "stopping": ("paper", "adaptive", "exact"),
+            "scoring": ("count", "msac"),
+            "sampler": ("spread", "uniform", "prosac"),
+            "uncertainty": ("analytic", "perturb"),
+            "p3p": ("closed", "iterative"),
+            "covariance_scale": ("auto", "apriori", "aposteriori"),
+        }
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise InputError(f"`{name}` must be one of {allowed}, got {getattr(self, name)!r}")
+        a = self.accept_consensus
+        if not (a is None or a == "paper" or (isinstance(a, (int, np.integer)) and a >= 6)):
+            raise InputError(f"`accept_consensus` must be an int >= 6, 'paper' or None, got {a!r}")
+        for name in ("max_trials", "batch_size", "grid"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"`{name}` must be >= 1, got {getattr(self, name)!r}")
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> "LDOptions":
+        """``"paper"`` (Sec. IV.A exactly) or ``"default"``, with overrides."""
+        if name not in PRESETS:
+            raise InputError(f"`preset` must be one of {tuple(PRESETS)}, got {name!r}")
+        return replace(PRESETS[name], **overrides)
+
+
+PRESETS = {
+    "default": LDOptions(),
+    # Sec. IV.A as written: fixed k from the given w, accept at the first
+    # consensus >= t, consensus size as the score, no local optimisation, the
+    # perturbation estimate of step (3).
+    "paper": LDOptions(accept_consensus="paper", stopping="paper", scoring="count",
+                       local_optimization=False, uncertainty="perturb"),
+}
+
+
+def consensus_threshold(m: int, w: float) -> int:
+    """The acceptance threshold ``t``, "nominally between 7 and m*w" (step 5).
+
+    We take the middle of that range, ``t = ceil((7 + m w) / 2)``, and 7 when
+    ``m w <= 7``: half-way keeps a margin for good points outside their
+    ellipse (a fraction ``1 - G`` of them) and for ``w`` being only a
+    prior, while ``t - 3 >= 4`` more points must agree with a wrong
+    candidate by chance (Sec. II.C).
+
+    Examples
+    --------
+    >>> consensus_threshold(30, 0.8), consensus_threshold(30, 0.6), consensus_threshold(10, 0.5)
+    (16, 13, 7)
+    """
+    mw = m * w
+    if mw <= 7:
+        return 7
+    return int(math.ceil((7 + mw) / 2 - 1e-12))
+
+
+@dataclass
+class LDResult:
+    """Outcome of :func:`locate`.
+
+    Attributes
+    ----------
+    ok : bool
+        A pose was determined. ``False`` comes with a ``reason`` and no pose.
+    reason : str
+    pose : Pose or None
+        ``cam_from_world``.
+    center : (3,) array or None
+        Centre of perspective, world metres.
+    consensus : (N,) bool array
+        The final consensus set.
+    covariance : (6, 6) array or None
+        Of (X, Y, Z, theta_x, theta_y, theta_z), theta the rotation vector
+        of a left perturbation of ``cam_from_world`` (camera axes); metres,
+        radians (see :mod:`aerial_ldp.solvers.resection`).
+    std : dict
+        Standard deviations ``X, Y, Z`` (m) and ``heading, pitch, roll`` (rad,
+        :func:`aerial_ldp.camera.heading_pitch_roll` conventions).
+    triples_considered, positions_considered : int
+        Table I's columns: triples tried, P3P solutions scored.
+    residuals : (N, 2) array or None
+        Observed minus predicted pixels of every tuple under the final pose.
+    sigma0 : float
+        A-posteriori standard deviation of unit weight of the final fit.
+    first_consensus : int
+        Size of the consensus of the candidate that was accepted (or the best).
+    consensus_history : list of int
+        Consensus size after each least-squares fit (Sec. IV.E's story:
+        "a consensus set of 17 on the first triple ... extended ... to 22").
+    stats : RansacStats
+        Trials, hypotheses, why sampling stopped, ...
+    options : LDOptions
+    """
+
+    ok: bool
+    reason: str = ""
+    pose: Pose | None = None
+    center: np.ndarray | None = None
+    consensus: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    covariance: np.ndarray | None = None
+    std: dict = field(default_factory=dict)
+    triples_considered: int = 0
+    positions_considered: int = 0
+    residuals: np.ndarray | None = None
+    sigma0: float = float("nan")
+    first_consensus: int = 0
+    consensus_history: list = field(default_factory=list)
+    stats: RansacStats = field(default_factory=RansacStats)
+    options: LDOptions | None = None
+
+    def __bool__(self) -> bool:
+        return bool(self.ok)
+
+    @property
+    def num_consensus(self) -> int:
+        return int(np.count_nonzero(self.consensus))
+
+    def summary(self) -> dict:
+        """JSON-friendly dict of the main figures."""
+        return {
+            "ok": self.ok,
+            "reason": self.reason,
+            "center": None if self.center is None else [float(v) for v in self.center],
+            "std": dict(self.std),
+            "consensus": self.num_consensus,
+            "first_consensus": self.first_consensus,
+            "consensus_history": list(self.consensus_history),
+            "triples_considered": self.triples_considered,
+            "positions_considered": self.positions_considered,
+            "stop_reason": None if self.stats.stop_reason is None else str(self.stats.stop_reason),
+            "options": None if self.options is None else asdict(self.options),
+        }
+
+
+def _camera(camera) -> Camera:
+    if isinstance(camera, Camera):
+        return camera
+    if isinstance(camera, dict):
+        return Camera.from_dict(camera)
+    raise InputError(f"`camera` must be an aerial_ldp.Camera (or its dict), got {type(camera).__name__}")
+
+
+def _validate(points_world, pixels, sigma, scores, sigma_default):
+    X = np.asarray(points_world, dtype=float)
+    uv = np.asarray(pixels, dtype=float)
+    if X.ndim != 2 or X.shape[1] != 3:
+        raise InputError(f"`points_world` must have shape (N, 3), got {X.shape}")
+    if uv.ndim != 2 or uv.shape[1] != 2:
+        raise InputError(f"`pixels` must have shape (N, 2), got {uv.shape}")
+    if len(X) != len(uv):
+        raise InputError(f"`points_world` and `pixels` have different lengths ({len(X)} vs {len(uv)})")
+    bad = ~np.all(np.isfinite(X), axis=1)
+    if np.any(bad):
+        raise InputError(f"`points_world` has NaN or infinite rows: {np.flatnonzero(bad)[:10].tolist()}")
+    bad = ~np.all(np.isfinite(uv), axis=1)
+    if np.any(bad):
+        raise InputError(f"`pixels` has NaN or infinite rows: {np.flatnonzero(bad)[:10].tolist()}")
+    if sigma is None:
+        s = np.full(len(X), float(sigma_default))
+    else:
+        s = np.asarray(sigma, dtype=float)
+        if s.ndim == 0:
+            s = np.full(len(X), float(s))
+        if s.shape != (len(X),):
+            raise InputError(f"`sigma` must be a scalar or have shape ({len(X)},), got {s.shape}")
+        if not np.all(np.isfinite(s)) or np.any(s <= 0):
+            raise InputError("`sigma` must be positive and finite (pixels)")
+    q = None
+    if scores is not None:
+        q = np.asarray(scores, dtype=float)
+        if q.shape != (len(X),):
+            raise InputError(f"`scores` must have shape ({len(X)},), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise InputError("`scores` contains NaN or infinite values")
+    return X, uv, s, q
+
+
+def _p3p_function(kind: str):
+    from aerial_ldp import solvers
+
+    if kind == "closed":
+        if hasattr(solvers, "p3p_batch"):
+            return solvers.p3p_batch
+        from aerial_ldp.solvers.p3p import p3p_batch
+
+        return p3p_batch
+    for name in ("p3p_iterative_batch", "p3p_batch_iterative"):
+        if hasattr(solvers, name):
+            return getattr(solvers, name)
+    if hasattr(solvers, "p3p_iterative"):
+        return _batch_of(solvers.p3p_iterative)
+    raise InputError("`p3p='iterative'` needs solvers.p3p_iterative, which is not available")
+
+
+def _batch_of(single):
+    """Wrap a one-triple solver (bearings, points) -> list[Pose] into the batch signature."""
+
+    def batch(bearings, points):
+        Rs, ts, idx = [], [], []
+        for k in range(len(bearings)):
+            for pose in single(bearings[k], points[k]):
+                Rs.append(pose.R)
+                ts.append(pose.t)
+                idx.append(k)
+        if not Rs:
+            return np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros(0, int)
+        return np.array(Rs), np.array(ts), np.array(idx)
+
+    return batch
+
+
+def _fail(reason, N, stats=None, opts=None, **kw) -> LDResult:
+    return LDResult(ok=False, reason=reason, consensus=np.zeros(N, bool),
+                    stats=stats if stats is not None else RansacStats(num_data=N), options=opts,
+                    **kw)
+
+
+def locate(
+    points_world,
+    pixels,
+    camera,
+    *,
+    sigma=None,
+    outlier_prob: float | None = None,
+    confidence: float | None = None,
+    rng=None,
+    scores=None,
+    options: LDOptions | str | None = None,
+    **overrides,
+) -> LDResult:
+    """Camera pose from landmark-to-image correspondences with gross errors (RANSAC/LD).
+
+    Parameters
+    ----------
+    points_world : (N, 3) array
+        Control points, local world frame (ENU metres).
+    pixels : (N, 2) array
+        Their measured image positions (package convention: the centre of the
+        top-left pixel is (0.5, 0.5)).
+    camera : Camera
+        Focal length and principal point (a ``Camera.as_dict()`` dict works too).
+    sigma : float or (N,) array, optional
+        Expected image error of each tuple, pixels (the optional 6th element
+        of the paper's 6-tuples); default ``options.sigma_default`` = 1 px.
+    outlier_prob : float, optional
+        ``1 - w``; default ``options.outlier_prob`` (0.5).
+    confidence : float, optional
+        ``G``; default ``options.confidence`` (0.99).
+    rng : seed or Generator, optional
+        Anything ``np.random.default_rng`` accepts; results are reproducible.
+    scores : (N,) array, optional
+        Match quality (e.g. correlation peak), higher is better; with
+        ``sampler="prosac"`` (or ``options="default"`` when given) triples
+        are drawn PROSAC-style from the best-scored tuples first.
+    options : LDOptions or {"default", "paper"}, optional
+        A preset name or full options; default ``"default"``.
+    **overrides
+        Any :class:`LDOptions` field, applied on top of ``options``.
+
+    Returns
+    -------
+    LDResult
+        ``ok=False`` with a ``reason`` (and no pose) when fewer than six
+        tuples, collinear landmarks, or a final consensus below six.
+
+    Raises
+    ------
+    ValueError (InputError)
+        NaN rows, wrong shapes or lengths, ``sigma <= 0``, an unknown camera;
+        the message names the argument.
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.A.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from aerial_ldp import Camera, Pose, locate
+    >>> cam = Camera.aerial_default()
+    >>> truth = Pose.from_center(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 1219.2])
+    >>> rng = np.random.default_rng(1)
+    >>> X = rng.uniform([-500, -500, -30], [500, 500, 30], (30, 3))
+    >>> uv = cam.project(X, truth) + rng.normal(0, 1, (30, 2))
+    >>> uv[:6] = rng.uniform(0, 2000, (6, 2))          # six gross errors
+    >>> res = locate(X, uv, cam, rng=0)
+    >>> res.ok, bool(np.linalg.norm(res.center - truth.center) < 5)
+    (True, True)
+    """
+    if options is None or isinstance(options, str):
+        opts = LDOptions.preset(options or "default")
+    elif isinstance(options, LDOptions):
+        opts = options
+    else:
+        raise InputError(f"`options` must be an LDOptions or a preset name, got {type(options).__name__}")
+    if outlier_prob is not None:
+        overrides["outlier_prob"] = outlier_prob
+    if confidence is not None:
+        overrides["confidence"] = confidence
+    if overrides:
+        unknown = set(overrides) - set(LDOptions.__dataclass_fields__)
+        if unknown:
+            raise InputError(f"unknown option(s) {sorted(unknown)}")
+        opts = replace(opts, **overrides)
+    cam = _camera(camera)
+    X, uv, s, q = _validate(points_world, pixels, sigma, scores, opts.sigma_default)
+    N = len(X)
+    if N < 6:
+        return _fail(f"{N} correspondences: RANSAC/LD needs at least 6", N, opts=opts)
+    centred = X - X.mean(axis=0)
+    sv = np.linalg.svd(centred, compute_uv=False)
+    if sv[0] == 0 or sv[1] <= 1e-9 * sv[0]:
+        return _fail("the landmarks are collinear (or coincident): the pose is undetermined",
+                     N, opts=opts)
+
+    rng = np.random.default_rng(rng)
+    w = 1.0 - opts.outlier_prob
+    G = opts.confidence
+    chi2 = float(_chi2.ppf(opts.ellipse_confidence or G, 2))
+    t_accept = None
+    if opts.accept_consensus == "paper":
+        t_accept = consensus_threshold(N, w)
+    elif opts.accept_consensus is not None:
+        t_accept = int(opts.accept_consensus)
+
+    if opts.stopping == "paper":
+        stopping = PaperTrials(w=w, z=G) if w < 1 else PaperTrials(w=1.0, z=G)
+    elif opts.stopping == "adaptive":
+        stopping = AdaptiveTrials(G)
+    else:
+        stopping = HypergeometricTrials(G)
+
+    accept = spread_accept(uv, opts.min_area_frac, opts.min_shape)
+    sampler_name = opts.sampler
+    if sampler_name == "prosac" and q is None:
+        sampler_name = "spread"
+    if sampler_name == "prosac":
+        sampler = ProsacSampler(q)
+    elif sampler_name == "uniform":
+        sampler = UniformSampler()
+    else:
+        strata = image_strata(uv, cam, opts.grid)
+        if len(np.unique(strata)) < 3:
+            strata = None
+        sampler = QuasiRandomSampler(accept=accept, strata=strata)
+
+    p3p_batch = _p3p_function(opts.p3p)
+    sigma_given = sigma is not None
+    outcome = search(X, uv, s, cam, opts, p3p_batch, sampler, stopping, chi2, t_accept, rng,
+                     sigma_given)
+    stats = outcome.stats
+    common = dict(triples_considered=stats.trials, positions_considered=stats.hypotheses,
+                  first_consensus=stats.best_consensus)
+    if outcome.R is None:
+        return _fail(f"no P3P candidate in {stats.trials} triples (degenerate geometry?)", N,
+                     stats, opts, **common)
+    if stats.best_consensus < 6 and outcome.refined is None:
+        return _fail(f"the largest consensus has {stats.best_consensus} members, fewer than 6",
+                     N, stats, opts, **common)
+    if outcome.refined is not None:
+        fit, mask, history = outcome.refined, outcome.refined_mask, outcome.refine_history
+    else:
+        fit, mask, history = refine_consensus(X, uv, s, cam, Pose(outcome.R, outcome.t),
+                                              outcome.mask, chi2, opts.max_refits,
+                                              opts.covariance_scale, sigma_given)
+        stats.refinements += len(history)
+    if fit is None:
+        return _fail(f"the least-squares fit left {int(mask.sum())} consensus members "
+                     f"(fewer than 6) or failed", N, stats, opts, consensus_history=history, **common)
+    stats.num_inliers = int(mask.sum())
+    pose = fit.pose
+    residuals = uv - cam.project(X, pose)
+    return LDResult(
+        ok=True,
+        reason="",
+        pose=pose,
+        center=pose.center,
+        consensus=mask,
+        covariance=fit.covariance,
+        std=pose_std(pose, fit.covariance),
+        residuals=residuals,
+        sigma0=fit.sigma0,
+        consensus_history=history,
+        stats=stats,
+        options=opts,
+        **common,
+    )
+
+
+__all__ += ["STD_KEYS"]
+_ = formulas  # re-exported formulas live in aerial_ldp.ransac

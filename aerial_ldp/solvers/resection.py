@@ -1,0 +1,398 @@
+"""Least-squares space resection: the collinearity equations, solved by Levenberg-Marquardt.
+
+Given N >= 3 control points ``X_i`` (world, metres) and their pixels ``u_i``,
+find the ``cam_from_world`` pose minimising
+
+    sum_i || (project(R (X_i - C)) - u_i) / sigma_i ||^2,
+
+``project(x) = f * (x / z, y / z) + principal_point`` (the collinearity
+equations). The unknowns are the centre of perspective ``C`` and a rotation
+``R``; the update is ``C <- C + dC`` and ``R <- Exp(dtheta) @ R``, so the six
+parameters (and the rows/columns of every covariance in this module) are ordered
+
+    (X, Y, Z, theta_x, theta_y, theta_z)
+
+— the centre in world metres, then the rotation vector (radians) of a small
+rotation applied on the left of ``cam_from_world``, i.e. about the *camera*
+axes. :func:`pose_std` turns that covariance into standard deviations of X, Y, Z
+and of heading, pitch and roll (aerial_ldp.camera conventions).
+
+The Jacobian is analytic and vectorised: ``d x_cam / dC = -R`` and
+``d x_cam / dtheta = -[x_cam]_x``, chained with the pinhole derivative.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A step (5) ("a least-squares routine, see [1]
+or [7]") and Sec. IV.E (standard deviations of X, Y, Z, heading, pitch, roll);
+Wolf, *Elements of Photogrammetry* (1974), space resection by collinearity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from aerial_ldp.camera import Camera, Pose, heading_pitch_roll
+from aerial_ldp.errors import InputError
+
+__all__ = [
+    "ResectionResult",
+    "resection",
+    "pose_std",
+    "projection_jacobian",
+    "STD_KEYS",
+]
+
+STD_KEYS = ("X", "Y", "Z", "heading", "pitch", "roll")
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) cross-product matrices of (..., 3) vectors."""
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1] = -v[..., 2]
+    S[..., 0, 2] = v[..., 1]
+    S[..., 1, 0] = v[..., 2]
+    S[..., 1, 2] = -v[..., 0]
+    S[..., 2, 0] = -v[..., 1]
+    S[..., 2, 1] = v[..., 0]
+    return S
+
+
+def projection_jacobian(R, t, points_world, focal_px: float, principal_point):
+    """Projections of points under one or many poses, and their pose Jacobians.
+
+    Parameters
+    ----------
+    R : (..., 3, 3) array
+        ``cam_from_world`` rotations (any leading batch shape ``B``).
+    t : (..., 3) array
+        ``cam_from_world`` translations.
+    points_world : (N, 3) array
+        World points, metres.
+    focal_px : float
+    principal_point : (2,) array
+
+    Returns
+    -------
+    uv : (..., N, 2) array
+        Pixels (not masked for points behind the camera: check ``z``).
+    z : (..., N) array
+        Depth of each point in each camera.
+    J : (..., N, 2, 6) array
+        ``d uv / d(C, theta)`` in the parameter order of this module.
+    """
+    R = np.asarray(R, dtype=float)
+    t = np.asarray(t, dtype=float)
+    X = np.asarray(points_world, dtype=float)
+    x_cam = np.einsum("...ij,nj->...ni", R, X) + t[..., None, :]
+    z = x_cam[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_z = 1.0 / z
+        xn = x_cam[..., 0] * inv_z
+        yn = x_cam[..., 1] * inv_z
+    uv = np.stack([xn, yn], axis=-1) * focal_px + np.asarray(principal_point, dtype=float)
+    # d uv / d x_cam = f / z * [[1, 0, -x/z], [0, 1, -y/z]]
+    fz = focal_px * inv_z
+    D = np.zeros(x_cam.shape[:-1] + (2, 3))
+    D[..., 0, 0] = fz
+    D[..., 0, 2] = -fz * xn
+    D[..., 1, 1] = fz
+    D[..., 1, 2] = -fz * yn
+    J = np.empty(x_cam.shape[:-1] + (2, 6))
+    # d x_cam / dC = -R ; d x_cam / dtheta = -[x_cam]_x
+    J[..., :3] = -np.einsum("...nij,...jk->...nik", D, R)
+    J[..., 3:] = -np.einsum("...nij,...njk->...nik", D, _skew(x_cam))
+    return uv, z, J
+
+
+@dataclass(frozen=True)
+class ResectionResult:
+    """Outcome of :func:`resection`.
+
+    Attributes
+    ----------
+    pose : Pose
+        The least-squares ``cam_from_world`` pose.
+    covariance : (6, 6) array
+        Covariance of (X, Y, Z, theta_x, theta_y, theta_z) (module docstring),
+        metres and radians; scaled as ``covariance_scale`` says.
+    residuals : (N, 2) array
+        Observed minus predicted pixels.
+    rms : float
+        Root mean square of the residual vector lengths, pixels.
+    sigma0 : float
+        A-posteriori standard deviation of unit weight,
+        ``sqrt(sum(r_i^2 / sigma_i^2) / (2N - 6))`` (NaN for N = 3).
+    converged : bool
+        The last step moved less than ``xtol``.
+    iterations : int
+    covariance_scale : str
+        ``"apriori"`` (the given sigmas taken as true) or ``"aposteriori"``
+        (multiplied by ``sigma0**2``).
+    message : str
+    """
+
+    pose: Pose
+    covariance: np.ndarray
+    residuals: np.ndarray
+    rms: float
+    sigma0: float
+    converged: bool
+    iterations: int
+    covariance_scale: str
+    message: str = ""
+    normal_matrix: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def std(self) -> dict[str, float]:
+        """Standard deviations of X, Y, Z (m) and heading, pitch, roll (rad)."""
+        return pose_std(self.pose, self.covariance)
+
+    def __bool__(self) -> bool:
+        return bool(self.converged)
+
+
+def _check_inputs(pixels, points_world, sigma):
+    uv = np.asarray(pixels, dtype=float)
+    X = np.asarray(points_world, dtype=float)
+    if uv.ndim != 2 or uv.shape[1] != 2:
+        raise InputError(f"`pixels` must have shape (N, 2), got {uv.shape}")
+    if X.ndim != 2 or X.shape[1] != 3:
+        raise InputError(f"`points_world` must have shape (N, 3), got {X.shape}")
+    if len(uv) != len(X):
+        raise InputError(
+            f"`pixels` and `points_world` have different lengths ({len(uv)} vs {len(X)})"
+        )
+    if len(uv) < 3:
+        raise InputError(f"`pixels` needs at least 3 points, got {len(uv)}")
+    if not np.all(np.isfinite(uv)):
+        raise InputError("`pixels` contains NaN or infinite values")
+    if not np.all(np.isfinite(X)):
+        raise InputError("`points_world` contains NaN or infinite values")
+    if sigma is None:
+        s = np.ones(len(uv))
+    else:
+        s = np.broadcast_to(np.asarray(sigma, dtype=float), (len(uv),)).copy()
+        if not np.all(np.isfinite(s)) or np.any(s <= 0):
+            raise InputError("`sigma` must be positive and finite")
+    return uv, X, s
+
+
+def resection(
+    pixels,
+    points_world,
+    camera: Camera,
+    pose0: Pose,
+    *,
+    sigma=None,
+    covariance_scale: str = "auto",
+    max_iterations: int = 50,
+    xtol: float = 1e-10,
+    lambda0: float = 1e-3,
+) -> ResectionResult:
+    """Least-squares space resection from a starting pose.
+
+    Parameters
+    ----------
+    pixels : (N, 2) array
+        Observed pixels (package convention: top-left corner is (0, 0)).
+    points_world : (N, 3) array
+        Control points, world metres. N >= 3 (N >= 4 for ``sigma0``).
+    camera : Camera
+    pose0 : Pose
+        Starting ``cam_from_world`` pose; Levenberg-Marquardt damping makes a
+        poor start (tens of degrees, tens of percent of the range) converge.
+    sigma : float or (N,) array, optional
+        Expected image error of each point, pixels (default 1 px).
+    covariance_scale : {"auto", "apriori", "aposteriori"}
+        ``"apriori"`` trusts the sigmas; ``"aposteriori"`` multiplies the
+        covariance by ``sigma0**2`` (the usual photogrammetric report);
+        ``"auto"`` (default) is ``"apriori"`` when ``sigma`` is given and
+        ``"aposteriori"`` otherwise.
+    max_iterations : int
+    xtol : float
+        Convergence when the parameter step (m and rad) is below
+        ``xtol * (1 + |C|)``.
+    lambda0 : float
+        Initial Marquardt damping (relative to the diagonal).
+
+    Returns
+    -------
+    ResectionResult
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.A step (5); Sec. IV.E.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from aerial_ldp import Camera, Pose
+    >>> cam = Camera(2000, 2000, 2000.0)
+    >>> truth = Pose.from_center(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 1219.2])
+    >>> X = np.random.default_rng(0).uniform([-500, -500, -30], [500, 500, 30], (12, 3))
+    >>> start = Pose.from_center(truth.R, [20.0, -10.0, 1200.0])
+    >>> res = resection(cam.project(X, truth), X, cam, start)
+    >>> bool(np.allclose(res.pose.center, truth.center, atol=1e-6))
+    True
+    """
+    if not isinstance(camera, Camera):
+        raise InputError(f"`camera` must be an aerial_ldp.Camera, got {type(camera).__name__}")
+    if not isinstance(pose0, Pose):
+        raise InputError(f"`pose0` must be an aerial_ldp.Pose, got {type(pose0).__name__}")
+    if covariance_scale not in ("auto", "apriori", "aposteriori"):
+        raise InputError(
+            f"`covariance_scale` must be 'auto', 'apriori' or 'aposteriori', got {covariance_scale!r}"
+        )
+    uv_obs, X, s = _check_inputs(pixels, points_world, sigma)
+    scale = covariance_scale
+    if scale == "auto":
+        scale = "apriori" if sigma is not None else "aposteriori"
+    f, pp = camera.focal_px, camera.principal_point
+    w = (1.0 / s)[:, None]
+
+    def evaluate(R, C):
+        t = -R @ C
+        uv, z, J = projection_jacobian(R, t, X, f, pp)
+        r = (uv - uv_obs) * w
+        return r, z, J * w[:, :, None]
+
+    R = pose0.R.copy()
+    C = pose0.center.copy()
+    r, z, J = evaluate(R, C)
+    if np.any(z <= 0):
+        # A start with points behind the camera: the cost is still defined, LM
+        # moves away from it; only the accepted *steps* must stay in front.
+        pass
+    cost = float(np.sum(r * r)) if np.all(np.isfinite(r)) else np.inf
+    lam = lambda0
+    converged = False
+    message = ""
+    it = 0
+    for it in range(1, max_iterations + 1):
+        Jf = J.reshape(-1, 6)
+        rf = r.reshape(-1)
+        H = Jf.T @ Jf
+        g = Jf.T @ rf
+        if not np.all(np.isfinite(H)):
+            message = "non-finite Jacobian (points at the camera centre?)"
+            break
+        accepted = False
+        for _ in range(30):
+            A = H + lam * np.diag(np.maximum(np.diag(H), 1e-12))
+            try:
+                delta = -np.linalg.solve(A, g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            C_new = C + delta[:3]
+            R_new = Rotation.from_rotvec(delta[3:]).as_matrix() @ R
+            r_new, z_new, J_new = evaluate(R_new, C_new)
+            cost_new = float(np.sum(r_new * r_new)) if np.all(np.isfinite(r_new)) else np.inf
+            if cost_new <= cost and np.all(z_new > 0):
+                accepted = True
+                break
+            lam *= 10.0
+        if not accepted:
+            # No descent direction left: at a minimum to machine precision.
+            converged = bool(np.all(z > 0) and np.isfinite(cost))
+            message = "no further decrease" if converged else "diverged"
+            break
+        step = float(np.linalg.norm(delta[:3]) + np.linalg.norm(delta[3:]) * (1.0 + np.linalg.norm(C)))
+        R, C, r, z, J, cost = R_new, C_new, r_new, z_new, J_new, cost_new
+        lam = max(lam / 10.0, 1e-12)
+        if step < xtol * (1.0 + np.linalg.norm(C)):
+            converged = True
+            message = "step below xtol"
+            break
+    else:
+        message = f"max_iterations={max_iterations} reached"
+
+    # Orthonormalise against drift accumulated over the updates.
+    U, _, Vt = np.linalg.svd(R)
+    R = U @ Vt
+    pose = Pose.from_center(R, C)
+    Jf = J.reshape(-1, 6)
+    H = Jf.T @ Jf
+    n = len(X)
+    dof = 2 * n - 6
+    sigma0 = float(np.sqrt(cost / dof)) if dof > 0 else float("nan")
+    try:
+        cov = np.linalg.inv(H)
+    except np.linalg.LinAlgError:
+        cov = np.full((6, 6), np.inf)
+        converged = False
+        message = "singular normal matrix (degenerate geometry)"
+    if scale == "aposteriori" and dof > 0:
+        cov = cov * sigma0**2
+    residuals = -(r / w)
+    rms = float(np.sqrt(np.mean(np.sum(residuals**2, axis=1))))
+    return ResectionResult(
+        pose=pose,
+        covariance=cov,
+        residuals=residuals,
+        rms=rms,
+        sigma0=sigma0,
+        converged=converged,
+        iterations=it,
+        covariance_scale=scale,
+        message=message,
+        normal_matrix=H,
+    )
+
+
+def hpr_jacobian(pose: Pose, h: float = 1e-6) -> np.ndarray:
+    """(3, 3) ``d(heading, pitch, roll) / d theta`` (central differences).
+
+    ``theta`` is the left rotation-vector perturbation of ``cam_from_world``
+    used throughout this module. Heading wraps at +-pi; differences are wrapped.
+    """
+    R = pose.R
+    J = np.empty((3, 3))
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = h
+        plus = heading_pitch_roll(Rotation.from_rotvec(d).as_matrix() @ R)
+        minus = heading_pitch_roll(Rotation.from_rotvec(-d).as_matrix() @ R)
+        J[:, k] = (np.angle(np.exp(1j * (plus - minus)))) / (2 * h)
+    return J
+
+
+def pose_std(pose: Pose, covariance) -> dict[str, float]:
+    """Standard deviations of X, Y, Z (m) and heading, pitch, roll (rad).
+
+    Parameters
+    ----------
+    pose : Pose
+    covariance : (6, 6) array
+        Covariance of (X, Y, Z, theta) in this module's order.
+
+    Returns
+    -------
+    dict
+        Keys ``X, Y, Z, heading, pitch, roll``. The attitude part is
+        ``J Sigma_theta J^T`` with ``J = d(heading, pitch, roll) / d theta``
+        (first order; near pitch = +-90 deg heading and roll are not defined
+        and their deviations blow up).
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.E (the standard deviations it prints).
+    """
+    cov = np.asarray(covariance, dtype=float)
+    if cov.shape != (6, 6):
+        raise InputError(f"`covariance` must have shape (6, 6), got {cov.shape}")
+    J = hpr_jacobian(pose)
+    cov_hpr = J @ cov[3:, 3:] @ J.T
+    var = np.concatenate([np.diag(cov[:3, :3]), np.diag(cov_hpr)])
+    return {k: float(np.sqrt(max(v, 0.0))) for k, v in zip(STD_KEYS, var)}
+
+
+def hpr_covariance(pose: Pose, covariance) -> np.ndarray:
+    """(6, 6) covariance of (X, Y, Z, heading, pitch, roll) from this module's order."""
+    cov = np.asarray(covariance, dtype=float)
+    T = np.eye(6)
+    T[3:, 3:] = hpr_jacobian(pose)
+    return T @ cov @ T.T
