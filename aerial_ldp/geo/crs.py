@@ -1,0 +1,134 @@
+"""CRS handling and reprojection (pyproj, axis order always explicit).
+
+Every transformer here is built with ``always_xy=True``: coordinates are
+(x, y[, z]) = (easting, northing) or (longitude, latitude), whatever the
+CRS's own axis order, so a geographic CRS never silently swaps lat and lon.
+
+References
+----------
+Fischler & Bolles (1981), Sec. III: the LDP is solved in the landmarks'
+coordinate frame; this module brings every input into one CRS first.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from pyproj import CRS, Transformer
+
+from aerial_ldp.errors import CRSMismatchError, InputError
+from aerial_ldp.geo.frame import LocalFrame
+
+__all__ = [
+    "as_crs",
+    "require_crs",
+    "crs_label",
+    "transformer",
+    "reproject",
+    "enu_from_grid_at",
+]
+
+
+def as_crs(value, name: str = "crs") -> CRS:
+    """A :class:`pyproj.CRS` from anything ``CRS.from_user_input`` accepts.
+
+    Raises
+    ------
+    InputError
+        ``value`` is not a CRS (the message names ``name``).
+    """
+    if isinstance(value, CRS):
+        return value
+    if value is None or (isinstance(value, str) and not value.strip()):
+        raise InputError(f"`{name}` is missing: a coordinate reference system is required")
+    try:
+        return CRS.from_user_input(value)
+    except Exception as error:  # pyproj.CRSError; keep the cause in the message
+        raise InputError(f"`{name}` is not a valid CRS: {value!r} ({error})") from error
+
+
+def require_crs(value, name: str) -> CRS:
+    """As :func:`as_crs`, but a missing CRS is a :class:`CRSMismatchError`.
+
+    Used for data (landmarks, DEMs) whose coordinates are meaningless
+    without a CRS: guessing one would silently misplace every point.
+    """
+    if value is None or (isinstance(value, str) and not value.strip()):
+        raise CRSMismatchError(
+            f"`{name}` has no CRS: its coordinates cannot be placed on the Earth "
+            "(write the CRS into the file, e.g. EPSG:32610)"
+        )
+    return as_crs(value, name)
+
+
+def crs_label(crs) -> str:
+    """Short text for a CRS: ``EPSG:32610`` when it has an EPSG code, else WKT."""
+    crs = as_crs(crs)
+    auth = crs.to_authority()
+    if auth is not None:
+        return f"{auth[0]}:{auth[1]}"
+    return crs.to_wkt()
+
+
+@lru_cache(maxsize=64)
+def _transformer(src_wkt: str, dst_wkt: str) -> Transformer:
+    return Transformer.from_crs(CRS.from_wkt(src_wkt), CRS.from_wkt(dst_wkt), always_xy=True)
+
+
+def transformer(crs_from, crs_to) -> Transformer:
+    """Cached ``Transformer.from_crs(crs_from, crs_to, always_xy=True)``."""
+    return _transformer(as_crs(crs_from, "crs_from").to_wkt(), as_crs(crs_to, "crs_to").to_wkt())
+
+
+def reproject(points, crs_from, crs_to) -> np.ndarray:
+    """(N, 2) or (N, 3) points from ``crs_from`` to ``crs_to`` (x/lon first).
+
+    Parameters
+    ----------
+    points : (N, 2) or (N, 3) array
+        Coordinates in ``crs_from``; the third column, if any, is a height
+        in that CRS's vertical reference (ellipsoidal for a 2-D CRS).
+    crs_from, crs_to : CRS-like
+
+    Returns
+    -------
+    (N, 2) or (N, 3) array
+    """
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] not in (2, 3):
+        raise InputError(f"`points` must have shape (N, 2) or (N, 3), got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise InputError("`points` contains NaN or infinite values")
+    src, dst = as_crs(crs_from, "crs_from"), as_crs(crs_to, "crs_to")
+    if src == dst:
+        return pts.copy()
+    out = transformer(src, dst).transform(*pts.T)
+    out = np.column_stack(out)
+    if not np.all(np.isfinite(out)):
+        raise CRSMismatchError(
+            f"`points` fall outside the area where {crs_label(src)} -> {crs_label(dst)} is defined"
+        )
+    return out
+
+
+def enu_from_grid_at(frame: LocalFrame, point_crs, step: float = 1.0) -> np.ndarray:
+    """(3, 3) rotation: the CRS grid axes at a point, written in the frame's ENU.
+
+    Columns are grid east, grid north and the height axis of ``frame.crs``
+    at ``point_crs`` (x, y, h), expressed in the local ENU frame of
+    ``frame`` (differenced over ``step`` metres, then made orthonormal).
+    It contains the grid convergence at that point and the tilt of the local
+    vertical against the frame origin's; omega/phi/kappa in the CRS use it.
+    """
+    p = np.asarray(point_crs, dtype=float).reshape(3)
+    probes = p + np.vstack([np.zeros(3), step * np.eye(3)])
+    enu = frame.enu_from_crs(probes)
+    axes = (enu[1:] - enu[0]).T  # columns: d/dx, d/dy, d/dh
+    # the projection's scale factor and rounding make the columns slightly
+    # non-orthonormal; the nearest rotation is the polar factor
+    u, _, vt = np.linalg.svd(axes)
+    R = u @ vt
+    if np.linalg.det(R) < 0:
+        raise CRSMismatchError(f"`{frame.as_dict()['crs']}` is not a right-handed (x east, y north) CRS")
+    return R

@@ -1,0 +1,101 @@
+"""A digital elevation model on a regular CRS grid, sampled bilinearly.
+
+Vertical reference: the DEM's values are heights in its CRS's vertical
+reference. For a 2-D CRS (e.g. EPSG:32610) they are taken as ellipsoidal
+heights on that CRS's datum, which is what the synthetic worlds write; a
+DEM of orthometric heights must carry a compound CRS (e.g.
+``EPSG:32610+5773``) so that PROJ applies the geoid. This is the
+convention of :class:`aerial_ldp.geo.frame.LocalFrame`.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (landmark heights come from a terrain
+model; here the same DEM also closes the image rays).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from affine import Affine
+from pyproj import CRS
+from scipy.ndimage import map_coordinates
+
+from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.geo.crs import require_crs
+
+__all__ = ["Dem"]
+
+
+@dataclass(frozen=True)
+class Dem:
+    """Heights on a north-up grid.
+
+    Parameters
+    ----------
+    heights : (H, W) float array
+        Heights in metres; NaN where unknown.
+    transform : affine.Affine
+        GDAL geotransform: pixel (col, row) corner coordinates -> CRS (x, y).
+    crs : pyproj.CRS
+    """
+
+    heights: np.ndarray
+    transform: Affine
+    crs: CRS
+
+    def __post_init__(self) -> None:
+        h = np.asarray(self.heights, dtype=float)
+        if h.ndim != 2 or min(h.shape) < 2:
+            raise InputError(f"`heights` must be a 2-D grid of at least 2 x 2, got {h.shape}")
+        if abs(self.transform.b) > 0 or abs(self.transform.d) > 0:
+            raise InputError("`transform` must be north-up (no rotation terms)")
+        object.__setattr__(self, "heights", h)
+        object.__setattr__(self, "crs", require_crs(self.crs, "crs"))
+
+    @classmethod
+    def from_file(cls, path) -> "Dem":
+        """Read band 1 of a GeoTIFF (nodata -> NaN); the file must have a CRS."""
+        import rasterio
+
+        path = Path(path)
+        try:
+            with rasterio.open(path) as src:
+                heights = src.read(1, masked=True).astype(float).filled(np.nan)
+                transform, crs = src.transform, src.crs
+        except rasterio.errors.RasterioIOError as error:
+            raise DataFileError(f"DEM `{path}` cannot be read: {error}") from error
+        if crs is None:
+            raise DataFileError(f"DEM `{path}` has no CRS")
+        return cls(heights, transform, CRS.from_wkt(crs.to_wkt()))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.heights.shape
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) of the grid's outer edges."""
+        h, w = self.shape
+        xs = [self.transform.c, self.transform.c + w * self.transform.a]
+        ys = [self.transform.f, self.transform.f + h * self.transform.e]
+        return min(xs), min(ys), max(xs), max(ys)
+
+    @property
+    def resolution(self) -> float:
+        return float(min(abs(self.transform.a), abs(self.transform.e)))
+
+    def height(self, x, y) -> np.ndarray:
+        """Bilinear heights at CRS ``x, y`` (any matching shapes); NaN off the grid."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        inv = ~self.transform
+        col = inv.a * x + inv.b * y + inv.c - 0.5  # cell centres sit at +0.5
+        row = inv.d * x + inv.e * y + inv.f - 0.5
+        h, w = self.shape
+        out = map_coordinates(self.heights, [row.ravel(), col.ravel()], order=1,
+                              mode="nearest", prefilter=False).reshape(x.shape)
+        outside = (col < -0.5) | (col > w - 0.5) | (row < -0.5) | (row > h - 0.5)
+        return np.where(outside, np.nan, out)

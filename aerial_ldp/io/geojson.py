@@ -1,0 +1,61 @@
+"""Frame footprints as GeoJSON (RFC 7946: WGS84 longitude, latitude, height).
+
+RFC 7946 fixes the coordinates to WGS84 lon/lat, so the polygons are
+reprojected; each feature also carries the vertices in the output CRS
+(``properties.coordinates_crs``, with ``properties.crs``) for tools that
+want grid coordinates.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (the frame's ground coverage follows
+from its recovered pose).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from aerial_ldp.errors import DataFileError
+from aerial_ldp.geo.crs import crs_label, reproject
+from aerial_ldp.io.atomic import write_json
+
+__all__ = ["footprint_feature", "feature_collection", "write_geojson", "read_geojson"]
+
+
+def footprint_feature(name: str, points_crs, crs, properties: dict | None = None) -> dict:
+    """A GeoJSON Polygon feature of the (M, 3) footprint ``points_crs`` in ``crs``."""
+    pts = np.asarray(points_crs, dtype=float).reshape(-1, 3)
+    lonlat = reproject(pts, crs, "EPSG:4979") if len(pts) else pts
+    ring = np.vstack([lonlat, lonlat[:1]]) if len(lonlat) else lonlat
+    # RFC 7946 wants exterior rings counter-clockwise in lon/lat
+    x, y = ring[:, 0], ring[:, 1]
+    if len(ring) > 3 and np.sum((x[1:] - x[:-1]) * (y[1:] + y[:-1])) > 0:
+        ring = ring[::-1]
+    props = {"frame": name, "crs": crs_label(crs),
+             "coordinates_crs": np.round(pts, 4).tolist()}
+    props.update(properties or {})
+    return {"type": "Feature", "id": name, "properties": props,
+            "geometry": {"type": "Polygon", "coordinates": [np.round(ring, 9).tolist()]}}
+
+
+def feature_collection(features: list[dict]) -> dict:
+    return {"type": "FeatureCollection", "features": list(features)}
+
+
+def write_geojson(path, obj: dict) -> Path:
+    """Write a Feature or FeatureCollection atomically."""
+    return write_json(path, obj)
+
+
+def read_geojson(path) -> dict:
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise DataFileError(f"GeoJSON `{path}` cannot be read: {error}") from error
+    if d.get("type") not in ("Feature", "FeatureCollection"):
+        raise DataFileError(f"`{path}` is not a GeoJSON Feature or FeatureCollection")
+    return d

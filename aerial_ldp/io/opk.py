@@ -1,0 +1,81 @@
+"""Omega/phi/kappa camera list in Metashape's "Omega Phi Kappa" text layout.
+
+::
+
+    # CoordinateSystem: WGS 84 / UTM zone 10N (EPSG::32610)
+    # Cameras (2)
+    # PhotoID, X, Y, Z, Omega, Phi, Kappa, r11, r12, r13, r21, r22, r23, r31, r32, r33
+    frame_000.png	570012.345600	4145001.234500	1249.1234	0.123456	-0.234567	-90.345678	...
+
+Tab separated; X, Y, Z are the centre in the output CRS (Z in its vertical
+reference); angles in degrees, PATB convention (docs/conventions.md) relative
+to the CRS grid axes at the camera; ``r`` is the rotation matrix
+``R_photo_from_grid`` = ``(Rx(omega) Ry(phi) Rz(kappa))^T`` (row-major), the
+photogrammetric "M" matrix. Failed frames are left out.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A (output (2): the spatial orientation of
+the image plane).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from aerial_ldp.camera import rotation_from_omega_phi_kappa, R_PHOTO_FROM_CAM
+from aerial_ldp.errors import DataFileError
+from aerial_ldp.geo.crs import as_crs
+from aerial_ldp.io.atomic import write_text
+from aerial_ldp.io.result_json import FrameRecord
+
+__all__ = ["format_opk", "write_opk", "read_opk"]
+
+HEADER = "# PhotoID, X, Y, Z, Omega, Phi, Kappa, r11, r12, r13, r21, r22, r23, r31, r32, r33"
+
+
+def _crs_line(crs) -> str:
+    c = as_crs(crs)
+    auth = c.to_authority()
+    code = f" ({auth[0]}::{auth[1]})" if auth else ""
+    return f"# CoordinateSystem: {c.name}{code}"
+
+
+def format_opk(records: list[FrameRecord], photo_ids: dict[str, str] | None = None) -> str:
+    """Text of the OPK file for the successful ``records`` (one CRS for all)."""
+    ok = [r for r in records if r.ok]
+    crss = {r.crs for r in ok}
+    if len(crss) > 1:
+        raise DataFileError(f"frames are in different CRSs: {sorted(crss)}")
+    lines = [_crs_line(ok[0].crs) if ok else "# CoordinateSystem: (none)",
+             f"# Cameras ({len(ok)})", HEADER]
+    for r in ok:
+        x, y, z = r.center["crs"]
+        opk = np.array(r.attitude["omega_phi_kappa"])
+        M = (rotation_from_omega_phi_kappa(opk, degrees=True).T @ R_PHOTO_FROM_CAM.T).T
+        # M = R_photo_from_grid: the transpose of R_grid_from_photo
+        name = (photo_ids or {}).get(r.frame, Path(r.image).name)
+        vals = [f"{x:.6f}", f"{y:.6f}", f"{z:.6f}"] + [f"{a:.8f}" for a in opk]
+        vals += [f"{m:.10f}" for m in M.ravel()]
+        lines.append("\t".join([name] + vals))
+    return "\n".join(lines) + "\n"
+
+
+def write_opk(path, records: list[FrameRecord]) -> Path:
+    return write_text(path, format_opk(records))
+
+
+def read_opk(path) -> dict[str, dict]:
+    """Parse an OPK file: {photo id: {"xyz": (3,), "opk": (3,) deg, "M": (3, 3)}}."""
+    out = {}
+    for line in Path(path).read_text().splitlines():
+        if not line.strip() or line.startswith("#"):
+            continue
+        f = line.split("\t")
+        if len(f) != 16:
+            raise DataFileError(f"`{path}`: expected 16 tab-separated fields, got {len(f)}")
+        v = np.array([float(s) for s in f[1:]])
+        out[f[0]] = {"xyz": v[:3], "opk": v[3:6], "M": v[6:].reshape(3, 3)}
+    return out
