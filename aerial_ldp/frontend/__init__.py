@@ -1,0 +1,28 @@
+"""The cross-correlation front end: landmark database, prediction, warping, NCC matching.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A (the 6-tuples) and Sec. IV.E.
+"""
+
+from aerial_ldp.frontend.database import LandmarkDatabase
+from aerial_ldp.frontend.landmarks import LandmarkOptions, sample_dem, select_landmarks
+from aerial_ldp.frontend.match import MatchOptions, Matches, match_frame
+from aerial_ldp.frontend.predict import NavPrior, Prediction, predict
+from aerial_ldp.frontend.rasters import Raster, read_frame, read_raster
+
+__all__ = [
+    "LandmarkDatabase",
+    "LandmarkOptions",
+    "MatchOptions",
+    "Matches",
+    "NavPrior",
+    "Prediction",
+    "Raster",
+    "match_frame",
+    "predict",
+    "read_frame",
+    "read_raster",
+    "sample_dem",
+    "select_landmarks",
+]

@@ -1,0 +1,279 @@
+"""The landmark database: control points with 3-D coordinates and image chips.
+
+On disk a database is two files side by side (docs/frontend.md):
+
+``NAME.geojson``
+    A GeoJSON FeatureCollection of Point features ``[x, y, height]`` in the
+    database CRS, which is carried explicitly in a top-level ``"crs"`` member
+    (``{"type": "name", "properties": {"name": <CRS string or WKT>}}``).
+    Each feature's properties: ``id``, ``chip_index``, ``chip_gsd`` (CRS units
+    per chip pixel), ``chip_affine`` (3 x 3, maps chip pixel ``(u, v, 1)``,
+    corner origin, to CRS ``(x, y, height)`` on the local terrain plane),
+    ``texture`` (minimum-eigenvalue corner response), ``uniqueness``
+    (1 - second / best autocorrelation peak within the search radius).
+    A top-level ``"aerial_ldp"`` member records the format name, version
+    and the chip archive's file name.
+``NAME.chips.npz``
+    ``chips`` (N, P, P) grey chips, ``ids`` (N,) landmark ids.
+
+A database without a CRS is refused (:class:`~aerial_ldp.errors.DataFileError`).
+On read, ``crs=`` reprojects the points and their chip geometry (pyproj).
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E: landmarks with known ground coordinates,
+located in the image by cross correlation.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pyproj import CRS, Transformer
+
+from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.geo.frame import LocalFrame
+
+__all__ = ["LandmarkDatabase", "FORMAT_NAME", "FORMAT_VERSION"]
+
+FORMAT_NAME = "aerial_ldp.landmarks"
+FORMAT_VERSION = 1
+
+
+def _paths(path: str | os.PathLike) -> tuple[Path, Path]:
+    p = Path(path)
+    if p.suffix.lower() in (".geojson", ".json"):
+        base = p.with_suffix("")
+    else:
+        base = p
+    return base.with_suffix(".geojson"), base.with_name(base.name + ".chips.npz")
+
+
+@dataclass(frozen=True)
+class LandmarkDatabase:
+    """Landmarks in one CRS, with chips from the orthophoto.
+
+    Parameters
+    ----------
+    ids : (N,) array of str
+    xyz : (N, 3) array
+        CRS x, y and height of each landmark.
+    crs : pyproj.CRS
+        The CRS of ``xyz`` and ``chip_affine``; mandatory.
+    chips : (N, P, P) array
+        Grey chips, north-up in the source CRS, centred on the landmark.
+    chip_affine : (N, 3, 3) array
+        ``[x, y, h] = A @ [u, v, 1]``: chip pixel (corner origin) to CRS
+        coordinates on the landmark's local terrain plane.
+    chip_gsd : (N,) array
+        CRS units per chip pixel.
+    texture, uniqueness : (N,) arrays
+        Selection scores (see :mod:`aerial_ldp.frontend.landmarks`).
+    """
+
+    ids: np.ndarray
+    xyz: np.ndarray
+    crs: CRS
+    chips: np.ndarray
+    chip_affine: np.ndarray
+    chip_gsd: np.ndarray
+    texture: np.ndarray
+    uniqueness: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.crs is None:
+            raise InputError("`crs` is required: a landmark database must carry its CRS")
+        object.__setattr__(self, "crs", CRS.from_user_input(self.crs))
+        ids = np.asarray(self.ids).astype(str)
+        n = len(ids)
+        xyz = np.asarray(self.xyz, dtype=float).reshape(-1, 3)
+        chips = np.asarray(self.chips)
+        affine = np.asarray(self.chip_affine, dtype=float).reshape(-1, 3, 3)
+        for name, arr, lead in (("xyz", xyz, n), ("chips", chips, n), ("chip_affine", affine, n)):
+            if len(arr) != lead:
+                raise InputError(f"`{name}` has {len(arr)} rows but there are {n} ids")
+        if chips.ndim != 3 or (n and chips.shape[1] != chips.shape[2]):
+            raise InputError(f"`chips` must have shape (N, P, P), got {chips.shape}")
+        if len(set(ids.tolist())) != n:
+            raise InputError("`ids` must be unique")
+        object.__setattr__(self, "ids", ids)
+        object.__setattr__(self, "xyz", xyz)
+        object.__setattr__(self, "chips", chips)
+        object.__setattr__(self, "chip_affine", affine)
+        for name in ("chip_gsd", "texture", "uniqueness"):
+            arr = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (n,)).copy()
+            object.__setattr__(self, name, arr)
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    @property
+    def chip_px(self) -> int:
+        return int(self.chips.shape[1]) if len(self) else 0
+
+    def subset(self, index) -> "LandmarkDatabase":
+        """The landmarks selected by a boolean mask or an index array."""
+        idx = np.asarray(index)
+        return LandmarkDatabase(
+            self.ids[idx], self.xyz[idx], self.crs, self.chips[idx], self.chip_affine[idx],
+            self.chip_gsd[idx], self.texture[idx], self.uniqueness[idx], dict(self.meta),
+        )
+
+    def points_enu(self, frame: LocalFrame) -> np.ndarray:
+        """(N, 3) landmark positions in the local ENU solving frame."""
+        return frame.enu_from_crs(self._in_crs(frame.pyproj_crs, self.xyz))
+
+    def chip_affine_enu(self, frame: LocalFrame) -> np.ndarray:
+        """(N, 3, 3) ``A`` with ``X_enu = A @ [u, v, 1]`` near each landmark.
+
+        Linearised from the chip centre and two points half a chip away along
+        the chip axes, so grid convergence and scale of the CRS are included.
+        """
+        n = len(self)
+        if n == 0:
+            return np.zeros((0, 3, 3))
+        c = self.chip_px / 2.0
+        step = max(c, 1.0)
+        uv1 = np.array([[c, c, 1.0], [c + step, c, 1.0], [c, c + step, 1.0]])
+        crs_pts = np.einsum("nij,kj->nki", self.chip_affine, uv1).reshape(-1, 3)
+        enu = frame.enu_from_crs(self._in_crs(frame.pyproj_crs, crs_pts)).reshape(n, 3, 3)
+        a_u = (enu[:, 1] - enu[:, 0]) / step
+        a_v = (enu[:, 2] - enu[:, 0]) / step
+        b = enu[:, 0] - c * a_u - c * a_v
+        return np.stack([a_u, a_v, b], axis=2)
+
+    def _in_crs(self, crs: CRS, pts: np.ndarray) -> np.ndarray:
+        if crs == self.crs:
+            return pts
+        tr = Transformer.from_crs(self.crs, crs, always_xy=True)
+        return np.column_stack(tr.transform(pts[:, 0], pts[:, 1], pts[:, 2]))
+
+    def reprojected(self, crs) -> "LandmarkDatabase":
+        """The same landmarks with points and chip geometry in another CRS."""
+        target = CRS.from_user_input(crs)
+        if target == self.crs or len(self) == 0:
+            return LandmarkDatabase(self.ids, self.xyz, target if len(self) == 0 else self.crs,
+                                    self.chips, self.chip_affine, self.chip_gsd, self.texture,
+                                    self.uniqueness, dict(self.meta))
+        n, c = len(self), self.chip_px / 2.0
+        step = max(c, 1.0)
+        uv1 = np.array([[c, c, 1.0], [c + step, c, 1.0], [c, c + step, 1.0]])
+        pts = np.einsum("nij,kj->nki", self.chip_affine, uv1).reshape(-1, 3)
+        moved = self._in_crs(target, pts).reshape(n, 3, 3)
+        a_u = (moved[:, 1] - moved[:, 0]) / step
+        a_v = (moved[:, 2] - moved[:, 0]) / step
+        b = moved[:, 0] - c * a_u - c * a_v
+        affine = np.stack([a_u, a_v, b], axis=2)
+        xyz = self._in_crs(target, self.xyz)
+        gsd = np.sqrt(np.abs(a_u[:, 0] * a_v[:, 1] - a_u[:, 1] * a_v[:, 0]))
+        return LandmarkDatabase(self.ids, xyz, target, self.chips, affine, gsd,
+                                self.texture, self.uniqueness, dict(self.meta))
+
+    # -- files -------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write ``NAME.geojson`` and ``NAME.chips.npz``; returns the GeoJSON path."""
+        geojson_path, chips_path = _paths(path)
+        geojson_path.parent.mkdir(parents=True, exist_ok=True)
+        features = [
+            {
+                "type": "Feature",
+                "id": str(i),
+                "geometry": {"type": "Point", "coordinates": [float(v) for v in xyz]},
+                "properties": {
+                    "id": str(i),
+                    "chip_index": k,
+                    "height": float(xyz[2]),
+                    "chip_gsd": float(g),
+                    "chip_affine": a.tolist(),
+                    "texture": float(t),
+                    "uniqueness": float(u),
+                },
+            }
+            for k, (i, xyz, g, a, t, u) in enumerate(zip(
+                self.ids, self.xyz, self.chip_gsd, self.chip_affine, self.texture,
+                self.uniqueness))
+        ]
+        doc = {
+            "type": "FeatureCollection",
+            "crs": {"type": "name", "properties": {"name": self.crs.to_string()}},
+            "aerial_ldp": {
+                "format": FORMAT_NAME,
+                "version": FORMAT_VERSION,
+                "chips": chips_path.name,
+                "chip_px": self.chip_px,
+                "crs_wkt": self.crs.to_wkt(),
+                **self.meta,
+            },
+            "features": features,
+        }
+        geojson_path.write_text(json.dumps(doc, indent=1))
+        np.savez_compressed(chips_path, chips=self.chips, ids=self.ids)
+        return geojson_path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, *, crs=None) -> "LandmarkDatabase":
+        """Read a database written by :meth:`save`; ``crs=`` reprojects it.
+
+        Raises
+        ------
+        DataFileError
+            Missing or malformed file, a database without a CRS, or a chip
+            archive that does not match the points.
+        """
+        geojson_path, chips_path = _paths(path)
+        try:
+            doc = json.loads(geojson_path.read_text())
+        except FileNotFoundError as error:
+            raise DataFileError(f"landmark database {str(geojson_path)!r} does not exist") from error
+        except (OSError, ValueError) as error:
+            raise DataFileError(
+                f"landmark database {str(geojson_path)!r} is not valid JSON: {error}") from error
+        try:
+            meta = doc.get("aerial_ldp", {})
+            crs_text = meta.get("crs_wkt") or (doc.get("crs") or {}).get("properties", {}).get("name")
+        except AttributeError as error:
+            raise DataFileError(
+                f"landmark database {str(geojson_path)!r} is not a FeatureCollection") from error
+        if not crs_text:
+            raise DataFileError(
+                f"landmark database {str(geojson_path)!r} has no CRS (a top-level \"crs\" "
+                "member is required)")
+        try:
+            db_crs = CRS.from_user_input(crs_text)
+        except Exception as error:  # pyproj CRSError
+            raise DataFileError(
+                f"landmark database {str(geojson_path)!r} has an invalid CRS {crs_text!r}") from error
+        chips_file = geojson_path.with_name(meta.get("chips", chips_path.name))
+        try:
+            with np.load(chips_file, allow_pickle=False) as archive:
+                chips, chip_ids = archive["chips"], archive["ids"].astype(str)
+        except FileNotFoundError as error:
+            raise DataFileError(f"chip archive {str(chips_file)!r} does not exist") from error
+        except (OSError, ValueError, KeyError) as error:
+            raise DataFileError(f"chip archive {str(chips_file)!r} is corrupt: {error}") from error
+        try:
+            feats = doc["features"]
+            ids = np.array([f["properties"]["id"] for f in feats], dtype=str)
+            xyz = np.array([f["geometry"]["coordinates"] for f in feats], dtype=float).reshape(-1, 3)
+            index = np.array([f["properties"]["chip_index"] for f in feats], dtype=int)
+            props = {k: np.array([f["properties"][k] for f in feats], dtype=float)
+                     for k in ("chip_gsd", "texture", "uniqueness")}
+            affine = np.array([f["properties"]["chip_affine"] for f in feats],
+                              dtype=float).reshape(-1, 3, 3)
+        except (KeyError, TypeError, ValueError) as error:
+            raise DataFileError(
+                f"landmark database {str(geojson_path)!r} has a malformed feature: {error!r}"
+            ) from error
+        if len(index) and (index.max() >= len(chips) or np.any(chip_ids[index] != ids)):
+            raise DataFileError(
+                f"chip archive {str(chips_file)!r} does not match {str(geojson_path)!r}")
+        extra = {k: v for k, v in meta.items()
+                 if k not in ("format", "version", "chips", "chip_px", "crs_wkt")}
+        db = cls(ids, xyz, db_crs, chips[index] if len(index) else chips[:0], affine,
+                 props["chip_gsd"], props["texture"], props["uniqueness"], extra)
+        return db.reprojected(crs) if crs is not None else db

@@ -1,0 +1,151 @@
+"""Reading the rasters the front end needs: orthophoto, DEM and frames.
+
+Every failure names the file: a missing, corrupt or truncated raster raises
+:class:`~aerial_ldp.errors.DataFileError`; a raster that is readable but
+unusable (no CRS where one is needed, a frame whose size does not match the
+camera) raises :class:`~aerial_ldp.errors.InputError`.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (the landmark database and the frame).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import rasterio
+from affine import Affine
+from pyproj import CRS
+from rasterio.errors import NotGeoreferencedWarning, RasterioError
+
+from aerial_ldp.camera import Camera
+from aerial_ldp.errors import DataFileError, InputError
+
+__all__ = ["Raster", "read_raster", "read_frame", "to_gray"]
+
+
+@dataclass(frozen=True)
+class Raster:
+    """One band of a georeferenced raster.
+
+    Parameters
+    ----------
+    data : (H, W) array
+        Band values (grey level for an ortho, height for a DEM).
+    transform : affine.Affine
+        Maps continuous pixel coordinates (col, row), corner origin, to CRS x, y.
+    crs : pyproj.CRS or None
+        The raster's coordinate reference system.
+    path : str
+        Where it was read from (for error messages).
+    nodata : float or None
+        The band's nodata value.
+    """
+
+    data: np.ndarray
+    transform: Affine
+    crs: CRS | None
+    path: str = "<memory>"
+    nodata: float | None = None
+
+    @property
+    def gsd(self) -> float:
+        """Mean ground sample distance (CRS units per pixel)."""
+        a, b, _, d, e, _ = tuple(self.transform)[:6]
+        return float(np.sqrt(abs(a * e - b * d)))
+
+    def pixel_from_xy(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous (col, row), corner origin, of CRS coordinates."""
+        inv = ~self.transform
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        return inv.a * x + inv.b * y + inv.c, inv.d * x + inv.e * y + inv.f
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) in CRS units."""
+        h, w = self.data.shape
+        cols = np.array([0, w, 0, w], dtype=float)
+        rows = np.array([0, 0, h, h], dtype=float)
+        t = self.transform
+        xs = t.a * cols + t.b * rows + t.c
+        ys = t.d * cols + t.e * rows + t.f
+        return float(xs.min()), float(ys.min()), float(xs.max()), float(ys.max())
+
+
+def to_gray(image: np.ndarray) -> np.ndarray:
+    """(H, W) grey image from (H, W), (H, W, C) or rasterio's (C, H, W) bands."""
+    arr = np.asarray(image)
+    if arr.ndim == 2:
+        return arr
+    if arr.ndim != 3:
+        raise InputError(f"`image` must be 2-D or 3-D, got shape {arr.shape}")
+    bands_first = arr.shape[0] <= 4 and arr.shape[2] > 4
+    if not bands_first:
+        arr = np.moveaxis(arr, 2, 0)
+    if arr.shape[0] == 1:
+        return arr[0]
+    rgb = arr[:3].astype(np.float32)
+    gray = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2]
+    return gray.astype(arr.dtype) if arr.dtype == np.uint8 else gray
+
+
+def read_raster(path: str | os.PathLike, *, what: str = "raster",
+                require_crs: bool = True) -> Raster:
+    """Read a raster's first band (grey for RGB) with its georeferencing.
+
+    Parameters
+    ----------
+    path : path-like
+        Any raster GDAL reads (GeoTIFF for orthos and DEMs).
+    what : str
+        What the file is meant to be ("ortho", "DEM"), for error messages.
+    require_crs : bool
+        Raise :class:`InputError` when the file has no CRS.
+
+    Raises
+    ------
+    DataFileError
+        Missing, corrupt or truncated file.
+    InputError
+        No CRS although one is required.
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise DataFileError(f"{what} file {path!r} does not exist")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(path) as ds:
+                bands = ds.read() if ds.count >= 3 else ds.read(1)
+                transform = ds.transform
+                crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
+                nodata = ds.nodata
+    except (RasterioError, OSError, ValueError) as error:
+        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
+    if require_crs and crs is None:
+        raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
+    return Raster(to_gray(bands), transform, crs, path, nodata)
+
+
+def read_frame(path: str | os.PathLike, camera: Camera | None = None) -> np.ndarray:
+    """(H, W) grey frame read from an image file, checked against the camera.
+
+    Raises
+    ------
+    DataFileError
+        Missing, corrupt or truncated file.
+    InputError
+        The frame's size differs from ``camera.width x camera.height``.
+    """
+    raster = read_raster(path, what="frame", require_crs=False)
+    image = raster.data
+    if camera is not None and image.shape != (camera.height, camera.width):
+        raise InputError(
+            f"frame file {raster.path!r} is {image.shape[1]} x {image.shape[0]} px "
+            f"but the camera is {camera.width} x {camera.height} px"
+        )
+    return image
