@@ -81,7 +81,7 @@ PEERS: dict[str, Callable[..., PeerResult]] = {
 
 
 def estimate_pose(name: str, points_world, pixels, camera: Camera, *,
-                  threshold_px: float = DEFAULT_THRESHOLD_PX, confidence: float = 0.9999,
+                  threshold_px: float = DEFAULT_THRESHOLD_PX, confidence: float = 0.99,
                   max_iterations: int = 10000, seed: int = 0, **kwargs) -> PeerResult:
     """Robust pose of one frame by the named solver.
 
@@ -99,7 +99,8 @@ def estimate_pose(name: str, points_world, pixels, camera: Camera, *,
         Inlier threshold on the reprojection error, pixels (the same for every
         peer; RANSAC/LD uses its error ellipses instead).
     confidence : float
-        Probability of drawing at least one all-inlier sample.
+        Probability of drawing at least one all-inlier sample (RANSAC/LD's G,
+        which also sizes its ellipses; 0.99 is its default).
     max_iterations : int
         Cap on RANSAC iterations.
     seed : int

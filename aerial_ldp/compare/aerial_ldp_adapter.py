@@ -2,7 +2,9 @@
 
 ``threshold_px`` is not passed: RANSAC/LD's consensus test is the paper's
 per-point error ellipse (Sec. IV.A step 4) sized from ``sigma`` (the expected
-pixel error, 1 px by default) and the confidence. ``ok=False`` comes back as
+pixel error, 1 px by default) and the confidence G. ``confidence`` is passed
+as G (it sets both the trial count and the ellipse size) and
+``max_iterations`` as the cap on triples (``max_trials``). ``ok=False`` comes back as
 a PeerResult without a pose: the benchmark counts it as "no pose", never as
 a wrong one.
 
@@ -32,7 +34,9 @@ def estimate(points_world, pixels, camera: Camera, *, threshold_px: float,
 
     n = len(points_world)
     t0 = time.perf_counter()
-    res = locate(points_world, pixels, camera, rng=int(seed), **locate_kwargs)
+    locate_kwargs.setdefault("max_trials", int(max_iterations))
+    res = locate(points_world, pixels, camera, confidence=float(confidence), rng=int(seed),
+                 **locate_kwargs)
     dt = time.perf_counter() - t0
     consensus = getattr(res, "consensus", None)
     mask = np.zeros(n, dtype=bool) if consensus is None else np.asarray(consensus, dtype=bool)
