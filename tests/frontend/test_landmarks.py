@@ -1,0 +1,92 @@
+"""Landmark selection: texture, uniqueness, heights from the DEM, spread."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import rasterio
+from rasterio.transform import from_origin
+
+from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.frontend import LandmarkOptions, Raster, read_raster, sample_dem, select_landmarks
+from tests.frontend._scene import CRS, ORIGIN, make_scene
+
+
+def _tilted_dem(slope_e=0.05, slope_n=-0.02):
+    tf = from_origin(ORIGIN[0] - 400, ORIGIN[1] + 400, 10, 10)
+    cols, rows = np.meshgrid(np.arange(80) + 0.5, np.arange(80) + 0.5)
+    x = tf.c + tf.a * cols
+    y = tf.f + tf.e * rows
+    z = 30 + slope_e * (x - ORIGIN[0]) + slope_n * (y - ORIGIN[1])
+    return Raster(z.astype(np.float64), tf, rasterio.crs.CRS.from_string(CRS))
+
+
+def test_sample_dem_bilinear_is_exact_on_a_plane():
+    dem = _tilted_dem()
+    x = ORIGIN[0] + np.array([-123.4, 0.0, 77.7])
+    y = ORIGIN[1] + np.array([55.5, 0.0, -201.0])
+    want = 30 + 0.05 * (x - ORIGIN[0]) - 0.02 * (y - ORIGIN[1])
+    np.testing.assert_allclose(sample_dem(dem, x, y), want, atol=1e-9)
+
+
+def test_select_landmarks_heights_and_slope_from_dem(scene):
+    db = select_landmarks(read_raster(scene.ortho_path), _tilted_dem(),
+                          options=LandmarkOptions(count=20))
+    x, y, z = db.xyz.T
+    np.testing.assert_allclose(z, 30 + 0.05 * (x - ORIGIN[0]) - 0.02 * (y - ORIGIN[1]), atol=1e-6)
+    # the chip plane follows the terrain: chip corner heights lie on the DEM plane
+    corner = np.einsum("nij,j->ni", db.chip_affine, [0.0, 0.0, 1.0])
+    want = 30 + 0.05 * (corner[:, 0] - ORIGIN[0]) - 0.02 * (corner[:, 1] - ORIGIN[1])
+    np.testing.assert_allclose(corner[:, 2], want, atol=1e-6)
+
+
+def test_select_landmarks_are_textured_unique_and_spread(database, scene):
+    assert len(database) == 80
+    assert np.all(database.uniqueness >= 1 - LandmarkOptions().max_ambiguity)
+    assert database.chips.shape[1:] == (129, 129)
+    # every quadrant of the ortho holds landmarks
+    east = database.xyz[:, 0] > ORIGIN[0]
+    north = database.xyz[:, 1] > ORIGIN[1]
+    for e in (False, True):
+        for n in (False, True):
+            assert np.sum((east == e) & (north == n)) >= 10
+
+
+def test_select_landmarks_chip_is_the_ortho_around_the_point(database, scene):
+    ortho = read_raster(scene.ortho_path)
+    col, row = ortho.pixel_from_xy(database.xyz[0, 0], database.xyz[0, 1])
+    c, r = int(col), int(row)
+    np.testing.assert_array_equal(database.chips[0], ortho.data[r - 64:r + 65, c - 64:c + 65])
+
+
+def test_select_landmarks_rejects_repeated_pattern(tmp_path):
+    periodic = make_scene(tmp_path, size=400, periodic=True)
+    db = select_landmarks(read_raster(periodic.ortho_path), read_raster(periodic.dem_path),
+                          options=LandmarkOptions(count=20))
+    assert len(db) == 0
+    loose = select_landmarks(read_raster(periodic.ortho_path), read_raster(periodic.dem_path),
+                             options=LandmarkOptions(count=20, max_ambiguity=1.0))
+    assert len(loose) == 20
+
+
+def test_select_landmarks_flat_height_without_dem(scene):
+    db = select_landmarks(read_raster(scene.ortho_path), height=12.5,
+                          options=LandmarkOptions(count=5))
+    np.testing.assert_allclose(db.xyz[:, 2], 12.5)
+
+
+def test_select_landmarks_dem_not_covering_ortho_is_an_error(scene):
+    far = _tilted_dem()
+    far = Raster(far.data, from_origin(ORIGIN[0] + 5000, ORIGIN[1], 10, 10), far.crs, "far.tif")
+    with pytest.raises(DataFileError, match="far.tif"):
+        select_landmarks(read_raster(scene.ortho_path), far, options=LandmarkOptions(count=5))
+
+
+def test_select_landmarks_needs_dem_or_height(scene):
+    with pytest.raises(InputError, match="`dem`"):
+        select_landmarks(read_raster(scene.ortho_path))
+
+
+def test_landmark_options_reject_even_chip():
+    with pytest.raises(InputError, match="`chip_px`"):
+        LandmarkOptions(chip_px=128)

@@ -1,0 +1,83 @@
+"""The NCC matcher: subpixel accuracy, ambiguity, honesty, bad input."""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+import pytest
+
+from aerial_ldp.errors import InputError
+from aerial_ldp.frontend import LandmarkOptions, MatchOptions, match_frame, read_raster, select_landmarks
+from aerial_ldp.frontend.match import second_peak_ratio, subpixel_peaks
+from tests.frontend._scene import make_scene, render
+
+
+def test_match_frame_is_subpixel_accurate_on_a_clean_frame(database, scene, shot):
+    pose, prior, image = shot
+    m = match_frame(image, scene.camera, prior, database, scene.frame)
+    assert len(m) >= 15
+    err = np.linalg.norm(m.pixels - scene.camera.project(m.points_world, pose), axis=1)
+    assert np.sqrt(np.mean(err**2)) < 0.3
+    assert err.max() < 1.0
+    assert np.all(m.score > 0.9)
+    assert m.tuples().shape == (len(m), 6)
+    np.testing.assert_allclose(m.tuples()[:, 5], m.sigma_px)
+    # every landmark is either matched or rejected with a reason
+    assert len(m) + len(m.rejected_ids) == len(database)
+    assert "outside frame" in m.rejection_counts()
+
+
+def test_match_frame_tight_prior_searches_at_full_resolution(database, scene, shot):
+    pose, prior, image = shot
+    from aerial_ldp.camera import heading_pitch_roll
+    from aerial_ldp.frontend import NavPrior
+    tight = NavPrior(pose.center + [0.5, 0.3, 0.0], heading_pitch_roll(pose), 1.0, 1e-3)
+    m = match_frame(image, scene.camera, tight, database, scene.frame)
+    err = np.linalg.norm(m.pixels - scene.camera.project(m.points_world, pose), axis=1)
+    assert len(m) >= 15 and np.sqrt(np.mean(err**2)) < 0.3
+
+
+def test_match_frame_reads_no_truth():
+    # the matcher's inputs are the frame, the prior and the database; nothing else
+    params = list(inspect.signature(match_frame).parameters)
+    assert params == ["frame_image", "camera", "prior", "database", "frame", "options"]
+
+
+def test_match_frame_flags_ambiguity_on_repeated_pattern(tmp_path, shot):
+    _, prior, _ = shot
+    periodic = make_scene(tmp_path, size=800, periodic=True)
+    db = select_landmarks(read_raster(periodic.ortho_path), read_raster(periodic.dem_path),
+                          options=LandmarkOptions(count=60, max_ambiguity=1.0))
+    image = render(periodic, shot[0])
+    m = match_frame(image, periodic.camera, prior, db, periodic.frame)
+    counts = m.rejection_counts()
+    visible = len(db) - counts.get("outside frame", 0)
+    assert counts.get("ambiguous", 0) >= 0.8 * visible
+    loose = match_frame(image, periodic.camera, prior, db, periodic.frame,
+                        options=MatchOptions(max_ambiguity=1.0))
+    assert np.median(loose.ambiguity) > 0.9
+
+
+def test_match_frame_rejects_frame_of_wrong_size(database, scene, shot):
+    _, prior, image = shot
+    with pytest.raises(InputError, match="`frame_image`"):
+        match_frame(image[:-1], scene.camera, prior, database, scene.frame)
+
+
+def test_second_peak_ratio_unique_and_rival():
+    y, x = np.mgrid[0:41, 0:41]
+    one = np.exp(-((x - 20) ** 2 + (y - 20) ** 2) / 8.0)
+    two = one + 0.8 * np.exp(-((x - 5) ** 2 + (y - 30) ** 2) / 8.0)
+    assert second_peak_ratio(one) == 0.0
+    assert second_peak_ratio(two) == pytest.approx(0.8, abs=0.01)
+
+
+def test_subpixel_peaks_recover_the_maximum_of_a_quadratic():
+    gy, gx = np.mgrid[-1:2, -1:2].astype(float)
+    offsets = np.array([[0.3, -0.2], [-0.45, 0.1], [0.0, 0.0]])
+    patches = np.stack([1 - 0.2 * (gx - dx) ** 2 - 0.1 * (gy - dy) ** 2 - 0.05 * (gx - dx) * (gy - dy)
+                        for dx, dy in offsets])
+    got, curvature = subpixel_peaks(patches)
+    np.testing.assert_allclose(got, offsets, atol=1e-9)
+    assert np.all(curvature > 0)

@@ -1,0 +1,55 @@
+"""Bad rasters: every error names the file."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import rasterio
+
+from aerial_ldp.camera import Camera
+from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.frontend import read_frame, read_raster
+
+
+def _write(path, shape=(64, 48), crs=None):
+    data = (np.arange(shape[0] * shape[1]) % 251).astype(np.uint8).reshape(shape)
+    with rasterio.open(path, "w", driver="GTiff", width=shape[1], height=shape[0], count=1,
+                       dtype="uint8", crs=crs) as ds:
+        ds.write(data, 1)
+    return data
+
+
+def test_read_frame_returns_the_pixels(tmp_path):
+    data = _write(tmp_path / "f.tif")
+    np.testing.assert_array_equal(read_frame(tmp_path / "f.tif", Camera(48, 64, 50.0)), data)
+
+
+def test_read_frame_size_mismatch_names_the_file(tmp_path):
+    _write(tmp_path / "frame7.tif")
+    with pytest.raises(InputError, match="frame7.tif.*48 x 64.*camera is 400 x 400"):
+        read_frame(tmp_path / "frame7.tif", Camera(400, 400, 400.0))
+
+
+def test_read_raster_truncated_tiff_names_the_file(tmp_path):
+    _write(tmp_path / "whole.tif", shape=(512, 512))
+    raw = (tmp_path / "whole.tif").read_bytes()
+    (tmp_path / "cut.tif").write_bytes(raw[: len(raw) // 3])
+    with pytest.raises(DataFileError, match="cut.tif"):
+        read_raster(tmp_path / "cut.tif", require_crs=False)
+
+
+def test_read_raster_garbage_names_the_file(tmp_path):
+    (tmp_path / "junk.tif").write_bytes(b"II*\x00" + b"\x07" * 100)
+    with pytest.raises(DataFileError, match="junk.tif"):
+        read_raster(tmp_path / "junk.tif")
+
+
+def test_read_raster_missing_file(tmp_path):
+    with pytest.raises(DataFileError, match="nope.tif.*does not exist"):
+        read_raster(tmp_path / "nope.tif", what="ortho")
+
+
+def test_read_raster_ortho_without_crs_names_the_file(tmp_path):
+    _write(tmp_path / "plain.tif")
+    with pytest.raises(InputError, match="plain.tif.*no CRS"):
+        read_raster(tmp_path / "plain.tif", what="ortho")
