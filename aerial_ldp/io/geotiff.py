@@ -11,10 +11,12 @@ verified control points written as GCPs).
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 import rasterio
+import rasterio.errors
 
 from aerial_ldp.geo.ortho import Ortho
 from aerial_ldp.io.atomic import atomic_path
@@ -43,7 +45,9 @@ def write_frame_gcps(path, image: np.ndarray, gcps, crs) -> Path:
     if min(bands.shape[1:]) < 256:
         profile.update(tiled=False)
         profile.pop("blockxsize"), profile.pop("blockysize")
-    with atomic_path(path) as tmp:
+    with atomic_path(path) as tmp, warnings.catch_warnings():
+        # the raster is placed by its GCPs, not by a geotransform: expected
+        warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
         with rasterio.open(tmp, "w", **profile) as dst:
             dst.write(bands)
             dst.gcps = (list(gcps), rasterio.crs.CRS.from_user_input(_wkt(crs)))
