@@ -1,0 +1,88 @@
+"""Input validation and the shared result types of the solvers.
+
+Bad input (NaN, wrong shapes, zero-length bearings) raises
+:class:`aerial_ldp.errors.InputError` (a ``ValueError``) naming the argument.
+A degenerate *configuration* is not an error: the solver returns an empty
+result whose ``reason`` says why (PoseLib's habit: zero solutions, nothing
+thrown; scikit-image's: a falsy result carrying a message).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aerial_ldp.errors import InputError
+
+__all__ = ["Solutions", "NoSolution", "as_points", "as_bearings"]
+
+
+class Solutions(list):
+    """A list of solutions (poses or centres) with a ``reason`` when it is empty.
+
+    ``warnings`` lists conditions met by the input that make the solutions less
+    trustworthy without invalidating them (e.g. the centre near the danger
+    cylinder of the control triangle, where two solutions merge).
+    """
+
+    def __init__(self, items=(), reason: str | None = None, warnings=()):
+        super().__init__(items)
+        self.reason = reason if not self or reason else None
+        if not self and self.reason is None:
+            self.reason = "no real solution with positive depths"
+        self.warnings = list(warnings)
+
+    def __repr__(self) -> str:
+        extra = f", reason={self.reason!r}" if self.reason else ""
+        return f"Solutions({list.__repr__(self)}{extra})"
+
+
+class NoSolution:
+    """Falsy, empty result of a single-answer solver (``dlt``, ``p4p_planar``)."""
+
+    __slots__ = ("reason",)
+
+    def __init__(self, reason: str):
+        self.reason = reason
+
+    def __bool__(self) -> bool:
+        return False
+
+    def __len__(self) -> int:
+        return 0
+
+    def __iter__(self):
+        return iter(())
+
+    def __repr__(self) -> str:
+        return f"NoSolution({self.reason!r})"
+
+
+def _shape_text(shape) -> str:
+    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+
+
+def as_points(value, name: str, shape: tuple) -> np.ndarray:
+    """Float array of the given shape (``None`` = any length), all finite."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise InputError(f"`{name}` must be a numeric array: {error}") from None
+    if arr.ndim != len(shape) or any(
+        want is not None and got != want for got, want in zip(arr.shape, shape)
+    ):
+        raise InputError(f"`{name}` must have shape {_shape_text(shape)}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"`{name}` contains NaN or infinite values")
+    return arr
+
+
+def as_bearings(value, name: str, shape: tuple) -> np.ndarray:
+    """Finite bearings of the given shape, rescaled to unit length.
+
+    A bearing of zero length (or one too short to carry a direction) raises.
+    """
+    arr = as_points(value, name, shape)
+    norm = np.linalg.norm(arr, axis=-1, keepdims=True)
+    if np.any(norm <= np.finfo(float).tiny):
+        raise InputError(f"`{name}` contains a zero-length bearing")
+    return arr / norm

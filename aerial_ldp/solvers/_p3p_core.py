@@ -1,0 +1,301 @@
+"""Vectorised kernels of the App. A P3P solver (structure of arrays).
+
+Every quantity is a 1-D contiguous array over triples (length K) or over
+candidate solutions (length n); there is no Python loop over either. The
+public functions in :mod:`aerial_ldp.solvers.p3p` validate and reshape.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aerial_ldp.solvers._quartic import newton_polish4, quartic_roots
+
+# A26 is used unless |m q' - m' q| <= A27_TOL * (|m q'| + |m' q|); then A27.
+A27_TOL = 1e-3
+# A root of A18 whose imaginary part is below this (relative) is tried as real.
+IMAG_TOL = 1e-5
+# Relative residual of A1-A3 after polishing below which a candidate is a solution.
+RESIDUAL_TOL = 1e-9
+# Newton steps on A18 and on A1-A3.
+QUARTIC_ITERATIONS = 1
+POLISH_ITERATIONS = 2
+
+
+def quartic_from_K(K1, K2, cab, cac, cbc):
+    """G4..G0 of A18 exactly as A19-A23 (elementwise)."""
+    G4 = (K1 * K2 - K1 - K2) ** 2 - 4.0 * K1 * K2 * cbc**2     # A19
+    G3 = (4.0 * (K1 * K2 - K1 - K2) * K2 * (1.0 - K1) * cab      # A20
+          + 4.0 * K1 * cbc * ((K1 * K2 + K2 - K1) * cac + 2.0 * K2 * cab * cbc))
+    G2 = ((2.0 * K2 * (1.0 - K1) * cab) ** 2                     # A21
+          + 2.0 * (K1 * K2 + K1 - K2) * (K1 * K2 - K1 - K2)
+          + 4.0 * K1 * ((K1 - K2) * cbc**2 + (1.0 - K2) * K1 * cac**2
+                        - 2.0 * K2 * (1.0 + K1) * cab * cac * cbc))
+    G1 = (4.0 * (K1 * K2 + K1 - K2) * K2 * (1.0 - K1) * cab      # A22
+          + 4.0 * K1 * ((K1 * K2 - K1 + K2) * cac * cbc + 2.0 * K1 * K2 * cab * cac**2))
+    G0 = (K1 * K2 + K1 - K2) ** 2 - 4.0 * K1**2 * K2 * cac**2   # A23
+    return G4, G3, G2, G1, G0
+
+
+def polish_legs(a, b, c, R2, cos, iterations=2):
+    """Newton's method on A1-A3 for legs (n,); a step is kept only if it helps.
+
+    Returns ``a, b, c`` and the final sum of |A1|+|A2|+|A3| residuals.
+    """
+    Rab2, Rac2, Rbc2 = R2
+    cab, cac, cbc = cos
+
+    def residual(a, b, c):
+        F1 = a * a + b * b - 2.0 * a * b * cab - Rab2
+        F2 = a * a + c * c - 2.0 * a * c * cac - Rac2
+        F3 = b * b + c * c - 2.0 * b * c * cbc - Rbc2
+        return F1, F2, F3, np.abs(F1) + np.abs(F2) + np.abs(F3)
+
+    F1, F2, F3, size = residual(a, b, c)
+    for _ in range(iterations):
+        # J / 2 = [[p1, q1, 0], [p2, 0, r2], [0, q3, r3]], solved by its adjugate
+        p1, q1 = a - b * cab, b - a * cab
+        p2, r2 = a - c * cac, c - a * cac
+        q3, r3 = b - c * cbc, c - b * cbc
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = -0.5 / (p1 * r2 * q3 + q1 * p2 * r3)
+            an = a - (-r2 * q3 * F1 - q1 * r3 * F2 + q1 * r2 * F3) * inv
+            bn = b - (-p2 * r3 * F1 + p1 * r3 * F2 - p1 * r2 * F3) * inv
+            cn = c - (p2 * q3 * F1 - p1 * q3 * F2 - q1 * p2 * F3) * inv
+        G1, G2, G3, new = residual(an, bn, cn)
+        better = new < size          # False for NaN
+        if better.all():
+            a, b, c, F1, F2, F3, size = an, bn, cn, G1, G2, G3, new
+            continue
+        a, b, c = np.where(better, an, a), np.where(better, bn, b), np.where(better, cn, c)
+        F1, F2, F3 = np.where(better, G1, F1), np.where(better, G2, F2), np.where(better, G3, F3)
+        size = np.where(better, new, size)
+    return a, b, c, size
+
+
+def solve_legs(R2, cos):
+    """All positive real solutions of A1-A3 for K triples at once.
+
+    ``R2 = (Rab^2, Rac^2, Rbc^2)`` and ``cos = (cos_ab, cos_ac, cos_bc)``,
+    each (K,). Returns ``kk (n,)``, the triple of each solution (ascending),
+    and the legs ``a, b, c`` (n,) each.
+    """
+    Rab2, Rac2, Rbc2 = R2
+    K1, K2 = Rbc2 / Rac2, Rbc2 / Rab2                                    # A10
+    G = quartic_from_K(K1, K2, *cos)                                     # A19-A23
+    re, im = _roots(G)                                                   # A18
+    cand = (im <= IMAG_TOL * (1.0 + np.abs(re))) & (re > 0)
+    # A pair whose imaginary part is rounding noise stands for two close real
+    # roots (the centre near the danger cylinder): start one on each side.
+    re[:, 0::2] -= im[:, 0::2]
+    re[:, 1::2] += im[:, 1::2]
+    idx = np.flatnonzero(cand)
+    kk = idx >> 2
+    x = newton_polish4(tuple(g[kk] for g in G), re.ravel()[idx], iterations=QUARTIC_ITERATIONS)
+    R2k = tuple(v[kk] for v in R2)
+    cab, cac, cbc = ck = tuple(v[kk] for v in cos)
+    K1, K2 = K1[kk], K2[kk]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.sqrt(R2k[0] / (x * x - 2.0 * x * cab + 1.0))             # A24
+        b = a * x                                                        # A25
+        m, p, q = 1.0 - K1, 2.0 * (K1 * cac - x * cbc), x * x - K1       # A11 = A13
+        pp, qp = -2.0 * x * cbc, x * x * (1.0 - K2) + 2.0 * x * K2 * cab - K2  # A12, m' = 1
+        den = m * qp - q
+        y = (pp * q - p * qp) / den                                      # A26
+        use27 = np.abs(den) <= A27_TOL * (np.abs(m * qp) + np.abs(q))
+        any27 = bool(use27.any())
+        if any27:                                                        # A27: two values
+            sq = np.sqrt(cac * cac + (R2k[1] - a * a) / (a * a))
+            y = np.where(use27, cac + sq, y)
+            e = np.nonzero(use27)[0]
+            kk = np.concatenate([kk, kk[e]])
+            a, b = np.concatenate([a, a[e]]), np.concatenate([b, b[e]])
+            y = np.concatenate([y, (cac - sq)[e]])
+            R2k = tuple(np.concatenate([v, v[e]]) for v in R2k)
+            ck = tuple(np.concatenate([v, v[e]]) for v in ck)
+        c = y * a                                                        # A28
+    pos = (a > 0) & (b > 0) & (c > 0)   # also False for NaN
+    if not pos.all():
+        kk, a, b, c = kk[pos], a[pos], b[pos], c[pos]
+        R2k, ck = tuple(v[pos] for v in R2k), tuple(v[pos] for v in ck)
+    a, b, c, res = polish_legs(a, b, c, R2k, ck, iterations=POLISH_ITERATIONS)
+    # The check against A3 (with A1, A2) that the paper demands of A27's values,
+    # applied to every candidate after polishing.
+    ok = (a > 0) & (b > 0) & (c > 0) & (res <= RESIDUAL_TOL * (R2k[0] + R2k[1] + R2k[2]))
+    kk, a, b, c = kk[ok], a[ok], b[ok], c[ok]
+    if any27:
+        order = np.argsort(kk, kind="stable")
+        kk, a, b, c = kk[order], a[order], b[order], c[order]
+    keep = unique_mask(kk, a, b, c)
+    if not keep.all():
+        kk, a, b, c = kk[keep], a[keep], b[keep], c[keep]
+    return kk, a, b, c
+
+
+def _roots(G):
+    """Roots of A18; quartics with |G4| < |G0| are solved for 1/x (a root of
+    A18 near infinity ruins Ferrari's method; its reciprocal is harmless)."""
+    flip = np.abs(G[0]) < np.abs(G[4])
+    if not flip.any():
+        return quartic_roots(*G)
+    H = [np.where(flip, G[4 - k], G[k]) for k in range(5)]
+    re, im = quartic_roots(*H)
+    rows = np.nonzero(flip)[0]
+    r, i = re[rows], im[rows]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n2 = 1.0 / (r * r + i * i)
+    re[rows], im[rows] = r * n2, i * n2
+    return re, im
+
+
+def unique_mask(kk, a, b, c):
+    """False for a solution equal to an earlier one of the same triple.
+
+    Repeats come from a double root of A18 (two roots polish to one solution)
+    and from A27, which gives both values of y to each root of a double pair.
+    ``kk`` ascending, at most 8 candidates per triple.
+    """
+    keep = np.ones(len(kk), dtype=bool)
+    for j in range(1, 8):
+        if len(kk) <= j:
+            break
+        idx = np.nonzero(kk[j:] == kk[:-j])[0]
+        if len(idx) == 0:
+            break
+        i2 = idx + j
+        d = np.maximum(np.maximum(np.abs(a[i2] - a[idx]), np.abs(b[i2] - b[idx])),
+                       np.abs(c[i2] - c[idx]))
+        scale = np.maximum(np.maximum(a[i2], b[i2]), c[i2])
+        keep[i2[d <= 1e-7 * scale]] = False
+    return keep
+
+
+def _unit3(x, y, z):
+    inv = 1.0 / np.sqrt(x * x + y * y + z * z)
+    return x * inv, y * inv, z * inv
+
+
+def _cross3(u, v):
+    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+
+
+def triad(A, B, C):
+    """Orthonormal frame (u1, u2, u3) of triangles given as 3-tuples of arrays."""
+    e1 = (B[0] - A[0], B[1] - A[1], B[2] - A[2])
+    e2 = (C[0] - A[0], C[1] - A[1], C[2] - A[2])
+    u1 = _unit3(*e1)
+    u3 = _unit3(*_cross3(e1, e2))
+    return u1, _cross3(u3, u1), u3
+
+
+def poses_from_legs(f, X, kk, legs):
+    """``R (n,3,3)`` and ``t (n,3)`` from legs by the triads of both triangles.
+
+    ``f`` and ``X`` are 3 x 3 nested tuples of (K,) arrays: ``f[i][j]`` is
+    component j of the bearing of point i. The world triads and centroids are
+    computed per triple and gathered.
+    """
+    Fw = triad(*X)
+    Fw = [[comp[kk] for comp in u] for u in Fw]
+    mw = [((X[0][j] + X[1][j] + X[2][j]) * (1.0 / 3.0))[kk] for j in range(3)]
+    Y = [[legs[i] * f[i][j][kk] for j in range(3)] for i in range(3)]
+    Fc = triad(*Y)
+    # R = Fc Fw^T: R_ij = sum_k (u_k^cam)_i (u_k^world)_j
+    R = np.empty((len(kk), 3, 3))
+    for i in range(3):
+        for j in range(3):
+            R[:, i, j] = Fc[0][i] * Fw[0][j] + Fc[1][i] * Fw[1][j] + Fc[2][i] * Fw[2][j]
+    t = np.empty((len(kk), 3))
+    for i in range(3):
+        my = (Y[0][i] + Y[1][i] + Y[2][i]) * (1.0 / 3.0)
+        t[:, i] = my - (R[:, i, 0] * mw[0] + R[:, i, 1] * mw[1] + R[:, i, 2] * mw[2])
+    return R, t
+
+
+def p3p_soa(f, X):
+    """All P3P poses of K triples; ``f`` (unit), ``X`` nested 3 x 3 tuples of (K,) arrays.
+
+    The control points are centred on their centroid before solving (the
+    legs depend only on differences; the translation is corrected after).
+    Returns ``kk, R, t, (a, b, c)``.
+    """
+    o = [(X[0][j] + X[1][j] + X[2][j]) * (1.0 / 3.0) for j in range(3)]
+    Xc = [[X[i][j] - o[j] for j in range(3)] for i in range(3)]
+
+    def dist2(P, Q):
+        return (P[0] - Q[0]) ** 2 + (P[1] - Q[1]) ** 2 + (P[2] - Q[2]) ** 2
+
+    def dot(u, v):
+        return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+    R2 = (dist2(Xc[0], Xc[1]), dist2(Xc[0], Xc[2]), dist2(Xc[1], Xc[2]))
+    cos = (dot(f[0], f[1]), dot(f[0], f[2]), dot(f[1], f[2]))
+    kk, a, b, c = solve_legs(R2, cos)
+    R, t = poses_from_legs(f, Xc, kk, (a, b, c))
+    for i in range(3):
+        t[:, i] -= R[:, i, 0] * o[0][kk] + R[:, i, 1] * o[1][kk] + R[:, i, 2] * o[2][kk]
+    return kk, R, t, (a, b, c)
+
+
+# Triples solved per pass: temporaries stay small (cache-resident, no
+# mmap/munmap per array) while the per-pass Python overhead stays amortised.
+CHUNK = 4096
+
+
+def normalise(f):
+    """Unit bearings from a nested tuple; ``None`` if one has zero length."""
+    out = []
+    for v in f:
+        n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        if not np.all(n2 > 0):
+            return None
+        inv = 1.0 / np.sqrt(n2)
+        out.append((v[0] * inv, v[1] * inv, v[2] * inv))
+    return tuple(out)
+
+
+def nondegenerate(f, X, collinear_tol, coplanar_tol):
+    """(K,) bool: the points are not collinear and the centre is not in their plane."""
+    u = [X[1][j] - X[0][j] for j in range(3)]
+    v = [X[2][j] - X[0][j] for j in range(3)]
+    w = _cross3(u, v)
+    uu, vv = u[0] ** 2 + u[1] ** 2 + u[2] ** 2, v[0] ** 2 + v[1] ** 2 + v[2] ** 2
+    dd = (u[0] - v[0]) ** 2 + (u[1] - v[1]) ** 2 + (u[2] - v[2]) ** 2
+    longest2 = np.maximum(np.maximum(uu, vv), dd)
+    ok = w[0] ** 2 + w[1] ** 2 + w[2] ** 2 > collinear_tol**2 * longest2 * longest2
+    n = _cross3(f[1], f[2])
+    det = f[0][0] * n[0] + f[0][1] * n[1] + f[0][2] * n[2]
+    return ok & (np.abs(det) > coplanar_tol)
+
+
+def solve_batch(f_arr, X_arr, collinear_tol, coplanar_tol):
+    """P3P for (K,3,3) finite bearings and points, chunk by chunk.
+
+    Returns ``kk, R, t`` or ``None`` when a bearing has zero length.
+    """
+    K = len(f_arr)
+    parts = []
+    for s in range(0, K, CHUNK):
+        f = normalise(split(f_arr[s:s + CHUNK]))
+        if f is None:
+            return None
+        X = split(X_arr[s:s + CHUNK])
+        good = nondegenerate(f, X, collinear_tol, coplanar_tol)
+        if good.all():
+            kk, R, t, _ = p3p_soa(f, X)
+        else:
+            g = np.nonzero(good)[0]
+            kk, R, t, _ = p3p_soa(*(tuple(tuple(c[g] for c in v) for v in P) for P in (f, X)))
+            kk = g[kk]
+        parts.append((kk + s, R, t))
+    if len(parts) == 1:
+        return parts[0]
+    if not parts:
+        return np.zeros(0, dtype=np.intp), np.zeros((0, 3, 3)), np.zeros((0, 3))
+    return tuple(np.concatenate(p) for p in zip(*parts))
+
+
+def split(arr):
+    """(K, 3, 3) array -> nested 3 x 3 tuple of contiguous (K,) arrays."""
+    T = np.ascontiguousarray(np.moveaxis(arr, 0, -1))
+    return tuple(tuple(T[i, j] for j in range(3)) for i in range(3))
