@@ -52,6 +52,11 @@ class LandmarkOptions:
     quality : float
         Corner response relative to the strongest one below which candidates
         are dropped (``cv2.goodFeaturesToTrack`` ``qualityLevel``).
+    max_relief_m : float
+        Reject candidates whose terrain over the feature patch departs from a
+        plane by more than this (roof edges, walls in the DEM): the matcher
+        warps a chip as a plane, so only near-planar patches are located
+        exactly.
     """
 
     count: int = 100
@@ -61,6 +66,7 @@ class LandmarkOptions:
     max_ambiguity: float = 0.7
     min_distance_px: int = 40
     quality: float = 0.02
+    max_relief_m: float = 1.5
 
     def __post_init__(self) -> None:
         for name in ("count", "chip_px", "feature_px", "min_distance_px"):
@@ -97,6 +103,22 @@ def sample_dem(dem: Raster, x, y, crs=None) -> np.ndarray:
     z = map_coordinates(data, [ri, ci], order=1, mode="nearest")
     z[~inside] = np.nan
     return z
+
+
+def _terrain_plane(dem: Raster, x: np.ndarray, y: np.ndarray, crs, half_m: float, n: int = 5):
+    """Height at each point and the least-squares terrain plane over a square.
+
+    Returns (height, dz/dx, dz/dy, max |residual| from the plane) per point;
+    NaN where the square leaves the DEM.
+    """
+    g = np.linspace(-half_m, half_m, n)
+    gx, gy = (a.ravel() for a in np.meshgrid(g, g))
+    zs = sample_dem(dem, (x[:, None] + gx).ravel(), (y[:, None] + gy).ravel(), crs)
+    zs = zs.reshape(len(x), n * n)
+    design = np.column_stack([np.ones(n * n), gx, gy])
+    coef = zs @ np.linalg.pinv(design).T  # (N, 3): offset, slope x, slope y
+    relief = np.max(np.abs(zs - coef @ design.T), axis=1)
+    return sample_dem(dem, x, y, crs), coef[:, 1], coef[:, 2], relief
 
 
 def _candidates(gray: np.ndarray, margin: int, options: LandmarkOptions) -> tuple[np.ndarray, np.ndarray]:
@@ -194,12 +216,11 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     y = t.d * centre[:, 0] + t.e * centre[:, 1] + t.f
     c = options.chip_px / 2.0
     if dem is not None:
-        z = sample_dem(dem, x, y, ortho.crs)
+        z, zx, zy, _ = _terrain_plane(dem, x, y, ortho.crs, 0.5 * options.chip_px * gsd)
+        relief = _terrain_plane(dem, x, y, ortho.crs, 0.5 * options.feature_px * gsd)[3]
         if len(z) and np.all(np.isnan(z)):
             raise DataFileError(f"DEM {dem.path!r} does not cover the ortho {ortho.path!r}")
-        d = c * gsd
-        zx = (sample_dem(dem, x + d, y, ortho.crs) - sample_dem(dem, x - d, y, ortho.crs)) / (2 * d)
-        zy = (sample_dem(dem, x, y + d, ortho.crs) - sample_dem(dem, x, y - d, ortho.crs)) / (2 * d)
+        z = np.where(relief <= options.max_relief_m, z, np.nan)
     else:
         z = np.full(len(x), float(height))
         zx = zy = np.zeros(len(x))

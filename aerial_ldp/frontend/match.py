@@ -296,11 +296,15 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     visible = np.all(np.isfinite(p), axis=1) & camera.contains(
         np.nan_to_num(p, nan=-1e9), margin=s / 2 + 1)
     reason[~visible] = "outside frame"
-    # chip coverage, checked conservatively for a template displaced by one step
+    # Chip coverage of both templates at their actual origins. The fine template
+    # is later moved with its homography, so the chip region it needs is fixed.
     S_c = -(-opt.coarse_template_px // factor) * factor
-    size_needed = np.where(factor > 1, S_c + 2 * factor, s + 2)
-    origin_chk = np.floor(np.nan_to_num(p)) - (size_needed // 2)[:, None]
-    covered = template_inside_chip(H, origin_chk, size_needed, chip_px)
+    p0 = np.nan_to_num(p)
+    f2 = factor[:, None]
+    origin_c = f2 * (np.floor(p0 / f2) - (S_c // factor)[:, None] // 2)
+    covered = template_inside_chip(H, np.floor(p0) - s // 2, s, chip_px)
+    coarse = factor > 1
+    covered[coarse] &= template_inside_chip(H[coarse], origin_c[coarse], S_c[coarse], chip_px)
     reason[visible & ~covered] = "chip too small for template"
     cache: dict = {1: frame32}
 
