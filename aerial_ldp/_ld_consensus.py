@@ -69,9 +69,11 @@ def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point):
         x_cam = np.einsum("mij,mj->mi", R, X3[:, i]) + t
         J[:, 2 * i : 2 * i + 2] = _point_jacobian(R, x_cam, focal_px)
     s = np.repeat(np.asarray(sigma3, dtype=float), 2, axis=1)  # (M, 6): u1 v1 u2 v2 u3 v3
-    det = np.linalg.det(J)
-    scale = np.abs(J).max(axis=(1, 2)) ** 6
-    good = np.isfinite(det) & (np.abs(det) > 1e-12 * np.maximum(scale, 1e-300))
+    # Scale-free conditioning test: columns (metres vs radians) normalised first.
+    col = np.linalg.norm(J, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        det = np.linalg.det(J / np.where(col > 0, col, 1.0))
+    good = np.isfinite(det) & (np.abs(det) > 1e-9) & np.all(np.isfinite(J), axis=(1, 2))
     L = np.full((M, 6, 6), np.inf)
     if np.any(good):
         L[good] = np.linalg.inv(J[good]) * s[good, None, :]

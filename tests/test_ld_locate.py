@@ -1,0 +1,122 @@
+"""locate(): defaults, outputs, beyond-paper options, failure paths, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aerial_ldp import Camera, LDResult, locate
+from aerial_ldp.solvers.resection import STD_KEYS
+from data_synth.ldp import make_ldp
+
+CAM = Camera.aerial_default()
+
+
+def test_locate_defaults_just_work():
+    p = make_ldp(40, 0.3, rng=10)
+    r = locate(p.points_world, p.pixels, p.camera)
+    assert isinstance(r, LDResult) and r.ok and bool(r)
+    assert np.linalg.norm(r.center - p.pose_true.center) < 10
+    assert not np.any(r.consensus & ~p.is_inlier)
+    assert r.covariance.shape == (6, 6) and np.all(np.linalg.eigvalsh(r.covariance) > 0)
+    assert set(r.std) == set(STD_KEYS) and all(v > 0 for v in r.std.values())
+    assert r.residuals.shape == (40, 2)
+    assert r.triples_considered >= 1 and r.positions_considered >= 1
+    assert np.allclose(r.center, r.pose.center)
+
+
+def test_locate_is_reproducible_from_a_seed():
+    p = make_ldp(40, 0.5, rng=11)
+    a = locate(p.points_world, p.pixels, CAM, rng=5)
+    b = locate(p.points_world, p.pixels, CAM, rng=5)
+    assert np.array_equal(a.consensus, b.consensus) and np.allclose(a.center, b.center)
+    assert a.triples_considered == b.triples_considered
+
+
+@pytest.mark.parametrize("overrides", [
+    {"stopping": "adaptive"}, {"stopping": "paper"}, {"scoring": "count"},
+    {"local_optimization": False}, {"sampler": "uniform"}, {"uncertainty": "perturb"},
+    {"options": "paper"},
+])
+def test_locate_every_option_finds_the_pose(overrides):
+    p = make_ldp(40, 0.4, rng=12, view="oblique")
+    r = locate(p.points_world, p.pixels, CAM, rng=1, outlier_prob=0.4, **overrides)
+    assert r.ok and np.linalg.norm(r.center - p.pose_true.center) < 10
+    assert not np.any(r.consensus & ~p.is_inlier)
+
+
+def test_locate_prosac_uses_scores():
+    p = make_ldp(200, 0.7, rng=13)
+    scores = p.is_inlier + np.random.default_rng(0).uniform(0, 0.5, 200)  # informative
+    r = locate(p.points_world, p.pixels, CAM, rng=2, scores=scores, sampler="prosac")
+    u = locate(p.points_world, p.pixels, CAM, rng=2)
+    assert r.ok and u.ok
+    assert r.stats.best_trial <= u.stats.best_trial
+    assert np.linalg.norm(r.center - p.pose_true.center) < 10
+
+
+def test_locate_per_point_sigma_widens_the_tolerance():
+    p = make_ldp(40, 0.0, rng=14, noise_px=3.0)
+    tight = locate(p.points_world, p.pixels, CAM, rng=0)               # assumes 1 px
+    loose = locate(p.points_world, p.pixels, CAM, rng=0, sigma=np.full(40, 3.0))
+    assert loose.ok and loose.num_consensus > tight.num_consensus
+
+
+def test_locate_too_few_inliers_says_so_instead_of_a_wrong_pose():
+    p = make_ldp(25, n_inliers=5, rng=15)
+    r = locate(p.points_world, p.pixels, CAM, rng=0)
+    assert not r.ok and r.pose is None and r.center is None and r.reason
+
+
+def test_locate_fewer_than_six_tuples_is_not_ok():
+    p = make_ldp(5, 0.0, rng=16)
+    r = locate(p.points_world, p.pixels, CAM)
+    assert not r.ok and "at least 6" in r.reason and r.pose is None
+
+
+def test_locate_collinear_landmarks_is_not_ok():
+    X = np.column_stack([np.linspace(-300, 300, 10), np.linspace(-100, 100, 10), np.zeros(10)])
+    uv = np.random.default_rng(0).uniform(0, 2000, (10, 2))
+    r = locate(X, uv, CAM)
+    assert not r.ok and "collinear" in r.reason
+
+
+def test_locate_bad_input_raises_naming_the_argument():
+    p = make_ldp(20, 0.0, rng=17)
+    X, uv = p.points_world, p.pixels
+    bad = uv.copy()
+    bad[4] = np.nan
+    with pytest.raises(ValueError, match="`pixels`"):
+        locate(X, bad, CAM)
+    badX = X.copy()
+    badX[2, 1] = np.inf
+    with pytest.raises(ValueError, match="`points_world`"):
+        locate(badX, uv, CAM)
+    with pytest.raises(ValueError, match="different lengths"):
+        locate(X[:-1], uv, CAM)
+    with pytest.raises(ValueError, match="`sigma`"):
+        locate(X, uv, CAM, sigma=np.r_[np.ones(19), 0.0])
+    with pytest.raises(ValueError, match="`sigma`"):
+        locate(X, uv, CAM, sigma=-1.0)
+    with pytest.raises(ValueError, match="`camera`"):
+        locate(X, uv, "hasselblad")
+    with pytest.raises(ValueError, match="`outlier_prob`"):
+        locate(X, uv, CAM, outlier_prob=1.5)
+    with pytest.raises(ValueError, match="`confidence`"):
+        locate(X, uv, CAM, confidence=1.0)
+    with pytest.raises(ValueError, match="unknown option"):
+        locate(X, uv, CAM, colour="red")
+
+
+def test_locate_accepts_a_camera_dict():
+    p = make_ldp(30, 0.2, rng=18)
+    r = locate(p.points_world, p.pixels, CAM.as_dict(), rng=0)
+    assert r.ok
+
+
+def test_locate_summary_is_json_ready():
+    import json
+
+    p = make_ldp(30, 0.2, rng=19)
+    s = locate(p.points_world, p.pixels, CAM, rng=0).summary()
+    assert json.loads(json.dumps(s))["ok"] is True
