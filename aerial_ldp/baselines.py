@@ -104,3 +104,6 @@ def lsq_prune_line(points, tolerance: float, *, min_points: int = 3) -> list[Pru
 # ---------------------------------------------------------------------------
 # Sec. IV.C: the location determination problem (lsq_prune_pose goes here)
 # ---------------------------------------------------------------------------
+from aerial_ldp.baseline_pose import PruneResult, lsq_prune_pose  # noqa: E402,F401  (Sec. IV.C)
+
+__all__ = [*__all__, "lsq_prune_pose", "PruneResult"]
