@@ -36,7 +36,8 @@ def write_frame_gcps(path, image: np.ndarray, gcps, crs) -> Path:
     """Write ``image`` (H, W[, C]) with ``gcps`` (rasterio GroundControlPoint) in ``crs``.
 
     The raster has no geotransform: GIS tools warp it through the GCPs
-    (``gdalwarp -tps`` or a polynomial fit).
+    (``gdalwarp -tps`` or a polynomial fit). GeoTIFF tie points carry no ids;
+    they are stored in the order of the result JSON's ``consensus_ids``.
     """
     bands = _bands(image)
     path = Path(path)

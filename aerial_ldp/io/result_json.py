@@ -13,7 +13,7 @@ Layout (``schema: aerial_ldp.frame/1``; angles in degrees, lengths in metres):
 * ``std``: X, Y, Z (m, local ENU) and heading, pitch, roll (deg);
   ``covariance``: 6 x 6 (X, Y, Z, rotation vector) from RANSAC/LD;
 * ``matches``: every correspondence (id, pixel, point_crs, point_enu,
-  sigma_px, score, consensus, residual_px); ``consensus_ids``;
+  sigma_px, score, consensus, residual_px = measured - predicted); ``consensus_ids``;
   ``residual_rms_px`` over the consensus;
 * ``stats`` (triples and positions considered...), ``timings`` (s), ``outputs``
   (file names relative to the output directory).
@@ -164,7 +164,7 @@ def build_record(frame_name: str, image: str, camera: Camera, local_frame: Local
     sigma = np.ones(n) if sigma_px is None else np.asarray(sigma_px, dtype=float)
     scores = np.full(n, np.nan) if score is None else np.asarray(score, dtype=float)
     ids = [str(i) for i in ids]
-    residual = camera.project(points_enu, pose) - pixels if n else np.zeros((0, 2))
+    residual = pixels - camera.project(points_enu, pose) if n else np.zeros((0, 2))
     points_crs = local_frame.crs_from_enu(points_enu) if n else np.zeros((0, 3))
     g = geodetic_pose(pose, local_frame)
     matches = [

@@ -112,3 +112,11 @@ def fake_match_frame(frame_image, camera, prior, database, frame, *, options=Non
     uv[gross] = rng.uniform(20, camera.width - 20, (gross.sum(), 2))
     n = len(uv)
     return Matches(ids, X, uv, np.full(n, 0.5), np.full(n, 0.9), np.zeros(n), uv.copy())
+
+
+def slow_match_frame(frame_image, camera, prior, database, frame, *, options=None) -> Matches:
+    """:func:`fake_match_frame` that takes a second, so a test can kill the batch mid-run."""
+    import time
+
+    time.sleep(1.0)
+    return fake_match_frame(frame_image, camera, prior, database, frame, options=options)

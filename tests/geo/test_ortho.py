@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+from affine import Affine
+from pyproj import CRS
+
+from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
+from aerial_ldp.errors import InputError
+from aerial_ldp.geo.dem import Dem
+from aerial_ldp.geo.footprint import footprint
+from aerial_ldp.geo.frame import LocalFrame
+from aerial_ldp.geo.ortho import ortho_grid, orthorectify
+
+ORIGIN = np.array([570000.0, 4145000.0, 30.0])
+
+
+def _setup():
+    x = np.arange(300)
+    dem = Dem(30 + 20 * np.sin(x / 20.0)[None, :] * np.ones((300, 1)),
+              Affine(10, 0, ORIGIN[0] - 1500, 0, -10, ORIGIN[1] + 1500), CRS.from_epsg(32610))
+    frame = LocalFrame("EPSG:32610", ORIGIN)
+    cam = Camera(320, 240, 300.0)
+    pose = Pose.from_center(rotation_from_heading_pitch_roll(np.radians([20, 3, -2])),
+                            [30, 10, 1100.0])
+    img = (np.random.default_rng(2).random((240, 320)) * 255).astype(np.uint8)
+    return dem, frame, cam, pose, img
+
+
+def test_ortho_cells_sample_the_frame_where_the_ground_projects():
+    dem, frame, cam, pose, img = _setup()
+    fp = footprint(cam, pose, dem, frame)
+    xy = fp.points_crs[:, :2]
+    o = orthorectify(img.astype(np.float32), cam, pose, dem, frame,
+                     (*xy.min(0), *xy.max(0)), 4.0)
+    assert o.valid.mean() > 0.5
+    rows, cols = np.nonzero(o.valid)
+    pick = np.random.default_rng(0).choice(len(rows), 200, replace=False)
+    i, j = rows[pick], cols[pick]
+    x = o.transform.c + (j + 0.5) * o.gsd
+    y = o.transform.f - (i + 0.5) * o.gsd
+    h = dem.height(x, y)
+    uv = cam.project(frame.enu_from_crs(np.column_stack([x, y, h])), pose)
+    # bilinear sample of the frame at uv (centre of pixel (0, 0) at 0.5)
+    from scipy.ndimage import map_coordinates
+
+    want = map_coordinates(img.astype(float), [uv[:, 1] - 0.5, uv[:, 0] - 0.5], order=1,
+                           mode="nearest")
+    inside = (uv[:, 0] > 1) & (uv[:, 0] < cam.width - 1) & (uv[:, 1] > 1) & (uv[:, 1] < cam.height - 1)
+    assert np.max(np.abs(o.image[i, j][inside] - want[inside])) < 1.0
+
+
+def test_ortho_outside_the_footprint_is_invalid_and_zero():
+    dem, frame, cam, pose, img = _setup()
+    c = frame.crs_from_enu(pose.center)[0]
+    o = orthorectify(img, cam, pose, dem, frame, (c[0] - 1200, c[1] - 1200, c[0] + 1200, c[1] + 1200), 10.0)
+    assert not o.valid[0, 0] and o.image[0, 0] == 0
+    assert o.valid[o.valid.shape[0] // 2, o.valid.shape[1] // 2]
+
+
+def test_ortho_grid_snaps_to_the_cell_size():
+    tr, rows, cols = ortho_grid((101.0, 203.0, 150.5, 260.2), 2.0)
+    assert tr.c == 100.0 and tr.f == 262.0 and cols == 26 and rows == 30
+
+
+def test_ortho_rejects_an_image_of_the_wrong_size():
+    dem, frame, cam, pose, img = _setup()
+    with pytest.raises(InputError, match="`image`"):
+        orthorectify(img[:-1], cam, pose, dem, frame, (0, 0, 1, 1), 1.0)

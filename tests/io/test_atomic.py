@@ -1,0 +1,59 @@
+import os
+
+import pytest
+
+from aerial_ldp.errors import DataFileError
+from aerial_ldp.io.atomic import atomic_path, check_writable_dir, remove_leftovers, write_json, write_text
+
+
+def test_atomic_write_replaces_the_whole_file(tmp_path):
+    p = tmp_path / "a.txt"
+    write_text(p, "old")
+    write_text(p, "new")
+    assert p.read_text() == "new"
+    assert [f.name for f in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_atomic_path_failure_keeps_the_old_file_and_no_temporary(tmp_path):
+    p = tmp_path / "a.json"
+    write_json(p, {"v": 1})
+    with pytest.raises(RuntimeError):
+        with atomic_path(p) as tmp:
+            tmp.write_text('{"v": 2, "trunc')
+            raise RuntimeError("killed")
+    assert p.read_text().strip().endswith("}") and '"v": 1' in p.read_text()
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["a.json"]
+
+
+def test_atomic_write_json_refuses_nan(tmp_path):
+    with pytest.raises(ValueError):
+        write_json(tmp_path / "n.json", {"x": float("nan")})
+    assert not (tmp_path / "n.json").exists()
+
+
+def test_remove_leftovers_deletes_only_partial_files(tmp_path):
+    (tmp_path / "keep.json").write_text("{}")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / ".keep.json.abc.json.part").write_text("{")
+    gone = remove_leftovers(tmp_path)
+    assert [g.name for g in gone] == [".keep.json.abc.json.part"]
+    assert (tmp_path / "keep.json").exists()
+
+
+def test_check_writable_dir_names_an_unwritable_directory(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(DataFileError, match="not writable"):
+        check_writable_dir(blocker / "out")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    os.chmod(ro, 0o500)
+    try:
+        if os.access(ro, os.W_OK):  # root ignores modes: use a path under a file instead
+            target = blocker / "deeper"
+        else:
+            target = ro
+        with pytest.raises(DataFileError, match="not writable"):
+            check_writable_dir(target)
+    finally:
+        os.chmod(ro, 0o700)

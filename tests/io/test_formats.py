@@ -1,0 +1,126 @@
+"""Every batch and frame format read back by its real reader."""
+
+import json
+import warnings
+
+import numpy as np
+import pycolmap
+import pytest
+import rasterio
+from affine import Affine
+
+from aerial_ldp.camera import rotation_from_omega_phi_kappa
+from aerial_ldp.geo.crs import reproject
+from aerial_ldp.geo.gcps import ground_control_points
+from aerial_ldp.geo.ortho import Ortho
+from aerial_ldp.io.colmap_text import write_colmap_text
+from aerial_ldp.io.geojson import feature_collection, footprint_feature, read_geojson, write_geojson
+from aerial_ldp.io.geotiff import write_frame_gcps, write_ortho
+from aerial_ldp.io.odm import read_gcp_list, write_gcp_list
+from aerial_ldp.io.opk import read_opk, write_opk
+
+
+def test_colmap_text_model_reads_back_in_pycolmap_with_the_same_poses(records, tmp_path):
+    write_colmap_text(tmp_path / "colmap", records)
+    rec = pycolmap.Reconstruction(str(tmp_path / "colmap"))
+    ok = [r for r in records if r.ok]
+    assert rec.num_images() == len(ok) and rec.num_cameras() == 1
+    by_name = {im.name: im for im in rec.images.values()}
+    for r in ok:
+        im = by_name[r.image.split("/")[-1]]
+        pose = im.cam_from_world()
+        assert np.allclose(pose.rotation.matrix(), r.pose["R"], atol=1e-12)
+        assert np.allclose(pose.translation, r.pose["t"], atol=1e-9)
+        assert im.num_points3D == len(r.consensus_ids)
+    cam = next(iter(rec.cameras.values()))
+    assert (cam.width, cam.height) == (400, 300)
+    assert np.allclose(cam.params, [380.0, 201.0, 149.5])
+    # landmarks are the 3-D points, each once, at their ENU coordinates
+    ids = dict(line.split() for line in (tmp_path / "colmap" / "landmark_ids.txt").read_text()
+               .splitlines()[1:])
+    enu = {m.id: m.point_enu for r in ok for m in r.matches}
+    for pid, p in rec.points3D.items():
+        assert np.allclose(p.xyz, enu[ids[str(pid)]], atol=1e-5)
+    # reprojection through COLMAP's own camera gives our residuals back
+    assert rec.compute_mean_reprojection_error() < 1.0
+
+
+def test_opk_text_has_the_metashape_layout_and_the_grid_angles(records, tmp_path):
+    write_opk(tmp_path / "opk.txt", records)
+    lines = (tmp_path / "opk.txt").read_text().splitlines()
+    assert lines[0].startswith("# CoordinateSystem: WGS 84 / UTM zone 10N (EPSG::32610)")
+    assert lines[1] == "# Cameras (3)"
+    assert lines[2].startswith("# PhotoID, X, Y, Z, Omega, Phi, Kappa, r11")
+    parsed = read_opk(tmp_path / "opk.txt")
+    assert list(parsed) == ["f0.tif", "f1.tif", "f2.tif"]
+    for r in records[:3]:
+        row = parsed[r.image.split("/")[-1]]
+        assert np.allclose(row["xyz"], r.center["crs"], atol=1e-6)
+        assert np.allclose(row["opk"], r.attitude["omega_phi_kappa"], atol=1e-7)
+        # r = the M matrix: R_photo_from_grid, the transpose of Rx Ry Rz
+        R_cam_from_grid = rotation_from_omega_phi_kappa(row["opk"], degrees=True)
+        M = np.diag([1, -1, -1]) @ R_cam_from_grid
+        assert np.allclose(row["M"], M, atol=1e-8)
+
+
+def test_odm_gcp_list_lists_every_consensus_match_once(records, tmp_path):
+    write_gcp_list(tmp_path / "gcp_list.txt", records)
+    srs, rows = read_gcp_list(tmp_path / "gcp_list.txt")
+    assert srs == "EPSG:32610"
+    expected = sum(len(r.consensus_ids) for r in records if r.ok)
+    assert len(rows) == expected
+    keys = {(row["image"], row["id"]) for row in rows}
+    assert len(keys) == expected
+    m = records[0].consensus_matches()[0]
+    row = next(x for x in rows if x["image"] == "f0.tif" and x["id"] == m.id)
+    assert np.allclose(row["xyz"], m.point_crs, atol=1e-4)
+    assert np.allclose(row["pixel"], m.pixel, atol=1e-3)
+
+
+def test_geojson_footprint_is_rfc7946_lonlat_and_keeps_crs_vertices(tmp_path):
+    pts = np.array([[569500.0, 4145500, 30], [570500, 4145500, 31], [570500, 4144500, 32],
+                    [569500, 4144500, 33]])
+    f = footprint_feature("f0", pts, "EPSG:32610", {"status": "ok"})
+    write_geojson(tmp_path / "fp.geojson", feature_collection([f]))
+    d = read_geojson(tmp_path / "fp.geojson")
+    ring = np.array(d["features"][0]["geometry"]["coordinates"][0])
+    assert np.allclose(ring[0], ring[-1]) and len(ring) == 5
+    assert np.all(np.abs(ring[:, 0] + 122.2) < 0.1) and np.all(np.abs(ring[:, 1] - 37.45) < 0.1)
+    back = reproject(ring[:-1], "EPSG:4979", "EPSG:32610")
+    assert np.allclose(np.sort(back[:, 0]), np.sort(pts[:, 0]), atol=1e-3)
+    # counter-clockwise exterior ring (signed area > 0)
+    x, y = ring[:, 0], ring[:, 1]
+    assert np.sum(x[:-1] * y[1:] - x[1:] * y[:-1]) > 0
+    assert d["features"][0]["properties"]["coordinates_crs"][1] == pts[1].tolist()
+
+
+def test_frame_geotiff_carries_the_consensus_gcps(records, tmp_path):
+    r = records[0]
+    cons = r.consensus_matches()
+    gcps = ground_control_points([m.pixel for m in cons], [m.point_crs for m in cons],
+                                 [m.id for m in cons])
+    img = np.random.default_rng(0).integers(0, 255, (300, 400), dtype=np.uint8)
+    write_frame_gcps(tmp_path / "f0.tif", img, gcps, "EPSG:32610")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+        with rasterio.open(tmp_path / "f0.tif") as src:
+            back, crs = src.gcps
+            data = src.read(1)
+    assert crs.to_epsg() == 32610 and np.array_equal(data, img)
+    # GeoTIFF tie points have no ids: the order is that of the result JSON's consensus_ids
+    assert len(back) == len(cons) == len(r.consensus_ids)
+    assert np.allclose([[g.col, g.row] for g in back], [m.pixel for m in cons])
+    assert np.allclose([[g.x, g.y, g.z] for g in back], [m.point_crs for m in cons])
+
+
+def test_ortho_geotiff_has_transform_crs_and_mask(tmp_path):
+    img = np.full((20, 30), 7, np.uint8)
+    valid = np.ones((20, 30), bool)
+    valid[:5] = False
+    img[~valid] = 0
+    tr = Affine(2.0, 0, 570000.0, 0, -2.0, 4145000.0)
+    write_ortho(tmp_path / "o.tif", Ortho(img, valid, tr, "EPSG:32610"))
+    with rasterio.open(tmp_path / "o.tif") as src:
+        assert src.crs.to_epsg() == 32610 and src.transform == tr
+        assert np.array_equal(src.read(1), img)
+        assert np.array_equal(src.read_masks(1) > 0, valid)
