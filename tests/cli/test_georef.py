@@ -1,0 +1,74 @@
+"""``aerial-ldp georef`` through click's CliRunner."""
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from aerial_ldp.cli.main import cli
+from tests.pipelines.scene import make_scene
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    return make_scene(tmp_path_factory.mktemp("scene"), n_frames=2)
+
+
+def _args(scene, out, *extra):
+    return ["georef", *map(str, scene.frames), "--landmarks", str(scene.landmarks),
+            "--camera", str(scene.camera), "--nav", str(scene.nav), "--out", str(out),
+            "--dem", str(scene.dem), "--no-progress", *extra]
+
+
+def _invoke(args, monkeypatch):
+    # the fake correlator: the CLI has no option for it, so patch the context default
+    import pipelines.georef as g
+
+    monkeypatch.setattr(g.BatchContext, "__init__", _with_fake(g.BatchContext.__init__))
+    return CliRunner().invoke(cli, args, catch_exceptions=False)
+
+
+def _with_fake(init):
+    def wrapped(self, *a, **k):
+        k["matcher"] = "tests.pipelines.scene:fake_match_frame"
+        init(self, *a, **k)
+    return wrapped
+
+
+def test_cli_georef_success_exits_zero_and_prints_the_manifest(scene, tmp_path, monkeypatch):
+    result = _invoke(_args(scene, tmp_path / "out", "--json"), monkeypatch)
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.output)
+    assert summary["done"] == 2 and summary["failed"] == 0
+    assert (tmp_path / "out" / "manifest.json").exists()
+
+
+def test_cli_georef_exit_status_is_one_when_a_frame_failed(scene, tmp_path, monkeypatch):
+    args = _args(scene, tmp_path / "out")
+    args.insert(1, str(tmp_path / "nope.png"))
+    result = _invoke(args, monkeypatch)
+    assert result.exit_code == 1
+    assert "2 of 3 frames georeferenced" in result.output
+    assert "failed nope" in result.output and "does not exist" in result.output
+
+
+def test_cli_georef_workers_and_scheduler_are_exclusive(scene, tmp_path):
+    result = CliRunner().invoke(cli, _args(scene, tmp_path / "o", "--workers", "2",
+                                           "--scheduler", "tcp://127.0.0.1:1"))
+    assert result.exit_code == 2 and "either --workers N or --scheduler" in result.output
+
+
+def test_cli_georef_unwritable_out_is_a_clear_message(scene, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("keep me")
+    result = CliRunner().invoke(cli, _args(scene, blocker / "out"))
+    assert result.exit_code == 1
+    assert "not writable" in result.output and "Traceback" not in result.output
+    assert blocker.read_text() == "keep me"
+
+
+def test_cli_georef_missing_camera_file_is_a_clear_message(scene, tmp_path):
+    args = _args(scene, tmp_path / "out")
+    args[args.index("--camera") + 1] = str(tmp_path / "camera.json")
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 1 and "camera file" in result.output and "does not exist" in result.output

@@ -1,0 +1,181 @@
+"""The batch: outputs, resume (also after a kill), bad inputs, Dask with 2 workers."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from aerial_ldp.errors import DataFileError
+from aerial_ldp.frontend.database import LandmarkDatabase
+from aerial_ldp.io.odm import read_gcp_list
+from aerial_ldp.io.opk import read_opk
+from pipelines.georef import MANIFEST, run_batch
+from tests.pipelines.scene import MATCHER, make_scene
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _run(scene, out, frames=None, **kw):
+    kw.setdefault("matcher", MATCHER)
+    return run_batch(frames or scene.frames, landmarks=scene.landmarks, camera=scene.camera,
+                     nav=scene.nav, out_dir=out, dem=scene.dem, progress=False, **kw)
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    return make_scene(tmp_path_factory.mktemp("scene"), n_frames=3)
+
+
+@pytest.fixture(scope="module")
+def batch(scene, tmp_path_factory):
+    out = tmp_path_factory.mktemp("out")
+    return out, _run(scene, out, compare_colmap=True)
+
+
+def test_georef_batch_writes_every_output_and_the_manifest(scene, batch):
+    out, summary = batch
+    assert summary.ok and summary.done == 3 and summary.skipped == 0
+    manifest = json.loads((out / MANIFEST).read_text())
+    assert [e["status"] for e in manifest["frames"]] == ["done"] * 3
+    assert manifest["counts"] == {"done": 3, "failed": 0, "pending": 0}
+    for e in manifest["frames"]:
+        assert set(e["outputs"]) == {"result", "footprint", "gcps_tiff", "ortho"}
+        assert all((out / p).exists() for p in e["outputs"].values())
+    for name in ("cameras_opk.txt", "gcp_list.txt", "footprints.geojson", "colmap/images.txt",
+                 "compare_colmap.json", "compare_colmap.txt"):
+        assert (out / name).exists(), name
+
+
+def test_georef_poses_match_the_truth(scene, batch):
+    _, summary = batch
+    for r in summary.records:
+        true = scene.poses[r.frame]
+        assert np.linalg.norm(r.pose_enu().center - true.center) < 5.0
+        assert np.degrees(r.pose_enu().rotation_angle_to(true)) < 0.3
+        assert len(r.consensus_ids) >= 0.6 * len(r.matches)
+
+
+def test_georef_rerun_skips_finished_frames(scene, batch):
+    out, first = batch
+    stamp = {p: p.stat().st_mtime_ns for p in (out / "frames").glob("*.json")}
+    again = _run(scene, out, compare_colmap=True)
+    assert again.skipped == 3 and again.done == 3
+    assert {p: p.stat().st_mtime_ns for p in (out / "frames").glob("*.json")} == stamp
+    assert [r.pose for r in again.records] == [r.pose for r in first.records]
+
+
+_KILL_SCRIPT = """
+import sys
+from pipelines.georef import run_batch
+from tests.pipelines.scene import make_scene
+if __name__ == "__main__":
+    s = make_scene(sys.argv[1], n_frames=4)
+    run_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav, out_dir=sys.argv[2],
+              dem=s.dem, progress=False, matcher="tests.pipelines.scene:slow_match_frame")
+"""
+
+
+def test_georef_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
+    scene_dir, out = tmp_path / "scene", tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-c", _KILL_SCRIPT, str(scene_dir), str(out)],
+                            env=env, cwd=REPO, start_new_session=True)
+    try:
+        deadline = time.time() + 60
+        while not (out / "frames" / "frame_000.json").exists():
+            assert proc.poll() is None, "batch ended before the kill"
+            assert time.time() < deadline, "first frame never finished"
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    killed = json.loads((out / MANIFEST).read_text())
+    assert killed["counts"]["done"] >= 1 and killed["counts"]["pending"] >= 1
+    scene = make_scene(scene_dir, n_frames=4)  # same seed: same files
+    summary = _run(scene, out)
+    assert summary.ok and summary.done == 4 and summary.skipped >= 1
+    assert not list(out.rglob("*.part"))
+    opk = read_opk(out / "cameras_opk.txt")
+    assert sorted(opk) == [f"frame_{k:03d}.png" for k in range(4)]
+    _, rows = read_gcp_list(out / "gcp_list.txt")
+    keys = [(r["image"], r["id"]) for r in rows]
+    assert len(keys) == len(set(keys)) == sum(len(r.consensus_ids) for r in summary.records)
+    images = (out / "colmap" / "images.txt").read_text().splitlines()
+    assert len([ln for ln in images if ln and not ln.startswith("#")]) == 2 * 4
+
+
+def test_georef_bad_frames_are_recorded_and_the_batch_goes_on(scene, tmp_path):
+    corrupt = tmp_path / "frame_corrupt.png"
+    corrupt.write_bytes(b"\x89PNG\r\n\x1a\n" + b"garbage" * 10)
+    small = tmp_path / "frame_small.png"
+    cv2.imwrite(str(small), np.zeros((100, 120), np.uint8))
+    no_nav = tmp_path / "frame_nonav.png"
+    cv2.imwrite(str(no_nav), np.zeros((400, 400), np.uint8))
+    missing = tmp_path / "frame_missing.png"
+    # give the wrong-size frame a prior so the size check is what fails
+    nav = json.loads(scene.nav.read_text())
+    nav["frames"].append(dict(nav["frames"][0], name="frame_small.png"))
+    nav["frames"].append(dict(nav["frames"][0], name="frame_corrupt.png"))
+    nav_path = tmp_path / "nav.json"
+    nav_path.write_text(json.dumps(nav))
+    frames = [scene.frames[0], missing, corrupt, no_nav, small]
+    summary = run_batch(frames, landmarks=scene.landmarks, camera=scene.camera, nav=nav_path,
+                        out_dir=tmp_path / "out", dem=scene.dem, progress=False, matcher=MATCHER)
+    reasons = {r.frame: r.reason for r in summary.records}
+    assert summary.done == 1 and summary.failed == 4 and not summary.ok
+    assert "does not exist" in reasons["frame_missing"]
+    assert "corrupt" in reasons["frame_corrupt"]
+    assert "no navigation prior" in reasons["frame_nonav"]
+    assert "120 x 100" in reasons["frame_small"] and "400 x 400" in reasons["frame_small"]
+    manifest = json.loads((tmp_path / "out" / MANIFEST).read_text())
+    assert {e["frame"]: e["status"] for e in manifest["frames"]}["frame_000"] == "done"
+    assert (tmp_path / "out" / "frames" / "frame_missing.json").exists()
+
+
+def test_georef_landmarks_in_another_crs_are_reprojected(scene, batch, tmp_path):
+    db = LandmarkDatabase.load(scene.landmarks).reprojected("EPSG:4979")
+    path = db.save(tmp_path / "lonlat.geojson")
+    assert json.loads(path.read_text())["crs"]["properties"]["name"] != "EPSG:32610"
+    summary = run_batch(scene.frames[:1], landmarks=path, camera=scene.camera, nav=scene.nav,
+                        out_dir=tmp_path / "out", dem=scene.dem, progress=False, matcher=MATCHER)
+    ref = batch[1].records[0]
+    got = summary.records[0]
+    assert got.ok and got.crs == "EPSG:32610"
+    assert np.linalg.norm(got.pose_enu().center - ref.pose_enu().center) < 1e-3
+
+
+def test_georef_landmarks_without_a_crs_are_an_error(scene, tmp_path):
+    doc = json.loads(Path(scene.landmarks).read_text())
+    doc.pop("crs")
+    doc["aerial_ldp"].pop("crs_wkt")
+    path = tmp_path / "nocrs.geojson"
+    path.write_text(json.dumps(doc))
+    (tmp_path / "nocrs.chips.npz").write_bytes(
+        Path(scene.landmarks).with_name("landmarks.chips.npz").read_bytes())
+    with pytest.raises(DataFileError, match="no CRS"):
+        run_batch(scene.frames, landmarks=path, camera=scene.camera, nav=scene.nav,
+                  out_dir=tmp_path / "out", dem=scene.dem, progress=False, matcher=MATCHER)
+
+
+def test_georef_unwritable_out_dir_is_a_clear_error_and_touches_nothing(scene, batch, tmp_path):
+    out, _ = batch
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    blocker = out / "manifest.json"  # a file where a directory is wanted
+    with pytest.raises(DataFileError, match="not writable"):
+        _run(scene, blocker / "sub")
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_georef_on_a_dask_local_cluster_of_two_workers_matches_serial(scene, batch, tmp_path):
+    summary = _run(scene, tmp_path / "out", workers=2)
+    assert summary.ok and summary.done == 3
+    serial = {r.frame: r for r in batch[1].records}
+    for r in summary.records:
+        assert r.pose == serial[r.frame].pose  # per-frame seeds: the same draws anywhere
