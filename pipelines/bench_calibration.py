@@ -114,6 +114,34 @@ def coverage_rows(records: list[Record]) -> list[dict]:
     return rows
 
 
+def common_trials(records: list[Record]) -> list[Record]:
+    """The records of the problems on which every solver reported a covariance."""
+    key = lambda r: (r.view, r.n, r.outlier_ratio, r.trial)  # noqa: E731
+    names = set(r.solver for r in records)
+    have: dict[tuple, set] = {}
+    for r in records:
+        if np.isfinite(r.d2_center) and np.isfinite(r.d2_attitude):
+            have.setdefault(key(r), set()).add(r.solver)
+    keep = {k for k, v in have.items() if v == names}
+    return [r for r in records if key(r) in keep]
+
+
+def by_size_table(records: list[Record]) -> str:
+    names = list(dict.fromkeys(r.solver for r in records))
+    head = "| solver | " + " | ".join(f"N = {n}: centre / attitude" for n in SIZES) + " |\n"
+    head += "|---|" + "---:|" * len(SIZES) + "\n"
+    body = []
+    for name in names:
+        cells = []
+        for n in SIZES:
+            (row,) = coverage_rows([r for r in records if r.solver == name and r.n == n]) or [None]
+            cells.append("-" if row is None or not row["with_covariance"] else
+                         f"{100 * row['center_coverage']:.0f}% / "
+                         f"{100 * row['attitude_coverage']:.0f}% ({row['with_covariance']})")
+        body.append(f"| {name} | " + " | ".join(cells) + " |")
+    return head + "\n".join(body) + "\n"
+
+
 def table(rows: list[dict]) -> str:
     med = chi2.ppf(0.5, 3)
     head = ("| solver | trials | with covariance | centre coverage (95 % CI) "
@@ -197,8 +225,16 @@ def main(argv: list[str] | None = None) -> int:
     command = "python -m pipelines.bench_calibration" + "".join(
         f" {a}" for a in (argv if argv is not None else sys.argv[1:]))
     n_trials = args.trials_per_cell * len(VIEWS) * len(SIZES) * len(OUTLIER_RATIOS)
+    common = common_trials(records)
+    n_common = len({(r.view, r.n, r.outlier_ratio, r.trial) for r in common})
     report = (f"Command: `{command}` ({n_trials} trials over the 18 grid cells, "
-              f"{wall / 60:.1f} min wall). {machine_line()}.\n\n" + table(rows))
+              f"{wall / 60:.1f} min wall). {machine_line()}.\n\n"
+              "All trials (a solver without a pose or covariance is left out of its "
+              "own row):\n\n" + table(rows)
+              + f"\nOn the {n_common} trials where every solver reported a covariance:\n\n"
+              + table(coverage_rows(common))
+              + "\nBy N, all trials (centre / attitude coverage, trials with a covariance):"
+              "\n\n" + by_size_table(records))
     print(report)
     if args.write_docs:
         png = plot(records, IMG / "bench_calibration.png")

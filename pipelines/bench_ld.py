@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_ldp.compare import DEFAULT_THRESHOLD_PX, PEERS, estimate_pose, oracle
+from aerial_ldp.compare import DEFAULT_THRESHOLD_PX, PEERS, PeerResult, estimate_pose, oracle
 from aerial_ldp.compare._result import rotation_error_vector
 from data_synth.ldp import make_ldp
 
@@ -56,6 +56,7 @@ OUTLIER_RATIOS = (0.2, 0.5, 0.8)
 SUCCESS_M = 10.0
 PEER_NAMES = ("pycolmap", "poselib", "opencv_ap3p", "opencv_magsac")
 VIEW_VIEW = {"nadir": "nadir", "oblique": "oblique 30 deg"}
+ERROR_PREFIX = "raised "
 
 
 @dataclass
@@ -121,9 +122,15 @@ def run_problem(problem, solvers, *, view, n, ratio, trial, threshold_px, confid
                          problem.is_inlier, truth, sigma_px=problem.sigma_px)
         else:
             kw = dict(locate_kwargs or {}) if name == "aerial_ldp" else {}
-            res = estimate_pose(name, problem.points_world, problem.pixels, problem.camera,
-                                threshold_px=threshold_px, confidence=confidence,
-                                max_iterations=max_iterations, seed=trial, **kw)
+            t0 = time.perf_counter()
+            try:
+                res = estimate_pose(name, problem.points_world, problem.pixels, problem.camera,
+                                    threshold_px=threshold_px, confidence=confidence,
+                                    max_iterations=max_iterations, seed=trial, **kw)
+            except Exception as exc:  # a crash is a result too: counted, not fatal
+                res = PeerResult.failure(name, problem.n_points,
+                                         f"{ERROR_PREFIX}{type(exc).__name__}: {exc}",
+                                         time.perf_counter() - t0)
         has_pose = bool(res.ok) and res.pose is not None
         c_err = float(np.linalg.norm(res.pose.center - truth.center)) if has_pose else np.nan
         r_err = float(res.pose.rotation_angle_to(truth)) if has_pose else np.nan
@@ -209,6 +216,7 @@ def summarise(records: list[Record]) -> list[dict]:
                 "median_time_ms": 1e3 * med_t,
                 "time_vs_pycolmap": med_t / colmap_time if colmap_time > 0 else float("nan"),
                 "false_inliers": float(np.mean([r.false_inliers for r in recs])),
+                "raised": float(np.mean([r.reason.startswith(ERROR_PREFIX) for r in recs])),
             })
     return rows
 
@@ -250,6 +258,12 @@ def _num(x: float, fmt: str = ".2f") -> str:
     return "-" if not np.isfinite(x) else format(x, fmt)
 
 
+def _no_pose(row: dict) -> str:
+    if row.get("raised", 0.0) > 0:
+        return f"{_pct(row['no_pose'])} ({_pct(row['raised'])} raised)"
+    return _pct(row["no_pose"])
+
+
 def grid_table(rows: list[dict], view: str) -> str:
     head = ("| N | outliers | solver | success | silent wrong | no pose | median centre err (m) "
             "| / oracle | median rot err (mrad) | median time (ms) | time / pycolmap |\n"
@@ -261,7 +275,7 @@ def grid_table(rows: list[dict], view: str) -> str:
         name = f"**{row['solver']}**" if row["solver"] == "aerial_ldp" else row["solver"]
         body.append(
             f"| {row['n']} | {row['outlier_ratio']:.1f} | {name} | {_pct(row['success'])} "
-            f"| {_pct(row['silent_wrong'])} | {_pct(row['no_pose'])} "
+            f"| {_pct(row['silent_wrong'])} | {_no_pose(row)} "
             f"| {_num(row['median_center_m'])} | {_num(row['ratio_to_oracle'], '.3f')} "
             f"| {_num(row['median_rot_mrad'], '.3f')} | {_num(row['median_time_ms'], '.1f')} "
             f"| {_num(row['time_vs_pycolmap'])} |")
@@ -288,7 +302,7 @@ def edge_table(rows: list[dict]) -> str:
             "| median centre err of successes (m) |\n|---|---|---:|---:|---:|---:|---:|\n")
     order = {name: i for i, name in enumerate(["aerial_ldp", *PEER_NAMES, "oracle"])}
     body = [
-        f"| {VIEW_VIEW[r['view']]} | {r['solver']} | {r['trials']} | {_pct(r['no_pose'])} "
+        f"| {VIEW_VIEW[r['view']]} | {r['solver']} | {r['trials']} | {_no_pose(r)} "
         f"| {_pct(r['success'])} | {_pct(r['silent_wrong'])} | {_num(r['median_center_m'])} |"
         for r in sorted(rows, key=lambda r: (r["view"], order.get(r["solver"], 99)))]
     return head + "\n".join(body) + "\n"
@@ -350,13 +364,36 @@ def write_docs_block(tag: str, body: str) -> None:
     DOCS.write_text(replace_block(text, tag, body))
 
 
+def code_version() -> str:
+    """The commit the code ran from ('+ local changes' when the checkout is dirty).
+
+    A snapshot without .git (``git archive``) names its commit in the
+    AERIAL_LDP_COMMIT environment variable.
+    """
+    import os
+    import subprocess
+
+    if os.environ.get("AERIAL_LDP_COMMIT"):
+        return os.environ["AERIAL_LDP_COMMIT"]
+    try:
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain",
+                                "--untracked-files=no", "--", "aerial_ldp", "data_synth",
+                                "pipelines"], capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + (" + local changes" if dirty else "")
+
+
 def machine_line() -> str:
     import cv2
     import poselib
     import pycolmap
 
-    return (f"Python {platform.python_version()}, numpy {np.__version__}, pycolmap "
-            f"{pycolmap.__version__}, PoseLib {poselib.__version__}, OpenCV {cv2.__version__}")
+    return (f"Code at {code_version()}; Python {platform.python_version()}, numpy "
+            f"{np.__version__}, pycolmap {pycolmap.__version__}, PoseLib "
+            f"{poselib.__version__}, OpenCV {cv2.__version__}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -393,6 +430,10 @@ def main(argv: list[str] | None = None) -> int:
     rows, edge_rows = summarise(records), summarise(edge)
     targets = check_targets(rows)
 
+    raised = [asdict(r) for r in records + edge if r.reason.startswith(ERROR_PREFIX)]
+    for r in raised:
+        print(f"  {r['solver']} raised on {r['view']} N={r['n']} outliers={r['outlier_ratio']} "
+              f"trial={r['trial']}: {r['reason'][:200]}", file=sys.stderr)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({
         "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
