@@ -76,7 +76,7 @@ class MatchOptions:
     template_px: int = 33
     coarse_template_px: int = 64
     coarse_radius_px: int = 24
-    max_downsample: int = 8
+    max_downsample: int = 4
     n_sigma: float = 3.0
     max_search_px: float = 400.0
     min_score: float = 0.5
@@ -301,7 +301,7 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     S_c = -(-opt.coarse_template_px // factor) * factor
     p0 = np.nan_to_num(p)
     f2 = factor[:, None]
-    origin_c = f2 * (np.floor(p0 / f2) - (S_c // factor)[:, None] // 2)
+    origin_c = f2 * np.round(p0 / f2 - (S_c // factor)[:, None] / 2)
     covered = template_inside_chip(H, np.floor(p0) - s // 2, s, chip_px)
     coarse = factor > 1
     covered[coarse] &= template_inside_chip(H[coarse], origin_c[coarse], S_c[coarse], chip_px)
@@ -320,7 +320,7 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         amb = None
         if f > 1:
             sc = int(S_c[k] // f)
-            o_c = np.floor(pk / f).astype(int) - sc // 2
+            o_c = np.round(pk / f - sc / 2).astype(int)  # centred to within f/2 px
             tpl = warp_template(chip, Hk, o_c * f, int(S_c[k]), f)
             if tpl.std() < opt.min_template_std:
                 reason[k] = "flat template"
