@@ -1,0 +1,560 @@
+"""Exact perspective rendering of a frame over a world's surface model and ortho.
+
+For every pixel the ray through its centre (pixel centres at (i + 0.5, j + 0.5),
+docs/conventions.md) is intersected with the bilinear DEM surface -- the
+first crossing, so tall buildings and ridges occlude what lies behind them --
+and the ortho is sampled there with ``cv2.remap``.
+
+How it stays exact and fast (all rays together, numpy):
+
+* **CRS from ENU along a ray.** The map from local ENU to (DEM column, DEM
+  row, ellipsoidal height) is fitted once per world by a quadratic polynomial
+  (pyproj supplies the samples; the residual over a few km is < 1 mm, checked
+  and recorded). Along a ray ``P(s) = C + s d`` (``s`` = depth along the optical
+  axis) each coordinate is then an exact quadratic in ``s`` with per-ray
+  coefficients, so one DEM look-up costs a few multiply-adds.
+* **Safe marching.** Max-filtered copies of the DEM (windows of 1, 4, 16, 64,
+  256 cells) bound the terrain around the ray; the ray jumps as far as the best
+  bound allows without touching it (cone stepping on a max pyramid), and
+  otherwise advances by half a DEM cell horizontally, testing the bilinear
+  surface -- so no feature of a cell or more is skipped.
+* **Coarse to fine.** Rays on a coarse pixel grid are marched from the top of
+  the terrain; each full-resolution ray then starts just above the lowest hit
+  depth of its coarse neighbourhood (a ray that starts under the surface falls
+  back to the full march).
+* **Refinement.** The bracketing half-cell is narrowed by Illinois regula
+  falsi on the bilinear surface to far below a millimetre.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E: the frames the landmarks are correlated
+against (2000 x 2000 px, 6 in lens, 4,000 ft).
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.ndimage import maximum_filter
+
+from aerial_ldp.camera import Camera, Pose
+from aerial_ldp.errors import InputError
+from data_synth.world import World, _bounds
+
+__all__ = ["render_frame", "trace_pixels", "ground_points", "RayHits", "FitReport"]
+
+_LEVELS = (1, 4, 16, 64, 256)  # max-filter radii, DEM cells
+_COARSE = 8  # coarse pixel grid step
+
+
+@dataclass(frozen=True)
+class FitReport:
+    """Quality of the quadratic ENU -> DEM-grid map of a world."""
+
+    max_error_m: float
+    n_samples: int
+
+
+@dataclass
+class _Prepared:
+    dem: np.ndarray                 # (h, w) float32
+    maxmaps: list[np.ndarray]       # per level, (h, w) float32
+    radii: np.ndarray               # (L,) cells
+    lin: np.ndarray                 # (3, 3) b_k (rows: col, row, h), ENU in km
+    quad: np.ndarray                # (3, 3, 3) Q_k, ENU in km
+    const: np.ndarray               # (3,) a_k
+    zmin: float
+    zmax: float
+    ortho_from_dem: np.ndarray      # (2, 3) ortho index from DEM index (affine)
+    fit: FitReport
+    blurred: dict
+
+
+_CACHE: "weakref.WeakKeyDictionary[World, _Prepared]" = weakref.WeakKeyDictionary()
+
+
+def _prepare(world: World) -> _Prepared:
+    prep = _CACHE.get(world)
+    if prep is not None:
+        return prep
+    dem = np.ascontiguousarray(world.dem, dtype=np.float32)
+    h, w = dem.shape
+    # conservative bounds: the bilinear surface within r cells of a point lies
+    # under the max of the cells within r + 1 of its cell
+    maxmaps = [maximum_filter(dem, size=2 * r + 3, mode="nearest") for r in _LEVELS]
+    zmin, zmax = float(dem.min()), float(dem.max())
+    # fit ENU -> (x, y, h) CRS on a lattice over the world, heights spanning the DEM
+    l, b, r, t = _bounds(world.dem_transform, dem.shape)
+    mx, my = 0.1 * (r - l), 0.1 * (t - b)
+    gx, gy, gz = np.meshgrid(np.linspace(l - mx, r + mx, 13), np.linspace(b - my, t + my, 13),
+                             np.linspace(zmin - 20.0, zmax + 20.0, 5), indexing="ij")
+    crs_pts = np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()])
+    enu = world.frame.enu_from_crs(crs_pts)
+    tr = world.dem_transform
+    inv = ~tr
+    target = np.column_stack([
+        inv.a * crs_pts[:, 0] + inv.b * crs_pts[:, 1] + inv.c - 0.5,   # DEM column index
+        inv.d * crs_pts[:, 0] + inv.e * crs_pts[:, 1] + inv.f - 0.5,   # DEM row index
+        crs_pts[:, 2],
+    ])
+    M = _monomials(enu / 1000.0)
+    coef, *_ = np.linalg.lstsq(M, target, rcond=None)
+    resid = M @ coef - target
+    err_m = float(np.max(np.abs(resid[:, :2])) * world.dem_cell_m)
+    err_m = max(err_m, float(np.max(np.abs(resid[:, 2]))))
+    const = coef[0]
+    lin = coef[1:4].T  # (3 outputs, 3 inputs)
+    quad = np.zeros((3, 3, 3))
+    idx = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+    for m, (i, j) in enumerate(idx):
+        c = coef[4 + m]
+        if i == j:
+            quad[:, i, i] = c
+        else:
+            quad[:, i, j] = quad[:, j, i] = c / 2
+    # ortho index from DEM index (both north-up in the same CRS)
+    oi = ~world.ortho_transform
+    A = np.array([[oi.a, oi.b, oi.c], [oi.d, oi.e, oi.f], [0, 0, 1]]) @ \
+        np.array([[tr.a, tr.b, tr.c], [tr.d, tr.e, tr.f], [0, 0, 1]])
+    # dem index (i + 0.5 is the pixel coordinate) -> ortho index (minus 0.5)
+    shift_in = np.array([[1, 0, 0.5], [0, 1, 0.5], [0, 0, 1]])
+    shift_out = np.array([[1, 0, -0.5], [0, 1, -0.5], [0, 0, 1]])
+    ortho_from_dem = (shift_out @ A @ shift_in)[:2]
+    prep = _Prepared(dem, maxmaps, np.asarray(_LEVELS, float), lin, quad, const, zmin, zmax,
+                     ortho_from_dem, FitReport(err_m, len(M)), {})
+    _CACHE[world] = prep
+    return prep
+
+
+def _monomials(P: np.ndarray) -> np.ndarray:
+    e, n, u = P.T
+    return np.column_stack([np.ones_like(e), e, n, u, e * e, e * n, e * u, n * n, n * u, u * u])
+
+
+def fit_report(world: World) -> FitReport:
+    """How well the renderer's ENU -> DEM-grid polynomial fits pyproj on ``world``."""
+    return _prepare(world).fit
+
+
+@dataclass
+class _Rays:
+    """Per-ray quadratic coefficients: coord_k(s) = c0_k + s * (c1_k + s * c2_k)."""
+
+    c0: np.ndarray  # (3,)
+    c1: np.ndarray  # (3, N)
+    c2: np.ndarray  # (3, N)
+
+    def at(self, k: int, s: np.ndarray, sel=None) -> np.ndarray:
+        """Coordinate k at depths ``s`` of the rays ``sel`` (sorted unique indices)."""
+        c1, c2 = self.c1[k], self.c2[k]
+        # a sorted unique subset as long as the whole set is the whole set: no gather
+        if sel is not None and len(sel) != len(c1):
+            c1, c2 = c1[sel], c2[sel]
+        return self.c0[k] + s * (c1 + s * c2)
+
+
+def _rays(prep: _Prepared, center_enu: np.ndarray, d_enu: np.ndarray) -> _Rays:
+    """Quadratic-in-depth coefficients of (col, row, h) along rays C + s d (d: (N, 3))."""
+    C = center_enu / 1000.0
+    d = d_enu / 1000.0
+    c0 = prep.const + prep.lin @ C + np.einsum("i,kij,j->k", C, prep.quad, C)
+    c1 = prep.lin @ d.T + 2.0 * np.einsum("i,kij->kj", C, prep.quad) @ d.T
+    c2 = np.einsum("ni,kij,nj->kn", d, prep.quad, d)
+    return _Rays(c0, c1, c2)
+
+
+def _surface(prep: _Prepared, col: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """Bilinear DEM at index positions (edge-clamped)."""
+    dem = prep.dem
+    h, w = dem.shape
+    col = np.clip(col, 0.0, w - 1.000001)
+    row = np.clip(row, 0.0, h - 1.000001)
+    c0 = col.astype(np.intp)
+    r0 = row.astype(np.intp)
+    fx = col - c0
+    fy = row - r0
+    flat = dem.ravel()
+    i00 = r0 * w + c0
+    z00 = flat[i00]
+    z01 = flat[i00 + 1]
+    z10 = flat[i00 + w]
+    z11 = flat[i00 + w + 1]
+    top = z00 + fx * (z01 - z00)
+    bot = z10 + fx * (z11 - z10)
+    return top + fy * (bot - top)
+
+
+def _surface_fast(prep: _Prepared, col: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """Bilinear DEM via cv2.remap (weights quantised to 1/32 cell: marching only)."""
+    n = col.size
+    width = 4096
+    rows = max(1, -(-n // width))
+    mx = np.zeros(rows * width, np.float32)
+    my = np.zeros(rows * width, np.float32)
+    mx[:n] = col
+    my[:n] = row
+    out = cv2.remap(prep.dem, mx.reshape(rows, width), my.reshape(rows, width), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_REPLICATE)
+    return out.ravel()[:n]
+
+
+def _march(prep: _Prepared, rays: _Rays, s_start: np.ndarray, s_end: np.ndarray,
+           sel: np.ndarray, *, cones: bool = True, max_iter: int = 2000,
+           f_start: np.ndarray | None = None, fast: bool = False
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """First crossing of the rays ``sel`` with the surface, searched in [s_start, s_end].
+
+    Returns (a, b, fa, fb, hit): a bracket a < b with the ray above the surface
+    at a (f = h_ray - DEM = fa > 0) and on/below it at b (fb <= 0), and whether a
+    crossing was found. ``cones=False`` skips the max-pyramid jumps (for rays
+    that start just above the surface); ``fast`` samples the DEM with cv2.remap.
+    """
+    n = len(sel)
+    dt = s_start.dtype
+    a = s_start.copy()
+    b = np.full(n, np.nan, dt)
+    fa = np.full(n, np.nan, dt)
+    fb = np.full(n, np.nan, dt)
+    hit = np.zeros(n, bool)
+    h, w = prep.dem.shape
+    g = np.hypot(rays.c1[0][sel], rays.c1[1][sel])          # cells crossed per unit depth
+    with np.errstate(divide="ignore", invalid="ignore"):
+        min_step = np.where(g > 1e-12, 0.5 / g, np.inf).astype(dt)
+        if cones:
+            v = -rays.c1[2][sel]                             # height lost per unit depth
+            inv_v = (1.0 / v).astype(dt)
+            inv_g = (1.0 / g).astype(dt)
+    f_s = _f(prep, rays, s_start, sel, fast) if f_start is None else f_start
+    # working set, compacted every iteration (position in the output: `pos`)
+    keep = f_s > 0
+    pos = np.flatnonzero(keep)
+    ss, fs, step0, send = s_start[keep], f_s[keep], min_step[keep], s_end[keep]
+    ray = sel[keep] if len(sel) != pos.size else sel
+    if cones:
+        iv, ig = inv_v[keep], inv_g[keep]
+    for _ in range(max_iter):
+        if pos.size == 0:
+            break
+        step = step0
+        if cones:
+            step = step0.copy()
+            ci = np.clip(rays.at(0, ss, ray), 0, w - 1).astype(np.intp)
+            ri = np.clip(rays.at(1, ss, ray), 0, h - 1).astype(np.intp)
+            flat_i = ri * w + ci
+            hr = rays.at(2, ss, ray)
+            for r, mm in zip(prep.radii, prep.maxmaps):
+                clear = hr - mm.ravel()[flat_i]
+                dk = np.minimum(clear * iv, r * ig)
+                np.maximum(step, dk, out=step)  # dk < 0 where the bound is above the ray
+        s_new = np.minimum(ss + step, send)
+        f_new = _f(prep, rays, s_new, ray, fast)
+        crossed = f_new <= 0
+        if crossed.any():
+            idx = pos[crossed]
+            a[idx], fa[idx] = ss[crossed], fs[crossed]
+            b[idx], fb[idx] = s_new[crossed], f_new[crossed]
+            hit[idx] = True
+        go = ~crossed & (s_new < send)
+        pos, ss, fs, step0, send, ray = (pos[go], s_new[go], f_new[go], step0[go], send[go],
+                                         ray[go])
+        if cones:
+            iv, ig = iv[go], ig[go]
+    return a, b, fa, fb, hit
+
+
+def _f(prep: _Prepared, rays: _Rays, s: np.ndarray, sel, fast: bool = False) -> np.ndarray:
+    """Height of the ray above the surface at depth ``s``."""
+    surface = _surface_fast if fast else _surface
+    return rays.at(2, s, sel) - surface(prep, rays.at(0, s, sel), rays.at(1, s, sel))
+
+
+def _refine(prep: _Prepared, rays: _Rays, a, b, fa, fb, sel, *, tol_m: float = 1e-4,
+            max_iter: int = 12, fast: bool = False) -> np.ndarray:
+    """Illinois regula falsi for f(s) = h_ray(s) - DEM(s) = 0 in [a, b].
+
+    A ray stops when within ``tol_m`` (height) of the surface or when its bracket
+    spans under 1/64 DEM cell horizontally.
+    """
+    g = np.hypot(rays.at(0, np.ones(1, a.dtype), sel) - rays.c0[0],
+                 rays.at(1, np.ones(1, a.dtype), sel) - rays.c0[1])  # ~ cells per unit depth
+    with np.errstate(divide="ignore", invalid="ignore"):
+        width_tol = np.where(g > 0, (1.0 / 64.0) / g, np.inf).astype(a.dtype)
+    out = np.empty(len(a), a.dtype)
+    pos = np.arange(len(a))
+    side = np.zeros(len(a), np.int8)
+    ray = sel
+    for _ in range(max_iter):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = np.where(fa - fb > 0, (a * (-fb) + b * fa) / (fa - fb), 0.5 * (a + b))
+        fc = _f(prep, rays, c, ray, fast)
+        done = (np.abs(fc) < tol_m) | (b - a < width_tol)
+        out[pos[done]] = c[done]
+        left = fc > 0  # the root lies in [c, b]
+        fb = np.where(left & (side == 1), fb * 0.5, fb)   # Illinois: halve a stale end
+        fa = np.where(~left & (side == -1), fa * 0.5, fa)
+        a, fa = np.where(left, c, a), np.where(left, fc, fa)
+        b, fb = np.where(left, b, c), np.where(left, fb, fc)
+        side = np.where(left, 1, -1).astype(np.int8)
+        go = ~done
+        pos, a, b, fa, fb, side, ray, width_tol = (pos[go], a[go], b[go], fa[go], fb[go],
+                                                   side[go], ray[go], width_tol[go])
+        if pos.size == 0:
+            break
+    if pos.size:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[pos] = np.where(fa - fb > 0, (a * (-fb) + b * fa) / (fa - fb), 0.5 * (a + b))
+    return out
+
+
+def _newton(prep: _Prepared, rays: _Rays, s: np.ndarray, sel) -> np.ndarray:
+    """One Newton step on the exact bilinear surface (polishes a fast-surface root)."""
+    dem = prep.dem
+    h, w = dem.shape
+    col = np.clip(rays.at(0, s, sel), 0.0, w - 1.001)
+    row = np.clip(rays.at(1, s, sel), 0.0, h - 1.001)
+    c0 = col.astype(np.intp)
+    r0 = row.astype(np.intp)
+    fx, fy = col - c0, row - r0
+    flat = dem.ravel()
+    i00 = r0 * w + c0
+    z00, z01, z10, z11 = flat[i00], flat[i00 + 1], flat[i00 + w], flat[i00 + w + 1]
+    top = z00 + fx * (z01 - z00)
+    bot = z10 + fx * (z11 - z10)
+    z = top + fy * (bot - top)
+    dz_dc = (z01 - z00) + fy * ((z11 - z10) - (z01 - z00))
+    dz_dr = bot - top
+    full = len(sel) == rays.c1.shape[1]
+    c1 = [rays.c1[k] if full else rays.c1[k][sel] for k in range(3)]
+    c2 = [rays.c2[k] if full else rays.c2[k][sel] for k in range(3)]
+    f = rays.at(2, s, sel) - z
+    df = (c1[2] + 2 * s * c2[2]) - dz_dc * (c1[0] + 2 * s * c2[0]) - dz_dr * (c1[1] + 2 * s * c2[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = f / df
+    # keep the polish local: at most a hundredth of a cell along the ray
+    ok = (df < 0) & (np.abs(step) * np.hypot(c1[0], c1[1]) < 0.02)
+    return np.where(ok, s - step, s)
+
+
+def _depth_range(prep: _Prepared, rays: _Rays, sel) -> tuple[np.ndarray, np.ndarray]:
+    """Depths where each ray is above the highest and below the lowest surface."""
+    v = -rays.c1[2][sel]
+    c0 = rays.c0[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s0 = np.where(v > 0, (c0 - prep.zmax - 1.0) / v, np.inf)
+        s1 = np.where(v > 0, (c0 - prep.zmin + 1.0) / v, np.inf)
+    # the quadratic (earth curvature) term is < 1 m over these ranges; pad for it
+    return np.maximum(s0 - 2.0, 0.0), s1 + 2.0
+
+
+@dataclass(frozen=True)
+class RayHits:
+    """Where pixel rays meet the surface.
+
+    Attributes
+    ----------
+    depth : (N,) array
+        Depth along the optical axis (m) of the hit; NaN where none.
+    dem_index : (N, 2) array
+        (col, row) DEM array-index position of the hit (NaN where none).
+    valid : (N,) bool array
+        The ray meets the surface inside the world.
+    """
+
+    depth: np.ndarray
+    dem_index: np.ndarray
+    valid: np.ndarray
+
+
+def _camera_rays(camera: Camera, pose: Pose, pixels: np.ndarray) -> np.ndarray:
+    xy = (pixels - camera.principal_point) / camera.focal_px
+    d_cam = np.column_stack([xy, np.ones(len(xy))])
+    return d_cam @ pose.R  # rows: R.T @ d_cam
+
+
+def _finish(prep, rays, depth, valid) -> RayHits:
+    col = rays.c0[0] + depth * (rays.c1[0] + depth * rays.c2[0])
+    row = rays.c0[1] + depth * (rays.c1[1] + depth * rays.c2[1])
+    h, w = prep.dem.shape
+    inside = (col >= -0.5) & (col <= w - 0.5) & (row >= -0.5) & (row <= h - 0.5)
+    valid = valid & inside
+    depth = np.where(valid, depth, np.nan)
+    idx = np.column_stack([np.where(valid, col, np.nan), np.where(valid, row, np.nan)])
+    return RayHits(depth, idx, valid)
+
+
+def trace_pixels(world: World, camera: Camera, pose: Pose, pixels) -> RayHits:
+    """Intersect the rays through arbitrary (N, 2) pixels with the surface (full march)."""
+    pixels = np.asarray(pixels, dtype=float).reshape(-1, 2)
+    prep = _prepare(world)
+    rays = _rays(prep, pose.center, _camera_rays(camera, pose, pixels))
+    sel = np.arange(len(pixels))
+    s0, s1 = _depth_range(prep, rays, sel)
+    a, b, fa, fb, hit = _march(prep, rays, s0, s1, sel)
+    depth = np.full(len(pixels), np.nan)
+    if hit.any():
+        depth[hit] = _refine(prep, rays, a[hit], b[hit], fa[hit], fb[hit], sel[hit])
+    return _finish(prep, rays, depth, hit)
+
+
+def ground_points(world: World, camera: Camera, pose: Pose, pixels) -> np.ndarray:
+    """(N, 3) local ENU points seen at (N, 2) pixels; NaN rows where no surface is hit."""
+    pixels = np.asarray(pixels, dtype=float).reshape(-1, 2)
+    hits = trace_pixels(world, camera, pose, pixels)
+    d = _camera_rays(camera, pose, pixels)
+    return pose.center + hits.depth[:, None] * d
+
+
+def _frame_rays(prep: _Prepared, camera: Camera, pose: Pose) -> _Rays:
+    """Per-pixel ray coefficients for the whole frame, by broadcasting (float32).
+
+    The direction through pixel (u, v) is ``d = R.T @ [x, y, 1]`` with
+    ``x = (u - cx) / f``, ``y = (v - cy) / f``: linear in (x, y), so the depth-linear
+    coefficients are planes and the (tiny) quadratic ones are quadrics in (x, y).
+    """
+    W, H = camera.width, camera.height
+    cx, cy = camera.principal_point
+    x = ((np.arange(W) + 0.5 - cx) / camera.focal_px).astype(np.float32)[None, :]
+    y = ((np.arange(H) + 0.5 - cy) / camera.focal_px).astype(np.float32)[:, None]
+    R = pose.R
+    r0, r1, r2 = R[0] / 1000.0, R[1] / 1000.0, R[2] / 1000.0  # columns of R.T, ENU km
+    C = pose.center / 1000.0
+    c0 = prep.const + prep.lin @ C + np.einsum("i,kij,j->k", C, prep.quad, C)
+    c1 = np.empty((3, H * W), np.float32)
+    c2 = np.empty((3, H * W), np.float32)
+    for k in range(3):
+        m = prep.lin[k] + 2.0 * prep.quad[k] @ C
+        f32 = np.float32
+        c1[k] = (f32(m @ r0) * x + (f32(m @ r1) * y + f32(m @ r2))).ravel()
+        Q = prep.quad[k]
+        A, B, Cc = f32(r0 @ Q @ r0), f32(r1 @ Q @ r1), f32(r2 @ Q @ r2)
+        D, E, F = f32(2 * r0 @ Q @ r1), f32(2 * r0 @ Q @ r2), f32(2 * r1 @ Q @ r2)
+        c2[k] = ((A * x + D * y + E) * x + ((B * y + F) * y + Cc)).ravel()
+    return _Rays(c0, c1, c2)
+
+
+def _trace_frame(world: World, camera: Camera, pose: Pose) -> RayHits:
+    """Hits for every pixel centre of the frame, coarse to fine."""
+    prep = _prepare(world)
+    W, H = camera.width, camera.height
+    step = _COARSE
+    # coarse grid including the last row/column
+    cu = np.unique(np.append(np.arange(0, W, step), W - 1))
+    cv = np.unique(np.append(np.arange(0, H, step), H - 1))
+    cgx, cgy = np.meshgrid(cu + 0.5, cv + 0.5)
+    coarse = trace_pixels(world, camera, pose, np.column_stack([cgx.ravel(), cgy.ravel()]))
+    cdepth = coarse.depth.reshape(len(cv), len(cu))
+    # the nearest hit depth of the 3x3 coarse neighbourhood bounds where fine rays start
+    finite = np.isfinite(cdepth)
+    big = np.nanmax(cdepth) if finite.any() else 0.0
+    filled = np.where(finite, cdepth, big).astype(np.float32)
+    near = cv2.erode(filled, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
+    none_near = cv2.dilate((~finite).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    ju = np.minimum(np.arange(W) // step, len(cu) - 1)
+    iv = np.minimum(np.arange(H) // step, len(cv) - 1)
+    start = near[iv[:, None], ju[None, :]].ravel()
+    full = none_near[iv[:, None], ju[None, :]].ravel()
+
+    rays = _frame_rays(prep, camera, pose)
+    n = W * H
+    sel = np.arange(n)
+    s0, s1 = _depth_range(prep, rays, sel)
+    s0, s1 = s0.astype(np.float32), s1.astype(np.float32)
+    v = -rays.c1[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        margin = np.where(v > 0, 2.0 / v, 0.0).astype(np.float32)  # 2 m (height) above
+    s_start = np.where(full, s0, np.clip(start - margin, s0, s1))
+    # a ray that would start under the surface could miss the real first crossing
+    f_start = _f(prep, rays, s_start, sel, True)
+    under = f_start <= 0
+    a, b, fa, fb, hit = _march(prep, rays, s_start, s1, sel, cones=False, f_start=f_start,
+                               fast=True)
+    redo = np.flatnonzero(under | full)
+    if redo.size:
+        ra, rb, rfa, rfb, rhit = _march(prep, rays, s0[redo], s1[redo], redo, cones=True,
+                                        fast=True)
+        a[redo], b[redo], fa[redo], fb[redo], hit[redo] = ra, rb, rfa, rfb, rhit
+    depth = np.full(n, np.nan, np.float32)
+    idx = np.flatnonzero(hit)
+    if idx.size:
+        # regula falsi on the fast (quantised) surface, then a Newton step on the
+        # exact bilinear surface
+        root = _refine(prep, rays, a[idx], b[idx], fa[idx], fb[idx], idx, tol_m=1e-3, fast=True)
+        depth[idx] = _newton(prep, rays, root, idx)
+    return _finish(prep, rays, depth, hit)
+
+
+def _blurred_ortho(prep: _Prepared, world: World, sigma: float) -> np.ndarray:
+    if sigma < 0.3:
+        return world.ortho
+    key = round(sigma, 1)
+    if key not in prep.blurred:
+        prep.blurred.clear()
+        prep.blurred[key] = cv2.GaussianBlur(world.ortho, (0, 0), key)
+    return prep.blurred[key]
+
+
+def render_frame(world: World, camera: Camera, pose: Pose, *, effects=None, rng=None,
+                 return_hits: bool = False):
+    """Render the frame a camera at ``pose`` sees over ``world``.
+
+    Parameters
+    ----------
+    world : World
+        Ortho + surface model.
+    camera : Camera
+        Pinhole camera (``Camera.aerial_default()``: 2000 x 2000 px, f = 2000 px).
+    pose : Pose
+        ``cam_from_world`` in the world's local ENU frame (``world.frame``).
+    effects : data_synth.effects.Effects, optional
+        Sensor and scene effects (noise, blur, vignetting, exposure, sun); None
+        renders the clean frame.
+    rng : seed or Generator
+        For the random parts of ``effects`` (noise).
+    return_hits : bool
+        Also return the :class:`RayHits` of every pixel (row-major).
+
+    Returns
+    -------
+    image : (H, W) or (H, W, 3) uint8 array
+        Gray or RGB as the ortho; pixels whose ray misses the world are 0.
+    hits : RayHits, only if ``return_hits``
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.E.
+    """
+    if not isinstance(world, World):
+        raise InputError(f"`world` must be a data_synth World, got {type(world).__name__}")
+    if not isinstance(camera, Camera):
+        raise InputError(f"`camera` must be an aerial_ldp.Camera, got {type(camera).__name__}")
+    if not isinstance(pose, Pose):
+        raise InputError(f"`pose` must be an aerial_ldp.Pose, got {type(pose).__name__}")
+    prep = _prepare(world)
+    hits = _trace_frame(world, camera, pose)
+    H, W = camera.height, camera.width
+    col = hits.dem_index[:, 0]
+    row = hits.dem_index[:, 1]
+    A = prep.ortho_from_dem
+    ox = (A[0, 0] * col + A[0, 1] * row + A[0, 2]).reshape(H, W)
+    oy = (A[1, 0] * col + A[1, 1] * row + A[1, 2]).reshape(H, W)
+    ox = np.where(np.isfinite(ox), ox, -10.0).astype(np.float32)
+    oy = np.where(np.isfinite(oy), oy, -10.0).astype(np.float32)
+    # anti-aliasing: blur the ortho to the frame's median footprint per pixel
+    scale = _median_scale(ox, oy)
+    ortho = _blurred_ortho(prep, world, 0.5 * np.sqrt(max(scale**2 - 1.0, 0.0)))
+    img = cv2.remap(ortho, ox, oy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    if effects is not None:
+        from data_synth.effects import apply_effects
+        img = apply_effects(img, effects, world=world, camera=camera, hits=hits,
+                            rng=np.random.default_rng(rng))
+    return (img, hits) if return_hits else img
+
+
+def _median_scale(ox: np.ndarray, oy: np.ndarray) -> float:
+    """Median ortho pixels per frame pixel (from finite differences)."""
+    dx = np.hypot(np.diff(ox[::16, ::16], axis=1), np.diff(oy[::16, ::16], axis=1)) / 16
+    dx = dx[(dx > 0) & (dx < 1e3)]
+    return float(np.median(dx)) if dx.size else 1.0
