@@ -76,6 +76,11 @@ class ModelEstimator:
                     index.append(k)
         return models, np.asarray(index, dtype=np.int64)
 
+    def inliers(self, models):
+        if self.fast and hasattr(self.model_class, "inliers_batch"):
+            return self.model_class.inliers_batch(models, *self.data, self.threshold)
+        return self.residuals(models) <= self.threshold
+
     def residuals(self, models):
         if self.fast:
             return self.model_class.residuals_batch(models, *self.data)

@@ -70,6 +70,21 @@ class _BatchModel:
         obj._params = row.copy()
         return obj
 
+    @classmethod
+    def inliers_batch(cls, params, data, threshold: float, chunk: int = 8192) -> np.ndarray:
+        """``residuals_batch(params, data) <= threshold`` as an (M, N) bool array.
+
+        Evaluated over blocks of ``chunk`` data so that the float residuals of a
+        block stay in cache; about three times faster than one (M, N) pass at
+        N = 100,000 (docs/benchmarks.md).
+        """
+        pts = np.asarray(data, dtype=float)
+        out = np.empty((len(params), len(pts)), dtype=bool)
+        for start in range(0, len(pts), chunk):
+            block = slice(start, start + chunk)
+            np.less_equal(cls.residuals_batch(params, pts[block]), threshold, out=out[:, block])
+        return out
+
     def residuals(self, data) -> np.ndarray:
         """Absolute distance of each datum from the model, shape (N,)."""
         return self.residuals_batch(self._params[None], _points(data, self._dim))[0]
