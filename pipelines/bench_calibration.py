@@ -37,7 +37,6 @@ from scipy.stats import chi2
 
 from aerial_ldp.compare import DEFAULT_THRESHOLD_PX
 from pipelines.bench_ld import (
-    IMG,
     OUTLIER_RATIOS,
     ROOT,
     SIZES,
@@ -208,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="skip aerial_ldp told sigma = 1 px (a-priori covariance)")
     ap.add_argument("--json", type=Path, default=ROOT / "out" / "bench_calibration.json")
     ap.add_argument("--write-docs", action="store_true")
+    ap.add_argument("--docs-dir", type=Path, default=ROOT / "docs",
+                    help="where benchmarks.md and img/ are (default: this checkout's docs/)")
     args = ap.parse_args(argv)
 
     solvers = args.solvers
@@ -237,8 +238,9 @@ def main(argv: list[str] | None = None) -> int:
               "\n\n" + by_size_table(records))
     print(report)
     if args.write_docs:
-        png = plot(records, IMG / "bench_calibration.png")
-        write_docs_block("bench_calibration", report + f"\n![calibration](img/{png.name})\n")
+        png = plot(records, args.docs_dir / "img" / "bench_calibration.png")
+        write_docs_block("bench_calibration", report + f"\n![calibration](img/{png.name})\n",
+                         args.docs_dir / "benchmarks.md")
         print(f"updated docs and {png}", file=sys.stderr)
     return 0
 

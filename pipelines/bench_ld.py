@@ -48,7 +48,6 @@ from data_synth.ldp import make_ldp
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "benchmarks.md"
-IMG = ROOT / "docs" / "img"
 
 VIEWS = ("nadir", "oblique")
 SIZES = (25, 100, 1000)
@@ -358,10 +357,10 @@ def replace_block(text: str, tag: str, body: str) -> str:
     return text[: i + len(begin)] + "\n" + body.rstrip() + "\n" + text[j:]
 
 
-def write_docs_block(tag: str, body: str) -> None:
+def write_docs_block(tag: str, body: str, path: Path = DOCS) -> None:
     """Update one generated block of docs/benchmarks.md (re-read just before writing)."""
-    text = DOCS.read_text()
-    DOCS.write_text(replace_block(text, tag, body))
+    text = path.read_text()
+    path.write_text(replace_block(text, tag, body))
 
 
 def code_version() -> str:
@@ -413,6 +412,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=ROOT / "out" / "bench_ld.json")
     ap.add_argument("--write-docs", action="store_true",
                     help="update the generated blocks of docs/benchmarks.md and docs/img/")
+    ap.add_argument("--docs-dir", type=Path, default=ROOT / "docs",
+                    help="where benchmarks.md and img/ are (default: this checkout's docs/)")
     args = ap.parse_args(argv)
 
     solvers = available_solvers() if args.solvers is None else args.solvers
@@ -455,10 +456,11 @@ def main(argv: list[str] | None = None) -> int:
     report = "\n".join(parts)
     print(report)
     if args.write_docs:
-        pngs = plot(rows, IMG / "bench_ld")
+        pngs = plot(rows, args.docs_dir / "img" / "bench_ld")
         figs = "\n".join(f"![{p.stem}](img/{p.name})" for p in pngs)
-        write_docs_block("bench_ld", report + "\n" + figs + "\n")
-        print(f"updated {DOCS} and {', '.join(map(str, pngs))}", file=sys.stderr)
+        write_docs_block("bench_ld", report + "\n" + figs + "\n",
+                         args.docs_dir / "benchmarks.md")
+        print(f"updated {args.docs_dir} and {', '.join(map(str, pngs))}", file=sys.stderr)
     print(f"wall {wall:.0f} s", file=sys.stderr)
     return 0
 
