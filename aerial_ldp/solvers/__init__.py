@@ -21,10 +21,15 @@ configuration gives an empty result (``Solutions([])``, ``NoSolution``) whose
 
 from aerial_ldp.solvers._checks import NoSolution, Solutions
 from aerial_ldp.solvers.p3p import P3PBatch, p3p, p3p_batch, p3p_legs, p3p_quartic
+from aerial_ldp.solvers.p3p_iterative import p3p_iterative, p3p_iterative_batch
+from aerial_ldp.solvers.p4p import common_solutions, p4p
+from aerial_ldp.solvers.p4p_planar import p4p_planar, p4p_planar_steps
+from aerial_ldp.solvers.dlt import dlt, p6p_paper
 
 __all__ = [
     "NoSolution", "Solutions", "P3PBatch",
-    "p3p_quartic", "p3p_legs", "p3p", "p3p_batch",
+    "p3p_quartic", "p3p_legs", "p3p", "p3p_batch", "p3p_iterative", "p3p_iterative_batch",
+    "p4p", "common_solutions", "p4p_planar", "p4p_planar_steps", "dlt", "p6p_paper",
 ]
 # resection (least-squares collinearity) is added below by its own module:
 from aerial_ldp.solvers.resection import ResectionResult, pose_std, resection  # noqa: E402

@@ -11,7 +11,7 @@ import numpy as np
 
 from aerial_ldp.solvers._quartic import newton_polish4, quartic_roots
 
-# A26 is used unless |m q' - m' q| <= A27_TOL * (|m q'| + |m' q|); then A27.
+# A26 is used unless |m q' - m' q| <= A27_TOL * (1 + |m|) (1 + x^2 + K1 + K2); then A27.
 A27_TOL = 1e-3
 # A root of A18 whose imaginary part is below this (relative) is tried as real.
 IMAG_TOL = 1e-5
@@ -102,7 +102,10 @@ def solve_legs(R2, cos):
         pp, qp = -2.0 * x * cbc, x * x * (1.0 - K2) + 2.0 * x * K2 * cab - K2  # A12, m' = 1
         den = m * qp - q
         y = (pp * q - p * qp) / den                                      # A26
-        use27 = np.abs(den) <= A27_TOL * (np.abs(m * qp) + np.abs(q))
+        # A26 is 0/0 where m' q = m q'; its error grows like (terms) / |den|.
+        # m vanishes when Rbc = Rac, so the test is against the size of the
+        # terms, not of the two products.
+        use27 = np.abs(den) <= A27_TOL * (1.0 + np.abs(m)) * (1.0 + x * x + K1 + K2)
         any27 = bool(use27.any())
         if any27:                                                        # A27: two values
             sq = np.sqrt(cac * cac + (R2k[1] - a * a) / (a * a))

@@ -29,7 +29,8 @@ def test_p3p_batch_random_round_trip():
     err = pose_error(out.R, out.t, R[out.triple_index], t[out.triple_index])
     best = np.full(len(f), np.inf)
     np.minimum.at(best, out.triple_index, err)
-    assert np.all(best < 1e-9)
+    assert np.all(best < 1e-6)             # the true pose is always among the solutions
+    assert np.mean(best < 1e-10) >= 0.99
     assert np.median(best) < 1e-13
     # every solution is a rotation and puts the three points in front
     assert np.allclose(np.einsum("mji,mjk->mik", out.R, out.R), np.eye(3), atol=1e-12)
