@@ -1,25 +1,146 @@
-"""The README's main job (``make demo``).
+"""The README's main job (``make demo``): a whole georeferencing run on built-in data.
 
-Runs the most complete pipeline that exists: the paper reproductions of
-Sec. II (the E(k) table and Fig. 1) through the CLI.
+1. The paper's Sec. II reproductions (the E(k) table and Fig. 1), briefly.
+2. A synthetic world (orthophoto + surface model GeoTIFFs, UTM 10N).
+3. A landmark database built from it (``aerial-ldp landmarks``).
+4. A flight line of 8 frames heading east, rendered from the world; the
+   navigation priors are the true poses perturbed by GPS/INS-sized errors
+   (10 m, 1 deg), and the truth is kept for the comparison.
+5. ``aerial-ldp georef`` on a Dask LocalCluster of 2 workers, with the
+   pycolmap comparison.
+6. ``aerial-ldp report``; the page's path is printed.
+
+Everything goes under ``--out`` (default ``./demo_out``); a rerun resumes
+(finished frames are skipped). Runs in well under 5 minutes on 2 cores.
+
+References
+----------
+Fischler & Bolles (1981), Sec. II (Fig. 1), Sec. IV.A and IV.E.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import shlex
 import sys
+import time
+from pathlib import Path
 
+import numpy as np
 from click.testing import CliRunner
+
+# the demo's flight: a small version of Sec. IV.E (a 1000 x 1000 px frame with
+# f = 1000 px from 1,000 m gives ~1 m/px and a 1 km footprint)
+FRAMES = 8
+SPACING_M = 330.0
+ALTITUDE_M = 1000.0
+CAMERA = {"width": 1000, "height": 1000, "focal_px": 1000.0}
+WORLD = {"size_m": (3600.0, 1400.0), "gsd_m": 1.0, "dem_cell_m": 4.0, "relief_m": 80.0}
+NAV_SIGMA_M, NAV_SIGMA_DEG = 10.0, 1.0
+
+
+def _cli(args: list[str], *, check: bool = True) -> int:
+    from aerial_ldp.cli.main import cli
+
+    print(f"$ aerial-ldp {' '.join(shlex.quote(a) for a in args)}", flush=True)
+    result = CliRunner().invoke(cli, args, catch_exceptions=False)
+    if result.output:
+        print(result.output.rstrip())
+    if check and result.exit_code != 0:
+        raise SystemExit(f"demo step failed (exit {result.exit_code})")
+    return result.exit_code
+
+
+def make_flight(world, out: Path, seed: int = 0) -> tuple[list[Path], Path, Path]:
+    """Render the flight line; write camera.json, nav.json and truth.json."""
+    import cv2
+
+    from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
+    from data_synth.render import render_frame
+
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    camera = Camera.from_dict(CAMERA)
+    (out / "camera.json").write_text(json.dumps(camera.as_dict(), indent=2))
+    ground = float(np.median(world.dem)) - world.frame.origin[2]
+    x0 = -SPACING_M * (FRAMES - 1) / 2
+    frames, nav, truth = [], [], []
+    for k in range(FRAMES):
+        name = f"frame_{k:03d}"
+        center = np.array([x0 + k * SPACING_M, rng.normal(0, 15.0), ground + ALTITUDE_M])
+        hpr = np.radians([90.0 + rng.normal(0, 2.0), rng.normal(0, 1.5), rng.normal(0, 1.5)])
+        pose = Pose.from_center(rotation_from_heading_pitch_roll(hpr), center)
+        path = out / f"{name}.png"
+        if not path.exists():
+            image = render_frame(world, camera, pose, rng=rng)
+            if image.ndim == 3:
+                image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+            cv2.imwrite(str(path), image)
+        frames.append(path)
+        nav.append({"name": path.name,
+                    "center_enu": (center + rng.normal(0, NAV_SIGMA_M, 3)).tolist(),
+                    "hpr_deg": (np.degrees(hpr) + rng.normal(0, NAV_SIGMA_DEG, 3)).tolist(),
+                    "sigma_center_m": NAV_SIGMA_M, "sigma_hpr_deg": NAV_SIGMA_DEG})
+        truth.append({"name": name, "R": pose.R.tolist(), "t": pose.t.tolist(),
+                      "center_enu": center.tolist(), "hpr_deg": np.degrees(hpr).tolist()})
+    (out / "nav.json").write_text(json.dumps(
+        {"local_frame": world.frame.as_dict(), "frames": nav}, indent=1))
+    (out / "truth.json").write_text(json.dumps({"frames": truth}, indent=1))
+    return frames, out / "nav.json", out / "truth.json"
 
 
 def main(argv: list[str] | None = None) -> int:
-    from aerial_ldp.cli.main import cli
+    parser = argparse.ArgumentParser(prog="python -m pipelines.demo", description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default="demo_out", help="output directory (default ./demo_out)")
+    parser.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    out = Path(args.out).resolve()
+    t0 = time.perf_counter()
 
-    status = 0
-    for args in (["paper", "trials"], ["paper", "fig1"]):
-        print(f"$ aerial-ldp {' '.join(args)}", flush=True)
-        result = CliRunner().invoke(cli, args, catch_exceptions=False)
-        print(result.output)
-        status |= result.exit_code
+    print("== Sec. II: the RANSAC paradigm", flush=True)
+    _cli(["paper", "trials"], check=False)
+    _cli(["paper", "fig1"], check=False)
+
+    print("\n== a synthetic world (ortho + surface model, UTM 10N)", flush=True)
+    from data_synth.world import World, make_world
+
+    world_dir = out / "world"
+    if (world_dir / "world.json").exists():
+        world = World.load(world_dir)
+    else:
+        world = make_world(world_dir, seed=args.seed, **WORLD)
+    print(f"world: {world_dir} ({WORLD['size_m'][0]:.0f} x {WORLD['size_m'][1]:.0f} m)")
+
+    print("\n== the landmark database", flush=True)
+    db = out / "landmarks"
+    if not (out / "landmarks.geojson").exists():
+        _cli(["landmarks", str(world.ortho_path), "--dem", str(world.dem_path), "--out", str(db),
+              "--count", "400"])
+
+    print(f"\n== a flight line of {FRAMES} frames (rendered)", flush=True)
+    frames, nav, truth = make_flight(world, out / "flight", seed=args.seed)
+    print(f"frames: {out / 'flight'}")
+
+    print(f"\n== georeferencing on {args.workers} Dask workers", flush=True)
+    georef_dir = out / "georef"
+    status = _cli(["georef", *map(str, frames), "--landmarks", str(out / "landmarks.geojson"),
+                   "--camera", str(out / "flight" / "camera.json"), "--nav", str(nav),
+                   "--dem", str(world.dem_path), "--out", str(georef_dir),
+                   "--workers", str(args.workers), "--compare-colmap", "--truth", str(truth),
+                   "--seed", str(args.seed), "--no-progress"], check=False)
+    table = georef_dir / "compare_colmap.txt"
+    if table.exists():
+        print("\nRANSAC/LD vs pycolmap on the same matches (errors against the truth):")
+        print(table.read_text().rstrip())
+
+    print("\n== the report", flush=True)
+    _cli(["report", str(georef_dir)])
+    page = georef_dir / "report.html"
+    print(f"\nreport: {page}")
+    print(f"open it with: xdg-open {page}")
+    print(f"demo finished in {time.perf_counter() - t0:.0f} s")
     return status
 
 

@@ -86,7 +86,7 @@ def _fig_footprints(out: Path, records: list[FrameRecord]) -> str | None:
     ok = [r for r in records if r.ok]
     if not ok:
         return None
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, ax = plt.subplots(figsize=(11, 6))
     for r in ok:
         path = out / r.outputs.get("ortho", "")
         if "ortho" in r.outputs and path.exists():
@@ -124,13 +124,19 @@ def _fig_residuals(r: FrameRecord) -> str:
     res = np.array([m.residual_px for m in r.matches]).reshape(-1, 2)
     cons = np.array([m.consensus for m in r.matches], bool)
     fig, ax = plt.subplots(figsize=(5, 5))
-    cres = res[cons]
-    typical = float(np.median(np.hypot(*cres.T))) if len(cres) else 1.0
-    scale = 0.04 * cam.width / max(typical, 1e-3)  # median consensus residual -> 4 % of width
+    covs = None
     if r.covariance is not None and len(uv):
         X = np.array([m.point_enu for m in r.matches])
         sig = np.array([m.sigma_px for m in r.matches])
         covs = image_covariances(r.pose_enu(), cam, X, r.covariance, sig)
+        semi = _ELLIPSE_K * np.sqrt(np.maximum(np.linalg.eigvalsh(covs)[:, 1], 0))
+        typical = float(np.median(semi[cons])) if cons.any() else float(np.median(semi))
+    else:
+        cres = res[cons]
+        typical = float(np.median(np.hypot(*cres.T))) if len(cres) else 1.0
+    # one scale for vectors and ellipses: a typical ellipse spans ~3 % of the frame
+    scale = 0.03 * cam.width / max(typical, 1e-3)
+    if covs is not None:
         for p, c, k in zip(uv, covs, cons):
             w, v = np.linalg.eigh(c)
             w = np.sqrt(np.maximum(w, 0)) * _ELLIPSE_K * scale

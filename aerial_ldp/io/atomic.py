@@ -25,6 +25,16 @@ __all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "remove_lef
 _SUFFIX = ".part"
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# mkstemp creates 0600 files; the final file gets the usual 0666 & ~umask
+_MODE = 0o666 & ~_umask()
+
+
 @contextlib.contextmanager
 def atomic_path(path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path; on a clean exit it replaces ``path`` atomically.
@@ -48,6 +58,7 @@ def atomic_path(path, suffix: str | None = None) -> Iterator[Path]:
     try:
         yield tmp
         _fsync(tmp)
+        os.chmod(tmp, _MODE)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

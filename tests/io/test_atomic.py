@@ -57,3 +57,12 @@ def test_check_writable_dir_names_an_unwritable_directory(tmp_path):
             check_writable_dir(target)
     finally:
         os.chmod(ro, 0o700)
+
+
+def test_atomic_write_gives_the_usual_permissions(tmp_path):
+    mask = os.umask(0o022)
+    os.umask(mask)
+    p = write_text(tmp_path / "m.txt", "x")
+    from aerial_ldp.io.atomic import _MODE
+
+    assert (p.stat().st_mode & 0o777) == _MODE and _MODE & 0o044  # readable by others

@@ -1,0 +1,38 @@
+"""The demo's chain at a small size: world -> landmarks -> rendered flight -> georef (real
+correlator and RANSAC/LD) -> report."""
+
+import json
+
+import numpy as np
+
+import pipelines.demo as demo
+from pipelines.georef import run_batch
+from pipelines.report import build_report
+
+
+def test_demo_chain_small_world_real_correlator(tmp_path, monkeypatch):
+    from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+    from data_synth.world import make_world
+
+    monkeypatch.setattr(demo, "FRAMES", 2)
+    monkeypatch.setattr(demo, "SPACING_M", 150.0)
+    monkeypatch.setattr(demo, "ALTITUDE_M", 500.0)
+    monkeypatch.setattr(demo, "CAMERA", {"width": 400, "height": 400, "focal_px": 400.0})
+    world = make_world(tmp_path / "world", size_m=(1400.0, 900.0), gsd_m=1.0, dem_cell_m=4.0,
+                       relief_m=40.0, seed=3)
+    db = select_landmarks(read_raster(world.ortho_path, what="ortho"),
+                          read_raster(world.dem_path, what="DEM"),
+                          options=LandmarkOptions(count=200, min_distance_px=20))
+    landmarks = db.save(tmp_path / "landmarks")
+    frames, nav, truth = demo.make_flight(world, tmp_path / "flight", seed=3)
+    summary = run_batch(frames, landmarks=landmarks, camera=tmp_path / "flight" / "camera.json",
+                        nav=nav, out_dir=tmp_path / "out", dem=world.dem_path, progress=False,
+                        compare_colmap=True, truth=truth)
+    assert summary.ok, [r.reason for r in summary.records]
+    true = {e["name"]: np.array(e["center_enu"]) for e in json.loads(truth.read_text())["frames"]}
+    for r in summary.records:
+        assert len(r.consensus_ids) >= 8
+        assert np.linalg.norm(r.pose_enu().center - true[r.frame]) < 3.0
+        assert r.timings["correlation"] > 0 and "ortho" in r.outputs
+    page = build_report(tmp_path / "out")
+    assert "frame-frame_001" in page.read_text()
