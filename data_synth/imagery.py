@@ -92,7 +92,8 @@ def building_polygon(b: Building) -> np.ndarray:
 
 
 def _px(poly_m: np.ndarray, gsd: float) -> np.ndarray:
-    return np.round(np.asarray(poly_m) / gsd * _SCALE).astype(np.int32)
+    """Fixed-point OpenCV coordinates; OpenCV puts pixel centres at integers."""
+    return np.round((np.asarray(poly_m) / gsd - 0.5) * _SCALE).astype(np.int32)
 
 
 def _random_rgb(rng, base, spread) -> tuple[int, int, int]:
