@@ -190,6 +190,47 @@ def fig1_ransac(points=FIG1_POINTS, tolerance=FIG1_TOLERANCE, rng=0):
                          on_no_consensus="largest", refine=False)
 
 
+def reconstruct_fig1(leave_out=((2, 0),), starts: int = 40, rng=0):
+    """Solve for the seven points from Fig. 1's printed lines and residuals.
+
+    Unknowns: the 14 coordinates. Equations, each scaled by the print's
+    rounding (0.005): the least-squares refit of every printed data set equals
+    the printed line, and every printed residual ``y_i - (a_k + b_k x_i)``
+    equals its refit value -- except the (point, iteration) entries in
+    ``leave_out`` (0-based). Levenberg-Marquardt from ``starts`` random starts.
+
+    Returns
+    -------
+    points : (7, 2) array
+        The best solution.
+    cost : float
+        Its ``0.5 * sum(scaled misfit**2)``: about 1 when the table is
+        consistent to its rounding, in the thousands otherwise.
+    """
+    from scipy.optimize import least_squares
+
+    sets = [np.array(s) - 1 for s in FIG1_PRINTED_SETS]
+    lines = [tuple(float(v) for v in line.replace("x", "").split(" + ")) for line in FIG1_PRINTED_LINES]
+    printed = [(i, k, float(v)) for i, row in enumerate(FIG1_PRINTED_RESIDUALS)
+               for k, v in enumerate(row) if v is not None and (i, k) not in set(leave_out)]
+
+    def misfit(v):
+        pts = v.reshape(7, 2)
+        fits = [np.polyfit(pts[s, 0], pts[s, 1], 1)[::-1] for s in sets]       # (a, b)
+        out = [fits[k][j] - lines[k][j] for k in range(len(sets)) for j in (0, 1)]
+        out += [pts[i, 1] - fits[k][0] - fits[k][1] * pts[i, 0] - r for i, k, r in printed]
+        return np.asarray(out) / 0.005
+
+    gen = np.random.default_rng(rng)
+    best = None
+    for _ in range(starts):
+        start = np.column_stack([gen.uniform(0, 10, 7), gen.uniform(0, 5, 7)]).ravel()
+        sol = least_squares(misfit, start, method="lm")
+        if best is None or sol.cost < best.cost:
+            best = sol
+    return best.x.reshape(7, 2), float(best.cost)
+
+
 def _line(a: float, b: float) -> str:
     return f"{a:.2f} + {b:.2f}x"
 

@@ -68,3 +68,13 @@ def test_lsq_prune_line_clean_data_is_one_iteration():
 def test_lsq_prune_line_rejects_bad_input(points, tolerance, name):
     with pytest.raises(ValueError, match=name):
         baselines.lsq_prune_line(points, tolerance)
+
+
+def test_fig1_points_follow_from_the_printed_tables():
+    # solved from the printed lines and residuals, point 3's iteration-1 value left out
+    points, cost = paper_sec2.reconstruct_fig1(starts=10)
+    assert cost < 5                                            # consistent to the print's rounding
+    assert np.array_equal(np.round(points), paper_sec2.FIG1_POINTS)
+    assert np.abs(points - paper_sec2.FIG1_POINTS).max() < 0.2
+    _, cost_all = paper_sec2.reconstruct_fig1(leave_out=(), starts=10)
+    assert cost_all > 500                                      # with all 22 the table is inconsistent

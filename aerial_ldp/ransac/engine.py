@@ -110,7 +110,7 @@ def run(estimator, options: RansacOptions | None = None, rng=None) -> RansacResu
     batch = options.batch_size or max(1, min(4096, _BATCH_ELEMENTS // max(N, 1)))
     stats = RansacStats(num_data=N)
 
-    k = rule.trials(0, N, n)
+    k = stats.required_trials = rule.trials(0, N, n)
     best_model = best_mask = None
     best_score = -math.inf
     accepted = False

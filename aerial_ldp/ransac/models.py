@@ -75,8 +75,8 @@ class _BatchModel:
         """``residuals_batch(params, data) <= threshold`` as an (M, N) bool array.
 
         Evaluated over blocks of ``chunk`` data so that the float residuals of a
-        block stay in cache; about three times faster than one (M, N) pass at
-        N = 100,000 (docs/benchmarks.md).
+        block stay in cache instead of streaming an (M, N) float array through
+        memory several times (the profile in docs/benchmarks.md).
         """
         pts = np.asarray(data, dtype=float)
         out = np.empty((len(params), len(pts)), dtype=bool)
