@@ -41,8 +41,8 @@ Estimator protocol (duck-typed, as PoseLib's estimators)
     False for a degenerate or poorly spread sample: skipped, counted in
     ``stats.degenerate``, still a trial.
 ``take(models, index) -> model or models`` (optional)
-    Select from a batch (default ``models[index]``); ``index`` is an int or an
-    int array.
+    Select from a batch; ``index`` is an int or an int array. The default
+    indexes an array and picks items from a list.
 
 Options (:class:`RansacOptions`) choose the sampler (uniform, exhaustive --
 picked automatically when C(N, n) <= ``exhaustive_limit`` -- quasi-random with a

@@ -25,10 +25,13 @@ __all__ = ["run"]
 _BATCH_ELEMENTS = 1 << 21       # hypotheses x data evaluated per batch
 
 
-def _take(estimator, models, i):
+def _take(estimator, models, index):
+    """Hypotheses ``index`` (an int or an int array) of a batch."""
     if hasattr(estimator, "take"):
-        return estimator.take(models, i)
-    return models[i]
+        return estimator.take(models, index)
+    if isinstance(models, (list, tuple)) and np.ndim(index):
+        return [models[int(i)] for i in index]
+    return models[index]
 
 
 def _inliers(estimator, models) -> np.ndarray:

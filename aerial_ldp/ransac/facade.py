@@ -88,13 +88,6 @@ class ModelEstimator:
             return np.empty((0, self.num_data))
         return np.stack([np.abs(np.asarray(m.residuals(*self.data), dtype=float)) for m in models])
 
-    def take(self, models, index):
-        if isinstance(models, np.ndarray):
-            return models[index]
-        if np.ndim(index) == 0:
-            return models[int(index)]
-        return [models[int(i)] for i in index]
-
     def as_model(self, model):
         """A parameter row from the fast path becomes a model instance."""
         return self.model_class.from_params(model) if isinstance(model, np.ndarray) else model

@@ -37,7 +37,8 @@ class FailedEstimate:
     def __repr__(self) -> str:
         return f"FailedEstimate({self.message!r})"
 
-    __str__ = lambda self: self.message  # noqa: E731
+    def __str__(self) -> str:
+        return self.message
 
 
 def _points(data, dim: int, name: str = "data") -> np.ndarray:

@@ -203,3 +203,17 @@ def test_engine_reproducible_from_seed(line_data):
     a = ransac.ransac(pts, ransac.LineModel, 2, 0.5, rng=42)
     b = ransac.ransac(pts, ransac.LineModel, 2, 0.5, rng=np.random.default_rng(42))
     assert a.stats.history == b.stats.history and np.array_equal(a.inliers, b.inliers)
+
+
+def test_engine_list_models_in_any_sample_order():
+    v, truth = _values()
+
+    class Shuffled(Line1D):
+        def fit_minimal(self, samples):
+            models, idx = super().fit_minimal(samples)
+            return list(models[::-1]), idx[::-1]            # a list, sample indices descending
+
+    plain = ransac.run(Line1D(v), RansacOptions(stopping=ransac.FixedTrials(30)), rng=0)
+    shuffled = ransac.run(Shuffled(v), RansacOptions(stopping=ransac.FixedTrials(30)), rng=0)
+    assert shuffled.stats.history == plain.stats.history
+    assert np.array_equal(shuffled.inliers, truth)
