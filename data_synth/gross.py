@@ -147,7 +147,7 @@ def _window(world: World, xy, radius_m: float):
 
 def _dem_window(world: World, xy, radius_m: float):
     inv = ~world.dem_transform
-    col, row = inv * (xy[0], xy[1])
+    col, row = inv @ (xy[0], xy[1])
     r = int(np.ceil(radius_m / world.dem_cell_m)) + 2
     h, w = world.dem.shape
     x0, y0 = max(int(col) - r, 0), max(int(row) - r, 0)

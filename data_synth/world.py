@@ -211,8 +211,8 @@ class World:
 # ------------------------------------------------------------------ helpers
 def _bounds(transform: Affine, shape) -> tuple[float, float, float, float]:
     h, w = shape
-    x0, y0 = transform * (0, 0)
-    x1, y1 = transform * (w, h)
+    x0, y0 = transform @ (0, 0)
+    x1, y1 = transform @ (w, h)
     return (min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1))
 
 
