@@ -34,7 +34,8 @@ from scipy.spatial.transform import Rotation
 
 from aerial_ldp.camera import Pose
 
-__all__ = ["PaperFigure", "fig5", "fig6", "fig7"]
+__all__ = ["PaperFigure", "fig5", "fig6", "fig7", "APPENDIX_A_PRINTED", "APPENDIX_B_PRINTED",
+           "APPENDIX_B_CENTRE", "appendix_b_unrounded_images"]
 
 # cam_from_world of a camera looking straight down (x east, y south, z down)
 _NADIR = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
@@ -145,3 +146,60 @@ def fig7() -> PaperFigure:
     alpha = np.rad2deg(np.arccos(119.0 / 169.0))
     return _fig67([5.0, 5.0 + alpha, 30.0], "ABCDE", "Fig. 7",
                   "Fig. 6 plus E on a third leg with the same h/r; base turned 60 deg about BC")
+
+
+# --- App. A.2 and App. B.5: the worked examples, as printed ---------------
+
+APPENDIX_A_PRINTED = {
+    "Rab": 2 * np.sqrt(3), "Rac": 2 * np.sqrt(3), "Rbc": 2 * np.sqrt(3),
+    "cos": 20 / 32,
+    "coefficients": [-0.5625, 3.515625, -5.90625, 3.515625, -0.5625],
+    "roots": [1.0, 1.0, 4.0, 0.25],
+    # Root, a, b, y, c
+    "table": [(1, 4, 4, 1, 4), (1, 4, 4, 0.25, 1), (4, 1, 4, 4, 4), (0.25, 4, 1, 1, 4)],
+}
+
+APPENDIX_B_PRINTED = {
+    "f": 0.3048,
+    "P": [(-0.071263, 0.029665), (-0.053033, -0.006379),
+          (-0.014063, 0.061579), (0.080120, -0.030305)],
+    "Q": [(-30.0, 80.0), (-100.0, -20.0), (140.0, 50.0), (-40.0, -240.0)],
+    "T'": [[0.000212, 0.000236, 0.000925], [-0.000368, 0.000137, 0.000534],
+           [-0.025404, 0.021650, 0.843879]],
+    "inv(T)'": [[1117.14, -2038.86, 0.0], [3371.56, 2302.22, -5.14991],
+                [-51.0636, -120.442, 1.31713]],
+    "VLI": [0.0, -5.14991, 1.31713],
+    "DI": 0.255758,
+    "tilt": 0.872665,
+    "VLO": [0.000925, 0.000534, 0.843880],
+    "PPO": [-51.0636, -120.442, 1.31713],
+    "DO": 711.196,
+    "pan": -0.523599,
+    "XSGN": -1, "YSGN": -1,
+    "DCP": 544.8081,
+    "XCP": -400.202, "YCP": -300.117, "ZCP": 350.196,
+}
+
+# A camera that the example describes: tilt 50 deg, pan -30 deg (B8), image x
+# axis parallel to the vanishing line (VLI[0] = 0), and a centre that rounds
+# to the printed CP, chosen within that rounding so that every derived
+# quantity rounds to its printed value. Its images of Q differ from the
+# printed P by at most 9.3e-7 m (the printed P are rounded to 1e-6 m).
+APPENDIX_B_CENTRE = np.array([-400.2022024, -300.1166076, 350.1958919])
+
+
+def appendix_b_unrounded_images() -> np.ndarray:
+    """(4, 2) image-plane points of App. B.5's control points, not rounded.
+
+    Seen from :data:`APPENDIX_B_CENTRE` with the optical axis 50 deg from the
+    vertical, heading 30 deg from +X towards +Y (pan -30 deg in B8's sign),
+    the image x axis horizontal; f = 0.3048 m, origin at the principal point.
+    """
+    tilt, heading = np.deg2rad(50.0), np.deg2rad(30.0)
+    axis = np.array([np.sin(tilt) * np.cos(heading), np.sin(tilt) * np.sin(heading), -np.cos(tilt)])
+    up = np.array([np.cos(tilt) * np.cos(heading), np.cos(tilt) * np.sin(heading), np.sin(tilt)])
+    right = np.cross(axis, up)
+    Q = np.column_stack([np.array(APPENDIX_B_PRINTED["Q"]), np.zeros(4)])
+    V = Q - APPENDIX_B_CENTRE
+    f = APPENDIX_B_PRINTED["f"]
+    return np.column_stack([f * V @ right / (V @ axis), f * V @ up / (V @ axis)])
