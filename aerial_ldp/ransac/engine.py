@@ -175,7 +175,7 @@ def run(estimator, options: RansacOptions | None = None, rng=None) -> RansacResu
                 consumed = limit - stats.trials
                 break
             h = int(h_best[p])
-            best_model, best_mask = _take(estimator, models, h), masks[h]
+            best_model, best_mask = _take(estimator, models, h), masks[h].copy()
             best_score = float(s_best[p])
             stats.best_trial, stats.best_consensus = stats.trials + p + 1, int(counts[h])
             stats.history.append((stats.best_trial, stats.best_consensus))
