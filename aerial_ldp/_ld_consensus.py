@@ -33,7 +33,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from aerial_ldp.solvers.resection import projection_jacobian
 
 __all__ = [
     "candidate_factor_analytic",
@@ -172,7 +171,8 @@ def candidate_factor_perturb(R, t, cand_triple, bearings3, X3, sigma3, focal_px,
     return L
 
 
-def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point, chi2):
+def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point, chi2,
+                 max_model_px=None):
     """Step (4): which control points lie inside their error ellipse, per candidate.
 
     Parameters
@@ -187,6 +187,11 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
         Each point's own expected error, pixels.
     chi2 : float
         Ellipse size, the chi-square quantile with 2 dof at confidence G.
+    max_model_px : float, optional
+        A point whose pose-induced standard deviation (largest semi-axis of
+        ``J_j Cov J_j^T``, pixels) exceeds this cannot join: its ellipse would
+        be too wide to tell a gross error from a good match. None: no cap
+        (the paper).
 
     Returns
     -------
@@ -195,15 +200,54 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
     d2 : (M, N) array
         Squared Mahalanobis distance (``inf`` behind the camera).
     """
-    uv, z, J = projection_jacobian(R, t, points_world, focal_px, principal_point)
-    r = pixels - uv  # (M, N, 2)
-    B = J @ L[:, None]  # (M, N, 2, 6): J_j L, so J_j Cov J_j^T = B B^T
+    R = np.asarray(R, dtype=float)
+    X = np.asarray(points_world, dtype=float)
     s2 = np.asarray(sigma, dtype=float) ** 2
-    with np.errstate(invalid="ignore", over="ignore"):
-        a = np.einsum("mnk,mnk->mn", B[:, :, 0], B[:, :, 0]) + s2
-        b = np.einsum("mnk,mnk->mn", B[:, :, 0], B[:, :, 1])
-        c = np.einsum("mnk,mnk->mn", B[:, :, 1], B[:, :, 1]) + s2
-        det = a * c - b * b
-        d2 = (c * r[..., 0] ** 2 - 2 * b * r[..., 0] * r[..., 1] + a * r[..., 1] ** 2) / det
-    d2 = np.where((z > 0) & np.isfinite(d2), d2, np.inf)
+    x_cam = np.matmul(X, np.swapaxes(R, 1, 2)) + t[:, None, :]  # BLAS, not einsum
+    z = x_cam[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = focal_px * x_cam[..., :2] / z[..., None] + principal_point
+    r = pixels - uv  # (M, N, 2)
+    d2 = np.full(z.shape, np.inf)
+    front = z > 0
+    if max_model_px is not None:
+        # Only pairs that can be inside at all: |r|^2 <= chi2 (cap^2 + sigma^2).
+        with np.errstate(invalid="ignore"):
+            near = front & (r[..., 0] ** 2 + r[..., 1] ** 2 <= chi2 * (max_model_px**2 + s2))
+    else:
+        near = front
+    mi, ni = np.nonzero(near)
+    if len(mi):
+        xc = x_cam[mi, ni]
+        zz = xc[:, 2]
+        fz = focal_px / zz
+        xn, yn = xc[:, 0] / zz, xc[:, 1] / zz
+        D = np.zeros((len(mi), 2, 3))
+        D[:, 0, 0] = fz
+        D[:, 0, 2] = -fz * xn
+        D[:, 1, 1] = fz
+        D[:, 1, 2] = -fz * yn
+        S = np.zeros((len(mi), 3, 3))
+        S[:, 0, 1], S[:, 0, 2] = -xc[:, 2], xc[:, 1]
+        S[:, 1, 0], S[:, 1, 2] = xc[:, 2], -xc[:, 0]
+        S[:, 2, 0], S[:, 2, 1] = -xc[:, 1], xc[:, 0]
+        J = np.empty((len(mi), 2, 6))
+        J[:, :, :3] = -D @ R[mi]
+        J[:, :, 3:] = -D @ S
+        B = J @ L[mi]  # J_j L, so J_j Cov J_j^T = B B^T
+        am = np.einsum("kj,kj->k", B[:, 0], B[:, 0])
+        bm = np.einsum("kj,kj->k", B[:, 0], B[:, 1])
+        cm = np.einsum("kj,kj->k", B[:, 1], B[:, 1])
+        a, c = am + s2[ni], cm + s2[ni]
+        rr = r[mi, ni]
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            det = a * c - bm * bm
+            q = (c * rr[:, 0] ** 2 - 2 * bm * rr[:, 0] * rr[:, 1] + a * rr[:, 1] ** 2) / det
+            if max_model_px is not None:
+                lam = 0.5 * (am + cm) + np.sqrt(0.25 * (am - cm) ** 2 + bm * bm)
+                q = np.where(lam <= max_model_px**2, q, np.inf)
+        d2[mi, ni] = np.where(np.isfinite(q), q, np.inf)
+    if max_model_px is not None:
+        # Pairs skipped by the prefilter are outside; MSAC only needs d2 >= chi2 for them.
+        d2 = np.where(front & ~near, np.maximum(d2, chi2), d2)
     return d2 <= chi2, d2

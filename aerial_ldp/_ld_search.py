@@ -149,6 +149,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     accepted = False
     k_req = stopping.trials(0, N, 3)
     stats.required_trials = k_req
+    n_batches = 0
     while True:
         budget = opts.max_trials - stats.trials
         if math.isfinite(k_req) and stats.trials >= max(opts.min_trials, math.ceil(k_req - 1e-9)):
@@ -160,7 +161,8 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         want = budget
         if math.isfinite(k_req):
             want = min(want, max(opts.min_trials, math.ceil(k_req - 1e-9)) - stats.trials)
-        want = max(1, min(want, opts.batch_size))
+        want = max(1, min(want, opts.batch_size, 8 << min(n_batches, 10)))
+        n_batches += 1
         samples = bound.draw(want, rng)
         stats.rejected_by_sampler = int(getattr(bound, "rejected", 0))
         if len(samples) == 0:
@@ -180,7 +182,8 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
                 L = candidate_factor_analytic(R, t, X3[idx], s3[idx], f, pp)
             usable = np.all(np.isfinite(L), axis=(1, 2))
             inside, d2 = ellipse_test(R, t, np.where(usable[:, None, None], L, 0.0),
-                                      points_world, pixels, sigma, f, pp, chi2)
+                                      points_world, pixels, sigma, f, pp, chi2,
+                                      opts.max_model_px)
             inside &= usable[:, None]
             counts = inside.sum(1)
             if opts.scoring == "msac":

@@ -40,7 +40,6 @@ import math
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
-from scipy.stats import chi2 as _chi2
 
 from aerial_ldp._ld_search import image_strata, refine_consensus, search, spread_accept
 from aerial_ldp.camera import Camera, Pose
@@ -89,6 +88,11 @@ class LDOptions:
         without scores).
     uncertainty : {"analytic", "perturb"}
         Step (3), see :mod:`aerial_ldp._ld_consensus`.
+    max_model_px : float or None
+        Beyond the paper: a point whose candidate-induced image uncertainty
+        (1 sd, pixels) exceeds this does not join that candidate's consensus
+        (its ellipse could not tell a 10 px gross error from a good match;
+        the least-squares extension brings it back). None: no cap (paper).
     p3p : {"closed", "iterative"}
         App. A closed form or the A.3 iterative solver (Sec. IV.D).
     grid : int
@@ -104,7 +108,8 @@ class LDOptions:
         :func:`aerial_ldp.solvers.resection.resection`): ``"auto"`` is
         a-priori when ``sigma`` is given, a-posteriori otherwise.
     batch_size : int
-        Triples per vectorised batch (performance only).
+        Largest number of triples per vectorised batch (performance only;
+        batches start at 8 and double, so an easy problem stops early).
     """
 
     outlier_prob: float = 0.5
@@ -117,6 +122,7 @@ class LDOptions:
     local_optimization: bool = True
     sampler: str = "spread"
     uncertainty: str = "analytic"
+    max_model_px: float | None = 10.0
     p3p: str = "closed"
     grid: int = 3
     min_area_frac: float = 0.01
@@ -168,7 +174,7 @@ PRESETS = {
     # consensus >= t, consensus size as the score, no local optimisation, the
     # perturbation estimate of step (3).
     "paper": LDOptions(accept_consensus="paper", stopping="paper", scoring="count",
-                       local_optimization=False, uncertainty="perturb"),
+                       local_optimization=False, uncertainty="perturb", max_model_px=None),
 }
 
 
@@ -454,7 +460,8 @@ def locate(
     rng = np.random.default_rng(rng)
     w = 1.0 - opts.outlier_prob
     G = opts.confidence
-    chi2 = float(_chi2.ppf(opts.ellipse_confidence or G, 2))
+    # chi-square quantile, 2 dof: closed form -2 ln(1 - G).
+    chi2 = float(-2.0 * math.log1p(-(opts.ellipse_confidence or G)))
     t_accept = None
     if opts.accept_consensus == "paper":
         t_accept = consensus_threshold(N, w)

@@ -232,10 +232,77 @@ def main(argv: list[str] | None = None) -> int:
     which = argv[0] if argv else "table1"
     if which == "sec4c":
         print(format_sec4c(run_sec4c()))
+    elif which == "options":
+        trials = int(argv[1]) if len(argv) > 1 else 10
+        print(format_compare(compare_options(trials)))
     else:
         problems = int(argv[1]) if len(argv) > 1 else 50
-        print(format_table1(run_table1(problems)))
+        p3p = "iterative" if _iterative_available() else "closed"
+        print(format_table1(run_table1(problems, p3p=p3p), p3p=p3p))
     return 0
+
+
+
+# ---------------------------------------------------------------------------
+# Paper mode vs the beyond-paper options (docs/ld.md, docs/benchmarks.md)
+# ---------------------------------------------------------------------------
+VARIANTS = {
+    "paper": dict(options="paper"),
+    "paper+adaptive": dict(options="paper", stopping="adaptive", accept_consensus=None),
+    "paper+exact": dict(options="paper", stopping="exact", accept_consensus=None),
+    "paper+msac": dict(options="paper", scoring="msac", accept_consensus=None, stopping="exact"),
+    "paper+LO": dict(options="paper", local_optimization=True, accept_consensus=None,
+                     stopping="exact"),
+    "default": dict(options="default"),
+    "default+prosac": dict(options="default", sampler="prosac"),
+    "paper+cap": dict(options="paper", max_model_px=10.0),
+    "default-cap": dict(options="default", max_model_px=None),
+}
+
+
+def compare_options(trials: int = 10, sizes=(30, 100), ratios=(0.2, 0.5, 0.8), seed: int = 0):
+    """Success rate, wrong poses, centre error and time of each variant, same problems.
+
+    PROSAC gets an informative synthetic match score (good matches score
+    higher on average, with overlap). Returns rows of dicts.
+    """
+    import time
+
+    rows = []
+    for N in sizes:
+        for ratio in ratios:
+            problems = [_problem(N, seed + i, outlier_ratio=ratio,
+                                 view="nadir" if i % 2 == 0 else "oblique") for i in range(trials)]
+            for name, kw in VARIANTS.items():
+                ok = wrong = 0
+                errs, times, triples = [], [], []
+                for i, p in enumerate(problems):
+                    q = p.is_inlier * 0.5 + np.random.default_rng(i).uniform(0, 1, N)
+                    t0 = time.perf_counter()
+                    r = locate(p.points_world, p.pixels, p.camera, rng=i, outlier_prob=ratio,
+                               scores=q, **kw)
+                    times.append(time.perf_counter() - t0)
+                    triples.append(r.triples_considered)
+                    if r.ok:
+                        e = float(np.linalg.norm(r.center - p.pose_true.center))
+                        ok += e < 10
+                        wrong += e >= 10
+                        errs.append(e)
+                rows.append(dict(N=N, outlier_ratio=ratio, variant=name, success=ok / trials,
+                                 wrong=wrong, median_error=float(np.median(errs)) if errs else np.nan,
+                                 median_time=float(np.median(times)),
+                                 mean_triples=float(np.mean(triples))))
+    return rows
+
+
+def format_compare(rows) -> str:
+    lines = ["| N | outliers | variant | success | wrong poses | median centre err (m) | "
+             "median time (s) | mean triples |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['N']} | {r['outlier_ratio']:.1f} | {r['variant']} | {r['success']:.2f} | "
+                     f"{r['wrong']} | {r['median_error']:.2f} | {r['median_time']:.3f} | "
+                     f"{r['mean_triples']:.1f} |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
