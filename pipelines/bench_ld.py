@@ -308,7 +308,7 @@ def edge_table(rows: list[dict]) -> str:
 
 
 def plot(rows: list[dict], path_prefix: Path) -> list[Path]:
-    """Success, centre error / oracle and time / pycolmap per cell, one column per view."""
+    """Success (+ silent wrong, hatched), centre error / oracle and time / pycolmap per cell."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -317,30 +317,38 @@ def plot(rows: list[dict], path_prefix: Path) -> list[Path]:
     solvers = [s for s in ["aerial_ldp", *PEER_NAMES] if any(r["solver"] == s for r in rows)]
     cells = sorted({(r["n"], r["outlier_ratio"]) for r in rows})
     labels = [f"{n}\n{int(100 * q)}%" for n, q in cells]
-    metrics = [("success", "success rate", None),
+    metrics = [("success", "success (solid) and silent wrong (hatched)", None),
                ("ratio_to_oracle", "median centre error / oracle", 1.05),
                ("time_vs_pycolmap", "median time / pycolmap", 1.0)]
-    fig, axes = plt.subplots(len(metrics), 2, figsize=(12, 9), sharex=True)
+    fig, axes = plt.subplots(len(metrics), 2, figsize=(12, 9.5), sharex=True)
     x = np.arange(len(cells))
     width = 0.8 / max(len(solvers), 1)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for col, view in enumerate(VIEWS):
         for row_i, (key, title, target) in enumerate(metrics):
             ax = axes[row_i, col]
             for k, s in enumerate(solvers):
-                by = {(r["n"], r["outlier_ratio"]): r[key] for r in rows
+                by = {(r["n"], r["outlier_ratio"]): r for r in rows
                       if r["view"] == view and r["solver"] == s}
-                y = [by.get(c, np.nan) for c in cells]
-                ax.bar(x + (k - (len(solvers) - 1) / 2) * width, y, width, label=s)
+                y = np.array([by[c][key] if c in by else np.nan for c in cells])
+                xs = x + (k - (len(solvers) - 1) / 2) * width
+                ax.bar(xs, y, width, color=colors[k % len(colors)], label=s if col == 0 and
+                       row_i == 0 else None)
+                if key == "success":
+                    wrong = np.array([by[c]["silent_wrong"] if c in by else np.nan
+                                      for c in cells])
+                    ax.bar(xs, wrong, width, bottom=y, color="none",
+                           edgecolor=colors[k % len(colors)], hatch="////", lw=0)
             if target is not None:
                 ax.axhline(target, color="k", lw=0.8, ls="--")
-            if key == "time_vs_pycolmap":
+            if key != "success":
                 ax.set_yscale("log")
             ax.set_title(f"{VIEW_VIEW[view]}: {title}", fontsize=10)
             ax.set_xticks(x, labels, fontsize=8)
-    axes[0, 0].legend(fontsize=8, ncol=3)
+    fig.legend(loc="upper center", ncol=len(solvers), fontsize=9, frameon=False)
     axes[-1, 0].set_xlabel("N / outlier ratio")
     axes[-1, 1].set_xlabel("N / outlier ratio")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
     path = path_prefix.with_name(path_prefix.name + "_grid.png")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
