@@ -52,8 +52,16 @@ def _cli(args: list[str], *, check: bool = True) -> int:
     return result.exit_code
 
 
-def make_flight(world, out: Path, seed: int = 0) -> tuple[list[Path], Path, Path]:
-    """Render the flight line; write camera.json, nav.json and truth.json."""
+def make_flight(world, out: Path, seed: int = 0, *, frames: int | None = None,
+                spacing_m: float | None = None, altitude_m: float | None = None,
+                camera: dict | None = None) -> tuple[list[Path], Path, Path]:
+    """Render a flight line heading east; write camera.json, nav.json and truth.json.
+
+    Defaults: the demo's ``FRAMES``, ``SPACING_M``, ``ALTITUDE_M`` and ``CAMERA``.
+    """
+    n_frames = FRAMES if frames is None else int(frames)
+    spacing = SPACING_M if spacing_m is None else float(spacing_m)
+    altitude = ALTITUDE_M if altitude_m is None else float(altitude_m)
     import cv2
 
     from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
@@ -61,14 +69,14 @@ def make_flight(world, out: Path, seed: int = 0) -> tuple[list[Path], Path, Path
 
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
-    camera = Camera.from_dict(CAMERA)
+    camera = Camera.from_dict(camera or CAMERA)
     (out / "camera.json").write_text(json.dumps(camera.as_dict(), indent=2))
     ground = float(np.median(world.dem)) - world.frame.origin[2]
-    x0 = -SPACING_M * (FRAMES - 1) / 2
-    frames, nav, truth = [], [], []
-    for k in range(FRAMES):
+    x0 = -spacing * (n_frames - 1) / 2
+    paths, nav, truth = [], [], []
+    for k in range(n_frames):
         name = f"frame_{k:03d}"
-        center = np.array([x0 + k * SPACING_M, rng.normal(0, 15.0), ground + ALTITUDE_M])
+        center = np.array([x0 + k * spacing, rng.normal(0, 15.0), ground + altitude])
         hpr = np.radians([90.0 + rng.normal(0, 2.0), rng.normal(0, 1.5), rng.normal(0, 1.5)])
         pose = Pose.from_center(rotation_from_heading_pitch_roll(hpr), center)
         path = out / f"{name}.png"
@@ -77,7 +85,7 @@ def make_flight(world, out: Path, seed: int = 0) -> tuple[list[Path], Path, Path
             if image.ndim == 3:
                 image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
             cv2.imwrite(str(path), image)
-        frames.append(path)
+        paths.append(path)
         nav.append({"name": path.name,
                     "center_enu": (center + rng.normal(0, NAV_SIGMA_M, 3)).tolist(),
                     "hpr_deg": (np.degrees(hpr) + rng.normal(0, NAV_SIGMA_DEG, 3)).tolist(),
@@ -87,7 +95,7 @@ def make_flight(world, out: Path, seed: int = 0) -> tuple[list[Path], Path, Path
     (out / "nav.json").write_text(json.dumps(
         {"local_frame": world.frame.as_dict(), "frames": nav}, indent=1))
     (out / "truth.json").write_text(json.dumps({"frames": truth}, indent=1))
-    return frames, out / "nav.json", out / "truth.json"
+    return paths, out / "nav.json", out / "truth.json"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -206,6 +206,21 @@ def _reproject_dem(dem, target):
     return Dem(out, transform, target)
 
 
+def warm_worker(landmarks: str, local_frame: dict, dem: str | None = None) -> bool:
+    """Import the pipeline and load the database (and DEM) into this process's caches.
+
+    For ``client.run(warm_worker, ...)`` before timing a cluster: a real batch
+    pays this once per worker, which a short benchmark would otherwise count.
+    """
+    crs_wkt = LocalFrame.from_dict(local_frame).pyproj_crs.to_wkt()
+    _database(str(landmarks), crs_wkt)
+    if dem:
+        _dem(str(dem), crs_wkt)
+    import aerial_ldp.frontend.match  # noqa: F401
+    import aerial_ldp.ld  # noqa: F401
+    return True
+
+
 def _matcher(spec: str):
     import importlib
 

@@ -137,27 +137,34 @@ def orthorectify(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame:
     e0 = frame.enu_from_crs(flat)
     flat[:, 2] = 1.0
     dh = frame.enu_from_crs(flat) - e0
-    e0 = e0 - pose.center
+    # camera-frame coordinates are affine in h per cell: x_cam = R (e0 - C) + h R dh,
+    # so the lattice carries R (e0 - C) and R dh and a cell needs 3 multiply-adds
+    R = pose.R
+    lat_a = ((e0 - pose.center) @ R.T).reshape(len(in_), len(jn), 3).astype(np.float32)
+    lat_b = (dh @ R.T).reshape(len(in_), len(jn), 3).astype(np.float32)
     lattice_c = (np.arange(cols, dtype=np.float32) / _NODE_STEP)[None, :]
     lattice_r = (np.arange(rows, dtype=np.float32) / _NODE_STEP)[:, None]
     lc = np.ascontiguousarray(np.broadcast_to(lattice_c, (rows, cols)))
     lr = np.ascontiguousarray(np.broadcast_to(lattice_r, (rows, cols)))
-
-    def up(values: np.ndarray) -> np.ndarray:
-        grid = values.reshape(len(in_), len(jn)).astype(np.float32)
-        return cv2.remap(grid, lc, lr, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-
-    # x_cam = R (X - C), with X - C = e0 + h * dh
-    R = pose.R.astype(np.float32)
-    rel = [up(e0[:, k]) + h * up(dh[:, k]) for k in range(3)]
-    xc_, yc_, zc_ = (R[r, 0] * rel[0] + R[r, 1] * rel[1] + R[r, 2] * rel[2] for r in range(3))
+    ca = cv2.remap(lat_a, lc, lr, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    cb = cv2.remap(lat_b, lc, lr, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    zc = cb[..., 2] * h
+    zc += ca[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        u = camera.focal_px * xc_ / zc_ + camera.principal_point[0]
-        v = camera.focal_px * yc_ / zc_ + camera.principal_point[1]
-    valid = (zc_ > 0) & np.isfinite(h) & (u >= 0) & (u <= camera.width) & (v >= 0) & (v <= camera.height)
-    # OpenCV samples with the centre of pixel (0, 0) at 0; ours is at 0.5
-    mu = np.where(valid, u - 0.5, -1.0).astype(np.float32)
-    mv = np.where(valid, v - 0.5, -1.0).astype(np.float32)
+        scale = np.float32(camera.focal_px) / zc
+        u = cb[..., 0] * h
+        u += ca[..., 0]
+        u *= scale
+        u += np.float32(camera.principal_point[0] - 0.5)  # OpenCV: pixel (0, 0) centre at 0
+        v = cb[..., 1] * h
+        v += ca[..., 1]
+        v *= scale
+        v += np.float32(camera.principal_point[1] - 0.5)
+        valid = (zc > 0) & (u >= -0.5) & (u <= camera.width - 0.5) & (v >= -0.5) \
+            & (v <= camera.height - 0.5)  # NaN heights compare False: off the DEM
+    u[~valid] = -1.0
+    v[~valid] = -1.0
+    mu, mv = u, v
     out = cv2.remap(img, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     out[~valid] = 0
     return Ortho(out, valid, transform, dem.crs)

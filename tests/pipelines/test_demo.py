@@ -10,21 +10,19 @@ from pipelines.georef import run_batch
 from pipelines.report import build_report
 
 
-def test_demo_chain_small_world_real_correlator(tmp_path, monkeypatch):
+def test_demo_chain_small_world_real_correlator(tmp_path):
     from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
     from data_synth.world import make_world
 
-    monkeypatch.setattr(demo, "FRAMES", 2)
-    monkeypatch.setattr(demo, "SPACING_M", 150.0)
-    monkeypatch.setattr(demo, "ALTITUDE_M", 500.0)
-    monkeypatch.setattr(demo, "CAMERA", {"width": 400, "height": 400, "focal_px": 400.0})
     world = make_world(tmp_path / "world", size_m=(1400.0, 900.0), gsd_m=1.0, dem_cell_m=4.0,
                        relief_m=40.0, seed=3)
     db = select_landmarks(read_raster(world.ortho_path, what="ortho"),
                           read_raster(world.dem_path, what="DEM"),
                           options=LandmarkOptions(count=200, min_distance_px=20))
     landmarks = db.save(tmp_path / "landmarks")
-    frames, nav, truth = demo.make_flight(world, tmp_path / "flight", seed=3)
+    frames, nav, truth = demo.make_flight(world, tmp_path / "flight", seed=3, frames=2,
+                                          spacing_m=150.0, altitude_m=500.0,
+                                          camera={"width": 400, "height": 400, "focal_px": 400.0})
     summary = run_batch(frames, landmarks=landmarks, camera=tmp_path / "flight" / "camera.json",
                         nav=nav, out_dir=tmp_path / "out", dem=world.dem_path, progress=False,
                         compare_colmap=True, truth=truth)

@@ -1,0 +1,141 @@
+"""Benchmark of batch georeferencing: per-frame time split and Dask scaling.
+
+1. **Per-frame split** on the Sec. IV.E frame (2000 x 2000 px, f = 2000 px,
+   4,000 ft): decode, correlation, RANSAC/LD and outputs (footprint, GCP
+   GeoTIFF, ortho GeoTIFF, result JSON), from ``georef_frame``'s own timings,
+   median over the frames. The yardstick is the decode of the same frame:
+   target georeferencing (correlation + RANSAC/LD) <= 2 x decode.
+2. **Scaling**: the same batch (default 12 frames) on 1 worker (in process)
+   and on a Dask LocalCluster of 2 worker processes. The cluster is started
+   and its workers warmed (imports, landmark database, DEM; ``warm_worker``)
+   before the clock (``--scheduler`` path), so the ratio measures the work;
+   the wall time with the start-up is reported too. Target >= 1.8 x.
+
+Run: ``.venv/bin/python -m pipelines.bench_georef [--frames 12] [--out DIR]``.
+Prints a markdown table (docs/benchmarks.md, section georef).
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (the aerial scenario).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from aerial_ldp.camera import FEET
+
+CAMERA_IV_E = {"width": 2000, "height": 2000, "focal_px": 2000.0}
+ALTITUDE_M = 4000 * FEET
+
+
+def _prepare(root: Path, frames: int, seed: int):
+    from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+    from data_synth.world import World, make_world
+    from pipelines.demo import make_flight
+
+    spacing = 150.0
+    width = ALTITUDE_M + spacing * (frames - 1) + 400.0
+    if (root / "world" / "world.json").exists():
+        world = World.load(root / "world")
+    else:
+        world = make_world(root / "world", size_m=(width, ALTITUDE_M + 400.0), gsd_m=0.5,
+                           dem_cell_m=2.0, relief_m=80.0, seed=seed)
+    db_path = root / "landmarks.geojson"
+    if not db_path.exists():
+        db = select_landmarks(read_raster(world.ortho_path, what="ortho"),
+                              read_raster(world.dem_path, what="DEM"),
+                              options=LandmarkOptions(count=400))
+        db.save(db_path)
+    paths, nav, truth = make_flight(world, root / "flight", seed=seed, frames=frames,
+                                    spacing_m=spacing, altitude_m=ALTITUDE_M, camera=CAMERA_IV_E)
+    return world, db_path, paths, nav, truth
+
+
+def _batch(paths, db, nav, world, out, **kw):
+    from pipelines.georef import run_batch
+
+    shutil.rmtree(out, ignore_errors=True)
+    t = time.perf_counter()
+    summary = run_batch(paths, landmarks=db, camera=nav.parent / "camera.json", nav=nav,
+                        out_dir=out, dem=world.dem_path, progress=False, **kw)
+    return time.perf_counter() - t, summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipelines.bench_georef")
+    parser.add_argument("--frames", type=int, default=12)
+    parser.add_argument("--out", default=None, help="work directory (default: a temporary one)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_georef_"))
+    root.mkdir(parents=True, exist_ok=True)
+    t = time.perf_counter()
+    world, db, paths, nav, _ = _prepare(root, args.frames, args.seed)
+    print(f"prepared {len(paths)} frames of 2000 x 2000 px in {time.perf_counter() - t:.0f} s "
+          f"({root})", flush=True)
+
+    # 1 worker, in process
+    t1, s1 = _batch(paths, db, nav, world, root / "out1")
+    # 2 workers: the cluster is started outside the clock, then also timed with start-up
+    from dask.distributed import Client, LocalCluster
+
+    t_start = time.perf_counter()
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                           dashboard_address=":0", silence_logs=logging.ERROR)
+    client = Client(cluster)
+    from pipelines.georef import load_nav, warm_worker
+
+    client.run(warm_worker, str(db), load_nav(nav)[1], str(world.dem_path))
+    startup = time.perf_counter() - t_start
+    try:
+        t2, s2 = _batch(paths, db, nav, world, root / "out2", scheduler=cluster.scheduler_address)
+    finally:
+        client.close()
+        cluster.close()
+    split = {k: float(np.median([r.timings.get(k, np.nan) for r in s1.records if r.ok]))
+             for k in ("decode", "correlation", "ransac_ld", "outputs", "total")}
+    georef = split["correlation"] + split["ransac_ld"]
+    result = {
+        "frames": len(paths), "ok_1": s1.done, "ok_2": s2.done,
+        "split_median_s": split,
+        "georef_over_decode": georef / split["decode"],
+        "total_over_decode": split["total"] / split["decode"],
+        "batch_1_worker_s": t1, "batch_2_workers_s": t2, "cluster_startup_s": startup,
+        "speedup_2_workers": t1 / t2, "speedup_2_workers_with_startup": t1 / (t2 + startup),
+        "consensus_median": float(np.median([len(r.consensus_ids) for r in s1.records if r.ok])),
+        "matches_median": float(np.median([len(r.matches) for r in s1.records if r.ok])),
+    }
+    (root / "bench_georef.json").write_text(json.dumps(result, indent=2))
+    print()
+    print("| per frame (median of %d, 2000 x 2000 px) | s | / decode |" % s1.done)
+    print("|---|---|---|")
+    for k in ("decode", "correlation", "ransac_ld", "outputs", "total"):
+        print(f"| {k} | {split[k]:.3f} | {split[k] / split['decode']:.2f} |")
+    print(f"| georeferencing (correlation + RANSAC/LD) | {georef:.3f} | "
+          f"{result['georef_over_decode']:.2f} |")
+    print()
+    print(f"| batch of {len(paths)} frames | wall s | speedup vs 1 worker |")
+    print("|---|---|---|")
+    print(f"| 1 worker (in process) | {t1:.1f} | 1.00 |")
+    print(f"| Dask LocalCluster, 2 workers (running cluster) | {t2:.1f} | "
+          f"{result['speedup_2_workers']:.2f} |")
+    print(f"| same, counting cluster start-up and warm-up ({startup:.1f} s) | {t2 + startup:.1f} | "
+          f"{result['speedup_2_workers_with_startup']:.2f} |")
+    print(f"\nmatches per frame (median) {result['matches_median']:.0f}, consensus "
+          f"{result['consensus_median']:.0f}; frames ok: {s1.done}/{len(paths)} and "
+          f"{s2.done}/{len(paths)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
