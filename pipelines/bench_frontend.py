@@ -97,6 +97,50 @@ def timed(fn, repeats: int) -> tuple[float, float]:
     return float(np.median(wall)), float(np.median(cpu))
 
 
+SOURCES = ("built_over", "removed", "decoy", "cloud")
+PAPER_CORRELATOR = MatchOptions(max_ambiguity=1.0)  # best peak reported, as in Sec. IV.E
+
+
+def gross_rates(world, db, camera, rng, *, sites: int = 10, clouds: int = 4,
+                sigma_m: float = 20.0, sigma_deg: float = 2.0) -> dict:
+    """Per gross-error source (each alone, one frame each): what the matcher does
+    at the affected landmarks, with the default options and as the paper's correlator.
+    """
+    from data_synth.gross import add_clouds, pick_sites, plant_built_over, plant_decoys, plant_removed
+    from data_synth.render import render_frame
+
+    plant = {"built_over": plant_built_over, "removed": plant_removed, "decoy": plant_decoys}
+    out = {}
+    for source in SOURCES:
+        pose = random_pose(world, rng, 4000 * FEET)
+        prior = make_prior(pose, rng, sigma_m, sigma_deg)
+        sub = visible_subset(db, world.frame, camera, prior, 100, rng)
+        if source == "cloud":
+            image = to_gray(render_frame(world, camera, pose))
+            image, _, alpha = add_clouds(image, clouds, rng)
+            uv = camera.project(sub.points_enu(world.frame), pose)
+            ij = np.clip(uv.astype(int), 0, [camera.width - 1, camera.height - 1])
+            affected = set(sub.ids[alpha[ij[:, 1], ij[:, 0]] > 0.5].tolist())
+        else:
+            where = pick_sites(world, sites, rng, candidates=sub.xyz[:, :2])
+            changed, events = plant[source](world, where, rng)
+            image = to_gray(render_frame(changed, camera, pose))
+            d = np.hypot(sub.xyz[:, None, 0] - where[None, :, 0], sub.xyz[:, None, 1] - where[None, :, 1])
+            affected = set(sub.ids[np.argmin(d, axis=0)].tolist())
+        row = {"affected": len(affected)}
+        for name, opt in (("default", MatchOptions()), ("paper correlator", PAPER_CORRELATOR)):
+            m = match_frame(image, camera, prior, sub, world.frame, options=opt)
+            err = np.linalg.norm(m.pixels - camera.project(m.points_world, pose), axis=1)
+            hit = np.isin(m.ids, list(affected))
+            row[name] = {"gross": int(np.sum(hit & (err >= GROSS_PX))),
+                         "correct": int(np.sum(hit & (err < GROSS_PX))),
+                         "rejected": int(np.isin(m.rejected_ids, list(affected)).sum()),
+                         "gross_elsewhere": int(np.sum(~hit & (err >= GROSS_PX))),
+                         "matched_elsewhere": int(np.sum(~hit))}
+        out[source] = row
+    return out
+
+
 def run(frames: int = 3, repeats: int = 5, seed: int = 0, work: str | None = None,
         sigma_m: float = 20.0, sigma_deg: float = 2.0) -> dict:
     from data_synth.render import render_frame
@@ -149,6 +193,7 @@ def run(frames: int = 3, repeats: int = 5, seed: int = 0, work: str | None = Non
             "cpu_ms_25": 1e3 * float(np.median([c for _, c in t[25]])),
             "cpu_ms_100": 1e3 * float(np.median([c for _, c in t[100]])),
         }
+    out["gross_sources"] = gross_rates(world, db, camera, rng, sigma_m=sigma_m, sigma_deg=sigma_deg)
     peer = out["variants"]["full-res only (peer)"]
     ours = out["variants"]["coarse-to-fine"]
     out["ratio_time_100"] = ours["ms_100"] / peer["ms_100"]
@@ -178,6 +223,14 @@ def main(argv=None) -> None:
               f"{v['cpu_ms_25']:7.1f} {v['cpu_ms_100']:7.1f}")
     print(f"time ratio coarse-to-fine / full-res: 25 lm {out['ratio_time_25']:.2f}, "
           f"100 lm {out['ratio_time_100']:.2f}")
+    print("gross-error sources (each alone, one frame, 100 landmarks): at the affected landmarks "
+          "gross / correct / rejected; elsewhere gross / matched")
+    for source, row in out["gross_sources"].items():
+        cells = "  ".join(
+            f"{name}: {v['gross']}/{v['correct']}/{v['rejected']} ({v['gross'] / max(row['affected'], 1):.0%} gross)"
+            f", elsewhere {v['gross_elsewhere']}/{v['matched_elsewhere']}"
+            for name, v in row.items() if name != "affected")
+        print(f"  {source:10s} affected {row['affected']:3d}  {cells}")
 
 
 if __name__ == "__main__":

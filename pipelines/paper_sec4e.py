@@ -11,7 +11,8 @@ Here: a procedural world (``data_synth.make_world``), its landmark database
 (:func:`aerial_ldp.frontend.select_landmarks`), one frame rendered exactly
 from 4,000 ft with the 6 in lens on 2000 x 2000 px, with gross-error sources
 switched on at some landmarks (``data_synth``: terrain changed, cloud, decoy)
-so that the correlator errs; a navigation prior with GPS/INS-like errors; 25
+so that the correlator errs (it reports its best peak, as the paper's did:
+no ambiguity rejection); a navigation prior with GPS/INS-like errors; 25
 landmarks predicted in the frame, spread over it; the front end
 (:func:`aerial_ldp.frontend.match_frame`) makes the 6-tuples; RANSAC/LD
 (:func:`aerial_ldp.locate`) recovers the pose. Truth is used only afterwards,
@@ -96,21 +97,50 @@ def pick_landmarks(db: LandmarkDatabase, frame, camera: Camera, prior: NavPrior,
     return db.subset(np.sort(inside[ranked[:count]]))
 
 
-def _plant_gross_errors(world, camera, pose, db, image, rng, n_gross, sources):
-    """Switch on data_synth's gross-error sources at ``n_gross`` of the landmarks.
+# The correlator of Sec. IV.E reports its best peak if it correlates at all (NCC >= 0.5):
+# no ambiguity rejection,
+# so repeated structure and changed terrain become gross errors for RANSAC/LD.
+PAPER_CORRELATOR = MatchOptions(max_ambiguity=1.0)
 
-    Returns (image, {landmark id: source}). Falls back on no planting when the
-    installed data_synth has no gross-error sources.
+
+def plant_gross_sources(world, db: LandmarkDatabase, n_gross: int, sources, rng):
+    """Switch data_synth's gross-error sources on at ``n_gross`` of the landmarks.
+
+    Sources cycle through ``sources`` (``built_over``, ``removed``, ``decoy``);
+    returns (changed world, {landmark id: source}, events).
     """
-    try:
-        from data_synth import gross as gross_mod  # noqa: F401
-    except ImportError:
-        return image, {}
-    return gross_mod.plant(world, camera, pose, db, image, rng=rng, n=n_gross, sources=sources)
+    from data_synth.gross import GrossOptions, plant_world_events
+
+    kinds = [sources[k % len(sources)] for k in range(n_gross)]
+    opts = GrossOptions(built_over=kinds.count("built_over"), removed=kinds.count("removed"),
+                        decoys=kinds.count("decoy"))
+    if n_gross == 0:
+        return world, {}, []
+    sep = 0.8 * float(np.min(np.ptp(db.xyz[:, :2], axis=0))) / max(n_gross, 1)
+    from data_synth.gross import pick_sites, plant_built_over, plant_decoys, plant_removed
+    sites = pick_sites(world, n_gross, rng, candidates=db.xyz[:, :2],
+                       min_separation_m=min(60.0, sep))
+    events = []
+    nb, nr = opts.built_over, opts.removed
+    if nb:
+        world, ev = plant_built_over(world, sites[:nb], rng)
+        events += ev
+    if nr:
+        world, ev = plant_removed(world, sites[nb:nb + nr], rng, radius_m=opts.site_radius_m)
+        events += ev
+    if opts.decoys:
+        world, ev = plant_decoys(world, sites[nb + nr:], rng, radius_m=opts.site_radius_m,
+                                 offset_m=opts.decoy_offset_m)
+        events += ev
+    planted = {}
+    for e in events:
+        d = np.hypot(*(db.xyz[:, :2] - np.asarray(e.site_crs)).T)
+        planted[str(db.ids[int(np.argmin(d))])] = e.kind
+    return world, planted, events
 
 
-def run_sec4e(*, seed: int = 0, count: int = 25, frame_px: int = 2000, n_gross: int = 3,
-              sources=("changed", "cloud", "decoy"), prior_sigma_m: float = 20.0,
+def run_sec4e(*, seed: int = 0, count: int = 25, frame_px: int = 2000, n_gross: int = 5,
+              sources=("built_over", "decoy", "removed"), prior_sigma_m: float = 20.0,
               prior_sigma_deg: float = 2.0, preset: str = "paper", work: str | None = None,
               match_options: MatchOptions | None = None) -> Sec4eOutcome:
     """Run the Sec. IV.E experiment end to end (see the module docstring)."""
@@ -140,11 +170,12 @@ def run_sec4e(*, seed: int = 0, count: int = 25, frame_px: int = 2000, n_gross: 
                      hpr + np.radians(rng.normal(0, prior_sigma_deg, 3)),
                      prior_sigma_m, np.radians(prior_sigma_deg))
     chosen = pick_landmarks(db, world.frame, camera, prior, count)
-    image = render_frame(world, camera, truth)
-    image, planted = _plant_gross_errors(world, camera, truth, chosen, image, rng, n_gross, sources)
-    gray = to_gray(image)
+    # the scene changes after the database was built (as it does between survey and flight)
+    changed, planted, _ = plant_gross_sources(world, chosen, n_gross, sources, rng)
+    gray = to_gray(render_frame(changed, camera, truth))
 
-    matches = match_frame(gray, camera, prior, chosen, world.frame, options=match_options)
+    matches = match_frame(gray, camera, prior, chosen, world.frame,
+                          options=match_options or PAPER_CORRELATOR)
     err = np.linalg.norm(matches.pixels - camera.project(matches.points_world, truth), axis=1)
     ld = locate(matches.points_world, matches.pixels, camera, sigma=matches.sigma_px,
                 outlier_prob=0.25, confidence=0.99, rng=seed, options=preset)
@@ -165,7 +196,13 @@ def format_sec4e(o: Sec4eOutcome) -> str:
         f"{int(o.gross.sum())}; good correspondences: {n_good}",
     ]
     if o.planted:
-        lines.append(f"gross-error sources switched on: {o.planted}")
+        hit = {k: v for k, v in o.planted.items()}
+        ids = list(m.ids)
+        story = ", ".join(
+            f"{lid} {kind}: " + (f"{o.errors_px[ids.index(lid)]:.1f} px off" if lid in ids
+                                 else "not located")
+            for lid, kind in hit.items())
+        lines.append(f"gross-error sources switched on: {story}")
     lines.append("paper: 25 landmarks, 3 gross errors; consensus 17 on the first triple, "
                  "22 after the least-squares fit")
     if not ld.ok:

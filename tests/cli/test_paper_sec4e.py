@@ -10,7 +10,7 @@ from aerial_ldp.cli.main import cli
 
 
 def test_paper_sec4e_small_frame_prints_the_table(tmp_path):
-    result = CliRunner().invoke(cli, ["paper", "sec4e", "--frame-px", "400", "--count", "12",
+    result = CliRunner().invoke(cli, ["paper", "sec4e", "--frame-px", "400", "--count", "25", "--gross", "3", "--seed", "1",
                                       "--work", str(tmp_path)])
     assert result.exit_code == 0, result.output
     for word in ("consensus", "std (paper)", "true error", "heading (deg)", "6.40"):
@@ -18,7 +18,7 @@ def test_paper_sec4e_small_frame_prints_the_table(tmp_path):
 
 
 def test_paper_sec4e_json_recovers_the_pose(tmp_path):
-    result = CliRunner().invoke(cli, ["paper", "sec4e", "--frame-px", "400", "--count", "12",
+    result = CliRunner().invoke(cli, ["paper", "sec4e", "--frame-px", "400", "--count", "25", "--gross", "3", "--seed", "1",
                                       "--work", str(tmp_path), "--json"])
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)

@@ -16,7 +16,7 @@ from aerial_ldp.cli.options import json_opt, seed_opt
                    "resolution), for quick runs.")
 @click.option("--count", type=click.IntRange(min=6), default=25, show_default=True,
               help="Landmarks correlated.")
-@click.option("--gross", "n_gross", type=click.IntRange(min=0), default=3, show_default=True,
+@click.option("--gross", "n_gross", type=click.IntRange(min=0), default=5, show_default=True,
               help="Landmarks at which a gross-error source is switched on.")
 @click.option("--preset", type=click.Choice(["paper", "default"]), default="paper",
               show_default=True, help="RANSAC/LD options preset.")
