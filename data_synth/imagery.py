@@ -153,6 +153,8 @@ def _add_town(scene: Scene, rng, opt: SceneOptions) -> None:
     u, v = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])
     block = rng.uniform(90.0, 120.0)
     nx, ny = int(side_x // block), int(side_y // block)
+    if nx == 0 or ny == 0:  # too small a world for a street grid
+        return
     origin = np.array([cx, cy]) - u * nx * block / 2 - v * ny * block / 2
     for i in range(nx + 1):  # streets along v
         p0 = origin + u * i * block

@@ -1,0 +1,52 @@
+"""``aerial-ldp synth world`` and ``synth flight`` through click's CliRunner."""
+
+import json
+
+import numpy as np
+import pytest
+import rasterio
+from click.testing import CliRunner
+
+from aerial_ldp.cli.main import cli
+
+
+def test_synth_world_then_flight_small(tmp_path):
+    runner = CliRunner()
+    r = runner.invoke(cli, ["synth", "world", str(tmp_path / "w"), "--size-m", "700", "400",
+                            "--gsd-m", "1", "--relief-m", "30", "--seed", "3"])
+    assert r.exit_code == 0, r.output
+    assert "EPSG:32610" in r.output and "700 x 400 m" in r.output
+    assert {p.name for p in (tmp_path / "w").iterdir()} == {"world.json", "ortho.tif", "dem.tif"}
+    r = runner.invoke(cli, ["synth", "flight", str(tmp_path / "w"), str(tmp_path / "f"),
+                            "--frames", "2", "--size-px", "200", "--pixel-um", "508",
+                            "--altitude-ft", "1000", "--clouds", "1", "--decoys", "1",
+                            "--seed", "1"])
+    assert r.exit_code == 0, r.output
+    assert "2 frames 200 x 200 px" in r.output
+    truth = json.loads((tmp_path / "f" / "truth.json").read_text())
+    assert truth["altitude_m"] == pytest.approx(304.8) and truth["camera"]["focal_px"] == pytest.approx(300.0)
+    assert sorted(e["kind"] for e in truth["events"]) == ["cloud", "cloud", "decoy"]
+    assert (tmp_path / "f" / "frame_0001.tif").is_file()
+
+
+def test_synth_world_from_a_users_ortho(tmp_path):
+    path = tmp_path / "mine.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=300, height=200, count=1, dtype="uint8",
+                       crs="EPSG:32633", transform=rasterio.transform.from_origin(400000, 5000000, 0.5, 0.5)) as dst:
+        dst.write(np.random.default_rng(0).integers(0, 255, (1, 200, 300), dtype=np.uint8))
+    r = CliRunner().invoke(cli, ["synth", "world", str(tmp_path / "w"), "--ortho", str(path),
+                                 "--height-m", "200"])
+    assert r.exit_code == 0, r.output
+    assert "EPSG:32633" in r.output and "200.0..200.0 m" in r.output
+
+
+def test_synth_bad_inputs_name_the_file(tmp_path):
+    runner = CliRunner()
+    path = tmp_path / "nocrs.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=10, height=10, count=1, dtype="uint8") as dst:
+        dst.write(np.zeros((1, 10, 10), np.uint8))
+    r = runner.invoke(cli, ["synth", "world", str(tmp_path / "w"), "--ortho", str(path)])
+    assert r.exit_code != 0 and "nocrs.tif" in r.output and "no CRS" in r.output
+    (tmp_path / "empty").mkdir()
+    r = runner.invoke(cli, ["synth", "flight", str(tmp_path / "empty"), str(tmp_path / "f")])
+    assert r.exit_code != 0 and "world.json" in r.output
