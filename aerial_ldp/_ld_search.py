@@ -18,7 +18,7 @@ the consensus with the refined model and refit).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -95,8 +95,8 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
     seen = {mask.tobytes()}
     history: list[int] = []
     pose = pose0
-    result = None
-    sig_arg = sigma if sigma_given else None
+    fit = None
+    fitted = None
     for _ in range(max(1, max_rounds)):
         if mask.sum() < 6:
             return None, mask, history
@@ -104,7 +104,7 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
                         sigma=sigma[mask], covariance_scale="apriori")
         if not np.all(np.isfinite(fit.covariance)):
             return None, mask, history
-        result, pose = fit, fit.pose
+        fitted, pose = mask, fit.pose
         L = np.linalg.cholesky(fit.covariance + 1e-18 * np.eye(6))
         inside, _ = ellipse_test(pose.R[None], pose.t[None], L[None], points_world, pixels,
                                  sigma, camera.focal_px, camera.principal_point, chi2)
@@ -119,13 +119,19 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
         mask = new
     if mask.sum() < 6:
         return None, mask, history
-    # The reported covariance: re-scaled as requested on the final set.
-    final = resection(pixels[mask], points_world[mask], camera, pose,
-                      sigma=sig_arg if sig_arg is None else sigma[mask],
-                      covariance_scale=covariance_scale)
-    if not final.converged and not result.converged:
+    if fitted is not mask:  # max_rounds ended on an extension: fit the final set
+        fit = resection(pixels[mask], points_world[mask], camera, pose,
+                        sigma=sigma[mask], covariance_scale="apriori")
+    if not fit.converged or not np.all(np.isfinite(fit.covariance)):
         return None, mask, history
-    return final, mask, history
+    # The reported covariance: a priori (the given sigmas) or scaled by sigma0^2.
+    scale = covariance_scale
+    if scale == "auto":
+        scale = "apriori" if sigma_given else "aposteriori"
+    if scale == "aposteriori" and np.isfinite(fit.sigma0):
+        fit = replace(fit, covariance=fit.covariance * fit.sigma0**2,
+                      covariance_scale="aposteriori")
+    return fit, mask, history
 
 
 def _p3p_inputs(samples, bearings, points_world):

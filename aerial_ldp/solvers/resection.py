@@ -32,9 +32,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from aerial_ldp.camera import Camera, Pose, heading_pitch_roll
+from aerial_ldp.camera import R_CAM_FROM_BODY, R_NED_FROM_ENU, Camera, Pose
 from aerial_ldp.errors import InputError
 
 __all__ = [
@@ -48,16 +47,13 @@ __all__ = [
 STD_KEYS = ("X", "Y", "Z", "heading", "pitch", "roll")
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) cross-product matrices of (..., 3) vectors."""
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1] = -v[..., 2]
-    S[..., 0, 2] = v[..., 1]
-    S[..., 1, 0] = v[..., 2]
-    S[..., 1, 2] = -v[..., 0]
-    S[..., 2, 0] = -v[..., 1]
-    S[..., 2, 1] = v[..., 0]
-    return S
+def _exp_so3(w: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation matrix of a rotation vector (Rodrigues), cheap for one vector."""
+    theta = float(np.sqrt(w @ w))
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if theta < 1e-8:
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + (np.sin(theta) / theta) * K + ((1 - np.cos(theta)) / theta**2) * K @ K
 
 
 def projection_jacobian(R, t, points_world, focal_px: float, principal_point):
@@ -86,24 +82,27 @@ def projection_jacobian(R, t, points_world, focal_px: float, principal_point):
     R = np.asarray(R, dtype=float)
     t = np.asarray(t, dtype=float)
     X = np.asarray(points_world, dtype=float)
-    x_cam = np.einsum("...ij,nj->...ni", R, X) + t[..., None, :]
+    x_cam = np.matmul(X, np.swapaxes(R, -1, -2)) + t[..., None, :]
     z = x_cam[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         inv_z = 1.0 / z
         xn = x_cam[..., 0] * inv_z
         yn = x_cam[..., 1] * inv_z
     uv = np.stack([xn, yn], axis=-1) * focal_px + np.asarray(principal_point, dtype=float)
-    # d uv / d x_cam = f / z * [[1, 0, -x/z], [0, 1, -y/z]]
-    fz = focal_px * inv_z
-    D = np.zeros(x_cam.shape[:-1] + (2, 3))
-    D[..., 0, 0] = fz
-    D[..., 0, 2] = -fz * xn
-    D[..., 1, 1] = fz
-    D[..., 1, 2] = -fz * yn
+    # Closed forms of -D R and -D [x_cam]_x, D = f/z [[1, 0, -x/z], [0, 1, -y/z]]:
+    # no per-point matrix products.
+    fz = (focal_px * inv_z)[..., None]
+    r0, r1, r2 = R[..., None, 0, :], R[..., None, 1, :], R[..., None, 2, :]
     J = np.empty(x_cam.shape[:-1] + (2, 6))
-    # d x_cam / dC = -R ; d x_cam / dtheta = -[x_cam]_x
-    J[..., :3] = -np.einsum("...nij,...jk->...nik", D, R)
-    J[..., 3:] = -np.einsum("...nij,...njk->...nik", D, _skew(x_cam))
+    J[..., 0, :3] = -fz * (r0 - xn[..., None] * r2)
+    J[..., 1, :3] = -fz * (r1 - yn[..., None] * r2)
+    f = focal_px
+    J[..., 0, 3] = -f * xn * yn
+    J[..., 0, 4] = f * (1.0 + xn * xn)
+    J[..., 0, 5] = -f * yn
+    J[..., 1, 3] = -f * (1.0 + yn * yn)
+    J[..., 1, 4] = f * xn * yn
+    J[..., 1, 5] = f * xn
     return uv, z, J
 
 
@@ -288,7 +287,7 @@ def resection(
                 lam *= 10.0
                 continue
             C_new = C + delta[:3]
-            R_new = Rotation.from_rotvec(delta[3:]).as_matrix() @ R
+            R_new = _exp_so3(delta[3:]) @ R
             r_new, z_new, J_new = evaluate(R_new, C_new)
             cost_new = float(np.sum(r_new * r_new)) if np.all(np.isfinite(r_new)) else np.inf
             if cost_new <= cost and np.all(z_new > 0):
@@ -343,6 +342,17 @@ def resection(
     )
 
 
+def _hpr_of(R_cam_from_world: np.ndarray) -> np.ndarray:
+    """(..., 3) heading, pitch, roll of (..., 3, 3) rotations; same as
+    :func:`aerial_ldp.camera.heading_pitch_roll` (intrinsic ZYX of the body in
+    NED), written out so that it vectorises."""
+    M = R_NED_FROM_ENU @ np.swapaxes(R_cam_from_world, -1, -2) @ R_CAM_FROM_BODY
+    heading = np.arctan2(M[..., 1, 0], M[..., 0, 0])
+    pitch = -np.arcsin(np.clip(M[..., 2, 0], -1.0, 1.0))
+    roll = np.arctan2(M[..., 2, 1], M[..., 2, 2])
+    return np.stack([heading, pitch, roll], axis=-1)
+
+
 def hpr_jacobian(pose: Pose, h: float = 1e-6) -> np.ndarray:
     """(3, 3) ``d(heading, pitch, roll) / d theta`` (central differences).
 
@@ -350,14 +360,10 @@ def hpr_jacobian(pose: Pose, h: float = 1e-6) -> np.ndarray:
     used throughout this module. Heading wraps at +-pi; differences are wrapped.
     """
     R = pose.R
-    J = np.empty((3, 3))
-    for k in range(3):
-        d = np.zeros(3)
-        d[k] = h
-        plus = heading_pitch_roll(Rotation.from_rotvec(d).as_matrix() @ R)
-        minus = heading_pitch_roll(Rotation.from_rotvec(-d).as_matrix() @ R)
-        J[:, k] = (np.angle(np.exp(1j * (plus - minus)))) / (2 * h)
-    return J
+    steps = np.stack([_exp_so3(d) for d in np.vstack([np.eye(3) * h, -np.eye(3) * h])])
+    hpr = _hpr_of(steps @ R)
+    diff = np.angle(np.exp(1j * (hpr[:3] - hpr[3:])))
+    return diff.T / (2 * h)
 
 
 def pose_std(pose: Pose, covariance) -> dict[str, float]:
