@@ -157,16 +157,18 @@ def second_peak_ratio(surface: np.ndarray, exclusion_px: int = 2) -> float:
         In [0, 1]: 0 for a unique peak, 1 for a perfect rival.
     """
     s = np.asarray(surface, dtype=np.float32)
-    j, i = np.unravel_index(int(np.argmax(s)), s.shape)
-    best = float(s[j, i])
+    _, best, _, (i, j) = cv2.minMaxLoc(s)
     if best <= 0:
         return 1.0
-    is_max = s >= cv2.dilate(s, np.ones((3, 3), np.uint8))
-    is_max[max(0, j - exclusion_px):j + exclusion_px + 1,
-           max(0, i - exclusion_px):i + exclusion_px + 1] = False
-    if not is_max.any():
-        return 0.0
-    return float(np.clip(s[is_max].max() / best, 0.0, 1.0))
+    # local maxima only: the main lobe's flanks are not rivals
+    rivals = np.where(s >= cv2.dilate(s, _KERNEL3), s, np.float32(-1.0))
+    rivals[max(0, j - exclusion_px):j + exclusion_px + 1,
+           max(0, i - exclusion_px):i + exclusion_px + 1] = -1.0
+    second = cv2.minMaxLoc(rivals)[1]
+    return float(min(max(second, 0.0) / best, 1.0))
+
+
+_KERNEL3 = np.ones((3, 3), np.uint8)
 
 
 # Least-squares fit of a + b x + c y + d x^2 + e x y + f y^2 on the 3 x 3 grid.
@@ -216,12 +218,15 @@ def subpixel_peaks(patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.column_stack([dx, dy]), lam
 
 
-def _level(frame32: np.ndarray, factor: int, cache: dict) -> np.ndarray:
+def _level(frame: np.ndarray, factor: int, cache: dict) -> np.ndarray:
+    """The frame area-averaged over ``factor`` x ``factor`` pixel blocks (cached)."""
     if factor not in cache:
-        h, w = frame32.shape
+        h, w = frame.shape
         hh, ww = (h // factor) * factor, (w // factor) * factor
-        cache[factor] = cv2.resize(frame32[:hh, :ww], (ww // factor, hh // factor),
-                                   interpolation=cv2.INTER_AREA)
+        src = frame[:hh, :ww]
+        if src.dtype != np.float32:
+            src = src.astype(np.float32)
+        cache[factor] = cv2.resize(src, (ww // factor, hh // factor), interpolation=cv2.INTER_AREA)
     return cache[factor]
 
 
@@ -236,7 +241,10 @@ def _search(image: np.ndarray, template: np.ndarray, origin: np.ndarray, radius:
     x1, y1 = min(w, origin[0] + s + radius[0]), min(h, origin[1] + s + radius[1])
     if x1 - x0 < s + 2 or y1 - y0 < s + 2:
         return None
-    return cv2.matchTemplate(image[y0:y1, x0:x1], template, cv2.TM_CCOEFF_NORMED), (x0, y0)
+    window = image[y0:y1, x0:x1]
+    if window.dtype != np.float32:
+        window = window.astype(np.float32)
+    return cv2.matchTemplate(window, template, cv2.TM_CCOEFF_NORMED), (x0, y0)
 
 
 def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
@@ -275,7 +283,6 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     if img.ndim != 2 or img.shape != (camera.height, camera.width):
         raise InputError(f"`frame_image` has shape {img.shape} but the camera is "
                          f"{camera.height} x {camera.width} (rows x cols)")
-    frame32 = img.astype(np.float32, copy=False)
     X = database.points_enu(frame)
     pred = predict(X, camera, prior, n_sigma=opt.n_sigma)
     A = database.chip_affine_enu(frame)
@@ -306,7 +313,7 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     coarse = factor > 1
     covered[coarse] &= template_inside_chip(H[coarse], origin_c[coarse], S_c[coarse], chip_px)
     reason[visible & ~covered] = "chip too small for template"
-    cache: dict = {1: frame32}
+    cache: dict = {}
 
     found = np.zeros(n, bool)
     meas_base = np.zeros((n, 2))
@@ -322,11 +329,11 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
             sc = int(S_c[k] // f)
             o_c = np.round(pk / f - sc / 2).astype(int)  # centred to within f/2 px
             tpl = warp_template(chip, Hk, o_c * f, int(S_c[k]), f)
-            if tpl.std() < opt.min_template_std:
+            if cv2.meanStdDev(tpl)[1][0, 0] < opt.min_template_std:
                 reason[k] = "flat template"
                 continue
             radius = np.ceil(half[k] / f).astype(int) + 1
-            got = _search(_level(frame32, f, cache), tpl, o_c, radius)
+            got = _search(_level(img, f, cache), tpl, o_c, radius)
             if got is None:
                 reason[k] = "search window outside frame"
                 continue
@@ -344,10 +351,10 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
             radius = np.ceil(half[k]).astype(int) + 1
         o = np.floor(pk).astype(int) - s // 2
         tpl = warp_template(chip, Hk, o, s)
-        if tpl.std() < opt.min_template_std:
+        if cv2.meanStdDev(tpl)[1][0, 0] < opt.min_template_std:
             reason[k] = "flat template"
             continue
-        got = _search(frame32, tpl, o, radius)
+        got = _search(img, tpl, o, radius)
         if got is None:
             reason[k] = "search window outside frame"
             continue
