@@ -78,6 +78,7 @@ class Record:
     # squared Mahalanobis distances of the truth under the reported covariance
     d2_center: float = float("nan")
     d2_attitude: float = float("nan")
+    case: str = "grid"  # or "edge" (5 good among 25)
 
 
 def available_solvers() -> list[str]:
@@ -172,9 +173,12 @@ def run_edge(trials: int, *, solvers=None, views=VIEWS, threshold_px=DEFAULT_THR
         for trial in range(trials):
             rng = np.random.default_rng([seed, 99, VIEWS.index(view), trial])
             p = make_ldp(25, view=view, n_inliers=5, rng=rng)
-            records += run_problem(p, solvers, view=view, n=25, ratio=0.8, trial=trial,
-                                   threshold_px=threshold_px, confidence=confidence,
-                                   max_iterations=max_iterations, locate_kwargs=locate_kwargs)
+            recs = run_problem(p, solvers, view=view, n=25, ratio=0.8, trial=trial,
+                               threshold_px=threshold_px, confidence=confidence,
+                               max_iterations=max_iterations, locate_kwargs=locate_kwargs)
+            for r in recs:
+                r.case = "edge"
+            records += recs
     return records
 
 
@@ -202,6 +206,8 @@ def summarise(records: list[Record]) -> list[dict]:
             succ_trials = [r.trial for r, g in zip(recs, good) if g]
             med_c = _median(err[good])
             med_o = _median([oracle_err[t] for t in succ_trials if t in oracle_err])
+            paired = _median([e / oracle_err[t] for t, e in zip(succ_trials, err[good])
+                              if oracle_err.get(t, 0) > 0])
             med_t = _median([r.time_s for r in recs])
             rows.append({
                 "view": view, "n": n, "outlier_ratio": ratio, "solver": name,
@@ -212,6 +218,7 @@ def summarise(records: list[Record]) -> list[dict]:
                 "median_center_m": med_c,
                 "median_rot_mrad": 1e3 * _median([r.rot_err_rad for r, g in zip(recs, good) if g]),
                 "ratio_to_oracle": med_c / med_o if med_o > 0 else float("nan"),
+                "paired_ratio_to_oracle": paired,
                 "median_time_ms": 1e3 * med_t,
                 "time_vs_pycolmap": med_t / colmap_time if colmap_time > 0 else float("nan"),
                 "false_inliers": float(np.mean([r.false_inliers for r in recs])),
@@ -239,6 +246,7 @@ def check_targets(rows: list[dict], solver: str = "aerial_ldp") -> list[dict]:
             "success_ok": me["success"] >= best_peer,
             "silent_wrong": me["silent_wrong"], "silent_wrong_ok": me["silent_wrong"] == 0.0,
             "ratio_to_oracle": me["ratio_to_oracle"],
+            "paired_ratio_to_oracle": me["paired_ratio_to_oracle"],
             "accuracy_ok": bool(me["ratio_to_oracle"] <= 1.05),
             "time_vs_pycolmap": me["time_vs_pycolmap"],
             "time_ok": bool(colmap is not None and me["time_vs_pycolmap"] <= 1.0),
@@ -283,14 +291,16 @@ def grid_table(rows: list[dict], view: str) -> str:
 
 def targets_table(targets: list[dict]) -> str:
     head = ("| view | N | outliers | success >= best peer | silent wrong = 0 "
-            "| centre err <= 1.05 x oracle | time <= pycolmap |\n"
+            "| median centre err <= 1.05 x oracle's (median of per-trial ratios) "
+            "| time <= pycolmap |\n"
             "|---|---:|---:|---|---|---|---|\n")
     mark = {True: "yes", False: "**no**"}
     body = [
         f"| {VIEW_VIEW[t['view']]} | {t['n']} | {t['outlier_ratio']:.1f} "
         f"| {mark[t['success_ok']]} ({_pct(t['success'])} vs {_pct(t['best_peer_success'])}) "
         f"| {mark[t['silent_wrong_ok']]} ({_pct(t['silent_wrong'])}) "
-        f"| {mark[t['accuracy_ok']]} ({_num(t['ratio_to_oracle'], '.3f')}) "
+        f"| {mark[t['accuracy_ok']]} ({_num(t['ratio_to_oracle'], '.3f')}; paired "
+        f"{_num(t['paired_ratio_to_oracle'], '.3f')}) "
         f"| {mark[t['time_ok']]} ({_num(t['time_vs_pycolmap'])}) |"
         for t in sorted(targets, key=lambda t: (t["view"], t["n"], t["outlier_ratio"]))]
     return head + "\n".join(body) + "\n"

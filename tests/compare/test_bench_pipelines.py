@@ -28,6 +28,7 @@ def test_bench_ld_summarise_counts_success_wrong_and_no_pose():
     assert me["success"] == 0.75 and me["silent_wrong"] == 0.0 and me["no_pose"] == 0.25
     assert peer["success"] == 0.75 and peer["silent_wrong"] == 0.25
     assert me["median_center_m"] == 1.1 and me["ratio_to_oracle"] == 1.1
+    assert me["paired_ratio_to_oracle"] == 1.1
     assert me["time_vs_pycolmap"] == 0.5
     (t,) = check_targets(list(rows.values()))
     assert t["success_ok"] and t["silent_wrong_ok"] and t["time_ok"] and not t["accuracy_ok"]
