@@ -10,7 +10,8 @@ from scipy.spatial.transform import Rotation
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
 
-__all__ = ["PeerResult", "check_correspondences", "covariance_from_rotation_translation"]
+__all__ = ["PeerResult", "check_correspondences", "covariance_from_rotation_translation",
+           "rotation_error_vector"]
 
 
 @dataclass(frozen=True)
