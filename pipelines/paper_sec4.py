@@ -232,6 +232,11 @@ def main(argv: list[str] | None = None) -> int:
     which = argv[0] if argv else "table1"
     if which == "sec4c":
         print(format_sec4c(run_sec4c()))
+    elif which == "calibration":
+        trials = int(argv[1]) if len(argv) > 1 else 200
+        for N, ratio in ((25, 0.2), (100, 0.5), (1000, 0.8)):
+            print(calibration(trials, N, ratio))
+            print(calibration(trials, N, ratio, sigma=1.0))
     elif which == "options":
         trials = int(argv[1]) if len(argv) > 1 else 10
         print(format_compare(compare_options(trials)))
@@ -303,6 +308,35 @@ def format_compare(rows) -> str:
                      f"{r['wrong']} | {r['median_error']:.2f} | {r['median_time']:.3f} | "
                      f"{r['mean_triples']:.1f} |")
     return "\n".join(lines)
+
+
+
+def calibration(trials: int = 200, N: int = 100, outlier_ratio: float = 0.5, seed: int = 0,
+                options: str = "default", **kw) -> dict:
+    """Coverage of the reported 95 % ellipsoids of the centre and of the attitude.
+
+    Each trial is a fresh problem (nadir and oblique alternating); the error
+    ``(C_hat - C, log(R_hat R^T))`` is tested against the reported covariance
+    blocks with the chi-square(3) 95 % quantile.
+    """
+    from scipy.stats import chi2
+
+    q = chi2.ppf(0.95, 3)
+    inside_c = inside_a = n = 0
+    for i in range(trials):
+        p = _problem(N, seed + i, outlier_ratio=outlier_ratio,
+                     view="nadir" if i % 2 == 0 else "oblique")
+        r = locate(p.points_world, p.pixels, p.camera, rng=i, outlier_prob=outlier_ratio,
+                   options=options, **kw)
+        if not r.ok:
+            continue
+        n += 1
+        e_c = r.center - p.pose_true.center
+        e_a = Rotation.from_matrix(r.pose.R @ p.pose_true.R.T).as_rotvec()
+        inside_c += e_c @ np.linalg.solve(r.covariance[:3, :3], e_c) <= q
+        inside_a += e_a @ np.linalg.solve(r.covariance[3:, 3:], e_a) <= q
+    return {"trials": trials, "ok": n, "centre_coverage": inside_c / max(n, 1),
+            "attitude_coverage": inside_a / max(n, 1), "N": N, "outlier_ratio": outlier_ratio}
 
 
 if __name__ == "__main__":
