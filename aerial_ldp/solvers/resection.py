@@ -188,7 +188,7 @@ def resection(
     sigma=None,
     covariance_scale: str = "auto",
     max_iterations: int = 50,
-    xtol: float = 1e-10,
+    xtol: float = 1e-8,
     lambda0: float = 1e-3,
 ) -> ResectionResult:
     """Least-squares space resection from a starting pose.
