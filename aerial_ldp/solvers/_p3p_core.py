@@ -17,9 +17,11 @@ A27_TOL = 1e-3
 IMAG_TOL = 1e-5
 # Relative residual of A1-A3 after polishing below which a candidate is a solution.
 RESIDUAL_TOL = 1e-9
+# A18 is solved for 1/x where |G4| < FLIP_RATIO |G0| (a root near infinity).
+FLIP_RATIO = 0.01
 # Newton steps on A18 and on A1-A3.
 QUARTIC_ITERATIONS = 1
-POLISH_ITERATIONS = 2
+POLISH_ITERATIONS = 1
 
 
 def quartic_from_K(K1, K2, cab, cac, cbc):
@@ -51,25 +53,24 @@ def polish_legs(a, b, c, R2, cos, iterations=2):
         F3 = b * b + c * c - 2.0 * b * c * cbc - Rbc2
         return F1, F2, F3, np.abs(F1) + np.abs(F2) + np.abs(F3)
 
-    F1, F2, F3, size = residual(a, b, c)
+    F1, F2, F3, size0 = residual(a, b, c)
+    a0, b0, c0 = a, b, c
     for _ in range(iterations):
         # J / 2 = [[p1, q1, 0], [p2, 0, r2], [0, q3, r3]], solved by its adjugate
         p1, q1 = a - b * cab, b - a * cab
         p2, r2 = a - c * cac, c - a * cac
         q3, r3 = b - c * cbc, c - b * cbc
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             inv = -0.5 / (p1 * r2 * q3 + q1 * p2 * r3)
-            an = a - (-r2 * q3 * F1 - q1 * r3 * F2 + q1 * r2 * F3) * inv
-            bn = b - (-p2 * r3 * F1 + p1 * r3 * F2 - p1 * r2 * F3) * inv
-            cn = c - (p2 * q3 * F1 - p1 * q3 * F2 - q1 * p2 * F3) * inv
-        G1, G2, G3, new = residual(an, bn, cn)
-        better = new < size          # False for NaN
-        if better.all():
-            a, b, c, F1, F2, F3, size = an, bn, cn, G1, G2, G3, new
-            continue
-        a, b, c = np.where(better, an, a), np.where(better, bn, b), np.where(better, cn, c)
-        F1, F2, F3 = np.where(better, G1, F1), np.where(better, G2, F2), np.where(better, G3, F3)
-        size = np.where(better, new, size)
+            a = a - (-r2 * q3 * F1 - q1 * r3 * F2 + q1 * r2 * F3) * inv
+            b = b - (-p2 * r3 * F1 + p1 * r3 * F2 - p1 * r2 * F3) * inv
+            c = c - (p2 * q3 * F1 - p1 * q3 * F2 - q1 * p2 * F3) * inv
+            F1, F2, F3, size = residual(a, b, c)
+    # Near a singular Jacobian (the danger cylinder) a step can overshoot:
+    # keep the start where the steps did not help (NaN compares False).
+    worse = ~(size <= size0)
+    if worse.any():
+        a, b, c, size = (np.where(worse, o, n) for o, n in ((a0, a), (b0, b), (c0, c), (size0, size)))
     return a, b, c, size
 
 
@@ -117,10 +118,6 @@ def solve_legs(R2, cos):
             R2k = tuple(np.concatenate([v, v[e]]) for v in R2k)
             ck = tuple(np.concatenate([v, v[e]]) for v in ck)
         c = y * a                                                        # A28
-    pos = (a > 0) & (b > 0) & (c > 0)   # also False for NaN
-    if not pos.all():
-        kk, a, b, c = kk[pos], a[pos], b[pos], c[pos]
-        R2k, ck = tuple(v[pos] for v in R2k), tuple(v[pos] for v in ck)
     a, b, c, res = polish_legs(a, b, c, R2k, ck, iterations=POLISH_ITERATIONS)
     # The check against A3 (with A1, A2) that the paper demands of A27's values,
     # applied to every candidate after polishing.
@@ -138,7 +135,7 @@ def solve_legs(R2, cos):
 def _roots(G):
     """Roots of A18; quartics with |G4| < |G0| are solved for 1/x (a root of
     A18 near infinity ruins Ferrari's method; its reciprocal is harmless)."""
-    flip = np.abs(G[0]) < np.abs(G[4])
+    flip = np.abs(G[0]) < FLIP_RATIO * np.abs(G[4])
     if not flip.any():
         return quartic_roots(*G)
     H = [np.where(flip, G[4 - k], G[k]) for k in range(5)]
@@ -159,17 +156,20 @@ def unique_mask(kk, a, b, c):
     ``kk`` ascending, at most 8 candidates per triple.
     """
     keep = np.ones(len(kk), dtype=bool)
+    x = b / a
     for j in range(1, 8):
         if len(kk) <= j:
             break
-        idx = np.nonzero(kk[j:] == kk[:-j])[0]
-        if len(idx) == 0:
+        same = kk[j:] == kk[:-j]
+        if not same.any():
             break
+        same &= np.abs(x[j:] - x[:-j]) <= 1e-7 * x[j:]
+        idx = np.nonzero(same)[0]
+        if len(idx) == 0:
+            continue
         i2 = idx + j
-        d = np.maximum(np.maximum(np.abs(a[i2] - a[idx]), np.abs(b[i2] - b[idx])),
-                       np.abs(c[i2] - c[idx]))
-        scale = np.maximum(np.maximum(a[i2], b[i2]), c[i2])
-        keep[i2[d <= 1e-7 * scale]] = False
+        d = np.maximum(np.abs(a[i2] - a[idx]), np.abs(c[i2] - c[idx]))
+        keep[i2[d <= 1e-7 * np.maximum(a[i2], c[i2])]] = False
     return keep
 
 
@@ -183,7 +183,8 @@ def _cross3(u, v):
 
 
 def triad(A, B, C):
-    """Orthonormal frame (u1, u2, u3) of triangles given as 3-tuples of arrays."""
+    """Orthonormal frame (u1, u2, u3) of triangles given as 3-tuples of arrays:
+    ``u1`` along AB, ``u3`` along AB x AC."""
     e1 = (B[0] - A[0], B[1] - A[1], B[2] - A[2])
     e2 = (C[0] - A[0], C[1] - A[1], C[2] - A[2])
     u1 = _unit3(*e1)
@@ -191,16 +192,15 @@ def triad(A, B, C):
     return u1, _cross3(u3, u1), u3
 
 
-def poses_from_legs(f, X, kk, legs):
+def poses_from_legs(f, Xc, kk, legs):
     """``R (n,3,3)`` and ``t (n,3)`` from legs by the triads of both triangles.
 
-    ``f`` and ``X`` are 3 x 3 nested tuples of (K,) arrays: ``f[i][j]`` is
-    component j of the bearing of point i. The world triads and centroids are
-    computed per triple and gathered.
+    ``f`` and ``Xc`` are 3 x 3 nested tuples of (K,) arrays (``f[i][j]``:
+    component j of the bearing of point i); ``Xc`` is centred on its centroid,
+    so ``t`` is the centroid of the points in the camera frame. The world
+    triads are computed per triple and gathered.
     """
-    Fw = triad(*X)
-    Fw = [[comp[kk] for comp in u] for u in Fw]
-    mw = [((X[0][j] + X[1][j] + X[2][j]) * (1.0 / 3.0))[kk] for j in range(3)]
+    Fw = [[comp[kk] for comp in u] for u in triad(*Xc)]
     Y = [[legs[i] * f[i][j][kk] for j in range(3)] for i in range(3)]
     Fc = triad(*Y)
     # R = Fc Fw^T: R_ij = sum_k (u_k^cam)_i (u_k^world)_j
@@ -210,8 +210,7 @@ def poses_from_legs(f, X, kk, legs):
             R[:, i, j] = Fc[0][i] * Fw[0][j] + Fc[1][i] * Fw[1][j] + Fc[2][i] * Fw[2][j]
     t = np.empty((len(kk), 3))
     for i in range(3):
-        my = (Y[0][i] + Y[1][i] + Y[2][i]) * (1.0 / 3.0)
-        t[:, i] = my - (R[:, i, 0] * mw[0] + R[:, i, 1] * mw[1] + R[:, i, 2] * mw[2])
+        t[:, i] = (Y[0][i] + Y[1][i] + Y[2][i]) * (1.0 / 3.0)
     return R, t
 
 
@@ -242,7 +241,7 @@ def p3p_soa(f, X):
 
 # Triples solved per pass: temporaries stay small (cache-resident, no
 # mmap/munmap per array) while the per-pass Python overhead stays amortised.
-CHUNK = 4096
+CHUNK = 6144
 
 
 def normalise(f):

@@ -22,26 +22,28 @@ import numpy as np
 
 __all__ = ["quartic_roots", "polyval4", "newton_polish4"]
 
+# Newton steps on the resolvent cubic (its closed-form root is polished later
+# through the quartic and A1-A3 anyway)
+NEWTON_CUBIC = 0
+
 
 def _largest_cubic_root(A, B, C):
     """Largest real root of ``m**3 + A m**2 + B m + C`` (elementwise)."""
-    P = B - A * A / 3.0
-    Q = (2.0 * A * A * A - 9.0 * A * B) / 27.0 + C
-    disc = 0.25 * Q * Q + P * P * P / 27.0
+    P = B - A * A * (1.0 / 3.0)
+    Q = (2.0 * A * A * A - 9.0 * A * B) * (1.0 / 27.0) + C
+    disc = 0.25 * Q * Q + P * P * P * (1.0 / 27.0)
     one = disc > 0
-    # one real root: Cardano, written to avoid cancellation
-    sq = np.sqrt(np.where(one, disc, 0.0))
-    u = np.cbrt(-0.5 * Q - np.copysign(sq, Q))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z1 = np.where(u != 0, u - P / (3.0 * u), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # one real root: Cardano, written to avoid cancellation (u != 0 there)
+        u = np.cbrt(-0.5 * Q - np.copysign(np.sqrt(np.maximum(disc, 0.0)), Q))
+        z1 = u - P / (3.0 * u)
         # three real roots: the trigonometric form, k = 0 gives the largest
-        Pn = np.minimum(P, 0.0)
-        rad = np.sqrt(-Pn / 3.0)
-        arg = np.where(rad > 0, -0.5 * Q / np.where(rad > 0, rad**3, 1.0), 0.0)
-        z3 = 2.0 * rad * np.cos(np.arccos(np.clip(arg, -1.0, 1.0)) / 3.0)
-    m = np.where(one, z1, z3) - A / 3.0
+        rad = np.sqrt(np.minimum(P, 0.0) * (-1.0 / 3.0))
+        arg = -0.5 * Q / np.maximum(rad * rad * rad, 1e-300)
+        z3 = 2.0 * rad * np.cos(np.arccos(np.clip(arg, -1.0, 1.0)) * (1.0 / 3.0))
+    m = np.where(one, z1, z3) - A * (1.0 / 3.0)
     f = ((m + A) * m + B) * m + C
-    for _ in range(2):  # Newton on the cubic, a step kept only if |f| drops
+    for _ in range(NEWTON_CUBIC):  # Newton on the cubic, a step kept only if |f| drops
         df = (3.0 * m + 2.0 * A) * m + B
         with np.errstate(divide="ignore", invalid="ignore"):
             m_new = m - f / df
@@ -57,13 +59,11 @@ def _quadratic(B, C):
     D = B * B - 4.0 * C
     real = D >= 0
     sq = np.sqrt(np.abs(D))
-    y1 = -0.5 * (B + np.copysign(sq, B))
+    half = -0.5 * B
+    y1 = half - 0.5 * np.copysign(sq, B) * real        # the real part when D < 0
     with np.errstate(divide="ignore", invalid="ignore"):
-        y2 = np.where(y1 != 0, C / y1, 0.0)
-    re1 = np.where(real, y1, -0.5 * B)
-    re2 = np.where(real, y2, -0.5 * B)
-    im = np.where(real, 0.0, 0.5 * sq)
-    return re1, re2, im
+        y2 = np.where(real & (y1 != 0), C / y1, half)
+    return y1, y2, 0.5 * sq * ~real
 
 
 def quartic_roots(G4, G3, G2, G1, G0):
@@ -112,14 +112,12 @@ def polyval4(G, x):
 
 
 def newton_polish4(G, x, iterations: int = 2):
-    """Newton steps on the quartic, each kept only if it lowers ``|f|``."""
-    f, df = polyval4(G, x)
+    """Newton steps on the quartic; where they do not lower ``|f|``, ``x`` is kept."""
+    f0, df = polyval4(G, x)
+    x0, f = x, f0
     for _ in range(iterations):
         with np.errstate(divide="ignore", invalid="ignore"):
-            x_new = x - f / df
-        f_new, df_new = polyval4(G, x_new)
-        better = np.abs(f_new) < np.abs(f)
-        x = np.where(better, x_new, x)
-        f = np.where(better, f_new, f)
-        df = np.where(better, df_new, df)
-    return x
+            x = x - f / df
+        f, df = polyval4(G, x)
+    better = np.abs(f) < np.abs(f0)          # False for NaN
+    return x if better.all() else np.where(better, x, x0)

@@ -10,8 +10,8 @@ Three ways, which agree to rounding (``tests/solvers/test_orientation.py``):
   optical axis (its normal through L) and one image point fixes the roll.
 * :func:`absolute_orientation` -- Kabsch/Umeyama: the rotation that best maps
   the control points onto the points ``leg * bearing`` in the camera frame.
-* :func:`pose_from_legs_batch` -- the vectorised form used by ``p3p_batch``:
-  the triad (orthonormal frame of the control triangle) in both frames.
+* the triad (orthonormal frame of the control triangle in both frames), the
+  vectorised form ``p3p_batch`` uses (:func:`aerial_ldp.solvers._p3p_core.poses_from_legs`).
 
 All return ``cam_from_world`` (x_cam = R X + t).
 
@@ -34,7 +34,6 @@ __all__ = [
     "rotation_from_image_plane",
     "absolute_orientation",
     "pose_from_legs",
-    "pose_from_legs_batch",
 ]
 
 
@@ -155,44 +154,15 @@ def pose_from_legs(points_world, bearings, legs, *, method="triad") -> Pose:
     f = as_bearings(bearings, "bearings", (3, 3))
     legs = as_points(legs, "legs", (3,))
     if method == "triad":
-        R, t = pose_from_legs_batch(f[None], X[None], legs[None])
-        return Pose(R[0], t[0])
+        from aerial_ldp.solvers._p3p_core import poses_from_legs, split
+
+        origin = X.mean(axis=0)
+        R, t = poses_from_legs(split(f[None]), split((X - origin)[None]), np.zeros(1, dtype=int),
+                               tuple(legs[:, None]))
+        return Pose(R[0], t[0] - R[0] @ origin)
     if method == "kabsch":
         return absolute_orientation(X, legs[:, None] * f)
     if method == "paper":
         L = center_from_legs(X, legs, side="bearings", bearings=f)
         return Pose.from_center(rotation_from_image_plane(X, L, f), L)
     raise InputError(f"`method` must be 'triad', 'kabsch' or 'paper', got {method!r}")
-
-
-def _cross(u, v):
-    return np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1],
-                     u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
-                     u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]], axis=-1)
-
-
-def _triad(P):
-    """(M, 3, 3) orthonormal frames (columns) of the triangles P (M, 3 points, 3)."""
-    e1 = P[:, 1] - P[:, 0]
-    e2 = P[:, 2] - P[:, 0]
-    u1 = _unit(e1)
-    u3 = _unit(_cross(e1, e2))
-    u2 = _cross(u3, u1)
-    return np.stack([u1, u2, u3], axis=-1)
-
-
-def pose_from_legs_batch(bearings, points_world, legs, triple_index=None):
-    """Vectorised pose from legs by the triad of the control triangle.
-
-    ``bearings (K,3,3)`` unit, ``points_world (K,3,3)``, ``legs (M,3)`` and
-    ``triple_index (M,)`` (the triple of each set of legs; ``None`` when
-    M = K). Returns ``R (M,3,3)`` and ``t (M,3)``; no validation (internal).
-    """
-    if triple_index is None:
-        triple_index = np.arange(len(legs))
-    Y = legs[:, :, None] * bearings[triple_index]
-    Fc = _triad(Y)
-    Fw = _triad(points_world)[triple_index]
-    R = Fc @ np.swapaxes(Fw, 1, 2)
-    t = Y.mean(axis=1) - np.einsum("mij,mj->mi", R, points_world.mean(axis=1)[triple_index])
-    return R, t

@@ -1,0 +1,167 @@
+"""P3P accuracy and throughput: aerial_ldp against PoseLib and OpenCV, one run.
+
+    python -m pipelines.bench_p3p [--n 100000] [--seed 0] [--markdown]
+
+Random instances (uniform random rotation, camera centre ~ N(0, 2^2) per
+axis, three points at depths 1-10 inside a 90 deg field of view), the same
+for every solver. For each instance the error of a solver is the smallest
+``||R - R_true||_F + ||t - t_true||`` over the poses it returns (inf if it
+returns none); "found" is the fraction with error < 1e-6.
+
+Solvers: ``solvers.p3p_batch`` (App. A closed form, all instances in one
+call), ``solvers.p3p_iterative_batch`` (A.3), ``poselib.p3p`` (one Python
+call per instance; PoseLib's P3P, Persson & Nordberg's Lambda Twist),
+``cv2.solveP3P`` with SOLVEPNP_P3P (Ding et al. 2023) and SOLVEPNP_AP3P
+(Ke & Roumeliotis 2017), normalised image coordinates with K = I.
+Times: the batch's wall time per triple (best of three), per-call times for
+the Python loops (one pass).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+__all__ = ["instances", "run", "main"]
+
+
+def instances(n: int, rng=0):
+    """``bearings (n,3,3)``, ``points_world (n,3,3)``, ``R (n,3,3)``, ``t (n,3)``."""
+    rng = np.random.default_rng(rng)
+    R = Rotation.random(n, random_state=rng).as_matrix()
+    center = rng.normal(scale=2.0, size=(n, 3))
+    t = -np.einsum("nij,nj->ni", R, center)
+    uv = rng.uniform(-1.0, 1.0, size=(n, 3, 2))         # tan(45 deg) = 1
+    depth = rng.uniform(1.0, 10.0, size=(n, 3))
+    x_cam = np.concatenate([uv, np.ones((n, 3, 1))], axis=2) * depth[..., None]
+    bearings = x_cam / np.linalg.norm(x_cam, axis=2, keepdims=True)
+    X = np.einsum("nji,nkj->nki", R, x_cam - t[:, None, :])
+    return bearings, X, R, t
+
+
+def _min_error(R, t, idx, R_true, t_true, n):
+    best = np.full(n, np.inf)
+    if len(idx):
+        err = (np.linalg.norm(R - R_true[idx], axis=(1, 2))
+               + np.linalg.norm(t - t_true[idx], axis=1))
+        err[~np.isfinite(err)] = np.inf
+        np.minimum.at(best, idx, err)
+    return best
+
+
+def _ours(f, X, iterative=False):
+    from aerial_ldp import solvers
+
+    fn = solvers.p3p_iterative_batch if iterative else solvers.p3p_batch
+    times = []
+    for _ in range(1 if iterative else 3):
+        t0 = time.perf_counter()
+        out = fn(f, X)
+        times.append(time.perf_counter() - t0)
+    return out.R, out.t, out.triple_index, min(times) / len(f)
+
+
+def _poselib(f, X):
+    import poselib
+
+    t0 = time.perf_counter()
+    out = [[(p.R, p.t) for p in poselib.p3p(f[k], X[k])] for k in range(len(f))]
+    per_call = (time.perf_counter() - t0) / len(f)
+    Rs = [R for sols in out for R, _ in sols]
+    ts = [t for sols in out for _, t in sols]
+    idx = [k for k, sols in enumerate(out) for _ in sols]
+    return (np.array(Rs).reshape(-1, 3, 3), np.array(ts).reshape(-1, 3),
+            np.array(idx, int), per_call)
+
+
+def _opencv(f, X, flag):
+    import cv2
+
+    K = np.eye(3)
+    img = np.ascontiguousarray(f[..., :2] / f[..., 2:])
+    Xc = np.ascontiguousarray(X)
+    t0 = time.perf_counter()
+    out = [cv2.solveP3P(Xc[k], img[k], K, None, flags=flag) for k in range(len(f))]
+    per_call = (time.perf_counter() - t0) / len(f)
+    Rs, ts, idx = [], [], []
+    for k, (_, rvecs, tvecs) in enumerate(out):
+        for r, t in zip(rvecs, tvecs):
+            Rs.append(cv2.Rodrigues(r)[0])
+            ts.append(np.ravel(t))
+            idx.append(k)
+    return (np.array(Rs).reshape(-1, 3, 3), np.array(ts).reshape(-1, 3),
+            np.array(idx, int), per_call)
+
+
+def run(n: int = 100_000, seed: int = 0, iterative_n: int | None = 20_000) -> list[dict]:
+    """Accuracy and time of every solver on the same ``n`` instances."""
+    import cv2
+
+    f, X, R_true, t_true = instances(n, seed)
+    rows = []
+
+    def add(name, R, t, idx, per, n_used=n, note=""):
+        best = _min_error(R, t, idx, R_true[:n_used], t_true[:n_used], n_used)
+        finite = best[np.isfinite(best)]
+        rows.append({
+            "solver": name, "instances": n_used,
+            "found": float(np.mean(best < 1e-6)),
+            "median": float(np.median(best)),
+            "p99": float(np.percentile(best, 99)),
+            "max_finite": float(finite.max()) if len(finite) else float("nan"),
+            "solutions_per_instance": len(idx) / n_used,
+            "us_per_triple": per * 1e6, "note": note,
+        })
+
+    add("aerial_ldp p3p_batch (App. A)", *_ours(f, X), note="one call, all triples")
+    if iterative_n:
+        m = min(iterative_n, n)
+        add("aerial_ldp p3p_iterative_batch (A.3)", *_ours(f[:m], X[:m], iterative=True),
+            n_used=m, note="one call")
+    add("poselib.p3p 2.0.5", *_poselib(f, X), note="one Python call per triple")
+    add("cv2.solveP3P SOLVEPNP_P3P", *_opencv(f, X, cv2.SOLVEPNP_P3P),
+        note=f"OpenCV {cv2.__version__}, one call per triple")
+    add("cv2.solveP3P SOLVEPNP_AP3P", *_opencv(f, X, cv2.SOLVEPNP_AP3P),
+        note=f"OpenCV {cv2.__version__}, one call per triple")
+    return rows
+
+
+def format_rows(rows, markdown: bool = False) -> str:
+    head = ["solver", "instances", "found (<1e-6)", "median error", "p99 error",
+            "sols/instance", "us per triple", "note"]
+    lines = []
+    if markdown:
+        lines.append("| " + " | ".join(head) + " |")
+        lines.append("|" + "---|" * len(head))
+    else:
+        lines.append("  ".join(f"{h:>14}" for h in head[:-1]))
+    for r in rows:
+        cells = [r["solver"], f"{r['instances']}", f"{r['found']:.6f}", f"{r['median']:.2e}",
+                 f"{r['p99']:.2e}", f"{r['solutions_per_instance']:.3f}",
+                 f"{r['us_per_triple']:.3f}", r["note"]]
+        lines.append("| " + " | ".join(cells) + " |" if markdown
+                     else "  ".join(f"{c:>14}" for c in cells[:-1]) + "  " + cells[-1])
+    ours = rows[0]["us_per_triple"]
+    pl = next(r for r in rows if r["solver"].startswith("poselib"))["us_per_triple"]
+    lines.append("")
+    lines.append(f"poselib.p3p per call / p3p_batch per triple = {pl / ours:.1f}x")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--n", type=int, default=100_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--iterative-n", type=int, default=20_000,
+                        help="instances for the (slower) A.3 solver; 0 to skip")
+    parser.add_argument("--markdown", action="store_true")
+    args = parser.parse_args(argv)
+    rows = run(args.n, args.seed, args.iterative_n)
+    print(format_rows(rows, args.markdown))
+
+
+if __name__ == "__main__":
+    main()
