@@ -41,14 +41,14 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from aerial_ldp._ld_inputs import camera_of, p3p_function, validate
 from aerial_ldp._ld_search import image_strata, refine_consensus, search, spread_accept
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
-from aerial_ldp.ransac import formulas
 from aerial_ldp.ransac.options import RansacStats
 from aerial_ldp.ransac.samplers import ProsacSampler, QuasiRandomSampler, UniformSampler
 from aerial_ldp.ransac.stopping import AdaptiveTrials, HypergeometricTrials, PaperTrials
-from aerial_ldp.solvers.resection import STD_KEYS, pose_std
+from aerial_ldp.solvers.resection import pose_std
 
 __all__ = ["LDOptions", "LDResult", "locate", "consensus_threshold", "PRESETS"]
 
@@ -276,83 +276,6 @@ class LDResult:
         }
 
 
-def _camera(camera) -> Camera:
-    if isinstance(camera, Camera):
-        return camera
-    if isinstance(camera, dict):
-        return Camera.from_dict(camera)
-    raise InputError(f"`camera` must be an aerial_ldp.Camera (or its dict), got {type(camera).__name__}")
-
-
-def _validate(points_world, pixels, sigma, scores, sigma_default):
-    X = np.asarray(points_world, dtype=float)
-    uv = np.asarray(pixels, dtype=float)
-    if X.ndim != 2 or X.shape[1] != 3:
-        raise InputError(f"`points_world` must have shape (N, 3), got {X.shape}")
-    if uv.ndim != 2 or uv.shape[1] != 2:
-        raise InputError(f"`pixels` must have shape (N, 2), got {uv.shape}")
-    if len(X) != len(uv):
-        raise InputError(f"`points_world` and `pixels` have different lengths ({len(X)} vs {len(uv)})")
-    bad = ~np.all(np.isfinite(X), axis=1)
-    if np.any(bad):
-        raise InputError(f"`points_world` has NaN or infinite rows: {np.flatnonzero(bad)[:10].tolist()}")
-    bad = ~np.all(np.isfinite(uv), axis=1)
-    if np.any(bad):
-        raise InputError(f"`pixels` has NaN or infinite rows: {np.flatnonzero(bad)[:10].tolist()}")
-    if sigma is None:
-        s = np.full(len(X), float(sigma_default))
-    else:
-        s = np.asarray(sigma, dtype=float)
-        if s.ndim == 0:
-            s = np.full(len(X), float(s))
-        if s.shape != (len(X),):
-            raise InputError(f"`sigma` must be a scalar or have shape ({len(X)},), got {s.shape}")
-        if not np.all(np.isfinite(s)) or np.any(s <= 0):
-            raise InputError("`sigma` must be positive and finite (pixels)")
-    q = None
-    if scores is not None:
-        q = np.asarray(scores, dtype=float)
-        if q.shape != (len(X),):
-            raise InputError(f"`scores` must have shape ({len(X)},), got {q.shape}")
-        if not np.all(np.isfinite(q)):
-            raise InputError("`scores` contains NaN or infinite values")
-    return X, uv, s, q
-
-
-def _p3p_function(kind: str):
-    from aerial_ldp import solvers
-
-    if kind == "closed":
-        if hasattr(solvers, "p3p_batch"):
-            return solvers.p3p_batch
-        from aerial_ldp.solvers.p3p import p3p_batch
-
-        return p3p_batch
-    for name in ("p3p_iterative_batch", "p3p_batch_iterative"):
-        if hasattr(solvers, name):
-            return getattr(solvers, name)
-    if hasattr(solvers, "p3p_iterative"):
-        return _batch_of(solvers.p3p_iterative)
-    raise InputError("`p3p='iterative'` needs solvers.p3p_iterative, which is not available")
-
-
-def _batch_of(single):
-    """Wrap a one-triple solver (bearings, points) -> list[Pose] into the batch signature."""
-
-    def batch(bearings, points):
-        Rs, ts, idx = [], [], []
-        for k in range(len(bearings)):
-            for pose in single(bearings[k], points[k]):
-                Rs.append(pose.R)
-                ts.append(pose.t)
-                idx.append(k)
-        if not Rs:
-            return np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros(0, int)
-        return np.array(Rs), np.array(ts), np.array(idx)
-
-    return batch
-
-
 def _fail(reason, N, stats=None, opts=None, **kw) -> LDResult:
     return LDResult(ok=False, reason=reason, consensus=np.zeros(N, bool),
                     stats=stats if stats is not None else RansacStats(num_data=N), options=opts,
@@ -394,8 +317,8 @@ def locate(
         Anything ``np.random.default_rng`` accepts; results are reproducible.
     scores : (N,) array, optional
         Match quality (e.g. correlation peak), higher is better; with
-        ``sampler="prosac"`` (or ``options="default"`` when given) triples
-        are drawn PROSAC-style from the best-scored tuples first.
+        ``sampler="prosac"`` triples are drawn PROSAC-style from the
+        best-scored tuples first (ignored by the other samplers).
     options : LDOptions or {"default", "paper"}, optional
         A preset name or full options; default ``"default"``.
     **overrides
@@ -446,8 +369,8 @@ def locate(
         if unknown:
             raise InputError(f"unknown option(s) {sorted(unknown)}")
         opts = replace(opts, **overrides)
-    cam = _camera(camera)
-    X, uv, s, q = _validate(points_world, pixels, sigma, scores, opts.sigma_default)
+    cam = camera_of(camera)
+    X, uv, s, q = validate(points_world, pixels, sigma, scores, opts.sigma_default)
     N = len(X)
     if N < 6:
         return _fail(f"{N} correspondences: RANSAC/LD needs at least 6", N, opts=opts)
@@ -489,7 +412,7 @@ def locate(
             strata = None
         sampler = QuasiRandomSampler(accept=accept, strata=strata)
 
-    p3p_batch = _p3p_function(opts.p3p)
+    p3p_batch = p3p_function(opts.p3p)
     sigma_given = sigma is not None
     outcome = search(X, uv, s, cam, opts, p3p_batch, sampler, stopping, chi2, t_accept, rng,
                      sigma_given)
@@ -531,6 +454,3 @@ def locate(
         **common,
     )
 
-
-__all__ += ["STD_KEYS"]
-_ = formulas  # re-exported formulas live in aerial_ldp.ransac
