@@ -43,7 +43,7 @@ import numpy as np
 
 from aerial_ldp._ld_inputs import camera_of, p3p_function, validate
 from aerial_ldp._ld_search import image_strata, refine_consensus, search, spread_accept
-from aerial_ldp.camera import Camera, Pose
+from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.ransac.options import RansacStats
 from aerial_ldp.ransac.samplers import ProsacSampler, QuasiRandomSampler, UniformSampler
