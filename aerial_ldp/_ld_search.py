@@ -228,8 +228,10 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             best_count, best_score = int(counts[m]), float(scores[m])
             stats.best_trial = trials_before + int(idx[m]) + 1
             stats.history.append((stats.best_trial, best_count))
-            support = best_count
-            if opts.local_optimization and best_count >= 6:
+            # LO on a new best, unless its consensus adds nothing to the best
+            # refined consensus (it would refine to the same set).
+            novel = best_lo is None or np.any(best_mask & ~best_lo[1])
+            if opts.local_optimization and best_count >= 6 and novel:
                 lo = refine_consensus(points_world, pixels, sigma, camera, Pose(best_R, best_t),
                                       best_mask, chi2, opts.max_refits, opts.covariance_scale,
                                       sigma_given)
@@ -238,7 +240,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
                     lo_count = int(lo[1].sum())
                     if best_lo is None or lo_count >= int(best_lo[1].sum()):
                         best_lo = lo
-                    support = max(support, int(best_lo[1].sum()))
+            support = best_count if best_lo is None else max(best_count, int(best_lo[1].sum()))
             k_req = stopping.trials(support, N, 3)
             stats.required_trials = k_req
     stats.best_consensus = best_count
