@@ -61,6 +61,7 @@ class FitReport:
 @dataclass
 class _Prepared:
     dem: np.ndarray                 # (h, w) float32
+    corners: list[np.ndarray]       # z[i, j], z[i, j+1], z[i+1, j], z[i+1, j+1] (edge-padded)
     maxmaps: list[np.ndarray]       # per level, (h, w) float32
     radii: np.ndarray               # (L,) cells
     lin: np.ndarray                 # (3, 3) b_k (rows: col, row, h), ENU in km
@@ -123,7 +124,10 @@ def _prepare(world: World) -> _Prepared:
     shift_in = np.array([[1, 0, 0.5], [0, 1, 0.5], [0, 0, 1]])
     shift_out = np.array([[1, 0, -0.5], [0, 1, -0.5], [0, 0, 1]])
     ortho_from_dem = (shift_out @ A @ shift_in)[:2]
-    prep = _Prepared(dem, maxmaps, np.asarray(_LEVELS, float), lin, quad, const, zmin, zmax,
+    pad = np.pad(dem, ((0, 1), (0, 1)), mode="edge")
+    corners = [np.ascontiguousarray(c) for c in
+               (pad[:-1, :-1], pad[:-1, 1:], pad[1:, :-1], pad[1:, 1:])]
+    prep = _Prepared(dem, corners, maxmaps, np.asarray(_LEVELS, float), lin, quad, const, zmin, zmax,
                      ortho_from_dem, FitReport(err_m, len(M)), {})
     _CACHE[world] = prep
     return prep
@@ -167,24 +171,30 @@ def _rays(prep: _Prepared, center_enu: np.ndarray, d_enu: np.ndarray) -> _Rays:
 
 
 def _surface(prep: _Prepared, col: np.ndarray, row: np.ndarray) -> np.ndarray:
-    """Bilinear DEM at index positions (edge-clamped)."""
-    dem = prep.dem
-    h, w = dem.shape
-    col = np.clip(col, 0.0, w - 1.000001)
-    row = np.clip(row, 0.0, h - 1.000001)
-    c0 = col.astype(np.intp)
-    r0 = row.astype(np.intp)
-    fx = col - c0
-    fy = row - r0
-    flat = dem.ravel()
-    i00 = r0 * w + c0
-    z00 = flat[i00]
-    z01 = flat[i00 + 1]
-    z10 = flat[i00 + w]
-    z11 = flat[i00 + w + 1]
+    """Exact bilinear DEM at index positions (edge-clamped), float32.
+
+    The four corner heights come from exact nearest-neighbour look-ups
+    (cv2.remap at integer positions, one per corner grid); the weights are
+    computed here in full float32 precision.
+    """
+    h, w = prep.dem.shape
+    n = col.size
+    width = 4096
+    rows = max(1, -(-n // width))
+    mx = np.zeros(rows * width, np.float32)
+    my = np.zeros(rows * width, np.float32)
+    np.clip(col, 0.0, w - 1.0, out=mx[:n], casting="unsafe")
+    np.clip(row, 0.0, h - 1.0, out=my[:n], casting="unsafe")
+    fx, fy = mx.copy(), my.copy()
+    np.floor(mx, out=mx)
+    np.floor(my, out=my)
+    fx -= mx
+    fy -= my
+    m1, m2 = mx.reshape(rows, width), my.reshape(rows, width)
+    z00, z01, z10, z11 = (cv2.remap(c, m1, m2, cv2.INTER_NEAREST).ravel() for c in prep.corners)
     top = z00 + fx * (z01 - z00)
     bot = z10 + fx * (z11 - z10)
-    return top + fy * (bot - top)
+    return (top + fy * (bot - top))[:n]
 
 
 def _surface_fast(prep: _Prepared, col: np.ndarray, row: np.ndarray) -> np.ndarray:
@@ -309,35 +319,6 @@ def _refine(prep: _Prepared, rays: _Rays, a, b, fa, fb, sel, *, tol_m: float = 1
     return out
 
 
-def _newton(prep: _Prepared, rays: _Rays, s: np.ndarray, sel) -> np.ndarray:
-    """One Newton step on the exact bilinear surface (polishes a fast-surface root)."""
-    dem = prep.dem
-    h, w = dem.shape
-    col = np.clip(rays.at(0, s, sel), 0.0, w - 1.001)
-    row = np.clip(rays.at(1, s, sel), 0.0, h - 1.001)
-    c0 = col.astype(np.intp)
-    r0 = row.astype(np.intp)
-    fx, fy = col - c0, row - r0
-    flat = dem.ravel()
-    i00 = r0 * w + c0
-    z00, z01, z10, z11 = flat[i00], flat[i00 + 1], flat[i00 + w], flat[i00 + w + 1]
-    top = z00 + fx * (z01 - z00)
-    bot = z10 + fx * (z11 - z10)
-    z = top + fy * (bot - top)
-    dz_dc = (z01 - z00) + fy * ((z11 - z10) - (z01 - z00))
-    dz_dr = bot - top
-    full = len(sel) == rays.c1.shape[1]
-    c1 = [rays.c1[k] if full else rays.c1[k][sel] for k in range(3)]
-    c2 = [rays.c2[k] if full else rays.c2[k][sel] for k in range(3)]
-    f = rays.at(2, s, sel) - z
-    df = (c1[2] + 2 * s * c2[2]) - dz_dc * (c1[0] + 2 * s * c2[0]) - dz_dr * (c1[1] + 2 * s * c2[1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        step = f / df
-    # keep the polish local: at most a hundredth of a cell along the ray
-    ok = (df < 0) & (np.abs(step) * np.hypot(c1[0], c1[1]) < 0.02)
-    return np.where(ok, s - step, s)
-
-
 def _depth_range(prep: _Prepared, rays: _Rays, sel) -> tuple[np.ndarray, np.ndarray]:
     """Depths where each ray is above the highest and below the lowest surface."""
     v = -rays.c1[2][sel]
@@ -432,7 +413,8 @@ def _frame_rays(prep: _Prepared, camera: Camera, pose: Pose) -> _Rays:
         A, B, Cc = f32(r0 @ Q @ r0), f32(r1 @ Q @ r1), f32(r2 @ Q @ r2)
         D, E, F = f32(2 * r0 @ Q @ r1), f32(2 * r0 @ Q @ r2), f32(2 * r1 @ Q @ r2)
         c2[k] = ((A * x + D * y + E) * x + ((B * y + F) * y + Cc)).ravel()
-    return _Rays(c0, c1, c2)
+    # a float64 scalar would promote every float32 evaluation to float64
+    return _Rays(c0.astype(np.float32), c1, c2)
 
 
 def _trace_frame(world: World, camera: Camera, pose: Pose) -> RayHits:
@@ -479,10 +461,8 @@ def _trace_frame(world: World, camera: Camera, pose: Pose) -> RayHits:
     depth = np.full(n, np.nan, np.float32)
     idx = np.flatnonzero(hit)
     if idx.size:
-        # regula falsi on the fast (quantised) surface, then a Newton step on the
-        # exact bilinear surface
-        root = _refine(prep, rays, a[idx], b[idx], fa[idx], fb[idx], idx, tol_m=1e-3, fast=True)
-        depth[idx] = _newton(prep, rays, root, idx)
+        # regula falsi on the exact bilinear surface, from the fast march's bracket
+        depth[idx] = _refine(prep, rays, a[idx], b[idx], fa[idx], fb[idx], idx, tol_m=1e-3)
     return _finish(prep, rays, depth, hit)
 
 

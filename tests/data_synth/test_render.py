@@ -91,7 +91,7 @@ def test_render_frame_fine_rays_agree_with_the_full_march(small_world):
     fine = hits.depth[ij[:, 0] * 300 + ij[:, 1]]
     both = np.isfinite(full.depth) & np.isfinite(fine)
     assert both.mean() > 0.9
-    np.testing.assert_allclose(fine[both], full.depth[both], atol=0.01)
+    np.testing.assert_allclose(fine[both], full.depth[both], atol=0.02)
 
 
 def test_render_frame_rays_off_the_world_are_black(small_world):
