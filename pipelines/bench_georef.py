@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import shutil
 import sys
 import tempfile
@@ -84,7 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"prepared {len(paths)} frames of 2000 x 2000 px in {time.perf_counter() - t:.0f} s "
           f"({root})", flush=True)
 
-    # 1 worker, in process
+    # 1 worker, in process, single-threaded like each Dask worker (one core vs two)
+    from pipelines.georef import single_threaded_libraries
+
+    single_threaded_libraries()
+    load_before = os.getloadavg()[0]
     t1, s1 = _batch(paths, db, nav, world, root / "out1")
     # 2 workers: the cluster is started outside the clock, then also timed with start-up
     from dask.distributed import Client, LocalCluster
@@ -96,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     from pipelines.georef import load_nav, warm_worker
 
     client.run(warm_worker, str(db), load_nav(nav)[1], str(world.dem_path))
+    client.run(single_threaded_libraries)
     startup = time.perf_counter() - t_start
     try:
         t2, s2 = _batch(paths, db, nav, world, root / "out2", scheduler=cluster.scheduler_address)
@@ -112,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         "total_over_decode": split["total"] / split["decode"],
         "batch_1_worker_s": t1, "batch_2_workers_s": t2, "cluster_startup_s": startup,
         "speedup_2_workers": t1 / t2, "speedup_2_workers_with_startup": t1 / (t2 + startup),
+        "load_average_1min": [load_before, os.getloadavg()[0]],
         "consensus_median": float(np.median([len(r.consensus_ids) for r in s1.records if r.ok])),
         "matches_median": float(np.median([len(r.matches) for r in s1.records if r.ok])),
     }
@@ -131,7 +138,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{result['speedup_2_workers']:.2f} |")
     print(f"| same, counting cluster start-up and warm-up ({startup:.1f} s) | {t2 + startup:.1f} | "
           f"{result['speedup_2_workers_with_startup']:.2f} |")
-    print(f"\nmatches per frame (median) {result['matches_median']:.0f}, consensus "
+    print(f"\n1-min load average before / after: {load_before:.1f} / {os.getloadavg()[0]:.1f} "
+          f"on {os.cpu_count()} cores")
+    print(f"matches per frame (median) {result['matches_median']:.0f}, consensus "
           f"{result['consensus_median']:.0f}; frames ok: {s1.done}/{len(paths)} and "
           f"{s2.done}/{len(paths)}")
     return 0

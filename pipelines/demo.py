@@ -3,9 +3,10 @@
 1. The paper's Sec. II reproductions (the E(k) table and Fig. 1), briefly.
 2. A synthetic world (orthophoto + surface model GeoTIFFs, UTM 10N).
 3. A landmark database built from it (``aerial-ldp landmarks``).
-4. A flight line of 8 frames heading east, rendered from the world; the
-   navigation priors are the true poses perturbed by GPS/INS-sized errors
-   (10 m, 1 deg), and the truth is kept for the comparison.
+4. A flight line of 8 frames heading east (``data_synth.flight``), rendered
+   from the world with its planted gross-error sources; the navigation priors
+   are the true poses perturbed by GPS/INS-sized errors (10 m, 1 deg), and
+   the truth is kept for the comparison.
 5. ``aerial-ldp georef`` on a Dask LocalCluster of 2 workers, with the
    pycolmap comparison.
 6. ``aerial-ldp report``; the page's path is printed.
@@ -27,13 +28,12 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 from click.testing import CliRunner
 
 # the demo's flight: a small version of Sec. IV.E (a 1000 x 1000 px frame with
 # f = 1000 px from 1,000 m gives ~1 m/px and a 1 km footprint)
 FRAMES = 8
-SPACING_M = 330.0
+OVERLAP = 0.67
 ALTITUDE_M = 1000.0
 CAMERA = {"width": 1000, "height": 1000, "focal_px": 1000.0}
 WORLD = {"size_m": (3600.0, 1400.0), "gsd_m": 1.0, "dem_cell_m": 4.0, "relief_m": 80.0}
@@ -52,50 +52,20 @@ def _cli(args: list[str], *, check: bool = True) -> int:
     return result.exit_code
 
 
-def make_flight(world, out: Path, seed: int = 0, *, frames: int | None = None,
-                spacing_m: float | None = None, altitude_m: float | None = None,
-                camera: dict | None = None) -> tuple[list[Path], Path, Path]:
-    """Render a flight line heading east; write camera.json, nav.json and truth.json.
+def make_flight(world, out: Path, seed: int = 0):
+    """The demo's flight line (``data_synth.flight.make_flight``): frames, camera.json,
+    nav.json (priors with ``NAV_SIGMA_M`` / ``NAV_SIGMA_DEG`` errors) and truth.json."""
+    from aerial_ldp.camera import Camera
+    from data_synth.flight import make_flight as synth_flight
 
-    Defaults: the demo's ``FRAMES``, ``SPACING_M``, ``ALTITUDE_M`` and ``CAMERA``.
-    """
-    n_frames = FRAMES if frames is None else int(frames)
-    spacing = SPACING_M if spacing_m is None else float(spacing_m)
-    altitude = ALTITUDE_M if altitude_m is None else float(altitude_m)
-    import cv2
-
-    from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
-    from data_synth.render import render_frame
-
-    out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(seed)
-    camera = Camera.from_dict(camera or CAMERA)
-    (out / "camera.json").write_text(json.dumps(camera.as_dict(), indent=2))
-    ground = float(np.median(world.dem)) - world.frame.origin[2]
-    x0 = -spacing * (n_frames - 1) / 2
-    paths, nav, truth = [], [], []
-    for k in range(n_frames):
-        name = f"frame_{k:03d}"
-        center = np.array([x0 + k * spacing, rng.normal(0, 15.0), ground + altitude])
-        hpr = np.radians([90.0 + rng.normal(0, 2.0), rng.normal(0, 1.5), rng.normal(0, 1.5)])
-        pose = Pose.from_center(rotation_from_heading_pitch_roll(hpr), center)
-        path = out / f"{name}.png"
-        if not path.exists():
-            image = render_frame(world, camera, pose, rng=rng)
-            if image.ndim == 3:
-                image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-            cv2.imwrite(str(path), image)
-        paths.append(path)
-        nav.append({"name": path.name,
-                    "center_enu": (center + rng.normal(0, NAV_SIGMA_M, 3)).tolist(),
-                    "hpr_deg": (np.degrees(hpr) + rng.normal(0, NAV_SIGMA_DEG, 3)).tolist(),
-                    "sigma_center_m": NAV_SIGMA_M, "sigma_hpr_deg": NAV_SIGMA_DEG})
-        truth.append({"name": name, "R": pose.R.tolist(), "t": pose.t.tolist(),
-                      "center_enu": center.tolist(), "hpr_deg": np.degrees(hpr).tolist()})
-    (out / "nav.json").write_text(json.dumps(
-        {"local_frame": world.frame.as_dict(), "frames": nav}, indent=1))
-    (out / "truth.json").write_text(json.dumps({"frames": truth}, indent=1))
-    return paths, out / "nav.json", out / "truth.json"
+    if (out / "truth.json").exists():  # a rerun keeps the rendered frames
+        names = [e["frame"] for e in json.loads((out / "nav.json").read_text())["frames"]]
+    else:
+        names = synth_flight(world, out, frames=FRAMES, altitude_m=ALTITUDE_M,
+                             camera=Camera.from_dict(CAMERA), overlap=OVERLAP,
+                             nav_sigma_m=NAV_SIGMA_M, nav_sigma_deg=NAV_SIGMA_DEG,
+                             seed=seed).names
+    return [out / n for n in names], out / "nav.json", out / "truth.json"
 
 
 def main(argv: list[str] | None = None) -> int:

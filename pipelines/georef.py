@@ -221,6 +221,20 @@ def warm_worker(landmarks: str, local_frame: dict, dem: str | None = None) -> bo
     return True
 
 
+def single_threaded_libraries() -> int:
+    """Make OpenCV single-threaded in this process; returns the previous thread count.
+
+    Dask already sets OMP/MKL/OpenBLAS to one thread in its workers; OpenCV
+    has its own pool, which would otherwise oversubscribe the cores when
+    several workers share a machine.
+    """
+    import cv2
+
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    return previous
+
+
 def _matcher(spec: str):
     import importlib
 
@@ -561,6 +575,7 @@ def _execute(todo: list[Path], context: BatchContext, workers: int, scheduler: s
     from dask.distributed import as_completed
 
     with _dask_client(workers, scheduler) as client:
+        client.run(single_threaded_libraries)
         ctx = client.scatter(context, broadcast=True)
         futures = {client.submit(georef_frame, str(f), ctx, pure=False,
                                  key=f"georef-{frame_name(f)}-{time.time_ns()}"): f for f in todo}

@@ -5,13 +5,14 @@ import json
 
 import numpy as np
 
-import pipelines.demo as demo
 from pipelines.georef import run_batch
 from pipelines.report import build_report
 
 
 def test_demo_chain_small_world_real_correlator(tmp_path):
+    from aerial_ldp.camera import Camera
     from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+    from data_synth.flight import make_flight
     from data_synth.world import make_world
 
     world = make_world(tmp_path / "world", size_m=(1400.0, 900.0), gsd_m=1.0, dem_cell_m=4.0,
@@ -20,17 +21,19 @@ def test_demo_chain_small_world_real_correlator(tmp_path):
                           read_raster(world.dem_path, what="DEM"),
                           options=LandmarkOptions(count=200, min_distance_px=20))
     landmarks = db.save(tmp_path / "landmarks")
-    frames, nav, truth = demo.make_flight(world, tmp_path / "flight", seed=3, frames=2,
-                                          spacing_m=150.0, altitude_m=500.0,
-                                          camera={"width": 400, "height": 400, "focal_px": 400.0})
+    flight = make_flight(world, tmp_path / "flight", frames=2, altitude_m=500.0,
+                         camera=Camera(400, 400, 400.0), overlap=0.7, seed=3)
+    frames = [tmp_path / "flight" / n for n in flight.names]
+    nav, truth = tmp_path / "flight" / "nav.json", tmp_path / "flight" / "truth.json"
     summary = run_batch(frames, landmarks=landmarks, camera=tmp_path / "flight" / "camera.json",
                         nav=nav, out_dir=tmp_path / "out", dem=world.dem_path, progress=False,
                         compare_colmap=True, truth=truth)
     assert summary.ok, [r.reason for r in summary.records]
-    true = {e["name"]: np.array(e["center_enu"]) for e in json.loads(truth.read_text())["frames"]}
+    true = {e["frame"].split(".")[0]: np.array(e["center_enu"])
+            for e in json.loads(truth.read_text())["frames"]}
     for r in summary.records:
         assert len(r.consensus_ids) >= 8
         assert np.linalg.norm(r.pose_enu().center - true[r.frame]) < 3.0
         assert r.timings["correlation"] > 0 and "ortho" in r.outputs
     page = build_report(tmp_path / "out")
-    assert "frame-frame_001" in page.read_text()
+    assert "frame-frame_0001" in page.read_text()
