@@ -172,15 +172,18 @@ def candidate_factor_perturb(R, t, cand_triple, bearings3, X3, sigma3, focal_px,
 
 
 def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point, chi2,
-                 max_model_px=None):
+                 max_model_px=None, min_near: int = 0):
     """Step (4): which control points lie inside their error ellipse, per candidate.
 
     Parameters
     ----------
     R, t : (M, 3, 3), (M, 3) arrays
         Candidate poses.
-    L : (M, 6, 6) array
-        Square-root factors of their covariances (``Cov = L L^T``).
+    L : (M, 6, 6) array, or callable
+        Square-root factors of their covariances (``Cov = L L^T``); or
+        ``L(selected (M,) bool) -> (K, 6, 6)``, called only for the candidates
+        that survive the cheap pre-test below (saves the factor of hopeless
+        ones). Rows with non-finite entries make a candidate unusable.
     points_world : (N, 3) array
     pixels : (N, 2) array
     sigma : (N,) array
@@ -192,6 +195,10 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
         ``J_j Cov J_j^T``, pixels) exceeds this cannot join: its ellipse would
         be too wide to tell a gross error from a good match. None: no cap
         (the paper).
+    min_near : int
+        With a cap, candidates with fewer than this many points within the
+        largest possible ellipse are skipped (all their points outside):
+        they cannot gather a consensus.
 
     Returns
     -------
@@ -216,6 +223,17 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
             near = front & (r[..., 0] ** 2 + r[..., 1] ** 2 <= chi2 * (max_model_px**2 + s2))
     else:
         near = front
+    M = len(R)
+    live = np.ones(M, bool)
+    if max_model_px is not None and min_near > 0:
+        live = near.sum(axis=1) >= min_near
+    if callable(L):
+        Lfull = np.full((M, 6, 6), np.inf)
+        if np.any(live):
+            Lfull[live] = L(live)
+        L = Lfull
+    usable = live & np.all(np.isfinite(L), axis=(1, 2))
+    near = near & usable[:, None]
     mi, ni = np.nonzero(near)
     if len(mi):
         xc = x_cam[mi, ni]

@@ -183,18 +183,18 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         s3 = sigma[samples]
         if len(idx):
             if opts.uncertainty == "perturb":
-                L = candidate_factor_perturb(R, t, idx, norm_xy[samples], X3, s3, f, p3p_batch)
+                def factor(sel, R=R, t=t, idx=idx, samples=samples, X3=X3, s3=s3):
+                    return candidate_factor_perturb(R[sel], t[sel], idx[sel], norm_xy[samples],
+                                                    X3, s3, f, p3p_batch)
             else:
-                L = candidate_factor_analytic(R, t, X3[idx], s3[idx], f, pp)
-            usable = np.all(np.isfinite(L), axis=(1, 2))
-            inside, d2 = ellipse_test(R, t, np.where(usable[:, None, None], L, 0.0),
-                                      points_world, pixels, sigma, f, pp, chi2,
-                                      opts.max_model_px)
-            inside &= usable[:, None]
+                def factor(sel, R=R, t=t, idx=idx, X3=X3, s3=s3):
+                    return candidate_factor_analytic(R[sel], t[sel], X3[idx[sel]], s3[idx[sel]],
+                                                     f, pp)
+            inside, d2 = ellipse_test(R, t, factor, points_world, pixels, sigma, f, pp, chi2,
+                                      opts.max_model_px, min_near=4)
             counts = inside.sum(1)
             if opts.scoring == "msac":
                 scores = -np.minimum(d2, chi2).sum(1)
-                scores = np.where(usable, scores, -np.inf)
             else:
                 scores = counts.astype(float)
         else:
