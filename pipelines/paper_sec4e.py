@@ -211,7 +211,7 @@ def format_sec4e(o: Sec4eOutcome) -> str:
     final = ld.consensus
     lines += [
         f"RANSAC/LD: consensus {ld.first_consensus} on the triple accepted "
-        f"(triple {ld.triples_considered} of those considered), "
+        f"({ld.triples_considered} triples considered), "
         f"after the least-squares fits: {' -> '.join(str(c) for c in ld.consensus_history) or '-'}; "
         f"final {ld.num_consensus} "
         f"({int(np.sum(final & ~o.gross))} good, {int(np.sum(final & o.gross))} gross)",
