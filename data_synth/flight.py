@@ -134,13 +134,13 @@ def flight_poses(world: World, camera: Camera, frames: int, *, altitude_m: float
 
 
 def _outline(camera: Camera, n: int = 5) -> np.ndarray:
-    """(4n, 2) pixels around the image border."""
+    """(4n, 2) pixel centres around the image border, clockwise from the top-left corner."""
     W, H = camera.width, camera.height
-    s = np.linspace(0.5, 1.0 - 0.5 / n, n)
-    top = np.column_stack([s * W, np.full(n, 0.5)])
-    rgt = np.column_stack([np.full(n, W - 0.5), s * H])
-    bot = np.column_stack([(1 - s) * W, np.full(n, H - 0.5)])
-    lft = np.column_stack([np.full(n, 0.5), (1 - s) * H])
+    t = np.linspace(0.0, 1.0, n, endpoint=False)
+    top = np.column_stack([0.5 + t * (W - 1), np.full(n, 0.5)])
+    rgt = np.column_stack([np.full(n, W - 0.5), 0.5 + t * (H - 1)])
+    bot = np.column_stack([W - 0.5 - t * (W - 1), np.full(n, H - 0.5)])
+    lft = np.column_stack([np.full(n, 0.5), H - 0.5 - t * (H - 1)])
     return np.vstack([top, rgt, bot, lft])
 
 

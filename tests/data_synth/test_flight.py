@@ -114,3 +114,13 @@ def test_make_flight_rejects_a_line_that_leaves_the_world(line_world):
         make_flight(line_world, None, frames=12, altitude_m=ALT, camera=CAM)
     with pytest.raises(InputError, match="`overlap`"):
         make_flight(line_world, None, frames=2, overlap=1.0, camera=CAM)
+
+
+def test_make_flight_footprint_corners_are_what_the_corner_pixels_see(line_world):
+    from data_synth.render import ground_points
+
+    f = make_flight(line_world, None, frames=1, altitude_m=ALT, camera=CAM, seed=7)
+    corners = np.array(f.truth["frames"][0]["footprint_crs"])
+    px = np.array([[0.5, 0.5], [199.5, 0.5], [199.5, 199.5], [0.5, 199.5]])
+    want = line_world.frame.crs_from_enu(ground_points(line_world, CAM, f.poses[0], px))
+    np.testing.assert_allclose(corners, want, atol=1e-3)
