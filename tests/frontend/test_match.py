@@ -81,3 +81,17 @@ def test_subpixel_peaks_recover_the_maximum_of_a_quadratic():
     got, curvature = subpixel_peaks(patches)
     np.testing.assert_allclose(got, offsets, atol=1e-9)
     assert np.all(curvature > 0)
+
+
+def test_match_frame_expected_error_grows_with_noise(database, scene, shot):
+    pose, prior, image = shot
+    rng = np.random.default_rng(5)
+    noisy = np.clip(image + rng.normal(0, 25, image.shape), 0, 255).astype(np.uint8)
+    clean = match_frame(image, scene.camera, prior, database, scene.frame)
+    worse = match_frame(noisy, scene.camera, prior, database, scene.frame)
+    common = np.intersect1d(clean.ids, worse.ids)
+    assert len(common) >= 10
+    sig_clean = clean.sigma_px[np.isin(clean.ids, common)]
+    sig_noisy = worse.sigma_px[np.isin(worse.ids, common)]
+    assert np.median(sig_noisy) > 1.3 * np.median(sig_clean)
+    assert np.all(worse.score[np.isin(worse.ids, common)] < clean.score[np.isin(clean.ids, common)])
