@@ -122,7 +122,7 @@ class LDOptions:
     local_optimization: bool = True
     sampler: str = "spread"
     uncertainty: str = "analytic"
-    max_model_px: float | None = 10.0
+    max_model_px: float | None = 15.0
     p3p: str = "closed"
     grid: int = 3
     min_area_frac: float = 0.01

@@ -260,7 +260,7 @@ VARIANTS = {
                      stopping="exact"),
     "default": dict(options="default"),
     "default+prosac": dict(options="default", sampler="prosac"),
-    "paper+cap": dict(options="paper", max_model_px=10.0),
+    "paper+cap": dict(options="paper", max_model_px=15.0),
     "default-cap": dict(options="default", max_model_px=None),
 }
 
