@@ -222,16 +222,21 @@ def paint_ortho(scene: Scene, dem: np.ndarray, dem_cell_m: float, gsd_m: float,
     theta = rng.uniform(0, np.pi, n + 1).astype(np.float32)
     period = (rng.uniform(1.5, 6.0, n + 1) / gsd_m).astype(np.float32)
     contrast = np.where(rng.random(n + 1) < 0.6, rng.uniform(0.06, 0.2, n + 1), 0.0).astype(np.float32)
+    noise = 0.06 * _noise(shape, rng, 4.0 / gsd_m) + 0.05 * _noise(shape, rng, 40.0 / gsd_m)
+    grain = rng.standard_normal(shape).astype(np.float32)
     cols = np.arange(W, dtype=np.float32)[None, :]
-    rows = np.arange(H, dtype=np.float32)[:, None]
-    th, pe = theta[labels], period[labels]
-    phase = (cols * np.cos(th) + rows * np.sin(th)) * (2 * np.pi / pe)
-    gain = 1.0 + contrast[labels] * np.sin(phase)
-    del phase, th, pe
-    gain += 0.06 * _noise(shape, rng, 4.0 / gsd_m) + 0.05 * _noise(shape, rng, 40.0 / gsd_m)
-    gain += 0.04 * rng.standard_normal(shape).astype(np.float32)
-    img = base[labels] * gain[..., None]
-    del gain
+    img = np.empty((H, W, 3), np.float32)
+    for r0 in range(0, H, 256):  # strips keep the temporaries in cache
+        r1 = min(r0 + 256, H)
+        lab = labels[r0:r1]
+        rows = np.arange(r0, r1, dtype=np.float32)[:, None]
+        th = theta[lab]
+        phase = (cols * np.cos(th) + rows * np.sin(th)) * (2 * np.pi / period[lab])
+        gain = 1.0 + contrast[lab] * np.sin(phase)
+        gain += noise[r0:r1]
+        gain += 0.04 * grain[r0:r1]
+        img[r0:r1] = base[lab] * gain[..., None]
+    del noise, grain
     # field boundaries: darker hedgerows / tracks
     edges = cv2.morphologyEx(labels, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
     edges = cv2.dilate(edges.astype(np.uint8), np.ones((max(1, int(1.5 / gsd_m)),) * 2, np.uint8))
@@ -246,9 +251,12 @@ def paint_ortho(scene: Scene, dem: np.ndarray, dem_cell_m: float, gsd_m: float,
     if water_mask is not None and water_mask.any():
         wm = cv2.resize(water_mask.astype(np.float32), (W, H), interpolation=cv2.INTER_LINEAR)
         wm = cv2.GaussianBlur(wm, (0, 0), 1.0 / gsd_m)
-        water = np.array([38, 58, 66], np.float32) * (1 + 0.03 * _noise(shape, rng, 8 / gsd_m))[..., None]
-        a = np.clip((wm - 0.4) * 5, 0, 1)[..., None]
-        img = img * (1 - a) + water * a
+        ripple = 1 + 0.03 * _noise(shape, rng, 8 / gsd_m)
+        a = np.clip((wm - 0.4) * 5, 0, 1)
+        wet = np.nonzero(a > 0)  # blend only where there is water
+        water = np.array([38, 58, 66], np.float32) * ripple[wet][:, None]
+        aw = a[wet][:, None]
+        img[wet] = img[wet] * (1 - aw) + water * aw
 
     _draw_roads(img, scene, gsd_m, rng)
     for lot in scene.car_parks:
@@ -312,11 +320,14 @@ def _draw_trees(img, trees, gsd, sun, rng) -> None:
         c = _px([x + off[0], y + off[1]], gsd)
         cv2.circle(shadow, tuple(c), int(r / gsd * _SCALE), 1.0, -1, cv2.LINE_AA, _SHIFT)
         cv2.circle(crowns, tuple(_px([x, y], gsd)), int(r / gsd * _SCALE), 1.0, -1, cv2.LINE_AA, _SHIFT)
-    img *= (1 - 0.5 * np.clip(shadow, 0, 1))[..., None]
+    shaded = np.nonzero(shadow > 0)
+    img[shaded] *= (1 - 0.5 * np.clip(shadow[shaded], 0, 1))[:, None]
     crown = np.array([38, 70, 32], np.float32)
-    a = np.clip(crowns, 0, 1)[..., None]
-    mottled = crown * (1 + 0.25 * rng.standard_normal(img.shape[:2]).astype(np.float32))[..., None]
-    img[:] = img * (1 - a) + mottled * a
+    grain = rng.standard_normal(img.shape[:2]).astype(np.float32)
+    inside = np.nonzero(crowns > 0)
+    a = np.clip(crowns[inside], 0, 1)[:, None]
+    mottled = crown * (1 + 0.25 * grain[inside])[:, None]
+    img[inside] = img[inside] * (1 - a) + mottled * a
 
 
 def draw_building(img: np.ndarray, b: Building, gsd: float, shadow_per_m: np.ndarray) -> None:
