@@ -40,16 +40,20 @@ ALTITUDE_M = 4000 * FEET
 
 
 def _prepare(root: Path, frames: int, seed: int):
-    from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
-    from data_synth.world import World, make_world
-    from pipelines.demo import make_flight
+    import json
 
-    spacing = 150.0
-    width = ALTITUDE_M + spacing * (frames - 1) + 400.0
+    from aerial_ldp.camera import Camera
+    from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+    from data_synth.flight import make_flight
+    from data_synth.world import World, make_world
+
+    overlap = 0.85  # a long batch on a small world: 183 m between frames
+    spacing = (1 - overlap) * ALTITUDE_M
+    width = ALTITUDE_M + spacing * (frames - 1) + 500.0
     if (root / "world" / "world.json").exists():
         world = World.load(root / "world")
     else:
-        world = make_world(root / "world", size_m=(width, ALTITUDE_M + 400.0), gsd_m=0.5,
+        world = make_world(root / "world", size_m=(width, ALTITUDE_M + 500.0), gsd_m=0.5,
                            dem_cell_m=2.0, relief_m=80.0, seed=seed)
     db_path = root / "landmarks.geojson"
     if not db_path.exists():
@@ -57,9 +61,12 @@ def _prepare(root: Path, frames: int, seed: int):
                               read_raster(world.dem_path, what="DEM"),
                               options=LandmarkOptions(count=400))
         db.save(db_path)
-    paths, nav, truth = make_flight(world, root / "flight", seed=seed, frames=frames,
-                                    spacing_m=spacing, altitude_m=ALTITUDE_M, camera=CAMERA_IV_E)
-    return world, db_path, paths, nav, truth
+    flight = root / "flight"
+    if not (flight / "truth.json").exists():
+        make_flight(world, flight, frames=frames, altitude_m=ALTITUDE_M,
+                    camera=Camera.from_dict(CAMERA_IV_E), overlap=overlap, seed=seed)
+    names = [e["frame"] for e in json.loads((flight / "nav.json").read_text())["frames"]]
+    return world, db_path, [flight / n for n in names], flight / "nav.json", flight / "truth.json"
 
 
 def _batch(paths, db, nav, world, out, **kw):
@@ -111,6 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     split = {k: float(np.median([r.timings.get(k, np.nan) for r in s1.records if r.ok]))
              for k in ("decode", "correlation", "ransac_ld", "outputs", "total")}
     georef = split["correlation"] + split["ransac_ld"]
+    busy1 = sum(r.timings.get("total", 0.0) for r in s1.records)
+    busy2 = sum(r.timings.get("total", 0.0) for r in s2.records)
     result = {
         "frames": len(paths), "ok_1": s1.done, "ok_2": s2.done,
         "split_median_s": split,
@@ -118,6 +127,9 @@ def main(argv: list[str] | None = None) -> int:
         "total_over_decode": split["total"] / split["decode"],
         "batch_1_worker_s": t1, "batch_2_workers_s": t2, "cluster_startup_s": startup,
         "speedup_2_workers": t1 / t2, "speedup_2_workers_with_startup": t1 / (t2 + startup),
+        # tasks in flight on average, and how much slower each task ran than alone:
+        # speedup = concurrency / slowdown, which separates Dask from host load
+        "concurrency_2_workers": busy2 / t2, "task_slowdown_2_workers": busy2 / busy1,
         "load_average_1min": [load_before, os.getloadavg()[0]],
         "consensus_median": float(np.median([len(r.consensus_ids) for r in s1.records if r.ok])),
         "matches_median": float(np.median([len(r.matches) for r in s1.records if r.ok])),
@@ -138,7 +150,11 @@ def main(argv: list[str] | None = None) -> int:
           f"{result['speedup_2_workers']:.2f} |")
     print(f"| same, counting cluster start-up and warm-up ({startup:.1f} s) | {t2 + startup:.1f} | "
           f"{result['speedup_2_workers_with_startup']:.2f} |")
-    print(f"\n1-min load average before / after: {load_before:.1f} / {os.getloadavg()[0]:.1f} "
+    print(f"\nDask kept {result['concurrency_2_workers']:.2f} frames in flight on average; each "
+          f"ran {result['task_slowdown_2_workers']:.2f} x as long as alone "
+          f"(speedup = {result['concurrency_2_workers']:.2f} / "
+          f"{result['task_slowdown_2_workers']:.2f})")
+    print(f"1-min load average before / after: {load_before:.1f} / {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores")
     print(f"matches per frame (median) {result['matches_median']:.0f}, consensus "
           f"{result['consensus_median']:.0f}; frames ok: {s1.done}/{len(paths)} and "

@@ -78,6 +78,10 @@ def load_camera(path) -> Camera:
         raise DataFileError(f"camera file `{path}` lacks {error}") from error
 
 
+_NAV_DEFAULTS = ("sigma_center_m", "sigma_xy_m", "sigma_z_m", "sigma_hpr_deg", "sigma_hpr_rad",
+                 "sigma_attitude_deg")
+
+
 def load_nav(path) -> tuple[dict[str, dict], dict | None]:
     """Navigation priors by frame name, and the local frame they refer to (if given).
 
@@ -100,16 +104,18 @@ def load_nav(path) -> tuple[dict[str, dict], dict | None]:
         local = d.get("local_frame") or (d.get("frame") if isinstance(d.get("frame"), dict) else None)
         entries = d.get("frames", d.get("entries", d))
     out: dict[str, dict] = {}
+    # batch-wide sigmas (as data_synth writes them) are defaults for every entry
+    defaults = {k: d[k] for k in _NAV_DEFAULTS if isinstance(d, dict) and k in d}
     if isinstance(entries, dict):
         for k, v in entries.items():
-            if isinstance(v, dict) and k not in ("local_frame", "frame", "crs"):
-                out[frame_name(k)] = v
+            if isinstance(v, dict) and k not in ("local_frame", "frame", "crs", "camera"):
+                out[frame_name(k)] = {**defaults, **v}
     elif isinstance(entries, list):
         for v in entries:
             key = v.get("name") or v.get("frame") or v.get("image") or v.get("file")
             if key is None:
                 raise DataFileError(f"navigation file `{path}`: an entry has no name/frame/image")
-            out[frame_name(str(key))] = v
+            out[frame_name(str(key))] = {**defaults, **v}
     else:
         raise DataFileError(f"navigation file `{path}` has no frame entries")
     return out, local

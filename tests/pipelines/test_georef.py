@@ -179,3 +179,30 @@ def test_georef_on_a_dask_local_cluster_of_two_workers_matches_serial(scene, bat
     serial = {r.frame: r for r in batch[1].records}
     for r in summary.records:
         assert r.pose == serial[r.frame].pose  # per-frame seeds: the same draws anywhere
+
+
+def test_georef_load_nav_layouts_and_batch_wide_sigmas(tmp_path):
+    from pipelines.georef import load_nav
+
+    p = tmp_path / "nav.json"
+    p.write_text(json.dumps({"frame": {"crs": "EPSG:32610", "origin": [1, 2, 3]},
+                             "sigma_attitude_deg": [2, 2, 2],
+                             "frames": [{"frame": "a.tif", "center_enu": [0, 0, 9]}]}))
+    entries, local = load_nav(p)
+    assert local == {"crs": "EPSG:32610", "origin": [1, 2, 3]}
+    assert entries == {"a": {"sigma_attitude_deg": [2, 2, 2], "frame": "a.tif",
+                             "center_enu": [0, 0, 9]}}
+    p.write_text(json.dumps({"b.png": {"center_enu": [0, 0, 1]}}))
+    assert list(load_nav(p)[0]) == ["b"]
+    p.write_text("{not json")
+    with pytest.raises(DataFileError, match="not valid JSON"):
+        load_nav(p)
+
+
+def test_georef_on_an_existing_scheduler(scene, batch, tmp_path):
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=":0") as cluster:
+        summary = _run(scene, tmp_path / "out", frames=scene.frames[:1],
+                       scheduler=cluster.scheduler_address)
+    assert summary.ok and summary.records[0].pose == batch[1].records[0].pose
