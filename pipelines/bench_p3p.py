@@ -13,8 +13,9 @@ call), ``solvers.p3p_iterative_batch`` (A.3), ``poselib.p3p`` (one Python
 call per instance; PoseLib's P3P, Persson & Nordberg's Lambda Twist),
 ``cv2.solveP3P`` with SOLVEPNP_P3P (Ding et al. 2023) and SOLVEPNP_AP3P
 (Ke & Roumeliotis 2017), normalised image coordinates with K = I.
-Times: the batch's wall time per triple (best of three), per-call times for
-the Python loops (one pass).
+Times: CPU (process) time, and wall time, per triple: the batch's best of
+three calls, one pass of the Python loops. The ratios use CPU time (the
+machine is shared; wall time includes waiting for a core).
 """
 
 from __future__ import annotations
@@ -42,6 +43,22 @@ def instances(n: int, rng=0):
     return bearings, X, R, t
 
 
+class _Clock:
+    """CPU (process) and wall time of a block; CPU is what the ratios use, as
+    the machine is shared and wall time includes waiting for a core."""
+
+    def __enter__(self):
+        self._cpu, self._wall = time.process_time(), time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        self.cpu = time.process_time() - self._cpu
+        self.wall = time.perf_counter() - self._wall
+
+    def per(self, n):
+        return self.cpu / n, self.wall / n
+
+
 def _min_error(R, t, idx, R_true, t_true, n):
     best = np.full(n, np.inf)
     if len(idx):
@@ -58,23 +75,29 @@ def _ours(f, X, iterative=False):
     fn = solvers.p3p_iterative_batch if iterative else solvers.p3p_batch
     times = []
     for _ in range(1 if iterative else 3):
-        t0 = time.perf_counter()
-        out = fn(f, X)
-        times.append(time.perf_counter() - t0)
-    return out.R, out.t, out.triple_index, min(times) / len(f)
+        with _Clock() as clock:
+            out = fn(f, X)
+        times.append(clock)
+    best = min(times, key=lambda c: c.cpu)
+    return out.R, out.t, out.triple_index, best.per(len(f))
 
 
 def _poselib(f, X):
+    """PoseLib, one call per triple; times of the bare calls and of the calls
+    plus reading R, t out (what a caller needs)."""
     import poselib
 
-    t0 = time.perf_counter()
-    out = [[(p.R, p.t) for p in poselib.p3p(f[k], X[k])] for k in range(len(f))]
-    per_call = (time.perf_counter() - t0) / len(f)
+    with _Clock() as bare:
+        out = [poselib.p3p(f[k], X[k]) for k in range(len(f))]
+    with _Clock() as read:
+        out = [[(p.R, p.t) for p in sols] for sols in out]
     Rs = [R for sols in out for R, _ in sols]
     ts = [t for sols in out for _, t in sols]
     idx = [k for k, sols in enumerate(out) for _ in sols]
+    call = bare.per(len(f))
+    with_read = tuple(c + r for c, r in zip(call, read.per(len(f))))
     return (np.array(Rs).reshape(-1, 3, 3), np.array(ts).reshape(-1, 3),
-            np.array(idx, int), per_call)
+            np.array(idx, int), call, with_read)
 
 
 def _opencv(f, X, flag):
@@ -83,9 +106,9 @@ def _opencv(f, X, flag):
     K = np.eye(3)
     img = np.ascontiguousarray(f[..., :2] / f[..., 2:])
     Xc = np.ascontiguousarray(X)
-    t0 = time.perf_counter()
-    out = [cv2.solveP3P(Xc[k], img[k], K, None, flags=flag) for k in range(len(f))]
-    per_call = (time.perf_counter() - t0) / len(f)
+    with _Clock() as clock:
+        out = [cv2.solveP3P(Xc[k], img[k], K, None, flags=flag) for k in range(len(f))]
+    per_call = clock.per(len(f))
     Rs, ts, idx = [], [], []
     for k, (_, rvecs, tvecs) in enumerate(out):
         for r, t in zip(rvecs, tvecs):
@@ -105,15 +128,16 @@ def run(n: int = 100_000, seed: int = 0, iterative_n: int | None = 20_000) -> li
 
     def add(name, R, t, idx, per, n_used=n, note=""):
         best = _min_error(R, t, idx, R_true[:n_used], t_true[:n_used], n_used)
-        finite = best[np.isfinite(best)]
+        found = best[best < 1e-6]
         rows.append({
             "solver": name, "instances": n_used,
             "found": float(np.mean(best < 1e-6)),
             "median": float(np.median(best)),
             "p99": float(np.percentile(best, 99)),
-            "max_finite": float(finite.max()) if len(finite) else float("nan"),
+            "max_found": float(found.max()) if len(found) else float("nan"),
             "solutions_per_instance": len(idx) / n_used,
-            "us_per_triple": per * 1e6, "note": note,
+            "us_per_triple_cpu": per[0] * 1e6, "us_per_triple_wall": per[1] * 1e6,
+            "note": note,
         })
 
     add("aerial_ldp p3p_batch (App. A)", *_ours(f, X), note="one call, all triples")
@@ -121,7 +145,10 @@ def run(n: int = 100_000, seed: int = 0, iterative_n: int | None = 20_000) -> li
         m = min(iterative_n, n)
         add("aerial_ldp p3p_iterative_batch (A.3)", *_ours(f[:m], X[:m], iterative=True),
             n_used=m, note="one call")
-    add("poselib.p3p 2.0.5", *_poselib(f, X), note="one Python call per triple")
+    R, t, idx, call, with_read = _poselib(f, X)
+    add("poselib.p3p 2.0.5", R, t, idx, call, note="one Python call per triple (call only)")
+    add("poselib.p3p 2.0.5, + R, t read out", R, t, idx, with_read,
+        note="the same calls plus reading each pose's R, t")
     add("cv2.solveP3P SOLVEPNP_P3P", *_opencv(f, X, cv2.SOLVEPNP_P3P),
         note=f"OpenCV {cv2.__version__}, one call per triple")
     add("cv2.solveP3P SOLVEPNP_AP3P", *_opencv(f, X, cv2.SOLVEPNP_AP3P),
@@ -131,7 +158,7 @@ def run(n: int = 100_000, seed: int = 0, iterative_n: int | None = 20_000) -> li
 
 def format_rows(rows, markdown: bool = False) -> str:
     head = ["solver", "instances", "found (<1e-6)", "median error", "p99 error",
-            "sols/instance", "us per triple", "note"]
+            "max error (found)", "sols/instance", "us/triple CPU", "us/triple wall", "note"]
     lines = []
     if markdown:
         lines.append("| " + " | ".join(head) + " |")
@@ -140,14 +167,16 @@ def format_rows(rows, markdown: bool = False) -> str:
         lines.append("  ".join(f"{h:>14}" for h in head[:-1]))
     for r in rows:
         cells = [r["solver"], f"{r['instances']}", f"{r['found']:.6f}", f"{r['median']:.2e}",
-                 f"{r['p99']:.2e}", f"{r['solutions_per_instance']:.3f}",
-                 f"{r['us_per_triple']:.3f}", r["note"]]
+                 f"{r['p99']:.2e}", f"{r['max_found']:.1e}", f"{r['solutions_per_instance']:.3f}",
+                 f"{r['us_per_triple_cpu']:.3f}", f"{r['us_per_triple_wall']:.3f}", r["note"]]
         lines.append("| " + " | ".join(cells) + " |" if markdown
                      else "  ".join(f"{c:>14}" for c in cells[:-1]) + "  " + cells[-1])
-    ours = rows[0]["us_per_triple"]
-    pl = next(r for r in rows if r["solver"].startswith("poselib"))["us_per_triple"]
     lines.append("")
-    lines.append(f"poselib.p3p per call / p3p_batch per triple = {pl / ours:.1f}x")
+    for r in rows:
+        if r["solver"].startswith("poselib"):
+            ratios = [r[f"us_per_triple_{k}"] / rows[0][f"us_per_triple_{k}"] for k in ("cpu", "wall")]
+            lines.append(f"{r['solver']} per call / p3p_batch per triple: "
+                         f"{ratios[0]:.1f}x (CPU), {ratios[1]:.1f}x (wall)")
     return "\n".join(lines)
 
 

@@ -25,22 +25,26 @@ POLISH_ITERATIONS = 1
 
 
 def quartic_from_K(K1, K2, cab, cac, cbc):
-    """G4..G0 of A18 exactly as A19-A23 (elementwise)."""
-    G4 = (K1 * K2 - K1 - K2) ** 2 - 4.0 * K1 * K2 * cbc**2     # A19
-    G3 = (4.0 * (K1 * K2 - K1 - K2) * K2 * (1.0 - K1) * cab      # A20
-          + 4.0 * K1 * cbc * ((K1 * K2 + K2 - K1) * cac + 2.0 * K2 * cab * cbc))
-    G2 = ((2.0 * K2 * (1.0 - K1) * cab) ** 2                     # A21
-          + 2.0 * (K1 * K2 + K1 - K2) * (K1 * K2 - K1 - K2)
-          + 4.0 * K1 * ((K1 - K2) * cbc**2 + (1.0 - K2) * K1 * cac**2
+    """G4..G0 of A18 exactly as A19-A23 (elementwise; common factors shared)."""
+    k12 = K1 * K2
+    u = k12 - K1 - K2                 # (K1 K2 - K1 - K2)
+    v = k12 + K1 - K2                 # (K1 K2 + K1 - K2)
+    w = k12 - K1 + K2                 # (K1 K2 - K1 + K2) = (K1 K2 + K2 - K1)
+    cab2, cac2, cbc2 = cab * cab, cac * cac, cbc * cbc
+    s = K2 * (1.0 - K1) * cab         # K2 (1 - K1) cos_ab
+    G4 = u * u - 4.0 * k12 * cbc2                                          # A19
+    G3 = 4.0 * (u * s + K1 * cbc * (w * cac + 2.0 * K2 * cab * cbc))       # A20
+    G2 = (4.0 * s * s + 2.0 * v * u                                        # A21
+          + 4.0 * K1 * ((K1 - K2) * cbc2 + (1.0 - K2) * K1 * cac2
                         - 2.0 * K2 * (1.0 + K1) * cab * cac * cbc))
-    G1 = (4.0 * (K1 * K2 + K1 - K2) * K2 * (1.0 - K1) * cab      # A22
-          + 4.0 * K1 * ((K1 * K2 - K1 + K2) * cac * cbc + 2.0 * K1 * K2 * cab * cac**2))
-    G0 = (K1 * K2 + K1 - K2) ** 2 - 4.0 * K1**2 * K2 * cac**2   # A23
+    G1 = 4.0 * (v * s + K1 * (w * cac * cbc + 2.0 * k12 * cab * cac2))     # A22
+    G0 = v * v - 4.0 * K1 * k12 * cac2                                     # A23
     return G4, G3, G2, G1, G0
 
 
-def polish_legs(a, b, c, R2, cos, iterations=2):
-    """Newton's method on A1-A3 for legs (n,); a step is kept only if it helps.
+def polish_legs(a, b, c, R2, cos, iterations=1):
+    """Newton's method on A1-A3 for legs (n,); where the steps do not lower the
+    residual, the starting legs are kept.
 
     Returns ``a, b, c`` and the final sum of |A1|+|A2|+|A3| residuals.
     """
@@ -54,6 +58,7 @@ def polish_legs(a, b, c, R2, cos, iterations=2):
         return F1, F2, F3, np.abs(F1) + np.abs(F2) + np.abs(F3)
 
     F1, F2, F3, size0 = residual(a, b, c)
+    size = size0
     a0, b0, c0 = a, b, c
     for _ in range(iterations):
         # J / 2 = [[p1, q1, 0], [p2, 0, r2], [0, q3, r3]], solved by its adjugate
@@ -133,8 +138,8 @@ def solve_legs(R2, cos):
 
 
 def _roots(G):
-    """Roots of A18; quartics with |G4| < |G0| are solved for 1/x (a root of
-    A18 near infinity ruins Ferrari's method; its reciprocal is harmless)."""
+    """Roots of A18; where |G4| < FLIP_RATIO |G0| the quartic is solved for 1/x
+    (a root near infinity ruins Ferrari's method; its reciprocal is harmless)."""
     flip = np.abs(G[0]) < FLIP_RATIO * np.abs(G[4])
     if not flip.any():
         return quartic_roots(*G)

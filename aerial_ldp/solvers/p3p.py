@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from aerial_ldp.camera import Pose
+from aerial_ldp.errors import InputError
 from aerial_ldp.solvers._checks import Solutions, as_bearings, as_points
 from aerial_ldp.solvers._p3p_core import p3p_soa, quartic_from_K, solve_batch, solve_legs, split
 from aerial_ldp.solvers.degeneracy import (
@@ -39,6 +40,9 @@ from aerial_ldp.solvers.degeneracy import (
 from aerial_ldp.solvers.orientation import pose_from_legs
 
 __all__ = ["p3p_quartic", "p3p_legs", "p3p", "p3p_batch", "P3PBatch"]
+
+_METHODS = ("triad", "kabsch", "paper")
+
 
 class P3PBatch(NamedTuple):
     """All solutions of K triples: ``R (M,3,3)``, ``t (M,3)``, ``triple_index (M,)``."""
@@ -74,8 +78,8 @@ def p3p_legs(Rab, Rac, Rbc, cos_ab, cos_ac, cos_bc) -> np.ndarray:
     Examples
     --------
     >>> s = 2 * np.sqrt(3)
-    >>> p3p_legs(s, s, s, 0.625, 0.625, 0.625).round(12).tolist()
-    [[4.0, 4.0, 4.0], [4.0, 4.0, 1.0], [1.0, 4.0, 4.0], [4.0, 1.0, 4.0]]
+    >>> sorted(p3p_legs(s, s, s, 0.625, 0.625, 0.625).round(12).tolist())
+    [[1.0, 4.0, 4.0], [4.0, 1.0, 4.0], [4.0, 4.0, 1.0], [4.0, 4.0, 4.0]]
     """
     sides = as_points([Rab, Rac, Rbc], "Rab, Rac, Rbc", (3,))
     cos = as_points([cos_ab, cos_ac, cos_bc], "cos_ab, cos_ac, cos_bc", (3,))
@@ -89,8 +93,6 @@ def p3p_legs(Rab, Rac, Rbc, cos_ab, cos_ac, cos_bc) -> np.ndarray:
 
 
 def _named_error(name, text):
-    from aerial_ldp.errors import InputError
-
     return InputError(f"`{name}` {text}")
 
 
@@ -147,6 +149,8 @@ def p3p(bearings, points_world, *, method: str = "triad") -> Solutions:
     """
     f = as_bearings(bearings, "bearings", (3, 3))
     X = as_points(points_world, "points_world", (3, 3))
+    if method not in _METHODS:
+        raise _named_error("method", f"must be one of {_METHODS}, got {method!r}")
     reason = triple_reason(f, X)
     if reason:
         return Solutions([], reason=reason)

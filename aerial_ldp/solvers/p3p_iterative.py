@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.solvers._checks import Solutions, as_bearings, as_points
 from aerial_ldp.solvers._p3p_core import normalise, nondegenerate, poses_from_legs, split, unique_mask
@@ -179,10 +178,13 @@ def p3p_iterative(bearings, points_world, *, samples: int = 96, method: str = "p
     """
     f = as_bearings(bearings, "bearings", (3, 3))
     X = as_points(points_world, "points_world", (3, 3))
+    if method not in ("triad", "kabsch", "paper"):
+        raise InputError(f"`method` must be 'triad', 'kabsch' or 'paper', got {method!r}")
+    if int(samples) != samples or samples < 2:
+        raise InputError(f"`samples` must be an integer >= 2, got {samples!r}")
     reason = triple_reason(f, X)
     if reason:
         return Solutions([], reason=reason)
     origin = X.mean(axis=0)
     _, legs = iterative_legs(*_triple_data(f[None], (X - origin)[None]), samples=int(samples))
-    poses = [pose_from_legs(X, f, L, method=method) for L in legs]
-    return Solutions([p for p in poses if isinstance(p, Pose)])
+    return Solutions([pose_from_legs(X, f, L, method=method) for L in legs])
