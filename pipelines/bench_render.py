@@ -60,7 +60,7 @@ def _homography_frame(world, camera, pose):
 
 
 def _full_march_frame(world, camera, pose):
-    from data_synth.render import _prepare, trace_pixels
+    from data_synth.render import _blurred_ortho, _median_scale, _prepare, trace_pixels
 
     prep = _prepare(world)
     W, Hh = camera.width, camera.height
@@ -70,7 +70,10 @@ def _full_march_frame(world, camera, pose):
     col, row = hits.dem_index[:, 0], hits.dem_index[:, 1]
     ox = np.nan_to_num(A[0, 0] * col + A[0, 1] * row + A[0, 2], nan=-10).astype(np.float32)
     oy = np.nan_to_num(A[1, 0] * col + A[1, 1] * row + A[1, 2], nan=-10).astype(np.float32)
-    return cv2.remap(world.ortho, ox.reshape(Hh, W), oy.reshape(Hh, W), cv2.INTER_LINEAR)
+    ox, oy = ox.reshape(Hh, W), oy.reshape(Hh, W)
+    scale = _median_scale(ox, oy)
+    ortho = _blurred_ortho(prep, world, 0.5 * np.sqrt(max(scale**2 - 1.0, 0.0)))
+    return cv2.remap(ortho, ox, oy, cv2.INTER_LINEAR)
 
 
 def run(world_dir: str | None, repeat: int, flight_frames: int) -> dict:
@@ -113,8 +116,8 @@ def run(world_dir: str | None, repeat: int, flight_frames: int) -> dict:
         hom_uv = cv2.perspectiveTransform((opix - 0.5)[None].astype(np.float64), Hm)[0] + 0.5
         err_h = np.linalg.norm(hom_uv - uv[ok], axis=1)
         rows[name] = {"exact_s": t_exact, "exact_with_effects_s": t_fx, "full_march_s": t_full,
-                      "homography_s": t_h, "full_vs_exact_max_dn": int(np.abs(
-                          full.astype(int) - img.astype(int)).max()),
+                      "homography_s": t_h, "full_vs_exact_px_over_8dn": float(
+                          (np.abs(full.astype(int) - img.astype(int)).max(axis=-1) > 8).mean()),
                       "homography_err_px_median": float(np.median(err_h)),
                       "homography_err_px_max": float(err_h.max())}
     t0 = time.perf_counter()
@@ -140,13 +143,13 @@ def main(argv: list[str] | None = None) -> int:
           f"{res['world_s']:.1f} s CPU; renderer set-up {res['prepare_s']:.2f} s; "
           f"ENU->grid fit error {res['fit_error_m'] * 1000:.3f} mm")
     print("| view | exact (s CPU) | + realistic effects | full march / exact | "
-          "homography / exact | homography error median / max (px) | full vs exact max |DN| |")
+          "homography / exact | homography error median / max (px) | pixels where full march and exact differ by > 8 DN |")
     print("|---|---|---|---|---|---|---|")
     for name, r in res["views"].items():
         print(f"| {name} | {r['exact_s']:.2f} | {r['exact_with_effects_s']:.2f} | "
               f"{r['full_march_s'] / r['exact_s']:.2f} | {r['homography_s'] / r['exact_s']:.3f} | "
               f"{r['homography_err_px_median']:.1f} / {r['homography_err_px_max']:.1f} | "
-              f"{r['full_vs_exact_max_dn']} |")
+              f"{100 * r['full_vs_exact_px_over_8dn']:.3f} % |")
     print(f"flight of {res['flight_frames']} frames (2000 x 2000, realistic effects, gross "
           f"sources, TIFF + JSON written): {res['flight_cpu_s']:.1f} s CPU, "
           f"{res['flight_wall_s']:.1f} s wall")
