@@ -26,9 +26,9 @@ class Solutions(list):
 
     def __init__(self, items=(), reason: str | None = None, warnings=()):
         super().__init__(items)
-        self.reason = reason if not self or reason else None
-        if not self and self.reason is None:
-            self.reason = "no real solution with positive depths"
+        if not self and reason is None:
+            reason = "no real solution with positive depths"
+        self.reason = reason
         self.warnings = list(warnings)
 
     def __repr__(self) -> str:

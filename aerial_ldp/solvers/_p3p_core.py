@@ -10,6 +10,10 @@ from __future__ import annotations
 import numpy as np
 
 from aerial_ldp.solvers._quartic import newton_polish4, quartic_roots
+from aerial_ldp.solvers._soa import cross3, dot3, split, unit3
+from aerial_ldp.solvers.degeneracy import triples_ok
+
+__all__ = ["solve_legs", "p3p_soa", "solve_batch", "poses_from_legs", "split"]
 
 # A26 is used unless |m q' - m' q| <= A27_TOL * (1 + |m|) (1 + x^2 + K1 + K2); then A27.
 A27_TOL = 1e-3
@@ -178,23 +182,14 @@ def unique_mask(kk, a, b, c):
     return keep
 
 
-def _unit3(x, y, z):
-    inv = 1.0 / np.sqrt(x * x + y * y + z * z)
-    return x * inv, y * inv, z * inv
-
-
-def _cross3(u, v):
-    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
-
-
 def triad(A, B, C):
     """Orthonormal frame (u1, u2, u3) of triangles given as 3-tuples of arrays:
     ``u1`` along AB, ``u3`` along AB x AC."""
     e1 = (B[0] - A[0], B[1] - A[1], B[2] - A[2])
     e2 = (C[0] - A[0], C[1] - A[1], C[2] - A[2])
-    u1 = _unit3(*e1)
-    u3 = _unit3(*_cross3(e1, e2))
-    return u1, _cross3(u3, u1), u3
+    u1 = unit3(*e1)
+    u3 = unit3(*cross3(e1, e2))
+    return u1, cross3(u3, u1), u3
 
 
 def poses_from_legs(f, Xc, kk, legs):
@@ -232,11 +227,8 @@ def p3p_soa(f, X):
     def dist2(P, Q):
         return (P[0] - Q[0]) ** 2 + (P[1] - Q[1]) ** 2 + (P[2] - Q[2]) ** 2
 
-    def dot(u, v):
-        return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-
     R2 = (dist2(Xc[0], Xc[1]), dist2(Xc[0], Xc[2]), dist2(Xc[1], Xc[2]))
-    cos = (dot(f[0], f[1]), dot(f[0], f[2]), dot(f[1], f[2]))
+    cos = (dot3(f[0], f[1]), dot3(f[0], f[2]), dot3(f[1], f[2]))
     kk, a, b, c = solve_legs(R2, cos)
     R, t = poses_from_legs(f, Xc, kk, (a, b, c))
     for i in range(3):
@@ -261,21 +253,7 @@ def normalise(f):
     return tuple(out)
 
 
-def nondegenerate(f, X, collinear_tol, coplanar_tol):
-    """(K,) bool: the points are not collinear and the centre is not in their plane."""
-    u = [X[1][j] - X[0][j] for j in range(3)]
-    v = [X[2][j] - X[0][j] for j in range(3)]
-    w = _cross3(u, v)
-    uu, vv = u[0] ** 2 + u[1] ** 2 + u[2] ** 2, v[0] ** 2 + v[1] ** 2 + v[2] ** 2
-    dd = (u[0] - v[0]) ** 2 + (u[1] - v[1]) ** 2 + (u[2] - v[2]) ** 2
-    longest2 = np.maximum(np.maximum(uu, vv), dd)
-    ok = w[0] ** 2 + w[1] ** 2 + w[2] ** 2 > collinear_tol**2 * longest2 * longest2
-    n = _cross3(f[1], f[2])
-    det = f[0][0] * n[0] + f[0][1] * n[1] + f[0][2] * n[2]
-    return ok & (np.abs(det) > coplanar_tol)
-
-
-def solve_batch(f_arr, X_arr, collinear_tol, coplanar_tol):
+def solve_batch(f_arr, X_arr):
     """P3P for (K,3,3) finite bearings and points, chunk by chunk.
 
     Returns ``kk, R, t`` or ``None`` when a bearing has zero length.
@@ -287,7 +265,7 @@ def solve_batch(f_arr, X_arr, collinear_tol, coplanar_tol):
         if f is None:
             return None
         X = split(X_arr[s:s + CHUNK])
-        good = nondegenerate(f, X, collinear_tol, coplanar_tol)
+        good = triples_ok(f, X)
         if good.all():
             kk, R, t, _ = p3p_soa(f, X)
         else:
@@ -300,9 +278,3 @@ def solve_batch(f_arr, X_arr, collinear_tol, coplanar_tol):
     if not parts:
         return np.zeros(0, dtype=np.intp), np.zeros((0, 3, 3)), np.zeros((0, 3))
     return tuple(np.concatenate(p) for p in zip(*parts))
-
-
-def split(arr):
-    """(K, 3, 3) array -> nested 3 x 3 tuple of contiguous (K,) arrays."""
-    T = np.ascontiguousarray(np.moveaxis(arr, 0, -1))
-    return tuple(tuple(T[i, j] for j in range(3)) for i in range(3))

@@ -25,9 +25,12 @@ from __future__ import annotations
 import numpy as np
 
 from aerial_ldp.solvers._checks import as_bearings, as_points
+from aerial_ldp.solvers._soa import cross3, dot3, split
 
 __all__ = [
     "triples_ok",
+    "collinear",
+    "centre_in_plane",
     "triple_reason",
     "triple_reasons",
     "circumcircle",
@@ -47,35 +50,31 @@ COPLANAR_TOL = 1e-13
 DANGER_TOL = 1e-3
 
 
-def _cross(u, v):
-    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1],
-                     u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
-                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
+def collinear(X) -> np.ndarray:
+    """(K,) bool for points as a nested tuple (``X[i][j]``: coordinate j of point i)."""
+    u = [X[1][j] - X[0][j] for j in range(3)]
+    v = [X[2][j] - X[0][j] for j in range(3)]
+    w = cross3(u, v)
+    d = [u[j] - v[j] for j in range(3)]
+    longest2 = np.maximum(np.maximum(dot3(u, u), dot3(v, v)), dot3(d, d))
+    return dot3(w, w) <= COLLINEAR_TOL**2 * longest2 * longest2
 
 
-def _collinear(X):
-    u, v = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
-    w = v - u
-    cross = _cross(u, v)
-    longest2 = np.maximum(np.maximum(np.sum(u * u, 1), np.sum(v * v, 1)), np.sum(w * w, 1))
-    return np.sum(cross * cross, 1) <= COLLINEAR_TOL**2 * longest2 * longest2
+def centre_in_plane(f) -> np.ndarray:
+    """(K,) bool for unit bearings as a nested tuple: det[f_a, f_b, f_c] ~ 0."""
+    return np.abs(dot3(f[0], cross3(f[1], f[2]))) <= COPLANAR_TOL
 
 
-def _coplanar(f):
-    det = np.sum(f[:, 0] * _cross(f[:, 1], f[:, 2]), axis=1)
-    return np.abs(det) <= COPLANAR_TOL
-
-
-def triples_ok(bearings, points_world) -> np.ndarray:
-    """(K,) bool: the triple is not degenerate (unit bearings (K,3,3), points (K,3,3))."""
-    return ~(_collinear(points_world) | _coplanar(bearings))
+def triples_ok(f, X) -> np.ndarray:
+    """(K,) bool: not degenerate (nested tuples of unit bearings and points)."""
+    return ~(collinear(X) | centre_in_plane(f))
 
 
 def triple_reasons(bearings, points_world) -> list:
-    """Per triple, the reason it is degenerate, or None (validated inputs)."""
+    """Per triple of (K,3,3) bearings and points, why it is degenerate, or None."""
     f = as_bearings(bearings, "bearings", (None, 3, 3))
     X = as_points(points_world, "points_world", (None, 3, 3))
-    col, cop = _collinear(X), _coplanar(f)
+    col, cop = collinear(split(X)), centre_in_plane(split(f))
     return [COLLINEAR if c else COPLANAR_CENTRE if p else None for c, p in zip(col, cop)]
 
 

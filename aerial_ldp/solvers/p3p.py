@@ -31,12 +31,7 @@ from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.solvers._checks import Solutions, as_bearings, as_points
 from aerial_ldp.solvers._p3p_core import p3p_soa, quartic_from_K, solve_batch, solve_legs, split
-from aerial_ldp.solvers.degeneracy import (
-    COLLINEAR_TOL,
-    COPLANAR_TOL,
-    danger_cylinder_warning,
-    triple_reason,
-)
+from aerial_ldp.solvers.degeneracy import danger_cylinder_warning, triple_reason
 from aerial_ldp.solvers.orientation import pose_from_legs
 
 __all__ = ["p3p_quartic", "p3p_legs", "p3p", "p3p_batch", "P3PBatch"]
@@ -120,7 +115,7 @@ def p3p_batch(bearings, points_world) -> P3PBatch:
     X = as_points(points_world, "points_world", (None, 3, 3))
     if len(f) != len(X):
         raise _named_error("points_world", f"has {len(X)} triples but `bearings` has {len(f)}")
-    out = solve_batch(f, X, COLLINEAR_TOL, COPLANAR_TOL)
+    out = solve_batch(f, X)
     if out is None:
         raise _named_error("bearings", "contains a zero-length bearing")
     kk, R, t = out

@@ -32,8 +32,8 @@ import numpy as np
 
 from aerial_ldp.errors import InputError
 from aerial_ldp.solvers._checks import Solutions, as_bearings, as_points
-from aerial_ldp.solvers._p3p_core import normalise, nondegenerate, poses_from_legs, split, unique_mask
-from aerial_ldp.solvers.degeneracy import COLLINEAR_TOL, COPLANAR_TOL, triple_reason
+from aerial_ldp.solvers._p3p_core import normalise, poses_from_legs, split, unique_mask
+from aerial_ldp.solvers.degeneracy import triple_reason, triples_ok
 from aerial_ldp.solvers.orientation import pose_from_legs
 from aerial_ldp.solvers.p3p import P3PBatch
 
@@ -160,7 +160,7 @@ def p3p_iterative_batch(bearings, points_world, *, samples: int = 96) -> P3PBatc
     if fs is None:
         raise InputError("`bearings` contains a zero-length bearing")
     f = np.moveaxis(np.array(fs), -1, 0)
-    good = np.nonzero(nondegenerate(fs, split(X), COLLINEAR_TOL, COPLANAR_TOL))[0]
+    good = np.nonzero(triples_ok(fs, split(X)))[0]
     f, X = f[good], X[good]
     origin = X.mean(axis=1, keepdims=True)
     Xc = X - origin

@@ -53,8 +53,8 @@ def common_solutions(bearings, points_world, triples=None, *, tol: float = 1e-6)
     Returns
     -------
     Solutions
-        The common poses (each the mean of its matches is not taken: the pose
-        of the first triple is returned); ``reason`` if there is none.
+        The common poses, as solved from the first triple; ``reason`` if
+        there is none.
     """
     f = as_bearings(bearings, "bearings", (None, 3))
     X = as_points(points_world, "points_world", (None, 3))

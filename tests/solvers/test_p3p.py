@@ -63,3 +63,32 @@ def test_p3p_batch_zero_bearing():
     f[1, 2] = 0.0
     with pytest.raises(ValueError, match="bearings"):
         solvers.p3p_batch(f, X)
+
+
+def test_p3p_bad_input_names_the_argument():
+    f, X, _, _ = random_instances(2, rng=4)
+    with pytest.raises(ValueError, match="points_world"):
+        solvers.p3p_batch(f, X[:1])
+    with pytest.raises(ValueError, match="points_world"):
+        solvers.p3p(f[0], X[0, :2])
+    with pytest.raises(ValueError, match="method"):
+        solvers.p3p(f[0], X[0], method="nope")
+    with pytest.raises(ValueError, match="Rab"):
+        solvers.p3p_legs(-1.0, 1.0, 1.0, 0.5, 0.5, 0.5)
+    with pytest.raises(ValueError, match="cos_ab"):
+        solvers.p3p_legs(1.0, 1.0, 1.0, 1.5, 0.5, 0.5)
+    with pytest.raises(ValueError, match="cos_ab"):
+        solvers.p3p_legs(1.0, 1.0, 1.0, np.nan, 0.5, 0.5)
+
+
+def test_p3p_empty_batch():
+    out = solvers.p3p_batch(np.zeros((0, 3, 3)), np.zeros((0, 3, 3)))
+    assert out.R.shape == (0, 3, 3) and out.t.shape == (0, 3) and out.triple_index.shape == (0,)
+
+
+def test_p3p_bearings_any_length():
+    f, X, R, t = random_instances(50, rng=5)
+    scaled = f * np.random.default_rng(0).uniform(0.1, 10.0, size=(50, 3, 1))
+    a, b = solvers.p3p_batch(f, X), solvers.p3p_batch(scaled, X)
+    np.testing.assert_array_equal(a.triple_index, b.triple_index)
+    np.testing.assert_allclose(a.R, b.R, atol=1e-12)
