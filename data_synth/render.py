@@ -239,7 +239,8 @@ def _march(prep: _Prepared, rays: _Rays, s_start: np.ndarray, s_end: np.ndarray,
             inv_g = (1.0 / g).astype(dt)
     f_s = _f(prep, rays, s_start, sel, fast) if f_start is None else f_start
     # working set, compacted every iteration (position in the output: `pos`)
-    keep = f_s > 0
+    # rays that never go down (at or above the horizon) have no finite range
+    keep = (f_s > 0) & np.isfinite(s_end) & np.isfinite(s_start)
     pos = np.flatnonzero(keep)
     ss, fs, step0, send = s_start[keep], f_s[keep], min_step[keep], s_end[keep]
     ray = sel[keep] if len(sel) != pos.size else sel
