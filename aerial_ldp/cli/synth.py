@@ -87,14 +87,16 @@ def world(out, ortho, dem, height_m, size_m, gsd_m, dem_cell_m, relief_m, center
 @click.option("--removed", type=int, default=0, show_default=True, help="Sites wiped flat.")
 @click.option("--decoys", type=int, default=0, show_default=True, help="Copied (repeated) patches.")
 @click.option("--clouds", type=int, default=0, show_default=True, help="Clouds per frame.")
+@click.option("--landmarks", "landmarks_path", type=click.Path(exists=True, dir_okay=False),
+              help="A landmark database (GeoJSON); gross errors are planted at its landmarks.")
 @click.option("--nav-sigma-m", type=float, default=20.0, show_default=True,
               help="Prior position error (1 sigma, m).")
 @click.option("--nav-sigma-deg", type=float, default=2.0, show_default=True,
               help="Prior attitude error (1 sigma, deg).")
 @seed_opt
 def flight(world_dir, out, frames, altitude_ft, lens_in, oblique_deg, size_px, pixel_um, overlap,
-           heading_deg, effects, built_over, removed, decoys, clouds, nav_sigma_m,
-           nav_sigma_deg, seed):
+           heading_deg, effects, built_over, removed, decoys, clouds, landmarks_path,
+           nav_sigma_m, nav_sigma_deg, seed):
     """Render a flight line over WORLD into OUT (frames, camera/nav/truth JSON)."""
     from aerial_ldp.camera import INCH, Camera
     from data_synth.effects import Effects
@@ -108,10 +110,15 @@ def flight(world_dir, out, frames, altitude_ft, lens_in, oblique_deg, size_px, p
                                   pixel_pitch_um=pixel_um)
         fx = Effects() if effects == "clean" else Effects.realistic()
         gross = {"built_over": built_over, "removed": removed, "decoys": decoys, "clouds": clouds}
+        landmarks = None
+        if landmarks_path:
+            from aerial_ldp.frontend.database import LandmarkDatabase
+
+            landmarks = LandmarkDatabase.load(landmarks_path, crs=w.crs).xyz
         fl = make_flight(w, out, frames=frames, altitude_m=altitude_ft * FT, camera=camera,
                          oblique_deg=oblique_deg, overlap=overlap, heading_deg=heading_deg,
                          nav_sigma_m=nav_sigma_m, nav_sigma_deg=nav_sigma_deg, gross=gross,
-                         effects=fx, seed=seed)
+                         effects=fx, landmarks=landmarks, seed=seed)
     except (AerialLDPError, ValueError, OSError) as error:
         raise click.ClickException(str(error)) from error
     n_events = len(fl.truth["events"])

@@ -50,3 +50,26 @@ def test_synth_bad_inputs_name_the_file(tmp_path):
     (tmp_path / "empty").mkdir()
     r = runner.invoke(cli, ["synth", "flight", str(tmp_path / "empty"), str(tmp_path / "f")])
     assert r.exit_code != 0 and "world.json" in r.output
+
+
+def test_synth_flight_plants_gross_errors_at_the_given_landmarks(tmp_path):
+    from aerial_ldp.frontend.database import LandmarkDatabase
+    from data_synth.world import make_world
+
+    w = make_world(tmp_path / "w", size_m=(700.0, 400.0), gsd_m=1.0, relief_m=20.0, seed=2)
+    xy = w.origin[:2] + np.array([[-50.0, 30.0], [0.0, -40.0], [55.0, 20.0]])
+    xyz = np.column_stack([xy, w.height_at(xy)])
+    db = LandmarkDatabase(ids=["a", "b", "c"], xyz=xyz, crs=w.crs,
+                          chips=np.zeros((3, 8, 8), np.uint8),
+                          chip_affine=np.tile(np.eye(3), (3, 1, 1)), chip_gsd=1.0,
+                          texture=1.0, uniqueness=1.0)
+    path = db.save(tmp_path / "db.geojson")
+    r = CliRunner().invoke(cli, ["synth", "flight", str(tmp_path / "w"), str(tmp_path / "f"),
+                                 "--frames", "1", "--size-px", "200", "--pixel-um", "508",
+                                 "--altitude-ft", "1000", "--built-over", "2",
+                                 "--landmarks", str(path)])
+    assert r.exit_code == 0, r.output
+    truth = json.loads((tmp_path / "f" / "truth.json").read_text())
+    sites = np.array([e["site_crs"] for e in truth["events"]])
+    assert len(sites) == 2
+    assert np.min(np.hypot(*(sites[:, None, :] - xy[None]).transpose(2, 0, 1)), axis=1).max() < 1e-6
