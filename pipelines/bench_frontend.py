@@ -13,8 +13,9 @@ errors (tens of metres, a few degrees):
 * time per frame for 25 and for 100 landmarks, excluding decode (the frame is
   already a grey array), median of repeats.
 
-The peer is the same matcher searching the whole window at full resolution
-(no coarse level): times and errors are quoted as ratios to it.
+The peer is the same matcher searching every landmark's whole window at full
+resolution (no coarse level, no guidance): times are quoted as ratios to it;
+the unguided coarse-to-fine search is measured beside both.
 
 Truth is used only here, to score matches after the fact.
 
@@ -98,7 +99,8 @@ def timed(fn, repeats: int) -> tuple[float, float]:
 
 
 SOURCES = ("built_over", "removed", "decoy", "cloud")
-PAPER_CORRELATOR = MatchOptions(max_ambiguity=1.0)  # best peak reported, as in Sec. IV.E
+# as in Sec. IV.E: each landmark on its own over its full window, best peak reported
+PAPER_CORRELATOR = MatchOptions(max_ambiguity=1.0, guide_anchors=0)
 
 
 def gross_rates(world, db, camera, rng, *, sites: int = 10, clouds: int = 4,
@@ -128,7 +130,8 @@ def gross_rates(world, db, camera, rng, *, sites: int = 10, clouds: int = 4,
             d = np.hypot(sub.xyz[:, None, 0] - where[None, :, 0], sub.xyz[:, None, 1] - where[None, :, 1])
             affected = set(sub.ids[np.argmin(d, axis=0)].tolist())
         row = {"affected": len(affected)}
-        for name, opt in (("default", MatchOptions()), ("paper correlator", PAPER_CORRELATOR)):
+        for name, opt in (("default", MatchOptions()), ("unguided", MatchOptions(guide_anchors=0)),
+                          ("paper correlator", PAPER_CORRELATOR)):
             m = match_frame(image, camera, prior, sub, world.frame, options=opt)
             err = np.linalg.norm(m.pixels - camera.project(m.points_world, pose), axis=1)
             hit = np.isin(m.ids, list(affected))
@@ -165,8 +168,9 @@ def run(frames: int = 3, repeats: int = 5, seed: int = 0, work: str | None = Non
         image = to_gray(render_frame(world, camera, pose))
         shots.append(Shot(pose, make_prior(pose, rng, sigma_m, sigma_deg), image))
 
-    variants = {"coarse-to-fine": MatchOptions(),
-                "full-res only (peer)": MatchOptions(coarse_radius_px=10_000)}
+    variants = {"guided (default)": MatchOptions(),
+                "coarse-to-fine, unguided": MatchOptions(guide_anchors=0),
+                "full-res only (peer)": MatchOptions(guide_anchors=0, coarse_radius_px=10_000)}
     out = {"setup_s": setup_s, "landmarks_in_db": len(db), "frames": frames,
            "prior": {"sigma_m": sigma_m, "sigma_deg": sigma_deg}, "variants": {}}
     for name, opt in variants.items():
@@ -195,7 +199,7 @@ def run(frames: int = 3, repeats: int = 5, seed: int = 0, work: str | None = Non
         }
     out["gross_sources"] = gross_rates(world, db, camera, rng, sigma_m=sigma_m, sigma_deg=sigma_deg)
     peer = out["variants"]["full-res only (peer)"]
-    ours = out["variants"]["coarse-to-fine"]
+    ours = out["variants"]["guided (default)"]
     out["ratio_time_100"] = ours["ms_100"] / peer["ms_100"]
     out["ratio_time_25"] = ours["ms_25"] / peer["ms_25"]
     return out
@@ -221,7 +225,7 @@ def main(argv=None) -> None:
         print(f"{name:24s} {v['matched']:7d} {v['gross']:5d} {v['inlier_rms_px']:10.3f} "
               f"{v['sigma_rms_px']:9.3f} {v['within_2sigma']:7.2f} {v['ms_25']:7.1f} {v['ms_100']:7.1f} "
               f"{v['cpu_ms_25']:7.1f} {v['cpu_ms_100']:7.1f}")
-    print(f"time ratio coarse-to-fine / full-res: 25 lm {out['ratio_time_25']:.2f}, "
+    print(f"time ratio default / full-res: 25 lm {out['ratio_time_25']:.2f}, "
           f"100 lm {out['ratio_time_100']:.2f}")
     print("gross-error sources (each alone, one frame, 100 landmarks): at the affected landmarks "
           "gross / correct / rejected; elsewhere gross / matched")

@@ -71,6 +71,15 @@ class MatchOptions:
         Expected error ``sqrt(floor^2 + scale^2 (1 - score) / curvature)``,
         with ``curvature`` the smallest principal curvature (1/px^2) of the
         NCC peak (docs/frontend.md: calibration in the benchmark).
+    guide_anchors : int
+        Guided matching (0: off). Search this many spread anchor landmarks
+        over their full windows first, fit the image homography from their
+        predicted to their measured positions (LMedS), and search the others
+        around the corrected predictions within the parallax the prior's
+        position error can leave. Falls back to full windows when fewer than
+        six anchors agree.
+    guide_max_residual_px : float
+        The anchors' median residual to their homography must not exceed this.
     """
 
     template_px: int = 33
@@ -85,6 +94,8 @@ class MatchOptions:
     min_template_std: float = 2.0
     error_floor_px: float = 0.1
     error_scale: float = 0.2
+    guide_anchors: int = 12
+    guide_max_residual_px: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("template_px", "coarse_template_px", "coarse_radius_px", "max_downsample"):
@@ -117,6 +128,8 @@ class Matches:
         Where the prior predicted them.
     rejected_ids : (K,) array of str
     rejected_reasons : (K,) array of str
+    stats : dict
+        How the frame was searched (``guided``, anchors, ...).
     """
 
     ids: np.ndarray
@@ -128,6 +141,7 @@ class Matches:
     predicted: np.ndarray
     rejected_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
     rejected_reasons: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
+    stats: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -247,6 +261,144 @@ def _search(image: np.ndarray, template: np.ndarray, origin: np.ndarray, radius:
     return cv2.matchTemplate(window, template, cv2.TM_CCOEFF_NORMED), (x0, y0)
 
 
+class _State:
+    """Per-landmark search results, filled in batches."""
+
+    def __init__(self, n: int) -> None:
+        self.found = np.zeros(n, bool)
+        self.meas_base = np.zeros((n, 2))
+        self.patches = np.zeros((n, 3, 3))
+        self.score = np.zeros(n)
+        self.ambiguity = np.zeros(n)
+        self.reason = np.full(n, "", dtype=object)
+
+
+def _levels(half: np.ndarray, opt: MatchOptions) -> np.ndarray:
+    """(N,) downsampling factor of each landmark's coarse search (1: none)."""
+    factor = np.ones(len(half), int)
+    need = np.max(half, axis=1)
+    while True:
+        grow = (need / factor > opt.coarse_radius_px) & (factor < opt.max_downsample)
+        if not grow.any():
+            return factor
+        factor[grow] *= 2
+
+
+def _search_batch(idx: np.ndarray, img: np.ndarray, db: LandmarkDatabase, H: np.ndarray,
+                  p: np.ndarray, half: np.ndarray, opt: MatchOptions, st: _State,
+                  cache: dict) -> None:
+    """Search landmarks ``idx`` (predicted at ``p``, half-windows ``half``)."""
+    if len(idx) == 0:
+        return
+    s = int(opt.template_px)
+    factor = _levels(half[idx], opt)
+    S_c = -(-opt.coarse_template_px // factor) * factor
+    # Chip coverage of both templates at their actual origins. The fine template
+    # is later moved with its homography, so the chip region it needs is fixed.
+    pi, Hi = p[idx], H[idx]
+    f2 = factor[:, None]
+    origin_c = f2 * np.round(pi / f2 - (S_c // factor)[:, None] / 2)
+    covered = template_inside_chip(Hi, np.floor(pi) - s // 2, s, db.chip_px)
+    coarse = factor > 1
+    covered[coarse] &= template_inside_chip(Hi[coarse], origin_c[coarse], S_c[coarse], db.chip_px)
+    st.reason[idx[~covered]] = "chip too small for template"
+    for k, f, S in zip(idx[covered], factor[covered], S_c[covered]):
+        # one landmark = one small OpenCV search
+        pk, f, S = p[k], int(f), int(S)
+        chip = db.chips[k]
+        Hk = H[k]
+        amb = None
+        if f > 1:
+            sc = S // f
+            o_c = np.round(pk / f - sc / 2).astype(int)  # centred to within f/2 px
+            tpl = warp_template(chip, Hk, o_c * f, S, f)
+            if cv2.meanStdDev(tpl)[1][0, 0] < opt.min_template_std:
+                st.reason[k] = "flat template"
+                continue
+            radius = np.ceil(half[k] / f).astype(int) + 1
+            got = _search(_level(img, f, cache), tpl, o_c, radius)
+            if got is None:
+                st.reason[k] = "search window outside frame"
+                continue
+            surf, (wx, wy) = got
+            j, i = np.unravel_index(int(np.argmax(surf)), surf.shape)
+            if i in (0, surf.shape[1] - 1) or j in (0, surf.shape[0] - 1):
+                st.reason[k] = "peak at search-window edge"
+                continue
+            amb = second_peak_ratio(surf, opt.exclusion_px)
+            shift = f * np.array([wx + i - o_c[0], wy + j - o_c[1]], float)
+            pk = pk + shift
+            Hk = np.array([[1.0, 0, shift[0]], [0, 1.0, shift[1]], [0, 0, 1.0]]) @ Hk
+            radius = np.array([f // 2 + 2, f // 2 + 2])
+        else:
+            radius = np.ceil(half[k]).astype(int) + 1
+        o = np.floor(pk).astype(int) - s // 2
+        tpl = warp_template(chip, Hk, o, s)
+        if cv2.meanStdDev(tpl)[1][0, 0] < opt.min_template_std:
+            st.reason[k] = "flat template"
+            continue
+        got = _search(img, tpl, o, radius)
+        if got is None:
+            st.reason[k] = "search window outside frame"
+            continue
+        surf, (wx, wy) = got
+        j, i = np.unravel_index(int(np.argmax(surf)), surf.shape)
+        if i in (0, surf.shape[1] - 1) or j in (0, surf.shape[0] - 1):
+            st.reason[k] = "peak at search-window edge"
+            continue
+        st.found[k] = True
+        st.patches[k] = surf[j - 1:j + 2, i - 1:i + 2]
+        st.score[k] = surf[j, i]
+        st.ambiguity[k] = second_peak_ratio(surf, opt.exclusion_px) if amb is None else amb
+        st.meas_base[k] = pk + np.array([wx + i - o[0], wy + j - o[1]], float)
+
+
+def _spread_pick(uv: np.ndarray, quality: np.ndarray, camera: Camera, k: int) -> np.ndarray:
+    """Indices of ``k`` points spread over the image (a 4 x 4 grid), best first per cell."""
+    g = 4
+    cell = (np.clip(uv[:, 1] * g // camera.height, 0, g - 1) * g
+            + np.clip(uv[:, 0] * g // camera.width, 0, g - 1)).astype(int)
+    order = np.lexsort((-quality, cell))
+    first = np.r_[0, np.flatnonzero(np.diff(cell[order])) + 1]
+    rank = np.arange(len(order)) - np.repeat(first, np.diff(np.r_[first, len(order)]))
+    return order[np.lexsort((-quality[order], rank))][:k]
+
+
+def _guide(anchors: np.ndarray, st: _State, X: np.ndarray, camera: Camera, prior: NavPrior,
+           opt: MatchOptions):
+    """Image homography prior prediction -> measured, from the anchors (LMedS).
+
+    A pose error moves every landmark's image by the same homography except
+    for the parallax of its height: a centre error dC shifts a point at depth D
+    by ``f dC / D``, so points whose depths differ by dD from the anchors' keep
+    ``f |dC| |dD| / D^2`` (plus the radial term of a vertical error), which
+    sizes each guided search window (``n_sigma`` prior sigmas).
+    Returns (H (3, 3), radius (N,), inliers) or None when the anchors disagree.
+    """
+    good = anchors[st.found[anchors] & (st.score[anchors] >= opt.min_score)
+                   & (st.ambiguity[anchors] <= opt.max_ambiguity)]
+    if len(good) < 6:
+        return None
+    src = camera.project(X[good], prior.pose).astype(np.float64)
+    dst = st.meas_base[good]
+    Hm, mask = cv2.findHomography(src, dst, cv2.LMEDS)
+    if Hm is None or mask is None or int(mask.sum()) < 6:
+        return None
+    q = np.c_[src, np.ones(len(src))] @ Hm.T
+    resid = np.linalg.norm(q[:, :2] / q[:, 2:3] - dst, axis=1)[mask.ravel() > 0]
+    if np.median(resid) > opt.guide_max_residual_px:
+        return None
+    depth = prior.pose.transform(X)[:, 2]
+    d_ref = float(np.median(depth[good[mask.ravel() > 0]]))
+    r_img = np.linalg.norm(camera.project(X, prior.pose) - camera.principal_point, axis=1)
+    sh = float(np.hypot(prior.sigma_center_m[0], prior.sigma_center_m[1]))
+    sv = float(prior.sigma_center_m[2])
+    with np.errstate(invalid="ignore"):
+        parallax = (camera.focal_px * sh + r_img * sv) * np.abs(depth - d_ref) / depth**2
+    radius = opt.n_sigma * np.nan_to_num(parallax, nan=0.0) + 2 * float(np.max(resid)) + 3
+    return Hm, radius, int(mask.sum())
+
+
 def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
                 database: LandmarkDatabase, frame: LocalFrame, *,
                 options: MatchOptions | None = None) -> Matches:
@@ -285,89 +437,43 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
                          f"{camera.height} x {camera.width} (rows x cols)")
     X = database.points_enu(frame)
     pred = predict(X, camera, prior, n_sigma=opt.n_sigma)
-    A = database.chip_affine_enu(frame)
-    H = frame_from_chip(A, camera, prior.pose)
-    n, chip_px = len(database), database.chip_px
-    half = np.minimum(pred.half_window, opt.max_search_px)
-    with np.errstate(invalid="ignore"):
-        factor = np.ones(n, int)
-        need = np.nanmax(half, axis=1) if n else np.zeros(0)
-        while True:
-            grow = (need / factor > opt.coarse_radius_px) & (factor < opt.max_downsample)
-            if not grow.any():
-                break
-            factor[grow] *= 2
+    H = frame_from_chip(database.chip_affine_enu(frame), camera, prior.pose)
+    n = len(database)
     s = int(opt.template_px)
-    reason = np.full(n, "", dtype=object)
-    p = pred.pixels
+    p = pred.pixels.copy()
+    half = np.minimum(pred.half_window, opt.max_search_px)
+    st = _State(n)
     visible = np.all(np.isfinite(p), axis=1) & camera.contains(
         np.nan_to_num(p, nan=-1e9), margin=s / 2 + 1)
-    reason[~visible] = "outside frame"
-    # Chip coverage of both templates at their actual origins. The fine template
-    # is later moved with its homography, so the chip region it needs is fixed.
-    S_c = -(-opt.coarse_template_px // factor) * factor
-    p0 = np.nan_to_num(p)
-    f2 = factor[:, None]
-    origin_c = f2 * np.round(p0 / f2 - (S_c // factor)[:, None] / 2)
-    covered = template_inside_chip(H, np.floor(p0) - s // 2, s, chip_px)
-    coarse = factor > 1
-    covered[coarse] &= template_inside_chip(H[coarse], origin_c[coarse], S_c[coarse], chip_px)
-    reason[visible & ~covered] = "chip too small for template"
+    st.reason[~visible] = "outside frame"
     cache: dict = {}
-
-    found = np.zeros(n, bool)
-    meas_base = np.zeros((n, 2))
-    patches = np.zeros((n, 3, 3))
-    score = np.zeros(n)
-    ambiguity = np.zeros(n)
-    for k in np.flatnonzero(reason == ""):  # one landmark = one small OpenCV search
-        pk, f = p[k], int(factor[k])
-        chip = database.chips[k]
-        Hk = H[k]
-        amb = None
-        if f > 1:
-            sc = int(S_c[k] // f)
-            o_c = np.round(pk / f - sc / 2).astype(int)  # centred to within f/2 px
-            tpl = warp_template(chip, Hk, o_c * f, int(S_c[k]), f)
-            if cv2.meanStdDev(tpl)[1][0, 0] < opt.min_template_std:
-                reason[k] = "flat template"
-                continue
-            radius = np.ceil(half[k] / f).astype(int) + 1
-            got = _search(_level(img, f, cache), tpl, o_c, radius)
-            if got is None:
-                reason[k] = "search window outside frame"
-                continue
-            surf, (wx, wy) = got
-            j, i = np.unravel_index(int(np.argmax(surf)), surf.shape)
-            if i in (0, surf.shape[1] - 1) or j in (0, surf.shape[0] - 1):
-                reason[k] = "peak at search-window edge"
-                continue
-            amb = second_peak_ratio(surf, opt.exclusion_px)
-            shift = f * np.array([wx + i - o_c[0], wy + j - o_c[1]], float)
-            pk = pk + shift
-            Hk = np.array([[1.0, 0, shift[0]], [0, 1.0, shift[1]], [0, 0, 1.0]]) @ Hk
-            radius = np.array([f // 2 + 2, f // 2 + 2])
+    todo = np.flatnonzero(st.reason == "")
+    stats = {"guided": False}
+    if opt.guide_anchors and len(todo) > 2 * opt.guide_anchors and np.nanmax(half[todo]) > opt.coarse_radius_px:
+        anchors = _spread_pick(p[todo], database.uniqueness[todo], camera, opt.guide_anchors)
+        anchors = todo[anchors]
+        _search_batch(anchors, img, database, H, p, half, opt, st, cache)
+        guide = _guide(anchors, st, X, camera, prior, opt)
+        if guide is not None:
+            H_img, radius, inliers = guide
+            rest = np.setdiff1d(todo, anchors)
+            q = np.c_[p[rest], np.ones(len(rest))] @ H_img.T
+            moved = q[:, :2] / q[:, 2:3]
+            shift = moved - p[rest]
+            T = np.tile(np.eye(3), (len(rest), 1, 1))
+            T[:, :2, 2] = shift
+            H[rest] = T @ H[rest]  # the chip follows its landmark's new prediction
+            p[rest] = moved
+            half[rest] = radius[rest, None]
+            stats = {"guided": True, "anchors": len(anchors), "anchor_inliers": int(inliers)}
+            todo = rest
         else:
-            radius = np.ceil(half[k]).astype(int) + 1
-        o = np.floor(pk).astype(int) - s // 2
-        tpl = warp_template(chip, Hk, o, s)
-        if cv2.meanStdDev(tpl)[1][0, 0] < opt.min_template_std:
-            reason[k] = "flat template"
-            continue
-        got = _search(img, tpl, o, radius)
-        if got is None:
-            reason[k] = "search window outside frame"
-            continue
-        surf, (wx, wy) = got
-        j, i = np.unravel_index(int(np.argmax(surf)), surf.shape)
-        if i in (0, surf.shape[1] - 1) or j in (0, surf.shape[0] - 1):
-            reason[k] = "peak at search-window edge"
-            continue
-        found[k] = True
-        patches[k] = surf[j - 1:j + 2, i - 1:i + 2]
-        score[k] = surf[j, i]
-        ambiguity[k] = second_peak_ratio(surf, opt.exclusion_px) if amb is None else amb
-        meas_base[k] = pk + np.array([wx + i - o[0], wy + j - o[1]], float)
+            stats = {"guided": False, "anchors": len(anchors), "reason": "anchors disagree"}
+            todo = np.setdiff1d(todo, anchors)
+    _search_batch(todo, img, database, H, p, half, opt, st, cache)
+    found, meas_base, patches, score, ambiguity, reason = (
+        st.found, st.meas_base, st.patches, st.score, st.ambiguity, st.reason)
+    p = pred.pixels
 
     offsets, curvature = subpixel_peaks(patches)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -391,4 +497,5 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         predicted=p[ok],
         rejected_ids=database.ids[~ok],
         rejected_reasons=reason[~ok].astype(str),
+        stats=stats,
     )

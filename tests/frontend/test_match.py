@@ -95,3 +95,30 @@ def test_match_frame_expected_error_grows_with_noise(database, scene, shot):
     sig_noisy = worse.sigma_px[np.isin(worse.ids, common)]
     assert np.median(sig_noisy) > 1.3 * np.median(sig_clean)
     assert np.all(worse.score[np.isin(worse.ids, common)] < clean.score[np.isin(clean.ids, common)])
+
+
+def test_match_frame_guided_search_agrees_with_full_windows(scene, shot):
+    pose, prior, image = shot
+    database = select_landmarks(read_raster(scene.ortho_path), read_raster(scene.dem_path),
+                                options=LandmarkOptions(count=250, min_distance_px=24))
+    guided = match_frame(image, scene.camera, prior, database, scene.frame,
+                         options=MatchOptions(guide_anchors=10))
+    full = match_frame(image, scene.camera, prior, database, scene.frame,
+                       options=MatchOptions(guide_anchors=0))
+    assert guided.stats["guided"] and guided.stats["anchor_inliers"] >= 6
+    assert not full.stats["guided"]
+    common, gi, fi = np.intersect1d(guided.ids, full.ids, return_indices=True)
+    assert len(common) >= 0.9 * len(full)
+    # same peaks; the templates are resampled at slightly different offsets
+    np.testing.assert_allclose(guided.pixels[gi], full.pixels[fi], atol=0.2)
+    err = np.linalg.norm(guided.pixels - scene.camera.project(guided.points_world, pose), axis=1)
+    assert np.sqrt(np.mean(err**2)) < 0.3
+
+
+def test_match_frame_guidance_falls_back_when_anchors_disagree(database, scene, shot):
+    _, prior, image = shot
+    rng = np.random.default_rng(0)
+    noise = rng.integers(0, 256, image.shape, dtype=np.uint8)
+    m = match_frame(noise, scene.camera, prior, database, scene.frame,
+                    options=MatchOptions(guide_anchors=6))
+    assert not m.stats["guided"] and m.stats["anchors"] == 6
