@@ -22,8 +22,11 @@ How it stays exact and fast (all rays together, numpy):
   the terrain; each full-resolution ray then starts just above the lowest hit
   depth of its coarse neighbourhood (a ray that starts under the surface falls
   back to the full march).
-* **Refinement.** The bracketing half-cell is narrowed by Illinois regula
-  falsi on the bilinear surface to far below a millimetre.
+* **Refinement.** The bracket is narrowed by Illinois regula falsi on the
+  exact bilinear surface until the ray is within 1 mm (height) of it, or the
+  bracket spans under 1/64 cell. Marching samples the DEM with
+  ``cv2.remap`` bilinear (weights quantised to 1/32 cell, enough to find the
+  crossing); the refinement uses exact corner look-ups and float32 weights.
 
 References
 ----------
