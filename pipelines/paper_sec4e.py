@@ -110,7 +110,7 @@ def plant_gross_sources(world, db: LandmarkDatabase, n_gross: int, sources, rng)
     Sources cycle through ``sources`` (``built_over``, ``removed``, ``decoy``);
     returns (changed world, {landmark id: source}, events).
     """
-    from data_synth.gross import GrossOptions, plant_world_events
+    from data_synth.gross import GrossOptions, pick_sites, plant_built_over, plant_decoys, plant_removed
 
     kinds = [sources[k % len(sources)] for k in range(n_gross)]
     opts = GrossOptions(built_over=kinds.count("built_over"), removed=kinds.count("removed"),
@@ -118,7 +118,6 @@ def plant_gross_sources(world, db: LandmarkDatabase, n_gross: int, sources, rng)
     if n_gross == 0:
         return world, {}, []
     sep = 0.8 * float(np.min(np.ptp(db.xyz[:, :2], axis=0))) / max(n_gross, 1)
-    from data_synth.gross import pick_sites, plant_built_over, plant_decoys, plant_removed
     sites = pick_sites(world, n_gross, rng, candidates=db.xyz[:, :2],
                        min_separation_m=min(60.0, sep))
     events = []
