@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import rasterio
+from pyproj import CRS
 from rasterio.transform import Affine, from_origin
 
 from aerial_ldp.errors import DataFileError, InputError
@@ -294,6 +295,24 @@ def check_covers(dem_tr: Affine, dem_shape, ortho_tr: Affine, ortho_shape, dem_p
             f"ortho {ol:.1f},{ob:.1f},{orr:.1f},{ot:.1f} (left, bottom, right, top)")
 
 
+def _to_utm(ortho: np.ndarray, transform: Affine, crs: str):
+    """Reproject a (geographic-CRS) ortho onto the WGS 84 UTM zone of its centre."""
+    from rasterio.warp import Resampling, calculate_default_transform, reproject
+    from rasterio.warp import transform as warp_points
+
+    h, w = ortho.shape[:2]
+    l, b, r, t = _bounds(transform, (h, w))
+    lon, lat = warp_points(crs, "EPSG:4326", [(l + r) / 2], [(b + t) / 2])
+    zone = int((lon[0] + 180.0) // 6.0) % 60 + 1
+    utm = f"EPSG:{(32600 if lat[0] >= 0 else 32700) + zone}"
+    dst_tr, dw, dh = calculate_default_transform(crs, utm, w, h, l, b, r, t)
+    src = ortho[None] if ortho.ndim == 2 else np.moveaxis(ortho, 2, 0)
+    out = np.zeros((src.shape[0], dh, dw), np.uint8)
+    reproject(src, out, src_transform=transform, src_crs=crs, dst_transform=dst_tr, dst_crs=utm,
+              resampling=Resampling.bilinear, dst_nodata=0)
+    return (out[0] if ortho.ndim == 2 else np.ascontiguousarray(np.moveaxis(out, 0, 2))), dst_tr, utm
+
+
 def _scene_origin(ortho_tr, ortho_shape, dem, dem_tr, crs) -> LocalFrame:
     l, b, r, t = _bounds(ortho_tr, ortho_shape)
     cx, cy = (l + r) / 2, (b + t) / 2
@@ -433,6 +452,10 @@ def world_from_ortho(
     from rasterio.warp import Resampling, reproject
 
     ortho, otr, crs = read_raster(ortho_path, kind="ortho")
+    source_crs = crs
+    if not CRS.from_user_input(crs).is_projected:
+        # solving and gross-error sizes need metres: go to the ortho's UTM zone
+        ortho, otr, crs = _to_utm(ortho, otr, crs)
     oshape = ortho.shape[:2]
     if abs(otr.a + otr.e) > 1e-9 * abs(otr.a):
         raise DataFileError(f"{ortho_path}: non-square ortho pixels are not supported")
@@ -465,7 +488,7 @@ def world_from_ortho(
             dem = dem[tuple(idx)]
     frame = _scene_origin(otr, oshape, dem, dtr, crs)
     meta = {"sun": None, "generator": {"name": "data_synth.world_from_ortho",
-                                       "ortho": str(ortho_path),
+                                       "ortho": str(ortho_path), "ortho_crs": source_crs,
                                        "dem": None if dem_path is None else str(dem_path),
                                        "height_m": None if dem_path else height_m}}
     world = World(ortho, otr, dem.astype(np.float32), dtr, crs, frame, None, None, meta)

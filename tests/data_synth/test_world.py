@@ -117,3 +117,16 @@ def test_world_load_garbage_dem_and_missing_world(tmp_path):
         World.load(tmp_path / "w")
     with pytest.raises(DataFileError, match="world.json"):
         World.load(tmp_path / "nothing")
+
+
+def test_world_from_ortho_in_lon_lat_goes_to_its_utm_zone(tmp_path):
+    rng = np.random.default_rng(1)
+    # ~ 180 x 110 m near Menlo Park at ~0.5 m, in EPSG:4326
+    ortho = _write_tif(tmp_path / "geo.tif", rng.integers(0, 255, (3, 220, 400), dtype=np.uint8),
+                       crs="EPSG:4326", transform=from_origin(-122.21, 37.45, 5e-6, 5e-6))
+    w = world_from_ortho(tmp_path / "w", ortho, height_m=10.0)
+    assert w.crs == "EPSG:32610"
+    assert 0.3 < w.gsd_m < 0.6
+    l, b, r, t = w.bounds
+    assert 150 < r - l < 220 and 90 < t - b < 140
+    assert World.load(tmp_path / "w").meta["generator"]["ortho_crs"] == "EPSG:4326"
