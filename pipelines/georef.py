@@ -34,7 +34,7 @@ import logging
 import time
 import traceback
 import zlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 

@@ -40,3 +40,9 @@ def test_enu_from_grid_at_origin_has_the_frame_grid_convergence():
     assert gamma == pytest.approx(frame.grid_convergence(), abs=1e-6)
     assert gamma > 0  # grid north lies east of true north east of the central meridian
     assert np.allclose(R.T @ R, np.eye(3), atol=1e-12)
+
+
+def test_geo_package_exports_resolve():
+    import aerial_ldp.geo as geo
+
+    assert all(getattr(geo, name) is not None for name in geo.__all__)

@@ -1,11 +1,9 @@
 """Every batch and frame format read back by its real reader."""
 
-import json
 import warnings
 
 import numpy as np
 import pycolmap
-import pytest
 import rasterio
 from affine import Affine
 
