@@ -22,11 +22,14 @@ of Sec. IV.A:
 6. after ``k = ceil(log(1-G) / log(1-w^3))`` triples the largest consensus is
    used; fewer than six members -> ``ok=False``, never a pose.
 
-Presets: ``"paper"`` is exactly the above. ``"default"`` (beyond the paper,
-chosen from the measurements in docs/ld.md) keeps steps 1-5 but does not stop
-at the first consensus >= t: it keeps sampling under the exact
-(hypergeometric) stopping rule, scores candidates by MSAC and locally
-optimises every new best candidate.
+Presets: ``"paper"`` is exactly the above (perturbation step 3, count
+scoring, accept at the first consensus >= t, k from the given w).
+``"default"`` (beyond the paper, chosen from the measurements in docs/ld.md)
+keeps steps 1-5 but does not stop at the first consensus >= t: it keeps
+sampling under the exact (hypergeometric) stopping rule, uses the analytic
+step 3, scores candidates by MSAC, caps the candidate-induced uncertainty a
+point may have and still join (15 px), and locally optimises every new best
+candidate that brings new points.
 
 References
 ----------
