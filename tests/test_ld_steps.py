@@ -128,3 +128,25 @@ def test_ld_paper_preset_is_the_paper():
         "paper", "paper", "count", False, "perturb", "spread", "closed", 1.0)
     d = LDOptions()
     assert d.confidence == o.confidence == 0.99
+
+
+def test_ld_step4_cap_keeps_huge_ellipses_out_and_skips_hopeless_candidates():
+    pose = Pose.from_center(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 1000.0])
+    X = np.array([[0.0, 0, 0], [100, 0, 0], [0, 100, 0], [-100, 0, 0], [0, -100, 0]])
+    uv = CAM.project_camera(X @ pose.R.T + pose.t) + [12.0, 0.0]  # all 12 px off
+    R, t = np.stack([pose.R, pose.R]), np.stack([pose.t, pose.t + [0.0, 0.0, 500.0]])
+    huge = np.eye(6) * np.array([50.0, 50.0, 50.0, 0.05, 0.05, 0.05])
+    q = chi2.ppf(0.99, 2)
+    inside, _ = ellipse_test(R[:1], t[:1], huge[None], X, uv, np.ones(5), CAM.focal_px,
+                             CAM.principal_point, q)
+    assert inside.all()                                   # the paper: no cap, all join
+    asked = []
+
+    def factor(sel):
+        asked.append(sel.copy())
+        return np.broadcast_to(huge, (int(sel.sum()), 6, 6))
+
+    inside, _ = ellipse_test(R, t, factor, X, uv, np.ones(5), CAM.focal_px,
+                             CAM.principal_point, q, max_model_px=15.0, min_near=4)
+    assert not inside.any()                               # 50 m / 0.05 rad: far beyond 15 px
+    assert asked[0].tolist() == [True, False]             # the second candidate is far off
