@@ -78,7 +78,7 @@ def _img(b64: str, alt: str) -> str:
     return f'<img class="fig" alt="{html.escape(alt)}" src="data:image/png;base64,{b64}">'
 
 
-def _fig_footprints(out: Path, records: list[FrameRecord]) -> str | None:
+def _fig_footprints(out: Path, records: list[FrameRecord], max_orthos: int = 300) -> str | None:
     import matplotlib.pyplot as plt
     import rasterio
     from rasterio.enums import Resampling
@@ -87,7 +87,7 @@ def _fig_footprints(out: Path, records: list[FrameRecord]) -> str | None:
     if not ok:
         return None
     fig, ax = plt.subplots(figsize=(11, 6))
-    for r in ok:
+    for r in ok[:max_orthos]:
         path = out / r.outputs.get("ortho", "")
         if "ortho" in r.outputs and path.exists():
             with rasterio.open(path) as src:
@@ -232,8 +232,12 @@ window.addEventListener('load', function () {
 </script>"""
 
 
-def build_report(out_dir, path=None) -> Path:
+def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
     """Write ``report.html`` for the batch in ``out_dir``; returns its path.
+
+    Every frame gets a section; the first ``max_figures`` solved frames also
+    get their residual figure and their ortho under the footprints, so that a
+    batch of thousands still gives a page a browser opens.
 
     Raises
     ------
@@ -296,7 +300,7 @@ def build_report(out_dir, path=None) -> Path:
                      f"{html.escape(e['frame'])}</a></td><td>{html.escape(e['status'])}</td>"
                      + "".join(f"<td>{_fmt(v, 2)}</td>" for v in cells) + "</tr>")
     parts.append("</table>")
-    fig = _fig_footprints(out, records)
+    fig = _fig_footprints(out, records, max_orthos=max_figures)
     if fig:
         parts += ["<h2>Footprints</h2>", _img(fig, "footprints over the ortho")]
     fig = _fig_consensus(records)
@@ -319,6 +323,7 @@ def build_report(out_dir, path=None) -> Path:
             parts.append("<tr>" + "".join(f"<td>{_fmt(v, 4)}</td>" for v in vals) + "</tr>")
         parts.append("</table>")
     parts.append("<h2>Per frame</h2>")
+    figures_left = max_figures
     for e in entries:
         name = e["frame"]
         r = by_name.get(name)
@@ -331,7 +336,11 @@ def build_report(out_dir, path=None) -> Path:
                          f"omega/phi/kappa {opk[0]:.4f} / {opk[1]:.4f} / {opk[2]:.4f} deg; "
                          f"triples considered {r.stats.get('triples_considered')}, camera "
                          f"positions considered {r.stats.get('positions_considered')}.</p>")
-            parts.append(_img(_fig_residuals(r), f"residuals of {name}"))
+            if figures_left > 0:
+                parts.append(_img(_fig_residuals(r), f"residuals of {name}"))
+                figures_left -= 1
+            else:
+                parts.append(f"<p>(residual figure omitted: more than {max_figures} frames)</p>")
         else:
             reason = e.get("reason") or (r.reason if r else "not processed yet")
             parts.append(f"<p class='failed'>{html.escape(reason)}</p>")
