@@ -34,7 +34,7 @@ from aerial_ldp.solvers.resection import ResectionResult, resection
 # The stopping rule's k was made (the enum member's name has changed once).
 _STOP_TRIALS = getattr(StopReason, "TRIALS", None) or getattr(StopReason, "CONFIDENCE")
 
-__all__ = ["SearchOutcome", "search", "refine_consensus", "spread_accept", "image_strata"]
+__all__ = ["SearchOutcome", "search", "refine_consensus", "extension_chi2", "spread_accept", "image_strata"]
 
 
 def image_strata(pixels: np.ndarray, camera: Camera, grid: int) -> np.ndarray:
@@ -132,6 +132,13 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
         fit = replace(fit, covariance=fit.covariance * fit.sigma0**2,
                       covariance_scale="aposteriori")
     return fit, mask, history
+
+
+def extension_chi2(opts, chi2: float) -> float:
+    """Ellipse size of the least-squares extension test (``extension_confidence``, else G)."""
+    if opts.extension_confidence is None:
+        return chi2
+    return float(-2.0 * math.log1p(-opts.extension_confidence))
 
 
 def _p3p_inputs(samples, bearings, points_world):
@@ -233,8 +240,8 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             novel = best_lo is None or np.any(best_mask & ~best_lo[1])
             if opts.local_optimization and best_count >= 6 and novel:
                 lo = refine_consensus(points_world, pixels, sigma, camera, Pose(best_R, best_t),
-                                      best_mask, chi2, opts.max_refits, opts.covariance_scale,
-                                      sigma_given)
+                                      best_mask, extension_chi2(opts, chi2), opts.max_refits,
+                                      opts.covariance_scale, sigma_given)
                 stats.refinements += len(lo[2])
                 if lo[0] is not None:
                     lo_count = int(lo[1].sum())

@@ -45,7 +45,13 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from aerial_ldp._ld_inputs import camera_of, p3p_function, validate
-from aerial_ldp._ld_search import image_strata, refine_consensus, search, spread_accept
+from aerial_ldp._ld_search import (
+    extension_chi2,
+    image_strata,
+    refine_consensus,
+    search,
+    spread_accept,
+)
 from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.ransac.options import RansacStats
@@ -69,7 +75,14 @@ class LDOptions:
     confidence : float in (0, 1)
         ``G`` (input (4)): the trial count ``k`` and the ellipse size.
     ellipse_confidence : float or None
-        Ellipse quantile if it should differ from ``confidence``.
+        Ellipse quantile of step (4) if it should differ from ``confidence``.
+    extension_confidence : float or None
+        Ellipse quantile of the least-squares extension test (step 5); None:
+        the step (4) quantile (the paper). The default 0.9999 (4.3 sigma):
+        with the least-squares covariance the ellipses are tight, a 10 px
+        gross error stays far outside, and the good points of the 1 % tail
+        that a 3 sigma test drops carry information (measured: median
+        centre error / oracle 1.063 -> 1.000, N = 1000, docs/ld.md).
     sigma_default : float
         Expected image error of a tuple that gives none, pixels (the paper's
         one pixel).
@@ -118,6 +131,7 @@ class LDOptions:
     outlier_prob: float = 0.5
     confidence: float = 0.99
     ellipse_confidence: float | None = None
+    extension_confidence: float | None = 0.9999
     sigma_default: float = 1.0
     accept_consensus: int | str | None = None
     stopping: str = "exact"
@@ -141,8 +155,10 @@ class LDOptions:
             raise InputError(f"`outlier_prob` must be in [0, 1), got {self.outlier_prob!r}")
         if not 0.0 < float(self.confidence) < 1.0:
             raise InputError(f"`confidence` must be in (0, 1), got {self.confidence!r}")
-        if self.ellipse_confidence is not None and not 0.0 < self.ellipse_confidence < 1.0:
-            raise InputError(f"`ellipse_confidence` must be in (0, 1), got {self.ellipse_confidence!r}")
+        for name in ("ellipse_confidence", "extension_confidence"):
+            value = getattr(self, name)
+            if value is not None and not 0.0 < value < 1.0:
+                raise InputError(f"`{name}` must be in (0, 1), got {value!r}")
         if not (np.isfinite(self.sigma_default) and self.sigma_default > 0):
             raise InputError(f"`sigma_default` must be positive, got {self.sigma_default!r}")
         choices = {
@@ -177,7 +193,8 @@ PRESETS = {
     # consensus >= t, consensus size as the score, no local optimisation, the
     # perturbation estimate of step (3).
     "paper": LDOptions(accept_consensus="paper", stopping="paper", scoring="count",
-                       local_optimization=False, uncertainty="perturb", max_model_px=None),
+                       local_optimization=False, uncertainty="perturb", max_model_px=None,
+                       extension_confidence=None),
 }
 
 
@@ -432,7 +449,8 @@ def locate(
         fit, mask, history = outcome.refined, outcome.refined_mask, outcome.refine_history
     else:
         fit, mask, history = refine_consensus(X, uv, s, cam, Pose(outcome.R, outcome.t),
-                                              outcome.mask, chi2, opts.max_refits,
+                                              outcome.mask, extension_chi2(opts, chi2),
+                                              opts.max_refits,
                                               opts.covariance_scale, sigma_given)
         stats.refinements += len(history)
     if fit is None:

@@ -124,8 +124,9 @@ def test_ld_step6_k_trials_then_largest_or_failure():
 def test_ld_paper_preset_is_the_paper():
     o = LDOptions.preset("paper")
     assert (o.accept_consensus, o.stopping, o.scoring, o.local_optimization, o.uncertainty,
-            o.sampler, o.p3p, o.sigma_default) == (
-        "paper", "paper", "count", False, "perturb", "spread", "closed", 1.0)
+            o.sampler, o.p3p, o.sigma_default, o.max_model_px, o.extension_confidence,
+            o.ellipse_confidence) == (
+        "paper", "paper", "count", False, "perturb", "spread", "closed", 1.0, None, None, None)
     d = LDOptions()
     assert d.confidence == o.confidence == 0.99
 
