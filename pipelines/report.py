@@ -208,6 +208,25 @@ def _fig_compare(rows) -> str | None:
     return _png(fig)
 
 
+def _legs(records) -> list[tuple]:
+    """Geodesic distance and azimuth (GeographicLib) from the previous solved frame."""
+    from aerial_ldp.geo.geodesy import inverse
+
+    out, prev = [], None
+    for r in records:
+        if r is None or not r.ok:
+            out.append((None, None))
+            continue
+        ll = r.center["lon_lat_h"][:2]
+        if prev is None:
+            out.append((None, None))
+        else:
+            line = inverse([prev], [ll])
+            out.append((float(line.distance_m[0]), float(line.azimuth1_deg[0])))
+        prev = ll
+    return out
+
+
 def _fmt(v, nd=3) -> str:
     if v is None:
         return "-"
@@ -286,16 +305,18 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
     parts.append("<h2>Frames</h2><table><tr><th>frame</th><th>status</th><th>matches</th>"
                  "<th>consensus</th><th>rms px</th><th>E/x</th><th>N/y</th><th>h</th>"
                  "<th>heading</th><th>pitch</th><th>roll</th><th>sd X m</th><th>sd Y m</th>"
-                 "<th>sd Z m</th><th>reason</th></tr>")
-    for e in entries:
+                 "<th>sd Z m</th><th>from previous m</th><th>azimuth deg</th>"
+                 "<th>reason</th></tr>")
+    legs = _legs([by_name.get(e["frame"]) for e in entries])
+    for e, leg in zip(entries, legs):
         r = by_name.get(e["frame"])
         cls = "" if e["status"] == "done" else " class='failed'"
         if r is not None and r.ok:
             c, hpr, sd = r.center["crs"], r.attitude["heading_pitch_roll"], r.std or {}
             cells = [len(r.matches), len(r.consensus_ids), r.residual_rms_px, c[0], c[1], c[2],
-                     hpr[0], hpr[1], hpr[2], sd.get("X"), sd.get("Y"), sd.get("Z"), ""]
+                     hpr[0], hpr[1], hpr[2], sd.get("X"), sd.get("Y"), sd.get("Z"), *leg, ""]
         else:
-            cells = ["-"] * 12 + [e.get("reason", "")]
+            cells = ["-"] * 14 + [e.get("reason", "")]
         parts.append(f"<tr{cls}><td><a href='#frame-{html.escape(e['frame'])}'>"
                      f"{html.escape(e['frame'])}</a></td><td>{html.escape(e['status'])}</td>"
                      + "".join(f"<td>{_fmt(v, 2)}</td>" for v in cells) + "</tr>")

@@ -50,6 +50,9 @@ def test_report_is_one_self_contained_file(report):
     text = page.read_text()
     assert "data:image/png;base64," in text
     assert not re.search(r'src="(?!data:)', text) and "<link" not in text
+    # frame-to-frame legs from GeographicLib: the scene's frames are 150 m (and 20 m) apart
+    legs = re.findall(r"<td>(\d+\.\d\d)</td><td>(-?\d+\.\d\d)</td><td></td></tr>", text)
+    assert len(legs) == 2 and all(abs(float(d) - 151.3) < 3.0 for d, _ in legs)
 
 
 def test_report_image_covariance_grows_with_the_pose_covariance(report):
