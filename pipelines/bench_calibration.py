@@ -203,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--confidence", type=float, default=0.99)
     ap.add_argument("--max-iterations", type=int, default=10000)
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE[,...]",
+                    help="also run aerial_ldp with these LDOptions overrides (repeatable)")
     ap.add_argument("--no-sigma-variant", action="store_true",
                     help="skip aerial_ldp told sigma = 1 px (a-priori covariance)")
     ap.add_argument("--json", type=Path, default=ROOT / "out" / "bench_calibration.json")
@@ -214,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     solvers = args.solvers
     if solvers is None:
         solvers = [s for s in available_solvers() if s in ("aerial_ldp", "pycolmap")]
+    solvers = solvers + [f"aerial_ldp[{v}]" for v in args.variant]
     t0 = time.perf_counter()
     records = run(args.trials_per_cell, solvers=solvers, seed=args.seed,
                   threshold_px=args.threshold_px, confidence=args.confidence,

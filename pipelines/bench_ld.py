@@ -93,6 +93,31 @@ def available_solvers() -> list[str]:
     return names + [n for n in PEER_NAMES if n in PEERS]
 
 
+def parse_solver(name: str) -> tuple[str, dict]:
+    """``'aerial_ldp[ellipse_confidence=0.999]'`` -> ``('aerial_ldp', {...: 0.999})``.
+
+    A bracketed suffix names a ``locate`` variant (LDOptions overrides); values
+    are parsed as numbers where they can be.
+    """
+    if "[" not in name:
+        return name, {}
+    base, rest = name.split("[", 1)
+    kwargs = {}
+    for item in rest.rstrip("]").split(","):
+        key, value = item.split("=", 1)
+        try:
+            kwargs[key.strip()] = int(value) if value.strip().isdigit() else float(value)
+        except ValueError:
+            kwargs[key.strip()] = value.strip()
+    return base, kwargs
+
+
+def _order(name: str) -> tuple[int, str]:
+    base = parse_solver(name)[0]
+    ranks = {n: i for i, n in enumerate(["aerial_ldp", *PEER_NAMES, "oracle"])}
+    return ranks.get(base, 99), name
+
+
 def problem_rng(seed: int, view: str, n: int, ratio: float, trial: int) -> np.random.Generator:
     """A generator per problem: a cell's trials do not depend on the grid's shape."""
     return np.random.default_rng([seed, VIEWS.index(view), n, int(round(ratio * 100)), trial])
@@ -121,14 +146,16 @@ def run_problem(problem, solvers, *, view, n, ratio, trial, threshold_px, confid
             res = oracle(problem.points_world, problem.pixels, problem.camera,
                          problem.is_inlier, truth, sigma_px=problem.sigma_px)
         else:
-            kw = dict(locate_kwargs or {}) if name == "aerial_ldp" else {}
+            base, kw = parse_solver(name)
+            if base == "aerial_ldp":
+                kw = {**(locate_kwargs or {}), **kw}
             t0 = time.perf_counter()
             try:
-                res = estimate_pose(name, problem.points_world, problem.pixels, problem.camera,
+                res = estimate_pose(base, problem.points_world, problem.pixels, problem.camera,
                                     threshold_px=threshold_px, confidence=confidence,
                                     max_iterations=max_iterations, seed=trial, **kw)
             except Exception as exc:  # a crash is a result too: counted, not fatal
-                res = PeerResult.failure(name, problem.n_points,
+                res = PeerResult.failure(base, problem.n_points,
                                          f"{ERROR_PREFIX}{type(exc).__name__}: {exc}",
                                          time.perf_counter() - t0)
         has_pose = bool(res.ok) and res.pose is not None
@@ -275,10 +302,9 @@ def grid_table(rows: list[dict], view: str) -> str:
     head = ("| N | outliers | solver | success | silent wrong | no pose | median centre err (m) "
             "| / oracle | median rot err (mrad) | median time (ms) | time / pycolmap |\n"
             "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|\n")
-    order = {name: i for i, name in enumerate(["aerial_ldp", *PEER_NAMES, "oracle"])}
     body = []
     for row in sorted((r for r in rows if r["view"] == view),
-                      key=lambda r: (r["n"], r["outlier_ratio"], order.get(r["solver"], 99))):
+                      key=lambda r: (r["n"], r["outlier_ratio"], _order(r["solver"]))):
         name = f"**{row['solver']}**" if row["solver"] == "aerial_ldp" else row["solver"]
         body.append(
             f"| {row['n']} | {row['outlier_ratio']:.1f} | {name} | {_pct(row['success'])} "
@@ -309,11 +335,10 @@ def targets_table(targets: list[dict]) -> str:
 def edge_table(rows: list[dict]) -> str:
     head = ("| view | solver | trials | no pose (declined) | success | silent wrong "
             "| median centre err of successes (m) |\n|---|---|---:|---:|---:|---:|---:|\n")
-    order = {name: i for i, name in enumerate(["aerial_ldp", *PEER_NAMES, "oracle"])}
     body = [
         f"| {VIEW_VIEW[r['view']]} | {r['solver']} | {r['trials']} | {_no_pose(r)} "
         f"| {_pct(r['success'])} | {_pct(r['silent_wrong'])} | {_num(r['median_center_m'])} |"
-        for r in sorted(rows, key=lambda r: (r["view"], order.get(r["solver"], 99)))]
+        for r in sorted(rows, key=lambda r: (r["view"], _order(r["solver"])))]
     return head + "\n".join(body) + "\n"
 
 
@@ -324,7 +349,7 @@ def plot(rows: list[dict], path_prefix: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    solvers = [s for s in ["aerial_ldp", *PEER_NAMES] if any(r["solver"] == s for r in rows)]
+    solvers = sorted({r["solver"] for r in rows if r["solver"] != "oracle"}, key=_order)
     cells = sorted({(r["n"], r["outlier_ratio"]) for r in rows})
     labels = [f"{n}\n{int(100 * q)}%" for n, q in cells]
     metrics = [("success", "success (solid) and silent wrong (hatched)", None),
@@ -420,6 +445,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="problems per view for the 5-of-25 edge case (0: skip)")
     ap.add_argument("--solvers", nargs="*", default=None,
                     help="subset of: aerial_ldp " + " ".join(PEER_NAMES))
+    ap.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE[,...]",
+                    help="also run aerial_ldp with these LDOptions overrides "
+                         "(repeatable), e.g. ellipse_confidence=0.999")
     ap.add_argument("--views", nargs="*", default=list(VIEWS))
     ap.add_argument("--sizes", nargs="*", type=int, default=list(SIZES))
     ap.add_argument("--outliers", nargs="*", type=float, default=list(OUTLIER_RATIOS))
@@ -435,6 +463,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     solvers = available_solvers() if args.solvers is None else args.solvers
+    solvers = solvers + [f"aerial_ldp[{v}]" for v in args.variant]
     print(f"solvers: {', '.join(solvers)}; {args.trials} trials per cell", file=sys.stderr)
     t0 = time.perf_counter()
     records = run_grid(args.trials, solvers=solvers, views=args.views, sizes=args.sizes,
@@ -448,6 +477,7 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     rows, edge_rows = summarise(records), summarise(edge)
     targets = check_targets(rows)
+    variant_targets = {s: check_targets(rows, s) for s in solvers if s.startswith("aerial_ldp[")}
 
     raised = [asdict(r) for r in records + edge if r.reason.startswith(ERROR_PREFIX)]
     for r in raised:
@@ -465,7 +495,10 @@ def main(argv: list[str] | None = None) -> int:
              f"{args.threshold_px:g} px, confidence {args.confidence:g}, at most "
              f"{args.max_iterations} iterations; {wall / 60:.1f} min wall). {machine_line()}.\n"]
     if targets:
-        parts.append("Targets for aerial_ldp, per cell:\n\n" + targets_table(targets))
+        parts.append("Targets for aerial_ldp (its defaults), per cell:\n\n"
+                     + targets_table(targets))
+    for name, vt in variant_targets.items():
+        parts.append(f"Targets for the variant `{name}`:\n\n" + targets_table(vt))
     for view in args.views:
         parts.append(f"**{VIEW_VIEW[view]}**\n\n" + grid_table(rows, view))
     if edge_rows:

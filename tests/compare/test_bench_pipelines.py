@@ -7,6 +7,7 @@ from pipelines.bench_ld import (
     Record,
     check_targets,
     grid_table,
+    parse_solver,
     replace_block,
     run_grid,
     summarise,
@@ -63,3 +64,9 @@ def test_bench_calibration_coverage_and_wilson():
     assert row["center_coverage"] == 0.95 and row["attitude_coverage"] == 1.0
     lo, hi = wilson(19, 20)
     assert lo < 0.95 < hi and 0 < lo and hi <= 1
+
+
+def test_bench_ld_parse_solver_variants():
+    assert parse_solver("pycolmap") == ("pycolmap", {})
+    assert parse_solver("aerial_ldp[ellipse_confidence=0.999,max_trials=50,scoring=count]") == (
+        "aerial_ldp", {"ellipse_confidence": 0.999, "max_trials": 50, "scoring": "count"})
