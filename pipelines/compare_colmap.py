@@ -174,3 +174,30 @@ def format_table(rows: list[ComparisonRow]) -> str:
     lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths))]
     lines += ["  ".join(c.rjust(w) for c, w in zip(b, widths)) for b in body]
     return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m pipelines.compare_colmap DIR [--truth truth.json]``: (re)compare a batch."""
+    import argparse
+
+    from aerial_ldp.io.result_json import read_record
+
+    parser = argparse.ArgumentParser(prog="python -m pipelines.compare_colmap")
+    parser.add_argument("directory", help="a georef output directory")
+    parser.add_argument("--truth", default=None, help="truth.json (optional)")
+    parser.add_argument("--threshold-px", type=float, default=4.0)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    out = Path(args.directory)
+    records = [read_record(p) for p in sorted((out / "frames").glob("*.json"))]
+    truth = load_truth(args.truth) if args.truth else None
+    rows = compare_records(records, truth=truth, threshold_px=args.threshold_px, seed=args.seed)
+    write_comparison(out / "compare_colmap.json", rows)
+    print(format_table(rows), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main(sys.argv[1:]))

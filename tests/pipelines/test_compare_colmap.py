@@ -28,3 +28,15 @@ def test_compare_colmap_load_truth_accepts_centre_and_angles(tmp_path):
     p.write_text('{"frames": {"a.png": {"center_enu": [1, 2, 3], "hpr_deg": [90, 0, 0]}}}')
     t = load_truth(p)
     assert np.allclose(t["a"].center, [1, 2, 3])
+
+
+def test_compare_colmap_main_recomputes_an_existing_batch(tmp_path, capsys):
+    from pipelines.compare_colmap import main
+
+    s = make_scene(tmp_path / "scene", n_frames=1)
+    run_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav,
+              out_dir=tmp_path / "out", dem=s.dem, progress=False, matcher=MATCHER)
+    assert main([str(tmp_path / "out"), "--truth", str(s.truth)]) == 0
+    rows = read_comparison(tmp_path / "out" / "compare_colmap.json")
+    assert len(rows) == 1 and rows[0].colmap_position_error_m < 5.0
+    assert "frame_000" in capsys.readouterr().out
