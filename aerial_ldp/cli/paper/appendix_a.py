@@ -85,7 +85,7 @@ def format_appendix_a(summary: dict) -> str:
     return "\n".join(out)
 
 
-@click.command("appendix-a")
+@click.command("appendix-a", short_help="App. A.2 example: P3P quartic, roots, legs and Fig. 5 poses vs the paper.")
 @json_opt
 def appendix_a(as_json: bool) -> None:
     """App. A.2: the biquadratic's coefficients, roots and legs beside the paper's.

@@ -103,7 +103,7 @@ def format_appendix_b(summary: dict) -> str:
     return "\n".join(out)
 
 
-@click.command("appendix-b")
+@click.command("appendix-b", short_help="App. B.5 example: planar P4P, every intermediate vs the paper.")
 @json_opt
 def appendix_b(as_json: bool) -> None:
     """App. B.5: T', inv(T)', VLI, DI, tilt, VLO, PPO, DO, pan, XSGN/YSGN, CP beside the paper's."""
