@@ -51,6 +51,7 @@ __all__ = ["render_frame", "trace_pixels", "ground_points", "RayHits", "FitRepor
 
 _LEVELS = (1, 4, 16, 64, 256)  # max-filter radii, DEM cells
 _COARSE = 8  # coarse pixel grid step
+FINE_LEVELS = 0  # max-pyramid levels the full-resolution rays jump with
 
 
 @dataclass(frozen=True)
@@ -215,14 +216,15 @@ def _surface_fast(prep: _Prepared, col: np.ndarray, row: np.ndarray) -> np.ndarr
 
 
 def _march(prep: _Prepared, rays: _Rays, s_start: np.ndarray, s_end: np.ndarray,
-           sel: np.ndarray, *, cones: bool = True, max_iter: int = 2000,
+           sel: np.ndarray, *, cones: int | bool = True, max_iter: int = 2000,
            f_start: np.ndarray | None = None, fast: bool = False
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """First crossing of the rays ``sel`` with the surface, searched in [s_start, s_end].
 
     Returns (a, b, fa, fb, hit): a bracket a < b with the ray above the surface
     at a (f = h_ray - DEM = fa > 0) and on/below it at b (fb <= 0), and whether a
-    crossing was found. ``cones=False`` skips the max-pyramid jumps (for rays
+    crossing was found. ``cones`` is how many max-pyramid levels to jump with
+    (True: all; False/0: none, half-cell steps only, for rays
     that start just above the surface); ``fast`` samples the DEM with cv2.remap.
     """
     n = len(sel)
@@ -259,7 +261,8 @@ def _march(prep: _Prepared, rays: _Rays, s_start: np.ndarray, s_end: np.ndarray,
             ri = np.clip(rays.at(1, ss, ray), 0, h - 1).astype(np.intp)
             flat_i = ri * w + ci
             hr = rays.at(2, ss, ray)
-            for r, mm in zip(prep.radii, prep.maxmaps):
+            levels = len(prep.maxmaps) if cones is True else int(cones)
+            for r, mm in zip(prep.radii[:levels], prep.maxmaps[:levels]):
                 clear = hr - mm.ravel()[flat_i]
                 dk = np.minimum(clear * iv, r * ig)
                 np.maximum(step, dk, out=step)  # dk < 0 where the bound is above the ray
@@ -455,7 +458,7 @@ def _trace_frame(world: World, camera: Camera, pose: Pose) -> RayHits:
     # a ray that would start under the surface could miss the real first crossing
     f_start = _f(prep, rays, s_start, sel, True)
     under = f_start <= 0
-    a, b, fa, fb, hit = _march(prep, rays, s_start, s1, sel, cones=False, f_start=f_start,
+    a, b, fa, fb, hit = _march(prep, rays, s_start, s1, sel, cones=FINE_LEVELS, f_start=f_start,
                                fast=True)
     redo = np.flatnonzero(under | full)
     if redo.size:
