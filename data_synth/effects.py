@@ -91,26 +91,29 @@ def _shade(grad_c: np.ndarray, grad_r: np.ndarray, cell_m: float, azimuth_deg: f
 
 
 def relight_ratio(world, hits, shape: tuple[int, int], effects: Effects) -> np.ndarray:
-    """(H, W) float32 brightness ratio new sun / ortho sun at each pixel's ground point."""
+    """(H, W) float32 brightness ratio new sun / ortho sun at each pixel's ground point.
+
+    The ratio is computed on the DEM grid (surface normals from central
+    differences) and sampled bilinearly at the pixels' ground points.
+    """
     if effects.sun_azimuth_deg is None:
         return np.ones(shape, np.float32)
     dem = world.dem.astype(np.float32)
     gr, gc = np.gradient(dem)
-    col = np.nan_to_num(hits.dem_index[:, 0], nan=-10.0).astype(np.float32).reshape(shape)
-    row = np.nan_to_num(hits.dem_index[:, 1], nan=-10.0).astype(np.float32).reshape(shape)
-    sc = cv2.remap(gc.astype(np.float32), col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    sr = cv2.remap(gr.astype(np.float32), col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     cell = world.dem_cell_m
-    new = _shade(sc, sr, cell, effects.sun_azimuth_deg, effects.sun_elevation_deg)
+    new = _shade(gc, gr, cell, effects.sun_azimuth_deg, effects.sun_elevation_deg)
+    new = new / np.sin(np.radians(effects.sun_elevation_deg))
     sun = (world.meta or {}).get("sun")
     if sun:
-        old = _shade(sc, sr, cell, sun["azimuth_deg"], sun["elevation_deg"])
+        old = _shade(gc, gr, cell, sun["azimuth_deg"], sun["elevation_deg"])
         # the ortho's shading was normalised by the flat-ground value (imagery.paint_ortho)
-        ratio = (new / np.sin(np.radians(effects.sun_elevation_deg))) / np.clip(
-            old / np.sin(np.radians(sun["elevation_deg"])), 0.3, 1.6)
+        ratio = new / np.clip(old / np.sin(np.radians(sun["elevation_deg"])), 0.3, 1.6)
     else:
-        ratio = new / np.sin(np.radians(effects.sun_elevation_deg))
-    return np.clip(ratio, 0.25, 2.0).astype(np.float32)
+        ratio = new
+    ratio = np.clip(ratio, 0.25, 2.0).astype(np.float32)
+    col = np.nan_to_num(hits.dem_index[:, 0], nan=-10.0).astype(np.float32).reshape(shape)
+    row = np.nan_to_num(hits.dem_index[:, 1], nan=-10.0).astype(np.float32).reshape(shape)
+    return cv2.remap(ratio, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 def apply_effects(image: np.ndarray, effects: Effects, *, world=None, camera=None, hits=None,
