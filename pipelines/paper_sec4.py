@@ -237,6 +237,9 @@ def main(argv: list[str] | None = None) -> int:
         for N, ratio in ((25, 0.2), (100, 0.5), (1000, 0.8)):
             print(calibration(trials, N, ratio))
             print(calibration(trials, N, ratio, sigma=1.0))
+    elif which == "oracle":
+        for row in oracle_ratio():
+            print(row)
     elif which == "options":
         trials = int(argv[1]) if len(argv) > 1 else 10
         print(format_compare(compare_options(trials)))
@@ -337,6 +340,34 @@ def calibration(trials: int = 200, N: int = 100, outlier_ratio: float = 0.5, see
         inside_a += e_a @ np.linalg.solve(r.covariance[3:, 3:], e_a) <= q
     return {"trials": trials, "ok": n, "centre_coverage": inside_c / max(n, 1),
             "attitude_coverage": inside_a / max(n, 1), "N": N, "outlier_ratio": outlier_ratio}
+
+
+
+def oracle_ratio(trials: int = 20, N: int = 1000, outlier_ratio: float = 0.2, seed: int = 0,
+                 extension_confidence=(None, 0.999, 0.9999)) -> list[dict]:
+    """Median centre error / oracle's for several extension-test sizes (docs/ld.md).
+
+    The oracle is the least-squares resection on the true inliers started
+    from the truth. ``None`` means the step (4) ellipse (G = 0.99).
+    """
+    from aerial_ldp.solvers.resection import resection
+
+    out = []
+    for ec in extension_confidence:
+        ratios, kept = [], []
+        for i in range(trials):
+            p = _problem(N, seed + i, outlier_ratio=outlier_ratio,
+                         view="nadir" if i % 2 == 0 else "oblique")
+            r = locate(p.points_world, p.pixels, p.camera, rng=i, extension_confidence=ec)
+            o = resection(p.pixels[p.is_inlier], p.points_world[p.is_inlier], p.camera,
+                          p.pose_true)
+            ratios.append(np.linalg.norm(r.center - p.pose_true.center)
+                          / np.linalg.norm(o.pose.center - p.pose_true.center))
+            kept.append((r.consensus & p.is_inlier).sum() / p.n_inliers)
+        out.append({"extension_confidence": ec, "median_ratio": float(np.median(ratios)),
+                    "inliers_kept": float(np.mean(kept)), "trials": trials, "N": N,
+                    "outlier_ratio": outlier_ratio})
+    return out
 
 
 if __name__ == "__main__":
