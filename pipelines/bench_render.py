@@ -76,6 +76,39 @@ def _full_march_frame(world, camera, pose):
     return cv2.remap(ortho, ox, oy, cv2.INTER_LINEAR)
 
 
+def geometry_error_px() -> float:
+    """Max distance (px) between blobs painted at known ground points and their
+    ``Camera.project`` positions, over three views of a 400 m world (the test's set-up)."""
+    from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
+    from data_synth.imagery import SceneOptions
+    from data_synth.render import render_frame
+    from data_synth.world import make_world
+
+    w = make_world(None, size_m=(400.0, 400.0), gsd_m=0.5, dem_cell_m=2.0, relief_m=40.0,
+                   seed=3, scene=SceneOptions(town_fraction=0.0))
+    gx, gy = np.meshgrid(np.arange(-150, 151, 25.0), np.arange(-150, 151, 25.0))
+    sites = np.column_stack([gx.ravel(), gy.ravel()]) + w.origin[:2]
+    yy, xx = np.mgrid[0:w.ortho.shape[0], 0:w.ortho.shape[1]] + 0.5
+    img = np.full(yy.shape, 40.0)
+    for x, y in w.ortho_pixel(sites):
+        img += 200 * np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * 3.0**2))
+    w = w.replace(ortho=np.clip(img, 0, 255).astype(np.uint8))
+    cam = Camera(300, 300, 300.0)
+    worst = 0.0
+    for hpr, c in (((30, 0, 0), (10, -5, 400)), ((10, -25, 5), (10, -5, 350)),
+                   ((-70, 20, -10), (0, 20, 300))):
+        pose = Pose.from_center(rotation_from_heading_pitch_roll(np.radians(hpr)), c)
+        fr = render_frame(w, cam, pose).astype(float)
+        uv = cam.project(w.ground_enu(sites), pose)
+        for u, v in uv[cam.contains(uv, margin=10)]:
+            i0, j0 = int(v), int(u)
+            win = np.clip(fr[i0 - 7:i0 + 8, j0 - 7:j0 + 8] - 40, 0, None)
+            wy, wx = np.mgrid[i0 - 7:i0 + 8, j0 - 7:j0 + 8] + 0.5
+            e = np.hypot((win * wx).sum() / win.sum() - u, (win * wy).sum() / win.sum() - v)
+            worst = max(worst, float(e))
+    return worst
+
+
 def run(world_dir: str | None, repeat: int, flight_frames: int) -> dict:
     from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
     from data_synth.effects import Effects
@@ -128,6 +161,7 @@ def run(world_dir: str | None, repeat: int, flight_frames: int) -> dict:
     t_flight_cpu = time.process_time() - c0
     t_flight_wall = time.perf_counter() - t0
     return {"world_s": t_world, "prepare_s": t_prep, "fit_error_m": fit.max_error_m,
+            "geometry_error_px": geometry_error_px(),
             "views": rows, "flight_frames": flight_frames, "flight_cpu_s": t_flight_cpu,
             "flight_wall_s": t_flight_wall, "world_shape": world.ortho.shape}
 
@@ -150,6 +184,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['full_march_s'] / r['exact_s']:.2f} | {r['homography_s'] / r['exact_s']:.3f} | "
               f"{r['homography_err_px_median']:.1f} / {r['homography_err_px_max']:.1f} | "
               f"{100 * r['full_vs_exact_px_over_8dn']:.3f} % |")
+    print(f"geometry: blobs at known ground points land {res['geometry_error_px']:.3f} px "
+          "(max, 3 views) from Camera.project")
     print(f"flight of {res['flight_frames']} frames (2000 x 2000, realistic effects, gross "
           f"sources, TIFF + JSON written): {res['flight_cpu_s']:.1f} s CPU, "
           f"{res['flight_wall_s']:.1f} s wall")
