@@ -9,7 +9,9 @@
    and on a Dask LocalCluster of 2 worker processes. The cluster is started
    and its workers warmed (imports, landmark database, DEM; ``warm_worker``)
    before the clock (``--scheduler`` path), so the ratio measures the work;
-   the wall time with the start-up is reported too. Target >= 1.8 x.
+   the wall time with the start-up is reported too. Target >= 1.8 x. A
+   control (a pure-Python loop alone and on both workers at once) measures how
+   many cores the host actually gives the two workers.
 
 Run: ``.venv/bin/python -m pipelines.bench_georef [--frames 12] [--out DIR]``.
 Prints a markdown table (docs/benchmarks.md, section georef).
@@ -69,6 +71,23 @@ def _prepare(root: Path, frames: int, seed: int):
     return world, db_path, [flight / n for n in names], flight / "nav.json", flight / "truth.json"
 
 
+def _spin(n: int = 3_000_000) -> float:
+    """A fixed pure-Python CPU load (no memory traffic, no threads): its time, s."""
+    t = time.perf_counter()
+    acc = 0
+    for i in range(n):
+        acc += i
+    return time.perf_counter() - t
+
+
+def _host_capacity(client) -> tuple[float, float]:
+    """Cores the host really gives two processes: 2 x (alone / concurrent) spin time."""
+    alone = min(_spin() for _ in range(3))
+    futures = [client.submit(_spin, pure=False) for _ in range(4)]
+    together = float(np.mean([f.result() for f in futures]))
+    return alone, 2.0 * alone / together
+
+
 def _batch(paths, db, nav, world, out, **kw):
     from pipelines.georef import run_batch
 
@@ -110,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     client.run(warm_worker, str(db), load_nav(nav)[1], str(world.dem_path))
     client.run(single_threaded_libraries)
     startup = time.perf_counter() - t_start
+    spin_alone, capacity = _host_capacity(client)
     try:
         t2, s2 = _batch(paths, db, nav, world, root / "out2", scheduler=cluster.scheduler_address)
     finally:
@@ -130,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         # tasks in flight on average, and how much slower each task ran than alone:
         # speedup = concurrency / slowdown, which separates Dask from host load
         "concurrency_2_workers": busy2 / t2, "task_slowdown_2_workers": busy2 / busy1,
+        "spin_alone_s": spin_alone, "host_cores_available_to_2_workers": capacity,
         "load_average_1min": [load_before, os.getloadavg()[0]],
         "consensus_median": float(np.median([len(r.consensus_ids) for r in s1.records if r.ok])),
         "matches_median": float(np.median([len(r.matches) for r in s1.records if r.ok])),
@@ -154,6 +175,8 @@ def main(argv: list[str] | None = None) -> int:
           f"ran {result['task_slowdown_2_workers']:.2f} x as long as alone "
           f"(speedup = {result['concurrency_2_workers']:.2f} / "
           f"{result['task_slowdown_2_workers']:.2f})")
+    print(f"control: a pure-Python loop ({spin_alone:.3f} s alone) run on both workers at once "
+          f"shows {capacity:.2f} of 2 cores available")
     print(f"1-min load average before / after: {load_before:.1f} / {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores")
     print(f"matches per frame (median) {result['matches_median']:.0f}, consensus "
