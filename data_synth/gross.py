@@ -229,13 +229,16 @@ def plant_decoys(world: World, sites, rng, *, radius_m: float = 8.0,
     r_px = int(np.ceil(1.5 * radius_m / world.gsd_m))
     h, w = ortho.shape[:2]
     for k, xy in enumerate(np.asarray(sites, float).reshape(-1, 2)):
-        dist = rng.uniform(*offset_m)
-        ang = rng.uniform(0, 2 * np.pi)
-        dst_xy = np.asarray(xy) + dist * np.array([np.cos(ang), np.sin(ang)])
-        (sc, sr), (dc, dr) = world.ortho_pixel([xy, dst_xy])
-        sc, sr, dc, dr = (int(round(v)) for v in (sc, sr, dc, dr))
-        if min(sc, sr, dc, dr) - r_px < 0 or max(sc, dc) + r_px >= w or max(sr, dr) + r_px >= h:
-            raise InputError(f"`sites`: decoy {k} falls outside the ortho")
+        for _ in range(16):  # a direction whose copy stays on the ortho
+            dist = rng.uniform(*offset_m)
+            ang = rng.uniform(0, 2 * np.pi)
+            dst_xy = np.asarray(xy) + dist * np.array([np.cos(ang), np.sin(ang)])
+            (sc, sr), (dc, dr) = world.ortho_pixel([xy, dst_xy])
+            sc, sr, dc, dr = (int(round(v)) for v in (sc, sr, dc, dr))
+            if min(sc, sr, dc, dr) - r_px >= 0 and max(sc, dc) + r_px < w and max(sr, dr) + r_px < h:
+                break
+        else:
+            raise InputError(f"`sites`: decoy {k} at {list(xy)} is too close to the ortho's edge")
         src = world.ortho[sr - r_px:sr + r_px + 1, sc - r_px:sc + r_px + 1].astype(np.float32)
         dst = ortho[dr - r_px:dr + r_px + 1, dc - r_px:dc + r_px + 1].astype(np.float32)
         yy, xx = np.mgrid[-r_px:r_px + 1, -r_px:r_px + 1]
