@@ -521,8 +521,11 @@ def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, workers: int
     cam = camera if isinstance(camera, Camera) else load_camera(camera)
     nav_entries, nav_frame = load_nav(nav)
     local = _make_local_frame(str(landmarks), nav_frame, crs)
-    # fail the batch early (not per frame) if the database is unusable
-    _database(str(landmarks), LocalFrame.from_dict(local).pyproj_crs.to_wkt())
+    # fail the batch early (not per frame) if the database or the DEM is unusable
+    crs_wkt = LocalFrame.from_dict(local).pyproj_crs.to_wkt()
+    _database(str(landmarks), crs_wkt)
+    if dem is not None:
+        _dem(str(dem), crs_wkt)
     context = BatchContext(landmarks=str(landmarks), camera=cam, nav=nav_entries,
                            local_frame=local, out_dir=str(out),
                            dem=None if dem is None else str(dem), **context_options)

@@ -206,3 +206,11 @@ def test_georef_on_an_existing_scheduler(scene, batch, tmp_path):
         summary = _run(scene, tmp_path / "out", frames=scene.frames[:1],
                        scheduler=cluster.scheduler_address)
     assert summary.ok and summary.records[0].pose == batch[1].records[0].pose
+
+
+def test_georef_missing_dem_stops_the_batch_before_any_frame(scene, tmp_path):
+    with pytest.raises(DataFileError, match="DEM"):
+        run_batch(scene.frames, landmarks=scene.landmarks, camera=scene.camera, nav=scene.nav,
+                  out_dir=tmp_path / "out", dem=tmp_path / "nope.tif", progress=False,
+                  matcher=MATCHER)
+    assert not (tmp_path / "out" / "frames").exists()
