@@ -214,3 +214,25 @@ def test_georef_missing_dem_stops_the_batch_before_any_frame(scene, tmp_path):
                   out_dir=tmp_path / "out", dem=tmp_path / "nope.tif", progress=False,
                   matcher=MATCHER)
     assert not (tmp_path / "out" / "frames").exists()
+
+
+def test_georef_dem_in_another_crs_is_reprojected(scene, batch, tmp_path):
+    import rasterio
+    from rasterio.warp import Resampling, calculate_default_transform, reproject
+
+    with rasterio.open(scene.dem) as src:
+        tr, w, h = calculate_default_transform(src.crs, "EPSG:4326", src.width, src.height,
+                                               *src.bounds)
+        data = np.zeros((h, w), np.float32)
+        reproject(src.read(1), data, src_transform=src.transform, src_crs=src.crs,
+                  dst_transform=tr, dst_crs="EPSG:4326", resampling=Resampling.bilinear)
+    dem = tmp_path / "dem_lonlat.tif"
+    with rasterio.open(dem, "w", driver="GTiff", width=w, height=h, count=1, dtype="float32",
+                       crs="EPSG:4326", transform=tr) as dst:
+        dst.write(data, 1)
+    summary = run_batch(scene.frames[:1], landmarks=scene.landmarks, camera=scene.camera,
+                        nav=scene.nav, out_dir=tmp_path / "out", dem=dem, progress=False,
+                        matcher=MATCHER)
+    got, ref = summary.records[0], batch[1].records[0]
+    assert got.ok and "ortho" in got.outputs
+    assert got.stats["footprint_area_m2"] == pytest.approx(ref.stats["footprint_area_m2"], rel=5e-3)
