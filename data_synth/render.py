@@ -17,7 +17,9 @@ How it stays exact and fast (all rays together, numpy):
   256 cells) bound the terrain around the ray; the ray jumps as far as the best
   bound allows without touching it (cone stepping on a max pyramid), and
   otherwise advances by half a DEM cell horizontally, testing the bilinear
-  surface -- so no feature of a cell or more is skipped.
+  surface -- so features of a cell or more are not skipped (a ray that only
+  grazes the surface for less than half a cell can miss the graze: silhouette
+  pixels, docs/data_synth.md).
 * **Coarse to fine.** Rays on a coarse pixel grid are marched from the top of
   the terrain; each full-resolution ray then starts just above the lowest hit
   depth of its coarse neighbourhood (a ray that starts under the surface falls
@@ -47,7 +49,7 @@ from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
 from data_synth.world import World, _bounds
 
-__all__ = ["render_frame", "trace_pixels", "ground_points", "RayHits", "FitReport"]
+__all__ = ["render_frame", "trace_pixels", "ground_points", "fit_report", "RayHits", "FitReport"]
 
 _LEVELS = (1, 4, 16, 64, 256)  # max-filter radii, DEM cells
 _COARSE = 8  # coarse pixel grid step
