@@ -1,5 +1,8 @@
 """Benchmark of batch georeferencing: per-frame time split and Dask scaling.
 
+Both sides are warmed first (imports, landmark database, DEM: ``warm_worker``),
+in this process for the 1-worker run and on every worker for the cluster.
+
 1. **Per-frame split** on the Sec. IV.E frame (2000 x 2000 px, f = 2000 px,
    4,000 ft): decode, correlation, RANSAC/LD and outputs (footprint, GCP
    GeoTIFF, ortho GeoTIFF, result JSON), from ``georef_frame``'s own timings,
@@ -115,6 +118,10 @@ def main(argv: list[str] | None = None) -> int:
     from pipelines.georef import single_threaded_libraries
 
     single_threaded_libraries()
+    # warm this process as the workers are warmed below, so neither side pays loading
+    from pipelines.georef import load_nav, warm_worker
+
+    warm_worker(str(db), load_nav(nav)[1], str(world.dem_path))
     load_before = os.getloadavg()[0]
     t1, s1 = _batch(paths, db, nav, world, root / "out1")
     # 2 workers: the cluster is started outside the clock, then also timed with start-up
@@ -124,8 +131,6 @@ def main(argv: list[str] | None = None) -> int:
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                            dashboard_address=":0", silence_logs=logging.ERROR)
     client = Client(cluster)
-    from pipelines.georef import load_nav, warm_worker
-
     client.run(warm_worker, str(db), load_nav(nav)[1], str(world.dem_path))
     client.run(single_threaded_libraries)
     startup = time.perf_counter() - t_start
