@@ -37,6 +37,10 @@ from aerial_ldp.solvers.orientation import pose_from_legs
 __all__ = ["p3p_quartic", "p3p_legs", "p3p", "p3p_batch", "P3PBatch"]
 
 _METHODS = ("triad", "kabsch", "paper")
+# Off by default: on exact data a near-real pair is no solution, and the
+# solution sets stay those of A1-A3 (docs/solvers.md). RANSAC/LD on noisy
+# data asks for them (docs/benchmarks.md, "Noisy near-nadir triples").
+NEAR_REAL_DEFAULT = False
 
 
 class P3PBatch(NamedTuple):
@@ -91,7 +95,7 @@ def _named_error(name, text):
     return InputError(f"`{name}` {text}")
 
 
-def p3p_batch(bearings, points_world) -> P3PBatch:
+def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT) -> P3PBatch:
     """All real positive-depth P3P solutions of K triples at once (vectorised).
 
     Parameters
@@ -101,6 +105,11 @@ def p3p_batch(bearings, points_world) -> P3PBatch:
         (x right, y down, z forward); normalised here.
     points_world : (K, 3, 3) array
         ``points_world[k, i]``: point i of triple k, world frame.
+    near_real : bool
+        Also return the least-squares solutions of A1-A3 started from the
+        near-real complex pairs of A18 (docs/solvers.md, "Noisy triples near
+        the danger cylinder"): with noisy bearings, the true solution of a
+        triple near the danger cylinder is often one of these.
 
     Returns
     -------
@@ -115,14 +124,15 @@ def p3p_batch(bearings, points_world) -> P3PBatch:
     X = as_points(points_world, "points_world", (None, 3, 3))
     if len(f) != len(X):
         raise _named_error("points_world", f"has {len(X)} triples but `bearings` has {len(f)}")
-    out = solve_batch(f, X)
+    out = solve_batch(f, X, bool(near_real))
     if out is None:
         raise _named_error("bearings", "contains a zero-length bearing")
     kk, R, t = out
     return P3PBatch(R, t, kk)
 
 
-def p3p(bearings, points_world, *, method: str = "triad") -> Solutions:
+def p3p(bearings, points_world, *, method: str = "triad",
+        near_real: bool = NEAR_REAL_DEFAULT) -> Solutions:
     """All real positive-depth poses (at most four) from three correspondences.
 
     Parameters
@@ -135,6 +145,8 @@ def p3p(bearings, points_world, *, method: str = "triad") -> Solutions:
         Legs -> pose: the control-triangle frame (fast, used by ``p3p_batch``),
         absolute orientation, or the paper's A.4 plane construction and image
         plane orientation.
+    near_real : bool
+        As in :func:`p3p_batch`.
 
     Returns
     -------
@@ -150,10 +162,10 @@ def p3p(bearings, points_world, *, method: str = "triad") -> Solutions:
     if reason:
         return Solutions([], reason=reason)
     if method == "triad":
-        _, Rs, ts, _ = p3p_soa(split(f[None]), split(X[None]))
+        _, Rs, ts, _ = p3p_soa(split(f[None]), split(X[None]), bool(near_real))
         poses = [Pose(R, t) for R, t in zip(Rs, ts)]
     else:
-        _, _, _, legs = p3p_soa(split(f[None]), split(X[None]))
+        _, _, _, legs = p3p_soa(split(f[None]), split(X[None]), bool(near_real))
         poses = [pose_from_legs(X, f, L, method=method) for L in np.column_stack(legs)]
     warnings = [w for w in (danger_cylinder_warning(X, p.center) for p in poses) if w]
     return Solutions(poses, warnings=sorted(set(warnings)))

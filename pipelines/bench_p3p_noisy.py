@@ -1,0 +1,166 @@
+"""P3P on noisy all-good triples of the aerial scenario: is the true pose among the solutions?
+
+    python -m pipelines.bench_p3p_noisy [--problems 100] [--triples 200] [--seed 0] [--markdown]
+
+The Sec. IV.E scenario (``data_synth.ldp.make_ldp``: f = 2000 px,
+2000 x 2000 px, 1219.2 m above terrain of +-30 m relief, 1 px noise), nadir
+and 30 deg oblique. Each problem has 30 good correspondences (no gross
+errors); ``--triples`` random triples of distinct points are drawn from
+each. A triple "gives the truth" at a tolerance (d, theta) when one of the
+poses a solver returns has its centre within d and its rotation within
+theta of the true pose; three tolerances are reported, (5 m, 0.1 deg),
+(50 m, 1 deg) and (250 m, 5 deg): a minimal sample with 1 px noise is far
+less accurate than the full solve (median centre error ~20 m), and the
+triples near the danger cylinder much less. With noise the exact system A1-A3 of a
+triple may have no real solution near the truth (two roots of A18 merge
+into a complex pair: a nadir view of a near-flat scene is close to the
+danger cylinder of many triples); the closed form then needs the near-real
+candidates of ``solvers.p3p_batch(..., near_real=True)``.
+
+Solvers on the same triples, one process: ``p3p_batch`` with and without
+the near-real candidates, ``poselib.p3p`` (one call per triple). The same
+triples with exact pixels are the control (every solver should give the
+truth there).
+
+References
+----------
+Fischler & Bolles (1981), App. A (P3P), Sec. IV.A step (2) (every all-good
+triple is assumed to give the true position), Sec. IV.E (the scenario).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+__all__ = ["triples", "run", "format_rows", "main"]
+
+
+def triples(problems: int = 100, per_problem: int = 200, seed: int = 0, view: str = "nadir",
+            n_points: int = 30, noise_px: float = 1.0):
+    """All-good triples of ``problems`` LDPs.
+
+    Returns ``bearings (K,3,3)`` from the noisy pixels, ``bearings_exact
+    (K,3,3)`` from the true pixels, ``points_world (K,3,3)``, ``R (K,3,3)``,
+    ``center (K,3)`` of the true pose, K = problems * per_problem.
+    """
+    from data_synth.ldp import make_ldp
+
+    out = {k: [] for k in ("f", "f0", "X", "R", "C")}
+    for i in range(problems):
+        p = make_ldp(n_points, 0.0, view=view, noise_px=noise_px, rng=[seed, i])
+        rng = np.random.default_rng([seed, i, 1])
+        idx = np.argsort(rng.random((per_problem, n_points)), axis=1)[:, :3]
+        out["f"].append(p.camera.bearings(p.pixels)[idx])
+        out["f0"].append(p.camera.bearings(p.pixels_true)[idx])
+        out["X"].append(p.points_world[idx])
+        out["R"].append(np.broadcast_to(p.pose_true.R, (per_problem, 3, 3)))
+        out["C"].append(np.broadcast_to(p.pose_true.center, (per_problem, 3)))
+    return tuple(np.concatenate(out[k]) for k in ("f", "f0", "X", "R", "C"))
+
+
+# (centre m, rotation deg) tolerances for "gives the truth"
+TOLERANCES = ((5.0, 0.1), (50.0, 1.0), (250.0, 5.0))
+
+
+def _hits(R, t, idx, R_true, C_true, centre_m, angle_deg):
+    """(K,) bool: some pose of triple k is within the centre and angle tolerances."""
+    K = len(R_true)
+    hit = np.zeros(K, dtype=bool)
+    if len(idx) == 0:
+        return hit
+    C = -np.einsum("nji,nj->ni", R, t)
+    dc = np.linalg.norm(C - C_true[idx], axis=1)
+    cos = (np.einsum("nij,nij->n", R, R_true[idx]) - 1.0) * 0.5
+    ang = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    good = (dc <= centre_m) & (ang <= angle_deg)     # False for NaN poses
+    hit[idx[good]] = True
+    return hit
+
+
+def _best_centre_error(R, t, idx, C_true):
+    best = np.full(len(C_true), np.inf)
+    if len(idx):
+        dc = np.linalg.norm(-np.einsum("nji,nj->ni", R, t) - C_true[idx], axis=1)
+        dc[~np.isfinite(dc)] = np.inf
+        np.minimum.at(best, idx, dc)
+    return best
+
+
+def _ours(f, X, near_real):
+    from aerial_ldp import solvers
+
+    t0 = time.process_time()
+    out = solvers.p3p_batch(f, X, near_real=near_real)
+    return out.R, out.t, out.triple_index, time.process_time() - t0
+
+
+def _poselib(f, X):
+    import poselib
+
+    t0 = time.process_time()
+    sols = [poselib.p3p(f[k], X[k]) for k in range(len(f))]
+    dt = time.process_time() - t0
+    R = np.array([p.R for s in sols for p in s]).reshape(-1, 3, 3)
+    t = np.array([p.t for s in sols for p in s]).reshape(-1, 3)
+    idx = np.array([k for k, s in enumerate(sols) for _ in s], dtype=int)
+    return R, t, idx, dt
+
+
+def run(problems: int = 100, per_problem: int = 200, seed: int = 0,
+        tolerances=TOLERANCES, views=("nadir", "oblique")) -> list[dict]:
+    """Fraction of triples giving the truth, per view, data (noisy / exact) and solver."""
+    import poselib
+
+    rows = []
+    for view in views:
+        f, f0, X, R_true, C_true = triples(problems, per_problem, seed, view)
+        for data, bearings in (("1 px noise", f), ("exact", f0)):
+            solvers = (("aerial_ldp p3p_batch, near_real=False", lambda b: _ours(b, X, False)),
+                       ("aerial_ldp p3p_batch, near_real=True", lambda b: _ours(b, X, True)),
+                       (f"poselib.p3p {poselib.__version__}", lambda b: _poselib(b, X)))
+            for name, fn in solvers:
+                R, t, idx, cpu = fn(bearings)
+                hits = [float(_hits(R, t, idx, R_true, C_true, d, a).mean()) for d, a in tolerances]
+                rows.append({"view": view, "data": data, "solver": name, "triples": len(f),
+                             "gives_truth": dict(zip(tolerances, hits)),
+                             "median_best_centre_error": float(np.median(
+                                 _best_centre_error(R, t, idx, C_true))),
+                             "no_solution": float(np.mean(np.bincount(idx, minlength=len(f)) == 0)),
+                             "solutions_per_triple": len(idx) / len(f),
+                             "us_per_triple_cpu": cpu / len(f) * 1e6})
+    return rows
+
+
+def format_rows(rows, markdown: bool = False) -> str:
+    tols = list(rows[0]["gives_truth"]) if rows else []
+    head = (["view", "data", "solver", "triples"]
+            + [f"truth within {d:g} m, {a:g} deg" for d, a in tols]
+            + ["median best centre err (m)", "no solution", "sols/triple", "us/triple CPU"])
+    lines = []
+    if markdown:
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = ([r["view"], r["data"], r["solver"], f"{r['triples']}"]
+                 + [f"{v:.4f}" for v in r["gives_truth"].values()]
+                 + [f"{r['median_best_centre_error']:.3g}", f"{r['no_solution']:.4f}",
+                    f"{r['solutions_per_triple']:.3f}", f"{r['us_per_triple_cpu']:.2f}"])
+        lines.append("| " + " | ".join(cells) + " |" if markdown else "  ".join(cells))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--problems", type=int, default=100)
+    parser.add_argument("--triples", type=int, default=200, help="triples per problem")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--markdown", action="store_true")
+    args = parser.parse_args(argv)
+    rows = run(args.problems, args.triples, args.seed)
+    print(format_rows(rows, args.markdown))
+
+
+if __name__ == "__main__":
+    main()
