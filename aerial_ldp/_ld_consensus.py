@@ -38,6 +38,7 @@ __all__ = [
     "candidate_factor_analytic",
     "candidate_factor_perturb",
     "ellipse_test",
+    "near_counts",
     "pose_difference",
 ]
 
@@ -171,6 +172,41 @@ def candidate_factor_perturb(R, t, cand_triple, bearings3, X3, sigma3, focal_px,
     return L
 
 
+def _project_planes(R, t, points_world, focal_px, principal_point):
+    """Camera coordinates and pixels of N points under M poses, as (M, N) planes.
+
+    One (3M, 3) x (3, N) matrix product instead of M small ones: the (M, N)
+    evaluation is the hot path of the search at large N.
+    """
+    M = len(R)
+    P = (np.asarray(R, dtype=float).reshape(3 * M, 3) @ points_world.T).reshape(M, 3, -1)
+    xc = P[:, 0] + t[:, 0, None]
+    yc = P[:, 1] + t[:, 1, None]
+    zc = P[:, 2] + t[:, 2, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_z = 1.0 / zc
+        xn, yn = xc * inv_z, yc * inv_z
+    return xc, yc, zc, xn, yn
+
+
+def near_counts(R, t, points_world, pixels, sigma, focal_px, principal_point, chi2,
+                max_model_px):
+    """(M,) number of points each candidate could take in at all (the cheap pre-test).
+
+    A point can be inside its ellipse only if it is in front of the camera
+    and ``|r|^2 <= chi2 (max_model_px^2 + sigma^2)``; that bounds the
+    consensus from above without any covariance.
+    """
+    X = np.asarray(points_world, dtype=float)
+    s2 = np.asarray(sigma, dtype=float) ** 2
+    _, _, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
+    r0 = pixels[:, 0] - (focal_px * xn + principal_point[0])
+    r1 = pixels[:, 1] - (focal_px * yn + principal_point[1])
+    with np.errstate(invalid="ignore"):
+        near = (zc > 0) & (r0 * r0 + r1 * r1 <= chi2 * (max_model_px**2 + s2))
+    return near.sum(axis=1)
+
+
 def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point, chi2,
                  max_model_px=None, min_near: int = 0):
     """Step (4): which control points lie inside their error ellipse, per candidate.
@@ -210,17 +246,15 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
     R = np.asarray(R, dtype=float)
     X = np.asarray(points_world, dtype=float)
     s2 = np.asarray(sigma, dtype=float) ** 2
-    x_cam = np.matmul(X, np.swapaxes(R, 1, 2)) + t[:, None, :]  # BLAS, not einsum
-    z = x_cam[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = focal_px * x_cam[..., :2] / z[..., None] + principal_point
-    r = pixels - uv  # (M, N, 2)
-    d2 = np.full(z.shape, np.inf)
-    front = z > 0
+    xc, yc, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
+    r0 = pixels[:, 0] - (focal_px * xn + principal_point[0])  # (M, N)
+    r1 = pixels[:, 1] - (focal_px * yn + principal_point[1])
+    d2 = np.full(zc.shape, np.inf)
+    front = zc > 0
     if max_model_px is not None:
         # Only pairs that can be inside at all: |r|^2 <= chi2 (cap^2 + sigma^2).
         with np.errstate(invalid="ignore"):
-            near = front & (r[..., 0] ** 2 + r[..., 1] ** 2 <= chi2 * (max_model_px**2 + s2))
+            near = front & (r0 * r0 + r1 * r1 <= chi2 * (max_model_px**2 + s2))
     else:
         near = front
     M = len(R)
@@ -236,31 +270,30 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
     near = near & usable[:, None]
     mi, ni = np.nonzero(near)
     if len(mi):
-        xc = x_cam[mi, ni]
-        zz = xc[:, 2]
-        fz = focal_px / zz
-        xn, yn = xc[:, 0] / zz, xc[:, 1] / zz
-        D = np.zeros((len(mi), 2, 3))
-        D[:, 0, 0] = fz
-        D[:, 0, 2] = -fz * xn
-        D[:, 1, 1] = fz
-        D[:, 1, 2] = -fz * yn
-        S = np.zeros((len(mi), 3, 3))
-        S[:, 0, 1], S[:, 0, 2] = -xc[:, 2], xc[:, 1]
-        S[:, 1, 0], S[:, 1, 2] = xc[:, 2], -xc[:, 0]
-        S[:, 2, 0], S[:, 2, 1] = -xc[:, 1], xc[:, 0]
+        x, y, z = xc[mi, ni], yc[mi, ni], zc[mi, ni]
+        fz = focal_px / z
+        xv, yv = xn[mi, ni], yn[mi, ni]
+        Rm = R[mi]
+        # Rows of J_j = d uv / d(C, theta), closed forms of -D R and -D [x_cam]_x
+        # with D = f/z [[1, 0, -x/z], [0, 1, -y/z]].
         J = np.empty((len(mi), 2, 6))
-        J[:, :, :3] = -D @ R[mi]
-        J[:, :, 3:] = -D @ S
+        J[:, 0, :3] = -fz[:, None] * (Rm[:, 0] - xv[:, None] * Rm[:, 2])
+        J[:, 1, :3] = -fz[:, None] * (Rm[:, 1] - yv[:, None] * Rm[:, 2])
+        J[:, 0, 3] = -focal_px * xv * yv
+        J[:, 0, 4] = focal_px * (1.0 + xv * xv)
+        J[:, 0, 5] = -focal_px * yv
+        J[:, 1, 3] = -focal_px * (1.0 + yv * yv)
+        J[:, 1, 4] = focal_px * xv * yv
+        J[:, 1, 5] = focal_px * xv
         B = J @ L[mi]  # J_j L, so J_j Cov J_j^T = B B^T
         am = np.einsum("kj,kj->k", B[:, 0], B[:, 0])
         bm = np.einsum("kj,kj->k", B[:, 0], B[:, 1])
         cm = np.einsum("kj,kj->k", B[:, 1], B[:, 1])
         a, c = am + s2[ni], cm + s2[ni]
-        rr = r[mi, ni]
+        ru, rv = r0[mi, ni], r1[mi, ni]
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
             det = a * c - bm * bm
-            q = (c * rr[:, 0] ** 2 - 2 * bm * rr[:, 0] * rr[:, 1] + a * rr[:, 1] ** 2) / det
+            q = (c * ru**2 - 2 * bm * ru * rv + a * rv**2) / det
             if max_model_px is not None:
                 lam = 0.5 * (am + cm) + np.sqrt(0.25 * (am - cm) ** 2 + bm * bm)
                 q = np.where(lam <= max_model_px**2, q, np.inf)

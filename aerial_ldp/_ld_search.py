@@ -26,6 +26,7 @@ from aerial_ldp._ld_consensus import (
     candidate_factor_analytic,
     candidate_factor_perturb,
     ellipse_test,
+    near_counts,
 )
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.ransac.options import RansacStats, StopReason
@@ -33,6 +34,19 @@ from aerial_ldp.solvers.resection import ResectionResult, resection
 
 # The stopping rule's k was made (the enum member's name has changed once).
 _STOP_TRIALS = getattr(StopReason, "TRIALS", None) or getattr(StopReason, "CONFIDENCE")
+
+# First batch: about this many candidate-point pairs. p3p_batch costs a fixed
+# ~0.4 ms per call, the (M, N) consensus test ~M N; at small N one larger
+# first batch replaces the 8, 16, 32 ... ramp (three P3P calls at 50 %
+# outliers), at large N the first batch stays small.
+_FIRST_BATCH_PAIRS = 2048
+# Pre-test subset size and its margin (standard deviations of the binomial).
+PRETEST_POINTS = 64
+PRETEST_SIGMAS = 3.0
+# Least-squares convergence inside the search: steps below 1e-6 of the range
+# (about a millimetre at 1.2 km) change nothing the ellipse test can see and
+# save one Levenberg-Marquardt iteration per fit.
+_LSQ_XTOL = 1e-6
 
 __all__ = ["SearchOutcome", "search", "refine_consensus", "extension_chi2", "spread_accept", "image_strata"]
 
@@ -101,7 +115,7 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
         if mask.sum() < 6:
             return None, mask, history
         fit = resection(pixels[mask], points_world[mask], camera, pose,
-                        sigma=sigma[mask], covariance_scale="apriori")
+                        sigma=sigma[mask], covariance_scale="apriori", xtol=_LSQ_XTOL)
         if not np.all(np.isfinite(fit.covariance)):
             return None, mask, history
         fitted, pose = mask, fit.pose
@@ -121,7 +135,7 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
         return None, mask, history
     if fitted is not mask:  # max_rounds ended on an extension: fit the final set
         fit = resection(pixels[mask], points_world[mask], camera, pose,
-                        sigma=sigma[mask], covariance_scale="apriori")
+                        sigma=sigma[mask], covariance_scale="apriori", xtol=_LSQ_XTOL)
     if not fit.converged or not np.all(np.isfinite(fit.covariance)):
         return None, mask, history
     # The reported covariance: a priori (the given sigmas) or scaled by sigma0^2.
@@ -145,9 +159,43 @@ def _p3p_inputs(samples, bearings, points_world):
     return bearings[samples], points_world[samples]
 
 
+def pretest_subset(N: int, opts) -> np.ndarray | None:
+    """Fixed subset of the points for the pre-test, or None when it does not pay.
+
+    Only with the uncertainty cap (``max_model_px``; without it every point
+    can be inside and nothing bounds the consensus cheaply) and when the
+    subset is small against N. Deterministic in N, so the caller's random
+    stream (and with it the triples drawn) is the same as without it.
+    """
+    if opts.max_model_px is None or N < 4 * PRETEST_POINTS:
+        return None
+    return np.sort(np.random.default_rng(N).choice(N, PRETEST_POINTS, replace=False))
+
+
+def pretest_floor(support: int, N: int, n_sub: int) -> float:
+    """Least subset count a candidate needs to be tested on all N points.
+
+    A candidate with consensus ``c`` has about ``n_sub c / N`` of the subset
+    near it (binomial); one that could rival the best-so-far (support ``s``)
+    falls ``PRETEST_SIGMAS`` standard deviations below ``n_sub s / N`` with
+    probability ~1e-3. Counts of points *near* a candidate bound its
+    consensus from above, so the test is conservative.
+    """
+    p = support / N
+    mean = n_sub * p
+    return mean - PRETEST_SIGMAS * math.sqrt(mean * (1.0 - p))
+
+
 def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stopping, chi2, t_accept,
            rng, sigma_given):
-    """The sampling loop of steps (1)-(6); returns a :class:`SearchOutcome`."""
+    """The sampling loop of steps (1)-(6); returns a :class:`SearchOutcome`.
+
+    Beyond the paper, with the uncertainty cap: once a best consensus is
+    known, the candidates of a batch are first counted on a fixed subset of
+    ``PRETEST_POINTS`` points (:func:`pretest_floor`); only those that could
+    rival the best go through the full (M, N) ellipse test. Rejected
+    candidates still count as camera positions considered.
+    """
     N = len(points_world)
     f, pp = camera.focal_px, camera.principal_point
     norm_xy = (pixels - pp) / f
@@ -162,6 +210,9 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     accepted = False
     k_req = stopping.trials(0, N, 3)
     stats.required_trials = k_req
+    sub = pretest_subset(N, opts)
+    support = 0
+    first = int(min(opts.batch_size, max(8, _FIRST_BATCH_PAIRS // max(N, 1))))
     n_batches = 0
     while True:
         budget = opts.max_trials - stats.trials
@@ -174,7 +225,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         want = budget
         if math.isfinite(k_req):
             want = min(want, max(opts.min_trials, math.ceil(k_req - 1e-9)) - stats.trials)
-        want = max(1, min(want, opts.batch_size, 8 << min(n_batches, 10)))
+        want = max(1, min(want, opts.batch_size, first << min(n_batches, 10)))
         n_batches += 1
         samples = bound.draw(want, rng)
         stats.rejected_by_sampler = int(getattr(bound, "rejected", 0))
@@ -188,35 +239,52 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         order = np.argsort(idx, kind="stable")  # candidates in trial order
         R, t, idx = R[order], t[order], idx[order]
         s3 = sigma[samples]
-        if len(idx):
+        M = len(idx)
+        counts = np.zeros(M, int)
+        # A candidate not tested in full is outside everywhere: count 0, worst MSAC cost.
+        scores = np.full(M, -N * chi2 if opts.scoring == "msac" else 0.0)
+        tested = np.arange(M)
+        if M and sub is not None and support >= 6:
+            floor = pretest_floor(support, N, len(sub))
+            if floor > 0:
+                near = near_counts(R, t, points_world[sub], pixels[sub], sigma[sub], f, pp, chi2,
+                                   opts.max_model_px)
+                tested = np.flatnonzero(near >= floor)
+                stats.preempted += M - len(tested)
+        inside = np.zeros((0, N), bool)
+        if len(tested):
+            Rk, tk, ik = R[tested], t[tested], idx[tested]
             if opts.uncertainty == "perturb":
-                def factor(sel, R=R, t=t, idx=idx, samples=samples, X3=X3, s3=s3):
+                def factor(sel, R=Rk, t=tk, idx=ik, samples=samples, X3=X3, s3=s3):
                     return candidate_factor_perturb(R[sel], t[sel], idx[sel], norm_xy[samples],
                                                     X3, s3, f, p3p_batch)
             else:
-                def factor(sel, R=R, t=t, idx=idx, X3=X3, s3=s3):
+                def factor(sel, R=Rk, t=tk, idx=ik, X3=X3, s3=s3):
                     return candidate_factor_analytic(R[sel], t[sel], X3[idx[sel]], s3[idx[sel]],
                                                      f, pp)
-            inside, d2 = ellipse_test(R, t, factor, points_world, pixels, sigma, f, pp, chi2,
+            inside, d2 = ellipse_test(Rk, tk, factor, points_world, pixels, sigma, f, pp, chi2,
                                       opts.max_model_px, min_near=4)
-            counts = inside.sum(1)
+            counts[tested] = inside.sum(1)
             if opts.scoring == "msac":
-                scores = -np.minimum(d2, chi2).sum(1)
+                scores[tested] = -np.minimum(d2, chi2).sum(1)
             else:
-                scores = counts.astype(float)
-        else:
-            counts = np.zeros(0, int)
-            scores = np.zeros(0)
+                scores[tested] = counts[tested]
+        row = np.full(M, -1)
+        row[tested] = np.arange(len(tested))
+
+        def mask_of(m):
+            return inside[row[m]] if row[m] >= 0 else np.zeros(N, bool)
+
         n_samples = len(samples)
         # Paper acceptance: cut the batch at the first candidate reaching t.
-        if t_accept is not None and len(counts) and np.any(counts >= t_accept):
+        if t_accept is not None and M and np.any(counts >= t_accept):
             m = int(np.argmax(counts >= t_accept))
             s = int(idx[m])
             stats.trials += s + 1
             stats.hypotheses += m + 1
             stats.samples_with_hypotheses += len(np.unique(idx[: m + 1]))
             stats.degenerate += (s + 1) - len(np.unique(idx[: m + 1]))
-            best_R, best_t, best_mask = R[m], t[m], inside[m]
+            best_R, best_t, best_mask = R[m], t[m], mask_of(m)
             best_count, best_score = int(counts[m]), float(scores[m])
             stats.best_trial = stats.trials
             stats.history.append((stats.trials, best_count))
@@ -225,13 +293,13 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             break
         trials_before = stats.trials
         stats.trials += n_samples
-        stats.hypotheses += len(idx)
+        stats.hypotheses += M
         n_with = len(np.unique(idx))
         stats.samples_with_hypotheses += n_with
         stats.degenerate += n_samples - n_with
-        if len(scores) and scores.max() > best_score:
+        if M and scores.max() > best_score:
             m = int(np.argmax(scores))
-            best_R, best_t, best_mask = R[m], t[m], inside[m]
+            best_R, best_t, best_mask = R[m], t[m], mask_of(m)
             best_count, best_score = int(counts[m]), float(scores[m])
             stats.best_trial = trials_before + int(idx[m]) + 1
             stats.history.append((stats.best_trial, best_count))

@@ -118,6 +118,9 @@ class RansacStats:
         Every improvement of the best consensus, in order.
     refinements : int
         Least-squares refits done in the refine/extend step.
+    preempted : int
+        Hypotheses a cheap pre-test on a subset of the data ruled out before
+        the full scoring (counted in ``hypotheses`` too).
     num_inliers : int
         Size of the final consensus (after refinement).
     score : float
@@ -138,6 +141,7 @@ class RansacStats:
     best_consensus: int = 0
     history: list = field(default_factory=list)
     refinements: int = 0
+    preempted: int = 0
     num_inliers: int = 0
     score: float = float("-inf")
     stop_reason: StopReason | None = None
