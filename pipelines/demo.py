@@ -30,13 +30,13 @@ from pathlib import Path
 
 from click.testing import CliRunner
 
-# the demo's flight: a small version of Sec. IV.E (a 1000 x 1000 px frame with
-# f = 1000 px from 1,000 m gives ~1 m/px and a 1 km footprint)
+# the demo's flight is the paper's Sec. IV.E scenario: 2000 x 2000 px frames
+# through a 6 in lens (76.2 um pixels, f = 2000 px) from 4,000 ft, ~2 ft/px
 FRAMES = 8
 OVERLAP = 0.67
-ALTITUDE_M = 1000.0
-CAMERA = {"width": 1000, "height": 1000, "focal_px": 1000.0}
-WORLD = {"size_m": (3600.0, 1400.0), "gsd_m": 1.0, "dem_cell_m": 4.0, "relief_m": 80.0}
+ALTITUDE_M = 4000 * 0.3048
+CAMERA = {"width": 2000, "height": 2000, "focal_mm": 152.4, "pixel_pitch_um": 76.2}
+WORLD = {"size_m": (4500.0, 2000.0), "gsd_m": 0.5, "dem_cell_m": 2.0, "relief_m": 150.0}
 NAV_SIGMA_M, NAV_SIGMA_DEG = 10.0, 1.0
 
 
