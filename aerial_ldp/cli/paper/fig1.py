@@ -9,7 +9,7 @@ import click
 from aerial_ldp.cli.options import json_opt
 
 
-@click.command("fig1")
+@click.command("fig1", short_help="Fig. 1: least-squares pruning vs RANSAC on the seven points.")
 @json_opt
 def fig1(as_json: bool) -> None:
     """Fig. 1 / Sec. II.D: the heuristic's four fits and residuals beside the paper's,

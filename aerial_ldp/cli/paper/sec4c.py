@@ -9,7 +9,7 @@ import click
 from aerial_ldp.cli.options import json_opt
 
 
-@click.command("sec4c")
+@click.command("sec4c", short_help="Sec. IV.C: an LDP where least-squares pruning keeps gross errors.")
 @click.option("--seed", type=int, default=0, show_default=True,
               help="First seed of the search (seeds are tried upwards, as the paper searched).")
 @click.option("--max-seeds", type=int, default=200, show_default=True,

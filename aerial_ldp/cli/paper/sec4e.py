@@ -9,7 +9,7 @@ import click
 from aerial_ldp.cli.options import json_opt, seed_opt
 
 
-@click.command("sec4e")
+@click.command("sec4e", short_help="Sec. IV.E: one aerial frame, 25 correlated landmarks, RANSAC/LD.")
 @seed_opt
 @click.option("--frame-px", type=click.IntRange(min=200), default=2000, show_default=True,
               help="Frame side; below 2000 the flying height shrinks with it (same ground "

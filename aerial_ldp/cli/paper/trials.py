@@ -9,7 +9,7 @@ import click
 from aerial_ldp.cli.options import json_opt
 
 
-@click.command("trials")
+@click.command("trials", short_help="Sec. II.B-C: the E(k) table, SD(k), k for z = .9.")
 @json_opt
 def trials(as_json: bool) -> None:
     """Sec. II.B-C: E(k) = w^-n as printed, SD(k), k for z = .9, 2.3/3.0 E(k), t - n = 5.
