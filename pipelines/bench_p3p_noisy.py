@@ -22,6 +22,15 @@ the near-real candidates, ``poselib.p3p`` (one call per triple). The same
 triples with exact pixels are the control (every solver should give the
 truth there).
 
+    python -m pipelines.bench_p3p_noisy --ld [--table1-problems 500] [--options-trials 30]
+
+runs RANSAC/LD (``pipelines.paper_sec4``: Table I with the closed-form P3P,
+and the options comparison) twice on the same problems, with
+``solvers.p3p_batch`` at ``near_real=False`` and at ``near_real=True``.
+``locate`` picks its P3P by name (``p3p="closed"`` -> ``solvers.p3p_batch``),
+so for this comparison the package attribute is swapped for the duration of
+each run and restored after.
+
 References
 ----------
 Fischler & Bolles (1981), App. A (P3P), Sec. IV.A step (2) (every all-good
@@ -35,7 +44,7 @@ import time
 
 import numpy as np
 
-__all__ = ["triples", "run", "format_rows", "main"]
+__all__ = ["triples", "run", "format_rows", "run_ld", "main"]
 
 
 def triples(problems: int = 100, per_problem: int = 200, seed: int = 0, view: str = "nadir",
@@ -151,13 +160,78 @@ def format_rows(rows, markdown: bool = False) -> str:
     return "\n".join(lines)
 
 
+class _NearReal:
+    """Context: ``aerial_ldp.solvers.p3p_batch`` called with ``near_real=flag``."""
+
+    def __init__(self, flag: bool):
+        self.flag = flag
+
+    def __enter__(self):
+        import functools
+
+        from aerial_ldp import solvers
+        from aerial_ldp.solvers.p3p import p3p_batch
+
+        self._saved = solvers.p3p_batch
+        solvers.p3p_batch = functools.partial(p3p_batch, near_real=self.flag)
+
+    def __exit__(self, *exc):
+        from aerial_ldp import solvers
+
+        solvers.p3p_batch = self._saved
+
+
+def run_ld(table1_problems: int = 500, options_trials: int = 30, seed: int = 0) -> str:
+    """RANSAC/LD with and without the near-real candidates (Table I, options), as text."""
+    from pipelines import paper_sec4 as ps
+
+    lines = [f"Table I, closed-form P3P, paper mode, {table1_problems} problems (seed {seed}):", "",
+             "| near_real | failed (ok=False) | gross error in final | centre err > 10 m | "
+             "median centre err (m) | mean triples | mean positions | final/good | time (s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for flag in (False, True):
+        with _NearReal(flag):
+            t0 = time.perf_counter()
+            rows = ps.run_table1(table1_problems, seed=seed, p3p="closed")
+            dt = time.perf_counter() - t0
+        ok = [r for r in rows if r.ok]
+        lines.append(
+            f"| {flag} | {sum(not r.ok for r in rows)} | {sum(r.gross_in_final > 0 for r in rows)} | "
+            f"{sum(r.center_error > 10 for r in ok)} | "
+            f"{np.median([r.center_error for r in ok]):.2f} | {np.mean([r.triples for r in rows]):.2f} | "
+            f"{np.mean([r.positions for r in rows]):.2f} | "
+            f"{np.mean([r.final / max(r.good, 1) for r in rows]):.3f} | {dt:.1f} |")
+    if options_trials:
+        res = {}
+        for flag in (False, True):
+            with _NearReal(flag):
+                res[flag] = ps.compare_options(options_trials, seed=seed)
+        lines += ["", f"Options comparison ({options_trials} problems per cell; success = ok and "
+                  "< 10 m; near_real False -> True):", "",
+                  "| N | outliers | variant | success | wrong poses | mean triples | median time (s) |",
+                  "|---|---|---|---|---|---|---|"]
+        for a, b in zip(res[False], res[True]):
+            lines.append(f"| {a['N']} | {a['outlier_ratio']:.1f} | {a['variant']} | "
+                         f"{a['success']:.2f} -> {b['success']:.2f} | {a['wrong']} -> {b['wrong']} | "
+                         f"{a['mean_triples']:.1f} -> {b['mean_triples']:.1f} | "
+                         f"{a['median_time']:.3f} -> {b['median_time']:.3f} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--problems", type=int, default=100)
     parser.add_argument("--triples", type=int, default=200, help="triples per problem")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--ld", action="store_true",
+                        help="RANSAC/LD with and without the near-real candidates instead")
+    parser.add_argument("--table1-problems", type=int, default=500)
+    parser.add_argument("--options-trials", type=int, default=30, help="0 to skip")
     args = parser.parse_args(argv)
+    if args.ld:
+        print(run_ld(args.table1_problems, args.options_trials, args.seed))
+        return
     rows = run(args.problems, args.triples, args.seed)
     print(format_rows(rows, args.markdown))
 

@@ -108,7 +108,7 @@ def solve_legs(R2, cos, near_real=False):
     (:func:`near_real_legs`).
     """
     Rab2, Rac2, Rbc2 = R2
-    K1, K2 = Rbc2 / Rac2, Rbc2 / Rab2                                    # A10
+    K1, K2 = K1t, K2t = Rbc2 / Rac2, Rbc2 / Rab2                         # A10
     G = quartic_from_K(K1, K2, *cos)                                     # A19-A23
     re, im = _roots(G)                                                   # A18
     cand = (im <= IMAG_TOL * (1.0 + np.abs(re))) & (re > 0)
@@ -170,7 +170,7 @@ def solve_legs(R2, cos, near_real=False):
     if not keep.all():
         kk, a, b, c = kk[keep], a[keep], b[keep], c[keep]
     if near_real and len(near_k):
-        kk, a, b, c = _add_near_real(kk, a, b, c, near_k, near_x, R2, cos, K1, K2)
+        kk, a, b, c = _add_near_real(kk, a, b, c, near_k, near_x, R2, cos, K1t, K2t)
     return kk, a, b, c
 
 
