@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from aerial_ldp._validate import as_sigma
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.solvers.resection import ResectionResult, projection_jacobian, resection
@@ -177,9 +178,7 @@ def lsq_prune_pose(
         raise InputError(f"`pixels` must have shape ({len(X)}, 2), got {uv.shape}")
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(uv))):
         raise InputError("`points_world` / `pixels` contain NaN or infinite values")
-    s = np.broadcast_to(np.asarray(sigma, float), (len(X),)).copy()
-    if not np.all(np.isfinite(s)) or np.any(s <= 0):
-        raise InputError("`sigma` must be positive and finite")
+    s = as_sigma(sigma, len(X))
     N = len(X)
     kept = np.ones(N, bool)
     if N < min_points:

@@ -21,6 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from aerial_ldp._validate import as_array
 from aerial_ldp.errors import InputError
 
 __all__ = ["PruneIteration", "lsq_prune_line"]
@@ -72,11 +73,7 @@ def lsq_prune_line(points, tolerance: float, *, min_points: int = 3) -> list[Pru
     >>> [(len(it.kept), round(it.a, 2), round(it.b, 2)) for it in lsq_prune_line(pts, 0.8)]
     [(7, 1.48, 0.16), (6, 1.25, 0.13), (5, 0.96, 0.14), (4, 1.51, 0.06)]
     """
-    pts = np.asarray(points, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] != 2:
-        raise InputError(f"`points` must have shape (N, 2), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise InputError("`points` contains NaN or infinite values")
+    pts = as_array(points, "points", (None, 2))
     if not (np.isfinite(tolerance) and tolerance > 0):
         raise InputError(f"`tolerance` must be a positive finite number, got {tolerance!r}")
     if int(min_points) != min_points or min_points < 2:

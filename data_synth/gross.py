@@ -35,7 +35,7 @@ from data_synth.imagery import Building, burn_buildings, draw_building
 from data_synth.world import World
 
 __all__ = ["GrossOptions", "GrossEvent", "pick_sites", "plant_built_over", "plant_removed",
-           "plant_decoys", "add_clouds", "plant_world_events"]
+           "plant_decoys", "plant_at_sites", "add_clouds", "plant_world_events"]
 
 KINDS = ("built_over", "removed", "decoy", "cloud")
 
@@ -262,6 +262,15 @@ def plant_world_events(world: World, options: GrossOptions, rng, *, within=None,
     if n == 0:
         return world, []
     sites = pick_sites(world, n, rng, within=within, candidates=candidates)
+    return plant_at_sites(world, sites, options, rng)
+
+
+def plant_at_sites(world: World, sites, options: GrossOptions, rng):
+    """Plant ``options``' built-over, removed and decoy sources at ``sites``, in that order.
+
+    ``sites`` holds ``built_over + removed + decoys`` rows (from :func:`pick_sites`);
+    returns (changed World, events).
+    """
     events: list[GrossEvent] = []
     nb, nr = options.built_over, options.removed
     if nb:

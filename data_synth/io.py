@@ -18,6 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from aerial_ldp._jsonfile import read_json as _read_json
 from aerial_ldp.errors import DataFileError, InputError
 
 __all__ = ["write_frame", "read_frame", "write_json", "read_json"]
@@ -54,10 +55,4 @@ def write_json(path, doc: dict) -> Path:
 
 
 def read_json(path) -> dict:
-    path = Path(path)
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError as error:
-        raise DataFileError(f"{path}: no such file") from error
-    except (OSError, ValueError) as error:
-        raise DataFileError(f"{path}: unreadable JSON ({error})") from error
+    return _read_json(path)

@@ -34,6 +34,7 @@ import rasterio
 from pyproj import CRS
 from rasterio.transform import Affine, from_origin
 
+from aerial_ldp._jsonfile import read_json
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo import LocalFrame
 from data_synth.imagery import SceneOptions, burn_buildings, make_scene, paint_ortho
@@ -190,12 +191,8 @@ class World:
         """
         root = Path(world_dir)
         jpath = root / "world.json"
-        try:
-            doc = json.loads(jpath.read_text())
-        except FileNotFoundError as error:
-            raise DataFileError(f"{jpath}: no world here (missing world.json)") from error
-        except (OSError, ValueError) as error:
-            raise DataFileError(f"{jpath}: unreadable world description ({error})") from error
+        doc = read_json(jpath, "{path}: no world here (missing world.json)",
+                        "{path}: unreadable world description ({error})")
         if doc.get("format") != FORMAT:
             raise DataFileError(f"{jpath}: format {doc.get('format')!r}, expected {FORMAT!r}")
         ortho, otr, ocrs = read_raster(root / doc["ortho"]["file"], kind="ortho")

@@ -29,7 +29,6 @@ by cross correlation in an aerial frame).
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import time
 import traceback
@@ -40,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aerial_ldp._jsonfile import read_json
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import AerialLDPError, DataFileError, InputError
 from aerial_ldp.geo.crs import as_crs, crs_label
@@ -66,12 +66,8 @@ def frame_name(path) -> str:
 def load_camera(path) -> Camera:
     """Camera from a ``camera.json`` (``Camera.as_dict`` keys, or focal_mm/pixel_pitch_um)."""
     path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except FileNotFoundError as error:
-        raise DataFileError(f"camera file `{path}` does not exist") from error
-    except (OSError, ValueError) as error:
-        raise DataFileError(f"camera file `{path}` is not valid JSON: {error}") from error
+    d = read_json(path, "camera file `{path}` does not exist",
+                  "camera file `{path}` is not valid JSON: {error}")
     try:
         return Camera.from_dict(d.get("camera", d))
     except (KeyError, TypeError) as error:
@@ -92,12 +88,8 @@ def load_nav(path) -> tuple[dict[str, dict], dict | None]:
     name are matched by stem.
     """
     path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except FileNotFoundError as error:
-        raise DataFileError(f"navigation file `{path}` does not exist") from error
-    except (OSError, ValueError) as error:
-        raise DataFileError(f"navigation file `{path}` is not valid JSON: {error}") from error
+    d = read_json(path, "navigation file `{path}` does not exist",
+                  "navigation file `{path}` is not valid JSON: {error}")
     local = None
     entries = d
     if isinstance(d, dict):

@@ -110,7 +110,7 @@ def plant_gross_sources(world, db: LandmarkDatabase, n_gross: int, sources, rng)
     Sources cycle through ``sources`` (``built_over``, ``removed``, ``decoy``);
     returns (changed world, {landmark id: source}, events).
     """
-    from data_synth.gross import GrossOptions, pick_sites, plant_built_over, plant_decoys, plant_removed
+    from data_synth.gross import GrossOptions, pick_sites, plant_at_sites
 
     kinds = [sources[k % len(sources)] for k in range(n_gross)]
     opts = GrossOptions(built_over=kinds.count("built_over"), removed=kinds.count("removed"),
@@ -120,18 +120,7 @@ def plant_gross_sources(world, db: LandmarkDatabase, n_gross: int, sources, rng)
     sep = 0.8 * float(np.min(np.ptp(db.xyz[:, :2], axis=0))) / max(n_gross, 1)
     sites = pick_sites(world, n_gross, rng, candidates=db.xyz[:, :2],
                        min_separation_m=min(60.0, sep))
-    events = []
-    nb, nr = opts.built_over, opts.removed
-    if nb:
-        world, ev = plant_built_over(world, sites[:nb], rng)
-        events += ev
-    if nr:
-        world, ev = plant_removed(world, sites[nb:nb + nr], rng, radius_m=opts.site_radius_m)
-        events += ev
-    if opts.decoys:
-        world, ev = plant_decoys(world, sites[nb + nr:], rng, radius_m=opts.site_radius_m,
-                                 offset_m=opts.decoy_offset_m)
-        events += ev
+    world, events = plant_at_sites(world, sites, opts, rng)
     planted = {}
     for e in events:
         d = np.hypot(*(db.xyz[:, :2] - np.asarray(e.site_crs)).T)

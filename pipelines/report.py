@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aerial_ldp._jsonfile import read_json
 from aerial_ldp.camera import Pose
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.io.atomic import write_text
@@ -268,12 +269,9 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
     matplotlib.use("Agg")
     out = Path(out_dir)
     manifest_path = out / "manifest.json"
-    try:
-        manifest = json.loads(manifest_path.read_text())
-    except FileNotFoundError as error:
-        raise DataFileError(f"`{out}` has no manifest.json: run `aerial-ldp georef` first") from error
-    except (OSError, ValueError) as error:
-        raise DataFileError(f"`{manifest_path}` cannot be read: {error}") from error
+    manifest = read_json(manifest_path,
+                         "`{out}` has no manifest.json: run `aerial-ldp georef` first",
+                         "`{path}` cannot be read: {error}", out=out)
     entries = manifest.get("frames", [])
     records: list[FrameRecord] = []
     by_name: dict[str, FrameRecord] = {}

@@ -13,10 +13,10 @@ Fischler & Bolles (1981), Sec. IV.E.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
+from aerial_ldp._jsonfile import read_json
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
@@ -29,12 +29,7 @@ __all__ = ["load_flight_inputs", "match_flight_frame"]
 
 
 def _json(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError as error:
-        raise DataFileError(f"{str(path)!r} does not exist") from error
-    except (OSError, ValueError) as error:
-        raise DataFileError(f"{str(path)!r} is not valid JSON: {error}") from error
+    return read_json(path, "{path!r} does not exist", "{path!r} is not valid JSON: {error}")
 
 
 def load_flight_inputs(flight_dir: str | os.PathLike, name: str):

@@ -261,6 +261,26 @@ def _search(image: np.ndarray, template: np.ndarray, origin: np.ndarray, radius:
     return cv2.matchTemplate(window, template, cv2.TM_CCOEFF_NORMED), (x0, y0)
 
 
+def _peak(image: np.ndarray, template: np.ndarray, origin: np.ndarray, radius: np.ndarray,
+          min_std: float):
+    """Correlation surface of ``template`` and its interior peak, or why there is none.
+
+    Returns (surface, peak column i, peak row j, window left wx, window top wy)
+    or a reason string.
+    """
+    if cv2.meanStdDev(template)[1][0, 0] < min_std:
+        return "flat template"
+    got = _search(image, template, origin, radius)
+    if got is None:
+        return "search window outside frame"
+    surf, (wx, wy) = got
+    j, i = np.unravel_index(int(np.argmax(surf)), surf.shape)
+    # a peak on the border is a truncated hill: its sub-pixel fit would be wrong
+    if i in (0, surf.shape[1] - 1) or j in (0, surf.shape[0] - 1):
+        return "peak at search-window edge"
+    return surf, i, j, wx, wy
+
+
 class _State:
     """Per-landmark search results, filled in batches."""
 
@@ -312,19 +332,12 @@ def _search_batch(idx: np.ndarray, img: np.ndarray, db: LandmarkDatabase, H: np.
             sc = S // f
             o_c = np.round(pk / f - sc / 2).astype(int)  # centred to within f/2 px
             tpl = warp_template(chip, Hk, o_c * f, S, f)
-            if cv2.meanStdDev(tpl)[1][0, 0] < opt.min_template_std:
-                st.reason[k] = "flat template"
-                continue
             radius = np.ceil(half[k] / f).astype(int) + 1
-            got = _search(_level(img, f, cache), tpl, o_c, radius)
-            if got is None:
-                st.reason[k] = "search window outside frame"
+            got = _peak(_level(img, f, cache), tpl, o_c, radius, opt.min_template_std)
+            if isinstance(got, str):
+                st.reason[k] = got
                 continue
-            surf, (wx, wy) = got
-            j, i = np.unravel_index(int(np.argmax(surf)), surf.shape)
-            if i in (0, surf.shape[1] - 1) or j in (0, surf.shape[0] - 1):
-                st.reason[k] = "peak at search-window edge"
-                continue
+            surf, i, j, wx, wy = got
             amb = second_peak_ratio(surf, opt.exclusion_px)
             shift = f * np.array([wx + i - o_c[0], wy + j - o_c[1]], float)
             pk = pk + shift
@@ -334,18 +347,11 @@ def _search_batch(idx: np.ndarray, img: np.ndarray, db: LandmarkDatabase, H: np.
             radius = np.ceil(half[k]).astype(int) + 1
         o = np.floor(pk).astype(int) - s // 2
         tpl = warp_template(chip, Hk, o, s)
-        if cv2.meanStdDev(tpl)[1][0, 0] < opt.min_template_std:
-            st.reason[k] = "flat template"
+        got = _peak(img, tpl, o, radius, opt.min_template_std)
+        if isinstance(got, str):
+            st.reason[k] = got
             continue
-        got = _search(img, tpl, o, radius)
-        if got is None:
-            st.reason[k] = "search window outside frame"
-            continue
-        surf, (wx, wy) = got
-        j, i = np.unravel_index(int(np.argmax(surf)), surf.shape)
-        if i in (0, surf.shape[1] - 1) or j in (0, surf.shape[0] - 1):
-            st.reason[k] = "peak at search-window edge"
-            continue
+        surf, i, j, wx, wy = got
         st.found[k] = True
         st.patches[k] = surf[j - 1:j + 2, i - 1:i + 2]
         st.score[k] = surf[j, i]

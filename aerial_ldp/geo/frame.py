@@ -21,6 +21,7 @@ from functools import cached_property
 import numpy as np
 from pyproj import CRS, Transformer
 
+from aerial_ldp._validate import as_array
 from aerial_ldp.errors import InputError
 
 __all__ = ["LocalFrame", "ecef_from_geodetic_matrix"]
@@ -154,8 +155,4 @@ def _points(points, name: str) -> np.ndarray:
     pts = np.asarray(points, dtype=float)
     if pts.ndim == 1 and pts.shape == (3,):
         pts = pts[None, :]
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise InputError(f"`{name}` must have shape (N, 3), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise InputError(f"`{name}` contains NaN or infinite values")
-    return pts
+    return as_array(pts, name, (None, 3))

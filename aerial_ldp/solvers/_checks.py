@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from aerial_ldp._validate import as_array as as_points
 from aerial_ldp.errors import InputError
 
 __all__ = ["Solutions", "NoSolution", "as_points", "as_bearings"]
@@ -55,25 +56,6 @@ class NoSolution:
 
     def __repr__(self) -> str:
         return f"NoSolution({self.reason!r})"
-
-
-def _shape_text(shape) -> str:
-    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
-
-
-def as_points(value, name: str, shape: tuple) -> np.ndarray:
-    """Float array of the given shape (``None`` = any length), all finite."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise InputError(f"`{name}` must be a numeric array: {error}") from None
-    if arr.ndim != len(shape) or any(
-        want is not None and got != want for got, want in zip(arr.shape, shape)
-    ):
-        raise InputError(f"`{name}` must have shape {_shape_text(shape)}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"`{name}` contains NaN or infinite values")
-    return arr
 
 
 def as_bearings(value, name: str, shape: tuple) -> np.ndarray:

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from aerial_ldp._validate import as_array, as_sigma, check_finite
 from aerial_ldp.camera import R_CAM_FROM_BODY, R_NED_FROM_ENU, Camera, Pose
 from aerial_ldp.errors import InputError
 
@@ -154,28 +155,17 @@ class ResectionResult:
 
 
 def _check_inputs(pixels, points_world, sigma):
-    uv = np.asarray(pixels, dtype=float)
-    X = np.asarray(points_world, dtype=float)
-    if uv.ndim != 2 or uv.shape[1] != 2:
-        raise InputError(f"`pixels` must have shape (N, 2), got {uv.shape}")
-    if X.ndim != 2 or X.shape[1] != 3:
-        raise InputError(f"`points_world` must have shape (N, 3), got {X.shape}")
+    uv = as_array(pixels, "pixels", (None, 2), finite=False)
+    X = as_array(points_world, "points_world", (None, 3), finite=False)
     if len(uv) != len(X):
         raise InputError(
             f"`pixels` and `points_world` have different lengths ({len(uv)} vs {len(X)})"
         )
     if len(uv) < 3:
         raise InputError(f"`pixels` needs at least 3 points, got {len(uv)}")
-    if not np.all(np.isfinite(uv)):
-        raise InputError("`pixels` contains NaN or infinite values")
-    if not np.all(np.isfinite(X)):
-        raise InputError("`points_world` contains NaN or infinite values")
-    if sigma is None:
-        s = np.ones(len(uv))
-    else:
-        s = np.broadcast_to(np.asarray(sigma, dtype=float), (len(uv),)).copy()
-        if not np.all(np.isfinite(s)) or np.any(s <= 0):
-            raise InputError("`sigma` must be positive and finite")
+    check_finite(uv, "pixels")
+    check_finite(X, "points_world")
+    s = np.ones(len(uv)) if sigma is None else as_sigma(sigma, len(uv))
     return uv, X, s
 
 
