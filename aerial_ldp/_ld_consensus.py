@@ -175,14 +175,13 @@ def candidate_factor_perturb(R, t, cand_triple, bearings3, X3, sigma3, focal_px,
 def _project_planes(R, t, points_world, focal_px, principal_point):
     """Camera coordinates and pixels of N points under M poses, as (M, N) planes.
 
-    One (3M, 3) x (3, N) matrix product instead of M small ones: the (M, N)
-    evaluation is the hot path of the search at large N.
+    (M, 3, 3) x (3, N) products land in contiguous (M, N) planes; measured
+    faster than (M, N, 3) layouts, and than one (3M, 3) x (3, N) BLAS call,
+    which goes multi-threaded and stalls on a busy machine.
     """
-    M = len(R)
-    P = (np.asarray(R, dtype=float).reshape(3 * M, 3) @ points_world.T).reshape(M, 3, -1)
-    xc = P[:, 0] + t[:, 0, None]
-    yc = P[:, 1] + t[:, 1, None]
-    zc = P[:, 2] + t[:, 2, None]
+    P = np.matmul(np.asarray(R, dtype=float), np.ascontiguousarray(points_world.T))
+    P += t[:, :, None]
+    xc, yc, zc = P[:, 0], P[:, 1], P[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         inv_z = 1.0 / zc
         xn, yn = xc * inv_z, yc * inv_z
@@ -205,6 +204,25 @@ def near_counts(R, t, points_world, pixels, sigma, focal_px, principal_point, ch
     with np.errstate(invalid="ignore"):
         near = (zc > 0) & (r0 * r0 + r1 * r1 <= chi2 * (max_model_px**2 + s2))
     return near.sum(axis=1)
+
+
+def _times_factor(J, L, cand):
+    """(K, 2, 6) ``J_k @ L[cand_k]`` for pairs sorted by candidate.
+
+    Many pairs per candidate (large N): one BLAS product per candidate on
+    its contiguous block beats gathering a (K, 6, 6) copy of the factors for
+    a batched product of tiny matrices; few pairs per candidate: the batched
+    product.
+    """
+    K = len(cand)
+    starts = np.flatnonzero(np.r_[True, cand[1:] != cand[:-1]])
+    if K < 16 * len(starts):
+        return J @ L[cand]
+    B = np.empty_like(J)
+    ends = np.r_[starts[1:], K]
+    for a, b in zip(starts.tolist(), ends.tolist()):
+        B[a:b] = (J[a:b].reshape(-1, 6) @ L[cand[a]]).reshape(-1, 2, 6)
+    return B
 
 
 def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point, chi2,
@@ -285,7 +303,7 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
         J[:, 1, 3] = -focal_px * (1.0 + yv * yv)
         J[:, 1, 4] = focal_px * xv * yv
         J[:, 1, 5] = focal_px * xv
-        B = J @ L[mi]  # J_j L, so J_j Cov J_j^T = B B^T
+        B = _times_factor(J, L, mi)  # J_j L, so J_j Cov J_j^T = B B^T
         am = np.einsum("kj,kj->k", B[:, 0], B[:, 0])
         bm = np.einsum("kj,kj->k", B[:, 0], B[:, 1])
         cm = np.einsum("kj,kj->k", B[:, 1], B[:, 1])

@@ -28,9 +28,10 @@ from aerial_ldp._ld_consensus import (
     ellipse_test,
     near_counts,
 )
+from aerial_ldp._ld_lsq import as_resection_result, extension_inside, fit_collinearity
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.ransac.options import RansacStats, StopReason
-from aerial_ldp.solvers.resection import ResectionResult, resection
+from aerial_ldp.solvers.resection import ResectionResult
 
 # The stopping rule's k was made (the enum member's name has changed once).
 _STOP_TRIALS = getattr(StopReason, "TRIALS", None) or getattr(StopReason, "CONFIDENCE")
@@ -108,21 +109,19 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
     mask = mask0.copy()
     seen = {mask.tobytes()}
     history: list[int] = []
-    pose = pose0
-    fit = None
+    f, pp = camera.focal_px, camera.principal_point
+    R, C = pose0.R, pose0.center
+    fit = cov = None
     fitted = None
     for _ in range(max(1, max_rounds)):
         if mask.sum() < 6:
             return None, mask, history
-        fit = resection(pixels[mask], points_world[mask], camera, pose,
-                        sigma=sigma[mask], covariance_scale="apriori", xtol=_LSQ_XTOL)
-        if not np.all(np.isfinite(fit.covariance)):
+        fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp, R, C,
+                               xtol=_LSQ_XTOL)
+        fitted, R, C = mask, fit.R, fit.C
+        new, cov = extension_inside(fit, points_world, pixels, sigma, f, pp, chi2)
+        if not np.all(np.isfinite(cov)):
             return None, mask, history
-        fitted, pose = mask, fit.pose
-        L = np.linalg.cholesky(fit.covariance + 1e-18 * np.eye(6))
-        inside, _ = ellipse_test(pose.R[None], pose.t[None], L[None], points_world, pixels,
-                                 sigma, camera.focal_px, camera.principal_point, chi2)
-        new = inside[0]
         history.append(int(new.sum()))
         if np.array_equal(new, mask):
             break
@@ -134,18 +133,20 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
     if mask.sum() < 6:
         return None, mask, history
     if fitted is not mask:  # max_rounds ended on an extension: fit the final set
-        fit = resection(pixels[mask], points_world[mask], camera, pose,
-                        sigma=sigma[mask], covariance_scale="apriori", xtol=_LSQ_XTOL)
-    if not fit.converged or not np.all(np.isfinite(fit.covariance)):
+        fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp, R, C,
+                               xtol=_LSQ_XTOL)
+        cov = None
+    result = as_resection_result(fit, cov)
+    if not result.converged or not np.all(np.isfinite(result.covariance)):
         return None, mask, history
     # The reported covariance: a priori (the given sigmas) or scaled by sigma0^2.
     scale = covariance_scale
     if scale == "auto":
         scale = "apriori" if sigma_given else "aposteriori"
-    if scale == "aposteriori" and np.isfinite(fit.sigma0):
-        fit = replace(fit, covariance=fit.covariance * fit.sigma0**2,
-                      covariance_scale="aposteriori")
-    return fit, mask, history
+    if scale == "aposteriori" and np.isfinite(result.sigma0):
+        result = replace(result, covariance=result.covariance * result.sigma0**2,
+                         covariance_scale="aposteriori")
+    return result, mask, history
 
 
 def extension_chi2(opts, chi2: float) -> float:
@@ -179,22 +180,27 @@ def pretest_floor(support: int, N: int, n_sub: int) -> float:
     near it (binomial); one that could rival the best-so-far (support ``s``)
     falls ``PRETEST_SIGMAS`` standard deviations below ``n_sub s / N`` with
     probability ~1e-3. Counts of points *near* a candidate bound its
-    consensus from above, so the test is conservative.
+    consensus from above, so the test is conservative. Before any best
+    (and always) at least one subset point must be near: a candidate whose
+    consensus is a fraction ``q`` of the points fails that with probability
+    ``(1 - q)^n_sub`` (0.5 % at q = 8 %, below which P3P sampling needs more
+    than 2000 triples per good one and the search cannot finish anyway).
     """
     p = support / N
     mean = n_sub * p
-    return mean - PRETEST_SIGMAS * math.sqrt(mean * (1.0 - p))
+    return max(1.0, mean - PRETEST_SIGMAS * math.sqrt(mean * (1.0 - p)))
 
 
 def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stopping, chi2, t_accept,
            rng, sigma_given):
     """The sampling loop of steps (1)-(6); returns a :class:`SearchOutcome`.
 
-    Beyond the paper, with the uncertainty cap: once a best consensus is
-    known, the candidates of a batch are first counted on a fixed subset of
+    Beyond the paper, with the uncertainty cap and N >= 4 ``PRETEST_POINTS``:
+    the candidates of a batch are first counted on a fixed subset of
     ``PRETEST_POINTS`` points (:func:`pretest_floor`); only those that could
     rival the best go through the full (M, N) ellipse test. Rejected
-    candidates still count as camera positions considered.
+    candidates still count as camera positions considered
+    (``stats.preempted`` counts them).
     """
     N = len(points_world)
     f, pp = camera.focal_px, camera.principal_point
@@ -244,13 +250,12 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         # A candidate not tested in full is outside everywhere: count 0, worst MSAC cost.
         scores = np.full(M, -N * chi2 if opts.scoring == "msac" else 0.0)
         tested = np.arange(M)
-        if M and sub is not None and support >= 6:
+        if M and sub is not None:
             floor = pretest_floor(support, N, len(sub))
-            if floor > 0:
-                near = near_counts(R, t, points_world[sub], pixels[sub], sigma[sub], f, pp, chi2,
-                                   opts.max_model_px)
-                tested = np.flatnonzero(near >= floor)
-                stats.preempted += M - len(tested)
+            near = near_counts(R, t, points_world[sub], pixels[sub], sigma[sub], f, pp, chi2,
+                               opts.max_model_px)
+            tested = np.flatnonzero(near >= floor)
+            stats.preempted += M - len(tested)
         inside = np.zeros((0, N), bool)
         if len(tested):
             Rk, tk, ik = R[tested], t[tested], idx[tested]

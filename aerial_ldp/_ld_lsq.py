@@ -1,0 +1,214 @@
+"""RANSAC/LD step (5) in the search's hot path: lean least squares and the extension test.
+
+The local optimisation of the search fits the collinearity equations to a
+consensus and re-tests every control point with the fitted pose's
+covariance, once or twice per new best candidate. This module does the same
+Levenberg-Marquardt iteration as :func:`aerial_ldp.solvers.resection.resection`
+(same parameters ``(X, Y, Z, theta)``, same damping schedule, same step
+criterion; ``tests/test_ld_speed_paths.py`` checks the two agree to
+rounding), written on contiguous per-coordinate arrays and without building
+a :class:`~aerial_ldp.camera.Pose` per step: at the sizes of the LDP
+(tens to a thousand points) the solver's per-call overhead, not its
+arithmetic, is what the search pays for.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A step (5) (least-squares space resection
+on the consensus, then extension of the consensus with the refined model).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aerial_ldp.camera import Pose
+from aerial_ldp.solvers.resection import ResectionResult
+
+__all__ = ["LsqFit", "fit_collinearity", "extension_inside", "as_resection_result"]
+
+
+def _exp_so3(w: np.ndarray) -> np.ndarray:
+    theta = math.sqrt(float(w @ w))
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if theta < 1e-8:
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + (math.sin(theta) / theta) * K + ((1 - math.cos(theta)) / theta**2) * K @ K
+
+
+def _project(R, C, X, f, pp):
+    """Pixels, depths and the (2, n, 6) Jacobian d(u, v)/d(C, theta) of n points."""
+    xc = (X - C) @ R.T
+    z = xc[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        iz = 1.0 / z
+    xn, yn = xc[:, 0] * iz, xc[:, 1] * iz
+    fz = f * iz
+    J = np.empty((2, len(X), 6))
+    # -D R and -D [x_cam]_x in closed form, D = f/z [[1, 0, -x/z], [0, 1, -y/z]].
+    J[0, :, :3] = -fz[:, None] * (R[0] - xn[:, None] * R[2])
+    J[1, :, :3] = -fz[:, None] * (R[1] - yn[:, None] * R[2])
+    J[0, :, 3] = -f * xn * yn
+    J[0, :, 4] = f * (1.0 + xn * xn)
+    J[0, :, 5] = -f * yn
+    J[1, :, 3] = -f * (1.0 + yn * yn)
+    J[1, :, 4] = f * xn * yn
+    J[1, :, 5] = f * xn
+    u = f * xn + pp[0]
+    v = f * yn + pp[1]
+    return u, v, z, J
+
+
+class LsqFit:
+    """A least-squares fit: ``R`` (3, 3), ``C`` (3,), normal matrix ``H`` (6, 6),
+    weighted cost, convergence flag, iterations, message, number of points."""
+
+    __slots__ = ("R", "C", "H", "cost", "converged", "iterations", "message", "n", "res_u",
+                 "res_v")
+
+    def __init__(self, R, C, H, cost, converged, iterations, message, n, res_u, res_v):
+        self.R, self.C, self.H, self.cost = R, C, H, cost
+        self.converged, self.iterations, self.message, self.n = converged, iterations, message, n
+        self.res_u, self.res_v = res_u, res_v
+
+    @property
+    def t(self) -> np.ndarray:
+        return -self.R @ self.C
+
+
+def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0, C0, *,
+                     max_iterations: int = 50, xtol: float = 1e-8,
+                     lambda0: float = 1e-3) -> LsqFit:
+    """Levenberg-Marquardt on the collinearity equations from ``(R0, C0)``.
+
+    Parameters
+    ----------
+    pixels : (n, 2) array
+    points_world : (n, 3) array
+    sigma : (n,) array
+        Expected image errors (pixels): the weights.
+    focal_px : float
+    principal_point : (2,) array
+    R0 : (3, 3) array
+        ``cam_from_world`` rotation of the start.
+    C0 : (3,) array
+        Centre of the start, metres.
+
+    Returns
+    -------
+    LsqFit
+        The iteration and damping schedule of
+        :func:`aerial_ldp.solvers.resection.resection`.
+    """
+    X = np.asarray(points_world, dtype=float)
+    w = 1.0 / np.asarray(sigma, dtype=float)
+    uo, vo = pixels[:, 0], pixels[:, 1]
+    f, pp = float(focal_px), principal_point
+
+    def evaluate(R, C):
+        u, v, z, J = _project(R, C, X, f, pp)
+        r = np.concatenate([(u - uo) * w, (v - vo) * w])
+        J *= w[None, :, None]
+        return r, z, J.reshape(-1, 6)
+
+    R = np.array(R0, dtype=float)
+    C = np.array(C0, dtype=float)
+    r, z, J = evaluate(R, C)
+    cost = float(r @ r) if np.all(np.isfinite(r)) else math.inf
+    lam = lambda0
+    converged = False
+    message = ""
+    it = 0
+    for it in range(1, max_iterations + 1):
+        H = J.T @ J
+        g = J.T @ r
+        if not np.all(np.isfinite(H)):
+            message = "non-finite Jacobian (points at the camera centre?)"
+            break
+        accepted = False
+        dH = np.maximum(np.diag(H), 1e-12)
+        for _ in range(30):
+            A = H.copy()
+            A[np.diag_indices(6)] += lam * dH
+            try:
+                delta = -np.linalg.solve(A, g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            C_new = C + delta[:3]
+            R_new = _exp_so3(delta[3:]) @ R
+            r_new, z_new, J_new = evaluate(R_new, C_new)
+            cost_new = float(r_new @ r_new) if np.all(np.isfinite(r_new)) else math.inf
+            if cost_new <= cost and np.all(z_new > 0):
+                accepted = True
+                break
+            lam *= 10.0
+        if not accepted:
+            converged = bool(np.all(z > 0) and math.isfinite(cost))
+            message = "no further decrease" if converged else "diverged"
+            break
+        normC = math.sqrt(float(C_new @ C_new))
+        step = math.sqrt(float(delta[:3] @ delta[:3])) + math.sqrt(float(delta[3:] @ delta[3:])) * (
+            1.0 + math.sqrt(float(C @ C)))
+        R, C, r, z, J, cost = R_new, C_new, r_new, z_new, J_new, cost_new
+        lam = max(lam / 10.0, 1e-12)
+        if step < xtol * (1.0 + normC):
+            converged = True
+            message = "step below xtol"
+            break
+    else:
+        message = f"max_iterations={max_iterations} reached"
+    U, _, Vt = np.linalg.svd(R)
+    R = U @ Vt
+    n = len(X)
+    return LsqFit(R, C, J.T @ J, cost, converged, it, message, n, -r[:n] / w, -r[n:] / w)
+
+
+def extension_inside(fit: LsqFit, points_world, pixels, sigma, focal_px, principal_point,
+                     chi2: float):
+    """Step (4)'s ellipse test with the least-squares covariance (a priori, ``H^-1``).
+
+    Returns ``(inside (N,) bool, covariance (6, 6))``; points behind the camera
+    are never inside; a singular normal matrix gives no member and an
+    ``inf`` covariance.
+    """
+    N = len(points_world)
+    try:
+        cov = np.linalg.inv(fit.H)
+    except np.linalg.LinAlgError:
+        return np.zeros(N, bool), np.full((6, 6), np.inf)
+    if not np.all(np.isfinite(cov)):
+        return np.zeros(N, bool), cov
+    u, v, z, J = _project(fit.R, fit.C, np.asarray(points_world, dtype=float), float(focal_px),
+                          principal_point)
+    s2 = np.asarray(sigma, dtype=float) ** 2
+    Ju, Jv = J[0], J[1]
+    JuC, JvC = Ju @ cov, Jv @ cov
+    a = np.einsum("ij,ij->i", JuC, Ju) + s2
+    b = np.einsum("ij,ij->i", JuC, Jv)
+    c = np.einsum("ij,ij->i", JvC, Jv) + s2
+    ru, rv = pixels[:, 0] - u, pixels[:, 1] - v
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        q = (c * ru * ru - 2 * b * ru * rv + a * rv * rv) / (a * c - b * b)
+    return (z > 0) & np.isfinite(q) & (q <= chi2), cov
+
+
+def as_resection_result(fit: LsqFit, cov: np.ndarray | None = None) -> ResectionResult:
+    """The fit as :class:`~aerial_ldp.solvers.resection.ResectionResult` (a-priori covariance)."""
+    if cov is None:
+        try:
+            cov = np.linalg.inv(fit.H)
+        except np.linalg.LinAlgError:
+            cov = np.full((6, 6), np.inf)
+    converged, message = fit.converged, fit.message
+    if not np.all(np.isfinite(cov)):
+        converged, message = False, "singular normal matrix (degenerate geometry)"
+    dof = 2 * fit.n - 6
+    sigma0 = float(np.sqrt(fit.cost / dof)) if dof > 0 else float("nan")
+    residuals = np.column_stack([fit.res_u, fit.res_v])
+    rms = float(np.sqrt(np.mean(fit.res_u**2 + fit.res_v**2)))
+    return ResectionResult(pose=Pose.from_center(fit.R, fit.C), covariance=cov,
+                           residuals=residuals, rms=rms, sigma0=sigma0, converged=converged,
+                           iterations=fit.iterations, covariance_scale="apriori", message=message,
+                           normal_matrix=fit.H)
