@@ -23,7 +23,7 @@ from scipy.ndimage import map_coordinates
 
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
-from aerial_ldp.frontend.match import second_peak_ratio
+from aerial_ldp.frontend.peaks import second_peak_ratio
 from aerial_ldp.frontend.rasters import Raster
 
 __all__ = ["LandmarkOptions", "select_landmarks", "sample_dem"]

@@ -1,0 +1,244 @@
+"""Per-frame georeferencing job: one frame in, its outputs and result JSON out.
+
+Runs on a worker (this process or a Dask worker): decode -> navigation prior
+-> cross correlation against the landmark database -> RANSAC/LD -> footprint
+GeoJSON, frame GeoTIFF with the consensus as GCPs, orthorectified GeoTIFF,
+and last the result JSON (its presence with ``status: ok`` proves the frame
+is complete). The database and DEM are cached per worker process.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A (RANSAC/LD) and IV.E (landmarks located
+by cross correlation in an aerial frame).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import traceback
+import zlib
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from aerial_ldp.errors import AerialLDPError, InputError
+from aerial_ldp.geo.crs import as_crs
+from aerial_ldp.geo.frame import LocalFrame
+from aerial_ldp.io.result_json import FrameRecord, build_record, failed_record, write_record
+from pipelines._georef_inputs import FRAMES_DIR, BatchContext, frame_name, outputs_for
+
+__all__ = ["georef_frame", "warm_worker", "single_threaded_libraries"]
+
+log = logging.getLogger("aerial_ldp.georef")
+
+
+@lru_cache(maxsize=4)
+def _database(path: str, crs_wkt: str):
+    """The landmark database in the output CRS, loaded once per worker process."""
+    from aerial_ldp.frontend.database import LandmarkDatabase
+
+    return LandmarkDatabase.load(path, crs=as_crs(crs_wkt))
+
+
+@lru_cache(maxsize=4)
+def _dem(path: str, crs_wkt: str):
+    """The DEM in the output CRS (reprojected with rasterio if it is in another one)."""
+    from aerial_ldp.geo.dem import Dem
+
+    dem = Dem.from_file(path)
+    target = as_crs(crs_wkt)
+    if dem.crs.equals(target):
+        return dem
+    return _reproject_dem(dem, target)
+
+
+def _reproject_dem(dem, target):
+    import rasterio.warp
+    from rasterio.crs import CRS as RioCRS
+
+    from aerial_ldp.geo.dem import Dem
+
+    src_crs, dst_crs = RioCRS.from_wkt(dem.crs.to_wkt()), RioCRS.from_wkt(target.to_wkt())
+    h, w = dem.shape
+    transform, width, height = rasterio.warp.calculate_default_transform(
+        src_crs, dst_crs, w, h, *dem.bounds)
+    out = np.full((height, width), np.nan, dtype=np.float64)
+    rasterio.warp.reproject(dem.heights, out, src_transform=dem.transform, src_crs=src_crs,
+                            dst_transform=transform, dst_crs=dst_crs,
+                            resampling=rasterio.warp.Resampling.bilinear,
+                            src_nodata=np.nan, dst_nodata=np.nan)
+    return Dem(out, transform, target)
+
+
+def warm_worker(landmarks: str, local_frame: dict, dem: str | None = None) -> bool:
+    """Import the pipeline and load the database (and DEM) into this process's caches.
+
+    For ``client.run(warm_worker, ...)`` before timing a cluster: a real batch
+    pays this once per worker, which a short benchmark would otherwise count.
+    """
+    crs_wkt = LocalFrame.from_dict(local_frame).pyproj_crs.to_wkt()
+    _database(str(landmarks), crs_wkt)
+    if dem:
+        _dem(str(dem), crs_wkt)
+    import aerial_ldp.frontend.match  # noqa: F401
+    import aerial_ldp.ld  # noqa: F401
+    return True
+
+
+def single_threaded_libraries() -> int:
+    """Make OpenCV single-threaded in this process; returns the previous thread count.
+
+    Dask already sets OMP/MKL/OpenBLAS to one thread in its workers; OpenCV
+    has its own pool, which would otherwise oversubscribe the cores when
+    several workers share a machine.
+    """
+    import cv2
+
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    return previous
+
+
+def _matcher(spec: str):
+    import importlib
+
+    module, _, attr = spec.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def georef_frame(frame_path, context: BatchContext) -> FrameRecord:
+    """Georeference one frame and write its outputs; never raises for a bad frame.
+
+    Returns
+    -------
+    FrameRecord
+        ``status == "ok"`` with the pose, or ``"failed"`` with the reason
+        (missing/corrupt file, no navigation prior, wrong size, too few
+        matches, RANSAC/LD failure...). Either way the result JSON is on disk.
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.A, IV.E.
+    """
+    from aerial_ldp import locate
+    from aerial_ldp.frontend.match import MatchOptions
+    from aerial_ldp.frontend.predict import NavPrior
+    from aerial_ldp.frontend.rasters import read_frame
+
+    frame_path = Path(frame_path)
+    name = frame_name(frame_path)
+    out = Path(context.out_dir)
+    rel = outputs_for(name)
+    timings: dict[str, float] = {}
+    camera = context.camera
+    local = LocalFrame.from_dict(context.local_frame)
+    crs_wkt = local.pyproj_crs.to_wkt()
+    t_all = time.perf_counter()
+    record: FrameRecord
+    try:
+        t = time.perf_counter()
+        image = read_frame(frame_path, camera)
+        timings["decode"] = time.perf_counter() - t
+        entry = context.nav.get(name)
+        if entry is None:
+            raise InputError(f"no navigation prior for frame `{name}` in the nav file")
+        prior = NavPrior.from_nav(entry, local)
+        database = _database(str(context.landmarks), crs_wkt)
+        t = time.perf_counter()
+        options = MatchOptions(**context.match_options) if context.match_options else None
+        matches = _matcher(context.matcher)(image, camera, prior, database, local, options=options)
+        timings["correlation"] = time.perf_counter() - t
+        t = time.perf_counter()
+        rng = np.random.default_rng([int(context.seed), zlib.crc32(name.encode())])
+        n = len(matches)
+        stats = {"matches": n, "landmarks": len(database)}
+        if n < 6:
+            raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 6)", stats)
+        ld = locate(matches.points_world, matches.pixels, camera, sigma=matches.sigma_px,
+                    scores=matches.score, rng=rng, **context.locate_options)
+        timings["ransac_ld"] = time.perf_counter() - t
+        stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
+                     triples_considered=int(ld.triples_considered),
+                     positions_considered=int(ld.positions_considered),
+                     first_consensus=int(ld.first_consensus),
+                     consensus_history=[int(c) for c in ld.consensus_history],
+                     sigma0=float(ld.sigma0))
+        if not ld.ok:
+            raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats)
+        t = time.perf_counter()
+        record = build_record(
+            name, str(frame_path), camera, local, pose=ld.pose, ids=matches.ids,
+            pixels=matches.pixels, points_enu=matches.points_world, consensus=ld.consensus,
+            sigma_px=matches.sigma_px, score=matches.score, std=ld.std,
+            covariance=ld.covariance, stats=stats)
+        _write_frame_outputs(record, image, context, out, rel, crs_wkt)
+        timings["outputs"] = time.perf_counter() - t
+    except _Unsolved as failure:
+        record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
+    except (AerialLDPError, ValueError, OSError) as error:
+        record = failed_record(name, str(frame_path), str(error))
+    except Exception as error:  # noqa: BLE001 - a bad frame must not stop the batch
+        log.debug("frame %s crashed:\n%s", name, traceback.format_exc())
+        record = failed_record(name, str(frame_path), f"{type(error).__name__}: {error}")
+    timings["total"] = time.perf_counter() - t_all
+    record.timings = timings
+    record.outputs = {"result": rel["result"], **record.outputs}
+    # the result JSON goes last: its presence with status ok proves the frame is complete
+    (out / FRAMES_DIR).mkdir(parents=True, exist_ok=True)
+    write_record(out / rel["result"], record)
+    return record
+
+
+class _Unsolved(Exception):
+    def __init__(self, message: str, stats: dict):
+        super().__init__(message)
+        self.stats = stats
+
+
+def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out: Path,
+                         rel: dict, crs_wkt: str) -> None:
+    from aerial_ldp.geo.footprint import footprint
+    from aerial_ldp.geo.gcps import ground_control_points
+    from aerial_ldp.geo.ortho import orthorectify
+    from aerial_ldp.io.geojson import footprint_feature, write_geojson
+    from aerial_ldp.io.geotiff import write_frame_gcps, write_ortho
+
+    (out / FRAMES_DIR).mkdir(parents=True, exist_ok=True)
+    camera = context.camera
+    local = record.frame_model()
+    pose = record.pose_enu()
+    outputs: dict[str, str] = {}
+    notes: list[str] = []
+    if context.write_gcps_tiff:
+        cons = record.consensus_matches()
+        gcps = ground_control_points([m.pixel for m in cons], [m.point_crs for m in cons],
+                                     [m.id for m in cons])
+        write_frame_gcps(out / rel["gcps_tiff"], image, gcps, crs_wkt)
+        outputs["gcps_tiff"] = rel["gcps_tiff"]
+    if context.dem:
+        dem = _dem(str(context.dem), crs_wkt)
+        fp = footprint(camera, pose, dem, local)
+        if fp:
+            props = {"status": "ok", "area_m2": fp.area_m2,
+                     "center_crs": record.center["crs"]}
+            write_geojson(out / rel["footprint"],
+                          footprint_feature(record.frame, fp.points_crs, crs_wkt, props))
+            outputs["footprint"] = rel["footprint"]
+            record.stats["footprint_area_m2"] = fp.area_m2
+            if context.write_ortho:
+                xy = fp.points_crs[:, :2]
+                gsd = context.ortho_gsd or float(np.sqrt(fp.area_m2 / (camera.width * camera.height)))
+                ortho = orthorectify(image, camera, pose, dem, local,
+                                     (*xy.min(axis=0), *xy.max(axis=0)), gsd)
+                write_ortho(out / rel["ortho"], ortho)
+                outputs["ortho"] = rel["ortho"]
+        else:
+            notes.append(f"footprint: {fp.reason}")
+    else:
+        notes.append("no DEM given: no footprint and no ortho")
+    record.outputs.update(outputs)
+    if notes:
+        record.stats["notes"] = notes
+
