@@ -36,11 +36,14 @@ from aerial_ldp.solvers.resection import ResectionResult
 # The stopping rule's k was made (the enum member's name has changed once).
 _STOP_TRIALS = getattr(StopReason, "TRIALS", None) or getattr(StopReason, "CONFIDENCE")
 
-# First batch: about this many candidate-point pairs. p3p_batch costs a fixed
-# ~0.4 ms per call, the (M, N) consensus test ~M N; at small N one larger
-# first batch replaces the 8, 16, 32 ... ramp (three P3P calls at 50 %
-# outliers), at large N the first batch stays small.
-_FIRST_BATCH_PAIRS = 2048
+# First consensus batch: about this many candidate-point pairs; at small N
+# the consensus test costs mostly per call, so one batch of 40 triples at
+# N = 25 beats the 8, 16, 32 ramp; at large N it stays at 8.
+_FIRST_BATCH_PAIRS = 1024
+# Triples solved by the first P3P call: p3p_batch costs a fixed ~0.4 ms per
+# call and little per triple, so one call covers k at 50 % outliers (~35)
+# instead of three (8, 16, 32); later calls take ``batch_size`` triples.
+_FIRST_P3P_CHUNK = 64
 # Pre-test subset size and its margin (standard deviations of the binomial).
 PRETEST_POINTS = 64
 PRETEST_SIGMAS = 3.0
@@ -219,6 +222,8 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     sub = pretest_subset(N, opts)
     support = 0
     first = int(min(opts.batch_size, max(8, _FIRST_BATCH_PAIRS // max(N, 1))))
+    first_chunk = min(opts.batch_size, _FIRST_P3P_CHUNK)
+    pool, pos, n_chunks = (np.zeros((0, 3), int),), 0, 0
     n_batches = 0
     while True:
         budget = opts.max_trials - stats.trials
@@ -233,17 +238,32 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             want = min(want, max(opts.min_trials, math.ceil(k_req - 1e-9)) - stats.trials)
         want = max(1, min(want, opts.batch_size, first << min(n_batches, 10)))
         n_batches += 1
-        samples = bound.draw(want, rng)
-        stats.rejected_by_sampler = int(getattr(bound, "rejected", 0))
-        if len(samples) == 0:
-            stats.stop_reason = StopReason.EXHAUSTED
-            break
-        b3, X3 = _p3p_inputs(samples, bearings, points_world)
-        R, t, idx = p3p_batch(b3, X3)
-        R, t, idx = np.asarray(R, float).reshape(-1, 3, 3), np.asarray(t, float).reshape(-1, 3), \
-            np.asarray(idx, int).reshape(-1)
-        order = np.argsort(idx, kind="stable")  # candidates in trial order
-        R, t, idx = R[order], t[order], idx[order]
+        if pos >= len(pool[0]):
+            # P3P for a chunk of triples at once (its cost is mostly per call);
+            # the consensus is still tested batch by batch in trial order below,
+            # so the stopping rule sees every improvement as early as before.
+            chunk = budget
+            if math.isfinite(k_req):
+                chunk = min(chunk, max(opts.min_trials, math.ceil(k_req - 1e-9)) - stats.trials)
+            chunk = max(want, min(chunk, first_chunk if n_chunks == 0 else opts.batch_size))
+            n_chunks += 1
+            drawn = bound.draw(chunk, rng)
+            stats.rejected_by_sampler = int(getattr(bound, "rejected", 0))
+            if len(drawn) == 0:
+                stats.stop_reason = StopReason.EXHAUSTED
+                break
+            Rc, tc, ic = p3p_batch(*_p3p_inputs(drawn, bearings, points_world))
+            Rc, tc, ic = np.asarray(Rc, float).reshape(-1, 3, 3), \
+                np.asarray(tc, float).reshape(-1, 3), np.asarray(ic, int).reshape(-1)
+            order = np.argsort(ic, kind="stable")  # candidates in trial order
+            pool, pos = (drawn, Rc[order], tc[order], ic[order]), 0
+        drawn, Rc, tc, ic = pool
+        take = min(want, len(drawn) - pos)
+        lo_c, hi_c = np.searchsorted(ic, [pos, pos + take])
+        samples = drawn[pos:pos + take]
+        R, t, idx = Rc[lo_c:hi_c], tc[lo_c:hi_c], ic[lo_c:hi_c] - pos
+        X3 = points_world[samples]
+        pos += take
         s3 = sigma[samples]
         M = len(idx)
         counts = np.zeros(M, int)
