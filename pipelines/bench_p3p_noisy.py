@@ -15,7 +15,12 @@ triples near the danger cylinder much less. With noise the exact system A1-A3 of
 triple may have no real solution near the truth (two roots of A18 merge
 into a complex pair: a nadir view of a near-flat scene is close to the
 danger cylinder of many triples); the closed form then needs the near-real
-candidates of ``solvers.p3p_batch(..., near_real=True)``.
+candidates of ``solvers.p3p_batch(..., near_real=True)``. The last three
+columns are about those triples (the root of A18 nearest the true
+x = b / a is a complex pair): their share, the median over them of the
+best centre error, and, as the reference for what the data support, the
+median centre error of a least-squares fit of their six image coordinates
+started at the truth (the first 200 such triples).
 
 Solvers on the same triples, one process: ``p3p_batch`` with and without
 the near-real candidates, ``poselib.p3p`` (one call per triple). The same
@@ -72,6 +77,8 @@ def triples(problems: int = 100, per_problem: int = 200, seed: int = 0, view: st
 
 # (centre m, rotation deg) tolerances for "gives the truth"
 TOLERANCES = ((5.0, 0.1), (50.0, 1.0), (250.0, 5.0))
+# Triples (per view) of the least-squares reference on the complex-root triples.
+REFERENCE_TRIPLES = 200
 
 
 def _hits(R, t, idx, R_true, C_true, centre_m, angle_deg):
@@ -96,6 +103,44 @@ def _best_centre_error(R, t, idx, C_true):
         dc[~np.isfinite(dc)] = np.inf
         np.minimum.at(best, idx, dc)
     return best
+
+
+def true_root_complex(f, X, C_true, imag_tol: float = 1e-5) -> np.ndarray:
+    """(K,) bool: the root of A18 nearest the true x = b / a is a complex pair
+    (imaginary part above ``imag_tol`` relative): the noisy exact system has
+    no real solution near the truth."""
+    from aerial_ldp.solvers._p3p_core import _roots, quartic_from_K
+
+    legs = np.linalg.norm(X - C_true[:, None, :], axis=2)
+    x_true = legs[:, 1] / legs[:, 0]
+    u = f / np.linalg.norm(f, axis=2, keepdims=True)
+    cos = [np.einsum("ki,ki->k", u[:, i], u[:, j]) for i, j in ((0, 1), (0, 2), (1, 2))]
+    d2 = [np.sum((X[:, i] - X[:, j]) ** 2, axis=1) for i, j in ((0, 1), (0, 2), (1, 2))]
+    re, im = _roots(quartic_from_K(d2[2] / d2[1], d2[2] / d2[0], *cos))
+    j = np.argmin(np.abs(re - x_true[:, None]) + im, axis=1)
+    k = np.arange(len(f))
+    return im[k, j] > imag_tol * np.abs(re[k, j])
+
+
+def reprojection_fit_error(f, X, R_true, C_true, focal_px: float = 2000.0) -> np.ndarray:
+    """(K,) centre error of the least-squares fit of the six image coordinates
+    of each triple, started at the truth (scipy): the pose the noisy data
+    support best, whether or not an exact solution exists."""
+    from scipy.optimize import least_squares
+    from scipy.spatial.transform import Rotation
+
+    out = np.empty(len(f))
+    for k in range(len(f)):  # reference only, a few hundred triples
+        uv = f[k, :, :2] / f[k, :, 2:]
+
+        def res(p, k=k, uv=uv):
+            R = Rotation.from_rotvec(p[:3]).as_matrix() @ R_true[k]
+            v = (X[k] - C_true[k] - p[3:]) @ R.T
+            return ((v[:, :2] / v[:, 2:]) - uv).ravel() * focal_px
+
+        fit = least_squares(res, np.zeros(6), x_scale=np.array([1e-3] * 3 + [1.0] * 3))
+        out[k] = np.linalg.norm(fit.x[3:])
+    return out
 
 
 def _ours(f, X, near_real):
@@ -126,6 +171,9 @@ def run(problems: int = 100, per_problem: int = 200, seed: int = 0,
     rows = []
     for view in views:
         f, f0, X, R_true, C_true = triples(problems, per_problem, seed, view)
+        fold = true_root_complex(f, X, C_true)
+        ref = np.flatnonzero(fold)[:REFERENCE_TRIPLES]
+        fold_ref = float(np.median(reprojection_fit_error(f[ref], X[ref], R_true[ref], C_true[ref])))
         for data, bearings in (("1 px noise", f), ("exact", f0)):
             solvers = (("aerial_ldp p3p_batch, near_real=False", lambda b: _ours(b, X, False)),
                        ("aerial_ldp p3p_batch, near_real=True", lambda b: _ours(b, X, True)),
@@ -133,10 +181,15 @@ def run(problems: int = 100, per_problem: int = 200, seed: int = 0,
             for name, fn in solvers:
                 R, t, idx, cpu = fn(bearings)
                 hits = [float(_hits(R, t, idx, R_true, C_true, d, a).mean()) for d, a in tolerances]
+                best = _best_centre_error(R, t, idx, C_true)
+                on_fold = data != "exact" and fold.any()
                 rows.append({"view": view, "data": data, "solver": name, "triples": len(f),
                              "gives_truth": dict(zip(tolerances, hits)),
-                             "median_best_centre_error": float(np.median(
-                                 _best_centre_error(R, t, idx, C_true))),
+                             "median_best_centre_error": float(np.median(best)),
+                             "true_root_complex": float(fold.mean()) if on_fold else float("nan"),
+                             "fold_median_best_centre_error":
+                                 float(np.median(best[fold])) if on_fold else float("nan"),
+                             "fold_reference": fold_ref if on_fold else float("nan"),
                              "no_solution": float(np.mean(np.bincount(idx, minlength=len(f)) == 0)),
                              "solutions_per_triple": len(idx) / len(f),
                              "us_per_triple_cpu": cpu / len(f) * 1e6})
@@ -147,7 +200,9 @@ def format_rows(rows, markdown: bool = False) -> str:
     tols = list(rows[0]["gives_truth"]) if rows else []
     head = (["view", "data", "solver", "triples"]
             + [f"truth within {d:g} m, {a:g} deg" for d, a in tols]
-            + ["median best centre err (m)", "no solution", "sols/triple", "us/triple CPU"])
+            + ["median best centre err (m)", "no solution", "sols/triple", "us/triple CPU",
+               "true root complex", "median best centre err there (m)",
+               "6-coordinate fit there (m)"])
     lines = []
     if markdown:
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -155,7 +210,10 @@ def format_rows(rows, markdown: bool = False) -> str:
         cells = ([r["view"], r["data"], r["solver"], f"{r['triples']}"]
                  + [f"{v:.4f}" for v in r["gives_truth"].values()]
                  + [f"{r['median_best_centre_error']:.3g}", f"{r['no_solution']:.4f}",
-                    f"{r['solutions_per_triple']:.3f}", f"{r['us_per_triple_cpu']:.2f}"])
+                    f"{r['solutions_per_triple']:.3f}", f"{r['us_per_triple_cpu']:.2f}"]
+                 + ([f"{r['true_root_complex']:.4f}", f"{r['fold_median_best_centre_error']:.3g}",
+                     f"{r['fold_reference']:.3g}"] if np.isfinite(r["true_root_complex"])
+                    else ["", "", ""]))
         lines.append("| " + " | ".join(cells) + " |" if markdown else "  ".join(cells))
     return "\n".join(lines)
 
