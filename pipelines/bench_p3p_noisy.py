@@ -27,6 +27,11 @@ the near-real candidates, ``poselib.p3p`` (one call per triple). The same
 triples with exact pixels are the control (every solver should give the
 truth there).
 
+    python -m pipelines.bench_p3p_noisy --exact-random 100000
+
+compares ``near_real`` off and on on ``pipelines.bench_p3p``'s random exact
+instances (accuracy of the true pose, extra solutions, time).
+
     python -m pipelines.bench_p3p_noisy --ld [--table1-problems 500] [--options-trials 30]
 
 runs RANSAC/LD (``pipelines.paper_sec4``: Table I with the closed-form P3P,
@@ -218,6 +223,29 @@ def format_rows(rows, markdown: bool = False) -> str:
     return "\n".join(lines)
 
 
+def run_exact_random(n: int = 100_000, seed: int = 0) -> str:
+    """``pipelines.bench_p3p``'s random exact instances with ``near_real`` off and on."""
+    from aerial_ldp import solvers
+    from pipelines.bench_p3p import _min_error, instances
+
+    f, X, R_true, t_true = instances(n, seed)
+    lines = [f"{n} random exact instances of pipelines.bench_p3p (seed {seed}):", "",
+             "| near_real | found (<1e-6) | median error | p99 error | max error (found) | "
+             "sols/instance | us/triple CPU (best of 3) |", "|---|---|---|---|---|---|---|"]
+    for flag in (False, True):
+        cpu = []
+        for _ in range(3):
+            t0 = time.process_time()
+            out = solvers.p3p_batch(f, X, near_real=flag)
+            cpu.append(time.process_time() - t0)
+        best = _min_error(out.R, out.t, out.triple_index, R_true, t_true, n)
+        found = best[best < 1e-6]
+        lines.append(f"| {flag} | {np.mean(best < 1e-6):.6f} | {np.median(best):.2e} | "
+                     f"{np.percentile(best, 99):.2e} | {found.max():.1e} | "
+                     f"{len(out.triple_index) / n:.4f} | {min(cpu) / n * 1e6:.3f} |")
+    return "\n".join(lines)
+
+
 class _NearReal:
     """Context: ``aerial_ldp.solvers.p3p_batch`` called with ``near_real=flag``."""
 
@@ -286,7 +314,13 @@ def main(argv=None) -> None:
                         help="RANSAC/LD with and without the near-real candidates instead")
     parser.add_argument("--table1-problems", type=int, default=500)
     parser.add_argument("--options-trials", type=int, default=30, help="0 to skip")
+    parser.add_argument("--exact-random", type=int, default=0, metavar="N",
+                        help="instead: N random exact instances of pipelines.bench_p3p, "
+                             "near_real off and on")
     args = parser.parse_args(argv)
+    if args.exact_random:
+        print(run_exact_random(args.exact_random, args.seed))
+        return
     if args.ld:
         print(run_ld(args.table1_problems, args.options_trials, args.seed))
         return
