@@ -312,15 +312,12 @@ def _visible(world: World, camera: Camera, pose: Pose, events, site_enu: dict,
         return out
     hits = trace_pixels(world, camera, pose, uv[inside])
     depth_site = pose.transform(X[inside])[:, 2]
-    k = 0
-    for j, eid in enumerate(ids):
-        if not inside[j]:
-            continue
-        u, v = uv[j]
-        seen_depth = hits.depth[k]
-        occluded = bool(np.isfinite(seen_depth) and seen_depth < depth_site[k] - 1.0)
-        a = float(cloud_alpha[min(int(v), camera.height - 1), min(int(u), camera.width - 1)])
-        out.append({"id": eid, "pixel": [float(u), float(v)], "occluded": occluded,
-                    "under_cloud": a > 0.5})
-        k += 1
-    return out
+    seen = uv[inside]
+    # NaN (no hit) compares False: a site whose ray meets nothing is not occluded
+    occluded = hits.depth < depth_site - 1.0
+    col = np.minimum(seen[:, 0].astype(int), camera.width - 1)
+    row = np.minimum(seen[:, 1].astype(int), camera.height - 1)
+    under_cloud = cloud_alpha[row, col] > 0.5
+    return [{"id": eid, "pixel": [float(u), float(v)], "occluded": bool(o), "under_cloud": bool(c)}
+            for eid, (u, v), o, c in zip(np.asarray(ids, dtype=object)[inside], seen, occluded,
+                                         under_cloud, strict=True)]

@@ -234,10 +234,12 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     # so the chip axes are the ortho transform's columns (north-up or rotated).
     n = len(ij)
     half = options.chip_px // 2
-    chips = np.stack([
-        gray[yy - half:yy - half + options.chip_px, xx - half:xx - half + options.chip_px]
-        for xx, yy in ij
-    ]) if n else np.zeros((0, options.chip_px, options.chip_px), np.uint8)
+    if n:
+        # one gather of every chip from a strided view of all chip-sized windows
+        windows = np.lib.stride_tricks.sliding_window_view(gray, (options.chip_px,) * 2)
+        chips = windows[ij[:, 1] - half, ij[:, 0] - half]
+    else:
+        chips = np.zeros((0, options.chip_px, options.chip_px), np.uint8)
     a_u = np.tile([t.a, t.d, 0.0], (n, 1))
     a_v = np.tile([t.b, t.e, 0.0], (n, 1))
     a_u[:, 2] = zx * a_u[:, 0] + zy * a_u[:, 1]
