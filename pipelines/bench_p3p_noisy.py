@@ -54,7 +54,8 @@ import time
 
 import numpy as np
 
-__all__ = ["triples", "run", "format_rows", "run_ld", "main"]
+__all__ = ["format_rows", "main", "reprojection_fit_error", "run", "run_exact_random", "run_ld",
+           "triples", "true_root_complex"]
 
 
 def triples(problems: int = 100, per_problem: int = 200, seed: int = 0, view: str = "nadir",
@@ -180,9 +181,9 @@ def run(problems: int = 100, per_problem: int = 200, seed: int = 0,
         ref = np.flatnonzero(fold)[:REFERENCE_TRIPLES]
         fold_ref = float(np.median(reprojection_fit_error(f[ref], X[ref], R_true[ref], C_true[ref])))
         for data, bearings in (("1 px noise", f), ("exact", f0)):
-            solvers = (("aerial_ldp p3p_batch, near_real=False", lambda b: _ours(b, X, False)),
-                       ("aerial_ldp p3p_batch, near_real=True", lambda b: _ours(b, X, True)),
-                       (f"poselib.p3p {poselib.__version__}", lambda b: _poselib(b, X)))
+            solvers = (("aerial_ldp p3p_batch, near_real=False", lambda b, X=X: _ours(b, X, False)),
+                       ("aerial_ldp p3p_batch, near_real=True", lambda b, X=X: _ours(b, X, True)),
+                       (f"poselib.p3p {poselib.__version__}", lambda b, X=X: _poselib(b, X)))
             for name, fn in solvers:
                 R, t, idx, cpu = fn(bearings)
                 hits = [float(_hits(R, t, idx, R_true, C_true, d, a).mean()) for d, a in tolerances]
@@ -230,8 +231,8 @@ def run_exact_random(n: int = 100_000, seed: int = 0) -> str:
 
     f, X, R_true, t_true = instances(n, seed)
     lines = [f"{n} random exact instances of pipelines.bench_p3p (seed {seed}):", "",
-             "| near_real | found (<1e-6) | median error | p99 error | max error (found) | "
-             "sols/instance | us/triple CPU (best of 3) |", "|---|---|---|---|---|---|---|"]
+             ("| near_real | found (<1e-6) | median error | p99 error | max error (found) | "
+              "sols/instance | us/triple CPU (best of 3) |"), "|---|---|---|---|---|---|---|"]
     for flag in (False, True):
         cpu = []
         for _ in range(3):
@@ -272,8 +273,8 @@ def run_ld(table1_problems: int = 500, options_trials: int = 30, seed: int = 0) 
     from pipelines import paper_sec4 as ps
 
     lines = [f"Table I, closed-form P3P, paper mode, {table1_problems} problems (seed {seed}):", "",
-             "| near_real | failed (ok=False) | gross error in final | centre err > 10 m | "
-             "median centre err (m) | mean triples | mean positions | final/good | time (s) |",
+             ("| near_real | failed (ok=False) | gross error in final | centre err > 10 m | "
+              "median centre err (m) | mean triples | mean positions | final/good | time (s) |"),
              "|---|---|---|---|---|---|---|---|---|"]
     for flag in (False, True):
         with _NearReal(flag):
@@ -292,8 +293,8 @@ def run_ld(table1_problems: int = 500, options_trials: int = 30, seed: int = 0) 
         for flag in (False, True):
             with _NearReal(flag):
                 res[flag] = ps.compare_options(options_trials, seed=seed)
-        lines += ["", f"Options comparison ({options_trials} problems per cell; success = ok and "
-                  "< 10 m; near_real False -> True):", "",
+        lines += ["", (f"Options comparison ({options_trials} problems per cell; success = ok and "
+                       "< 10 m; near_real False -> True):"), "",
                   "| N | outliers | variant | success | wrong poses | mean triples | median time (s) |",
                   "|---|---|---|---|---|---|---|"]
         for a, b in zip(res[False], res[True]):

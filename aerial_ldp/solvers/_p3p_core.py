@@ -3,6 +3,8 @@
 Every quantity is a 1-D contiguous array over triples (length K) or over
 candidate solutions (length n); there is no Python loop over either. The
 public functions in :mod:`aerial_ldp.solvers.p3p` validate and reshape.
+With ``near_real``, :func:`near_real_legs` adds the least-squares solutions
+of A1-A3 started from near-real complex pairs of A18 (docs/solvers.md).
 """
 
 from __future__ import annotations
@@ -203,7 +205,7 @@ def near_real_legs(x, R2, cos, K1, K2):
     nearest to consistent. Returns ``a, b, c`` and ``ok`` (n,): legs positive
     and every angle at L within NEAR_REAL_ANGLE_TOL of consistent.
     """
-    Rab2, Rac2, Rbc2 = R2
+    Rab2, Rac2 = R2[0], R2[1]
     cab, cac, cbc = cos
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         a = np.sqrt(Rab2 / (x * x - 2.0 * x * cab + 1.0))               # A24

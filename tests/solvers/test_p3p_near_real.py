@@ -51,7 +51,7 @@ def test_p3p_near_real_noisy_double_root_gives_the_truth():
 
 
 def test_p3p_near_real_single_matches_batch():
-    X, R, t, C = _on_cylinder()
+    X, R, t, _ = _on_cylinder()
     f = _bearings(X, R, t, tilt_c=5e-4)
     batch = solvers.p3p_batch(f[None], X[None], near_real=True)
     single = solvers.p3p(f, X, near_real=True)
@@ -100,8 +100,20 @@ def test_p3p_near_real_paper_example_unchanged():
 
 
 def test_p3p_near_real_default_is_off():
-    X, R, t, C = _on_cylinder()
+    X, R, t, _ = _on_cylinder()
     f = _bearings(X, R, t, tilt_c=2.5e-4)
     default = solvers.p3p_batch(f[None], X[None])
     off = solvers.p3p_batch(f[None], X[None], near_real=False)
     np.testing.assert_array_equal(default.t, off.t)
+
+
+def test_p3p_near_real_bench_noisy_rows():
+    from pipelines.bench_p3p_noisy import format_rows, run
+
+    rows = run(problems=2, per_problem=20, seed=3, views=("nadir",))
+    by = {(r["data"], r["solver"].split(",")[-1].strip()): r for r in rows}
+    off, on = by[("1 px noise", "near_real=False")], by[("1 px noise", "near_real=True")]
+    # the near-real candidates only add solutions
+    assert on["solutions_per_triple"] >= off["solutions_per_triple"]
+    assert all(on["gives_truth"][k] >= off["gives_truth"][k] for k in off["gives_truth"])
+    assert format_rows(rows, markdown=True).startswith("| view |")
