@@ -44,7 +44,7 @@ def as_array(value, name: str, shape: tuple, *, finite: bool = True) -> np.ndarr
     except (TypeError, ValueError) as error:
         raise InputError(f"`{name}` must be a numeric array: {error}") from None
     if arr.ndim != len(shape) or any(
-        want is not None and got != want for got, want in zip(arr.shape, shape)
+        want is not None and got != want for got, want in zip(arr.shape, shape, strict=True)
     ):
         raise InputError(f"`{name}` must have shape {shape_text(shape)}, got {arr.shape}")
     if finite:

@@ -141,7 +141,7 @@ def _march(prep: _Prepared, rays: _Rays, s_start: np.ndarray, s_end: np.ndarray,
             flat_i = ri * w + ci
             hr = rays.at(2, ss, ray)
             levels = len(prep.maxmaps) if cones is True else int(cones)
-            for r, mm in zip(prep.radii[:levels], prep.maxmaps[:levels]):
+            for r, mm in zip(prep.radii[:levels], prep.maxmaps[:levels], strict=True):
                 clear = hr - mm.ravel()[flat_i]
                 dk = np.minimum(clear * iv, r * ig)
                 np.maximum(step, dk, out=step)  # dk < 0 where the bound is above the ray

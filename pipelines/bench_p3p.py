@@ -95,7 +95,7 @@ def _poselib(f, X):
     ts = [t for sols in out for _, t in sols]
     idx = [k for k, sols in enumerate(out) for _ in sols]
     call = bare.per(len(f))
-    with_read = tuple(c + r for c, r in zip(call, read.per(len(f))))
+    with_read = tuple(c + r for c, r in zip(call, read.per(len(f)), strict=True))
     return (np.array(Rs).reshape(-1, 3, 3), np.array(ts).reshape(-1, 3),
             np.array(idx, int), call, with_read)
 
@@ -111,7 +111,7 @@ def _opencv(f, X, flag):
     per_call = clock.per(len(f))
     Rs, ts, idx = [], [], []
     for k, (_, rvecs, tvecs) in enumerate(out):
-        for r, t in zip(rvecs, tvecs):
+        for r, t in zip(rvecs, tvecs, strict=True):
             Rs.append(cv2.Rodrigues(r)[0])
             ts.append(np.ravel(t))
             idx.append(k)

@@ -171,8 +171,8 @@ def format_table(rows: list[ComparisonRow]) -> str:
              _f(r.colmap_rotation_error_deg, ".4f")) for r in rows]
     widths = [max(len(h), *(len(b[k]) for b in body)) if body else len(h)
               for k, h in enumerate(head)]
-    lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths))]
-    lines += ["  ".join(c.rjust(w) for c, w in zip(b, widths)) for b in body]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True))]
+    lines += ["  ".join(c.rjust(w) for c, w in zip(b, widths, strict=True)) for b in body]
     return "\n".join(lines) + "\n"
 
 

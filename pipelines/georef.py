@@ -45,8 +45,9 @@ from aerial_ldp.io.result_json import FrameRecord, failed_record, read_record, w
 # the per-frame job, its inputs and the batch exports live in their own modules;
 # their public names stay importable from here
 from pipelines._georef_exports import write_batch_outputs
-from pipelines._georef_inputs import (FRAMES_DIR, MANIFEST, MANIFEST_SCHEMA, BatchContext,  # noqa: F401
-                                      frame_name, load_camera, load_nav, outputs_for)
+from pipelines._georef_inputs import (  # noqa: F401
+    FRAMES_DIR, MANIFEST, MANIFEST_SCHEMA, BatchContext, frame_name, load_camera, load_nav,
+    outputs_for)
 from pipelines._georef_job import (_database, _dem, georef_frame,  # noqa: F401
                                    single_threaded_libraries, warm_worker)
 

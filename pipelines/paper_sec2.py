@@ -51,7 +51,7 @@ def format_ek(value: float) -> str:
 def ek_table() -> dict[float, tuple[str | None, ...]]:
     """E(k) = w**-n for the paper's cells, formatted as printed; empty cells stay None."""
     return {w: tuple(None if printed is None else format_ek(ransac.expected_trials(w, n))
-                     for n, printed in zip(EK_N, EK_PRINTED[w]))
+                     for n, printed in zip(EK_N, EK_PRINTED[w], strict=True))
             for w in EK_W}
 
 
@@ -61,7 +61,8 @@ def ek_differences() -> list[tuple[float, int]]:
     One: 0.8**-5 = 3.0518, which rounds to 3.1; the paper prints 3.0.
     """
     table = ek_table()
-    return [(w, n) for w in EK_W for n, printed, mine in zip(EK_N, EK_PRINTED[w], table[w])
+    return [(w, n) for w in EK_W
+            for n, printed, mine in zip(EK_N, EK_PRINTED[w], table[w], strict=True)
             if printed is not None and printed != mine]
 
 
@@ -251,7 +252,7 @@ def format_fig1() -> str:
             "point " + "".join(f"{'iteration ' + str(k + 1):>18}" for k in range(len(iterations)))]
     for i in range(len(pts)):
         cells = []
-        for k, it in enumerate(iterations):
+        for k in range(len(iterations)):
             printed = FIG1_PRINTED_RESIDUALS[i][k]
             if np.isnan(res[i, k]):
                 cells.append(f"{EMPTY_CELL:>8} / {EMPTY_CELL:<7}")

@@ -138,7 +138,7 @@ def _fig_residuals(r: FrameRecord) -> str:
     # one scale for vectors and ellipses: a typical ellipse spans ~3 % of the frame
     scale = 0.03 * cam.width / max(typical, 1e-3)
     if covs is not None:
-        for p, c, k in zip(uv, covs, cons):
+        for p, c, k in zip(uv, covs, cons, strict=True):
             w, v = np.linalg.eigh(c)
             w = np.sqrt(np.maximum(w, 0)) * _ELLIPSE_K * scale
             ang = np.degrees(np.arctan2(v[1, 1], v[0, 1]))
@@ -306,7 +306,7 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
                  "<th>sd Z m</th><th>from previous m</th><th>azimuth deg</th>"
                  "<th>reason</th></tr>")
     legs = _legs([by_name.get(e["frame"]) for e in entries])
-    for e, leg in zip(entries, legs):
+    for e, leg in zip(entries, legs, strict=True):
         r = by_name.get(e["frame"])
         cls = "" if e["status"] == "done" else " class='failed'"
         if r is not None and r.ok:

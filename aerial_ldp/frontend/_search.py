@@ -112,7 +112,7 @@ def _search_batch(idx: np.ndarray, img: np.ndarray, db: LandmarkDatabase, H: np.
     coarse = factor > 1
     covered[coarse] &= template_inside_chip(Hi[coarse], origin_c[coarse], S_c[coarse], db.chip_px)
     st.reason[idx[~covered]] = "chip too small for template"
-    for k, f, S in zip(idx[covered], factor[covered], S_c[covered]):
+    for k, f, S in zip(idx[covered], factor[covered], S_c[covered], strict=True):
         # one landmark = one small OpenCV search
         pk, f, S = p[k], int(f), int(S)
         chip = db.chips[k]

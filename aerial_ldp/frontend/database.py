@@ -196,7 +196,7 @@ class LandmarkDatabase:
             }
             for k, (i, xyz, g, a, t, u) in enumerate(zip(
                 self.ids, self.xyz, self.chip_gsd, self.chip_affine, self.texture,
-                self.uniqueness))
+                self.uniqueness, strict=True))
         ]
         doc = {
             "type": "FeatureCollection",

@@ -155,7 +155,7 @@ class Matches:
 
     def rejection_counts(self) -> dict[str, int]:
         reasons, counts = np.unique(self.rejected_reasons, return_counts=True)
-        return dict(zip(reasons.tolist(), counts.tolist()))
+        return dict(zip(reasons.tolist(), counts.tolist(), strict=True))
 
 
 def _spread_pick(uv: np.ndarray, quality: np.ndarray, camera: Camera, k: int) -> np.ndarray:

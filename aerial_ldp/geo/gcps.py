@@ -42,5 +42,5 @@ def ground_control_points(pixels, points_crs, ids=None) -> list[GroundControlPoi
     return [
         GroundControlPoint(row=float(p[1]), col=float(p[0]), x=float(g[0]), y=float(g[1]),
                            z=float(g[2]), id=i, info="aerial_ldp consensus")
-        for p, g, i in zip(uv, xyz, ids)
+        for p, g, i in zip(uv, xyz, ids, strict=True)
     ]

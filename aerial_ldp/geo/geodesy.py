@@ -72,7 +72,8 @@ def inverse(lonlat1, lonlat2, crs="EPSG:4326") -> GeodesicLine:
     geod = geodesic_for(crs)
     # GeographicLib's Python port is scalar; these are report-sized lists
     out = np.array([[r["s12"], r["azi1"], r["azi2"]] for r in
-                    (geod.Inverse(p[1], p[0], q[1], q[0]) for p, q in zip(a, b))]).reshape(-1, 3)
+                    (geod.Inverse(p[1], p[0], q[1], q[0])
+                     for p, q in zip(a, b, strict=True))]).reshape(-1, 3)
     return GeodesicLine(out[:, 0], out[:, 1], out[:, 2])
 
 
@@ -82,5 +83,5 @@ def direct(lonlat, azimuth_deg, distance_m, crs="EPSG:4326") -> np.ndarray:
     az = np.broadcast_to(np.asarray(azimuth_deg, dtype=float), (len(p),))
     s = np.broadcast_to(np.asarray(distance_m, dtype=float), (len(p),))
     geod = geodesic_for(crs)
-    out = [geod.Direct(q[1], q[0], a_, s_) for q, a_, s_ in zip(p, az, s)]
+    out = [geod.Direct(q[1], q[0], a_, s_) for q, a_, s_ in zip(p, az, s, strict=True)]
     return np.array([[r["lon2"], r["lat2"]] for r in out]).reshape(-1, 2)

@@ -75,7 +75,8 @@ def triple_reasons(bearings, points_world) -> list:
     f = as_bearings(bearings, "bearings", (None, 3, 3))
     X = as_points(points_world, "points_world", (None, 3, 3))
     col, cop = collinear(split(X)), centre_in_plane(split(f))
-    return [COLLINEAR if c else COPLANAR_CENTRE if p else None for c, p in zip(col, cop)]
+    return [COLLINEAR if c else COPLANAR_CENTRE if p else None
+            for c, p in zip(col, cop, strict=True)]
 
 
 def triple_reason(bearings, points_world):

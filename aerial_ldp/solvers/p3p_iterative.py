@@ -72,7 +72,7 @@ def _brackets(a, k, data, sB, sC, depth=0):
             t = np.linspace(0.0, 1.0, _REFINE_SAMPLES)[None, :]
             sub = a[i, j, None] + (a[i, j + 2] - a[i, j])[:, None] * t
             out.append(_brackets(sub, k[i], data, sB, sC, depth + 1))
-    return tuple(np.concatenate(parts) for parts in zip(*out))
+    return tuple(np.concatenate(parts) for parts in zip(*out, strict=True))
 
 
 def iterative_legs(R2, cos, samples: int = 96, iterations: int = 60):

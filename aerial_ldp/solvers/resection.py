@@ -383,7 +383,7 @@ def pose_std(pose: Pose, covariance) -> dict[str, float]:
     J = hpr_jacobian(pose)
     cov_hpr = J @ cov[3:, 3:] @ J.T
     var = np.concatenate([np.diag(cov[:3, :3]), np.diag(cov_hpr)])
-    return {k: float(np.sqrt(max(v, 0.0))) for k, v in zip(STD_KEYS, var)}
+    return {k: float(np.sqrt(max(v, 0.0))) for k, v in zip(STD_KEYS, var, strict=True)}
 
 
 def hpr_covariance(pose: Pose, covariance) -> np.ndarray:

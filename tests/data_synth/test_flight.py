@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from aerial_ldp.camera import (Camera, Pose, heading_pitch_roll, omega_phi_kappa,
+from aerial_ldp.camera import (Camera, heading_pitch_roll, omega_phi_kappa,
                                rotation_from_heading_pitch_roll)
 from aerial_ldp.errors import InputError
 from data_synth.effects import Effects

@@ -33,7 +33,6 @@ def _random_case(rng, tilt_max=1.2):
     hpr = [rng.uniform(-np.pi, np.pi), rng.uniform(-tilt_max, tilt_max) / 2, rng.uniform(-0.5, 0.5)]
     R = rotation_from_heading_pitch_roll(hpr)
     C = np.array([*rng.uniform(-200, 200, 2), rng.uniform(300, 1500)])
-    pose = Pose.from_center(R, C)
     # four points on Z = 0 inside the view
     xy = rng.uniform(-0.5, 0.5, (4, 2))
     rays = np.column_stack([xy, np.ones(4)]) @ R           # world directions
