@@ -10,7 +10,7 @@ from aerial_ldp.errors import DataFileError
 __all__ = ["read_json"]
 
 
-def read_json(path, missing: str = "{path}: no such file",
+def read_json(path, missing: str | None = "{path}: no such file",
               invalid: str = "{path}: unreadable JSON ({error})", **fields):
     """The parsed document at ``path``.
 
@@ -21,11 +21,12 @@ def read_json(path, missing: str = "{path}: no such file",
         Messages of the :class:`DataFileError` raised when the file does not
         exist, or cannot be read or parsed; ``{path}`` and ``{error}`` are
         filled in, and any other ``fields`` (each caller keeps its own wording).
+        ``missing=None``: a missing file gets the ``invalid`` message.
     """
     path = Path(path)
     try:
         return json.loads(path.read_text())
     except FileNotFoundError as error:
-        raise DataFileError(missing.format(path=str(path), error=error, **fields)) from error
+        raise DataFileError((invalid if missing is None else missing).format(path=str(path), error=error, **fields)) from error
     except (OSError, ValueError) as error:
         raise DataFileError(invalid.format(path=str(path), error=error, **fields)) from error

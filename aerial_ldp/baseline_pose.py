@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aerial_ldp._validate import as_sigma
+from aerial_ldp._validate import as_array, as_sigma
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.solvers.resection import ResectionResult, projection_jacobian, resection
@@ -170,12 +170,8 @@ def lsq_prune_pose(
     """
     if not isinstance(camera, Camera):
         raise InputError(f"`camera` must be an aerial_ldp.Camera, got {type(camera).__name__}")
-    X = np.asarray(points_world, float)
-    uv = np.asarray(pixels, float)
-    if X.ndim != 2 or X.shape[1] != 3:
-        raise InputError(f"`points_world` must have shape (N, 3), got {X.shape}")
-    if uv.shape != (len(X), 2):
-        raise InputError(f"`pixels` must have shape ({len(X)}, 2), got {uv.shape}")
+    X = as_array(points_world, "points_world", (None, 3), finite=False)
+    uv = as_array(pixels, "pixels", (len(X), 2), finite=False)
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(uv))):
         raise InputError("`points_world` / `pixels` contain NaN or infinite values")
     s = as_sigma(sigma, len(X))

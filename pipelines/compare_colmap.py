@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from aerial_ldp._jsonfile import read_json
 from aerial_ldp.camera import Pose, rotation_from_heading_pitch_roll
-from aerial_ldp.errors import DataFileError
 from aerial_ldp.io.atomic import write_json
 from aerial_ldp.io.result_json import FrameRecord
 
@@ -78,10 +78,7 @@ def load_truth(path) -> dict[str, Pose]:
     ``R`` or ``hpr_deg``/``hpr_rad``.
     """
     path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise DataFileError(f"truth file `{path}` cannot be read: {error}") from error
+    d = read_json(path, None, "truth file `{path}` cannot be read: {error}")
     entries = d.get("frames", d) if isinstance(d, dict) else d
     if isinstance(entries, dict):
         items = [(k, v) for k, v in entries.items() if isinstance(v, dict)]

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from pyproj import CRS, Transformer
 
+from aerial_ldp._jsonfile import read_json
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.frame import LocalFrame
 
@@ -226,13 +227,8 @@ class LandmarkDatabase:
             archive that does not match the points.
         """
         geojson_path, chips_path = _paths(path)
-        try:
-            doc = json.loads(geojson_path.read_text())
-        except FileNotFoundError as error:
-            raise DataFileError(f"landmark database {str(geojson_path)!r} does not exist") from error
-        except (OSError, ValueError) as error:
-            raise DataFileError(
-                f"landmark database {str(geojson_path)!r} is not valid JSON: {error}") from error
+        doc = read_json(geojson_path, "landmark database {path!r} does not exist",
+                        "landmark database {path!r} is not valid JSON: {error}")
         try:
             meta = doc.get("aerial_ldp", {})
             crs_text = meta.get("crs_wkt") or (doc.get("crs") or {}).get("properties", {}).get("name")

@@ -9,9 +9,9 @@ exactly a set of verified control points.
 
 from __future__ import annotations
 
-import numpy as np
 from rasterio.control import GroundControlPoint
 
+from aerial_ldp._validate import as_array
 from aerial_ldp.errors import InputError
 
 __all__ = ["ground_control_points"]
@@ -30,12 +30,8 @@ def ground_control_points(pixels, points_crs, ids=None) -> list[GroundControlPoi
     ids : sequence of N, optional
         Landmark ids, written as the GCP ids.
     """
-    uv = np.asarray(pixels, dtype=float)
-    xyz = np.asarray(points_crs, dtype=float)
-    if uv.ndim != 2 or uv.shape[1] != 2:
-        raise InputError(f"`pixels` must have shape (N, 2), got {uv.shape}")
-    if xyz.shape != (len(uv), 3):
-        raise InputError(f"`points_crs` must have shape ({len(uv)}, 3), got {xyz.shape}")
+    uv = as_array(pixels, "pixels", (None, 2), finite=False)
+    xyz = as_array(points_crs, "points_crs", (len(uv), 3), finite=False)
     ids = [str(i) for i in (ids if ids is not None else range(len(uv)))]
     if len(ids) != len(uv):
         raise InputError(f"`ids` must have {len(uv)} entries, got {len(ids)}")

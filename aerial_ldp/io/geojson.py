@@ -13,11 +13,11 @@ from its recovered pose).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
+from aerial_ldp._jsonfile import read_json
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import crs_label, reproject
 from aerial_ldp.io.atomic import write_json
@@ -52,10 +52,7 @@ def write_geojson(path, obj: dict) -> Path:
 
 def read_geojson(path) -> dict:
     path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise DataFileError(f"GeoJSON `{path}` cannot be read: {error}") from error
+    d = read_json(path, None, "GeoJSON `{path}` cannot be read: {error}")
     if d.get("type") not in ("Feature", "FeatureCollection"):
         raise DataFileError(f"`{path}` is not a GeoJSON Feature or FeatureCollection")
     return d

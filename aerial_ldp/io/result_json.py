@@ -26,13 +26,13 @@ perspective with its error, the image plane's orientation) and Sec. IV.E.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from aerial_ldp._jsonfile import read_json
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import crs_label
@@ -203,10 +203,7 @@ def write_record(path, record: FrameRecord) -> Path:
 def read_record(path) -> FrameRecord:
     """Read a result JSON written by :func:`write_record`."""
     path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise DataFileError(f"result `{path}` cannot be read: {error}") from error
+    d = read_json(path, None, "result `{path}` cannot be read: {error}")
     if d.get("schema") != SCHEMA:
         raise DataFileError(f"result `{path}` is not an aerial_ldp frame result")
     return FrameRecord.from_dict(d)
