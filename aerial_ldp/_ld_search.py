@@ -4,10 +4,19 @@ The sampling loop is written for the LDP (it needs P3P's several candidates
 per triple, per-candidate covariances and per-point ellipses) but takes its
 samplers, stopping rules and statistics from :mod:`aerial_ldp.ransac`.
 
-Triples are drawn in vectorised batches; the *order* of the triples does not
-depend on the batching, and in paper mode (fixed ``k``, accept at ``t``) the
-counts of triples and camera positions are exactly those of a one-at-a-time
-loop: the batch is cut at the first candidate whose consensus reaches ``t``.
+Triples are drawn in vectorised batches, tested in trial order; in paper
+mode (fixed ``k``, accept at ``t``) the counts of triples and camera
+positions are exactly those of a one-at-a-time loop: the batch is cut at
+the first candidate whose consensus reaches ``t``.
+
+Where the time goes, and what this module does about it (docs/ld.md,
+"Speed"): ``p3p_batch`` costs mostly per call, so without early acceptance
+P3P solves chunks of triples (64, then ``batch_size``) while the consensus
+is tested in batches of 8, 32, 128 ... of them (an easy problem stops after
+the first 8); with the uncertainty cap and N >= 256 a candidate is first
+counted on a fixed subset of 64 points and tested on all N only if it could
+rival the best (:func:`pretest_floor`); the local optimisation's least
+squares and extension test run on :mod:`aerial_ldp._ld_lsq`.
 
 References
 ----------
@@ -36,10 +45,6 @@ from aerial_ldp.solvers.resection import ResectionResult
 # The stopping rule's k was made (the enum member's name has changed once).
 _STOP_TRIALS = getattr(StopReason, "TRIALS", None) or getattr(StopReason, "CONFIDENCE")
 
-# First consensus batch: about this many candidate-point pairs; at small N
-# the consensus test costs mostly per call, so one batch of 40 triples at
-# N = 25 beats the 8, 16, 32 ramp; at large N it stays at 8.
-_FIRST_BATCH_PAIRS = 1024
 # Triples solved by the first P3P call: p3p_batch costs a fixed ~0.4 ms per
 # call and little per triple, so one call covers k at 50 % outliers (~35)
 # instead of three (8, 16, 32); later calls take ``batch_size`` triples.
@@ -220,8 +225,17 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     k_req = stopping.trials(0, N, 3)
     stats.required_trials = k_req
     sub = pretest_subset(N, opts)
+    if sub is not None:
+        sub_X, sub_uv, sub_s = points_world[sub], pixels[sub], sigma[sub]
     support = 0
-    first = int(min(opts.batch_size, max(8, _FIRST_BATCH_PAIRS // max(N, 1))))
+    # Accepting at t (paper mode) usually stops within a few triples: there the
+    # batches ramp from 8 and P3P solves exactly the batch (the one-at-a-time
+    # random stream of the paper's loop, Table I's counts).
+    pooled = t_accept is None
+    # Consensus batches of 8, 32, 128 ... triples: the first stops an easy
+    # problem (k ~ 7 at 20 % outliers), the second covers 50 % (k ~ 35);
+    # doubling instead in paper mode.
+    grow = 2 if pooled else 1
     first_chunk = min(opts.batch_size, _FIRST_P3P_CHUNK)
     pool, pos, n_chunks = (np.zeros((0, 3), int),), 0, 0
     n_batches = 0
@@ -236,7 +250,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         want = budget
         if math.isfinite(k_req):
             want = min(want, max(opts.min_trials, math.ceil(k_req - 1e-9)) - stats.trials)
-        want = max(1, min(want, opts.batch_size, first << min(n_batches, 10)))
+        want = max(1, min(want, opts.batch_size, 8 << min(grow * n_batches, 20)))
         n_batches += 1
         if pos >= len(pool[0]):
             # P3P for a chunk of triples at once (its cost is mostly per call);
@@ -246,6 +260,8 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             if math.isfinite(k_req):
                 chunk = min(chunk, max(opts.min_trials, math.ceil(k_req - 1e-9)) - stats.trials)
             chunk = max(want, min(chunk, first_chunk if n_chunks == 0 else opts.batch_size))
+            if not pooled:
+                chunk = want
             n_chunks += 1
             drawn = bound.draw(chunk, rng)
             stats.rejected_by_sampler = int(getattr(bound, "rejected", 0))
@@ -272,8 +288,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         tested = np.arange(M)
         if M and sub is not None:
             floor = pretest_floor(support, N, len(sub))
-            near = near_counts(R, t, points_world[sub], pixels[sub], sigma[sub], f, pp, chi2,
-                               opts.max_model_px)
+            near = near_counts(R, t, sub_X, sub_uv, sub_s, f, pp, chi2, opts.max_model_px)
             tested = np.flatnonzero(near >= floor)
             stats.preempted += M - len(tested)
         inside = np.zeros((0, N), bool)

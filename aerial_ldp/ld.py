@@ -148,7 +148,7 @@ class LDOptions:
     min_trials: int = 0
     max_refits: int = 10
     covariance_scale: str = "auto"
-    batch_size: int = 256
+    batch_size: int = 128
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.outlier_prob) < 1.0:
