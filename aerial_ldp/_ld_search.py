@@ -11,7 +11,7 @@ the first candidate whose consensus reaches ``t``.
 
 Where the time goes, and what this module does about it (docs/ld.md,
 "Speed"): ``p3p_batch`` costs mostly per call, so without early acceptance
-P3P solves chunks of triples (64, then ``batch_size``) while the consensus
+P3P solves chunks of triples (64, then 512) while the consensus
 is tested in batches of 8, 32, 128 ... of them (an easy problem stops after
 the first 8); with the uncertainty cap and N >= 256 a candidate is first
 counted on a fixed subset of 64 points and tested on all N only if it could
@@ -47,8 +47,9 @@ _STOP_TRIALS = getattr(StopReason, "TRIALS", None) or getattr(StopReason, "CONFI
 
 # Triples solved by the first P3P call: p3p_batch costs a fixed ~0.4 ms per
 # call and little per triple, so one call covers k at 50 % outliers (~35)
-# instead of three (8, 16, 32); later calls take ``batch_size`` triples.
+# instead of three (8, 16, 32); later calls take 512 (at 80 % outliers k ~ 600).
 _FIRST_P3P_CHUNK = 64
+_P3P_CHUNK = 512
 # Pre-test subset size and its margin (standard deviations of the binomial).
 PRETEST_POINTS = 64
 PRETEST_SIGMAS = 3.0
@@ -259,7 +260,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             chunk = budget
             if math.isfinite(k_req):
                 chunk = min(chunk, max(opts.min_trials, math.ceil(k_req - 1e-9)) - stats.trials)
-            chunk = max(want, min(chunk, first_chunk if n_chunks == 0 else opts.batch_size))
+            chunk = max(want, min(chunk, first_chunk if n_chunks == 0 else _P3P_CHUNK))
             if not pooled:
                 chunk = want
             n_chunks += 1
