@@ -124,8 +124,10 @@ class LDOptions:
         :func:`aerial_ldp.solvers.resection.resection`): ``"auto"`` is
         a-priori when ``sigma`` is given, a-posteriori otherwise.
     batch_size : int
-        Largest number of triples per vectorised batch (performance only;
-        batches start at 8 and double, so an easy problem stops early).
+        Largest number of triples whose consensus is tested in one
+        vectorised batch (performance only). Batches grow 8, 32, 128 (8, 16,
+        32 ... in paper mode), so an easy problem stops early; P3P itself
+        solves larger chunks (:mod:`aerial_ldp._ld_search`).
     """
 
     outlier_prob: float = 0.5
