@@ -33,7 +33,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-
 __all__ = [
     "candidate_factor_analytic",
     "candidate_factor_perturb",
@@ -133,7 +132,6 @@ def candidate_factor_perturb(R, t, cand_triple, bearings3, X3, sigma3, focal_px,
         Columns are the central differences ``(pose(+s e_k) - pose(-s e_k)) / 2``;
         ``inf`` when a perturbed problem lost the candidate's solution.
     """
-    K = len(X3)
     # 12 perturbed copies per triple: coordinate k (u1 v1 u2 v2 u3 v3), sign +-.
     xy = np.repeat(bearings3[:, None], 12, axis=1).copy()  # (K, 12, 3, 2)
     for k in range(6):
@@ -259,12 +257,13 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
     inside : (M, N) bool array
         Inside the ellipse and in front of the camera.
     d2 : (M, N) array
-        Squared Mahalanobis distance (``inf`` behind the camera).
+        Squared Mahalanobis distance (``inf`` behind the camera, and for pairs
+        the cap's prefilter or an unusable candidate skipped).
     """
     R = np.asarray(R, dtype=float)
     X = np.asarray(points_world, dtype=float)
     s2 = np.asarray(sigma, dtype=float) ** 2
-    xc, yc, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
+    _, _, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
     r0 = pixels[:, 0] - (focal_px * xn + principal_point[0])  # (M, N)
     r1 = pixels[:, 1] - (focal_px * yn + principal_point[1])
     d2 = np.full(zc.shape, np.inf)
@@ -288,8 +287,7 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
     near = near & usable[:, None]
     mi, ni = np.nonzero(near)
     if len(mi):
-        x, y, z = xc[mi, ni], yc[mi, ni], zc[mi, ni]
-        fz = focal_px / z
+        fz = focal_px / zc[mi, ni]
         xv, yv = xn[mi, ni], yn[mi, ni]
         Rm = R[mi]
         # Rows of J_j = d uv / d(C, theta), closed forms of -D R and -D [x_cam]_x
@@ -316,7 +314,5 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
                 lam = 0.5 * (am + cm) + np.sqrt(0.25 * (am - cm) ** 2 + bm * bm)
                 q = np.where(lam <= max_model_px**2, q, np.inf)
         d2[mi, ni] = np.where(np.isfinite(q), q, np.inf)
-    if max_model_px is not None:
-        # Pairs skipped by the prefilter are outside; MSAC only needs d2 >= chi2 for them.
-        d2 = np.where(front & ~near, np.maximum(d2, chi2), d2)
+    # Pairs the prefilter skipped keep d2 = inf: outside, full MSAC cost.
     return d2 <= chi2, d2

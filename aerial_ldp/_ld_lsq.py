@@ -26,7 +26,7 @@ import numpy as np
 from aerial_ldp.camera import Pose
 from aerial_ldp.solvers.resection import ResectionResult
 
-__all__ = ["LsqFit", "fit_collinearity", "extension_inside", "as_resection_result"]
+__all__ = ["LsqFit", "as_resection_result", "extension_inside", "fit_collinearity"]
 
 
 def _exp_so3(w: np.ndarray) -> np.ndarray:
@@ -64,8 +64,18 @@ class LsqFit:
     """A least-squares fit: ``R`` (3, 3), ``C`` (3,), normal matrix ``H`` (6, 6),
     weighted cost, convergence flag, iterations, message, number of points."""
 
-    __slots__ = ("R", "C", "H", "cost", "converged", "iterations", "message", "n", "res_u",
-                 "res_v")
+    __slots__ = (
+        "C",
+        "H",
+        "R",
+        "converged",
+        "cost",
+        "iterations",
+        "message",
+        "n",
+        "res_u",
+        "res_v",
+    )
 
     def __init__(self, R, C, H, cost, converged, iterations, message, n, res_u, res_v):
         self.R, self.C, self.H, self.cost = R, C, H, cost

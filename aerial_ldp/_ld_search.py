@@ -58,7 +58,8 @@ PRETEST_SIGMAS = 3.0
 # save one Levenberg-Marquardt iteration per fit.
 _LSQ_XTOL = 1e-6
 
-__all__ = ["SearchOutcome", "search", "refine_consensus", "extension_chi2", "spread_accept", "image_strata"]
+__all__ = ["SearchOutcome", "search", "refine_consensus", "extension_chi2", "spread_accept", "image_strata",
+           "pretest_subset", "pretest_floor"]
 
 
 def image_strata(pixels: np.ndarray, camera: Camera, grid: int) -> np.ndarray:
@@ -163,6 +164,11 @@ def extension_chi2(opts, chi2: float) -> float:
     if opts.extension_confidence is None:
         return chi2
     return float(-2.0 * math.log1p(-opts.extension_confidence))
+
+
+def _mask_of(inside: np.ndarray, row: int, N: int) -> np.ndarray:
+    """Consensus of a candidate: its row of the full test, or nobody if it had none."""
+    return inside[row] if row >= 0 else np.zeros(N, bool)
 
 
 def _p3p_inputs(samples, bearings, points_world):
@@ -312,10 +318,6 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
                 scores[tested] = counts[tested]
         row = np.full(M, -1)
         row[tested] = np.arange(len(tested))
-
-        def mask_of(m):
-            return inside[row[m]] if row[m] >= 0 else np.zeros(N, bool)
-
         n_samples = len(samples)
         # Paper acceptance: cut the batch at the first candidate reaching t.
         if t_accept is not None and M and np.any(counts >= t_accept):
@@ -325,7 +327,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             stats.hypotheses += m + 1
             stats.samples_with_hypotheses += len(np.unique(idx[: m + 1]))
             stats.degenerate += (s + 1) - len(np.unique(idx[: m + 1]))
-            best_R, best_t, best_mask = R[m], t[m], mask_of(m)
+            best_R, best_t, best_mask = R[m], t[m], _mask_of(inside, row[m], N)
             best_count, best_score = int(counts[m]), float(scores[m])
             stats.best_trial = stats.trials
             stats.history.append((stats.trials, best_count))
@@ -340,7 +342,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         stats.degenerate += n_samples - n_with
         if M and scores.max() > best_score:
             m = int(np.argmax(scores))
-            best_R, best_t, best_mask = R[m], t[m], mask_of(m)
+            best_R, best_t, best_mask = R[m], t[m], _mask_of(inside, row[m], N)
             best_count, best_score = int(counts[m]), float(scores[m])
             stats.best_trial = trials_before + int(idx[m]) + 1
             stats.history.append((stats.best_trial, best_count))

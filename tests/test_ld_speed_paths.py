@@ -74,7 +74,7 @@ def test_ld_lsq_extension_test_equals_the_step4_ellipse():
 def test_ld_projection_planes_match_camera_project():
     p = make_ldp(50, 0.5, rng=5, view="oblique")
     R, t, _ = _candidates(p, 6)
-    xc, yc, zc, xn, yn = _project_planes(R, t, p.points_world, CAM.focal_px, CAM.principal_point)
+    _, _, zc, xn, yn = _project_planes(R, t, p.points_world, CAM.focal_px, CAM.principal_point)
     for m in range(len(R)):
         uv = CAM.project(p.points_world, Pose(R[m], t[m]))
         front = zc[m] > 0
