@@ -41,6 +41,11 @@ _METHODS = ("triad", "kabsch", "paper")
 # solution sets stay those of A1-A3 (docs/solvers.md). RANSAC/LD on noisy
 # data asks for them (docs/benchmarks.md, "Noisy near-nadir triples").
 NEAR_REAL_DEFAULT = False
+# p3p_batch's kernels: the compiled loop over triples (numba, the default) and
+# the vectorised numpy reference; the same algorithm and solution sets
+# (tests/solvers/test_p3p_numba.py, docs/solvers.md "Backends").
+_BACKENDS = ("numba", "numpy")
+BACKEND_DEFAULT = "numba"
 
 
 class P3PBatch(NamedTuple):
@@ -95,8 +100,9 @@ def _named_error(name, text):
     return InputError(f"`{name}` {text}")
 
 
-def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT) -> P3PBatch:
-    """All real positive-depth P3P solutions of K triples at once (vectorised).
+def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT,
+              backend: str = BACKEND_DEFAULT) -> P3PBatch:
+    """All real positive-depth P3P solutions of K triples at once.
 
     Parameters
     ----------
@@ -110,6 +116,11 @@ def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT) ->
         near-real complex pairs of A18 (docs/solvers.md, "Noisy triples near
         the danger cylinder"): with noisy bearings, the true solution of a
         triple near the danger cylinder is often one of these.
+    backend : {"numba", "numpy"}
+        ``"numba"``: the compiled kernel (one loop over the triples,
+        :mod:`aerial_ldp.solvers._p3p_numba`); ``"numpy"``: the vectorised
+        reference (:mod:`aerial_ldp.solvers._p3p_core`). Same algorithm, same
+        solutions (to rounding), same order.
 
     Returns
     -------
@@ -120,6 +131,13 @@ def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT) ->
         contributes no rows; :func:`aerial_ldp.solvers.degeneracy.triple_reason`
         says why.
     """
+    if backend == "numba":
+        # validates the arguments itself (the same errors), cheaply for
+        # arrays already in its layout: RANSAC/LD calls with small batches
+        kk, R, t = _numba_kernel().solve(bearings, points_world, bool(near_real))
+        return P3PBatch(R, t, kk)
+    if backend != "numpy":
+        raise _named_error("backend", f"must be one of {_BACKENDS}, got {backend!r}")
     f = as_points(bearings, "bearings", (None, 3, 3))
     X = as_points(points_world, "points_world", (None, 3, 3))
     if len(f) != len(X):
@@ -129,6 +147,18 @@ def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT) ->
         raise _named_error("bearings", "contains a zero-length bearing")
     kk, R, t = out
     return P3PBatch(R, t, kk)
+
+
+_NUMBA = []
+
+
+def _numba_kernel():
+    """The compiled kernel's module, imported on first use (numba takes ~0.4 s to import)."""
+    if not _NUMBA:
+        from aerial_ldp.solvers import _p3p_numba
+
+        _NUMBA.append(_p3p_numba)
+    return _NUMBA[0]
 
 
 def p3p(bearings, points_world, *, method: str = "triad",

@@ -1,0 +1,492 @@
+"""Compiled kernel of the App. A P3P solver (numba), one loop over triples.
+
+The same algorithm, step for step and expression for expression, as the
+numpy reference in :mod:`aerial_ldp.solvers._p3p_core` (and
+:mod:`aerial_ldp.solvers._quartic`): the degeneracy tests, the quartic A18
+with coefficients A19-A23 (solved for 1/x where |G4| < FLIP_RATIO |G0|),
+Ferrari's roots, the candidate and near-real selection, one Newton step on
+A18, a and b from A24-A25, y from A26 or both values of A27, one Newton step
+on A1-A3 with the A3 check, the removal of repeats, the near-real
+Levenberg-Marquardt polish, and the triad poses. Per triple, solutions come
+out in the reference's order. The two differ only by the last bits of
+``cbrt``, ``arccos`` and ``cos`` (numpy evaluates them with SIMD routines).
+
+The tuning constants are passed in (``params``), not frozen into the
+cached machine code, so a change in ``_p3p_core`` cannot leave a stale cache.
+
+References
+----------
+Fischler & Bolles (1981), App. A.1-A.2 (A1-A28) and A.4; Ferrari's method.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from aerial_ldp.errors import InputError
+from aerial_ldp.solvers import _p3p_core as core
+from aerial_ldp.solvers import _quartic
+from aerial_ldp.solvers import degeneracy
+from aerial_ldp.solvers._checks import as_points
+
+__all__ = ["solve_batch", "PARAMS", "warm_up"]
+
+if _quartic.NEWTON_CUBIC != 0 or core.QUARTIC_ITERATIONS != 1 or core.POLISH_ITERATIONS != 1:
+    # the kernel unrolls exactly these step counts
+    raise ImportError("_p3p_numba: the kernel assumes NEWTON_CUBIC = 0 and one Newton "
+                      "step on A18 and on A1-A3")
+
+PARAMS = np.array([
+    core.A27_TOL, core.IMAG_TOL, core.RESIDUAL_TOL, core.FLIP_RATIO,
+    core.NEAR_REAL_TOL, float(core.NEAR_REAL_ITERATIONS), core.NEAR_REAL_ANGLE_TOL,
+    core.NEAR_REAL_MERGE_TOL, degeneracy.COLLINEAR_TOL**2, degeneracy.COPLANAR_TOL,
+])
+# candidates per triple: 4 roots + 4 A27 twins; near-real: 2 pairs + 8 failed
+_MAX_EXACT = 8
+_MAX_ALL = 18
+# kernel return codes other than a count
+_ZERO_BEARING, _OVERFLOW, _BAD_BEARINGS, _BAD_POINTS = -1, -2, -3, -4
+_ERRORS = {_ZERO_BEARING: "`bearings` contains a zero-length bearing",
+           _BAD_BEARINGS: "`bearings` contains NaN or infinite values",
+           _BAD_POINTS: "`points_world` contains NaN or infinite values"}
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@numba.njit(**_JIT)
+def _fmax(a, b):
+    # np.maximum: NaN propagates
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+@numba.njit(**_JIT)
+def _fmin(a, b):
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a <= b else b
+
+
+@numba.njit(**_JIT)
+def _largest_cubic_root(A, B, C):
+    P = B - A * A * (1.0 / 3.0)
+    Q = (2.0 * A * A * A - 9.0 * A * B) * (1.0 / 27.0) + C
+    disc = 0.25 * Q * Q + P * P * P * (1.0 / 27.0)
+    if disc > 0:
+        u = np.cbrt(-0.5 * Q - math.copysign(math.sqrt(_fmax(disc, 0.0)), Q))
+        z = u - P / (3.0 * u)
+    else:
+        rad = math.sqrt(_fmin(P, 0.0) * (-1.0 / 3.0))
+        arg = -0.5 * Q / _fmax(rad * rad * rad, 1e-300)
+        z = 2.0 * rad * math.cos(math.acos(_fmax(_fmin(arg, 1.0), -1.0)) * (1.0 / 3.0))
+    return z - A * (1.0 / 3.0)
+
+
+@numba.njit(**_JIT)
+def _quadratic(B, C):
+    D = B * B - 4.0 * C
+    real = 1.0 if D >= 0 else 0.0
+    sq = math.sqrt(abs(D))
+    half = -0.5 * B
+    y1 = half - 0.5 * math.copysign(sq, B) * real
+    y2 = C / y1 if (real == 1.0 and y1 != 0) else half
+    return y1, y2, 0.5 * sq * (1.0 - real)
+
+
+@numba.njit(**_JIT)
+def _quartic_roots(G4, G3, G2, G1, G0, re, im):
+    """Ferrari's method as :func:`aerial_ldp.solvers._quartic.quartic_roots`."""
+    inv = 1.0 / G4
+    a, b, c, d = G3 * inv, G2 * inv, G1 * inv, G0 * inv
+    a2 = a * a
+    p = b - 0.375 * a2
+    q = c - 0.5 * a * b + 0.125 * a2 * a
+    r = d - 0.25 * a * c + 0.0625 * a2 * b - 0.01171875 * a2 * a2
+    m = _largest_cubic_root(-0.5 * p, -r, 0.5 * p * r - 0.125 * q * q)
+    s = math.sqrt(_fmax(2.0 * m - p, 0.0))
+    h = 0.5 * q / s if s > 0 else 0.0
+    shift = 0.25 * a
+    r1, r2, i12 = _quadratic(s, m - h)
+    re[0], re[1], im[0], im[1] = r1 - shift, r2 - shift, i12, i12
+    r1, r2, i12 = _quadratic(-s, m + h)
+    re[2], re[3], im[2], im[3] = r1 - shift, r2 - shift, i12, i12
+
+
+@numba.njit(**_JIT)
+def _roots(G4, G3, G2, G1, G0, flip_ratio, re, im):
+    """Roots of A18, for 1/x where |G4| < flip_ratio |G0| (``_p3p_core._roots``)."""
+    if abs(G4) < flip_ratio * abs(G0):
+        _quartic_roots(G0, G1, G2, G3, G4, re, im)
+        for i in range(4):
+            r, v = re[i], im[i]
+            n2 = 1.0 / (r * r + v * v)
+            re[i], im[i] = r * n2, v * n2
+    else:
+        _quartic_roots(G4, G3, G2, G1, G0, re, im)
+
+
+@numba.njit(**_JIT)
+def _polyval4(G4, G3, G2, G1, G0, x):
+    f = (((G4 * x + G3) * x + G2) * x + G1) * x + G0
+    df = ((4.0 * G4 * x + 3.0 * G3) * x + 2.0 * G2) * x + G1
+    return f, df
+
+
+@numba.njit(**_JIT)
+def _residual(a, b, c, Rab2, Rac2, Rbc2, cab, cac, cbc):
+    F1 = a * a + b * b - 2.0 * a * b * cab - Rab2
+    F2 = a * a + c * c - 2.0 * a * c * cac - Rac2
+    F3 = b * b + c * c - 2.0 * b * c * cbc - Rbc2
+    return F1, F2, F3
+
+
+@numba.njit(**_JIT)
+def _polish(a, b, c, Rab2, Rac2, Rbc2, cab, cac, cbc):
+    """One Newton step on A1-A3, kept only if it does not raise the residual."""
+    F1, F2, F3 = _residual(a, b, c, Rab2, Rac2, Rbc2, cab, cac, cbc)
+    size0 = abs(F1) + abs(F2) + abs(F3)
+    p1, q1 = a - b * cab, b - a * cab
+    p2, r2 = a - c * cac, c - a * cac
+    q3, r3 = b - c * cbc, c - b * cbc
+    inv = -0.5 / (p1 * r2 * q3 + q1 * p2 * r3)
+    na = a - (-r2 * q3 * F1 - q1 * r3 * F2 + q1 * r2 * F3) * inv
+    nb = b - (-p2 * r3 * F1 + p1 * r3 * F2 - p1 * r2 * F3) * inv
+    nc = c - (p2 * q3 * F1 - p1 * q3 * F2 - q1 * p2 * F3) * inv
+    F1, F2, F3 = _residual(na, nb, nc, Rab2, Rac2, Rbc2, cab, cac, cbc)
+    size = abs(F1) + abs(F2) + abs(F3)
+    if not (size <= size0):
+        return a, b, c, size0
+    return na, nb, nc, size
+
+
+@numba.njit(**_JIT)
+def _weighted(a, b, c, Rab2, Rac2, Rbc2, cab, cac, cbc, w1, w2, w3):
+    F1, F2, F3 = _residual(a, b, c, Rab2, Rac2, Rbc2, cab, cac, cbc)
+    return F1 * w1, F2 * w2, F3 * w3
+
+
+@numba.njit(**_JIT)
+def _near_real_legs(x, Rab2, Rac2, Rbc2, cab, cac, cbc, K1, K2, iterations, angle_tol):
+    """``_p3p_core.near_real_legs`` + ``lm_legs`` for one candidate: a, b, c, ok."""
+    a = math.sqrt(Rab2 / (x * x - 2.0 * x * cab + 1.0))               # A24
+    b = a * x                                                          # A25
+    m, p, q = 1.0 - K1, 2.0 * (K1 * cac - x * cbc), x * x - K1
+    pp, qp = -2.0 * x * cbc, x * x * (1.0 - K2) + 2.0 * x * K2 * cab - K2
+    y = (pp * q - p * qp) / (m * qp - q)                               # A26
+    y27 = cac + math.sqrt(_fmax(cac * cac + (Rac2 - a * a) / (a * a), 0.0))
+    if not (math.isfinite(y) and y > 0):
+        y = y27
+    c = y * a                                                          # A28
+    # Levenberg-Marquardt on the angle-weighted sum of squares of A1-A3
+    w1 = 1.0 / (a * b * math.sqrt(_fmax(1.0 - cab * cab, 1e-12)))
+    w2 = 1.0 / (a * c * math.sqrt(_fmax(1.0 - cac * cac, 1e-12)))
+    w3 = 1.0 / (b * c * math.sqrt(_fmax(1.0 - cbc * cbc, 1e-12)))
+    F1, F2, F3 = _weighted(a, b, c, Rab2, Rac2, Rbc2, cab, cac, cbc, w1, w2, w3)
+    cost = F1 * F1 + F2 * F2 + F3 * F3
+    lam = 1e-3
+    for _ in range(iterations):
+        p1, q1 = (a - b * cab) * w1, (b - a * cab) * w1
+        p2, r2 = (a - c * cac) * w2, (c - a * cac) * w2
+        q3, r3 = (b - c * cbc) * w3, (c - b * cbc) * w3
+        A11, A22, A33 = p1 * p1 + p2 * p2, q1 * q1 + q3 * q3, r2 * r2 + r3 * r3
+        A12, A13, A23 = p1 * q1, p2 * r2, q3 * r3
+        g1, g2, g3 = p1 * F1 + p2 * F2, q1 * F1 + q3 * F3, r2 * F2 + r3 * F3
+        D11, D22, D33 = A11 * (1.0 + lam), A22 * (1.0 + lam), A33 * (1.0 + lam)
+        C11 = D22 * D33 - A23 * A23
+        C12 = A13 * A23 - A12 * D33
+        C13 = A12 * A23 - A13 * D22
+        C22 = D11 * D33 - A13 * A13
+        C23 = A12 * A13 - D11 * A23
+        C33 = D11 * D22 - A12 * A12
+        inv = -0.5 / (D11 * C11 + A12 * C12 + A13 * C13)
+        na = a + (C11 * g1 + C12 * g2 + C13 * g3) * inv
+        nb = b + (C12 * g1 + C22 * g2 + C23 * g3) * inv
+        nc = c + (C13 * g1 + C23 * g2 + C33 * g3) * inv
+        n1, n2, n3 = _weighted(na, nb, nc, Rab2, Rac2, Rbc2, cab, cac, cbc, w1, w2, w3)
+        ncost = n1 * n1 + n2 * n2 + n3 * n3
+        if ncost < cost:
+            a, b, c, F1, F2, F3, cost = na, nb, nc, n1, n2, n3, ncost
+            lam = lam * 0.1
+        else:
+            lam = lam * 10.0
+    F1, F2, F3 = _residual(a, b, c, Rab2, Rac2, Rbc2, cab, cac, cbc)
+    d1 = abs(F1) / (2.0 * a * b * math.sqrt(_fmax(1.0 - cab * cab, 1e-300)))
+    d2 = abs(F2) / (2.0 * a * c * math.sqrt(_fmax(1.0 - cac * cac, 1e-300)))
+    d3 = abs(F3) / (2.0 * b * c * math.sqrt(_fmax(1.0 - cbc * cbc, 1e-300)))
+    ok = a > 0 and b > 0 and c > 0 and _fmax(_fmax(d1, d2), d3) <= angle_tol
+    return a, b, c, ok
+
+
+@numba.njit(**_JIT)
+def _unique(la, lb, lc, n, tol, start, keep):
+    """``_p3p_core.unique_mask`` on one triple's list: ``keep[i]`` False when
+    solution i (i >= ``start``) equals one of the 9 before it (kept or not)."""
+    for i in range(n):
+        keep[i] = True
+    for i in range(start, n):
+        xi = lb[i] / la[i]
+        for j in range(max(0, i - 9), i):
+            if not (abs(xi - lb[j] / la[j]) <= tol * xi):
+                continue
+            d = _fmax(abs(la[i] - la[j]), abs(lc[i] - lc[j]))
+            if d <= tol * _fmax(la[i], lc[i]):
+                keep[i] = False
+                break
+
+
+@numba.njit(**_JIT)
+def _unit3(x, y, z):
+    inv = 1.0 / math.sqrt(x * x + y * y + z * z)
+    return x * inv, y * inv, z * inv
+
+
+@numba.njit(**_JIT)
+def _triad(A0, A1, A2, B0, B1, B2, C0, C1, C2, out):
+    """Rows of ``out`` (3,3): u1 along AB, u2 = u3 x u1, u3 along AB x AC."""
+    e10, e11, e12 = B0 - A0, B1 - A1, B2 - A2
+    e20, e21, e22 = C0 - A0, C1 - A1, C2 - A2
+    u10, u11, u12 = _unit3(e10, e11, e12)
+    u30, u31, u32 = _unit3(e11 * e22 - e12 * e21, e12 * e20 - e10 * e22, e10 * e21 - e11 * e20)
+    out[0, 0], out[0, 1], out[0, 2] = u10, u11, u12
+    out[1, 0] = u31 * u12 - u32 * u11
+    out[1, 1] = u32 * u10 - u30 * u12
+    out[1, 2] = u30 * u11 - u31 * u10
+    out[2, 0], out[2, 1], out[2, 2] = u30, u31, u32
+
+
+@numba.njit(**_JIT)
+def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
+    """P3P for (K,3,3) finite bearings and points; solutions into the outputs.
+
+    Returns the number of solutions written, or a negative code: -1 a
+    bearing of zero length, -2 the outputs are too short (call again with
+    more room), -3 / -4 a NaN or infinite value in the bearings / points
+    (checked in this order first, as the reference's argument checks).
+    """
+    A27_TOL, IMAG_TOL, RESIDUAL_TOL, FLIP_RATIO = params[0], params[1], params[2], params[3]
+    NEAR_REAL_TOL, NEAR_ITER, ANGLE_TOL = params[4], int(params[5]), params[6]
+    MERGE_TOL, COLLINEAR_TOL2, COPLANAR_TOL = params[7], params[8], params[9]
+    cap = R_out.shape[0]
+    f = np.empty((3, 3))
+    Xc = np.empty((3, 3))
+    o = np.empty(3)
+    re = np.empty(4)
+    im = np.empty(4)
+    # per-triple candidate lists (exact: roots then A27 twins; near-real)
+    ea, eb, ec, ex = np.empty(_MAX_EXACT), np.empty(_MAX_EXACT), np.empty(_MAX_EXACT), np.empty(_MAX_EXACT)
+    ta, tb, tc, tx = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+    la, lb, lc = np.empty(_MAX_ALL), np.empty(_MAX_ALL), np.empty(_MAX_ALL)
+    nx = np.empty(_MAX_ALL)
+    keep = np.empty(_MAX_ALL, dtype=np.bool_)
+    Fw = np.empty((3, 3))
+    Fc = np.empty((3, 3))
+    Y = np.empty((3, 3))
+    n_out = 0
+    for v in f_in.ravel():
+        if not math.isfinite(v):
+            return -3
+    for v in X_in.ravel():
+        if not math.isfinite(v):
+            return -4
+    for k in range(f_in.shape[0]):
+        for i in range(3):
+            n2 = f_in[k, i, 0] * f_in[k, i, 0] + f_in[k, i, 1] * f_in[k, i, 1] + f_in[k, i, 2] * f_in[k, i, 2]
+            if not (n2 > 0):
+                return -1
+            inv = 1.0 / math.sqrt(n2)
+            for j in range(3):
+                f[i, j] = f_in[k, i, j] * inv
+        # degenerate triples (degeneracy.triples_ok): collinear points, centre in their plane
+        u0, u1, u2 = X_in[k, 1, 0] - X_in[k, 0, 0], X_in[k, 1, 1] - X_in[k, 0, 1], X_in[k, 1, 2] - X_in[k, 0, 2]
+        v0, v1, v2 = X_in[k, 2, 0] - X_in[k, 0, 0], X_in[k, 2, 1] - X_in[k, 0, 1], X_in[k, 2, 2] - X_in[k, 0, 2]
+        w0, w1, w2 = u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
+        d0, d1, d2 = u0 - v0, u1 - v1, u2 - v2
+        longest2 = _fmax(_fmax(u0 * u0 + u1 * u1 + u2 * u2, v0 * v0 + v1 * v1 + v2 * v2),
+                         d0 * d0 + d1 * d1 + d2 * d2)
+        if w0 * w0 + w1 * w1 + w2 * w2 <= COLLINEAR_TOL2 * longest2 * longest2:
+            continue
+        det = (f[0, 0] * (f[1, 1] * f[2, 2] - f[1, 2] * f[2, 1])
+               + f[0, 1] * (f[1, 2] * f[2, 0] - f[1, 0] * f[2, 2])
+               + f[0, 2] * (f[1, 0] * f[2, 1] - f[1, 1] * f[2, 0]))
+        if abs(det) <= COPLANAR_TOL:
+            continue
+        for j in range(3):
+            o[j] = (X_in[k, 0, j] + X_in[k, 1, j] + X_in[k, 2, j]) * (1.0 / 3.0)
+        for i in range(3):
+            for j in range(3):
+                Xc[i, j] = X_in[k, i, j] - o[j]
+        Rab2 = (Xc[0, 0] - Xc[1, 0]) ** 2 + (Xc[0, 1] - Xc[1, 1]) ** 2 + (Xc[0, 2] - Xc[1, 2]) ** 2
+        Rac2 = (Xc[0, 0] - Xc[2, 0]) ** 2 + (Xc[0, 1] - Xc[2, 1]) ** 2 + (Xc[0, 2] - Xc[2, 2]) ** 2
+        Rbc2 = (Xc[1, 0] - Xc[2, 0]) ** 2 + (Xc[1, 1] - Xc[2, 1]) ** 2 + (Xc[1, 2] - Xc[2, 2]) ** 2
+        cab = f[0, 0] * f[1, 0] + f[0, 1] * f[1, 1] + f[0, 2] * f[1, 2]
+        cac = f[0, 0] * f[2, 0] + f[0, 1] * f[2, 1] + f[0, 2] * f[2, 2]
+        cbc = f[1, 0] * f[2, 0] + f[1, 1] * f[2, 1] + f[1, 2] * f[2, 2]
+        K1, K2 = Rbc2 / Rac2, Rbc2 / Rab2                                  # A10
+        # A19-A23 (_p3p_core.quartic_from_K)
+        k12 = K1 * K2
+        qu = k12 - K1 - K2
+        qv = k12 + K1 - K2
+        qw = k12 - K1 + K2
+        cab2, cac2, cbc2 = cab * cab, cac * cac, cbc * cbc
+        s = K2 * (1.0 - K1) * cab
+        G4 = qu * qu - 4.0 * k12 * cbc2
+        G3 = 4.0 * (qu * s + K1 * cbc * (qw * cac + 2.0 * K2 * cab * cbc))
+        G2 = (4.0 * s * s + 2.0 * qv * qu
+              + 4.0 * K1 * ((K1 - K2) * cbc2 + (1.0 - K2) * K1 * cac2
+                            - 2.0 * K2 * (1.0 + K1) * cab * cac * cbc))
+        G1 = 4.0 * (qv * s + K1 * (qw * cac * cbc + 2.0 * k12 * cab * cac2))
+        G0 = qv * qv - 4.0 * K1 * k12 * cac2
+        _roots(G4, G3, G2, G1, G0, FLIP_RATIO, re, im)                  # A18
+        n_near = 0
+        n_e = 0
+        n_twin = 0
+        for slot in range(4):
+            r, v = re[slot], im[slot]
+            cand = v <= IMAG_TOL * (1.0 + abs(r)) and r > 0
+            if near_real and slot % 2 == 0 and not cand and v <= NEAR_REAL_TOL * r:
+                nx[n_near] = r
+                n_near += 1
+            if not cand:
+                continue
+            # a pair of close real roots turned complex by rounding: one start on each side
+            x = r - v if slot % 2 == 0 else r + v
+            f0, df = _polyval4(G4, G3, G2, G1, G0, x)
+            x1 = x - f0 / df
+            f1, _ = _polyval4(G4, G3, G2, G1, G0, x1)
+            if abs(f1) < abs(f0):
+                x = x1
+            a = math.sqrt(Rab2 / (x * x - 2.0 * x * cab + 1.0))          # A24
+            b = a * x                                                    # A25
+            m, p, q = 1.0 - K1, 2.0 * (K1 * cac - x * cbc), x * x - K1    # A11 = A13
+            pp, qp = -2.0 * x * cbc, x * x * (1.0 - K2) + 2.0 * x * K2 * cab - K2  # A12
+            den = m * qp - q
+            y = (pp * q - p * qp) / den                                  # A26
+            # A26 is 0/0 where m' q = m q': both values of A27 (the twin goes last)
+            if abs(den) <= A27_TOL * (1.0 + abs(m)) * (1.0 + x * x + K1 + K2):
+                sq = math.sqrt(cac * cac + (Rac2 - a * a) / (a * a))
+                y = cac + sq
+                ta[n_twin], tb[n_twin], tc[n_twin], tx[n_twin] = a, b, (cac - sq) * a, x
+                n_twin += 1
+            ea[n_e], eb[n_e], ec[n_e], ex[n_e] = a, b, y * a, x           # A28
+            n_e += 1
+        # the A27 twins after the roots, in root order (the reference's order)
+        for i in range(n_twin):
+            ea[n_e], eb[n_e], ec[n_e], ex[n_e] = ta[i], tb[i], tc[i], tx[i]
+            n_e += 1
+        # Newton on A1-A3 and the check against A3 the paper demands of A27
+        n_ok = 0
+        tol_res = RESIDUAL_TOL * (Rab2 + Rac2 + Rbc2)
+        for i in range(n_e):
+            a, b, c, res = _polish(ea[i], eb[i], ec[i], Rab2, Rac2, Rbc2, cab, cac, cbc)
+            if a > 0 and b > 0 and c > 0 and res <= tol_res:
+                la[n_ok], lb[n_ok], lc[n_ok] = a, b, c
+                n_ok += 1
+            elif near_real:
+                nx[n_near] = ex[i]
+                n_near += 1
+        _unique(la, lb, lc, n_ok, 1e-7, 0, keep)
+        n_sol = 0
+        for i in range(n_ok):
+            if keep[i]:
+                la[n_sol], lb[n_sol], lc[n_sol] = la[i], lb[i], lc[i]
+                n_sol += 1
+        if near_real and n_near:
+            n_exact = n_sol
+            for i in range(n_near):
+                a, b, c, ok = _near_real_legs(nx[i], Rab2, Rac2, Rbc2, cab, cac, cbc,
+                                              K1, K2, NEAR_ITER, ANGLE_TOL)
+                if ok:
+                    la[n_sol], lb[n_sol], lc[n_sol] = a, b, c
+                    n_sol += 1
+            if n_sol > n_exact:
+                _unique(la, lb, lc, n_sol, MERGE_TOL, n_exact, keep)
+                n_keep = 0
+                for i in range(n_sol):
+                    if keep[i]:
+                        la[n_keep], lb[n_keep], lc[n_keep] = la[i], lb[i], lc[i]
+                        n_keep += 1
+                n_sol = n_keep
+        if n_sol == 0:
+            continue
+        if n_out + n_sol > cap:
+            return -2
+        # legs -> pose by the triads of both triangles (_p3p_core.poses_from_legs)
+        _triad(Xc[0, 0], Xc[0, 1], Xc[0, 2], Xc[1, 0], Xc[1, 1], Xc[1, 2],
+               Xc[2, 0], Xc[2, 1], Xc[2, 2], Fw)
+        for s_i in range(n_sol):
+            for j in range(3):
+                Y[0, j] = la[s_i] * f[0, j]
+                Y[1, j] = lb[s_i] * f[1, j]
+                Y[2, j] = lc[s_i] * f[2, j]
+            _triad(Y[0, 0], Y[0, 1], Y[0, 2], Y[1, 0], Y[1, 1], Y[1, 2],
+                   Y[2, 0], Y[2, 1], Y[2, 2], Fc)
+            for i in range(3):
+                for j in range(3):
+                    R_out[n_out, i, j] = Fc[0, i] * Fw[0, j] + Fc[1, i] * Fw[1, j] + Fc[2, i] * Fw[2, j]
+            for i in range(3):
+                ti = (Y[0, i] + Y[1, i] + Y[2, i]) * (1.0 / 3.0)
+                t_out[n_out, i] = ti - (R_out[n_out, i, 0] * o[0] + R_out[n_out, i, 1] * o[1]
+                                        + R_out[n_out, i, 2] * o[2])
+            k_out[n_out] = k
+            n_out += 1
+    return n_out
+
+
+def _fast_arrays(bearings, points_world):
+    """The two arguments as they are when they need no conversion: C-contiguous
+    float64 (K,3,3) arrays of equal length (finiteness is checked in the kernel)."""
+    if type(bearings) is np.ndarray and type(points_world) is np.ndarray:
+        for a in (bearings, points_world):
+            if (a.dtype != np.float64 or a.ndim != 3 or a.shape[1] != 3 or a.shape[2] != 3
+                    or not a.flags.c_contiguous):
+                return None
+        if len(bearings) == len(points_world):
+            return bearings, points_world
+    return None
+
+
+def solve(bearings, points_world, near_real=False):
+    """``kk, R, t`` of every solution of (K,3,3) bearings and points.
+
+    Validates as :func:`aerial_ldp.solvers.p3p.p3p_batch` does (the same
+    errors, naming the same argument); arrays already in the kernel's layout
+    are passed straight through and checked for finiteness in the kernel.
+    """
+    fast = _fast_arrays(bearings, points_world)
+    if fast is None:
+        f = as_points(bearings, "bearings", (None, 3, 3))
+        X = as_points(points_world, "points_world", (None, 3, 3))
+        if len(f) != len(X):
+            raise InputError(f"`points_world` has {len(X)} triples but `bearings` has {len(f)}")
+        f, X = np.ascontiguousarray(f), np.ascontiguousarray(X)
+    else:
+        f, X = fast
+    K = len(f)
+    cap = 4 * K
+    while True:
+        R = np.empty((cap, 3, 3))
+        t = np.empty((cap, 3))
+        kk = np.empty(cap, dtype=np.intp)
+        n = solve_batch(f, X, near_real, PARAMS, R, t, kk)
+        if n >= 0:
+            # views: the untouched tail of a large buffer is never paged in
+            return kk[:n], R[:n], t[:n]
+        if n != _OVERFLOW:
+            raise InputError(_ERRORS[n])
+        cap = _MAX_ALL * K
+
+
+def warm_up():
+    """Compile (or load from the cache) the kernel for float64 inputs."""
+    f = np.eye(3)[None]
+    X = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]]) + [0.0, 0.0, 5.0]
+    for near_real in (False, True):
+        solve(f, X, near_real)
+        solve(np.ascontiguousarray(f[:, ::-1]), X, near_real)
