@@ -10,12 +10,14 @@ Fischler & Bolles (1981), Sec. IV.A (the 6-tuples: X, Y, Z, x, y, expected error
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import InputError
 
-__all__ = ["camera_of", "validate", "p3p_function", "batch_of"]
+__all__ = ["camera_of", "validate", "p3p_function"]
 
 
 def camera_of(camera) -> Camera:
@@ -62,34 +64,18 @@ def validate(points_world, pixels, sigma, scores, sigma_default):
 
 
 def p3p_function(kind: str):
+    """The batch P3P behind step (2): the closed form of App. A or the iterative A.3.
+
+    The closed form also returns the near-real candidates (a complex pair of
+    A18 close to the real axis, polished to the least-squares configuration):
+    with 1 px noise about one all-good nadir triple in ten loses its true root
+    to such a pair (docs/benchmarks.md, "Noisy near-nadir triples").
+    """
     from aerial_ldp import solvers
 
     if kind == "closed":
-        if hasattr(solvers, "p3p_batch"):
-            return solvers.p3p_batch
-        from aerial_ldp.solvers.p3p import p3p_batch
+        return functools.partial(solvers.p3p_batch, near_real=True)
+    if kind == "iterative":
+        return solvers.p3p_iterative_batch
+    raise InputError(f"`p3p` must be 'closed' or 'iterative', got {kind!r}")
 
-        return p3p_batch
-    for name in ("p3p_iterative_batch", "p3p_batch_iterative"):
-        if hasattr(solvers, name):
-            return getattr(solvers, name)
-    if hasattr(solvers, "p3p_iterative"):
-        return batch_of(solvers.p3p_iterative)
-    raise InputError("`p3p='iterative'` needs solvers.p3p_iterative, which is not available")
-
-
-def batch_of(single):
-    """Wrap a one-triple solver (bearings, points) -> list[Pose] into the batch signature."""
-
-    def batch(bearings, points):
-        Rs, ts, idx = [], [], []
-        for k in range(len(bearings)):
-            for pose in single(bearings[k], points[k]):
-                Rs.append(pose.R)
-                ts.append(pose.t)
-                idx.append(k)
-        if not Rs:
-            return np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros(0, int)
-        return np.array(Rs), np.array(ts), np.array(idx)
-
-    return batch
