@@ -1,0 +1,113 @@
+"""p3p_batch's compiled kernel (backend="numba") against the numpy reference."""
+
+import numpy as np
+import pytest
+
+from aerial_ldp import solvers
+from aerial_ldp.solvers import _p3p_numba
+from data_synth.paper_figures import fig5
+from tests.solvers._instances import pose_error, random_instances
+from tests.solvers.test_p3p_near_real import _bearings, _on_cylinder
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _compiled():
+    # load the kernel from numba's cache (or compile it) once, not inside a test
+    _p3p_numba.warm_up()
+
+
+def _assert_same(f, X, near_real, atol=1e-10):
+    ref = solvers.p3p_batch(f, X, near_real=near_real, backend="numpy")
+    out = solvers.p3p_batch(f, X, near_real=near_real, backend="numba")
+    # the same solutions of the same triples, in the same order
+    np.testing.assert_array_equal(out.triple_index, ref.triple_index)
+    np.testing.assert_allclose(out.R, ref.R, rtol=0, atol=atol)
+    np.testing.assert_allclose(out.t, ref.t, rtol=0, atol=atol)
+    return out
+
+
+@pytest.mark.parametrize("near_real", [False, True])
+def test_p3p_numba_matches_numpy_on_random_instances(near_real):
+    f, X, R, t = random_instances(10_000, rng=1)
+    out = _assert_same(f, X, near_real)
+    best = np.full(len(f), np.inf)
+    np.minimum.at(best, out.triple_index, pose_error(out.R, out.t, R[out.triple_index],
+                                                      t[out.triple_index]))
+    assert np.all(best < 1e-6)
+
+
+@pytest.mark.parametrize("near_real", [False, True])
+def test_p3p_numba_matches_numpy_on_fig5(near_real):
+    # the paper's App. A example: side 2 sqrt(3), cos 20/32, legs (4, 4, 4)
+    # and the three others from the double root through A27
+    fig = fig5()
+    out = _assert_same(fig.bearings[None], fig.points_world[None], near_real, atol=1e-12)
+    assert len(out.R) == 4
+    for pose in fig.solutions:
+        assert min(pose_error(R, t, pose.R, pose.t) for R, t in zip(out.R, out.t)) < 1e-9
+
+
+def test_p3p_numba_matches_numpy_near_real_double_root():
+    # a noisy double root: the near-real Levenberg-Marquardt branch
+    X, R, t, C = _on_cylinder()
+    f = np.stack([_bearings(X, R, t, tilt_c=d) for d in (0.0, 2.5e-4, -2.5e-4, 1e-3)])
+    Xs = np.repeat(X[None], len(f), axis=0)
+    for near_real in (False, True):
+        _assert_same(f, Xs, near_real)
+    out = solvers.p3p_batch(f, Xs, near_real=True)
+    centre = -np.einsum("nji,nj->ni", out.R, out.t)
+    assert np.min(np.linalg.norm(centre[out.triple_index == 1] - C, axis=1)) < 20.0
+
+
+def test_p3p_numba_degenerate_triples_give_no_rows():
+    f, X, _, _ = random_instances(3, rng=6)
+    X[1] = [[0.0, 0.0, 5.0], [1.0, 1.0, 5.0], [2.0, 2.0, 5.0]]           # collinear
+    f[2] = [[1.0, 0.0, 1.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 1.0]]          # coplanar bearings
+    out = _assert_same(f, X, False)
+    assert set(out.triple_index.tolist()) == {0}
+
+
+def test_p3p_numba_any_array_layout():
+    f, X, _, _ = random_instances(40, rng=7)
+    ref = solvers.p3p_batch(f, X)
+    # lists, Fortran order, strided views: converted, then the same kernel
+    for args in ((f.tolist(), X.tolist()), (np.asfortranarray(f), np.asfortranarray(X)),
+                 (np.repeat(f, 2, axis=2)[:, :, ::2], X)):
+        out = solvers.p3p_batch(*args)
+        np.testing.assert_array_equal(out.triple_index, ref.triple_index)
+        np.testing.assert_array_equal(out.R, ref.R)
+    f32 = f.astype(np.float32)
+    out, ref = solvers.p3p_batch(f32, X), solvers.p3p_batch(f32.astype(float), X)
+    np.testing.assert_array_equal(out.R, ref.R)
+
+
+@pytest.mark.parametrize("where, name", [("bearings", "bearings"), ("points", "points_world")])
+def test_p3p_numba_non_finite_names_the_argument(where, name):
+    f, X, _, _ = random_instances(4, rng=8)
+    (f if where == "bearings" else X)[2, 1, 0] = np.inf
+    with pytest.raises(ValueError, match=f"`{name}` contains NaN or infinite"):
+        solvers.p3p_batch(f, X)
+    # both bad: the bearings are named first, as in the reference
+    f[0, 0, 0] = X[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="`bearings`"):
+        solvers.p3p_batch(f, X)
+
+
+def test_p3p_numba_bad_arguments():
+    f, X, _, _ = random_instances(3, rng=9)
+    f[2, 0] = 0.0
+    with pytest.raises(ValueError, match="`bearings` contains a zero-length"):
+        solvers.p3p_batch(f, X)
+    with pytest.raises(ValueError, match="points_world"):
+        solvers.p3p_batch(f[:2], X)
+    with pytest.raises(ValueError, match="backend"):
+        solvers.p3p_batch(f, X, backend="fortran")
+
+
+def test_p3p_numba_kernel_reports_short_outputs():
+    f, X, _, _ = random_instances(2, rng=10)
+    R, t, kk = np.empty((1, 3, 3)), np.empty((1, 3)), np.empty(1, dtype=np.intp)
+    n = _p3p_numba.solve_batch(f, X, False, _p3p_numba.PARAMS, R, t, kk)
+    assert n == -2                     # solve() then retries with room for every candidate
+    kk2, R2, _ = _p3p_numba.solve(f, X)
+    assert len(kk2) >= 2 and R2.shape == (len(kk2), 3, 3)
