@@ -1,6 +1,7 @@
 """P3P accuracy and throughput: aerial_ldp against PoseLib and OpenCV, one run.
 
     python -m pipelines.bench_p3p [--n 100000] [--seed 0] [--markdown]
+                                  [--calls 1,8,128,6144] [--compile]
 
 Random instances (uniform random rotation, camera centre ~ N(0, 2^2) per
 axis, three points at depths 1-10 inside a 90 deg field of view), the same
@@ -9,24 +10,35 @@ for every solver. For each instance the error of a solver is the smallest
 returns none); "found" is the fraction with error < 1e-6.
 
 Solvers: ``solvers.p3p_batch`` (App. A closed form, all instances in one
-call), ``solvers.p3p_iterative_batch`` (A.3), ``poselib.p3p`` (one Python
+call; the compiled ``backend="numba"`` and the numpy reference
+``backend="numpy"``), ``solvers.p3p_iterative_batch`` (A.3), ``poselib.p3p`` (one Python
 call per instance; PoseLib's P3P, Persson & Nordberg's Lambda Twist),
 ``cv2.solveP3P`` with SOLVEPNP_P3P (Ding et al. 2023) and SOLVEPNP_AP3P
 (Ke & Roumeliotis 2017), normalised image coordinates with K = I.
 Times: CPU (process) time, and wall time, per triple: the batch's best of
 three calls, one pass of the Python loops. The ratios use CPU time (the
 machine is shared; wall time includes waiting for a core).
+
+Per-call cost (``--calls``): ``p3p_batch`` on batches of K triples (the
+sizes RANSAC/LD calls with), each backend, against K calls of ``poselib.p3p``.
+Compile time (``--compile``): two fresh processes on an empty numba cache
+directory: the first compiles the kernel and writes the cache, the second
+loads it.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-__all__ = ["instances", "run", "main"]
+__all__ = ["instances", "run", "per_call", "compile_time", "main"]
 
 
 def instances(n: int, rng=0):
@@ -69,10 +81,16 @@ def _min_error(R, t, idx, R_true, t_true, n):
     return best
 
 
-def _ours(f, X, iterative=False):
+def _ours(f, X, iterative=False, backend="numba"):
+    import functools
+
     from aerial_ldp import solvers
 
-    fn = solvers.p3p_iterative_batch if iterative else solvers.p3p_batch
+    if iterative:
+        fn = solvers.p3p_iterative_batch
+    else:
+        fn = functools.partial(solvers.p3p_batch, backend=backend)
+        fn(f[:1], X[:1])            # numba: load the kernel before the clock starts
     times = []
     for _ in range(1 if iterative else 3):
         with _Clock() as clock:
@@ -140,7 +158,9 @@ def run(n: int = 100_000, seed: int = 0, iterative_n: int | None = 20_000) -> li
             "note": note,
         })
 
-    add("aerial_ldp p3p_batch (App. A)", *_ours(f, X), note="one call, all triples")
+    add("aerial_ldp p3p_batch (App. A), numba", *_ours(f, X), note="one call, all triples")
+    add("aerial_ldp p3p_batch (App. A), numpy", *_ours(f, X, backend="numpy"),
+        note="one call, all triples (the reference)")
     if iterative_n:
         m = min(iterative_n, n)
         add("aerial_ldp p3p_iterative_batch (A.3)", *_ours(f[:m], X[:m], iterative=True),
@@ -172,12 +192,81 @@ def format_rows(rows, markdown: bool = False) -> str:
         lines.append("| " + " | ".join(cells) + " |" if markdown
                      else "  ".join(f"{c:>14}" for c in cells[:-1]) + "  " + cells[-1])
     lines.append("")
+    ours = [r for r in rows if r["solver"].startswith("aerial_ldp p3p_batch")]
     for r in rows:
         if r["solver"].startswith("poselib"):
-            ratios = [r[f"us_per_triple_{k}"] / rows[0][f"us_per_triple_{k}"] for k in ("cpu", "wall")]
-            lines.append(f"{r['solver']} per call / p3p_batch per triple: "
-                         f"{ratios[0]:.1f}x (CPU), {ratios[1]:.1f}x (wall)")
+            for o in ours:
+                ratios = [r[f"us_per_triple_{k}"] / o[f"us_per_triple_{k}"] for k in ("cpu", "wall")]
+                lines.append(f"{r['solver']} per call / p3p_batch ({o['solver'].split(', ')[-1]}) "
+                             f"per triple: {ratios[0]:.1f}x (CPU), {ratios[1]:.1f}x (wall)")
     return "\n".join(lines)
+
+
+def _cpu_per_call(fn, min_seconds=0.3, min_calls=3):
+    """CPU seconds per call of ``fn()``, over at least ``min_seconds``."""
+    fn()
+    calls, start = 0, time.process_time()
+    while True:
+        fn()
+        calls += 1
+        spent = time.process_time() - start
+        if calls >= min_calls and spent >= min_seconds:
+            return spent / calls
+
+
+def per_call(sizes=(1, 8, 128, 6144), seed: int = 0) -> list[dict]:
+    """CPU cost of one ``p3p_batch`` call on K triples, each backend, and of the
+    K ``poselib.p3p`` calls that solve the same triples."""
+    import poselib
+
+    from aerial_ldp import solvers
+
+    f, X, _, _ = instances(max(sizes), seed)
+    rows = []
+    for K in sizes:
+        fk, Xk = f[:K], X[:K]
+        pl = _cpu_per_call(lambda fk=fk, Xk=Xk: [poselib.p3p(fk[k], Xk[k]) for k in range(len(fk))])
+        for backend in ("numba", "numpy"):
+            us = _cpu_per_call(lambda fk=fk, Xk=Xk, b=backend: solvers.p3p_batch(fk, Xk, backend=b))
+            rows.append({"K": K, "backend": backend, "us_per_call": us * 1e6,
+                         "us_per_triple": us * 1e6 / K, "poselib_us": pl * 1e6,
+                         "poselib_over_ours": pl / us})
+    return rows
+
+
+def format_per_call(rows, markdown: bool = False) -> str:
+    head = ["K triples", "backend", "us/call CPU", "us/triple CPU",
+            "poselib.p3p x K, us CPU", "poselib / p3p_batch"]
+    cells = [[f"{r['K']}", r["backend"], f"{r['us_per_call']:.1f}", f"{r['us_per_triple']:.3f}",
+              f"{r['poselib_us']:.1f}", f"{r['poselib_over_ours']:.1f}x"] for r in rows]
+    if markdown:
+        return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+                         + ["| " + " | ".join(c) + " |" for c in cells])
+    return "\n".join("  ".join(f"{c:>12}" for c in line) for line in [head] + cells)
+
+
+_COMPILE_SNIPPET = """
+import time
+t0 = time.perf_counter()
+from aerial_ldp.solvers import _p3p_numba
+t1 = time.perf_counter()
+_p3p_numba.warm_up()
+print(t1 - t0, time.perf_counter() - t1)
+"""
+
+
+def compile_time() -> dict:
+    """Seconds to import the kernel module and to make its first calls, in a
+    fresh process on an empty numba cache (compiles) and again (loads it)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for key in ("cold", "cached"):
+            res = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env, check=True,
+                                 capture_output=True, text=True)
+            imp, first = map(float, res.stdout.split())
+            out[key] = {"import_s": imp, "first_calls_s": first}
+    return out
 
 
 def main(argv=None) -> None:
@@ -187,9 +276,23 @@ def main(argv=None) -> None:
     parser.add_argument("--iterative-n", type=int, default=20_000,
                         help="instances for the (slower) A.3 solver; 0 to skip")
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--calls", default="1,8,128,6144",
+                        help="batch sizes K for the per-call costs; empty to skip")
+    parser.add_argument("--compile", action="store_true",
+                        help="also time the kernel's cold compile and its cache load")
     args = parser.parse_args(argv)
     rows = run(args.n, args.seed, args.iterative_n)
     print(format_rows(rows, args.markdown))
+    if args.calls:
+        print()
+        print(format_per_call(per_call(tuple(int(k) for k in args.calls.split(",")), args.seed),
+                              args.markdown))
+    if args.compile:
+        ct = compile_time()
+        print()
+        for key, v in ct.items():
+            print(f"numba kernel, {key} cache: import {v['import_s']:.2f} s, "
+                  f"first calls (warm_up) {v['first_calls_s']:.2f} s")
 
 
 if __name__ == "__main__":
