@@ -197,8 +197,9 @@ def format_rows(rows, markdown: bool = False) -> str:
         if r["solver"].startswith("poselib"):
             for o in ours:
                 ratios = [r[f"us_per_triple_{k}"] / o[f"us_per_triple_{k}"] for k in ("cpu", "wall")]
-                lines.append(f"{r['solver']} per call / p3p_batch ({o['solver'].split(', ')[-1]}) "
-                             f"per triple: {ratios[0]:.1f}x (CPU), {ratios[1]:.1f}x (wall)")
+                lines.append(f"{r['solver']} per call / p3p_batch per triple "
+                             f"({o['solver'].split(', ')[-1]}): {ratios[0]:.1f}x (CPU), "
+                             f"{ratios[1]:.1f}x (wall)")
     return "\n".join(lines)
 
 
