@@ -22,6 +22,11 @@ camera never join.
 Pose parameters everywhere: (X, Y, Z, theta) as in
 :mod:`aerial_ldp.solvers.resection`.
 
+``backend="numba"`` (the default of :func:`candidate_factor_analytic`,
+:func:`near_counts` and :func:`ellipse_test`) runs the compiled kernels of
+:mod:`aerial_ldp._ld_numba`; ``backend="numpy"`` the vectorised numpy code
+below, the reference they are tested against (``tests/test_ld_numba.py``).
+
 References
 ----------
 Fischler & Bolles (1981), Sec. IV.A steps (3)-(4); Sec. II.A (tolerance from
@@ -33,6 +38,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from aerial_ldp import _ld_numba
+from aerial_ldp.errors import InputError
+
 __all__ = [
     "candidate_factor_analytic",
     "candidate_factor_perturb",
@@ -42,7 +50,19 @@ __all__ = [
 ]
 
 
-def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point):
+def _check_backend(backend: str) -> bool:
+    """True for the compiled kernels."""
+    if backend not in ("numba", "numpy"):
+        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
+    return backend == "numba"
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point,
+                              backend: str = "numba"):
     """Square-root factors ``L`` with ``Cov = L L^T`` for P3P candidates.
 
     Parameters
@@ -60,6 +80,9 @@ def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point):
         ``J_p^-1 diag(sigma)``; rows of a degenerate candidate (singular
         ``J_p``, e.g. a triple on the danger cylinder) are ``inf``.
     """
+    if _check_backend(backend):
+        return _ld_numba.factor_analytic(_f64(R), _f64(t), _f64(X3), _f64(sigma3),
+                                         float(focal_px))
     R = np.asarray(R, dtype=float)
     M = len(R)
     # One call per triple point keeps the (M, 3) layout: points differ per candidate.
@@ -187,7 +210,7 @@ def _project_planes(R, t, points_world, focal_px, principal_point):
 
 
 def near_counts(R, t, points_world, pixels, sigma, focal_px, principal_point, chi2,
-                max_model_px):
+                max_model_px, backend: str = "numba"):
     """(M,) number of points each candidate could take in at all (the cheap pre-test).
 
     A point can be inside its ellipse only if it is in front of the camera
@@ -196,6 +219,10 @@ def near_counts(R, t, points_world, pixels, sigma, focal_px, principal_point, ch
     """
     X = np.asarray(points_world, dtype=float)
     s2 = np.asarray(sigma, dtype=float) ** 2
+    if _check_backend(backend):
+        return _ld_numba.near_counts(_f64(R), _f64(t), _f64(X), _f64(pixels), _f64(s2),
+                                     float(focal_px), float(principal_point[0]),
+                                     float(principal_point[1]), float(chi2), float(max_model_px))
     _, _, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
     r0 = pixels[:, 0] - (focal_px * xn + principal_point[0])
     r1 = pixels[:, 1] - (focal_px * yn + principal_point[1])
@@ -224,7 +251,7 @@ def _times_factor(J, L, cand):
 
 
 def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point, chi2,
-                 max_model_px=None, min_near: int = 0):
+                 max_model_px=None, min_near: int = 0, backend: str = "numba"):
     """Step (4): which control points lie inside their error ellipse, per candidate.
 
     Parameters
@@ -251,6 +278,8 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
         With a cap, candidates with fewer than this many points within the
         largest possible ellipse are skipped (all their points outside):
         they cannot gather a consensus.
+    backend : {"numba", "numpy"}
+        The compiled kernels (default) or the numpy reference.
 
     Returns
     -------
@@ -263,6 +292,9 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
     R = np.asarray(R, dtype=float)
     X = np.asarray(points_world, dtype=float)
     s2 = np.asarray(sigma, dtype=float) ** 2
+    if _check_backend(backend):
+        return _ellipse_test_compiled(R, t, L, X, pixels, s2, focal_px, principal_point, chi2,
+                                      max_model_px, min_near)
     _, _, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
     r0 = pixels[:, 0] - (focal_px * xn + principal_point[0])  # (M, N)
     r1 = pixels[:, 1] - (focal_px * yn + principal_point[1])
@@ -315,4 +347,26 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
                 q = np.where(lam <= max_model_px**2, q, np.inf)
         d2[mi, ni] = np.where(np.isfinite(q), q, np.inf)
     # Pairs the prefilter skipped keep d2 = inf: outside, full MSAC cost.
+    return d2 <= chi2, d2
+
+
+def _ellipse_test_compiled(R, t, L, X, pixels, s2, focal_px, principal_point, chi2,
+                           max_model_px, min_near):
+    """:func:`ellipse_test` on the kernels of :mod:`aerial_ldp._ld_numba`."""
+    R, t, X, uv, s2 = _f64(R), _f64(t), _f64(X), _f64(pixels), _f64(s2)
+    f, ppx, ppy = float(focal_px), float(principal_point[0]), float(principal_point[1])
+    M = len(R)
+    live = np.ones(M, bool)
+    if max_model_px is not None and min_near > 0:
+        live = _ld_numba.near_counts(R, t, X, uv, s2, f, ppx, ppy, float(chi2),
+                                     float(max_model_px)) >= min_near
+    if callable(L):
+        Lfull = np.full((M, 6, 6), np.inf)
+        if np.any(live):
+            Lfull[live] = L(live)
+        L = Lfull
+    L = _f64(L)
+    usable = live & np.isfinite(L).all(axis=(1, 2))
+    cap = -1.0 if max_model_px is None else float(max_model_px)
+    d2 = _ld_numba.ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, float(chi2), cap)
     return d2 <= chi2, d2

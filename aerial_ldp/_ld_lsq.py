@@ -2,14 +2,17 @@
 
 The local optimisation of the search fits the collinearity equations to a
 consensus and re-tests every control point with the fitted pose's
-covariance, once or twice per new best candidate. This module does the same
-Levenberg-Marquardt iteration as :func:`aerial_ldp.solvers.resection.resection`
-(same parameters ``(X, Y, Z, theta)``, same damping schedule, same step
-criterion; ``tests/test_ld_speed_paths.py`` checks the two agree to
-rounding), written on contiguous per-coordinate arrays and without building
-a :class:`~aerial_ldp.camera.Pose` per step: at the sizes of the LDP
-(tens to a thousand points) the solver's per-call overhead, not its
-arithmetic, is what the search pays for.
+covariance, once or twice per new best candidate. The fit is the
+Levenberg-Marquardt kernel of :mod:`aerial_ldp.solvers.resection`
+(:func:`~aerial_ldp.solvers.resection.lm_fit`, compiled with numba: same
+parameters ``(X, Y, Z, theta)``, damping schedule and step criterion), without
+building a :class:`~aerial_ldp.camera.Pose` per step or validating inputs:
+at the sizes of the LDP (tens to a thousand points) per-call overhead, not
+arithmetic, is what the search pays for. ``backend="numpy"`` runs the same
+iteration in numpy, the reference the kernel is tested against
+(``tests/test_ld_numba.py``, ``tests/test_ld_speed_paths.py``); the
+extension test likewise has a compiled (:mod:`aerial_ldp._ld_numba`) and a
+numpy form.
 
 References
 ----------
@@ -23,8 +26,10 @@ import math
 
 import numpy as np
 
+from aerial_ldp import _ld_numba
 from aerial_ldp.camera import Pose
-from aerial_ldp.solvers.resection import ResectionResult
+from aerial_ldp.errors import InputError
+from aerial_ldp.solvers.resection import ResectionResult, lm_fit
 
 __all__ = ["LsqFit", "as_resection_result", "extension_inside", "fit_collinearity"]
 
@@ -89,7 +94,7 @@ class LsqFit:
 
 def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0, C0, *,
                      max_iterations: int = 50, xtol: float = 1e-8,
-                     lambda0: float = 1e-3) -> LsqFit:
+                     lambda0: float = 1e-3, backend: str = "numba") -> LsqFit:
     """Levenberg-Marquardt on the collinearity equations from ``(R0, C0)``.
 
     Parameters
@@ -104,6 +109,8 @@ def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0,
         ``cam_from_world`` rotation of the start.
     C0 : (3,) array
         Centre of the start, metres.
+    backend : {"numba", "numpy"}
+        The compiled kernel (default) or the numpy reference.
 
     Returns
     -------
@@ -111,6 +118,13 @@ def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0,
         The iteration and damping schedule of
         :func:`aerial_ldp.solvers.resection.resection`.
     """
+    if backend == "numba":
+        R, C, H, cost, converged, it, message, res = lm_fit(
+            points_world, pixels, sigma, focal_px, principal_point, R0, C0,
+            max_iterations=max_iterations, xtol=xtol, lambda0=lambda0)
+        return LsqFit(R, C, H, cost, converged, it, message, len(res), res[:, 0], res[:, 1])
+    if backend != "numpy":
+        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
     X = np.asarray(points_world, dtype=float)
     w = 1.0 / np.asarray(sigma, dtype=float)
     uo, vo = pixels[:, 0], pixels[:, 1]
@@ -176,12 +190,12 @@ def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0,
 
 
 def extension_inside(fit: LsqFit, points_world, pixels, sigma, focal_px, principal_point,
-                     chi2: float):
+                     chi2: float, backend: str = "numba"):
     """Step (4)'s ellipse test with the least-squares covariance (a priori, ``H^-1``).
 
     Returns ``(inside (N,) bool, covariance (6, 6))``; points behind the camera
     are never inside; a singular normal matrix gives no member and an
-    ``inf`` covariance.
+    ``inf`` covariance. ``backend``: the compiled kernel (default) or numpy.
     """
     N = len(points_world)
     try:
@@ -190,6 +204,12 @@ def extension_inside(fit: LsqFit, points_world, pixels, sigma, focal_px, princip
         return np.zeros(N, bool), np.full((6, 6), np.inf)
     if not np.all(np.isfinite(cov)):
         return np.zeros(N, bool), cov
+    if backend == "numba":
+        q = _ld_numba.extension_d2(fit.R, fit.C, cov, np.ascontiguousarray(points_world, dtype=float),
+                                   np.ascontiguousarray(pixels, dtype=float),
+                                   np.ascontiguousarray(sigma, dtype=float), float(focal_px),
+                                   float(principal_point[0]), float(principal_point[1]))
+        return q <= chi2, cov
     u, v, z, J = _project(fit.R, fit.C, np.asarray(points_world, dtype=float), float(focal_px),
                           principal_point)
     s2 = np.asarray(sigma, dtype=float) ** 2

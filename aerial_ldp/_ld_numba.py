@@ -1,0 +1,255 @@
+"""Compiled kernels of RANSAC/LD steps (3)-(5): candidate factors, error ellipses.
+
+The same formulas, expression for expression, as the numpy code they replace
+in the search's hot path (:mod:`aerial_ldp._ld_consensus`,
+:mod:`aerial_ldp._ld_lsq`), one loop over candidates and points instead of
+a dozen array calls per test: at N = 25-100 those calls, not their
+arithmetic, cost most of a ``locate``. They differ from numpy only by the
+order of floating-point sums (``tests/test_ld_numba.py`` checks the two
+agree to rounding). The Levenberg-Marquardt kernel is
+:func:`aerial_ldp.solvers.resection.lm_collinearity`.
+
+Pose parameters: (X, Y, Z, theta) as in :mod:`aerial_ldp.solvers.resection`;
+pixel Jacobians in the closed form ``-D R`` and ``-D [x_cam]_x`` with
+``D = f/z [[1, 0, -x/z], [0, 1, -y/z]]``.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A steps (3)-(5).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["ellipse_d2", "extension_d2", "factor_analytic", "near_counts"]
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@numba.njit(**_JIT)
+def _pixel_rows(R, xn, yn, fz, f, ju, jv):
+    """The two rows d(u, v)/d(C, theta) of one point (``fz`` = f / z)."""
+    for k in range(3):
+        ju[k] = -fz * (R[0, k] - xn * R[2, k])
+        jv[k] = -fz * (R[1, k] - yn * R[2, k])
+    ju[3] = -f * xn * yn
+    ju[4] = f * (1.0 + xn * xn)
+    ju[5] = -f * yn
+    jv[3] = -f * (1.0 + yn * yn)
+    jv[4] = f * xn * yn
+    jv[5] = f * xn
+
+
+@numba.njit(**_JIT)
+def _lu6(A, perm):
+    """In-place LU with partial pivoting of a 6x6 matrix (LAPACK getrf's
+    algorithm); returns the determinant (0.0 for an exactly singular A)."""
+    n = 6
+    det = 1.0
+    for k in range(n):
+        perm[k] = k
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big, p = abs(A[i, k]), i
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            perm[k], perm[p] = perm[p], perm[k]
+            det = -det
+        piv = A[k, k]
+        det *= piv
+        if piv == 0.0:
+            return 0.0
+        for i in range(k + 1, n):
+            A[i, k] /= piv
+            m = A[i, k]
+            for j in range(k + 1, n):
+                A[i, j] -= m * A[k, j]
+    return det
+
+
+@numba.njit(**_JIT)
+def factor_analytic(R, t, X3, sigma3, f):
+    """(M, 6, 6) ``L = J_p^-1 diag(sigma)`` of P3P candidates; ``inf`` rows for a
+    degenerate one (as :func:`aerial_ldp._ld_consensus.candidate_factor_analytic`).
+
+    R (M, 3, 3), t (M, 3), X3 (M, 3, 3) the candidates' triples, sigma3 (M, 3)."""
+    M = R.shape[0]
+    L = np.full((M, 6, 6), np.inf)
+    J = np.empty((6, 6))
+    A = np.empty((6, 6))
+    perm = np.empty(6, np.int64)
+    ju = np.empty(6)
+    jv = np.empty(6)
+    col = np.empty(6)
+    for m in range(M):
+        Rm = R[m]
+        finite = True
+        for i in range(3):
+            x = Rm[0, 0] * X3[m, i, 0] + Rm[0, 1] * X3[m, i, 1] + Rm[0, 2] * X3[m, i, 2] + t[m, 0]
+            y = Rm[1, 0] * X3[m, i, 0] + Rm[1, 1] * X3[m, i, 1] + Rm[1, 2] * X3[m, i, 2] + t[m, 1]
+            z = Rm[2, 0] * X3[m, i, 0] + Rm[2, 1] * X3[m, i, 1] + Rm[2, 2] * X3[m, i, 2] + t[m, 2]
+            _pixel_rows(Rm, x / z, y / z, f / z, f, ju, jv)
+            for k in range(6):
+                J[2 * i, k] = ju[k]
+                J[2 * i + 1, k] = jv[k]
+                if not (math.isfinite(ju[k]) and math.isfinite(jv[k])):
+                    finite = False
+        if not finite:
+            continue
+        # Scale-free conditioning test: columns (metres vs radians) normalised first.
+        for k in range(6):
+            s = 0.0
+            for i in range(6):
+                s += J[i, k] * J[i, k]
+            col[k] = math.sqrt(s) if s > 0 else 1.0
+        for i in range(6):
+            for k in range(6):
+                A[i, k] = J[i, k] / col[k]
+        det = _lu6(A, perm)
+        if not (math.isfinite(det) and abs(det) > 1e-9):
+            continue
+        for i in range(6):
+            for k in range(6):
+                A[i, k] = J[i, k]
+        _lu6(A, perm)
+        # Columns of J^-1: solve A x = e_j (P J = L U), then scale by sigma_j.
+        for j in range(6):
+            x = np.zeros(6)
+            for i in range(6):
+                x[i] = 1.0 if perm[i] == j else 0.0
+            for i in range(6):
+                for k in range(i):
+                    x[i] -= A[i, k] * x[k]
+            for i in range(5, -1, -1):
+                for k in range(i + 1, 6):
+                    x[i] -= A[i, k] * x[k]
+                x[i] /= A[i, i]
+            sj = sigma3[m, j // 2]
+            for i in range(6):
+                L[m, i, j] = x[i] * sj
+    return L
+
+
+@numba.njit(**_JIT)
+def near_counts(R, t, X, uv, s2, f, ppx, ppy, chi2, cap):
+    """(M,) points in front within ``sqrt(chi2 (cap^2 + sigma^2))`` px of each candidate."""
+    M, N = R.shape[0], X.shape[0]
+    out = np.zeros(M, np.int64)
+    cap2 = cap * cap
+    for m in range(M):
+        Rm = R[m]
+        n = 0
+        for j in range(N):
+            xc = Rm[0, 0] * X[j, 0] + Rm[0, 1] * X[j, 1] + Rm[0, 2] * X[j, 2] + t[m, 0]
+            yc = Rm[1, 0] * X[j, 0] + Rm[1, 1] * X[j, 1] + Rm[1, 2] * X[j, 2] + t[m, 1]
+            zc = Rm[2, 0] * X[j, 0] + Rm[2, 1] * X[j, 1] + Rm[2, 2] * X[j, 2] + t[m, 2]
+            iz = 1.0 / zc
+            r0 = uv[j, 0] - (f * (xc * iz) + ppx)
+            r1 = uv[j, 1] - (f * (yc * iz) + ppy)
+            if zc > 0 and r0 * r0 + r1 * r1 <= chi2 * (cap2 + s2[j]):
+                n += 1
+        out[m] = n
+    return out
+
+
+@numba.njit(**_JIT)
+def ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, chi2, cap):
+    """(M, N) squared Mahalanobis distances of step (4) (``inf`` where
+    :func:`aerial_ldp._ld_consensus.ellipse_test` leaves ``inf``).
+
+    ``L`` (M, 6, 6) factors, ``usable`` (M,) candidates to test; ``cap`` the
+    uncertainty cap in pixels, negative for none."""
+    M, N = R.shape[0], X.shape[0]
+    d2 = np.full((M, N), np.inf)
+    use_cap = cap >= 0
+    cap2 = cap * cap
+    ju = np.empty(6)
+    jv = np.empty(6)
+    for m in range(M):
+        if not usable[m]:
+            continue
+        Rm = R[m]
+        Lm = L[m]
+        for j in range(N):
+            xc = Rm[0, 0] * X[j, 0] + Rm[0, 1] * X[j, 1] + Rm[0, 2] * X[j, 2] + t[m, 0]
+            yc = Rm[1, 0] * X[j, 0] + Rm[1, 1] * X[j, 1] + Rm[1, 2] * X[j, 2] + t[m, 1]
+            zc = Rm[2, 0] * X[j, 0] + Rm[2, 1] * X[j, 1] + Rm[2, 2] * X[j, 2] + t[m, 2]
+            if not zc > 0:
+                continue
+            iz = 1.0 / zc
+            xn, yn = xc * iz, yc * iz
+            ru = uv[j, 0] - (f * xn + ppx)
+            rv = uv[j, 1] - (f * yn + ppy)
+            if use_cap and not (ru * ru + rv * rv <= chi2 * (cap2 + s2[j])):
+                continue
+            _pixel_rows(Rm, xn, yn, f / zc, f, ju, jv)
+            am = 0.0
+            bm = 0.0
+            cm = 0.0
+            for k in range(6):  # B = J_j L, J_j Cov J_j^T = B B^T
+                b0 = 0.0
+                b1 = 0.0
+                for i in range(6):
+                    b0 += ju[i] * Lm[i, k]
+                    b1 += jv[i] * Lm[i, k]
+                am += b0 * b0
+                bm += b0 * b1
+                cm += b1 * b1
+            a, c = am + s2[j], cm + s2[j]
+            q = (c * ru * ru - 2 * bm * ru * rv + a * rv * rv) / (a * c - bm * bm)
+            if use_cap:
+                lam = 0.5 * (am + cm) + math.sqrt(0.25 * (am - cm) ** 2 + bm * bm)
+                if not lam <= cap2:
+                    continue
+            if math.isfinite(q):
+                d2[m, j] = q
+    return d2
+
+
+@numba.njit(**_JIT)
+def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
+    """(N,) squared Mahalanobis distances of the least-squares extension test
+    (:func:`aerial_ldp._ld_lsq.extension_inside`), ``inf`` behind the camera."""
+    N = X.shape[0]
+    q = np.full(N, np.inf)
+    ju = np.empty(6)
+    jv = np.empty(6)
+    for j in range(N):
+        dx, dy, dz = X[j, 0] - C[0], X[j, 1] - C[1], X[j, 2] - C[2]
+        xc = R[0, 0] * dx + R[0, 1] * dy + R[0, 2] * dz
+        yc = R[1, 0] * dx + R[1, 1] * dy + R[1, 2] * dz
+        zc = R[2, 0] * dx + R[2, 1] * dy + R[2, 2] * dz
+        if not zc > 0:
+            continue
+        iz = 1.0 / zc
+        xn, yn = xc * iz, yc * iz
+        _pixel_rows(R, xn, yn, f * iz, f, ju, jv)
+        a = 0.0
+        b = 0.0
+        c = 0.0
+        for i in range(6):
+            pu = 0.0
+            pv = 0.0
+            for k in range(6):
+                pu += ju[k] * cov[k, i]
+                pv += jv[k] * cov[k, i]
+            a += pu * ju[i]
+            b += pu * jv[i]
+            c += pv * jv[i]
+        s2 = sigma[j] * sigma[j]
+        a += s2
+        c += s2
+        ru = uv[j, 0] - (f * xn + ppx)
+        rv = uv[j, 1] - (f * yn + ppy)
+        v = (c * ru * ru - 2 * b * ru * rv + a * rv * rv) / (a * c - b * b)
+        if math.isfinite(v):
+            q[j] = v
+    return q
