@@ -248,17 +248,15 @@ def _unit3(x, y, z):
 
 
 @numba.njit(**_JIT)
-def _triad(A0, A1, A2, B0, B1, B2, C0, C1, C2, out):
-    """Rows of ``out`` (3,3): u1 along AB, u2 = u3 x u1, u3 along AB x AC."""
+def _triad(A0, A1, A2, B0, B1, B2, C0, C1, C2):
+    """u1 along AB, u2 = u3 x u1, u3 along AB x AC (``_p3p_core.triad``), 9 scalars."""
     e10, e11, e12 = B0 - A0, B1 - A1, B2 - A2
     e20, e21, e22 = C0 - A0, C1 - A1, C2 - A2
     u10, u11, u12 = _unit3(e10, e11, e12)
     u30, u31, u32 = _unit3(e11 * e22 - e12 * e21, e12 * e20 - e10 * e22, e10 * e21 - e11 * e20)
-    out[0, 0], out[0, 1], out[0, 2] = u10, u11, u12
-    out[1, 0] = u31 * u12 - u32 * u11
-    out[1, 1] = u32 * u10 - u30 * u12
-    out[1, 2] = u30 * u11 - u31 * u10
-    out[2, 0], out[2, 1], out[2, 2] = u30, u31, u32
+    return (u10, u11, u12,
+            u31 * u12 - u32 * u11, u32 * u10 - u30 * u12, u30 * u11 - u31 * u10,
+            u30, u31, u32)
 
 
 @numba.njit(**_JIT)
@@ -285,9 +283,6 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
     la, lb, lc = np.empty(_MAX_ALL), np.empty(_MAX_ALL), np.empty(_MAX_ALL)
     nx = np.empty(_MAX_ALL)
     keep = np.empty(_MAX_ALL, dtype=np.bool_)
-    Fw = np.empty((3, 3))
-    Fc = np.empty((3, 3))
-    Y = np.empty((3, 3))
     n_out = 0
     for v in f_in.ravel():
         if not math.isfinite(v):
@@ -417,35 +412,46 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
             continue
         if n_out + n_sol > cap:
             return -2
-        # legs -> pose by the triads of both triangles (_p3p_core.poses_from_legs)
-        _triad(Xc[0, 0], Xc[0, 1], Xc[0, 2], Xc[1, 0], Xc[1, 1], Xc[1, 2],
-               Xc[2, 0], Xc[2, 1], Xc[2, 2], Fw)
+        # legs -> pose by the triads of both triangles (_p3p_core.poses_from_legs);
+        # R = Fc Fw^T: R_ij = sum_m (u_m^cam)_i (u_m^world)_j
+        w00, w01, w02, w10, w11, w12, w20, w21, w22 = _triad(
+            Xc[0, 0], Xc[0, 1], Xc[0, 2], Xc[1, 0], Xc[1, 1], Xc[1, 2], Xc[2, 0], Xc[2, 1], Xc[2, 2])
+        o0, o1, o2 = o[0], o[1], o[2]
         for s_i in range(n_sol):
-            for j in range(3):
-                Y[0, j] = la[s_i] * f[0, j]
-                Y[1, j] = lb[s_i] * f[1, j]
-                Y[2, j] = lc[s_i] * f[2, j]
-            _triad(Y[0, 0], Y[0, 1], Y[0, 2], Y[1, 0], Y[1, 1], Y[1, 2],
-                   Y[2, 0], Y[2, 1], Y[2, 2], Fc)
-            for i in range(3):
-                for j in range(3):
-                    R_out[n_out, i, j] = Fc[0, i] * Fw[0, j] + Fc[1, i] * Fw[1, j] + Fc[2, i] * Fw[2, j]
-            for i in range(3):
-                ti = (Y[0, i] + Y[1, i] + Y[2, i]) * (1.0 / 3.0)
-                t_out[n_out, i] = ti - (R_out[n_out, i, 0] * o[0] + R_out[n_out, i, 1] * o[1]
-                                        + R_out[n_out, i, 2] * o[2])
+            a, b, c = la[s_i], lb[s_i], lc[s_i]
+            y00, y01, y02 = a * f[0, 0], a * f[0, 1], a * f[0, 2]
+            y10, y11, y12 = b * f[1, 0], b * f[1, 1], b * f[1, 2]
+            y20, y21, y22 = c * f[2, 0], c * f[2, 1], c * f[2, 2]
+            c00, c01, c02, c10, c11, c12, c20, c21, c22 = _triad(
+                y00, y01, y02, y10, y11, y12, y20, y21, y22)
+            r00 = c00 * w00 + c10 * w10 + c20 * w20
+            r01 = c00 * w01 + c10 * w11 + c20 * w21
+            r02 = c00 * w02 + c10 * w12 + c20 * w22
+            r10 = c01 * w00 + c11 * w10 + c21 * w20
+            r11 = c01 * w01 + c11 * w11 + c21 * w21
+            r12 = c01 * w02 + c11 * w12 + c21 * w22
+            r20 = c02 * w00 + c12 * w10 + c22 * w20
+            r21 = c02 * w01 + c12 * w11 + c22 * w21
+            r22 = c02 * w02 + c12 * w12 + c22 * w22
+            R_out[n_out, 0, 0], R_out[n_out, 0, 1], R_out[n_out, 0, 2] = r00, r01, r02
+            R_out[n_out, 1, 0], R_out[n_out, 1, 1], R_out[n_out, 1, 2] = r10, r11, r12
+            R_out[n_out, 2, 0], R_out[n_out, 2, 1], R_out[n_out, 2, 2] = r20, r21, r22
+            t_out[n_out, 0] = (y00 + y10 + y20) * (1.0 / 3.0) - (r00 * o0 + r01 * o1 + r02 * o2)
+            t_out[n_out, 1] = (y01 + y11 + y21) * (1.0 / 3.0) - (r10 * o0 + r11 * o1 + r12 * o2)
+            t_out[n_out, 2] = (y02 + y12 + y22) * (1.0 / 3.0) - (r20 * o0 + r21 * o1 + r22 * o2)
             k_out[n_out] = k
             n_out += 1
     return n_out
 
 
 def _fast_arrays(bearings, points_world):
-    """The two arguments as they are when they need no conversion: C-contiguous
-    float64 (K,3,3) arrays of equal length (finiteness is checked in the kernel)."""
+    """The two arguments as they are when they need no conversion: writeable
+    C-contiguous float64 (K,3,3) arrays of equal length (finiteness is checked
+    in the kernel). Any other layout would compile another specialisation."""
     if type(bearings) is np.ndarray and type(points_world) is np.ndarray:
         for a in (bearings, points_world):
             if (a.dtype != np.float64 or a.ndim != 3 or a.shape[1] != 3 or a.shape[2] != 3
-                    or not a.flags.c_contiguous):
+                    or not a.flags.c_contiguous or not a.flags.writeable):
                 return None
         if len(bearings) == len(points_world):
             return bearings, points_world
@@ -465,7 +471,7 @@ def solve(bearings, points_world, near_real=False):
         X = as_points(points_world, "points_world", (None, 3, 3))
         if len(f) != len(X):
             raise InputError(f"`points_world` has {len(X)} triples but `bearings` has {len(f)}")
-        f, X = np.ascontiguousarray(f), np.ascontiguousarray(X)
+        f, X = np.array(f, order="C"), np.array(X, order="C")
     else:
         f, X = fast
     K = len(f)

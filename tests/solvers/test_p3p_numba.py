@@ -76,6 +76,10 @@ def test_p3p_numba_any_array_layout():
         out = solvers.p3p_batch(*args)
         np.testing.assert_array_equal(out.triple_index, ref.triple_index)
         np.testing.assert_array_equal(out.R, ref.R)
+    ro = f.copy()
+    ro.setflags(write=False)          # read-only: copied, not a new specialisation
+    np.testing.assert_array_equal(solvers.p3p_batch(ro, X).R, ref.R)
+    assert len(_p3p_numba.solve_batch.signatures) == 1
     f32 = f.astype(np.float32)
     out, ref = solvers.p3p_batch(f32, X), solvers.p3p_batch(f32.astype(float), X)
     np.testing.assert_array_equal(out.R, ref.R)
