@@ -105,10 +105,12 @@ class SearchOutcome:
     refine_history: list = field(default_factory=list)
 
 
-def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np.ndarray,
+def refine_consensus(points_world, pixels, sigma, camera, pose0, mask0: np.ndarray,
                      chi2: float, max_rounds: int, covariance_scale: str, sigma_given: bool):
     """Step (5) and the second fit of Sec. IV.D: least squares, extend, refit until stable.
 
+    ``pose0`` is a :class:`~aerial_ldp.camera.Pose` or a ``(R, t)`` pair
+    (the search passes its candidates unwrapped: a Pose validates itself).
     Returns ``(result, mask, history)``: the last :class:`ResectionResult`, the
     consensus it was fitted on, and the consensus size after each fit. The
     extension test is the step (4) ellipse with the least-squares covariance
@@ -116,11 +118,26 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
     candidate's; points behind the camera never join. ``None`` as result when
     the consensus falls below 6 or the fit fails.
     """
+    lean, mask, history = _refine(points_world, pixels, sigma, camera, pose0, mask0, chi2,
+                                  max_rounds)
+    return _as_result(lean, covariance_scale, sigma_given), mask, history
+
+
+def _refine(points_world, pixels, sigma, camera, pose0, mask0, chi2, max_rounds):
+    """:func:`refine_consensus` up to the fit: ``((fit, cov) or None, mask, history)``.
+
+    The search runs this on every new best and builds a
+    :class:`ResectionResult` only for the one it keeps (:func:`_as_result`).
+    """
     mask = mask0.copy()
     seen = {mask.tobytes()}
     history: list[int] = []
     f, pp = camera.focal_px, camera.principal_point
-    R, C = pose0.R, pose0.center
+    if isinstance(pose0, Pose):
+        R, C = pose0.R, pose0.center
+    else:
+        R = np.asarray(pose0[0], dtype=float)
+        C = -R.T @ np.asarray(pose0[1], dtype=float)
     fit = cov = None
     fitted = None
     for _ in range(max(1, max_rounds)):
@@ -145,10 +162,20 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
     if fitted is not mask:  # max_rounds ended on an extension: fit the final set
         fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp, R, C,
                                xtol=_LSQ_XTOL)
-        cov = None
-    result = as_resection_result(fit, cov)
-    if not result.converged or not np.all(np.isfinite(result.covariance)):
+        try:
+            cov = np.linalg.inv(fit.H)
+        except np.linalg.LinAlgError:
+            return None, mask, history
+    if not fit.converged or not np.all(np.isfinite(cov)):
         return None, mask, history
+    return (fit, cov), mask, history
+
+
+def _as_result(lean, covariance_scale: str, sigma_given: bool) -> ResectionResult | None:
+    """The :class:`ResectionResult` of a :func:`_refine` outcome, covariance scaled."""
+    if lean is None:
+        return None
+    result = as_resection_result(*lean)
     # The reported covariance: a priori (the given sigmas) or scaled by sigma0^2.
     scale = covariance_scale
     if scale == "auto":
@@ -156,7 +183,7 @@ def refine_consensus(points_world, pixels, sigma, camera, pose0: Pose, mask0: np
     if scale == "aposteriori" and np.isfinite(result.sigma0):
         result = replace(result, covariance=result.covariance * result.sigma0**2,
                          covariance_scale="aposteriori")
-    return result, mask, history
+    return result
 
 
 def extension_chi2(opts, chi2: float) -> float:
@@ -350,9 +377,8 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             # refined consensus (it would refine to the same set).
             novel = best_lo is None or np.any(best_mask & ~best_lo[1])
             if opts.local_optimization and best_count >= 6 and novel:
-                lo = refine_consensus(points_world, pixels, sigma, camera, Pose(best_R, best_t),
-                                      best_mask, extension_chi2(opts, chi2), opts.max_refits,
-                                      opts.covariance_scale, sigma_given)
+                lo = _refine(points_world, pixels, sigma, camera, (best_R, best_t), best_mask,
+                             extension_chi2(opts, chi2), opts.max_refits)
                 stats.refinements += len(lo[2])
                 if lo[0] is not None:
                     lo_count = int(lo[1].sum())
@@ -365,5 +391,6 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     stats.score = best_score
     out = SearchOutcome(best_R, best_t, best_mask, stats, accepted=accepted)
     if best_lo is not None:
-        out.refined, out.refined_mask, out.refine_history = best_lo
+        out.refined = _as_result(best_lo[0], opts.covariance_scale, sigma_given)
+        out.refined_mask, out.refine_history = best_lo[1], best_lo[2]
     return out

@@ -66,6 +66,21 @@ def _exp_so3(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + (np.sin(theta) / theta) * K + ((1 - np.cos(theta)) / theta**2) * K @ K
 
 
+def _exp_so3_axes(h: float) -> np.ndarray:
+    """(6, 3, 3) ``Exp(+h e_k)`` for k = x, y, z, then ``Exp(-h e_k)``: Rodrigues
+    about a coordinate axis, the six steps of :func:`hpr_jacobian` in one go."""
+    c, sn = np.cos(h), np.sin(h)
+    out = np.empty((6, 3, 3))
+    for k in range(3):
+        i, j = (k + 1) % 3, (k + 2) % 3
+        for sign, m in ((1.0, k), (-1.0, k + 3)):
+            out[m] = np.eye(3)
+            out[m, i, i] = out[m, j, j] = c
+            out[m, j, i] = sign * sn
+            out[m, i, j] = -sign * sn
+    return out
+
+
 def projection_jacobian(R, t, points_world, focal_px: float, principal_point):
     """Projections of points under one or many poses, and their pose Jacobians.
 
@@ -544,8 +559,7 @@ def hpr_jacobian(pose: Pose, h: float = 1e-6) -> np.ndarray:
     used throughout this module. Heading wraps at +-pi; differences are wrapped.
     """
     R = pose.R
-    steps = np.stack([_exp_so3(d) for d in np.vstack([np.eye(3) * h, -np.eye(3) * h])])
-    hpr = _hpr_of(steps @ R)
+    hpr = _hpr_of(_exp_so3_axes(h) @ R)
     diff = np.angle(np.exp(1j * (hpr[:3] - hpr[3:])))
     return diff.T / (2 * h)
 
