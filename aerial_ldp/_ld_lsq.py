@@ -224,8 +224,13 @@ def extension_inside(fit: LsqFit, points_world, pixels, sigma, focal_px, princip
     return (z > 0) & np.isfinite(q) & (q <= chi2), cov
 
 
-def as_resection_result(fit: LsqFit, cov: np.ndarray | None = None) -> ResectionResult:
-    """The fit as :class:`~aerial_ldp.solvers.resection.ResectionResult` (a-priori covariance)."""
+def as_resection_result(fit: LsqFit, cov: np.ndarray | None = None, *,
+                        aposteriori: bool = False) -> ResectionResult:
+    """The fit as :class:`~aerial_ldp.solvers.resection.ResectionResult`.
+
+    The covariance is a priori (``H^-1``, or ``cov`` when given) or, with
+    ``aposteriori`` and a defined ``sigma0``, scaled by ``sigma0^2``.
+    """
     if cov is None:
         try:
             cov = np.linalg.inv(fit.H)
@@ -235,10 +240,13 @@ def as_resection_result(fit: LsqFit, cov: np.ndarray | None = None) -> Resection
     if not np.all(np.isfinite(cov)):
         converged, message = False, "singular normal matrix (degenerate geometry)"
     dof = 2 * fit.n - 6
-    sigma0 = float(np.sqrt(fit.cost / dof)) if dof > 0 else float("nan")
+    sigma0 = math.sqrt(fit.cost / dof) if dof > 0 else math.nan
+    scale = "apriori"
+    if aposteriori and math.isfinite(sigma0):
+        cov, scale = cov * sigma0**2, "aposteriori"
     residuals = np.column_stack([fit.res_u, fit.res_v])
-    rms = float(np.sqrt(np.mean(fit.res_u**2 + fit.res_v**2)))
+    rms = math.sqrt(float(np.mean(fit.res_u**2 + fit.res_v**2)))
     return ResectionResult(pose=Pose.from_center(fit.R, fit.C), covariance=cov,
                            residuals=residuals, rms=rms, sigma0=sigma0, converged=converged,
-                           iterations=fit.iterations, covariance_scale="apriori", message=message,
+                           iterations=fit.iterations, covariance_scale=scale, message=message,
                            normal_matrix=fit.H)

@@ -27,7 +27,7 @@ the consensus with the refined model and refit).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -175,15 +175,11 @@ def _as_result(lean, covariance_scale: str, sigma_given: bool) -> ResectionResul
     """The :class:`ResectionResult` of a :func:`_refine` outcome, covariance scaled."""
     if lean is None:
         return None
-    result = as_resection_result(*lean)
     # The reported covariance: a priori (the given sigmas) or scaled by sigma0^2.
     scale = covariance_scale
     if scale == "auto":
         scale = "apriori" if sigma_given else "aposteriori"
-    if scale == "aposteriori" and np.isfinite(result.sigma0):
-        result = replace(result, covariance=result.covariance * result.sigma0**2,
-                         covariance_scale="aposteriori")
-    return result
+    return as_resection_result(*lean, aposteriori=scale == "aposteriori")
 
 
 def extension_chi2(opts, chi2: float) -> float:

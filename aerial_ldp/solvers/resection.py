@@ -247,7 +247,7 @@ def lm_collinearity(X, uo, vo, w, f, ppx, ppy, R0, C0, max_iterations, xtol, lam
     """Levenberg-Marquardt on the collinearity equations (module docstring).
 
     Returns ``(R, C, H, cost, code, iterations, res_u, res_v)``: the last
-    accepted rotation (not re-orthonormalised) and centre, ``H = J^T J``
+    accepted rotation (orthonormalised by SVD) and centre, ``H = J^T J``
     there (weighted), the weighted cost, an ``LM_*`` code, the iterations,
     and the observed-minus-predicted pixels."""
     R = R0.copy()
@@ -313,6 +313,10 @@ def lm_collinearity(X, uo, vo, w, f, ppx, ppy, R0, C0, max_iterations, xtol, lam
         if step < xtol * (1.0 + normC):
             code = LM_STEP
             break
+    if np.all(np.isfinite(R)):
+        # Orthonormalise against drift accumulated over the updates.
+        U, _, Vt = np.linalg.svd(R)
+        R = U @ Vt
     n = X.shape[0]
     res_u = np.empty(n)
     res_v = np.empty(n)
@@ -373,9 +377,7 @@ def lm_fit(points_world, pixels, sigma, focal_px: float, principal_point, R0, C0
         float(pp[1]), np.ascontiguousarray(R0, dtype=float), np.ascontiguousarray(C0, dtype=float),
         int(max_iterations), float(xtol), float(lambda0))
     message = _LM_MESSAGES.get(code, f"max_iterations={max_iterations} reached")
-    # Orthonormalise against drift accumulated over the updates.
-    U, _, Vt = np.linalg.svd(R)
-    return (U @ Vt, C, H, float(cost), code in (LM_STEP, LM_NO_DECREASE), int(it), message,
+    return (R, C, H, float(cost), code in (LM_STEP, LM_NO_DECREASE), int(it), message,
             np.column_stack([ru, rv]))
 
 
@@ -558,10 +560,33 @@ def hpr_jacobian(pose: Pose, h: float = 1e-6) -> np.ndarray:
     ``theta`` is the left rotation-vector perturbation of ``cam_from_world``
     used throughout this module. Heading wraps at +-pi; differences are wrapped.
     """
-    R = pose.R
-    hpr = _hpr_of(_exp_so3_axes(h) @ R)
+    return _hpr_jacobian_kernel(np.ascontiguousarray(pose.R), float(h), _exp_so3_axes(h),
+                                R_NED_FROM_ENU, R_CAM_FROM_BODY)
+
+
+def _hpr_jacobian_numpy(pose: Pose, h: float = 1e-6) -> np.ndarray:
+    """:func:`hpr_jacobian` in numpy (the reference of the compiled kernel)."""
+    hpr = _hpr_of(_exp_so3_axes(h) @ pose.R)
     diff = np.angle(np.exp(1j * (hpr[:3] - hpr[3:])))
     return diff.T / (2 * h)
+
+
+@numba.njit(**_JIT)
+def _hpr_jacobian_kernel(R, h, steps, ned_from_enu, cam_from_body):
+    """:func:`_hpr_jacobian_numpy` in one compiled loop over the six steps."""
+    hpr = np.empty((6, 3))
+    for m in range(6):
+        # M = ned_from_enu @ (steps[m] @ R)^T @ cam_from_body
+        M = ned_from_enu @ (steps[m] @ R).T @ cam_from_body
+        hpr[m, 0] = math.atan2(M[1, 0], M[0, 0])
+        hpr[m, 1] = -math.asin(min(max(M[2, 0], -1.0), 1.0))
+        hpr[m, 2] = math.atan2(M[2, 1], M[2, 2])
+    J = np.empty((3, 3))
+    for i in range(3):  # row i: angle i; column k: step about axis k
+        for k in range(3):
+            d = hpr[k, i] - hpr[k + 3, i]
+            J[i, k] = math.atan2(math.sin(d), math.cos(d)) / (2 * h)
+    return J
 
 
 def pose_std(pose: Pose, covariance) -> dict[str, float]:
