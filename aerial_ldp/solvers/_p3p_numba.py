@@ -272,25 +272,35 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
     NEAR_REAL_TOL, NEAR_ITER, ANGLE_TOL = params[4], int(params[5]), params[6]
     MERGE_TOL, COLLINEAR_TOL2, COPLANAR_TOL = params[7], params[8], params[9]
     cap = R_out.shape[0]
-    f = np.empty((3, 3))
-    Xc = np.empty((3, 3))
-    o = np.empty(3)
-    re = np.empty(4)
-    im = np.empty(4)
-    # per-triple candidate lists (exact: roots then A27 twins; near-real)
-    ea, eb, ec, ex = np.empty(_MAX_EXACT), np.empty(_MAX_EXACT), np.empty(_MAX_EXACT), np.empty(_MAX_EXACT)
-    ta, tb, tc, tx = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    la, lb, lc = np.empty(_MAX_ALL), np.empty(_MAX_ALL), np.empty(_MAX_ALL)
-    nx = np.empty(_MAX_ALL)
+    # scratch in two allocations (each costs ~0.1 us, a large share of a
+    # small call): per-triple unit bearings, centred points, roots, and the
+    # candidate lists (exact: roots then A27 twins; near-real)
+    work = np.empty(9 + 9 + 3 + 4 + 4 + 4 * _MAX_EXACT + 4 * 4 + 4 * _MAX_ALL)
+    f = work[0:9].reshape((3, 3))
+    Xc = work[9:18].reshape((3, 3))
+    o, re, im = work[18:21], work[21:25], work[25:29]
+    i0 = 29
+    ea, eb = work[i0:i0 + _MAX_EXACT], work[i0 + _MAX_EXACT:i0 + 2 * _MAX_EXACT]
+    ec, ex = work[i0 + 2 * _MAX_EXACT:i0 + 3 * _MAX_EXACT], work[i0 + 3 * _MAX_EXACT:i0 + 4 * _MAX_EXACT]
+    i0 += 4 * _MAX_EXACT
+    ta, tb, tc, tx = work[i0:i0 + 4], work[i0 + 4:i0 + 8], work[i0 + 8:i0 + 12], work[i0 + 12:i0 + 16]
+    i0 += 16
+    la, lb = work[i0:i0 + _MAX_ALL], work[i0 + _MAX_ALL:i0 + 2 * _MAX_ALL]
+    lc, nx = work[i0 + 2 * _MAX_ALL:i0 + 3 * _MAX_ALL], work[i0 + 3 * _MAX_ALL:i0 + 4 * _MAX_ALL]
     keep = np.empty(_MAX_ALL, dtype=np.bool_)
     n_out = 0
-    for v in f_in.ravel():
-        if not math.isfinite(v):
-            return -3
-    for v in X_in.ravel():
-        if not math.isfinite(v):
-            return -4
-    for k in range(f_in.shape[0]):
+    K = f_in.shape[0]
+    for k in range(K):
+        for i in range(3):
+            for j in range(3):
+                if not math.isfinite(f_in[k, i, j]):
+                    return -3
+    for k in range(K):
+        for i in range(3):
+            for j in range(3):
+                if not math.isfinite(X_in[k, i, j]):
+                    return -4
+    for k in range(K):
         for i in range(3):
             n2 = f_in[k, i, 0] * f_in[k, i, 0] + f_in[k, i, 1] * f_in[k, i, 1] + f_in[k, i, 2] * f_in[k, i, 2]
             if not (n2 > 0):
@@ -444,17 +454,21 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
     return n_out
 
 
+_F8 = np.dtype(np.float64)
+
+
 def _fast_arrays(bearings, points_world):
     """The two arguments as they are when they need no conversion: writeable
     C-contiguous float64 (K,3,3) arrays of equal length (finiteness is checked
     in the kernel). Any other layout would compile another specialisation."""
-    if type(bearings) is np.ndarray and type(points_world) is np.ndarray:
-        for a in (bearings, points_world):
-            if (a.dtype != np.float64 or a.ndim != 3 or a.shape[1] != 3 or a.shape[2] != 3
-                    or not a.flags.c_contiguous or not a.flags.writeable):
-                return None
-        if len(bearings) == len(points_world):
-            return bearings, points_world
+    if bearings.__class__ is not np.ndarray or points_world.__class__ is not np.ndarray:
+        return None
+    if (bearings.dtype is not _F8 or points_world.dtype is not _F8
+            or bearings.shape[1:] != (3, 3) or points_world.shape != bearings.shape):
+        return None
+    fb, fp = bearings.flags, points_world.flags
+    if fb.c_contiguous and fp.c_contiguous and fb.writeable and fp.writeable:
+        return bearings, points_world
     return None
 
 
