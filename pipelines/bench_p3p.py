@@ -21,6 +21,8 @@ machine is shared; wall time includes waiting for a core).
 
 Per-call cost (``--calls``): ``p3p_batch`` on batches of K triples (the
 sizes RANSAC/LD calls with), each backend, against K calls of ``poselib.p3p``.
+Agreement: both backends on the same instances, ``near_real`` off and on
+(same solutions of the same triples in the same order, largest difference).
 Compile time (``--compile``): two fresh processes on an empty numba cache
 directory: the first compiles the kernel and writes the cache, the second
 loads it.
@@ -38,7 +40,7 @@ import time
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-__all__ = ["instances", "run", "per_call", "compile_time", "main"]
+__all__ = ["instances", "run", "agreement", "per_call", "compile_time", "main"]
 
 
 def instances(n: int, rng=0):
@@ -203,6 +205,40 @@ def format_rows(rows, markdown: bool = False) -> str:
     return "\n".join(lines)
 
 
+def agreement(n: int = 100_000, seed: int = 0) -> list[dict]:
+    """``p3p_batch`` with ``backend="numba"`` against ``backend="numpy"`` on the
+    benchmark's instances, ``near_real`` off and on."""
+    from aerial_ldp import solvers
+
+    f, X, _, _ = instances(n, seed)
+    rows = []
+    for near_real in (False, True):
+        ref = solvers.p3p_batch(f, X, near_real=near_real, backend="numpy")
+        out = solvers.p3p_batch(f, X, near_real=near_real, backend="numba")
+        same = np.array_equal(ref.triple_index, out.triple_index)
+        row = {"near_real": near_real, "solutions_numpy": len(ref.R),
+               "solutions_numba": len(out.R), "same_triples_and_order": same}
+        if same:
+            d = np.maximum(np.abs(out.R - ref.R).max(axis=(1, 2)), np.abs(out.t - ref.t).max(axis=1))
+            row.update(max_diff=float(d.max(initial=0.0)), over_1e_10=int(np.sum(d > 1e-10)),
+                       over_1e_12=int(np.sum(d > 1e-12)), identical=float(np.mean(d == 0)))
+        rows.append(row)
+    return rows
+
+
+def format_agreement(rows, markdown: bool = False) -> str:
+    head = ["near_real", "solutions numpy", "solutions numba", "same triples, same order",
+            "max abs diff (R, t)", "solutions > 1e-10", "solutions > 1e-12", "bitwise identical"]
+    cells = [[str(r["near_real"]), str(r["solutions_numpy"]), str(r["solutions_numba"]),
+              str(r["same_triples_and_order"]), f"{r.get('max_diff', float('nan')):.1e}",
+              str(r.get("over_1e_10", "")), str(r.get("over_1e_12", "")),
+              f"{r.get('identical', float('nan')):.3f}"] for r in rows]
+    if markdown:
+        return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+                         + ["| " + " | ".join(c) + " |" for c in cells])
+    return "\n".join("  ".join(f"{c:>12}" for c in line) for line in [head] + cells)
+
+
 def _cpu_per_call(fn, min_seconds=0.3, min_calls=3):
     """CPU seconds per call of ``fn()``, over at least ``min_seconds``."""
     fn()
@@ -284,6 +320,8 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     rows = run(args.n, args.seed, args.iterative_n)
     print(format_rows(rows, args.markdown))
+    print()
+    print(format_agreement(agreement(args.n, args.seed), args.markdown))
     if args.calls:
         print()
         print(format_per_call(per_call(tuple(int(k) for k in args.calls.split(",")), args.seed),
