@@ -115,3 +115,17 @@ def test_p3p_numba_kernel_reports_short_outputs():
     assert n == -2                     # solve() then retries with room for every candidate
     kk2, R2, _ = _p3p_numba.solve(f, X)
     assert len(kk2) >= 2 and R2.shape == (len(kk2), 3, 3)
+
+
+def test_p3p_numba_threads_share_the_kernel():
+    # nogil kernel, scratch per call: concurrent calls give the serial results
+    from concurrent.futures import ThreadPoolExecutor
+
+    f, X, _, _ = random_instances(400, rng=11)
+    parts = [(f[i::4].copy(), X[i::4].copy()) for i in range(4)]
+    serial = [solvers.p3p_batch(a, b) for a, b in parts]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        threaded = list(pool.map(lambda ab: solvers.p3p_batch(*ab), parts))
+    for s, t in zip(serial, threaded, strict=True):
+        np.testing.assert_array_equal(s.triple_index, t.triple_index)
+        np.testing.assert_array_equal(s.R, t.R)
