@@ -45,6 +45,7 @@ __all__ = [
     "candidate_factor_analytic",
     "candidate_factor_perturb",
     "ellipse_test",
+    "ellipse_test_analytic",
     "near_counts",
     "pose_difference",
 ]
@@ -245,7 +246,7 @@ def _times_factor(J, L, cand):
         return J @ L[cand]
     B = np.empty_like(J)
     ends = np.r_[starts[1:], K]
-    for a, b in zip(starts.tolist(), ends.tolist()):
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
         B[a:b] = (J[a:b].reshape(-1, 6) @ L[cand[a]]).reshape(-1, 2, 6)
     return B
 
@@ -369,4 +370,47 @@ def _ellipse_test_compiled(R, t, L, X, pixels, s2, focal_px, principal_point, ch
     usable = live & np.isfinite(L).all(axis=(1, 2))
     cap = -1.0 if max_model_px is None else float(max_model_px)
     d2 = _ld_numba.ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, float(chi2), cap)
+    return d2 <= chi2, d2
+
+
+def ellipse_test_analytic(R, t, X3, sigma3, points_world, pixels, sigma, focal_px,
+                          principal_point, chi2, max_model_px=None, min_near: int = 0,
+                          backend: str = "numba"):
+    """:func:`ellipse_test` with the analytic step (3) factors of the candidates.
+
+    The same as ``ellipse_test(R, t, lambda sel: candidate_factor_analytic(R[sel],
+    t[sel], X3[sel], sigma3[sel], ...), ...)``; compiled, it is one kernel call
+    (pre-test counts, factors of the live candidates, distances) instead of
+    a dozen array operations: the search's hot path at small N.
+
+    Parameters
+    ----------
+    R, t : (M, 3, 3), (M, 3) arrays
+        Candidate poses.
+    X3 : (M, 3, 3) array
+        Each candidate's three control points.
+    sigma3 : (M, 3) array
+        Their expected image errors, pixels.
+    points_world, pixels, sigma, focal_px, principal_point, chi2, max_model_px, min_near
+        As :func:`ellipse_test`.
+    backend : {"numba", "numpy"}
+
+    Returns
+    -------
+    inside : (M, N) bool array
+    d2 : (M, N) array
+        As :func:`ellipse_test`.
+    """
+    if not _check_backend(backend):
+        def factor(sel):
+            return candidate_factor_analytic(R[sel], t[sel], X3[sel], sigma3[sel], focal_px,
+                                             principal_point, backend="numpy")
+        return ellipse_test(R, t, factor, points_world, pixels, sigma, focal_px, principal_point,
+                            chi2, max_model_px, min_near, backend="numpy")
+    s2 = np.asarray(sigma, dtype=float) ** 2
+    cap = -1.0 if max_model_px is None else float(max_model_px)
+    d2 = _ld_numba.ellipse_analytic(_f64(R), _f64(t), _f64(X3), _f64(sigma3), _f64(points_world),
+                                    _f64(pixels), _f64(s2), float(focal_px),
+                                    float(principal_point[0]), float(principal_point[1]),
+                                    float(chi2), cap, int(min_near))
     return d2 <= chi2, d2

@@ -224,6 +224,24 @@ def extension_inside(fit: LsqFit, points_world, pixels, sigma, focal_px, princip
     return (z > 0) & np.isfinite(q) & (q <= chi2), cov
 
 
+def _fitted_pose(R: np.ndarray, C: np.ndarray) -> Pose:
+    """The :class:`Pose` of a fit, without :meth:`Pose.__post_init__`'s checks.
+
+    ``R`` leaves the kernel orthonormalised by SVD and ``R, C`` are finite
+    whenever the fit converged (the only fits the search keeps), so the
+    checks (``allclose``, ``det``, three array validations: ~0.1 ms, a tenth
+    of a ``locate`` at N = 25) could only pass; a non-finite fit still goes
+    through them.
+    """
+    t = -R @ C
+    if not (np.isfinite(R).all() and np.isfinite(t).all()):
+        return Pose.from_center(R, C)
+    pose = object.__new__(Pose)
+    object.__setattr__(pose, "R", R)
+    object.__setattr__(pose, "t", t)
+    return pose
+
+
 def as_resection_result(fit: LsqFit, cov: np.ndarray | None = None, *,
                         aposteriori: bool = False) -> ResectionResult:
     """The fit as :class:`~aerial_ldp.solvers.resection.ResectionResult`.
@@ -246,7 +264,7 @@ def as_resection_result(fit: LsqFit, cov: np.ndarray | None = None, *,
         cov, scale = cov * sigma0**2, "aposteriori"
     residuals = np.column_stack([fit.res_u, fit.res_v])
     rms = math.sqrt(float(np.mean(fit.res_u**2 + fit.res_v**2)))
-    return ResectionResult(pose=Pose.from_center(fit.R, fit.C), covariance=cov,
+    return ResectionResult(pose=_fitted_pose(fit.R, fit.C), covariance=cov,
                            residuals=residuals, rms=rms, sigma0=sigma0, converged=converged,
                            iterations=fit.iterations, covariance_scale=scale, message=message,
                            normal_matrix=fit.H)

@@ -25,7 +25,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["ellipse_d2", "extension_d2", "factor_analytic", "near_counts"]
+__all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "near_counts"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -76,6 +76,54 @@ def _lu6(A, perm):
 
 
 @numba.njit(**_JIT)
+def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
+    """``out = J_p^-1 diag(sigma)`` of one candidate; False (out untouched)
+    when it is degenerate. J, A, perm, ju, jv, col: work arrays."""
+    for i in range(3):
+        x = Rm[0, 0] * X3m[i, 0] + Rm[0, 1] * X3m[i, 1] + Rm[0, 2] * X3m[i, 2] + tm[0]
+        y = Rm[1, 0] * X3m[i, 0] + Rm[1, 1] * X3m[i, 1] + Rm[1, 2] * X3m[i, 2] + tm[1]
+        z = Rm[2, 0] * X3m[i, 0] + Rm[2, 1] * X3m[i, 1] + Rm[2, 2] * X3m[i, 2] + tm[2]
+        _pixel_rows(Rm, x / z, y / z, f / z, f, ju, jv)
+        for k in range(6):
+            J[2 * i, k] = ju[k]
+            J[2 * i + 1, k] = jv[k]
+            if not (math.isfinite(ju[k]) and math.isfinite(jv[k])):
+                return False
+    # Scale-free conditioning test: columns (metres vs radians) normalised first.
+    for k in range(6):
+        s = 0.0
+        for i in range(6):
+            s += J[i, k] * J[i, k]
+        col[k] = math.sqrt(s) if s > 0 else 1.0
+    for i in range(6):
+        for k in range(6):
+            A[i, k] = J[i, k] / col[k]
+    det = _lu6(A, perm)
+    if not (math.isfinite(det) and abs(det) > 1e-9):
+        return False
+    for i in range(6):
+        for k in range(6):
+            A[i, k] = J[i, k]
+    _lu6(A, perm)
+    # Columns of J^-1: solve A x = e_j (P J = L U), then scale by sigma_j.
+    x = np.empty(6)
+    for j in range(6):
+        for i in range(6):
+            x[i] = 1.0 if perm[i] == j else 0.0
+        for i in range(6):
+            for k in range(i):
+                x[i] -= A[i, k] * x[k]
+        for i in range(5, -1, -1):
+            for k in range(i + 1, 6):
+                x[i] -= A[i, k] * x[k]
+            x[i] /= A[i, i]
+        sj = s3m[j // 2]
+        for i in range(6):
+            out[i, j] = x[i] * sj
+    return True
+
+
+@numba.njit(**_JIT)
 def factor_analytic(R, t, X3, sigma3, f):
     """(M, 6, 6) ``L = J_p^-1 diag(sigma)`` of P3P candidates; ``inf`` rows for a
     degenerate one (as :func:`aerial_ldp._ld_consensus.candidate_factor_analytic`).
@@ -90,52 +138,31 @@ def factor_analytic(R, t, X3, sigma3, f):
     jv = np.empty(6)
     col = np.empty(6)
     for m in range(M):
-        Rm = R[m]
-        finite = True
-        for i in range(3):
-            x = Rm[0, 0] * X3[m, i, 0] + Rm[0, 1] * X3[m, i, 1] + Rm[0, 2] * X3[m, i, 2] + t[m, 0]
-            y = Rm[1, 0] * X3[m, i, 0] + Rm[1, 1] * X3[m, i, 1] + Rm[1, 2] * X3[m, i, 2] + t[m, 1]
-            z = Rm[2, 0] * X3[m, i, 0] + Rm[2, 1] * X3[m, i, 1] + Rm[2, 2] * X3[m, i, 2] + t[m, 2]
-            _pixel_rows(Rm, x / z, y / z, f / z, f, ju, jv)
-            for k in range(6):
-                J[2 * i, k] = ju[k]
-                J[2 * i + 1, k] = jv[k]
-                if not (math.isfinite(ju[k]) and math.isfinite(jv[k])):
-                    finite = False
-        if not finite:
-            continue
-        # Scale-free conditioning test: columns (metres vs radians) normalised first.
-        for k in range(6):
-            s = 0.0
-            for i in range(6):
-                s += J[i, k] * J[i, k]
-            col[k] = math.sqrt(s) if s > 0 else 1.0
-        for i in range(6):
-            for k in range(6):
-                A[i, k] = J[i, k] / col[k]
-        det = _lu6(A, perm)
-        if not (math.isfinite(det) and abs(det) > 1e-9):
-            continue
-        for i in range(6):
-            for k in range(6):
-                A[i, k] = J[i, k]
-        _lu6(A, perm)
-        # Columns of J^-1: solve A x = e_j (P J = L U), then scale by sigma_j.
-        for j in range(6):
-            x = np.zeros(6)
-            for i in range(6):
-                x[i] = 1.0 if perm[i] == j else 0.0
-            for i in range(6):
-                for k in range(i):
-                    x[i] -= A[i, k] * x[k]
-            for i in range(5, -1, -1):
-                for k in range(i + 1, 6):
-                    x[i] -= A[i, k] * x[k]
-                x[i] /= A[i, i]
-            sj = sigma3[m, j // 2]
-            for i in range(6):
-                L[m, i, j] = x[i] * sj
+        _factor_one(R[m], t[m], X3[m], sigma3[m], f, L[m], J, A, perm, ju, jv, col)
     return L
+
+
+@numba.njit(**_JIT)
+def ellipse_analytic(R, t, X3, sigma3, X, uv, s2, f, ppx, ppy, chi2, cap, min_near):
+    """Step (4) with the analytic step (3) in one call: the pre-test counts
+    (with a cap, ``cap >= 0``, and ``min_near > 0``), the factor of each live
+    candidate, and the (M, N) distances of :func:`ellipse_d2`."""
+    M = R.shape[0]
+    live = np.ones(M, np.bool_)
+    if cap >= 0 and min_near > 0:
+        live = near_counts(R, t, X, uv, s2, f, ppx, ppy, chi2, cap) >= min_near
+    L = np.full((M, 6, 6), np.inf)
+    J = np.empty((6, 6))
+    A = np.empty((6, 6))
+    perm = np.empty(6, np.int64)
+    ju = np.empty(6)
+    jv = np.empty(6)
+    col = np.empty(6)
+    for m in range(M):
+        if live[m]:
+            live[m] = _factor_one(R[m], t[m], X3[m], sigma3[m], f, L[m], J, A, perm, ju, jv,
+                                  col) and np.isfinite(L[m]).all()
+    return ellipse_d2(R, t, L, live, X, uv, s2, f, ppx, ppy, chi2, cap)
 
 
 @numba.njit(**_JIT)

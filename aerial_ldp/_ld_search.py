@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aerial_ldp._ld_consensus import (
-    candidate_factor_analytic,
     candidate_factor_perturb,
     ellipse_test,
+    ellipse_test_analytic,
     near_counts,
 )
 from aerial_ldp._ld_lsq import as_resection_result, extension_inside, fit_collinearity
@@ -328,12 +328,12 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
                 def factor(sel, R=Rk, t=tk, idx=ik, samples=samples, X3=X3, s3=s3):
                     return candidate_factor_perturb(R[sel], t[sel], idx[sel], norm_xy[samples],
                                                     X3, s3, f, p3p_batch)
+                inside, d2 = ellipse_test(Rk, tk, factor, points_world, pixels, sigma, f, pp,
+                                          chi2, opts.max_model_px, min_near=4)
             else:
-                def factor(sel, R=Rk, t=tk, idx=ik, X3=X3, s3=s3):
-                    return candidate_factor_analytic(R[sel], t[sel], X3[idx[sel]], s3[idx[sel]],
-                                                     f, pp)
-            inside, d2 = ellipse_test(Rk, tk, factor, points_world, pixels, sigma, f, pp, chi2,
-                                      opts.max_model_px, min_near=4)
+                inside, d2 = ellipse_test_analytic(Rk, tk, X3[ik], s3[ik], points_world, pixels,
+                                                   sigma, f, pp, chi2, opts.max_model_px,
+                                                   min_near=4)
             counts[tested] = inside.sum(1)
             if opts.scoring == "msac":
                 scores[tested] = -np.minimum(d2, chi2).sum(1)

@@ -9,7 +9,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import aerial_ldp._ld_search as search_mod
-from aerial_ldp._ld_consensus import candidate_factor_analytic, ellipse_test, near_counts
+from aerial_ldp._ld_consensus import (
+    candidate_factor_analytic,
+    ellipse_test,
+    ellipse_test_analytic,
+    near_counts,
+)
 from aerial_ldp._ld_lsq import as_resection_result, extension_inside, fit_collinearity
 from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
 from aerial_ldp.errors import InputError
@@ -91,6 +96,27 @@ def test_ld_numba_ellipse_test_callable_factor_sees_the_same_candidates():
     _same_d2(got[1], ref[1])
 
 
+@pytest.mark.parametrize("cap, min_near", [(None, 0), (15.0, 4)])
+def test_ld_numba_ellipse_test_analytic_equals_the_two_step_test(cap, min_near):
+    p = make_ldp(45, 0.5, rng=14, view="oblique")
+    R, t, X3 = _candidates(p, 40)
+    X3 = X3.copy()
+    X3[2] = X3[2, 0]  # degenerate: no factor, outside everywhere
+    s3 = np.random.default_rng(15).uniform(0.5, 2.0, (len(R), 3))
+    sigma = np.ones(45)
+    got = ellipse_test_analytic(R, t, X3, s3, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
+                                min_near)
+    ref = ellipse_test_analytic(R, t, X3, s3, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
+                                min_near, backend="numpy")
+    L = candidate_factor_analytic(R, t, X3, s3, F, PP, backend="numpy")
+    two = ellipse_test(R, t, L, p.points_world, p.pixels, sigma, F, PP, 9.21, cap, min_near,
+                       backend="numpy")
+    for a in (ref, two):
+        assert np.array_equal(got[0], a[0])
+        _same_d2(got[1], a[1])
+    assert not got[0][2].any() and got[0].sum() > 0
+
+
 def test_ld_numba_near_counts_equals_numpy():
     p = make_ldp(80, 0.5, rng=8)
     R, t, _ = _candidates(p, 30)
@@ -159,7 +185,7 @@ def test_ld_numba_locate_equals_the_numpy_paths(monkeypatch):
                                                  (300, 0.6, "nadir")])]
     fast = [locate(p.points_world, p.pixels, CAM, rng=3) for p in problems]
     for name, fn in [("ellipse_test", ellipse_test), ("near_counts", near_counts),
-                     ("candidate_factor_analytic", candidate_factor_analytic),
+                     ("ellipse_test_analytic", ellipse_test_analytic),
                      ("fit_collinearity", fit_collinearity), ("extension_inside", extension_inside)]:
         monkeypatch.setattr(search_mod, name, functools.partial(fn, backend="numpy"))
     slow = [locate(p.points_world, p.pixels, CAM, rng=3) for p in problems]

@@ -34,6 +34,7 @@ Wolf, *Elements of Photogrammetry* (1974), space resection by collinearity.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -66,9 +67,11 @@ def _exp_so3(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + (np.sin(theta) / theta) * K + ((1 - np.cos(theta)) / theta**2) * K @ K
 
 
+@functools.lru_cache(maxsize=8)
 def _exp_so3_axes(h: float) -> np.ndarray:
     """(6, 3, 3) ``Exp(+h e_k)`` for k = x, y, z, then ``Exp(-h e_k)``: Rodrigues
-    about a coordinate axis, the six steps of :func:`hpr_jacobian` in one go."""
+    about a coordinate axis, the six steps of :func:`hpr_jacobian` in one go
+    (cached, read-only: every call of :func:`pose_std` uses the same h)."""
     c, sn = np.cos(h), np.sin(h)
     out = np.empty((6, 3, 3))
     for k in range(3):
@@ -78,6 +81,7 @@ def _exp_so3_axes(h: float) -> np.ndarray:
             out[m, i, i] = out[m, j, j] = c
             out[m, j, i] = sign * sn
             out[m, i, j] = -sign * sn
+    out.flags.writeable = False
     return out
 
 
