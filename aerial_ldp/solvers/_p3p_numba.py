@@ -32,7 +32,7 @@ from aerial_ldp.solvers import _quartic
 from aerial_ldp.solvers import degeneracy
 from aerial_ldp.solvers._checks import as_points
 
-__all__ = ["solve_batch", "PARAMS", "warm_up"]
+__all__ = ["solve", "solve_batch", "PARAMS", "warm_up"]
 
 if _quartic.NEWTON_CUBIC != 0 or core.QUARTIC_ITERATIONS != 1 or core.POLISH_ITERATIONS != 1:
     # the kernel unrolls exactly these step counts
@@ -339,7 +339,7 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
         qu = k12 - K1 - K2
         qv = k12 + K1 - K2
         qw = k12 - K1 + K2
-        cab2, cac2, cbc2 = cab * cab, cac * cac, cbc * cbc
+        cac2, cbc2 = cac * cac, cbc * cbc
         s = K2 * (1.0 - K1) * cab
         G4 = qu * qu - 4.0 * k12 * cbc2
         G3 = 4.0 * (qu * s + K1 * cbc * (qw * cac + 2.0 * K2 * cab * cbc))
@@ -509,4 +509,3 @@ def warm_up():
     X = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]]) + [0.0, 0.0, 5.0]
     for near_real in (False, True):
         solve(f, X, near_real)
-        solve(np.ascontiguousarray(f[:, ::-1]), X, near_real)

@@ -44,7 +44,7 @@ def test_p3p_numba_matches_numpy_on_fig5(near_real):
     out = _assert_same(fig.bearings[None], fig.points_world[None], near_real, atol=1e-12)
     assert len(out.R) == 4
     for pose in fig.solutions:
-        assert min(pose_error(R, t, pose.R, pose.t) for R, t in zip(out.R, out.t)) < 1e-9
+        assert min(pose_error(R, t, pose.R, pose.t) for R, t in zip(out.R, out.t, strict=True)) < 1e-9
 
 
 def test_p3p_numba_matches_numpy_near_real_double_root():
