@@ -29,9 +29,10 @@ import numpy as np
 from aerial_ldp import _ld_numba
 from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
-from aerial_ldp.solvers.resection import ResectionResult, lm_fit
+from aerial_ldp.solvers.resection import ResectionResult, lm_fit, lm_outcome
 
-__all__ = ["LsqFit", "as_resection_result", "extension_inside", "fit_collinearity"]
+__all__ = ["LsqFit", "as_resection_result", "extension_inside", "fit_and_extend",
+           "fit_collinearity"]
 
 
 def _exp_so3(w: np.ndarray) -> np.ndarray:
@@ -240,6 +241,55 @@ def _fitted_pose(R: np.ndarray, C: np.ndarray) -> Pose:
     object.__setattr__(pose, "R", R)
     object.__setattr__(pose, "t", t)
     return pose
+
+
+def fit_and_extend(points_world, pixels, sigma, mask, focal_px, principal_point, R0, C0,
+                   chi2: float, *, xtol: float = 1e-8, max_iterations: int = 50,
+                   lambda0: float = 1e-3, backend: str = "numba"):
+    """:func:`fit_collinearity` on the points in ``mask``, then
+    :func:`extension_inside` on all of them: one round of the search's step (5).
+
+    Parameters
+    ----------
+    points_world : (N, 3) array
+    pixels : (N, 2) array
+    sigma : (N,) array
+    mask : (N,) bool array
+        The consensus to fit.
+    focal_px, principal_point, R0, C0, xtol, max_iterations, lambda0
+        As :func:`fit_collinearity`.
+    chi2 : float
+        Ellipse size of the extension test.
+    backend : {"numba", "numpy"}
+        One compiled call (:func:`aerial_ldp._ld_numba.lo_round`), or the two
+        numpy functions.
+
+    Returns
+    -------
+    fit : LsqFit
+    inside : (N,) bool array
+    cov : (6, 6) array
+        ``H^-1`` (``inf`` for a singular normal matrix: then nobody is inside).
+    """
+    if backend == "numpy":
+        m = np.asarray(mask, bool)
+        fit = fit_collinearity(pixels[m], points_world[m], sigma[m], focal_px, principal_point,
+                               R0, C0, max_iterations=max_iterations, xtol=xtol, lambda0=lambda0,
+                               backend="numpy")
+        inside, cov = extension_inside(fit, points_world, pixels, sigma, focal_px,
+                                       principal_point, chi2, backend="numpy")
+        return fit, inside, cov
+    if backend != "numba":
+        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
+    R, C, H, cost, code, it, ru, rv, cov, inside = _ld_numba.lo_round(
+        np.ascontiguousarray(points_world, dtype=float), np.ascontiguousarray(pixels, dtype=float),
+        np.ascontiguousarray(sigma, dtype=float), np.ascontiguousarray(mask, dtype=bool),
+        float(focal_px), float(principal_point[0]), float(principal_point[1]),
+        np.ascontiguousarray(R0, dtype=float), np.ascontiguousarray(C0, dtype=float),
+        int(max_iterations), float(xtol), float(lambda0), float(chi2))
+    converged, message = lm_outcome(code, max_iterations)
+    fit = LsqFit(R, C, H, float(cost), converged, int(it), message, len(ru), ru, rv)
+    return fit, inside, cov
 
 
 def as_resection_result(fit: LsqFit, cov: np.ndarray | None = None, *,

@@ -7,7 +7,8 @@ a dozen array calls per test: at N = 25-100 those calls, not their
 arithmetic, cost most of a ``locate``. They differ from numpy only by the
 order of floating-point sums (``tests/test_ld_numba.py`` checks the two
 agree to rounding). The Levenberg-Marquardt kernel is
-:func:`aerial_ldp.solvers.resection.lm_collinearity`.
+:func:`aerial_ldp.solvers.resection.lm_collinearity` (shared with
+``solvers.resection``); :func:`lo_round` chains it with the extension test.
 
 Pose parameters: (X, Y, Z, theta) as in :mod:`aerial_ldp.solvers.resection`;
 pixel Jacobians in the closed form ``-D R`` and ``-D [x_cam]_x`` with
@@ -25,7 +26,10 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "near_counts"]
+from aerial_ldp.solvers.resection import lm_collinearity
+
+__all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "lo_round",
+           "near_counts"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -280,3 +284,57 @@ def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
         if math.isfinite(v):
             q[j] = v
     return q
+
+
+@numba.njit(**_JIT)
+def _inverse6(H, out):
+    """``out = H^-1`` through :func:`_lu6`; False for an exactly singular H
+    (where ``np.linalg.inv`` raises)."""
+    A = H.copy()
+    perm = np.empty(6, np.int64)
+    if _lu6(A, perm) == 0.0:
+        return False
+    x = np.empty(6)
+    for j in range(6):
+        for i in range(6):
+            x[i] = 1.0 if perm[i] == j else 0.0
+        for i in range(6):
+            for k in range(i):
+                x[i] -= A[i, k] * x[k]
+        for i in range(5, -1, -1):
+            for k in range(i + 1, 6):
+                x[i] -= A[i, k] * x[k]
+            x[i] /= A[i, i]
+        for i in range(6):
+            out[i, j] = x[i]
+    return True
+
+
+@numba.njit(**_JIT)
+def lo_round(X, uv, sigma, mask, f, ppx, ppy, R0, C0, max_iterations, xtol, lambda0, chi2):
+    """One round of the search's local optimisation: Levenberg-Marquardt on
+    the points in ``mask``, the a-priori covariance ``H^-1``, and the
+    extension test of every point with it.
+
+    Returns ``(R, C, H, cost, code, iterations, res_u, res_v, cov, inside)``
+    as :func:`aerial_ldp.solvers.resection.lm_collinearity` plus the (6, 6)
+    covariance (``inf`` for a singular H, where the numpy path finds no
+    member) and the (N,) extension mask."""
+    idx = np.flatnonzero(mask)
+    n = idx.shape[0]
+    Xs = np.empty((n, 3))
+    uo = np.empty(n)
+    vo = np.empty(n)
+    w = np.empty(n)
+    for a in range(n):
+        i = idx[a]
+        Xs[a, 0], Xs[a, 1], Xs[a, 2] = X[i, 0], X[i, 1], X[i, 2]
+        uo[a], vo[a] = uv[i, 0], uv[i, 1]
+        w[a] = 1.0 / sigma[i]
+    R, C, H, cost, code, it, res_u, res_v = lm_collinearity(
+        Xs, uo, vo, w, f, ppx, ppy, R0, C0, max_iterations, xtol, lambda0)
+    cov = np.full((6, 6), np.inf)
+    inside = np.zeros(X.shape[0], np.bool_)
+    if _inverse6(H, cov) and np.isfinite(cov).all():
+        inside = extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy) <= chi2
+    return R, C, H, cost, code, it, res_u, res_v, cov, inside

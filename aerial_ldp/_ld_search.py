@@ -37,7 +37,7 @@ from aerial_ldp._ld_consensus import (
     ellipse_test_analytic,
     near_counts,
 )
-from aerial_ldp._ld_lsq import as_resection_result, extension_inside, fit_collinearity
+from aerial_ldp._ld_lsq import as_resection_result, fit_and_extend, fit_collinearity
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.ransac.options import RansacStats, StopReason
 from aerial_ldp.solvers.resection import ResectionResult
@@ -143,10 +143,9 @@ def _refine(points_world, pixels, sigma, camera, pose0, mask0, chi2, max_rounds)
     for _ in range(max(1, max_rounds)):
         if mask.sum() < 6:
             return None, mask, history
-        fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp, R, C,
-                               xtol=_LSQ_XTOL)
+        fit, new, cov = fit_and_extend(points_world, pixels, sigma, mask, f, pp, R, C, chi2,
+                                       xtol=_LSQ_XTOL)
         fitted, R, C = mask, fit.R, fit.C
-        new, cov = extension_inside(fit, points_world, pixels, sigma, f, pp, chi2)
         if not np.all(np.isfinite(cov)):
             return None, mask, history
         history.append(int(new.sum()))

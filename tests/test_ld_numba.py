@@ -15,7 +15,12 @@ from aerial_ldp._ld_consensus import (
     ellipse_test_analytic,
     near_counts,
 )
-from aerial_ldp._ld_lsq import as_resection_result, extension_inside, fit_collinearity
+from aerial_ldp._ld_lsq import (
+    as_resection_result,
+    extension_inside,
+    fit_and_extend,
+    fit_collinearity,
+)
 from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.ld import locate
@@ -173,6 +178,27 @@ def test_ld_numba_extension_inside_equals_numpy():
     assert got[inl].mean() > 0.99 and not got[~inl].any()
 
 
+def test_ld_numba_fit_and_extend_equals_numpy():
+    p = make_ldp(70, 0.4, rng=16)
+    mask = p.is_inlier.copy()
+    mask[np.flatnonzero(mask)[:5]] = False  # the round should take these back in
+    s = np.full(70, 1.0)
+    start = (p.pose_true.R, p.pose_true.center + [4.0, -3.0, 2.0])
+    got = fit_and_extend(p.points_world, p.pixels, s, mask, F, PP, *start, 18.4, xtol=1e-6)
+    ref = fit_and_extend(p.points_world, p.pixels, s, mask, F, PP, *start, 18.4, xtol=1e-6,
+                         backend="numpy")
+    assert np.array_equal(got[1], ref[1]) and got[1].sum() > mask.sum()
+    assert np.allclose(got[2], ref[2], rtol=1e-8)
+    assert (got[0].iterations, got[0].message) == (ref[0].iterations, ref[0].message)
+    assert np.allclose(got[0].C, ref[0].C, atol=1e-8)
+    # a singular normal matrix (zero weights: H = 0) gives nobody and an inf covariance
+    for backend in ("numba", "numpy"):
+        with np.errstate(invalid="ignore"):  # the numpy residuals are r / w = 0 / 0
+            _, inside, cov = fit_and_extend(p.points_world, p.pixels, np.full(70, np.inf), mask,
+                                            F, PP, *start, 18.4, backend=backend)
+        assert not inside.any() and not np.isfinite(cov).all()
+
+
 def test_ld_numba_hpr_jacobian_equals_numpy():
     for hpr in [(0.0, 0.0, 0.0), (179.9999, 3.0, -2.0), (30.0, 5.0, -3.0), (-120.0, 20.0, 10.0)]:
         pose = Pose(rotation_from_heading_pitch_roll(hpr, degrees=True), np.zeros(3))
@@ -186,7 +212,7 @@ def test_ld_numba_locate_equals_the_numpy_paths(monkeypatch):
     fast = [locate(p.points_world, p.pixels, CAM, rng=3) for p in problems]
     for name, fn in [("ellipse_test", ellipse_test), ("near_counts", near_counts),
                      ("ellipse_test_analytic", ellipse_test_analytic),
-                     ("fit_collinearity", fit_collinearity), ("extension_inside", extension_inside)]:
+                     ("fit_collinearity", fit_collinearity), ("fit_and_extend", fit_and_extend)]:
         monkeypatch.setattr(search_mod, name, functools.partial(fn, backend="numpy"))
     slow = [locate(p.points_world, p.pixels, CAM, rng=3) for p in problems]
     for a, b in zip(fast, slow, strict=True):

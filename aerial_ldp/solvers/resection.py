@@ -53,6 +53,7 @@ __all__ = [
     "STD_KEYS",
     "lm_fit",
     "lm_collinearity",
+    "lm_outcome",
 ]
 
 STD_KEYS = ("X", "Y", "Z", "heading", "pitch", "roll")
@@ -342,6 +343,12 @@ _LM_MESSAGES = {
 }
 
 
+def lm_outcome(code: int, max_iterations: int) -> tuple[bool, str]:
+    """``(converged, message)`` of a :func:`lm_collinearity` outcome code."""
+    return (code in (LM_STEP, LM_NO_DECREASE),
+            _LM_MESSAGES.get(code, f"max_iterations={max_iterations} reached"))
+
+
 def lm_fit(points_world, pixels, sigma, focal_px: float, principal_point, R0, C0, *,
            max_iterations: int = 50, xtol: float = 1e-8, lambda0: float = 1e-3):
     """Levenberg-Marquardt on the collinearity equations, from ``(R0, C0)``.
@@ -380,8 +387,8 @@ def lm_fit(points_world, pixels, sigma, focal_px: float, principal_point, R0, C0
         1.0 / np.ascontiguousarray(sigma, dtype=float), float(focal_px), float(pp[0]),
         float(pp[1]), np.ascontiguousarray(R0, dtype=float), np.ascontiguousarray(C0, dtype=float),
         int(max_iterations), float(xtol), float(lambda0))
-    message = _LM_MESSAGES.get(code, f"max_iterations={max_iterations} reached")
-    return (R, C, H, float(cost), code in (LM_STEP, LM_NO_DECREASE), int(it), message,
+    converged, message = lm_outcome(code, max_iterations)
+    return (R, C, H, float(cost), converged, int(it), message,
             np.column_stack([ru, rv]))
 
 
