@@ -1,4 +1,5 @@
-"""Compiled kernels of RANSAC/LD steps (3)-(5): candidate factors, error ellipses.
+"""Compiled kernels of RANSAC/LD steps (1), (3)-(5): spread test, candidate factors,
+error ellipses, the local optimisation round.
 
 The same formulas, expression for expression, as the numpy code they replace
 in the search's hot path (:mod:`aerial_ldp._ld_consensus`,
@@ -16,7 +17,7 @@ pixel Jacobians in the closed form ``-D R`` and ``-D [x_cam]_x`` with
 
 References
 ----------
-Fischler & Bolles (1981), Sec. IV.A steps (3)-(5).
+Fischler & Bolles (1981), Sec. IV.A steps (1), (3)-(5).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 from aerial_ldp.solvers.resection import lm_collinearity
 
 __all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "lo_round",
-           "near_counts"]
+           "near_counts", "spread_ok"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -338,3 +339,23 @@ def lo_round(X, uv, sigma, mask, f, ppx, ppy, R0, C0, max_iterations, xtol, lamb
     if _inverse6(H, cov) and np.isfinite(cov).all():
         inside = extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy) <= chi2
     return R, C, H, cost, code, it, res_u, res_v, cov, inside
+
+
+@numba.njit(**_JIT)
+def spread_ok(pixels, samples, min_area, min_shape):
+    """(K,) the spread criterion of step (1) for K triples (``samples`` (K, 3)),
+    the operations of :func:`aerial_ldp._ld_search.spread_accept` in the same
+    order (no sum is reordered, so the decisions are bit-identical)."""
+    K = samples.shape[0]
+    out = np.empty(K, np.bool_)
+    q = 4.0 * math.sqrt(3.0)
+    for k in range(K):
+        a, b, c = samples[k, 0], samples[k, 1], samples[k, 2]
+        e1x, e1y = pixels[b, 0] - pixels[a, 0], pixels[b, 1] - pixels[a, 1]
+        e2x, e2y = pixels[c, 0] - pixels[a, 0], pixels[c, 1] - pixels[a, 1]
+        e3x, e3y = pixels[c, 0] - pixels[b, 0], pixels[c, 1] - pixels[b, 1]
+        area = 0.5 * abs(e1x * e2y - e1y * e2x)
+        sides = (e1x * e1x + e1y * e1y) + (e2x * e2x + e2y * e2y) + (e3x * e3x + e3y * e3y)
+        shape = q * area / max(sides, 1e-300)
+        out[k] = (area >= min_area) and (shape >= min_shape)
+    return out

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from aerial_ldp import _ld_numba
 from aerial_ldp._ld_consensus import (
     candidate_factor_perturb,
     ellipse_test,
@@ -39,6 +40,7 @@ from aerial_ldp._ld_consensus import (
 )
 from aerial_ldp._ld_lsq import as_resection_result, fit_and_extend, fit_collinearity
 from aerial_ldp.camera import Camera, Pose
+from aerial_ldp.errors import InputError
 from aerial_ldp.ransac.options import RansacStats, StopReason
 from aerial_ldp.solvers.resection import ResectionResult
 
@@ -69,16 +71,30 @@ def image_strata(pixels: np.ndarray, camera: Camera, grid: int) -> np.ndarray:
     return cy * grid + cx
 
 
-def spread_accept(pixels: np.ndarray, min_area_frac: float, min_shape: float):
+def spread_accept(pixels: np.ndarray, min_area_frac: float, min_shape: float,
+                  backend: str = "numba"):
     """Spread criterion for triples: not tiny, not near-collinear, in the image.
 
     A triple passes when its image triangle covers at least ``min_area_frac``
     of the bounding box of all measured pixels and its shape quality
     ``4 sqrt(3) A / (a^2 + b^2 + c^2)`` (1 for an equilateral triangle, 0 for a
-    degenerate one) is at least ``min_shape``.
+    degenerate one) is at least ``min_shape``. ``backend="numba"`` (default)
+    tests with :func:`aerial_ldp._ld_numba.spread_ok` (the same operations in
+    the same order: identical decisions), ``"numpy"`` vectorised.
     """
     span = np.ptp(pixels, axis=0)
     box = max(float(span[0] * span[1]), 1e-12)
+    if backend == "numba":
+        uv = np.ascontiguousarray(pixels, dtype=float)
+        min_area, shape_min = float(min_area_frac * box), float(min_shape)
+
+        def accept_compiled(samples: np.ndarray) -> np.ndarray:
+            return _ld_numba.spread_ok(uv, np.ascontiguousarray(samples, dtype=np.int64),
+                                       min_area, shape_min)
+
+        return accept_compiled
+    if backend != "numpy":
+        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
 
     def accept(samples: np.ndarray) -> np.ndarray:
         p = pixels[samples]  # (K, 3, 2)

@@ -21,6 +21,7 @@ from aerial_ldp._ld_lsq import (
     fit_and_extend,
     fit_collinearity,
 )
+from aerial_ldp._ld_search import spread_accept
 from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.ld import locate
@@ -222,6 +223,20 @@ def test_ld_numba_locate_equals_the_numpy_paths(monkeypatch):
                                                                   b.positions_considered)
         assert np.allclose(a.center, b.center, atol=1e-7)
         assert np.allclose(a.covariance, b.covariance, rtol=1e-6)
+
+
+def test_ld_numba_spread_test_decides_exactly_as_numpy():
+    p = make_ldp(40, 0.5, rng=17)
+    uv = p.pixels.copy()
+    uv[5] = uv[3] + [1e-3, 2e-3]  # near-coincident points: tiny triangles
+    uv[6] = 0.5 * (uv[3] + uv[4])  # collinear with 3 and 4
+    samples = np.random.default_rng(18).integers(0, 40, (5000, 3))
+    samples[:3] = [[3, 4, 6], [3, 5, 7], [1, 2, 8]]
+    for frac, shape in [(0.01, 0.1), (0.05, 0.3)]:
+        got = spread_accept(uv, frac, shape)(samples)
+        ref = spread_accept(uv, frac, shape, backend="numpy")(samples)
+        assert got.dtype == bool and np.array_equal(got, ref)
+        assert 0 < got.sum() < len(got) and not got[0] and not got[1]
 
 
 def test_ld_numba_backend_is_checked():
