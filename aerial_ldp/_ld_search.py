@@ -15,8 +15,11 @@ P3P solves chunks of triples (64, then 512) while the consensus
 is tested in batches of 8, 32, 128 ... of them (an easy problem stops after
 the first 8); with the uncertainty cap and N >= 256 a candidate is first
 counted on a fixed subset of 64 points and tested on all N only if it could
-rival the best (:func:`pretest_floor`); the local optimisation's least
-squares and extension test run on :mod:`aerial_ldp._ld_lsq`.
+rival the best (:func:`pretest_floor`); the spread test, the analytic
+step (3) + step (4) test of a batch and each local-optimisation round
+(least squares + extension test, :mod:`aerial_ldp._ld_lsq`) are one
+compiled call each (:mod:`aerial_ldp._ld_numba`), and candidates stay
+``(R, t)`` arrays (no :class:`~aerial_ldp.camera.Pose` in the loop).
 
 References
 ----------
