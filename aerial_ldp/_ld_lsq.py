@@ -237,10 +237,7 @@ def _fitted_pose(R: np.ndarray, C: np.ndarray) -> Pose:
     t = -R @ C
     if not (np.isfinite(R).all() and np.isfinite(t).all()):
         return Pose.from_center(R, C)
-    pose = object.__new__(Pose)
-    object.__setattr__(pose, "R", R)
-    object.__setattr__(pose, "t", t)
-    return pose
+    return Pose.from_trusted(R, t)
 
 
 def fit_and_extend(points_world, pixels, sigma, mask, focal_px, principal_point, R0, C0,

@@ -102,6 +102,19 @@ class Pose:
         return cls(R, -R @ center)
 
     @classmethod
+    def from_trusted(cls, R: np.ndarray, t: np.ndarray) -> "Pose":
+        """Pose from a float64 rotation and translation already known to be valid.
+
+        Skips the checks of the constructor (about 0.1 ms, a tenth of a whole
+        RANSAC/LD solve at N = 25); for solver outputs that are orthonormal by
+        construction (SVD) and finite. Anything else must use ``Pose(R, t)``.
+        """
+        pose = object.__new__(cls)
+        object.__setattr__(pose, "R", R)
+        object.__setattr__(pose, "t", t)
+        return pose
+
+    @classmethod
     def identity(cls) -> "Pose":
         return cls(np.eye(3), np.zeros(3))
 

@@ -130,3 +130,11 @@ def test_pose_rejects_non_rotation_and_nan():
         Pose(np.eye(3) * 2, np.zeros(3))
     with pytest.raises(ValueError, match="`t`"):
         Pose(np.eye(3), [np.nan, 0, 0])
+
+
+def test_pose_from_trusted_equals_checked_constructor():
+    R = Rotation.random(random_state=7).as_matrix()
+    t = np.array([1.0, -2.0, 3.0])
+    trusted, checked = Pose.from_trusted(R, t), Pose(R, t)
+    np.testing.assert_array_equal(trusted.R, checked.R)
+    np.testing.assert_array_equal(trusted.center, checked.center)
