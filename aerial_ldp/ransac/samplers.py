@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from itertools import combinations, islice
 from typing import Callable
 
+import numba
 import numpy as np
 
 from aerial_ldp.errors import InputError
@@ -150,18 +151,19 @@ class _QuasiState(_Bound):
             labels = np.asarray(spec.strata)
             if labels.shape != (num_data,):
                 raise InputError(f"`strata` must have shape ({num_data},), got {labels.shape}")
-            order = np.argsort(labels, kind="stable")
-            _, starts, counts = np.unique(labels[order], return_index=True, return_counts=True)
-            if len(starts) < n:
-                raise InputError(f"`strata` has {len(starts)} strata, fewer than the sample size {n}")
-            self.order, self.starts, self.counts = order, starts, counts
+            self.order, self.starts, self.counts = _strata_layout(labels)
+            if len(self.starts) < n:
+                raise InputError(f"`strata` has {len(self.starts)} strata, fewer than the sample size {n}")
 
     def _candidates(self, count, rng):
         if self.spec.strata is None:
             return distinct_indices(rng, count, self.n, self.num_data)
-        cells = distinct_indices(rng, count, self.n, len(self.starts))
-        within = (rng.random(cells.shape) * self.counts[cells]).astype(np.int64)
-        return self.order[self.starts[cells] + within]
+        # One call for the doubles that distinct_indices (n calls of `count`)
+        # and the within-stratum picks (one (count, n) call) would take, in
+        # the same order: the generator hands them out consecutively, so the
+        # samples are exactly those of the numpy version (_strata_candidates_numpy).
+        u = rng.random(2 * self.n * count)
+        return _strata_candidates(u, count, self.n, self.order, self.starts, self.counts)
 
     def draw(self, count, rng):
         if self.spec.accept is None:
@@ -173,11 +175,68 @@ class _QuasiState(_Bound):
             if ok.shape != (len(cand),):
                 raise InputError(f"`accept` must return a ({len(cand)},) bool array, got shape {ok.shape}")
             good = cand[ok][: count - have]
-            self.rejected += int(np.count_nonzero(~ok))
-            idle = 0 if len(good) else idle + 1
+            n_ok = int(np.count_nonzero(ok))
+            self.rejected += len(cand) - n_ok
+            if not kept and len(good) == count:  # the usual case: one round
+                return good
+            idle = 0 if n_ok else idle + 1
             kept.append(good)
             have += len(good)
         return np.concatenate(kept) if kept else np.empty((0, self.n), np.int64)
+
+
+def _strata_layout(labels: np.ndarray):
+    """Data sorted by stratum (stable), the start and size of each stratum.
+
+    ``np.unique``'s layout; for small non-negative integer labels (image
+    cells) the same arrays from a ``bincount``.
+    """
+    if labels.dtype.kind in "iu" and len(labels) and labels.min() >= 0 and labels.max() < 4 * len(labels) + 64:
+        lab = labels.astype(np.int64, copy=False)
+        per = np.bincount(lab)
+        present = np.flatnonzero(per)
+        counts = per[present]
+        starts = (np.cumsum(per) - per)[present]
+        return np.argsort(lab, kind="stable"), starts, counts
+    order = np.argsort(labels, kind="stable")
+    _, starts, counts = np.unique(labels[order], return_index=True, return_counts=True)
+    return order, starts, counts
+
+
+@numba.njit(cache=True, nogil=True)
+def _strata_candidates(u, count, n, order, starts, counts):  # pragma: no cover - compiled
+    """``count`` samples of n data from n distinct strata, from the doubles ``u``.
+
+    ``u[:n*count]`` are the Floyd draws of the strata (step by step, as
+    :func:`distinct_indices`), ``u[n*count:]`` the (count, n) within-stratum
+    picks: the same arithmetic as :func:`_strata_candidates_numpy`.
+    """
+    n_cells = starts.shape[0]
+    cells = np.empty((count, n), np.int64)
+    out = np.empty((count, n), np.int64)
+    for step in range(n):
+        j = n_cells - n + step
+        for r in range(count):
+            pick = np.int64(u[step * count + r] * (j + 1))
+            for q in range(step):
+                if cells[r, q] == pick:
+                    pick = j
+                    break
+            cells[r, step] = pick
+    base = n * count
+    for r in range(count):
+        for c in range(n):
+            cell = cells[r, c]
+            within = np.int64(u[base + r * n + c] * counts[cell])
+            out[r, c] = order[starts[cell] + within]
+    return out
+
+
+def _strata_candidates_numpy(rng, count, n, order, starts, counts):
+    """The numpy reference of the stratified candidates (the random stream of record)."""
+    cells = distinct_indices(rng, count, n, len(starts))
+    within = (rng.random(cells.shape) * counts[cells]).astype(np.int64)
+    return order[starts[cells] + within]
 
 
 @dataclass(frozen=True)
