@@ -160,22 +160,22 @@ def _refine(points_world, pixels, sigma, camera, pose0, mask0, chi2, max_rounds)
     fit = cov = None
     fitted = None
     for _ in range(max(1, max_rounds)):
-        if mask.sum() < 6:
+        if np.count_nonzero(mask) < 6:
             return None, mask, history
         fit, new, cov = fit_and_extend(points_world, pixels, sigma, mask, f, pp, R, C, chi2,
                                        xtol=_LSQ_XTOL)
         fitted, R, C = mask, fit.R, fit.C
-        if not np.all(np.isfinite(cov)):
+        if not np.isfinite(cov).all():
             return None, mask, history
-        history.append(int(new.sum()))
-        if np.array_equal(new, mask):
-            break
+        history.append(int(np.count_nonzero(new)))
         key = new.tobytes()
+        if key == mask.tobytes():  # same shape and dtype: equal bytes = equal masks
+            break
         if key in seen:  # a cycle between two sets: stop at the current one
             break
         seen.add(key)
         mask = new
-    if mask.sum() < 6:
+    if np.count_nonzero(mask) < 6:
         return None, mask, history
     if fitted is not mask:  # max_rounds ended on an extension: fit the final set
         fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp, R, C,
@@ -184,7 +184,7 @@ def _refine(points_world, pixels, sigma, camera, pose0, mask0, chi2, max_rounds)
             cov = np.linalg.inv(fit.H)
         except np.linalg.LinAlgError:
             return None, mask, history
-    if not fit.converged or not np.all(np.isfinite(cov)):
+    if not fit.converged or not np.isfinite(cov).all():
         return None, mask, history
     return (fit, cov), mask, history
 
@@ -261,8 +261,11 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     N = len(points_world)
     f, pp = camera.focal_px, camera.principal_point
     norm_xy = (pixels - pp) / f
-    bearings = np.column_stack([norm_xy, np.ones(N)])
-    bearings /= np.linalg.norm(bearings, axis=1, keepdims=True)
+    bearings = np.empty((N, 3))
+    bearings[:, :2] = norm_xy
+    bearings[:, 2] = 1.0
+    # np.linalg.norm(axis=1)'s own arithmetic (sqrt of add.reduce), without its dispatch
+    bearings /= np.sqrt(np.add.reduce(bearings * bearings, axis=1, keepdims=True))
     stats = RansacStats(num_data=N)
     bound = sampler.bind(3, N)
     best_score, best_count = -np.inf, 0
@@ -286,6 +289,10 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     grow = 2 if pooled else 1
     first_chunk = min(opts.batch_size, _FIRST_P3P_CHUNK)
     pool, pos, n_chunks = (np.zeros((0, 3), int),), 0, 0
+    bounds: list[int] = [0]  # bounds[i]: first candidate of trial i of the pool
+    msac = opts.scoring == "msac"
+    perturb = opts.uncertainty == "perturb"
+    chi2_ext = extension_chi2(opts, chi2)
     n_batches = 0
     while True:
         budget = opts.max_trials - stats.trials
@@ -321,44 +328,31 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
                 np.asarray(tc, float).reshape(-1, 3), np.asarray(ic, int).reshape(-1)
             order = np.argsort(ic, kind="stable")  # candidates in trial order
             pool, pos = (drawn, Rc[order], tc[order], ic[order]), 0
+            bounds = np.searchsorted(pool[3], np.arange(len(drawn) + 1)).tolist()
         drawn, Rc, tc, ic = pool
         take = min(want, len(drawn) - pos)
-        lo_c, hi_c = np.searchsorted(ic, [pos, pos + take])
+        lo_c, hi_c = bounds[pos], bounds[pos + take]
         samples = drawn[pos:pos + take]
         R, t, idx = Rc[lo_c:hi_c], tc[lo_c:hi_c], ic[lo_c:hi_c] - pos
         X3 = points_world[samples]
         pos += take
         s3 = sigma[samples]
         M = len(idx)
-        counts = np.zeros(M, int)
-        # A candidate not tested in full is outside everywhere: count 0, worst MSAC cost.
-        scores = np.full(M, -N * chi2 if opts.scoring == "msac" else 0.0)
-        tested = np.arange(M)
-        if M and sub is not None:
-            floor = pretest_floor(support, N, len(sub))
-            near = near_counts(R, t, sub_X, sub_uv, sub_s, f, pp, chi2, opts.max_model_px)
-            tested = np.flatnonzero(near >= floor)
-            stats.preempted += M - len(tested)
-        inside = np.zeros((0, N), bool)
-        if len(tested):
-            Rk, tk, ik = R[tested], t[tested], idx[tested]
-            if opts.uncertainty == "perturb":
-                def factor(sel, R=Rk, t=tk, idx=ik, samples=samples, X3=X3, s3=s3):
-                    return candidate_factor_perturb(R[sel], t[sel], idx[sel], norm_xy[samples],
-                                                    X3, s3, f, p3p_batch)
-                inside, d2 = ellipse_test(Rk, tk, factor, points_world, pixels, sigma, f, pp,
-                                          chi2, opts.max_model_px, min_near=4)
-            else:
-                inside, d2 = ellipse_test_analytic(Rk, tk, X3[ik], s3[ik], points_world, pixels,
-                                                   sigma, f, pp, chi2, opts.max_model_px,
-                                                   min_near=4)
-            counts[tested] = inside.sum(1)
-            if opts.scoring == "msac":
-                scores[tested] = -np.minimum(d2, chi2).sum(1)
-            else:
-                scores[tested] = counts[tested]
-        row = np.full(M, -1)
-        row[tested] = np.arange(len(tested))
+        if M and sub is None and not perturb:
+            # Every candidate goes through the full test (no pre-test subset):
+            # the general path below with `tested` = all, without its copies.
+            inside, d2 = ellipse_test_analytic(R, t, X3[idx], s3[idx], points_world, pixels,
+                                               sigma, f, pp, chi2, opts.max_model_px,
+                                               min_near=4)
+            counts = inside.sum(1)
+            scores = -np.minimum(d2, chi2).sum(1) if msac else counts.astype(float)
+            row = np.arange(M)
+        else:
+            counts, scores, inside, row = _test_batch(
+                R, t, idx, samples, X3, s3, M, N, sub, sub_X if sub is not None else None,
+                sub_uv if sub is not None else None, sub_s if sub is not None else None,
+                support, stats, points_world, pixels, sigma, norm_xy, f, pp, chi2, opts,
+                p3p_batch, msac, perturb)
         n_samples = len(samples)
         # Paper acceptance: cut the batch at the first candidate reaching t.
         if t_accept is not None and M and np.any(counts >= t_accept):
@@ -366,8 +360,9 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             s = int(idx[m])
             stats.trials += s + 1
             stats.hypotheses += m + 1
-            stats.samples_with_hypotheses += len(np.unique(idx[: m + 1]))
-            stats.degenerate += (s + 1) - len(np.unique(idx[: m + 1]))
+            n_with = len(np.unique(idx[: m + 1]))
+            stats.samples_with_hypotheses += n_with
+            stats.degenerate += (s + 1) - n_with
             best_R, best_t, best_mask = R[m], t[m], _mask_of(inside, row[m], N)
             best_count, best_score = int(counts[m]), float(scores[m])
             stats.best_trial = stats.trials
@@ -378,10 +373,11 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         trials_before = stats.trials
         stats.trials += n_samples
         stats.hypotheses += M
-        n_with = len(np.unique(idx))
+        # idx is sorted (trial order): distinct triples = 1 + changes of idx
+        n_with = int(np.count_nonzero(idx[1:] != idx[:-1])) + 1 if M else 0
         stats.samples_with_hypotheses += n_with
         stats.degenerate += n_samples - n_with
-        if M and scores.max() > best_score:
+        if M and float(scores.max()) > best_score:
             m = int(np.argmax(scores))
             best_R, best_t, best_mask = R[m], t[m], _mask_of(inside, row[m], N)
             best_count, best_score = int(counts[m]), float(scores[m])
@@ -392,7 +388,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             novel = best_lo is None or np.any(best_mask & ~best_lo[1])
             if opts.local_optimization and best_count >= 6 and novel:
                 lo = _refine(points_world, pixels, sigma, camera, (best_R, best_t), best_mask,
-                             extension_chi2(opts, chi2), opts.max_refits)
+                             chi2_ext, opts.max_refits)
                 stats.refinements += len(lo[2])
                 if lo[0] is not None:
                     lo_count = int(lo[1].sum())
@@ -408,3 +404,44 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         out.refined = _as_result(best_lo[0], opts.covariance_scale, sigma_given)
         out.refined_mask, out.refine_history = best_lo[1], best_lo[2]
     return out
+
+
+def _test_batch(R, t, idx, samples, X3, s3, M, N, sub, sub_X, sub_uv, sub_s, support, stats,
+                points_world, pixels, sigma, norm_xy, f, pp, chi2, opts, p3p_batch, msac,
+                perturb):
+    """Steps (3)-(4) of one batch with the pre-test subset and/or the perturbation step (3).
+
+    Returns ``(counts, scores, inside, row)``: per candidate its consensus
+    size and score (a candidate not tested in full counts 0 with the worst
+    MSAC cost), the (tested, N) inside matrix, and each candidate's row of
+    it (-1 if not tested).
+    """
+    counts = np.zeros(M, int)
+    scores = np.full(M, -N * chi2 if msac else 0.0)
+    tested = np.arange(M)
+    if M and sub is not None:
+        floor = pretest_floor(support, N, len(sub))
+        near = near_counts(R, t, sub_X, sub_uv, sub_s, f, pp, chi2, opts.max_model_px)
+        tested = np.flatnonzero(near >= floor)
+        stats.preempted += M - len(tested)
+    inside = np.zeros((0, N), bool)
+    if len(tested):
+        Rk, tk, ik = R[tested], t[tested], idx[tested]
+        if perturb:
+            def factor(sel, R=Rk, t=tk, idx=ik, samples=samples, X3=X3, s3=s3):
+                return candidate_factor_perturb(R[sel], t[sel], idx[sel], norm_xy[samples],
+                                                X3, s3, f, p3p_batch)
+            inside, d2 = ellipse_test(Rk, tk, factor, points_world, pixels, sigma, f, pp,
+                                      chi2, opts.max_model_px, min_near=4)
+        else:
+            inside, d2 = ellipse_test_analytic(Rk, tk, X3[ik], s3[ik], points_world, pixels,
+                                               sigma, f, pp, chi2, opts.max_model_px,
+                                               min_near=4)
+        counts[tested] = inside.sum(1)
+        if msac:
+            scores[tested] = -np.minimum(d2, chi2).sum(1)
+        else:
+            scores[tested] = counts[tested]
+    row = np.full(M, -1)
+    row[tested] = np.arange(len(tested))
+    return counts, scores, inside, row

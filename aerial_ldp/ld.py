@@ -39,6 +39,7 @@ experiments), Sec. II.B-C (k and t).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field, replace
 
@@ -298,6 +299,69 @@ class LDResult:
         }
 
 
+_FIELDS = frozenset(LDOptions.__dataclass_fields__)
+
+
+@functools.lru_cache(maxsize=256)
+def _options_cached(base: LDOptions, items: tuple) -> LDOptions:
+    return replace(base, **{name: value for name, _, value in items})
+
+
+def _resolve_options(options, outlier_prob, confidence, overrides: dict) -> LDOptions:
+    """The :class:`LDOptions` of one :func:`locate` call.
+
+    The presets are frozen and used as they are; a preset with overrides is
+    built (and validated) once per distinct set of overrides (keyed with the
+    value types too, so ``1`` and ``True`` stay apart) rather than on every
+    call: ``dataclasses.replace`` and ``__post_init__`` cost ~0.05 ms, a
+    fifteenth of a ``locate`` at N = 25.
+    """
+    if options is None or isinstance(options, str):
+        name = options or "default"
+        if name not in PRESETS:
+            raise InputError(f"`preset` must be one of {tuple(PRESETS)}, got {name!r}")
+        opts = PRESETS[name]
+    elif isinstance(options, LDOptions):
+        opts = options
+    else:
+        raise InputError(f"`options` must be an LDOptions or a preset name, got {type(options).__name__}")
+    if outlier_prob is not None:
+        overrides["outlier_prob"] = outlier_prob
+    if confidence is not None:
+        overrides["confidence"] = confidence
+    if not overrides:
+        return opts
+    unknown = set(overrides) - _FIELDS
+    if unknown:
+        raise InputError(f"unknown option(s) {sorted(unknown)}")
+    items = tuple(sorted((k, type(v), v) for k, v in overrides.items()))
+    try:
+        return _options_cached(opts, items)
+    except TypeError:  # an unhashable value: build it every time
+        return replace(opts, **overrides)
+
+
+def _collinear(X: np.ndarray) -> bool:
+    """All landmarks on one line (or one point): ``sv[1] <= 1e-9 sv[0]`` of the centred X.
+
+    The SVD (~0.03 ms) runs only when a closed-form bound cannot decide:
+    with ``S = Xc^T Xc`` (eigenvalues ``l1 >= l2 >= l3``, the squared
+    singular values), ``l1 <= tr S`` and ``l1 l2 <= c2`` (the sum of the
+    principal 2x2 minors, ``<= 3 l1 l2``), so ``c2 > 3e-6 (tr S)^2`` proves
+    ``l2 / l1 > 1e-6``, i.e. ``sv[1] / sv[0] > 1e-3``: far from collinear,
+    the same answer as the SVD's, whatever the rounding.
+    """
+    centred = X - X.mean(axis=0)
+    S = centred.T @ centred
+    tr = S[0, 0] + S[1, 1] + S[2, 2]
+    c2 = (S[0, 0] * S[1, 1] - S[0, 1] ** 2 + S[0, 0] * S[2, 2] - S[0, 2] ** 2
+          + S[1, 1] * S[2, 2] - S[1, 2] ** 2)
+    if tr > 0 and c2 > 3e-6 * tr * tr:
+        return False
+    sv = np.linalg.svd(centred, compute_uv=False)
+    return bool(sv[0] == 0 or sv[1] <= 1e-9 * sv[0])
+
+
 def _fail(reason, N, stats=None, opts=None, **kw) -> LDResult:
     return LDResult(ok=False, reason=reason, consensus=np.zeros(N, bool),
                     stats=stats if stats is not None else RansacStats(num_data=N), options=opts,
@@ -376,29 +440,13 @@ def locate(
     >>> res.ok, bool(np.linalg.norm(res.center - truth.center) < 5)
     (True, True)
     """
-    if options is None or isinstance(options, str):
-        opts = LDOptions.preset(options or "default")
-    elif isinstance(options, LDOptions):
-        opts = options
-    else:
-        raise InputError(f"`options` must be an LDOptions or a preset name, got {type(options).__name__}")
-    if outlier_prob is not None:
-        overrides["outlier_prob"] = outlier_prob
-    if confidence is not None:
-        overrides["confidence"] = confidence
-    if overrides:
-        unknown = set(overrides) - set(LDOptions.__dataclass_fields__)
-        if unknown:
-            raise InputError(f"unknown option(s) {sorted(unknown)}")
-        opts = replace(opts, **overrides)
+    opts = _resolve_options(options, outlier_prob, confidence, overrides)
     cam = camera_of(camera)
     X, uv, s, q = validate(points_world, pixels, sigma, scores, opts.sigma_default)
     N = len(X)
     if N < 6:
         return _fail(f"{N} correspondences: RANSAC/LD needs at least 6", N, opts=opts)
-    centred = X - X.mean(axis=0)
-    sv = np.linalg.svd(centred, compute_uv=False)
-    if sv[0] == 0 or sv[1] <= 1e-9 * sv[0]:
+    if _collinear(X):
         return _fail("the landmarks are collinear (or coincident): the pose is undetermined",
                      N, opts=opts)
 
@@ -430,7 +478,7 @@ def locate(
         sampler = UniformSampler()
     else:
         strata = image_strata(uv, cam, opts.grid)
-        if len(np.unique(strata)) < 3:
+        if np.count_nonzero(np.bincount(strata)) < 3:
             strata = None
         sampler = QuasiRandomSampler(accept=accept, strata=strata)
 
@@ -460,7 +508,13 @@ def locate(
                      f"(fewer than 6) or failed", N, stats, opts, consensus_history=history, **common)
     stats.num_inliers = int(mask.sum())
     pose = fit.pose
-    residuals = uv - cam.project(X, pose)
+    # Camera.project's arithmetic without its argument checks (X is validated).
+    x_cam = X @ pose.R.T + pose.t
+    z = x_cam[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        predicted = cam.focal_px * x_cam[:, :2] / z[:, None] + cam.principal_point
+    predicted[z <= 0] = np.nan
+    residuals = uv - predicted
     return LDResult(
         ok=True,
         reason="",
