@@ -37,11 +37,12 @@ def validate(points_world, pixels, sigma, scores, sigma_default):
         raise InputError(f"`pixels` must have shape (N, 2), got {uv.shape}")
     if len(X) != len(uv):
         raise InputError(f"`points_world` and `pixels` have different lengths ({len(X)} vs {len(uv)})")
-    bad = ~np.all(np.isfinite(X), axis=1)
-    if np.any(bad):
+    # One reduction each in the usual (all finite) case; the rows only for the message.
+    if not np.isfinite(X).all():
+        bad = ~np.all(np.isfinite(X), axis=1)
         raise InputError(f"`points_world` has NaN or infinite rows: {np.flatnonzero(bad)[:10].tolist()}")
-    bad = ~np.all(np.isfinite(uv), axis=1)
-    if np.any(bad):
+    if not np.isfinite(uv).all():
+        bad = ~np.all(np.isfinite(uv), axis=1)
         raise InputError(f"`pixels` has NaN or infinite rows: {np.flatnonzero(bad)[:10].tolist()}")
     if sigma is None:
         s = np.full(len(X), float(sigma_default))
