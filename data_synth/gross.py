@@ -8,8 +8,11 @@ instance is a :class:`GrossEvent` written into the flight's ``truth.json``:
   cut, so the landmark's chip no longer matches the scene;
 * ``removed`` -- what stood at a site is gone: a disc around it is in-painted
   flat (no texture) and the surface flattened to the local ground;
-* ``decoy`` -- repeated structure: the patch around a site is copied a few tens
-  of metres away, so correlation finds two equally good peaks;
+* ``decoy`` -- repeated structure: the scene around a site, as far as the
+  matcher's largest template reaches (:func:`decoy_cover_m`), is copied a few
+  tens of metres away inside the landmark's search window, so correlation
+  finds two equally good peaks (optionally the true site is also half in a
+  cloud's shadow, so the copy wins);
 * ``cloud`` -- per frame, soft cumulus blobs occlude parts of the image (image
   space: they float between camera and ground).
 
@@ -35,7 +38,7 @@ from data_synth.imagery import Building, burn_buildings, draw_building
 from data_synth.world import World
 
 __all__ = ["GrossOptions", "GrossEvent", "pick_sites", "plant_built_over", "plant_removed",
-           "plant_decoys", "plant_at_sites", "add_clouds", "plant_world_events"]
+           "plant_decoys", "decoy_cover_m", "plant_at_sites", "add_clouds", "plant_world_events"]
 
 KINDS = ("built_over", "removed", "decoy", "cloud")
 
@@ -54,7 +57,9 @@ class GrossOptions:
     decoys: int = 0
     clouds: int = 0
     site_radius_m: float = 8.0
-    decoy_offset_m: tuple[float, float] = (20.0, 45.0)
+    decoy_offset_m: tuple[float, float] | None = None  # None: just beyond the cover
+    decoy_cover_m: float | None = None  # None: decoy_cover_m(), the matcher's template reach
+    decoy_shade: float = 0.0  # > 0: shadow over part of the true site (the copy scores higher)
     cloud_radius_px: tuple[float, float] = (0.04, 0.12)  # fraction of the image diagonal
 
     def __post_init__(self) -> None:
@@ -220,38 +225,175 @@ def plant_removed(world: World, sites, rng, *, radius_m: float = 8.0, first_id: 
     return world.replace(ortho=ortho, dem=dem), events
 
 
+def decoy_cover_m(camera=None, altitude_m: float | None = None, options=None) -> float:
+    """Ground radius (m) a decoy must copy to fill every template the matcher correlates.
+
+    The matcher (:class:`aerial_ldp.frontend.MatchOptions`) correlates a
+    ``template_px`` template at full resolution and, for wide windows, a
+    ``coarse_template_px`` one (rounded up to a multiple of the level's factor,
+    placed to within half a factor) at 1/2 ... 1/``max_downsample``. A copy
+    that the correlator cannot tell from the landmark must cover the largest of
+    them at any heading: its half-diagonal, at the frame's ground resolution.
+
+    Parameters
+    ----------
+    camera : Camera or None
+        Default: ``Camera.aerial_default()`` (6 in lens, 2000 x 2000 px).
+    altitude_m : float or None
+        Height above the ground; default 4,000 ft (the Sec. IV.E flight).
+    options : MatchOptions or None
+        Default: the matcher's defaults.
+
+    Returns
+    -------
+    float
+        The radius (m); 27.6 m + 1.2 m rounding margin for the defaults
+        (64 px coarse template at 0.61 m/px).
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.E (landmarks located by correlation).
+    """
+    from aerial_ldp.camera import FEET, Camera
+    from aerial_ldp.frontend.match import MatchOptions
+
+    camera = camera or Camera.aerial_default()
+    opt = options or MatchOptions()
+    altitude = 4000 * FEET if altitude_m is None else float(altitude_m)
+    gsd = altitude / camera.focal_px
+    f = int(opt.max_downsample)
+    side = max(int(opt.template_px), -(-int(opt.coarse_template_px) // f) * f)
+    return float(side * gsd / np.sqrt(2) + f / 2 * gsd)
+
+
+def _decoy_offsets(cover_m: float, feather_m: float) -> tuple[float, float]:
+    """Offsets that keep the copy off the true site's footprint yet near it.
+
+    The copy (``cover_m + feather_m``) must not touch the site's own footprint
+    (``cover_m``), and should lie well inside a search window of a prior with
+    tens of metres of error (Sec. IV.E: ~120-150 m half-widths).
+    """
+    near = 2 * cover_m + feather_m + 2.0
+    return near, near + 20.0
+
+
 def plant_decoys(world: World, sites, rng, *, radius_m: float = 8.0,
-                 offset_m: tuple[float, float] = (20.0, 45.0), first_id: int = 0):
-    """Copy the patch around each site ``offset_m`` away; returns (new World, events)."""
+                 offset_m: tuple[float, float] | None = None, first_id: int = 0,
+                 cover_m: float | None = None, feather_m: float | None = None,
+                 shade: float = 0.0):
+    """Copy the scene around each site nearby: a look-alike the correlator can confuse.
+
+    Parameters
+    ----------
+    world : World
+    sites : (K, 2) array
+        CRS positions of the landmarks to imitate.
+    rng : seed or Generator
+    radius_m : float
+        The site's own radius: the copy covers at least this.
+    offset_m : (2,) floats or None
+        Range of the copy's distance from the site. Default: just beyond the
+        footprint, ``2 cover + feather + 2`` m to 20 m more (65-85 m for the
+        defaults), inside the search window of a prior off by tens of metres.
+        An explicit range that would let the copy overwrite the site's
+        footprint raises.
+    first_id : int
+    cover_m : float or None
+        Radius copied at full weight. Default :func:`decoy_cover_m` (the
+        matcher's largest template at the Sec. IV.E camera and altitude);
+        0 gives the old small disc (``1.5 radius_m``, feathered).
+    feather_m : float or None
+        Width of the blend into the surroundings outside ``cover_m``.
+        Default ``max(0.5 radius_m, 0.2 cover)``.
+    shade : float
+        0 (off) to 0.9: also cast a soft shadow (a cloud's) over one side of
+        the *true* site, darkening it by this fraction, so that the copy
+        correlates better than the landmark itself.
+
+    Returns
+    -------
+    (World, list of GrossEvent)
+        ``site_crs`` the imitated site, ``details['copy_crs']`` the copy's
+        centre, ``offset_m``, ``cover_m``, ``feather_m`` and ``shade``.
+
+    Raises
+    ------
+    InputError
+        ``offset_m`` too small for the cover, ``shade`` out of range, or a site
+        with no room for its copy on the ortho.
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.E: gross errors of the correlation
+    feature detector; repeated structure is one of their causes.
+    """
     rng = np.random.default_rng(rng)
+    if not 0.0 <= shade <= 0.9:
+        raise InputError(f"`shade` must be in [0, 0.9], got {shade!r}")
+    cover = decoy_cover_m() if cover_m is None else float(cover_m)
+    inner = max(float(radius_m), cover)
+    feather = max(0.5 * radius_m, 0.2 * cover) if feather_m is None else float(feather_m)
+    if cover == 0 and feather_m is None:  # the original small disc
+        feather = 0.5 * radius_m
+    outer = inner + feather
+    if offset_m is None:
+        offset_m = _decoy_offsets(inner, feather)
+    elif cover > 0 and offset_m[0] < 2 * inner + feather:
+        raise InputError(f"`offset_m` starts at {offset_m[0]} m, but a copy of radius "
+                         f"{outer:.1f} m would overwrite the site's own {inner:.1f} m footprint "
+                         f"(need >= {2 * inner + feather:.1f} m)")
     ortho = world.ortho.copy()
     events = []
-    r_px = int(np.ceil(1.5 * radius_m / world.gsd_m))
+    r_px = int(np.ceil(outer / world.gsd_m))
     h, w = ortho.shape[:2]
+    yy, xx = np.mgrid[-r_px:r_px + 1, -r_px:r_px + 1]
+    rr = np.hypot(xx, yy) * world.gsd_m
+    a = np.clip((outer - rr) / feather, 0, 1).astype(np.float32) if feather > 0 else (
+        (rr <= inner).astype(np.float32))
+    a = a[..., None] if ortho.ndim == 3 else a
     for k, xy in enumerate(np.asarray(sites, float).reshape(-1, 2)):
-        for _ in range(16):  # a direction whose copy stays on the ortho
-            dist = rng.uniform(*offset_m)
-            ang = rng.uniform(0, 2 * np.pi)
-            dst_xy = np.asarray(xy) + dist * np.array([np.cos(ang), np.sin(ang)])
-            (sc, sr), (dc, dr) = world.ortho_pixel([xy, dst_xy])
-            sc, sr, dc, dr = (int(round(v)) for v in (sc, sr, dc, dr))
-            if min(sc, sr, dc, dr) - r_px >= 0 and max(sc, dc) + r_px < w and max(sr, dr) + r_px < h:
-                break
-        else:
-            raise InputError(f"`sites`: decoy {k} at {list(xy)} is too close to the ortho's edge")
+        # a few dozen evenly spread directions (random phase); a random one that fits
+        dist = rng.uniform(*offset_m)
+        ang = rng.uniform(0, 2 * np.pi) + np.linspace(0, 2 * np.pi, 32, endpoint=False)
+        dst_all = np.asarray(xy) + dist * np.column_stack([np.cos(ang), np.sin(ang)])
+        (sc, sr), = np.round(world.ortho_pixel([xy])).astype(int)
+        dcr = np.round(world.ortho_pixel(dst_all)).astype(int)
+        fits = ((dcr.min(axis=1) - r_px >= 0) & (dcr[:, 0] + r_px < w) & (dcr[:, 1] + r_px < h)
+                & (min(sc, sr) - r_px >= 0) & (sc + r_px < w) & (sr + r_px < h))
+        if not fits.any():
+            raise InputError(f"`sites`: decoy {k} at {list(xy)} is too close to the ortho's edge "
+                             f"for a {outer:.0f} m copy {dist:.0f} m away")
+        dc, dr = dcr[rng.choice(np.flatnonzero(fits))]
         src = world.ortho[sr - r_px:sr + r_px + 1, sc - r_px:sc + r_px + 1].astype(np.float32)
         dst = ortho[dr - r_px:dr + r_px + 1, dc - r_px:dc + r_px + 1].astype(np.float32)
-        yy, xx = np.mgrid[-r_px:r_px + 1, -r_px:r_px + 1]
-        rr = np.hypot(xx, yy) * world.gsd_m
-        a = np.clip((1.5 * radius_m - rr) / (0.5 * radius_m), 0, 1).astype(np.float32)
-        a = a[..., None] if src.ndim == 3 else a
         ortho[dr - r_px:dr + r_px + 1, dc - r_px:dc + r_px + 1] = np.clip(
             src * a + dst * (1 - a), 0, 255).astype(np.uint8)
         copy_xy = world.crs_of_ortho_pixel([[dc, dr]])[0]
+        details = {"copy_crs": [float(v) for v in copy_xy], "offset_m": float(dist),
+                   "cover_m": float(inner), "feather_m": float(feather), "shade": float(shade)}
+        if shade > 0:
+            details["shade_crs"] = _shade_site(world, ortho, xy, inner, shade, rng)
         events.append(GrossEvent(f"decoy-{first_id + k}", "decoy", [float(v) for v in xy],
-                                 float(radius_m), {"copy_crs": [float(v) for v in copy_xy],
-                                                   "offset_m": float(dist)}))
+                                 float(inner), details))
     return world.replace(ortho=ortho), events
+
+
+def _shade_site(world: World, ortho: np.ndarray, xy, cover_m: float, shade: float, rng) -> list:
+    """Darken one side of the site in place (a soft disc of half the cover); its CRS centre.
+
+    A uniform darkening would not change a normalised correlation; a shadow
+    over part of the footprint does, so the clean copy wins.
+    """
+    ang = rng.uniform(0, 2 * np.pi)
+    centre = np.asarray(xy, float) + 0.5 * cover_m * np.array([np.cos(ang), np.sin(ang)])
+    x0, y0, x1, y1, col, row = _window(world, centre, cover_m)
+    yy, xx = np.mgrid[y0:y1, x0:x1] + 0.5
+    d = np.hypot(xx - col, yy - row) * world.gsd_m
+    m = np.clip((0.6 * cover_m - d) / (0.2 * cover_m), 0, 1).astype(np.float32)
+    m = m[..., None] if ortho.ndim == 3 else m
+    sub = ortho[y0:y1, x0:x1].astype(np.float32)
+    ortho[y0:y1, x0:x1] = np.clip(sub * (1 - shade * m), 0, 255).astype(np.uint8)
+    return [float(v) for v in centre]
 
 
 def plant_world_events(world: World, options: GrossOptions, rng, *, within=None,
@@ -281,7 +423,8 @@ def plant_at_sites(world: World, sites, options: GrossOptions, rng):
         events += ev
     if options.decoys:
         world, ev = plant_decoys(world, sites[nb + nr:], rng, radius_m=options.site_radius_m,
-                                 offset_m=options.decoy_offset_m)
+                                 offset_m=options.decoy_offset_m, cover_m=options.decoy_cover_m,
+                                 shade=options.decoy_shade)
         events += ev
     return world, events
 

@@ -57,7 +57,8 @@ def test_plant_removed_wipes_texture_and_flattens(small_world):
 
 def test_plant_decoys_copies_the_site_elsewhere(small_world):
     site = small_world.origin[:2] + [-40.0, 30.0]
-    changed, (e,) = plant_decoys(small_world, [site], 1, radius_m=8.0, offset_m=(25.0, 30.0))
+    changed, (e,) = plant_decoys(small_world, [site], 1, radius_m=8.0, offset_m=(25.0, 30.0),
+                                 cover_m=0.0)
     copy = np.array(e.details["copy_crs"])
     assert 24.0 <= np.hypot(*(copy - site)) <= 31.0
     src = _patch(small_world, site, 6)
