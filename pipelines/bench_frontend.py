@@ -19,7 +19,7 @@ the unguided coarse-to-fine search is measured beside both.
 
 Truth is used only here, to score matches after the fact.
 
-Run: ``python -m pipelines.bench_frontend [--frames 3] [--repeats 5]``.
+Run: ``python -m pipelines.bench_frontend [--frames 3] [--repeats 5] [--gross-only]``.
 
 References
 ----------
@@ -98,7 +98,10 @@ def timed(fn, repeats: int) -> tuple[float, float]:
     return float(np.median(wall)), float(np.median(cpu))
 
 
-SOURCES = ("built_over", "removed", "decoy", "cloud")
+SOURCES = ("built_over", "removed", "decoy", "decoy_shaded", "cloud")
+# a decoy's copy reaches offset + cover + feather (~120 m) from its site: keep other
+# sites out of it, or one decoy's copy would wipe out another's landmark
+DECOY_SEPARATION_M = 160.0
 # as in Sec. IV.E: each landmark on its own over its full window, best peak reported
 PAPER_CORRELATOR = MatchOptions(max_ambiguity=1.0, guide_anchors=0)
 
@@ -108,10 +111,14 @@ def gross_rates(world, db, camera, rng, *, sites: int = 10, clouds: int = 4,
     """Per gross-error source (each alone, one frame each): what the matcher does
     at the affected landmarks, with the default options and as the paper's correlator.
     """
+    from functools import partial
+
     from data_synth.gross import add_clouds, pick_sites, plant_built_over, plant_decoys, plant_removed
     from data_synth.render import render_frame
 
-    plant = {"built_over": plant_built_over, "removed": plant_removed, "decoy": plant_decoys}
+    # decoy_shaded: the true site also half under a cloud's shadow, so the copy correlates better
+    plant = {"built_over": plant_built_over, "removed": plant_removed, "decoy": plant_decoys,
+             "decoy_shaded": partial(plant_decoys, shade=0.5)}
     out = {}
     for source in SOURCES:
         pose = random_pose(world, rng, 4000 * FEET)
@@ -124,7 +131,8 @@ def gross_rates(world, db, camera, rng, *, sites: int = 10, clouds: int = 4,
             ij = np.clip(uv.astype(int), 0, [camera.width - 1, camera.height - 1])
             affected = set(sub.ids[alpha[ij[:, 1], ij[:, 0]] > 0.5].tolist())
         else:
-            where = pick_sites(world, sites, rng, candidates=sub.xyz[:, :2])
+            sep = DECOY_SEPARATION_M if source.startswith("decoy") else 60.0
+            where = pick_sites(world, sites, rng, candidates=sub.xyz[:, :2], min_separation_m=sep)
             changed, events = plant[source](world, where, rng)
             image = to_gray(render_frame(changed, camera, pose))
             d = np.hypot(sub.xyz[:, None, 0] - where[None, :, 0], sub.xyz[:, None, 1] - where[None, :, 1])
@@ -145,7 +153,7 @@ def gross_rates(world, db, camera, rng, *, sites: int = 10, clouds: int = 4,
 
 
 def run(frames: int = 3, repeats: int = 5, seed: int = 0, work: str | None = None,
-        sigma_m: float = 20.0, sigma_deg: float = 2.0) -> dict:
+        sigma_m: float = 20.0, sigma_deg: float = 2.0, gross_only: bool = False) -> dict:
     from data_synth.render import render_frame
     from data_synth.world import make_world
 
@@ -165,8 +173,15 @@ def run(frames: int = 3, repeats: int = 5, seed: int = 0, work: str | None = Non
     shots = []
     for _ in range(frames):
         pose = random_pose(world, rng, altitude)
-        image = to_gray(render_frame(world, camera, pose))
+        # gross_only draws the same poses and priors (the same random stream) unrendered
+        image = None if gross_only else to_gray(render_frame(world, camera, pose))
         shots.append(Shot(pose, make_prior(pose, rng, sigma_m, sigma_deg), image))
+    if gross_only:
+        out = {"setup_s": setup_s, "landmarks_in_db": len(db), "frames": frames,
+               "prior": {"sigma_m": sigma_m, "sigma_deg": sigma_deg}, "variants": {}}
+        out["gross_sources"] = gross_rates(world, db, camera, rng, sigma_m=sigma_m,
+                                           sigma_deg=sigma_deg)
+        return out
 
     variants = {"guided (default)": MatchOptions(),
                 "coarse-to-fine, unguided": MatchOptions(guide_anchors=0),
@@ -212,8 +227,10 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--work", default=None, help="Directory for the world (default: a temp dir).")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--gross-only", action="store_true",
+                    help="Only the gross-error sources (same random stream as the full run).")
     args = ap.parse_args(argv)
-    out = run(args.frames, args.repeats, args.seed, args.work)
+    out = run(args.frames, args.repeats, args.seed, args.work, gross_only=args.gross_only)
     if args.json:
         print(json.dumps(out, indent=1))
         return
@@ -225,8 +242,9 @@ def main(argv=None) -> None:
         print(f"{name:24s} {v['matched']:7d} {v['gross']:5d} {v['inlier_rms_px']:10.3f} "
               f"{v['sigma_rms_px']:9.3f} {v['within_2sigma']:7.2f} {v['ms_25']:7.1f} {v['ms_100']:7.1f} "
               f"{v['cpu_ms_25']:7.1f} {v['cpu_ms_100']:7.1f}")
-    print(f"time ratio default / full-res: 25 lm {out['ratio_time_25']:.2f}, "
-          f"100 lm {out['ratio_time_100']:.2f}")
+    if out["variants"]:
+        print(f"time ratio default / full-res: 25 lm {out['ratio_time_25']:.2f}, "
+              f"100 lm {out['ratio_time_100']:.2f}")
     print("gross-error sources (each alone, one frame, 100 landmarks): at the affected landmarks "
           "gross / correct / rejected; elsewhere gross / matched")
     for source, row in out["gross_sources"].items():
