@@ -29,8 +29,8 @@ import numpy as np
 
 from aerial_ldp.solvers.resection import lm_collinearity
 
-__all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "lo_round",
-           "near_counts", "spread_ok"]
+__all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "image_cells",
+           "lo_round", "near_counts", "spread_ok"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -358,4 +358,19 @@ def spread_ok(pixels, samples, min_area, min_shape):
         sides = (e1x * e1x + e1y * e1y) + (e2x * e2x + e2y * e2y) + (e3x * e3x + e3y * e3y)
         shape = q * area / max(sides, 1e-300)
         out[k] = (area >= min_area) and (shape >= min_shape)
+    return out
+
+
+@numba.njit(**_JIT)
+def image_cells(pixels, width, height, grid):
+    """(N,) image-grid cell of each pixel for the strata of step (1): the
+    arithmetic of :func:`aerial_ldp._ld_search.image_strata` (``p / size * grid``,
+    truncated, clipped to the grid) in one loop."""
+    N = pixels.shape[0]
+    out = np.empty(N, np.int64)
+    top = grid - 1
+    for i in range(N):
+        cx = min(max(np.int64(pixels[i, 0] / width * grid), 0), top)
+        cy = min(max(np.int64(pixels[i, 1] / height * grid), 0), top)
+        out[i] = cy * grid + cx
     return out

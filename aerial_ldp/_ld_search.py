@@ -67,8 +67,17 @@ __all__ = ["SearchOutcome", "search", "refine_consensus", "extension_chi2", "spr
            "pretest_subset", "pretest_floor"]
 
 
-def image_strata(pixels: np.ndarray, camera: Camera, grid: int) -> np.ndarray:
-    """(N,) label of the ``grid x grid`` image cell each pixel falls in."""
+def image_strata(pixels: np.ndarray, camera: Camera, grid: int, backend: str = "numba") -> np.ndarray:
+    """(N,) label of the ``grid x grid`` image cell each pixel falls in.
+
+    ``backend="numba"``: :func:`aerial_ldp._ld_numba.image_cells`, the same
+    arithmetic as the numpy lines below (identical labels) in one call.
+    """
+    if backend == "numba":
+        return _ld_numba.image_cells(np.ascontiguousarray(pixels, dtype=float),
+                                     int(camera.width), int(camera.height), int(grid))
+    if backend != "numpy":
+        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
     cx = np.clip((pixels[:, 0] / camera.width * grid).astype(int), 0, grid - 1)
     cy = np.clip((pixels[:, 1] / camera.height * grid).astype(int), 0, grid - 1)
     return cy * grid + cx

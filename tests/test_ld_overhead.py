@@ -60,3 +60,13 @@ def test_ld_locate_cached_options_same_result():
     np.testing.assert_array_equal(a.residuals, p.pixels - p.camera.project(p.points_world, a.pose))
     assert a.triples_considered == b.triples_considered
     assert a.std == b.std
+
+
+def test_ld_image_strata_compiled_equals_numpy():
+    from aerial_ldp._ld_search import image_strata
+
+    p = make_ldp(200, 0.3, rng=9)
+    uv = np.vstack([p.pixels, [[-3.0, 5.0], [2000.0, 2000.0], [2500.0, -1.0], [666.6667, 1333.3334]]])
+    for grid in (1, 3, 7):
+        np.testing.assert_array_equal(image_strata(uv, p.camera, grid),
+                                      image_strata(uv, p.camera, grid, backend="numpy"))

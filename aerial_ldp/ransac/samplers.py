@@ -191,16 +191,52 @@ def _strata_layout(labels: np.ndarray):
     ``np.unique``'s layout; for small non-negative integer labels (image
     cells) the same arrays from a ``bincount``.
     """
-    if labels.dtype.kind in "iu" and len(labels) and labels.min() >= 0 and labels.max() < 4 * len(labels) + 64:
-        lab = labels.astype(np.int64, copy=False)
-        per = np.bincount(lab)
-        present = np.flatnonzero(per)
-        counts = per[present]
-        starts = (np.cumsum(per) - per)[present]
-        return np.argsort(lab, kind="stable"), starts, counts
+    if labels.dtype.kind in "iu" and len(labels):
+        ok, order, starts, counts = _counting_layout(np.ascontiguousarray(labels, dtype=np.int64),
+                                                     4 * len(labels) + 64)
+        if ok:
+            return order, starts, counts
     order = np.argsort(labels, kind="stable")
     _, starts, counts = np.unique(labels[order], return_index=True, return_counts=True)
     return order, starts, counts
+
+
+@numba.njit(cache=True, nogil=True)
+def _counting_layout(labels, limit):  # pragma: no cover - compiled
+    """:func:`_strata_layout` by a stable counting sort, for labels in ``[0, limit)``.
+
+    A stable counting sort orders the data as ``argsort(kind="stable")``;
+    returns ``ok=False`` (and empty arrays) for a label outside the range.
+    """
+    N = labels.shape[0]
+    empty = np.empty(0, np.int64)
+    hi = 0
+    for i in range(N):
+        if labels[i] < 0 or labels[i] >= limit:
+            return False, empty, empty, empty
+        hi = max(hi, labels[i])
+    per = np.zeros(hi + 1, np.int64)
+    for i in range(N):
+        per[labels[i]] += 1
+    first = np.empty(hi + 1, np.int64)
+    n_present, acc = 0, 0
+    for b in range(hi + 1):
+        first[b] = acc
+        acc += per[b]
+        if per[b]:
+            n_present += 1
+    starts = np.empty(n_present, np.int64)
+    counts = np.empty(n_present, np.int64)
+    k = 0
+    for b in range(hi + 1):
+        if per[b]:
+            starts[k], counts[k] = first[b], per[b]
+            k += 1
+    order = np.empty(N, np.int64)
+    for i in range(N):
+        order[first[labels[i]]] = i
+        first[labels[i]] += 1
+    return True, order, starts, counts
 
 
 @numba.njit(cache=True, nogil=True)

@@ -58,3 +58,9 @@ def test_samplers_stratified_draw_with_accept_same_as_reference():
             have += len(good)
         np.testing.assert_array_equal(got, np.concatenate(kept))
     assert state.rejected > 0
+
+
+def test_samplers_strata_layout_counting_sort_large_labels_fall_back():
+    labels = np.array([3, 500, 3, 0])  # 500 >= 4 N + 64: np.unique's path
+    for got, want in zip(_strata_layout(labels), _layout_unique(labels)):
+        np.testing.assert_array_equal(got, want)
