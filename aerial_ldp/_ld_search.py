@@ -94,7 +94,7 @@ def spread_accept(pixels: np.ndarray, min_area_frac: float, min_shape: float,
     tests with :func:`aerial_ldp._ld_numba.spread_ok` (the same operations in
     the same order: identical decisions), ``"numpy"`` vectorised.
     """
-    span = np.ptp(pixels, axis=0)
+    span = pixels.max(axis=0) - pixels.min(axis=0)  # np.ptp, without its wrapper
     box = max(float(span[0] * span[1]), 1e-12)
     if backend == "numba":
         uv = np.ascontiguousarray(pixels, dtype=float)
@@ -302,6 +302,12 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     msac = opts.scoring == "msac"
     perturb = opts.uncertainty == "perturb"
     chi2_ext = extension_chi2(opts, chi2)
+    # The compiled step (3)+(4) test's fixed arguments, converted once per
+    # search rather than once per batch (ellipse_test_analytic's wrapper).
+    X_c, uv_c = np.ascontiguousarray(points_world, float), np.ascontiguousarray(pixels, float)
+    s2_c = np.asarray(sigma, dtype=float) ** 2
+    f_c, ppx_c, ppy_c = float(f), float(pp[0]), float(pp[1])
+    cap_c = -1.0 if opts.max_model_px is None else float(opts.max_model_px)
     n_batches = 0
     while True:
         budget = opts.max_trials - stats.trials
@@ -350,9 +356,10 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         if M and sub is None and not perturb:
             # Every candidate goes through the full test (no pre-test subset):
             # the general path below with `tested` = all, without its copies.
-            inside, d2 = ellipse_test_analytic(R, t, X3[idx], s3[idx], points_world, pixels,
-                                               sigma, f, pp, chi2, opts.max_model_px,
-                                               min_near=4)
+            # = ellipse_test_analytic(R, t, X3[idx], s3[idx], ..., min_near=4)
+            d2 = _ld_numba.ellipse_analytic(R, t, X3[idx], s3[idx], X_c, uv_c, s2_c, f_c, ppx_c,
+                                            ppy_c, float(chi2), cap_c, 4)
+            inside = d2 <= chi2
             counts = inside.sum(1)
             scores = -np.minimum(d2, chi2).sum(1) if msac else counts.astype(float)
             row = np.arange(M)

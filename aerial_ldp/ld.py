@@ -351,7 +351,7 @@ def _collinear(X: np.ndarray) -> bool:
     ``l2 / l1 > 1e-6``, i.e. ``sv[1] / sv[0] > 1e-3``: far from collinear,
     the same answer as the SVD's, whatever the rounding.
     """
-    centred = X - X.mean(axis=0)
+    centred = X - X.sum(axis=0) / len(X)  # X.mean(axis=0)'s arithmetic, without its wrapper
     S = centred.T @ centred
     tr = S[0, 0] + S[1, 1] + S[2, 2]
     c2 = (S[0, 0] * S[1, 1] - S[0, 1] ** 2 + S[0, 0] * S[2, 2] - S[0, 2] ** 2
