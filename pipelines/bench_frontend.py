@@ -146,9 +146,9 @@ def gross_rates(world, db, camera, rng, *, sites: int = 10, clouds: int = 4,
             row[name] = {"gross": int(np.sum(hit & (err >= GROSS_PX))),
                          "correct": int(np.sum(hit & (err < GROSS_PX))),
                          "rejected": int(np.isin(m.rejected_ids, list(affected)).sum()),
-                         "reasons": dict(zip(*np.unique(
+                         "reasons": {str(k): int(c) for k, c in zip(*np.unique(
                              m.rejected_reasons[np.isin(m.rejected_ids, list(affected))],
-                             return_counts=True), strict=True)),
+                             return_counts=True), strict=True)},
                          "gross_elsewhere": int(np.sum(~hit & (err >= GROSS_PX))),
                          "matched_elsewhere": int(np.sum(~hit))}
         out[source] = row
@@ -254,7 +254,7 @@ def main(argv=None) -> None:
         cells = "  ".join(
             f"{name}: {v['gross']}/{v['correct']}/{v['rejected']} ({v['gross'] / max(row['affected'], 1):.0%} gross)"
             f", elsewhere {v['gross_elsewhere']}/{v['matched_elsewhere']}"
-            + (f" {dict((str(k), int(c)) for k, c in v['reasons'].items())}" if v["reasons"] else "")
+            + (f" {v['reasons']}" if v["reasons"] else "")
             for name, v in row.items() if name != "affected")
         print(f"  {source:10s} affected {row['affected']:3d}  {cells}")
 
