@@ -138,3 +138,10 @@ def test_pose_from_trusted_equals_checked_constructor():
     trusted, checked = Pose.from_trusted(R, t), Pose(R, t)
     np.testing.assert_array_equal(trusted.R, checked.R)
     np.testing.assert_array_equal(trusted.center, checked.center)
+
+
+def test_camera_aerial_default_is_the_sec4e_scenario():
+    cam = Camera.aerial_default()
+    assert (cam.width, cam.height) == (2000, 2000)
+    assert cam.focal_px == pytest.approx(2000.0)
+    np.testing.assert_allclose(cam.principal_point, [1000.0, 1000.0])

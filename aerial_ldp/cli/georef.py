@@ -80,7 +80,8 @@ def _database_dem(landmarks):
         meta = json.loads(Path(landmarks).read_text()).get("aerial_ldp", {})
     except (OSError, ValueError, AttributeError):
         return None
-    path = meta.get("dem") or meta.get("dem_path")
+    # frontend.select_landmarks records the DEM it read as `source_dem`
+    path = meta.get("source_dem") or meta.get("dem") or meta.get("dem_path")
     if not path:
         return None
     p = Path(path)

@@ -72,3 +72,20 @@ def test_cli_georef_missing_camera_file_is_a_clear_message(scene, tmp_path):
     args[args.index("--camera") + 1] = str(tmp_path / "camera.json")
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 1 and "camera file" in result.output and "does not exist" in result.output
+
+
+def test_cli_georef_without_dem_uses_the_database_source_dem(tmp_path):
+    # select_landmarks records the DEM it read as `source_dem`; georef without
+    # --dem must find it (absolute, or relative to the database file).
+    from aerial_ldp.cli.georef import _database_dem
+
+    dem = tmp_path / "dem.tif"
+    dem.write_bytes(b"")
+    for recorded in (str(dem), "dem.tif"):
+        db = tmp_path / "db.geojson"
+        db.write_text(json.dumps({"type": "FeatureCollection", "features": [],
+                                  "aerial_ldp": {"source_dem": recorded}}))
+        assert _database_dem(db) == str(dem)
+    db.write_text(json.dumps({"type": "FeatureCollection", "features": [],
+                              "aerial_ldp": {"source_dem": str(tmp_path / "missing.tif")}}))
+    assert _database_dem(db) is None
