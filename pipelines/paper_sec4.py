@@ -240,6 +240,9 @@ def main(argv: list[str] | None = None) -> int:
     elif which == "oracle":
         for row in oracle_ratio():
             print(row)
+    elif which == "weak":
+        trials = int(argv[1]) if len(argv) > 1 else 30
+        print(format_weak(weak_geometry(trials)))
     elif which == "options":
         trials = int(argv[1]) if len(argv) > 1 else 10
         print(format_compare(compare_options(trials)))
@@ -368,6 +371,48 @@ def oracle_ratio(trials: int = 20, N: int = 1000, outlier_ratio: float = 0.2, se
                     "inliers_kept": float(np.mean(kept)), "trials": trials, "N": N,
                     "outlier_ratio": outlier_ratio})
     return out
+
+
+
+
+def weak_geometry(trials: int = 30, N: int = 30, ratio: float = 0.8):
+    """The poses > 10 m off in ``compare_options``' 6-good-of-30 cell, examined.
+
+    For each ``locate`` result at its defaults that is ok but >= 10 m from the
+    true centre: is its consensus exactly the good correspondences (no gross
+    error), what centre std it reported, and the squared Mahalanobis distance
+    of its error under its own 3x3 centre covariance.
+    """
+    rows = []
+    for i in range(trials):
+        p = _problem(N, i, outlier_ratio=ratio, view="nadir" if i % 2 == 0 else "oblique")
+        r = locate(p.points_world, p.pixels, p.camera, rng=i, outlier_prob=ratio)
+        if not r.ok:
+            continue
+        e = r.center - p.pose_true.center
+        if np.linalg.norm(e) < 10:
+            continue
+        C = r.covariance[:3, :3]
+        rows.append(dict(problem=i, good=int(p.is_inlier.sum()), consensus=int(r.consensus.sum()),
+                         gross_in_consensus=int((r.consensus & ~p.is_inlier).sum()),
+                         exact=bool(np.array_equal(r.consensus, p.is_inlier)),
+                         error_m=float(np.linalg.norm(e)), std_m=np.sqrt(np.diag(C)).tolist(),
+                         mahalanobis2=float(e @ np.linalg.solve(C, e))))
+    return rows
+
+
+def format_weak(rows) -> str:
+    from scipy.stats import chi2
+
+    lines = ["| problem | good | consensus | gross in consensus | consensus = the good ones | "
+             "centre error (m) | reported std X, Y, Z (m) | Mahalanobis^2 (95 %: "
+             f"{chi2.ppf(0.95, 3):.1f}) |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        std = ", ".join(f"{v:.1f}" for v in r["std_m"])
+        lines.append(f"| {r['problem']} | {r['good']} | {r['consensus']} | {r['gross_in_consensus']} | "
+                     f"{'yes' if r['exact'] else 'no'} | {r['error_m']:.1f} | {std} | "
+                     f"{r['mahalanobis2']:.1f} |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
