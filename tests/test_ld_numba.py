@@ -26,7 +26,8 @@ from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.ld import locate
 from aerial_ldp.solvers import p3p_batch
-from aerial_ldp.solvers.resection import _hpr_jacobian_numpy, hpr_jacobian, resection
+from aerial_ldp.solvers.pose_uncertainty import _hpr_jacobian_numpy, hpr_jacobian
+from aerial_ldp.solvers.resection import resection
 from data_synth.ldp import make_ldp
 
 CAM = Camera.aerial_default()
