@@ -39,13 +39,13 @@ experiments), Sec. II.B-C (k and t).
 
 from __future__ import annotations
 
-import functools
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from aerial_ldp._ld_inputs import camera_of, p3p_function, validate
+from aerial_ldp._ld_options import PRESETS, LDOptions, _resolve_options, consensus_threshold
 from aerial_ldp._ld_search import (
     extension_chi2,
     image_strata,
@@ -54,171 +54,12 @@ from aerial_ldp._ld_search import (
     spread_accept,
 )
 from aerial_ldp.camera import Pose
-from aerial_ldp.errors import InputError
 from aerial_ldp.ransac.options import RansacStats
 from aerial_ldp.ransac.samplers import ProsacSampler, QuasiRandomSampler, UniformSampler
 from aerial_ldp.ransac.stopping import AdaptiveTrials, HypergeometricTrials, PaperTrials
 from aerial_ldp.solvers.resection import pose_std
 
 __all__ = ["LDOptions", "LDResult", "locate", "consensus_threshold", "PRESETS"]
-
-
-@dataclass(frozen=True)
-class LDOptions:
-    """How :func:`locate` samples, tests, stops and refines.
-
-    Parameters
-    ----------
-    outlier_prob : float in [0, 1)
-        ``1 - w``, the a-priori probability that a 6-tuple is a gross
-        mismatch (input (3) of Sec. IV.A). Sets ``k`` (``stopping="paper"``)
-        and ``t``.
-    confidence : float in (0, 1)
-        ``G`` (input (4)): the trial count ``k`` and the ellipse size.
-    ellipse_confidence : float or None
-        Ellipse quantile of step (4) if it should differ from ``confidence``.
-    extension_confidence : float or None
-        Ellipse quantile of the least-squares extension test (step 5); None:
-        the step (4) quantile (the paper). The default 0.9999 (4.3 sigma):
-        with the least-squares covariance the ellipses are tight, a 10 px
-        gross error stays far outside, and the good points of the 1 % tail
-        that a 3 sigma test drops carry information (measured: median
-        centre error / oracle 1.063 -> 1.000, N = 1000, docs/ld.md).
-    sigma_default : float
-        Expected image error of a tuple that gives none, pixels (the paper's
-        one pixel).
-    accept_consensus : int, "paper" or None
-        ``t``: stop at the first candidate with at least ``t`` members.
-        ``"paper"``: :func:`consensus_threshold`; ``None``: never stop early.
-    stopping : {"paper", "adaptive", "exact"}
-        ``k`` from the a-priori ``w`` (step 6), from ``w`` re-estimated from
-        the best consensus, or from the exact hypergeometric all-inlier
-        probability.
-    scoring : {"count", "msac"}
-        Largest consensus (the paper) or least truncated Mahalanobis cost.
-    local_optimization : bool
-        Refine (least squares + extend) every new best candidate while
-        sampling (LO-RANSAC); its consensus drives the stopping rule.
-    sampler : {"spread", "uniform", "prosac"}
-        Quasi-random with spread (step 1), plain uniform, or PROSAC ordering
-        by the ``scores`` given to :func:`locate` (falls back to "spread"
-        without scores).
-    uncertainty : {"analytic", "perturb"}
-        Step (3), see :mod:`aerial_ldp._ld_consensus`.
-    max_model_px : float or None
-        Beyond the paper: a point whose candidate-induced image uncertainty
-        (1 sd, pixels) exceeds this does not join that candidate's consensus
-        (its ellipse could not tell a 10 px gross error from a good match;
-        the least-squares extension brings it back). None: no cap (paper).
-    p3p : {"closed", "iterative"}
-        App. A closed form or the A.3 iterative solver (Sec. IV.D).
-    grid : int
-        Strata per image side for the spread sampler.
-    min_area_frac, min_shape : float
-        Spread criterion (:func:`aerial_ldp._ld_search.spread_accept`).
-    max_trials, min_trials : int
-        Hard cap and floor on triples.
-    max_refits : int
-        Cap on least-squares/extend rounds.
-    covariance_scale : {"auto", "apriori", "aposteriori"}
-        Scaling of the reported covariance (see
-        :func:`aerial_ldp.solvers.resection.resection`): ``"auto"`` is
-        a-priori when ``sigma`` is given, a-posteriori otherwise.
-    batch_size : int
-        Largest number of triples whose consensus is tested in one
-        vectorised batch (performance only). Batches grow 8, 32, 128 (8, 16,
-        32 ... in paper mode), so an easy problem stops early; P3P itself
-        solves larger chunks (:mod:`aerial_ldp._ld_search`).
-    """
-
-    outlier_prob: float = 0.5
-    confidence: float = 0.99
-    ellipse_confidence: float | None = None
-    extension_confidence: float | None = 0.9999
-    sigma_default: float = 1.0
-    accept_consensus: int | str | None = None
-    stopping: str = "exact"
-    scoring: str = "msac"
-    local_optimization: bool = True
-    sampler: str = "spread"
-    uncertainty: str = "analytic"
-    max_model_px: float | None = 15.0
-    p3p: str = "closed"
-    grid: int = 3
-    min_area_frac: float = 0.01
-    min_shape: float = 0.1
-    max_trials: int = 5000
-    min_trials: int = 0
-    max_refits: int = 10
-    covariance_scale: str = "auto"
-    batch_size: int = 128
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= float(self.outlier_prob) < 1.0:
-            raise InputError(f"`outlier_prob` must be in [0, 1), got {self.outlier_prob!r}")
-        if not 0.0 < float(self.confidence) < 1.0:
-            raise InputError(f"`confidence` must be in (0, 1), got {self.confidence!r}")
-        for name in ("ellipse_confidence", "extension_confidence"):
-            value = getattr(self, name)
-            if value is not None and not 0.0 < value < 1.0:
-                raise InputError(f"`{name}` must be in (0, 1), got {value!r}")
-        if not (np.isfinite(self.sigma_default) and self.sigma_default > 0):
-            raise InputError(f"`sigma_default` must be positive, got {self.sigma_default!r}")
-        choices = {
-            "stopping": ("paper", "adaptive", "exact"),
-            "scoring": ("count", "msac"),
-            "sampler": ("spread", "uniform", "prosac"),
-            "uncertainty": ("analytic", "perturb"),
-            "p3p": ("closed", "iterative"),
-            "covariance_scale": ("auto", "apriori", "aposteriori"),
-        }
-        for name, allowed in choices.items():
-            if getattr(self, name) not in allowed:
-                raise InputError(f"`{name}` must be one of {allowed}, got {getattr(self, name)!r}")
-        a = self.accept_consensus
-        if not (a is None or a == "paper" or (isinstance(a, (int, np.integer)) and a >= 6)):
-            raise InputError(f"`accept_consensus` must be an int >= 6, 'paper' or None, got {a!r}")
-        for name in ("max_trials", "batch_size", "grid"):
-            if int(getattr(self, name)) < 1:
-                raise InputError(f"`{name}` must be >= 1, got {getattr(self, name)!r}")
-
-    @classmethod
-    def preset(cls, name: str, **overrides) -> "LDOptions":
-        """``"paper"`` (Sec. IV.A exactly) or ``"default"``, with overrides."""
-        if name not in PRESETS:
-            raise InputError(f"`preset` must be one of {tuple(PRESETS)}, got {name!r}")
-        return replace(PRESETS[name], **overrides)
-
-
-PRESETS = {
-    "default": LDOptions(),
-    # Sec. IV.A as written: fixed k from the given w, accept at the first
-    # consensus >= t, consensus size as the score, no local optimisation, the
-    # perturbation estimate of step (3).
-    "paper": LDOptions(accept_consensus="paper", stopping="paper", scoring="count",
-                       local_optimization=False, uncertainty="perturb", max_model_px=None,
-                       extension_confidence=None),
-}
-
-
-def consensus_threshold(m: int, w: float) -> int:
-    """The acceptance threshold ``t``, "nominally between 7 and m*w" (step 5).
-
-    We take the middle of that range, ``t = ceil((7 + m w) / 2)``, and 7 when
-    ``m w <= 7``: half-way keeps a margin for good points outside their
-    ellipse (a fraction ``1 - G`` of them) and for ``w`` being only a
-    prior, while ``t - 3 >= 4`` more points must agree with a wrong
-    candidate by chance (Sec. II.C).
-
-    Examples
-    --------
-    >>> consensus_threshold(30, 0.8), consensus_threshold(30, 0.6), consensus_threshold(10, 0.5)
-    (16, 13, 7)
-    """
-    mw = m * w
-    if mw <= 7:
-        return 7
-    return int(math.ceil((7 + mw) / 2 - 1e-12))
 
 
 @dataclass
@@ -297,48 +138,6 @@ class LDResult:
             "stop_reason": None if self.stats.stop_reason is None else str(self.stats.stop_reason),
             "options": None if self.options is None else asdict(self.options),
         }
-
-
-_FIELDS = frozenset(LDOptions.__dataclass_fields__)
-
-
-@functools.lru_cache(maxsize=256)
-def _options_cached(base: LDOptions, items: tuple) -> LDOptions:
-    return replace(base, **{name: value for name, _, value in items})
-
-
-def _resolve_options(options, outlier_prob, confidence, overrides: dict) -> LDOptions:
-    """The :class:`LDOptions` of one :func:`locate` call.
-
-    The presets are frozen and used as they are; a preset with overrides is
-    built (and validated) once per distinct set of overrides (keyed with the
-    value types too, so ``1`` and ``True`` stay apart) rather than on every
-    call: ``dataclasses.replace`` and ``__post_init__`` cost ~0.05 ms, a
-    fifteenth of a ``locate`` at N = 25.
-    """
-    if options is None or isinstance(options, str):
-        name = options or "default"
-        if name not in PRESETS:
-            raise InputError(f"`preset` must be one of {tuple(PRESETS)}, got {name!r}")
-        opts = PRESETS[name]
-    elif isinstance(options, LDOptions):
-        opts = options
-    else:
-        raise InputError(f"`options` must be an LDOptions or a preset name, got {type(options).__name__}")
-    if outlier_prob is not None:
-        overrides["outlier_prob"] = outlier_prob
-    if confidence is not None:
-        overrides["confidence"] = confidence
-    if not overrides:
-        return opts
-    unknown = set(overrides) - _FIELDS
-    if unknown:
-        raise InputError(f"unknown option(s) {sorted(unknown)}")
-    items = tuple(sorted((k, type(v), v) for k, v in overrides.items()))
-    try:
-        return _options_cached(opts, items)
-    except TypeError:  # an unhashable value: build it every time
-        return replace(opts, **overrides)
 
 
 def _collinear(X: np.ndarray) -> bool:
