@@ -57,8 +57,8 @@ def _result(name, n, ok, rvec, tvec, inliers, dt) -> PeerResult:
     return PeerResult(name, Pose(R, t), mask, None, dt, True, "")
 
 
-def estimate_ap3p(points_world, pixels, camera: Camera, *, threshold_px: float,
-                  confidence: float, max_iterations: int, seed: int) -> PeerResult:
+def _solve_pnp_ransac(name, flags, points_world, pixels, camera: Camera, *, threshold_px: float,
+                      confidence: float, max_iterations: int, seed: int) -> PeerResult:
     uv, K = to_opencv(pixels, camera)
     X = np.ascontiguousarray(points_world, dtype=np.float64)
     cv2.setRNGSeed(int(seed))
@@ -66,20 +66,22 @@ def estimate_ap3p(points_world, pixels, camera: Camera, *, threshold_px: float,
     ok, rvec, tvec, inliers = cv2.solvePnPRansac(
         X, uv, K, None, iterationsCount=int(max_iterations),
         reprojectionError=float(threshold_px), confidence=float(confidence),
-        flags=cv2.SOLVEPNP_AP3P)
+        flags=flags)
     dt = time.perf_counter() - t0
-    return _result("opencv_ap3p", len(X), ok, rvec, tvec, inliers, dt)
+    return _result(name, len(X), ok, rvec, tvec, inliers, dt)
+
+
+def estimate_ap3p(points_world, pixels, camera: Camera, *, threshold_px: float,
+                  confidence: float, max_iterations: int, seed: int) -> PeerResult:
+    """``cv2.solvePnPRansac`` with the AP3P minimal solver (classic RANSAC loop)."""
+    return _solve_pnp_ransac("opencv_ap3p", cv2.SOLVEPNP_AP3P, points_world, pixels, camera,
+                             threshold_px=threshold_px, confidence=confidence,
+                             max_iterations=max_iterations, seed=seed)
 
 
 def estimate_magsac(points_world, pixels, camera: Camera, *, threshold_px: float,
                     confidence: float, max_iterations: int, seed: int) -> PeerResult:
-    uv, K = to_opencv(pixels, camera)
-    X = np.ascontiguousarray(points_world, dtype=np.float64)
-    cv2.setRNGSeed(int(seed))
-    t0 = time.perf_counter()
-    ok, rvec, tvec, inliers = cv2.solvePnPRansac(
-        X, uv, K, None, iterationsCount=int(max_iterations),
-        reprojectionError=float(threshold_px), confidence=float(confidence),
-        flags=cv2.USAC_MAGSAC)
-    dt = time.perf_counter() - t0
-    return _result("opencv_magsac", len(X), ok, rvec, tvec, inliers, dt)
+    """``cv2.solvePnPRansac`` with ``USAC_MAGSAC`` (OpenCV's USAC framework)."""
+    return _solve_pnp_ransac("opencv_magsac", cv2.USAC_MAGSAC, points_world, pixels, camera,
+                             threshold_px=threshold_px, confidence=confidence,
+                             max_iterations=max_iterations, seed=seed)
