@@ -173,7 +173,7 @@ def georef_frame(frame_path, context: BatchContext) -> FrameRecord:
             pixels=matches.pixels, points_enu=matches.points_world, consensus=ld.consensus,
             sigma_px=matches.sigma_px, score=matches.score, std=ld.std,
             covariance=ld.covariance, stats=stats)
-        _write_frame_outputs(record, image, context, out, rel, crs_wkt)
+        _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings)
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
@@ -198,7 +198,7 @@ class _Unsolved(Exception):
 
 
 def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out: Path,
-                         rel: dict, crs_wkt: str) -> None:
+                         rel: dict, crs_wkt: str, timings: dict | None = None) -> None:
     from aerial_ldp.geo.footprint import footprint
     from aerial_ldp.geo.gcps import ground_control_points
     from aerial_ldp.geo.ortho import orthorectify
@@ -211,12 +211,15 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
     pose = record.pose_enu()
     outputs: dict[str, str] = {}
     notes: list[str] = []
+    timings = {} if timings is None else timings
+    t = time.perf_counter()
     if context.write_gcps_tiff:
         cons = record.consensus_matches()
         gcps = ground_control_points([m.pixel for m in cons], [m.point_crs for m in cons],
                                      [m.id for m in cons])
         write_frame_gcps(out / rel["gcps_tiff"], image, gcps, crs_wkt)
         outputs["gcps_tiff"] = rel["gcps_tiff"]
+        timings["gcps_tiff"] = time.perf_counter() - t
     if context.dem:
         dem = _dem(str(context.dem), crs_wkt)
         fp = footprint(camera, pose, dem, local)
@@ -230,9 +233,13 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
             if context.write_ortho:
                 xy = fp.points_crs[:, :2]
                 gsd = context.ortho_gsd or float(np.sqrt(fp.area_m2 / (camera.width * camera.height)))
+                t = time.perf_counter()
                 ortho = orthorectify(image, camera, pose, dem, local,
                                      (*xy.min(axis=0), *xy.max(axis=0)), gsd)
+                timings["ortho"] = time.perf_counter() - t
+                t = time.perf_counter()
                 write_ortho(out / rel["ortho"], ortho)
+                timings["ortho_tiff"] = time.perf_counter() - t
                 outputs["ortho"] = rel["ortho"]
         else:
             notes.append(f"footprint: {fp.reason}")

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import shutil
 import sys
@@ -74,6 +73,15 @@ def _prepare(root: Path, frames: int, seed: int):
     return world, db_path, [flight / n for n in names], flight / "nav.json", flight / "truth.json"
 
 
+# georef_frame's timings: the four stages, the outputs' parts, the whole frame
+_STAGES = ("decode", "correlation", "ransac_ld", "gcps_tiff", "ortho", "ortho_tiff", "outputs",
+           "total")
+
+
+def _median(records, key: str) -> float:
+    return float(np.median([r.timings.get(key, np.nan) for r in records if r.ok]))
+
+
 def _spin(n: int = 3_000_000) -> float:
     """A fixed pure-Python CPU load (no memory traffic, no threads): its time, s."""
     t = time.perf_counter()
@@ -89,6 +97,25 @@ def _host_capacity(client) -> tuple[float, float]:
     futures = [client.submit(_spin, pure=False) for _ in range(4)]
     together = float(np.mean([f.result() for f in futures]))
     return alone, 2.0 * alone / together
+
+
+def _warm_frame(path: str, db: str, nav: str, dem: str) -> float:
+    """Georeference one frame into a scratch directory (first-call costs); its time, s.
+
+    Loading numba's cached machine code for RANSAC/LD, GDAL's drivers and
+    OpenCV's first remap cost 0.2-0.4 s once per process; a real batch pays
+    them once per worker, a 12-frame benchmark would count them per side.
+    """
+    from pipelines.georef import run_batch
+
+    scratch = tempfile.mkdtemp(prefix="bench_georef_warm_")
+    t = time.perf_counter()
+    try:
+        run_batch([path], landmarks=db, camera=Path(nav).parent / "camera.json", nav=nav,
+                  out_dir=scratch, dem=dem, progress=False)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return time.perf_counter() - t
 
 
 def _batch(paths, db, nav, world, out, **kw):
@@ -122,17 +149,21 @@ def main(argv: list[str] | None = None) -> int:
     from pipelines.georef import load_nav, warm_worker
 
     warm_worker(str(db), load_nav(nav)[1], str(world.dem_path))
+    warm = (str(paths[0]), str(db), str(nav), str(world.dem_path))
+    _warm_frame(*warm)
     load_before = os.getloadavg()[0]
     t1, s1 = _batch(paths, db, nav, world, root / "out1")
     # 2 workers: the cluster is started outside the clock, then also timed with start-up
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
+
+    from pipelines.georef import local_cluster
 
     t_start = time.perf_counter()
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR)
+    cluster = local_cluster(2)  # as `aerial-ldp georef --workers 2` starts it
     client = Client(cluster)
     client.run(warm_worker, str(db), load_nav(nav)[1], str(world.dem_path))
     client.run(single_threaded_libraries)
+    client.run(_warm_frame, *warm)
     startup = time.perf_counter() - t_start
     spin_alone, capacity = _host_capacity(client)
     try:
@@ -143,11 +174,16 @@ def main(argv: list[str] | None = None) -> int:
     split = {k: float(np.median([r.timings.get(k, np.nan) for r in s1.records if r.ok]))
              for k in ("decode", "correlation", "ransac_ld", "outputs", "total")}
     georef = split["correlation"] + split["ransac_ld"]
+    # the same stages timed inside the Dask workers: which one slows down when two run
+    stages = [k for k in _STAGES if any(k in r.timings for r in s1.records)]
+    split1 = {k: _median(s1.records, k) for k in stages}
+    split2 = {k: _median(s2.records, k) for k in stages}
     busy1 = sum(r.timings.get("total", 0.0) for r in s1.records)
     busy2 = sum(r.timings.get("total", 0.0) for r in s2.records)
     result = {
         "frames": len(paths), "ok_1": s1.done, "ok_2": s2.done,
         "split_median_s": split,
+        "stages_1_worker_s": split1, "stages_2_workers_s": split2,
         "georef_over_decode": georef / split["decode"],
         "total_over_decode": split["total"] / split["decode"],
         "batch_1_worker_s": t1, "batch_2_workers_s": t2, "cluster_startup_s": startup,
@@ -168,6 +204,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {k} | {split[k]:.3f} | {split[k] / split['decode']:.2f} |")
     print(f"| georeferencing (correlation + RANSAC/LD) | {georef:.3f} | "
           f"{result['georef_over_decode']:.2f} |")
+    print()
+    print("| stage (median per frame) | 1 worker s | 2 workers s | 2 / 1 |")
+    print("|---|---|---|---|")
+    for k in stages:
+        print(f"| {k} | {split1[k]:.3f} | {split2[k]:.3f} | {split2[k] / split1[k]:.2f} |")
     print()
     print(f"| batch of {len(paths)} frames | wall s | speedup vs 1 worker |")
     print("|---|---|---|")

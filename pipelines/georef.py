@@ -51,7 +51,7 @@ from pipelines._georef_inputs import (  # noqa: F401
 from pipelines._georef_job import (_database, _dem, georef_frame,  # noqa: F401
                                    single_threaded_libraries, warm_worker)
 
-__all__ = ["BatchContext", "BatchSummary", "georef_frame", "run_batch", "load_nav",
+__all__ = ["BatchContext", "BatchSummary", "georef_frame", "run_batch", "local_cluster", "load_nav",
            "load_camera", "frame_name", "outputs_for", "MANIFEST", "write_batch_outputs"]
 
 log = logging.getLogger("aerial_ldp.georef")
@@ -123,7 +123,7 @@ def _finished(out: Path, name: str) -> FrameRecord | None:
 
 @contextlib.contextmanager
 def _dask_client(workers: int, scheduler: str | None):
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if scheduler:
         client = Client(scheduler, timeout="30s")
@@ -132,14 +132,46 @@ def _dask_client(workers: int, scheduler: str | None):
         finally:
             client.close()
         return
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR)
+    cluster = local_cluster(workers)
     client = Client(cluster)
     try:
         yield client
     finally:
         client.close()
         cluster.close()
+
+
+def _worker_config() -> dict:
+    """Dask settings for the LocalCluster's worker processes (docs/georef.md, Speed).
+
+    - No statistical profiler: it samples the task thread every 10 ms for
+      the dashboard, taking the GIL and a core share from the frame job.
+    - No ``MALLOC_TRIM_THRESHOLD_``: Dask sets it to 64 kB, which turns
+      off glibc's adaptive mmap threshold, so every large temporary of the
+      ortho and the GeoTIFF writers is a fresh mmap with page faults (2.3 x
+      the minor faults of a plain process on the same frames). The other
+      variables (one OpenMP/MKL/OpenBLAS thread) stay.
+    """
+    import dask
+    import distributed  # noqa: F401 - loads the distributed.* defaults
+
+    env = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))
+    env["MALLOC_TRIM_THRESHOLD_"] = None  # None: not set in the worker's environment
+    return {"distributed.worker.profile.enabled": False,
+            "distributed.nanny.pre-spawn-environ": env}
+
+
+def local_cluster(workers: int):
+    """A Dask ``LocalCluster`` of ``workers`` single-threaded processes set up for frames.
+
+    The caller closes it. Worker settings: :func:`_worker_config`.
+    """
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set(_worker_config()):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=":0", silence_logs=logging.ERROR)
 
 
 def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, workers: int = 1,
