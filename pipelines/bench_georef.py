@@ -1,7 +1,9 @@
 """Benchmark of batch georeferencing: per-frame time split and Dask scaling.
 
-Both sides are warmed first (imports, landmark database, DEM: ``warm_worker``),
-in this process for the 1-worker run and on every worker for the cluster.
+Both sides are warmed first (imports, landmark database, DEM: ``warm_worker``;
+then one whole frame into a scratch directory: ``_warm_frame``, which pays
+numba's cached-code loading and GDAL's and OpenCV's first calls), in this
+process for the 1-worker run and on every worker for the cluster.
 
 1. **Per-frame split** on the Sec. IV.E frame (2000 x 2000 px, f = 2000 px,
    4,000 ft): decode, correlation, RANSAC/LD and outputs (footprint, GCP
@@ -10,11 +12,12 @@ in this process for the 1-worker run and on every worker for the cluster.
    target georeferencing (correlation + RANSAC/LD) <= 2 x decode.
 2. **Scaling**: the same batch (default 12 frames) on 1 worker (in process)
    and on a Dask LocalCluster of 2 worker processes. The cluster is started
-   and its workers warmed (imports, landmark database, DEM; ``warm_worker``)
-   before the clock (``--scheduler`` path), so the ratio measures the work;
-   the wall time with the start-up is reported too. Target >= 1.8 x. A
-   control (a pure-Python loop alone and on both workers at once) measures how
-   many cores the host actually gives the two workers.
+   (``pipelines.georef.local_cluster``, as ``--workers 2`` starts it) and its
+   workers warmed (``warm_worker``, ``_warm_frame``) before the clock
+   (``--scheduler`` path), so the ratio measures the work; the wall time
+   with the start-up is reported too. Target >= 1.8 x. A control (a pure-Python loop alone and on both workers at once) measures how
+   many cores the host actually gives the two workers. A per-stage table
+   (1 worker vs inside the Dask workers) shows which stage slows down.
 
 Run: ``.venv/bin/python -m pipelines.bench_georef [--frames 12] [--out DIR]``.
 Prints a markdown table (docs/benchmarks.md, section georef).
