@@ -15,8 +15,9 @@ process for the 1-worker run and on every worker for the cluster.
    (``pipelines.georef.local_cluster``, as ``--workers 2`` starts it) and its
    workers warmed (``warm_worker``, ``_warm_frame``) before the clock
    (``--scheduler`` path), so the ratio measures the work; the wall time
-   with the start-up is reported too. Target >= 1.8 x. A control (a pure-Python loop alone and on both workers at once) measures how
-   many cores the host actually gives the two workers. A per-stage table
+   with the start-up is reported too. Target >= 1.8 x. A control (a
+   pure-Python loop alone and on both workers at once) measures how many
+   cores the host actually gives the two workers. A per-stage table
    (1 worker vs inside the Dask workers) shows which stage slows down.
 
 Run: ``.venv/bin/python -m pipelines.bench_georef [--frames 12] [--out DIR]``.
