@@ -80,6 +80,20 @@ def _lu6(A, perm):
     return det
 
 
+
+@numba.njit(**_JIT)
+def _lu6_unit_column(A, perm, j, x):
+    """``x = column j of M^-1`` from :func:`_lu6`'s in-place factors (P M = L U)."""
+    for i in range(6):
+        x[i] = 1.0 if perm[i] == j else 0.0
+    for i in range(6):
+        for k in range(i):
+            x[i] -= A[i, k] * x[k]
+    for i in range(5, -1, -1):
+        for k in range(i + 1, 6):
+            x[i] -= A[i, k] * x[k]
+        x[i] /= A[i, i]
+
 @numba.njit(**_JIT)
 def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
     """``out = J_p^-1 diag(sigma)`` of one candidate; False (out untouched)
@@ -113,15 +127,7 @@ def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
     # Columns of J^-1: solve A x = e_j (P J = L U), then scale by sigma_j.
     x = np.empty(6)
     for j in range(6):
-        for i in range(6):
-            x[i] = 1.0 if perm[i] == j else 0.0
-        for i in range(6):
-            for k in range(i):
-                x[i] -= A[i, k] * x[k]
-        for i in range(5, -1, -1):
-            for k in range(i + 1, 6):
-                x[i] -= A[i, k] * x[k]
-            x[i] /= A[i, i]
+        _lu6_unit_column(A, perm, j, x)
         sj = s3m[j // 2]
         for i in range(6):
             out[i, j] = x[i] * sj
@@ -297,15 +303,7 @@ def _inverse6(H, out):
         return False
     x = np.empty(6)
     for j in range(6):
-        for i in range(6):
-            x[i] = 1.0 if perm[i] == j else 0.0
-        for i in range(6):
-            for k in range(i):
-                x[i] -= A[i, k] * x[k]
-        for i in range(5, -1, -1):
-            for k in range(i + 1, 6):
-                x[i] -= A[i, k] * x[k]
-            x[i] /= A[i, i]
+        _lu6_unit_column(A, perm, j, x)
         for i in range(6):
             out[i, j] = x[i]
     return True
