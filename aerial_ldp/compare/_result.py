@@ -8,6 +8,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aerial_ldp.camera import Camera, Pose
+from aerial_ldp._validate import as_array, check_finite
 from aerial_ldp.errors import InputError
 
 __all__ = ["PeerResult", "check_correspondences", "covariance_from_rotation_translation",
@@ -64,18 +65,12 @@ class PeerResult:
 
 def check_correspondences(points_world, pixels, camera) -> tuple[np.ndarray, np.ndarray]:
     """Validated float copies of the correspondences; raises InputError naming the argument."""
-    X = np.asarray(points_world, dtype=float)
-    uv = np.asarray(pixels, dtype=float)
-    if X.ndim != 2 or X.shape[1] != 3:
-        raise InputError(f"`points_world` must have shape (N, 3), got {X.shape}")
-    if uv.ndim != 2 or uv.shape[1] != 2:
-        raise InputError(f"`pixels` must have shape (N, 2), got {uv.shape}")
+    X = as_array(points_world, "points_world", (None, 3), finite=False)
+    uv = as_array(pixels, "pixels", (None, 2), finite=False)
     if len(X) != len(uv):
         raise InputError(f"`pixels` has {len(uv)} rows but `points_world` has {len(X)}")
-    if not np.all(np.isfinite(X)):
-        raise InputError("`points_world` contains NaN or infinite values")
-    if not np.all(np.isfinite(uv)):
-        raise InputError("`pixels` contains NaN or infinite values")
+    check_finite(X, "points_world")
+    check_finite(uv, "pixels")
     if not isinstance(camera, Camera):
         raise InputError(f"`camera` must be an aerial_ldp.Camera, got {type(camera).__name__}")
     return np.ascontiguousarray(X), np.ascontiguousarray(uv)
