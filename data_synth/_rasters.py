@@ -1,4 +1,7 @@
-"""Raster helpers of the worlds: GeoTIFF reading with checks, grid geometry, bilinear sampling.
+"""Raster helpers of the worlds: the checks a world's ortho and DEM must pass, grid geometry.
+
+Reading goes through :func:`aerial_ldp.io.raster.read_bands` and height
+sampling through :func:`aerial_ldp.geo.dem.bilinear`.
 
 Rasters are north-up grids with values at cell centres (GDAL "area"
 convention, docs/conventions.md).
@@ -9,12 +12,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import rasterio
 from rasterio.transform import Affine
 
 from aerial_ldp.errors import DataFileError
+from aerial_ldp.io.raster import read_bands
 
-__all__ = ["bilinear", "read_raster", "check_covers"]
+__all__ = ["read_raster", "check_covers"]
 
 
 def _bounds(transform: Affine, shape) -> tuple[float, float, float, float]:
@@ -30,21 +33,6 @@ def _to_pixel(transform: Affine, x, y) -> tuple[np.ndarray, np.ndarray]:
     return inv.a * x + inv.b * y + inv.c, inv.d * x + inv.e * y + inv.f
 
 
-def bilinear(grid: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``grid`` at array-index positions (x = col, y = row), edge-clamped."""
-    h, w = grid.shape
-    x = np.clip(np.asarray(x, dtype=np.float64), 0.0, w - 1.0)
-    y = np.clip(np.asarray(y, dtype=np.float64), 0.0, h - 1.0)
-    x0 = np.minimum(np.floor(x).astype(np.intp), max(w - 2, 0))
-    y0 = np.minimum(np.floor(y).astype(np.intp), max(h - 2, 0))
-    fx, fy = x - x0, y - y0
-    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
-    g = grid
-    top = g[y0, x0] * (1 - fx) + g[y0, x1] * fx
-    bot = g[y1, x0] * (1 - fx) + g[y1, x1] * fx
-    return top * (1 - fy) + bot * fy
-
-
 def read_raster(path, *, kind: str) -> tuple[np.ndarray, Affine, str]:
     """Read an ortho (uint8 gray/RGB) or a DEM (float32) GeoTIFF, checking it.
 
@@ -54,32 +42,24 @@ def read_raster(path, *, kind: str) -> tuple[np.ndarray, Affine, str]:
     CRS-less file.
     """
     path = Path(path)
-    try:
-        with rasterio.open(path) as src:
-            if src.crs is None:
-                raise DataFileError(f"{path}: the {kind} has no CRS (georeference it first)")
-            if src.transform.b != 0 or src.transform.d != 0:
-                raise DataFileError(f"{path}: the {kind} is rotated; a north-up grid is needed")
-            crs = src.crs.to_string()
-            transform = src.transform
-            if kind == "dem":
-                data = src.read(1, masked=True)
-                if np.ma.is_masked(data) and data.mask.any():
-                    raise DataFileError(
-                        f"{path}: the DEM has {int(data.mask.sum())} nodata cells; fill them first")
-                arr = np.asarray(data, dtype=np.float32)
-            else:
-                arr = _to_uint8_image(src.read(list(range(1, min(src.count, 3) + 1)))
-                                      if src.count >= 3 else src.read(1)[None])
-    except DataFileError:
-        raise
-    except rasterio.errors.RasterioIOError as error:
-        raise DataFileError(f"{path}: cannot read the {kind} ({error})") from error
-    except Exception as error:  # GDAL read errors on truncated files surface as several types
-        raise DataFileError(f"{path}: corrupt or truncated {kind} ({error})") from error
-    if kind == "dem" and not np.all(np.isfinite(arr)):
-        raise DataFileError(f"{path}: the DEM has non-finite heights")
-    return arr, transform, crs
+    r = read_bands(path, what=kind, max_bands=3, require_crs=False)
+    if r.crs is None:
+        raise DataFileError(f"{path}: the {kind} has no CRS (georeference it first)")
+    if r.transform.b != 0 or r.transform.d != 0:
+        raise DataFileError(f"{path}: the {kind} is rotated; a north-up grid is needed")
+    crs = r.crs.to_string()
+    if kind == "dem":
+        band = r.bands[0]
+        holes = np.zeros(band.shape, bool) if r.nodata is None else (
+            np.isnan(band) if np.isnan(r.nodata) else band == r.nodata)
+        if holes.any():
+            raise DataFileError(f"{path}: the DEM has {int(holes.sum())} nodata cells; fill them first")
+        arr = np.asarray(band, dtype=np.float32)
+        if not np.all(np.isfinite(arr)):
+            raise DataFileError(f"{path}: the DEM has non-finite heights")
+    else:
+        arr = _to_uint8_image(r.bands if len(r.bands) >= 3 else r.bands[:1])
+    return arr, r.transform, crs
 
 
 def _to_uint8_image(bands: np.ndarray) -> np.ndarray:

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import maximum_filter
 
-from data_synth.world import World, _bounds
+from data_synth._rasters import _bounds
+from data_synth.world import World
 
 __all__ = ["FitReport", "fit_report"]
 

@@ -17,7 +17,8 @@ from rasterio.transform import Affine
 from aerial_ldp._jsonfile import read_json
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo import LocalFrame
-from data_synth._rasters import _bounds, _to_pixel, bilinear, check_covers, read_raster
+from aerial_ldp.geo.dem import bilinear
+from data_synth._rasters import _bounds, _to_pixel, check_covers, read_raster
 
 __all__ = ["World", "FORMAT"]
 

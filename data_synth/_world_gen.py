@@ -16,7 +16,8 @@ from rasterio.transform import from_origin
 
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo import LocalFrame
-from data_synth._rasters import _bounds, _to_pixel, _to_utm, bilinear, check_covers, read_raster
+from aerial_ldp.geo.dem import bilinear
+from data_synth._rasters import _bounds, _to_pixel, _to_utm, check_covers, read_raster
 from data_synth._world import World
 from data_synth.imagery import SceneOptions, burn_buildings, make_scene, paint_ortho
 from data_synth.terrain import fractal_heights

@@ -24,12 +24,7 @@ come from such a world.
 
 from __future__ import annotations
 
-# the World record (with its directory I/O), the raster helpers and the
-# generators live in their own modules; their names stay importable from here
-from data_synth._rasters import (_bounds, _to_pixel, _to_uint8_image, _to_utm,  # noqa: F401
-                                 bilinear, check_covers, read_raster)
 from data_synth._world import FORMAT, World
-from data_synth._world_gen import (DEFAULT_CENTER, DEFAULT_CRS, _scene_origin,  # noqa: F401
-                                   make_world, world_from_ortho)
+from data_synth._world_gen import make_world, world_from_ortho
 
 __all__ = ["World", "make_world", "world_from_ortho", "FORMAT"]

@@ -40,8 +40,8 @@ import numpy as np
 
 from aerial_ldp.camera import FEET, Camera, Pose, heading_pitch_roll, rotation_from_heading_pitch_roll
 from aerial_ldp.frontend import (LandmarkDatabase, LandmarkOptions, MatchOptions, NavPrior,
-                                 match_frame, read_raster, select_landmarks)
-from aerial_ldp.frontend.rasters import to_gray
+                                 match_frame, select_landmarks)
+from aerial_ldp.io.raster import read_raster, to_gray
 
 GROSS_PX = 3.0
 

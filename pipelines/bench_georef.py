@@ -7,12 +7,12 @@ process for the 1-worker run and on every worker for the cluster.
 
 1. **Per-frame split** on the Sec. IV.E frame (2000 x 2000 px, f = 2000 px,
    4,000 ft): decode, correlation, RANSAC/LD and outputs (footprint, GCP
-   GeoTIFF, ortho GeoTIFF, result JSON), from ``georef_frame``'s own timings,
+   GeoTIFF, ortho GeoTIFF, result JSON), from the frame job's own timings,
    median over the frames. The yardstick is the decode of the same frame:
    target georeferencing (correlation + RANSAC/LD) <= 2 x decode.
 2. **Scaling**: the same batch (default 12 frames) on 1 worker (in process)
    and on a Dask LocalCluster of 2 worker processes. The cluster is started
-   (``pipelines.georef.local_cluster``, as ``--workers 2`` starts it) and its
+   (``aerial_ldp.georef.local_cluster``, as ``--workers 2`` starts it) and its
    workers warmed (``warm_worker``, ``_warm_frame``) before the clock
    (``--scheduler`` path), so the ratio measures the work; the wall time
    with the start-up is reported too. Target >= 1.8 x. A control (a
@@ -51,7 +51,8 @@ def _prepare(root: Path, frames: int, seed: int):
     import json
 
     from aerial_ldp.camera import Camera
-    from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+    from aerial_ldp.frontend import LandmarkOptions, select_landmarks
+    from aerial_ldp.io.raster import read_raster
     from data_synth.flight import make_flight
     from data_synth.world import World, make_world
 
@@ -110,25 +111,25 @@ def _warm_frame(path: str, db: str, nav: str, dem: str) -> float:
     OpenCV's first remap cost 0.2-0.4 s once per process; a real batch pays
     them once per worker, a 12-frame benchmark would count them per side.
     """
-    from pipelines.georef import run_batch
+    from aerial_ldp.georef import georef_batch
 
     scratch = tempfile.mkdtemp(prefix="bench_georef_warm_")
     t = time.perf_counter()
     try:
-        run_batch([path], landmarks=db, camera=Path(nav).parent / "camera.json", nav=nav,
-                  out_dir=scratch, dem=dem, progress=False)
+        georef_batch([path], landmarks=db, camera=Path(nav).parent / "camera.json", nav=nav,
+                     out_dir=scratch, dem=dem, progress=False)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return time.perf_counter() - t
 
 
 def _batch(paths, db, nav, world, out, **kw):
-    from pipelines.georef import run_batch
+    from aerial_ldp.georef import georef_batch
 
     shutil.rmtree(out, ignore_errors=True)
     t = time.perf_counter()
-    summary = run_batch(paths, landmarks=db, camera=nav.parent / "camera.json", nav=nav,
-                        out_dir=out, dem=world.dem_path, progress=False, **kw)
+    summary = georef_batch(paths, landmarks=db, camera=nav.parent / "camera.json", nav=nav,
+                           out_dir=out, dem=world.dem_path, progress=False, **kw)
     return time.perf_counter() - t, summary
 
 
@@ -146,13 +147,12 @@ def main(argv: list[str] | None = None) -> int:
           f"({root})", flush=True)
 
     # 1 worker, in process, single-threaded like each Dask worker (one core vs two)
-    from pipelines.georef import single_threaded_libraries
+    from aerial_ldp.georef.job import single_threaded_libraries, warm_worker
+    from aerial_ldp.io.navigation import read_nav
 
     single_threaded_libraries()
     # warm this process as the workers are warmed below, so neither side pays loading
-    from pipelines.georef import load_nav, warm_worker
-
-    warm_worker(str(db), load_nav(nav)[1], str(world.dem_path))
+    warm_worker(str(db), read_nav(nav).local_frame, str(world.dem_path))
     warm = (str(paths[0]), str(db), str(nav), str(world.dem_path))
     _warm_frame(*warm)
     load_before = os.getloadavg()[0]
@@ -160,12 +160,12 @@ def main(argv: list[str] | None = None) -> int:
     # 2 workers: the cluster is started outside the clock, then also timed with start-up
     from dask.distributed import Client
 
-    from pipelines.georef import local_cluster
+    from aerial_ldp.georef import local_cluster
 
     t_start = time.perf_counter()
     cluster = local_cluster(2)  # as `aerial-ldp georef --workers 2` starts it
     client = Client(cluster)
-    client.run(warm_worker, str(db), load_nav(nav)[1], str(world.dem_path))
+    client.run(warm_worker, str(db), read_nav(nav).local_frame, str(world.dem_path))
     client.run(single_threaded_libraries)
     client.run(_warm_frame, *warm)
     startup = time.perf_counter() - t_start

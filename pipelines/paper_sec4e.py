@@ -35,9 +35,9 @@ from pathlib import Path
 import numpy as np
 
 from aerial_ldp.camera import FEET, INCH, Camera, Pose, heading_pitch_roll, rotation_from_heading_pitch_roll
-from aerial_ldp.frontend import (LandmarkDatabase, LandmarkOptions, Matches, MatchOptions, NavPrior,
-                                 match_frame, read_raster, select_landmarks)
-from aerial_ldp.frontend.rasters import to_gray
+from aerial_ldp.frontend import (LandmarkDatabase, LandmarkOptions, Matches, MatchOptions,
+                                 NavPrior, match_frame, select_landmarks)
+from aerial_ldp.io.raster import read_raster, to_gray
 from aerial_ldp.ld import LDResult, locate
 
 __all__ = ["PAPER_STD", "Sec4eOutcome", "run_sec4e", "format_sec4e", "pick_landmarks"]

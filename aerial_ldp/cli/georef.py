@@ -45,18 +45,19 @@ def georef(frames, landmarks, camera, nav, out, dem, workers, scheduler, compare
     footprints.geojson. A rerun skips finished frames. Exit status 1 if any
     frame failed (the manifest says which and why).
     """
-    from pipelines.georef import run_batch, summary_dict
+    from aerial_ldp.georef import GeorefOptions, georef_batch
+    from aerial_ldp.georef.batch import summary_dict
 
     if scheduler and workers not in (None, 1):
         raise click.UsageError("give either --workers N or --scheduler ADDRESS, not both")
     if dem is None:
         dem = _database_dem(landmarks)
     try:
-        summary = run_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
-                            dem=dem, workers=workers or 1, scheduler=scheduler,
-                            compare_colmap=compare_colmap, crs=crs, truth=truth,
-                            progress=progress, seed=seed, ortho_gsd=ortho_gsd,
-                            write_ortho=not no_ortho)
+        options = GeorefOptions(seed=seed, crs=crs, ortho_gsd=ortho_gsd, write_ortho=not no_ortho,
+                                compare_colmap=compare_colmap)
+        summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
+                               dem=dem, options=options, workers=workers or 1,
+                               scheduler=scheduler, truth=truth, progress=progress)
     except (AerialLDPError, ValueError, OSError) as error:
         raise click.ClickException(str(error)) from error
     if as_json:

@@ -33,7 +33,8 @@ def landmarks(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambi
     Heights come from --dem (bilinear), chips from ORTHO; the database keeps
     the ortho's CRS (docs/frontend.md).
     """
-    from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+    from aerial_ldp.frontend import LandmarkOptions, select_landmarks
+    from aerial_ldp.io.raster import read_raster
 
     if dem is None and height is None:
         raise click.UsageError("give --dem DEM or --height H")

@@ -14,7 +14,7 @@ from aerial_ldp.errors import AerialLDPError
 def report(directory, output):
     """Write DIRECTORY/report.html: footprints over the orthos, residuals with
     error ellipses, consensus and standard deviations, the pycolmap comparison."""
-    from pipelines.report import build_report
+    from aerial_ldp.georef.report import build_report
 
     try:
         path = build_report(directory, output)

@@ -7,10 +7,9 @@ Fischler & Bolles (1981), Sec. IV.A (the 6-tuples) and Sec. IV.E.
 
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.flight import load_flight_inputs, match_flight_frame
-from aerial_ldp.frontend.landmarks import LandmarkOptions, sample_dem, select_landmarks
+from aerial_ldp.frontend.landmarks import LandmarkOptions, select_landmarks
 from aerial_ldp.frontend.match import MatchOptions, Matches, match_frame
 from aerial_ldp.frontend.predict import NavPrior, Prediction, predict
-from aerial_ldp.frontend.rasters import Raster, read_frame, read_raster
 
 __all__ = [
     "LandmarkDatabase",
@@ -19,13 +18,9 @@ __all__ = [
     "Matches",
     "NavPrior",
     "Prediction",
-    "Raster",
     "load_flight_inputs",
     "match_flight_frame",
     "match_frame",
     "predict",
-    "read_frame",
-    "read_raster",
-    "sample_dem",
     "select_landmarks",
 ]

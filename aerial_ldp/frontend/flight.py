@@ -16,36 +16,31 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from aerial_ldp._jsonfile import read_json
-from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.match import MatchOptions, Matches, match_frame
 from aerial_ldp.frontend.predict import NavPrior
-from aerial_ldp.frontend.rasters import read_frame
 from aerial_ldp.geo.frame import LocalFrame
+from aerial_ldp.io.camera_file import read_camera
+from aerial_ldp.io.navigation import read_nav
+from aerial_ldp.io.raster import read_frame
 
 __all__ = ["load_flight_inputs", "match_flight_frame"]
-
-
-def _json(path: Path) -> dict:
-    return read_json(path, "{path!r} does not exist", "{path!r} is not valid JSON: {error}")
 
 
 def load_flight_inputs(flight_dir: str | os.PathLike, name: str):
     """(grey frame, camera, prior, local frame) of one frame of a flight directory."""
     root = Path(flight_dir)
-    camera = Camera.from_dict(_json(root / "camera.json"))
-    nav = _json(root / "nav.json")
-    try:
-        frame = LocalFrame.from_dict(nav["frame"])
-        entry = next(e for e in nav["frames"] if e.get("frame") == name)
-    except (KeyError, TypeError) as error:
-        raise DataFileError(f"{str(root / 'nav.json')!r} lacks `frame` or `frames`") from error
-    except StopIteration as error:
-        raise InputError(f"`name`: no navigation record for frame {name!r} in {root}") from error
+    camera = read_camera(root / "camera.json")
+    nav = read_nav(root / "nav.json")
+    if nav.local_frame is None:
+        raise DataFileError(f"{str(nav.path)!r} lacks `frame` (the local frame of its entries)")
+    entry = nav.entry(name)
+    if entry is None:
+        raise InputError(f"`name`: no navigation record for frame {name!r} in {root}")
     image = read_frame(root / name, camera)
-    return image, camera, NavPrior.from_nav(entry, frame), frame
+    return image, camera, NavPrior.from_nav(entry, LocalFrame.from_dict(nav.local_frame)), \
+        LocalFrame.from_dict(nav.local_frame)
 
 
 def match_flight_frame(flight_dir: str | os.PathLike, name: str, database: LandmarkDatabase, *,

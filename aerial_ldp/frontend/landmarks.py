@@ -18,15 +18,14 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from pyproj import Transformer
-from scipy.ndimage import map_coordinates
 
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.peaks import second_peak_ratio
-from aerial_ldp.frontend.rasters import Raster
+from aerial_ldp.geo.dem import sample_dem
+from aerial_ldp.io.raster import Raster
 
-__all__ = ["LandmarkOptions", "select_landmarks", "sample_dem"]
+__all__ = ["LandmarkOptions", "select_landmarks"]
 
 
 @dataclass(frozen=True)
@@ -81,28 +80,6 @@ class LandmarkOptions:
             raise InputError("`max_ambiguity` must be in (0, 1]")
         if not self.search_radius_m > 0:
             raise InputError("`search_radius_m` must be positive")
-
-
-def sample_dem(dem: Raster, x, y, crs=None) -> np.ndarray:
-    """(N,) heights at CRS points by bilinear DEM sampling; NaN outside the DEM.
-
-    ``crs`` is the CRS of ``x, y`` (None: the DEM's own).
-    """
-    x = np.asarray(x, dtype=float).ravel()
-    y = np.asarray(y, dtype=float).ravel()
-    if crs is not None and dem.crs is not None and dem.crs != crs:
-        x, y = Transformer.from_crs(crs, dem.crs, always_xy=True).transform(x, y)
-    col, row = dem.pixel_from_xy(x, y)
-    h, w = dem.data.shape
-    # pixel-is-area: values live at pixel centres (index + 0.5)
-    ci, ri = col - 0.5, row - 0.5
-    inside = (col >= 0) & (col <= w) & (row >= 0) & (row <= h)
-    data = dem.data.astype(np.float64)
-    if dem.nodata is not None:
-        data = np.where(data == dem.nodata, np.nan, data)
-    z = map_coordinates(data, [ri, ci], order=1, mode="nearest")
-    z[~inside] = np.nan
-    return z
 
 
 def _terrain_plane(dem: Raster, x: np.ndarray, y: np.ndarray, crs, half_m: float, n: int = 5):

@@ -1,4 +1,4 @@
-"""A digital elevation model on a regular CRS grid, sampled bilinearly.
+"""A digital elevation model on a regular CRS grid, and the one bilinear DEM sampler.
 
 Vertical reference: the DEM's values are heights in its CRS's vertical
 reference. For a 2-D CRS (e.g. EPSG:32610) they are taken as ellipsoidal
@@ -20,13 +20,70 @@ from pathlib import Path
 
 import numpy as np
 from affine import Affine
-from pyproj import CRS
+from pyproj import CRS, Transformer
 from scipy.ndimage import map_coordinates
 
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.crs import require_crs
 
-__all__ = ["Dem"]
+__all__ = ["Dem", "bilinear", "sample_dem"]
+
+
+def bilinear(grid: np.ndarray, col, row) -> np.ndarray:
+    """Bilinear samples of ``grid`` at array-index positions, clamped at the edges.
+
+    Parameters
+    ----------
+    grid : (H, W) array
+        Values at cell centres; index (row, col) is the centre of that cell.
+    col, row : arrays of one shape
+        Fractional column and row indices (a cell centre is an integer).
+
+    Returns
+    -------
+    array, shape of ``col``, float64
+        Positions beyond the grid take the nearest edge value; NaN cells
+        spread to their neighbours.
+    """
+    col = np.asarray(col, dtype=float)
+    row = np.asarray(row, dtype=float)
+    return map_coordinates(np.asarray(grid), [row.ravel(), col.ravel()], order=1, mode="nearest",
+                           prefilter=False, output=np.float64).reshape(col.shape)
+
+
+def _heights_at(grid: np.ndarray, transform: Affine, x, y) -> np.ndarray:
+    """Bilinear heights at CRS ``x, y`` on a pixel-is-area grid; NaN off the grid."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    inv = ~transform
+    col = inv.a * x + inv.b * y + inv.c - 0.5  # cell centres sit at +0.5
+    row = inv.d * x + inv.e * y + inv.f - 0.5
+    h, w = grid.shape
+    out = bilinear(grid, col, row)
+    outside = (col < -0.5) | (col > w - 0.5) | (row < -0.5) | (row > h - 0.5)
+    return np.where(outside, np.nan, out)
+
+
+def sample_dem(dem, x, y, crs=None) -> np.ndarray:
+    """(N,) heights at CRS points by bilinear DEM sampling; NaN outside the DEM.
+
+    Parameters
+    ----------
+    dem : aerial_ldp.io.raster.Raster
+        A DEM as read (band values, transform, CRS, nodata -> NaN).
+    x, y : array-like
+        Points, flattened to (N,).
+    crs : CRS-like, optional
+        The CRS of ``x, y`` (None: the DEM's own).
+    """
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if crs is not None and dem.crs is not None and dem.crs != crs:
+        x, y = Transformer.from_crs(crs, dem.crs, always_xy=True).transform(x, y)
+    data = dem.data.astype(np.float64)
+    if dem.nodata is not None:
+        data = np.where(data == dem.nodata, np.nan, data)
+    return _heights_at(data, dem.transform, x, y)
 
 
 @dataclass(frozen=True)
@@ -57,19 +114,16 @@ class Dem:
 
     @classmethod
     def from_file(cls, path) -> "Dem":
-        """Read band 1 of a GeoTIFF (nodata -> NaN); the file must have a CRS."""
-        import rasterio
+        """Read band 1 of a DEM raster (nodata -> NaN); the file must have a CRS."""
+        from aerial_ldp.io.raster import read_bands
 
-        path = Path(path)
-        try:
-            with rasterio.open(path) as src:
-                heights = src.read(1, masked=True).astype(float).filled(np.nan)
-                transform, crs = src.transform, src.crs
-        except rasterio.errors.RasterioIOError as error:
-            raise DataFileError(f"DEM `{path}` cannot be read: {error}") from error
-        if crs is None:
+        r = read_bands(path, what="DEM", max_bands=1, require_crs=False)
+        if r.crs is None:
             raise DataFileError(f"DEM `{path}` has no CRS")
-        return cls(heights, transform, CRS.from_wkt(crs.to_wkt()))
+        heights = r.bands[0].astype(float)
+        if r.nodata is not None:
+            heights[heights == r.nodata] = np.nan
+        return cls(heights, r.transform, r.crs)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -89,13 +143,4 @@ class Dem:
 
     def height(self, x, y) -> np.ndarray:
         """Bilinear heights at CRS ``x, y`` (any matching shapes); NaN off the grid."""
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        inv = ~self.transform
-        col = inv.a * x + inv.b * y + inv.c - 0.5  # cell centres sit at +0.5
-        row = inv.d * x + inv.e * y + inv.f - 0.5
-        h, w = self.shape
-        out = map_coordinates(self.heights, [row.ravel(), col.ravel()], order=1,
-                              mode="nearest", prefilter=False).reshape(x.shape)
-        outside = (col < -0.5) | (col > w - 0.5) | (row < -0.5) | (row > h - 0.5)
-        return np.where(outside, np.nan, out)
+        return _heights_at(self.heights, self.transform, x, y)

@@ -1,10 +1,10 @@
 """Batch georeferencing: one frame on a laptop to thousands on a Dask cluster.
 
-Per frame (:func:`georef_frame`, a pure function of its inputs, run on a
-worker): decode -> navigation prior -> cross correlation against the
+Per frame (:func:`aerial_ldp.georef.job.run_frame`, a pure function of its
+inputs, run on a worker): decode -> navigation prior -> cross correlation against the
 landmark database -> RANSAC/LD -> outputs (footprint GeoJSON, frame GeoTIFF
 with the consensus as GCPs, orthorectified GeoTIFF, and last the result
-JSON). Per batch (:func:`run_batch`, on the client): the manifest, the OPK
+JSON). Per batch (:func:`georef_batch`, on the client): the manifest, the OPK
 text, ODM's gcp_list.txt, the COLMAP text model, all footprints, and
 optionally the pycolmap comparison.
 
@@ -41,25 +41,36 @@ from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.crs import as_crs, crs_label
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.io.atomic import check_writable_dir, remove_leftovers, write_json
+from aerial_ldp.georef.context import BatchContext, GeorefOptions
+from aerial_ldp.georef.exports import write_batch_outputs
+from aerial_ldp.georef.inputs import MANIFEST, MANIFEST_SCHEMA, frame_name, outputs_for
+from aerial_ldp.georef.job import load_database, load_dem, run_frame, single_threaded_libraries
+from aerial_ldp.io.camera_file import read_camera
+from aerial_ldp.io.navigation import read_nav
 from aerial_ldp.io.result_json import FrameRecord, failed_record, read_record, write_record
-# the per-frame job, its inputs and the batch exports live in their own modules;
-# their public names stay importable from here
-from pipelines._georef_exports import write_batch_outputs
-from pipelines._georef_inputs import (  # noqa: F401
-    FRAMES_DIR, MANIFEST, MANIFEST_SCHEMA, BatchContext, frame_name, load_camera, load_nav,
-    outputs_for)
-from pipelines._georef_job import (_database, _dem, georef_frame,  # noqa: F401
-                                   single_threaded_libraries, warm_worker)
 
-__all__ = ["BatchContext", "BatchSummary", "georef_frame", "run_batch", "local_cluster", "load_nav",
-           "load_camera", "frame_name", "outputs_for", "MANIFEST", "write_batch_outputs"]
+__all__ = ["BatchSummary", "georef_batch", "georef_frame", "local_cluster", "summary_dict"]
 
 log = logging.getLogger("aerial_ldp.georef")
 
 
 @dataclass
 class BatchSummary:
-    """Outcome of :func:`run_batch`."""
+    """Outcome of :func:`georef_batch`.
+
+    Attributes
+    ----------
+    out_dir : Path
+    manifest : Path
+        ``out_dir/manifest.json``: every frame with its status, reason and outputs.
+    done, failed, skipped : int
+        Frames georeferenced (including those finished by an earlier run),
+        frames that failed, and frames an earlier run had already finished.
+    records : list of FrameRecord
+        The result of every frame, in the order given.
+    batch_outputs : dict
+        ``{kind: path relative to out_dir}`` of the batch files written.
+    """
 
     out_dir: Path
     manifest: Path
@@ -71,6 +82,7 @@ class BatchSummary:
 
     @property
     def ok(self) -> bool:
+        """True when no frame failed."""
         return self.failed == 0
 
 
@@ -174,9 +186,73 @@ def local_cluster(workers: int):
                             dashboard_address=":0", silence_logs=logging.ERROR)
 
 
-def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, workers: int = 1,
-              scheduler: str | None = None, compare_colmap: bool = False, crs=None,
-              truth=None, progress: bool = True, **context_options) -> BatchSummary:
+def _context(landmarks, camera, nav, out: Path, dem, options: GeorefOptions) -> BatchContext:
+    """Read the batch-wide inputs once and check them (before any frame runs)."""
+    cam = camera if isinstance(camera, Camera) else read_camera(camera)
+    navigation = read_nav(nav)
+    local = _make_local_frame(str(landmarks), navigation.local_frame, options.crs)
+    # fail the batch early (not per frame) if the database or the DEM is unusable
+    crs_wkt = LocalFrame.from_dict(local).pyproj_crs.to_wkt()
+    load_database(str(landmarks), crs_wkt)
+    if dem is not None:
+        load_dem(str(dem), crs_wkt)
+    return BatchContext(landmarks=str(landmarks), camera=cam, nav=navigation.entries,
+                        local_frame=local, out_dir=str(out),
+                        dem=None if dem is None else str(dem), options=options)
+
+
+def georef_frame(frame, *, landmarks, camera, nav, out_dir, dem=None,
+                 options: GeorefOptions | None = None) -> FrameRecord:
+    """Georeference one frame in this process and write its outputs.
+
+    The same job as one frame of :func:`georef_batch` (same seed stream, same
+    files under ``out_dir/frames/``), without the manifest and the batch
+    exports.
+
+    Parameters
+    ----------
+    frame : path
+        The frame image; its stem is its name in ``nav`` and in the outputs.
+    landmarks : path
+        Landmark database (``NAME.geojson`` with ``NAME.chips.npz``; must carry a CRS).
+    camera : path or Camera
+        ``camera.json`` (:func:`aerial_ldp.io.camera_file.read_camera`) or a camera.
+    nav : path
+        ``nav.json`` (:func:`aerial_ldp.io.navigation.read_nav`).
+    out_dir : path
+        Created if needed; the outputs go to ``out_dir/frames/NAME.*``.
+    dem : path, optional
+        DEM GeoTIFF for the footprint and the ortho.
+    options : GeorefOptions, optional
+
+    Returns
+    -------
+    FrameRecord
+        ``ok`` with the pose ``cam_from_world`` (local ENU), its standard
+        deviations and covariance, the matches and the consensus; or
+        ``failed`` with the reason (a bad frame never raises). The same
+        record is on disk as ``out_dir/frames/NAME.json``.
+
+    Raises
+    ------
+    DataFileError, InputError
+        Unusable camera, nav, landmark database or DEM, or an unwritable
+        ``out_dir``.
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.A (RANSAC/LD) and IV.E.
+    """
+    options = GeorefOptions() if options is None else options
+    out = check_writable_dir(out_dir)
+    context = _context(landmarks, camera, nav, out, dem, options)
+    return run_frame(Path(frame), context)
+
+
+def georef_batch(frames, *, landmarks, camera, nav, out_dir, dem=None,
+                 options: GeorefOptions | None = None, workers: int = 1,
+                 scheduler: str | None = None, truth=None, progress: bool = True
+                 ) -> BatchSummary:
     """Georeference ``frames`` into ``out_dir``; resumable, local or on Dask.
 
     Parameters
@@ -186,24 +262,28 @@ def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, workers: int
     landmarks : path
         Landmark database (must carry a CRS; reprojected to the output CRS).
     camera : path or Camera
+        ``camera.json`` (:func:`aerial_ldp.io.camera_file.read_camera`) or a camera.
     nav : path
-        Navigation priors (see :func:`load_nav`).
+        Navigation priors (:func:`aerial_ldp.io.navigation.read_nav`).
     out_dir : path
+        Created if needed; a rerun skips the frames already finished there.
     dem : path, optional
         DEM GeoTIFF for footprints and orthos.
+    options : GeorefOptions, optional
+        Seed, output CRS, outputs, RANSAC/LD and matcher options.
     workers : int
         1: in this process; > 1: a Dask LocalCluster of that many processes.
     scheduler : str, optional
         Address of a running Dask scheduler (overrides ``workers``).
-    compare_colmap : bool
-        Also run pycolmap on the same matches (``compare_colmap.json``).
     truth : path, optional
-        ``truth.json`` for the comparison (default: beside ``nav`` if there).
-    crs : CRS-like, optional
-        Output CRS when the nav file does not fix the local frame
-        (default: the landmarks' CRS).
-    **context_options
-        Further :class:`BatchContext` fields (seed, ortho_gsd, locate_options...).
+        ``truth.json`` for the pycolmap comparison (default: beside ``nav``
+        if there).
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    BatchSummary
 
     Raises
     ------
@@ -211,7 +291,12 @@ def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, workers: int
         For problems of the whole batch (unwritable ``out_dir``, unreadable
         camera/nav/landmarks, a landmark database without a CRS). Problems
         of one frame are recorded in the manifest instead.
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.A (RANSAC/LD) and IV.E.
     """
+    options = GeorefOptions() if options is None else options
     out = check_writable_dir(out_dir)
     frames = [Path(f) for f in frames]
     if not frames:
@@ -223,17 +308,8 @@ def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, workers: int
     leftovers = remove_leftovers(out)
     if leftovers:
         log.info("removed %d partial files of an interrupted run", len(leftovers))
-    cam = camera if isinstance(camera, Camera) else load_camera(camera)
-    nav_entries, nav_frame = load_nav(nav)
-    local = _make_local_frame(str(landmarks), nav_frame, crs)
-    # fail the batch early (not per frame) if the database or the DEM is unusable
-    crs_wkt = LocalFrame.from_dict(local).pyproj_crs.to_wkt()
-    _database(str(landmarks), crs_wkt)
-    if dem is not None:
-        _dem(str(dem), crs_wkt)
-    context = BatchContext(landmarks=str(landmarks), camera=cam, nav=nav_entries,
-                           local_frame=local, out_dir=str(out),
-                           dem=None if dem is None else str(dem), **context_options)
+    context = _context(landmarks, camera, nav, out, dem, options)
+    local = context.local_frame
     entries: dict[str, dict] = {}
     todo: list[Path] = []
     records: dict[str, FrameRecord] = {}
@@ -247,7 +323,7 @@ def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, workers: int
             todo.append(f)
     skipped = len(frames) - len(todo)
     extra = {"crs": crs_label(LocalFrame.from_dict(local).pyproj_crs), "local_frame": local,
-             "landmarks": str(landmarks), "camera": cam.as_dict(), "dem": context.dem}
+             "landmarks": str(landmarks), "camera": context.camera.as_dict(), "dem": context.dem}
     _write_manifest(out, entries, extra)
     bar = _progress(len(frames), skipped, progress)
     try:
@@ -262,8 +338,8 @@ def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, workers: int
     ordered = [records[n] for n in names if n in records]
     if truth is None and (Path(nav).parent / "truth.json").exists():
         truth = Path(nav).parent / "truth.json"
-    batch_outputs = write_batch_outputs(out, ordered, compare_colmap=compare_colmap,
-                                        seed=context.seed, truth=truth)
+    batch_outputs = write_batch_outputs(out, ordered, compare_colmap=options.compare_colmap,
+                                        seed=options.seed, truth=truth)
     extra["batch_outputs"] = batch_outputs
     manifest = _write_manifest(out, entries, extra)
     failed = sum(e["status"] == "failed" for e in entries.values())
@@ -284,14 +360,14 @@ def _execute(todo: list[Path], context: BatchContext, workers: int, scheduler: s
         return
     if workers <= 1 and not scheduler:
         for f in todo:
-            yield f, georef_frame(f, context)
+            yield f, run_frame(f, context)
         return
     from dask.distributed import as_completed
 
     with _dask_client(workers, scheduler) as client:
         client.run(single_threaded_libraries)
         ctx = client.scatter(context, broadcast=True)
-        futures = {client.submit(georef_frame, str(f), ctx, pure=False,
+        futures = {client.submit(run_frame, str(f), ctx, pure=False,
                                  key=f"georef-{frame_name(f)}-{time.time_ns()}"): f for f in todo}
         for future in as_completed(futures):
             f = futures[future]
@@ -305,5 +381,6 @@ def _execute(todo: list[Path], context: BatchContext, workers: int, scheduler: s
 
 
 def summary_dict(summary: BatchSummary) -> dict:
+    """The summary as JSON-ready data (what ``aerial-ldp georef --json`` prints)."""
     return {"out_dir": str(summary.out_dir), "done": summary.done, "failed": summary.failed,
             "skipped": summary.skipped, "batch_outputs": summary.batch_outputs}

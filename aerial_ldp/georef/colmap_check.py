@@ -174,12 +174,12 @@ def format_table(rows: list[ComparisonRow]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m pipelines.compare_colmap DIR [--truth truth.json]``: (re)compare a batch."""
+    """``python -m aerial_ldp.georef.colmap_check DIR [--truth truth.json]``: (re)compare a batch."""
     import argparse
 
     from aerial_ldp.io.result_json import read_record
 
-    parser = argparse.ArgumentParser(prog="python -m pipelines.compare_colmap")
+    parser = argparse.ArgumentParser(prog="python -m aerial_ldp.georef.colmap_check")
     parser.add_argument("directory", help="a georef output directory")
     parser.add_argument("--truth", default=None, help="truth.json (optional)")
     parser.add_argument("--threshold-px", type=float, default=4.0)

@@ -16,8 +16,26 @@ __all__ = ["write_batch_outputs"]
 
 def write_batch_outputs(out: Path, records: list[FrameRecord], *, compare_colmap: bool = False,
                         seed: int = 0, truth=None) -> dict:
-    """OPK text, gcp_list.txt, COLMAP model, footprints and (optionally) the
-    pycolmap comparison, all rebuilt from the result records."""
+    """Write the batch files from the frames' result records.
+
+    Parameters
+    ----------
+    out : Path
+        The batch's output directory (the records' outputs are relative to it).
+    records : list of FrameRecord
+        Every frame of the batch, in order; only the ``ok`` ones are exported.
+    compare_colmap : bool
+        Also run pycolmap on the same matches (``compare_colmap.json``).
+    seed : int
+        Seed of pycolmap's RANSAC in the comparison.
+    truth : path, optional
+        ``truth.json`` for the comparison.
+
+    Returns
+    -------
+    dict
+        ``{kind: path relative to out}`` of what was written.
+    """
     from aerial_ldp.io.colmap_text import write_colmap_text
     from aerial_ldp.io.geojson import feature_collection, read_geojson, write_geojson
     from aerial_ldp.io.odm import write_gcp_list
@@ -39,9 +57,7 @@ def write_batch_outputs(out: Path, records: list[FrameRecord], *, compare_colmap
         write_geojson(out / "footprints.geojson", feature_collection(feats))
         written["footprints"] = "footprints.geojson"
     if compare_colmap:
-        from pipelines.compare_colmap import compare_records, write_comparison
-
-        from pipelines.compare_colmap import load_truth
+        from aerial_ldp.georef.colmap_check import compare_records, load_truth, write_comparison
 
         truth_poses = load_truth(truth) if truth is not None and Path(truth).exists() else None
         rows = compare_records(records, truth=truth_poses, seed=seed)

@@ -27,15 +27,16 @@ from aerial_ldp.errors import AerialLDPError, InputError
 from aerial_ldp.geo.crs import as_crs
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.io.result_json import FrameRecord, build_record, failed_record, write_record
-from pipelines._georef_inputs import FRAMES_DIR, BatchContext, frame_name, outputs_for
+from aerial_ldp.georef.context import BatchContext
+from aerial_ldp.georef.inputs import FRAMES_DIR, frame_name, outputs_for
 
-__all__ = ["georef_frame", "warm_worker", "single_threaded_libraries"]
+__all__ = ["run_frame", "load_database", "load_dem", "warm_worker", "single_threaded_libraries"]
 
 log = logging.getLogger("aerial_ldp.georef")
 
 
 @lru_cache(maxsize=4)
-def _database(path: str, crs_wkt: str):
+def load_database(path: str, crs_wkt: str):
     """The landmark database in the output CRS, loaded once per worker process."""
     from aerial_ldp.frontend.database import LandmarkDatabase
 
@@ -43,7 +44,7 @@ def _database(path: str, crs_wkt: str):
 
 
 @lru_cache(maxsize=4)
-def _dem(path: str, crs_wkt: str):
+def load_dem(path: str, crs_wkt: str):
     """The DEM in the output CRS (reprojected with rasterio if it is in another one)."""
     from aerial_ldp.geo.dem import Dem
 
@@ -79,9 +80,9 @@ def warm_worker(landmarks: str, local_frame: dict, dem: str | None = None) -> bo
     pays this once per worker, which a short benchmark would otherwise count.
     """
     crs_wkt = LocalFrame.from_dict(local_frame).pyproj_crs.to_wkt()
-    _database(str(landmarks), crs_wkt)
+    load_database(str(landmarks), crs_wkt)
     if dem:
-        _dem(str(dem), crs_wkt)
+        load_dem(str(dem), crs_wkt)
     import aerial_ldp.frontend.match  # noqa: F401
     import aerial_ldp.ld  # noqa: F401
     return True
@@ -108,8 +109,11 @@ def _matcher(spec: str):
     return getattr(importlib.import_module(module), attr)
 
 
-def georef_frame(frame_path, context: BatchContext) -> FrameRecord:
+def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     """Georeference one frame and write its outputs; never raises for a bad frame.
+
+    The job a worker runs (:func:`aerial_ldp.georef.georef_frame` is the
+    public entry point for one frame).
 
     Returns
     -------
@@ -125,7 +129,7 @@ def georef_frame(frame_path, context: BatchContext) -> FrameRecord:
     from aerial_ldp import locate
     from aerial_ldp.frontend.match import MatchOptions
     from aerial_ldp.frontend.predict import NavPrior
-    from aerial_ldp.frontend.rasters import read_frame
+    from aerial_ldp.io.raster import read_frame
 
     frame_path = Path(frame_path)
     name = frame_name(frame_path)
@@ -145,19 +149,20 @@ def georef_frame(frame_path, context: BatchContext) -> FrameRecord:
         if entry is None:
             raise InputError(f"no navigation prior for frame `{name}` in the nav file")
         prior = NavPrior.from_nav(entry, local)
-        database = _database(str(context.landmarks), crs_wkt)
+        database = load_database(str(context.landmarks), crs_wkt)
         t = time.perf_counter()
-        options = MatchOptions(**context.match_options) if context.match_options else None
-        matches = _matcher(context.matcher)(image, camera, prior, database, local, options=options)
+        opts = context.options
+        options = MatchOptions(**opts.match_options) if opts.match_options else None
+        matches = _matcher(opts.matcher)(image, camera, prior, database, local, options=options)
         timings["correlation"] = time.perf_counter() - t
         t = time.perf_counter()
-        rng = np.random.default_rng([int(context.seed), zlib.crc32(name.encode())])
+        rng = np.random.default_rng([int(context.options.seed), zlib.crc32(name.encode())])
         n = len(matches)
         stats = {"matches": n, "landmarks": len(database)}
         if n < 6:
             raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 6)", stats)
         ld = locate(matches.points_world, matches.pixels, camera, sigma=matches.sigma_px,
-                    scores=matches.score, rng=rng, **context.locate_options)
+                    scores=matches.score, rng=rng, **context.options.locate_options)
         timings["ransac_ld"] = time.perf_counter() - t
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
                      triples_considered=int(ld.triples_considered),
@@ -213,7 +218,7 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
     notes: list[str] = []
     timings = {} if timings is None else timings
     t = time.perf_counter()
-    if context.write_gcps_tiff:
+    if context.options.write_gcps_tiff:
         cons = record.consensus_matches()
         gcps = ground_control_points([m.pixel for m in cons], [m.point_crs for m in cons],
                                      [m.id for m in cons])
@@ -221,7 +226,7 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
         outputs["gcps_tiff"] = rel["gcps_tiff"]
         timings["gcps_tiff"] = time.perf_counter() - t
     if context.dem:
-        dem = _dem(str(context.dem), crs_wkt)
+        dem = load_dem(str(context.dem), crs_wkt)
         fp = footprint(camera, pose, dem, local)
         if fp:
             props = {"status": "ok", "area_m2": fp.area_m2,
@@ -230,9 +235,10 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
                           footprint_feature(record.frame, fp.points_crs, crs_wkt, props))
             outputs["footprint"] = rel["footprint"]
             record.stats["footprint_area_m2"] = fp.area_m2
-            if context.write_ortho:
+            if context.options.write_ortho:
                 xy = fp.points_crs[:, :2]
-                gsd = context.ortho_gsd or float(np.sqrt(fp.area_m2 / (camera.width * camera.height)))
+                gsd = context.options.ortho_gsd or float(
+                    np.sqrt(fp.area_m2 / (camera.width * camera.height)))
                 t = time.perf_counter()
                 ortho = orthorectify(image, camera, pose, dem, local,
                                      (*xy.min(axis=0), *xy.max(axis=0)), gsd)

@@ -81,8 +81,8 @@ def _img(b64: str, alt: str) -> str:
 
 def _fig_footprints(out: Path, records: list[FrameRecord], max_orthos: int = 300) -> str | None:
     import matplotlib.pyplot as plt
-    import rasterio
-    from rasterio.enums import Resampling
+
+    from aerial_ldp.io.raster import read_preview
 
     ok = [r for r in records if r.ok]
     if not ok:
@@ -91,14 +91,9 @@ def _fig_footprints(out: Path, records: list[FrameRecord], max_orthos: int = 300
     for r in ok[:max_orthos]:
         path = out / r.outputs.get("ortho", "")
         if "ortho" in r.outputs and path.exists():
-            with rasterio.open(path) as src:
-                f = max(1, int(max(src.width, src.height) / 400))
-                shape = (max(1, src.height // f), max(1, src.width // f))
-                band = src.read(1, out_shape=shape, resampling=Resampling.average)
-                mask = src.read_masks(1, out_shape=shape) > 0
-                b = src.bounds
-            ax.imshow(np.ma.masked_where(~mask, band), cmap="gray", vmin=0, vmax=255,
-                      extent=(b.left, b.right, b.bottom, b.top), interpolation="nearest")
+            band, valid, (left, bottom, right, top) = read_preview(path, what="ortho")
+            ax.imshow(np.ma.masked_where(~valid, band), cmap="gray", vmin=0, vmax=255,
+                      extent=(left, right, bottom, top), interpolation="nearest")
     for r in ok:
         fp = out / r.outputs.get("footprint", "")
         if "footprint" in r.outputs and fp.exists():
@@ -287,7 +282,7 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
     rows = []
     cmp_path = out / "compare_colmap.json"
     if cmp_path.exists():
-        from pipelines.compare_colmap import read_comparison
+        from aerial_ldp.georef.colmap_check import read_comparison
 
         rows = read_comparison(cmp_path)
     counts = manifest.get("counts", {})

@@ -6,7 +6,7 @@ import pytest
 from click.testing import CliRunner
 
 from aerial_ldp.cli.main import cli
-from tests.pipelines.scene import make_scene
+from tests.georef.scene import make_scene
 
 
 @pytest.fixture(scope="module")
@@ -21,16 +21,16 @@ def _args(scene, out, *extra):
 
 
 def _invoke(args, monkeypatch):
-    # the fake correlator: the CLI has no option for it, so patch the context default
-    import pipelines.georef as g
+    # the fake correlator: the CLI has no option for it, so patch the options' default
+    from aerial_ldp.georef import GeorefOptions
 
-    monkeypatch.setattr(g.BatchContext, "__init__", _with_fake(g.BatchContext.__init__))
+    monkeypatch.setattr(GeorefOptions, "__init__", _with_fake(GeorefOptions.__init__))
     return CliRunner().invoke(cli, args, catch_exceptions=False)
 
 
 def _with_fake(init):
     def wrapped(self, *a, **k):
-        k["matcher"] = "tests.pipelines.scene:fake_match_frame"
+        k["matcher"] = "tests.georef.scene:fake_match_frame"
         init(self, *a, **k)
     return wrapped
 

@@ -3,14 +3,15 @@
 from click.testing import CliRunner
 
 from aerial_ldp.cli.main import cli
-from pipelines.georef import run_batch
-from tests.pipelines.scene import MATCHER, make_scene
+from aerial_ldp.georef import GeorefOptions, georef_batch
+from tests.georef.scene import MATCHER, make_scene
 
 
 def test_cli_report_writes_the_page_and_prints_its_path(tmp_path):
     s = make_scene(tmp_path / "scene", n_frames=2)
-    run_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav, out_dir=tmp_path / "out",
-              dem=s.dem, progress=False, matcher=MATCHER)
+    georef_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav,
+                 out_dir=tmp_path / "out", dem=s.dem, progress=False,
+                 options=GeorefOptions(matcher=MATCHER))
     result = CliRunner().invoke(cli, ["report", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
     page = tmp_path / "out" / "report.html"

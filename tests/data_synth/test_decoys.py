@@ -11,15 +11,10 @@ from aerial_ldp.camera import (
     rotation_from_heading_pitch_roll,
 )
 from aerial_ldp.errors import InputError
-from aerial_ldp.frontend import (
-    LandmarkOptions,
-    MatchOptions,
-    NavPrior,
-    match_frame,
-    read_raster,
-    select_landmarks,
-)
-from aerial_ldp.frontend.rasters import to_gray
+from aerial_ldp.frontend import (LandmarkOptions, MatchOptions, NavPrior, match_frame,
+                                 select_landmarks)
+from aerial_ldp.io.raster import read_raster
+from aerial_ldp.io.raster import to_gray
 from data_synth.gross import GrossOptions, decoy_cover_m, plant_at_sites, plant_decoys
 from data_synth.render import render_frame
 from data_synth.world import make_world

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from aerial_ldp.camera import heading_pitch_roll
-from aerial_ldp.frontend import LandmarkOptions, NavPrior, read_raster, select_landmarks
+from aerial_ldp.frontend import LandmarkOptions, NavPrior, select_landmarks
+from aerial_ldp.io.raster import read_raster
 from tests.frontend._scene import make_scene, render, true_pose
 
 

@@ -9,7 +9,8 @@ import pytest
 
 from aerial_ldp.camera import Camera, FEET
 from aerial_ldp.errors import InputError
-from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+from aerial_ldp.frontend import LandmarkOptions, select_landmarks
+from aerial_ldp.io.raster import read_raster
 from aerial_ldp.frontend.flight import load_flight_inputs, match_flight_frame
 from data_synth.flight import make_flight
 from data_synth.world import make_world

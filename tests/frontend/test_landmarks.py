@@ -8,7 +8,9 @@ import rasterio
 from rasterio.transform import from_origin
 
 from aerial_ldp.errors import DataFileError, InputError
-from aerial_ldp.frontend import LandmarkOptions, Raster, read_raster, sample_dem, select_landmarks
+from aerial_ldp.frontend import LandmarkOptions, select_landmarks
+from aerial_ldp.geo.dem import sample_dem
+from aerial_ldp.io.raster import Raster, read_raster
 from tests.frontend._scene import CRS, ORIGIN, make_scene
 
 

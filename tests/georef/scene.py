@@ -28,7 +28,7 @@ from aerial_ldp.geo.frame import LocalFrame
 
 CRS_UTM = "EPSG:32610"
 ORIGIN = np.array([570000.0, 4145000.0, 30.0])
-MATCHER = "tests.pipelines.scene:fake_match_frame"
+MATCHER = "tests.georef.scene:fake_match_frame"
 
 
 def dem_heights(x, y):

@@ -1,15 +1,16 @@
 import numpy as np
 
-from pipelines.compare_colmap import compare_records, format_table, load_truth, read_comparison
-from pipelines.georef import run_batch
-from tests.pipelines.scene import MATCHER, make_scene
+from aerial_ldp.georef import GeorefOptions, georef_batch
+from aerial_ldp.georef.colmap_check import (compare_records, format_table, load_truth,
+                                           read_comparison)
+from tests.georef.scene import MATCHER, make_scene
 
 
 def test_compare_colmap_agrees_with_ransac_ld_and_reports_truth_errors(tmp_path):
     s = make_scene(tmp_path / "scene", n_frames=2)
-    summary = run_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav,
-                        out_dir=tmp_path / "out", dem=s.dem, progress=False, matcher=MATCHER,
-                        compare_colmap=True)
+    summary = georef_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav,
+                           out_dir=tmp_path / "out", dem=s.dem, progress=False,
+                           options=GeorefOptions(matcher=MATCHER, compare_colmap=True))
     rows = read_comparison(tmp_path / "out" / "compare_colmap.json")
     assert [r.frame for r in rows] == ["frame_000", "frame_001"]
     for r in rows:
@@ -31,11 +32,12 @@ def test_compare_colmap_load_truth_accepts_centre_and_angles(tmp_path):
 
 
 def test_compare_colmap_main_recomputes_an_existing_batch(tmp_path, capsys):
-    from pipelines.compare_colmap import main
+    from aerial_ldp.georef.colmap_check import main
 
     s = make_scene(tmp_path / "scene", n_frames=1)
-    run_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav,
-              out_dir=tmp_path / "out", dem=s.dem, progress=False, matcher=MATCHER)
+    georef_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav,
+                 out_dir=tmp_path / "out", dem=s.dem, progress=False,
+                 options=GeorefOptions(matcher=MATCHER))
     assert main([str(tmp_path / "out"), "--truth", str(s.truth)]) == 0
     rows = read_comparison(tmp_path / "out" / "compare_colmap.json")
     assert len(rows) == 1 and rows[0].colmap_position_error_m < 5.0

@@ -16,16 +16,18 @@ from aerial_ldp.errors import DataFileError
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.io.odm import read_gcp_list
 from aerial_ldp.io.opk import read_opk
-from pipelines.georef import MANIFEST, run_batch
-from tests.pipelines.scene import MATCHER, make_scene
+from aerial_ldp.georef import GeorefOptions, georef_batch
+from aerial_ldp.georef.inputs import MANIFEST
+from tests.georef.scene import MATCHER, make_scene
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _run(scene, out, frames=None, **kw):
-    kw.setdefault("matcher", MATCHER)
-    return run_batch(frames or scene.frames, landmarks=scene.landmarks, camera=scene.camera,
-                     nav=scene.nav, out_dir=out, dem=scene.dem, progress=False, **kw)
+def _run(scene, out, frames=None, workers=1, scheduler=None, **options):
+    options.setdefault("matcher", MATCHER)
+    return georef_batch(frames or scene.frames, landmarks=scene.landmarks, camera=scene.camera,
+                        nav=scene.nav, out_dir=out, dem=scene.dem, progress=False,
+                        workers=workers, scheduler=scheduler, options=GeorefOptions(**options))
 
 
 @pytest.fixture(scope="module")
@@ -73,12 +75,13 @@ def test_georef_rerun_skips_finished_frames(scene, batch):
 
 _KILL_SCRIPT = """
 import sys
-from pipelines.georef import run_batch
-from tests.pipelines.scene import make_scene
+from aerial_ldp.georef import GeorefOptions, georef_batch
+from tests.georef.scene import make_scene
 if __name__ == "__main__":
     s = make_scene(sys.argv[1], n_frames=4)
-    run_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav, out_dir=sys.argv[2],
-              dem=s.dem, progress=False, matcher="tests.pipelines.scene:slow_match_frame")
+    georef_batch(s.frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav, out_dir=sys.argv[2],
+                 dem=s.dem, progress=False,
+                 options=GeorefOptions(matcher="tests.georef.scene:slow_match_frame"))
 """
 
 
@@ -126,8 +129,9 @@ def test_georef_bad_frames_are_recorded_and_the_batch_goes_on(scene, tmp_path):
     nav_path = tmp_path / "nav.json"
     nav_path.write_text(json.dumps(nav))
     frames = [scene.frames[0], missing, corrupt, no_nav, small]
-    summary = run_batch(frames, landmarks=scene.landmarks, camera=scene.camera, nav=nav_path,
-                        out_dir=tmp_path / "out", dem=scene.dem, progress=False, matcher=MATCHER)
+    summary = georef_batch(frames, landmarks=scene.landmarks, camera=scene.camera, nav=nav_path,
+                           out_dir=tmp_path / "out", dem=scene.dem, progress=False,
+                           options=GeorefOptions(matcher=MATCHER))
     reasons = {r.frame: r.reason for r in summary.records}
     assert summary.done == 1 and summary.failed == 4 and not summary.ok
     assert "does not exist" in reasons["frame_missing"]
@@ -143,8 +147,9 @@ def test_georef_landmarks_in_another_crs_are_reprojected(scene, batch, tmp_path)
     db = LandmarkDatabase.load(scene.landmarks).reprojected("EPSG:4979")
     path = db.save(tmp_path / "lonlat.geojson")
     assert json.loads(path.read_text())["crs"]["properties"]["name"] != "EPSG:32610"
-    summary = run_batch(scene.frames[:1], landmarks=path, camera=scene.camera, nav=scene.nav,
-                        out_dir=tmp_path / "out", dem=scene.dem, progress=False, matcher=MATCHER)
+    summary = georef_batch(scene.frames[:1], landmarks=path, camera=scene.camera, nav=scene.nav,
+                           out_dir=tmp_path / "out", dem=scene.dem, progress=False,
+                           options=GeorefOptions(matcher=MATCHER))
     ref = batch[1].records[0]
     got = summary.records[0]
     assert got.ok and got.crs == "EPSG:32610"
@@ -160,8 +165,9 @@ def test_georef_landmarks_without_a_crs_are_an_error(scene, tmp_path):
     (tmp_path / "nocrs.chips.npz").write_bytes(
         Path(scene.landmarks).with_name("landmarks.chips.npz").read_bytes())
     with pytest.raises(DataFileError, match="no CRS"):
-        run_batch(scene.frames, landmarks=path, camera=scene.camera, nav=scene.nav,
-                  out_dir=tmp_path / "out", dem=scene.dem, progress=False, matcher=MATCHER)
+        georef_batch(scene.frames, landmarks=path, camera=scene.camera, nav=scene.nav,
+                     out_dir=tmp_path / "out", dem=scene.dem, progress=False,
+                     options=GeorefOptions(matcher=MATCHER))
 
 
 def test_georef_unwritable_out_dir_is_a_clear_error_and_touches_nothing(scene, batch, tmp_path):
@@ -181,24 +187,6 @@ def test_georef_on_a_dask_local_cluster_of_two_workers_matches_serial(scene, bat
         assert r.pose == serial[r.frame].pose  # per-frame seeds: the same draws anywhere
 
 
-def test_georef_load_nav_layouts_and_batch_wide_sigmas(tmp_path):
-    from pipelines.georef import load_nav
-
-    p = tmp_path / "nav.json"
-    p.write_text(json.dumps({"frame": {"crs": "EPSG:32610", "origin": [1, 2, 3]},
-                             "sigma_attitude_deg": [2, 2, 2],
-                             "frames": [{"frame": "a.tif", "center_enu": [0, 0, 9]}]}))
-    entries, local = load_nav(p)
-    assert local == {"crs": "EPSG:32610", "origin": [1, 2, 3]}
-    assert entries == {"a": {"sigma_attitude_deg": [2, 2, 2], "frame": "a.tif",
-                             "center_enu": [0, 0, 9]}}
-    p.write_text(json.dumps({"b.png": {"center_enu": [0, 0, 1]}}))
-    assert list(load_nav(p)[0]) == ["b"]
-    p.write_text("{not json")
-    with pytest.raises(DataFileError, match="not valid JSON"):
-        load_nav(p)
-
-
 def test_georef_on_an_existing_scheduler(scene, batch, tmp_path):
     from dask.distributed import LocalCluster
 
@@ -210,9 +198,9 @@ def test_georef_on_an_existing_scheduler(scene, batch, tmp_path):
 
 def test_georef_missing_dem_stops_the_batch_before_any_frame(scene, tmp_path):
     with pytest.raises(DataFileError, match="DEM"):
-        run_batch(scene.frames, landmarks=scene.landmarks, camera=scene.camera, nav=scene.nav,
-                  out_dir=tmp_path / "out", dem=tmp_path / "nope.tif", progress=False,
-                  matcher=MATCHER)
+        georef_batch(scene.frames, landmarks=scene.landmarks, camera=scene.camera, nav=scene.nav,
+                     out_dir=tmp_path / "out", dem=tmp_path / "nope.tif", progress=False,
+                     options=GeorefOptions(matcher=MATCHER))
     assert not (tmp_path / "out" / "frames").exists()
 
 
@@ -230,9 +218,9 @@ def test_georef_dem_in_another_crs_is_reprojected(scene, batch, tmp_path):
     with rasterio.open(dem, "w", driver="GTiff", width=w, height=h, count=1, dtype="float32",
                        crs="EPSG:4326", transform=tr) as dst:
         dst.write(data, 1)
-    summary = run_batch(scene.frames[:1], landmarks=scene.landmarks, camera=scene.camera,
-                        nav=scene.nav, out_dir=tmp_path / "out", dem=dem, progress=False,
-                        matcher=MATCHER)
+    summary = georef_batch(scene.frames[:1], landmarks=scene.landmarks, camera=scene.camera,
+                           nav=scene.nav, out_dir=tmp_path / "out", dem=dem, progress=False,
+                           options=GeorefOptions(matcher=MATCHER))
     got, ref = summary.records[0], batch[1].records[0]
     assert got.ok and "ortho" in got.outputs
     assert got.stats["footprint_area_m2"] == pytest.approx(ref.stats["footprint_area_m2"], rel=5e-3)

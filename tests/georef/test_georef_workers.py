@@ -5,8 +5,9 @@ import os
 
 import dask
 
-from pipelines.georef import _worker_config, local_cluster, run_batch
-from tests.pipelines.scene import MATCHER, make_scene
+from aerial_ldp.georef import GeorefOptions, georef_batch, local_cluster
+from aerial_ldp.georef.batch import _worker_config
+from tests.georef.scene import MATCHER, make_scene
 
 
 def _worker_state() -> dict:
@@ -35,9 +36,9 @@ def test_georef_local_cluster_workers_get_the_config():
 
 def test_georef_frame_records_the_time_of_every_output(tmp_path):
     scene = make_scene(tmp_path / "scene", n_frames=1)
-    summary = run_batch(scene.frames, landmarks=scene.landmarks, camera=scene.camera,
-                        nav=scene.nav, out_dir=tmp_path / "out", dem=scene.dem,
-                        progress=False, matcher=MATCHER)
+    summary = georef_batch(scene.frames, landmarks=scene.landmarks, camera=scene.camera,
+                           nav=scene.nav, out_dir=tmp_path / "out", dem=scene.dem, progress=False,
+                           options=GeorefOptions(matcher=MATCHER))
     timings = summary.records[0].timings
     assert summary.ok
     assert {"decode", "correlation", "ransac_ld", "gcps_tiff", "ortho", "ortho_tiff",

@@ -6,9 +6,9 @@ import subprocess
 
 import pytest
 
-from pipelines.georef import run_batch
-from pipelines.report import build_report, image_covariances
-from tests.pipelines.scene import MATCHER, make_scene
+from aerial_ldp.georef import GeorefOptions, georef_batch
+from aerial_ldp.georef.report import build_report, image_covariances
+from tests.georef.scene import MATCHER, make_scene
 
 
 @pytest.fixture(scope="module")
@@ -16,8 +16,9 @@ def report(tmp_path_factory):
     root = tmp_path_factory.mktemp("rep")
     s = make_scene(root / "scene", n_frames=3)
     frames = s.frames + [root / "scene" / "frame_lost.png"]
-    run_batch(frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav, out_dir=root / "out",
-              dem=s.dem, progress=False, matcher=MATCHER, compare_colmap=True)
+    georef_batch(frames, landmarks=s.landmarks, camera=s.camera, nav=s.nav, out_dir=root / "out",
+                 dem=s.dem, progress=False,
+                 options=GeorefOptions(matcher=MATCHER, compare_colmap=True))
     return root, build_report(root / "out")
 
 

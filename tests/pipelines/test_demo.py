@@ -5,13 +5,14 @@ import json
 
 import numpy as np
 
-from pipelines.georef import run_batch
-from pipelines.report import build_report
+from aerial_ldp.georef import GeorefOptions, georef_batch
+from aerial_ldp.georef.report import build_report
 
 
 def test_demo_chain_small_world_real_correlator(tmp_path):
     from aerial_ldp.camera import Camera
-    from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+    from aerial_ldp.frontend import LandmarkOptions, select_landmarks
+    from aerial_ldp.io.raster import read_raster
     from data_synth.flight import make_flight
     from data_synth.world import make_world
 
@@ -25,9 +26,9 @@ def test_demo_chain_small_world_real_correlator(tmp_path):
                          camera=Camera(400, 400, 400.0), overlap=0.7, seed=3)
     frames = [tmp_path / "flight" / n for n in flight.names]
     nav, truth = tmp_path / "flight" / "nav.json", tmp_path / "flight" / "truth.json"
-    summary = run_batch(frames, landmarks=landmarks, camera=tmp_path / "flight" / "camera.json",
-                        nav=nav, out_dir=tmp_path / "out", dem=world.dem_path, progress=False,
-                        compare_colmap=True, truth=truth)
+    summary = georef_batch(frames, landmarks=landmarks, camera=tmp_path / "flight" / "camera.json",
+                           nav=nav, out_dir=tmp_path / "out", dem=world.dem_path, progress=False,
+                           truth=truth, options=GeorefOptions(compare_colmap=True))
     assert summary.ok, [r.reason for r in summary.records]
     true = {e["frame"].split(".")[0]: np.array(e["center_enu"])
             for e in json.loads(truth.read_text())["frames"]}

@@ -8,7 +8,7 @@ import rasterio
 
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
-from aerial_ldp.frontend import read_frame, read_raster
+from aerial_ldp.io.raster import read_frame, read_raster
 
 
 def _write(path, shape=(64, 48), crs=None):

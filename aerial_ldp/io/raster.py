@@ -1,4 +1,4 @@
-"""Reading the rasters the front end needs: orthophoto, DEM and frames.
+"""The one raster reader: orthophotos, DEMs and frames (any file GDAL reads, through rasterio).
 
 Every failure names the file: a missing, corrupt or truncated raster raises
 :class:`~aerial_ldp.errors.DataFileError`; a raster that is readable but
@@ -25,7 +25,8 @@ from rasterio.errors import NotGeoreferencedWarning, RasterioError
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
 
-__all__ = ["Raster", "read_raster", "read_frame", "to_gray"]
+__all__ = ["Raster", "RasterBands", "read_bands", "read_raster", "read_frame", "read_preview",
+           "to_gray"]
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,69 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return gray.astype(arr.dtype) if arr.dtype == np.uint8 else gray
 
 
+@dataclass(frozen=True)
+class RasterBands:
+    """Every band of a raster as read, before any conversion.
+
+    Parameters
+    ----------
+    bands : (C, H, W) array
+        The file's bands in its own dtype.
+    transform : affine.Affine
+        Continuous pixel (col, row), corner origin -> CRS x, y.
+    crs : pyproj.CRS or None
+    nodata : float or None
+    path : str
+    """
+
+    bands: np.ndarray
+    transform: Affine
+    crs: CRS | None
+    nodata: float | None
+    path: str
+
+
+def read_bands(path: str | os.PathLike, *, what: str = "raster", max_bands: int | None = None,
+               require_crs: bool = True) -> RasterBands:
+    """Read the bands of a raster with its georeferencing; every failure names the file.
+
+    Parameters
+    ----------
+    path : path-like
+        Any raster GDAL reads.
+    what : str
+        What the file is meant to be ("ortho", "DEM", "frame"), for messages.
+    max_bands : int, optional
+        Read only the first ``max_bands`` bands.
+    require_crs : bool
+        Raise :class:`InputError` when the file has no CRS.
+
+    Raises
+    ------
+    DataFileError
+        Missing, corrupt or truncated file.
+    InputError
+        No CRS although one is required.
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise DataFileError(f"{what} file {path!r} does not exist")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(path) as ds:
+                count = ds.count if max_bands is None else min(ds.count, max_bands)
+                bands = ds.read(list(range(1, count + 1)))
+                transform = ds.transform
+                crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
+                nodata = ds.nodata
+    except (RasterioError, OSError, ValueError) as error:
+        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
+    if require_crs and crs is None:
+        raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
+    return RasterBands(bands, transform, crs, nodata, path)
+
+
 def read_raster(path: str | os.PathLike, *, what: str = "raster",
                 require_crs: bool = True) -> Raster:
     """Read a raster's first band (grey for RGB) with its georeferencing.
@@ -113,22 +177,9 @@ def read_raster(path: str | os.PathLike, *, what: str = "raster",
     InputError
         No CRS although one is required.
     """
-    path = os.fspath(path)
-    if not os.path.exists(path):
-        raise DataFileError(f"{what} file {path!r} does not exist")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", NotGeoreferencedWarning)
-            with rasterio.open(path) as ds:
-                bands = ds.read() if ds.count >= 3 else ds.read(1)
-                transform = ds.transform
-                crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
-                nodata = ds.nodata
-    except (RasterioError, OSError, ValueError) as error:
-        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
-    if require_crs and crs is None:
-        raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
-    return Raster(to_gray(bands), transform, crs, path, nodata)
+    r = read_bands(path, what=what, require_crs=require_crs)
+    bands = r.bands if len(r.bands) >= 3 else r.bands[0]
+    return Raster(to_gray(bands), r.transform, r.crs, r.path, r.nodata)
 
 
 def read_frame(path: str | os.PathLike, camera: Camera | None = None) -> np.ndarray:
@@ -149,3 +200,38 @@ def read_frame(path: str | os.PathLike, camera: Camera | None = None) -> np.ndar
             f"but the camera is {camera.width} x {camera.height} px"
         )
     return image
+
+
+def read_preview(path: str | os.PathLike, *, max_px: int = 400, what: str = "raster"
+                 ) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float, float]]:
+    """Band 1 decimated to about ``max_px`` on its longer side, for a figure.
+
+    Returns
+    -------
+    band : (h, w) array
+        Block averages of band 1 (GDAL's average resampling).
+    valid : (h, w) bool array
+        False where the file's mask says no data.
+    bounds : (left, bottom, right, top)
+        In the raster's CRS.
+
+    Raises
+    ------
+    DataFileError
+        Missing, corrupt or truncated file.
+    """
+    from rasterio.enums import Resampling
+
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise DataFileError(f"{what} file {path!r} does not exist")
+    try:
+        with rasterio.open(path) as src:
+            f = max(1, int(max(src.width, src.height) / max_px))
+            shape = (max(1, src.height // f), max(1, src.width // f))
+            band = src.read(1, out_shape=shape, resampling=Resampling.average)
+            valid = src.read_masks(1, out_shape=shape) > 0
+            b = src.bounds
+    except (RasterioError, OSError, ValueError) as error:
+        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
+    return band, valid, (b.left, b.bottom, b.right, b.top)

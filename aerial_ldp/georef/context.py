@@ -1,0 +1,88 @@
+"""What every frame job gets: the options of a georeferencing run and the batch context.
+
+Both are picklable (files by path) so the client reads the inputs once and
+hands them to every Dask worker by value.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A (RANSAC/LD) and IV.E.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from aerial_ldp.camera import Camera
+
+__all__ = ["GeorefOptions", "BatchContext"]
+
+
+@dataclass(frozen=True)
+class GeorefOptions:
+    """How each frame is georeferenced and which outputs are written.
+
+    Parameters
+    ----------
+    seed : int
+        RANSAC/LD seed; each frame draws from ``[seed, crc32(frame name)]``,
+        so a frame's result does not depend on the batch it runs in.
+    crs : CRS-like, optional
+        Output CRS when the nav file fixes no local frame (default: the
+        landmark database's CRS, which must then be projected).
+    ortho_gsd : float, optional
+        Ortho cell size in metres (default: the frame's mean ground sampling
+        distance).
+    write_ortho : bool
+        Write the orthorectified GeoTIFF (needs a DEM).
+    write_gcps_tiff : bool
+        Write the frame as a GeoTIFF with the consensus matches as GCPs.
+    compare_colmap : bool
+        Batch only: also run pycolmap's resection on the same matches
+        (``compare_colmap.json`` / ``.txt``).
+    locate_options : dict
+        Keyword overrides for :func:`aerial_ldp.locate`.
+    match_options : dict
+        Fields of :class:`aerial_ldp.frontend.MatchOptions`.
+    matcher : str
+        ``"module:function"`` with the signature of
+        :func:`aerial_ldp.frontend.match.match_frame` (tests swap in a fake).
+    """
+
+    seed: int = 0
+    crs: object = None
+    ortho_gsd: float | None = None
+    write_ortho: bool = True
+    write_gcps_tiff: bool = True
+    compare_colmap: bool = False
+    locate_options: dict = field(default_factory=dict)
+    match_options: dict = field(default_factory=dict)
+    matcher: str = "aerial_ldp.frontend.match:match_frame"
+
+
+@dataclass(frozen=True)
+class BatchContext:
+    """Everything a worker needs for one frame (picklable; files by path).
+
+    Parameters
+    ----------
+    landmarks : str
+        Landmark database path (``NAME.geojson`` + ``NAME.chips.npz``).
+    camera : Camera
+    nav : dict
+        Navigation entries by frame name (``NavPrior.from_nav`` keys).
+    local_frame : dict
+        ``LocalFrame.as_dict()`` of the solving frame; its CRS is the output CRS.
+    out_dir : str
+    dem : str or None
+        DEM GeoTIFF for the footprint and the ortho (in any CRS; reprojected
+        to the output CRS by rasterio if needed). None: no footprint/ortho.
+    options : GeorefOptions
+    """
+
+    landmarks: str
+    camera: Camera
+    nav: dict
+    local_frame: dict
+    out_dir: str
+    dem: str | None = None
+    options: GeorefOptions = field(default_factory=GeorefOptions)
