@@ -255,7 +255,7 @@ def decoy_cover_m(camera=None, altitude_m: float | None = None, options=None) ->
     Fischler & Bolles (1981), Sec. IV.E (landmarks located by correlation).
     """
     from aerial_ldp.camera import FEET, Camera
-    from aerial_ldp.frontend.match import MatchOptions
+    from aerial_ldp.frontend.match_options import MatchOptions
 
     camera = camera or Camera.aerial_default()
     opt = options or MatchOptions()

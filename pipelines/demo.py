@@ -69,12 +69,18 @@ def make_flight(world, out: Path, seed: int = 0):
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m pipelines.demo [--out DIR] [--workers N] [--seed S]``."""
     parser = argparse.ArgumentParser(prog="python -m pipelines.demo", description=__doc__.split("\n")[0])
     parser.add_argument("--out", default="demo_out", help="output directory (default ./demo_out)")
     parser.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    out = Path(args.out).resolve()
+    return run_demo(args.out, workers=args.workers, seed=args.seed)
+
+
+def run_demo(out, *, workers: int = 2, seed: int = 0) -> int:
+    """The whole demo into ``out``; returns the exit status of the georef step."""
+    out = Path(out).resolve()
     t0 = time.perf_counter()
 
     print("== Sec. II: the RANSAC paradigm", flush=True)
@@ -88,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     if (world_dir / "world.json").exists():
         world = World.load(world_dir)
     else:
-        world = make_world(world_dir, seed=args.seed, **WORLD)
+        world = make_world(world_dir, seed=seed, **WORLD)
     print(f"world: {world_dir} ({WORLD['size_m'][0]:.0f} x {WORLD['size_m'][1]:.0f} m)")
 
     print("\n== the landmark database", flush=True)
@@ -98,16 +104,16 @@ def main(argv: list[str] | None = None) -> int:
               "--count", "400"])
 
     print(f"\n== a flight line of {FRAMES} frames (rendered)", flush=True)
-    frames, nav, truth = make_flight(world, out / "flight", seed=args.seed)
+    frames, nav, truth = make_flight(world, out / "flight", seed=seed)
     print(f"frames: {out / 'flight'}")
 
-    print(f"\n== georeferencing on {args.workers} Dask workers", flush=True)
+    print(f"\n== georeferencing on {workers} Dask workers", flush=True)
     georef_dir = out / "georef"
     status = _cli(["georef", *map(str, frames), "--landmarks", str(out / "landmarks.geojson"),
                    "--camera", str(out / "flight" / "camera.json"), "--nav", str(nav),
                    "--dem", str(world.dem_path), "--out", str(georef_dir),
-                   "--workers", str(args.workers), "--compare-colmap", "--truth", str(truth),
-                   "--seed", str(args.seed), "--no-progress"], check=False)
+                   "--workers", str(workers), "--compare-colmap", "--truth", str(truth),
+                   "--seed", str(seed), "--no-progress"], check=False)
     table = georef_dir / "compare_colmap.txt"
     if table.exists():
         print("\nRANSAC/LD vs pycolmap on the same matches (errors against the truth):")

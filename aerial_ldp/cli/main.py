@@ -9,9 +9,9 @@ import click
 from aerial_ldp import __version__
 from aerial_ldp.cli._lazy import LazyGroup
 
+# the library's own commands; `synth` (data_synth), `paper` and `demo` (pipelines)
+# plug in through PLUGIN_GROUP, as a third party's would
 BUILTIN_COMMANDS = {
-    "paper": "aerial_ldp.cli.paper:paper",
-    "synth": "aerial_ldp.cli.synth:synth",
     "landmarks": "aerial_ldp.cli.landmarks:landmarks",
     "georef": "aerial_ldp.cli.georef:georef",
     "report": "aerial_ldp.cli.report:report",

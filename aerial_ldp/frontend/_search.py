@@ -9,17 +9,13 @@ Fischler & Bolles (1981), Sec. IV.E.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import cv2
 import numpy as np
 
 from aerial_ldp.frontend.database import LandmarkDatabase
+from aerial_ldp.frontend.match_options import MatchOptions
 from aerial_ldp.frontend.peaks import second_peak_ratio
 from aerial_ldp.frontend.warp import template_inside_chip, warp_template
-
-if TYPE_CHECKING:
-    from aerial_ldp.frontend.match import MatchOptions
 
 
 def _level(frame: np.ndarray, factor: int, cache: dict) -> np.ndarray:

@@ -18,7 +18,8 @@ from pathlib import Path
 
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
-from aerial_ldp.frontend.match import MatchOptions, Matches, match_frame
+from aerial_ldp.frontend.match import Matches, match_frame
+from aerial_ldp.frontend.match_options import MatchOptions
 from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.io.camera_file import read_camera

@@ -126,8 +126,8 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     ----------
     Fischler & Bolles (1981), Sec. IV.A, IV.E.
     """
-    from aerial_ldp import locate
-    from aerial_ldp.frontend.match import MatchOptions
+    from aerial_ldp.ld import locate
+    from aerial_ldp.frontend.match_options import MatchOptions
     from aerial_ldp.frontend.predict import NavPrior
     from aerial_ldp.io.raster import read_frame
 

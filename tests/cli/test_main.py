@@ -18,8 +18,22 @@ def test_cli_version():
 def test_cli_help_lists_builtin_commands():
     result = CliRunner().invoke(cli_main.cli, ["--help"])
     assert result.exit_code == 0
-    for name in ("paper", "synth", "georef", "report", "landmarks"):
+    for name in ("paper", "synth", "demo", "georef", "report", "landmarks"):
         assert name in result.output
+
+
+def test_cli_synth_paper_and_demo_are_plugins_not_builtins():
+    # the library's CLI knows only its own commands; the project's other packages
+    # plug in through the entry-point group, as a third party would
+    assert {"synth", "paper", "demo"}.isdisjoint(cli_main.BUILTIN_COMMANDS)
+    assert not any(spec.startswith(("data_synth", "pipelines"))
+                   for spec in cli_main.BUILTIN_COMMANDS.values())
+    from importlib.metadata import entry_points
+
+    plugins = {ep.name: ep.value for ep in entry_points(group=cli_main.PLUGIN_GROUP)}
+    assert plugins["synth"] == "data_synth.cli:synth"
+    assert plugins["paper"] == "pipelines.cli:paper"
+    assert plugins["demo"] == "pipelines.cli:demo"
 
 
 def _fake_entry_points(monkeypatch, *eps):

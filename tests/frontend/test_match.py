@@ -10,7 +10,7 @@ import pytest
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend import LandmarkOptions, MatchOptions, match_frame, select_landmarks
 from aerial_ldp.io.raster import read_raster
-from aerial_ldp.frontend.match import second_peak_ratio, subpixel_peaks
+from aerial_ldp.frontend.peaks import second_peak_ratio, subpixel_peaks
 from tests.frontend._scene import make_scene, render
 
 
