@@ -7,7 +7,7 @@ gross errors are placed uniformly in the image, at least ``min_gross_px`` from
 where the landmark really projects -- the setting of the paper's Sec. IV.C and
 IV.D experiments and of the peer benchmark (``pipelines.bench_ld``).
 
-World frame: local ENU metres (DESIGN.md); the terrain's mean height is 0 and
+World frame: local ENU metres (docs/conventions.md); the terrain's mean height is 0 and
 the camera flies ``altitude_m`` above it.
 
 References
