@@ -40,11 +40,11 @@ from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.crs import as_crs, crs_label
 from aerial_ldp.geo.frame import LocalFrame
-from aerial_ldp.io.atomic import check_writable_dir, remove_leftovers, write_json
 from aerial_ldp.georef.context import BatchContext, GeorefOptions
 from aerial_ldp.georef.exports import write_batch_outputs
 from aerial_ldp.georef.inputs import MANIFEST, MANIFEST_SCHEMA, frame_name, outputs_for
 from aerial_ldp.georef.job import load_database, load_dem, run_frame, single_threaded_libraries
+from aerial_ldp.io.atomic import check_writable_dir, remove_leftovers, write_json
 from aerial_ldp.io.camera_file import read_camera
 from aerial_ldp.io.navigation import read_nav
 from aerial_ldp.io.result_json import FrameRecord, failed_record, read_record, write_record

@@ -12,6 +12,7 @@ Fischler & Bolles (1981), Sec. IV.E (the landmark database and the frame).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import warnings
 from dataclasses import dataclass
@@ -94,6 +95,21 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return gray.astype(arr.dtype) if arr.dtype == np.uint8 else gray
 
 
+@contextlib.contextmanager
+def _opened(path: str, what: str):
+    """``rasterio.open(path)``; a missing, corrupt or truncated file (also when a
+    read inside the block fails) raises :class:`DataFileError` naming it."""
+    if not os.path.exists(path):
+        raise DataFileError(f"{what} file {path!r} does not exist")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(path) as ds:
+                yield ds
+    except (RasterioError, OSError, ValueError) as error:
+        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
+
+
 @dataclass(frozen=True)
 class RasterBands:
     """Every band of a raster as read, before any conversion.
@@ -139,19 +155,12 @@ def read_bands(path: str | os.PathLike, *, what: str = "raster", max_bands: int 
         No CRS although one is required.
     """
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise DataFileError(f"{what} file {path!r} does not exist")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", NotGeoreferencedWarning)
-            with rasterio.open(path) as ds:
-                count = ds.count if max_bands is None else min(ds.count, max_bands)
-                bands = ds.read(list(range(1, count + 1)))
-                transform = ds.transform
-                crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
-                nodata = ds.nodata
-    except (RasterioError, OSError, ValueError) as error:
-        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
+    with _opened(path, what) as ds:
+        count = ds.count if max_bands is None else min(ds.count, max_bands)
+        bands = ds.read(list(range(1, count + 1)))
+        transform = ds.transform
+        crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
+        nodata = ds.nodata
     if require_crs and crs is None:
         raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
     return RasterBands(bands, transform, crs, nodata, path)
@@ -161,21 +170,8 @@ def read_raster(path: str | os.PathLike, *, what: str = "raster",
                 require_crs: bool = True) -> Raster:
     """Read a raster's first band (grey for RGB) with its georeferencing.
 
-    Parameters
-    ----------
-    path : path-like
-        Any raster GDAL reads (GeoTIFF for orthos and DEMs).
-    what : str
-        What the file is meant to be ("ortho", "DEM"), for error messages.
-    require_crs : bool
-        Raise :class:`InputError` when the file has no CRS.
-
-    Raises
-    ------
-    DataFileError
-        Missing, corrupt or truncated file.
-    InputError
-        No CRS although one is required.
+    Parameters, errors: as :func:`read_bands` (any file GDAL reads; GeoTIFF for
+    orthos and DEMs).
     """
     r = read_bands(path, what=what, require_crs=require_crs)
     bands = r.bands if len(r.bands) >= 3 else r.bands[0]
@@ -222,16 +218,10 @@ def read_preview(path: str | os.PathLike, *, max_px: int = 400, what: str = "ras
     """
     from rasterio.enums import Resampling
 
-    path = os.fspath(path)
-    if not os.path.exists(path):
-        raise DataFileError(f"{what} file {path!r} does not exist")
-    try:
-        with rasterio.open(path) as src:
-            f = max(1, int(max(src.width, src.height) / max_px))
-            shape = (max(1, src.height // f), max(1, src.width // f))
-            band = src.read(1, out_shape=shape, resampling=Resampling.average)
-            valid = src.read_masks(1, out_shape=shape) > 0
-            b = src.bounds
-    except (RasterioError, OSError, ValueError) as error:
-        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
+    with _opened(os.fspath(path), what) as src:
+        f = max(1, int(max(src.width, src.height) / max_px))
+        shape = (max(1, src.height // f), max(1, src.width // f))
+        band = src.read(1, out_shape=shape, resampling=Resampling.average)
+        valid = src.read_masks(1, out_shape=shape) > 0
+        b = src.bounds
     return band, valid, (b.left, b.bottom, b.right, b.top)
