@@ -1,4 +1,7 @@
-"""``aerial-ldp synth``: synthetic worlds and flights (data_synth).
+"""``aerial-ldp synth``: synthetic worlds and flights.
+
+Plugged into ``aerial-ldp`` through the entry-point group ``aerial_ldp.plugins``
+(pyproject.toml), as a third party's command would be.
 
 ::
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from aerial_ldp._jsonfile import read_json
 from aerial_ldp.camera import Camera
-from aerial_ldp.errors import DataFileError
+from aerial_ldp.errors import DataFileError, InputError
 
 __all__ = ["read_camera"]
 
@@ -34,8 +34,8 @@ def read_camera(path: str | os.PathLike) -> Camera:
     Raises
     ------
     DataFileError
-        The file is missing, not JSON, or lacks a key (the message names the
-        file and the key).
+        The file is missing, not JSON, lacks a key or holds an impossible
+        camera (the message names the file and the key).
     """
     path = Path(path)
     d = read_json(path, "camera file `{path}` does not exist",
@@ -44,3 +44,5 @@ def read_camera(path: str | os.PathLike) -> Camera:
         return Camera.from_dict(d.get("camera", d))
     except (KeyError, TypeError) as error:
         raise DataFileError(f"camera file `{path}` lacks {error}") from error
+    except InputError as error:
+        raise DataFileError(f"camera file `{path}`: {error}") from error
