@@ -2,7 +2,7 @@
 
 Frames are 8-bit baseline TIFF images without georeferencing, RGB (or gray as
 the world's ortho), one per file ``frame_0000.tif``, ``frame_0001.tif``, ...
-:func:`read_frame` returns RGB order (``cv2.imread`` gives BGR).
+:func:`read_frame` returns RGB order.
 
 References
 ----------
@@ -20,6 +20,7 @@ import numpy as np
 
 from aerial_ldp._jsonfile import read_json as _read_json
 from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.io.raster import read_bands
 
 __all__ = ["write_frame", "read_frame", "write_json", "read_json"]
 
@@ -36,16 +37,15 @@ def write_frame(path, image: np.ndarray) -> Path:
 
 
 def read_frame(path) -> np.ndarray:
-    """Read a frame written by :func:`write_frame`: (H, W) or (H, W, 3) uint8 RGB."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataFileError(f"{path}: no such frame")
-    data = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if data is None:
-        raise DataFileError(f"{path}: corrupt or truncated frame image")
-    if data.ndim == 3:
-        data = cv2.cvtColor(data[..., :3], cv2.COLOR_BGR2RGB)
-    return data
+    """Read a frame written by :func:`write_frame`: (H, W) or (H, W, 3) uint8 RGB.
+
+    Through :func:`aerial_ldp.io.raster.read_bands`, the package's one raster
+    reader (a missing or corrupt file raises ``DataFileError`` naming it).
+    """
+    bands = read_bands(path, what="frame", max_bands=3, require_crs=False).bands
+    if len(bands) < 3:
+        return bands[0]
+    return np.ascontiguousarray(np.moveaxis(bands, 0, 2))
 
 
 def write_json(path, doc: dict) -> Path:
