@@ -39,9 +39,9 @@ def load_flight_inputs(flight_dir: str | os.PathLike, name: str):
     entry = nav.entry(name)
     if entry is None:
         raise InputError(f"`name`: no navigation record for frame {name!r} in {root}")
+    frame = LocalFrame.from_dict(nav.local_frame)
     image = read_frame(root / name, camera)
-    return image, camera, NavPrior.from_nav(entry, LocalFrame.from_dict(nav.local_frame)), \
-        LocalFrame.from_dict(nav.local_frame)
+    return image, camera, NavPrior.from_nav(entry, frame), frame
 
 
 def match_flight_frame(flight_dir: str | os.PathLike, name: str, database: LandmarkDatabase, *,
