@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from aerial_ldp.baseline_pose import PruneResult, lsq_prune_pose
+from aerial_ldp.baselines import PruneResult, lsq_prune_pose
 from aerial_ldp.camera import Pose
 from aerial_ldp.ld import LDResult, locate
 

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from aerial_ldp.errors import InputError
-from aerial_ldp.ld import PRESETS, LDOptions, _collinear, _resolve_options, locate
+from aerial_ldp.ld import PRESETS, LDOptions, locate
+from aerial_ldp.ld.locate import _collinear
+from aerial_ldp.ld.options import _resolve_options
 from data_synth.ldp import make_ldp
 
 
@@ -63,7 +65,7 @@ def test_ld_locate_cached_options_same_result():
 
 
 def test_ld_image_strata_compiled_equals_numpy():
-    from aerial_ldp._ld_search import image_strata
+    from aerial_ldp.ld.search import image_strata
 
     p = make_ldp(200, 0.3, rng=9)
     uv = np.vstack([p.pixels, [[-3.0, 5.0], [2000.0, 2000.0], [2500.0, -1.0], [666.6667, 1333.3334]]])

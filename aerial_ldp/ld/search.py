@@ -17,8 +17,8 @@ the first 8); with the uncertainty cap and N >= 256 a candidate is first
 counted on a fixed subset of 64 points and tested on all N only if it could
 rival the best (:func:`pretest_floor`); the spread test, the analytic
 step (3) + step (4) test of a batch and each local-optimisation round
-(least squares + extension test, :mod:`aerial_ldp._ld_lsq`) are one
-compiled call each (:mod:`aerial_ldp._ld_numba`), and candidates stay
+(least squares + extension test, :mod:`aerial_ldp.ld.refine`) are one
+compiled call each (:mod:`aerial_ldp.ld._kernels`), and candidates stay
 ``(R, t)`` arrays (no :class:`~aerial_ldp.camera.Pose` in the loop).
 
 References
@@ -34,15 +34,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aerial_ldp import _ld_numba
-from aerial_ldp._ld_consensus import (
+from aerial_ldp.ld import _kernels
+from aerial_ldp.ld.consensus import (
     candidate_factor_perturb,
     ellipse_test,
     ellipse_test_analytic,
     near_counts,
 )
-from aerial_ldp._ld_lsq import as_resection_result, fit_and_extend, fit_collinearity
-from aerial_ldp.camera import Camera, Pose
+from aerial_ldp.ld.refine import extension_chi2, lean_result, refine_lean
+from aerial_ldp.camera import Camera
 from aerial_ldp.errors import InputError
 from aerial_ldp.ransac.options import RansacStats, StopReason
 from aerial_ldp.solvers.resection import ResectionResult
@@ -58,23 +58,19 @@ _P3P_CHUNK = 512
 # Pre-test subset size and its margin (standard deviations of the binomial).
 PRETEST_POINTS = 64
 PRETEST_SIGMAS = 3.0
-# Least-squares convergence inside the search: steps below 1e-6 of the range
-# (about a millimetre at 1.2 km) change nothing the ellipse test can see and
-# save one Levenberg-Marquardt iteration per fit.
-_LSQ_XTOL = 1e-6
 
-__all__ = ["SearchOutcome", "search", "refine_consensus", "extension_chi2", "spread_accept", "image_strata",
-           "pretest_subset", "pretest_floor"]
+__all__ = ["SearchOutcome", "search", "spread_accept", "image_strata", "pretest_subset",
+           "pretest_floor"]
 
 
 def image_strata(pixels: np.ndarray, camera: Camera, grid: int, backend: str = "numba") -> np.ndarray:
     """(N,) label of the ``grid x grid`` image cell each pixel falls in.
 
-    ``backend="numba"``: :func:`aerial_ldp._ld_numba.image_cells`, the same
+    ``backend="numba"``: :func:`aerial_ldp.ld._kernels.image_cells`, the same
     arithmetic as the numpy lines below (identical labels) in one call.
     """
     if backend == "numba":
-        return _ld_numba.image_cells(np.ascontiguousarray(pixels, dtype=float),
+        return _kernels.image_cells(np.ascontiguousarray(pixels, dtype=float),
                                      int(camera.width), int(camera.height), int(grid))
     if backend != "numpy":
         raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
@@ -91,7 +87,7 @@ def spread_accept(pixels: np.ndarray, min_area_frac: float, min_shape: float,
     of the bounding box of all measured pixels and its shape quality
     ``4 sqrt(3) A / (a^2 + b^2 + c^2)`` (1 for an equilateral triangle, 0 for a
     degenerate one) is at least ``min_shape``. ``backend="numba"`` (default)
-    tests with :func:`aerial_ldp._ld_numba.spread_ok` (the same operations in
+    tests with :func:`aerial_ldp.ld._kernels.spread_ok` (the same operations in
     the same order: identical decisions), ``"numpy"`` vectorised.
     """
     span = pixels.max(axis=0) - pixels.min(axis=0)  # np.ptp, without its wrapper
@@ -101,7 +97,7 @@ def spread_accept(pixels: np.ndarray, min_area_frac: float, min_shape: float,
         min_area, shape_min = float(min_area_frac * box), float(min_shape)
 
         def accept_compiled(samples: np.ndarray) -> np.ndarray:
-            return _ld_numba.spread_ok(uv, np.ascontiguousarray(samples, dtype=np.int64),
+            return _kernels.spread_ok(uv, np.ascontiguousarray(samples, dtype=np.int64),
                                        min_area, shape_min)
 
         return accept_compiled
@@ -131,89 +127,6 @@ class SearchOutcome:
     refined: ResectionResult | None = None
     refined_mask: np.ndarray | None = None
     refine_history: list = field(default_factory=list)
-
-
-def refine_consensus(points_world, pixels, sigma, camera, pose0, mask0: np.ndarray,
-                     chi2: float, max_rounds: int, covariance_scale: str, sigma_given: bool):
-    """Step (5) and the second fit of Sec. IV.D: least squares, extend, refit until stable.
-
-    ``pose0`` is a :class:`~aerial_ldp.camera.Pose` or a ``(R, t)`` pair
-    (the search passes its candidates unwrapped: a Pose validates itself).
-    Returns ``(result, mask, history)``: the last :class:`ResectionResult`, the
-    consensus it was fitted on, and the consensus size after each fit. The
-    extension test is the step (4) ellipse with the least-squares covariance
-    (a-priori, i.e. in units of the expected errors) in place of the
-    candidate's; points behind the camera never join. ``None`` as result when
-    the consensus falls below 6 or the fit fails.
-    """
-    lean, mask, history = _refine(points_world, pixels, sigma, camera, pose0, mask0, chi2,
-                                  max_rounds)
-    return _as_result(lean, covariance_scale, sigma_given), mask, history
-
-
-def _refine(points_world, pixels, sigma, camera, pose0, mask0, chi2, max_rounds):
-    """:func:`refine_consensus` up to the fit: ``((fit, cov) or None, mask, history)``.
-
-    The search runs this on every new best and builds a
-    :class:`ResectionResult` only for the one it keeps (:func:`_as_result`).
-    """
-    mask = mask0.copy()
-    seen = {mask.tobytes()}
-    history: list[int] = []
-    f, pp = camera.focal_px, camera.principal_point
-    if isinstance(pose0, Pose):
-        R, C = pose0.R, pose0.center
-    else:
-        R = np.asarray(pose0[0], dtype=float)
-        C = -R.T @ np.asarray(pose0[1], dtype=float)
-    fit = cov = None
-    fitted = None
-    for _ in range(max(1, max_rounds)):
-        if np.count_nonzero(mask) < 6:
-            return None, mask, history
-        fit, new, cov = fit_and_extend(points_world, pixels, sigma, mask, f, pp, R, C, chi2,
-                                       xtol=_LSQ_XTOL)
-        fitted, R, C = mask, fit.R, fit.C
-        if not np.isfinite(cov).all():
-            return None, mask, history
-        history.append(int(np.count_nonzero(new)))
-        key = new.tobytes()
-        if key == mask.tobytes():  # same shape and dtype: equal bytes = equal masks
-            break
-        if key in seen:  # a cycle between two sets: stop at the current one
-            break
-        seen.add(key)
-        mask = new
-    if np.count_nonzero(mask) < 6:
-        return None, mask, history
-    if fitted is not mask:  # max_rounds ended on an extension: fit the final set
-        fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp, R, C,
-                               xtol=_LSQ_XTOL)
-        try:
-            cov = np.linalg.inv(fit.H)
-        except np.linalg.LinAlgError:
-            return None, mask, history
-    if not fit.converged or not np.isfinite(cov).all():
-        return None, mask, history
-    return (fit, cov), mask, history
-
-
-def _as_result(lean, covariance_scale: str, sigma_given: bool) -> ResectionResult | None:
-    """The :class:`ResectionResult` of a :func:`_refine` outcome, covariance scaled."""
-    if lean is None:
-        return None
-    # The reported covariance: a priori (the given sigmas) or scaled by sigma0^2.
-    scale = covariance_scale
-    if scale == "auto":
-        scale = "apriori" if sigma_given else "aposteriori"
-    return as_resection_result(*lean, aposteriori=scale == "aposteriori")
-
-
-def extension_chi2(opts, chi2: float) -> float:
-    """Ellipse size of the least-squares extension test (``extension_confidence``, else G)."""
-    if opts.extension_confidence is None:
-        return chi2
-    return float(-2.0 * math.log1p(-opts.extension_confidence))
 
 
 def _mask_of(inside: np.ndarray, row: int, N: int) -> np.ndarray:
@@ -357,7 +270,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             # Every candidate goes through the full test (no pre-test subset):
             # the general path below with `tested` = all, without its copies.
             # = ellipse_test_analytic(R, t, X3[idx], s3[idx], ..., min_near=4)
-            d2 = _ld_numba.ellipse_analytic(R, t, X3[idx], s3[idx], X_c, uv_c, s2_c, f_c, ppx_c,
+            d2 = _kernels.ellipse_analytic(R, t, X3[idx], s3[idx], X_c, uv_c, s2_c, f_c, ppx_c,
                                             ppy_c, float(chi2), cap_c, 4)
             inside = d2 <= chi2
             counts = inside.sum(1)
@@ -403,7 +316,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             # refined consensus (it would refine to the same set).
             novel = best_lo is None or np.any(best_mask & ~best_lo[1])
             if opts.local_optimization and best_count >= 6 and novel:
-                lo = _refine(points_world, pixels, sigma, camera, (best_R, best_t), best_mask,
+                lo = refine_lean(points_world, pixels, sigma, camera, (best_R, best_t), best_mask,
                              chi2_ext, opts.max_refits)
                 stats.refinements += len(lo[2])
                 if lo[0] is not None:
@@ -417,7 +330,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     stats.score = best_score
     out = SearchOutcome(best_R, best_t, best_mask, stats, accepted=accepted)
     if best_lo is not None:
-        out.refined = _as_result(best_lo[0], opts.covariance_scale, sigma_given)
+        out.refined = lean_result(best_lo[0], opts.covariance_scale, sigma_given)
         out.refined_mask, out.refine_history = best_lo[1], best_lo[2]
     return out
 

@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-import aerial_ldp._ld_search as search_mod
-from aerial_ldp._ld_consensus import (
+import aerial_ldp.ld.search as search_mod
+from aerial_ldp.ld.consensus import (
     _project_planes,
     _times_factor,
     candidate_factor_analytic,
     ellipse_test,
     near_counts,
 )
-from aerial_ldp._ld_lsq import as_resection_result, extension_inside, fit_collinearity
-from aerial_ldp._ld_search import pretest_floor, pretest_subset
+from aerial_ldp.ld.refine import as_resection_result, extension_inside, fit_collinearity
+from aerial_ldp.ld.search import pretest_floor, pretest_subset
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.ld import LDOptions, locate
 from aerial_ldp.solvers import p3p_batch

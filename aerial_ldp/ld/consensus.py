@@ -10,7 +10,7 @@ three image points. Two equivalent ways are offered:
   reprojects its three points exactly, so by the implicit-function theorem
   ``d pose / d uv = J_p^-1`` with ``J_p`` the (6, 6) Jacobian of the three
   projections w.r.t. the pose, and ``Cov = J_p^-1 diag(sigma^2) J_p^-T``.
-  Vectorised over candidates; ``tests/test_ld_steps.py`` checks it against
+  Vectorised over candidates; ``tests/ld/test_steps.py`` checks it against
   the perturbation estimate.
 
 Step (4) propagates a pose covariance to every control point
@@ -24,8 +24,8 @@ Pose parameters everywhere: (X, Y, Z, theta) as in
 
 ``backend="numba"`` (the default of :func:`candidate_factor_analytic`,
 :func:`near_counts` and :func:`ellipse_test`) runs the compiled kernels of
-:mod:`aerial_ldp._ld_numba`; ``backend="numpy"`` the vectorised numpy code
-below, the reference they are tested against (``tests/test_ld_numba.py``).
+:mod:`aerial_ldp.ld._kernels`; ``backend="numpy"`` the vectorised numpy code
+below, the reference they are tested against (``tests/ld/test_numba.py``).
 
 References
 ----------
@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from aerial_ldp import _ld_numba
+from aerial_ldp.ld import _kernels
 from aerial_ldp.errors import InputError
 
 __all__ = [
@@ -82,7 +82,7 @@ def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point,
         ``J_p``, e.g. a triple on the danger cylinder) are ``inf``.
     """
     if _check_backend(backend):
-        return _ld_numba.factor_analytic(_f64(R), _f64(t), _f64(X3), _f64(sigma3),
+        return _kernels.factor_analytic(_f64(R), _f64(t), _f64(X3), _f64(sigma3),
                                          float(focal_px))
     R = np.asarray(R, dtype=float)
     M = len(R)
@@ -221,7 +221,7 @@ def near_counts(R, t, points_world, pixels, sigma, focal_px, principal_point, ch
     X = np.asarray(points_world, dtype=float)
     s2 = np.asarray(sigma, dtype=float) ** 2
     if _check_backend(backend):
-        return _ld_numba.near_counts(_f64(R), _f64(t), _f64(X), _f64(pixels), _f64(s2),
+        return _kernels.near_counts(_f64(R), _f64(t), _f64(X), _f64(pixels), _f64(s2),
                                      float(focal_px), float(principal_point[0]),
                                      float(principal_point[1]), float(chi2), float(max_model_px))
     _, _, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
@@ -353,13 +353,13 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
 
 def _ellipse_test_compiled(R, t, L, X, pixels, s2, focal_px, principal_point, chi2,
                            max_model_px, min_near):
-    """:func:`ellipse_test` on the kernels of :mod:`aerial_ldp._ld_numba`."""
+    """:func:`ellipse_test` on the kernels of :mod:`aerial_ldp.ld._kernels`."""
     R, t, X, uv, s2 = _f64(R), _f64(t), _f64(X), _f64(pixels), _f64(s2)
     f, ppx, ppy = float(focal_px), float(principal_point[0]), float(principal_point[1])
     M = len(R)
     live = np.ones(M, bool)
     if max_model_px is not None and min_near > 0:
-        live = _ld_numba.near_counts(R, t, X, uv, s2, f, ppx, ppy, float(chi2),
+        live = _kernels.near_counts(R, t, X, uv, s2, f, ppx, ppy, float(chi2),
                                      float(max_model_px)) >= min_near
     if callable(L):
         Lfull = np.full((M, 6, 6), np.inf)
@@ -369,7 +369,7 @@ def _ellipse_test_compiled(R, t, L, X, pixels, s2, focal_px, principal_point, ch
     L = _f64(L)
     usable = live & np.isfinite(L).all(axis=(1, 2))
     cap = -1.0 if max_model_px is None else float(max_model_px)
-    d2 = _ld_numba.ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, float(chi2), cap)
+    d2 = _kernels.ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, float(chi2), cap)
     return d2 <= chi2, d2
 
 
@@ -409,7 +409,7 @@ def ellipse_test_analytic(R, t, X3, sigma3, points_world, pixels, sigma, focal_p
                             chi2, max_model_px, min_near, backend="numpy")
     s2 = np.asarray(sigma, dtype=float) ** 2
     cap = -1.0 if max_model_px is None else float(max_model_px)
-    d2 = _ld_numba.ellipse_analytic(_f64(R), _f64(t), _f64(X3), _f64(sigma3), _f64(points_world),
+    d2 = _kernels.ellipse_analytic(_f64(R), _f64(t), _f64(X3), _f64(sigma3), _f64(points_world),
                                     _f64(pixels), _f64(s2), float(focal_px),
                                     float(principal_point[0]), float(principal_point[1]),
                                     float(chi2), cap, int(min_near))

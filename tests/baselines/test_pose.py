@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aerial_ldp.baseline_pose import dlt_pose, lsq_prune_pose
+from aerial_ldp.baselines.pose import dlt_pose, lsq_prune_pose
 from aerial_ldp.camera import Camera
 from data_synth.ldp import make_ldp
 

@@ -61,7 +61,7 @@ class LDOptions:
         by the ``scores`` given to :func:`locate` (falls back to "spread"
         without scores).
     uncertainty : {"analytic", "perturb"}
-        Step (3), see :mod:`aerial_ldp._ld_consensus`.
+        Step (3), see :mod:`aerial_ldp.ld.consensus`.
     max_model_px : float or None
         Beyond the paper: a point whose candidate-induced image uncertainty
         (1 sd, pixels) exceeds this does not join that candidate's consensus
@@ -72,7 +72,7 @@ class LDOptions:
     grid : int
         Strata per image side for the spread sampler.
     min_area_frac, min_shape : float
-        Spread criterion (:func:`aerial_ldp._ld_search.spread_accept`).
+        Spread criterion (:func:`aerial_ldp.ld.search.spread_accept`).
     max_trials, min_trials : int
         Hard cap and floor on triples.
     max_refits : int
@@ -85,7 +85,7 @@ class LDOptions:
         Largest number of triples whose consensus is tested in one
         vectorised batch (performance only). Batches grow 8, 32, 128 (8, 16,
         32 ... in paper mode), so an easy problem stops early; P3P itself
-        solves larger chunks (:mod:`aerial_ldp._ld_search`).
+        solves larger chunks (:mod:`aerial_ldp.ld.search`).
     """
 
     outlier_prob: float = 0.5

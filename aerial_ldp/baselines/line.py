@@ -1,18 +1,10 @@
-"""The least-squares pruning heuristics RANSAC is compared against.
+"""Fig. 1's heuristic: least squares on a line, "throw out the worst residual", refit.
 
-"First using all the data to derive the model parameters, then locating the
-datum that is farthest from agreement with the instantiated model, assuming
-that it is a gross error, deleting it, and iterating this process until either
-the maximum deviation is less than some preset threshold or until there is no
-longer sufficient data to proceed" (Sec. I). Fig. 1 shows it keeping a gross
-error; Sec. IV.C shows the same failure for the location determination problem.
-
-* :func:`lsq_prune_line` -- the heuristic for the line ``y = a + b x`` of Fig. 1.
-* ``lsq_prune_pose`` -- the Sec. IV.C variant for the LDP (section below).
+The Sec. IV.C variant for the LDP is :mod:`aerial_ldp.baselines.pose`.
 
 References
 ----------
-Fischler & Bolles (1981), Sec. I and Fig. 1; Sec. IV.C.
+Fischler & Bolles (1981), Sec. I and Fig. 1.
 """
 
 from __future__ import annotations
@@ -26,10 +18,6 @@ from aerial_ldp.errors import InputError
 
 __all__ = ["PruneIteration", "lsq_prune_line"]
 
-
-# ---------------------------------------------------------------------------
-# Fig. 1: a line y = a + b x
-# ---------------------------------------------------------------------------
 
 class PruneIteration(NamedTuple):
     """One least-squares fit of the heuristic: the data used and the line."""
@@ -96,11 +84,3 @@ def lsq_prune_line(points, tolerance: float, *, min_points: int = 3) -> list[Pru
         if np.ptp(x[remaining]) == 0:              # the next fit would be vertical
             return iterations
         kept = remaining
-
-
-# ---------------------------------------------------------------------------
-# Sec. IV.C: the location determination problem (lsq_prune_pose goes here)
-# ---------------------------------------------------------------------------
-from aerial_ldp.baseline_pose import PruneResult, lsq_prune_pose  # noqa: E402,F401  (Sec. IV.C)
-
-__all__ = [*__all__, "lsq_prune_pose", "PruneResult"]

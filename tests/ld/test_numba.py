@@ -8,20 +8,21 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-import aerial_ldp._ld_search as search_mod
-from aerial_ldp._ld_consensus import (
+import aerial_ldp.ld.refine as refine_mod
+import aerial_ldp.ld.search as search_mod
+from aerial_ldp.ld.consensus import (
     candidate_factor_analytic,
     ellipse_test,
     ellipse_test_analytic,
     near_counts,
 )
-from aerial_ldp._ld_lsq import (
+from aerial_ldp.ld.refine import (
     as_resection_result,
     extension_inside,
     fit_and_extend,
     fit_collinearity,
 )
-from aerial_ldp._ld_search import spread_accept
+from aerial_ldp.ld.search import spread_accept
 from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.ld import locate
@@ -212,10 +213,12 @@ def test_ld_numba_locate_equals_the_numpy_paths(monkeypatch):
                 for i, (n, eps, v) in enumerate([(25, 0.2, "nadir"), (60, 0.5, "oblique"),
                                                  (300, 0.6, "nadir")])]
     fast = [locate(p.points_world, p.pixels, CAM, rng=3) for p in problems]
-    for name, fn in [("ellipse_test", ellipse_test), ("near_counts", near_counts),
-                     ("ellipse_test_analytic", ellipse_test_analytic),
-                     ("fit_collinearity", fit_collinearity), ("fit_and_extend", fit_and_extend)]:
-        monkeypatch.setattr(search_mod, name, functools.partial(fn, backend="numpy"))
+    for mod, name, fn in [(search_mod, "ellipse_test", ellipse_test),
+                          (search_mod, "near_counts", near_counts),
+                          (search_mod, "ellipse_test_analytic", ellipse_test_analytic),
+                          (refine_mod, "fit_collinearity", fit_collinearity),
+                          (refine_mod, "fit_and_extend", fit_and_extend)]:
+        monkeypatch.setattr(mod, name, functools.partial(fn, backend="numpy"))
     slow = [locate(p.points_world, p.pixels, CAM, rng=3) for p in problems]
     for a, b in zip(fast, slow, strict=True):
         assert a.ok and b.ok

@@ -7,12 +7,12 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from aerial_ldp._ld_consensus import (
+from aerial_ldp.ld.consensus import (
     candidate_factor_analytic,
     candidate_factor_perturb,
     ellipse_test,
 )
-from aerial_ldp._ld_search import image_strata, spread_accept
+from aerial_ldp.ld.search import image_strata, spread_accept
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.ld import LDOptions, consensus_threshold, locate
 from aerial_ldp.ransac import trial_budget

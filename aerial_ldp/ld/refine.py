@@ -1,4 +1,4 @@
-"""RANSAC/LD step (5) in the search's hot path: lean least squares and the extension test.
+"""RANSAC/LD step (5): least squares on the consensus, the extension test, refit until stable.
 
 The local optimisation of the search fits the collinearity equations to a
 consensus and re-tests every control point with the fitted pose's
@@ -10,8 +10,8 @@ building a :class:`~aerial_ldp.camera.Pose` per step or validating inputs:
 at the sizes of the LDP (tens to a thousand points) per-call overhead, not
 arithmetic, is what the search pays for. ``backend="numpy"`` runs the same
 iteration in numpy, the reference the kernel is tested against
-(``tests/test_ld_numba.py``, ``tests/test_ld_speed_paths.py``); the
-extension test likewise has a compiled (:mod:`aerial_ldp._ld_numba`) and a
+(``tests/ld/test_numba.py``, ``tests/ld/test_speed_paths.py``); the
+extension test likewise has a compiled (:mod:`aerial_ldp.ld._kernels`) and a
 numpy form.
 
 References
@@ -26,13 +26,13 @@ import math
 
 import numpy as np
 
-from aerial_ldp import _ld_numba
+from aerial_ldp.ld import _kernels
 from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.solvers.resection import ResectionResult, lm_fit, lm_outcome
 
-__all__ = ["LsqFit", "as_resection_result", "extension_inside", "fit_and_extend",
-           "fit_collinearity"]
+__all__ = ["LsqFit", "as_resection_result", "extension_chi2", "extension_inside", "fit_and_extend",
+           "fit_collinearity", "lean_result", "refine_consensus", "refine_lean"]
 
 
 def _exp_so3(w: np.ndarray) -> np.ndarray:
@@ -206,7 +206,7 @@ def extension_inside(fit: LsqFit, points_world, pixels, sigma, focal_px, princip
     if not np.all(np.isfinite(cov)):
         return np.zeros(N, bool), cov
     if backend == "numba":
-        q = _ld_numba.extension_d2(fit.R, fit.C, cov, np.ascontiguousarray(points_world, dtype=float),
+        q = _kernels.extension_d2(fit.R, fit.C, cov, np.ascontiguousarray(points_world, dtype=float),
                                    np.ascontiguousarray(pixels, dtype=float),
                                    np.ascontiguousarray(sigma, dtype=float), float(focal_px),
                                    float(principal_point[0]), float(principal_point[1]))
@@ -258,7 +258,7 @@ def fit_and_extend(points_world, pixels, sigma, mask, focal_px, principal_point,
     chi2 : float
         Ellipse size of the extension test.
     backend : {"numba", "numpy"}
-        One compiled call (:func:`aerial_ldp._ld_numba.lo_round`), or the two
+        One compiled call (:func:`aerial_ldp.ld._kernels.lo_round`), or the two
         numpy functions.
 
     Returns
@@ -278,7 +278,7 @@ def fit_and_extend(points_world, pixels, sigma, mask, focal_px, principal_point,
         return fit, inside, cov
     if backend != "numba":
         raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
-    R, C, H, cost, code, it, ru, rv, cov, inside = _ld_numba.lo_round(
+    R, C, H, cost, code, it, ru, rv, cov, inside = _kernels.lo_round(
         np.ascontiguousarray(points_world, dtype=float), np.ascontiguousarray(pixels, dtype=float),
         np.ascontiguousarray(sigma, dtype=float), np.ascontiguousarray(mask, dtype=bool),
         float(focal_px), float(principal_point[0]), float(principal_point[1]),
@@ -315,3 +315,92 @@ def as_resection_result(fit: LsqFit, cov: np.ndarray | None = None, *,
                            residuals=residuals, rms=rms, sigma0=sigma0, converged=converged,
                            iterations=fit.iterations, covariance_scale=scale, message=message,
                            normal_matrix=fit.H)
+
+
+# Least-squares convergence inside the search: steps below 1e-6 of the range
+# (about a millimetre at 1.2 km) change nothing the ellipse test can see and
+# save one Levenberg-Marquardt iteration per fit.
+_LSQ_XTOL = 1e-6
+
+
+def refine_consensus(points_world, pixels, sigma, camera, pose0, mask0: np.ndarray,
+                     chi2: float, max_rounds: int, covariance_scale: str, sigma_given: bool):
+    """Step (5) and the second fit of Sec. IV.D: least squares, extend, refit until stable.
+
+    ``pose0`` is a :class:`~aerial_ldp.camera.Pose` or a ``(R, t)`` pair
+    (the search passes its candidates unwrapped: a Pose validates itself).
+    Returns ``(result, mask, history)``: the last :class:`ResectionResult`, the
+    consensus it was fitted on, and the consensus size after each fit. The
+    extension test is the step (4) ellipse with the least-squares covariance
+    (a-priori, i.e. in units of the expected errors) in place of the
+    candidate's; points behind the camera never join. ``None`` as result when
+    the consensus falls below 6 or the fit fails.
+    """
+    lean, mask, history = refine_lean(points_world, pixels, sigma, camera, pose0, mask0, chi2,
+                                  max_rounds)
+    return lean_result(lean, covariance_scale, sigma_given), mask, history
+
+
+def refine_lean(points_world, pixels, sigma, camera, pose0, mask0, chi2, max_rounds):
+    """:func:`refine_consensus` up to the fit: ``((fit, cov) or None, mask, history)``.
+
+    The search runs this on every new best and builds a
+    :class:`ResectionResult` only for the one it keeps (:func:`lean_result`).
+    """
+    mask = mask0.copy()
+    seen = {mask.tobytes()}
+    history: list[int] = []
+    f, pp = camera.focal_px, camera.principal_point
+    if isinstance(pose0, Pose):
+        R, C = pose0.R, pose0.center
+    else:
+        R = np.asarray(pose0[0], dtype=float)
+        C = -R.T @ np.asarray(pose0[1], dtype=float)
+    fit = cov = None
+    fitted = None
+    for _ in range(max(1, max_rounds)):
+        if np.count_nonzero(mask) < 6:
+            return None, mask, history
+        fit, new, cov = fit_and_extend(points_world, pixels, sigma, mask, f, pp, R, C, chi2,
+                                       xtol=_LSQ_XTOL)
+        fitted, R, C = mask, fit.R, fit.C
+        if not np.isfinite(cov).all():
+            return None, mask, history
+        history.append(int(np.count_nonzero(new)))
+        key = new.tobytes()
+        if key == mask.tobytes():  # same shape and dtype: equal bytes = equal masks
+            break
+        if key in seen:  # a cycle between two sets: stop at the current one
+            break
+        seen.add(key)
+        mask = new
+    if np.count_nonzero(mask) < 6:
+        return None, mask, history
+    if fitted is not mask:  # max_rounds ended on an extension: fit the final set
+        fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp, R, C,
+                               xtol=_LSQ_XTOL)
+        try:
+            cov = np.linalg.inv(fit.H)
+        except np.linalg.LinAlgError:
+            return None, mask, history
+    if not fit.converged or not np.isfinite(cov).all():
+        return None, mask, history
+    return (fit, cov), mask, history
+
+
+def lean_result(lean, covariance_scale: str, sigma_given: bool) -> ResectionResult | None:
+    """The :class:`ResectionResult` of a :func:`refine_lean` outcome, covariance scaled."""
+    if lean is None:
+        return None
+    # The reported covariance: a priori (the given sigmas) or scaled by sigma0^2.
+    scale = covariance_scale
+    if scale == "auto":
+        scale = "apriori" if sigma_given else "aposteriori"
+    return as_resection_result(*lean, aposteriori=scale == "aposteriori")
+
+
+def extension_chi2(opts, chi2: float) -> float:
+    """Ellipse size of the least-squares extension test (``extension_confidence``, else G)."""
+    if opts.extension_confidence is None:
+        return chi2
+    return float(-2.0 * math.log1p(-opts.extension_confidence))

@@ -2,11 +2,11 @@
 error ellipses, the local optimisation round.
 
 The same formulas, expression for expression, as the numpy code they replace
-in the search's hot path (:mod:`aerial_ldp._ld_consensus`,
-:mod:`aerial_ldp._ld_lsq`), one loop over candidates and points instead of
+in the search's hot path (:mod:`aerial_ldp.ld.consensus`,
+:mod:`aerial_ldp.ld.refine`), one loop over candidates and points instead of
 a dozen array calls per test: at N = 25-100 those calls, not their
 arithmetic, cost most of a ``locate``. They differ from numpy only by the
-order of floating-point sums (``tests/test_ld_numba.py`` checks the two
+order of floating-point sums (``tests/ld/test_numba.py`` checks the two
 agree to rounding). The Levenberg-Marquardt kernel is
 :func:`aerial_ldp.solvers.resection.lm_collinearity` (shared with
 ``solvers.resection``); :func:`lo_round` chains it with the extension test.
@@ -137,7 +137,7 @@ def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
 @numba.njit(**_JIT)
 def factor_analytic(R, t, X3, sigma3, f):
     """(M, 6, 6) ``L = J_p^-1 diag(sigma)`` of P3P candidates; ``inf`` rows for a
-    degenerate one (as :func:`aerial_ldp._ld_consensus.candidate_factor_analytic`).
+    degenerate one (as :func:`aerial_ldp.ld.consensus.candidate_factor_analytic`).
 
     R (M, 3, 3), t (M, 3), X3 (M, 3, 3) the candidates' triples, sigma3 (M, 3)."""
     M = R.shape[0]
@@ -201,7 +201,7 @@ def near_counts(R, t, X, uv, s2, f, ppx, ppy, chi2, cap):
 @numba.njit(**_JIT)
 def ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, chi2, cap):
     """(M, N) squared Mahalanobis distances of step (4) (``inf`` where
-    :func:`aerial_ldp._ld_consensus.ellipse_test` leaves ``inf``).
+    :func:`aerial_ldp.ld.consensus.ellipse_test` leaves ``inf``).
 
     ``L`` (M, 6, 6) factors, ``usable`` (M,) candidates to test; ``cap`` the
     uncertainty cap in pixels, negative for none."""
@@ -255,7 +255,7 @@ def ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, chi2, cap):
 @numba.njit(**_JIT)
 def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
     """(N,) squared Mahalanobis distances of the least-squares extension test
-    (:func:`aerial_ldp._ld_lsq.extension_inside`), ``inf`` behind the camera."""
+    (:func:`aerial_ldp.ld.refine.extension_inside`), ``inf`` behind the camera."""
     N = X.shape[0]
     q = np.full(N, np.inf)
     ju = np.empty(6)
@@ -342,7 +342,7 @@ def lo_round(X, uv, sigma, mask, f, ppx, ppy, R0, C0, max_iterations, xtol, lamb
 @numba.njit(**_JIT)
 def spread_ok(pixels, samples, min_area, min_shape):
     """(K,) the spread criterion of step (1) for K triples (``samples`` (K, 3)),
-    the operations of :func:`aerial_ldp._ld_search.spread_accept` in the same
+    the operations of :func:`aerial_ldp.ld.search.spread_accept` in the same
     order (no sum is reordered, so the decisions are bit-identical)."""
     K = samples.shape[0]
     out = np.empty(K, np.bool_)
@@ -362,7 +362,7 @@ def spread_ok(pixels, samples, min_area, min_shape):
 @numba.njit(**_JIT)
 def image_cells(pixels, width, height, grid):
     """(N,) image-grid cell of each pixel for the strata of step (1): the
-    arithmetic of :func:`aerial_ldp._ld_search.image_strata` (``p / size * grid``,
+    arithmetic of :func:`aerial_ldp.ld.search.image_strata` (``p / size * grid``,
     truncated, clipped to the grid) in one loop."""
     N = pixels.shape[0]
     out = np.empty(N, np.int64)

@@ -12,7 +12,7 @@ of Sec. IV.A:
    candidate ("camera positions considered");
 3. the candidate's error from the expected error of its three image points
    (default 1 px): by perturbation as the paper says, or analytically
-   (:mod:`aerial_ldp._ld_consensus`);
+   (:mod:`aerial_ldp.ld.consensus`);
 4. for every control point an image-plane error ellipse (candidate
    uncertainty + the point's own expected error) of size ``chi2_2(G)``;
    inside -> consensus member; behind the camera -> never;
@@ -44,22 +44,17 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from aerial_ldp._ld_inputs import camera_of, p3p_function, validate
-from aerial_ldp._ld_options import PRESETS, LDOptions, _resolve_options, consensus_threshold
-from aerial_ldp._ld_search import (
-    extension_chi2,
-    image_strata,
-    refine_consensus,
-    search,
-    spread_accept,
-)
+from aerial_ldp.ld.inputs import camera_of, p3p_function, validate
+from aerial_ldp.ld.options import LDOptions, _resolve_options, consensus_threshold
+from aerial_ldp.ld.refine import extension_chi2, refine_consensus
+from aerial_ldp.ld.search import image_strata, search, spread_accept
 from aerial_ldp.camera import Pose
 from aerial_ldp.ransac.options import RansacStats
 from aerial_ldp.ransac.samplers import ProsacSampler, QuasiRandomSampler, UniformSampler
 from aerial_ldp.ransac.stopping import AdaptiveTrials, HypergeometricTrials, PaperTrials
 from aerial_ldp.solvers.resection import pose_std
 
-__all__ = ["LDOptions", "LDResult", "locate", "consensus_threshold", "PRESETS"]
+__all__ = ["LDResult", "locate"]
 
 
 @dataclass
