@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from aerial_ldp._validate import as_array
 from aerial_ldp.errors import InputError
 
 __all__ = [
@@ -59,18 +60,6 @@ R_NED_FROM_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 R_PHOTO_FROM_CAM = np.diag([1.0, -1.0, -1.0])
 
 
-def _as_array(value, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != len(shape) or any(
-        want is not None and got != want for got, want in zip(arr.shape, shape)
-    ):
-        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
-        raise InputError(f"`{name}` must have shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"`{name}` contains NaN or infinite values")
-    return arr
-
-
 @dataclass(frozen=True)
 class Pose:
     """Rigid transform ``cam_from_world``: ``x_cam = R @ X + t``.
@@ -87,8 +76,8 @@ class Pose:
     t: np.ndarray
 
     def __post_init__(self) -> None:
-        R = _as_array(self.R, "R", (3, 3))
-        t = _as_array(self.t, "t", (3,))
+        R = as_array(self.R, "R", (3, 3))
+        t = as_array(self.t, "t", (3,))
         if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
             raise InputError("`R` must be a rotation matrix (orthonormal, det +1)")
         object.__setattr__(self, "R", R)
@@ -97,8 +86,8 @@ class Pose:
     @classmethod
     def from_center(cls, R, center) -> "Pose":
         """Pose from the rotation ``cam_from_world`` and the centre of perspective."""
-        R = _as_array(R, "R", (3, 3))
-        center = _as_array(center, "center", (3,))
+        R = as_array(R, "R", (3, 3))
+        center = as_array(center, "center", (3,))
         return cls(R, -R @ center)
 
     @classmethod
@@ -130,7 +119,7 @@ class Pose:
 
     def transform(self, points_world) -> np.ndarray:
         """(N, 3) points in the camera frame."""
-        X = _as_array(points_world, "points_world", (None, 3))
+        X = as_array(points_world, "points_world", (None, 3))
         return X @ self.R.T + self.t
 
     def compose(self, other: "Pose") -> "Pose":
@@ -186,7 +175,7 @@ class Camera:
         if self.principal_point is None:
             pp = np.array([self.width / 2.0, self.height / 2.0])
         else:
-            pp = _as_array(self.principal_point, "principal_point", (2,))
+            pp = as_array(self.principal_point, "principal_point", (2,))
         object.__setattr__(self, "principal_point", pp)
 
     @classmethod
@@ -237,7 +226,7 @@ class Camera:
 
     def bearings(self, pixels) -> np.ndarray:
         """(N, 3) unit rays in the camera frame through the given pixels."""
-        uv = _as_array(pixels, "pixels", (None, 2))
+        uv = as_array(pixels, "pixels", (None, 2))
         rays = np.column_stack(
             [(uv - self.principal_point) / self.focal_px, np.ones(len(uv))]
         )
@@ -277,7 +266,7 @@ class Camera:
 def _rotation_of(pose_or_R) -> np.ndarray:
     if isinstance(pose_or_R, Pose):
         return pose_or_R.R
-    return _as_array(pose_or_R, "R", (3, 3))
+    return as_array(pose_or_R, "R", (3, 3))
 
 
 def heading_pitch_roll(pose_or_R, *, degrees: bool = False) -> np.ndarray:
@@ -298,7 +287,7 @@ def heading_pitch_roll(pose_or_R, *, degrees: bool = False) -> np.ndarray:
 
 def rotation_from_heading_pitch_roll(hpr, *, degrees: bool = False) -> np.ndarray:
     """(3, 3) ``cam_from_world`` rotation (ENU world) from heading, pitch, roll."""
-    hpr = _as_array(hpr, "hpr", (3,))
+    hpr = as_array(hpr, "hpr", (3,))
     R_ned_from_body = Rotation.from_euler("ZYX", hpr, degrees=degrees).as_matrix()
     R_world_from_cam = R_NED_FROM_ENU.T @ R_ned_from_body @ R_CAM_FROM_BODY.T
     return R_world_from_cam.T
@@ -318,6 +307,6 @@ def omega_phi_kappa(pose_or_R, *, degrees: bool = False) -> np.ndarray:
 
 def rotation_from_omega_phi_kappa(opk, *, degrees: bool = False) -> np.ndarray:
     """(3, 3) ``cam_from_world`` rotation from omega, phi, kappa."""
-    opk = _as_array(opk, "opk", (3,))
+    opk = as_array(opk, "opk", (3,))
     R_world_from_photo = Rotation.from_euler("XYZ", opk, degrees=degrees).as_matrix()
     return (R_world_from_photo @ R_PHOTO_FROM_CAM).T

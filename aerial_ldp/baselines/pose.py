@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aerial_ldp._validate import as_array, as_sigma
+from aerial_ldp._validate import as_correspondences, as_sigma
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.solvers.resection import ResectionResult, projection_jacobian, resection
@@ -170,10 +170,7 @@ def lsq_prune_pose(
     """
     if not isinstance(camera, Camera):
         raise InputError(f"`camera` must be an aerial_ldp.Camera, got {type(camera).__name__}")
-    X = as_array(points_world, "points_world", (None, 3), finite=False)
-    uv = as_array(pixels, "pixels", (len(X), 2), finite=False)
-    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(uv))):
-        raise InputError("`points_world` / `pixels` contain NaN or infinite values")
+    X, uv = as_correspondences(points_world, pixels)
     s = as_sigma(sigma, len(X))
     N = len(X)
     kept = np.ones(N, bool)

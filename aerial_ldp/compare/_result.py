@@ -8,7 +8,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aerial_ldp.camera import Camera, Pose
-from aerial_ldp._validate import as_array, check_finite
+from aerial_ldp._validate import as_correspondences
 from aerial_ldp.errors import InputError
 
 __all__ = ["PeerResult", "check_correspondences", "covariance_from_rotation_translation",
@@ -65,12 +65,7 @@ class PeerResult:
 
 def check_correspondences(points_world, pixels, camera) -> tuple[np.ndarray, np.ndarray]:
     """Validated float copies of the correspondences; raises InputError naming the argument."""
-    X = as_array(points_world, "points_world", (None, 3), finite=False)
-    uv = as_array(pixels, "pixels", (None, 2), finite=False)
-    if len(X) != len(uv):
-        raise InputError(f"`pixels` has {len(uv)} rows but `points_world` has {len(X)}")
-    check_finite(X, "points_world")
-    check_finite(uv, "pixels")
+    X, uv = as_correspondences(points_world, pixels)
     if not isinstance(camera, Camera):
         raise InputError(f"`camera` must be an aerial_ldp.Camera, got {type(camera).__name__}")
     return np.ascontiguousarray(X), np.ascontiguousarray(uv)

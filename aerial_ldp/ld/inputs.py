@@ -1,7 +1,7 @@
 """Input checks for :func:`aerial_ldp.ld.locate` and the choice of P3P solver.
 
 Bad input raises :class:`aerial_ldp.errors.InputError` (a ``ValueError``)
-naming the argument, as DESIGN.md asks.
+naming the argument (:mod:`aerial_ldp._validate`).
 
 References
 ----------
@@ -14,6 +14,7 @@ import functools
 
 import numpy as np
 
+from aerial_ldp._validate import as_array, as_correspondences, as_sigma
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import InputError
 
@@ -29,38 +30,10 @@ def camera_of(camera) -> Camera:
 
 
 def validate(points_world, pixels, sigma, scores, sigma_default):
-    X = np.asarray(points_world, dtype=float)
-    uv = np.asarray(pixels, dtype=float)
-    if X.ndim != 2 or X.shape[1] != 3:
-        raise InputError(f"`points_world` must have shape (N, 3), got {X.shape}")
-    if uv.ndim != 2 or uv.shape[1] != 2:
-        raise InputError(f"`pixels` must have shape (N, 2), got {uv.shape}")
-    if len(X) != len(uv):
-        raise InputError(f"`points_world` and `pixels` have different lengths ({len(X)} vs {len(uv)})")
-    # One reduction each in the usual (all finite) case; the rows only for the message.
-    if not np.isfinite(X).all():
-        bad = ~np.all(np.isfinite(X), axis=1)
-        raise InputError(f"`points_world` has NaN or infinite rows: {np.flatnonzero(bad)[:10].tolist()}")
-    if not np.isfinite(uv).all():
-        bad = ~np.all(np.isfinite(uv), axis=1)
-        raise InputError(f"`pixels` has NaN or infinite rows: {np.flatnonzero(bad)[:10].tolist()}")
-    if sigma is None:
-        s = np.full(len(X), float(sigma_default))
-    else:
-        s = np.asarray(sigma, dtype=float)
-        if s.ndim == 0:
-            s = np.full(len(X), float(s))
-        if s.shape != (len(X),):
-            raise InputError(f"`sigma` must be a scalar or have shape ({len(X)},), got {s.shape}")
-        if not np.all(np.isfinite(s)) or np.any(s <= 0):
-            raise InputError("`sigma` must be positive and finite (pixels)")
-    q = None
-    if scores is not None:
-        q = np.asarray(scores, dtype=float)
-        if q.shape != (len(X),):
-            raise InputError(f"`scores` must have shape ({len(X)},), got {q.shape}")
-        if not np.all(np.isfinite(q)):
-            raise InputError("`scores` contains NaN or infinite values")
+    """``(X, uv, sigma, scores)`` of one :func:`~aerial_ldp.ld.locate` call, checked."""
+    X, uv = as_correspondences(points_world, pixels)
+    s = np.full(len(X), float(sigma_default)) if sigma is None else as_sigma(sigma, len(X))
+    q = None if scores is None else as_array(scores, "scores", (len(X),))
     return X, uv, s, q
 
 

@@ -1,6 +1,7 @@
-"""Input validation and the shared result types of the solvers.
+"""The shared result types of the solvers.
 
-Bad input (NaN, wrong shapes, zero-length bearings) raises
+Bad input (NaN, wrong shapes, zero-length bearings; checked by
+:mod:`aerial_ldp._validate`) raises
 :class:`aerial_ldp.errors.InputError` (a ``ValueError``) naming the argument.
 A degenerate *configuration* is not an error: the solver returns an empty
 result whose ``reason`` says why (PoseLib's habit: zero solutions, nothing
@@ -9,12 +10,7 @@ thrown; scikit-image's: a falsy result carrying a message).
 
 from __future__ import annotations
 
-import numpy as np
-
-from aerial_ldp._validate import as_array as as_points
-from aerial_ldp.errors import InputError
-
-__all__ = ["Solutions", "NoSolution", "as_points", "as_bearings"]
+__all__ = ["Solutions", "NoSolution"]
 
 
 class Solutions(list):
@@ -56,15 +52,3 @@ class NoSolution:
 
     def __repr__(self) -> str:
         return f"NoSolution({self.reason!r})"
-
-
-def as_bearings(value, name: str, shape: tuple) -> np.ndarray:
-    """Finite bearings of the given shape, rescaled to unit length.
-
-    A bearing of zero length (or one too short to carry a direction) raises.
-    """
-    arr = as_points(value, name, shape)
-    norm = np.linalg.norm(arr, axis=-1, keepdims=True)
-    if np.any(norm <= np.finfo(float).tiny):
-        raise InputError(f"`{name}` contains a zero-length bearing")
-    return arr / norm

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aerial_ldp.solvers._checks import as_bearings, as_points
+from aerial_ldp._validate import as_array, as_bearings
 from aerial_ldp.solvers._soa import cross3, dot3, split
 
 __all__ = [
@@ -73,7 +73,7 @@ def triples_ok(f, X) -> np.ndarray:
 def triple_reasons(bearings, points_world) -> list:
     """Per triple of (K,3,3) bearings and points, why it is degenerate, or None."""
     f = as_bearings(bearings, "bearings", (None, 3, 3))
-    X = as_points(points_world, "points_world", (None, 3, 3))
+    X = as_array(points_world, "points_world", (None, 3, 3))
     col, cop = collinear(split(X)), centre_in_plane(split(f))
     return [COLLINEAR if c else COPLANAR_CENTRE if p else None
             for c, p in zip(col, cop, strict=True)]
@@ -86,7 +86,7 @@ def triple_reason(bearings, points_world):
 
 def circumcircle(points_world):
     """Centre (3,), radius and unit normal (3,) of the circle through A, B, C."""
-    A, B, C = as_points(points_world, "points_world", (3, 3))
+    A, B, C = as_array(points_world, "points_world", (3, 3))
     u, v = A - C, B - C
     w = np.cross(u, v)
     w2 = w @ w
@@ -102,7 +102,7 @@ def danger_cylinder_distance(points_world, center) -> float:
     0 on the cylinder, -1 on its axis, positive outside.
     """
     O, r, n = circumcircle(points_world)
-    L = as_points(center, "center", (3,))
+    L = as_array(center, "center", (3,))
     d = L - O
     radial = np.linalg.norm(d - (d @ n) * n)
     return float(radial / r - 1.0)

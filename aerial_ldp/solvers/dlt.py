@@ -29,7 +29,8 @@ import numpy as np
 
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
-from aerial_ldp.solvers._checks import NoSolution, as_points
+from aerial_ldp._validate import as_array, as_correspondences
+from aerial_ldp.solvers._checks import NoSolution
 
 __all__ = ["dlt", "dlt_matrix", "p6p_paper"]
 
@@ -51,12 +52,7 @@ def _normaliser(pts: np.ndarray) -> np.ndarray:
 
 
 def _inputs(pixels, points_world, camera):
-    uv = as_points(pixels, "pixels", (None, 2))
-    X = as_points(points_world, "points_world", (None, 3))
-    if len(uv) != len(X):
-        raise InputError(f"`points_world` has {len(X)} points but `pixels` has {len(uv)}")
-    if len(X) < 6:
-        raise InputError(f"`points_world` needs at least 6 points for the DLT, got {len(X)}")
+    X, uv = as_correspondences(points_world, pixels, min_points=6)
     if not isinstance(camera, Camera):
         raise InputError("`camera` must be an aerial_ldp.Camera")
     return uv, X
@@ -68,8 +64,8 @@ def dlt_matrix(pixels, points_world):
     ``pixels (N, 2)``, ``points_world (N, 3)``, N >= 6; Hartley-normalised,
     returned with unit Frobenius norm.
     """
-    uv = as_points(pixels, "pixels", (None, 2))
-    X = as_points(points_world, "points_world", (None, 3))
+    uv = as_array(pixels, "pixels", (None, 2))
+    X = as_array(points_world, "points_world", (None, 3))
     n = len(X)
     Nx, Nu = _normaliser(X), _normaliser(uv)
     Xh = np.column_stack([X, np.ones(n)]) @ Nx.T

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from aerial_ldp.camera import Pose
-from aerial_ldp.solvers._checks import as_bearings, as_points
+from aerial_ldp._validate import as_array, as_bearings
 from aerial_ldp.errors import InputError
 
 __all__ = [
@@ -65,8 +65,8 @@ def center_from_legs(points_world, legs, *, side="above", bearings=None) -> np.n
     (3,) array
         L in the world frame.
     """
-    X = as_points(points_world, "points_world", (3, 3))
-    a, b, c = as_points(legs, "legs", (3,))
+    X = as_array(points_world, "points_world", (3, 3))
+    a, b, c = as_array(legs, "legs", (3,))
     A, B, C = X
     AB, AC = B - A, C - A
     Rab, Rac = np.linalg.norm(AB), np.linalg.norm(AC)
@@ -108,8 +108,8 @@ def rotation_from_image_plane(points_world, center, bearings, focal: float = 1.0
     the principal point and the optical (Z) axis; (4) the vector from the
     principal point to an image point fixes the rotation about Z.
     """
-    X = as_points(points_world, "points_world", (3, 3))
-    L = as_points(center, "center", (3,))
+    X = as_array(points_world, "points_world", (3, 3))
+    L = as_array(center, "center", (3,))
     f = as_bearings(bearings, "bearings", (3, 3))
     if np.any(f[:, 2] <= 0):
         raise InputError("`bearings` must point in front of the camera (z > 0)")
@@ -136,8 +136,8 @@ def absolute_orientation(points_world, points_cam) -> Pose:
     Kabsch/Umeyama without scale: centre both sets, SVD of the cross-covariance,
     a reflection turned into a rotation. Exact for three consistent points.
     """
-    X = as_points(points_world, "points_world", (None, 3))
-    Y = as_points(points_cam, "points_cam", (None, 3))
+    X = as_array(points_world, "points_world", (None, 3))
+    Y = as_array(points_cam, "points_cam", (None, 3))
     if len(X) != len(Y) or len(X) < 3:
         raise InputError("`points_world` and `points_cam` need the same length >= 3")
     mx, my = X.mean(axis=0), Y.mean(axis=0)
@@ -150,9 +150,9 @@ def absolute_orientation(points_world, points_cam) -> Pose:
 
 def pose_from_legs(points_world, bearings, legs, *, method="triad") -> Pose:
     """Pose from one set of legs: ``"triad"``, ``"kabsch"`` or ``"paper"`` (A.4)."""
-    X = as_points(points_world, "points_world", (3, 3))
+    X = as_array(points_world, "points_world", (3, 3))
     f = as_bearings(bearings, "bearings", (3, 3))
-    legs = as_points(legs, "legs", (3,))
+    legs = as_array(legs, "legs", (3,))
     if method == "triad":
         from aerial_ldp.solvers._p3p_core import poses_from_legs, split
 

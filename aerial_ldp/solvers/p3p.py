@@ -29,7 +29,8 @@ import numpy as np
 
 from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
-from aerial_ldp.solvers._checks import Solutions, as_bearings, as_points
+from aerial_ldp._validate import as_array, as_bearings
+from aerial_ldp.solvers._checks import Solutions
 from aerial_ldp.solvers._p3p_core import p3p_soa, quartic_from_K, solve_batch, solve_legs, split
 from aerial_ldp.solvers.degeneracy import danger_cylinder_warning, triple_reason
 from aerial_ldp.solvers.orientation import pose_from_legs
@@ -85,8 +86,8 @@ def p3p_legs(Rab, Rac, Rbc, cos_ab, cos_ac, cos_bc) -> np.ndarray:
     >>> sorted(p3p_legs(s, s, s, 0.625, 0.625, 0.625).round(12).tolist())
     [[1.0, 4.0, 4.0], [4.0, 1.0, 4.0], [4.0, 4.0, 1.0], [4.0, 4.0, 4.0]]
     """
-    sides = as_points([Rab, Rac, Rbc], "Rab, Rac, Rbc", (3,))
-    cos = as_points([cos_ab, cos_ac, cos_bc], "cos_ab, cos_ac, cos_bc", (3,))
+    sides = as_array([Rab, Rac, Rbc], "Rab, Rac, Rbc", (3,))
+    cos = as_array([cos_ab, cos_ac, cos_bc], "cos_ab, cos_ac, cos_bc", (3,))
     if np.any(sides <= 0):
         raise _named_error("Rab, Rac, Rbc", "must be positive")
     if np.any(np.abs(cos) > 1):
@@ -138,8 +139,8 @@ def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT,
         return P3PBatch(R, t, kk)
     if backend != "numpy":
         raise _named_error("backend", f"must be one of {_BACKENDS}, got {backend!r}")
-    f = as_points(bearings, "bearings", (None, 3, 3))
-    X = as_points(points_world, "points_world", (None, 3, 3))
+    f = as_array(bearings, "bearings", (None, 3, 3))
+    X = as_array(points_world, "points_world", (None, 3, 3))
     if len(f) != len(X):
         raise _named_error("points_world", f"has {len(X)} triples but `bearings` has {len(f)}")
     out = solve_batch(f, X, bool(near_real))
@@ -185,7 +186,7 @@ def p3p(bearings, points_world, *, method: str = "triad",
         empty, ``warnings`` flags a centre near the danger cylinder.
     """
     f = as_bearings(bearings, "bearings", (3, 3))
-    X = as_points(points_world, "points_world", (3, 3))
+    X = as_array(points_world, "points_world", (3, 3))
     if method not in _METHODS:
         raise _named_error("method", f"must be one of {_METHODS}, got {method!r}")
     reason = triple_reason(f, X)

@@ -31,7 +31,8 @@ from __future__ import annotations
 import numpy as np
 
 from aerial_ldp.errors import InputError
-from aerial_ldp.solvers._checks import Solutions, as_bearings, as_points
+from aerial_ldp._validate import as_array, as_bearings
+from aerial_ldp.solvers._checks import Solutions
 from aerial_ldp.solvers._p3p_core import normalise, poses_from_legs, split, unique_mask
 from aerial_ldp.solvers.degeneracy import triple_reason, triples_ok
 from aerial_ldp.solvers.orientation import pose_from_legs
@@ -150,8 +151,8 @@ def p3p_iterative_batch(bearings, points_world, *, samples: int = 96) -> P3PBatc
     P3PBatch
         ``R (M,3,3)``, ``t (M,3)`` (``cam_from_world``), ``triple_index (M,)``.
     """
-    f = as_points(bearings, "bearings", (None, 3, 3))
-    X = as_points(points_world, "points_world", (None, 3, 3))
+    f = as_array(bearings, "bearings", (None, 3, 3))
+    X = as_array(points_world, "points_world", (None, 3, 3))
     if len(f) != len(X):
         raise InputError(f"`points_world` has {len(X)} triples but `bearings` has {len(f)}")
     if int(samples) != samples or samples < 2:
@@ -177,7 +178,7 @@ def p3p_iterative(bearings, points_world, *, samples: int = 96, method: str = "p
     the default is the paper's A.4 construction.
     """
     f = as_bearings(bearings, "bearings", (3, 3))
-    X = as_points(points_world, "points_world", (3, 3))
+    X = as_array(points_world, "points_world", (3, 3))
     if method not in ("triad", "kabsch", "paper"):
         raise InputError(f"`method` must be 'triad', 'kabsch' or 'paper', got {method!r}")
     if int(samples) != samples or samples < 2:

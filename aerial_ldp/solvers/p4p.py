@@ -23,7 +23,8 @@ from itertools import combinations
 import numpy as np
 
 from aerial_ldp.errors import InputError
-from aerial_ldp.solvers._checks import Solutions, as_bearings, as_points
+from aerial_ldp._validate import as_array, as_bearings
+from aerial_ldp.solvers._checks import Solutions
 from aerial_ldp.solvers.p3p import p3p
 
 __all__ = ["p4p", "common_solutions"]
@@ -57,7 +58,7 @@ def common_solutions(bearings, points_world, triples=None, *, tol: float = 1e-6)
         there is none.
     """
     f = as_bearings(bearings, "bearings", (None, 3))
-    X = as_points(points_world, "points_world", (None, 3))
+    X = as_array(points_world, "points_world", (None, 3))
     n = len(f)
     if len(X) != n:
         raise InputError(f"`points_world` has {len(X)} points but `bearings` has {n}")
@@ -91,5 +92,5 @@ def p4p(bearings, points_world, *, tol: float = 1e-6) -> Solutions:
     (``cam_from_world``) -- more than one when the data are ambiguous (Fig. 6).
     """
     f = as_bearings(bearings, "bearings", (4, 3))
-    X = as_points(points_world, "points_world", (4, 3))
+    X = as_array(points_world, "points_world", (4, 3))
     return common_solutions(f, X, [(0, 1, 2), (0, 1, 3)], tol=tol)

@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from aerial_ldp.errors import InputError
-from aerial_ldp.solvers._checks import NoSolution, as_points
+from aerial_ldp._validate import as_array
+from aerial_ldp.solvers._checks import NoSolution
 
 __all__ = ["p4p_planar", "p4p_planar_steps", "PlanarP4PSteps", "collineation"]
 
@@ -108,8 +109,8 @@ def p4p_planar_steps(image_xy, object_xy, focal):
     focal : float
         Distance from the centre of perspective to the image plane.
     """
-    p = as_points(image_xy, "image_xy", (4, 2))
-    q = as_points(object_xy, "object_xy", (4, 2))
+    p = as_array(image_xy, "image_xy", (4, 2))
+    q = as_array(object_xy, "object_xy", (4, 2))
     f = float(focal)
     if not np.isfinite(f) or f <= 0:
         raise InputError(f"`focal` must be positive and finite, got {focal!r}")

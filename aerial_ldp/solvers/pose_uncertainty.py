@@ -19,7 +19,7 @@ import numba
 import numpy as np
 
 from aerial_ldp.camera import R_CAM_FROM_BODY, R_NED_FROM_ENU, Pose
-from aerial_ldp.errors import InputError
+from aerial_ldp._validate import as_array
 from aerial_ldp.solvers._so3 import exp_so3_axes as _exp_so3_axes
 
 __all__ = ["STD_KEYS", "hpr_jacobian", "hpr_covariance", "pose_std"]
@@ -96,9 +96,7 @@ def pose_std(pose: Pose, covariance) -> dict[str, float]:
     ----------
     Fischler & Bolles (1981), Sec. IV.E (the standard deviations it prints).
     """
-    cov = np.asarray(covariance, dtype=float)
-    if cov.shape != (6, 6):
-        raise InputError(f"`covariance` must have shape (6, 6), got {cov.shape}")
+    cov = as_array(covariance, "covariance", (6, 6), finite=False)
     J = hpr_jacobian(pose)
     cov_hpr = J @ cov[3:, 3:] @ J.T
     var = np.concatenate([np.diag(cov[:3, :3]), np.diag(cov_hpr)])

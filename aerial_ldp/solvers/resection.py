@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aerial_ldp._validate import as_array, as_sigma, check_finite
+from aerial_ldp._validate import as_correspondences, as_sigma
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.solvers._lm_collinearity import lm_collinearity, lm_fit, lm_outcome
@@ -161,21 +161,6 @@ class ResectionResult:
         return bool(self.converged)
 
 
-def _check_inputs(pixels, points_world, sigma):
-    uv = as_array(pixels, "pixels", (None, 2), finite=False)
-    X = as_array(points_world, "points_world", (None, 3), finite=False)
-    if len(uv) != len(X):
-        raise InputError(
-            f"`pixels` and `points_world` have different lengths ({len(uv)} vs {len(X)})"
-        )
-    if len(uv) < 3:
-        raise InputError(f"`pixels` needs at least 3 points, got {len(uv)}")
-    check_finite(uv, "pixels")
-    check_finite(X, "points_world")
-    s = np.ones(len(uv)) if sigma is None else as_sigma(sigma, len(uv))
-    return uv, X, s
-
-
 def resection(
     pixels,
     points_world,
@@ -242,7 +227,8 @@ def resection(
         raise InputError(
             f"`covariance_scale` must be 'auto', 'apriori' or 'aposteriori', got {covariance_scale!r}"
         )
-    uv_obs, X, s = _check_inputs(pixels, points_world, sigma)
+    X, uv_obs = as_correspondences(points_world, pixels, min_points=3)
+    s = np.ones(len(X)) if sigma is None else as_sigma(sigma, len(X))
     scale = covariance_scale
     if scale == "auto":
         scale = "apriori" if sigma is not None else "aposteriori"
