@@ -22,10 +22,9 @@ camera never join.
 Pose parameters everywhere: (X, Y, Z, theta) as in
 :mod:`aerial_ldp.solvers.resection`.
 
-``backend="numba"`` (the default of :func:`candidate_factor_analytic`,
-:func:`near_counts` and :func:`ellipse_test`) runs the compiled kernels of
-:mod:`aerial_ldp.ld._kernels`; ``backend="numpy"`` the vectorised numpy code
-below, the reference they are tested against (``tests/ld/test_numba.py``).
+The tests run on the compiled kernels of :mod:`aerial_ldp.ld._kernels`; their
+vectorised numpy references live in ``tests/ld/_reference.py``
+(``tests/ld/test_numba.py`` checks the two agree to rounding).
 
 References
 ----------
@@ -39,7 +38,6 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aerial_ldp.ld import _kernels
-from aerial_ldp.errors import InputError
 
 __all__ = [
     "candidate_factor_analytic",
@@ -51,19 +49,11 @@ __all__ = [
 ]
 
 
-def _check_backend(backend: str) -> bool:
-    """True for the compiled kernels."""
-    if backend not in ("numba", "numpy"):
-        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
-    return backend == "numba"
-
-
 def _f64(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=float)
 
 
-def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point,
-                              backend: str = "numba"):
+def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point):
     """Square-root factors ``L`` with ``Cov = L L^T`` for P3P candidates.
 
     Parameters
@@ -81,46 +71,7 @@ def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point,
         ``J_p^-1 diag(sigma)``; rows of a degenerate candidate (singular
         ``J_p``, e.g. a triple on the danger cylinder) are ``inf``.
     """
-    if _check_backend(backend):
-        return _kernels.factor_analytic(_f64(R), _f64(t), _f64(X3), _f64(sigma3),
-                                         float(focal_px))
-    R = np.asarray(R, dtype=float)
-    M = len(R)
-    # One call per triple point keeps the (M, 3) layout: points differ per candidate.
-    J = np.empty((M, 6, 6))
-    for i in range(3):
-        x_cam = np.einsum("mij,mj->mi", R, X3[:, i]) + t
-        J[:, 2 * i : 2 * i + 2] = _point_jacobian(R, x_cam, focal_px)
-    s = np.repeat(np.asarray(sigma3, dtype=float), 2, axis=1)  # (M, 6): u1 v1 u2 v2 u3 v3
-    # Scale-free conditioning test: columns (metres vs radians) normalised first.
-    col = np.linalg.norm(J, axis=1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        det = np.linalg.det(J / np.where(col > 0, col, 1.0))
-    good = np.isfinite(det) & (np.abs(det) > 1e-9) & np.all(np.isfinite(J), axis=(1, 2))
-    L = np.full((M, 6, 6), np.inf)
-    if np.any(good):
-        L[good] = np.linalg.inv(J[good]) * s[good, None, :]
-    return L
-
-
-def _point_jacobian(R, x_cam, focal_px):
-    """(M, 2, 6) Jacobian of one point's pixel per candidate (x_cam: (M, 3))."""
-    z = x_cam[:, 2]
-    fz = focal_px / z
-    xn, yn = x_cam[:, 0] / z, x_cam[:, 1] / z
-    D = np.zeros((len(z), 2, 3))
-    D[:, 0, 0] = fz
-    D[:, 0, 2] = -fz * xn
-    D[:, 1, 1] = fz
-    D[:, 1, 2] = -fz * yn
-    S = np.zeros((len(z), 3, 3))
-    S[:, 0, 1], S[:, 0, 2] = -x_cam[:, 2], x_cam[:, 1]
-    S[:, 1, 0], S[:, 1, 2] = x_cam[:, 2], -x_cam[:, 0]
-    S[:, 2, 0], S[:, 2, 1] = -x_cam[:, 1], x_cam[:, 0]
-    out = np.empty((len(z), 2, 6))
-    out[:, :, :3] = -D @ R
-    out[:, :, 3:] = -D @ S
-    return out
+    return _kernels.factor_analytic(_f64(R), _f64(t), _f64(X3), _f64(sigma3), float(focal_px))
 
 
 def pose_difference(R_a, t_a, R_b, t_b):
@@ -194,24 +145,8 @@ def candidate_factor_perturb(R, t, cand_triple, bearings3, X3, sigma3, focal_px,
     return L
 
 
-def _project_planes(R, t, points_world, focal_px, principal_point):
-    """Camera coordinates and pixels of N points under M poses, as (M, N) planes.
-
-    (M, 3, 3) x (3, N) products land in contiguous (M, N) planes; measured
-    faster than (M, N, 3) layouts, and than one (3M, 3) x (3, N) BLAS call,
-    which goes multi-threaded and stalls on a busy machine.
-    """
-    P = np.matmul(np.asarray(R, dtype=float), np.ascontiguousarray(points_world.T))
-    P += t[:, :, None]
-    xc, yc, zc = P[:, 0], P[:, 1], P[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv_z = 1.0 / zc
-        xn, yn = xc * inv_z, yc * inv_z
-    return xc, yc, zc, xn, yn
-
-
 def near_counts(R, t, points_world, pixels, sigma, focal_px, principal_point, chi2,
-                max_model_px, backend: str = "numba"):
+                max_model_px):
     """(M,) number of points each candidate could take in at all (the cheap pre-test).
 
     A point can be inside its ellipse only if it is in front of the camera
@@ -220,39 +155,13 @@ def near_counts(R, t, points_world, pixels, sigma, focal_px, principal_point, ch
     """
     X = np.asarray(points_world, dtype=float)
     s2 = np.asarray(sigma, dtype=float) ** 2
-    if _check_backend(backend):
-        return _kernels.near_counts(_f64(R), _f64(t), _f64(X), _f64(pixels), _f64(s2),
-                                     float(focal_px), float(principal_point[0]),
-                                     float(principal_point[1]), float(chi2), float(max_model_px))
-    _, _, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
-    r0 = pixels[:, 0] - (focal_px * xn + principal_point[0])
-    r1 = pixels[:, 1] - (focal_px * yn + principal_point[1])
-    with np.errstate(invalid="ignore"):
-        near = (zc > 0) & (r0 * r0 + r1 * r1 <= chi2 * (max_model_px**2 + s2))
-    return near.sum(axis=1)
-
-
-def _times_factor(J, L, cand):
-    """(K, 2, 6) ``J_k @ L[cand_k]`` for pairs sorted by candidate.
-
-    Many pairs per candidate (large N): one BLAS product per candidate on
-    its contiguous block beats gathering a (K, 6, 6) copy of the factors for
-    a batched product of tiny matrices; few pairs per candidate: the batched
-    product.
-    """
-    K = len(cand)
-    starts = np.flatnonzero(np.r_[True, cand[1:] != cand[:-1]])
-    if K < 16 * len(starts):
-        return J @ L[cand]
-    B = np.empty_like(J)
-    ends = np.r_[starts[1:], K]
-    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
-        B[a:b] = (J[a:b].reshape(-1, 6) @ L[cand[a]]).reshape(-1, 2, 6)
-    return B
+    return _kernels.near_counts(_f64(R), _f64(t), _f64(X), _f64(pixels), _f64(s2),
+                                float(focal_px), float(principal_point[0]),
+                                float(principal_point[1]), float(chi2), float(max_model_px))
 
 
 def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point, chi2,
-                 max_model_px=None, min_near: int = 0, backend: str = "numba"):
+                 max_model_px=None, min_near: int = 0):
     """Step (4): which control points lie inside their error ellipse, per candidate.
 
     Parameters
@@ -279,8 +188,6 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
         With a cap, candidates with fewer than this many points within the
         largest possible ellipse are skipped (all their points outside):
         they cannot gather a consensus.
-    backend : {"numba", "numpy"}
-        The compiled kernels (default) or the numpy reference.
 
     Returns
     -------
@@ -290,71 +197,8 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
         Squared Mahalanobis distance (``inf`` behind the camera, and for pairs
         the cap's prefilter or an unusable candidate skipped).
     """
-    R = np.asarray(R, dtype=float)
-    X = np.asarray(points_world, dtype=float)
     s2 = np.asarray(sigma, dtype=float) ** 2
-    if _check_backend(backend):
-        return _ellipse_test_compiled(R, t, L, X, pixels, s2, focal_px, principal_point, chi2,
-                                      max_model_px, min_near)
-    _, _, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
-    r0 = pixels[:, 0] - (focal_px * xn + principal_point[0])  # (M, N)
-    r1 = pixels[:, 1] - (focal_px * yn + principal_point[1])
-    d2 = np.full(zc.shape, np.inf)
-    front = zc > 0
-    if max_model_px is not None:
-        # Only pairs that can be inside at all: |r|^2 <= chi2 (cap^2 + sigma^2).
-        with np.errstate(invalid="ignore"):
-            near = front & (r0 * r0 + r1 * r1 <= chi2 * (max_model_px**2 + s2))
-    else:
-        near = front
-    M = len(R)
-    live = np.ones(M, bool)
-    if max_model_px is not None and min_near > 0:
-        live = near.sum(axis=1) >= min_near
-    if callable(L):
-        Lfull = np.full((M, 6, 6), np.inf)
-        if np.any(live):
-            Lfull[live] = L(live)
-        L = Lfull
-    usable = live & np.all(np.isfinite(L), axis=(1, 2))
-    near = near & usable[:, None]
-    mi, ni = np.nonzero(near)
-    if len(mi):
-        fz = focal_px / zc[mi, ni]
-        xv, yv = xn[mi, ni], yn[mi, ni]
-        Rm = R[mi]
-        # Rows of J_j = d uv / d(C, theta), closed forms of -D R and -D [x_cam]_x
-        # with D = f/z [[1, 0, -x/z], [0, 1, -y/z]].
-        J = np.empty((len(mi), 2, 6))
-        J[:, 0, :3] = -fz[:, None] * (Rm[:, 0] - xv[:, None] * Rm[:, 2])
-        J[:, 1, :3] = -fz[:, None] * (Rm[:, 1] - yv[:, None] * Rm[:, 2])
-        J[:, 0, 3] = -focal_px * xv * yv
-        J[:, 0, 4] = focal_px * (1.0 + xv * xv)
-        J[:, 0, 5] = -focal_px * yv
-        J[:, 1, 3] = -focal_px * (1.0 + yv * yv)
-        J[:, 1, 4] = focal_px * xv * yv
-        J[:, 1, 5] = focal_px * xv
-        B = _times_factor(J, L, mi)  # J_j L, so J_j Cov J_j^T = B B^T
-        am = np.einsum("kj,kj->k", B[:, 0], B[:, 0])
-        bm = np.einsum("kj,kj->k", B[:, 0], B[:, 1])
-        cm = np.einsum("kj,kj->k", B[:, 1], B[:, 1])
-        a, c = am + s2[ni], cm + s2[ni]
-        ru, rv = r0[mi, ni], r1[mi, ni]
-        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            det = a * c - bm * bm
-            q = (c * ru**2 - 2 * bm * ru * rv + a * rv**2) / det
-            if max_model_px is not None:
-                lam = 0.5 * (am + cm) + np.sqrt(0.25 * (am - cm) ** 2 + bm * bm)
-                q = np.where(lam <= max_model_px**2, q, np.inf)
-        d2[mi, ni] = np.where(np.isfinite(q), q, np.inf)
-    # Pairs the prefilter skipped keep d2 = inf: outside, full MSAC cost.
-    return d2 <= chi2, d2
-
-
-def _ellipse_test_compiled(R, t, L, X, pixels, s2, focal_px, principal_point, chi2,
-                           max_model_px, min_near):
-    """:func:`ellipse_test` on the kernels of :mod:`aerial_ldp.ld._kernels`."""
-    R, t, X, uv, s2 = _f64(R), _f64(t), _f64(X), _f64(pixels), _f64(s2)
+    R, t, X, uv, s2 = _f64(R), _f64(t), _f64(points_world), _f64(pixels), _f64(s2)
     f, ppx, ppy = float(focal_px), float(principal_point[0]), float(principal_point[1])
     M = len(R)
     live = np.ones(M, bool)
@@ -374,8 +218,7 @@ def _ellipse_test_compiled(R, t, L, X, pixels, s2, focal_px, principal_point, ch
 
 
 def ellipse_test_analytic(R, t, X3, sigma3, points_world, pixels, sigma, focal_px,
-                          principal_point, chi2, max_model_px=None, min_near: int = 0,
-                          backend: str = "numba"):
+                          principal_point, chi2, max_model_px=None, min_near: int = 0):
     """:func:`ellipse_test` with the analytic step (3) factors of the candidates.
 
     The same as ``ellipse_test(R, t, lambda sel: candidate_factor_analytic(R[sel],
@@ -393,7 +236,6 @@ def ellipse_test_analytic(R, t, X3, sigma3, points_world, pixels, sigma, focal_p
         Their expected image errors, pixels.
     points_world, pixels, sigma, focal_px, principal_point, chi2, max_model_px, min_near
         As :func:`ellipse_test`.
-    backend : {"numba", "numpy"}
 
     Returns
     -------
@@ -401,12 +243,6 @@ def ellipse_test_analytic(R, t, X3, sigma3, points_world, pixels, sigma, focal_p
     d2 : (M, N) array
         As :func:`ellipse_test`.
     """
-    if not _check_backend(backend):
-        def factor(sel):
-            return candidate_factor_analytic(R[sel], t[sel], X3[sel], sigma3[sel], focal_px,
-                                             principal_point, backend="numpy")
-        return ellipse_test(R, t, factor, points_world, pixels, sigma, focal_px, principal_point,
-                            chi2, max_model_px, min_near, backend="numpy")
     s2 = np.asarray(sigma, dtype=float) ** 2
     cap = -1.0 if max_model_px is None else float(max_model_px)
     d2 = _kernels.ellipse_analytic(_f64(R), _f64(t), _f64(X3), _f64(sigma3), _f64(points_world),

@@ -8,11 +8,9 @@ Levenberg-Marquardt kernel of :mod:`aerial_ldp.solvers.resection`
 parameters ``(X, Y, Z, theta)``, damping schedule and step criterion), without
 building a :class:`~aerial_ldp.camera.Pose` per step or validating inputs:
 at the sizes of the LDP (tens to a thousand points) per-call overhead, not
-arithmetic, is what the search pays for. ``backend="numpy"`` runs the same
-iteration in numpy, the reference the kernel is tested against
-(``tests/ld/test_numba.py``, ``tests/ld/test_speed_paths.py``); the
-extension test likewise has a compiled (:mod:`aerial_ldp.ld._kernels`) and a
-numpy form.
+arithmetic, is what the search pays for. The extension test is compiled too
+(:mod:`aerial_ldp.ld._kernels`); the numpy references of both are in
+``tests/ld/_reference.py``.
 
 References
 ----------
@@ -28,42 +26,10 @@ import numpy as np
 
 from aerial_ldp.ld import _kernels
 from aerial_ldp.camera import Pose
-from aerial_ldp.errors import InputError
 from aerial_ldp.solvers.resection import ResectionResult, lm_fit, lm_outcome
 
 __all__ = ["LsqFit", "as_resection_result", "extension_chi2", "extension_inside", "fit_and_extend",
            "fit_collinearity", "lean_result", "refine_consensus", "refine_lean"]
-
-
-def _exp_so3(w: np.ndarray) -> np.ndarray:
-    theta = math.sqrt(float(w @ w))
-    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-    if theta < 1e-8:
-        return np.eye(3) + K + 0.5 * K @ K
-    return np.eye(3) + (math.sin(theta) / theta) * K + ((1 - math.cos(theta)) / theta**2) * K @ K
-
-
-def _project(R, C, X, f, pp):
-    """Pixels, depths and the (2, n, 6) Jacobian d(u, v)/d(C, theta) of n points."""
-    xc = (X - C) @ R.T
-    z = xc[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iz = 1.0 / z
-    xn, yn = xc[:, 0] * iz, xc[:, 1] * iz
-    fz = f * iz
-    J = np.empty((2, len(X), 6))
-    # -D R and -D [x_cam]_x in closed form, D = f/z [[1, 0, -x/z], [0, 1, -y/z]].
-    J[0, :, :3] = -fz[:, None] * (R[0] - xn[:, None] * R[2])
-    J[1, :, :3] = -fz[:, None] * (R[1] - yn[:, None] * R[2])
-    J[0, :, 3] = -f * xn * yn
-    J[0, :, 4] = f * (1.0 + xn * xn)
-    J[0, :, 5] = -f * yn
-    J[1, :, 3] = -f * (1.0 + yn * yn)
-    J[1, :, 4] = f * xn * yn
-    J[1, :, 5] = f * xn
-    u = f * xn + pp[0]
-    v = f * yn + pp[1]
-    return u, v, z, J
 
 
 class LsqFit:
@@ -95,7 +61,7 @@ class LsqFit:
 
 def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0, C0, *,
                      max_iterations: int = 50, xtol: float = 1e-8,
-                     lambda0: float = 1e-3, backend: str = "numba") -> LsqFit:
+                     lambda0: float = 1e-3) -> LsqFit:
     """Levenberg-Marquardt on the collinearity equations from ``(R0, C0)``.
 
     Parameters
@@ -110,8 +76,6 @@ def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0,
         ``cam_from_world`` rotation of the start.
     C0 : (3,) array
         Centre of the start, metres.
-    backend : {"numba", "numpy"}
-        The compiled kernel (default) or the numpy reference.
 
     Returns
     -------
@@ -119,84 +83,19 @@ def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0,
         The iteration and damping schedule of
         :func:`aerial_ldp.solvers.resection.resection`.
     """
-    if backend == "numba":
-        R, C, H, cost, converged, it, message, res = lm_fit(
-            points_world, pixels, sigma, focal_px, principal_point, R0, C0,
-            max_iterations=max_iterations, xtol=xtol, lambda0=lambda0)
-        return LsqFit(R, C, H, cost, converged, it, message, len(res), res[:, 0], res[:, 1])
-    if backend != "numpy":
-        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
-    X = np.asarray(points_world, dtype=float)
-    w = 1.0 / np.asarray(sigma, dtype=float)
-    uo, vo = pixels[:, 0], pixels[:, 1]
-    f, pp = float(focal_px), principal_point
-
-    def evaluate(R, C):
-        u, v, z, J = _project(R, C, X, f, pp)
-        r = np.concatenate([(u - uo) * w, (v - vo) * w])
-        J *= w[None, :, None]
-        return r, z, J.reshape(-1, 6)
-
-    R = np.array(R0, dtype=float)
-    C = np.array(C0, dtype=float)
-    r, z, J = evaluate(R, C)
-    cost = float(r @ r) if np.all(np.isfinite(r)) else math.inf
-    lam = lambda0
-    converged = False
-    message = ""
-    it = 0
-    for it in range(1, max_iterations + 1):
-        H = J.T @ J
-        g = J.T @ r
-        if not np.all(np.isfinite(H)):
-            message = "non-finite Jacobian (points at the camera centre?)"
-            break
-        accepted = False
-        dH = np.maximum(np.diag(H), 1e-12)
-        for _ in range(30):
-            A = H.copy()
-            A[np.diag_indices(6)] += lam * dH
-            try:
-                delta = -np.linalg.solve(A, g)
-            except np.linalg.LinAlgError:
-                lam *= 10.0
-                continue
-            C_new = C + delta[:3]
-            R_new = _exp_so3(delta[3:]) @ R
-            r_new, z_new, J_new = evaluate(R_new, C_new)
-            cost_new = float(r_new @ r_new) if np.all(np.isfinite(r_new)) else math.inf
-            if cost_new <= cost and np.all(z_new > 0):
-                accepted = True
-                break
-            lam *= 10.0
-        if not accepted:
-            converged = bool(np.all(z > 0) and math.isfinite(cost))
-            message = "no further decrease" if converged else "diverged"
-            break
-        normC = math.sqrt(float(C_new @ C_new))
-        step = math.sqrt(float(delta[:3] @ delta[:3])) + math.sqrt(float(delta[3:] @ delta[3:])) * (
-            1.0 + math.sqrt(float(C @ C)))
-        R, C, r, z, J, cost = R_new, C_new, r_new, z_new, J_new, cost_new
-        lam = max(lam / 10.0, 1e-12)
-        if step < xtol * (1.0 + normC):
-            converged = True
-            message = "step below xtol"
-            break
-    else:
-        message = f"max_iterations={max_iterations} reached"
-    U, _, Vt = np.linalg.svd(R)
-    R = U @ Vt
-    n = len(X)
-    return LsqFit(R, C, J.T @ J, cost, converged, it, message, n, -r[:n] / w, -r[n:] / w)
+    R, C, H, cost, converged, it, message, res = lm_fit(
+        points_world, pixels, sigma, focal_px, principal_point, R0, C0,
+        max_iterations=max_iterations, xtol=xtol, lambda0=lambda0)
+    return LsqFit(R, C, H, cost, converged, it, message, len(res), res[:, 0], res[:, 1])
 
 
 def extension_inside(fit: LsqFit, points_world, pixels, sigma, focal_px, principal_point,
-                     chi2: float, backend: str = "numba"):
+                     chi2: float):
     """Step (4)'s ellipse test with the least-squares covariance (a priori, ``H^-1``).
 
     Returns ``(inside (N,) bool, covariance (6, 6))``; points behind the camera
     are never inside; a singular normal matrix gives no member and an
-    ``inf`` covariance. ``backend``: the compiled kernel (default) or numpy.
+    ``inf`` covariance.
     """
     N = len(points_world)
     try:
@@ -205,24 +104,11 @@ def extension_inside(fit: LsqFit, points_world, pixels, sigma, focal_px, princip
         return np.zeros(N, bool), np.full((6, 6), np.inf)
     if not np.all(np.isfinite(cov)):
         return np.zeros(N, bool), cov
-    if backend == "numba":
-        q = _kernels.extension_d2(fit.R, fit.C, cov, np.ascontiguousarray(points_world, dtype=float),
-                                   np.ascontiguousarray(pixels, dtype=float),
-                                   np.ascontiguousarray(sigma, dtype=float), float(focal_px),
-                                   float(principal_point[0]), float(principal_point[1]))
-        return q <= chi2, cov
-    u, v, z, J = _project(fit.R, fit.C, np.asarray(points_world, dtype=float), float(focal_px),
-                          principal_point)
-    s2 = np.asarray(sigma, dtype=float) ** 2
-    Ju, Jv = J[0], J[1]
-    JuC, JvC = Ju @ cov, Jv @ cov
-    a = np.einsum("ij,ij->i", JuC, Ju) + s2
-    b = np.einsum("ij,ij->i", JuC, Jv)
-    c = np.einsum("ij,ij->i", JvC, Jv) + s2
-    ru, rv = pixels[:, 0] - u, pixels[:, 1] - v
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        q = (c * ru * ru - 2 * b * ru * rv + a * rv * rv) / (a * c - b * b)
-    return (z > 0) & np.isfinite(q) & (q <= chi2), cov
+    q = _kernels.extension_d2(fit.R, fit.C, cov, np.ascontiguousarray(points_world, dtype=float),
+                              np.ascontiguousarray(pixels, dtype=float),
+                              np.ascontiguousarray(sigma, dtype=float), float(focal_px),
+                              float(principal_point[0]), float(principal_point[1]))
+    return q <= chi2, cov
 
 
 def _fitted_pose(R: np.ndarray, C: np.ndarray) -> Pose:
@@ -242,7 +128,7 @@ def _fitted_pose(R: np.ndarray, C: np.ndarray) -> Pose:
 
 def fit_and_extend(points_world, pixels, sigma, mask, focal_px, principal_point, R0, C0,
                    chi2: float, *, xtol: float = 1e-8, max_iterations: int = 50,
-                   lambda0: float = 1e-3, backend: str = "numba"):
+                   lambda0: float = 1e-3):
     """:func:`fit_collinearity` on the points in ``mask``, then
     :func:`extension_inside` on all of them: one round of the search's step (5).
 
@@ -257,9 +143,6 @@ def fit_and_extend(points_world, pixels, sigma, mask, focal_px, principal_point,
         As :func:`fit_collinearity`.
     chi2 : float
         Ellipse size of the extension test.
-    backend : {"numba", "numpy"}
-        One compiled call (:func:`aerial_ldp.ld._kernels.lo_round`), or the two
-        numpy functions.
 
     Returns
     -------
@@ -268,16 +151,7 @@ def fit_and_extend(points_world, pixels, sigma, mask, focal_px, principal_point,
     cov : (6, 6) array
         ``H^-1`` (``inf`` for a singular normal matrix: then nobody is inside).
     """
-    if backend == "numpy":
-        m = np.asarray(mask, bool)
-        fit = fit_collinearity(pixels[m], points_world[m], sigma[m], focal_px, principal_point,
-                               R0, C0, max_iterations=max_iterations, xtol=xtol, lambda0=lambda0,
-                               backend="numpy")
-        inside, cov = extension_inside(fit, points_world, pixels, sigma, focal_px,
-                                       principal_point, chi2, backend="numpy")
-        return fit, inside, cov
-    if backend != "numba":
-        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
+    # One compiled call (:func:`aerial_ldp.ld._kernels.lo_round`).
     R, C, H, cost, code, it, ru, rv, cov, inside = _kernels.lo_round(
         np.ascontiguousarray(points_world, dtype=float), np.ascontiguousarray(pixels, dtype=float),
         np.ascontiguousarray(sigma, dtype=float), np.ascontiguousarray(mask, dtype=bool),

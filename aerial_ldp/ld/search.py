@@ -43,7 +43,6 @@ from aerial_ldp.ld.consensus import (
 )
 from aerial_ldp.ld.refine import extension_chi2, lean_result, refine_lean
 from aerial_ldp.camera import Camera
-from aerial_ldp.errors import InputError
 from aerial_ldp.ransac.options import RansacStats, StopReason
 from aerial_ldp.solvers.resection import ResectionResult
 
@@ -63,56 +62,32 @@ __all__ = ["SearchOutcome", "search", "spread_accept", "image_strata", "pretest_
            "pretest_floor"]
 
 
-def image_strata(pixels: np.ndarray, camera: Camera, grid: int, backend: str = "numba") -> np.ndarray:
-    """(N,) label of the ``grid x grid`` image cell each pixel falls in.
-
-    ``backend="numba"``: :func:`aerial_ldp.ld._kernels.image_cells`, the same
-    arithmetic as the numpy lines below (identical labels) in one call.
-    """
-    if backend == "numba":
-        return _kernels.image_cells(np.ascontiguousarray(pixels, dtype=float),
-                                     int(camera.width), int(camera.height), int(grid))
-    if backend != "numpy":
-        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
-    cx = np.clip((pixels[:, 0] / camera.width * grid).astype(int), 0, grid - 1)
-    cy = np.clip((pixels[:, 1] / camera.height * grid).astype(int), 0, grid - 1)
-    return cy * grid + cx
+def image_strata(pixels: np.ndarray, camera: Camera, grid: int) -> np.ndarray:
+    """(N,) label of the ``grid x grid`` image cell each pixel falls in
+    (:func:`aerial_ldp.ld._kernels.image_cells`)."""
+    return _kernels.image_cells(np.ascontiguousarray(pixels, dtype=float),
+                                int(camera.width), int(camera.height), int(grid))
 
 
-def spread_accept(pixels: np.ndarray, min_area_frac: float, min_shape: float,
-                  backend: str = "numba"):
+def spread_accept(pixels: np.ndarray, min_area_frac: float, min_shape: float):
     """Spread criterion for triples: not tiny, not near-collinear, in the image.
 
     A triple passes when its image triangle covers at least ``min_area_frac``
     of the bounding box of all measured pixels and its shape quality
     ``4 sqrt(3) A / (a^2 + b^2 + c^2)`` (1 for an equilateral triangle, 0 for a
-    degenerate one) is at least ``min_shape``. ``backend="numba"`` (default)
-    tests with :func:`aerial_ldp.ld._kernels.spread_ok` (the same operations in
-    the same order: identical decisions), ``"numpy"`` vectorised.
+    degenerate one) is at least ``min_shape``; tested by
+    :func:`aerial_ldp.ld._kernels.spread_ok`.
     """
     span = pixels.max(axis=0) - pixels.min(axis=0)  # np.ptp, without its wrapper
     box = max(float(span[0] * span[1]), 1e-12)
-    if backend == "numba":
-        uv = np.ascontiguousarray(pixels, dtype=float)
-        min_area, shape_min = float(min_area_frac * box), float(min_shape)
+    uv = np.ascontiguousarray(pixels, dtype=float)
+    min_area, shape_min = float(min_area_frac * box), float(min_shape)
 
-        def accept_compiled(samples: np.ndarray) -> np.ndarray:
-            return _kernels.spread_ok(uv, np.ascontiguousarray(samples, dtype=np.int64),
-                                       min_area, shape_min)
+    def accept_compiled(samples: np.ndarray) -> np.ndarray:
+        return _kernels.spread_ok(uv, np.ascontiguousarray(samples, dtype=np.int64),
+                                  min_area, shape_min)
 
-        return accept_compiled
-    if backend != "numpy":
-        raise InputError(f"`backend` must be 'numba' or 'numpy', got {backend!r}")
-
-    def accept(samples: np.ndarray) -> np.ndarray:
-        p = pixels[samples]  # (K, 3, 2)
-        e1, e2, e3 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 2] - p[:, 1]
-        area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-        sides = (e1**2).sum(1) + (e2**2).sum(1) + (e3**2).sum(1)
-        shape = 4.0 * math.sqrt(3.0) * area / np.maximum(sides, 1e-300)
-        return (area >= min_area_frac * box) & (shape >= min_shape)
-
-    return accept
+    return accept_compiled
 
 
 @dataclass

@@ -29,17 +29,6 @@ STD_KEYS = ("X", "Y", "Z", "heading", "pitch", "roll")
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
-def _hpr_of(R_cam_from_world: np.ndarray) -> np.ndarray:
-    """(..., 3) heading, pitch, roll of (..., 3, 3) rotations; same as
-    :func:`aerial_ldp.camera.heading_pitch_roll` (intrinsic ZYX of the body in
-    NED), written out so that it vectorises."""
-    M = R_NED_FROM_ENU @ np.swapaxes(R_cam_from_world, -1, -2) @ R_CAM_FROM_BODY
-    heading = np.arctan2(M[..., 1, 0], M[..., 0, 0])
-    pitch = -np.arcsin(np.clip(M[..., 2, 0], -1.0, 1.0))
-    roll = np.arctan2(M[..., 2, 1], M[..., 2, 2])
-    return np.stack([heading, pitch, roll], axis=-1)
-
-
 def hpr_jacobian(pose: Pose, h: float = 1e-6) -> np.ndarray:
     """(3, 3) ``d(heading, pitch, roll) / d theta`` (central differences).
 
@@ -48,13 +37,6 @@ def hpr_jacobian(pose: Pose, h: float = 1e-6) -> np.ndarray:
     """
     return _hpr_jacobian_kernel(np.ascontiguousarray(pose.R), float(h), _exp_so3_axes(h),
                                 R_NED_FROM_ENU, R_CAM_FROM_BODY)
-
-
-def _hpr_jacobian_numpy(pose: Pose, h: float = 1e-6) -> np.ndarray:
-    """:func:`hpr_jacobian` in numpy (the reference of the compiled kernel)."""
-    hpr = _hpr_of(_exp_so3_axes(h) @ pose.R)
-    diff = np.angle(np.exp(1j * (hpr[:3] - hpr[3:])))
-    return diff.T / (2 * h)
 
 
 @numba.njit(**_JIT)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 
 import numpy as np
 import pytest
@@ -24,11 +23,12 @@ from aerial_ldp.ld.refine import (
 )
 from aerial_ldp.ld.search import spread_accept
 from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
-from aerial_ldp.errors import InputError
 from aerial_ldp.ld import locate
 from aerial_ldp.solvers import p3p_batch
-from aerial_ldp.solvers.pose_uncertainty import _hpr_jacobian_numpy, hpr_jacobian
+from aerial_ldp.solvers.pose_uncertainty import hpr_jacobian
 from aerial_ldp.solvers.resection import resection
+from tests.ld import _reference as numpy_ref
+from tests.solvers import _reference as solvers_ref
 from data_synth.ldp import make_ldp
 
 CAM = Camera.aerial_default()
@@ -59,7 +59,7 @@ def test_ld_numba_factor_analytic_equals_numpy():
     X3 = X3.copy()
     X3[0] = X3[0, 0]
     got = candidate_factor_analytic(R, t, X3, s3, F, PP)
-    ref = candidate_factor_analytic(R, t, X3, s3, F, PP, backend="numpy")
+    ref = numpy_ref.candidate_factor_analytic(R, t, X3, s3, F, PP)
     assert np.array_equal(np.isfinite(got), np.isfinite(ref))
     assert not np.isfinite(got[0]).any() and np.isfinite(got[1:]).all()
     scale = np.abs(ref[1:]).max(axis=(1, 2), keepdims=True)
@@ -71,13 +71,13 @@ def test_ld_numba_ellipse_test_equals_numpy(cap, min_near):
     p = make_ldp(60, 0.5, rng=5)
     R, t, X3 = _candidates(p, 40)
     s3 = np.ones((len(R), 3))
-    L = candidate_factor_analytic(R, t, X3, s3, F, PP, backend="numpy")
+    L = numpy_ref.candidate_factor_analytic(R, t, X3, s3, F, PP)
     L[1] = np.inf  # an unusable candidate
     sigma = np.random.default_rng(6).uniform(0.8, 1.5, len(p.pixels))
     got_in, got_d2 = ellipse_test(R, t, L, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
                                   min_near=min_near)
-    ref_in, ref_d2 = ellipse_test(R, t, L, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
-                                  min_near=min_near, backend="numpy")
+    ref_in, ref_d2 = numpy_ref.ellipse_test(R, t, L, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
+                                  min_near=min_near)
     assert np.array_equal(got_in, ref_in)
     assert got_in.sum() > 0
     _same_d2(got_d2, ref_d2)
@@ -97,8 +97,8 @@ def test_ld_numba_ellipse_test_callable_factor_sees_the_same_candidates():
 
     got = ellipse_test(R, t, factor("numba"), p.points_world, p.pixels, np.ones(50), F, PP,
                        9.21, 15.0, min_near=4)
-    ref = ellipse_test(R, t, factor("numpy"), p.points_world, p.pixels, np.ones(50), F, PP,
-                       9.21, 15.0, min_near=4, backend="numpy")
+    ref = numpy_ref.ellipse_test(R, t, factor("numpy"), p.points_world, p.pixels, np.ones(50), F, PP,
+                       9.21, 15.0, min_near=4)
     assert np.array_equal(asked["numba"], asked["numpy"]) and 0 < asked["numba"].sum() < len(R)
     assert np.array_equal(got[0], ref[0])
     _same_d2(got[1], ref[1])
@@ -114,11 +114,10 @@ def test_ld_numba_ellipse_test_analytic_equals_the_two_step_test(cap, min_near):
     sigma = np.ones(45)
     got = ellipse_test_analytic(R, t, X3, s3, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
                                 min_near)
-    ref = ellipse_test_analytic(R, t, X3, s3, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
-                                min_near, backend="numpy")
-    L = candidate_factor_analytic(R, t, X3, s3, F, PP, backend="numpy")
-    two = ellipse_test(R, t, L, p.points_world, p.pixels, sigma, F, PP, 9.21, cap, min_near,
-                       backend="numpy")
+    ref = numpy_ref.ellipse_test_analytic(R, t, X3, s3, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
+                                min_near)
+    L = numpy_ref.candidate_factor_analytic(R, t, X3, s3, F, PP)
+    two = numpy_ref.ellipse_test(R, t, L, p.points_world, p.pixels, sigma, F, PP, 9.21, cap, min_near)
     for a in (ref, two):
         assert np.array_equal(got[0], a[0])
         _same_d2(got[1], a[1])
@@ -130,7 +129,7 @@ def test_ld_numba_near_counts_equals_numpy():
     R, t, _ = _candidates(p, 30)
     s = np.ones(80)
     got = near_counts(R, t, p.points_world, p.pixels, s, F, PP, 9.21, 15.0)
-    ref = near_counts(R, t, p.points_world, p.pixels, s, F, PP, 9.21, 15.0, backend="numpy")
+    ref = numpy_ref.near_counts(R, t, p.points_world, p.pixels, s, F, PP, 9.21, 15.0)
     assert np.array_equal(got, ref) and got.max() > 0
 
 
@@ -142,8 +141,8 @@ def test_ld_numba_lm_equals_numpy_iteration():
     for max_it in (2, 50):
         got = fit_collinearity(p.pixels, p.points_world, sigma, F, PP, R0, C0,
                                max_iterations=max_it)
-        ref = fit_collinearity(p.pixels, p.points_world, sigma, F, PP, R0, C0,
-                               max_iterations=max_it, backend="numpy")
+        ref = numpy_ref.fit_collinearity(p.pixels, p.points_world, sigma, F, PP, R0, C0,
+                               max_iterations=max_it)
         assert (got.iterations, got.converged, got.message) == (ref.iterations, ref.converged,
                                                                 ref.message)
         assert np.allclose(got.C, ref.C, atol=1e-8) and np.allclose(got.R, ref.R, atol=1e-12)
@@ -159,8 +158,7 @@ def test_ld_numba_resection_equals_the_numpy_iteration():
     start = Pose.from_center(p.pose_true.R, p.pose_true.center + [25.0, 10.0, -20.0])
     res = resection(p.pixels, p.points_world, CAM, start)  # a posteriori (sigma not given)
     ref = as_resection_result(
-        fit_collinearity(p.pixels, p.points_world, np.ones(30), F, PP, start.R, start.center,
-                         backend="numpy"), aposteriori=True)
+        numpy_ref.fit_collinearity(p.pixels, p.points_world, np.ones(30), F, PP, start.R, start.center), aposteriori=True)
     assert res.converged and res.iterations == ref.iterations
     assert res.covariance_scale == ref.covariance_scale == "aposteriori"
     assert np.allclose(res.pose.center, ref.pose.center, atol=1e-9)
@@ -176,7 +174,7 @@ def test_ld_numba_extension_inside_equals_numpy():
     fit = fit_collinearity(p.pixels[inl], p.points_world[inl], s[inl], F, PP, p.pose_true.R,
                            p.pose_true.center)
     got, cov_g = extension_inside(fit, p.points_world, p.pixels, s, F, PP, 18.4)
-    ref, cov_r = extension_inside(fit, p.points_world, p.pixels, s, F, PP, 18.4, backend="numpy")
+    ref, cov_r = numpy_ref.extension_inside(fit, p.points_world, p.pixels, s, F, PP, 18.4)
     assert np.array_equal(got, ref) and np.array_equal(cov_g, cov_r)
     assert got[inl].mean() > 0.99 and not got[~inl].any()
 
@@ -188,24 +186,23 @@ def test_ld_numba_fit_and_extend_equals_numpy():
     s = np.full(70, 1.0)
     start = (p.pose_true.R, p.pose_true.center + [4.0, -3.0, 2.0])
     got = fit_and_extend(p.points_world, p.pixels, s, mask, F, PP, *start, 18.4, xtol=1e-6)
-    ref = fit_and_extend(p.points_world, p.pixels, s, mask, F, PP, *start, 18.4, xtol=1e-6,
-                         backend="numpy")
+    ref = numpy_ref.fit_and_extend(p.points_world, p.pixels, s, mask, F, PP, *start, 18.4, xtol=1e-6)
     assert np.array_equal(got[1], ref[1]) and got[1].sum() > mask.sum()
     assert np.allclose(got[2], ref[2], rtol=1e-8)
     assert (got[0].iterations, got[0].message) == (ref[0].iterations, ref[0].message)
     assert np.allclose(got[0].C, ref[0].C, atol=1e-8)
     # a singular normal matrix (zero weights: H = 0) gives nobody and an inf covariance
-    for backend in ("numba", "numpy"):
+    for fn in (fit_and_extend, numpy_ref.fit_and_extend):
         with np.errstate(invalid="ignore"):  # the numpy residuals are r / w = 0 / 0
-            _, inside, cov = fit_and_extend(p.points_world, p.pixels, np.full(70, np.inf), mask,
-                                            F, PP, *start, 18.4, backend=backend)
+            _, inside, cov = fn(p.points_world, p.pixels, np.full(70, np.inf), mask,
+                                F, PP, *start, 18.4)
         assert not inside.any() and not np.isfinite(cov).all()
 
 
 def test_ld_numba_hpr_jacobian_equals_numpy():
     for hpr in [(0.0, 0.0, 0.0), (179.9999, 3.0, -2.0), (30.0, 5.0, -3.0), (-120.0, 20.0, 10.0)]:
         pose = Pose(rotation_from_heading_pitch_roll(hpr, degrees=True), np.zeros(3))
-        assert np.allclose(hpr_jacobian(pose), _hpr_jacobian_numpy(pose), atol=1e-8)
+        assert np.allclose(hpr_jacobian(pose), solvers_ref.hpr_jacobian(pose), atol=1e-8)
 
 
 def test_ld_numba_locate_equals_the_numpy_paths(monkeypatch):
@@ -213,12 +210,10 @@ def test_ld_numba_locate_equals_the_numpy_paths(monkeypatch):
                 for i, (n, eps, v) in enumerate([(25, 0.2, "nadir"), (60, 0.5, "oblique"),
                                                  (300, 0.6, "nadir")])]
     fast = [locate(p.points_world, p.pixels, CAM, rng=3) for p in problems]
-    for mod, name, fn in [(search_mod, "ellipse_test", ellipse_test),
-                          (search_mod, "near_counts", near_counts),
-                          (search_mod, "ellipse_test_analytic", ellipse_test_analytic),
-                          (refine_mod, "fit_collinearity", fit_collinearity),
-                          (refine_mod, "fit_and_extend", fit_and_extend)]:
-        monkeypatch.setattr(mod, name, functools.partial(fn, backend="numpy"))
+    for mod, name in [(search_mod, "ellipse_test"), (search_mod, "near_counts"),
+                      (search_mod, "ellipse_test_analytic"), (refine_mod, "fit_collinearity"),
+                      (refine_mod, "fit_and_extend")]:
+        monkeypatch.setattr(mod, name, getattr(numpy_ref, name))
     slow = [locate(p.points_world, p.pixels, CAM, rng=3) for p in problems]
     for a, b in zip(fast, slow, strict=True):
         assert a.ok and b.ok
@@ -238,16 +233,6 @@ def test_ld_numba_spread_test_decides_exactly_as_numpy():
     samples[:3] = [[3, 4, 6], [3, 5, 7], [1, 2, 8]]
     for frac, shape in [(0.01, 0.1), (0.05, 0.3)]:
         got = spread_accept(uv, frac, shape)(samples)
-        ref = spread_accept(uv, frac, shape, backend="numpy")(samples)
+        ref = numpy_ref.spread_accept(uv, frac, shape)(samples)
         assert got.dtype == bool and np.array_equal(got, ref)
         assert 0 < got.sum() < len(got) and not got[0] and not got[1]
-
-
-def test_ld_numba_backend_is_checked():
-    p = make_ldp(20, 0.0, rng=13)
-    with pytest.raises(InputError, match="`backend`"):
-        near_counts(p.pose_true.R[None], p.pose_true.t[None], p.points_world, p.pixels,
-                    np.ones(20), F, PP, 9.21, 15.0, backend="cuda")
-    with pytest.raises(InputError, match="`backend`"):
-        fit_collinearity(p.pixels, p.points_world, np.ones(20), F, PP, p.pose_true.R,
-                         p.pose_true.center, backend="cuda")

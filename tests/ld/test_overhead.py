@@ -8,6 +8,7 @@ from aerial_ldp.ld import PRESETS, LDOptions, locate
 from aerial_ldp.ld.locate import _collinear
 from aerial_ldp.ld.options import _resolve_options
 from data_synth.ldp import make_ldp
+from tests.ld import _reference as numpy_ref
 
 
 def _collinear_svd(X):
@@ -71,4 +72,4 @@ def test_ld_image_strata_compiled_equals_numpy():
     uv = np.vstack([p.pixels, [[-3.0, 5.0], [2000.0, 2000.0], [2500.0, -1.0], [666.6667, 1333.3334]]])
     for grid in (1, 3, 7):
         np.testing.assert_array_equal(image_strata(uv, p.camera, grid),
-                                      image_strata(uv, p.camera, grid, backend="numpy"))
+                                      numpy_ref.image_strata(uv, p.camera, grid))

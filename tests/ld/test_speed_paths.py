@@ -6,8 +6,6 @@ import numpy as np
 
 import aerial_ldp.ld.search as search_mod
 from aerial_ldp.ld.consensus import (
-    _project_planes,
-    _times_factor,
     candidate_factor_analytic,
     ellipse_test,
     near_counts,
@@ -19,6 +17,7 @@ from aerial_ldp.ld import LDOptions, locate
 from aerial_ldp.solvers import p3p_batch
 from aerial_ldp.solvers.resection import resection
 from data_synth.ldp import make_ldp
+from tests.ld._reference import _project_planes, _times_factor
 
 CAM = Camera.aerial_default()
 
