@@ -1,19 +1,15 @@
 """Compiled kernels of RANSAC/LD steps (1), (3)-(5): spread test, candidate factors,
 error ellipses, the local optimisation round.
 
-The same formulas, expression for expression, as the numpy code they replace
-in the search's hot path (:mod:`aerial_ldp.ld.consensus`,
-:mod:`aerial_ldp.ld.refine`), one loop over candidates and points instead of
-a dozen array calls per test: at N = 25-100 those calls, not their
-arithmetic, cost most of a ``locate``. They differ from numpy only by the
-order of floating-point sums (``tests/ld/test_numba.py`` checks the two
-agree to rounding). The Levenberg-Marquardt kernel is
-:func:`aerial_ldp.solvers.resection.lm_collinearity` (shared with
-``solvers.resection``); :func:`lo_round` chains it with the extension test.
-
-Pose parameters: (X, Y, Z, theta) as in :mod:`aerial_ldp.solvers.resection`;
-pixel Jacobians in the closed form ``-D R`` and ``-D [x_cam]_x`` with
-``D = f/z [[1, 0, -x/z], [0, 1, -y/z]]``.
+Called by :mod:`aerial_ldp.ld.consensus`, :mod:`aerial_ldp.ld.refine` and
+:mod:`aerial_ldp.ld.search`: one loop over candidates and points instead of a
+dozen array calls per test (at N = 25-100 those calls, not their arithmetic,
+would cost most of a ``locate``). Their vectorised numpy references are in
+``tests/ld/_reference.py``; they differ only by the order of floating-point
+sums (``tests/ld/test_numba.py`` checks the two agree to rounding). The pixel
+Jacobian, the 6x6 LU and the Levenberg-Marquardt iteration are those of
+:mod:`aerial_ldp.solvers.kernels`; :func:`lo_round` chains the latter with
+the extension test.
 
 References
 ----------
@@ -27,72 +23,13 @@ import math
 import numba
 import numpy as np
 
-from aerial_ldp.solvers.resection import lm_collinearity
+from aerial_ldp.solvers.kernels import lm_collinearity, lu6, lu6_solve, pixel_rows
 
 __all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "image_cells",
            "lo_round", "near_counts", "spread_ok"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
-
-@numba.njit(**_JIT)
-def _pixel_rows(R, xn, yn, fz, f, ju, jv):
-    """The two rows d(u, v)/d(C, theta) of one point (``fz`` = f / z)."""
-    for k in range(3):
-        ju[k] = -fz * (R[0, k] - xn * R[2, k])
-        jv[k] = -fz * (R[1, k] - yn * R[2, k])
-    ju[3] = -f * xn * yn
-    ju[4] = f * (1.0 + xn * xn)
-    ju[5] = -f * yn
-    jv[3] = -f * (1.0 + yn * yn)
-    jv[4] = f * xn * yn
-    jv[5] = f * xn
-
-
-@numba.njit(**_JIT)
-def _lu6(A, perm):
-    """In-place LU with partial pivoting of a 6x6 matrix (LAPACK getrf's
-    algorithm); returns the determinant (0.0 for an exactly singular A)."""
-    n = 6
-    det = 1.0
-    for k in range(n):
-        perm[k] = k
-    for k in range(n):
-        p = k
-        big = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > big:
-                big, p = abs(A[i, k]), i
-        if p != k:
-            for j in range(n):
-                A[k, j], A[p, j] = A[p, j], A[k, j]
-            perm[k], perm[p] = perm[p], perm[k]
-            det = -det
-        piv = A[k, k]
-        det *= piv
-        if piv == 0.0:
-            return 0.0
-        for i in range(k + 1, n):
-            A[i, k] /= piv
-            m = A[i, k]
-            for j in range(k + 1, n):
-                A[i, j] -= m * A[k, j]
-    return det
-
-
-
-@numba.njit(**_JIT)
-def _lu6_unit_column(A, perm, j, x):
-    """``x = column j of M^-1`` from :func:`_lu6`'s in-place factors (P M = L U)."""
-    for i in range(6):
-        x[i] = 1.0 if perm[i] == j else 0.0
-    for i in range(6):
-        for k in range(i):
-            x[i] -= A[i, k] * x[k]
-    for i in range(5, -1, -1):
-        for k in range(i + 1, 6):
-            x[i] -= A[i, k] * x[k]
-        x[i] /= A[i, i]
 
 @numba.njit(**_JIT)
 def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
@@ -102,7 +39,7 @@ def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
         x = Rm[0, 0] * X3m[i, 0] + Rm[0, 1] * X3m[i, 1] + Rm[0, 2] * X3m[i, 2] + tm[0]
         y = Rm[1, 0] * X3m[i, 0] + Rm[1, 1] * X3m[i, 1] + Rm[1, 2] * X3m[i, 2] + tm[1]
         z = Rm[2, 0] * X3m[i, 0] + Rm[2, 1] * X3m[i, 1] + Rm[2, 2] * X3m[i, 2] + tm[2]
-        _pixel_rows(Rm, x / z, y / z, f / z, f, ju, jv)
+        pixel_rows(Rm, x / z, y / z, f / z, f, ju, jv)
         for k in range(6):
             J[2 * i, k] = ju[k]
             J[2 * i + 1, k] = jv[k]
@@ -117,17 +54,20 @@ def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
     for i in range(6):
         for k in range(6):
             A[i, k] = J[i, k] / col[k]
-    det = _lu6(A, perm)
+    det = lu6(A, perm)
     if not (math.isfinite(det) and abs(det) > 1e-9):
         return False
     for i in range(6):
         for k in range(6):
             A[i, k] = J[i, k]
-    _lu6(A, perm)
+    lu6(A, perm)
     # Columns of J^-1: solve A x = e_j (P J = L U), then scale by sigma_j.
     x = np.empty(6)
+    e = np.zeros(6)
     for j in range(6):
-        _lu6_unit_column(A, perm, j, x)
+        e[j] = 1.0
+        lu6_solve(A, perm, e, x)  # column j of the inverse
+        e[j] = 0.0
         sj = s3m[j // 2]
         for i in range(6):
             out[i, j] = x[i] * sj
@@ -228,7 +168,7 @@ def ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, chi2, cap):
             rv = uv[j, 1] - (f * yn + ppy)
             if use_cap and not (ru * ru + rv * rv <= chi2 * (cap2 + s2[j])):
                 continue
-            _pixel_rows(Rm, xn, yn, f / zc, f, ju, jv)
+            pixel_rows(Rm, xn, yn, f / zc, f, ju, jv)
             am = 0.0
             bm = 0.0
             cm = 0.0
@@ -269,7 +209,7 @@ def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
             continue
         iz = 1.0 / zc
         xn, yn = xc * iz, yc * iz
-        _pixel_rows(R, xn, yn, f * iz, f, ju, jv)
+        pixel_rows(R, xn, yn, f * iz, f, ju, jv)
         a = 0.0
         b = 0.0
         c = 0.0
@@ -295,15 +235,18 @@ def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
 
 @numba.njit(**_JIT)
 def _inverse6(H, out):
-    """``out = H^-1`` through :func:`_lu6`; False for an exactly singular H
-    (where ``np.linalg.inv`` raises)."""
+    """``out = H^-1`` through :func:`~aerial_ldp.solvers.kernels.lu6`; False for an
+    exactly singular H (where ``np.linalg.inv`` raises)."""
     A = H.copy()
     perm = np.empty(6, np.int64)
-    if _lu6(A, perm) == 0.0:
+    if lu6(A, perm) == 0.0:
         return False
     x = np.empty(6)
+    e = np.zeros(6)
     for j in range(6):
-        _lu6_unit_column(A, perm, j, x)
+        e[j] = 1.0
+        lu6_solve(A, perm, e, x)  # column j of the inverse
+        e[j] = 0.0
         for i in range(6):
             out[i, j] = x[i]
     return True
@@ -316,8 +259,8 @@ def lo_round(X, uv, sigma, mask, f, ppx, ppy, R0, C0, max_iterations, xtol, lamb
     extension test of every point with it.
 
     Returns ``(R, C, H, cost, code, iterations, res_u, res_v, cov, inside)``
-    as :func:`aerial_ldp.solvers.resection.lm_collinearity` plus the (6, 6)
-    covariance (``inf`` for a singular H, where the numpy path finds no
+    as :func:`aerial_ldp.solvers.kernels.lm_collinearity` plus the (6, 6)
+    covariance (``inf`` for a singular H, where nobody is a
     member) and the (N,) extension mask."""
     idx = np.flatnonzero(mask)
     n = idx.shape[0]

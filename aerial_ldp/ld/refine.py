@@ -4,7 +4,7 @@ The local optimisation of the search fits the collinearity equations to a
 consensus and re-tests every control point with the fitted pose's
 covariance, once or twice per new best candidate. The fit is the
 Levenberg-Marquardt kernel of :mod:`aerial_ldp.solvers.resection`
-(:func:`~aerial_ldp.solvers.resection.lm_fit`, compiled with numba: same
+(:func:`~aerial_ldp.solvers.kernels.lm_fit`, compiled with numba: same
 parameters ``(X, Y, Z, theta)``, damping schedule and step criterion), without
 building a :class:`~aerial_ldp.camera.Pose` per step or validating inputs:
 at the sizes of the LDP (tens to a thousand points) per-call overhead, not
@@ -26,7 +26,8 @@ import numpy as np
 
 from aerial_ldp.ld import _kernels
 from aerial_ldp.camera import Pose
-from aerial_ldp.solvers.resection import ResectionResult, lm_fit, lm_outcome
+from aerial_ldp.solvers.kernels import lm_fit, lm_outcome
+from aerial_ldp.solvers.resection import ResectionResult
 
 __all__ = ["LsqFit", "as_resection_result", "extension_chi2", "extension_inside", "fit_and_extend",
            "fit_collinearity", "lean_result", "refine_consensus", "refine_lean"]

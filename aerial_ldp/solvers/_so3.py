@@ -1,21 +1,37 @@
-"""Small rotation helpers shared by the resection and its uncertainty."""
+"""The SO(3) exponential (Rodrigues), the one the package updates rotations with.
+
+:func:`exp_so3` is compiled (the Levenberg-Marquardt kernel of
+:mod:`aerial_ldp.solvers.kernels` calls it); :func:`exp_so3_axes` is its
+special case for the six steps ``+-h`` about the coordinate axes, written with
+``cos h`` and ``sin h`` directly for the central differences of
+:func:`aerial_ldp.solvers.pose_uncertainty.hpr_jacobian`.
+"""
 
 from __future__ import annotations
 
 import functools
+import math
 
+import numba
 import numpy as np
 
 __all__ = ["exp_so3", "exp_so3_axes"]
 
 
-def exp_so3(w: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation matrix of a rotation vector (Rodrigues), cheap for one vector."""
-    theta = float(np.sqrt(w @ w))
-    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def exp_so3(w0, w1, w2, out):
+    """``out`` (3, 3) = Exp of the rotation vector (w0, w1, w2) (Rodrigues;
+    second order below 1e-8 rad)."""
+    theta = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    K = np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
+    KK = K @ K
     if theta < 1e-8:
-        return np.eye(3) + K + 0.5 * K @ K
-    return np.eye(3) + (np.sin(theta) / theta) * K + ((1 - np.cos(theta)) / theta**2) * K @ K
+        a, b = 1.0, 0.5
+    else:
+        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / (theta * theta)
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = (1.0 if i == j else 0.0) + a * K[i, j] + b * KK[i, j]
 
 
 @functools.lru_cache(maxsize=8)

@@ -19,11 +19,10 @@ and of heading, pitch and roll (aerial_ldp.camera conventions).
 
 The Jacobian is analytic: ``d x_cam / dC = -R`` and
 ``d x_cam / dtheta = -[x_cam]_x``, chained with the pinhole derivative. The
-Levenberg-Marquardt iteration (:func:`lm_collinearity`, a numba kernel: the
-Jacobian, the 6x6 normal equations and the damping update in one compiled
-loop) is shared with RANSAC/LD's search (``aerial_ldp._ld_lsq``, which keeps
-the numpy version of the same iteration as the reference it is tested
-against).
+Levenberg-Marquardt iteration (:func:`aerial_ldp.solvers.kernels.lm_collinearity`,
+a numba kernel: the Jacobian, the 6x6 normal equations and the damping update
+in one compiled loop) is shared with RANSAC/LD's local optimisation
+(:mod:`aerial_ldp.ld.refine`).
 
 References
 ----------
@@ -41,7 +40,7 @@ import numpy as np
 from aerial_ldp._validate import as_correspondences, as_sigma
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
-from aerial_ldp.solvers._lm_collinearity import lm_collinearity, lm_fit, lm_outcome
+from aerial_ldp.solvers.kernels import lm_fit, project_jacobian_batch
 from aerial_ldp.solvers.pose_uncertainty import (
     STD_KEYS,
     hpr_covariance,
@@ -55,9 +54,6 @@ __all__ = [
     "pose_std",
     "projection_jacobian",
     "STD_KEYS",
-    "lm_fit",
-    "lm_collinearity",
-    "lm_outcome",
     "hpr_jacobian",
     "hpr_covariance",
 ]
@@ -88,29 +84,15 @@ def projection_jacobian(R, t, points_world, focal_px: float, principal_point):
     """
     R = np.asarray(R, dtype=float)
     t = np.asarray(t, dtype=float)
-    X = np.asarray(points_world, dtype=float)
-    x_cam = np.matmul(X, np.swapaxes(R, -1, -2)) + t[..., None, :]
-    z = x_cam[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv_z = 1.0 / z
-        xn = x_cam[..., 0] * inv_z
-        yn = x_cam[..., 1] * inv_z
-    uv = np.stack([xn, yn], axis=-1) * focal_px + np.asarray(principal_point, dtype=float)
-    # Closed forms of -D R and -D [x_cam]_x, D = f/z [[1, 0, -x/z], [0, 1, -y/z]]:
-    # no per-point matrix products.
-    fz = (focal_px * inv_z)[..., None]
-    r0, r1, r2 = R[..., None, 0, :], R[..., None, 1, :], R[..., None, 2, :]
-    J = np.empty(x_cam.shape[:-1] + (2, 6))
-    J[..., 0, :3] = -fz * (r0 - xn[..., None] * r2)
-    J[..., 1, :3] = -fz * (r1 - yn[..., None] * r2)
-    f = focal_px
-    J[..., 0, 3] = -f * xn * yn
-    J[..., 0, 4] = f * (1.0 + xn * xn)
-    J[..., 0, 5] = -f * yn
-    J[..., 1, 3] = -f * (1.0 + yn * yn)
-    J[..., 1, 4] = f * xn * yn
-    J[..., 1, 5] = f * xn
-    return uv, z, J
+    batch = R.shape[:-2]
+    pp = np.asarray(principal_point, dtype=float)
+    # The closed form of kernels.pixel_rows, the one pose Jacobian of the package.
+    uv, z, J = project_jacobian_batch(
+        np.ascontiguousarray(R.reshape(-1, 3, 3)), np.ascontiguousarray(t.reshape(-1, 3)),
+        np.ascontiguousarray(points_world, dtype=float), float(focal_px), float(pp[0]),
+        float(pp[1]))
+    n = z.shape[1]
+    return uv.reshape(batch + (n, 2)), z.reshape(batch + (n,)), J.reshape(batch + (n, 2, 6))
 
 
 # ---------------------------------------------------------------------------

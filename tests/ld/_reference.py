@@ -13,8 +13,7 @@ import math
 import numpy as np
 
 from aerial_ldp.ld.refine import LsqFit
-from aerial_ldp.solvers._so3 import exp_so3
-from aerial_ldp.solvers.resection import projection_jacobian
+from aerial_ldp.solvers._so3 import exp_so3 as exp_so3_into
 
 def candidate_factor_analytic(R, t, X3, sigma3, focal_px, principal_point):
     """(M, 6, 6) ``J_p^-1 diag(sigma)``; ``inf`` rows for a degenerate candidate."""
@@ -179,8 +178,25 @@ def ellipse_test_analytic(R, t, X3, sigma3, points_world, pixels, sigma, focal_p
 
 def _project(R, C, X, f, pp):
     """Pixels, depths and the (2, n, 6) Jacobian d(u, v)/d(C, theta) of n points."""
-    uv, z, J = projection_jacobian(R, -R @ C, X, f, pp)
-    return uv[:, 0], uv[:, 1], z, np.ascontiguousarray(np.moveaxis(J, 1, 0))
+    xc = (X - C) @ R.T
+    z = xc[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        iz = 1.0 / z
+    xn, yn = xc[:, 0] * iz, xc[:, 1] * iz
+    fz = f * iz
+    J = np.empty((2, len(X), 6))
+    # -D R and -D [x_cam]_x in closed form, D = f/z [[1, 0, -x/z], [0, 1, -y/z]].
+    J[0, :, :3] = -fz[:, None] * (R[0] - xn[:, None] * R[2])
+    J[1, :, :3] = -fz[:, None] * (R[1] - yn[:, None] * R[2])
+    J[0, :, 3] = -f * xn * yn
+    J[0, :, 4] = f * (1.0 + xn * xn)
+    J[0, :, 5] = -f * yn
+    J[1, :, 3] = -f * (1.0 + yn * yn)
+    J[1, :, 4] = f * xn * yn
+    J[1, :, 5] = f * xn
+    u = f * xn + pp[0]
+    v = f * yn + pp[1]
+    return u, v, z, J
 
 
 def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0, C0, *,
@@ -223,7 +239,9 @@ def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0,
                 lam *= 10.0
                 continue
             C_new = C + delta[:3]
-            R_new = exp_so3(delta[3:]) @ R
+            dR = np.empty((3, 3))
+            exp_so3_into(*(float(v) for v in delta[3:]), dR)
+            R_new = dR @ R
             r_new, z_new, J_new = evaluate(R_new, C_new)
             cost_new = float(r_new @ r_new) if np.all(np.isfinite(r_new)) else math.inf
             if cost_new <= cost and np.all(z_new > 0):

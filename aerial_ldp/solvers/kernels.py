@@ -1,9 +1,20 @@
-"""The Levenberg-Marquardt iteration of the space resection, compiled (numba).
+"""Compiled (numba) kernels of the space resection, shared with RANSAC/LD.
 
-One kernel, :func:`lm_collinearity`, serves :func:`aerial_ldp.solvers.resection`
-and RANSAC/LD's search (``aerial_ldp._ld_lsq``, which keeps the numpy version
-of the same iteration as the reference it is tested against). Parameters and
-conventions are those of :mod:`aerial_ldp.solvers.resection`.
+* :func:`pixel_rows` -- the pinhole projection's pose Jacobian of one point,
+  the one closed form every Jacobian of the package is computed with
+  (:func:`aerial_ldp.solvers.resection.projection_jacobian`, the
+  Levenberg-Marquardt normal equations here, RANSAC/LD's steps (3)-(5) in
+  :mod:`aerial_ldp.ld._kernels`);
+* :func:`lu6`, :func:`lu6_solve` -- 6x6 LU with partial pivoting and its
+  substitution (the damped normal equations here, the candidate factors and
+  covariances of RANSAC/LD);
+* :func:`lm_collinearity` -- the Levenberg-Marquardt iteration of
+  :func:`aerial_ldp.solvers.resection.resection` and of RANSAC/LD's
+  local optimisation (its numpy reference is in ``tests/ld/_reference.py``).
+
+Parameters and conventions are those of :mod:`aerial_ldp.solvers.resection`:
+pose parameters (X, Y, Z, theta); pixel Jacobians in the closed form ``-D R``
+and ``-D [x_cam]_x`` with ``D = f/z [[1, 0, -x/z], [0, 1, -y/z]]``.
 
 References
 ----------
@@ -17,13 +28,14 @@ import math
 import numba
 import numpy as np
 
+from aerial_ldp.solvers._so3 import exp_so3
 
-__all__ = ["lm_collinearity", "lm_fit", "lm_outcome"]
 
-# The Levenberg-Marquardt iteration, compiled. One kernel serves
-# :func:`resection` and the search's least squares (aerial_ldp._ld_lsq);
-# at the LDP's sizes (tens to a thousand points) the numpy version's cost is
-# its ~20 small array calls per step, not its arithmetic.
+__all__ = ["lm_collinearity", "lm_fit", "lm_outcome", "lu6", "lu6_solve", "pixel_rows",
+           "project_jacobian_batch"]
+
+# At the LDP's sizes (tens to a thousand points) a numpy iteration's cost is
+# its ~20 small array calls per step, not its arithmetic: hence kernels.
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -32,17 +44,85 @@ LM_MAX_ITERATIONS, LM_STEP, LM_NO_DECREASE, LM_DIVERGED, LM_NONFINITE = 0, 1, 2,
 
 
 @numba.njit(**_JIT)
-def _exp_so3_nb(w0, w1, w2, out):
-    theta = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-    K = np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
-    KK = K @ K
-    if theta < 1e-8:
-        a, b = 1.0, 0.5
-    else:
-        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / (theta * theta)
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = (1.0 if i == j else 0.0) + a * K[i, j] + b * KK[i, j]
+def pixel_rows(R, xn, yn, fz, f, ju, jv):
+    """The two rows d(u, v)/d(C, theta) of one point (``fz`` = f / z) into ``ju, jv`` (6,)."""
+    for k in range(3):
+        ju[k] = -fz * (R[0, k] - xn * R[2, k])
+        jv[k] = -fz * (R[1, k] - yn * R[2, k])
+    ju[3] = -f * xn * yn
+    ju[4] = f * (1.0 + xn * xn)
+    ju[5] = -f * yn
+    jv[3] = -f * (1.0 + yn * yn)
+    jv[4] = f * xn * yn
+    jv[5] = f * xn
+
+
+@numba.njit(**_JIT)
+def project_jacobian_batch(R, t, X, f, ppx, ppy):
+    """Pixels (B, N, 2), depths (B, N) and Jacobians (B, N, 2, 6) of N points under B poses."""
+    B, N = R.shape[0], X.shape[0]
+    uv = np.empty((B, N, 2))
+    z = np.empty((B, N))
+    J = np.empty((B, N, 2, 6))
+    for b in range(B):
+        Rb = R[b]
+        for j in range(N):
+            xc = Rb[0, 0] * X[j, 0] + Rb[0, 1] * X[j, 1] + Rb[0, 2] * X[j, 2] + t[b, 0]
+            yc = Rb[1, 0] * X[j, 0] + Rb[1, 1] * X[j, 1] + Rb[1, 2] * X[j, 2] + t[b, 1]
+            zc = Rb[2, 0] * X[j, 0] + Rb[2, 1] * X[j, 1] + Rb[2, 2] * X[j, 2] + t[b, 2]
+            iz = 1.0 / zc
+            xn, yn = xc * iz, yc * iz
+            uv[b, j, 0] = f * xn + ppx
+            uv[b, j, 1] = f * yn + ppy
+            z[b, j] = zc
+            pixel_rows(Rb, xn, yn, f * iz, f, J[b, j, 0], J[b, j, 1])
+    return uv, z, J
+
+
+@numba.njit(**_JIT)
+def lu6(A, perm):
+    """In-place LU with partial pivoting of a 6x6 matrix (LAPACK getrf's
+    algorithm, ``P A = L U``); returns the determinant (0.0 for an exactly
+    singular A, where ``np.linalg.solve`` / ``inv`` raise)."""
+    n = 6
+    det = 1.0
+    for k in range(n):
+        perm[k] = k
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big, p = abs(A[i, k]), i
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            perm[k], perm[p] = perm[p], perm[k]
+            det = -det
+        piv = A[k, k]
+        det *= piv
+        if piv == 0.0:
+            return 0.0
+        for i in range(k + 1, n):
+            A[i, k] /= piv
+            m = A[i, k]
+            for j in range(k + 1, n):
+                A[i, j] -= m * A[k, j]
+    return det
+
+
+@numba.njit(**_JIT)
+def lu6_solve(A, perm, b, x):
+    """``x = M^-1 b`` from :func:`lu6`'s in-place factors of M."""
+    for i in range(6):
+        x[i] = b[perm[i]]
+    for i in range(6):
+        for k in range(i):
+            x[i] -= A[i, k] * x[k]
+    for i in range(5, -1, -1):
+        for k in range(i + 1, 6):
+            x[i] -= A[i, k] * x[k]
+        x[i] /= A[i, i]
 
 
 @numba.njit(**_JIT)
@@ -74,16 +154,10 @@ def _lm_evaluate(R, C, X, uo, vo, w, f, ppx, ppy, H, g):
         rv = (f * yn + ppy - vo[i]) * wi
         if not (math.isfinite(ru) and math.isfinite(rv)):
             finite_r = False
-        # -D R and -D [x_cam]_x in closed form, D = f/z [[1, 0, -x/z], [0, 1, -y/z]].
-        for k in range(3):
-            ju[k] = -fz * (R[0, k] - xn * R[2, k]) * wi
-            jv[k] = -fz * (R[1, k] - yn * R[2, k]) * wi
-        ju[3] = -f * xn * yn * wi
-        ju[4] = f * (1.0 + xn * xn) * wi
-        ju[5] = -f * yn * wi
-        jv[3] = -f * (1.0 + yn * yn) * wi
-        jv[4] = f * xn * yn * wi
-        jv[5] = f * xn * wi
+        pixel_rows(R, xn, yn, fz, f, ju, jv)
+        for k in range(6):
+            ju[k] *= wi
+            jv[k] *= wi
         cost += ru * ru + rv * rv
         for a in range(6):
             g[a] += ju[a] * ru + jv[a] * rv
@@ -96,38 +170,6 @@ def _lm_evaluate(R, C, X, uo, vo, w, f, ppx, ppy, H, g):
             if not math.isfinite(H[a, b]):
                 finite_h = False
     return cost, front, finite_h, finite_r
-
-
-@numba.njit(**_JIT)
-def _solve6(A, b, x):
-    """x = A^-1 b by Gaussian elimination with partial pivoting (LAPACK gesv's
-    algorithm); False for an exactly singular A (gesv's LinAlgError)."""
-    n = 6
-    M = A.copy()
-    y = b.copy()
-    for k in range(n):
-        p = k
-        big = abs(M[k, k])
-        for i in range(k + 1, n):
-            if abs(M[i, k]) > big:
-                big, p = abs(M[i, k]), i
-        if big == 0.0:
-            return False
-        if p != k:
-            for j in range(n):
-                M[k, j], M[p, j] = M[p, j], M[k, j]
-            y[k], y[p] = y[p], y[k]
-        for i in range(k + 1, n):
-            m = M[i, k] / M[k, k]
-            for j in range(k + 1, n):
-                M[i, j] -= m * M[k, j]
-            y[i] -= m * y[k]
-    for k in range(n - 1, -1, -1):
-        s = y[k]
-        for j in range(k + 1, n):
-            s -= M[k, j] * x[j]
-        x[k] = s / M[k, k]
-    return True
 
 
 @numba.njit(**_JIT)
@@ -145,6 +187,7 @@ def lm_collinearity(X, uo, vo, w, f, ppx, ppy, R0, C0, max_iterations, xtol, lam
     Hn = np.empty((6, 6))
     gn = np.empty(6)
     A = np.empty((6, 6))
+    perm = np.empty(6, np.int64)
     delta = np.empty(6)
     dR = np.empty((3, 3))
     C_new = np.empty(3)
@@ -167,14 +210,22 @@ def lm_collinearity(X, uo, vo, w, f, ppx, ppy, R0, C0, max_iterations, xtol, lam
                 for b in range(6):
                     A[a, b] = H[a, b]
                 A[a, a] += lam * max(H[a, a], 1e-12)
-            if not _solve6(A, g, delta):
+            lu6(A, perm)
+            # An exactly zero pivot (where LAPACK's gesv raises), not det == 0,
+            # which a product of six tiny pivots could underflow to.
+            singular = False
+            for a in range(6):
+                if A[a, a] == 0.0:
+                    singular = True
+            if singular:
                 lam *= 10.0
                 continue
+            lu6_solve(A, perm, g, delta)
             for a in range(6):
                 delta[a] = -delta[a]
             for k in range(3):
                 C_new[k] = C[k] + delta[k]
-            _exp_so3_nb(delta[3], delta[4], delta[5], dR)
+            exp_so3(delta[3], delta[4], delta[5], dR)
             R_new = dR @ R
             cost_new, front_new, finite_h_new, finite_r_new = _lm_evaluate(
                 R_new, C_new, X, uo, vo, w, f, ppx, ppy, Hn, gn)
