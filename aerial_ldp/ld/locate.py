@@ -51,7 +51,7 @@ from aerial_ldp.ld.search import image_strata, search, spread_accept
 from aerial_ldp.camera import Pose
 from aerial_ldp.ransac.options import RansacStats
 from aerial_ldp.ransac.samplers import ProsacSampler, QuasiRandomSampler, UniformSampler
-from aerial_ldp.ransac.stopping import AdaptiveTrials, HypergeometricTrials, PaperTrials
+from aerial_ldp.ransac.stopping import PaperTrials, make_stopping
 from aerial_ldp.solvers.resection import pose_std
 
 __all__ = ["LDResult", "locate"]
@@ -257,10 +257,8 @@ def locate(
 
     if opts.stopping == "paper":
         stopping = PaperTrials(w=w, z=G) if w < 1 else PaperTrials(w=1.0, z=G)
-    elif opts.stopping == "adaptive":
-        stopping = AdaptiveTrials(G)
     else:
-        stopping = HypergeometricTrials(G)
+        stopping = make_stopping(opts.stopping, G)
 
     accept = spread_accept(uv, opts.min_area_frac, opts.min_shape)
     sampler_name = opts.sampler
@@ -294,7 +292,7 @@ def locate(
     else:
         fit, mask, history = refine_consensus(X, uv, s, cam, Pose(outcome.R, outcome.t),
                                               outcome.mask, extension_chi2(opts, chi2),
-                                              opts.max_refits,
+                                              opts.max_refinements,
                                               opts.covariance_scale, sigma_given)
         stats.refinements += len(history)
     if fit is None:

@@ -12,10 +12,12 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 
 from aerial_ldp.errors import InputError
+from aerial_ldp.ransac.options import SCORINGS, STOPPING_NAMES, Scoring, StoppingName
 
 __all__ = ["LDOptions", "PRESETS", "consensus_threshold"]
 
@@ -47,12 +49,14 @@ class LDOptions:
     accept_consensus : int, "paper" or None
         ``t``: stop at the first candidate with at least ``t`` members.
         ``"paper"``: :func:`consensus_threshold`; ``None``: never stop early.
-    stopping : {"paper", "adaptive", "exact"}
+    stopping : {"paper", "adaptive", "hypergeometric", "fixed"}
         ``k`` from the a-priori ``w`` (step 6), from ``w`` re-estimated from
-        the best consensus, or from the exact hypergeometric all-inlier
-        probability.
+        the best consensus, from the exact hypergeometric all-inlier
+        probability, or always ``max_trials``; the last three are the
+        names (and rules) of :class:`aerial_ldp.ransac.RansacOptions`.
     scoring : {"count", "msac"}
-        Largest consensus (the paper) or least truncated Mahalanobis cost.
+        Largest consensus (the paper) or least truncated Mahalanobis cost
+        (as :class:`aerial_ldp.ransac.RansacOptions`).
     local_optimization : bool
         Refine (least squares + extend) every new best candidate while
         sampling (LO-RANSAC); its consensus drives the stopping rule.
@@ -75,17 +79,17 @@ class LDOptions:
         Spread criterion (:func:`aerial_ldp.ld.search.spread_accept`).
     max_trials, min_trials : int
         Hard cap and floor on triples.
-    max_refits : int
-        Cap on least-squares/extend rounds.
+    max_refinements : int
+        Cap on least-squares/extend rounds (the name of
+        :class:`aerial_ldp.ransac.RansacOptions`).
     covariance_scale : {"auto", "apriori", "aposteriori"}
         Scaling of the reported covariance (see
         :func:`aerial_ldp.solvers.resection.resection`): ``"auto"`` is
         a-priori when ``sigma`` is given, a-posteriori otherwise.
-    batch_size : int
-        Largest number of triples whose consensus is tested in one
-        vectorised batch (performance only). Batches grow 8, 32, 128 (8, 16,
-        32 ... in paper mode), so an easy problem stops early; P3P itself
-        solves larger chunks (:mod:`aerial_ldp.ld.search`).
+
+    The batch sizes of the search (performance only, no effect on the
+    results but through the random stream) are constants of
+    :mod:`aerial_ldp.ld.search`.
     """
 
     outlier_prob: float = 0.5
@@ -94,8 +98,8 @@ class LDOptions:
     extension_confidence: float | None = 0.9999
     sigma_default: float = 1.0
     accept_consensus: int | str | None = None
-    stopping: str = "exact"
-    scoring: str = "msac"
+    stopping: Literal["paper"] | StoppingName = "hypergeometric"
+    scoring: Scoring = "msac"
     local_optimization: bool = True
     sampler: str = "spread"
     uncertainty: str = "analytic"
@@ -106,9 +110,8 @@ class LDOptions:
     min_shape: float = 0.1
     max_trials: int = 5000
     min_trials: int = 0
-    max_refits: int = 10
+    max_refinements: int = 10
     covariance_scale: str = "auto"
-    batch_size: int = 128
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.outlier_prob) < 1.0:
@@ -122,8 +125,8 @@ class LDOptions:
         if not (np.isfinite(self.sigma_default) and self.sigma_default > 0):
             raise InputError(f"`sigma_default` must be positive, got {self.sigma_default!r}")
         choices = {
-            "stopping": ("paper", "adaptive", "exact"),
-            "scoring": ("count", "msac"),
+            "stopping": ("paper", *STOPPING_NAMES),
+            "scoring": SCORINGS,
             "sampler": ("spread", "uniform", "prosac"),
             "uncertainty": ("analytic", "perturb"),
             "p3p": ("closed", "iterative"),
@@ -135,7 +138,7 @@ class LDOptions:
         a = self.accept_consensus
         if not (a is None or a == "paper" or (isinstance(a, (int, np.integer)) and a >= 6)):
             raise InputError(f"`accept_consensus` must be an int >= 6, 'paper' or None, got {a!r}")
-        for name in ("max_trials", "batch_size", "grid"):
+        for name in ("max_trials", "grid"):
             if int(getattr(self, name)) < 1:
                 raise InputError(f"`{name}` must be >= 1, got {getattr(self, name)!r}")
 

@@ -46,9 +46,10 @@ from aerial_ldp.camera import Camera
 from aerial_ldp.ransac.options import RansacStats, StopReason
 from aerial_ldp.solvers.resection import ResectionResult
 
-# The stopping rule's k was made (the enum member's name has changed once).
-_STOP_TRIALS = getattr(StopReason, "TRIALS", None) or getattr(StopReason, "CONFIDENCE")
-
+# Largest number of triples whose consensus is tested in one vectorised batch
+# (performance only): batches grow 8, 32, 128 (8, 16, 32 ... in paper mode),
+# so an easy problem stops early; P3P itself solves larger chunks (below).
+BATCH_SIZE = 128
 # Triples solved by the first P3P call: p3p_batch costs a fixed ~0.4 ms per
 # call and little per triple, so one call covers k at 50 % outliers (~35)
 # instead of three (8, 16, 32); later calls take 512 (at 80 % outliers k ~ 600).
@@ -184,7 +185,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     # problem (k ~ 7 at 20 % outliers), the second covers 50 % (k ~ 35);
     # doubling instead in paper mode.
     grow = 2 if pooled else 1
-    first_chunk = min(opts.batch_size, _FIRST_P3P_CHUNK)
+    first_chunk = min(BATCH_SIZE, _FIRST_P3P_CHUNK)
     pool, pos, n_chunks = (np.zeros((0, 3), int),), 0, 0
     bounds: list[int] = [0]  # bounds[i]: first candidate of trial i of the pool
     msac = opts.scoring == "msac"
@@ -200,7 +201,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     while True:
         budget = opts.max_trials - stats.trials
         if math.isfinite(k_req) and stats.trials >= max(opts.min_trials, math.ceil(k_req - 1e-9)):
-            stats.stop_reason = _STOP_TRIALS
+            stats.stop_reason = StopReason.TRIALS
             break
         if budget <= 0:
             stats.stop_reason = StopReason.MAX_TRIALS
@@ -208,7 +209,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         want = budget
         if math.isfinite(k_req):
             want = min(want, max(opts.min_trials, math.ceil(k_req - 1e-9)) - stats.trials)
-        want = max(1, min(want, opts.batch_size, 8 << min(grow * n_batches, 20)))
+        want = max(1, min(want, BATCH_SIZE, 8 << min(grow * n_batches, 20)))
         n_batches += 1
         if pos >= len(pool[0]):
             # P3P for a chunk of triples at once (its cost is mostly per call);
@@ -292,7 +293,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             novel = best_lo is None or np.any(best_mask & ~best_lo[1])
             if opts.local_optimization and best_count >= 6 and novel:
                 lo = refine_lean(points_world, pixels, sigma, camera, (best_R, best_t), best_mask,
-                             chi2_ext, opts.max_refits)
+                             chi2_ext, opts.max_refinements)
                 stats.refinements += len(lo[2])
                 if lo[0] is not None:
                     lo_count = int(lo[1].sum())

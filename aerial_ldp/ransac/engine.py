@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from aerial_ldp.errors import InputError
-from aerial_ldp.ransac.options import RansacOptions, RansacResult, RansacStats, StopReason
+from aerial_ldp.ransac.options import SCORINGS, RansacOptions, RansacResult, RansacStats, StopReason
 from aerial_ldp.ransac.samplers import make_sampler
 from aerial_ldp.ransac.stopping import make_stopping
 
@@ -67,7 +67,7 @@ def _check_options(options: RansacOptions) -> None:
         value = getattr(options, name)
         if isinstance(value, bool) or int(value) != value or value < 0:
             raise InputError(f"`{name}` must be a non-negative integer, got {value!r}")
-    if options.scoring not in ("count", "msac"):
+    if options.scoring not in SCORINGS:
         raise InputError(f"`scoring` must be 'count' or 'msac', got {options.scoring!r}")
     if options.on_no_consensus not in ("largest", "fail"):
         raise InputError(f"`on_no_consensus` must be 'largest' or 'fail', got {options.on_no_consensus!r}")

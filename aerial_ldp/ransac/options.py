@@ -4,11 +4,19 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
-__all__ = ["RansacOptions", "RansacStats", "RansacResult", "StopReason"]
+__all__ = ["RansacOptions", "RansacStats", "RansacResult", "StopReason", "Scoring",
+           "StoppingName", "SCORINGS", "STOPPING_NAMES"]
+
+# The words shared by the engine and RANSAC/LD (aerial_ldp.ld.LDOptions, which
+# adds "paper": k from its a-priori outlier_prob).
+Scoring = Literal["count", "msac"]
+StoppingName = Literal["adaptive", "hypergeometric", "fixed"]
+SCORINGS: tuple[str, ...] = ("count", "msac")
+STOPPING_NAMES: tuple[str, ...] = ("adaptive", "hypergeometric", "fixed")
 
 
 class StopReason(str, enum.Enum):
@@ -75,11 +83,11 @@ class RansacOptions:
 
     max_trials: int = 10_000
     min_trials: int = 0
-    stopping: Any = "adaptive"
+    stopping: StoppingName | Any = "adaptive"
     confidence: float = 0.99
     sampler: Any = "auto"
     exhaustive_limit: int = 1000
-    scoring: str = "count"
+    scoring: Scoring = "count"
     accept_consensus: int | None = None
     on_no_consensus: str = "largest"
     min_consensus: int = 0
