@@ -75,6 +75,22 @@ def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
 
 
 @numba.njit(**_JIT)
+def _factors_into(R, t, X3, sigma3, f, L, live):
+    """The factor of every ``live`` candidate into ``L``; ``live[m]`` turns False
+    for a degenerate one (its rows stay as they were)."""
+    J = np.empty((6, 6))
+    A = np.empty((6, 6))
+    perm = np.empty(6, np.int64)
+    ju = np.empty(6)
+    jv = np.empty(6)
+    col = np.empty(6)
+    for m in range(R.shape[0]):
+        if live[m]:
+            live[m] = _factor_one(R[m], t[m], X3[m], sigma3[m], f, L[m], J, A, perm, ju, jv,
+                                  col) and np.isfinite(L[m]).all()
+
+
+@numba.njit(**_JIT)
 def factor_analytic(R, t, X3, sigma3, f):
     """(M, 6, 6) ``L = J_p^-1 diag(sigma)`` of P3P candidates; ``inf`` rows for a
     degenerate one (as :func:`aerial_ldp.ld.consensus.candidate_factor_analytic`).
@@ -82,14 +98,7 @@ def factor_analytic(R, t, X3, sigma3, f):
     R (M, 3, 3), t (M, 3), X3 (M, 3, 3) the candidates' triples, sigma3 (M, 3)."""
     M = R.shape[0]
     L = np.full((M, 6, 6), np.inf)
-    J = np.empty((6, 6))
-    A = np.empty((6, 6))
-    perm = np.empty(6, np.int64)
-    ju = np.empty(6)
-    jv = np.empty(6)
-    col = np.empty(6)
-    for m in range(M):
-        _factor_one(R[m], t[m], X3[m], sigma3[m], f, L[m], J, A, perm, ju, jv, col)
+    _factors_into(R, t, X3, sigma3, f, L, np.ones(M, np.bool_))
     return L
 
 
@@ -103,16 +112,7 @@ def ellipse_analytic(R, t, X3, sigma3, X, uv, s2, f, ppx, ppy, chi2, cap, min_ne
     if cap >= 0 and min_near > 0:
         live = near_counts(R, t, X, uv, s2, f, ppx, ppy, chi2, cap) >= min_near
     L = np.full((M, 6, 6), np.inf)
-    J = np.empty((6, 6))
-    A = np.empty((6, 6))
-    perm = np.empty(6, np.int64)
-    ju = np.empty(6)
-    jv = np.empty(6)
-    col = np.empty(6)
-    for m in range(M):
-        if live[m]:
-            live[m] = _factor_one(R[m], t[m], X3[m], sigma3[m], f, L[m], J, A, perm, ju, jv,
-                                  col) and np.isfinite(L[m]).all()
+    _factors_into(R, t, X3, sigma3, f, L, live)
     return ellipse_d2(R, t, L, live, X, uv, s2, f, ppx, ppy, chi2, cap)
 
 

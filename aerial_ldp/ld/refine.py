@@ -65,24 +65,9 @@ def fit_collinearity(pixels, points_world, sigma, focal_px, principal_point, R0,
                      lambda0: float = 1e-3) -> LsqFit:
     """Levenberg-Marquardt on the collinearity equations from ``(R0, C0)``.
 
-    Parameters
-    ----------
-    pixels : (n, 2) array
-    points_world : (n, 3) array
-    sigma : (n,) array
-        Expected image errors (pixels): the weights.
-    focal_px : float
-    principal_point : (2,) array
-    R0 : (3, 3) array
-        ``cam_from_world`` rotation of the start.
-    C0 : (3,) array
-        Centre of the start, metres.
-
-    Returns
-    -------
-    LsqFit
-        The iteration and damping schedule of
-        :func:`aerial_ldp.solvers.resection.resection`.
+    An :class:`LsqFit` from the arguments of
+    :func:`aerial_ldp.solvers.kernels.lm_fit` (``pixels`` first), with the
+    iteration and damping schedule of :func:`aerial_ldp.solvers.resection.resection`.
     """
     R, C, H, cost, converged, it, message, res = lm_fit(
         points_world, pixels, sigma, focal_px, principal_point, R0, C0,

@@ -111,7 +111,6 @@ def ellipse_test(R, t, L, points_world, pixels, sigma, focal_px, principal_point
     X = np.asarray(points_world, dtype=float)
     s2 = np.asarray(sigma, dtype=float) ** 2
     _, _, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
-    r0 = pixels[:, 0] - (focal_px * xn + principal_point[0])  # (M, N)    _, _, zc, xn, yn = _project_planes(R, t, X, focal_px, principal_point)
     r0 = pixels[:, 0] - (focal_px * xn + principal_point[0])  # (M, N)
     r1 = pixels[:, 1] - (focal_px * yn + principal_point[1])
     d2 = np.full(zc.shape, np.inf)
