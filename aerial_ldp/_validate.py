@@ -11,8 +11,8 @@ import numpy as np
 
 from aerial_ldp.errors import InputError
 
-__all__ = ["as_array", "as_bearings", "as_correspondences", "as_sigma", "check_finite",
-           "shape_text"]
+__all__ = ["as_array", "as_bearings", "as_correspondences", "as_sigma", "as_triples",
+           "check_finite", "shape_text"]
 
 
 def shape_text(shape) -> str:
@@ -76,6 +76,15 @@ def as_correspondences(points_world, pixels, *, min_points: int = 0):
     check_finite(X, "points_world")
     check_finite(uv, "pixels")
     return X, uv
+
+
+def as_triples(bearings, points_world):
+    """``(f (K, 3, 3), X (K, 3, 3))`` finite float arrays of K P3P triples, same K."""
+    f = as_array(bearings, "bearings", (None, 3, 3))
+    X = as_array(points_world, "points_world", (None, 3, 3))
+    if len(f) != len(X):
+        raise InputError(f"`points_world` has {len(X)} triples but `bearings` has {len(f)}")
+    return f, X
 
 
 def as_sigma(sigma, n: int, name: str = "sigma") -> np.ndarray:

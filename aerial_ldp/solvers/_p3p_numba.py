@@ -30,7 +30,7 @@ from aerial_ldp.errors import InputError
 from aerial_ldp.solvers import _p3p_core as core
 from aerial_ldp.solvers import _quartic
 from aerial_ldp.solvers import degeneracy
-from aerial_ldp._validate import as_array
+from aerial_ldp._validate import as_triples
 
 __all__ = ["solve", "solve_batch", "PARAMS", "warm_up"]
 
@@ -481,10 +481,7 @@ def solve(bearings, points_world, near_real=False):
     """
     fast = _fast_arrays(bearings, points_world)
     if fast is None:
-        f = as_array(bearings, "bearings", (None, 3, 3))
-        X = as_array(points_world, "points_world", (None, 3, 3))
-        if len(f) != len(X):
-            raise InputError(f"`points_world` has {len(X)} triples but `bearings` has {len(f)}")
+        f, X = as_triples(bearings, points_world)
         f, X = np.array(f, order="C"), np.array(X, order="C")
     else:
         f, X = fast

@@ -29,7 +29,7 @@ import numpy as np
 
 from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
-from aerial_ldp._validate import as_array, as_bearings
+from aerial_ldp._validate import as_array, as_bearings, as_triples
 from aerial_ldp.solvers._checks import Solutions
 from aerial_ldp.solvers._p3p_core import p3p_soa, quartic_from_K, solve_batch, solve_legs, split
 from aerial_ldp.solvers.degeneracy import danger_cylinder_warning, triple_reason
@@ -139,10 +139,7 @@ def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT,
         return P3PBatch(R, t, kk)
     if backend != "numpy":
         raise _named_error("backend", f"must be one of {_BACKENDS}, got {backend!r}")
-    f = as_array(bearings, "bearings", (None, 3, 3))
-    X = as_array(points_world, "points_world", (None, 3, 3))
-    if len(f) != len(X):
-        raise _named_error("points_world", f"has {len(X)} triples but `bearings` has {len(f)}")
+    f, X = as_triples(bearings, points_world)
     out = solve_batch(f, X, bool(near_real))
     if out is None:
         raise _named_error("bearings", "contains a zero-length bearing")

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from aerial_ldp.errors import InputError
-from aerial_ldp._validate import as_array, as_bearings
+from aerial_ldp._validate import as_array, as_bearings, as_triples
 from aerial_ldp.solvers._checks import Solutions
 from aerial_ldp.solvers._p3p_core import normalise, poses_from_legs, split, unique_mask
 from aerial_ldp.solvers.degeneracy import triple_reason, triples_ok
@@ -151,10 +151,7 @@ def p3p_iterative_batch(bearings, points_world, *, samples: int = 96) -> P3PBatc
     P3PBatch
         ``R (M,3,3)``, ``t (M,3)`` (``cam_from_world``), ``triple_index (M,)``.
     """
-    f = as_array(bearings, "bearings", (None, 3, 3))
-    X = as_array(points_world, "points_world", (None, 3, 3))
-    if len(f) != len(X):
-        raise InputError(f"`points_world` has {len(X)} triples but `bearings` has {len(f)}")
+    f, X = as_triples(bearings, points_world)
     if int(samples) != samples or samples < 2:
         raise InputError(f"`samples` must be an integer >= 2, got {samples!r}")
     fs = normalise(split(f))
