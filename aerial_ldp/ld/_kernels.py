@@ -23,7 +23,7 @@ import math
 import numba
 import numpy as np
 
-from aerial_ldp.solvers.kernels import lm_collinearity, lu6, lu6_solve, pixel_rows
+from aerial_ldp.solvers.kernels import lm_collinearity, lu6, lu6_inverse, pixel_rows
 
 __all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "image_cells",
            "lo_round", "near_counts", "spread_ok"]
@@ -61,16 +61,12 @@ def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
         for k in range(6):
             A[i, k] = J[i, k]
     lu6(A, perm)
-    # Columns of J^-1: solve A x = e_j (P J = L U), then scale by sigma_j.
-    x = np.empty(6)
-    e = np.zeros(6)
+    # J^-1 (P J = L U), then column j scaled by sigma_j.
+    lu6_inverse(A, perm, out)
     for j in range(6):
-        e[j] = 1.0
-        lu6_solve(A, perm, e, x)  # column j of the inverse
-        e[j] = 0.0
         sj = s3m[j // 2]
         for i in range(6):
-            out[i, j] = x[i] * sj
+            out[i, j] *= sj
     return True
 
 
@@ -241,14 +237,7 @@ def _inverse6(H, out):
     perm = np.empty(6, np.int64)
     if lu6(A, perm) == 0.0:
         return False
-    x = np.empty(6)
-    e = np.zeros(6)
-    for j in range(6):
-        e[j] = 1.0
-        lu6_solve(A, perm, e, x)  # column j of the inverse
-        e[j] = 0.0
-        for i in range(6):
-            out[i, j] = x[i]
+    lu6_inverse(A, perm, out)
     return True
 
 

@@ -5,8 +5,8 @@
   (:func:`aerial_ldp.solvers.resection.projection_jacobian`, the
   Levenberg-Marquardt normal equations here, RANSAC/LD's steps (3)-(5) in
   :mod:`aerial_ldp.ld._kernels`);
-* :func:`lu6`, :func:`lu6_solve` -- 6x6 LU with partial pivoting and its
-  substitution (the damped normal equations here, the candidate factors and
+* :func:`lu6`, :func:`lu6_solve`, :func:`lu6_inverse` -- 6x6 LU with partial
+  pivoting, its substitution and the inverse (the damped normal equations here, the candidate factors and
   covariances of RANSAC/LD);
 * :func:`lm_collinearity` -- the Levenberg-Marquardt iteration of
   :func:`aerial_ldp.solvers.resection.resection` and of RANSAC/LD's
@@ -31,8 +31,8 @@ import numpy as np
 from aerial_ldp.solvers._so3 import exp_so3
 
 
-__all__ = ["lm_collinearity", "lm_fit", "lm_outcome", "lu6", "lu6_solve", "pixel_rows",
-           "project_jacobian_batch"]
+__all__ = ["lm_collinearity", "lm_fit", "lm_outcome", "lu6", "lu6_inverse", "lu6_solve",
+           "pixel_rows", "project_jacobian_batch"]
 
 # At the LDP's sizes (tens to a thousand points) a numpy iteration's cost is
 # its ~20 small array calls per step, not its arithmetic: hence kernels.
@@ -123,6 +123,19 @@ def lu6_solve(A, perm, b, x):
         for k in range(i + 1, 6):
             x[i] -= A[i, k] * x[k]
         x[i] /= A[i, i]
+
+
+@numba.njit(**_JIT)
+def lu6_inverse(A, perm, out):
+    """``out = M^-1`` column by column from :func:`lu6`'s in-place factors of M."""
+    x = np.empty(6)
+    e = np.zeros(6)
+    for j in range(6):
+        e[j] = 1.0
+        lu6_solve(A, perm, e, x)
+        e[j] = 0.0
+        for i in range(6):
+            out[i, j] = x[i]
 
 
 @numba.njit(**_JIT)
