@@ -1,6 +1,6 @@
 """The paper's RANSAC/LD experiments: Sec. IV.C (pruning fails, RANSAC does not) and Table I.
 
-Scenario of both (Sec. IV.E): f = 2000 px, 2000 x 2000 px,
+Scenario of both (Sec. IV.E, DESIGN.md): f = 2000 px, 2000 x 2000 px,
 4,000 ft (1219.2 m) above terrain of +-30 m relief, 1 px noise on good
 correspondences (``data_synth.ldp.make_ldp``).
 
