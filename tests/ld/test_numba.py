@@ -117,7 +117,8 @@ def test_ld_numba_ellipse_test_analytic_equals_the_two_step_test(cap, min_near):
     ref = numpy_ref.ellipse_test_analytic(R, t, X3, s3, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
                                 min_near)
     L = numpy_ref.candidate_factor_analytic(R, t, X3, s3, F, PP)
-    two = numpy_ref.ellipse_test(R, t, L, p.points_world, p.pixels, sigma, F, PP, 9.21, cap, min_near)
+    two = numpy_ref.ellipse_test(R, t, L, p.points_world, p.pixels, sigma, F, PP, 9.21, cap,
+                                 min_near)
     for a in (ref, two):
         assert np.array_equal(got[0], a[0])
         _same_d2(got[1], a[1])
@@ -236,3 +237,26 @@ def test_ld_numba_spread_test_decides_exactly_as_numpy():
         ref = numpy_ref.spread_accept(uv, frac, shape)(samples)
         assert got.dtype == bool and np.array_equal(got, ref)
         assert 0 < got.sum() < len(got) and not got[0] and not got[1]
+
+
+def test_ld_numba_wrappers_take_any_array_layout():
+    # The kernels want C-contiguous float64; the wrappers convert lists,
+    # Fortran-order and strided views, and give what the numpy reference gives.
+    p = make_ldp(40, 0.5, rng=13)
+    R, t, X3 = _candidates(p, 20)
+    s3 = np.ones((len(R), 3))
+    X_f = np.asfortranarray(p.points_world)
+    uv_strided = np.column_stack([p.pixels, np.zeros(40)])[:, :2]
+    assert not X_f.flags.c_contiguous and not uv_strided.flags.c_contiguous
+    got = near_counts(list(R), t.tolist(), X_f, uv_strided, [1.0] * 40, F, PP, 9.21, 15.0)
+    ref = numpy_ref.near_counts(R, t, p.points_world, p.pixels, np.ones(40), F, PP, 9.21, 15.0)
+    assert np.array_equal(got, ref) and got.max() > 0
+    L = candidate_factor_analytic(np.asfortranarray(R), t, X3, s3, F, PP)
+    assert np.array_equal(np.isfinite(L), np.isfinite(
+        numpy_ref.candidate_factor_analytic(R, t, X3, s3, F, PP)))
+    m = p.is_inlier
+    fit = fit_collinearity(uv_strided[m], X_f[m], np.ones(m.sum()), F, PP,
+                           np.asfortranarray(p.pose_true.R), p.pose_true.center)
+    ref_fit = numpy_ref.fit_collinearity(p.pixels[m], p.points_world[m], np.ones(m.sum()), F,
+                                         PP, p.pose_true.R, p.pose_true.center)
+    assert fit.converged and np.allclose(fit.C, ref_fit.C, atol=1e-8)
