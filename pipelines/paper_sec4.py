@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from aerial_ldp.baseline_pose import PruneResult, lsq_prune_pose
+from aerial_ldp.baselines import PruneResult, lsq_prune_pose
 from aerial_ldp.camera import Pose
 from aerial_ldp.ld import LDResult, locate
 
@@ -260,10 +260,11 @@ def main(argv: list[str] | None = None) -> int:
 VARIANTS = {
     "paper": dict(options="paper"),
     "paper+adaptive": dict(options="paper", stopping="adaptive", accept_consensus=None),
-    "paper+exact": dict(options="paper", stopping="exact", accept_consensus=None),
-    "paper+msac": dict(options="paper", scoring="msac", accept_consensus=None, stopping="exact"),
+    "paper+exact": dict(options="paper", stopping="hypergeometric", accept_consensus=None),
+    "paper+msac": dict(options="paper", scoring="msac", accept_consensus=None,
+                       stopping="hypergeometric"),
     "paper+LO": dict(options="paper", local_optimization=True, accept_consensus=None,
-                     stopping="exact"),
+                     stopping="hypergeometric"),
     "default": dict(options="default"),
     "default+prosac": dict(options="default", sampler="prosac"),
     "paper+cap": dict(options="paper", max_model_px=15.0),

@@ -1,19 +1,15 @@
 """Compiled kernels of RANSAC/LD steps (1), (3)-(5): spread test, candidate factors,
 error ellipses, the local optimisation round.
 
-The same formulas, expression for expression, as the numpy code they replace
-in the search's hot path (:mod:`aerial_ldp._ld_consensus`,
-:mod:`aerial_ldp._ld_lsq`), one loop over candidates and points instead of
-a dozen array calls per test: at N = 25-100 those calls, not their
-arithmetic, cost most of a ``locate``. They differ from numpy only by the
-order of floating-point sums (``tests/test_ld_numba.py`` checks the two
-agree to rounding). The Levenberg-Marquardt kernel is
-:func:`aerial_ldp.solvers.resection.lm_collinearity` (shared with
-``solvers.resection``); :func:`lo_round` chains it with the extension test.
-
-Pose parameters: (X, Y, Z, theta) as in :mod:`aerial_ldp.solvers.resection`;
-pixel Jacobians in the closed form ``-D R`` and ``-D [x_cam]_x`` with
-``D = f/z [[1, 0, -x/z], [0, 1, -y/z]]``.
+Called by :mod:`aerial_ldp.ld.consensus`, :mod:`aerial_ldp.ld.refine` and
+:mod:`aerial_ldp.ld.search`: one loop over candidates and points instead of a
+dozen array calls per test (at N = 25-100 those calls, not their arithmetic,
+would cost most of a ``locate``). Their vectorised numpy references are in
+``tests/ld/_reference.py``; they differ only by the order of floating-point
+sums (``tests/ld/test_numba.py`` checks the two agree to rounding). The pixel
+Jacobian, the 6x6 LU and the Levenberg-Marquardt iteration are those of
+:mod:`aerial_ldp.solvers.kernels`; :func:`lo_round` chains the latter with
+the extension test.
 
 References
 ----------
@@ -27,72 +23,13 @@ import math
 import numba
 import numpy as np
 
-from aerial_ldp.solvers.resection import lm_collinearity
+from aerial_ldp.solvers.kernels import lm_collinearity, lu6, lu6_inverse, pixel_rows
 
 __all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "image_cells",
            "lo_round", "near_counts", "spread_ok"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
-
-@numba.njit(**_JIT)
-def _pixel_rows(R, xn, yn, fz, f, ju, jv):
-    """The two rows d(u, v)/d(C, theta) of one point (``fz`` = f / z)."""
-    for k in range(3):
-        ju[k] = -fz * (R[0, k] - xn * R[2, k])
-        jv[k] = -fz * (R[1, k] - yn * R[2, k])
-    ju[3] = -f * xn * yn
-    ju[4] = f * (1.0 + xn * xn)
-    ju[5] = -f * yn
-    jv[3] = -f * (1.0 + yn * yn)
-    jv[4] = f * xn * yn
-    jv[5] = f * xn
-
-
-@numba.njit(**_JIT)
-def _lu6(A, perm):
-    """In-place LU with partial pivoting of a 6x6 matrix (LAPACK getrf's
-    algorithm); returns the determinant (0.0 for an exactly singular A)."""
-    n = 6
-    det = 1.0
-    for k in range(n):
-        perm[k] = k
-    for k in range(n):
-        p = k
-        big = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > big:
-                big, p = abs(A[i, k]), i
-        if p != k:
-            for j in range(n):
-                A[k, j], A[p, j] = A[p, j], A[k, j]
-            perm[k], perm[p] = perm[p], perm[k]
-            det = -det
-        piv = A[k, k]
-        det *= piv
-        if piv == 0.0:
-            return 0.0
-        for i in range(k + 1, n):
-            A[i, k] /= piv
-            m = A[i, k]
-            for j in range(k + 1, n):
-                A[i, j] -= m * A[k, j]
-    return det
-
-
-
-@numba.njit(**_JIT)
-def _lu6_unit_column(A, perm, j, x):
-    """``x = column j of M^-1`` from :func:`_lu6`'s in-place factors (P M = L U)."""
-    for i in range(6):
-        x[i] = 1.0 if perm[i] == j else 0.0
-    for i in range(6):
-        for k in range(i):
-            x[i] -= A[i, k] * x[k]
-    for i in range(5, -1, -1):
-        for k in range(i + 1, 6):
-            x[i] -= A[i, k] * x[k]
-        x[i] /= A[i, i]
 
 @numba.njit(**_JIT)
 def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
@@ -102,7 +39,7 @@ def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
         x = Rm[0, 0] * X3m[i, 0] + Rm[0, 1] * X3m[i, 1] + Rm[0, 2] * X3m[i, 2] + tm[0]
         y = Rm[1, 0] * X3m[i, 0] + Rm[1, 1] * X3m[i, 1] + Rm[1, 2] * X3m[i, 2] + tm[1]
         z = Rm[2, 0] * X3m[i, 0] + Rm[2, 1] * X3m[i, 1] + Rm[2, 2] * X3m[i, 2] + tm[2]
-        _pixel_rows(Rm, x / z, y / z, f / z, f, ju, jv)
+        pixel_rows(Rm, x / z, y / z, f / z, f, ju, jv)
         for k in range(6):
             J[2 * i, k] = ju[k]
             J[2 * i + 1, k] = jv[k]
@@ -117,39 +54,47 @@ def _factor_one(Rm, tm, X3m, s3m, f, out, J, A, perm, ju, jv, col):
     for i in range(6):
         for k in range(6):
             A[i, k] = J[i, k] / col[k]
-    det = _lu6(A, perm)
+    det = lu6(A, perm)
     if not (math.isfinite(det) and abs(det) > 1e-9):
         return False
     for i in range(6):
         for k in range(6):
             A[i, k] = J[i, k]
-    _lu6(A, perm)
-    # Columns of J^-1: solve A x = e_j (P J = L U), then scale by sigma_j.
-    x = np.empty(6)
+    lu6(A, perm)
+    # J^-1 (P J = L U), then column j scaled by sigma_j.
+    lu6_inverse(A, perm, out)
     for j in range(6):
-        _lu6_unit_column(A, perm, j, x)
         sj = s3m[j // 2]
         for i in range(6):
-            out[i, j] = x[i] * sj
+            out[i, j] *= sj
     return True
 
 
 @numba.njit(**_JIT)
-def factor_analytic(R, t, X3, sigma3, f):
-    """(M, 6, 6) ``L = J_p^-1 diag(sigma)`` of P3P candidates; ``inf`` rows for a
-    degenerate one (as :func:`aerial_ldp._ld_consensus.candidate_factor_analytic`).
-
-    R (M, 3, 3), t (M, 3), X3 (M, 3, 3) the candidates' triples, sigma3 (M, 3)."""
-    M = R.shape[0]
-    L = np.full((M, 6, 6), np.inf)
+def _factors_into(R, t, X3, sigma3, f, L, live):
+    """The factor of every ``live`` candidate into ``L``; ``live[m]`` turns False
+    for a degenerate one (its rows stay as they were)."""
     J = np.empty((6, 6))
     A = np.empty((6, 6))
     perm = np.empty(6, np.int64)
     ju = np.empty(6)
     jv = np.empty(6)
     col = np.empty(6)
-    for m in range(M):
-        _factor_one(R[m], t[m], X3[m], sigma3[m], f, L[m], J, A, perm, ju, jv, col)
+    for m in range(R.shape[0]):
+        if live[m]:
+            live[m] = _factor_one(R[m], t[m], X3[m], sigma3[m], f, L[m], J, A, perm, ju, jv,
+                                  col) and np.isfinite(L[m]).all()
+
+
+@numba.njit(**_JIT)
+def factor_analytic(R, t, X3, sigma3, f):
+    """(M, 6, 6) ``L = J_p^-1 diag(sigma)`` of P3P candidates; ``inf`` rows for a
+    degenerate one (as :func:`aerial_ldp.ld.consensus.candidate_factor_analytic`).
+
+    R (M, 3, 3), t (M, 3), X3 (M, 3, 3) the candidates' triples, sigma3 (M, 3)."""
+    M = R.shape[0]
+    L = np.full((M, 6, 6), np.inf)
+    _factors_into(R, t, X3, sigma3, f, L, np.ones(M, np.bool_))
     return L
 
 
@@ -163,16 +108,7 @@ def ellipse_analytic(R, t, X3, sigma3, X, uv, s2, f, ppx, ppy, chi2, cap, min_ne
     if cap >= 0 and min_near > 0:
         live = near_counts(R, t, X, uv, s2, f, ppx, ppy, chi2, cap) >= min_near
     L = np.full((M, 6, 6), np.inf)
-    J = np.empty((6, 6))
-    A = np.empty((6, 6))
-    perm = np.empty(6, np.int64)
-    ju = np.empty(6)
-    jv = np.empty(6)
-    col = np.empty(6)
-    for m in range(M):
-        if live[m]:
-            live[m] = _factor_one(R[m], t[m], X3[m], sigma3[m], f, L[m], J, A, perm, ju, jv,
-                                  col) and np.isfinite(L[m]).all()
+    _factors_into(R, t, X3, sigma3, f, L, live)
     return ellipse_d2(R, t, L, live, X, uv, s2, f, ppx, ppy, chi2, cap)
 
 
@@ -201,7 +137,7 @@ def near_counts(R, t, X, uv, s2, f, ppx, ppy, chi2, cap):
 @numba.njit(**_JIT)
 def ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, chi2, cap):
     """(M, N) squared Mahalanobis distances of step (4) (``inf`` where
-    :func:`aerial_ldp._ld_consensus.ellipse_test` leaves ``inf``).
+    :func:`aerial_ldp.ld.consensus.ellipse_test` leaves ``inf``).
 
     ``L`` (M, 6, 6) factors, ``usable`` (M,) candidates to test; ``cap`` the
     uncertainty cap in pixels, negative for none."""
@@ -228,7 +164,7 @@ def ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, chi2, cap):
             rv = uv[j, 1] - (f * yn + ppy)
             if use_cap and not (ru * ru + rv * rv <= chi2 * (cap2 + s2[j])):
                 continue
-            _pixel_rows(Rm, xn, yn, f / zc, f, ju, jv)
+            pixel_rows(Rm, xn, yn, f / zc, f, ju, jv)
             am = 0.0
             bm = 0.0
             cm = 0.0
@@ -255,7 +191,7 @@ def ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, chi2, cap):
 @numba.njit(**_JIT)
 def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
     """(N,) squared Mahalanobis distances of the least-squares extension test
-    (:func:`aerial_ldp._ld_lsq.extension_inside`), ``inf`` behind the camera."""
+    (:func:`aerial_ldp.ld.refine.extension_inside`), ``inf`` behind the camera."""
     N = X.shape[0]
     q = np.full(N, np.inf)
     ju = np.empty(6)
@@ -269,7 +205,7 @@ def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
             continue
         iz = 1.0 / zc
         xn, yn = xc * iz, yc * iz
-        _pixel_rows(R, xn, yn, f * iz, f, ju, jv)
+        pixel_rows(R, xn, yn, f * iz, f, ju, jv)
         a = 0.0
         b = 0.0
         c = 0.0
@@ -295,17 +231,13 @@ def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
 
 @numba.njit(**_JIT)
 def _inverse6(H, out):
-    """``out = H^-1`` through :func:`_lu6`; False for an exactly singular H
-    (where ``np.linalg.inv`` raises)."""
+    """``out = H^-1`` through :func:`~aerial_ldp.solvers.kernels.lu6`; False for an
+    exactly singular H (where ``np.linalg.inv`` raises)."""
     A = H.copy()
     perm = np.empty(6, np.int64)
-    if _lu6(A, perm) == 0.0:
+    if lu6(A, perm) == 0.0:
         return False
-    x = np.empty(6)
-    for j in range(6):
-        _lu6_unit_column(A, perm, j, x)
-        for i in range(6):
-            out[i, j] = x[i]
+    lu6_inverse(A, perm, out)
     return True
 
 
@@ -316,8 +248,8 @@ def lo_round(X, uv, sigma, mask, f, ppx, ppy, R0, C0, max_iterations, xtol, lamb
     extension test of every point with it.
 
     Returns ``(R, C, H, cost, code, iterations, res_u, res_v, cov, inside)``
-    as :func:`aerial_ldp.solvers.resection.lm_collinearity` plus the (6, 6)
-    covariance (``inf`` for a singular H, where the numpy path finds no
+    as :func:`aerial_ldp.solvers.kernels.lm_collinearity` plus the (6, 6)
+    covariance (``inf`` for a singular H, where nobody is a
     member) and the (N,) extension mask."""
     idx = np.flatnonzero(mask)
     n = idx.shape[0]
@@ -342,7 +274,7 @@ def lo_round(X, uv, sigma, mask, f, ppx, ppy, R0, C0, max_iterations, xtol, lamb
 @numba.njit(**_JIT)
 def spread_ok(pixels, samples, min_area, min_shape):
     """(K,) the spread criterion of step (1) for K triples (``samples`` (K, 3)),
-    the operations of :func:`aerial_ldp._ld_search.spread_accept` in the same
+    the operations of :func:`aerial_ldp.ld.search.spread_accept` in the same
     order (no sum is reordered, so the decisions are bit-identical)."""
     K = samples.shape[0]
     out = np.empty(K, np.bool_)
@@ -362,7 +294,7 @@ def spread_ok(pixels, samples, min_area, min_shape):
 @numba.njit(**_JIT)
 def image_cells(pixels, width, height, grid):
     """(N,) image-grid cell of each pixel for the strata of step (1): the
-    arithmetic of :func:`aerial_ldp._ld_search.image_strata` (``p / size * grid``,
+    arithmetic of :func:`aerial_ldp.ld.search.image_strata` (``p / size * grid``,
     truncated, clipped to the grid) in one loop."""
     N = pixels.shape[0]
     out = np.empty(N, np.int64)
