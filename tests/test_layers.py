@@ -80,17 +80,13 @@ def import_edges(root: Path) -> tuple[set[str], list[Edge]]:
 
 def _package(mod: str) -> str:
     """The layer name of a module: its subpackage (``aerial_ldp.ld.search`` -> ``ld``);
-    a loose top-level module named after a layer (``aerial_ldp._ld_search``) belongs to
-    it; other top-level modules (camera, errors, _validate) are ''."""
+    top-level modules (camera, errors, _validate) are ''."""
     parts = mod.split(".")
     if len(parts) < 2:
         return "__root__"
     name = parts[1]
     if name in LAYERS:
         return name
-    for layer in LAYERS:
-        if name.lstrip("_").startswith(layer.rstrip("s") + "_"):
-            return layer
     return ""
 
 
