@@ -1,4 +1,4 @@
-"""Pinhole camera, pose and the attitude conventions of the whole package.
+"""Camera models (pinhole and COLMAP's distortion models), pose and the attitude conventions.
 
 Conventions (docs/conventions.md gives worked examples; tests/test_camera.py
 checks every one):
@@ -10,6 +10,8 @@ checks every one):
   OpenCV and COLMAP.
 * A pose is ``cam_from_world``: ``x_cam = R @ X + t``; the centre of
   perspective is ``-R.T @ t``.
+* Camera models: COLMAP's SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL,
+  OPENCV and FULL_OPENCV, with COLMAP's parameter order and formulas.
 * World frame: local right-handed ENU (east, north, up), metres.
 * Heading/pitch/roll: the body frame (forward = image -y, right = image +x,
   down = optical axis) relative to local NED, as intrinsic Z-Y'-X'' angles.
@@ -35,6 +37,7 @@ from aerial_ldp._validate import as_array
 from aerial_ldp.errors import InputError
 
 __all__ = [
+    "CAMERA_MODELS",
     "Camera",
     "Pose",
     "FEET",
@@ -134,19 +137,87 @@ class Pose:
         return {"R": self.R.tolist(), "t": self.t.tolist()}
 
 
+#: COLMAP camera models honoured here, with their parameter order (COLMAP's
+#: ``src/colmap/sensor/models.h``). docs/conventions.md writes the formulas.
+CAMERA_MODELS: dict[str, tuple[str, ...]] = {
+    "SIMPLE_PINHOLE": ("f", "cx", "cy"),
+    "PINHOLE": ("fx", "fy", "cx", "cy"),
+    "SIMPLE_RADIAL": ("f", "cx", "cy", "k"),
+    "RADIAL": ("f", "cx", "cy", "k1", "k2"),
+    "OPENCV": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"),
+    "FULL_OPENCV": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
+}
+# Position of each model's distortion coefficients in the FULL_OPENCV vector
+# (k1, k2, p1, p2, k3, k4, k5, k6), which contains every other model.
+_FULL_SLOTS = {"k": 0, "k1": 0, "k2": 1, "p1": 2, "p2": 3, "k3": 4, "k4": 5, "k5": 6, "k6": 7}
+_NEWTON_ITERATIONS = 100
+_NEWTON_STEP2 = 1e-26  # squared step (normalised units) at which a point has converged
+
+
+def _n_focal(model: str) -> int:
+    return 2 if CAMERA_MODELS[model][1] == "fy" else 1
+
+
+def _radial(coeffs: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Radial factor ``(1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6)``
+    and its derivative with respect to ``r^2``."""
+    k1, k2, _, _, k3, k4, k5, k6 = coeffs
+    num = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    den = 1.0 + r2 * (k4 + r2 * (k5 + r2 * k6))
+    dnum = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3)
+    dden = k4 + r2 * (2.0 * k5 + 3.0 * r2 * k6)
+    return num / den, (dnum * den - num * dden) / (den * den)
+
+
+def _distort(coeffs: np.ndarray, x: np.ndarray, y: np.ndarray, jacobian: bool = False):
+    """Distorted normalised coordinates (and the 2 x 2 Jacobian) of the FULL_OPENCV model."""
+    _, _, p1, p2 = coeffs[:4]
+    x2, y2, xy = x * x, y * y, x * y
+    r2 = x2 + y2
+    rad, drad = _radial(coeffs, r2)
+    xd = x * rad + 2.0 * p1 * xy + p2 * (r2 + 2.0 * x2)
+    yd = y * rad + 2.0 * p2 * xy + p1 * (r2 + 2.0 * y2)
+    if not jacobian:
+        return xd, yd
+    j00 = rad + 2.0 * x2 * drad + 2.0 * p1 * y + 6.0 * p2 * x
+    j01 = 2.0 * xy * drad + 2.0 * p1 * x + 2.0 * p2 * y
+    j10 = 2.0 * xy * drad + 2.0 * p2 * y + 2.0 * p1 * x
+    j11 = rad + 2.0 * y2 * drad + 2.0 * p2 * x + 6.0 * p1 * y
+    return xd, yd, j00, j01, j10, j11
+
+
 @dataclass(frozen=True)
 class Camera:
-    """Pinhole camera with square pixels and no distortion.
+    """Central perspective camera: a pinhole, or one of COLMAP's distortion models.
+
+    ``Camera(width, height, focal_px[, principal_point])`` is COLMAP's
+    SIMPLE_PINHOLE (square pixels, no distortion). The other models of
+    :data:`CAMERA_MODELS` (PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV,
+    FULL_OPENCV) are built with :meth:`from_colmap` from COLMAP's parameter
+    vector, or with ``model``, ``focal_y`` and ``distortion``. Projection
+    ``x_cam -> pixel`` is COLMAP's ``ImgFromCam``: normalise (x/z, y/z),
+    distort, then ``u = fx * xd + cx``, ``v = fy * yd + cy``; pixels are
+    continuous with the centre of the top-left pixel at (0.5, 0.5), as in
+    COLMAP, so ``pycolmap.Camera(model=cam.model, width=cam.width,
+    height=cam.height, params=cam.params)`` is the same camera.
 
     Parameters
     ----------
     width, height : int
         Image size in pixels.
     focal_px : float
-        Focal length in pixels.
+        Focal length in pixels (``f``, or ``fx`` of a two-focal model).
     principal_point : (2,) array or None
         Principal point in continuous pixel coordinates; None -> the image
         centre ``(width / 2, height / 2)``.
+    model : str
+        A key of :data:`CAMERA_MODELS`.
+    focal_y : float or None
+        ``fy`` of PINHOLE, OPENCV, FULL_OPENCV; None -> ``focal_px``. Must be
+        None (or equal to ``focal_px``) for the one-focal models.
+    distortion : (K,) array or None
+        The model's distortion coefficients in COLMAP's order (the parameters
+        after the principal point); None -> all zero.
 
     Examples
     --------
@@ -155,12 +226,18 @@ class Camera:
 
     >>> Camera.from_lens(2000, 2000, focal_mm=152.4, pixel_pitch_um=76.2).focal_px
     2000.0
+    >>> cam = Camera.from_colmap("RADIAL", 640, 480, [500.0, 320.0, 240.0, -0.1, 0.01])
+    >>> cam.params.tolist()
+    [500.0, 320.0, 240.0, -0.1, 0.01]
     """
 
     width: int
     height: int
     focal_px: float
     principal_point: np.ndarray | None = field(default=None)
+    model: str = "SIMPLE_PINHOLE"
+    focal_y: float | None = None
+    distortion: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):
@@ -168,15 +245,66 @@ class Camera:
             if int(value) != value or value <= 0:
                 raise InputError(f"`{name}` must be a positive integer, got {value!r}")
             object.__setattr__(self, name, int(value))
+        if self.model not in CAMERA_MODELS:
+            raise InputError(f"`model` {self.model!r} is not one of {', '.join(CAMERA_MODELS)}")
         focal = float(self.focal_px)
         if not np.isfinite(focal) or focal <= 0:
             raise InputError(f"`focal_px` must be positive and finite, got {self.focal_px!r}")
         object.__setattr__(self, "focal_px", focal)
+        if self.focal_y is None:
+            fy = focal
+        else:
+            fy = float(self.focal_y)
+            if not np.isfinite(fy) or fy <= 0:
+                raise InputError(f"`focal_y` must be positive and finite, got {self.focal_y!r}")
+            if _n_focal(self.model) == 1 and fy != focal:
+                raise InputError(f"`focal_y`: model {self.model} has one focal length "
+                                 f"(got fx = {focal:g}, fy = {fy:g}); use PINHOLE/OPENCV/FULL_OPENCV")
+        object.__setattr__(self, "focal_y", fy)
         if self.principal_point is None:
             pp = np.array([self.width / 2.0, self.height / 2.0])
         else:
             pp = as_array(self.principal_point, "principal_point", (2,))
         object.__setattr__(self, "principal_point", pp)
+        names = CAMERA_MODELS[self.model][_n_focal(self.model) + 2:]
+        if self.distortion is None:
+            dist = np.zeros(len(names))
+        else:
+            dist = np.atleast_1d(np.asarray(self.distortion, dtype=float))
+            if dist.shape != (len(names),):
+                raise InputError(f"`distortion` of model {self.model} must be the "
+                                 f"{len(names)} values ({', '.join(names) or 'none'}), "
+                                 f"got {dist.size}")
+            if not np.all(np.isfinite(dist)):
+                raise InputError("`distortion` contains NaN or infinite values")
+        object.__setattr__(self, "distortion", dist)
+        full = np.zeros(8)
+        for name, value in zip(names, dist):
+            full[_FULL_SLOTS[name]] = value
+        object.__setattr__(self, "_full", full)
+        object.__setattr__(self, "_max_r2", self._monotone_radius2())
+
+    @classmethod
+    def from_colmap(cls, model: str, width: int, height: int, params) -> "Camera":
+        """Camera from a COLMAP model name and parameter vector (COLMAP's order).
+
+        Parameters
+        ----------
+        model : str
+            A key of :data:`CAMERA_MODELS`.
+        params : (P,) array
+            As in COLMAP's ``cameras.txt`` (e.g. OPENCV: fx, fy, cx, cy, k1, k2, p1, p2).
+        """
+        if model not in CAMERA_MODELS:
+            raise InputError(f"`model` {model!r} is not one of {', '.join(CAMERA_MODELS)}")
+        names = CAMERA_MODELS[model]
+        p = np.atleast_1d(np.asarray(params, dtype=float))
+        if p.shape != (len(names),):
+            raise InputError(f"`params` of model {model} must be the {len(names)} values "
+                             f"({', '.join(names)}), got {p.size}")
+        nf = _n_focal(model)
+        return cls(width, height, p[0], p[nf:nf + 2], model=model,
+                   focal_y=p[1] if nf == 2 else None, distortion=p[nf + 2:])
 
     @classmethod
     def from_lens(
@@ -200,15 +328,95 @@ class Camera:
         return cls.from_lens(2000, 2000, focal_mm=152.4, pixel_pitch_um=76.2)
 
     @property
+    def params(self) -> np.ndarray:
+        """(P,) COLMAP parameter vector of :attr:`model`, in COLMAP's order."""
+        focal = [self.focal_px, self.focal_y] if _n_focal(self.model) == 2 else [self.focal_px]
+        return np.array([*focal, *self.principal_point, *self.distortion])
+
+    @property
+    def has_distortion(self) -> bool:
+        """True if any distortion coefficient is non-zero."""
+        return bool(np.any(self.distortion != 0.0))
+
+    @property
+    def pinhole(self) -> "Camera":
+        """The ideal (undistorted) square-pixel camera that RANSAC/LD solves in.
+
+        SIMPLE_PINHOLE with this camera's size and principal point and the
+        mean of ``fx`` and ``fy`` (COLMAP's mean focal length); the camera
+        itself if it already is a SIMPLE_PINHOLE. :meth:`undistort_pixels`
+        maps raw pixels into it.
+        """
+        if self.model == "SIMPLE_PINHOLE":
+            return self
+        return Camera(self.width, self.height, 0.5 * (self.focal_px + self.focal_y),
+                      self.principal_point)
+
+    @property
     def K(self) -> np.ndarray:
         """(3, 3) calibration matrix in this package's pixel convention."""
         cx, cy = self.principal_point
-        f = self.focal_px
-        return np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+        return np.array([[self.focal_px, 0.0, cx], [0.0, self.focal_y, cy], [0.0, 0.0, 1.0]])
 
     @property
     def size(self) -> tuple[int, int]:
         return (self.width, self.height)
+
+    def _monotone_radius2(self) -> float:
+        """Squared normalised radius up to which the radial distortion is one-to-one.
+
+        Beyond the first turning point of ``r * radial(r)`` (a strong negative
+        k1 folds the image back) a world point would land on a pixel that
+        belongs to another ray; projection returns NaN there. Searched up to
+        four times the normalised half-diagonal of the image.
+        """
+        if not np.any(self._full[[0, 1, 4, 5, 6, 7]]):
+            return np.inf
+        half_diag = 0.5 * np.hypot(self.width / self.focal_px, self.height / self.focal_y)
+        r = np.linspace(0.0, 4.0 * half_diag + 1.0, 4001)
+        rad, drad = _radial(self._full, r * r)
+        slope = rad + 2.0 * r * r * drad  # d(r * radial(r)) / dr
+        bad = np.flatnonzero((slope <= 0) | (rad <= 0))
+        return float(r[bad[0] - 1] ** 2) if bad.size else np.inf
+
+    def distort(self, xy) -> np.ndarray:
+        """(N, 2) distorted normalised coordinates of (N, 2) ideal ones ``(x/z, y/z)``."""
+        xy = as_array(xy, "xy", (None, 2))
+        if not self.has_distortion:
+            return xy.copy()
+        return np.column_stack(_distort(self._full, xy[:, 0], xy[:, 1]))
+
+    def undistort(self, xy_distorted) -> np.ndarray:
+        """(N, 2) ideal normalised coordinates of (N, 2) distorted ones (inverse of :meth:`distort`).
+
+        Newton iterations with COLMAP's trust region (``IterativeUndistortion``),
+        vectorised over the points; a point that does not converge, or lands
+        beyond the one-to-one radius of the distortion, is NaN.
+        """
+        x0 = as_array(xy_distorted, "xy_distorted", (None, 2))
+        if not self.has_distortion:
+            return x0.copy()
+        x = x0.copy()
+        active = np.arange(len(x))
+        for _ in range(_NEWTON_ITERATIONS):
+            if active.size == 0:
+                break
+            xa, ya = x[active, 0], x[active, 1]
+            xd, yd, j00, j01, j10, j11 = _distort(self._full, xa, ya, jacobian=True)
+            ex, ey = xd - x0[active, 0], yd - x0[active, 1]
+            det = j00 * j11 - j01 * j10
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sx = (j11 * ex - j01 * ey) / det
+                sy = (j00 * ey - j10 * ex) / det
+            step2 = sx * sx + sy * sy
+            radius2 = np.maximum((xa * xa + ya * ya) * 0.01, 0.01)
+            shrink = np.sqrt(np.minimum(1.0, radius2 / np.where(step2 > 0, step2, 1.0)))
+            x[active, 0] = xa - sx * shrink
+            x[active, 1] = ya - sy * shrink
+            active = active[~(step2 < _NEWTON_STEP2)]
+        x[active] = np.nan  # did not converge (or a singular Jacobian)
+        x[np.sum(x * x, axis=1) > self._max_r2] = np.nan
+        return x
 
     def project(self, points_world, pose: Pose) -> np.ndarray:
         """(N, 2) pixel positions of world points; NaN for points behind the camera."""
@@ -216,20 +424,45 @@ class Camera:
         return self.project_camera(x_cam)
 
     def project_camera(self, x_cam) -> np.ndarray:
-        """(N, 2) pixels of points already in the camera frame (NaN if z <= 0)."""
+        """(N, 2) pixels of points in the camera frame (COLMAP's ``ImgFromCam``).
+
+        NaN if z <= 0, or (distorted models) beyond the radius where the
+        distortion stops being one-to-one.
+        """
         x_cam = np.asarray(x_cam, dtype=float)
         z = x_cam[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            uv = self.focal_px * x_cam[..., :2] / z[..., None] + self.principal_point
+            xy = x_cam[..., :2] / z[..., None]
+            if self.has_distortion:
+                shape = xy.shape
+                flat = xy.reshape(-1, 2)
+                far = np.sum(flat * flat, axis=1) > self._max_r2
+                flat = np.column_stack(_distort(self._full, flat[:, 0], flat[:, 1]))
+                flat[far] = np.nan
+                xy = flat.reshape(shape)
+            uv = xy * np.array([self.focal_px, self.focal_y]) + self.principal_point
         uv[z <= 0] = np.nan
         return uv
 
-    def bearings(self, pixels) -> np.ndarray:
-        """(N, 3) unit rays in the camera frame through the given pixels."""
+    def cam_from_img(self, pixels) -> np.ndarray:
+        """(N, 2) ideal normalised coordinates ``(x/z, y/z)`` of raw pixels (COLMAP's ``CamFromImg``)."""
         uv = as_array(pixels, "pixels", (None, 2))
-        rays = np.column_stack(
-            [(uv - self.principal_point) / self.focal_px, np.ones(len(uv))]
-        )
+        xy = (uv - self.principal_point) / np.array([self.focal_px, self.focal_y])
+        return self.undistort(xy)
+
+    def undistort_pixels(self, pixels) -> np.ndarray:
+        """(N, 2) positions in :attr:`pinhole` of (N, 2) raw pixels of this camera.
+
+        What the matches go through once before RANSAC/LD: afterwards the
+        solver sees an ideal square-pixel pinhole.
+        """
+        ideal = self.pinhole
+        return self.cam_from_img(pixels) * ideal.focal_px + ideal.principal_point
+
+    def bearings(self, pixels) -> np.ndarray:
+        """(N, 3) unit rays in the camera frame through the given (raw) pixels."""
+        xy = self.cam_from_img(pixels)
+        rays = np.column_stack([xy, np.ones(len(xy))])
         return rays / np.linalg.norm(rays, axis=1, keepdims=True)
 
     def contains(self, pixels, margin: float = 0.0) -> np.ndarray:
@@ -244,15 +477,39 @@ class Camera:
             )
 
     def as_dict(self) -> dict:
-        return {
-            "width": self.width,
-            "height": self.height,
-            "focal_px": self.focal_px,
-            "principal_point": self.principal_point.tolist(),
-        }
+        """``width, height, focal_px, principal_point`` (SIMPLE_PINHOLE) or
+        ``width, height, model, params`` (any other model)."""
+        if self.model == "SIMPLE_PINHOLE":
+            return {
+                "width": self.width,
+                "height": self.height,
+                "focal_px": self.focal_px,
+                "principal_point": self.principal_point.tolist(),
+            }
+        return {"width": self.width, "height": self.height, "model": self.model,
+                "params": self.params.tolist()}
+
+    _DICT_KEYS = frozenset({"width", "height", "focal_px", "principal_point", "focal_mm",
+                            "pixel_pitch_um", "model", "params"})
 
     @classmethod
     def from_dict(cls, d: dict) -> "Camera":
+        """Camera from :meth:`as_dict` keys (or ``focal_mm`` + ``pixel_pitch_um``).
+
+        An unknown key (``k1``, ``distortion``...) is an error: it would
+        otherwise be silently dropped.
+        """
+        unknown = sorted(set(d) - cls._DICT_KEYS)
+        if unknown:
+            raise InputError(f"camera: unknown key(s) {', '.join(map(repr, unknown))} "
+                             f"(accepted: {', '.join(sorted(cls._DICT_KEYS))})")
+        if "model" in d or "params" in d:
+            if "model" not in d or "params" not in d:
+                raise InputError("camera: `model` and `params` go together")
+            clash = sorted({"focal_px", "principal_point", "focal_mm", "pixel_pitch_um"} & set(d))
+            if clash:
+                raise InputError(f"camera: `params` already holds {', '.join(clash)}")
+            return cls.from_colmap(d["model"], d["width"], d["height"], d["params"])
         if "focal_px" in d:
             return cls(d["width"], d["height"], d["focal_px"], d.get("principal_point"))
         if "focal_mm" in d and "pixel_pitch_um" in d:
@@ -260,7 +517,8 @@ class Camera:
                 d["width"], d["height"], d["focal_mm"], d["pixel_pitch_um"],
                 d.get("principal_point"),
             )
-        raise InputError("camera needs `focal_px`, or `focal_mm` and `pixel_pitch_um`")
+        raise InputError("camera needs `focal_px`, or `focal_mm` and `pixel_pitch_um`, "
+                         "or `model` and `params`")
 
 
 def _rotation_of(pose_or_R) -> np.ndarray:
