@@ -1,0 +1,125 @@
+"""EXIF and XMP metadata of a frame straight from the camera (JPEG / TIFF).
+
+Pillow reads the EXIF IFDs (IFD0, the Exif IFD, the GPS IFD); the XMP packet
+(an XML document in a JPEG APP1 segment, or TIFF tag 700) is parsed with the
+standard library. Nothing here interprets the values: the camera and
+navigation readers do (``aerial_ldp.io.camera_formats``,
+``aerial_ldp.io.nav_sources``).
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from aerial_ldp.errors import DataFileError
+
+__all__ = ["ImageMetadata", "read_metadata", "XMP_NAMESPACES"]
+
+#: XMP namespaces read, by the prefix used in this package's messages and docs.
+XMP_NAMESPACES = {
+    "drone-dji": "http://www.dji.com/drone-dji/1.0/",
+    "Camera": "http://pix4d.com/camera/1.0/",
+    "tiff": "http://ns.adobe.com/tiff/1.0/",
+    "exif": "http://ns.adobe.com/exif/1.0/",
+}
+_PREFIX_OF = {uri: prefix for prefix, uri in XMP_NAMESPACES.items()}
+_TIFF_XMP_TAG = 700
+
+
+@dataclass(frozen=True)
+class ImageMetadata:
+    """EXIF and XMP of one image.
+
+    Attributes
+    ----------
+    path : str
+    width, height : int
+        Stored pixel size (before any EXIF orientation is applied).
+    exif : dict
+        IFD0 and Exif IFD tags by Pillow's name (``"FocalLength"``, ``"Make"``...).
+    gps : dict
+        GPS IFD tags by name (``"GPSLatitude"``...).
+    xmp : dict
+        XMP properties as ``"prefix:Name" -> str`` for the namespaces of
+        :data:`XMP_NAMESPACES` (attributes and simple elements alike).
+    """
+
+    path: str
+    width: int
+    height: int
+    exif: dict = field(default_factory=dict)
+    gps: dict = field(default_factory=dict)
+    xmp: dict = field(default_factory=dict)
+
+    @property
+    def orientation(self) -> int:
+        """EXIF Orientation (1 = stored as seen; 1 when absent)."""
+        return int(self.exif.get("Orientation", 1) or 1)
+
+
+def _parse_xmp(packet: bytes, path: str) -> dict[str, str]:
+    text = packet.decode("utf-8", errors="replace").strip("\x00 \n\r\t")
+    start = text.find("<x:xmpmeta")
+    if start < 0:
+        start = text.find("<rdf:RDF")
+    end_tag = "</x:xmpmeta>" if text.startswith("<x:xmpmeta", start) else "</rdf:RDF>"
+    end = text.find(end_tag, start)
+    if start < 0 or end < 0:
+        raise DataFileError(f"`{path}`: the XMP packet has no x:xmpmeta / rdf:RDF element")
+    try:
+        root = ET.fromstring(text[start:end + len(end_tag)])
+    except ET.ParseError as error:
+        raise DataFileError(f"`{path}`: the XMP packet is not valid XML: {error}") from error
+    out: dict[str, str] = {}
+
+    def put(qname: str, value: str) -> None:
+        if qname.startswith("{"):
+            uri, _, local = qname[1:].partition("}")
+            prefix = _PREFIX_OF.get(uri)
+            if prefix is not None:
+                out.setdefault(f"{prefix}:{local}", value.strip())
+
+    for element in root.iter():
+        for key, value in element.attrib.items():
+            put(key, value)
+        if len(element) == 0 and element.text and element.text.strip():
+            put(element.tag, element.text)
+    return out
+
+
+def read_metadata(path: str | os.PathLike) -> ImageMetadata:
+    """EXIF and XMP of a JPEG or TIFF frame.
+
+    Raises
+    ------
+    DataFileError
+        The file is missing or not an image Pillow can open, or its XMP is
+        malformed.
+    """
+    from PIL import ExifTags, Image, UnidentifiedImageError
+
+    path = Path(path)
+    try:
+        with Image.open(path) as im:
+            width, height = im.size
+            raw = im.getexif()
+            xmp_packet = im.info.get("xmp")
+            if xmp_packet is None and hasattr(im, "tag_v2"):
+                xmp_packet = im.tag_v2.get(_TIFF_XMP_TAG)
+    except FileNotFoundError as error:
+        raise DataFileError(f"image `{path}` does not exist") from error
+    except (UnidentifiedImageError, OSError) as error:
+        raise DataFileError(f"image `{path}` cannot be read: {error}") from error
+    exif = {ExifTags.TAGS.get(k, str(k)): v for k, v in raw.items()}
+    exif.update({ExifTags.TAGS.get(k, str(k)): v
+                 for k, v in raw.get_ifd(ExifTags.IFD.Exif).items()})
+    gps = {ExifTags.GPSTAGS.get(k, str(k)): v for k, v in raw.get_ifd(ExifTags.IFD.GPSInfo).items()}
+    xmp = {}
+    if xmp_packet:
+        if isinstance(xmp_packet, str):
+            xmp_packet = xmp_packet.encode()
+        xmp = _parse_xmp(bytes(xmp_packet), str(path))
+    return ImageMetadata(str(path), int(width), int(height), exif, gps, xmp)
