@@ -231,12 +231,6 @@ def read_colmap_cameras_txt(path: str | os.PathLike) -> dict[int, Camera]:
     return out
 
 
-def _rational(value) -> float:
-    if isinstance(value, tuple) and len(value) == 2:
-        return float(value[0]) / float(value[1])
-    return float(value)
-
-
 _PLANE_UNIT_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 1e-3}  # FocalPlaneResolutionUnit -> mm
 
 
@@ -249,7 +243,7 @@ def camera_from_exif(image: str | os.PathLike) -> CameraSource:
     definition, as COLMAP uses it). Principal point at the image centre, no
     distortion: good enough to start, not a calibration.
     """
-    from aerial_ldp.io.exif import read_metadata
+    from aerial_ldp.io.exif import exif_float, read_metadata
 
     meta = read_metadata(image)
     if meta.orientation != 1:
@@ -263,13 +257,13 @@ def camera_from_exif(image: str | os.PathLike) -> CameraSource:
         unit = int(ex.get("FocalPlaneResolutionUnit", 2))
         if unit not in _PLANE_UNIT_MM:
             raise _fail(image, f"EXIF `FocalPlaneResolutionUnit` {unit} is not 2-5")
-        px_per_mm = _rational(ex["FocalPlaneXResolution"]) / _PLANE_UNIT_MM[unit]
-        focal_mm = _rational(ex["FocalLength"])
+        px_per_mm = exif_float(ex["FocalPlaneXResolution"]) / _PLANE_UNIT_MM[unit]
+        focal_mm = exif_float(ex["FocalLength"])
         focal_px = focal_mm * px_per_mm
         note = (f"EXIF FocalLength {focal_mm:g} mm x FocalPlaneXResolution "
                 f"{px_per_mm:g} px/mm")
     elif ex.get("FocalLengthIn35mmFilm"):
-        f35 = _rational(ex["FocalLengthIn35mmFilm"])
+        f35 = exif_float(ex["FocalLengthIn35mmFilm"])
         focal_px = f35 / 43.27 * float(np.hypot(w, h))
         note = f"EXIF FocalLengthIn35mmFilm {f35:g} mm over the 43.27 mm diagonal"
     if not focal_px or not np.isfinite(focal_px) or focal_px <= 0:

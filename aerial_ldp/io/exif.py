@@ -16,7 +16,7 @@ from pathlib import Path
 
 from aerial_ldp.errors import DataFileError
 
-__all__ = ["ImageMetadata", "read_metadata", "XMP_NAMESPACES"]
+__all__ = ["ImageMetadata", "read_metadata", "XMP_NAMESPACES", "exif_float", "exif_dms"]
 
 #: XMP namespaces read, by the prefix used in this package's messages and docs.
 XMP_NAMESPACES = {
@@ -27,6 +27,19 @@ XMP_NAMESPACES = {
 }
 _PREFIX_OF = {uri: prefix for prefix, uri in XMP_NAMESPACES.items()}
 _TIFF_XMP_TAG = 700
+
+
+def exif_float(value) -> float:
+    """A float from an EXIF RATIONAL (Pillow's ``IFDRational`` or a (num, den) pair) or number."""
+    if isinstance(value, tuple) and len(value) == 2:
+        return float(value[0]) / float(value[1])
+    return float(value)
+
+
+def exif_dms(value) -> float:
+    """Decimal degrees from EXIF's (degrees, minutes, seconds) rationals."""
+    d, m, s = (exif_float(v) for v in value)
+    return d + m / 60.0 + s / 3600.0
 
 
 @dataclass(frozen=True)
