@@ -8,8 +8,8 @@ import pytest
 from PIL import ExifTags, Image
 
 from aerial_ldp.camera import Camera
-from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.io.camera_formats import camera_from_opencv, read_camera_file
+from tests.io._bad_files import assert_each_names_file_and_key
 
 W, H = 320, 240
 OPENCV = Camera.from_colmap("OPENCV", W, H, [300.0, 302.0, 161.0, 119.5, -0.15, 0.05, 1e-3, -1e-3])
@@ -155,10 +155,4 @@ def _bad_camera_files(tmp_path):
 def test_camera_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     cases = _bad_camera_files(tmp_path)
     assert len(cases) == 16
-    for path, expect in cases:
-        with pytest.raises((DataFileError, InputError)) as info:
-            read_camera_file(path)
-        message = str(info.value)
-        assert "\n" not in message, message
-        assert str(path) in message, message
-        assert expect in message, (path.name, message)
+    assert_each_names_file_and_key(cases, read_camera_file)

@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 from pyproj import Transformer
 
-from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.geo.plausibility import check_extents_overlap
 from aerial_ldp.io.nav_sources import read_exif_nav, read_geo_txt, read_nav_json
 from data_synth.exif import dji_xmp, write_exif_jpeg
+from tests.io._bad_files import assert_each_names_file_and_key
 
 CRS = "EPSG:32610"
 FRAME = LocalFrame(CRS, np.array([570000.0, 4145000.0, 20.0]))
@@ -179,10 +180,4 @@ def _read_any(path):
 def test_nav_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     cases = _bad_nav_files(tmp_path)
     assert len(cases) == 14
-    for path, expect in cases:
-        with pytest.raises((DataFileError, InputError)) as info:
-            _read_any(path)
-        message = str(info.value)
-        assert "\n" not in message, message
-        assert str(path) in message, message
-        assert expect in message, (path.name, message)
+    assert_each_names_file_and_key(cases, _read_any)
