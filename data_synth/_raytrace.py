@@ -236,7 +236,7 @@ class RayHits:
 
 
 def _camera_rays(camera: Camera, pose: Pose, pixels: np.ndarray) -> np.ndarray:
-    xy = (pixels - camera.principal_point) / camera.focal_px
+    xy = camera.cam_from_img(pixels)  # through the lens model: a distorted frame's rays
     d_cam = np.column_stack([xy, np.ones(len(xy))])
     return d_cam @ pose.R  # rows: R.T @ d_cam
 
@@ -278,13 +278,20 @@ def _frame_rays(prep: _Prepared, camera: Camera, pose: Pose) -> _Rays:
     """Per-pixel ray coefficients for the whole frame, by broadcasting (float32).
 
     The direction through pixel (u, v) is ``d = R.T @ [x, y, 1]`` with
-    ``x = (u - cx) / f``, ``y = (v - cy) / f``: linear in (x, y), so the depth-linear
+    ``x = (u - cx) / fx``, ``y = (v - cy) / fy`` (undistorted through the lens
+    model first for a distorted camera): linear in (x, y), so the depth-linear
     coefficients are planes and the (tiny) quadratic ones are quadrics in (x, y).
     """
     W, H = camera.width, camera.height
-    cx, cy = camera.principal_point
-    x = ((np.arange(W) + 0.5 - cx) / camera.focal_px).astype(np.float32)[None, :]
-    y = ((np.arange(H) + 0.5 - cy) / camera.focal_px).astype(np.float32)[:, None]
+    if camera.has_distortion:
+        # the lens bends each pixel's ray: (x, y) per pixel instead of per row and column
+        gx, gy = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
+        xy = camera.cam_from_img(np.column_stack([gx.ravel(), gy.ravel()])).astype(np.float32)
+        x, y = xy[:, 0].reshape(H, W), xy[:, 1].reshape(H, W)
+    else:
+        cx, cy = camera.principal_point
+        x = ((np.arange(W) + 0.5 - cx) / camera.focal_px).astype(np.float32)[None, :]
+        y = ((np.arange(H) + 0.5 - cy) / camera.focal_y).astype(np.float32)[:, None]
     R = pose.R
     r0, r1, r2 = R[0] / 1000.0, R[1] / 1000.0, R[2] / 1000.0  # columns of R.T, ENU km
     C = pose.center / 1000.0

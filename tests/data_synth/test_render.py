@@ -41,6 +41,29 @@ def test_render_frame_feature_lands_where_camera_projects_it(blob_world, hpr, ce
     assert err.max() <= 0.1
 
 
+# The renderer maps frame pixels to rays through the lens model (issue 12's lenses).
+DISTORTED = {"OPENCV": Camera.from_colmap("OPENCV", 300, 300, [300.0, 300.0, 150.0, 150.0, -0.15,
+                                                             0.05, 1e-3, -1e-3]),
+             "RADIAL": Camera.from_colmap("RADIAL", 300, 300, [300.0, 150.0, 150.0, -0.12, 0.03])}
+
+
+@pytest.mark.parametrize("model", list(DISTORTED))
+def test_render_frame_through_a_distorted_lens_lands_where_the_model_projects(blob_world, model):
+    world, sites = blob_world
+    cam = DISTORTED[model]
+    pose = _pose((30.0, 0.0, 0.0), (10.0, -5.0, 400.0))
+    frame = render_frame(world, cam, pose).astype(float)
+    X = world.ground_enu(sites)
+    uv = cam.project(X, pose)
+    inside = cam.contains(uv, margin=10)
+    assert inside.sum() >= 40
+    err = np.linalg.norm(_centroids(frame, uv[inside]) - uv[inside], axis=1)
+    assert err.max() <= 0.15
+    # the pinhole prediction misses by pixels: the distortion is really rendered
+    miss = np.linalg.norm(cam.pinhole.project(X, pose)[inside] - uv[inside], axis=1)
+    assert miss.max() > 3.0
+
+
 def test_render_frame_tall_building_hides_the_ground_behind_it():
     world = make_world(None, size_m=(300.0, 300.0), gsd_m=0.5, dem_cell_m=1.0, relief_m=0.0,
                        seed=0, scene=SceneOptions(town_fraction=0.0, trees_per_km2=0.0,
