@@ -459,6 +459,39 @@ class Camera:
         ideal = self.pinhole
         return self.cam_from_img(pixels) * ideal.focal_px + ideal.principal_point
 
+    def raw_from_pinhole_affine(self, pinhole_pixels) -> np.ndarray:
+        """(N, 3, 3) local affine maps from :attr:`pinhole` pixels to raw pixels.
+
+        The first-order (Jacobian) expansion of the distortion around each
+        given point of the ideal image: what turns an ideal-camera homography
+        (a landmark chip's warp) into the raw frame's geometry nearby.
+        """
+        p = _as_array(pinhole_pixels, "pinhole_pixels", (None, 2))
+        ideal = self.pinhole
+        xy = (p - ideal.principal_point) / ideal.focal_px
+        xd, yd, j00, j01, j10, j11 = _distort(self._full, xy[:, 0], xy[:, 1], jacobian=True)
+        fx, fy, s = self.focal_px, self.focal_y, 1.0 / ideal.focal_px
+        out = np.zeros((len(p), 3, 3))
+        out[:, 0, 0], out[:, 0, 1] = fx * j00 * s, fx * j01 * s
+        out[:, 1, 0], out[:, 1, 1] = fy * j10 * s, fy * j11 * s
+        raw = np.column_stack([fx * xd, fy * yd]) + self.principal_point
+        out[:, :2, 2] = raw - np.einsum("nij,nj->ni", out[:, :2, :2], p)
+        out[:, 2, 2] = 1.0
+        return out
+
+    def pinhole_scale(self, pixels) -> np.ndarray:
+        """(N,) how much :meth:`undistort_pixels` stretches lengths near each raw pixel.
+
+        ``sqrt(|det d(pinhole) / d(raw)|)``: a raw-pixel standard deviation
+        times this is the pinhole-pixel one RANSAC/LD should use.
+        """
+        if self.model == "SIMPLE_PINHOLE":
+            return np.ones(len(_as_array(pixels, "pixels", (None, 2))))
+        ideal = self.pinhole.project_camera(np.column_stack([self.cam_from_img(pixels),
+                                                             np.ones(len(pixels))]))
+        J = self.raw_from_pinhole_affine(ideal)[:, :2, :2]
+        return 1.0 / np.sqrt(np.abs(np.linalg.det(J)))
+
     def bearings(self, pixels) -> np.ndarray:
         """(N, 3) unit rays in the camera frame through the given (raw) pixels."""
         xy = self.cam_from_img(pixels)

@@ -129,3 +129,19 @@ def test_camera_from_dict_refuses_unknown_keys():
         Camera.from_dict({"width": W, "height": H, "focal_px": 500.0, "k1": -0.1})
     with pytest.raises(InputError, match="`params` of model OPENCV"):
         Camera.from_dict({"width": W, "height": H, "model": "OPENCV", "params": [1, 2, 3]})
+
+
+@pytest.mark.parametrize("model", ["RADIAL", "OPENCV", "FULL_OPENCV"])
+def test_camera_pinhole_scale_is_the_undistortion_jacobian(model):
+    cam = Camera.from_colmap(model, W, H, PARAMS[model])
+    uv = _pixels(50, seed=4)
+    h = 1e-4
+    du = (cam.undistort_pixels(uv + [h, 0]) - cam.undistort_pixels(uv - [h, 0])) / (2 * h)
+    dv = (cam.undistort_pixels(uv + [0, h]) - cam.undistort_pixels(uv - [0, h])) / (2 * h)
+    det = du[:, 0] * dv[:, 1] - du[:, 1] * dv[:, 0]
+    np.testing.assert_allclose(cam.pinhole_scale(uv), np.sqrt(np.abs(det)), rtol=1e-6)
+    # the affine map inverts the undistortion to first order
+    ideal = cam.undistort_pixels(uv)
+    T = cam.raw_from_pinhole_affine(ideal)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", T[:, :2, :2], ideal) + T[:, :2, 2], uv,
+                               atol=1e-9)

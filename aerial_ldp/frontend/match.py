@@ -174,7 +174,7 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
                          f"{camera.height} x {camera.width} (rows x cols)")
     X = database.points_enu(frame)
     pred = predict(X, camera, prior, n_sigma=opt.n_sigma)
-    H = frame_from_chip(database.chip_affine_enu(frame), camera, prior.pose)
+    H = frame_from_chip(database.chip_affine_enu(frame), camera, prior.pose, X)
     n = len(database)
     s = int(opt.template_px)
     p = pred.pixels.copy()

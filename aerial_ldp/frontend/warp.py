@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from aerial_ldp.camera import Camera, Pose
+from aerial_ldp.errors import InputError
 
 __all__ = ["frame_from_chip", "warp_template", "template_inside_chip"]
 
@@ -25,7 +26,7 @@ _CV_FROM_PKG = np.array([[1.0, 0.0, -0.5], [0.0, 1.0, -0.5], [0.0, 0.0, 1.0]])
 _PKG_FROM_CV = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5], [0.0, 0.0, 1.0]])
 
 
-def frame_from_chip(chip_affine_enu, camera: Camera, pose: Pose) -> np.ndarray:
+def frame_from_chip(chip_affine_enu, camera: Camera, pose: Pose, anchor_world=None) -> np.ndarray:
     """(N, 3, 3) homographies from chip pixels to frame pixels.
 
     Parameters
@@ -35,11 +36,24 @@ def frame_from_chip(chip_affine_enu, camera: Camera, pose: Pose) -> np.ndarray:
     camera : Camera
     pose : Pose
         ``cam_from_world`` (the predicted pose).
+    anchor_world : (N, 3) array, optional
+        The landmarks (ENU). Required for a camera with a lens model other
+        than SIMPLE_PINHOLE: the ideal-camera homography is then composed
+        with the distortion's local affine map at each landmark's predicted
+        pixel (first order across a chip).
     """
     A = np.asarray(chip_affine_enu, dtype=float)
     M = np.einsum("ij,njk->nik", pose.R, A)
     M[:, :, 2] += pose.t
-    return np.einsum("ij,njk->nik", camera.K, M)
+    if camera.model == "SIMPLE_PINHOLE":
+        return np.einsum("ij,njk->nik", camera.K, M)
+    if anchor_world is None:
+        raise InputError(f"`anchor_world` is needed to warp chips into a {camera.model} camera")
+    ideal = camera.pinhole
+    H = np.einsum("ij,njk->nik", ideal.K, M)
+    at = ideal.project(anchor_world, pose)
+    at = np.where(np.isfinite(at), at, ideal.principal_point)  # behind: never used
+    return np.einsum("nij,njk->nik", camera.raw_from_pinhole_affine(at), H)
 
 
 def template_inside_chip(H_frame_from_chip: np.ndarray, origin: np.ndarray, size,

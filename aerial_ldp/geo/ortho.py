@@ -151,15 +151,22 @@ def orthorectify(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame:
     zc = cb[..., 2] * h
     zc += ca[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.float32(camera.focal_px) / zc
-        u = cb[..., 0] * h
-        u += ca[..., 0]
-        u *= scale
-        u += np.float32(camera.principal_point[0] - 0.5)  # OpenCV: pixel (0, 0) centre at 0
-        v = cb[..., 1] * h
-        v += ca[..., 1]
-        v *= scale
-        v += np.float32(camera.principal_point[1] - 0.5)
+        if camera.model == "SIMPLE_PINHOLE":
+            scale = np.float32(camera.focal_px) / zc
+            u = cb[..., 0] * h
+            u += ca[..., 0]
+            u *= scale
+            u += np.float32(camera.principal_point[0] - 0.5)  # OpenCV: pixel (0, 0) centre at 0
+            v = cb[..., 1] * h
+            v += ca[..., 1]
+            v *= scale
+            v += np.float32(camera.principal_point[1] - 0.5)
+        else:
+            # the real lens: each ground cell goes through the distortion model to its raw pixel
+            x_cam = np.stack([cb[..., 0] * h + ca[..., 0], cb[..., 1] * h + ca[..., 1], zc], -1)
+            uv = camera.project_camera(x_cam.reshape(-1, 3).astype(np.float64))
+            u = (uv[:, 0] - 0.5).astype(np.float32).reshape(rows, cols)
+            v = (uv[:, 1] - 0.5).astype(np.float32).reshape(rows, cols)
         valid = (zc > 0) & (u >= -0.5) & (u <= camera.width - 0.5) & (v >= -0.5) \
             & (v <= camera.height - 0.5)  # NaN heights compare False: off the DEM
     u[~valid] = -1.0

@@ -44,3 +44,32 @@ def test_template_inside_chip_detects_uncovered_templates():
     H = np.eye(3)[None]
     assert template_inside_chip(H, np.array([[10.0, 10.0]]), 20, 64)[0]
     assert not template_inside_chip(H, np.array([[50.0, 10.0]]), 20, 64)[0]
+
+
+def test_frame_from_chip_through_a_distorted_lens_follows_the_model(database, scene, shot):
+    # the chip's warp into an OPENCV camera: the ideal homography times the local
+    # affine of the distortion; across +-16 chip pixels it matches the exact model
+    # far better than the pinhole homography would.
+    from aerial_ldp.camera import Camera
+
+    pose, _, _ = shot
+    c0 = scene.camera
+    cam = Camera.from_colmap("OPENCV", c0.width, c0.height,
+                             [c0.focal_px, c0.focal_px, *c0.principal_point, -0.15, 0.05, 1e-3,
+                              -1e-3])
+    A = database.chip_affine_enu(scene.frame)
+    X = database.points_enu(scene.frame)
+    H = frame_from_chip(A, cam, pose, X)
+    H0 = frame_from_chip(A, c0, pose)
+    c = database.chip_px / 2
+    offsets = np.array([[c + du, c + dv, 1.0] for du in (-16, 0, 16) for dv in (-16, 0, 16)])
+    q, q0 = np.einsum("nij,kj->nki", H, offsets), np.einsum("nij,kj->nki", H0, offsets)
+    uv, uv0 = q[..., :2] / q[..., 2:], q0[..., :2] / q0[..., 2:]
+    ground = np.einsum("nij,kj->nki", A, offsets).reshape(-1, 3)
+    exact = cam.project(ground, pose).reshape(uv.shape)
+    inside = cam.contains(exact.reshape(-1, 2), margin=5).reshape(uv.shape[:2]).all(axis=1)
+    assert inside.sum() >= 10
+    err = np.linalg.norm(uv - exact, axis=2)[inside]
+    err0 = np.linalg.norm(uv0 - exact, axis=2)[inside]
+    assert err.max() < 0.05 * err0.max() and err.max() < 0.5
+    np.testing.assert_allclose(uv[inside][:, 4], exact[inside][:, 4], atol=1e-6)

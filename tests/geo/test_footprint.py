@@ -33,8 +33,13 @@ def test_footprint_nadir_frame_is_the_expected_square():
     assert corners[0, 0] < 0 < corners[0, 1]
 
 
-def test_footprint_vertices_sit_on_the_dem():
-    cam = Camera(400, 300, 350.0)
+@pytest.mark.parametrize("cam", [
+    Camera(400, 300, 350.0),
+    Camera.from_colmap("OPENCV", 400, 300, [350.0, 352.0, 201.0, 149.0, -0.15, 0.05, 1e-3, -1e-3]),
+    Camera.from_colmap("RADIAL", 400, 300, [350.0, 201.0, 149.0, -0.12, 0.03])],
+    ids=["pinhole", "opencv", "radial"])
+def test_footprint_vertices_sit_on_the_dem(cam):
+    # the footprint traces the real (distorted) border rays: they project back to the border
     pose = Pose.from_center(rotation_from_heading_pitch_roll(np.radians([30, 5, -3])),
                             [50, -20, 900.0])
     dem = Dem(30 + 5 * np.random.default_rng(1).random((300, 300)), _flat_dem().transform,

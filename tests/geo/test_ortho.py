@@ -13,20 +13,26 @@ from aerial_ldp.geo.ortho import ortho_grid, orthorectify
 ORIGIN = np.array([570000.0, 4145000.0, 30.0])
 
 
-def _setup():
+DISTORTED = Camera.from_colmap("OPENCV", 320, 240, [300.0, 302.0, 161.0, 119.0, -0.15, 0.05,
+                                                   1e-3, -1e-3])
+
+
+def _setup(cam=None):
     x = np.arange(300)
     dem = Dem(30 + 20 * np.sin(x / 20.0)[None, :] * np.ones((300, 1)),
               Affine(10, 0, ORIGIN[0] - 1500, 0, -10, ORIGIN[1] + 1500), CRS.from_epsg(32610))
     frame = LocalFrame("EPSG:32610", ORIGIN)
-    cam = Camera(320, 240, 300.0)
+    cam = Camera(320, 240, 300.0) if cam is None else cam
     pose = Pose.from_center(rotation_from_heading_pitch_roll(np.radians([20, 3, -2])),
                             [30, 10, 1100.0])
     img = (np.random.default_rng(2).random((240, 320)) * 255).astype(np.uint8)
     return dem, frame, cam, pose, img
 
 
-def test_ortho_cells_sample_the_frame_where_the_ground_projects():
-    dem, frame, cam, pose, img = _setup()
+@pytest.mark.parametrize("distorted", [False, True])
+def test_ortho_cells_sample_the_frame_where_the_ground_projects(distorted):
+    # with a distorted lens the ortho follows the real (distorted) rays
+    dem, frame, cam, pose, img = _setup(DISTORTED if distorted else None)
     fp = footprint(cam, pose, dem, frame)
     xy = fp.points_crs[:, :2]
     o = orthorectify(img.astype(np.float32), cam, pose, dem, frame,
