@@ -5,7 +5,10 @@ are written in a comment and in ``local_frame.json`` beside the model):
 COLMAP wants a Cartesian frame, and UTM-sized coordinates would cost float
 precision. Poses are COLMAP's own ``cam_from_world`` (QW QX QY QZ TX TY TZ),
 the same direction as this package's; pixels share COLMAP's convention (the
-centre of the top-left pixel is (0.5, 0.5)), so nothing is shifted. Every
+centre of the top-left pixel is (0.5, 0.5)), so nothing is shifted. Cameras
+are written with their real model (SIMPLE_PINHOLE ... FULL_OPENCV, the
+parameters in COLMAP's order) and the 2-D points are the raw (distorted)
+pixels, as COLMAP stores them. Every
 match of a frame is a 2-D point; consensus matches reference the landmark's
 3-D point, whose track lists every frame that saw it.
 ``landmark_ids.txt`` maps POINT3D_ID to the landmark id.
@@ -45,10 +48,9 @@ def write_colmap_text(directory, records: list[FrameRecord]) -> Path:
         key = json.dumps(r.camera, sort_keys=True)
         if key not in cams:
             cams[key] = len(cams) + 1
-            c = r.camera
-            cx, cy = c["principal_point"]
-            cam_lines.append(f"{cams[key]} SIMPLE_PINHOLE {c['width']} {c['height']} "
-                             f"{c['focal_px']:.10g} {cx:.10g} {cy:.10g}")
+            cam = r.camera_model()  # the real lens model, COLMAP's names and parameter order
+            params = " ".join(f"{v:.17g}" for v in cam.params)
+            cam_lines.append(f"{cams[key]} {cam.model} {cam.width} {cam.height} {params}")
     # one 3-D point per landmark seen in some consensus set
     landmark_xyz: dict[str, list[float]] = {}
     for r in ok:

@@ -9,8 +9,18 @@ from aerial_ldp.io.result_json import build_record, failed_record
 @pytest.fixture
 def records():
     """Three solved frames sharing landmarks, and one failed frame."""
+    return _records(Camera(400, 300, 380.0, [201.0, 149.5]))
+
+
+@pytest.fixture
+def records_opencv():
+    """The same, seen through an OPENCV lens (raw, distorted pixels)."""
+    return _records(Camera.from_colmap("OPENCV", 400, 300, [380.0, 382.0, 201.0, 149.5, -0.15,
+                                                            0.05, 1e-3, -1e-3]))
+
+
+def _records(cam):
     frame = LocalFrame("EPSG:32610", [570000.0, 4145000.0, 30.0])
-    cam = Camera(400, 300, 380.0, [201.0, 149.5])
     rng = np.random.default_rng(3)
     X = np.column_stack([rng.uniform(-300, 300, (25, 2)), rng.uniform(-5, 5, 25)])
     out = []

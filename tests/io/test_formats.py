@@ -43,6 +43,27 @@ def test_colmap_text_model_reads_back_in_pycolmap_with_the_same_poses(records, t
     assert rec.compute_mean_reprojection_error() < 1.0
 
 
+def test_colmap_text_model_writes_the_real_lens_model(records_opencv, tmp_path):
+    write_colmap_text(tmp_path / "colmap", records_opencv)
+    rec = pycolmap.Reconstruction(str(tmp_path / "colmap"))
+    cam = next(iter(rec.cameras.values()))
+    assert cam.model.name == "OPENCV"
+    np.testing.assert_allclose(cam.params, [380.0, 382.0, 201.0, 149.5, -0.15, 0.05, 1e-3, -1e-3])
+    # the raw pixels reproject through COLMAP's distorted camera to the noise (0.3 px);
+    # through the same camera without its distortion they would miss by pixels
+    pinhole = pycolmap.Camera(model="PINHOLE", width=400, height=300,
+                              params=[380.0, 382.0, 201.0, 149.5])
+    x_cam, xy = [], []
+    for image in rec.images.values():
+        for p2 in image.points2D:
+            if p2.has_point3D():
+                x_cam.append(image.cam_from_world() * rec.points3D[p2.point3D_id].xyz)
+                xy.append(p2.xy)
+    x_cam, xy = np.array(x_cam), np.array(xy)
+    assert np.max(np.linalg.norm(cam.img_from_cam(x_cam) - xy, axis=1)) < 2.0
+    assert np.max(np.linalg.norm(pinhole.img_from_cam(x_cam) - xy, axis=1)) > 5.0
+
+
 def test_opk_text_has_the_metashape_layout_and_the_grid_angles(records, tmp_path):
     write_opk(tmp_path / "opk.txt", records)
     lines = (tmp_path / "opk.txt").read_text().splitlines()
