@@ -26,8 +26,8 @@ from rasterio.errors import NotGeoreferencedWarning, RasterioError
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
 
-__all__ = ["Raster", "RasterBands", "read_bands", "read_raster", "read_frame", "read_preview",
-           "to_gray"]
+__all__ = ["Raster", "RasterBands", "read_bands", "read_raster", "read_frame", "read_frame_bands",
+           "read_preview", "to_gray"]
 
 
 @dataclass(frozen=True)
@@ -88,8 +88,8 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     bands_first = arr.shape[0] <= 4 and arr.shape[2] > 4
     if not bands_first:
         arr = np.moveaxis(arr, 2, 0)
-    if arr.shape[0] == 1:
-        return arr[0]
+    if arr.shape[0] < 3:
+        return arr[0]  # grey (+ alpha)
     rgb = arr[:3].astype(np.float32)
     gray = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2]
     return gray.astype(arr.dtype) if arr.dtype == np.uint8 else gray
@@ -178,6 +178,54 @@ def read_raster(path: str | os.PathLike, *, what: str = "raster",
     return Raster(to_gray(bands), r.transform, r.crs, r.path, r.nodata)
 
 
+def _tiff_orientation(path: str) -> int:
+    import tifffile
+
+    try:
+        with tifffile.TiffFile(path) as tif:
+            tag = tif.pages[0].tags.get(274)  # baseline TIFF Orientation
+    except (tifffile.TiffFileError, OSError, IndexError) as error:
+        raise DataFileError(f"frame file {path!r} is corrupt or unreadable: {error}") from error
+    return 1 if tag is None else int(tag.value)
+
+
+def read_frame_bands(path: str | os.PathLike, camera: Camera | None = None) -> np.ndarray:
+    """(H, W) or (H, W, C) frame as the camera stored it (RGB and 16-bit kept).
+
+    What the outputs (the GCP GeoTIFF, the ortho) carry; :func:`read_frame`
+    makes the grey image the matcher correlates. A frame whose EXIF / TIFF
+    ``Orientation`` is not 1 (it would be displayed rotated or mirrored) is
+    refused: the camera calibration is in the sensor's own orientation, and
+    guessing which one a calibration meant would silently turn the pixels.
+
+    Raises
+    ------
+    DataFileError
+        Missing, corrupt or truncated file.
+    InputError
+        The frame's size differs from ``camera.width x camera.height``, or its
+        orientation is not 1.
+    """
+    path = os.fspath(path)
+    with _opened(path, "frame") as ds:
+        bands = ds.read()
+        orientation = ds.tags().get("EXIF_Orientation", "1")  # GDAL's JPEG driver
+        driver = ds.driver
+    orientation = int(orientation) if str(orientation).strip().isdigit() else 1
+    if driver == "GTiff":
+        orientation = _tiff_orientation(path)
+    if orientation != 1:
+        raise InputError(f"frame file {path!r} has EXIF Orientation {orientation} (shown rotated "
+                         "or mirrored): store the frame as the sensor recorded it (Orientation 1)")
+    image = bands[0] if bands.shape[0] == 1 else np.moveaxis(bands, 0, -1)
+    if camera is not None and image.shape[:2] != (camera.height, camera.width):
+        raise InputError(
+            f"frame file {path!r} is {image.shape[1]} x {image.shape[0]} px "
+            f"but the camera is {camera.width} x {camera.height} px"
+        )
+    return image
+
+
 def read_frame(path: str | os.PathLike, camera: Camera | None = None) -> np.ndarray:
     """(H, W) grey frame read from an image file, checked against the camera.
 
@@ -186,16 +234,10 @@ def read_frame(path: str | os.PathLike, camera: Camera | None = None) -> np.ndar
     DataFileError
         Missing, corrupt or truncated file.
     InputError
-        The frame's size differs from ``camera.width x camera.height``.
+        The frame's size differs from ``camera.width x camera.height``, or
+        its EXIF orientation is not 1 (see :func:`read_frame_bands`).
     """
-    raster = read_raster(path, what="frame", require_crs=False)
-    image = raster.data
-    if camera is not None and image.shape != (camera.height, camera.width):
-        raise InputError(
-            f"frame file {raster.path!r} is {image.shape[1]} x {image.shape[0]} px "
-            f"but the camera is {camera.width} x {camera.height} px"
-        )
-    return image
+    return to_gray(read_frame_bands(path, camera))
 
 
 def read_preview(path: str | os.PathLike, *, max_px: int = 400, what: str = "raster"

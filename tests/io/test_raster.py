@@ -53,3 +53,31 @@ def test_read_raster_ortho_without_crs_names_the_file(tmp_path):
     _write(tmp_path / "plain.tif")
     with pytest.raises(InputError, match="plain.tif.*no CRS"):
         read_raster(tmp_path / "plain.tif", what="ortho")
+
+
+def test_read_frame_bands_keeps_16_bit_rgb(tmp_path):
+    import tifffile
+
+    from aerial_ldp.io.raster import read_frame_bands
+
+    rgb = (np.random.default_rng(0).random((12, 16, 3)) * 65535).astype(np.uint16)
+    tifffile.imwrite(tmp_path / "f.tif", rgb, photometric="rgb")
+    got = read_frame_bands(tmp_path / "f.tif")
+    assert got.dtype == np.uint16 and got.shape == (12, 16, 3)
+    np.testing.assert_array_equal(got, rgb)
+    assert read_frame(tmp_path / "f.tif").shape == (12, 16)
+
+
+@pytest.mark.parametrize("suffix", ["jpg", "tif"])
+def test_read_frame_refuses_a_rotated_exif_orientation(tmp_path, suffix):
+    from PIL import ExifTags, Image
+
+    ex = Image.Exif()
+    ex[ExifTags.Base.Orientation] = 6
+    path = tmp_path / f"rot.{suffix}"
+    Image.fromarray(np.zeros((12, 16, 3), np.uint8)).save(path, exif=ex)
+    with pytest.raises(InputError, match="Orientation 6"):
+        read_frame(path)
+    ex[ExifTags.Base.Orientation] = 1
+    Image.fromarray(np.zeros((12, 16, 3), np.uint8)).save(path, exif=ex)
+    assert read_frame(path).shape == (12, 16)
