@@ -352,6 +352,18 @@ class Camera:
         return Camera(self.width, self.height, 0.5 * (self.focal_px + self.focal_y),
                       self.principal_point)
 
+    def require_pinhole(self, what: str) -> "Camera":
+        """This camera if it is a SIMPLE_PINHOLE; else an error naming ``what``.
+
+        For the solvers, which work in an ideal square-pixel pinhole: a lens
+        model handed to them would otherwise be silently ignored.
+        """
+        if self.model != "SIMPLE_PINHOLE":
+            raise InputError(
+                f"`camera`: {what} works in an ideal pinhole, and this camera is {self.model}; "
+                "undistort the pixels first (camera.undistort_pixels) and pass camera.pinhole")
+        return self
+
     @property
     def K(self) -> np.ndarray:
         """(3, 3) calibration matrix in this package's pixel convention."""

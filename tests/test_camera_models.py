@@ -145,3 +145,21 @@ def test_camera_pinhole_scale_is_the_undistortion_jacobian(model):
     T = cam.raw_from_pinhole_affine(ideal)
     np.testing.assert_allclose(np.einsum("nij,nj->ni", T[:, :2, :2], ideal) + T[:, :2, 2], uv,
                                atol=1e-9)
+
+
+def test_solvers_refuse_a_lens_model_instead_of_ignoring_it():
+    from aerial_ldp.compare import estimate_pose
+    from aerial_ldp.solvers.dlt import dlt
+
+    cam = Camera.from_colmap("OPENCV", W, H, PARAMS["OPENCV"])
+    rng = np.random.default_rng(5)
+    X = np.column_stack([rng.uniform(-50, 50, (10, 2)), rng.uniform(-5, 5, 10)])
+    pose = Pose.from_center(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 100.0])
+    uv = cam.project(X, pose)
+    with pytest.raises(InputError, match="OPENCV; undistort the pixels first"):
+        dlt(uv, X, cam)
+    with pytest.raises(InputError, match="the peer comparison"):
+        estimate_pose("opencv_ap3p", X, uv, cam, threshold_px=2.0)
+    # the route that works: undistorted pixels in the ideal pinhole
+    np.testing.assert_allclose(dlt(cam.undistort_pixels(uv), X, cam.pinhole).center, pose.center,
+                               atol=1e-6)

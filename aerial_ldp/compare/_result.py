@@ -68,6 +68,7 @@ def check_correspondences(points_world, pixels, camera) -> tuple[np.ndarray, np.
     X, uv = as_correspondences(points_world, pixels)
     if not isinstance(camera, Camera):
         raise InputError(f"`camera` must be an aerial_ldp.Camera, got {type(camera).__name__}")
+    camera.require_pinhole("the peer comparison")
     return np.ascontiguousarray(X), np.ascontiguousarray(uv)
 
 

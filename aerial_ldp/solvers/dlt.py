@@ -55,6 +55,7 @@ def _inputs(pixels, points_world, camera):
     X, uv = as_correspondences(points_world, pixels, min_points=6)
     if not isinstance(camera, Camera):
         raise InputError("`camera` must be an aerial_ldp.Camera")
+    camera.require_pinhole("the DLT")
     return uv, X
 
 

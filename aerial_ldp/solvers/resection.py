@@ -203,6 +203,7 @@ def resection(
     """
     if not isinstance(camera, Camera):
         raise InputError(f"`camera` must be an aerial_ldp.Camera, got {type(camera).__name__}")
+    camera.require_pinhole("the resection")
     if not isinstance(pose0, Pose):
         raise InputError(f"`pose0` must be an aerial_ldp.Pose, got {type(pose0).__name__}")
     if covariance_scale not in ("auto", "apriori", "aposteriori"):
