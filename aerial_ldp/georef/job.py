@@ -129,7 +129,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     from aerial_ldp.ld import locate
     from aerial_ldp.frontend.match_options import MatchOptions
     from aerial_ldp.frontend.predict import NavPrior
-    from aerial_ldp.io.raster import read_frame
+    from aerial_ldp.io.raster import read_frame_bands, to_gray
 
     frame_path = Path(frame_path)
     name = frame_name(frame_path)
@@ -143,7 +143,9 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     record: FrameRecord
     try:
         t = time.perf_counter()
-        image = read_frame(frame_path, camera)
+        # the bands as stored (RGB, 16-bit) go to the outputs; the matcher correlates grey
+        image = read_frame_bands(frame_path, camera)
+        grey = to_gray(image)
         timings["decode"] = time.perf_counter() - t
         entry = context.nav.get(name)
         if entry is None:
@@ -153,7 +155,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         t = time.perf_counter()
         opts = context.options
         options = MatchOptions(**opts.match_options) if opts.match_options else None
-        matches = _matcher(opts.matcher)(image, camera, prior, database, local, options=options)
+        matches = _matcher(opts.matcher)(grey, camera, prior, database, local, options=options)
         timings["correlation"] = time.perf_counter() - t
         t = time.perf_counter()
         rng = np.random.default_rng([int(context.options.seed), zlib.crc32(name.encode())])
@@ -161,7 +163,11 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         stats = {"matches": n, "landmarks": len(database)}
         if n < 6:
             raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 6)", stats)
-        ld = locate(matches.points_world, matches.pixels, camera, sigma=matches.sigma_px,
+        # undistorted once: RANSAC/LD solves in the ideal pinhole of the camera
+        ideal, sigma = camera.undistort_pixels(matches.pixels), matches.sigma_px
+        if camera.model != "SIMPLE_PINHOLE":
+            sigma = sigma * camera.pinhole_scale(matches.pixels)
+        ld = locate(matches.points_world, ideal, camera.pinhole, sigma=sigma,
                     scores=matches.score, rng=rng, **context.options.locate_options)
         timings["ransac_ld"] = time.perf_counter() - t
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,

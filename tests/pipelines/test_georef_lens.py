@@ -1,0 +1,136 @@
+"""Real lenses end to end (issue 12): flights rendered through distorted lenses, georeferenced.
+
+One small world (1100 x 480 m, a town), one landmark database, and three
+8-frame flights of 400 x 400 px frames from 244 m, rendered through a
+pinhole, COLMAP OPENCV (k1 = -0.15, k2 = 0.05, p1 = 1e-3, p2 = -1e-3) and
+RADIAL (k1 = -0.12, k2 = 0.03) lens, all with the same poses and priors.
+"""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pycolmap
+import pytest
+import rasterio
+
+from aerial_ldp.camera import FEET, Camera
+from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+from data_synth.flight import make_flight
+from data_synth.imagery import SceneOptions
+from data_synth.world import make_world
+from pipelines.georef import run_batch
+
+LENSES = {
+    "pinhole": Camera(400, 400, 400.0),
+    "opencv": Camera.from_colmap("OPENCV", 400, 400, [400.0, 400.0, 200.0, 200.0, -0.15, 0.05,
+                                                      1e-3, -1e-3]),
+    "radial": Camera.from_colmap("RADIAL", 400, 400, [400.0, 200.0, 200.0, -0.12, 0.03]),
+}
+
+
+@pytest.fixture(scope="module")
+def lens_flights(tmp_path_factory):
+    root = tmp_path_factory.mktemp("lens")
+    world = make_world(root / "world", size_m=(1100.0, 480.0), relief_m=20.0, seed=4,
+                       scene=SceneOptions(town_fraction=0.3))
+    db = select_landmarks(read_raster(world.ortho_path), read_raster(world.dem_path),
+                          options=LandmarkOptions(count=400, min_distance_px=24, max_relief_m=3.0))
+    landmarks = db.save(root / "db" / "landmarks")
+    flights = {name: make_flight(world, root / name, frames=8, heading_deg=90.0,
+                                 altitude_m=4000 * FEET / 5, camera=cam, nav_sigma_m=6.0,
+                                 nav_sigma_deg=1.0, seed=1)
+               for name, cam in LENSES.items()}
+    return root, world, landmarks, flights
+
+
+def _run(root, landmarks, flight, camera_file, out, n=None, dem=None, nav=None):
+    frames = [flight.out_dir / name for name in flight.names[:n]]
+    return run_batch(frames, landmarks=landmarks, camera=camera_file,
+                     nav=nav or flight.out_dir / "nav.json", out_dir=root / out, dem=dem,
+                     progress=False, write_ortho=dem is not None, write_gcps_tiff=dem is not None)
+
+
+def _centre_errors(summary, flight) -> np.ndarray:
+    truth = {n: p.center for n, p in zip(flight.names, flight.poses)}
+    return np.array([np.linalg.norm(np.array(r.center["enu"]) - truth[r.image.split("/")[-1]])
+                     if r.ok else np.inf for r in summary.records])
+
+
+def _camera_json(path, camera):
+    path.write_text(json.dumps(camera.as_dict()))
+    return path
+
+
+def test_distorted_flights_georeference_as_accurately_as_the_pinhole_one(lens_flights):
+    root, world, landmarks, flights = lens_flights
+    rms = {}
+    for name, fl in flights.items():
+        s = _run(root, landmarks, fl, fl.out_dir / "camera.json", f"out_{name}")
+        assert s.ok, [r.reason for r in s.records]
+        rms[name] = float(np.sqrt(np.mean(_centre_errors(s, fl) ** 2)))
+        if name != "pinhole":  # the same frames with the distortion dropped from the camera file
+            s0 = _run(root, landmarks, fl, _camera_json(root / f"{name}_nodist.json",
+                                                        LENSES[name].pinhole), f"out_{name}_0")
+            rms[f"{name} without distortion"] = float(np.sqrt(np.mean(
+                _centre_errors(s0, fl)[np.isfinite(_centre_errors(s0, fl))] ** 2)))
+    print({k: round(v, 3) for k, v in rms.items()})
+    for name in ("opencv", "radial"):
+        assert rms[name] <= 1.1 * rms["pinhole"], rms
+        assert rms[f"{name} without distortion"] > 5.0 * rms[name], rms
+
+
+def test_distorted_flight_outputs_use_the_real_lens(lens_flights):
+    root, world, landmarks, flights = lens_flights
+    fl = flights["opencv"]
+    s = _run(root, landmarks, fl, fl.out_dir / "camera.json", "out_opencv_dem", n=2,
+             dem=world.dem_path)
+    assert s.ok
+    r = s.records[0]
+    # the GCP GeoTIFF keeps the raw (distorted) pixels; they reproject through the lens
+    with rasterio.open(root / "out_opencv_dem" / r.outputs["gcps_tiff"]) as src:
+        gcps, _ = src.gcps
+    raw = np.array([[g.col, g.row] for g in gcps])
+    cons = r.consensus_matches()
+    np.testing.assert_allclose(raw, [m.pixel for m in cons], atol=1e-6)
+    assert r.residual_rms_px < 1.0
+    # the COLMAP export carries the OPENCV model; pycolmap reads it back
+    rec = pycolmap.Reconstruction(str(root / "out_opencv_dem" / "colmap"))
+    cam = next(iter(rec.cameras.values()))
+    assert cam.model.name == "OPENCV"
+    np.testing.assert_allclose(cam.params, LENSES["opencv"].params)
+    assert rec.compute_mean_reprojection_error() < 1.0
+    # the footprint follows the distorted border rays: barrel distortion widens it
+    fp = json.loads((root / "out_opencv_dem" / r.outputs["footprint"]).read_text())
+    assert fp["properties"]["area_m2"] > 1.1 * (244.0 * 400 / 400) ** 2
+
+
+def test_every_camera_file_format_gives_the_same_poses(lens_flights, tmp_path):
+    root, world, landmarks, flights = lens_flights
+    fl = flights["opencv"]
+    cam = LENSES["opencv"]
+    K = cam.K.copy()
+    K[:2, 2] -= 0.5  # OpenCV's pixel origin
+    files = {"camera.json": _camera_json(tmp_path / "camera.json", cam)}
+    files["opencv.json"] = tmp_path / "opencv.json"
+    files["opencv.json"].write_text(json.dumps({"width": 400, "height": 400,
+                                                "camera_matrix": K.tolist(),
+                                                "dist_coeffs": cam.distortion.tolist()}))
+    files["calib.yaml"] = tmp_path / "calib.yaml"
+    fs = cv2.FileStorage(str(files["calib.yaml"]), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", 400)
+    fs.write("image_height", 400)
+    fs.write("camera_matrix", K)
+    fs.write("distortion_coefficients", cam.distortion.reshape(-1, 1))
+    fs.release()
+    files["cameras.txt"] = tmp_path / "cameras.txt"
+    files["cameras.txt"].write_text("1 OPENCV 400 400 " + " ".join(f"{v:.17g}" for v in cam.params))
+    poses = {}
+    for label, path in files.items():
+        s = _run(root, landmarks, fl, path, f"fmt_{label}", n=3)
+        assert s.ok, label
+        poses[label] = np.array([r.center["enu"] for r in s.records])
+    for label, c in poses.items():
+        np.testing.assert_allclose(c, poses["camera.json"], atol=1e-9, err_msg=label)
