@@ -39,6 +39,7 @@ Units and conventions of each source (docs/georef.md, "Navigation sources"):
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import warnings
@@ -54,8 +55,8 @@ from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.plausibility import check_geographic
 from aerial_ldp.io.exif import exif_dms, exif_float
 
-__all__ = ["NavTable", "read_geo_txt", "read_nav_json", "read_exif_nav", "HEIGHT_REFERENCES",
-           "ATTITUDE_SOURCES"]
+__all__ = ["NavTable", "read_navigation", "read_geo_txt", "read_nav_json", "read_exif_nav",
+           "HEIGHT_REFERENCES", "ATTITUDE_SOURCES"]
 
 #: ``height_reference`` values: ``"ellipsoidal"``, or a vertical CRS (e.g. ``"EPSG:5773"``,
 #: EGM96) for orthometric heights, converted with the geoid grid if PROJ has it.
@@ -88,6 +89,9 @@ class NavTable:
     attitude : str
         Where the attitude came from (``"nav.json"``, ``"geo.txt"``,
         ``"gimbal"``, ``"body"``, ``"Camera"``).
+    local_frame : dict or None
+        The solving frame the source fixes (a nav.json ``frame`` /
+        ``local_frame``), else None.
     """
 
     source: str
@@ -99,6 +103,7 @@ class NavTable:
     sigma_z_m: np.ndarray
     sigma_hpr_deg: np.ndarray
     attitude: str
+    local_frame: dict | None = None
 
     def __post_init__(self) -> None:
         if len(set(self.names)) != len(self.names):
@@ -170,7 +175,8 @@ def _pick(value, default, source, name, what) -> float:
     return float(default)
 
 
-def _table(source, crs, names, xyz, hpr, sxy=None, sz=None, shpr=None, attitude="") -> NavTable:
+def _table(source, crs, names, xyz, hpr, sxy=None, sz=None, shpr=None, attitude="",
+           local_frame=None) -> NavTable:
     n = len(names)
     nan = np.full(n, np.nan)
     return NavTable(str(source), crs, tuple(names), np.asarray(xyz, float).reshape(n, 3),
@@ -178,7 +184,7 @@ def _table(source, crs, names, xyz, hpr, sxy=None, sz=None, shpr=None, attitude=
                     nan if sxy is None else np.asarray(sxy, float),
                     nan if sz is None else np.asarray(sz, float),
                     np.full((n, 3), np.nan) if shpr is None else np.asarray(shpr, float),
-                    attitude)
+                    attitude, local_frame)
 
 
 def _vertical(height_reference: str | None, where: str) -> CRS | None:
@@ -294,8 +300,15 @@ def read_nav_json(path: str | os.PathLike) -> NavTable:
         raise DataFileError(f"navigation file `{path}` does not exist") from error
     except json.JSONDecodeError as error:
         raise DataFileError(f"navigation file `{path}` is not valid JSON: {error}") from error
-    if not isinstance(d, dict) or not isinstance(d.get("frames", d.get("entries")), (list, dict)):
-        raise DataFileError(f"navigation file `{path}` needs a `frames` list")
+    if isinstance(d, list):  # a bare list of entries
+        d = {"frames": d}
+    elif isinstance(d, dict) and "frames" not in d and "entries" not in d:
+        # {name: entry}: every object-valued key is a frame
+        frames = {k: v for k, v in d.items() if isinstance(v, dict) and k not in _NAV_TOP}
+        d = {**{k: v for k, v in d.items() if k not in frames}, "frames": frames}
+    if not isinstance(d, dict) or not isinstance(d.get("frames", d.get("entries")), (list, dict)) \
+            or not d.get("frames", d.get("entries")):
+        raise DataFileError(f"navigation file `{path}` has no frame entries (a `frames` list)")
     unknown = sorted(set(d) - _NAV_TOP)
     if unknown:
         raise DataFileError(f"navigation file `{path}`: unknown key(s) "
@@ -380,7 +393,8 @@ def read_nav_json(path: str | os.PathLike) -> NavTable:
             raise DataFileError(f"navigation file `{path}`: `crs` {crs_text!r}: {error}") from error
         if vertical is not None:
             crs = _with_heights(crs, vertical)
-    return _table(path, crs, names, xyz, hpr, sxy, sz, shpr, attitude="nav.json")
+    return _table(path, crs, names, xyz, hpr, sxy, sz, shpr, attitude="nav.json",
+                  local_frame=None if local is None else local.as_dict())
 
 
 # --------------------------------------------------------------------------- EXIF / XMP
@@ -499,3 +513,42 @@ def read_exif_nav(images, *, height_reference: str | None = None,
     return _table(where, crs, [p.stem for p in images], [r[:3] for r in rows],
                   [r[4] for r in rows], [r[5] for r in rows], [r[6] for r in rows],
                   attitude=", ".join(sorted(labels)))
+
+
+def read_navigation(nav=None, frames=(), *, height_reference: str | None = None,
+                    attitude: str = "gimbal") -> NavTable:
+    """The navigation of a batch from whichever source the user has.
+
+    Parameters
+    ----------
+    nav : path or None
+        ``.json``: :func:`read_nav_json`; ``.txt`` / ``.csv``: :func:`read_geo_txt`;
+        None: the EXIF GPS and XMP attitude of ``frames`` (:func:`read_exif_nav`).
+    frames : sequence of path
+        The frames (only read when ``nav`` is None).
+    height_reference : str, optional
+        ``"ellipsoidal"`` or a vertical CRS: how the source's heights are to
+        be read (see :func:`read_exif_nav`). For a nav.json / geo.txt whose
+        CRS is 2-D it puts that vertical CRS under the heights; for one whose
+        CRS already states its heights, it is an error (two statements).
+    attitude : {"gimbal", "body"}
+        For the EXIF source only; anything but the default with a nav file
+        is an error.
+    """
+    if nav is None:
+        return read_exif_nav(frames, height_reference=height_reference, attitude=attitude)
+    path = Path(nav)
+    if attitude != "gimbal":
+        raise InputError(f"`attitude` {attitude!r} applies to EXIF / XMP navigation, not to "
+                         f"`{path}`")
+    table = read_geo_txt(path) if path.suffix.lower() in {".txt", ".csv"} else read_nav_json(path)
+    if height_reference is None:
+        return table
+    vertical = _vertical(height_reference, f"`{path}`")
+    stated = len(table.crs.axis_info) == 3  # compound, or 3-D lon/lat/ellipsoidal height
+    if stated and not (vertical is None and not table.crs.is_compound):
+        raise InputError(f"`height_reference` {height_reference!r}: `{path}` already states its "
+                         f"heights ({table.crs.name}); give one or the other")
+    if stated:
+        return table
+    return dataclasses.replace(table, crs=_with_heights(table.crs, vertical))

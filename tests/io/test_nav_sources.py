@@ -181,3 +181,20 @@ def test_nav_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     cases = _bad_nav_files(tmp_path)
     assert len(cases) == 14
     assert_each_names_file_and_key(cases, _read_any)
+
+
+def test_nav_read_navigation_dispatches_and_states_heights_once(tmp_path):
+    from aerial_ldp.io.nav_sources import read_navigation
+
+    geo = _geo_txt(tmp_path / "geo.txt", "EPSG:32610", UTM)
+    assert read_navigation(geo).attitude == "geo.txt"
+    assert read_navigation(None, _jpegs(tmp_path)).attitude == "gimbal"
+    assert read_navigation(_nav_json(tmp_path / "n.json", CRS, UTM)).attitude == "nav.json"
+    # a vertical CRS under a 2-D CRS's heights makes it compound
+    t = read_navigation(geo, height_reference="EPSG:5773")
+    assert t.crs.is_compound
+    with pytest.raises(InputError, match="already states its heights"):
+        read_navigation(_geo_txt(tmp_path / "g2.txt", "EPSG:32610+5773", UTM),
+                        height_reference="ellipsoidal")
+    with pytest.raises(InputError, match="`attitude` 'body' applies to EXIF"):
+        read_navigation(geo, attitude="body")
