@@ -134,3 +134,52 @@ def test_every_camera_file_format_gives_the_same_poses(lens_flights, tmp_path):
         poses[label] = np.array([r.center["enu"] for r in s.records])
     for label, c in poses.items():
         np.testing.assert_allclose(c, poses["camera.json"], atol=1e-9, err_msg=label)
+
+
+def test_every_navigation_source_gives_the_same_poses(lens_flights, tmp_path):
+    # The OPENCV flight's first 3 frames as a drone writes them: JPEG with EXIF GPS and
+    # DJI gimbal XMP; the same priors also as nav.json (UTM), nav.json (lon/lat) and geo.txt.
+    from pyproj import Transformer
+
+    from data_synth.exif import write_exif_jpeg
+
+    root, world, landmarks, flights = lens_flights
+    fl = flights["opencv"]
+    nav = json.loads((fl.out_dir / "nav.json").read_text())
+    entries = nav["frames"][:3]
+    crs = nav["crs"]
+    to_ll = Transformer.from_crs(crs, "EPSG:4979", always_xy=True)
+    frames = []
+    for e in entries:
+        image = cv2.imread(str(fl.out_dir / e["frame"]), cv2.IMREAD_UNCHANGED)
+        lonlat = np.array(to_ll.transform(*e["center_crs"]))
+        hpr = [e["heading_deg"], e["pitch_deg"], e["roll_deg"]]
+        frames.append(write_exif_jpeg(tmp_path / (e["frame"].rsplit(".", 1)[0] + ".jpg"), image,
+                                      lonlat, hpr_deg=hpr, quality=95))
+        e["lonlat"] = lonlat.tolist()
+    sources = {"nav.json": fl.out_dir / "nav.json"}
+    ll = [{"frame": e["frame"], "center_crs": e["lonlat"], "heading_deg": e["heading_deg"],
+           "pitch_deg": e["pitch_deg"], "roll_deg": e["roll_deg"]} for e in entries]
+    sources["nav.json lon/lat"] = tmp_path / "nav_lonlat.json"
+    sources["nav.json lon/lat"].write_text(json.dumps({
+        "crs": "EPSG:4979", "sigma_center_m": [6.0] * 3, "sigma_attitude_deg": [1.0] * 3,
+        "frames": ll}))
+    sources["geo.txt"] = tmp_path / "geo.txt"
+    sources["geo.txt"].write_text(crs + "\n" + "".join(
+        f"{e['frame']} {' '.join(f'{v:.6f}' for v in e['center_crs'])} {e['heading_deg']:.9f} "
+        f"{e['pitch_deg']:.9f} {e['roll_deg']:.9f} 6 6\n" for e in entries))
+    sources["EXIF + XMP"] = None
+    centres = {}
+    for label, src in sources.items():
+        s = run_batch(frames, landmarks=landmarks, camera=fl.out_dir / "camera.json", nav=src,
+                      out_dir=tmp_path / f"out_{label}", progress=False, write_ortho=False,
+                      write_gcps_tiff=False, nav_sigma_m=6.0, nav_sigma_deg=1.0)
+        assert s.ok, (label, [r.reason for r in s.records])
+        centres[label] = np.array([r.center["crs"] for r in s.records])
+    truth = np.array([p.center for p in fl.poses[:3]])
+    err = np.linalg.norm(np.array([r for r in centres["nav.json"]]) -
+                         world.frame.crs_from_enu(truth), axis=1)
+    assert np.all(err < 2.0), err
+    # the priors agree to millimetres (EXIF rationals); the poses to a centimetre
+    for label, c in centres.items():
+        np.testing.assert_allclose(c, centres["nav.json"], atol=1e-2, err_msg=label)
