@@ -89,3 +89,31 @@ def test_cli_georef_without_dem_uses_the_database_source_dem(tmp_path):
     db.write_text(json.dumps({"type": "FeatureCollection", "features": [],
                               "aerial_ldp": {"source_dem": str(tmp_path / "missing.tif")}}))
     assert _database_dem(db) is None
+
+
+def test_cli_georef_without_nav_reads_exif_and_names_what_is_missing(scene, tmp_path,
+                                                                   monkeypatch):
+    # no --nav: the priors come from the frames' EXIF; these PNGs have none
+    args = [a for a in _args(scene, tmp_path / "out") if a != "--nav" and a != str(scene.nav)]
+    result = _invoke(args, monkeypatch)
+    assert result.exit_code != 0
+    assert "`GPSLatitude`" in result.output and str(scene.frames[0]) in result.output
+
+
+def test_cli_georef_geo_txt_and_nav_sigmas(scene, tmp_path, monkeypatch):
+    # the same priors as an ODM geo.txt without accuracies: --nav-sigma-* fill them in
+    nav = json.loads(scene.nav.read_text())
+    from aerial_ldp.geo.frame import LocalFrame
+
+    local = LocalFrame.from_dict(nav["local_frame"])
+    lines = [local.crs]
+    for e in nav["frames"]:
+        x, y, z = local.crs_from_enu([e["center_enu"]])[0]
+        lines.append(f"{e['name']} {x:.4f} {y:.4f} {z:.4f} " + " ".join(map(str, e["hpr_deg"])))
+    geo = tmp_path / "geo.txt"
+    geo.write_text("\n".join(lines) + "\n")
+    args = [str(geo) if a == str(scene.nav) else a for a in _args(scene, tmp_path / "o1")]
+    result = _invoke(args, monkeypatch)
+    assert result.exit_code != 0 and "no horizontal accuracy" in result.output
+    result = _invoke(args + ["--nav-sigma-m", "10", "--nav-sigma-deg", "1"], monkeypatch)
+    assert result.exit_code == 0, result.output

@@ -183,3 +183,40 @@ def test_every_navigation_source_gives_the_same_poses(lens_flights, tmp_path):
     # the priors agree to millimetres (EXIF rationals); the poses to a centimetre
     for label, c in centres.items():
         np.testing.assert_allclose(c, centres["nav.json"], atol=1e-2, err_msg=label)
+
+
+def test_rgb_16_bit_frames_stay_16_bit_rgb_in_the_outputs(lens_flights, tmp_path):
+    import tifffile
+
+    root, world, landmarks, flights = lens_flights
+    fl = flights["radial"]
+    from aerial_ldp.frontend.rasters import read_frame_bands
+
+    img = read_frame_bands(fl.out_dir / fl.names[0]).astype(np.uint16)
+    rgb = (img[..., :3] if img.ndim == 3 else np.stack([img] * 3, axis=-1)) * np.uint16(257)
+    frame = tmp_path / fl.names[0]
+    tifffile.imwrite(frame, rgb, photometric="rgb")
+    s = run_batch([frame], landmarks=landmarks, camera=fl.out_dir / "camera.json",
+                  nav=fl.out_dir / "nav.json", out_dir=tmp_path / "out", dem=world.dem_path,
+                  progress=False)
+    assert s.ok, s.records[0].reason
+    r = s.records[0]
+    for key in ("gcps_tiff", "ortho"):
+        with rasterio.open(tmp_path / "out" / r.outputs[key]) as src:
+            assert src.count == 3 and src.dtypes == ("uint16",) * 3, key
+            assert int(src.read(1).max()) > 255, key
+    with rasterio.open(tmp_path / "out" / r.outputs["gcps_tiff"]) as src:
+        np.testing.assert_array_equal(np.moveaxis(src.read(), 0, -1), rgb)
+
+
+def test_priors_far_from_the_landmarks_are_refused_at_once(lens_flights, tmp_path):
+    root, world, landmarks, flights = lens_flights
+    fl = flights["pinhole"]
+    nav = json.loads((fl.out_dir / "nav.json").read_text())
+    for e in nav["frames"]:
+        e["center_crs"][0] += 50000.0  # another site, 50 km east
+    path = tmp_path / "nav.json"
+    path.write_text(json.dumps(nav))
+    with pytest.raises(ValueError, match="no prior centre lies within .* of the landmark database"):
+        run_batch([fl.out_dir / fl.names[0]], landmarks=landmarks, camera=fl.out_dir / "camera.json",
+                  nav=path, out_dir=tmp_path / "out", progress=False)
