@@ -81,6 +81,10 @@ def world(out, ortho, dem, height_m, size_m, gsd_m, dem_cell_m, relief_m, center
               help="Tilt of the optical axis off nadir, to the right of the track.")
 @click.option("--size-px", type=int, default=2000, show_default=True, help="Square frame size.")
 @click.option("--pixel-um", type=float, default=76.2, show_default=True, help="Pixel pitch (um).")
+@click.option("--camera", "camera_file", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Render through this camera file's lens instead (any --camera format of "
+                   "georef, e.g. a COLMAP OPENCV or RADIAL model); overrides --lens-in, "
+                   "--size-px, --pixel-um.")
 @click.option("--overlap", type=float, default=0.6, show_default=True, help="Forward overlap.")
 @click.option("--heading-deg", type=float, default=None, help="Track heading (default: along the world).")
 @click.option("--effects", type=click.Choice(["clean", "realistic"]), default="realistic",
@@ -97,8 +101,8 @@ def world(out, ortho, dem, height_m, size_m, gsd_m, dem_cell_m, relief_m, center
 @click.option("--nav-sigma-deg", type=float, default=2.0, show_default=True,
               help="Prior attitude error (1 sigma, deg).")
 @seed_opt
-def flight(world_dir, out, frames, altitude_ft, lens_in, oblique_deg, size_px, pixel_um, overlap,
-           heading_deg, effects, built_over, removed, decoys, clouds, landmarks_path,
+def flight(world_dir, out, frames, altitude_ft, lens_in, oblique_deg, size_px, pixel_um,
+           camera_file, overlap, heading_deg, effects, built_over, removed, decoys, clouds, landmarks_path,
            nav_sigma_m, nav_sigma_deg, seed):
     """Render a flight line over WORLD into OUT (frames, camera/nav/truth JSON)."""
     from aerial_ldp.camera import INCH, Camera
@@ -109,8 +113,13 @@ def flight(world_dir, out, frames, altitude_ft, lens_in, oblique_deg, size_px, p
     t0 = time.perf_counter()
     try:
         w = World.load(world_dir)
-        camera = Camera.from_lens(size_px, size_px, focal_mm=lens_in * INCH * 1000.0,
-                                  pixel_pitch_um=pixel_um)
+        if camera_file is not None:
+            from aerial_ldp.io.camera_formats import read_camera_file
+
+            camera = read_camera_file(camera_file).camera
+        else:
+            camera = Camera.from_lens(size_px, size_px, focal_mm=lens_in * INCH * 1000.0,
+                                      pixel_pitch_um=pixel_um)
         fx = Effects() if effects == "clean" else Effects.realistic()
         gross = {"built_over": built_over, "removed": removed, "decoys": decoys, "clouds": clouds}
         landmarks = None
@@ -125,6 +134,6 @@ def flight(world_dir, out, frames, altitude_ft, lens_in, oblique_deg, size_px, p
     except (AerialLDPError, ValueError, OSError) as error:
         raise click.ClickException(str(error)) from error
     n_events = len(fl.truth["events"])
-    click.echo(f"flight {out}: {len(fl.names)} frames {size_px} x {size_px} px, f = "
-               f"{camera.focal_px:g} px, {altitude_ft:g} ft, heading {fl.truth['heading_deg']:.0f} "
+    click.echo(f"flight {out}: {len(fl.names)} frames {camera.width} x {camera.height} px "
+               f"{camera.model}, f = {camera.focal_px:g} px, {altitude_ft:g} ft, heading {fl.truth['heading_deg']:.0f} "
                f"deg, {n_events} gross-error events ({time.perf_counter() - t0:.1f} s)")

@@ -27,6 +27,16 @@ def test_synth_world_then_flight_small(tmp_path):
     assert truth["altitude_m"] == pytest.approx(304.8) and truth["camera"]["focal_px"] == pytest.approx(300.0)
     assert sorted(e["kind"] for e in truth["events"]) == ["cloud", "cloud", "decoy"]
     assert (tmp_path / "f" / "frame_0001.tif").is_file()
+    # through a distorted lens from a COLMAP cameras.txt: camera.json carries the model
+    (tmp_path / "cameras.txt").write_text("1 RADIAL 200 160 300 100 80 -0.12 0.03\n")
+    r = runner.invoke(cli, ["synth", "flight", str(tmp_path / "w"), str(tmp_path / "g"),
+                            "--frames", "1", "--camera", str(tmp_path / "cameras.txt"),
+                            "--altitude-ft", "1000", "--seed", "1"])
+    assert r.exit_code == 0, r.output
+    assert "1 frames 200 x 160 px RADIAL" in r.output
+    cam = json.loads((tmp_path / "g" / "camera.json").read_text())
+    assert cam == {"width": 200, "height": 160, "model": "RADIAL",
+                   "params": [300.0, 100.0, 80.0, -0.12, 0.03]}
 
 
 def test_synth_world_from_a_users_ortho(tmp_path):
