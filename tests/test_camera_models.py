@@ -158,6 +158,10 @@ def test_solvers_refuse_a_lens_model_instead_of_ignoring_it():
     uv = cam.project(X, pose)
     with pytest.raises(InputError, match="OPENCV; undistort the pixels first"):
         dlt(uv, X, cam)
+    from aerial_ldp import locate
+
+    with pytest.raises(InputError, match="RANSAC/LD works in an ideal pinhole"):
+        locate(X, uv, cam)
     with pytest.raises(InputError, match="the peer comparison"):
         estimate_pose("opencv_ap3p", X, uv, cam, threshold_px=2.0)
     # the route that works: undistorted pixels in the ideal pinhole

@@ -22,10 +22,12 @@ __all__ = ["camera_of", "validate", "p3p_function"]
 
 
 def camera_of(camera) -> Camera:
+    # RANSAC/LD's projections are the ideal pinhole's: a lens model must be undistorted away
+    # first (camera.undistort_pixels, camera.pinhole), never silently ignored
     if isinstance(camera, Camera):
-        return camera
+        return camera.require_pinhole("RANSAC/LD")
     if isinstance(camera, dict):
-        return Camera.from_dict(camera)
+        return Camera.from_dict(camera).require_pinhole("RANSAC/LD")
     raise InputError(f"`camera` must be an aerial_ldp.Camera (or its dict), got {type(camera).__name__}")
 
 
