@@ -114,9 +114,9 @@ def flight(world_dir, out, frames, altitude_ft, lens_in, oblique_deg, size_px, p
     try:
         w = World.load(world_dir)
         if camera_file is not None:
-            from aerial_ldp.io.camera_formats import read_camera_file
+            from aerial_ldp.io.camera_file import read_camera
 
-            camera = read_camera_file(camera_file).camera
+            camera = read_camera(camera_file)
         else:
             camera = Camera.from_lens(size_px, size_px, focal_mm=lens_in * INCH * 1000.0,
                                       pixel_pitch_um=pixel_um)

@@ -1,7 +1,7 @@
 """Frames as a drone writes them: JPEG with EXIF GPS and DJI XMP attitude.
 
 For the tests and demos of the EXIF navigation source
-(``aerial_ldp.io.nav_sources.read_exif_nav``): the true (or noisy) prior of
+(``aerial_ldp.io.navigation.read_exif_nav``): the true (or noisy) prior of
 a synthetic frame goes into the tags a DJI camera writes, in DJI's
 conventions (gimbal pitch -90 = nadir).
 """

@@ -14,9 +14,22 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--landmarks", "landmarks", required=True, type=click.Path(dir_okay=False),
               help="Landmark database (NAME.geojson with NAME.chips.npz beside it).")
 @click.option("--camera", "camera", required=True, type=click.Path(dir_okay=False),
-              help="camera.json (width, height, focal_px [, principal_point]).")
-@click.option("--nav", "nav", required=True, type=click.Path(dir_okay=False),
-              help="nav.json: the navigation prior of every frame.")
+              help="Camera file: camera.json (pinhole, or COLMAP model + params, or OpenCV "
+                   "camera_matrix + dist_coeffs), OpenCV calibration YAML/XML/JSON, COLMAP "
+                   "cameras.txt, or a frame (approximate camera from its EXIF).")
+@click.option("--nav", "nav", default=None, type=click.Path(dir_okay=False),
+              help="Navigation priors: nav.json or ODM geo.txt / CSV. Default: the frames' "
+                   "EXIF GPS and XMP attitude.")
+@click.option("--height-reference", default=None, metavar="ellipsoidal|EPSG:CODE",
+              help="How navigation heights are to be read: 'ellipsoidal' or a vertical CRS "
+                   "(e.g. EPSG:5773, EGM96). Required for EXIF altitudes above sea level.")
+@click.option("--attitude", type=click.Choice(["gimbal", "body"]), default="gimbal",
+              show_default=True, help="EXIF/XMP navigation: the gimbal's (camera's) or the "
+                                      "airframe's attitude.")
+@click.option("--nav-sigma-m", type=float, default=None,
+              help="Prior position accuracy (m) where the navigation gives none.")
+@click.option("--nav-sigma-deg", type=float, default=None,
+              help="Prior attitude accuracy (deg) where the navigation gives none.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False),
               help="Output directory (created; a rerun resumes it).")
 @click.option("--dem", type=click.Path(dir_okay=False), default=None,
@@ -35,8 +48,9 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--seed", type=int, default=0, show_default=True, help="RANSAC/LD seed.")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="tqdm progress bar.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def georef(frames, landmarks, camera, nav, out, dem, workers, scheduler, compare_colmap, truth,
-           crs, ortho_gsd, no_ortho, seed, progress, as_json):
+def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
+           out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, seed,
+           progress, as_json):
     """Georeference FRAMES against the landmark database.
 
     Writes per frame (OUT/frames/): result JSON, footprint GeoJSON, GeoTIFF with
@@ -54,7 +68,9 @@ def georef(frames, landmarks, camera, nav, out, dem, workers, scheduler, compare
         dem = _database_dem(landmarks)
     try:
         options = GeorefOptions(seed=seed, crs=crs, ortho_gsd=ortho_gsd, write_ortho=not no_ortho,
-                                compare_colmap=compare_colmap)
+                                compare_colmap=compare_colmap, height_reference=height_reference,
+                                attitude=attitude, nav_sigma_m=nav_sigma_m,
+                                nav_sigma_deg=nav_sigma_deg)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
                                dem=dem, options=options, workers=workers or 1,
                                scheduler=scheduler, truth=truth, progress=progress)

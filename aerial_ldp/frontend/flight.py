@@ -35,11 +35,11 @@ def load_flight_inputs(flight_dir: str | os.PathLike, name: str):
     camera = read_camera(root / "camera.json")
     nav = read_nav(root / "nav.json")
     if nav.local_frame is None:
-        raise DataFileError(f"{str(nav.path)!r} lacks `frame` (the local frame of its entries)")
-    entry = nav.entry(name)
+        raise DataFileError(f"{nav.source!r} lacks `frame` (the local frame of its entries)")
+    frame = LocalFrame.from_dict(nav.local_frame)
+    entry = nav.entry(name, frame.pyproj_crs)
     if entry is None:
         raise InputError(f"`name`: no navigation record for frame {name!r} in {root}")
-    frame = LocalFrame.from_dict(nav.local_frame)
     image = read_frame(root / name, camera)
     return image, camera, NavPrior.from_nav(entry, frame), frame
 

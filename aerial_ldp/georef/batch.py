@@ -45,6 +45,7 @@ from aerial_ldp.georef.exports import write_batch_outputs
 from aerial_ldp.georef.inputs import MANIFEST, MANIFEST_SCHEMA, frame_name, outputs_for
 from aerial_ldp.georef.job import load_database, load_dem, run_frame, single_threaded_libraries
 from aerial_ldp.io.atomic import check_writable_dir, remove_leftovers, write_json
+from aerial_ldp.geo.plausibility import check_extents_overlap
 from aerial_ldp.io.camera_file import read_camera
 from aerial_ldp.io.navigation import read_nav
 from aerial_ldp.io.result_json import FrameRecord, failed_record, read_record, write_record
@@ -186,22 +187,39 @@ def local_cluster(workers: int):
                             dashboard_address=":0", silence_logs=logging.ERROR)
 
 
-def _context(landmarks, camera, nav, out: Path, dem, options: GeorefOptions) -> BatchContext:
+def _context(landmarks, camera, nav, frames, out: Path, dem, options: GeorefOptions
+             ) -> BatchContext:
     """Read the batch-wide inputs once and check them (before any frame runs)."""
     cam = camera if isinstance(camera, Camera) else read_camera(camera)
-    navigation = read_nav(nav)
+    navigation = read_nav(nav, frames, height_reference=options.height_reference,
+                          attitude=options.attitude)
     local = _make_local_frame(str(landmarks), navigation.local_frame, options.crs)
     # fail the batch early (not per frame) if the database or the DEM is unusable
     crs_wkt = LocalFrame.from_dict(local).pyproj_crs.to_wkt()
-    load_database(str(landmarks), crs_wkt)
+    entries = navigation.entries(crs_wkt, sigma_xy_m=options.nav_sigma_m,
+                                 sigma_z_m=options.nav_sigma_m, sigma_hpr_deg=options.nav_sigma_deg)
+    database = load_database(str(landmarks), crs_wkt)
+    _check_overlap(entries, database, navigation.source, landmarks)
     if dem is not None:
         load_dem(str(dem), crs_wkt)
-    return BatchContext(landmarks=str(landmarks), camera=cam, nav=navigation.entries,
+    return BatchContext(landmarks=str(landmarks), camera=cam, nav=entries,
                         local_frame=local, out_dir=str(out),
                         dem=None if dem is None else str(dem), options=options)
 
 
-def georef_frame(frame, *, landmarks, camera, nav, out_dir, dem=None,
+def _check_overlap(entries: dict, database, source: str, landmarks) -> None:
+    """Priors that all miss the database: a wrong CRS or another site, said at once."""
+    c = np.array([e["center_crs"] for e in entries.values()])
+    if len(c) == 0 or len(database) == 0:
+        return
+    # a frame sees about its flying height around its centre (wider for obliques)
+    margin = max(1000.0, 2.0 * float(np.max(c[:, 2] - np.median(database.xyz[:, 2]))))
+    check_extents_overlap(c[:, :2], database.xyz[:, :2], margin_m=margin,
+                          prior_what=f"navigation `{source}`",
+                          database_what=f"the landmark database `{landmarks}`")
+
+
+def georef_frame(frame, *, landmarks, camera, nav=None, out_dir, dem=None,
                  options: GeorefOptions | None = None) -> FrameRecord:
     """Georeference one frame in this process and write its outputs.
 
@@ -216,9 +234,10 @@ def georef_frame(frame, *, landmarks, camera, nav, out_dir, dem=None,
     landmarks : path
         Landmark database (``NAME.geojson`` with ``NAME.chips.npz``; must carry a CRS).
     camera : path or Camera
-        ``camera.json`` (:func:`aerial_ldp.io.camera_file.read_camera`) or a camera.
-    nav : path
-        ``nav.json`` (:func:`aerial_ldp.io.navigation.read_nav`).
+        Any camera file (:func:`aerial_ldp.io.camera_file.read_camera`) or a camera.
+    nav : path, optional
+        ``nav.json`` or ODM ``geo.txt`` (:func:`aerial_ldp.io.navigation.read_nav`);
+        None: the frame's EXIF GPS and XMP attitude.
     out_dir : path
         Created if needed; the outputs go to ``out_dir/frames/NAME.*``.
     dem : path, optional
@@ -245,11 +264,11 @@ def georef_frame(frame, *, landmarks, camera, nav, out_dir, dem=None,
     """
     options = GeorefOptions() if options is None else options
     out = check_writable_dir(out_dir)
-    context = _context(landmarks, camera, nav, out, dem, options)
+    context = _context(landmarks, camera, nav, [frame], out, dem, options)
     return run_frame(Path(frame), context)
 
 
-def georef_batch(frames, *, landmarks, camera, nav, out_dir, dem=None,
+def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
                  options: GeorefOptions | None = None, workers: int = 1,
                  scheduler: str | None = None, truth=None, progress: bool = True
                  ) -> BatchSummary:
@@ -262,9 +281,11 @@ def georef_batch(frames, *, landmarks, camera, nav, out_dir, dem=None,
     landmarks : path
         Landmark database (must carry a CRS; reprojected to the output CRS).
     camera : path or Camera
-        ``camera.json`` (:func:`aerial_ldp.io.camera_file.read_camera`) or a camera.
-    nav : path
-        Navigation priors (:func:`aerial_ldp.io.navigation.read_nav`).
+        Any camera file (:func:`aerial_ldp.io.camera_file.read_camera`) or a camera.
+    nav : path, optional
+        Navigation priors: ``nav.json`` or ODM ``geo.txt``
+        (:func:`aerial_ldp.io.navigation.read_nav`); None: the frames' EXIF GPS
+        and XMP attitude.
     out_dir : path
         Created if needed; a rerun skips the frames already finished there.
     dem : path, optional
@@ -308,7 +329,7 @@ def georef_batch(frames, *, landmarks, camera, nav, out_dir, dem=None,
     leftovers = remove_leftovers(out)
     if leftovers:
         log.info("removed %d partial files of an interrupted run", len(leftovers))
-    context = _context(landmarks, camera, nav, out, dem, options)
+    context = _context(landmarks, camera, nav, frames, out, dem, options)
     local = context.local_frame
     entries: dict[str, dict] = {}
     todo: list[Path] = []
@@ -336,7 +357,7 @@ def georef_batch(frames, *, landmarks, camera, nav, out_dir, dem=None,
     finally:
         bar.close()
     ordered = [records[n] for n in names if n in records]
-    if truth is None and (Path(nav).parent / "truth.json").exists():
+    if truth is None and nav is not None and (Path(nav).parent / "truth.json").exists():
         truth = Path(nav).parent / "truth.json"
     batch_outputs = write_batch_outputs(out, ordered, compare_colmap=options.compare_colmap,
                                         seed=options.seed, truth=truth)

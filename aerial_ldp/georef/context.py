@@ -46,6 +46,17 @@ class GeorefOptions:
     matcher : str
         ``"module:function"`` with the signature of
         :func:`aerial_ldp.frontend.match.match_frame` (tests swap in a fake).
+    height_reference : str, optional
+        ``"ellipsoidal"`` or a vertical CRS (``"EPSG:5773"``): how the
+        navigation heights are to be read (required for EXIF altitudes above
+        sea level; :func:`aerial_ldp.io.navigation.read_nav`).
+    attitude : {"gimbal", "body"}
+        EXIF / XMP navigation: the gimbal's (the camera's) or the airframe's
+        attitude.
+    nav_sigma_m, nav_sigma_deg : float, optional
+        Prior position (m) and attitude (deg) accuracies for the frames whose
+        navigation gives none (EXIF, a geo.txt without accuracies); a frame
+        with neither is an error.
     """
 
     seed: int = 0
@@ -57,6 +68,10 @@ class GeorefOptions:
     locate_options: dict = field(default_factory=dict)
     match_options: dict = field(default_factory=dict)
     matcher: str = "aerial_ldp.frontend.match:match_frame"
+    height_reference: str | None = None
+    attitude: str = "gimbal"
+    nav_sigma_m: float | None = None
+    nav_sigma_deg: float | None = None
 
 
 @dataclass(frozen=True)

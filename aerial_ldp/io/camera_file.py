@@ -1,48 +1,332 @@
-"""The camera file (``camera.json``): the one reader of the camera a batch or a flight uses.
+"""The camera file: the one reader of the camera a batch or a flight uses, in every format users have.
 
-References
-----------
-Fischler & Bolles (1981), Sec. IV.E (the camera's interior orientation is known).
+Every reader returns a :class:`CameraSource`: the :class:`~aerial_ldp.camera.Camera`
+and how it was obtained. A key that is not understood, or a distortion that
+the camera models cannot honour (fisheye, thin prism, tilted sensor, skew),
+is an error naming the file and the key: nothing is silently dropped.
+
+Formats (docs/georef.md, "Camera files"):
+
+* ``camera.json``: :meth:`Camera.as_dict` keys (``width, height, focal_px
+  [, principal_point]``, or ``focal_mm`` + ``pixel_pitch_um``), or ``width,
+  height, model, params`` with a COLMAP model and its parameter vector; or
+  OpenCV's ``camera_matrix`` (3 x 3, nested or flat) + ``dist_coeffs`` with
+  ``width`` / ``height`` (or ``image_width`` / ``image_height``).
+* OpenCV calibration YAML / XML / JSON written by ``cv::FileStorage``
+  (``camera_matrix``, ``distortion_coefficients``, ``image_width``,
+  ``image_height``, as the OpenCV calibration sample writes them).
+* COLMAP ``cameras.txt`` (``CAMERA_ID MODEL WIDTH HEIGHT PARAMS...``).
+* A JPEG / TIFF frame: EXIF focal length with the sensor resolution or the
+  35 mm equivalent; **approximate** (no calibration: principal point at the
+  centre, no distortion).
+
+OpenCV's principal point has the centre of the top-left pixel at (0, 0);
+it is shifted by +0.5 px into this package's (and COLMAP's) convention.
 """
 
 from __future__ import annotations
 
+import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
-from aerial_ldp._jsonfile import read_json
-from aerial_ldp.camera import Camera
+import numpy as np
+
+from aerial_ldp.camera import CAMERA_MODELS, Camera
 from aerial_ldp.errors import DataFileError, InputError
 
-__all__ = ["read_camera"]
+__all__ = ["CameraSource", "read_camera", "read_camera_file", "camera_from_opencv",
+           "camera_from_exif", "read_colmap_cameras_txt"]
+
+_IMAGE_SUFFIXES = {".jpg", ".jpeg", ".tif", ".tiff"}
+_OPENCV_DIST_KEYS = ("dist_coeffs", "distortion_coefficients", "distortion_coeffs")
+_OPENCV_SIZE_KEYS = {"width": ("width", "image_width"), "height": ("height", "image_height")}
+# Written by OpenCV's calibration sample beside the intrinsics; they do not
+# change the camera, so they are read past (documented).
+_OPENCV_INFO_KEYS = {"calibration_time", "nr_of_frames", "nframes", "board_width",
+                     "board_height", "board_size", "square_size", "marker_size",
+                     "aspect_ratio", "flags", "flagvalue", "avg_reprojection_error",
+                     "per_view_reprojection_errors", "extrinsic_parameters", "image_points",
+                     "grid_points", "camera_name", "rms", "reprojection_error"}
+# dist_coeffs positions beyond k6: s1..s4 (thin prism), tauX, tauY (tilted sensor)
+_OPENCV_UNSUPPORTED = ("s1", "s2", "s3", "s4", "tauX", "tauY")
 
 
-def read_camera(path: str | os.PathLike) -> Camera:
-    """Read a ``camera.json``.
+@dataclass(frozen=True)
+class CameraSource:
+    """A camera read from a file.
+
+    Attributes
+    ----------
+    camera : Camera
+    format : str
+        ``"camera.json"``, ``"opencv-json"``, ``"opencv-filestorage"``,
+        ``"colmap-cameras.txt"`` or ``"exif"``.
+    approximate : bool
+        True for a camera guessed from EXIF (not a calibration).
+    note : str
+        How it was obtained (shown to the user for an approximate camera).
+    """
+
+    camera: Camera
+    format: str
+    approximate: bool = False
+    note: str = ""
+
+
+def _fail(path, message: str) -> DataFileError:
+    return DataFileError(f"camera file `{path}`: {message}")
+
+
+def camera_from_opencv(width: int, height: int, camera_matrix, dist_coeffs=(), *,
+                       where: str = "camera") -> Camera:
+    """Camera from OpenCV's intrinsics (OpenCV's pixel origin, shifted by +0.5 px).
 
     Parameters
     ----------
-    path : path-like
-        A JSON object with :meth:`Camera.as_dict` keys (``width, height,
-        focal_px[, principal_point]``, or ``focal_mm`` with
-        ``pixel_pitch_um``), at the top level or under ``"camera"``.
+    camera_matrix : (3, 3) array or (9,) array
+        ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``; a non-zero skew is refused.
+    dist_coeffs : (0 | 4 | 5 | 8 | 12 | 14,) array
+        OpenCV's ``k1, k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tauX, tauY]]]]``:
+        4 -> OPENCV, 0 -> PINHOLE, 5 or 8 -> FULL_OPENCV; the thin-prism and
+        tilt terms must be zero.
+    where : str
+        Prefix of the error messages (the file).
+    """
+    K = np.asarray(camera_matrix, dtype=float)
+    if K.size != 9:
+        raise InputError(f"{where}: `camera_matrix` must be 3 x 3, got {K.size} values")
+    K = K.reshape(3, 3)
+    if not np.all(np.isfinite(K)):
+        raise InputError(f"{where}: `camera_matrix` contains NaN or infinite values")
+    if abs(K[0, 1]) > 1e-12 * abs(K[0, 0]):
+        raise InputError(f"{where}: `camera_matrix` has a skew K[0][1] = {K[0, 1]:g}, "
+                         "which the camera models cannot honour")
+    if not np.allclose(K[[1, 2, 2], [0, 0, 1]], 0.0) or K[2, 2] != 1.0:
+        raise InputError(f"{where}: `camera_matrix` must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]")
+    d = np.asarray(dist_coeffs, dtype=float).ravel()
+    if d.size not in (0, 4, 5, 8, 12, 14):
+        raise InputError(f"{where}: `dist_coeffs` must have 0, 4, 5, 8, 12 or 14 values "
+                         f"(OpenCV's k1, k2, p1, p2[, k3[, k4, k5, k6[, s1-s4[, tauX, tauY]]]]), "
+                         f"got {d.size}")
+    extra = d[8:]
+    bad = [name for name, value in zip(_OPENCV_UNSUPPORTED, extra) if value != 0.0]
+    if bad:
+        raise InputError(f"{where}: `dist_coeffs` has non-zero {', '.join(bad)} (thin-prism / "
+                         "tilted-sensor terms), which the camera models cannot honour")
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5
+    if d.size == 0:
+        return Camera.from_colmap("PINHOLE", width, height, [fx, fy, cx, cy])
+    if d.size == 4:
+        return Camera.from_colmap("OPENCV", width, height, [fx, fy, cx, cy, *d])
+    full = np.zeros(8)
+    full[:min(8, d.size)] = d[:8]
+    return Camera.from_colmap("FULL_OPENCV", width, height, [fx, fy, cx, cy, *full])
 
-    Returns
-    -------
-    Camera
+
+def _size_from(d: dict, path) -> tuple[int, int]:
+    out = []
+    for what, keys in _OPENCV_SIZE_KEYS.items():
+        found = [k for k in keys if k in d]
+        if not found:
+            raise _fail(path, f"needs `{keys[0]}` (or `{keys[1]}`)")
+        out.append(d[found[0]])
+    return out[0], out[1]
+
+
+def _from_json(path: Path) -> CameraSource:
+    try:
+        d = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise DataFileError(f"camera file `{path}` is not valid JSON: {error}") from error
+    if not isinstance(d, dict):
+        raise _fail(path, "must be a JSON object")
+    if isinstance(d.get("camera"), dict):  # wrapped, as in data_synth's flight documents
+        d = d["camera"]
+    if "camera_matrix" in d:
+        if isinstance(d["camera_matrix"], dict):  # cv::FileStorage's JSON layout
+            return _from_filestorage(path)
+        dist_key = [k for k in _OPENCV_DIST_KEYS if k in d]
+        known = {"camera_matrix", *_OPENCV_DIST_KEYS, "width", "height", "image_width",
+                 "image_height"}
+        unknown = sorted(set(d) - known - _OPENCV_INFO_KEYS)
+        if unknown:
+            raise _fail(path, f"unknown key(s) {', '.join(map(repr, unknown))} beside "
+                              "`camera_matrix`")
+        w, h = _size_from(d, path)
+        try:
+            camera = camera_from_opencv(w, h, d["camera_matrix"],
+                                        d[dist_key[0]] if dist_key else (), where=f"`{path}`")
+        except InputError as error:
+            raise _fail(path, str(error).removeprefix(f"`{path}`: ")) from error
+        return CameraSource(camera, "opencv-json")
+    try:
+        return CameraSource(Camera.from_dict(d), "camera.json")
+    except KeyError as error:
+        raise DataFileError(f"camera file `{path}` lacks {error}") from error
+    except (InputError, TypeError) as error:
+        raise _fail(path, str(error).removeprefix("camera: ")) from error
+
+
+def _from_filestorage(path: Path) -> CameraSource:
+    import cv2
+
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        if not fs.isOpened():
+            raise _fail(path, "cv2.FileStorage cannot open it (not an OpenCV YAML/XML/JSON file)")
+        root = fs.root()
+        keys = list(root.keys())
+        known = {"camera_matrix", *_OPENCV_DIST_KEYS, "image_width", "image_height", "width",
+                 "height", "fisheye_model"}
+        unknown = sorted(set(keys) - known - _OPENCV_INFO_KEYS)
+        if unknown:
+            raise _fail(path, f"unknown key(s) {', '.join(map(repr, unknown))}")
+        if "fisheye_model" in keys and int(fs.getNode("fisheye_model").real()) != 0:
+            raise _fail(path, "`fisheye_model` is set: the fisheye model cannot be honoured")
+        if "camera_matrix" not in keys:
+            raise _fail(path, "needs `camera_matrix`")
+        K = fs.getNode("camera_matrix").mat()
+        dist_key = [k for k in _OPENCV_DIST_KEYS if k in keys]
+        dist = fs.getNode(dist_key[0]).mat() if dist_key else np.zeros(0)
+        size = {k: fs.getNode(k).real() for k in ("image_width", "image_height", "width", "height")
+                if k in keys}
+    finally:
+        fs.release()
+    if K is None:
+        raise _fail(path, "`camera_matrix` is not a matrix")
+    w, h = _size_from(size, path)
+    try:
+        camera = camera_from_opencv(int(w), int(h), K, np.zeros(0) if dist is None else dist,
+                                    where=f"`{path}`")
+    except InputError as error:
+        raise _fail(path, str(error).removeprefix(f"`{path}`: ")) from error
+    return CameraSource(camera, "opencv-filestorage")
+
+
+def read_colmap_cameras_txt(path: str | os.PathLike) -> dict[int, Camera]:
+    """Cameras of a COLMAP ``cameras.txt`` by camera id (COLMAP's pixel convention is ours)."""
+    path = Path(path)
+    out: dict[int, Camera] = {}
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split()
+        if len(parts) < 4:
+            raise _fail(path, f"line {number}: expected `CAMERA_ID MODEL WIDTH HEIGHT PARAMS...`")
+        model = parts[1]
+        if model not in CAMERA_MODELS:
+            raise _fail(path, f"line {number}: camera model `{model}` cannot be honoured "
+                              f"(supported: {', '.join(CAMERA_MODELS)})")
+        try:
+            cam_id, width, height = int(parts[0]), int(parts[2]), int(parts[3])
+            params = [float(p) for p in parts[4:]]
+            out[cam_id] = Camera.from_colmap(model, width, height, params)
+        except (ValueError, InputError) as error:
+            raise _fail(path, f"line {number}: {error}") from error
+    if not out:
+        raise _fail(path, "no camera lines")
+    return out
+
+
+_PLANE_UNIT_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 1e-3}  # FocalPlaneResolutionUnit -> mm
+
+
+def camera_from_exif(image: str | os.PathLike) -> CameraSource:
+    """An **approximate** camera from a frame's EXIF (no calibration available).
+
+    The focal length in pixels is ``FocalLength`` (mm) times
+    ``FocalPlaneXResolution`` (pixels per ``FocalPlaneResolutionUnit``), else
+    ``FocalLengthIn35mmFilm / 43.27 mm * image diagonal (px)`` (the CIPA
+    definition, as COLMAP uses it). Principal point at the image centre, no
+    distortion: good enough to start, not a calibration.
+    """
+    from aerial_ldp.io.exif import exif_float, read_metadata
+
+    meta = read_metadata(image)
+    if meta.orientation != 1:
+        raise _fail(image, f"EXIF `Orientation` is {meta.orientation}: rotated frames are not "
+                           "supported; store the frame as seen (Orientation 1)")
+    w, h = meta.width, meta.height
+    ex = meta.exif
+    focal_px = None
+    note = ""
+    if "FocalLength" in ex and "FocalPlaneXResolution" in ex:
+        unit = int(ex.get("FocalPlaneResolutionUnit", 2))
+        if unit not in _PLANE_UNIT_MM:
+            raise _fail(image, f"EXIF `FocalPlaneResolutionUnit` {unit} is not 2-5")
+        px_per_mm = exif_float(ex["FocalPlaneXResolution"]) / _PLANE_UNIT_MM[unit]
+        focal_mm = exif_float(ex["FocalLength"])
+        focal_px = focal_mm * px_per_mm
+        note = (f"EXIF FocalLength {focal_mm:g} mm x FocalPlaneXResolution "
+                f"{px_per_mm:g} px/mm")
+    elif ex.get("FocalLengthIn35mmFilm"):
+        f35 = exif_float(ex["FocalLengthIn35mmFilm"])
+        focal_px = f35 / 43.27 * float(np.hypot(w, h))
+        note = f"EXIF FocalLengthIn35mmFilm {f35:g} mm over the 43.27 mm diagonal"
+    if not focal_px or not np.isfinite(focal_px) or focal_px <= 0:
+        raise _fail(image, "EXIF has neither `FocalLength` with `FocalPlaneXResolution` nor "
+                           "`FocalLengthIn35mmFilm`: give a camera file")
+    note = (f"approximate camera from {note} = {focal_px:.1f} px; principal point at the "
+            "centre, no distortion (calibrate for accurate results)")
+    return CameraSource(Camera(w, h, focal_px), "exif", approximate=True, note=note)
+
+
+def read_camera_file(path: str | os.PathLike, *, camera_id: int | None = None) -> CameraSource:
+    """Camera from any supported camera file (format from the suffix, then the content).
+
+    Parameters
+    ----------
+    path : path
+        ``.json`` (camera.json, OpenCV JSON, cv::FileStorage JSON), ``.yaml``
+        / ``.yml`` / ``.xml`` (cv::FileStorage), ``.txt`` (COLMAP
+        cameras.txt), ``.jpg`` / ``.tif`` (EXIF, approximate).
+    camera_id : int, optional
+        Which camera of a ``cameras.txt`` holding several.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataFileError(f"camera file `{path}` does not exist")
+    suffix = path.suffix.lower()
+    if suffix in _IMAGE_SUFFIXES:
+        return camera_from_exif(path)
+    if suffix in {".yaml", ".yml", ".xml"}:
+        return _from_filestorage(path)
+    if suffix == ".txt":
+        cams = read_colmap_cameras_txt(path)
+        if camera_id is None:
+            if len(cams) > 1:
+                raise _fail(path, f"holds {len(cams)} cameras ({', '.join(map(str, cams))}): "
+                                  "choose one with `camera_id`")
+            camera_id = next(iter(cams))
+        if camera_id not in cams:
+            raise _fail(path, f"no camera with `camera_id` {camera_id}")
+        return CameraSource(cams[camera_id], "colmap-cameras.txt")
+    if camera_id is not None:
+        raise InputError(f"`camera_id` applies to a COLMAP cameras.txt, not `{path}`")
+    return _from_json(path)
+
+
+def read_camera(path: str | os.PathLike, *, camera_id: int | None = None) -> Camera:
+    """The camera of any camera file :func:`read_camera_file` reads.
+
+    An approximate camera (from EXIF) comes with an
+    :class:`~aerial_ldp.errors.AerialLDPWarning` saying so.
 
     Raises
     ------
     DataFileError
-        The file is missing, not JSON, lacks a key or holds an impossible
-        camera (the message names the file and the key).
+        The file is missing, not readable, lacks a key, has an unknown key,
+        or holds a camera or distortion that cannot be honoured (the message
+        names the file and the key).
     """
-    path = Path(path)
-    d = read_json(path, "camera file `{path}` does not exist",
-                  "camera file `{path}` is not valid JSON: {error}")
-    try:
-        return Camera.from_dict(d.get("camera", d))
-    except (KeyError, TypeError) as error:
-        raise DataFileError(f"camera file `{path}` lacks {error}") from error
-    except InputError as error:
-        raise DataFileError(f"camera file `{path}`: {error}") from error
+    import warnings
+
+    from aerial_ldp.errors import AerialLDPWarning
+
+    source = read_camera_file(path, camera_id=camera_id)
+    if source.approximate:
+        warnings.warn(f"camera `{path}`: {source.note}", AerialLDPWarning, stacklevel=2)
+    return source.camera

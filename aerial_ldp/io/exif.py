@@ -3,8 +3,8 @@
 Pillow reads the EXIF IFDs (IFD0, the Exif IFD, the GPS IFD); the XMP packet
 (an XML document in a JPEG APP1 segment, or TIFF tag 700) is parsed with the
 standard library. Nothing here interprets the values: the camera and
-navigation readers do (``aerial_ldp.io.camera_formats``,
-``aerial_ldp.io.nav_sources``).
+navigation readers do (``aerial_ldp.io.camera_file``,
+``aerial_ldp.io.navigation``).
 """
 
 from __future__ import annotations

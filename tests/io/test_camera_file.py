@@ -1,12 +1,164 @@
-"""The one reader of camera.json."""
+"""The one reader of camera files: every format gives the same camera; bad files name the key."""
 
 import json
 
+import cv2
+import numpy as np
 import pytest
+from PIL import ExifTags, Image
 
 from aerial_ldp.camera import Camera
-from aerial_ldp.errors import DataFileError
-from aerial_ldp.io.camera_file import read_camera
+from aerial_ldp.errors import AerialLDPWarning, DataFileError
+from aerial_ldp.io.camera_file import camera_from_opencv, read_camera, read_camera_file
+from tests.io._bad_files import assert_each_names_file_and_key
+
+W, H = 320, 240
+OPENCV = Camera.from_colmap("OPENCV", W, H, [300.0, 302.0, 161.0, 119.5, -0.15, 0.05, 1e-3, -1e-3])
+
+
+def _opencv_K(cam):
+    K = cam.K.copy()
+    K[:2, 2] -= 0.5  # OpenCV: centre of the top-left pixel at (0, 0)
+    return K
+
+
+def _write_all(tmp_path, cam):
+    """The same camera in every supported format; returns {format: path}."""
+    paths = {}
+    p = tmp_path / "camera.json"
+    p.write_text(json.dumps(cam.as_dict()))
+    paths["camera.json"] = p
+    p = tmp_path / "opencv.json"
+    p.write_text(json.dumps({"image_width": W, "image_height": H,
+                             "camera_matrix": _opencv_K(cam).tolist(),
+                             "dist_coeffs": cam.distortion.tolist()}))
+    paths["opencv-json"] = p
+    for suffix in ("yaml", "xml", "json"):
+        p = tmp_path / f"calib_fs.{suffix}"
+        fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_WRITE)
+        fs.write("calibration_time", "today")
+        fs.write("image_width", W)
+        fs.write("image_height", H)
+        fs.write("camera_matrix", _opencv_K(cam))
+        fs.write("distortion_coefficients", cam.distortion.reshape(-1, 1))
+        fs.write("avg_reprojection_error", 0.3)
+        fs.release()
+        paths[f"filestorage-{suffix}"] = p
+    p = tmp_path / "cameras.txt"
+    p.write_text("# Camera list with one line of data per camera:\n"
+                 f"1 {cam.model} {W} {H} " + " ".join(f"{v:.17g}" for v in cam.params) + "\n")
+    paths["colmap"] = p
+    return paths
+
+
+def test_camera_every_format_gives_the_same_camera(tmp_path):
+    for fmt, path in _write_all(tmp_path, OPENCV).items():
+        got = read_camera_file(path)
+        assert got.camera.model == "OPENCV", fmt
+        assert not got.approximate
+        np.testing.assert_allclose(got.camera.params, OPENCV.params, rtol=0, atol=1e-12,
+                                   err_msg=fmt)
+
+
+def test_camera_opencv_dist_coeffs_lengths_pick_the_model():
+    K = _opencv_K(OPENCV)
+    assert camera_from_opencv(W, H, K, []).model == "PINHOLE"
+    assert camera_from_opencv(W, H, K, [0.1, 0.0, 0.0, 0.0]).model == "OPENCV"
+    five = camera_from_opencv(W, H, K, [0.1, 0.01, 0.0, 0.0, 0.003])
+    assert five.model == "FULL_OPENCV" and five.distortion[4] == 0.003
+    # the OpenCV origin shift: cx = K[0, 2] + 0.5
+    assert five.principal_point[0] == pytest.approx(161.0)
+
+
+def _jpeg(path, exif_ifd: dict, orientation=None, size=(W, H)):
+    ex = Image.Exif()
+    if orientation is not None:
+        ex[ExifTags.Base.Orientation] = orientation
+    sub = ex.get_ifd(ExifTags.IFD.Exif)
+    for k, v in exif_ifd.items():
+        sub[getattr(ExifTags.Base, k)] = v
+    Image.fromarray(np.zeros((size[1], size[0], 3), np.uint8)).save(path, exif=ex)
+    return path
+
+
+def test_camera_from_exif_is_approximate(tmp_path):
+    # 4.5 mm lens, 1000 px per cm on the focal plane (10 um pixels): f = 450 px
+    src = read_camera_file(_jpeg(tmp_path / "a.jpg", {"FocalLength": 4.5,
+                                                       "FocalPlaneXResolution": 1000.0,
+                                                       "FocalPlaneResolutionUnit": 3}))
+    assert src.approximate and "approximate" in src.note
+    assert src.camera.focal_px == pytest.approx(450.0)
+    with pytest.warns(AerialLDPWarning, match="approximate camera from EXIF FocalLength"):
+        assert read_camera(tmp_path / "a.jpg").focal_px == pytest.approx(450.0)
+    np.testing.assert_allclose(src.camera.principal_point, [W / 2, H / 2])
+    # 35 mm equivalent 28 mm over the 43.27 mm diagonal (CIPA, as COLMAP)
+    src = read_camera_file(_jpeg(tmp_path / "b.jpg", {"FocalLengthIn35mmFilm": 28}))
+    assert src.camera.focal_px == pytest.approx(28 / 43.27 * np.hypot(W, H))
+
+
+def _bad_camera_files(tmp_path):
+    """(file, text expected in the one-line error) for each bad camera file."""
+    cases = []
+
+    def js(name, d, expect):
+        p = tmp_path / name
+        p.write_text(json.dumps(d))
+        cases.append((p, expect))
+
+    js("k1.json", {"width": W, "height": H, "focal_px": 300.0, "k1": -0.1}, "'k1'")
+    js("distortion.json", {"width": W, "height": H, "focal_px": 300.0,
+                           "distortion": [0.1, 0, 0, 0]}, "'distortion'")
+    js("fisheye.json", {"width": W, "height": H, "model": "OPENCV_FISHEYE",
+                        "params": [300, 300, 160, 120, 0, 0, 0, 0]}, "OPENCV_FISHEYE")
+    js("nparams.json", {"width": W, "height": H, "model": "RADIAL", "params": [300, 160, 120]},
+       "`params` of model RADIAL")
+    js("skew.json", {"width": W, "height": H, "camera_matrix": [[300, 2, 160], [0, 300, 120],
+                                                                [0, 0, 1]], "dist_coeffs": []},
+       "skew")
+    js("prism.json", {"width": W, "height": H, "camera_matrix": _opencv_K(OPENCV).tolist(),
+                      "dist_coeffs": [0.1, 0, 0, 0, 0, 0, 0, 0, 0.01, 0, 0, 0]}, "s1")
+    js("ndist.json", {"width": W, "height": H, "camera_matrix": _opencv_K(OPENCV).tolist(),
+                      "dist_coeffs": [0.1, 0.0]}, "`dist_coeffs`")
+    js("extra.json", {"width": W, "height": H, "camera_matrix": _opencv_K(OPENCV).tolist(),
+                      "dist_coeffs": [], "rational_model": True}, "'rational_model'")
+    js("nosize.json", {"camera_matrix": _opencv_K(OPENCV).tolist()}, "`width`")
+    p = tmp_path / "fisheye.yaml"
+    fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", W)
+    fs.write("image_height", H)
+    fs.write("camera_matrix", _opencv_K(OPENCV))
+    fs.write("distortion_coefficients", np.zeros((4, 1)))
+    fs.write("fisheye_model", 1)
+    fs.release()
+    cases.append((p, "`fisheye_model`"))
+    p = tmp_path / "unknown.yaml"
+    fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", W)
+    fs.write("image_height", H)
+    fs.write("camera_matrix", _opencv_K(OPENCV))
+    fs.write("new_camera_matrix", _opencv_K(OPENCV))
+    fs.release()
+    cases.append((p, "'new_camera_matrix'"))
+    p = tmp_path / "cameras.txt"
+    p.write_text("1 THIN_PRISM_FISHEYE 320 240 1 2 3 4 5 6 7 8 9 10 11 12\n")
+    cases.append((p, "THIN_PRISM_FISHEYE"))
+    p = tmp_path / "two" / "cameras.txt"
+    p.parent.mkdir()
+    p.write_text("1 SIMPLE_PINHOLE 320 240 300 160 120\n2 SIMPLE_PINHOLE 320 240 310 160 120\n")
+    cases.append((p, "`camera_id`"))
+    cases.append((_jpeg(tmp_path / "nofocal.jpg", {}), "`FocalLengthIn35mmFilm`"))
+    cases.append((_jpeg(tmp_path / "rotated.jpg", {"FocalLengthIn35mmFilm": 28}, orientation=6),
+                  "`Orientation`"))
+    p = tmp_path / "broken.json"
+    p.write_text("{")
+    cases.append((p, "not valid JSON"))
+    return cases
+
+
+def test_camera_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
+    cases = _bad_camera_files(tmp_path)
+    assert len(cases) == 16
+    assert_each_names_file_and_key(cases, read_camera_file)
 
 
 def test_read_camera_top_level_or_under_camera(tmp_path):

@@ -17,11 +17,12 @@ import pytest
 import rasterio
 
 from aerial_ldp.camera import FEET, Camera
-from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+from aerial_ldp.frontend import LandmarkOptions, select_landmarks
+from aerial_ldp.io.raster import read_frame_bands, read_raster
 from data_synth.flight import make_flight
 from data_synth.imagery import SceneOptions
 from data_synth.world import make_world
-from pipelines.georef import run_batch
+from aerial_ldp.georef import GeorefOptions, georef_batch
 
 LENSES = {
     "pinhole": Camera(400, 400, 400.0),
@@ -46,11 +47,16 @@ def lens_flights(tmp_path_factory):
     return root, world, landmarks, flights
 
 
+def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, **options):
+    return georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out_dir,
+                        dem=dem, options=GeorefOptions(**options), progress=False)
+
+
 def _run(root, landmarks, flight, camera_file, out, n=None, dem=None, nav=None):
     frames = [flight.out_dir / name for name in flight.names[:n]]
     return run_batch(frames, landmarks=landmarks, camera=camera_file,
                      nav=nav or flight.out_dir / "nav.json", out_dir=root / out, dem=dem,
-                     progress=False, write_ortho=dem is not None, write_gcps_tiff=dem is not None)
+                     write_ortho=dem is not None, write_gcps_tiff=dem is not None)
 
 
 def _centre_errors(summary, flight) -> np.ndarray:
@@ -172,7 +178,7 @@ def test_every_navigation_source_gives_the_same_poses(lens_flights, tmp_path):
     centres = {}
     for label, src in sources.items():
         s = run_batch(frames, landmarks=landmarks, camera=fl.out_dir / "camera.json", nav=src,
-                      out_dir=tmp_path / f"out_{label}", progress=False, write_ortho=False,
+                      out_dir=tmp_path / f"out_{label}", write_ortho=False,
                       write_gcps_tiff=False, nav_sigma_m=6.0, nav_sigma_deg=1.0)
         assert s.ok, (label, [r.reason for r in s.records])
         centres[label] = np.array([r.center["crs"] for r in s.records])
@@ -190,15 +196,12 @@ def test_rgb_16_bit_frames_stay_16_bit_rgb_in_the_outputs(lens_flights, tmp_path
 
     root, world, landmarks, flights = lens_flights
     fl = flights["radial"]
-    from aerial_ldp.frontend.rasters import read_frame_bands
-
     img = read_frame_bands(fl.out_dir / fl.names[0]).astype(np.uint16)
     rgb = (img[..., :3] if img.ndim == 3 else np.stack([img] * 3, axis=-1)) * np.uint16(257)
     frame = tmp_path / fl.names[0]
     tifffile.imwrite(frame, rgb, photometric="rgb")
     s = run_batch([frame], landmarks=landmarks, camera=fl.out_dir / "camera.json",
-                  nav=fl.out_dir / "nav.json", out_dir=tmp_path / "out", dem=world.dem_path,
-                  progress=False)
+                  nav=fl.out_dir / "nav.json", out_dir=tmp_path / "out", dem=world.dem_path)
     assert s.ok, s.records[0].reason
     r = s.records[0]
     for key in ("gcps_tiff", "ortho"):
@@ -219,4 +222,4 @@ def test_priors_far_from_the_landmarks_are_refused_at_once(lens_flights, tmp_pat
     path.write_text(json.dumps(nav))
     with pytest.raises(ValueError, match="no prior centre lies within .* of the landmark database"):
         run_batch([fl.out_dir / fl.names[0]], landmarks=landmarks, camera=fl.out_dir / "camera.json",
-                  nav=path, out_dir=tmp_path / "out", progress=False)
+                  nav=path, out_dir=tmp_path / "out")
