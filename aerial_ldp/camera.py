@@ -478,7 +478,7 @@ class Camera:
         given point of the ideal image: what turns an ideal-camera homography
         (a landmark chip's warp) into the raw frame's geometry nearby.
         """
-        p = _as_array(pinhole_pixels, "pinhole_pixels", (None, 2))
+        p = as_array(pinhole_pixels, "pinhole_pixels", (None, 2))
         ideal = self.pinhole
         xy = (p - ideal.principal_point) / ideal.focal_px
         xd, yd, j00, j01, j10, j11 = _distort(self._full, xy[:, 0], xy[:, 1], jacobian=True)
@@ -498,7 +498,7 @@ class Camera:
         times this is the pinhole-pixel one RANSAC/LD should use.
         """
         if self.model == "SIMPLE_PINHOLE":
-            return np.ones(len(_as_array(pixels, "pixels", (None, 2))))
+            return np.ones(len(as_array(pixels, "pixels", (None, 2))))
         ideal = self.pinhole.project_camera(np.column_stack([self.cam_from_img(pixels),
                                                              np.ones(len(pixels))]))
         J = self.raw_from_pinhole_affine(ideal)[:, :2, :2]
