@@ -72,7 +72,7 @@ def _camera_json(path, camera):
 
 def test_distorted_flights_georeference_as_accurately_as_the_pinhole_one(lens_flights):
     root, world, landmarks, flights = lens_flights
-    rms = {}
+    rms, solved = {}, {}
     for name, fl in flights.items():
         s = _run(root, landmarks, fl, fl.out_dir / "camera.json", f"out_{name}")
         assert s.ok, [r.reason for r in s.records]
@@ -80,9 +80,11 @@ def test_distorted_flights_georeference_as_accurately_as_the_pinhole_one(lens_fl
         if name != "pinhole":  # the same frames with the distortion dropped from the camera file
             s0 = _run(root, landmarks, fl, _camera_json(root / f"{name}_nodist.json",
                                                         LENSES[name].pinhole), f"out_{name}_0")
-            rms[f"{name} without distortion"] = float(np.sqrt(np.mean(
-                _centre_errors(s0, fl)[np.isfinite(_centre_errors(s0, fl))] ** 2)))
-    print({k: round(v, 3) for k, v in rms.items()})
+            e0 = _centre_errors(s0, fl)
+            solved[name] = int(np.isfinite(e0).sum())
+            rms[f"{name} without distortion"] = float(np.sqrt(np.mean(e0[np.isfinite(e0)] ** 2)))
+    print("centre error rms (m):", {k: round(v, 4) for k, v in rms.items()},
+          "frames solved without the distortion (of 8):", solved)
     for name in ("opencv", "radial"):
         assert rms[name] <= 1.1 * rms["pinhole"], rms
         assert rms[f"{name} without distortion"] > 5.0 * rms[name], rms
