@@ -444,6 +444,11 @@ class Camera:
         x_cam = np.asarray(x_cam, dtype=float)
         z = x_cam[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
+            if self.model == "SIMPLE_PINHOLE":
+                # this exact order of operations: the solvers' residuals repeat it bit for bit
+                uv = self.focal_px * x_cam[..., :2] / z[..., None] + self.principal_point
+                uv[z <= 0] = np.nan
+                return uv
             xy = x_cam[..., :2] / z[..., None]
             if self.has_distortion:
                 shape = xy.shape
