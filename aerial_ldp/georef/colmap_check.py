@@ -111,6 +111,8 @@ def compare_records(records: list[FrameRecord], *, truth: dict[str, Pose] | None
         camera = r.camera_model() if r.camera else None
         if camera is None:
             continue
+        # pycolmap gets what RANSAC/LD got: the matches undistorted into the ideal pinhole
+        uv, camera = camera.undistort_pixels(uv), camera.pinhole
         peer = estimate_pose("pycolmap", X, uv, camera, threshold_px=threshold_px,
                              confidence=0.999, max_iterations=10000, seed=seed)
         ld_pose = r.pose_enu() if r.ok else None

@@ -52,11 +52,11 @@ def run_batch(frames, *, landmarks, camera, nav, out_dir, dem=None, **options):
                         dem=dem, options=GeorefOptions(**options), progress=False)
 
 
-def _run(root, landmarks, flight, camera_file, out, n=None, dem=None, nav=None):
+def _run(root, landmarks, flight, camera_file, out, n=None, dem=None, nav=None, **options):
     frames = [flight.out_dir / name for name in flight.names[:n]]
     return run_batch(frames, landmarks=landmarks, camera=camera_file,
                      nav=nav or flight.out_dir / "nav.json", out_dir=root / out, dem=dem,
-                     write_ortho=dem is not None, write_gcps_tiff=dem is not None)
+                     write_ortho=dem is not None, write_gcps_tiff=dem is not None, **options)
 
 
 def _centre_errors(summary, flight) -> np.ndarray:
@@ -94,8 +94,12 @@ def test_distorted_flight_outputs_use_the_real_lens(lens_flights):
     root, world, landmarks, flights = lens_flights
     fl = flights["opencv"]
     s = _run(root, landmarks, fl, fl.out_dir / "camera.json", "out_opencv_dem", n=2,
-             dem=world.dem_path)
+             dem=world.dem_path, compare_colmap=True)
     assert s.ok
+    # pycolmap, given the same undistorted matches, finds the same pose
+    rows = json.loads((root / "out_opencv_dem" / "compare_colmap.json").read_text())["rows"]
+    assert all(row["colmap_ok"] and row["jaccard"] >= 0.9 for row in rows), rows
+    assert all(row["colmap_position_error_m"] < 2.0 for row in rows), rows
     r = s.records[0]
     # the GCP GeoTIFF keeps the raw (distorted) pixels; they reproject through the lens
     with rasterio.open(root / "out_opencv_dem" / r.outputs["gcps_tiff"]) as src:
