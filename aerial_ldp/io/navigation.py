@@ -467,10 +467,11 @@ def _exif_record(meta, attitude: str, vertical_given: bool):
                             "`drone-dji:AbsoluteAltitude` (RelativeAltitude is above the take-off "
                             "point, not a height)")
     if kind == "sea level" and not vertical_given:
-        raise InputError(f"{where}: the altitude is above sea level (EXIF `GPSAltitudeRef` 0 or "
-                         "DJI `AbsoluteAltitude`) on an unstated geoid; state `height_reference` "
-                         "('ellipsoidal' if the receiver writes ellipsoidal heights, or the "
-                         "vertical CRS, e.g. EPSG:5773 for EGM96)")
+        raise InputError(f"{where}: the altitude's reference is not stated (EXIF `GPSAltitudeRef` "
+                         "0 means above sea level on an unnamed geoid; DJI's `AbsoluteAltitude` "
+                         "differs by model); state `height_reference` ('ellipsoidal' if the "
+                         "receiver writes ellipsoidal heights, or the vertical CRS, e.g. "
+                         "EPSG:5773 for EGM96)")
     if attitude == "gimbal" and (a := _xmp_angles(
             xmp, "drone-dji", ("GimbalYawDegree", "GimbalPitchDegree", "GimbalRollDegree"))):
         hpr, label = [a[0], a[1] + 90.0, a[2]], "gimbal"
