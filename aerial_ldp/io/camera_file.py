@@ -5,7 +5,7 @@ and how it was obtained. A key that is not understood, or a distortion that
 the camera models cannot honour (fisheye, thin prism, tilted sensor, skew),
 is an error naming the file and the key: nothing is silently dropped.
 
-Formats (docs/georef.md, "Camera files"):
+Formats (docs/inputs.md, "Camera files"):
 
 * ``camera.json``: :meth:`Camera.as_dict` keys (``width, height, focal_px
   [, principal_point]``, or ``focal_mm`` + ``pixel_pitch_um``), or ``width,
@@ -22,6 +22,10 @@ Formats (docs/georef.md, "Camera files"):
 
 OpenCV's principal point has the centre of the top-left pixel at (0, 0);
 it is shifted by +0.5 px into this package's (and COLMAP's) convention.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (the camera's interior orientation is known).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ References
 ----------
 Fischler & Bolles (1981), Sec. IV.E (a navigation prior of every frame).
 
-Units and conventions of each source (docs/georef.md, "Navigation sources"):
+Units and conventions of each source (docs/inputs.md, "Navigation sources"):
 
 * **nav.json**: this package's file; the top-level ``crs`` is honoured
   (``center_crs`` / ``easting, northing, height`` are in it; ``lon_deg,
