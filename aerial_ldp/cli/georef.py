@@ -6,6 +6,7 @@ import json
 
 import click
 
+from aerial_ldp.cli.progress import no_progress_opt, progress_mode, progress_opt
 from aerial_ldp.errors import AerialLDPError
 
 
@@ -33,7 +34,8 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--ortho-gsd", type=float, default=None, help="Ortho cell size, m (default: the frame's GSD).")
 @click.option("--no-ortho", is_flag=True, help="Skip the orthorectified GeoTIFFs.")
 @click.option("--seed", type=int, default=0, show_default=True, help="RANSAC/LD seed.")
-@click.option("--progress/--no-progress", default=True, show_default=True, help="tqdm progress bar.")
+@progress_opt
+@no_progress_opt
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def georef(frames, landmarks, camera, nav, out, dem, workers, scheduler, compare_colmap, truth,
            crs, ortho_gsd, no_ortho, seed, progress, as_json):
@@ -51,11 +53,12 @@ def georef(frames, landmarks, camera, nav, out, dem, workers, scheduler, compare
         raise click.UsageError("give either --workers N or --scheduler ADDRESS, not both")
     if dem is None:
         dem = _database_dem(landmarks)
+    click.get_current_context().with_resource(progress_mode(progress))
     try:
         summary = run_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
                             dem=dem, workers=workers or 1, scheduler=scheduler,
                             compare_colmap=compare_colmap, crs=crs, truth=truth,
-                            progress=progress, seed=seed, ortho_gsd=ortho_gsd,
+                            progress=progress != "none", seed=seed, ortho_gsd=ortho_gsd,
                             write_ortho=not no_ortho)
     except (AerialLDPError, ValueError, OSError) as error:
         raise click.ClickException(str(error)) from error

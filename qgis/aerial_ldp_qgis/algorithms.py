@@ -1,0 +1,375 @@
+"""The Processing algorithms: ``landmarks``, ``georeference`` and ``report``.
+
+Each one builds the ``aerial-ldp`` command line from its parameters (a
+parameter is named as the CLI option, upper case: ``--nav`` -> ``NAV``), runs
+it (:mod:`.runner`) and declares the command's files as Processing outputs, so
+that a model can chain them. Nothing here imports ``aerial_ldp``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+from qgis.core import (
+    QgsProcessing,
+    QgsProcessingAlgorithm,
+    QgsProcessingContext,
+    QgsProcessingException,
+    QgsProcessingOutputFile,
+    QgsProcessingOutputFolder,
+    QgsProcessingOutputHtml,
+    QgsProcessingOutputMultipleLayers,
+    QgsProcessingOutputNumber,
+    QgsProcessingOutputVectorLayer,
+    QgsProcessingParameterBoolean,
+    QgsProcessingParameterCrs,
+    QgsProcessingParameterFile,
+    QgsProcessingParameterFileDestination,
+    QgsProcessingParameterFolderDestination,
+    QgsProcessingParameterMultipleLayers,
+    QgsProcessingParameterNumber,
+    QgsProcessingParameterRasterLayer,
+    QgsProcessingParameterString,
+)
+
+from . import layers, runner
+
+PROVIDER_ID = "aerial_ldp"
+SETTING_EXE = "AERIAL_LDP_EXE"
+
+
+def executable_setting() -> str | None:
+    """The provider's 'aerial-ldp executable' setting (desktop), if any."""
+    try:
+        from processing.core.ProcessingConfig import ProcessingConfig
+    except ImportError:  # the Processing framework's Python is not loaded
+        return None
+    value = ProcessingConfig.getSetting(SETTING_EXE)
+    return str(value) if value else None
+
+
+def _help(text: str, parameter):
+    parameter.setHelp(text)
+    return parameter
+
+
+class AerialLdpAlgorithm(QgsProcessingAlgorithm):
+    """Shared plumbing: find and run the executable, turn its failure into an exception."""
+
+    NAME = ""
+    DISPLAY = ""
+    SHORT_HELP = ""
+
+    def name(self):
+        return self.NAME
+
+    def displayName(self):
+        return self.DISPLAY
+
+    def shortHelpString(self):
+        return self.SHORT_HELP
+
+    def createInstance(self):
+        return type(self)()
+
+    def flags(self):
+        # the work happens in a child process: a cancel is honoured at once
+        return super().flags() | QgsProcessingAlgorithm.FlagCanCancel
+
+    def _run(self, args, feedback, span=(0.0, 100.0)) -> runner.RunResult:
+        try:
+            exe = runner.find_executable(executable_setting())
+            return runner.run(args, feedback, exe=exe, progress_span=span)
+        except runner.RunError as error:
+            raise QgsProcessingException(str(error)) from error
+        except runner.Cancelled as error:
+            raise QgsProcessingException(f"{self.displayName()} was cancelled") from error
+
+    def _raster_path(self, parameters, name, context, *, required=True) -> str | None:
+        """A raster parameter as a local GDAL file (the command reads files, not layers)."""
+        layer = self.parameterAsRasterLayer(parameters, name, context)
+        if layer is None:
+            if required:
+                raise QgsProcessingException(f"{name}: no raster given")
+            return None
+        path = layer.source().split("|")[0]
+        if layer.providerType() != "gdal" or not os.path.isfile(path):
+            raise QgsProcessingException(f"{name}: {layer.source()!r} is not a local raster file "
+                                         "(aerial-ldp reads GeoTIFF files)")
+        return path
+
+    def _file(self, parameters, name, context) -> str | None:
+        value = self.parameterAsFile(parameters, name, context)
+        return value or None
+
+
+class LandmarksAlgorithm(AerialLdpAlgorithm):
+    NAME = "landmarks"
+    DISPLAY = "Build a landmark database (ortho + DEM)"
+    SHORT_HELP = (
+        "Selects textured, unambiguous landmarks in a georeferenced orthophoto and writes a "
+        "landmark database: OUT.geojson (points with ground heights from the DEM) and "
+        "OUT.chips.npz beside it (the image chips). Runs <code>aerial-ldp landmarks</code>.")
+
+    def initAlgorithm(self, config=None):
+        self.addParameter(_help("Georeferenced orthophoto (GeoTIFF) the chips are cut from; the "
+                                "database keeps its CRS.",
+                                QgsProcessingParameterRasterLayer("ORTHO", "Orthophoto")))
+        self.addParameter(_help("DEM GeoTIFF (any CRS) for the landmark heights (bilinear). "
+                                "Without it, give HEIGHT.",
+                                QgsProcessingParameterRasterLayer("DEM", "DEM", optional=True)))
+        self.addParameter(_help("Flat terrain height (m) when there is no DEM.",
+                                QgsProcessingParameterNumber(
+                                    "HEIGHT", "Terrain height without a DEM (m)",
+                                    QgsProcessingParameterNumber.Double, optional=True)))
+        self.addParameter(_help("Number of landmarks wanted.", QgsProcessingParameterNumber(
+            "COUNT", "Landmarks wanted", QgsProcessingParameterNumber.Integer, 100, minValue=1)))
+        self.addParameter(_help("Chip side in ortho pixels (odd).", QgsProcessingParameterNumber(
+            "CHIP_PX", "Chip size (px)", QgsProcessingParameterNumber.Integer, 129, minValue=3)))
+        self.addParameter(_help("Radius (m) within which a landmark must be unambiguous.",
+                                QgsProcessingParameterNumber(
+                                    "SEARCH_RADIUS_M", "Search radius (m)",
+                                    QgsProcessingParameterNumber.Double, 60.0)))
+        self.addParameter(_help("Largest second/best autocorrelation peak ratio accepted.",
+                                QgsProcessingParameterNumber(
+                                    "MAX_AMBIGUITY", "Maximum ambiguity",
+                                    QgsProcessingParameterNumber.Double, 0.7)))
+        self.addParameter(_help("The database's GeoJSON (OUT.chips.npz is written beside it).",
+                                QgsProcessingParameterFileDestination(
+                                    "OUT", "Landmark database", "GeoJSON (*.geojson)")))
+        self.addOutput(QgsProcessingOutputVectorLayer("LANDMARKS", "Landmarks",
+                                                      QgsProcessing.TypeVectorPoint))
+        self.addOutput(QgsProcessingOutputNumber("COUNT_WRITTEN", "Landmarks written"))
+
+    def processAlgorithm(self, parameters, context, feedback):
+        ortho = self._raster_path(parameters, "ORTHO", context)
+        dem = self._raster_path(parameters, "DEM", context, required=False)
+        out = self.parameterAsFileOutput(parameters, "OUT", context)
+        if not out.lower().endswith(".geojson"):
+            out += ".geojson"
+        args = ["landmarks", ortho, "--out", out, "--json",
+                "--count", str(self.parameterAsInt(parameters, "COUNT", context)),
+                "--chip-px", str(self.parameterAsInt(parameters, "CHIP_PX", context)),
+                "--search-radius-m",
+                repr(self.parameterAsDouble(parameters, "SEARCH_RADIUS_M", context)),
+                "--max-ambiguity", repr(self.parameterAsDouble(parameters, "MAX_AMBIGUITY",
+                                                               context))]
+        if dem:
+            args += ["--dem", dem]
+        if parameters.get("HEIGHT") not in (None, ""):
+            args += ["--height", repr(self.parameterAsDouble(parameters, "HEIGHT", context))]
+        feedback.pushInfo("selecting landmarks (no progress events: one step)")
+        result = self._run(args, feedback)
+        if result.returncode != 0:
+            raise QgsProcessingException(result.error_line())
+        summary = json.loads(result.stdout.strip().splitlines()[-1])
+        feedback.pushInfo(f"wrote {summary['landmarks']} landmarks ({summary['crs']}) to "
+                          f"{summary['database']}")
+        feedback.setProgress(100)
+        database = summary["database"]
+        layers.load_on_completion(context, database, "landmarks", "LANDMARKS",
+                                  layers.LandmarkStyle())
+        return {"OUT": database, "LANDMARKS": database, "COUNT_WRITTEN": summary["landmarks"]}
+
+
+class GeoreferenceAlgorithm(AerialLdpAlgorithm):
+    NAME = "georeference"
+    DISPLAY = "Georeference frames (RANSAC/LD)"
+    SHORT_HELP = (
+        "Georeferences aerial frames against a landmark database: cross correlation of the "
+        "landmark chips in each frame, RANSAC location determination (Fischler &amp; Bolles "
+        "1981, Sec. IV.A), then per frame a result JSON (pose with standard deviations), the "
+        "footprint, the frame with its GCPs and an orthorectified GeoTIFF; per batch a "
+        "manifest, Metashape OPK, ODM gcp_list.txt and a COLMAP model. Resumable: a rerun into "
+        "the same OUT skips finished frames. A frame that fails is reported as a warning "
+        "with its reason; the algorithm fails only if the batch cannot run or no frame is "
+        "georeferenced. Runs <code>aerial-ldp georef</code>.")
+
+    def initAlgorithm(self, config=None):
+        self.addParameter(_help("Frame images (TIFF, PNG, JPEG); a frame's name is its file "
+                                "stem, as in the NAV file.",
+                                QgsProcessingParameterMultipleLayers(
+                                    "FRAMES", "Frames", QgsProcessing.TypeFile)))
+        self.addParameter(_help("Landmark database GeoJSON (NAME.chips.npz beside it), e.g. "
+                                "the output of aerial_ldp:landmarks.",
+                                QgsProcessingParameterFile(
+                                    "LANDMARKS", "Landmark database", extension="geojson")))
+        self.addParameter(_help("camera.json: width, height, focal_px [, principal_point] or "
+                                "focal_mm and pixel_pitch_um.",
+                                QgsProcessingParameterFile("CAMERA", "Camera", extension="json")))
+        self.addParameter(_help("nav.json: the navigation prior (position, attitude, sigmas) of "
+                                "every frame.",
+                                QgsProcessingParameterFile("NAV", "Navigation", extension="json")))
+        self.addParameter(_help("DEM GeoTIFF for footprints and orthos (default: the one the "
+                                "database records, if it exists).",
+                                QgsProcessingParameterRasterLayer("DEM", "DEM", optional=True)))
+        self.addParameter(_help("Dask LocalCluster worker processes (1 = in the command's "
+                                "process).",
+                                QgsProcessingParameterNumber(
+                                    "WORKERS", "Workers", QgsProcessingParameterNumber.Integer, 1,
+                                    minValue=1)))
+        self.addParameter(_help("Address of a running Dask scheduler (instead of WORKERS), e.g. "
+                                "tcp://10.0.0.5:8786.",
+                                QgsProcessingParameterString("SCHEDULER", "Dask scheduler",
+                                                             optional=True)))
+        self.addParameter(_help("Also run pycolmap's resection on the same matches and "
+                                "tabulate the differences.",
+                                QgsProcessingParameterBoolean("COMPARE_COLMAP",
+                                                              "Compare with COLMAP", False)))
+        self.addParameter(_help("truth.json for the comparison (default: beside NAV, if "
+                                "present).",
+                                QgsProcessingParameterFile("TRUTH", "Truth", extension="json",
+                                                           optional=True)))
+        self.addParameter(_help("Output CRS if the NAV file fixes none (default: the "
+                                "landmarks').",
+                                QgsProcessingParameterCrs("CRS", "Output CRS", optional=True)))
+        self.addParameter(_help("Ortho cell size in metres (default: the frame's GSD).",
+                                QgsProcessingParameterNumber(
+                                    "ORTHO_GSD", "Ortho cell size (m)",
+                                    QgsProcessingParameterNumber.Double, optional=True,
+                                    minValue=1e-6)))
+        self.addParameter(_help("Skip the orthorectified GeoTIFFs.",
+                                QgsProcessingParameterBoolean("NO_ORTHO", "No orthos", False)))
+        self.addParameter(_help("RANSAC/LD seed (results are reproducible).",
+                                QgsProcessingParameterNumber(
+                                    "SEED", "Seed", QgsProcessingParameterNumber.Integer, 0)))
+        self.addParameter(_help("Output directory (created; a rerun resumes it).",
+                                QgsProcessingParameterFolderDestination("OUT", "Output folder")))
+        self.addOutput(QgsProcessingOutputVectorLayer("FOOTPRINTS", "Footprints",
+                                                      QgsProcessing.TypeVectorPolygon))
+        self.addOutput(QgsProcessingOutputMultipleLayers("ORTHO_LAYERS", "Orthorectified frames"))
+        self.addOutput(QgsProcessingOutputFolder("ORTHOS", "Per-frame outputs folder"))
+        self.addOutput(QgsProcessingOutputFile("MANIFEST", "Manifest"))
+        self.addOutput(QgsProcessingOutputFile("OPK", "Metashape OPK text"))
+        self.addOutput(QgsProcessingOutputFile("GCP_LIST", "ODM gcp_list.txt"))
+        self.addOutput(QgsProcessingOutputFolder("COLMAP", "COLMAP text model"))
+        self.addOutput(QgsProcessingOutputNumber("DONE", "Frames georeferenced"))
+        self.addOutput(QgsProcessingOutputNumber("FAILED", "Frames failed"))
+        self.addOutput(QgsProcessingOutputNumber("SKIPPED", "Frames done by an earlier run"))
+
+    def _args(self, parameters, context) -> tuple[list[str], str]:
+        frames = self.parameterAsFileList(parameters, "FRAMES", context)
+        if not frames:
+            raise QgsProcessingException("FRAMES: no frame given")
+        out = self.parameterAsString(parameters, "OUT", context)
+        args = ["georef", *frames,
+                "--landmarks", self.parameterAsFile(parameters, "LANDMARKS", context),
+                "--camera", self.parameterAsFile(parameters, "CAMERA", context),
+                "--nav", self.parameterAsFile(parameters, "NAV", context),
+                "--out", out,
+                "--seed", str(self.parameterAsInt(parameters, "SEED", context)),
+                "--progress", "json", "--json"]
+        dem = self._raster_path(parameters, "DEM", context, required=False)
+        if dem:
+            args += ["--dem", dem]
+        scheduler = self.parameterAsString(parameters, "SCHEDULER", context)
+        if scheduler:
+            args += ["--scheduler", scheduler]
+        else:
+            args += ["--workers", str(self.parameterAsInt(parameters, "WORKERS", context))]
+        if self.parameterAsBoolean(parameters, "COMPARE_COLMAP", context):
+            args.append("--compare-colmap")
+        truth = self._file(parameters, "TRUTH", context)
+        if truth:
+            args += ["--truth", truth]
+        crs = self.parameterAsCrs(parameters, "CRS", context)
+        if crs.isValid():
+            args += ["--crs", crs.authid() or crs.toWkt()]
+        if parameters.get("ORTHO_GSD") not in (None, ""):
+            args += ["--ortho-gsd", repr(self.parameterAsDouble(parameters, "ORTHO_GSD", context))]
+        if self.parameterAsBoolean(parameters, "NO_ORTHO", context):
+            args.append("--no-ortho")
+        return args, out
+
+    def processAlgorithm(self, parameters, context, feedback):
+        args, out = self._args(parameters, context)
+        result = self._run(args, feedback)
+        manifest_path = os.path.join(out, "manifest.json")
+        summary = _json_or_none(result.stdout)
+        if summary is None or not os.path.isfile(manifest_path):
+            # the batch could not start: the command's own one-line error
+            raise QgsProcessingException(result.error_line())
+        with open(manifest_path, encoding="utf-8") as f:
+            manifest = json.load(f)
+        entries = manifest["frames"]
+        failed = [e for e in entries if e["status"] != "done"]
+        for e in failed:
+            feedback.pushWarning(f"frame {e['frame']} failed: {e['reason']}")
+        if summary["done"] == 0:
+            first = f" (first: {failed[0]['frame']}: {failed[0]['reason']})" if failed else ""
+            raise QgsProcessingException(f"no frame was georeferenced: {len(failed)} of "
+                                         f"{len(entries)} failed{first}")
+        feedback.pushInfo(f"{summary['done']} of {len(entries)} frames georeferenced "
+                          f"({summary['skipped']} by an earlier run), {summary['failed']} failed")
+        batch = manifest.get("batch_outputs", {})
+        orthos = [os.path.join(out, e["outputs"]["ortho"]) for e in entries
+                  if e["status"] == "done" and "ortho" in e["outputs"]]
+
+        def batch_file(key):
+            return os.path.join(out, batch[key]) if key in batch else None
+
+        footprints = batch_file("footprints")
+        if footprints is None:
+            feedback.pushWarning("no footprints were written (no DEM: give DEM)")
+        self._load(context, footprints, orthos)
+        return {"OUT": out, "FOOTPRINTS": footprints, "ORTHO_LAYERS": orthos,
+                "ORTHOS": os.path.join(out, "frames"), "MANIFEST": manifest_path,
+                "OPK": batch_file("opk"), "GCP_LIST": batch_file("odm_gcp_list"),
+                "COLMAP": batch_file("colmap"), "DONE": summary["done"],
+                "FAILED": summary["failed"], "SKIPPED": summary["skipped"]}
+
+    def _load(self, context: QgsProcessingContext, footprints, orthos) -> None:
+        """In the desktop: orthos in a group, the styled footprints above them."""
+        for path in orthos:
+            layers.load_on_completion(context, path, os.path.basename(path)[:-len(".ortho.tif")],
+                                      "ORTHO_LAYERS", layers.OrthoGroup())
+        if footprints:
+            layers.load_on_completion(context, footprints, "footprints", "FOOTPRINTS",
+                                      layers.FootprintStyle())
+
+
+class ReportAlgorithm(AerialLdpAlgorithm):
+    NAME = "report"
+    DISPLAY = "HTML report of a georeferenced batch"
+    SHORT_HELP = (
+        "Writes one self-contained HTML page about a georeference output folder: the frame "
+        "table, footprints over the orthos, residuals with their error ellipses, consensus "
+        "and standard deviations, the COLMAP comparison. Runs <code>aerial-ldp report</code>.")
+
+    def initAlgorithm(self, config=None):
+        self.addParameter(_help("The output folder of aerial_ldp:georeference (its OUT).",
+                                QgsProcessingParameterFile(
+                                    "DIRECTORY", "Georeference output folder",
+                                    behavior=QgsProcessingParameterFile.Folder)))
+        output = QgsProcessingParameterFileDestination("OUTPUT", "Report", "HTML (*.html)",
+                                                       optional=True, createByDefault=False)
+        self.addParameter(_help("Where to write the page (default: DIRECTORY/report.html).",
+                                output))
+        self.addOutput(QgsProcessingOutputHtml("REPORT", "Report"))
+
+    def processAlgorithm(self, parameters, context, feedback):
+        directory = self.parameterAsFile(parameters, "DIRECTORY", context)
+        args = ["report", directory]
+        output = self.parameterAsFileOutput(parameters, "OUTPUT", context)
+        if output:
+            args += ["--output", output]
+        result = self._run(args, feedback)
+        if result.returncode != 0:
+            raise QgsProcessingException(result.error_line())
+        path = result.stdout.strip().splitlines()[-1]
+        feedback.setProgress(100)
+        return {"OUTPUT": path, "REPORT": path}
+
+
+def _json_or_none(text: str):
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return None
+    return value if isinstance(value, dict) else None
+
+
+ALGORITHMS = (LandmarksAlgorithm, GeoreferenceAlgorithm, ReportAlgorithm)
+
+__all__ = ["ALGORITHMS", "PROVIDER_ID", "SETTING_EXE"]

@@ -1,0 +1,183 @@
+"""Run the ``aerial-ldp`` command line in a child process for a Processing algorithm.
+
+QGIS's Python is the system's; ``aerial_ldp`` lives in its own environment
+(a virtualenv, pipx, conda), so the plugin never imports it. It starts the
+installed executable and streams its stderr: ``--progress json`` events
+(``aerial_ldp/cli/progress.py``) become ``feedback.setProgress`` and
+messages, other lines are shown as they come. Cancelling stops the child's
+whole process group (Dask workers included): SIGINT first, so the command
+closes its cluster, then SIGKILL after a grace period. The batch engine
+writes every file atomically, so a cancelled batch resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import shutil
+import signal
+import subprocess
+import threading
+import time
+from dataclasses import dataclass, field
+
+EXE_ENV = "AERIAL_LDP_EXE"
+EXE_NAME = "aerial-ldp"
+# QGIS's own Python and Qt settings must not leak into the command's interpreter
+_SCRUB_ENV = ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "QGIS_PREFIX_PATH",
+              "QGIS_PLUGINPATH", "QT_PLUGIN_PATH")
+POLL_S = 0.1
+GRACE_S = 5.0
+
+
+class RunError(Exception):
+    """The command failed; ``str()`` is its own one-line error message."""
+
+
+class Cancelled(Exception):
+    """The user cancelled; the child process group was stopped."""
+
+
+@dataclass
+class RunResult:
+    returncode: int
+    stdout: str
+    messages: list[str] = field(default_factory=list)
+    items: list[dict] = field(default_factory=list)
+
+    def error_line(self) -> str:
+        """The command's one-line error (click prints ``Error: ...``), else its last message."""
+        for line in reversed(self.messages):
+            if line.startswith("Error:"):
+                return line[len("Error:"):].strip()
+        tail = [m for m in self.messages if m.strip()]
+        return tail[-1].strip() if tail else f"{EXE_NAME} exited with status {self.returncode}"
+
+
+def find_executable(setting: str | None = None) -> str:
+    """The ``aerial-ldp`` to run: the plugin setting, then ``$AERIAL_LDP_EXE``, then PATH."""
+    for where, value in (("the Processing setting 'aerial-ldp executable'", setting),
+                         (f"${EXE_ENV}", os.environ.get(EXE_ENV))):
+        if value:
+            if not (os.path.isfile(value) and os.access(value, os.X_OK)):
+                raise RunError(f"{where} = {value!r} is not an executable file")
+            return value
+    found = shutil.which(EXE_NAME)
+    if not found:
+        raise RunError(f"`{EXE_NAME}` was not found: install aerial_ldp (pip install aerial_ldp), "
+                       f"put it on PATH, set ${EXE_ENV}, or set the executable in "
+                       "Processing > Options > Providers > aerial_ldp")
+    return found
+
+
+def child_env() -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in _SCRUB_ENV}
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+def _pump(stream, tag: str, out: queue.Queue) -> None:
+    for line in iter(stream.readline, ""):
+        out.put((tag, line.rstrip("\n")))
+    stream.close()
+    out.put((tag, None))
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """Stop the child's process group: SIGINT, then SIGKILL after ``GRACE_S``."""
+    for sig, wait_s in ((signal.SIGINT, GRACE_S), (signal.SIGKILL, GRACE_S)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(wait_s)
+            # the leader is gone; its workers may not be
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            return
+        except subprocess.TimeoutExpired:
+            continue
+        return
+
+
+def run(args: list[str], feedback, *, exe: str, progress_span=(0.0, 100.0),
+        echo_command: bool = True) -> RunResult:
+    """Run ``exe *args``, stream its progress into ``feedback``; return its result.
+
+    Parameters
+    ----------
+    args : list of str
+        Arguments after the executable (subcommand first).
+    feedback : QgsProcessingFeedback or None
+    exe : str
+        The ``aerial-ldp`` executable (:func:`find_executable`).
+    progress_span : (float, float)
+        Percent range the command's progress events are mapped to.
+
+    Raises
+    ------
+    Cancelled
+        If ``feedback.isCanceled()`` became true; the child was stopped.
+    """
+    cmd = [exe, *args]
+    if feedback is not None and echo_command:
+        feedback.pushCommandInfo(" ".join(_quote(a) for a in cmd))
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            bufsize=1, env=child_env(), start_new_session=True)
+    lines: queue.Queue = queue.Queue()
+    pumps = [threading.Thread(target=_pump, args=(proc.stdout, "out", lines), daemon=True),
+             threading.Thread(target=_pump, args=(proc.stderr, "err", lines), daemon=True)]
+    for t in pumps:
+        t.start()
+    result = RunResult(0, "")
+    stdout: list[str] = []
+    open_streams = 2
+    lo, hi = progress_span
+    while open_streams:
+        if feedback is not None and feedback.isCanceled():
+            _stop(proc)
+            if feedback is not None:
+                feedback.reportError(f"cancelled: {EXE_NAME} (pid {proc.pid}) was stopped; "
+                                     "a rerun resumes the batch", False)
+            raise Cancelled()
+        try:
+            tag, line = lines.get(timeout=POLL_S)
+        except queue.Empty:
+            continue
+        if line is None:
+            open_streams -= 1
+        elif tag == "out":
+            stdout.append(line)
+        else:
+            _stderr_line(line, result, feedback, lo, hi)
+    result.returncode = proc.wait()
+    result.stdout = "\n".join(stdout)
+    return result
+
+
+def _stderr_line(line: str, result: RunResult, feedback, lo: float, hi: float) -> None:
+    event = None
+    if line.startswith("{"):
+        try:
+            event = json.loads(line)
+        except ValueError:
+            event = None
+    if not isinstance(event, dict) or "event" not in event:
+        result.messages.append(line)
+        if feedback is not None and line.strip():
+            feedback.pushConsoleInfo(line)
+        return
+    total, done = event.get("total"), event.get("done")
+    if feedback is not None and total:
+        feedback.setProgress(lo + (hi - lo) * float(done or 0) / float(total))
+    if event["event"] == "item":
+        result.items.append(event)
+        if feedback is not None:
+            feedback.pushInfo(f"{event.get('item')}: {event.get('status')} "
+                              f"({done}/{total})")
+
+
+def _quote(arg: str) -> str:
+    return arg if arg and all(c.isalnum() or c in "-_./:=+,@" for c in arg) else repr(arg)
