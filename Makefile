@@ -6,10 +6,12 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 # Debian tools the tests compare against or drive: GeographicLib's CartConvert
-# (geodesy reference) and Chromium (the HTML report is opened headless).
-DEB_TOOLS := geographiclib-tools chromium
+# (geodesy reference), Chromium (the HTML report is opened headless) and QGIS
+# (the Processing plugin runs in qgis_process).
+DEB_TOOLS := geographiclib-tools chromium qgis python3-qgis
+QGIS_ZIP  ?= dist/aerial_ldp_qgis.zip
 
-.PHONY: demo test sysdeps venv clean
+.PHONY: demo test sysdeps venv clean qgis-plugin
 
 venv: $(STAMP)
 
@@ -20,7 +22,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 sysdeps:
-	@if ! command -v CartConvert >/dev/null || ! command -v chromium >/dev/null; then \
+	@if ! command -v CartConvert >/dev/null || ! command -v chromium >/dev/null || \
+	    ! command -v qgis_process.bin >/dev/null; then \
 	  echo "installing Debian packages: $(DEB_TOOLS)"; \
 	  $(SUDO) apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $(DEB_TOOLS); \
@@ -31,6 +34,9 @@ demo: $(STAMP)
 
 test: $(STAMP) sysdeps
 	$(BIN)/python -m pytest -n 2 $(PYTEST_ARGS)
+
+qgis-plugin:
+	$(PYTHON) qgis/build_zip.py $(QGIS_ZIP)
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -24,6 +24,7 @@ from qgis.core import (
     QgsProcessingOutputVectorLayer,
     QgsProcessingParameterBoolean,
     QgsProcessingParameterCrs,
+    QgsProcessingParameterDefinition,
     QgsProcessingParameterFile,
     QgsProcessingParameterFileDestination,
     QgsProcessingParameterFolderDestination,
@@ -49,9 +50,19 @@ def executable_setting() -> str | None:
     return str(value) if value else None
 
 
-def _help(text: str, parameter):
+def _help(text: str, parameter, advanced: bool = False):
     parameter.setHelp(text)
+    if advanced:
+        parameter.setFlags(parameter.flags() | QgsProcessingParameterDefinition.FlagAdvanced)
     return parameter
+
+
+INT, DOUBLE = QgsProcessingParameterNumber.Integer, QgsProcessingParameterNumber.Double
+
+
+def _number(name, label, kind, default=None, *, help, advanced=False, **kwargs):
+    return _help(help, QgsProcessingParameterNumber(name, label, kind, default, **kwargs),
+                 advanced)
 
 
 class AerialLdpAlgorithm(QgsProcessingAlgorithm):
@@ -77,10 +88,10 @@ class AerialLdpAlgorithm(QgsProcessingAlgorithm):
         # the work happens in a child process: a cancel is honoured at once
         return super().flags() | QgsProcessingAlgorithm.FlagCanCancel
 
-    def _run(self, args, feedback, span=(0.0, 100.0)) -> runner.RunResult:
+    def _run(self, args, feedback, on_item=None) -> runner.RunResult:
         try:
             exe = runner.find_executable(executable_setting())
-            return runner.run(args, feedback, exe=exe, progress_span=span)
+            return runner.run(args, feedback, exe=exe, on_item=on_item)
         except runner.RunError as error:
             raise QgsProcessingException(str(error)) from error
         except runner.Cancelled as error:
@@ -113,31 +124,24 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
         "OUT.chips.npz beside it (the image chips). Runs <code>aerial-ldp landmarks</code>.")
 
     def initAlgorithm(self, config=None):
-        self.addParameter(_help("Georeferenced orthophoto (GeoTIFF) the chips are cut from; the "
-                                "database keeps its CRS.",
-                                QgsProcessingParameterRasterLayer("ORTHO", "Orthophoto")))
-        self.addParameter(_help("DEM GeoTIFF (any CRS) for the landmark heights (bilinear). "
-                                "Without it, give HEIGHT.",
-                                QgsProcessingParameterRasterLayer("DEM", "DEM", optional=True)))
-        self.addParameter(_help("Flat terrain height (m) when there is no DEM.",
-                                QgsProcessingParameterNumber(
-                                    "HEIGHT", "Terrain height without a DEM (m)",
-                                    QgsProcessingParameterNumber.Double, optional=True)))
-        self.addParameter(_help("Number of landmarks wanted.", QgsProcessingParameterNumber(
-            "COUNT", "Landmarks wanted", QgsProcessingParameterNumber.Integer, 100, minValue=1)))
-        self.addParameter(_help("Chip side in ortho pixels (odd).", QgsProcessingParameterNumber(
-            "CHIP_PX", "Chip size (px)", QgsProcessingParameterNumber.Integer, 129, minValue=3)))
-        self.addParameter(_help("Radius (m) within which a landmark must be unambiguous.",
-                                QgsProcessingParameterNumber(
-                                    "SEARCH_RADIUS_M", "Search radius (m)",
-                                    QgsProcessingParameterNumber.Double, 60.0)))
-        self.addParameter(_help("Largest second/best autocorrelation peak ratio accepted.",
-                                QgsProcessingParameterNumber(
-                                    "MAX_AMBIGUITY", "Maximum ambiguity",
-                                    QgsProcessingParameterNumber.Double, 0.7)))
-        self.addParameter(_help("The database's GeoJSON (OUT.chips.npz is written beside it).",
-                                QgsProcessingParameterFileDestination(
-                                    "OUT", "Landmark database", "GeoJSON (*.geojson)")))
+        add = self.addParameter
+        add(_help("Georeferenced orthophoto (GeoTIFF) the chips are cut from; the database "
+                  "keeps its CRS.", QgsProcessingParameterRasterLayer("ORTHO", "Orthophoto")))
+        add(_help("DEM GeoTIFF (any CRS) for the landmark heights (bilinear). Without it, give "
+                  "HEIGHT.", QgsProcessingParameterRasterLayer("DEM", "DEM", optional=True)))
+        add(_number("HEIGHT", "Terrain height without a DEM (m)", DOUBLE, optional=True,
+                    help="Flat terrain height (m) when there is no DEM."))
+        add(_number("COUNT", "Landmarks wanted", INT, 100, minValue=1,
+                    help="Number of landmarks wanted."))
+        add(_number("CHIP_PX", "Chip size (px)", INT, 129, minValue=3, advanced=True,
+                    help="Chip side in ortho pixels (odd)."))
+        add(_number("SEARCH_RADIUS_M", "Search radius (m)", DOUBLE, 60.0, advanced=True,
+                    help="Radius (m) within which a landmark must be unambiguous."))
+        add(_number("MAX_AMBIGUITY", "Maximum ambiguity", DOUBLE, 0.7, advanced=True,
+                    help="Largest second/best autocorrelation peak ratio accepted."))
+        add(_help("The database's GeoJSON (OUT.chips.npz is written beside it).",
+                  QgsProcessingParameterFileDestination("OUT", "Landmark database",
+                                                        "GeoJSON (*.geojson)")))
         self.addOutput(QgsProcessingOutputVectorLayer("LANDMARKS", "Landmarks",
                                                       QgsProcessing.TypeVectorPoint))
         self.addOutput(QgsProcessingOutputNumber("COUNT_WRITTEN", "Landmarks written"))
@@ -159,7 +163,7 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
             args += ["--dem", dem]
         if parameters.get("HEIGHT") not in (None, ""):
             args += ["--height", repr(self.parameterAsDouble(parameters, "HEIGHT", context))]
-        feedback.pushInfo("selecting landmarks (no progress events: one step)")
+        feedback.pushInfo("selecting landmarks")
         result = self._run(args, feedback)
         if result.returncode != 0:
             raise QgsProcessingException(result.error_line())
@@ -187,55 +191,44 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
         "georeferenced. Runs <code>aerial-ldp georef</code>.")
 
     def initAlgorithm(self, config=None):
-        self.addParameter(_help("Frame images (TIFF, PNG, JPEG); a frame's name is its file "
-                                "stem, as in the NAV file.",
-                                QgsProcessingParameterMultipleLayers(
-                                    "FRAMES", "Frames", QgsProcessing.TypeFile)))
-        self.addParameter(_help("Landmark database GeoJSON (NAME.chips.npz beside it), e.g. "
-                                "the output of aerial_ldp:landmarks.",
-                                QgsProcessingParameterFile(
-                                    "LANDMARKS", "Landmark database", extension="geojson")))
-        self.addParameter(_help("camera.json: width, height, focal_px [, principal_point] or "
-                                "focal_mm and pixel_pitch_um.",
-                                QgsProcessingParameterFile("CAMERA", "Camera", extension="json")))
-        self.addParameter(_help("nav.json: the navigation prior (position, attitude, sigmas) of "
-                                "every frame.",
-                                QgsProcessingParameterFile("NAV", "Navigation", extension="json")))
-        self.addParameter(_help("DEM GeoTIFF for footprints and orthos (default: the one the "
-                                "database records, if it exists).",
-                                QgsProcessingParameterRasterLayer("DEM", "DEM", optional=True)))
-        self.addParameter(_help("Dask LocalCluster worker processes (1 = in the command's "
-                                "process).",
-                                QgsProcessingParameterNumber(
-                                    "WORKERS", "Workers", QgsProcessingParameterNumber.Integer, 1,
-                                    minValue=1)))
-        self.addParameter(_help("Address of a running Dask scheduler (instead of WORKERS), e.g. "
-                                "tcp://10.0.0.5:8786.",
-                                QgsProcessingParameterString("SCHEDULER", "Dask scheduler",
-                                                             optional=True)))
-        self.addParameter(_help("Also run pycolmap's resection on the same matches and "
-                                "tabulate the differences.",
-                                QgsProcessingParameterBoolean("COMPARE_COLMAP",
-                                                              "Compare with COLMAP", False)))
-        self.addParameter(_help("truth.json for the comparison (default: beside NAV, if "
-                                "present).",
-                                QgsProcessingParameterFile("TRUTH", "Truth", extension="json",
-                                                           optional=True)))
-        self.addParameter(_help("Output CRS if the NAV file fixes none (default: the "
-                                "landmarks').",
-                                QgsProcessingParameterCrs("CRS", "Output CRS", optional=True)))
-        self.addParameter(_help("Ortho cell size in metres (default: the frame's GSD).",
-                                QgsProcessingParameterNumber(
-                                    "ORTHO_GSD", "Ortho cell size (m)",
-                                    QgsProcessingParameterNumber.Double, optional=True,
-                                    minValue=1e-6)))
-        self.addParameter(_help("Skip the orthorectified GeoTIFFs.",
-                                QgsProcessingParameterBoolean("NO_ORTHO", "No orthos", False)))
-        self.addParameter(_help("RANSAC/LD seed (results are reproducible).",
-                                QgsProcessingParameterNumber(
-                                    "SEED", "Seed", QgsProcessingParameterNumber.Integer, 0)))
-        self.addParameter(_help("Output directory (created; a rerun resumes it).",
-                                QgsProcessingParameterFolderDestination("OUT", "Output folder")))
+        add = self.addParameter
+        add(_help("Frame images (TIFF, PNG, JPEG); a frame's name is its file stem, as in the "
+                  "NAV file.", QgsProcessingParameterMultipleLayers("FRAMES", "Frames",
+                                                                     QgsProcessing.TypeFile)))
+        add(_help("Landmark database GeoJSON (NAME.chips.npz beside it), e.g. the output of "
+                  "aerial_ldp:landmarks.",
+                  QgsProcessingParameterFile("LANDMARKS", "Landmark database",
+                                             extension="geojson")))
+        add(_help("camera.json: width, height, focal_px [, principal_point] or focal_mm and "
+                  "pixel_pitch_um.", QgsProcessingParameterFile("CAMERA", "Camera",
+                                                                extension="json")))
+        add(_help("nav.json: the navigation prior (position, attitude, sigmas) of every frame.",
+                  QgsProcessingParameterFile("NAV", "Navigation", extension="json")))
+        add(_help("DEM GeoTIFF for footprints and orthos (default: the one the database "
+                  "records, if it exists).",
+                  QgsProcessingParameterRasterLayer("DEM", "DEM", optional=True)))
+        add(_number("WORKERS", "Workers", INT, 1, minValue=1,
+                    help="Dask LocalCluster worker processes (1 = in the command's process)."))
+        add(_help("Address of a running Dask scheduler (instead of WORKERS), e.g. "
+                  "tcp://10.0.0.5:8786.",
+                  QgsProcessingParameterString("SCHEDULER", "Dask scheduler", optional=True),
+                  advanced=True))
+        add(_help("Also run pycolmap's resection on the same matches and tabulate the "
+                  "differences.",
+                  QgsProcessingParameterBoolean("COMPARE_COLMAP", "Compare with COLMAP", False)))
+        add(_help("truth.json for the comparison (default: beside NAV, if present).",
+                  QgsProcessingParameterFile("TRUTH", "Truth", extension="json", optional=True),
+                  advanced=True))
+        add(_help("Output CRS if the NAV file fixes none (default: the landmarks').",
+                  QgsProcessingParameterCrs("CRS", "Output CRS", optional=True), advanced=True))
+        add(_number("ORTHO_GSD", "Ortho cell size (m)", DOUBLE, optional=True, minValue=1e-6,
+                    advanced=True, help="Ortho cell size in metres (default: the frame's GSD)."))
+        add(_help("Skip the orthorectified GeoTIFFs.",
+                  QgsProcessingParameterBoolean("NO_ORTHO", "No orthos", False), advanced=True))
+        add(_number("SEED", "Seed", INT, 0, advanced=True,
+                    help="RANSAC/LD seed (results are reproducible)."))
+        add(_help("Output directory (created; a rerun resumes it).",
+                  QgsProcessingParameterFolderDestination("OUT", "Output folder")))
         self.addOutput(QgsProcessingOutputVectorLayer("FOOTPRINTS", "Footprints",
                                                       QgsProcessing.TypeVectorPolygon))
         self.addOutput(QgsProcessingOutputMultipleLayers("ORTHO_LAYERS", "Orthorectified frames"))
@@ -284,18 +277,31 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
 
     def processAlgorithm(self, parameters, context, feedback):
         args, out = self._args(parameters, context)
-        result = self._run(args, feedback)
         manifest_path = os.path.join(out, "manifest.json")
+        warned: set[str] = set()
+
+        def warn(entry):
+            if entry["frame"] not in warned:
+                warned.add(entry["frame"])
+                feedback.pushWarning(f"frame {entry['frame']} failed: {entry['reason']}")
+
+        def on_item(event):
+            # the manifest holds the reason; it is rewritten before each event
+            if event.get("status") == "failed":
+                for entry in _read_json(manifest_path)["frames"]:
+                    if entry["frame"] == event.get("item") and entry["status"] == "failed":
+                        warn(entry)
+
+        result = self._run(args, feedback, on_item=on_item)
         summary = _json_or_none(result.stdout)
         if summary is None or not os.path.isfile(manifest_path):
             # the batch could not start: the command's own one-line error
             raise QgsProcessingException(result.error_line())
-        with open(manifest_path, encoding="utf-8") as f:
-            manifest = json.load(f)
+        manifest = _read_json(manifest_path)
         entries = manifest["frames"]
         failed = [e for e in entries if e["status"] != "done"]
         for e in failed:
-            feedback.pushWarning(f"frame {e['frame']} failed: {e['reason']}")
+            warn(e)
         if summary["done"] == 0:
             first = f" (first: {failed[0]['frame']}: {failed[0]['reason']})" if failed else ""
             raise QgsProcessingException(f"no frame was georeferenced: {len(failed)} of "
@@ -360,6 +366,11 @@ class ReportAlgorithm(AerialLdpAlgorithm):
         path = result.stdout.strip().splitlines()[-1]
         feedback.setProgress(100)
         return {"OUTPUT": path, "REPORT": path}
+
+
+def _read_json(path: str):
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
 
 
 def _json_or_none(text: str):

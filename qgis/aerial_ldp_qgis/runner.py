@@ -77,6 +77,20 @@ def child_env() -> dict:
     return env
 
 
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGINT it if QGIS dies (Linux), so no batch is orphaned.
+
+    ``start_new_session`` keeps a terminal's Ctrl+C away from the child (cancel goes
+    through :func:`_stop`), so a killed ``qgis_process`` must be noticed this way.
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGINT)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _pump(stream, tag: str, out: queue.Queue) -> None:
     for line in iter(stream.readline, ""):
         out.put((tag, line.rstrip("\n")))
@@ -86,24 +100,20 @@ def _pump(stream, tag: str, out: queue.Queue) -> None:
 
 def _stop(proc: subprocess.Popen) -> None:
     """Stop the child's process group: SIGINT, then SIGKILL after ``GRACE_S``."""
-    for sig, wait_s in ((signal.SIGINT, GRACE_S), (signal.SIGKILL, GRACE_S)):
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
         try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            return
-        try:
-            proc.wait(wait_s)
-            # the leader is gone; its workers may not be
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            return
+            proc.wait(GRACE_S)
         except subprocess.TimeoutExpired:
-            continue
-        return
+            pass
+        # whatever is left of the group: the leader if it ignored SIGINT, or its workers
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
 
 
-def run(args: list[str], feedback, *, exe: str, progress_span=(0.0, 100.0),
-        echo_command: bool = True) -> RunResult:
+def run(args: list[str], feedback, *, exe: str, on_item=None) -> RunResult:
     """Run ``exe *args``, stream its progress into ``feedback``; return its result.
 
     Parameters
@@ -113,8 +123,8 @@ def run(args: list[str], feedback, *, exe: str, progress_span=(0.0, 100.0),
     feedback : QgsProcessingFeedback or None
     exe : str
         The ``aerial-ldp`` executable (:func:`find_executable`).
-    progress_span : (float, float)
-        Percent range the command's progress events are mapped to.
+    on_item : callable, optional
+        Called with each ``item`` event (one finished frame) as it arrives.
 
     Raises
     ------
@@ -122,10 +132,11 @@ def run(args: list[str], feedback, *, exe: str, progress_span=(0.0, 100.0),
         If ``feedback.isCanceled()`` became true; the child was stopped.
     """
     cmd = [exe, *args]
-    if feedback is not None and echo_command:
+    if feedback is not None:
         feedback.pushCommandInfo(" ".join(_quote(a) for a in cmd))
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            bufsize=1, env=child_env(), start_new_session=True)
+                            bufsize=1, env=child_env(), start_new_session=True,
+                            preexec_fn=_die_with_parent if os.name == "posix" else None)
     lines: queue.Queue = queue.Queue()
     pumps = [threading.Thread(target=_pump, args=(proc.stdout, "out", lines), daemon=True),
              threading.Thread(target=_pump, args=(proc.stderr, "err", lines), daemon=True)]
@@ -134,30 +145,36 @@ def run(args: list[str], feedback, *, exe: str, progress_span=(0.0, 100.0),
     result = RunResult(0, "")
     stdout: list[str] = []
     open_streams = 2
-    lo, hi = progress_span
-    while open_streams:
-        if feedback is not None and feedback.isCanceled():
-            _stop(proc)
-            if feedback is not None:
-                feedback.reportError(f"cancelled: {EXE_NAME} (pid {proc.pid}) was stopped; "
-                                     "a rerun resumes the batch", False)
-            raise Cancelled()
-        try:
-            tag, line = lines.get(timeout=POLL_S)
-        except queue.Empty:
-            continue
-        if line is None:
-            open_streams -= 1
-        elif tag == "out":
-            stdout.append(line)
-        else:
-            _stderr_line(line, result, feedback, lo, hi)
+    try:
+        while open_streams:
+            if feedback is not None and feedback.isCanceled():
+                raise Cancelled()
+            try:
+                tag, line = lines.get(timeout=POLL_S)
+            except queue.Empty:
+                continue
+            if line is None:
+                open_streams -= 1
+            elif tag == "out":
+                stdout.append(line)
+            else:
+                event = _stderr_line(line, result, feedback)
+                if event is not None and on_item is not None:
+                    on_item(event)
+    except BaseException as error:
+        # never leave a batch running behind a cancelled or broken algorithm
+        _stop(proc)
+        if isinstance(error, Cancelled) and feedback is not None:
+            feedback.reportError(f"cancelled: {EXE_NAME} (pid {proc.pid}) was stopped; "
+                                 "a rerun into the same OUT resumes the batch", False)
+        raise
     result.returncode = proc.wait()
     result.stdout = "\n".join(stdout)
     return result
 
 
-def _stderr_line(line: str, result: RunResult, feedback, lo: float, hi: float) -> None:
+def _stderr_line(line: str, result: RunResult, feedback) -> dict | None:
+    """Show one stderr line; return it if it is an ``item`` event."""
     event = None
     if line.startswith("{"):
         try:
@@ -166,17 +183,20 @@ def _stderr_line(line: str, result: RunResult, feedback, lo: float, hi: float) -
             event = None
     if not isinstance(event, dict) or "event" not in event:
         result.messages.append(line)
-        if feedback is not None and line.strip():
+        # a failed command's "Error: ..." line becomes the algorithm's exception instead
+        if feedback is not None and line.strip() and not line.startswith("Error:"):
             feedback.pushConsoleInfo(line)
-        return
+        return None
     total, done = event.get("total"), event.get("done")
     if feedback is not None and total:
-        feedback.setProgress(lo + (hi - lo) * float(done or 0) / float(total))
+        feedback.setProgress(100.0 * float(done or 0) / float(total))
     if event["event"] == "item":
         result.items.append(event)
         if feedback is not None:
             feedback.pushInfo(f"{event.get('item')}: {event.get('status')} "
                               f"({done}/{total})")
+        return event
+    return None
 
 
 def _quote(arg: str) -> str:

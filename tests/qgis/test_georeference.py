@@ -1,0 +1,99 @@
+"""``aerial_ldp:georeference`` and the model, run by ``qgis_process`` against the CLI."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import rasterio
+
+from tests.qgis.conftest import AERIAL_LDP, MODEL, georef_args
+
+
+def _cli_georef(flight, frames, out):
+    return subprocess.run([str(AERIAL_LDP), "georef", *map(str, frames),
+                           "--landmarks", str(flight.landmarks), "--camera", str(flight.camera),
+                           "--nav", str(flight.nav), "--dem", str(flight.dem), "--out", str(out),
+                           "--no-progress"], capture_output=True, text=True, timeout=300)
+
+
+def _poses(out):
+    poses = {}
+    for path in sorted((out / "frames").glob("*.json")):
+        record = json.loads(path.read_text())
+        if record["status"] == "ok":
+            poses[record["frame"]] = (np.array(record["pose"]["R"]), np.array(record["pose"]["t"]))
+    return poses
+
+
+def test_georeference_gives_the_cli_poses_and_warns_about_a_failed_frame(qgis, flight, tmp_path):
+    # a frame the nav file does not know fails alone; the others must still be solved
+    stray = tmp_path / "stray.tif"
+    shutil.copy(flight.frames[0], stray)
+    frames = [*flight.frames, stray]
+    cli = _cli_georef(flight, frames, tmp_path / "cli")
+    assert cli.returncode == 1, cli.stderr          # the CLI: one frame failed
+    run = qgis.run_json("run", "aerial_ldp:georeference",
+                        *georef_args(flight, frames, tmp_path / "qgis"))
+    results, log = run["results"], run["log"]
+    assert (results["DONE"], results["FAILED"], results["SKIPPED"]) == (len(flight.frames), 1, 0)
+    assert log["warning"] == ["frame stray failed: no navigation prior for frame `stray` in the "
+                              "nav file"]
+    assert any(line.startswith(f"{f.stem}: ok (") for f in flight.frames for line in log["info"])
+
+    cli_poses, qgis_poses = _poses(tmp_path / "cli"), _poses(tmp_path / "qgis")
+    assert sorted(qgis_poses) == sorted(f.stem for f in flight.frames) == sorted(cli_poses)
+    for name, (R, t) in cli_poses.items():
+        np.testing.assert_allclose(qgis_poses[name][0], R, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(qgis_poses[name][1], t, rtol=0, atol=1e-9)
+
+    footprints = json.loads(open(results["FOOTPRINTS"]).read())
+    assert sorted(f["properties"]["frame"] for f in footprints["features"]) == sorted(qgis_poses)
+    assert sorted(results["ORTHO_LAYERS"]) == sorted(
+        str(tmp_path / "qgis" / "frames" / f"{n}.ortho.tif") for n in qgis_poses)
+    manifest = json.loads(open(results["MANIFEST"]).read())
+    assert manifest["counts"] == {"done": len(flight.frames), "failed": 1, "pending": 0}
+
+
+def test_bad_input_fails_with_the_cli_one_line_error(qgis, flight, tmp_path):
+    camera = tmp_path / "camera.json"
+    camera.write_text(json.dumps({"width": 1000, "height": 1000}))   # no focal length
+    bad = flight.__class__(**{**flight.__dict__, "camera": camera})
+    cli = _cli_georef(bad, flight.frames[:1], tmp_path / "cli")
+    assert cli.returncode == 1
+    (error_line,) = [line for line in cli.stderr.splitlines() if line.startswith("Error: ")]
+    message = error_line[len("Error: "):]
+    run = qgis.run("run", "aerial_ldp:georeference",
+                   *georef_args(bad, flight.frames[:1], tmp_path / "qgis"))
+    assert run.returncode != 0
+    assert f"ERROR:\t{message}" in run.stderr.splitlines(), run.stderr
+    assert "Traceback" not in run.stdout + run.stderr
+
+
+def test_model_chains_landmarks_georeference_and_a_vrt_mosaic(qgis, flight, tmp_path):
+    vrt = tmp_path / "mosaic.vrt"
+    run = qgis.run_json(
+        "run", str(MODEL), f"--ORTHO={flight.ortho}", f"--DEM={flight.dem}",
+        *(f"--FRAMES={f}" for f in flight.frames), f"--CAMERA={flight.camera}",
+        f"--NAV={flight.nav}", "--COUNT=80", f"--landmarks:landmarks={tmp_path / 'lm.geojson'}",
+        f"--georeference:georef={tmp_path / 'georef'}", f"--mosaic:mosaic={vrt}")
+    assert run["results"]["mosaic:mosaic"] == str(vrt)
+    database = json.loads((tmp_path / "lm.geojson").read_text())
+    assert len(database["features"]) == 80
+    orthos = sorted((tmp_path / "georef" / "frames").glob("*.ortho.tif"))
+    assert [o.name[:-len(".ortho.tif")] for o in orthos] == [f.stem for f in flight.frames]
+    with rasterio.open(vrt) as mosaic, rasterio.open(orthos[0]) as first:
+        assert sorted(mosaic.files[1:]) == sorted(map(str, orthos))
+        assert mosaic.count == first.count                     # a mosaic, not a band stack
+        assert mosaic.crs == first.crs
+        # the union of the orthos, to a VRT cell (orthos of other cell sizes are resampled)
+        left, bottom, right, top = mosaic.bounds
+        cell = max(mosaic.res)
+        for o in orthos:
+            with rasterio.open(o) as src:
+                b = src.bounds
+                assert left <= b.left + cell and right >= b.right - cell
+                assert bottom <= b.bottom + cell and top >= b.top - cell
+        assert (mosaic.read(1) > 0).mean() > 0.3                # the orthos' pixels are there

@@ -1,0 +1,55 @@
+"""The plugin as ``qgis_process`` sees it: provider, algorithms, parameters, outputs."""
+
+from __future__ import annotations
+
+import zipfile
+
+from tests.qgis.conftest import PLUGIN_PATH, REPO
+
+
+def test_provider_lists_its_three_algorithms(qgis):
+    listing = qgis.run_json("list")
+    provider = listing["providers"]["aerial_ldp"]
+    assert provider["is_active"]
+    assert sorted(provider["algorithms"]) == [
+        "aerial_ldp:georeference", "aerial_ldp:landmarks", "aerial_ldp:report"]
+    plugins = qgis.run("plugins", check=True).stdout
+    assert "* aerial_ldp_qgis" in plugins.splitlines()
+
+
+def test_parameters_are_the_cli_options_in_upper_case_with_help(qgis):
+    georef = qgis.run_json("help", "aerial_ldp:georeference")
+    params = georef["parameters"]
+    assert set(params) == {"FRAMES", "LANDMARKS", "CAMERA", "NAV", "DEM", "OUT", "WORKERS",
+                           "SCHEDULER", "COMPARE_COLMAP", "TRUTH", "CRS", "ORTHO_GSD",
+                           "NO_ORTHO", "SEED"}
+    assert all(p["help"] for p in params.values())
+    assert params["FRAMES"]["type"]["id"] == "multilayer"
+    assert params["OUT"]["is_destination"] and params["WORKERS"]["default_value"] == 1
+    assert {"FOOTPRINTS", "ORTHO_LAYERS", "ORTHOS", "MANIFEST", "OPK", "GCP_LIST", "COLMAP",
+            "DONE", "FAILED", "SKIPPED"} <= set(georef["outputs"])
+    landmarks = qgis.run_json("help", "aerial_ldp:landmarks")["parameters"]
+    assert {"ORTHO", "DEM", "OUT", "COUNT", "CHIP_PX", "SEARCH_RADIUS_M", "MAX_AMBIGUITY",
+            "HEIGHT"} == set(landmarks)
+    report = qgis.run_json("help", "aerial_ldp:report")
+    assert set(report["parameters"]) == {"DIRECTORY", "OUTPUT"}
+    assert "REPORT" in report["outputs"]
+
+
+def test_plugin_zip_holds_an_installable_plugin_folder(tmp_path):
+    """``make qgis-plugin``'s zip: one top folder aerial_ldp_qgis with metadata, icon, code."""
+    import subprocess
+
+    zip_path = tmp_path / "aerial_ldp_qgis.zip"
+    subprocess.run(["make", "-s", "qgis-plugin", f"QGIS_ZIP={zip_path}"], cwd=REPO, check=True,
+                   capture_output=True, text=True, timeout=60)
+    with zipfile.ZipFile(zip_path) as z:
+        names = set(z.namelist())
+        assert {n.split("/")[0] for n in names} == {"aerial_ldp_qgis"}
+        expected = {f"aerial_ldp_qgis/{p.name}" for p in
+                    (PLUGIN_PATH / "aerial_ldp_qgis").iterdir()
+                    if p.is_file() and p.suffix != ".pyc"}
+        assert expected <= names
+        assert not any("__pycache__" in n for n in names)
+        metadata = z.read("aerial_ldp_qgis/metadata.txt").decode()
+    assert "hasProcessingProvider=yes" in metadata.splitlines()
