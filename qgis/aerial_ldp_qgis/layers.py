@@ -17,6 +17,7 @@ from qgis.core import (
     QgsProcessingLayerPostProcessorInterface,
     QgsProject,
     QgsSingleSymbolRenderer,
+    QgsTextBufferSettings,
     QgsTextFormat,
     QgsVectorLayerSimpleLabeling,
 )
@@ -27,6 +28,8 @@ FOOTPRINT_COLOR = "#e31a1c"
 
 # Processing keeps only a C++ pointer to a post-processor: the Python object must outlive it
 _KEEP: list = []
+# footprint layers styled so far: the ortho group goes below them, whichever loads first
+_FOOTPRINT_IDS: set[str] = set()
 
 
 def load_on_completion(context: QgsProcessingContext, path: str, name: str, output: str,
@@ -43,25 +46,36 @@ def _project(context) -> QgsProject:
     return context.project() or QgsProject.instance()
 
 
-def _move(layer, context, group_name: str | None, index: int = 0) -> None:
+def _move(layer, context, group_name: str | None, index: int = 0):
     """Move ``layer``'s node into ``group_name`` (created at the top) or to the top."""
     root = _project(context).layerTreeRoot()
     node = root.findLayer(layer.id())
     if node is None:
-        return
+        return None
     parent = root
     if group_name:
-        parent = root.findGroup(group_name) or root.insertGroup(0, group_name)
+        parent = root.findGroup(group_name) or root.insertGroup(_below_footprints(root),
+                                                                group_name)
     clone = node.clone()
     parent.insertChildNode(index, clone)
     node.parent().removeChildNode(node)
+    return clone
+
+
+def _below_footprints(root) -> int:
+    for i, child in enumerate(root.children()):
+        if getattr(child, "layerId", lambda: None)() in _FOOTPRINT_IDS:
+            return i + 1
+    return 0
 
 
 class OrthoGroup(QgsProcessingLayerPostProcessorInterface):
     """Puts an ortho into the 'aerial_ldp orthos' group, collapsed."""
 
     def postProcessLayer(self, layer, context, feedback):
-        _move(layer, context, ORTHO_GROUP)
+        node = _move(layer, context, ORTHO_GROUP)
+        if node is not None:
+            node.setExpanded(False)  # no grey-ramp legend per frame
         group = _project(context).layerTreeRoot().findGroup(ORTHO_GROUP)
         if group is not None:
             group.setExpanded(False)
@@ -72,18 +86,24 @@ class FootprintStyle(QgsProcessingLayerPostProcessorInterface):
 
     def postProcessLayer(self, layer, context, feedback):
         symbol = QgsFillSymbol.createSimple({
-            "color": "227,26,28,40", "outline_color": FOOTPRINT_COLOR,
-            "outline_width": "0.6", "outline_style": "solid"})
+            "color": "227,26,28,25", "outline_color": FOOTPRINT_COLOR,
+            "outline_width": "0.7", "outline_style": "solid"})
         layer.setRenderer(QgsSingleSymbolRenderer(symbol))
         labels = QgsPalLayerSettings()
         labels.fieldName = "frame"
         text = QgsTextFormat()
         text.setColor(QColor(FOOTPRINT_COLOR))
         text.setSize(9)
+        halo = QgsTextBufferSettings()
+        halo.setEnabled(True)
+        halo.setSize(0.8)
+        halo.setColor(QColor("white"))
+        text.setBuffer(halo)
         labels.setFormat(text)
         layer.setLabeling(QgsVectorLayerSimpleLabeling(labels))
         layer.setLabelsEnabled(True)
         layer.triggerRepaint()
+        _FOOTPRINT_IDS.add(layer.id())
         _move(layer, context, None, index=0)
 
 
