@@ -2,7 +2,7 @@
 
 Run with QGIS's Python (Debian: ``/usr/bin/python3`` with ``python3-qgis``)::
 
-    QT_QPA_PLATFORM=offscreen /usr/bin/python3 qgis/models/build_model.py
+    QT_QPA_PLATFORM=offscreen /usr/bin/python3 qgis/models/build_model.py [OUT.model3]
 
 The model: landmarks (ortho + DEM -> database) -> georeference (frames +
 camera + navigation + DEM -> poses, footprints, orthos) -> gdal:buildvirtualraster
@@ -127,7 +127,7 @@ def build() -> QgsProcessingModelAlgorithm:
     return model
 
 
-def main() -> int:
+def main(target: Path = MODEL) -> int:
     app = QgsApplication([], False)
     app.initQgis()
     sys.path.append(QgsApplication.pkgDataPath() + "/python/plugins")
@@ -144,12 +144,12 @@ def main() -> int:
     if not valid:
         print("model does not validate:", "; ".join(issues), file=sys.stderr)
         return 1
-    if not model.toFile(str(MODEL)):
-        print(f"could not write {MODEL}", file=sys.stderr)
+    if not model.toFile(str(target)):
+        print(f"could not write {target}", file=sys.stderr)
         return 1
-    print(MODEL)
+    print(target)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(Path(sys.argv[1]) if len(sys.argv) > 1 else MODEL))

@@ -5,18 +5,19 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import rasterio
 
-from tests.qgis.conftest import AERIAL_LDP, MODEL, georef_args
+from tests.qgis.conftest import AERIAL_LDP, MODEL, PLUGIN_PATH, QGIS_PYTHON, georef_args
 
 
-def _cli_georef(flight, frames, out):
+def _cli_georef(flight, frames, out, progress="none"):
     return subprocess.run([str(AERIAL_LDP), "georef", *map(str, frames),
                            "--landmarks", str(flight.landmarks), "--camera", str(flight.camera),
                            "--nav", str(flight.nav), "--dem", str(flight.dem), "--out", str(out),
-                           "--no-progress"], capture_output=True, text=True, timeout=300)
+                           "--progress", progress], capture_output=True, text=True, timeout=300)
 
 
 def _poses(out):
@@ -33,8 +34,12 @@ def test_georeference_gives_the_cli_poses_and_warns_about_a_failed_frame(qgis, f
     stray = tmp_path / "stray.tif"
     shutil.copy(flight.frames[0], stray)
     frames = [*flight.frames, stray]
-    cli = _cli_georef(flight, frames, tmp_path / "cli")
+    cli = _cli_georef(flight, frames, tmp_path / "cli", progress="json")
     assert cli.returncode == 1, cli.stderr          # the CLI: one frame failed
+    events = [json.loads(line) for line in cli.stderr.splitlines() if line.startswith("{")]
+    assert [e["event"] for e in events] == ["start", *["progress", "item"] * len(frames), "end"]
+    assert sorted((e["item"], e["status"]) for e in events if e["event"] == "item") == sorted(
+        [(f.stem, "ok") for f in flight.frames] + [("stray", "failed")])
     run = qgis.run_json("run", "aerial_ldp:georeference",
                         *georef_args(flight, frames, tmp_path / "qgis"))
     results, log = run["results"], run["log"]
@@ -97,3 +102,15 @@ def test_model_chains_landmarks_georeference_and_a_vrt_mosaic(qgis, flight, tmp_
                 assert left <= b.left + cell and right >= b.right - cell
                 assert bottom <= b.bottom + cell and top >= b.top - cell
         assert (mosaic.read(1) > 0).mean() > 0.3                # the orthos' pixels are there
+
+
+def _tree(element):
+    # Qt writes a map's attributes in hash order: compare them as dicts
+    return (element.tag, element.attrib, [_tree(child) for child in element])
+
+
+def test_committed_model_is_what_build_model_writes(qgis, tmp_path):
+    fresh = tmp_path / "fresh.model3"
+    subprocess.run([QGIS_PYTHON, str(PLUGIN_PATH / "models" / "build_model.py"), str(fresh)],
+                   env=qgis.env, check=True, capture_output=True, timeout=120)
+    assert _tree(ET.parse(fresh).getroot()) == _tree(ET.parse(MODEL).getroot())

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
 import zipfile
 
-from tests.qgis.conftest import PLUGIN_PATH, REPO
+from tests.qgis.conftest import PLUGIN_PATH, REPO, Qgis
 
 
 def test_provider_lists_its_three_algorithms(qgis):
@@ -36,10 +37,12 @@ def test_parameters_are_the_cli_options_in_upper_case_with_help(qgis):
     assert "REPORT" in report["outputs"]
 
 
-def test_plugin_zip_holds_an_installable_plugin_folder(tmp_path):
-    """``make qgis-plugin``'s zip: one top folder aerial_ldp_qgis with metadata, icon, code."""
-    import subprocess
+def test_plugin_zip_installs_in_a_clean_profile(qgis, tmp_path):
+    """``make qgis-plugin``'s zip, unpacked where "Install from ZIP" puts it, loads alone.
 
+    One top folder aerial_ldp_qgis with metadata, icon and code; in a fresh profile, with
+    no QGIS_PLUGINPATH, ``plugins enable`` finds it and the provider lists its algorithms.
+    """
     zip_path = tmp_path / "aerial_ldp_qgis.zip"
     subprocess.run(["make", "-s", "qgis-plugin", f"QGIS_ZIP={zip_path}"], cwd=REPO, check=True,
                    capture_output=True, text=True, timeout=60)
@@ -52,4 +55,12 @@ def test_plugin_zip_holds_an_installable_plugin_folder(tmp_path):
         assert expected <= names
         assert not any("__pycache__" in n for n in names)
         metadata = z.read("aerial_ldp_qgis/metadata.txt").decode()
-    assert "hasProcessingProvider=yes" in metadata.splitlines()
+        assert "hasProcessingProvider=yes" in metadata.splitlines()
+        profile = tmp_path / "config"
+        z.extractall(profile / "profiles" / "default" / "python" / "plugins")
+    env = {k: v for k, v in qgis.env.items() if k != "QGIS_PLUGINPATH"}
+    clean = Qgis(qgis.exe, {**env, "QGIS_CUSTOM_CONFIG_PATH": str(profile)})
+    assert "aerial_ldp" not in clean.run_json("list")["providers"]
+    clean.run("plugins", "enable", "aerial_ldp_qgis", check=True)
+    provider = clean.run_json("list")["providers"]["aerial_ldp"]
+    assert len(provider["algorithms"]) == 3
