@@ -65,7 +65,7 @@ def find_executable(setting: str | None = None) -> str:
             return value
     found = shutil.which(EXE_NAME)
     if not found:
-        raise RunError(f"`{EXE_NAME}` was not found: install aerial_ldp (pip install aerial_ldp), "
+        raise RunError(f"`{EXE_NAME}` was not found: install the aerial_ldp Python package, "
                        f"put it on PATH, set ${EXE_ENV}, or set the executable in "
                        "Processing > Options > Providers > aerial_ldp")
     return found

@@ -77,7 +77,8 @@ def test_bad_input_fails_with_the_cli_one_line_error(qgis, flight, tmp_path):
     assert "Traceback" not in run.stdout + run.stderr
 
 
-def test_model_chains_landmarks_georeference_and_a_vrt_mosaic(qgis, flight, tmp_path):
+def test_model_chains_landmarks_georeference_a_vrt_mosaic_and_the_report(qgis, flight,
+                                                                          tmp_path):
     vrt = tmp_path / "mosaic.vrt"
     run = qgis.run_json(
         "run", str(MODEL), f"--ORTHO={flight.ortho}", f"--DEM={flight.dem}",
@@ -102,6 +103,11 @@ def test_model_chains_landmarks_georeference_and_a_vrt_mosaic(qgis, flight, tmp_
                 assert left <= b.left + cell and right >= b.right - cell
                 assert bottom <= b.bottom + cell and top >= b.top - cell
         assert (mosaic.read(1) > 0).mean() > 0.3                # the orthos' pixels are there
+    # the georeference output folder chains into the report
+    report = qgis.run_json("run", "aerial_ldp:report",
+                           f"--DIRECTORY={run['results']['georeference:georef']}")
+    html = open(report["results"]["REPORT"]).read()
+    assert all(f"id='frame-{f.stem}'" in html for f in flight.frames)
 
 
 def _tree(element):
