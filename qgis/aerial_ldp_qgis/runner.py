@@ -128,15 +128,20 @@ def run(args: list[str], feedback, *, exe: str, on_item=None) -> RunResult:
 
     Raises
     ------
+    RunError
+        If the executable cannot be started.
     Cancelled
         If ``feedback.isCanceled()`` became true; the child was stopped.
     """
     cmd = [exe, *args]
     if feedback is not None:
         feedback.pushCommandInfo(" ".join(_quote(a) for a in cmd))
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            bufsize=1, env=child_env(), start_new_session=True,
-                            preexec_fn=_die_with_parent if os.name == "posix" else None)
+    try:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                bufsize=1, env=child_env(), start_new_session=True,
+                                preexec_fn=_die_with_parent if os.name == "posix" else None)
+    except OSError as error:
+        raise RunError(f"cannot run `{exe}`: {error.strerror}") from error
     lines: queue.Queue = queue.Queue()
     pumps = [threading.Thread(target=_pump, args=(proc.stdout, "out", lines), daemon=True),
              threading.Thread(target=_pump, args=(proc.stderr, "err", lines), daemon=True)]

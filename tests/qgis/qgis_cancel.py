@@ -16,20 +16,11 @@ import time
 
 from qgis.core import (QgsApplication, QgsProcessingContext, QgsProcessingException,
                        QgsProcessingFeedback)
+from qgis_boot import start
 
 
 def main(plugin_dir: str, params_json: str) -> int:
-    app = QgsApplication([], False)
-    app.initQgis()
-    sys.path.append(QgsApplication.pkgDataPath() + "/python/plugins")
-    from processing.core.Processing import Processing
-
-    Processing.initialize()
-    sys.path.insert(0, plugin_dir)
-    from aerial_ldp_qgis.provider import AerialLdpProvider
-
-    provider = AerialLdpProvider()
-    QgsApplication.processingRegistry().addProvider(provider)
+    app, _provider = start(plugin_dir)
     algorithm = QgsApplication.processingRegistry().createAlgorithmById("aerial_ldp:georeference")
     feedback = QgsProcessingFeedback()
     first_frame = threading.Event()

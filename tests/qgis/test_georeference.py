@@ -51,8 +51,9 @@ def test_georeference_gives_the_cli_poses_and_warns_about_a_failed_frame(qgis, f
     cli_poses, qgis_poses = _poses(tmp_path / "cli"), _poses(tmp_path / "qgis")
     assert sorted(qgis_poses) == sorted(f.stem for f in flight.frames) == sorted(cli_poses)
     for name, (R, t) in cli_poses.items():
-        np.testing.assert_allclose(qgis_poses[name][0], R, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(qgis_poses[name][1], t, rtol=0, atol=1e-9)
+        # the same command on the same inputs and seed: the same pose, to the last bit
+        np.testing.assert_array_equal(qgis_poses[name][0], R)
+        np.testing.assert_array_equal(qgis_poses[name][1], t)
 
     footprints = json.loads(open(results["FOOTPRINTS"]).read())
     assert sorted(f["properties"]["frame"] for f in footprints["features"]) == sorted(qgis_poses)

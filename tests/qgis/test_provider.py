@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import zipfile
+from pathlib import Path
 
-from tests.qgis.conftest import PLUGIN_PATH, REPO, Qgis
+from tests.qgis.conftest import AERIAL_LDP, PLUGIN_PATH, QGIS_PYTHON, REPO, Qgis
 
 
 def test_provider_lists_its_three_algorithms(qgis):
@@ -64,3 +66,21 @@ def test_plugin_zip_installs_in_a_clean_profile(qgis, tmp_path):
     clean.run("plugins", "enable", "aerial_ldp_qgis", check=True)
     provider = clean.run_json("list")["providers"]["aerial_ldp"]
     assert len(provider["algorithms"]) == 3
+
+
+def test_the_executable_setting_wins_over_the_environment(qgis, tmp_path):
+    not_executable = tmp_path / "aerial-ldp.txt"
+    not_executable.write_text("")
+    env = {**qgis.env, "AERIAL_LDP_EXE": str(tmp_path / "missing")}   # must not be consulted
+    proc = subprocess.run([QGIS_PYTHON, str(Path(__file__).with_name("qgis_setting.py")),
+                           str(PLUGIN_PATH), str(AERIAL_LDP), str(not_executable),
+                           json.dumps({"DIRECTORY": str(tmp_path)})],
+                          env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    outcome = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert outcome["group"] == "aerial_ldp"    # Options > Processing > Providers > aerial_ldp
+    assert outcome["bad"]["error"] == (f"the Processing setting 'aerial-ldp executable' = "
+                                       f"'{not_executable}' is not an executable file")
+    # the good setting runs that executable (the report of an empty folder then fails)
+    assert f"{AERIAL_LDP} report {tmp_path}" in outcome["good"]["log"]
+    assert "error" in outcome["good"] and "missing" not in outcome["good"]["log"]
