@@ -12,6 +12,7 @@ writes every file atomically, so a cancelled batch resumes where it stopped.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import queue
@@ -27,6 +28,7 @@ EXE_NAME = "aerial-ldp"
 # QGIS's own Python and Qt settings must not leak into the command's interpreter
 _SCRUB_ENV = ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "QGIS_PREFIX_PATH",
               "QGIS_PLUGINPATH", "QT_PLUGIN_PATH")
+_PR_SET_PDEATHSIG = 1
 POLL_S = 0.1
 GRACE_S = 5.0
 
@@ -77,18 +79,24 @@ def child_env() -> dict:
     return env
 
 
-def _die_with_parent() -> None:
-    """In the child, before exec: SIGINT it if QGIS dies (Linux), so no batch is orphaned.
+def _parent_death_signal():
+    """A pre-exec hook that makes the child get SIGINT when QGIS dies (Linux), or None.
 
     ``start_new_session`` keeps a terminal's Ctrl+C away from the child (cancel goes
     through :func:`_stop`), so a killed ``qgis_process`` must be noticed this way.
+    ``prctl`` is looked up here, in the parent: after the fork the hook must not
+    import anything (another QGIS thread may hold the import lock).
     """
     try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGINT)  # PR_SET_PDEATHSIG
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
     except (OSError, AttributeError):
-        pass
+        return None
+    sigint = int(signal.SIGINT)
+
+    def hook():
+        prctl(_PR_SET_PDEATHSIG, sigint)
+
+    return hook
 
 
 def _pump(stream, tag: str, out: queue.Queue) -> None:
@@ -100,6 +108,10 @@ def _pump(stream, tag: str, out: queue.Queue) -> None:
 
 def _stop(proc: subprocess.Popen) -> None:
     """Stop the child's process group: SIGINT, then SIGKILL after ``GRACE_S``."""
+    if not hasattr(os, "killpg"):  # Windows: no process groups to signal
+        proc.terminate()
+        proc.wait()
+        return
     try:
         os.killpg(proc.pid, signal.SIGINT)
         try:
@@ -139,7 +151,7 @@ def run(args: list[str], feedback, *, exe: str, on_item=None) -> RunResult:
     try:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 bufsize=1, env=child_env(), start_new_session=True,
-                                preexec_fn=_die_with_parent if os.name == "posix" else None)
+                                preexec_fn=_parent_death_signal())
     except OSError as error:
         raise RunError(f"cannot run `{exe}`: {error.strerror}") from error
     lines: queue.Queue = queue.Queue()
