@@ -317,7 +317,8 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
 
         footprints = batch_file("footprints")
         if footprints is None:
-            feedback.pushWarning("no footprints were written (no DEM: give DEM)")
+            feedback.pushWarning("no footprints or orthos were written: the batch had no DEM "
+                                 "(give DEM, or a database that records one)")
         self._load(context, footprints, orthos)
         return {"OUT": out, "FOOTPRINTS": footprints, "ORTHO_LAYERS": orthos,
                 "ORTHOS": os.path.join(out, "frames"), "MANIFEST": manifest_path,
