@@ -16,6 +16,7 @@ orthophoto underneath, zooms to the footprints and grabs the main window.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -25,6 +26,7 @@ from pathlib import Path
 REPO = Path(globals().get("__file__", ".")).resolve().parents[1]
 DEFAULT_PNG = REPO / "docs" / "img" / "qgis_footprints.png"
 ENV_DATA, ENV_PNG = "AERIAL_LDP_SHOT_DATA", "AERIAL_LDP_SHOT_PNG"
+TIMEOUT_S = 300
 
 
 def _in_qgis() -> bool:
@@ -56,9 +58,18 @@ def drive(png: Path) -> int:
         png.parent.mkdir(parents=True, exist_ok=True)
         if png.exists():
             png.unlink()
-        subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1600x1000x24", "qgis.bin", "--nologo",
-                        "--noversioncheck", "--profiles-path", str(profile), "--code", str(Path(__file__).resolve())],
-                       env=env, check=False, timeout=600)
+        desktop = subprocess.Popen(
+            ["xvfb-run", "-a", "-s", "-screen 0 1600x1000x24", "qgis.bin", "--nologo",
+             "--noversioncheck", "--profiles-path", str(profile),
+             "--code", str(Path(__file__).resolve())], env=env, start_new_session=True)
+        try:
+            desktop.wait(TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            # a modal dialog nobody can click: stop xvfb-run, Xvfb and QGIS together
+            os.killpg(desktop.pid, signal.SIGKILL)
+            desktop.wait()
+            print(f"QGIS did not finish within {TIMEOUT_S} s", file=sys.stderr)
+            return 1
     if not png.exists():
         print(f"QGIS did not write {png}", file=sys.stderr)
         return 1
