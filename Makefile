@@ -7,8 +7,8 @@ STAMP  := $(VENV)/.installed
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 # Debian tools the tests compare against or drive: GeographicLib's CartConvert
 # (geodesy reference), Chromium (the HTML report is opened headless) and QGIS
-# (the Processing plugin runs in qgis_process).
-DEB_TOOLS := geographiclib-tools chromium qgis python3-qgis
+# (the Processing plugin runs in qgis_process, and its desktop under Xvfb).
+DEB_TOOLS := geographiclib-tools chromium qgis python3-qgis xvfb
 QGIS_ZIP  ?= dist/aerial_ldp_qgis.zip
 
 .PHONY: demo test sysdeps venv clean qgis-plugin
@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml
 
 sysdeps:
 	@if ! command -v CartConvert >/dev/null || ! command -v chromium >/dev/null || \
-	    ! command -v qgis_process.bin >/dev/null; then \
+	    ! command -v qgis_process.bin >/dev/null || ! command -v xvfb-run >/dev/null; then \
 	  echo "installing Debian packages: $(DEB_TOOLS)"; \
 	  $(SUDO) apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $(DEB_TOOLS); \
