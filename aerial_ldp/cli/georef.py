@@ -47,13 +47,14 @@ def georef(frames, landmarks, camera, nav, out, dem, workers, scheduler, compare
     footprints.geojson. A rerun skips finished frames. Exit status 1 if any
     frame failed (the manifest says which and why).
     """
+    # before the engine is first imported, so its tqdm is the JSON one even if bound at import
+    click.get_current_context().with_resource(progress_mode(progress))
     from pipelines.georef import run_batch, summary_dict
 
     if scheduler and workers not in (None, 1):
         raise click.UsageError("give either --workers N or --scheduler ADDRESS, not both")
     if dem is None:
         dem = _database_dem(landmarks)
-    click.get_current_context().with_resource(progress_mode(progress))
     try:
         summary = run_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
                             dem=dem, workers=workers or 1, scheduler=scheduler,
