@@ -6,6 +6,7 @@ import json
 
 import click
 
+from aerial_ldp.cli.progress import no_progress_opt, progress_mode, progress_opt
 from aerial_ldp.errors import AerialLDPError
 
 
@@ -46,7 +47,8 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--ortho-gsd", type=float, default=None, help="Ortho cell size, m (default: the frame's GSD).")
 @click.option("--no-ortho", is_flag=True, help="Skip the orthorectified GeoTIFFs.")
 @click.option("--seed", type=int, default=0, show_default=True, help="RANSAC/LD seed.")
-@click.option("--progress/--no-progress", default=True, show_default=True, help="tqdm progress bar.")
+@progress_opt
+@no_progress_opt
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
            out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, seed,
@@ -59,6 +61,8 @@ def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma
     footprints.geojson. A rerun skips finished frames. Exit status 1 if any
     frame failed (the manifest says which and why).
     """
+    # before the engine is first imported, so its tqdm is the JSON one even if bound at import
+    click.get_current_context().with_resource(progress_mode(progress))
     from aerial_ldp.georef import GeorefOptions, georef_batch
     from aerial_ldp.georef.batch import summary_dict
 
@@ -73,7 +77,7 @@ def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma
                                 nav_sigma_deg=nav_sigma_deg)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
                                dem=dem, options=options, workers=workers or 1,
-                               scheduler=scheduler, truth=truth, progress=progress)
+                               scheduler=scheduler, truth=truth, progress=progress != "none")
     except (AerialLDPError, ValueError, OSError) as error:
         raise click.ClickException(str(error)) from error
     if as_json:
