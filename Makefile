@@ -4,6 +4,9 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+KERNELS := $(VENV)/.kernels
+# sources of the numba kernels: their cached machine code is rebuilt when one changes
+KERNEL_SRC := $(shell grep -rl --include='*.py' 'numba' aerial_ldp)
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 # Debian tools the tests compare against or drive: GeographicLib's CartConvert
 # (geodesy reference), Chromium (the HTML report is opened headless) and QGIS
@@ -13,13 +16,19 @@ QGIS_ZIP  ?= dist/aerial_ldp_qgis.zip
 
 .PHONY: demo test sysdeps venv clean qgis-plugin
 
-venv: $(STAMP)
+venv: $(KERNELS)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test,bench]'
 	touch $(STAMP)
+
+# compile the numba kernels now (cache=True: into aerial_ldp's __pycache__), so the
+# first frame does not (docs/georef.md, "No cold start")
+$(KERNELS): $(STAMP) $(KERNEL_SRC)
+	$(BIN)/python -m aerial_ldp.warmup
+	touch $(KERNELS)
 
 sysdeps:
 	@if ! command -v CartConvert >/dev/null || ! command -v chromium >/dev/null || \
@@ -29,10 +38,10 @@ sysdeps:
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $(DEB_TOOLS); \
 	fi
 
-demo: $(STAMP)
+demo: $(KERNELS)
 	$(BIN)/python -m pipelines.demo $(DEMO_ARGS)
 
-test: $(STAMP) sysdeps
+test: $(KERNELS) sysdeps
 	$(BIN)/python -m pytest -n 2 $(PYTEST_ARGS)
 
 qgis-plugin:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
@@ -25,7 +26,10 @@ from aerial_ldp.frontend.peaks import second_peak_ratio
 from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.io.raster import Raster
 
-__all__ = ["LandmarkOptions", "select_landmarks"]
+__all__ = ["LandmarkOptions", "select_landmarks", "corner_response", "detect_window",
+           "candidate_scores", "candidate_terrain", "accept_candidates", "choose_landmarks",
+           "cut_chips", "build_chip_affine", "to_gray_u8", "stretch_of", "select_halo_px",
+           "check_dem_covers", "database_meta"]
 
 
 @dataclass(frozen=True)
@@ -47,15 +51,22 @@ class LandmarkOptions:
         Reject a candidate whose best off-peak autocorrelation maximum in the
         search radius exceeds this (NCC units, the main peak being 1).
     min_distance_px : int
-        Minimum spacing of landmarks (ortho pixels).
+        Minimum spacing of landmarks (ortho pixels); also the side of the
+        cells of which only the strongest corner is a candidate.
     quality : float
-        Corner response relative to the strongest one below which candidates
-        are dropped (``cv2.goodFeaturesToTrack`` ``qualityLevel``).
+        Corner response relative to the strongest candidate below which
+        candidates are dropped (as ``cv2.goodFeaturesToTrack``'s ``qualityLevel``).
     max_relief_m : float
         Reject candidates whose terrain over the feature patch departs from a
         plane by more than this (roof edges, walls in the DEM): the matcher
         warps a chip as a plane, so only near-planar patches are located
         exactly.
+    candidates_per_cell : int
+        How many of the strongest candidates of each spread cell (the ortho
+        cut into about ``count`` cells) are tested for uniqueness and relief.
+    tile_px : int
+        Side of the tiles the ortho is read and processed in (rounded up to
+        the ortho's own blocks); memory is bounded by this, not the ortho.
     """
 
     count: int = 100
@@ -66,9 +77,12 @@ class LandmarkOptions:
     min_distance_px: int = 40
     quality: float = 0.02
     max_relief_m: float = 1.5
+    candidates_per_cell: int = 8
+    tile_px: int = 2048
 
     def __post_init__(self) -> None:
-        for name in ("count", "chip_px", "feature_px", "min_distance_px"):
+        for name in ("count", "chip_px", "feature_px", "min_distance_px", "candidates_per_cell",
+                     "tile_px"):
             if int(getattr(self, name)) < 1:
                 raise InputError(f"`{name}` must be a positive integer")
         if self.chip_px % 2 == 0:
@@ -98,18 +112,43 @@ def _terrain_plane(dem: Raster, x: np.ndarray, y: np.ndarray, crs, half_m: float
     return sample_dem(dem, x, y, crs), coef[:, 1], coef[:, 2], relief
 
 
-def _candidates(gray: np.ndarray, margin: int, options: LandmarkOptions) -> tuple[np.ndarray, np.ndarray]:
-    h, w = gray.shape
-    mask = np.zeros((h, w), np.uint8)
-    if h > 2 * margin and w > 2 * margin:
-        mask[margin:h - margin, margin:w - margin] = 255
-    pts = cv2.goodFeaturesToTrack(gray, maxCorners=20 * options.count, qualityLevel=options.quality,
-                                  minDistance=options.min_distance_px, mask=mask, blockSize=7)
-    if pts is None:
-        return np.zeros((0, 2), int), np.zeros(0)
-    ij = np.rint(pts.reshape(-1, 2)).astype(int)  # OpenCV (x, y) of pixel centres
-    response = cv2.cornerMinEigenVal(gray, blockSize=7)
-    return ij, response[ij[:, 1], ij[:, 0]]
+def corner_response(gray: np.ndarray) -> np.ndarray:
+    """(H, W) float32 minimum-eigenvalue (Shi-Tomasi) corner response, 7 px blocks.
+
+    ``cv2.cornerMinEigenVal``'s quantity and scale, computed with direct
+    (not running-sum) filters so that a pixel's value depends only on its
+    neighbourhood, bit for bit: a tile with a halo gives the same responses as
+    the whole ortho (``tests/frontend/test_landmark_tiles.py``).
+    """
+    g = np.asarray(gray)
+    scale = 1.0 / (4.0 * 7.0 * (255.0 if g.dtype == np.uint8 else 1.0))
+    dx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3, scale=scale, borderType=cv2.BORDER_REFLECT_101)
+    dy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3, scale=scale, borderType=cv2.BORDER_REFLECT_101)
+    box = np.ones(7, np.float32)
+
+    def _sum(a):
+        return cv2.sepFilter2D(a, cv2.CV_32F, box, box, borderType=cv2.BORDER_REFLECT_101)
+
+    a, b, c = _sum(dx * dx), _sum(dx * dy), _sum(dy * dy)
+    a *= 0.5
+    c *= 0.5
+    return (a + c) - np.sqrt((a - c) ** 2 + b * b)
+
+
+def select_halo_px(options: LandmarkOptions, gsd: float) -> int:
+    """Pixels a tile's window must extend beyond the cells it owns (detection, uniqueness)."""
+    radius_px = int(np.ceil(options.search_radius_m / gsd))
+    return options.feature_px // 2 + radius_px + 8
+
+
+def _margin(options: LandmarkOptions) -> int:
+    return max(options.chip_px // 2 + 2, options.feature_px // 2 + 2)
+
+
+def _spread_cells(cols: np.ndarray, rows: np.ndarray, shape: tuple[int, int], count: int) -> np.ndarray:
+    g = max(1, int(np.ceil(np.sqrt(count))))
+    h, w = shape
+    return (np.minimum(rows * g // h, g - 1) * g + np.minimum(cols * g // w, g - 1)).astype(np.int64)
 
 
 def _spread(xy: np.ndarray, texture: np.ndarray, shape: tuple[int, int], count: int) -> np.ndarray:
@@ -119,14 +158,214 @@ def _spread(xy: np.ndarray, texture: np.ndarray, shape: tuple[int, int], count: 
     cell comes first, then every cell's second best, and so on (the quasi-random
     spatial spread RANSAC/LD's sampler likes, Sec. IV.A step 1).
     """
-    g = max(1, int(np.ceil(np.sqrt(count))))
-    h, w = shape
-    cell = (np.minimum(xy[:, 1] * g // h, g - 1) * g + np.minimum(xy[:, 0] * g // w, g - 1)).astype(int)
+    cell = _spread_cells(xy[:, 0], xy[:, 1], shape, count)
     order = np.lexsort((-texture, cell))
     sorted_cell = cell[order]
     first = np.r_[0, np.flatnonzero(np.diff(sorted_cell)) + 1]
     rank = np.arange(len(order)) - np.repeat(first, np.diff(np.r_[first, len(order)]))
     return order[np.lexsort((-texture[order], rank))]
+
+
+def _top_per_group(group: np.ndarray, strength: np.ndarray, tie: np.ndarray, m: int) -> np.ndarray:
+    """Indices of the ``m`` strongest of every group (ties: smaller ``tie`` first)."""
+    order = np.lexsort((tie, -strength, group))
+    g = group[order]
+    first = np.r_[0, np.flatnonzero(np.diff(g)) + 1] if len(g) else np.zeros(0, int)
+    rank = np.arange(len(order)) - np.repeat(first, np.diff(np.r_[first, len(order)]))
+    return np.sort(order[rank < m])
+
+
+def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int, int, int, int],
+                  shape: tuple[int, int], options: LandmarkOptions) -> dict[str, np.ndarray]:
+    """Candidate corners of the cells a tile owns, strongest first per spread cell.
+
+    Parameters
+    ----------
+    window : (h, w) uint8 array
+        Grey ortho pixels ``[r0, r0 + h) x [c0, c0 + w)``; it must reach
+        :func:`select_halo_px` beyond ``owned`` (or the ortho's edge).
+    origin : (r0, c0)
+        Ortho pixel of ``window[0, 0]``.
+    owned : (row0, row1, col0, col1)
+        Ortho pixel rows/columns of the ``min_distance_px`` cells this tile owns.
+    shape : (H, W)
+        The whole ortho's shape.
+    options : LandmarkOptions
+
+    Returns
+    -------
+    dict
+        ``col``, ``row`` (ortho pixel indices), ``texture``: the local maxima
+        of the corner response that are strongest in their
+        ``min_distance_px`` cell (one per cell), of which the
+        ``candidates_per_cell`` strongest of each spread cell are kept.
+    """
+    r0, c0 = origin
+    H, W = shape
+    d = int(options.min_distance_px)
+    response = corner_response(window)
+    peak = (response == cv2.dilate(response, np.ones((3, 3), np.uint8))) & (response > 0)
+    m = _margin(options)
+    a0, a1 = max(owned[0], m), min(owned[1], H - m)
+    b0, b1 = max(owned[2], m), min(owned[3], W - m)
+    if a1 <= a0 or b1 <= b0:
+        return _empty_candidates()
+    sub = peak[a0 - r0:a1 - r0, b0 - c0:b1 - c0]
+    rows, cols = np.nonzero(sub)
+    rows += a0
+    cols += b0
+    texture = response[rows - r0, cols - c0].astype(np.float64)
+    # one per min_distance cell (the strongest), on a grid fixed to the ortho's pixel 0
+    index = rows.astype(np.int64) * W + cols
+    keep = _top_per_group((rows // d).astype(np.int64) * (W // d + 1) + cols // d, texture, index, 1)
+    rows, cols, texture, index = rows[keep], cols[keep], texture[keep], index[keep]
+    keep = _top_per_group(_spread_cells(cols, rows, shape, options.count), texture, index,
+                          options.candidates_per_cell)
+    return {"col": cols[keep].astype(np.int64), "row": rows[keep].astype(np.int64),
+            "texture": texture[keep]}
+
+
+def _empty_candidates() -> dict[str, np.ndarray]:
+    return {"col": np.zeros(0, np.int64), "row": np.zeros(0, np.int64), "texture": np.zeros(0)}
+
+
+def candidate_scores(window: np.ndarray, origin: tuple[int, int], cols: np.ndarray,
+                     rows: np.ndarray, gsd: float, options: LandmarkOptions) -> dict[str, np.ndarray]:
+    """Per-candidate scores on the ortho: ``uniqueness`` (1 - second / best NCC peak).
+
+    The NCC of the ``feature_px`` patch over a neighbourhood of radius
+    ``search_radius_m`` (clipped to the ortho, so a tile with its halo sees
+    the same pixels as the whole ortho); the highest other local maximum
+    outside a 3 px exclusion zone is the look-alike.
+    """
+    r0, c0 = origin
+    g32 = window.astype(np.float32)
+    h, w = window.shape
+    half_feat = options.feature_px // 2
+    radius_px = int(np.ceil(options.search_radius_m / gsd))
+    uniq = np.zeros(len(cols))
+    for k, (x, y) in enumerate(zip(cols - c0, rows - r0, strict=True)):
+        patch = g32[y - half_feat:y + half_feat + 1, x - half_feat:x + half_feat + 1]
+        y0, y1 = max(0, y - half_feat - radius_px), min(h, y + half_feat + radius_px + 1)
+        x0, x1 = max(0, x - half_feat - radius_px), min(w, x + half_feat + radius_px + 1)
+        surface = cv2.matchTemplate(g32[y0:y1, x0:x1], patch, cv2.TM_CCOEFF_NORMED)
+        uniq[k] = 1.0 - second_peak_ratio(surface, exclusion_px=3)
+    return {"uniqueness": uniq}
+
+
+def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: float,
+                      dem: Raster | None, height: float | None,
+                      options: LandmarkOptions) -> dict[str, np.ndarray]:
+    """CRS ``x, y``, DEM height ``z``, terrain slope ``zx, zy`` and ``relief`` per candidate."""
+    centre_c, centre_r = cols + 0.5, rows + 0.5  # continuous pixel centres
+    t = transform
+    x = t.a * centre_c + t.b * centre_r + t.c
+    y = t.d * centre_c + t.e * centre_r + t.f
+    if dem is not None:
+        z, zx, zy, _ = _terrain_plane(dem, x, y, crs, 0.5 * options.chip_px * gsd)
+        relief = _terrain_plane(dem, x, y, crs, 0.5 * options.feature_px * gsd)[3]
+    else:
+        z = np.full(len(x), float(height))
+        zx = zy = relief = np.zeros(len(x))
+    return {"x": x, "y": y, "z": z, "zx": zx, "zy": zy, "relief": relief}
+
+
+def accept_candidates(c: dict[str, np.ndarray], options: LandmarkOptions) -> np.ndarray:
+    """Boolean mask of the candidates that pass every per-candidate rule."""
+    return ((c["uniqueness"] >= 1.0 - options.max_ambiguity)
+            & (c["relief"] <= options.max_relief_m)
+            & np.isfinite(c["z"]) & np.isfinite(c["zx"]) & np.isfinite(c["zy"]))
+
+
+def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
+                     options: LandmarkOptions) -> np.ndarray:
+    """The global rules over every tile's candidates: indices of the landmarks, in order.
+
+    1. Quality: texture above ``quality`` x the strongest candidate's.
+    2. The ``candidates_per_cell`` strongest of each spread cell (each tile
+       kept its own strongest, so their union holds these exactly).
+    3. The per-candidate rules (:func:`accept_candidates`).
+    4. Spread order (:func:`_spread`), then ``min_distance_px`` between the
+       landmarks taken in that order (greedy), then the first ``count``.
+    """
+    n = len(c["col"])
+    if n == 0:
+        return np.zeros(0, np.int64)
+    W = shape[1]
+    index = c["row"] * W + c["col"]
+    live = np.flatnonzero(c["texture"] > options.quality * c["texture"].max())
+    top = _top_per_group(_spread_cells(c["col"][live], c["row"][live], shape, options.count),
+                         c["texture"][live], index[live], options.candidates_per_cell)
+    live = live[top]
+    live = live[accept_candidates({k: v[live] for k, v in c.items()}, options)]
+    ij = np.column_stack([c["col"][live], c["row"][live]])
+    order = live[_spread(ij, c["texture"][live], shape, options.count)]
+    pts = np.column_stack([c["col"][order], c["row"][order]]).astype(float)
+    return order[_min_distance_greedy(pts, options.min_distance_px)][: options.count]
+
+
+def _min_distance_greedy(pts: np.ndarray, d: float) -> np.ndarray:
+    """Indices of the points kept by taking them in order, skipping any closer than ``d`` to a kept one.
+
+    Vectorised by rounds: a point whose every earlier conflicting neighbour
+    is rejected is kept; the neighbours after it are rejected (the same set
+    as the sequential loop).
+    """
+    n = len(pts)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    pairs = cKDTree(pts).query_pairs(d - 1e-6, output_type="ndarray")
+    i, j = np.sort(pairs, axis=1).T if len(pairs) else (np.zeros(0, int), np.zeros(0, int))
+    status = np.zeros(n, np.int8)  # 0 undecided, 1 kept, -1 rejected
+    while True:
+        und = status == 0
+        if not und.any():
+            break
+        blocked = np.zeros(n, bool)
+        blocked[j[(status[i] == 0) & und[j]]] = True
+        new = und & ~blocked
+        status[new] = 1
+        status[j[new[i] & (status[j] == 0)]] = -1
+    return np.flatnonzero(status == 1)
+
+
+def build_chip_affine(transform, x, y, z, zx, zy, chip_px: int) -> np.ndarray:
+    """(N, 3, 3) chip pixel -> CRS (x, y, height) on each landmark's terrain plane."""
+    t = transform
+    n = len(x)
+    c = chip_px / 2.0
+    a_u = np.tile([t.a, t.d, 0.0], (n, 1))
+    a_v = np.tile([t.b, t.e, 0.0], (n, 1))
+    a_u[:, 2] = zx * a_u[:, 0] + zy * a_u[:, 1]
+    a_v[:, 2] = zx * a_v[:, 0] + zy * a_v[:, 1]
+    b = np.column_stack([x, y, z]) - c * a_u - c * a_v
+    return np.stack([a_u, a_v, b], axis=2)
+
+
+def cut_chips(window: np.ndarray, origin: tuple[int, int], cols: np.ndarray, rows: np.ndarray,
+              chip_px: int) -> np.ndarray:
+    """(N, P, P) north-up ortho slices centred on each ortho pixel (one strided gather)."""
+    half = chip_px // 2
+    if len(cols) == 0:
+        return np.zeros((0, chip_px, chip_px), window.dtype)
+    windows = np.lib.stride_tricks.sliding_window_view(window, (chip_px, chip_px))
+    return windows[rows - origin[0] - half, cols - origin[1] - half]
+
+
+def to_gray_u8(data: np.ndarray, lo_hi: tuple[float, float] | None) -> np.ndarray:
+    """uint8 grey levels: as they are, or stretched from ``lo_hi`` (the ortho's 0.5 / 99.5 %)."""
+    if lo_hi is None:
+        return np.asarray(data)
+    lo, hi = lo_hi
+    return np.clip((data - lo) * (255.0 / max(hi - lo, 1e-9)), 0, 255).astype(np.uint8)
+
+
+def stretch_of(sample: np.ndarray) -> tuple[float, float] | None:
+    """Grey stretch of a non-uint8 ortho from a decimated sample of it (None for uint8)."""
+    if sample.dtype == np.uint8:
+        return None
+    lo, hi = np.nanpercentile(sample, [0.5, 99.5])
+    return float(lo), float(hi)
 
 
 def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float | None = None,
@@ -164,68 +403,37 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
         raise InputError(f"ortho {ortho.path!r} has no CRS")
     if dem is None and height is None:
         raise InputError("give a `dem` or a flat `height`")
-    gray = ortho.data
-    if gray.dtype != np.uint8:
-        lo, hi = np.nanpercentile(gray, [0.5, 99.5])
-        gray = np.clip((gray - lo) * (255.0 / max(hi - lo, 1e-9)), 0, 255).astype(np.uint8)
+    data = ortho.data
+    step = max(1, int(np.ceil(max(data.shape) / 1024)))
+    gray = to_gray_u8(data, stretch_of(data[::step, ::step]))
+    shape = gray.shape
     gsd = ortho.gsd
-    half_feat = options.feature_px // 2
-    radius_px = int(np.ceil(options.search_radius_m / gsd))
-    margin = max(options.chip_px // 2 + 2, half_feat + 2)
-    ij, texture = _candidates(gray, margin, options)
+    # the whole ortho as one tile: the tiled builder runs these same steps per tile
+    found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options)
+    found.update(candidate_scores(gray, (0, 0), found["col"], found["row"], gsd, options))
+    found.update(candidate_terrain(found["col"], found["row"], ortho.transform, ortho.crs, gsd,
+                                   dem, height, options))
+    check_dem_covers(found, dem, ortho.path)
+    pick = choose_landmarks(found, shape, options)
+    sel = {k: v[pick] for k, v in found.items()}
+    chips = cut_chips(gray, (0, 0), sel["col"], sel["row"], options.chip_px)
+    return LandmarkDatabase(
+        np.array([f"L{k:04d}" for k in range(len(pick))]),
+        np.column_stack([sel["x"], sel["y"], sel["z"]]), ortho.crs, chips,
+        build_chip_affine(ortho.transform, sel["x"], sel["y"], sel["z"], sel["zx"], sel["zy"],
+                          options.chip_px),
+        np.full(len(pick), gsd), sel["texture"], sel["uniqueness"],
+        database_meta(ortho.path, None if dem is None else dem.path, options))
 
-    # Uniqueness: NCC of the feature patch over its search neighbourhood.
-    g32 = gray.astype(np.float32)
-    h, w = gray.shape
-    uniq = np.zeros(len(ij))
-    for k, (x, y) in enumerate(ij):
-        patch = g32[y - half_feat:y + half_feat + 1, x - half_feat:x + half_feat + 1]
-        y0, y1 = max(0, y - half_feat - radius_px), min(h, y + half_feat + radius_px + 1)
-        x0, x1 = max(0, x - half_feat - radius_px), min(w, x + half_feat + radius_px + 1)
-        surface = cv2.matchTemplate(g32[y0:y1, x0:x1], patch, cv2.TM_CCOEFF_NORMED)
-        uniq[k] = 1.0 - second_peak_ratio(surface, exclusion_px=3)
-    keep = uniq >= 1.0 - options.max_ambiguity
-    ij, texture, uniq = ij[keep], texture[keep], uniq[keep]
 
-    centre = ij + 0.5  # continuous (col, row) of the pixel centre
-    t = ortho.transform
-    x = t.a * centre[:, 0] + t.b * centre[:, 1] + t.c
-    y = t.d * centre[:, 0] + t.e * centre[:, 1] + t.f
-    c = options.chip_px / 2.0
-    if dem is not None:
-        z, zx, zy, _ = _terrain_plane(dem, x, y, ortho.crs, 0.5 * options.chip_px * gsd)
-        relief = _terrain_plane(dem, x, y, ortho.crs, 0.5 * options.feature_px * gsd)[3]
-        if len(z) and np.all(np.isnan(z)):
-            raise DataFileError(f"DEM {dem.path!r} does not cover the ortho {ortho.path!r}")
-        z = np.where(relief <= options.max_relief_m, z, np.nan)
-    else:
-        z = np.full(len(x), float(height))
-        zx = zy = np.zeros(len(x))
-    ok = np.isfinite(z) & np.isfinite(zx) & np.isfinite(zy)
-    ij, texture, uniq, x, y, z, zx, zy = (a[ok] for a in (ij, texture, uniq, x, y, z, zx, zy))
+def check_dem_covers(found: dict[str, np.ndarray], dem, ortho_path) -> None:
+    """A DEM under none of the candidates is a :class:`DataFileError` naming it."""
+    if dem is not None and len(found["z"]) and np.all(np.isnan(found["z"])):
+        path = getattr(dem, "path", dem)
+        raise DataFileError(f"DEM {str(path)!r} does not cover the ortho {str(ortho_path)!r}")
 
-    order = _spread(ij, texture, gray.shape, options.count)[: options.count]
-    ij, texture, uniq, x, y, z, zx, zy = (a[order] for a in (ij, texture, uniq, x, y, z, zx, zy))
 
-    # Chips are ortho slices: chip pixel (u, v) is ortho pixel centre + (u - c, v - c),
-    # so the chip axes are the ortho transform's columns (north-up or rotated).
-    n = len(ij)
-    half = options.chip_px // 2
-    if n:
-        # one gather of every chip from a strided view of all chip-sized windows
-        windows = np.lib.stride_tricks.sliding_window_view(gray, (options.chip_px,) * 2)
-        chips = windows[ij[:, 1] - half, ij[:, 0] - half]
-    else:
-        chips = np.zeros((0, options.chip_px, options.chip_px), np.uint8)
-    a_u = np.tile([t.a, t.d, 0.0], (n, 1))
-    a_v = np.tile([t.b, t.e, 0.0], (n, 1))
-    a_u[:, 2] = zx * a_u[:, 0] + zy * a_u[:, 1]
-    a_v[:, 2] = zx * a_v[:, 0] + zy * a_v[:, 1]
-    b = np.column_stack([x, y, z]) - c * a_u - c * a_v
-    affine = np.stack([a_u, a_v, b], axis=2)
-    ids = np.array([f"L{k:04d}" for k in range(n)])
-    return LandmarkDatabase(ids, np.column_stack([x, y, z]), ortho.crs, chips, affine,
-                            np.full(n, gsd), texture, uniq,
-                            {"source_ortho": str(ortho.path),
-                             "source_dem": None if dem is None else str(dem.path),
-                             "search_radius_m": options.search_radius_m})
+def database_meta(ortho_path, dem_path, options: LandmarkOptions) -> dict:
+    return {"source_ortho": str(ortho_path),
+            "source_dem": None if dem_path is None else str(dem_path),
+            "search_radius_m": options.search_radius_m}
