@@ -1,6 +1,15 @@
 """The landmark database: control points with 3-D coordinates and image chips.
 
-On disk a database is two files side by side (docs/frontend.md):
+Two on-disk layouts, chosen by the file name (docs/frontend.md):
+
+``NAME.gpkg`` + ``NAME.chips.npy`` (the scalable one, written for ``.gpkg``)
+    A GeoPackage layer ``landmarks`` of Point Z features with an R-tree
+    spatial index (GIS tools read it as it is; a bounding-box query reads
+    only the landmarks inside), the same properties as below with the chip
+    affine as nine columns ``a00 .. a22``; and the chips as one ``(N, P, P)``
+    ``.npy`` array that is memory-mapped on load, so only the chips a frame
+    touches are ever read from disk.
+``NAME.geojson`` + ``NAME.chips.npz`` (the original one, still read and written):
 
 ``NAME.geojson``
     A GeoJSON FeatureCollection of Point features ``[x, y, height]`` in the
@@ -29,6 +38,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,11 +48,26 @@ from pyproj import CRS, Transformer
 from aerial_ldp._jsonfile import read_json
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.frame import LocalFrame
+from aerial_ldp.io.atomic import atomic_path, write_text
 
-__all__ = ["LandmarkDatabase", "FORMAT_NAME", "FORMAT_VERSION"]
+__all__ = ["LandmarkDatabase", "FORMAT_NAME", "FORMAT_VERSION", "GPKG_LAYER", "convert_database"]
 
 FORMAT_NAME = "aerial_ldp.landmarks"
 FORMAT_VERSION = 1
+GPKG_LAYER = "landmarks"
+_AFFINE_COLUMNS = [f"a{i}{j}" for i in range(3) for j in range(3)]
+# ISO WKB of a Point Z: byte order (1 = little endian), type 1001, x, y, z
+_WKB_POINT_Z = np.dtype([("order", "u1"), ("type", "<u4"), ("x", "<f8"), ("y", "<f8"), ("z", "<f8")])
+_CHUNK = 4096  # chips copied per step when writing the chip store
+
+
+def _is_gpkg(path) -> bool:
+    return Path(path).suffix.lower() == ".gpkg"
+
+
+def _gpkg_paths(path) -> tuple[Path, Path]:
+    p = Path(path)
+    return p, p.with_name(p.stem + ".chips.npy")
 
 
 def _paths(path: str | os.PathLike) -> tuple[Path, Path]:
@@ -177,7 +202,13 @@ class LandmarkDatabase:
 
     # -- files -------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
-        """Write ``NAME.geojson`` and ``NAME.chips.npz``; returns the GeoJSON path."""
+        """Write the database; returns the path of its points file.
+
+        ``NAME.gpkg``: GeoPackage + memory-mappable ``NAME.chips.npy``; any
+        other name: ``NAME.geojson`` + ``NAME.chips.npz``. Both atomically.
+        """
+        if _is_gpkg(path):
+            return self._save_gpkg(path)
         geojson_path, chips_path = _paths(path)
         geojson_path.parent.mkdir(parents=True, exist_ok=True)
         features = [
@@ -212,13 +243,66 @@ class LandmarkDatabase:
             },
             "features": features,
         }
-        geojson_path.write_text(json.dumps(doc, indent=1))
-        np.savez_compressed(chips_path, chips=self.chips, ids=self.ids)
+        write_text(geojson_path, json.dumps(doc, indent=1))
+        with atomic_path(chips_path) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(fh, chips=np.asarray(self.chips), ids=self.ids)
         return geojson_path
 
+    def _meta_doc(self, chips_name: str) -> dict:
+        return {"format": FORMAT_NAME, "version": FORMAT_VERSION, "chips": chips_name,
+                "chip_px": self.chip_px, "count": len(self), "crs_wkt": self.crs.to_wkt(),
+                **self.meta}
+
+    def _save_gpkg(self, path) -> Path:
+        from pyogrio.raw import write
+
+        gpkg_path, chips_path = _gpkg_paths(path)
+        gpkg_path.parent.mkdir(parents=True, exist_ok=True)
+        n = len(self)
+        wkb = np.empty(n, _WKB_POINT_Z)
+        wkb["order"], wkb["type"] = 1, 1001
+        wkb["x"], wkb["y"], wkb["z"] = self.xyz.T
+        raw = wkb.tobytes()
+        size = _WKB_POINT_Z.itemsize
+        geometry = np.array([raw[k * size:(k + 1) * size] for k in range(n)], dtype=object)
+        affine = self.chip_affine.reshape(n, 9)
+        fields = ["id", "chip_index", "height", "chip_gsd", "texture", "uniqueness",
+                  *_AFFINE_COLUMNS]
+        data = [self.ids.astype(object), np.arange(n, dtype=np.int64), self.xyz[:, 2],
+                self.chip_gsd, self.texture, self.uniqueness, *affine.T]
+        with atomic_path(chips_path) as tmp:
+            store = np.lib.format.open_memmap(tmp, mode="w+", dtype=self.chips.dtype,
+                                              shape=(n, self.chip_px, self.chip_px))
+            for k in range(0, n, _CHUNK):  # bounded memory for a memory-mapped source too
+                store[k:k + _CHUNK] = self.chips[k:k + _CHUNK]
+            store.flush()
+            del store
+        with atomic_path(gpkg_path) as tmp, warnings.catch_warnings():
+            # the temporary name ends in .part; the final one is .gpkg
+            warnings.filterwarnings("ignore", message="The filename extension should be")
+            tmp.unlink()  # GDAL creates the file itself
+            write(str(tmp), geometry, data, fields, layer=GPKG_LAYER, driver="GPKG",
+                  geometry_type="Point Z", crs=self.crs.to_wkt(),
+                  layer_metadata={"aerial_ldp": json.dumps(self._meta_doc(chips_path.name))})
+        return gpkg_path
+
     @classmethod
-    def load(cls, path: str | os.PathLike, *, crs=None) -> "LandmarkDatabase":
+    def load(cls, path: str | os.PathLike, *, crs=None, bbox=None) -> "LandmarkDatabase":
         """Read a database written by :meth:`save`; ``crs=`` reprojects it.
+
+        Parameters
+        ----------
+        path : path-like
+            ``NAME.gpkg`` or ``NAME.geojson`` (the chip file beside it).
+        crs : CRS-like, optional
+            Reproject the points and chip geometry into this CRS.
+        bbox : (xmin, ymin, xmax, ymax), optional
+            Only the landmarks inside, in the database's own CRS (a GeoPackage
+            answers it from its spatial index, reading only those points and
+            chips).
+
+        A GeoPackage database's chips stay memory-mapped: a chip is read from
+        disk when it is used.
 
         Raises
         ------
@@ -226,6 +310,71 @@ class LandmarkDatabase:
             Missing or malformed file, a database without a CRS, or a chip
             archive that does not match the points.
         """
+        if _is_gpkg(path):
+            db = cls._load_gpkg(path, bbox)
+            return db.reprojected(crs) if crs is not None else db
+        db = cls._load_geojson(path)
+        if bbox is not None:
+            x, y = db.xyz[:, 0], db.xyz[:, 1]
+            db = db.subset((x >= bbox[0]) & (y >= bbox[1]) & (x <= bbox[2]) & (y <= bbox[3]))
+        return db.reprojected(crs) if crs is not None else db
+
+    @classmethod
+    def _load_gpkg(cls, path, bbox) -> "LandmarkDatabase":
+        import pyogrio
+        from pyogrio.errors import DataSourceError, DataLayerError
+
+        gpkg_path, chips_path = _gpkg_paths(path)
+        name = str(gpkg_path)
+        if not gpkg_path.exists():
+            raise DataFileError(f"landmark database {name!r} does not exist")
+        try:
+            info = pyogrio.read_info(name, layer=GPKG_LAYER)
+            meta = json.loads((info.get("layer_metadata") or {}).get("aerial_ldp", "{}"))
+            _, _, geometry, values = pyogrio.raw.read(
+                name, layer=GPKG_LAYER, bbox=None if bbox is None else tuple(map(float, bbox)))
+        except (DataSourceError, DataLayerError, ValueError) as error:
+            raise DataFileError(f"landmark database {name!r} is not a landmark GeoPackage: "
+                                f"{error}") from error
+        crs_text = meta.get("crs_wkt") or info.get("crs")
+        if not crs_text:
+            raise DataFileError(f"landmark database {name!r} has no CRS")
+        try:
+            db_crs = CRS.from_user_input(crs_text)
+        except Exception as error:  # pyproj CRSError
+            raise DataFileError(f"landmark database {name!r} has an invalid CRS {crs_text!r}") from error
+        fields = list(info["fields"])
+        try:
+            col = {f: values[fields.index(f)] for f in
+                   ("id", "chip_index", "chip_gsd", "texture", "uniqueness", *_AFFINE_COLUMNS)}
+        except ValueError as error:
+            raise DataFileError(f"landmark database {name!r} lacks a column: {error}") from error
+        n = len(geometry)
+        if n and any(len(g) != _WKB_POINT_Z.itemsize for g in geometry[:1]):
+            raise DataFileError(f"landmark database {name!r}: geometries are not 3-D points")
+        pts = np.frombuffer(b"".join(geometry), dtype=_WKB_POINT_Z) if n else np.zeros(0, _WKB_POINT_Z)
+        xyz = np.column_stack([pts["x"], pts["y"], pts["z"]])
+        chips_file = gpkg_path.with_name(meta.get("chips", chips_path.name))
+        try:
+            store = np.load(chips_file, mmap_mode="r")
+        except FileNotFoundError as error:
+            raise DataFileError(f"chip store {str(chips_file)!r} does not exist") from error
+        except (OSError, ValueError) as error:
+            raise DataFileError(f"chip store {str(chips_file)!r} is corrupt: {error}") from error
+        index = np.asarray(col["chip_index"], dtype=np.int64)
+        if store.ndim != 3 or (meta.get("count") is not None and len(store) != meta["count"]) \
+                or (n and index.max() >= len(store)):
+            raise DataFileError(f"chip store {str(chips_file)!r} does not match {name!r}")
+        whole = bbox is None and np.array_equal(index, np.arange(len(store)))
+        chips = store if whole else store[np.sort(index)][np.argsort(np.argsort(index))]
+        affine = np.column_stack([col[c] for c in _AFFINE_COLUMNS]).reshape(-1, 3, 3)
+        extra = {k: v for k, v in meta.items()
+                 if k not in ("format", "version", "chips", "chip_px", "count", "crs_wkt")}
+        return cls(np.asarray(col["id"]).astype(str), xyz, db_crs, chips, affine,
+                   col["chip_gsd"], col["texture"], col["uniqueness"], extra)
+
+    @classmethod
+    def _load_geojson(cls, path) -> "LandmarkDatabase":
         geojson_path, chips_path = _paths(path)
         doc = read_json(geojson_path, "landmark database {path!r} does not exist",
                         "landmark database {path!r} is not valid JSON: {error}")
@@ -270,6 +419,12 @@ class LandmarkDatabase:
                 f"chip archive {str(chips_file)!r} does not match {str(geojson_path)!r}")
         extra = {k: v for k, v in meta.items()
                  if k not in ("format", "version", "chips", "chip_px", "crs_wkt")}
-        db = cls(ids, xyz, db_crs, chips[index] if len(index) else chips[:0], affine,
-                 props["chip_gsd"], props["texture"], props["uniqueness"], extra)
-        return db.reprojected(crs) if crs is not None else db
+        return cls(ids, xyz, db_crs, chips[index] if len(index) else chips[:0], affine,
+                   props["chip_gsd"], props["texture"], props["uniqueness"], extra)
+
+
+def convert_database(source, target) -> Path:
+    """Rewrite a database in the layout ``target``'s name asks for (e.g. GeoJSON -> GeoPackage)."""
+    if Path(source).resolve() == Path(target).resolve():
+        raise InputError(f"`target` {str(target)!r} is the source itself")
+    return LandmarkDatabase.load(source).save(target)

@@ -29,7 +29,7 @@ from aerial_ldp.io.raster import Raster
 __all__ = ["LandmarkOptions", "select_landmarks", "corner_response", "detect_window",
            "candidate_scores", "candidate_terrain", "accept_candidates", "choose_landmarks",
            "cut_chips", "build_chip_affine", "to_gray_u8", "stretch_of", "select_halo_px",
-           "check_dem_covers", "database_meta"]
+           "check_dem_covers", "database_meta", "no_candidates"]
 
 
 @dataclass(frozen=True)
@@ -209,7 +209,7 @@ def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int,
     a0, a1 = max(owned[0], m), min(owned[1], H - m)
     b0, b1 = max(owned[2], m), min(owned[3], W - m)
     if a1 <= a0 or b1 <= b0:
-        return _empty_candidates()
+        return no_candidates()
     sub = peak[a0 - r0:a1 - r0, b0 - c0:b1 - c0]
     rows, cols = np.nonzero(sub)
     rows += a0
@@ -225,7 +225,7 @@ def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int,
             "texture": texture[keep]}
 
 
-def _empty_candidates() -> dict[str, np.ndarray]:
+def no_candidates() -> dict[str, np.ndarray]:
     return {"col": np.zeros(0, np.int64), "row": np.zeros(0, np.int64), "texture": np.zeros(0)}
 
 

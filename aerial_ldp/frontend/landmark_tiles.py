@@ -1,0 +1,404 @@
+"""Landmarks from an orthophoto of any size: tiled reads, bounded memory, resumable.
+
+The ortho is never read whole. It is cut into tiles aligned to its own
+blocks (``LandmarkOptions.tile_px``, rounded up to whole blocks); each tile
+is read through a rasterio window with a halo (the feature half-side + the
+uniqueness search radius, :func:`~aerial_ldp.frontend.landmarks.select_halo_px`)
+so that the corner response, the local-maximum test and the uniqueness NCC
+of every candidate see exactly the pixels the whole ortho would give them.
+
+1. **Detect** (per tile, in parallel): candidates of the ``min_distance_px``
+   cells the tile owns (a cell belongs to the tile holding its top-left
+   pixel), their uniqueness and their terrain (heights and slope from a DEM
+   window read for the tile). Written atomically to ``OUT.tiles/``.
+2. **Choose** (client): the global rules across tile borders --
+   quality against the strongest candidate of the whole ortho, the
+   strongest per spread cell, spread order, minimum distance
+   (:func:`~aerial_ldp.frontend.landmarks.choose_landmarks`). Exactly the
+   landmarks of the untiled selection (``tests/frontend/test_landmark_tiles.py``).
+3. **Chips** (per tile holding landmarks, in parallel): cut from a window
+   of the tile + a half chip, written atomically, then copied into the
+   chip store.
+
+A rerun with the same ortho, DEM and options skips every tile whose result
+file exists (a killed run resumes); other inputs start afresh. Work runs in
+this process or on Dask (``map_tiles``: the CLI passes a Dask client's map,
+with ``--workers`` / ``--scheduler`` as ``georef``).
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (landmarks located by cross correlation).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Iterator
+
+import numpy as np
+import rasterio
+from affine import Affine
+from pyproj import CRS, Transformer
+from rasterio.errors import NotGeoreferencedWarning, RasterioError
+from rasterio.windows import Window
+
+from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.frontend import landmarks as sel
+from aerial_ldp.frontend.database import LandmarkDatabase
+from aerial_ldp.frontend.rasters import Raster, to_gray
+from aerial_ldp.io.atomic import atomic_path, remove_leftovers, write_json
+
+__all__ = ["OrthoSource", "Tile", "plan_tiles", "build_landmarks", "serial_map"]
+
+_SAMPLE_PX = 1024  # side of the decimated read that fixes a non-uint8 ortho's grey stretch
+
+
+@dataclass(frozen=True)
+class OrthoSource:
+    """An ortho on disk, read by windows (picklable: the file is opened per read).
+
+    Attributes
+    ----------
+    path : str
+    shape : (H, W)
+    transform : affine.Affine
+    crs_wkt : str
+    block : (rows, cols)
+        The file's block (tile or strip) shape.
+    bands : int
+        Bands read: 3 (RGB -> grey) or 1.
+    stretch : (lo, hi) or None
+        Grey stretch of a non-uint8 ortho (from a decimated read), None for uint8.
+    """
+
+    path: str
+    shape: tuple[int, int]
+    transform: Affine
+    crs_wkt: str
+    block: tuple[int, int]
+    bands: int
+    stretch: tuple[float, float] | None
+
+    @classmethod
+    def open(cls, path) -> "OrthoSource":
+        """Read the ortho's header (and a decimated sample for the stretch).
+
+        Raises
+        ------
+        DataFileError
+            Missing or unreadable file.
+        InputError
+            An ortho without a CRS.
+        """
+        path = os.fspath(path)
+        if not os.path.exists(path):
+            raise DataFileError(f"ortho file {path!r} does not exist")
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", NotGeoreferencedWarning)
+                with rasterio.open(path) as ds:
+                    if ds.crs is None:
+                        raise InputError(f"ortho file {path!r} has no CRS; georeference it first")
+                    bands = 3 if ds.count >= 3 else 1
+                    step = max(1, int(np.ceil(max(ds.height, ds.width) / _SAMPLE_PX)))
+                    out_shape = (bands, -(-ds.height // step), -(-ds.width // step))
+                    sample = to_gray(ds.read(list(range(1, bands + 1)), out_shape=out_shape))
+                    return cls(path, (ds.height, ds.width), ds.transform, ds.crs.to_wkt(),
+                               tuple(ds.block_shapes[0]), bands, sel.stretch_of(sample))
+        except (RasterioError, OSError, ValueError) as error:
+            raise DataFileError(f"ortho file {path!r} is corrupt or unreadable: {error}") from error
+
+    @property
+    def gsd(self) -> float:
+        a, b, _, d, e, _ = tuple(self.transform)[:6]
+        return float(np.sqrt(abs(a * e - b * d)))
+
+    @property
+    def crs(self) -> CRS:
+        return CRS.from_wkt(self.crs_wkt)
+
+    def read(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        """uint8 grey pixels of rows ``[r0, r1)`` and columns ``[c0, c1)``."""
+        window = Window(c0, r0, c1 - c0, r1 - r0)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", NotGeoreferencedWarning)
+                with rasterio.open(self.path) as ds:
+                    data = ds.read(list(range(1, self.bands + 1)), window=window)
+        except (RasterioError, OSError) as error:
+            raise DataFileError(f"ortho file {self.path!r} is corrupt or unreadable: {error}") from error
+        return np.ascontiguousarray(sel.to_gray_u8(to_gray(data), self.stretch))
+
+
+@dataclass(frozen=True)
+class Tile:
+    """Tile ``(i, j)``: ortho rows ``[r0, r1)``, columns ``[c0, c1)``."""
+
+    i: int
+    j: int
+    r0: int
+    r1: int
+    c0: int
+    c1: int
+
+    @property
+    def name(self) -> str:
+        return f"r{self.i:04d}_c{self.j:04d}"
+
+
+def plan_tiles(shape: tuple[int, int], block: tuple[int, int], tile_px: int) -> list[Tile]:
+    """Tiles of about ``tile_px`` covering ``shape``, with edges on the file's block edges."""
+    H, W = shape
+    th = -(-max(int(tile_px), 1) // block[0]) * block[0]
+    tw = -(-max(int(tile_px), 1) // block[1]) * block[1]
+    return [Tile(i, j, r, min(r + th, H), c, min(c + tw, W))
+            for i, r in enumerate(range(0, H, th)) for j, c in enumerate(range(0, W, tw))]
+
+
+def _owned(tile: Tile, d: int, shape: tuple[int, int]) -> tuple[int, int, int, int]:
+    """Pixel extent of the ``d``-cells whose top-left pixel lies in the tile."""
+    def up(v: int) -> int:
+        return -(-v // d) * d
+    return (up(tile.r0), min(up(tile.r1), shape[0]), up(tile.c0), min(up(tile.c1), shape[1]))
+
+
+@dataclass(frozen=True)
+class TileJob:
+    """One tile's work, picklable for a Dask worker."""
+
+    source: OrthoSource
+    tile: Tile
+    dem: str | None
+    height: float | None
+    options: sel.LandmarkOptions
+    work_dir: str
+
+
+def _dem_window(path: str, x: np.ndarray, y: np.ndarray, crs: CRS, pad_m: float) -> Raster | None:
+    """The DEM cells under points ``x, y`` (in ``crs``) +- ``pad_m``, two cells of margin."""
+    try:
+        with rasterio.open(path) as ds:
+            if ds.crs is None:
+                raise DataFileError(f"DEM file {path!r} has no CRS")
+            dem_crs = CRS.from_wkt(ds.crs.to_wkt())
+            xs = np.r_[x - pad_m, x + pad_m, x - pad_m, x + pad_m]
+            ys = np.r_[y - pad_m, y - pad_m, y + pad_m, y + pad_m]
+            if not dem_crs.equals(crs):
+                xs, ys = Transformer.from_crs(crs, dem_crs, always_xy=True).transform(xs, ys)
+            inv = ~ds.transform
+            cols = inv.a * xs + inv.b * ys + inv.c
+            rows = inv.d * xs + inv.e * ys + inv.f
+            c0 = max(int(np.floor(np.nanmin(cols))) - 2, 0)
+            c1 = min(int(np.ceil(np.nanmax(cols))) + 3, ds.width)
+            r0 = max(int(np.floor(np.nanmin(rows))) - 2, 0)
+            r1 = min(int(np.ceil(np.nanmax(rows))) + 3, ds.height)
+            if c1 - c0 < 2 or r1 - r0 < 2:
+                return None
+            win = Window(c0, r0, c1 - c0, r1 - r0)
+            data = ds.read(1, window=win)
+            return Raster(data, ds.window_transform(win), dem_crs, path, ds.nodata)
+    except (RasterioError, OSError) as error:
+        raise DataFileError(f"DEM file {path!r} is corrupt or unreadable: {error}") from error
+
+
+def detect_tile(job: TileJob) -> str:
+    """Detect, score and place one tile's candidates; writes ``detect_<tile>.npz``.
+
+    Returns the file name (relative to the work directory).
+    """
+    src, tile, opt = job.source, job.tile, job.options
+    name = f"detect_{tile.name}.npz"
+    target = Path(job.work_dir) / name
+    if target.exists():
+        return name
+    shape = src.shape
+    owned = _owned(tile, opt.min_distance_px, shape)
+    if owned[1] <= owned[0] or owned[3] <= owned[2]:  # a sliver narrower than a cell
+        found = {**sel.no_candidates(), "uniqueness": np.zeros(0)}
+    else:
+        halo = sel.select_halo_px(opt, src.gsd)
+        r0, r1 = max(owned[0] - halo, 0), min(owned[1] + halo, shape[0])
+        c0, c1 = max(owned[2] - halo, 0), min(owned[3] + halo, shape[1])
+        window = src.read(r0, r1, c0, c1)
+        found = sel.detect_window(window, (r0, c0), owned, shape, opt)
+        found.update(sel.candidate_scores(window, (r0, c0), found["col"], found["row"], src.gsd, opt))
+        del window
+    crs = src.crs
+    dem = None
+    if job.dem is not None and len(found["col"]):
+        t = src.transform
+        x = t.a * (found["col"] + 0.5) + t.b * (found["row"] + 0.5) + t.c
+        y = t.d * (found["col"] + 0.5) + t.e * (found["row"] + 0.5) + t.f
+        dem = _dem_window(job.dem, x, y, crs, 0.75 * opt.chip_px * src.gsd)
+    if job.dem is not None and dem is None:
+        n = len(found["col"])
+        found.update({k: np.full(n, np.nan) for k in ("x", "y", "z", "zx", "zy", "relief")})
+    else:
+        found.update(sel.candidate_terrain(found["col"], found["row"], src.transform, crs, src.gsd,
+                                           dem, job.height, opt))
+    with atomic_path(target) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **found)
+    return name
+
+
+def chip_tile(job: TileJob, index: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> str:
+    """Cut the chips of the landmarks in one tile; writes ``chips_<tile>.npz``."""
+    src, tile, opt = job.source, job.tile, job.options
+    name = f"chips_{tile.name}.npz"
+    target = Path(job.work_dir) / name
+    if target.exists():
+        return name
+    half = opt.chip_px // 2
+    r0, r1 = int(rows.min()) - half, int(rows.max()) + half + 1
+    c0, c1 = int(cols.min()) - half, int(cols.max()) + half + 1
+    window = src.read(r0, r1, c0, c1)
+    chips = sel.cut_chips(window, (r0, c0), cols, rows, opt.chip_px)
+    with atomic_path(target) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, index=index, chips=chips)
+    return name
+
+
+def serial_map(fn: Callable, jobs: Iterable) -> Iterator:
+    """Run ``fn`` over ``jobs`` in this process (the default ``map_tiles``)."""
+    for job in jobs:
+        yield fn(job)
+
+
+def _fingerprint(src: OrthoSource, dem, height, options: sel.LandmarkOptions) -> dict:
+    def stamp(p):
+        if p is None:
+            return None
+        st = os.stat(p)
+        return [os.path.abspath(p), st.st_size, st.st_mtime_ns]
+    return {"ortho": stamp(src.path), "dem": stamp(dem), "height": height,
+            "options": asdict(options)}
+
+
+def _work_dir(out: Path, fingerprint: dict) -> Path:
+    work = out.with_name(out.name + ".tiles")
+    plan = work / "plan.json"
+    if work.exists():
+        try:
+            same = json.loads(plan.read_text()) == json.loads(json.dumps(fingerprint))
+        except (OSError, ValueError):
+            same = False
+        if not same:
+            shutil.rmtree(work)
+    work.mkdir(parents=True, exist_ok=True)
+    remove_leftovers(work)
+    if not plan.exists():
+        write_json(plan, fingerprint)
+    return work
+
+
+def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
+                    options: sel.LandmarkOptions | None = None,
+                    map_tiles: Callable[[Callable, list], Iterable] | None = None,
+                    progress: bool = True) -> tuple[Path, int]:
+    """Select landmarks from an ortho file tile by tile and write the database at ``out``.
+
+    Parameters
+    ----------
+    ortho : path
+        Ortho GeoTIFF (any size; tiled files are read block by block).
+    out : path
+        Database path (``.gpkg`` or ``.geojson``, see :class:`LandmarkDatabase`).
+    dem : path, optional
+        DEM GeoTIFF (any CRS), read by windows per tile.
+    height : float, optional
+        Flat terrain height when there is no DEM.
+    options : LandmarkOptions
+    map_tiles : callable, optional
+        ``map_tiles(fn, jobs)`` yields ``fn(job)`` for every job, in any
+        order (default: in this process).
+    progress : bool
+        tqdm progress bars over the tiles.
+
+    Returns
+    -------
+    (path, n)
+        The database path written and its number of landmarks.
+
+    Raises
+    ------
+    DataFileError, InputError
+        Unreadable ortho or DEM, an ortho without a CRS, a DEM covering none
+        of the ortho, neither DEM nor height.
+    """
+    from tqdm import tqdm
+
+    options = options or sel.LandmarkOptions()
+    if dem is None and height is None:
+        raise InputError("give a `dem` or a flat `height`")
+    if dem is not None and not os.path.exists(dem):
+        raise DataFileError(f"DEM file {os.fspath(dem)!r} does not exist")
+    map_tiles = map_tiles or serial_map
+    src = OrthoSource.open(ortho)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    work = _work_dir(out, _fingerprint(src, dem, height, options))
+    tiles = plan_tiles(src.shape, src.block, options.tile_px)
+    jobs = [TileJob(src, t, None if dem is None else os.fspath(dem), height, options, str(work))
+            for t in tiles]
+    done = sum((work / f"detect_{t.name}.npz").exists() for t in tiles)
+    with tqdm(total=len(jobs), initial=done, unit="tile", desc="landmarks: detecting",
+              disable=not progress, dynamic_ncols=True) as bar:
+        todo = [j for j in jobs if not (work / f"detect_{j.tile.name}.npz").exists()]
+        for _ in map_tiles(detect_tile, todo):
+            bar.update(1)
+    parts = []
+    for t in tiles:
+        with np.load(work / f"detect_{t.name}.npz") as z:
+            parts.append({k: z[k] for k in z.files})
+    found = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    sel.check_dem_covers(found, dem, src.path)
+    pick = sel.choose_landmarks(found, src.shape, options)
+    chosen = {k: v[pick] for k, v in found.items()}
+    n = len(pick)
+    # chips, tile by tile: the landmarks of each tile in one window read
+    tile_of = _tile_index(chosen["row"], chosen["col"], tiles)
+    chip_jobs = []
+    for k in np.unique(tile_of):
+        idx = np.flatnonzero(tile_of == k)
+        chip_jobs.append((jobs[k], idx, chosen["col"][idx], chosen["row"][idx]))
+    done = sum((work / f"chips_{j[0].tile.name}.npz").exists() for j in chip_jobs)
+    with tqdm(total=len(chip_jobs), initial=done, unit="tile", desc="landmarks: cutting chips",
+              disable=not progress, dynamic_ncols=True) as bar:
+        todo = [j for j in chip_jobs if not (work / f"chips_{j[0].tile.name}.npz").exists()]
+        for _ in map_tiles(_chip_tile_args, todo):
+            bar.update(1)
+    chips = np.lib.format.open_memmap(work / "chips.npy", mode="w+", dtype=np.uint8,
+                                      shape=(n, options.chip_px, options.chip_px))
+    for j in chip_jobs:
+        with np.load(work / f"chips_{j[0].tile.name}.npz") as z:
+            chips[z["index"]] = z["chips"]
+    chips.flush()
+    db = LandmarkDatabase(
+        np.array([f"L{k:04d}" for k in range(n)]),
+        np.column_stack([chosen["x"], chosen["y"], chosen["z"]]), src.crs, chips,
+        sel.build_chip_affine(src.transform, chosen["x"], chosen["y"], chosen["z"], chosen["zx"],
+                              chosen["zy"], options.chip_px),
+        np.full(n, src.gsd), chosen["texture"], chosen["uniqueness"],
+        sel.database_meta(src.path, dem, options))
+    path = db.save(out)
+    del db, chips
+    shutil.rmtree(work)
+    return path, n
+
+
+def _chip_tile_args(args) -> str:
+    return chip_tile(*args)
+
+
+def _tile_index(rows: np.ndarray, cols: np.ndarray, tiles: list[Tile]) -> np.ndarray:
+    """Index into ``tiles`` of the tile holding each pixel."""
+    r_edges = np.array(sorted({t.r0 for t in tiles}))
+    c_edges = np.array(sorted({t.c0 for t in tiles}))
+    i = np.searchsorted(r_edges, rows, side="right") - 1
+    j = np.searchsorted(c_edges, cols, side="right") - 1
+    return i * len(c_edges) + j
