@@ -99,7 +99,7 @@ def run_demo(out, *, workers: int = 2, seed: int = 0) -> int:
 
     print("\n== the landmark database", flush=True)
     db = out / "landmarks"
-    if not (out / "landmarks.geojson").exists():
+    if not (out / "landmarks.gpkg").exists():
         _cli(["landmarks", str(world.ortho_path), "--dem", str(world.dem_path), "--out", str(db),
               "--count", "400"])
 
@@ -109,7 +109,7 @@ def run_demo(out, *, workers: int = 2, seed: int = 0) -> int:
 
     print(f"\n== georeferencing on {workers} Dask workers", flush=True)
     georef_dir = out / "georef"
-    status = _cli(["georef", *map(str, frames), "--landmarks", str(out / "landmarks.geojson"),
+    status = _cli(["georef", *map(str, frames), "--landmarks", str(out / "landmarks.gpkg"),
                    "--camera", str(out / "flight" / "camera.json"), "--nav", str(nav),
                    "--dem", str(world.dem_path), "--out", str(georef_dir),
                    "--workers", str(workers), "--compare-colmap", "--truth", str(truth),

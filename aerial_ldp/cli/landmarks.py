@@ -1,7 +1,8 @@
-"""``aerial-ldp landmarks``: build a landmark database from an ortho + DEM."""
+"""``aerial-ldp landmarks``: build a landmark database from an ortho + DEM (any size)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 
 import click
@@ -10,14 +11,31 @@ from aerial_ldp.cli.options import json_opt
 from aerial_ldp.errors import AerialLDPError
 
 
-@click.command()
+class _BuildByDefault(click.Group):
+    """``aerial-ldp landmarks ORTHO ...`` means ``aerial-ldp landmarks build ORTHO ...``."""
+
+    def parse_args(self, ctx, args):
+        if args and args[0] not in self.commands and args[0] not in ("-h", "--help"):
+            args = ["build", *args]
+        return super().parse_args(ctx, args)
+
+
+@click.group(cls=_BuildByDefault,
+             short_help="Build a landmark database from an ortho + DEM; convert databases.")
+def landmarks():
+    """Build a landmark database (``landmarks [build] ORTHO ...``) or convert one
+    (``landmarks convert SOURCE TARGET``)."""
+
+
+@landmarks.command("build")
 @click.argument("ortho", type=click.Path(dir_okay=False))
 @click.option("--dem", type=click.Path(dir_okay=False), default=None,
               help="DEM GeoTIFF (any CRS); without it, --height gives flat terrain.")
 @click.option("--height", type=float, default=None,
               help="Terrain height (m) when there is no DEM.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
-              help="Database path: writes OUT.geojson and OUT.chips.npz.")
+              help="Database path: OUT.gpkg + OUT.chips.npy (default, and for a .gpkg name), "
+                   "or OUT.geojson + OUT.chips.npz for a .geojson name.")
 @click.option("--count", type=click.IntRange(min=1), default=100, show_default=True,
               help="Landmarks wanted.")
 @click.option("--chip-px", type=click.IntRange(min=3), default=129, show_default=True,
@@ -26,34 +44,89 @@ from aerial_ldp.errors import AerialLDPError
               help="Radius within which a landmark must be unambiguous.")
 @click.option("--max-ambiguity", type=float, default=0.7, show_default=True,
               help="Largest second/best autocorrelation peak ratio accepted.")
+@click.option("--tile-px", type=click.IntRange(min=64), default=2048, show_default=True,
+              help="Tile side the ortho is processed in (rounded up to its blocks); bounds memory.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Dask LocalCluster worker processes (1 = in this process).  [default: 1]")
+@click.option("--scheduler", metavar="ADDRESS", default=None,
+              help="Address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786.")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="tqdm progress bars over the tiles (off with --json).")
 @json_opt
-def landmarks(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguity, as_json):
+def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguity, tile_px,
+          workers, scheduler, progress, as_json):
     """Select textured, unambiguous landmarks in ORTHO and write a database.
 
-    Heights come from --dem (bilinear), chips from ORTHO; the database keeps
-    the ortho's CRS (docs/frontend.md).
+    The ortho is read tile by tile (memory does not grow with its size);
+    heights come from --dem (bilinear, read by windows), chips from ORTHO; the
+    database keeps the ortho's CRS (docs/frontend.md). A rerun after a kill
+    resumes from the finished tiles (OUT.tiles/).
     """
-    from aerial_ldp.frontend import LandmarkOptions, select_landmarks
-    from aerial_ldp.io.raster import read_raster
+    from pathlib import Path
+
+    from aerial_ldp.frontend import LandmarkOptions
+    from aerial_ldp.frontend.landmark_tiles import build_landmarks
 
     if dem is None and height is None:
         raise click.UsageError("give --dem DEM or --height H")
+    if scheduler and workers not in (None, 1):
+        raise click.UsageError("give either --workers N or --scheduler ADDRESS, not both")
+    path = Path(out)
+    if path.suffix.lower() not in (".gpkg", ".geojson", ".json"):
+        path = path.with_name(path.name + ".gpkg")
     try:
         options = LandmarkOptions(count=count, chip_px=chip_px, search_radius_m=search_radius_m,
-                                  max_ambiguity=max_ambiguity)
-        ortho_r = read_raster(ortho, what="ortho")
-        dem_r = read_raster(dem, what="DEM") if dem is not None else None
-        db = select_landmarks(ortho_r, dem_r, height=height, options=options)
-        path = db.save(out)
+                                  max_ambiguity=max_ambiguity, tile_px=tile_px)
+        with _tile_map(workers or 1, scheduler) as map_tiles:
+            written, n = build_landmarks(ortho, path, dem=dem, height=height, options=options,
+                                         map_tiles=map_tiles, progress=progress and not as_json)
     except AerialLDPError as error:
         raise click.ClickException(str(error)) from error
-    summary = {"database": str(path), "landmarks": len(db), "crs": db.crs.to_string(),
-               "chip_px": db.chip_px}
+    summary = {"database": str(written), "landmarks": n, "chip_px": chip_px}
     if as_json:
         click.echo(json.dumps(summary))
     else:
-        click.echo(f"wrote {len(db)} landmarks ({db.crs.to_string()}, {db.chip_px} px chips) "
-                   f"to {path}")
-        if len(db) < count:
-            click.echo(f"note: only {len(db)} of {count} candidates were textured and "
+        click.echo(f"wrote {n} landmarks ({chip_px} px chips) to {written}")
+        if n < count:
+            click.echo(f"note: only {n} of {count} candidates were textured and "
                        "unambiguous enough")
+
+
+@landmarks.command("convert")
+@click.argument("source", type=click.Path(dir_okay=False))
+@click.argument("target", type=click.Path(dir_okay=False))
+def convert(source, target):
+    """Rewrite the database SOURCE as TARGET (.gpkg or .geojson), e.g. GeoJSON -> GeoPackage."""
+    from aerial_ldp.frontend.database import convert_database
+
+    try:
+        path = convert_database(source, target)
+    except AerialLDPError as error:
+        raise click.ClickException(str(error)) from error
+    click.echo(f"wrote {path}")
+
+
+@contextlib.contextmanager
+def _tile_map(workers: int, scheduler: str | None):
+    """``map_tiles`` for the builder: this process, or a Dask cluster as ``georef`` starts it."""
+    if workers <= 1 and not scheduler:
+        yield None
+        return
+    from dask.distributed import Client, as_completed
+
+    from pipelines.georef import local_cluster, single_threaded_libraries
+
+    cluster = None if scheduler else local_cluster(workers)
+    client = Client(scheduler or cluster, timeout="30s")
+
+    def map_tiles(fn, jobs):
+        for future in as_completed(client.map(fn, list(jobs), pure=False)):
+            yield future.result()
+
+    try:
+        client.run(single_threaded_libraries)
+        yield map_tiles
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -23,7 +23,7 @@ located by cross correlation, with gross errors).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -39,7 +39,7 @@ from aerial_ldp.frontend.predict import NavPrior, predict
 from aerial_ldp.frontend.warp import frame_from_chip
 from aerial_ldp.geo.frame import LocalFrame
 
-__all__ = ["Matches", "match_frame"]
+__all__ = ["Matches", "match_frame", "template_sizes"]
 
 
 @dataclass(frozen=True)
@@ -136,6 +136,45 @@ def _guide(anchors: np.ndarray, st: _State, X: np.ndarray, camera: Camera, prior
     return Hm, radius, int(mask.sum())
 
 
+def template_sizes(H: np.ndarray, chip_px: int, opt: MatchOptions) -> tuple[int, int]:
+    """Template and coarse-template sides for one frame, from how large its chips appear.
+
+    A chip of ``chip_px`` ortho pixels appears ``chip_px * s`` frame pixels
+    wide, ``s`` the frame-from-chip scale at the chip centre (square root of
+    the homography's Jacobian determinant, median over the landmarks). An
+    axis-aligned template fits inside it in any rotation up to that side /
+    sqrt(2); 2 px are kept for the warp's interpolation. The options' sizes
+    are the upper limits (a 2000 px frame at 0.61 m over a 0.5 m ortho keeps
+    them: 129 x 0.82 / sqrt(2) = 74 px).
+
+    Parameters
+    ----------
+    H : (N, 3, 3) array
+        Frame-from-chip homographies of the visible landmarks.
+    chip_px : int
+    opt : MatchOptions
+
+    Returns
+    -------
+    (template_px, coarse_template_px)
+    """
+    if len(H) == 0:
+        return int(opt.template_px), int(opt.coarse_template_px)
+    c = chip_px / 2.0
+    q = H @ np.array([c, c, 1.0])
+    w = q[:, 2]
+    x, y = q[:, 0] / w, q[:, 1] / w
+    # Jacobian of (x, y) = (h1 . u, h2 . u) / (h3 . u) at the chip centre
+    j11 = (H[:, 0, 0] - x * H[:, 2, 0]) / w
+    j12 = (H[:, 0, 1] - x * H[:, 2, 1]) / w
+    j21 = (H[:, 1, 0] - y * H[:, 2, 0]) / w
+    j22 = (H[:, 1, 1] - y * H[:, 2, 1]) / w
+    scale = np.sqrt(np.abs(j11 * j22 - j12 * j21))
+    fit = int(np.floor(chip_px * float(np.nanmedian(scale)) / np.sqrt(2.0))) - 2
+    coarse = max(3, min(int(opt.coarse_template_px), fit))
+    return max(3, min(int(opt.template_px), coarse)), coarse
+
+
 def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
                 database: LandmarkDatabase, frame: LocalFrame, *,
                 options: MatchOptions | None = None) -> Matches:
@@ -176,12 +215,14 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     pred = predict(X, camera, prior, n_sigma=opt.n_sigma)
     H = frame_from_chip(database.chip_affine_enu(frame), camera, prior.pose, X)
     n = len(database)
-    s = int(opt.template_px)
     p = pred.pixels.copy()
     half = np.minimum(pred.half_window, opt.max_search_px)
     st = _State(n)
     visible = np.all(np.isfinite(p), axis=1) & camera.contains(
-        np.nan_to_num(p, nan=-1e9), margin=s / 2 + 1)
+        np.nan_to_num(p, nan=-1e9), margin=opt.template_px / 2 + 1)
+    sizes = template_sizes(H[visible], database.chip_px, opt)
+    if sizes != (opt.template_px, opt.coarse_template_px):
+        opt = replace(opt, template_px=sizes[0], coarse_template_px=sizes[1])
     st.reason[~visible] = "outside frame"
     cache: dict = {}
     todo = np.flatnonzero(st.reason == "")

@@ -21,9 +21,13 @@ class MatchOptions:
     Parameters
     ----------
     template_px : int
-        Side of the full-resolution template.
+        Largest side of the full-resolution template.
     coarse_template_px : int
-        Side (full-resolution pixels) of the template of the coarse stage.
+        Largest side (full-resolution pixels) of the template of the coarse
+        stage. Both shrink, per frame, to what the chips cover as the frame
+        sees them (frame GSD against the chips':
+        :func:`aerial_ldp.frontend.match.template_sizes`), so a frame coarser
+        than the ortho still fits its templates in the chips.
     coarse_radius_px : int
         Largest search radius searched at full resolution; wider windows
         are first searched at 1/2, 1/4, ... resolution so that the radius at

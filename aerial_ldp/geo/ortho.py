@@ -1,14 +1,22 @@
-"""Orthorectification of a frame on the DEM, in the DEM's CRS.
+"""Orthorectification of a frame on the DEM, in the DEM's CRS, block by block.
 
 Each output cell (E, N) of a north-up grid takes its height h from the DEM,
 (E, N, h) goes to local ENU, :meth:`Camera.project` gives the frame pixel,
-and ``cv2.remap`` samples the frame there. The CRS -> ENU step is smooth
-over a frame, so it is evaluated exactly (pyproj) on a coarse lattice of
-nodes for h = 0 and its derivative in h, and interpolated between nodes;
-the DEM heights themselves are sampled at every cell. No visibility test:
-cells hidden behind relief take the colour of the terrain in front (a true
-ortho needs a z-buffer; at aerial look angles over moderate relief the
-difference is small).
+and ``cv2.remap`` samples the frame there. The grid is made in blocks
+(:func:`ortho_blocks`, 512 x 512 cells), so an ortho of any size is written
+block by block in bounded memory (:func:`aerial_ldp.io.geotiff.write_ortho_blocks`).
+
+Per block, the camera-frame coordinates are affine in h for every cell:
+``x_cam = R (e0 - C) + h R dh``, with ``e0`` the ENU of (E, N, 0) and ``dh`` its
+derivative in h. Both come from exact pyproj transforms at the block's four
+corners and are interpolated bilinearly across the block -- separable
+outer sums, no per-cell lattice remap. CRS -> ENU departs from bilinear over
+a 300 m block by millimetres (the earth's curvature, ``L^2 / 16 R``); the
+DEM heights themselves are sampled at every cell, so relief is exact:
+``tests/geo/test_ortho.py`` measures < 0.01 px against a per-cell exact
+projection. No visibility test: cells hidden behind relief take the colour of
+the terrain in front (a true ortho needs a z-buffer; at aerial look angles
+over moderate relief the difference is small).
 
 References
 ----------
@@ -19,6 +27,7 @@ known, every ground point maps to an image point.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterator
 
 import cv2
 import numpy as np
@@ -29,10 +38,12 @@ from aerial_ldp.errors import InputError
 from aerial_ldp.geo.dem import Dem
 from aerial_ldp.geo.frame import LocalFrame
 
-__all__ = ["Ortho", "ortho_grid", "orthorectify"]
+__all__ = ["Ortho", "ortho_grid", "orthorectify", "ortho_blocks", "BLOCK"]
 
-# at most this many output cells between two exactly transformed nodes
-_NODE_STEP = 32
+BLOCK = 512  # output cells per block side (also the GeoTIFF's tile size)
+_NODE_STEP = 128  # cells between exactly transformed nodes (< 0.002 px off, tests/geo/test_ortho.py)
+# a sanity limit only (a typo in the gsd), not a memory limit: blocks are written one by one
+MAX_CELLS = 4_000_000_000
 
 
 @dataclass(frozen=True)
@@ -60,7 +71,7 @@ class Ortho:
         return float(self.transform.a)
 
 
-def ortho_grid(bounds, gsd: float, max_cells: int = 16_000_000) -> tuple[Affine, int, int]:
+def ortho_grid(bounds, gsd: float, max_cells: int = MAX_CELLS) -> tuple[Affine, int, int]:
     """North-up grid covering ``bounds`` (xmin, ymin, xmax, ymax) at ``gsd`` metres.
 
     Returns ``(transform, rows, cols)``; the origin snaps to a multiple of
@@ -80,14 +91,130 @@ def ortho_grid(bounds, gsd: float, max_cells: int = 16_000_000) -> tuple[Affine,
     return Affine(gsd, 0.0, x0, 0.0, -gsd, y1), rows, cols
 
 
-def _nodes(n: int, step: int) -> np.ndarray:
-    k = int(np.ceil((n - 1) / step)) + 1 if n > 1 else 2
-    return np.arange(k) * step
+def _check(image: np.ndarray, camera: Camera, dem: Dem, frame: LocalFrame) -> np.ndarray:
+    img = np.asarray(image)
+    if img.shape[:2] != (camera.height, camera.width):
+        raise InputError(
+            f"`image` is {img.shape[1]} x {img.shape[0]} px but the camera is "
+            f"{camera.width} x {camera.height}"
+        )
+    if not frame.pyproj_crs.equals(dem.crs):
+        raise InputError("`frame` and `dem` must share a CRS (reproject the DEM first)")
+    return img
+
+
+def _node_index(n: int, step: int) -> np.ndarray:
+    """Cell indices of the interpolation nodes along one axis: 0, step, ..., n - 1."""
+    return np.unique(np.r_[np.arange(0, n, step), n - 1])
+
+
+def ortho_blocks(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame: LocalFrame,
+                 transform: Affine, rows: int, cols: int, block: int = BLOCK) -> Iterator:
+    """Yield ``(row0, col0, image_block, valid_block)`` covering the grid, block by block.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, C) array
+    camera : Camera
+    pose : Pose
+        ``cam_from_world`` in ``frame``'s local ENU.
+    dem : Dem
+        Heights in ``frame``'s CRS.
+    frame : LocalFrame
+    transform, rows, cols
+        The output grid (:func:`ortho_grid`).
+    block : int
+        Block side, cells (a multiple of the 128-cell interpolation step).
+    """
+    img = _check(image, camera, dem, frame)
+    gsd = transform.a
+    # exact ENU at the nodes (every _NODE_STEP cells), one pyproj call per ortho
+    jn, in_ = _node_index(cols, _NODE_STEP), _node_index(rows, _NODE_STEP)
+    X, Y = np.meshgrid(transform.c + (jn + 0.5) * gsd, transform.f - (in_ + 0.5) * gsd)
+    flat = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    e0 = frame.enu_from_crs(flat)
+    flat[:, 2] = 1.0
+    dh = frame.enu_from_crs(flat) - e0
+    # camera-frame coordinates are affine in h per cell: x_cam = R (e0 - C) + h R dh
+    nodes_a = ((e0 - pose.center) @ pose.R.T).reshape(len(in_), len(jn), 3)
+    nodes_b = (dh @ pose.R.T).reshape(len(in_), len(jn), 3)
+    maps = _Maps(dem.heights.astype(np.float32), ~dem.transform, transform, camera, jn, in_,
+                 nodes_a, nodes_b)
+    for r0 in range(0, rows, block):
+        for c0 in range(0, cols, block):
+            nr, nc = min(block, rows - r0), min(block, cols - c0)
+            u, v, valid = maps.block(r0, c0, nr, nc)
+            out = cv2.remap(img, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            out[~valid] = 0
+            yield r0, c0, out, valid
+
+
+class _Maps:
+    """Frame pixel maps of ortho blocks from the exact node values (bilinear between nodes)."""
+
+    def __init__(self, heights, inv, transform, camera, jn, in_, nodes_a, nodes_b):
+        self.heights, self.inv, self.transform, self.camera = heights, inv, transform, camera
+        self.jn, self.in_, self.a, self.b = jn, in_, nodes_a, nodes_b
+        self.f = np.float32(camera.focal_px)
+        self.pp = (np.float32(camera.principal_point[0] - 0.5),  # OpenCV: pixel (0, 0) centre at 0
+                   np.float32(camera.principal_point[1] - 0.5))
+
+    def block(self, r0: int, c0: int, nr: int, nc: int):
+        """(u, v, valid) of cells ``[r0, r0 + nr) x [c0, c0 + nc)`` (-1 where invalid)."""
+        t, gsd = self.transform, self.transform.a
+        xc = t.c + (c0 + np.arange(nc) + 0.5) * gsd
+        yc = t.f - (r0 + np.arange(nr) + 0.5) * gsd
+        inv = self.inv
+        # DEM heights at every cell centre, via a separable pixel map into the DEM
+        map_c = np.broadcast_to((inv.a * xc + inv.c - 0.5).astype(np.float32)[None, :], (nr, nc))
+        map_r = np.broadcast_to((inv.e * yc + inv.f - 0.5).astype(np.float32)[:, None], (nr, nc))
+        h = cv2.remap(self.heights, np.ascontiguousarray(map_c), np.ascontiguousarray(map_r),
+                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+        cam = np.empty((3, nr, nc), np.float32)
+        # between nodes, bilinear: separable outer sums per node interval
+        ks = range(np.searchsorted(self.in_, r0, "right") - 1,
+                   np.searchsorted(self.in_, r0 + nr - 1, "right"))
+        for ki in ks:
+            i0, i1 = self.in_[ki], self.in_[min(ki + 1, len(self.in_) - 1)]
+            ra, rb = max(i0, r0), min(i1 if ki + 1 < len(self.in_) - 1 else i1 + 1, r0 + nr)
+            if rb <= ra:
+                continue
+            tt = ((np.arange(ra, rb) - i0) / max(i1 - i0, 1)).astype(np.float32)[:, None]
+            for kj in range(np.searchsorted(self.jn, c0, "right") - 1,
+                            np.searchsorted(self.jn, c0 + nc - 1, "right")):
+                j0, j1 = self.jn[kj], self.jn[min(kj + 1, len(self.jn) - 1)]
+                ca, cb = max(j0, c0), min(j1 if kj + 1 < len(self.jn) - 1 else j1 + 1, c0 + nc)
+                if cb <= ca:
+                    continue
+                ss = ((np.arange(ca, cb) - j0) / max(j1 - j0, 1)).astype(np.float32)[None, :]
+                hh = h[ra - r0:rb - r0, ca - c0:cb - c0]
+                kn, jn1 = min(ki + 1, len(self.in_) - 1), min(kj + 1, len(self.jn) - 1)
+                for q in range(3):
+                    cam[q, ra - r0:rb - r0, ca - c0:cb - c0] = (
+                        _bilinear(self.a, ki, kn, kj, jn1, q, ss, tt)
+                        + hh * _bilinear(self.b, ki, kn, kj, jn1, q, ss, tt))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = self.f / cam[2]
+            u = cam[0] * scale
+            u += self.pp[0]
+            v = cam[1] * scale
+            v += self.pp[1]
+            valid = (cam[2] > 0) & (u >= -0.5) & (u <= self.camera.width - 0.5) & (v >= -0.5) \
+                & (v <= self.camera.height - 0.5)  # NaN heights compare False: off the DEM
+        u[~valid] = -1.0
+        v[~valid] = -1.0
+        return u, v, valid
+
+
+def _bilinear(nodes, i0, i1, j0, j1, q, s, t):
+    n00, n01 = np.float32(nodes[i0, j0, q]), np.float32(nodes[i0, j1, q])
+    n10, n11 = np.float32(nodes[i1, j0, q]), np.float32(nodes[i1, j1, q])
+    return n00 + (n01 - n00) * s + (n10 - n00) * t + (n11 - n01 - n10 + n00) * (t * s)
 
 
 def orthorectify(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame: LocalFrame,
                  bounds, gsd: float) -> Ortho:
-    """Orthorectify ``image`` (taken by ``camera`` at ``pose``) over ``bounds``.
+    """Orthorectify ``image`` (taken by ``camera`` at ``pose``) over ``bounds``, in memory.
 
     Parameters
     ----------
@@ -108,70 +235,14 @@ def orthorectify(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame:
     Returns
     -------
     Ortho
+        For orthos larger than memory, write :func:`ortho_blocks` with
+        :func:`aerial_ldp.io.geotiff.write_ortho_blocks` instead.
     """
-    img = np.asarray(image)
-    if img.shape[:2] != (camera.height, camera.width):
-        raise InputError(
-            f"`image` is {img.shape[1]} x {img.shape[0]} px but the camera is "
-            f"{camera.width} x {camera.height}"
-        )
-    if not frame.pyproj_crs.equals(dem.crs):
-        raise InputError("`frame` and `dem` must share a CRS (reproject the DEM first)")
+    img = _check(image, camera, dem, frame)
     transform, rows, cols = ortho_grid(bounds, gsd)
-    gsd = transform.a
-    # DEM heights at every cell centre, via a separable pixel map into the DEM
-    inv = ~dem.transform
-    xc = transform.c + (np.arange(cols) + 0.5) * gsd
-    yc = transform.f - (np.arange(rows) + 0.5) * gsd
-    dem_col = (inv.a * xc + inv.c - 0.5).astype(np.float32)
-    dem_row = (inv.e * yc + inv.f - 0.5).astype(np.float32)
-    map_c = np.broadcast_to(dem_col[None, :], (rows, cols))
-    map_r = np.broadcast_to(dem_row[:, None], (rows, cols))
-    heights = dem.heights.astype(np.float32)
-    h = cv2.remap(heights, np.ascontiguousarray(map_c), np.ascontiguousarray(map_r),
-                  cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
-    # exact ENU on the node lattice (relative to the camera centre, for float32)
-    jn, in_ = _nodes(cols, _NODE_STEP), _nodes(rows, _NODE_STEP)
-    X, Y = np.meshgrid(transform.c + (jn + 0.5) * gsd, transform.f - (in_ + 0.5) * gsd)
-    flat = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
-    e0 = frame.enu_from_crs(flat)
-    flat[:, 2] = 1.0
-    dh = frame.enu_from_crs(flat) - e0
-    # camera-frame coordinates are affine in h per cell: x_cam = R (e0 - C) + h R dh,
-    # so the lattice carries R (e0 - C) and R dh and a cell needs 3 multiply-adds
-    R = pose.R
-    lat_a = ((e0 - pose.center) @ R.T).reshape(len(in_), len(jn), 3).astype(np.float32)
-    lat_b = (dh @ R.T).reshape(len(in_), len(jn), 3).astype(np.float32)
-    lattice_c = (np.arange(cols, dtype=np.float32) / _NODE_STEP)[None, :]
-    lattice_r = (np.arange(rows, dtype=np.float32) / _NODE_STEP)[:, None]
-    lc = np.ascontiguousarray(np.broadcast_to(lattice_c, (rows, cols)))
-    lr = np.ascontiguousarray(np.broadcast_to(lattice_r, (rows, cols)))
-    ca = cv2.remap(lat_a, lc, lr, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    cb = cv2.remap(lat_b, lc, lr, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    zc = cb[..., 2] * h
-    zc += ca[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        if camera.model == "SIMPLE_PINHOLE":
-            scale = np.float32(camera.focal_px) / zc
-            u = cb[..., 0] * h
-            u += ca[..., 0]
-            u *= scale
-            u += np.float32(camera.principal_point[0] - 0.5)  # OpenCV: pixel (0, 0) centre at 0
-            v = cb[..., 1] * h
-            v += ca[..., 1]
-            v *= scale
-            v += np.float32(camera.principal_point[1] - 0.5)
-        else:
-            # the real lens: each ground cell goes through the distortion model to its raw pixel
-            x_cam = np.stack([cb[..., 0] * h + ca[..., 0], cb[..., 1] * h + ca[..., 1], zc], -1)
-            uv = camera.project_camera(x_cam.reshape(-1, 3).astype(np.float64))
-            u = (uv[:, 0] - 0.5).astype(np.float32).reshape(rows, cols)
-            v = (uv[:, 1] - 0.5).astype(np.float32).reshape(rows, cols)
-        valid = (zc > 0) & (u >= -0.5) & (u <= camera.width - 0.5) & (v >= -0.5) \
-            & (v <= camera.height - 0.5)  # NaN heights compare False: off the DEM
-    u[~valid] = -1.0
-    v[~valid] = -1.0
-    mu, mv = u, v
-    out = cv2.remap(img, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    out[~valid] = 0
+    out = np.zeros((rows, cols, *img.shape[2:]), img.dtype)
+    valid = np.zeros((rows, cols), bool)
+    for r0, c0, block, ok in ortho_blocks(img, camera, pose, dem, frame, transform, rows, cols):
+        out[r0:r0 + block.shape[0], c0:c0 + block.shape[1]] = block
+        valid[r0:r0 + ok.shape[0], c0:c0 + ok.shape[1]] = ok
     return Ortho(out, valid, transform, dem.crs)

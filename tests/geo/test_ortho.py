@@ -71,3 +71,40 @@ def test_ortho_rejects_an_image_of_the_wrong_size():
     dem, frame, cam, pose, img = _setup()
     with pytest.raises(InputError, match="`image`"):
         orthorectify(img[:-1], cam, pose, dem, frame, (0, 0, 1, 1), 1.0)
+
+
+def test_ortho_block_maps_are_within_a_hundredth_of_a_pixel_of_the_exact_projection():
+    # between nodes the maps interpolate CRS -> ENU bilinearly; every cell's exact
+    # projection (pyproj per cell, DEM height per cell) is the reference
+    from aerial_ldp.geo import ortho as mod
+
+    dem, frame, _, pose, _ = _setup()
+    cam = Camera(2000, 2000, 2000.0)
+    fp = footprint(cam, pose, dem, frame)
+    xy = fp.points_crs[:, :2]
+    tr, rows, cols = ortho_grid((*xy.min(0), *xy.max(0)), 0.6)
+    maps = []
+    real = mod._Maps.block
+
+    def spy(self, r0, c0, nr, nc):
+        got = real(self, r0, c0, nr, nc)
+        maps.append((r0, c0, *got))
+        return got
+
+    mod._Maps.block = spy
+    try:
+        list(mod.ortho_blocks(np.zeros((2000, 2000), np.uint8), cam, pose, dem, frame, tr, rows,
+                              cols))
+    finally:
+        mod._Maps.block = real
+    worst = 0.0
+    for r0, c0, u, v, valid in maps[::3]:
+        nr, nc = u.shape
+        jj, ii = np.meshgrid(np.arange(nc), np.arange(nr))
+        x = tr.c + (c0 + jj + 0.5) * tr.a
+        y = tr.f - (r0 + ii + 0.5) * tr.a
+        uv = cam.project(frame.enu_from_crs(np.column_stack([x.ravel(), y.ravel(),
+                                                             dem.height(x, y).ravel()])), pose)
+        err = np.hypot(u.ravel() + 0.5 - uv[:, 0], v.ravel() + 0.5 - uv[:, 1])[valid.ravel()]
+        worst = max(worst, float(err.max(initial=0.0)))
+    assert 0 < worst < 0.01
