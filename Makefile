@@ -27,7 +27,7 @@ $(STAMP): pyproject.toml
 # compile the numba kernels now (cache=True: into aerial_ldp's __pycache__), so the
 # first frame does not (docs/georef.md, "No cold start")
 $(KERNELS): $(STAMP) $(KERNEL_SRC)
-	$(BIN)/python -m aerial_ldp.warmup
+	$(BIN)/python -m aerial_ldp.georef.warmup
 	touch $(KERNELS)
 
 sysdeps:

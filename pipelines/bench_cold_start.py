@@ -7,7 +7,7 @@ is what a fresh clone has):
 
 - **cold**: ``aerial-ldp georef`` on the frames, no warm-up -- the first frame
   compiles every kernel it touches;
-- **after make**: ``python -m aerial_ldp.warmup`` (what ``make venv`` runs),
+- **after make**: ``python -m aerial_ldp.georef.warmup`` (what ``make venv`` runs),
   then ``aerial-ldp georef`` in a new process -- the first frame loads the
   cached machine code.
 
@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         cold_env = dict(env, NUMBA_CACHE_DIR=tempfile.mkdtemp(prefix="nb_cold_", dir=root))
         results["cold"] = _georef(python, cold_env, world, db, frames, flight, root / "run_cold")
         made_env = dict(env, NUMBA_CACHE_DIR=tempfile.mkdtemp(prefix="nb_made_", dir=root))
-        warmup_s = _run([python, "-m", "aerial_ldp.warmup"], made_env)
+        warmup_s = _run([python, "-m", "aerial_ldp.georef.warmup"], made_env)
         results["after_make"] = _georef(python, made_env, world, db, frames, flight,
                                         root / "run_made")
         results["after_make"]["warmup_s"] = warmup_s

@@ -3,7 +3,7 @@
 One synthetic world (0.5 m ortho, 2 m DEM) and its landmark database; for each
 frame size a 2-frame flight at 4,000 ft through the same field of view
 (``f`` = the frame width in px, so the GSD is 1.22, 0.61 and 0.30 m), rendered
-by ``data_synth``; then ``run_batch`` with default options (footprint, GCP
+by ``data_synth``; then ``georef_batch`` with default options (footprint, GCP
 GeoTIFF, ortho GeoTIFF at the frame's GSD). Reported per size: frames
 georeferenced, matches, consensus, the per-frame time split from
 ``georef_frame``'s own timings (median), and the whole frame's time over its
@@ -72,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=None, help="work directory (default: a temporary one)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    from pipelines.georef import run_batch, single_threaded_libraries
+    from aerial_ldp.georef import georef_batch
+    from aerial_ldp.georef.job import single_threaded_libraries
 
     single_threaded_libraries()  # one core, as one Dask worker
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_sizes_"))
@@ -86,11 +87,11 @@ def main(argv: list[str] | None = None) -> int:
         # warm this process on the first frame (first-call costs), then time both
         warm = root / f"warm_{px}"
         shutil.rmtree(warm, ignore_errors=True)
-        run_batch(frames[:1], landmarks=db, camera=flight / "camera.json", nav=flight / "nav.json",
+        georef_batch(frames[:1], landmarks=db, camera=flight / "camera.json", nav=flight / "nav.json",
                   out_dir=warm, dem=world.dem_path, progress=False)
         out = root / f"out_{px}"
         shutil.rmtree(out, ignore_errors=True)
-        s = run_batch(frames, landmarks=db, camera=flight / "camera.json", nav=flight / "nav.json",
+        s = georef_batch(frames, landmarks=db, camera=flight / "camera.json", nav=flight / "nav.json",
                       out_dir=out, dem=world.dem_path, progress=False)
         ok = [r for r in s.records if r.ok]
         split = {k: float(np.median([r.timings.get(k, np.nan) for r in ok])) if ok else np.nan

@@ -114,7 +114,8 @@ def _tile_map(workers: int, scheduler: str | None):
         return
     from dask.distributed import Client, as_completed
 
-    from pipelines.georef import local_cluster, single_threaded_libraries
+    from aerial_ldp.georef.batch import local_cluster
+    from aerial_ldp.georef.job import single_threaded_libraries
 
     cluster = None if scheduler else local_cluster(workers)
     client = Client(scheduler or cluster, timeout="30s")

@@ -35,22 +35,18 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
 import numpy as np
-import rasterio
 from affine import Affine
 from pyproj import CRS, Transformer
-from rasterio.errors import NotGeoreferencedWarning, RasterioError
-from rasterio.windows import Window
 
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend import landmarks as sel
 from aerial_ldp.frontend.database import LandmarkDatabase
-from aerial_ldp.frontend.rasters import Raster, to_gray
+from aerial_ldp.io.raster import Raster, read_info, read_window, to_gray
 from aerial_ldp.io.atomic import atomic_path, remove_leftovers, write_json
 
 __all__ = ["OrthoSource", "Tile", "plan_tiles", "build_landmarks", "serial_map"]
@@ -95,23 +91,14 @@ class OrthoSource:
         InputError
             An ortho without a CRS.
         """
-        path = os.fspath(path)
-        if not os.path.exists(path):
-            raise DataFileError(f"ortho file {path!r} does not exist")
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", NotGeoreferencedWarning)
-                with rasterio.open(path) as ds:
-                    if ds.crs is None:
-                        raise InputError(f"ortho file {path!r} has no CRS; georeference it first")
-                    bands = 3 if ds.count >= 3 else 1
-                    step = max(1, int(np.ceil(max(ds.height, ds.width) / _SAMPLE_PX)))
-                    out_shape = (bands, -(-ds.height // step), -(-ds.width // step))
-                    sample = to_gray(ds.read(list(range(1, bands + 1)), out_shape=out_shape))
-                    return cls(path, (ds.height, ds.width), ds.transform, ds.crs.to_wkt(),
-                               tuple(ds.block_shapes[0]), bands, sel.stretch_of(sample))
-        except (RasterioError, OSError, ValueError) as error:
-            raise DataFileError(f"ortho file {path!r} is corrupt or unreadable: {error}") from error
+        info = read_info(path, what="ortho")
+        bands = 3 if info.count >= 3 else 1
+        step = max(1, int(np.ceil(max(info.shape) / _SAMPLE_PX)))
+        sample = to_gray(read_window(info.path, (0, info.shape[0]), (0, info.shape[1]), bands=bands,
+                                     what="ortho", out_shape=(-(-info.shape[0] // step),
+                                                              -(-info.shape[1] // step))))
+        return cls(info.path, info.shape, info.transform, info.crs.to_wkt(), info.block, bands,
+                   sel.stretch_of(sample))
 
     @property
     def gsd(self) -> float:
@@ -124,14 +111,7 @@ class OrthoSource:
 
     def read(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
         """uint8 grey pixels of rows ``[r0, r1)`` and columns ``[c0, c1)``."""
-        window = Window(c0, r0, c1 - c0, r1 - r0)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", NotGeoreferencedWarning)
-                with rasterio.open(self.path) as ds:
-                    data = ds.read(list(range(1, self.bands + 1)), window=window)
-        except (RasterioError, OSError) as error:
-            raise DataFileError(f"ortho file {self.path!r} is corrupt or unreadable: {error}") from error
+        data = read_window(self.path, (r0, r1), (c0, c1), bands=self.bands, what="ortho")
         return np.ascontiguousarray(sel.to_gray_u8(to_gray(data), self.stretch))
 
 
@@ -181,29 +161,23 @@ class TileJob:
 
 def _dem_window(path: str, x: np.ndarray, y: np.ndarray, crs: CRS, pad_m: float) -> Raster | None:
     """The DEM cells under points ``x, y`` (in ``crs``) +- ``pad_m``, two cells of margin."""
-    try:
-        with rasterio.open(path) as ds:
-            if ds.crs is None:
-                raise DataFileError(f"DEM file {path!r} has no CRS")
-            dem_crs = CRS.from_wkt(ds.crs.to_wkt())
-            xs = np.r_[x - pad_m, x + pad_m, x - pad_m, x + pad_m]
-            ys = np.r_[y - pad_m, y - pad_m, y + pad_m, y + pad_m]
-            if not dem_crs.equals(crs):
-                xs, ys = Transformer.from_crs(crs, dem_crs, always_xy=True).transform(xs, ys)
-            inv = ~ds.transform
-            cols = inv.a * xs + inv.b * ys + inv.c
-            rows = inv.d * xs + inv.e * ys + inv.f
-            c0 = max(int(np.floor(np.nanmin(cols))) - 2, 0)
-            c1 = min(int(np.ceil(np.nanmax(cols))) + 3, ds.width)
-            r0 = max(int(np.floor(np.nanmin(rows))) - 2, 0)
-            r1 = min(int(np.ceil(np.nanmax(rows))) + 3, ds.height)
-            if c1 - c0 < 2 or r1 - r0 < 2:
-                return None
-            win = Window(c0, r0, c1 - c0, r1 - r0)
-            data = ds.read(1, window=win)
-            return Raster(data, ds.window_transform(win), dem_crs, path, ds.nodata)
-    except (RasterioError, OSError) as error:
-        raise DataFileError(f"DEM file {path!r} is corrupt or unreadable: {error}") from error
+    info = read_info(path, what="DEM")
+    xs = np.r_[x - pad_m, x + pad_m, x - pad_m, x + pad_m]
+    ys = np.r_[y - pad_m, y - pad_m, y + pad_m, y + pad_m]
+    if not info.crs.equals(crs):
+        xs, ys = Transformer.from_crs(crs, info.crs, always_xy=True).transform(xs, ys)
+    inv = ~info.transform
+    cols = inv.a * xs + inv.b * ys + inv.c
+    rows = inv.d * xs + inv.e * ys + inv.f
+    H, W = info.shape
+    c0 = max(int(np.floor(np.nanmin(cols))) - 2, 0)
+    c1 = min(int(np.ceil(np.nanmax(cols))) + 3, W)
+    r0 = max(int(np.floor(np.nanmin(rows))) - 2, 0)
+    r1 = min(int(np.ceil(np.nanmax(rows))) + 3, H)
+    if c1 - c0 < 2 or r1 - r0 < 2:
+        return None
+    data = read_window(path, (r0, r1), (c0, c1), what="DEM")[0]
+    return Raster(data, info.transform * Affine.translation(c0, r0), info.crs, path, info.nodata)
 
 
 def detect_tile(job: TileJob) -> str:

@@ -26,8 +26,8 @@ from rasterio.errors import NotGeoreferencedWarning, RasterioError
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
 
-__all__ = ["Raster", "RasterBands", "read_bands", "read_raster", "read_frame", "read_frame_bands",
-           "read_preview", "to_gray"]
+__all__ = ["Raster", "RasterBands", "RasterInfo", "read_bands", "read_raster", "read_frame",
+           "read_frame_bands", "read_preview", "read_info", "read_window", "to_gray"]
 
 
 @dataclass(frozen=True)
@@ -267,3 +267,60 @@ def read_preview(path: str | os.PathLike, *, max_px: int = 400, what: str = "ras
         valid = src.read_masks(1, out_shape=shape) > 0
         b = src.bounds
     return band, valid, (b.left, b.bottom, b.right, b.top)
+
+
+@dataclass(frozen=True)
+class RasterInfo:
+    """A raster's header, without its pixels (for windowed reads of large files).
+
+    Parameters
+    ----------
+    path : str
+    shape : (H, W)
+    count : int
+        Bands.
+    dtype : str
+    transform : affine.Affine
+    crs : pyproj.CRS or None
+    nodata : float or None
+    block : (rows, cols)
+        The file's block (tile or strip) shape of band 1.
+    """
+
+    path: str
+    shape: tuple[int, int]
+    count: int
+    dtype: str
+    transform: Affine
+    crs: CRS | None
+    nodata: float | None
+    block: tuple[int, int]
+
+
+def read_info(path: str | os.PathLike, *, what: str = "raster", require_crs: bool = True) -> RasterInfo:
+    """The header of a raster (errors as :func:`read_bands`)."""
+    path = os.fspath(path)
+    with _opened(path, what) as ds:
+        info = RasterInfo(path, (ds.height, ds.width), ds.count, ds.dtypes[0], ds.transform,
+                          CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None, ds.nodata,
+                          tuple(int(v) for v in ds.block_shapes[0]))
+    if require_crs and info.crs is None:
+        raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
+    return info
+
+
+def read_window(path: str | os.PathLike, rows: tuple[int, int], cols: tuple[int, int], *,
+                bands: int = 1, what: str = "raster",
+                out_shape: tuple[int, int] | None = None) -> np.ndarray:
+    """(bands, h, w) pixels of rows ``[r0, r1)`` and columns ``[c0, c1)`` of the first bands.
+
+    Only the file's blocks under the window are decoded. ``out_shape``
+    decimates (GDAL's nearest resampling, from overviews when the file has
+    them). Errors as :func:`read_bands`.
+    """
+    from rasterio.windows import Window
+
+    window = Window(cols[0], rows[0], cols[1] - cols[0], rows[1] - rows[0])
+    with _opened(os.fspath(path), what) as ds:
+        shape = None if out_shape is None else (bands, *out_shape)
+        return ds.read(list(range(1, bands + 1)), window=window, out_shape=shape)

@@ -8,8 +8,9 @@ import rasterio
 from rasterio.transform import from_origin
 
 from aerial_ldp.errors import DataFileError
-from aerial_ldp.frontend import LandmarkDatabase, LandmarkOptions, read_raster, select_landmarks
+from aerial_ldp.frontend import LandmarkDatabase, LandmarkOptions, select_landmarks
 from aerial_ldp.frontend.landmark_tiles import build_landmarks, plan_tiles
+from aerial_ldp.io.raster import read_raster
 from tests.frontend._scene import CRS, ORIGIN, make_scene
 
 OPTIONS = LandmarkOptions(count=60, search_radius_m=20.0)

@@ -3,7 +3,7 @@
 Every kernel is ``numba.njit(cache=True)``: numba writes the machine code of
 each signature it compiles next to the source (``__pycache__/*.nbi|*.nbc``),
 and a later process loads it in milliseconds instead of compiling for
-~30 s. ``make venv`` runs ``python -m aerial_ldp.warmup`` after the install,
+~30 s. ``make venv`` runs ``python -m aerial_ldp.georef.warmup`` after the install,
 which runs RANSAC/LD (both presets, with and without per-tuple sigmas) and
 the pose standard deviations on a small synthetic problem -- the calls a
 frame makes -- so the first frame after ``make`` finds every kernel cached.
@@ -30,7 +30,7 @@ def warm_kernels() -> float:
 
     Deterministic (fixed seed) and independent of any file.
     """
-    from aerial_ldp import locate
+    from aerial_ldp.ld import locate
     from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
 
     t0 = time.perf_counter()
