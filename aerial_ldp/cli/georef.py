@@ -13,7 +13,7 @@ from aerial_ldp.errors import AerialLDPError
 @click.command(short_help="Georeference frames: pose, footprint, GCPs, ortho, batch exports.")
 @click.argument("frames", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--landmarks", "landmarks", required=True, type=click.Path(dir_okay=False),
-              help="Landmark database (NAME.geojson with NAME.chips.npz beside it).")
+              help="Landmark database (NAME.gpkg with NAME.chips.npy, or NAME.geojson with NAME.chips.npz).")
 @click.option("--camera", "camera", required=True, type=click.Path(dir_okay=False),
               help="Camera file: camera.json (pinhole, or COLMAP model + params, or OpenCV "
                    "camera_matrix + dist_coeffs), OpenCV calibration YAML/XML/JSON, COLMAP "
@@ -46,17 +46,21 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--crs", default=None, help="Output CRS if the nav file fixes none (default: the landmarks').")
 @click.option("--ortho-gsd", type=float, default=None, help="Ortho cell size, m (default: the frame's GSD).")
 @click.option("--no-ortho", is_flag=True, help="Skip the orthorectified GeoTIFFs.")
+@click.option("--compress", type=click.Choice(["zstd", "deflate", "lzw", "none"]), default="zstd",
+              show_default=True, help="GeoTIFF compression (zstd: level 1, the fastest to write).")
+@click.option("--cog/--no-cog", default=True, show_default=True,
+              help="Write the orthos as Cloud-Optimized GeoTIFFs (tiled, with overviews).")
 @click.option("--seed", type=int, default=0, show_default=True, help="RANSAC/LD seed.")
 @progress_opt
 @no_progress_opt
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
-           out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, seed,
-           progress, as_json):
+           out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, compress,
+           cog, seed, progress, as_json):
     """Georeference FRAMES against the landmark database.
 
     Writes per frame (OUT/frames/): result JSON, footprint GeoJSON, GeoTIFF with
-    the consensus as GCPs, orthorectified GeoTIFF; per batch: manifest.json,
+    the consensus as GCPs, orthorectified Cloud-Optimized GeoTIFF; per batch: manifest.json,
     cameras_opk.txt (Metashape OPK), gcp_list.txt (ODM), colmap/ (text model),
     footprints.geojson. A rerun skips finished frames. Exit status 1 if any
     frame failed (the manifest says which and why).
@@ -74,7 +78,7 @@ def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma
         options = GeorefOptions(seed=seed, crs=crs, ortho_gsd=ortho_gsd, write_ortho=not no_ortho,
                                 compare_colmap=compare_colmap, height_reference=height_reference,
                                 attitude=attitude, nav_sigma_m=nav_sigma_m,
-                                nav_sigma_deg=nav_sigma_deg)
+                                nav_sigma_deg=nav_sigma_deg, compress=compress, cog=cog)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
                                dem=dem, options=options, workers=workers or 1,
                                scheduler=scheduler, truth=truth, progress=progress != "none")
@@ -97,10 +101,9 @@ def _database_dem(landmarks):
     """The DEM the database was built from, if its metadata records one that exists."""
     from pathlib import Path
 
-    try:
-        meta = json.loads(Path(landmarks).read_text()).get("aerial_ldp", {})
-    except (OSError, ValueError, AttributeError):
-        return None
+    from aerial_ldp.frontend.database import read_database_meta
+
+    meta = read_database_meta(landmarks)
     # frontend.select_landmarks records the DEM it read as `source_dem`
     path = meta.get("source_dem") or meta.get("dem") or meta.get("dem_path")
     if not path:

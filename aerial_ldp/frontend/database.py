@@ -50,7 +50,8 @@ from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.io.atomic import atomic_path, write_text
 
-__all__ = ["LandmarkDatabase", "FORMAT_NAME", "FORMAT_VERSION", "GPKG_LAYER", "convert_database"]
+__all__ = ["LandmarkDatabase", "FORMAT_NAME", "FORMAT_VERSION", "GPKG_LAYER", "convert_database",
+           "read_database_meta"]
 
 FORMAT_NAME = "aerial_ldp.landmarks"
 FORMAT_VERSION = 1
@@ -421,6 +422,24 @@ class LandmarkDatabase:
                  if k not in ("format", "version", "chips", "chip_px", "crs_wkt")}
         return cls(ids, xyz, db_crs, chips[index] if len(index) else chips[:0], affine,
                    props["chip_gsd"], props["texture"], props["uniqueness"], extra)
+
+
+def read_database_meta(path) -> dict:
+    """The ``aerial_ldp`` metadata of a database (format, chips, source files); {} if unreadable.
+
+    Reads only the header (GeoPackage layer metadata or the GeoJSON's member).
+    """
+    try:
+        if _is_gpkg(path):
+            import pyogrio
+
+            info = pyogrio.read_info(str(path), layer=GPKG_LAYER)
+            meta = json.loads((info.get("layer_metadata") or {}).get("aerial_ldp", "{}"))
+        else:
+            meta = json.loads(Path(path).read_text()).get("aerial_ldp", {})
+    except Exception:  # noqa: BLE001 - any unreadable file: no metadata
+        return {}
+    return meta if isinstance(meta, dict) else {}
 
 
 def convert_database(source, target) -> Path:

@@ -22,7 +22,7 @@ import numpy as np
 from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
 from aerial_ldp.errors import InputError
 
-__all__ = ["NavPrior", "Prediction", "predict"]
+__all__ = ["NavPrior", "Prediction", "predict", "landmarks_in_view"]
 
 
 def _vec3(value, name: str) -> np.ndarray:
@@ -193,3 +193,65 @@ def predict(points_world, camera: Camera, prior: NavPrior, *, n_sigma: float = 3
     cov = np.einsum("kni,k,knj->nij", J, sig**2, J)
     half = n_sigma * np.sqrt(np.stack([cov[:, 0, 0], cov[:, 1, 1]], axis=1)) + margin_px
     return Prediction(uv[0], cov, half)
+
+
+def landmarks_in_view(database, camera: Camera, prior: NavPrior, frame, *,
+                      n_sigma: float = 3.0, margin: float = 0.25):
+    """The landmarks of ``database`` that the prior can put in the frame (a bounding box).
+
+    The image corners, widened by ``margin`` of the image and by ``n_sigma``
+    times the prior's attitude sigma, are cast through the prior pose onto the
+    lowest and highest landmark heights; the box of those ground points,
+    grown by ``n_sigma`` centre sigmas, is tested against the landmarks' CRS
+    coordinates (a vectorised test, no reprojection). A memory-mapped chip
+    store is then read for these landmarks only. Falls back to the whole
+    database when a widened corner ray misses the ground (oblique views).
+
+    Parameters
+    ----------
+    database : LandmarkDatabase
+        In ``frame``'s CRS.
+    camera : Camera
+    prior : NavPrior
+    frame : LocalFrame
+    n_sigma, margin : float
+
+    Returns
+    -------
+    LandmarkDatabase
+        A subset (the same object when every landmark may be visible).
+    """
+    n = len(database)
+    if n == 0:
+        return database
+    w, h = camera.width, camera.height
+    grow = 1.0 + 2.0 * margin
+    corners = np.array([[0.5 - grow / 2, 0.5 - grow / 2], [0.5 + grow / 2, 0.5 - grow / 2],
+                        [0.5 + grow / 2, 0.5 + grow / 2], [0.5 - grow / 2, 0.5 + grow / 2]])
+    corners *= [w, h]
+    pose = prior.pose
+    rays = camera.bearings(corners) @ pose.R  # world directions of the corner rays
+    # the attitude may be off by n_sigma sigmas: tilt the rays outwards by that angle
+    tilt = n_sigma * float(np.max(prior.sigma_hpr_rad))
+    c = pose.center
+    z = database.xyz[:, 2]
+    # heights in ENU: the CRS height less the origin's, within the earth's curvature over the box
+    origin_h = float(frame.crs_from_enu(np.zeros((1, 3)))[0, 2])
+    ground = []
+    for zz in (float(z.min()) - origin_h - 50.0, float(z.max()) - origin_h + 50.0):
+        down = rays[:, 2] < -np.sin(tilt) - 1e-3
+        if not down.all() or zz >= c[2]:
+            return database
+        s = (zz - c[2]) / rays[:, 2]
+        pts = c + s[:, None] * rays
+        # a ray tilted by `tilt` moves its ground point by about s * tilt / cos^2(off-nadir)
+        reach = s * np.tan(tilt) / np.maximum(-rays[:, 2], 1e-3) ** 2
+        ground.append(np.column_stack([pts[:, :2] - reach[:, None], np.full(4, zz)]))
+        ground.append(np.column_stack([pts[:, :2] + reach[:, None], np.full(4, zz)]))
+    crs_pts = frame.crs_from_enu(np.vstack(ground))
+    pad = n_sigma * float(np.hypot(prior.sigma_center_m[0], prior.sigma_center_m[1]))
+    lo = crs_pts[:, :2].min(axis=0) - pad
+    hi = crs_pts[:, :2].max(axis=0) + pad
+    x, y = database.xyz[:, 0], database.xyz[:, 1]
+    inside = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1])
+    return database if inside.all() else database.subset(inside)

@@ -44,6 +44,7 @@ from aerial_ldp.georef.context import BatchContext, GeorefOptions
 from aerial_ldp.georef.exports import write_batch_outputs
 from aerial_ldp.georef.inputs import MANIFEST, MANIFEST_SCHEMA, frame_name, outputs_for
 from aerial_ldp.georef.job import load_database, load_dem, run_frame, single_threaded_libraries
+from aerial_ldp.georef.warmup import warm_kernels
 from aerial_ldp.io.atomic import check_writable_dir, remove_leftovers, write_json
 from aerial_ldp.geo.plausibility import check_extents_overlap
 from aerial_ldp.io.camera_file import read_camera
@@ -329,7 +330,13 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
     leftovers = remove_leftovers(out)
     if leftovers:
         log.info("removed %d partial files of an interrupted run", len(leftovers))
-    context = _context(landmarks, camera, nav, frames, out, dem, options)
+    bar = _progress(len(frames), 0, progress)
+    bar.set_description("georef: loading database")  # the slow steps say what they do
+    try:
+        context = _context(landmarks, camera, nav, frames, out, dem, options)
+    except BaseException:
+        bar.close()
+        raise
     local = context.local_frame
     entries: dict[str, dict] = {}
     todo: list[Path] = []
@@ -346,9 +353,9 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
     extra = {"crs": crs_label(LocalFrame.from_dict(local).pyproj_crs), "local_frame": local,
              "landmarks": str(landmarks), "camera": context.camera.as_dict(), "dem": context.dem}
     _write_manifest(out, entries, extra)
-    bar = _progress(len(frames), skipped, progress)
+    bar.update(skipped)
     try:
-        for f, record in _execute(todo, context, workers, scheduler):
+        for f, record in _execute(todo, context, workers, scheduler, bar):
             entries[record.frame] = _manifest_entry(f, record)
             records[record.frame] = record
             _write_manifest(out, entries, extra)
@@ -375,18 +382,30 @@ def _progress(total: int, initial: int, enabled: bool):
                 disable=not enabled, dynamic_ncols=True)
 
 
-def _execute(todo: list[Path], context: BatchContext, workers: int, scheduler: str | None):
-    """Yield ``(path, record)`` as frames finish, in this process or on Dask."""
+def _execute(todo: list[Path], context: BatchContext, workers: int, scheduler: str | None,
+             bar=None):
+    """Yield ``(path, record)`` as frames finish, in this process or on Dask.
+
+    Before the first frame, every process loads (or, without the set-up's
+    cache, compiles) the numba kernels, with the progress bar saying so.
+    """
     if not todo:
         return
     if workers <= 1 and not scheduler:
+        _stage(bar, "georef: compiling kernels")
+        warm_kernels()
+        _stage(bar, "georef")
         for f in todo:
             yield f, run_frame(f, context)
         return
     from dask.distributed import as_completed
 
+    _stage(bar, "georef: starting Dask workers")
     with _dask_client(workers, scheduler) as client:
         client.run(single_threaded_libraries)
+        _stage(bar, "georef: compiling kernels")
+        client.run(warm_kernels)
+        _stage(bar, "georef")
         ctx = client.scatter(context, broadcast=True)
         futures = {client.submit(run_frame, str(f), ctx, pure=False,
                                  key=f"georef-{frame_name(f)}-{time.time_ns()}"): f for f in todo}
@@ -399,6 +418,12 @@ def _execute(todo: list[Path], context: BatchContext, workers: int, scheduler: s
                 record.outputs = {"result": outputs_for(record.frame)["result"]}
                 write_record(Path(context.out_dir) / record.outputs["result"], record)
             yield f, record
+
+
+def _stage(bar, text: str) -> None:
+    if bar is not None:
+        bar.set_description(text)
+        bar.refresh()
 
 
 def summary_dict(summary: BatchSummary) -> dict:

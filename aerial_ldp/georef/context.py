@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from aerial_ldp.camera import Camera
+from aerial_ldp.errors import InputError
 
 __all__ = ["GeorefOptions", "BatchContext"]
 
@@ -57,6 +58,11 @@ class GeorefOptions:
         Prior position (m) and attitude (deg) accuracies for the frames whose
         navigation gives none (EXIF, a geo.txt without accuracies); a frame
         with neither is an error.
+    compress : {"zstd", "deflate", "lzw", "none"}
+        GeoTIFF compression of the frame and ortho GeoTIFFs (ZSTD level 1:
+        3-6 x faster to write than deflate for 8-25 % more bytes, docs/georef.md).
+    cog : bool
+        Write the ortho as a Cloud-Optimized GeoTIFF (512 px tiles, overviews).
     """
 
     seed: int = 0
@@ -72,6 +78,15 @@ class GeorefOptions:
     attitude: str = "gimbal"
     nav_sigma_m: float | None = None
     nav_sigma_deg: float | None = None
+    compress: str = "zstd"
+    cog: bool = True
+
+    def __post_init__(self) -> None:
+        from aerial_ldp.io.geotiff import COMPRESSIONS
+
+        if self.compress not in COMPRESSIONS:
+            raise InputError(f"`compress` must be one of {', '.join(COMPRESSIONS)}, "
+                             f"got {self.compress!r}")
 
 
 @dataclass(frozen=True)

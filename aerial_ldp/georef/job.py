@@ -14,6 +14,7 @@ by cross correlation in an aerial frame).
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 import traceback
@@ -30,7 +31,8 @@ from aerial_ldp.io.result_json import FrameRecord, build_record, failed_record, 
 from aerial_ldp.georef.context import BatchContext
 from aerial_ldp.georef.inputs import FRAMES_DIR, frame_name, outputs_for
 
-__all__ = ["run_frame", "load_database", "load_dem", "warm_worker", "single_threaded_libraries"]
+__all__ = ["run_frame", "load_database", "load_dem", "local_frame", "warm_worker",
+           "single_threaded_libraries"]
 
 log = logging.getLogger("aerial_ldp.georef")
 
@@ -41,6 +43,20 @@ def load_database(path: str, crs_wkt: str):
     from aerial_ldp.frontend.database import LandmarkDatabase
 
     return LandmarkDatabase.load(path, crs=as_crs(crs_wkt))
+
+
+@lru_cache(maxsize=4)
+def _local_frame_cached(key: str) -> LocalFrame:
+    return LocalFrame.from_dict(json.loads(key))
+
+
+def local_frame(d: dict) -> LocalFrame:
+    """The batch's solving frame, one instance per worker process.
+
+    Its pyproj transformers are built on first use and kept: rebuilding them
+    for every frame cost ~7 transformer set-ups per frame.
+    """
+    return _local_frame_cached(json.dumps(d, sort_keys=True))
 
 
 @lru_cache(maxsize=4)
@@ -128,7 +144,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     """
     from aerial_ldp.ld import locate
     from aerial_ldp.frontend.match_options import MatchOptions
-    from aerial_ldp.frontend.predict import NavPrior
+    from aerial_ldp.frontend.predict import NavPrior, landmarks_in_view
     from aerial_ldp.io.raster import read_frame_bands, to_gray
 
     frame_path = Path(frame_path)
@@ -137,7 +153,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     rel = outputs_for(name)
     timings: dict[str, float] = {}
     camera = context.camera
-    local = LocalFrame.from_dict(context.local_frame)
+    local = local_frame(context.local_frame)
     crs_wkt = local.pyproj_crs.to_wkt()
     t_all = time.perf_counter()
     record: FrameRecord
@@ -151,8 +167,10 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         if entry is None:
             raise InputError(f"no navigation prior for frame `{name}` in the nav file")
         prior = NavPrior.from_nav(entry, local)
-        database = load_database(str(context.landmarks), crs_wkt)
         t = time.perf_counter()
+        whole = load_database(str(context.landmarks), crs_wkt)
+        # only the landmarks the prior can see: a memory-mapped chip store is read for these only
+        database = landmarks_in_view(whole, camera, prior, local)
         opts = context.options
         options = MatchOptions(**opts.match_options) if opts.match_options else None
         matches = _matcher(opts.matcher)(grey, camera, prior, database, local, options=options)
@@ -160,7 +178,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         t = time.perf_counter()
         rng = np.random.default_rng([int(context.options.seed), zlib.crc32(name.encode())])
         n = len(matches)
-        stats = {"matches": n, "landmarks": len(database)}
+        stats = {"matches": n, "landmarks": len(database), "landmarks_in_database": len(whole)}
         if n < 6:
             raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 6)", stats)
         # undistorted once: RANSAC/LD solves in the ideal pinhole of the camera
@@ -184,7 +202,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
             pixels=matches.pixels, points_enu=matches.points_world, consensus=ld.consensus,
             sigma_px=matches.sigma_px, score=matches.score, std=ld.std,
             covariance=ld.covariance, stats=stats)
-        _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings)
+        _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local)
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
@@ -209,16 +227,18 @@ class _Unsolved(Exception):
 
 
 def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out: Path,
-                         rel: dict, crs_wkt: str, timings: dict | None = None) -> None:
+                         rel: dict, crs_wkt: str, timings: dict | None = None,
+                         local: LocalFrame | None = None) -> None:
     from aerial_ldp.geo.footprint import footprint
     from aerial_ldp.geo.gcps import ground_control_points
-    from aerial_ldp.geo.ortho import orthorectify
+    from aerial_ldp.geo.ortho import ortho_blocks, ortho_grid
     from aerial_ldp.io.geojson import footprint_feature, write_geojson
-    from aerial_ldp.io.geotiff import write_frame_gcps, write_ortho
+    from aerial_ldp.io.geotiff import write_frame_gcps, write_ortho_blocks
 
     (out / FRAMES_DIR).mkdir(parents=True, exist_ok=True)
     camera = context.camera
-    local = record.frame_model()
+    local = local or record.frame_model()
+    opts = context.options
     pose = record.pose_enu()
     outputs: dict[str, str] = {}
     notes: list[str] = []
@@ -228,7 +248,7 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
         cons = record.consensus_matches()
         gcps = ground_control_points([m.pixel for m in cons], [m.point_crs for m in cons],
                                      [m.id for m in cons])
-        write_frame_gcps(out / rel["gcps_tiff"], image, gcps, crs_wkt)
+        write_frame_gcps(out / rel["gcps_tiff"], image, gcps, crs_wkt, compress=opts.compress)
         outputs["gcps_tiff"] = rel["gcps_tiff"]
         timings["gcps_tiff"] = time.perf_counter() - t
     if context.dem:
@@ -246,12 +266,28 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
                 gsd = context.options.ortho_gsd or float(
                     np.sqrt(fp.area_m2 / (camera.width * camera.height)))
                 t = time.perf_counter()
-                ortho = orthorectify(image, camera, pose, dem, local,
-                                     (*xy.min(axis=0), *xy.max(axis=0)), gsd)
-                timings["ortho"] = time.perf_counter() - t
-                t = time.perf_counter()
-                write_ortho(out / rel["ortho"], ortho)
-                timings["ortho_tiff"] = time.perf_counter() - t
+                transform, rows, cols = ortho_grid((*xy.min(axis=0), *xy.max(axis=0)), gsd)
+                rect = [0.0]
+
+                def timed(blocks):
+                    # the ortho is made and written block by block (bounded memory at any size)
+                    while True:
+                        t0 = time.perf_counter()
+                        item = next(blocks, None)
+                        rect[0] += time.perf_counter() - t0
+                        if item is None:
+                            return
+                        yield item
+
+                write_ortho_blocks(out / rel["ortho"],
+                                   timed(ortho_blocks(image, camera, pose, dem, local, transform,
+                                                      rows, cols)),
+                                   transform=transform, crs=dem.crs,
+                                   shape=(rows, cols, *np.shape(image)[2:]),
+                                   dtype=np.asarray(image).dtype, compress=opts.compress,
+                                   cog=opts.cog)
+                timings["ortho"] = rect[0]
+                timings["ortho_tiff"] = time.perf_counter() - t - rect[0]
                 outputs["ortho"] = rel["ortho"]
         else:
             notes.append(f"footprint: {fp.reason}")

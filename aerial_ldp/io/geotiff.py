@@ -1,7 +1,14 @@
 """GeoTIFF writers: the raw frame with GCPs, and the orthorectified frame.
 
 Both go through :func:`aerial_ldp.io.atomic.atomic_path`, so a kill never
-leaves a truncated GeoTIFF under the final name.
+leaves a truncated GeoTIFF under the final name. Compression is an option
+(``compress``: ``zstd`` (level 1, the default), ``deflate``, ``lzw`` or
+``none``): on 2000 px frames' orthos ZSTD level 1 encoded 3-6 x faster than
+deflate for 8-25 % more bytes (docs/georef.md). The ortho is written block by
+block (:func:`write_ortho_blocks`, memory bounded by a block whatever its size)
+and, by default, as a Cloud-Optimized GeoTIFF: GDAL's COG driver, 512 px
+tiles, internal overviews (average) and mask -- the layout map servers and
+``/vsicurl/`` readers fetch by ranges.
 
 References
 ----------
@@ -14,17 +21,36 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+import os
+import tempfile
+from typing import Iterable
+
 import numpy as np
 import rasterio
 import rasterio.errors
+import rasterio.shutil
+
+from aerial_ldp.errors import InputError
 
 from aerial_ldp.geo.ortho import Ortho
 from aerial_ldp.io.atomic import atomic_path
 
-__all__ = ["write_frame_gcps", "write_ortho"]
+__all__ = ["write_frame_gcps", "write_ortho", "write_ortho_blocks", "COMPRESSIONS"]
 
-_PROFILE = {"driver": "GTiff", "tiled": True, "blockxsize": 256, "blockysize": 256,
-            "compress": "deflate"}
+_PROFILE = {"driver": "GTiff", "tiled": True, "blockxsize": 256, "blockysize": 256}
+COMPRESSIONS = ("zstd", "deflate", "lzw", "none")
+_BLOCK = 512
+
+
+def _compression(compress: str) -> dict:
+    """GTiff creation options of one of :data:`COMPRESSIONS`."""
+    if compress not in COMPRESSIONS:
+        raise InputError(f"`compress` must be one of {', '.join(COMPRESSIONS)}, got {compress!r}")
+    if compress == "none":
+        return {}
+    if compress == "zstd":
+        return {"compress": "zstd", "zstd_level": 1}
+    return {"compress": compress}
 
 
 def _bands(image: np.ndarray) -> np.ndarray:
@@ -32,7 +58,7 @@ def _bands(image: np.ndarray) -> np.ndarray:
     return img[None] if img.ndim == 2 else np.moveaxis(img, -1, 0)
 
 
-def write_frame_gcps(path, image: np.ndarray, gcps, crs) -> Path:
+def write_frame_gcps(path, image: np.ndarray, gcps, crs, *, compress: str = "zstd") -> Path:
     """Write ``image`` (H, W[, C]) with ``gcps`` (rasterio GroundControlPoint) in ``crs``.
 
     The raster has no geotransform: GIS tools warp it through the GCPs
@@ -42,7 +68,7 @@ def write_frame_gcps(path, image: np.ndarray, gcps, crs) -> Path:
     bands = _bands(image)
     path = Path(path)
     profile = dict(_PROFILE, count=bands.shape[0], height=bands.shape[1], width=bands.shape[2],
-                   dtype=bands.dtype)
+                   dtype=bands.dtype, **_compression(compress))
     if min(bands.shape[1:]) < 256:
         profile.update(tiled=False)
         profile.pop("blockxsize"), profile.pop("blockysize")
@@ -55,22 +81,82 @@ def write_frame_gcps(path, image: np.ndarray, gcps, crs) -> Path:
     return path
 
 
-def write_ortho(path, ortho: Ortho) -> Path:
-    """Write an :class:`Ortho` as a north-up GeoTIFF with an internal mask."""
-    bands = _bands(ortho.image)
+def write_ortho(path, ortho: Ortho, *, compress: str = "zstd", cog: bool = True) -> Path:
+    """Write an :class:`Ortho` as a north-up GeoTIFF with an internal mask (see :func:`write_ortho_blocks`)."""
+    image = np.asarray(ortho.image)
+    rows, cols = image.shape[:2]
+
+    def blocks():
+        for r in range(0, rows, _BLOCK):
+            for c in range(0, cols, _BLOCK):
+                yield r, c, image[r:r + _BLOCK, c:c + _BLOCK], ortho.valid[r:r + _BLOCK, c:c + _BLOCK]
+
+    return write_ortho_blocks(path, blocks(), transform=ortho.transform, crs=ortho.crs,
+                              shape=image.shape, dtype=image.dtype, compress=compress, cog=cog)
+
+
+def write_ortho_blocks(path, blocks: Iterable, *, transform, crs, shape: tuple, dtype,
+                       compress: str = "zstd", cog: bool = True) -> Path:
+    """Write an ortho given block by block, as a (Cloud-Optimized) GeoTIFF with a mask.
+
+    Parameters
+    ----------
+    path : path-like
+    blocks : iterable of (row0, col0, image (h, w[, C]), valid (h, w))
+        Covering the grid, e.g. :func:`aerial_ldp.geo.ortho.ortho_blocks`.
+    transform : affine.Affine
+    crs : CRS-like
+    shape : (rows, cols[, bands])
+    dtype : numpy dtype
+    compress : one of :data:`COMPRESSIONS`
+    cog : bool
+        Cloud-Optimized GeoTIFF (COG driver: 512 px tiles, overviews); else a
+        tiled GeoTIFF without overviews.
+
+    Memory: one block at a time. For a COG the blocks first go to an
+    uncompressed temporary GeoTIFF beside ``path`` (with its overviews), which
+    the COG driver then compresses into place.
+    """
     path = Path(path)
-    profile = dict(_PROFILE, count=bands.shape[0], height=bands.shape[1], width=bands.shape[2],
-                   dtype=bands.dtype, transform=ortho.transform,
-                   crs=rasterio.crs.CRS.from_user_input(_wkt(ortho.crs)))
-    if min(bands.shape[1:]) < 256:
-        profile.update(tiled=False)
-        profile.pop("blockxsize"), profile.pop("blockysize")
-    with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True):
-        with atomic_path(path) as tmp:
-            with rasterio.open(tmp, "w", **profile) as dst:
-                dst.write(bands)
-                dst.write_mask(ortho.valid.astype(np.uint8) * 255)
+    rows, cols = int(shape[0]), int(shape[1])
+    count = int(shape[2]) if len(shape) > 2 else 1
+    codec = _compression(compress)
+    profile = dict(driver="GTiff", count=count, height=rows, width=cols, dtype=np.dtype(dtype),
+                   transform=transform, crs=rasterio.crs.CRS.from_user_input(_wkt(crs)))
+    tiled = dict(tiled=True, blockxsize=_BLOCK, blockysize=_BLOCK) if min(rows, cols) >= _BLOCK \
+        else {}
+    with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True), atomic_path(path) as tmp:
+        if not cog:
+            _write_blocks(tmp, dict(profile, **tiled, **codec), blocks)
+            return path
+        fd, raw = tempfile.mkstemp(prefix=f".{path.name}.raw.", suffix=".tif.part", dir=path.parent)
+        os.close(fd)
+        try:
+            _write_blocks(raw, dict(profile, **tiled), blocks, overviews=True)
+            cog_options = {k: v for k, v in codec.items() if k != "zstd_level"}
+            if "zstd_level" in codec:
+                cog_options["level"] = codec["zstd_level"]
+            rasterio.shutil.copy(raw, tmp, driver="COG", blocksize=_BLOCK,
+                                 overviews="FORCE_USE_EXISTING", **cog_options)
+        finally:
+            os.unlink(raw)
     return path
+
+
+def _write_blocks(target: Path, profile: dict, blocks: Iterable, overviews: bool = False) -> None:
+    from rasterio.enums import Resampling
+    from rasterio.windows import Window
+
+    with rasterio.open(target, "w", **profile) as dst:
+        for r0, c0, image, valid in blocks:
+            win = Window(c0, r0, image.shape[1], image.shape[0])
+            dst.write(_bands(image), window=win)
+            dst.write_mask(valid.astype(np.uint8) * 255, window=win)
+        if overviews:
+            factors = [2 ** k for k in range(1, 12) if max(profile["height"], profile["width"])
+                       // 2 ** k >= _BLOCK // 2]
+            if factors:
+                dst.build_overviews(factors, Resampling.average)
 
 
 def _wkt(crs) -> str:
