@@ -6,15 +6,16 @@ and ``cv2.remap`` samples the frame there. The grid is made in blocks
 (:func:`ortho_blocks`, 512 x 512 cells), so an ortho of any size is written
 block by block in bounded memory (:func:`aerial_ldp.io.geotiff.write_ortho_blocks`).
 
-Per block, the camera-frame coordinates are affine in h for every cell:
+The camera-frame coordinates are affine in h for every cell:
 ``x_cam = R (e0 - C) + h R dh``, with ``e0`` the ENU of (E, N, 0) and ``dh`` its
-derivative in h. Both come from exact pyproj transforms at the block's four
-corners and are interpolated bilinearly across the block -- separable
-outer sums, no per-cell lattice remap. CRS -> ENU departs from bilinear over
-a 300 m block by millimetres (the earth's curvature, ``L^2 / 16 R``); the
-DEM heights themselves are sampled at every cell, so relief is exact:
-``tests/geo/test_ortho.py`` measures < 0.01 px against a per-cell exact
-projection. No visibility test: cells hidden behind relief take the colour of
+derivative in h. Both come from exact pyproj transforms at nodes every 128
+cells (one pyproj call per ortho) and are interpolated bilinearly between
+them; CRS -> ENU departs from bilinear over 128 cells by a fraction of a
+millimetre (the earth's curvature, ``L^2 / 16 R``). The DEM heights are
+sampled at every cell, so relief is exact. The per-cell pass (height, ray,
+pixel) is one compiled loop (:mod:`aerial_ldp.geo._ortho_kernel`), then
+``cv2.remap`` samples the frame. ``tests/geo/test_ortho.py`` measures the
+maps < 0.01 px from a per-cell exact projection. No visibility test: cells hidden behind relief take the colour of
 the terrain in front (a true ortho needs a z-buffer; at aerial look angles
 over moderate relief the difference is small).
 
@@ -36,6 +37,7 @@ from affine import Affine
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.geo.dem import Dem
+from aerial_ldp.geo._ortho_kernel import pixel_maps
 from aerial_ldp.geo.frame import LocalFrame
 
 __all__ = ["Ortho", "ortho_grid", "orthorectify", "ortho_blocks", "BLOCK"]
@@ -161,55 +163,12 @@ class _Maps:
 
     def block(self, r0: int, c0: int, nr: int, nc: int):
         """(u, v, valid) of cells ``[r0, r0 + nr) x [c0, c0 + nc)`` (-1 where invalid)."""
-        t, gsd = self.transform, self.transform.a
-        xc = t.c + (c0 + np.arange(nc) + 0.5) * gsd
-        yc = t.f - (r0 + np.arange(nr) + 0.5) * gsd
-        inv = self.inv
-        # DEM heights at every cell centre, via a separable pixel map into the DEM
-        map_c = np.broadcast_to((inv.a * xc + inv.c - 0.5).astype(np.float32)[None, :], (nr, nc))
-        map_r = np.broadcast_to((inv.e * yc + inv.f - 0.5).astype(np.float32)[:, None], (nr, nc))
-        h = cv2.remap(self.heights, np.ascontiguousarray(map_c), np.ascontiguousarray(map_r),
-                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
-        cam = np.empty((3, nr, nc), np.float32)
-        # between nodes, bilinear: separable outer sums per node interval
-        ks = range(np.searchsorted(self.in_, r0, "right") - 1,
-                   np.searchsorted(self.in_, r0 + nr - 1, "right"))
-        for ki in ks:
-            i0, i1 = self.in_[ki], self.in_[min(ki + 1, len(self.in_) - 1)]
-            ra, rb = max(i0, r0), min(i1 if ki + 1 < len(self.in_) - 1 else i1 + 1, r0 + nr)
-            if rb <= ra:
-                continue
-            tt = ((np.arange(ra, rb) - i0) / max(i1 - i0, 1)).astype(np.float32)[:, None]
-            for kj in range(np.searchsorted(self.jn, c0, "right") - 1,
-                            np.searchsorted(self.jn, c0 + nc - 1, "right")):
-                j0, j1 = self.jn[kj], self.jn[min(kj + 1, len(self.jn) - 1)]
-                ca, cb = max(j0, c0), min(j1 if kj + 1 < len(self.jn) - 1 else j1 + 1, c0 + nc)
-                if cb <= ca:
-                    continue
-                ss = ((np.arange(ca, cb) - j0) / max(j1 - j0, 1)).astype(np.float32)[None, :]
-                hh = h[ra - r0:rb - r0, ca - c0:cb - c0]
-                kn, jn1 = min(ki + 1, len(self.in_) - 1), min(kj + 1, len(self.jn) - 1)
-                for q in range(3):
-                    cam[q, ra - r0:rb - r0, ca - c0:cb - c0] = (
-                        _bilinear(self.a, ki, kn, kj, jn1, q, ss, tt)
-                        + hh * _bilinear(self.b, ki, kn, kj, jn1, q, ss, tt))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scale = self.f / cam[2]
-            u = cam[0] * scale
-            u += self.pp[0]
-            v = cam[1] * scale
-            v += self.pp[1]
-            valid = (cam[2] > 0) & (u >= -0.5) & (u <= self.camera.width - 0.5) & (v >= -0.5) \
-                & (v <= self.camera.height - 0.5)  # NaN heights compare False: off the DEM
-        u[~valid] = -1.0
-        v[~valid] = -1.0
-        return u, v, valid
-
-
-def _bilinear(nodes, i0, i1, j0, j1, q, s, t):
-    n00, n01 = np.float32(nodes[i0, j0, q]), np.float32(nodes[i0, j1, q])
-    n10, n11 = np.float32(nodes[i1, j0, q]), np.float32(nodes[i1, j1, q])
-    return n00 + (n01 - n00) * s + (n10 - n00) * t + (n11 - n01 - n10 + n00) * (t * s)
+        t, inv = self.transform, self.inv
+        return pixel_maps(self.heights, np.array([inv.a, inv.c]), np.array([inv.e, inv.f]),
+                          t.c + 0.5 * t.a, t.f - 0.5 * t.a, t.a, r0, c0, nr, nc,
+                          self.in_.astype(np.int64), self.jn.astype(np.int64), self.a, self.b,
+                          float(self.camera.focal_px), float(self.pp[0]), float(self.pp[1]),
+                          float(self.camera.width), float(self.camera.height))
 
 
 def orthorectify(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame: LocalFrame,

@@ -44,7 +44,6 @@ from aerial_ldp.georef.context import BatchContext, GeorefOptions
 from aerial_ldp.georef.exports import write_batch_outputs
 from aerial_ldp.georef.inputs import MANIFEST, MANIFEST_SCHEMA, frame_name, outputs_for
 from aerial_ldp.georef.job import load_database, load_dem, run_frame, single_threaded_libraries
-from aerial_ldp.georef.warmup import warm_kernels
 from aerial_ldp.io.atomic import check_writable_dir, remove_leftovers, write_json
 from aerial_ldp.geo.plausibility import check_extents_overlap
 from aerial_ldp.io.camera_file import read_camera
@@ -389,6 +388,8 @@ def _execute(todo: list[Path], context: BatchContext, workers: int, scheduler: s
     Before the first frame, every process loads (or, without the set-up's
     cache, compiles) the numba kernels, with the progress bar saying so.
     """
+    from aerial_ldp.georef.warmup import warm_kernels  # not at import: `python -m` runs it
+
     if not todo:
         return
     if workers <= 1 and not scheduler:

@@ -4,9 +4,10 @@ Every kernel is ``numba.njit(cache=True)``: numba writes the machine code of
 each signature it compiles next to the source (``__pycache__/*.nbi|*.nbc``),
 and a later process loads it in milliseconds instead of compiling for
 ~30 s. ``make venv`` runs ``python -m aerial_ldp.georef.warmup`` after the install,
-which runs RANSAC/LD (both presets, with and without per-tuple sigmas) and
-the pose standard deviations on a small synthetic problem -- the calls a
-frame makes -- so the first frame after ``make`` finds every kernel cached.
+which runs RANSAC/LD (both presets, with and without per-tuple sigmas), the
+pose standard deviations and a tiny orthorectification on a small synthetic
+problem -- the calls a frame makes -- so the first frame after ``make`` finds
+every kernel cached.
 The batch engine calls :func:`warm_kernels` too (progress bar: "compiling
 kernels"): free when the cache is there, and it puts the one-off compile of
 an install without a cache before the first frame rather than inside it.
@@ -47,7 +48,24 @@ def warm_kernels() -> float:
     for preset in ("default", "paper"):
         locate(X, uv, camera, sigma=sigma, scores=score, rng=1, options=preset)
     locate(X, uv, camera, rng=2)
+    _warm_ortho(camera, pose)
     return time.perf_counter() - t0
+
+
+def _warm_ortho(camera, pose) -> None:
+    """A tiny orthorectification: the ortho's compiled per-cell pass."""
+    from affine import Affine
+
+    from aerial_ldp.geo.dem import Dem
+    from aerial_ldp.geo.frame import LocalFrame
+    from aerial_ldp.geo.ortho import orthorectify
+
+    origin = np.array([500000.0, 4000000.0, 0.0])
+    dem = Dem(np.full((50, 50), 20.0), Affine(40.0, 0, origin[0] - 1000, 0, -40.0, origin[1] + 1000),
+              "EPSG:32610")
+    image = np.zeros((camera.height, camera.width), np.uint8)
+    orthorectify(image, camera, pose, dem, LocalFrame("EPSG:32610", origin),
+                 (origin[0] - 200, origin[1] - 200, origin[0] + 200, origin[1] + 200), 4.0)
 
 
 def main() -> None:

@@ -133,7 +133,8 @@ def write_ortho_blocks(path, blocks: Iterable, *, transform, crs, shape: tuple, 
         os.close(fd)
         try:
             _write_blocks(raw, dict(profile, **tiled), blocks, overviews=True)
-            cog_options = {k: v for k, v in codec.items() if k != "zstd_level"}
+            # the COG driver compresses with LZW unless told otherwise
+            cog_options = {"compress": codec.get("compress", "none")}
             if "zstd_level" in codec:
                 cog_options["level"] = codec["zstd_level"]
             rasterio.shutil.copy(raw, tmp, driver="COG", blocksize=_BLOCK,

@@ -123,3 +123,28 @@ def test_match_frame_guidance_falls_back_when_anchors_disagree(database, scene, 
     m = match_frame(noise, scene.camera, prior, database, scene.frame,
                     options=MatchOptions(guide_anchors=6))
     assert not m.stats["guided"] and m.stats["anchors"] == 6
+
+
+def test_template_sizes_follow_the_frame_gsd():
+    from aerial_ldp.frontend.match import template_sizes
+
+    # frame pixels per chip pixel: 0.5 m chips in 0.61 m and 1.22 m frames
+    fine = np.diag([0.5 / 0.61, 0.5 / 0.61, 1.0])[None]
+    coarse = np.diag([0.5 / 1.22, 0.5 / 1.22, 1.0])[None]
+    assert template_sizes(fine, 129, MatchOptions()) == (33, 64)  # the options' own sizes
+    tpl, ctpl = template_sizes(coarse, 129, MatchOptions())
+    # the coarse template fits the chip as the frame sees it (52.9 px) in any rotation
+    assert ctpl == int(129 * 0.5 / 1.22 / np.sqrt(2)) - 2 and tpl == 33
+
+
+def test_match_frame_on_a_frame_coarser_than_the_ortho(tmp_path, database, shot):
+    from aerial_ldp.camera import Camera
+
+    pose, prior, _ = shot
+    # the same ground through half the pixels: 1.2 m frame pixels over a 0.5 m ortho
+    half = make_scene(tmp_path, seed=3, camera=Camera(200, 200, 200.0))
+    image = render(half, pose)
+    m = match_frame(image, half.camera, prior, database, half.frame)
+    assert "chip too small for template" not in m.rejection_counts()
+    err = np.linalg.norm(m.pixels - half.camera.project(m.points_world, pose), axis=1)
+    assert len(m) >= 8 and np.median(err) < 0.3

@@ -72,3 +72,31 @@ def test_navprior_rejects_nan_and_negative_sigma():
 def test_navprior_from_nav_entry_needs_sigmas():
     with pytest.raises(InputError, match="sigma"):
         NavPrior.from_nav({"center_enu": [0, 0, 100], "hpr_deg": [0, 0, 0]})
+
+
+def test_landmarks_in_view_keeps_every_landmark_a_pose_within_three_sigma_can_see():
+    from aerial_ldp.frontend.database import LandmarkDatabase
+    from aerial_ldp.frontend.predict import landmarks_in_view
+
+    frame = LocalFrame("EPSG:32610", [570000.0, 4145000.0, 30.0])
+    g = np.linspace(-3000, 3000, 61)
+    X, Y = np.meshgrid(g, g)
+    enu = np.column_stack([X.ravel(), Y.ravel(), 20 * np.sin(X.ravel() / 500)])
+    xyz = frame.crs_from_enu(enu)
+    affine = np.tile(np.array([[0.5, 0, 0], [0, -0.5, 0], [0, 0, 0]], float), (len(xyz), 1, 1))
+    affine[:, :, 2] = xyz
+    db = LandmarkDatabase([f"L{i:04d}" for i in range(len(xyz))], xyz, "EPSG:32610",
+                          np.zeros((len(xyz), 5, 5), np.uint8), affine, 0.5, 1.0, 1.0)
+    cam = Camera(400, 400, 400.0)
+    prior = NavPrior([100.0, -50.0, 600.0], np.radians([30.0, 2.0, -1.0]), 10.0, np.radians(2.0))
+    near = landmarks_in_view(db, cam, prior, frame)
+    assert 0 < len(near) < 0.1 * len(db)
+    kept = set(near.ids)
+    rng = np.random.default_rng(0)
+    for _ in range(200):  # poses anywhere within 3 sigma of the prior
+        c = prior.center_enu + rng.uniform(-3, 3, 3) * prior.sigma_center_m
+        hpr = prior.hpr + rng.uniform(-3, 3, 3) * prior.sigma_hpr_rad
+        pose = Pose.from_center(rotation_from_heading_pitch_roll(hpr), c)
+        uv = cam.project(enu, pose)
+        seen = cam.contains(np.nan_to_num(uv, nan=-1e9))
+        assert set(db.ids[seen]) <= kept

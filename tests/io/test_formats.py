@@ -3,6 +3,7 @@
 import warnings
 
 import numpy as np
+import pytest
 import pycolmap
 import rasterio
 from affine import Affine
@@ -143,3 +144,45 @@ def test_ortho_geotiff_has_transform_crs_and_mask(tmp_path):
         assert src.crs.to_epsg() == 32610 and src.transform == tr
         assert np.array_equal(src.read(1), img)
         assert np.array_equal(src.read_masks(1) > 0, valid)
+
+
+@pytest.mark.parametrize("compress", ["zstd", "deflate", "none"])
+def test_large_ortho_is_a_cloud_optimized_geotiff_written_block_by_block(tmp_path, compress):
+    from aerial_ldp.io.geotiff import write_ortho_blocks
+
+    rng = np.random.default_rng(1)
+    rows, cols = 1300, 1100
+    full = (rng.random((rows, cols)) * 255).astype(np.uint8)
+    valid = np.ones((rows, cols), bool)
+    valid[:, :90] = False
+    full[~valid] = 0
+    seen = []
+
+    def blocks():  # one 512 x 512 block at a time, as geo.ortho.ortho_blocks yields them
+        for r in range(0, rows, 512):
+            for c in range(0, cols, 512):
+                seen.append((r, c))
+                yield r, c, full[r:r + 512, c:c + 512], valid[r:r + 512, c:c + 512]
+
+    tr = Affine(0.5, 0, 570000.0, 0, -0.5, 4145000.0)
+    path = write_ortho_blocks(tmp_path / "o.tif", blocks(), transform=tr, crs="EPSG:32610",
+                              shape=(rows, cols), dtype=np.uint8, compress=compress)
+    assert len(seen) == 9
+    with rasterio.open(path) as src:
+        assert src.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
+        assert src.block_shapes[0] == (512, 512) and src.overviews(1) == [2, 4]
+        assert (src.compression.value.lower() if src.compression else "none") == compress
+        assert np.array_equal(src.read(1), full) and np.array_equal(src.read_masks(1) > 0, valid)
+    assert [p.name for p in tmp_path.iterdir()] == ["o.tif"]  # no temporary left behind
+
+
+def test_unknown_compression_is_an_error_naming_it(tmp_path):
+    from aerial_ldp.errors import InputError
+    from aerial_ldp.georef import GeorefOptions
+
+    img = np.zeros((20, 30), np.uint8)
+    with pytest.raises(InputError, match="`compress`.*'jpeg2000'"):
+        write_ortho(tmp_path / "o.tif", Ortho(img, img > 0, Affine(2, 0, 0, 0, -2, 0), "EPSG:32610"),
+                    compress="jpeg2000")
+    with pytest.raises(InputError, match="`compress`"):
+        GeorefOptions(compress="lzma")

@@ -1,0 +1,111 @@
+"""The orthorectifier's per-cell pass, compiled: DEM height, camera ray, frame pixel.
+
+One loop over a block's cells (numba, ``cache=True`` like every kernel of the
+package; ``make venv`` compiles it, :mod:`aerial_ldp.georef.warmup`): each
+cell's height by bilinear DEM sampling (NaN where a neighbour is off the DEM,
+as ``cv2.remap`` with a NaN border), its camera-frame coordinates
+``x_cam = A + h B`` with ``A``, ``B`` interpolated bilinearly between the
+exactly transformed nodes, and its frame pixel. Fused, it reads and writes
+each cell once instead of the ~30 full-array passes of the numpy form.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E: with the camera's location and attitude
+known, every ground point maps to an image point.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@numba.njit(**_JIT)
+def _node_interval(k: int, nodes: np.ndarray):
+    """(interval index, fraction) of cell index ``k`` between the node indices ``nodes``."""
+    n = nodes.shape[0]
+    lo = 0
+    while lo + 2 < n and nodes[lo + 1] <= k:
+        lo += 1
+    width = nodes[lo + 1] - nodes[lo]
+    return lo, (k - nodes[lo]) / width if width > 0 else 0.0
+
+
+@numba.njit(inline="always", **_JIT)
+def _mix(nodes_a, nodes_b, ki, kj, q, w00, w01, w10, w11, h):
+    """Channel ``q`` of ``A + h B``, both bilinear between the four nodes around the cell."""
+    a = (w00 * nodes_a[ki, kj, q] + w01 * nodes_a[ki, kj + 1, q]
+         + w10 * nodes_a[ki + 1, kj, q] + w11 * nodes_a[ki + 1, kj + 1, q])
+    b = (w00 * nodes_b[ki, kj, q] + w01 * nodes_b[ki, kj + 1, q]
+         + w10 * nodes_b[ki + 1, kj, q] + w11 * nodes_b[ki + 1, kj + 1, q])
+    return a + h * b
+
+
+@numba.njit(**_JIT)
+def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, node_rows,
+               node_cols, nodes_a, nodes_b, focal, ppx, ppy, width, height):
+    """(u, v, valid) frame pixel maps (OpenCV convention, -1 where invalid) of one block.
+
+    Parameters
+    ----------
+    heights : (H, W) float32 DEM
+    dem_ac, dem_ef : (2,) float64
+        DEM column = a x + c, row = e y + f (north-up inverse transform).
+    x_first, y_first : float
+        CRS x of column 0's and y of row 0's cell centres (of the whole grid).
+    gsd : float
+    r0, c0, nr, nc : int
+        The block: first row/column and size, in grid cells.
+    node_rows, node_cols : (ni,), (nj,) int64
+        Grid cell indices of the nodes.
+    nodes_a, nodes_b : (ni, nj, 3) float64
+        ``R (e0 - C)`` and ``R dh`` at the nodes.
+    focal, ppx, ppy, width, height : float
+        Camera; ``ppx, ppy`` already in OpenCV's convention (pixel 0 centre at 0).
+    """
+    u = np.empty((nr, nc), np.float32)
+    v = np.empty((nr, nc), np.float32)
+    valid = np.zeros((nr, nc), np.bool_)
+    H, W = heights.shape
+    kc = np.empty(nc, np.int64)
+    sc = np.empty(nc)
+    dcol = np.empty(nc)
+    for j in range(nc):
+        kc[j], sc[j] = _node_interval(c0 + j, node_cols)
+        dcol[j] = dem_ac[0] * (x_first + (c0 + j) * gsd) + dem_ac[1] - 0.5
+    for i in range(nr):
+        ki, t = _node_interval(r0 + i, node_rows)
+        drow = dem_ef[0] * (y_first - (r0 + i) * gsd) + dem_ef[1] - 0.5
+        r_lo = int(np.floor(drow))
+        fr = drow - r_lo
+        row_ok = r_lo >= 0 and r_lo + 1 <= H - 1
+        for j in range(nc):
+            u[i, j] = -1.0
+            v[i, j] = -1.0
+            if not row_ok:
+                continue
+            c_lo = int(np.floor(dcol[j]))
+            if c_lo < 0 or c_lo + 1 > W - 1:
+                continue
+            fc = dcol[j] - c_lo
+            h = ((1 - fr) * ((1 - fc) * heights[r_lo, c_lo] + fc * heights[r_lo, c_lo + 1])
+                 + fr * ((1 - fc) * heights[r_lo + 1, c_lo] + fc * heights[r_lo + 1, c_lo + 1]))
+            if not np.isfinite(h):
+                continue
+            kj = kc[j]
+            s = sc[j]
+            w00, w01, w10, w11 = (1 - t) * (1 - s), (1 - t) * s, t * (1 - s), t * s
+            x = _mix(nodes_a, nodes_b, ki, kj, 0, w00, w01, w10, w11, h)
+            y = _mix(nodes_a, nodes_b, ki, kj, 1, w00, w01, w10, w11, h)
+            z = _mix(nodes_a, nodes_b, ki, kj, 2, w00, w01, w10, w11, h)
+            if z <= 0:
+                continue
+            uu = focal * x / z + ppx
+            vv = focal * y / z + ppy
+            if uu >= -0.5 and uu <= width - 0.5 and vv >= -0.5 and vv <= height - 0.5:
+                u[i, j] = uu
+                v[i, j] = vv
+                valid[i, j] = True
+    return u, v, valid
