@@ -36,7 +36,7 @@ _KEYS = ("decode", "correlation", "ransac_ld", "gcps_tiff", "ortho", "ortho_tiff
          "total")
 
 
-def _world(root: Path, seed: int):
+def _world(root: Path, seed: int, db_format: str = "gpkg"):
     from aerial_ldp.frontend.landmark_tiles import build_landmarks
     from aerial_ldp.frontend.landmarks import LandmarkOptions
     from data_synth.world import World, make_world
@@ -47,7 +47,7 @@ def _world(root: Path, seed: int):
     else:
         world = make_world(root / "world", size_m=(width, ALTITUDE_M + 400.0), gsd_m=0.5,
                            dem_cell_m=2.0, relief_m=80.0, seed=seed)
-    db = root / "landmarks.gpkg"
+    db = root / f"landmarks.{db_format}"
     if not db.exists():
         build_landmarks(world.ortho_path, db, dem=world.dem_path,
                         options=LandmarkOptions(count=300), progress=False)
@@ -71,6 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 2000, 4000])
     parser.add_argument("--out", default=None, help="work directory (default: a temporary one)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--db-format", choices=["gpkg", "geojson"], default="gpkg",
+                        help="landmark database layout (geojson: also readable by older code)")
+    parser.add_argument("--compress", default=None, help="GeoTIFF compression (default: the default)")
+    parser.add_argument("--no-cog", action="store_true", help="plain tiled GeoTIFF orthos")
+    parser.add_argument("--tag", default="", help="suffix of the output directories and JSON")
     args = parser.parse_args(argv)
     from aerial_ldp.georef import georef_batch
     from aerial_ldp.georef.job import single_threaded_libraries
@@ -78,21 +83,29 @@ def main(argv: list[str] | None = None) -> int:
     single_threaded_libraries()  # one core, as one Dask worker
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_sizes_"))
     root.mkdir(parents=True, exist_ok=True)
-    world, db = _world(root, args.seed)
+    world, db = _world(root, args.seed, args.db_format)
+    extra = {}
+    if args.compress is not None:
+        extra["compress"] = args.compress
+    if args.no_cog:
+        extra["cog"] = False
+    from aerial_ldp.georef import GeorefOptions
+
+    options = GeorefOptions(**extra)
     rows = []
     for px in args.sizes:
         t = time.perf_counter()
         frames, flight = _flight(world, root, px, args.seed)
         print(f"{px} px: {len(frames)} frames rendered in {time.perf_counter() - t:.0f} s", flush=True)
         # warm this process on the first frame (first-call costs), then time both
-        warm = root / f"warm_{px}"
+        warm = root / f"warm_{px}{args.tag}"
         shutil.rmtree(warm, ignore_errors=True)
         georef_batch(frames[:1], landmarks=db, camera=flight / "camera.json", nav=flight / "nav.json",
-                  out_dir=warm, dem=world.dem_path, progress=False)
-        out = root / f"out_{px}"
+                  out_dir=warm, dem=world.dem_path, options=options, progress=False)
+        out = root / f"out_{px}{args.tag}"
         shutil.rmtree(out, ignore_errors=True)
         s = georef_batch(frames, landmarks=db, camera=flight / "camera.json", nav=flight / "nav.json",
-                      out_dir=out, dem=world.dem_path, progress=False)
+                      out_dir=out, dem=world.dem_path, options=options, progress=False)
         ok = [r for r in s.records if r.ok]
         split = {k: float(np.median([r.timings.get(k, np.nan) for r in ok])) if ok else np.nan
                  for k in _KEYS}
@@ -102,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
                      "consensus": float(np.median([len(r.consensus_ids) for r in ok])) if ok else 0,
                      "split_s": split, "total_over_decode": split["total"] / split["decode"]})
         print(json.dumps(rows[-1]), flush=True)
-    (root / "bench_frame_sizes.json").write_text(json.dumps(rows, indent=2))
+    (root / f"bench_frame_sizes{args.tag}.json").write_text(json.dumps(rows, indent=2))
     print("\n| frame | ok | matches | consensus | decode s | correlation s | RANSAC/LD s | "
           "GCP tiff s | ortho s | ortho tiff s | total s | total / decode |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")

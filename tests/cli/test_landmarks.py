@@ -48,3 +48,40 @@ def test_landmarks_needs_dem_or_height(tmp_path):
     result = CliRunner().invoke(cli, ["landmarks", str(scene.ortho_path), "--out",
                                       str(tmp_path / "db")])
     assert result.exit_code == 2 and "--dem" in result.output
+
+
+def test_landmarks_convert_geojson_to_geopackage_and_back(tmp_path):
+    scene = make_scene(tmp_path, size=400)
+    runner = CliRunner()
+    out = tmp_path / "db.geojson"
+    result = runner.invoke(cli, ["landmarks", str(scene.ortho_path), "--dem", str(scene.dem_path),
+                                 "--out", str(out), "--count", "8", "--no-progress"])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(cli, ["landmarks", "convert", str(out), str(tmp_path / "db.gpkg")])
+    assert result.exit_code == 0, result.output
+    a, b = LandmarkDatabase.load(out), LandmarkDatabase.load(tmp_path / "db.gpkg")
+    np.testing.assert_array_equal(a.ids, b.ids)
+    np.testing.assert_allclose(a.xyz, b.xyz)
+    np.testing.assert_array_equal(a.chips, b.chips)
+    assert a.meta == b.meta and a.crs == b.crs
+
+
+def test_landmarks_convert_missing_source_names_it(tmp_path):
+    result = CliRunner().invoke(cli, ["landmarks", "convert", str(tmp_path / "nope.geojson"),
+                                      str(tmp_path / "x.gpkg")])
+    assert result.exit_code == 1 and "nope.geojson" in result.output
+
+
+def test_landmarks_on_two_dask_workers_equal_one_process(tmp_path):
+    scene = make_scene(tmp_path, size=400)
+    runner = CliRunner()
+    args = ["landmarks", str(scene.ortho_path), "--dem", str(scene.dem_path), "--count", "10",
+            "--tile-px", "128", "--json"]
+    one = runner.invoke(cli, [*args, "--out", str(tmp_path / "one")])
+    two = runner.invoke(cli, [*args, "--out", str(tmp_path / "two"), "--workers", "2"])
+    assert one.exit_code == 0 and two.exit_code == 0, two.output
+    a = LandmarkDatabase.load(json.loads(one.output)["database"])
+    b = LandmarkDatabase.load(json.loads(two.output)["database"])
+    assert len(a) == 10 and str(json.loads(two.output)["database"]).endswith(".gpkg")
+    np.testing.assert_array_equal(a.xyz, b.xyz)
+    np.testing.assert_array_equal(a.chips, b.chips)
