@@ -37,8 +37,6 @@ _KEYS = ("decode", "correlation", "ransac_ld", "gcps_tiff", "ortho", "ortho_tiff
 
 
 def _world(root: Path, seed: int, db_format: str = "gpkg"):
-    from aerial_ldp.frontend.landmark_tiles import build_landmarks
-    from aerial_ldp.frontend.landmarks import LandmarkOptions
     from data_synth.world import World, make_world
 
     width = ALTITUDE_M + 0.3 * ALTITUDE_M * (FRAMES - 1) + 400.0
@@ -49,18 +47,21 @@ def _world(root: Path, seed: int, db_format: str = "gpkg"):
                            dem_cell_m=2.0, relief_m=80.0, seed=seed)
     db = root / f"landmarks.{db_format}"
     if not db.exists():
+        from aerial_ldp.frontend.landmark_tiles import build_landmarks
+        from aerial_ldp.frontend.landmarks import LandmarkOptions
+
         build_landmarks(world.ortho_path, db, dem=world.dem_path,
                         options=LandmarkOptions(count=300), progress=False)
     return world, db
 
 
-def _flight(world, root: Path, px: int, seed: int):
+def _flight(world, root: Path, px: int, seed: int, frames: int = FRAMES):
     from aerial_ldp.camera import Camera
     from data_synth.flight import make_flight
 
-    flight = root / f"flight_{px}"
+    flight = root / (f"flight_{px}" if frames == FRAMES else f"flight_{px}_{frames}")
     if not (flight / "truth.json").exists():
-        make_flight(world, flight, frames=FRAMES, altitude_m=ALTITUDE_M,
+        make_flight(world, flight, frames=frames, altitude_m=ALTITUDE_M,
                     camera=Camera(px, px, float(px)), overlap=0.7, seed=seed)
     names = [e["frame"] for e in json.loads((flight / "nav.json").read_text())["frames"]]
     return [flight / n for n in names], flight
@@ -75,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="landmark database layout (geojson: also readable by older code)")
     parser.add_argument("--compress", default=None, help="GeoTIFF compression (default: the default)")
     parser.add_argument("--no-cog", action="store_true", help="plain tiled GeoTIFF orthos")
+    parser.add_argument("--frames", type=int, default=FRAMES, help="frames per size")
     parser.add_argument("--tag", default="", help="suffix of the output directories and JSON")
     args = parser.parse_args(argv)
     from aerial_ldp.georef import georef_batch
@@ -95,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for px in args.sizes:
         t = time.perf_counter()
-        frames, flight = _flight(world, root, px, args.seed)
+        frames, flight = _flight(world, root, px, args.seed, args.frames)
         print(f"{px} px: {len(frames)} frames rendered in {time.perf_counter() - t:.0f} s", flush=True)
         # warm this process on the first frame (first-call costs), then time both
         warm = root / f"warm_{px}{args.tag}"

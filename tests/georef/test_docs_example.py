@@ -19,7 +19,7 @@ def _example() -> str:
 
 
 def _demo_layout(root: Path) -> Path:
-    """demo_out/ with world/, landmarks.geojson (+ chips) and flight/ (real rendering)."""
+    """demo_out/ with world/, landmarks.gpkg (+ chips) and flight/ (real rendering)."""
     from aerial_ldp.camera import Camera
     from aerial_ldp.frontend import LandmarkOptions, select_landmarks
     from aerial_ldp.io.raster import read_raster
@@ -32,7 +32,7 @@ def _demo_layout(root: Path) -> Path:
     db = select_landmarks(read_raster(world.ortho_path, what="ortho"),
                           read_raster(world.dem_path, what="DEM"),
                           options=LandmarkOptions(count=200, min_distance_px=20))
-    db.save(demo / "landmarks")
+    db.save(demo / "landmarks.gpkg")
     make_flight(world, demo / "flight", frames=2, altitude_m=500.0, camera=Camera(400, 400, 400.0),
                 overlap=0.7, seed=3)
     return demo
