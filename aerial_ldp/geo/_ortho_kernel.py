@@ -33,16 +33,6 @@ def _node_interval(k: int, nodes: np.ndarray):
     return lo, (k - nodes[lo]) / width if width > 0 else 0.0
 
 
-@numba.njit(inline="always", **_JIT)
-def _mix(nodes_a, nodes_b, ki, kj, q, w00, w01, w10, w11, h):
-    """Channel ``q`` of ``A + h B``, both bilinear between the four nodes around the cell."""
-    a = (w00 * nodes_a[ki, kj, q] + w01 * nodes_a[ki, kj + 1, q]
-         + w10 * nodes_a[ki + 1, kj, q] + w11 * nodes_a[ki + 1, kj + 1, q])
-    b = (w00 * nodes_b[ki, kj, q] + w01 * nodes_b[ki, kj + 1, q]
-         + w10 * nodes_b[ki + 1, kj, q] + w11 * nodes_b[ki + 1, kj + 1, q])
-    return a + h * b
-
-
 @numba.njit(**_JIT)
 def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, node_rows,
                node_cols, nodes_a, nodes_b, focal, ppx, ppy, width, height):
@@ -75,8 +65,16 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
     for j in range(nc):
         kc[j], sc[j] = _node_interval(c0 + j, node_cols)
         dcol[j] = dem_ac[0] * (x_first + (c0 + j) * gsd) + dem_ac[1] - 0.5
+    nj = node_cols.shape[0]
+    row_a = np.empty((nj, 3))
+    row_b = np.empty((nj, 3))
     for i in range(nr):
         ki, t = _node_interval(r0 + i, node_rows)
+        # the nodes' values interpolated to this row once: per cell only the column weight is left
+        for k in range(nj):
+            for q in range(3):
+                row_a[k, q] = (1 - t) * nodes_a[ki, k, q] + t * nodes_a[ki + 1, k, q]
+                row_b[k, q] = (1 - t) * nodes_b[ki, k, q] + t * nodes_b[ki + 1, k, q]
         drow = dem_ef[0] * (y_first - (r0 + i) * gsd) + dem_ef[1] - 0.5
         r_lo = int(np.floor(drow))
         fr = drow - r_lo
@@ -96,14 +94,17 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
                 continue
             kj = kc[j]
             s = sc[j]
-            w00, w01, w10, w11 = (1 - t) * (1 - s), (1 - t) * s, t * (1 - s), t * s
-            x = _mix(nodes_a, nodes_b, ki, kj, 0, w00, w01, w10, w11, h)
-            y = _mix(nodes_a, nodes_b, ki, kj, 1, w00, w01, w10, w11, h)
-            z = _mix(nodes_a, nodes_b, ki, kj, 2, w00, w01, w10, w11, h)
+            x = ((1 - s) * (row_a[kj, 0] + h * row_b[kj, 0])
+                 + s * (row_a[kj + 1, 0] + h * row_b[kj + 1, 0]))
+            y = ((1 - s) * (row_a[kj, 1] + h * row_b[kj, 1])
+                 + s * (row_a[kj + 1, 1] + h * row_b[kj + 1, 1]))
+            z = ((1 - s) * (row_a[kj, 2] + h * row_b[kj, 2])
+                 + s * (row_a[kj + 1, 2] + h * row_b[kj + 1, 2]))
             if z <= 0:
                 continue
-            uu = focal * x / z + ppx
-            vv = focal * y / z + ppy
+            inv_z = focal / z
+            uu = x * inv_z + ppx
+            vv = y * inv_z + ppy
             if uu >= -0.5 and uu <= width - 0.5 and vv >= -0.5 and vv <= height - 0.5:
                 u[i, j] = uu
                 v[i, j] = vv
