@@ -23,8 +23,8 @@ class _BuildByDefault(click.Group):
 @click.group(cls=_BuildByDefault,
              short_help="Build a landmark database from an ortho + DEM; convert databases.")
 def landmarks():
-    """Build a landmark database (``landmarks [build] ORTHO ...``) or convert one
-    (``landmarks convert SOURCE TARGET``)."""
+    """Build a landmark database (aerial-ldp landmarks [build] ORTHO ...) or convert
+    one (aerial-ldp landmarks convert SOURCE TARGET)."""
 
 
 @landmarks.command("build")

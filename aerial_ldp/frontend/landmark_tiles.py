@@ -93,12 +93,15 @@ class OrthoSource:
         """
         info = read_info(path, what="ortho")
         bands = 3 if info.count >= 3 else 1
-        step = max(1, int(np.ceil(max(info.shape) / _SAMPLE_PX)))
-        sample = to_gray(read_window(info.path, (0, info.shape[0]), (0, info.shape[1]), bands=bands,
-                                     what="ortho", out_shape=(-(-info.shape[0] // step),
-                                                              -(-info.shape[1] // step))))
+        stretch = None
+        if info.dtype != "uint8":  # uint8 grey levels are used as they are
+            step = max(1, int(np.ceil(max(info.shape) / _SAMPLE_PX)))
+            sample = read_window(info.path, (0, info.shape[0]), (0, info.shape[1]), bands=bands,
+                                 what="ortho", out_shape=(-(-info.shape[0] // step),
+                                                          -(-info.shape[1] // step)))
+            stretch = sel.stretch_of(to_gray(sample))
         return cls(info.path, info.shape, info.transform, info.crs.to_wkt(), info.block, bands,
-                   sel.stretch_of(sample))
+                   stretch)
 
     @property
     def gsd(self) -> float:

@@ -321,6 +321,9 @@ def read_window(path: str | os.PathLike, rows: tuple[int, int], cols: tuple[int,
     from rasterio.windows import Window
 
     window = Window(cols[0], rows[0], cols[1] - cols[0], rows[1] - rows[0])
-    with _opened(os.fspath(path), what) as ds:
+    # a decimated read of a large file walks all its blocks: GDAL would keep them in
+    # its block cache (5 % of the RAM by default) until the file is closed
+    cache = {} if out_shape is None else {"GDAL_CACHEMAX": 64}
+    with rasterio.Env(**cache), _opened(os.fspath(path), what) as ds:
         shape = None if out_shape is None else (bands, *out_shape)
         return ds.read(list(range(1, bands + 1)), window=window, out_shape=shape)

@@ -141,3 +141,22 @@ def test_dem_outside_the_ortho_is_an_error_naming_it(files, tmp_path):
         ds.write(np.zeros((10, 10), np.float32), 1)
     with pytest.raises(DataFileError, match="far.tif"):
         build_landmarks(ortho, tmp_path / "x.gpkg", dem=far, options=OPTIONS, progress=False)
+
+
+def test_non_uint8_ortho_is_stretched_once_for_all_tiles(files, tmp_path):
+    root, ortho, dem = files
+    with rasterio.open(ortho) as src:
+        grey, profile = src.read(1), src.profile
+    profile.update(dtype="float32")
+    wide = tmp_path / "ortho_float.tif"
+    with rasterio.open(wide, "w", **profile) as dst:
+        dst.write(grey.astype(np.float32) * 3.7 + 10.0, 1)
+    dbs = []
+    for tile_px in (128, 4096):
+        opt = LandmarkOptions(**{**OPTIONS.__dict__, "tile_px": tile_px})
+        path, n = build_landmarks(wide, tmp_path / f"f{tile_px}.gpkg", dem=dem, options=opt,
+                                  progress=False)
+        dbs.append(LandmarkDatabase.load(path))
+    assert len(dbs[0]) == OPTIONS.count
+    _same(dbs[0], dbs[1])
+    assert dbs[0].chips.dtype == np.uint8 and int(np.asarray(dbs[0].chips).max()) > 200
