@@ -35,8 +35,8 @@ def _node_interval(k: int, nodes: np.ndarray):
 
 @numba.njit(**_JIT)
 def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, node_rows,
-               node_cols, nodes_a, nodes_b, focal, ppx, ppy, width, height):
-    """(u, v, valid) frame pixel maps (OpenCV convention, -1 where invalid) of one block.
+               node_cols, nodes_a, nodes_b, fx, fy, ppx, ppy, width, height, lens):
+    """(u, v, valid, x_cam) frame pixel maps (OpenCV convention, -1 where invalid) of one block.
 
     Parameters
     ----------
@@ -52,12 +52,19 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
         Grid cell indices of the nodes.
     nodes_a, nodes_b : (ni, nj, 3) float64
         ``R (e0 - C)`` and ``R dh`` at the nodes.
-    focal, ppx, ppy, width, height : float
-        Camera; ``ppx, ppy`` already in OpenCV's convention (pixel 0 centre at 0).
+    fx, fy, ppx, ppy, width, height : float
+        Pinhole camera; ``ppx, ppy`` already in OpenCV's convention (pixel 0
+        centre at 0).
+    lens : bool
+        The camera distorts: leave ``u, v`` to the caller and return every
+        cell's camera-frame coordinates ``x_cam`` (3, nr, nc) (NaN where the
+        cell is off the DEM or behind the camera); otherwise ``x_cam`` is
+        (3, 1, 1) and unused.
     """
     u = np.empty((nr, nc), np.float32)
     v = np.empty((nr, nc), np.float32)
     valid = np.zeros((nr, nc), np.bool_)
+    x_cam = np.full((3, nr, nc) if lens else (3, 1, 1), np.nan)
     H, W = heights.shape
     kc = np.empty(nc, np.int64)
     sc = np.empty(nc)
@@ -102,11 +109,13 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
                  + s * (row_a[kj + 1, 2] + h * row_b[kj + 1, 2]))
             if z <= 0:
                 continue
-            inv_z = focal / z
-            uu = x * inv_z + ppx
-            vv = y * inv_z + ppy
+            if lens:
+                x_cam[0, i, j], x_cam[1, i, j], x_cam[2, i, j] = x, y, z
+                continue
+            uu = fx * x / z + ppx
+            vv = fy * y / z + ppy
             if uu >= -0.5 and uu <= width - 0.5 and vv >= -0.5 and vv <= height - 0.5:
                 u[i, j] = uu
                 v[i, j] = vv
                 valid[i, j] = True
-    return u, v, valid
+    return u, v, valid, x_cam

@@ -163,12 +163,25 @@ class _Maps:
 
     def block(self, r0: int, c0: int, nr: int, nc: int):
         """(u, v, valid) of cells ``[r0, r0 + nr) x [c0, c0 + nc)`` (-1 where invalid)."""
-        t, inv = self.transform, self.inv
-        return pixel_maps(self.heights, np.array([inv.a, inv.c]), np.array([inv.e, inv.f]),
-                          t.c + 0.5 * t.a, t.f - 0.5 * t.a, t.a, r0, c0, nr, nc,
-                          self.in_.astype(np.int64), self.jn.astype(np.int64), self.a, self.b,
-                          float(self.camera.focal_px), float(self.pp[0]), float(self.pp[1]),
-                          float(self.camera.width), float(self.camera.height))
+        t, inv, cam = self.transform, self.inv, self.camera
+        lens = cam.model != "SIMPLE_PINHOLE"
+        u, v, valid, x_cam = pixel_maps(
+            self.heights, np.array([inv.a, inv.c]), np.array([inv.e, inv.f]), t.c + 0.5 * t.a,
+            t.f - 0.5 * t.a, t.a, r0, c0, nr, nc, self.in_.astype(np.int64),
+            self.jn.astype(np.int64), self.a, self.b, float(cam.focal_px),
+            float(cam.focal_y or cam.focal_px), float(self.pp[0]), float(self.pp[1]),
+            float(cam.width), float(cam.height), lens)
+        if lens:
+            # the real lens: each ground cell goes through the distortion model to its raw pixel
+            uv = cam.project_camera(x_cam.reshape(3, -1).T)
+            with np.errstate(invalid="ignore"):
+                u = (uv[:, 0] - 0.5).astype(np.float32).reshape(nr, nc)
+                v = (uv[:, 1] - 0.5).astype(np.float32).reshape(nr, nc)
+                valid = (u >= -0.5) & (u <= cam.width - 0.5) & (v >= -0.5) \
+                    & (v <= cam.height - 0.5)  # NaN (off the DEM, behind) compares False
+            u[~valid] = -1.0
+            v[~valid] = -1.0
+        return u, v, valid
 
 
 def orthorectify(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame: LocalFrame,
