@@ -128,7 +128,8 @@ def ortho_blocks(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame:
     block : int
         Block side, cells (a multiple of the 128-cell interpolation step).
     """
-    img = _check(image, camera, dem, frame)
+    # cv2.remap copies a non-contiguous image (rasterio's bands moved last) on every call
+    img = np.ascontiguousarray(_check(image, camera, dem, frame))
     gsd = transform.a
     # exact ENU at the nodes (every _NODE_STEP cells), one pyproj call per ortho
     jn, in_ = _node_index(cols, _NODE_STEP), _node_index(rows, _NODE_STEP)
@@ -147,7 +148,8 @@ def ortho_blocks(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame:
             nr, nc = min(block, rows - r0), min(block, cols - c0)
             u, v, valid = maps.block(r0, c0, nr, nc)
             out = cv2.remap(img, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-            out[~valid] = 0
+            # 0 off the frame: one multiply (a boolean-mask store is slow on (h, w, bands))
+            np.multiply(out, valid[..., None] if out.ndim == 3 else valid, out=out)
             yield r0, c0, out, valid
 
 
