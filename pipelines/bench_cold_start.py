@@ -51,7 +51,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 def _prepare(root: Path, seed: int):
     from aerial_ldp.camera import Camera
-    from aerial_ldp.frontend import LandmarkOptions, read_raster, select_landmarks
+    from aerial_ldp.frontend import LandmarkOptions, select_landmarks
+    from aerial_ldp.io.raster import read_raster
     from data_synth.flight import make_flight
     from data_synth.world import World, make_world
 
