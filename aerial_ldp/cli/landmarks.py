@@ -82,11 +82,16 @@ def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguit
                                          map_tiles=map_tiles, progress=progress and not as_json)
     except AerialLDPError as error:
         raise click.ClickException(str(error)) from error
-    summary = {"database": str(written), "landmarks": n, "chip_px": chip_px}
+    from pyproj import CRS
+
+    from aerial_ldp.frontend.database import read_database_meta
+
+    crs = CRS.from_wkt(read_database_meta(written)["crs_wkt"]).to_string()
+    summary = {"database": str(written), "landmarks": n, "crs": crs, "chip_px": chip_px}
     if as_json:
         click.echo(json.dumps(summary))
     else:
-        click.echo(f"wrote {n} landmarks ({chip_px} px chips) to {written}")
+        click.echo(f"wrote {n} landmarks ({crs}, {chip_px} px chips) to {written}")
         if n < count:
             click.echo(f"note: only {n} of {count} candidates were textured and "
                        "unambiguous enough")

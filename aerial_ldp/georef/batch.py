@@ -352,7 +352,8 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
     extra = {"crs": crs_label(LocalFrame.from_dict(local).pyproj_crs), "local_frame": local,
              "landmarks": str(landmarks), "camera": context.camera.as_dict(), "dem": context.dem}
     _write_manifest(out, entries, extra)
-    bar.update(skipped)
+    if skipped:
+        bar.update(skipped)
     try:
         for f, record in _execute(todo, context, workers, scheduler, bar):
             entries[record.frame] = _manifest_entry(f, record)

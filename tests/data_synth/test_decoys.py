@@ -25,10 +25,14 @@ PAPER = MatchOptions(max_ambiguity=1.0, guide_anchors=0)
 
 @pytest.fixture(scope="module")
 def decoy_scene(tmp_path_factory):
-    """700 m world, 40 landmarks, a 640 px frame at the Sec. IV.E scale (0.61 m/px)."""
+    """700 m world, 80 landmarks, a 640 px frame at the Sec. IV.E scale (0.61 m/px).
+
+    80: the selection spreads landmarks evenly over the world (one per spread cell
+    first), so the frame's inner 440 px need that many for the sites tested here.
+    """
     w = make_world(tmp_path_factory.mktemp("decoys") / "w", size_m=(700.0, 700.0), seed=4)
     db = select_landmarks(read_raster(w.ortho_path, what="ortho"),
-                          read_raster(w.dem_path, what="DEM"), options=LandmarkOptions(count=40))
+                          read_raster(w.dem_path, what="DEM"), options=LandmarkOptions(count=80))
     cam = Camera(640, 640, 2000.0)
     ground = float(np.nanmean(w.dem))
     pose = Pose.from_center(rotation_from_heading_pitch_roll(np.radians([30, 1, -1])),
