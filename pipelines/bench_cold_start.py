@@ -11,9 +11,12 @@ is what a fresh clone has):
   then ``aerial-ldp georef`` in a new process -- the first frame loads the
   cached machine code.
 
-The figure is the first frame's ``total`` (``georef_frame``'s own timing, in
-the result JSON) over the median of the later frames of the same run, and the
-process wall times. Target: first frame after make <= 3 x a warm one.
+The figure is the time from the process start to the first frame's result
+JSON (imports, loading the database, the batch's kernel warm-up, the frame:
+what a user waits for the first frame) over a warm frame (the median
+``total`` of the later frames of the same run, from the result JSONs). Also
+shown: the first frame's own ``total``. Target: first frame after make <= 3 x
+a warm one.
 
 With ``--clone`` it instead clones the repository's HEAD into a temporary
 directory, runs ``make venv`` there (the pip install and the warm-up) and the
@@ -88,14 +91,18 @@ def _georef(python: str, env: dict, world, db, frames, flight, out: Path) -> dic
     cmd = [str(Path(python).parent / "aerial-ldp"), "georef", *map(str, frames), "--landmarks", str(db),
            "--camera", str(flight / "camera.json"), "--nav", str(flight / "nav.json"),
            "--dem", str(world.dem_path), "--out", str(out), "--no-progress"]
+    start = time.time()
     wall = _run(cmd, env)
     totals, ok = [], []
     for f in frames:
-        rec = json.loads((out / "frames" / f"{Path(f).stem}.json").read_text())
+        path = out / "frames" / f"{Path(f).stem}.json"
+        rec = json.loads(path.read_text())
         totals.append(rec["timings"]["total"])
         ok.append(rec["status"] == "ok")
-    return {"wall_s": wall, "frame_totals_s": totals, "ok": ok,
-            "first_over_warm": totals[0] / float(np.median(totals[1:]))}
+    first_done = (out / "frames" / f"{Path(frames[0]).stem}.json").stat().st_mtime - start
+    warm = float(np.median(totals[1:]))
+    return {"wall_s": wall, "frame_totals_s": totals, "ok": ok, "first_frame_after_start_s":
+            first_done, "first_over_warm": first_done / warm}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -130,13 +137,14 @@ def main(argv: list[str] | None = None) -> int:
                                         root / "run_made")
         results["after_make"]["warmup_s"] = warmup_s
     (root / "bench_cold_start.json").write_text(json.dumps(results, indent=2))
-    print("\n| run (fresh process) | first frame s | later frames s (median) | first / warm | "
-          "process wall s | frames ok |")
-    print("|---|---|---|---|---|---|")
+    print("\n| run (fresh process) | process start -> first frame done s | its own total s | "
+          "warm frame s (median) | first / warm | process wall s | frames ok |")
+    print("|---|---|---|---|---|---|---|")
     for name, r in results.items():
         tot = r["frame_totals_s"]
-        print(f"| {name} | {tot[0]:.2f} | {np.median(tot[1:]):.2f} | {r['first_over_warm']:.2f} | "
-              f"{r['wall_s']:.1f} | {sum(r['ok'])}/{len(r['ok'])} |")
+        print(f"| {name} | {r['first_frame_after_start_s']:.2f} | {tot[0]:.2f} | "
+              f"{np.median(tot[1:]):.2f} | {r['first_over_warm']:.2f} | {r['wall_s']:.1f} | "
+              f"{sum(r['ok'])}/{len(r['ok'])} |")
     extra = results["after_make"].get("warmup_s", results["after_make"].get("make_venv_s"))
     print(f"\nset-up step (warm-up or make venv): {extra:.1f} s, paid once")
     return 0
