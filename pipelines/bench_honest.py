@@ -60,6 +60,7 @@ from aerial_ldp.camera import Camera, Pose, heading_pitch_roll
 from aerial_ldp.frontend import MatchOptions, read_raster
 from aerial_ldp.frontend.peaks import second_peak_ratio, subpixel_peaks
 from aerial_ldp.ld import locate
+from aerial_ldp.solvers.resection import resection
 from data_synth.ldp import make_ldp
 from pipelines.bench_ld import ROOT, VIEWS, machine_line, problem_rng, run_edge, summarise
 
@@ -229,18 +230,43 @@ class Problem:
     pose_true: Pose
     is_good: np.ndarray
     true_sigma_px: np.ndarray | float
+    # uncertainty of the truth itself (real data, complement truth): (6, 6) in
+    # (X, Y, Z, theta) and (6,) standard deviations of X, Y, Z, heading, pitch, roll
+    truth_cov: np.ndarray | None = None
+    truth_std: np.ndarray | None = None
 
 
-def real_problems(frames: list[RealFrame], n: int, seed: int) -> list[Problem]:
-    """Disjoint random groups of ``n`` matches per frame (each match used once)."""
+def real_problems(frames: list[RealFrame], n: int, seed: int,
+                  truth: str = "complement") -> list[Problem]:
+    """Disjoint random groups of ``n`` matches per frame (each match used once).
+
+    ``truth="global"``: the frame's georeferencing corrected by the global
+    misregistration (SOURCE.md). The two dates also differ by a small
+    frame-level distortion (per-frame shifts of 0.02-0.1 px from the global
+    one, a rotation of a few microradians), which no estimate from a subset
+    can see; ``truth="complement"`` takes instead the least-squares pose of
+    the frame's other correct matches (those more than a template away from
+    every member of the group, so that no image pixel is shared), whose own
+    covariance (a posteriori) is added to the estimate's when coverage is
+    counted: the subset and its complement are independent measurements.
+    """
     out = []
+    half = MatchOptions().template_px
     for k, fr in enumerate(frames):
         order = np.random.default_rng([seed, k]).permutation(len(fr.pixels))
         for g in range(len(order) // n):
             idx = np.sort(order[g * n:(g + 1) * n])
-            out.append(Problem(f"real f{k} g{g}", fr.points_world[idx], fr.pixels[idx],
-                               fr.sigma[idx], fr.camera, fr.pose_true, fr.correct[idx],
-                               np.linalg.norm(fr.error_px[idx], axis=1) / np.sqrt(2)))
+            pose, cov, std = fr.pose_true, None, None
+            if truth == "complement":
+                d = np.abs(fr.pixels[:, None, :] - fr.pixels[None, idx, :]).max(axis=2)
+                rest = fr.correct & (d.min(axis=1) > half)
+                fit = resection(fr.pixels[rest], fr.points_world[rest], fr.camera, fr.pose_true,
+                                sigma=fr.sigma[rest], covariance_scale="aposteriori")
+                pose, cov = fit.pose, fit.covariance
+                std = np.array([fit.std[a] for a in AXES])
+            out.append(Problem(f"real N={n} f{k} g{g}", fr.points_world[idx], fr.pixels[idx],
+                               fr.sigma[idx], fr.camera, pose, fr.correct[idx],
+                               np.linalg.norm(fr.error_px[idx], axis=1) / np.sqrt(2), cov, std))
     return out
 
 
@@ -285,6 +311,7 @@ def _angle_diff(a, b):
 
 
 def run_locate(p: Problem, seed: int, **kw) -> Run:
+    """``locate`` on one problem (told ``p.sigma``), compared with the truth."""
     res = locate(p.points_world, p.pixels, p.camera, sigma=p.sigma, rng=seed, **kw)
     good = int(np.count_nonzero(p.is_good))
     weak = bool(getattr(res, "weak", False))
@@ -296,9 +323,13 @@ def run_locate(p: Problem, seed: int, **kw) -> Run:
     e[:3] = res.center - p.pose_true.center
     e[3:] = _angle_diff(heading_pitch_roll(res.pose), heading_pitch_roll(p.pose_true))
     s = np.array([res.std[k] for k in AXES])
+    cov_c = res.covariance[:3, :3]
+    if p.truth_std is not None:  # the truth's own error, independent of the estimate's
+        s = np.sqrt(s ** 2 + p.truth_std ** 2)
+        cov_c = cov_c + p.truth_cov[:3, :3]
     ec = -e[:3]
     try:
-        d2 = float(ec @ np.linalg.solve(res.covariance[:3, :3], ec))
+        d2 = float(ec @ np.linalg.solve(cov_c, ec))
     except np.linalg.LinAlgError:
         d2 = np.inf
     return Run(p.name, seed, True, weak, res.center.copy(), e, s, d2, res.num_consensus,
@@ -318,6 +349,7 @@ def coverage(runs: list[Run]) -> dict:
     d2 = np.array([r.d2_center for r in got])
     out["cov_ellipsoid"] = float(np.mean(d2 <= Q95_3))
     out["success"] = float(np.mean([np.linalg.norm(r.error[:3]) < 10 for r in got])) * len(got) / len(runs)
+    # real data: a "false" member is > 1.5 px from the truth (it may be within its claimed sigma)
     out["with_false"] = float(np.mean([r.false_members > 0 for r in got]))
     out["median_sigma0"] = float(np.nanmedian([r.sigma0 for r in got]))
     out["weak"] = int(sum(r.weak for r in got))
@@ -361,6 +393,68 @@ def edge_part(trials: int, seed: int) -> tuple[list[dict], dict]:
                   for (v, s), w in wrong_outside.items()}
 
 
+def gnss_prior(pose: Pose, rng: np.random.Generator, sigma_m: float = 5.0,
+               sigma_deg: float = 2.0):
+    """A navigation prior drawn around the truth: centre +- sigma_m, attitude +- sigma_deg."""
+    from aerial_ldp.ld import PosePrior
+
+    s_a = np.radians(sigma_deg)
+    return PosePrior(center=pose.center + rng.normal(0, sigma_m, 3), center_sigma=np.full(3, sigma_m),
+                     hpr=heading_pitch_roll(pose) + rng.normal(0, s_a, 3), hpr_sigma=np.full(3, s_a))
+
+
+def edge_problems(trials: int, seed: int) -> list[tuple[Problem, object]]:
+    """pipelines.bench_ld.run_edge's 5-of-25 problems, each with a GNSS-grade prior."""
+    out = []
+    for view in VIEWS:
+        for trial in range(trials):
+            p = make_ldp(25, view=view, n_inliers=5,
+                         rng=np.random.default_rng([seed, 99, VIEWS.index(view), trial]))
+            prob = Problem(f"5 of 25 {view}", p.points_world, p.pixels, None, p.camera,
+                           p.pose_true, p.is_inlier, 1.0)
+            out.append((prob, gnss_prior(p.pose_true, np.random.default_rng([seed, 98, trial]))))
+    return out
+
+
+def prior_part(trials: int, grid_trials: int, seed: int) -> tuple[dict, list[dict]]:
+    """(e): 5-of-25 with the prior; and how far the prior moves well-determined poses."""
+    groups = {}
+    for view in VIEWS:
+        pairs = [pp for pp in edge_problems(trials, seed) if pp[0].name.endswith(view)]
+        groups[f"5 of 25 {view}, no prior"] = coverage(
+            [run_locate(p, t, max_trials=10000) for t, (p, _) in enumerate(pairs)])
+        runs = [run_locate(p, t, prior=q, max_trials=10000) for t, (p, q) in enumerate(pairs)]
+        c = coverage(runs)
+        c["wrong_outside_999"] = sum(r.ok and np.linalg.norm(r.error[:3]) >= 10
+                                     and not r.d2_center <= Q999_3 for r in runs)
+        groups[f"5 of 25 {view}, prior 5 m / 2 deg"] = c
+    moves = []
+    for view in VIEWS:
+        for n in (100, 1000):
+            for ratio in (0.2, 0.5):
+                m = []
+                for trial in range(grid_trials):
+                    p = make_ldp(n, ratio, view=view, rng=problem_rng(seed, view, n, ratio, trial))
+                    a = locate(p.points_world, p.pixels, p.camera, rng=trial)
+                    b = locate(p.points_world, p.pixels, p.camera, rng=trial,
+                               prior=gnss_prior(p.pose_true, np.random.default_rng([seed, 97, trial])))
+                    if a.ok and b.ok:
+                        s = np.array([a.std[k] for k in AXES[:3]])
+                        m.append(np.abs(b.center - a.center) / s)
+                m = np.array(m)
+                moves.append({"cell": f"{view} N={n} out={ratio}", "problems": len(m),
+                              "median_move_over_std": float(np.median(m)) if len(m) else np.nan,
+                              "max_move_over_std": float(m.max()) if len(m) else np.nan})
+    return groups, moves
+
+
+def moves_table(rows: list[dict]) -> str:
+    head = ("| cell | problems | median move / std (X, Y, Z) | largest move / std |\n"
+            "|---|---:|---:|---:|\n")
+    return head + "\n".join(f"| {r['cell']} | {r['problems']} | {r['median_move_over_std']:.3f} "
+                            f"| {r['max_move_over_std']:.3f} |" for r in rows) + "\n"
+
+
 # --------------------------------------------------------------------------- output
 
 
@@ -397,6 +491,10 @@ def seeds_table(rows: list[dict]) -> str:
                     + " / ".join(f"{v:.2f}" for v in r["reported"]) + " | "
                     + " / ".join(f"{v:.2f}" for v in r["ratio"])
                     + f" | {', '.join(map(str, r['consensus_sizes']))} |")
+    ratios = np.array([r["ratio"] for r in rows if "ratio" in r])
+    if len(ratios):
+        body.append("| **largest over the problems** | | | | **"
+                    + " / ".join(f"{v:.2f}" for v in ratios.max(axis=0)) + "** | |")
     return head + "\n".join(body) + "\n"
 
 
@@ -420,11 +518,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--parts", nargs="*", default=list(PARTS), choices=PARTS)
     ap.add_argument("--synth-trials", type=int, default=25,
                     help="problems per synth2x cell (2 views x N 25, 100 x 20, 50 %%)")
-    ap.add_argument("--real-n", type=int, nargs="*", default=[30, 100],
+    ap.add_argument("--real-n", type=int, nargs="*", default=[30, 60, 100],
                     help="matches per real problem (disjoint groups of each crop)")
-    ap.add_argument("--seed-problems", type=int, default=6,
-                    help="problems of each kind for the seed spread")
+    ap.add_argument("--seed-problems", type=int, default=4,
+                    help="real problems of each size for the seed spread (and 16 synth2x ones)")
     ap.add_argument("--edge-trials", type=int, default=40, help="5-of-25 problems per view")
+    ap.add_argument("--grid-trials", type=int, default=10,
+                    help="problems per peer-grid cell for the prior's pull on good frames")
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--json", type=Path, default=ROOT / "out" / "bench_honest.json")
     args = ap.parse_args(argv)
@@ -457,9 +557,10 @@ def main(argv: list[str] | None = None) -> int:
         groups["synth2x all"] = coverage(runs)
     if "real" in args.parts:
         for n in args.real_n:
-            probs = real_problems(frames, n, args.seed)
-            runs = [run_locate(p, i) for i, p in enumerate(probs)]
-            groups[f"real N={n}"] = coverage(runs)
+            for truth in ("complement", "global"):
+                probs = real_problems(frames, n, args.seed, truth)
+                runs = [run_locate(p, i) for i, p in enumerate(probs)]
+                groups[f"real N={n}, {truth} truth"] = coverage(runs)
     if groups:
         out["coverage"] = groups
         parts.append("95 % coverage per axis (|error| <= 1.96 std), of the 3-D centre "
@@ -468,8 +569,7 @@ def main(argv: list[str] | None = None) -> int:
     if "seeds" in args.parts:
         probs = (real_problems(frames, 30, args.seed)[:args.seed_problems]
                  + real_problems(frames, 100, args.seed)[:args.seed_problems]
-                 + [p for p in synth2x_problems(1, args.seed, sizes=(25, 100), ratios=(0.2,))]
-                 [:args.seed_problems])
+                 + synth2x_problems(2, args.seed))
         rows = seed_spread(probs)
         out["seeds"] = rows
         parts.append("Seed-to-seed spread of the centre (rng = 0..9) against the reported "
@@ -479,6 +579,18 @@ def main(argv: list[str] | None = None) -> int:
         out["edge"] = {"rows": rows, "outside": outside}
         parts.append(f"5 good among 25 ({args.edge_trials} problems per view):\n\n"
                      + edge_rows_table(rows, outside))
+    if "prior" in args.parts:
+        pgroups, moves = prior_part(args.edge_trials, args.grid_trials, args.seed)
+        out["prior"] = {"groups": pgroups, "moves": moves}
+        outside = "; ".join(f"{k}: {v['wrong_outside_999']}" for k, v in pgroups.items()
+                            if "wrong_outside_999" in v)
+        parts.append("5 good among 25 with a GNSS-grade prior (centre 5 m, attitude 2 deg per "
+                     "axis, drawn around the truth): coverage and success as above\n\n"
+                     + coverage_table(pgroups)
+                     + f"\nPoses >= 10 m off with the truth outside their 99.9 % ellipsoid: "
+                     f"{outside}.\n\nWell-determined frames (peer-grid problems): how far the "
+                     "same prior moves the centre, in units of the std without it:\n\n"
+                     + moves_table(moves))
     wall = time.perf_counter() - t0
     command = "python -m pipelines.bench_honest" + "".join(
         f" {a}" for a in (argv if argv is not None else sys.argv[1:]))
