@@ -11,8 +11,10 @@ process, with the same pixel threshold, confidence and iteration cap:
 * ``--trials`` problems per cell (default 30).
 
 Per cell and solver: success (a pose whose centre is < 10 m from the truth),
-silent-wrong (a pose returned that is >= 10 m off; aerial_ldp's ``ok=False``
-counts as no pose), median centre and rotation error over the successes, the
+wrong (a pose returned that is >= 10 m off; aerial_ldp's ``ok=False`` counts
+as no pose), silent wrong (a wrong pose whose own 99.9 % centre ellipsoid
+does not hold the truth: a solver without a covariance has every wrong pose
+silent), median centre and rotation error over the successes, the
 ratio of the median centre error to the oracle's on the same trials, and the
 median time and its ratio to pycolmap's. The edge case of 5 good
 correspondences among 25 is run alongside.
@@ -53,6 +55,8 @@ VIEWS = ("nadir", "oblique")
 SIZES = (25, 100, 1000)
 OUTLIER_RATIOS = (0.2, 0.5, 0.8)
 SUCCESS_M = 10.0
+# chi-square, 3 dof, 99.9 %: a wrong pose whose covariance holds the truth is not silent
+Q999_3 = 16.266236196238129
 PEER_NAMES = ("pycolmap", "poselib", "opencv_ap3p", "opencv_magsac")
 VIEW_VIEW = {"nadir": "nadir", "oblique": "oblique 30 deg"}
 ERROR_PREFIX = "raised "
@@ -230,6 +234,8 @@ def summarise(records: list[Record]) -> list[dict]:
             err = np.array([r.center_err_m for r in recs])
             good = np.isfinite(err) & (err < SUCCESS_M)
             wrong = np.isfinite(err) & (err >= SUCCESS_M)
+            covered = np.array([np.isfinite(r.d2_center) and r.d2_center <= Q999_3 for r in recs],
+                               dtype=bool)
             succ_trials = [r.trial for r, g in zip(recs, good) if g]
             med_c = _median(err[good])
             med_o = _median([oracle_err[t] for t in succ_trials if t in oracle_err])
@@ -240,7 +246,8 @@ def summarise(records: list[Record]) -> list[dict]:
                 "view": view, "n": n, "outlier_ratio": ratio, "solver": name,
                 "trials": len(recs),
                 "success": float(good.mean()),
-                "silent_wrong": float(wrong.mean()),
+                "wrong": float(wrong.mean()),
+                "silent_wrong": float((wrong & ~covered).mean()),
                 "no_pose": float((~np.isfinite(err)).mean()),
                 "median_center_m": med_c,
                 "median_rot_mrad": 1e3 * _median([r.rot_err_rad for r, g in zip(recs, good) if g]),
@@ -299,7 +306,7 @@ def _no_pose(row: dict) -> str:
 
 
 def grid_table(rows: list[dict], view: str) -> str:
-    head = ("| N | outliers | solver | success | silent wrong | no pose | median centre err (m) "
+    head = ("| N | outliers | solver | success | wrong (silent) | no pose | median centre err (m) "
             "| / oracle | median rot err (mrad) | median time (ms) | time / pycolmap |\n"
             "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|\n")
     body = []
@@ -308,7 +315,7 @@ def grid_table(rows: list[dict], view: str) -> str:
         name = f"**{row['solver']}**" if row["solver"] == "aerial_ldp" else row["solver"]
         body.append(
             f"| {row['n']} | {row['outlier_ratio']:.1f} | {name} | {_pct(row['success'])} "
-            f"| {_pct(row['silent_wrong'])} | {_no_pose(row)} "
+            f"| {_pct(row['wrong'])} ({_pct(row['silent_wrong'])}) | {_no_pose(row)} "
             f"| {_num(row['median_center_m'])} | {_num(row['ratio_to_oracle'], '.3f')} "
             f"| {_num(row['median_rot_mrad'], '.3f')} | {_num(row['median_time_ms'], '.1f')} "
             f"| {_num(row['time_vs_pycolmap'])} |")
@@ -333,11 +340,12 @@ def targets_table(targets: list[dict]) -> str:
 
 
 def edge_table(rows: list[dict]) -> str:
-    head = ("| view | solver | trials | no pose (declined) | success | silent wrong "
+    head = ("| view | solver | trials | no pose (declined) | success | wrong (silent) "
             "| median centre err of successes (m) |\n|---|---|---:|---:|---:|---:|---:|\n")
     body = [
         f"| {VIEW_VIEW[r['view']]} | {r['solver']} | {r['trials']} | {_no_pose(r)} "
-        f"| {_pct(r['success'])} | {_pct(r['silent_wrong'])} | {_num(r['median_center_m'])} |"
+        f"| {_pct(r['success'])} | {_pct(r['wrong'])} ({_pct(r['silent_wrong'])}) "
+        f"| {_num(r['median_center_m'])} |"
         for r in sorted(rows, key=lambda r: (r["view"], _order(r["solver"])))]
     return head + "\n".join(body) + "\n"
 
@@ -487,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
     args.json.write_text(json.dumps({
         "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
         "wall_s": wall, "machine": machine_line(), "rows": rows, "edge": edge_rows,
-        "targets": targets, "records": [asdict(r) for r in records + edge]}, indent=1))
+        "targets": targets, "edge_targets": check_targets(edge_rows), "records": [asdict(r) for r in records + edge]}, indent=1))
 
     command = "python -m pipelines.bench_ld" + "".join(
         f" {a}" for a in (argv if argv is not None else sys.argv[1:]))
@@ -503,7 +511,9 @@ def main(argv: list[str] | None = None) -> int:
         parts.append(f"**{VIEW_VIEW[view]}**\n\n" + grid_table(rows, view))
     if edge_rows:
         parts.append(f"Edge case, 5 good correspondences among 25 ({args.edge_trials} "
-                     "problems per view):\n\n" + edge_table(edge_rows))
+                     "problems per view):\n\n" + edge_table(edge_rows)
+                     + "\nTargets for aerial_ldp on the edge case:\n\n"
+                     + targets_table(check_targets(edge_rows)))
     report = "\n".join(parts)
     print(report)
     if args.write_docs:
