@@ -2,6 +2,8 @@
 
 Five measurements (issue "honest poses"), each printed as a table:
 
+(0) ``synth``: the peer grid's own problems (1 px noise, ``sigma`` not
+    given), 18 cells: the calibration the others are compared with.
 (a) ``synth2x``: synthetic LDPs (data_synth.ldp, the peer grid's camera and
     terrain) whose good matches have 2 px errors while ``locate`` is told
     ``sigma = 1 px`` (the matcher's claim is half the truth).
@@ -64,7 +66,7 @@ from aerial_ldp.solvers.resection import resection
 from data_synth.ldp import make_ldp
 from pipelines.bench_ld import ROOT, VIEWS, machine_line, problem_rng, run_edge, summarise
 
-PARTS = ("synth2x", "real", "seeds", "edge", "prior")
+PARTS = ("synth", "synth2x", "real", "seeds", "edge", "prior")
 AXES = ("X", "Y", "Z", "heading", "pitch", "roll")
 Z95 = 1.959963984540054
 Q95_3 = float(chi2.ppf(0.95, 3))
@@ -270,18 +272,26 @@ def real_problems(frames: list[RealFrame], n: int, seed: int,
     return out
 
 
-def synth2x_problems(trials: int, seed: int, sizes=(25, 100), ratios=(0.2, 0.5)) -> list[Problem]:
-    """Peer-grid LDPs with 2 px noise on the good matches; locate is told 1 px."""
+def synth_problems(trials: int, seed: int, *, noise_px: float = 2.0, told=1.0,
+                   sizes=(25, 100), ratios=(0.2, 0.5)) -> list[Problem]:
+    """Peer-grid LDPs with ``noise_px`` on the good matches; locate is told ``told`` (px or None)."""
     out = []
+    tag = "synth" if noise_px == 1.0 else f"synth{noise_px:g}x"
     for view in VIEWS:
         for n in sizes:
             for ratio in ratios:
                 for trial in range(trials):
-                    p = make_ldp(n, ratio, view=view, noise_px=2.0,
+                    p = make_ldp(n, ratio, view=view, noise_px=noise_px,
                                  rng=problem_rng(seed + 7, view, n, ratio, trial))
-                    out.append(Problem(f"synth2x {view} N={n} out={ratio}", p.points_world,
-                                       p.pixels, 1.0, p.camera, p.pose_true, p.is_inlier, 2.0))
+                    out.append(Problem(f"{tag} {view} N={n} out={ratio}", p.points_world,
+                                       p.pixels, told, p.camera, p.pose_true, p.is_inlier,
+                                       noise_px))
     return out
+
+
+def synth2x_problems(trials: int, seed: int, sizes=(25, 100), ratios=(0.2, 0.5)) -> list[Problem]:
+    """2 px noise on the good matches; locate is told 1 px (the claim is half the truth)."""
+    return synth_problems(trials, seed, noise_px=2.0, told=1.0, sizes=sizes, ratios=ratios)
 
 
 # --------------------------------------------------------------------------- measuring
@@ -549,6 +559,14 @@ def main(argv: list[str] | None = None) -> int:
                      "| median sigma | RMS error / sigma |\n|---|---:|---:|---|---:|---:|\n"
                      + "\n".join(lines) + "\n")
     groups: dict[str, dict] = {}
+    if "synth" in args.parts:
+        probs = synth_problems(args.grid_trials, args.seed, noise_px=1.0, told=None,
+                               sizes=(25, 100, 1000), ratios=(0.2, 0.5, 0.8))
+        runs = [run_locate(p, i) for i, p in enumerate(probs)]
+        for n in (25, 100, 1000):
+            groups[f"synth N={n} (1 px, sigma not given)"] = coverage(
+                [r for r in runs if f" N={n} " in r.problem + " "])
+        groups["synth all 18 cells"] = coverage(runs)
     if "synth2x" in args.parts:
         probs = synth2x_problems(args.synth_trials, args.seed)
         runs = [run_locate(p, i) for i, p in enumerate(probs)]
