@@ -59,7 +59,8 @@ import numpy as np
 from scipy.stats import chi2
 
 from aerial_ldp.camera import Camera, Pose, heading_pitch_roll
-from aerial_ldp.frontend import MatchOptions, read_raster
+from aerial_ldp.frontend import MatchOptions
+from aerial_ldp.io.raster import read_raster
 from aerial_ldp.frontend.peaks import second_peak_ratio, subpixel_peaks
 from aerial_ldp.ld import locate
 from aerial_ldp.solvers.resection import resection
