@@ -6,7 +6,8 @@ pixel error, 1 px by default) and the confidence G. ``confidence`` is passed
 as G (it sets both the trial count and the ellipse size) and
 ``max_iterations`` as the cap on triples (``max_trials``). ``ok=False`` comes back as
 a PeerResult without a pose: the benchmark counts it as "no pose", never as
-a wrong one.
+a wrong one; a weak pose (4-5 consensus members, ``LDResult.weak``) is a pose,
+with ``extra["weak"]`` set.
 
 References
 ----------
@@ -45,6 +46,7 @@ def estimate(points_world, pixels, camera: Camera, *, threshold_px: float,
                           getattr(res, "reason", "") or "locate returned ok=False")
     cov = getattr(res, "covariance", None)
     cov = None if cov is None else np.asarray(cov, dtype=float)
-    extra = {k: getattr(res, k) for k in ("triples_considered", "positions_considered")
+    extra = {k: getattr(res, k) for k in ("triples_considered", "positions_considered", "weak",
+                                          "variance_factor", "covariance_source")
              if hasattr(res, k)}
     return PeerResult(NAME, res.pose, mask, cov, dt, True, "", extra)

@@ -6,11 +6,13 @@ an :class:`LDOptions` or a preset name from :data:`PRESETS` (``"default"``,
 
 * :mod:`~aerial_ldp.ld.locate` -- :func:`locate` and :class:`LDResult`;
 * :mod:`~aerial_ldp.ld.options` -- :class:`LDOptions`, the presets, ``t``;
-* :mod:`~aerial_ldp.ld.inputs` -- argument checks, the P3P solver of step (2);
+* :mod:`~aerial_ldp.ld.inputs` -- argument checks, the navigation prior
+  (:class:`PosePrior`), the P3P solver of step (2);
 * :mod:`~aerial_ldp.ld.search` -- the sampling loop, steps (1), (2), (6);
 * :mod:`~aerial_ldp.ld.consensus` -- steps (3)-(4): candidate uncertainty,
   per-point error ellipses;
 * :mod:`~aerial_ldp.ld.refine` -- step (5): least squares, extension, refit;
+  the final fit (fixed point, variance factor, prior);
 * :mod:`~aerial_ldp.ld._kernels` -- their compiled (numba) kernels.
 
 References
@@ -18,7 +20,8 @@ References
 Fischler & Bolles (1981), Sec. IV.A.
 """
 
+from aerial_ldp.ld.inputs import PosePrior
 from aerial_ldp.ld.locate import LDResult, locate
 from aerial_ldp.ld.options import PRESETS, LDOptions, consensus_threshold
 
-__all__ = ["locate", "LDResult", "LDOptions", "PRESETS", "consensus_threshold"]
+__all__ = ["locate", "LDResult", "LDOptions", "PosePrior", "PRESETS", "consensus_threshold"]

@@ -11,6 +11,7 @@ Fischler & Bolles (1981), Sec. IV.A (the 6-tuples: X, Y, Z, x, y, expected error
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -18,7 +19,70 @@ from aerial_ldp._validate import as_array, as_correspondences, as_sigma
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import InputError
 
-__all__ = ["camera_of", "validate", "p3p_function"]
+__all__ = ["PosePrior", "camera_of", "validate", "p3p_function"]
+
+
+def _three(value, name: str, positive: bool = False) -> np.ndarray:
+    """A (3,) float array from 3 numbers (or one, repeated), checked."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(3, float(arr))
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"`prior.{name}` must be 3 finite numbers (or one), got {value!r}")
+    if positive and np.any(arr <= 0):
+        raise InputError(f"`prior.{name}` must be positive, got {value!r}")
+    return arr
+
+
+@dataclass(frozen=True)
+class PosePrior:
+    """A navigation prior (GNSS / INS) for :func:`aerial_ldp.ld.locate`.
+
+    Used in the final least squares as weighted pseudo-observations of the
+    pose, next to the image observations (:func:`aerial_ldp.ld.refine.fit_with_prior`),
+    when the image-only pose agrees with it; a weak frame (fewer than six
+    consensus members) that disagrees with it gets no pose.
+
+    Parameters
+    ----------
+    center : (3,) array, optional
+        Prior centre of perspective, world metres (the frame of ``points_world``).
+    center_sigma : float or (3,) array
+        Its standard deviation per axis, metres (> 0); required with ``center``.
+    hpr : (3,) array, optional
+        Prior heading, pitch, roll, radians, conventions of
+        :func:`aerial_ldp.camera.heading_pitch_roll` (world frame).
+    hpr_sigma : float or (3,) array
+        Their standard deviations, radians (> 0); required with ``hpr``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p = PosePrior(center=[10.0, -5.0, 1200.0], center_sigma=5.0,
+    ...               hpr=np.radians([90.0, 0.0, 0.0]), hpr_sigma=np.radians(2.0))
+    >>> p.center_sigma.tolist()
+    [5.0, 5.0, 5.0]
+    """
+
+    center: np.ndarray | None = None
+    center_sigma: np.ndarray | float | None = None
+    hpr: np.ndarray | None = None
+    hpr_sigma: np.ndarray | float | None = None
+
+    def __post_init__(self) -> None:
+        if self.center is None and self.hpr is None:
+            raise InputError("`prior` needs a `center` and/or an attitude `hpr`")
+        for value, sigma, vname, sname in (
+                (self.center, self.center_sigma, "center", "center_sigma"),
+                (self.hpr, self.hpr_sigma, "hpr", "hpr_sigma")):
+            if value is None:
+                if sigma is not None:
+                    raise InputError(f"`prior.{sname}` given without `prior.{vname}`")
+                continue
+            if sigma is None:
+                raise InputError(f"`prior.{vname}` needs `prior.{sname}`")
+            object.__setattr__(self, vname, _three(value, vname))
+            object.__setattr__(self, sname, _three(sigma, sname, positive=True))
 
 
 def camera_of(camera) -> Camera:

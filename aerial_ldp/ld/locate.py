@@ -29,7 +29,13 @@ keeps steps 1-5 but does not stop at the first consensus >= t: it keeps
 sampling under the exact (hypergeometric) stopping rule, uses the analytic
 step 3, scores candidates by MSAC, caps the candidate-induced uncertainty a
 point may have and still join (15 px), and locally optimises every new best
-candidate that brings new points.
+candidate that brings new points. After the search it settles the final
+consensus at a fixed point with the expected errors widened by the robust
+scale of the residuals, scales the covariance by the variance factor when
+the residuals say the claims were too small (or significantly too large),
+gives a pose flagged ``weak`` to a final consensus of 5 (4 with an agreeing
+navigation prior), and uses a ``prior`` (:class:`~aerial_ldp.ld.inputs.PosePrior`)
+as weighted pseudo-observations (:mod:`aerial_ldp.ld.refine`).
 
 References
 ----------
@@ -44,9 +50,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from aerial_ldp.ld.inputs import camera_of, p3p_function, validate
+from aerial_ldp.errors import InputError
+from aerial_ldp.ld.inputs import PosePrior, camera_of, p3p_function, validate
 from aerial_ldp.ld.options import LDOptions, _resolve_options, consensus_threshold
-from aerial_ldp.ld.refine import extension_chi2, refine_consensus
+from aerial_ldp.ld.refine import WEAK_BELOW, extension_chi2, final_fit, lean_of, refine_consensus
 from aerial_ldp.ld.search import image_strata, search, spread_accept
 from aerial_ldp.camera import Pose
 from aerial_ldp.ransac.options import RansacStats
@@ -93,6 +100,26 @@ class LDResult:
     stats : RansacStats
         Trials, hypotheses, why sampling stopped, ...
     options : LDOptions
+    weak : bool
+        A pose from fewer than six consensus members (``min_consensus``):
+        its covariance is honest (never scaled below a priori) but few
+        checks guard it against a wrong consensus.
+    variance_factor : float
+        ``sigma0^2`` of the final fit (image and prior observations).
+    covariance_source : str
+        What scaled ``covariance``: ``"apriori"`` (the expected errors taken
+        as they are), ``"aposteriori"`` (always ``sigma0^2``: ``sigma`` not
+        given, paper preset) or ``"variance_factor"`` (``sigma0^2`` because
+        the residuals disagree with the expected errors).
+    sigma_scale : float
+        Robust scale by which the final consensus test widened the expected
+        errors (1: the claims held).
+    prior_used : bool
+        The navigation prior entered the final least squares.
+    prior_d2 : float
+        Squared Mahalanobis distance of the image-only centre from the
+        prior's (NaN without a prior); above 16.27 (chi-square 3 dof, 99.9 %)
+        the prior is not used (and a weak frame gets no pose).
     """
 
     ok: bool
@@ -110,6 +137,12 @@ class LDResult:
     consensus_history: list = field(default_factory=list)
     stats: RansacStats = field(default_factory=RansacStats)
     options: LDOptions | None = None
+    weak: bool = False
+    variance_factor: float = float("nan")
+    covariance_source: str = ""
+    sigma_scale: float = 1.0
+    prior_used: bool = False
+    prior_d2: float = float("nan")
 
     def __bool__(self) -> bool:
         return bool(self.ok)
@@ -131,6 +164,11 @@ class LDResult:
             "triples_considered": self.triples_considered,
             "positions_considered": self.positions_considered,
             "stop_reason": None if self.stats.stop_reason is None else str(self.stats.stop_reason),
+            "weak": self.weak,
+            "variance_factor": self.variance_factor,
+            "covariance_source": self.covariance_source,
+            "sigma_scale": self.sigma_scale,
+            "prior_used": self.prior_used,
             "options": None if self.options is None else asdict(self.options),
         }
 
@@ -173,6 +211,7 @@ def locate(
     rng=None,
     scores=None,
     options: LDOptions | str | None = None,
+    prior: PosePrior | None = None,
     **overrides,
 ) -> LDResult:
     """Camera pose from landmark-to-image correspondences with gross errors (RANSAC/LD).
@@ -201,20 +240,29 @@ def locate(
         best-scored tuples first (ignored by the other samplers).
     options : LDOptions or {"default", "paper"}, optional
         A preset name or full options; default ``"default"``.
+    prior : PosePrior, optional
+        Navigation prior (centre and/or heading, pitch, roll with their
+        sigmas, world frame): weighted pseudo-observations in the final
+        least squares when the image-only centre agrees with it
+        (``use_prior``; not in the paper preset).
     **overrides
         Any :class:`LDOptions` field, applied on top of ``options``.
 
     Returns
     -------
     LDResult
-        ``ok=False`` with a ``reason`` (and no pose) when fewer than six
-        tuples, collinear landmarks, or a final consensus below six.
+        ``ok=False`` with a ``reason`` (and no pose) when fewer tuples than
+        ``min_consensus`` (paper: 6; default 5, 4 with a prior), collinear
+        landmarks, a final consensus below that, or a weak pose that
+        disagrees with the prior. A pose from fewer than six members has
+        ``weak=True``.
 
     Raises
     ------
     ValueError (InputError)
-        NaN rows, wrong shapes or lengths, ``sigma <= 0``, an unknown camera;
-        the message names the argument.
+        NaN rows, wrong shapes or lengths, ``sigma <= 0``, an unknown camera,
+        a ``prior`` that is not a :class:`PosePrior` or with ``use_prior``
+        off; the message names the argument.
 
     References
     ----------
@@ -238,8 +286,16 @@ def locate(
     cam = camera_of(camera)
     X, uv, s, q = validate(points_world, pixels, sigma, scores, opts.sigma_default)
     N = len(X)
-    if N < 6:
-        return _fail(f"{N} correspondences: RANSAC/LD needs at least 6", N, opts=opts)
+    if prior is not None:
+        if not isinstance(prior, PosePrior):
+            raise InputError(f"`prior` must be an aerial_ldp.ld.PosePrior, got "
+                             f"{type(prior).__name__}")
+        if not opts.use_prior:
+            raise InputError("`prior` given but `use_prior` is False (the paper preset has no "
+                             "navigation prior): pass use_prior=True or no prior")
+    mc = opts.min_consensus if prior is None else opts.min_consensus_with_prior
+    if N < mc:
+        return _fail(f"{N} correspondences: RANSAC/LD needs at least {mc}", N, opts=opts)
     if _collinear(X):
         return _fail("the landmarks are collinear (or coincident): the pose is undetermined",
                      N, opts=opts)
@@ -277,29 +333,48 @@ def locate(
     p3p_batch = p3p_function(opts.p3p)
     sigma_given = sigma is not None
     outcome = search(X, uv, s, cam, opts, p3p_batch, sampler, stopping, chi2, t_accept, rng,
-                     sigma_given)
+                     sigma_given, mc)
     stats = outcome.stats
     common = dict(triples_considered=stats.trials, positions_considered=stats.hypotheses,
                   first_consensus=stats.best_consensus)
     if outcome.R is None:
         return _fail(f"no P3P candidate in {stats.trials} triples (degenerate geometry?)", N,
                      stats, opts, **common)
-    if stats.best_consensus < 6 and outcome.refined is None:
-        return _fail(f"the largest consensus has {stats.best_consensus} members, fewer than 6",
+    if stats.best_consensus < mc and outcome.refined is None:
+        return _fail(f"the largest consensus has {stats.best_consensus} members, fewer than {mc}",
                      N, stats, opts, **common)
+    chi2_ext = extension_chi2(opts, chi2)
     if outcome.refined is not None:
         fit, mask, history = outcome.refined, outcome.refined_mask, outcome.refine_history
     else:
         fit, mask, history = refine_consensus(X, uv, s, cam, Pose(outcome.R, outcome.t),
-                                              outcome.mask, extension_chi2(opts, chi2),
-                                              opts.max_refinements,
-                                              opts.covariance_scale, sigma_given)
+                                              outcome.mask, chi2_ext, opts.max_refinements,
+                                              opts.covariance_scale, sigma_given, mc)
         stats.refinements += len(history)
     if fit is None:
         return _fail(f"the least-squares fit left {int(mask.sum())} consensus members "
-                     f"(fewer than 6) or failed", N, stats, opts, consensus_history=history, **common)
+                     f"(fewer than {mc}) or failed", N, stats, opts, consensus_history=history,
+                     **common)
+    if opts.final_fit == "paper" and prior is None and opts.covariance_scale != "variance_factor":
+        # the paper's step (5) as the search ended it
+        pose, covariance, sigma0 = fit.pose, fit.covariance, fit.sigma0
+        extra = dict(variance_factor=fit.sigma0 ** 2, covariance_source=fit.covariance_scale)
+    else:
+        out, more = final_fit(X, uv, s, cam, lean_of(fit, s[mask]), mask, chi2_ext,
+                              max_rounds=2 * opts.max_refinements, min_members=mc,
+                              settle=opts.final_fit == "settle",
+                              covariance_scale=opts.covariance_scale, sigma_given=sigma_given,
+                              prior=prior)
+        history = history + more
+        stats.refinements += len(more)
+        if isinstance(out, str):
+            return _fail(out, N, stats, opts, consensus_history=history, **common)
+        mask, pose, covariance = out.mask, out.pose, out.covariance
+        sigma0 = math.sqrt(out.variance_factor) if out.variance_factor >= 0 else math.nan
+        extra = dict(variance_factor=out.variance_factor, covariance_source=out.covariance_source,
+                     sigma_scale=out.sigma_scale, prior_used=out.prior_used,
+                     prior_d2=out.prior_d2)
     stats.num_inliers = int(mask.sum())
-    pose = fit.pose
     # Camera.project's arithmetic without its argument checks (X is validated).
     x_cam = X @ pose.R.T + pose.t
     z = x_cam[:, 2]
@@ -313,13 +388,15 @@ def locate(
         pose=pose,
         center=pose.center,
         consensus=mask,
-        covariance=fit.covariance,
-        std=pose_std(pose, fit.covariance),
+        covariance=covariance,
+        std=pose_std(pose, covariance),
         residuals=residuals,
-        sigma0=fit.sigma0,
+        sigma0=sigma0,
         consensus_history=history,
         stats=stats,
         options=opts,
+        weak=stats.num_inliers < WEAK_BELOW,
+        **extra,
         **common,
     )
 

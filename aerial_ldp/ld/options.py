@@ -82,10 +82,33 @@ class LDOptions:
     max_refinements : int
         Cap on least-squares/extend rounds (the name of
         :class:`aerial_ldp.ransac.RansacOptions`).
-    covariance_scale : {"auto", "apriori", "aposteriori"}
-        Scaling of the reported covariance (see
-        :func:`aerial_ldp.solvers.resection.resection`): ``"auto"`` is
-        a-priori when ``sigma`` is given, a-posteriori otherwise.
+    covariance_scale : {"variance_factor", "auto", "apriori", "aposteriori"}
+        Scaling of the reported covariance by the variance factor
+        ``sigma0^2`` of the final fit (:mod:`aerial_ldp.ld.refine`).
+        ``"variance_factor"`` (default): scaled when ``sigma0^2 > 1`` (the
+        residuals are larger than the expected errors say), and when it is
+        significantly below 1 (chi-square test, 1 % two-sided) on a frame
+        that is not weak; a priori otherwise. ``"auto"`` (paper): a priori
+        when ``sigma`` is given, a posteriori otherwise; ``"apriori"`` /
+        ``"aposteriori"`` force one (as
+        :func:`aerial_ldp.solvers.resection.resection`).
+    final_fit : {"settle", "paper"}
+        Beyond the paper, ``"settle"`` (default): after the search, least
+        squares, extension and refit are iterated to a fixed point with the
+        expected errors widened by the robust scale of the consensus
+        residuals (at least 1, at most 3; :func:`aerial_ldp.ld.refine.settle_consensus`),
+        so that a good match whose error is larger than claimed is not
+        dropped by the draw of the seed. ``"paper"``: step (5)'s refit loop
+        as it ended in the search.
+    min_consensus : int >= 4
+        Fewest final consensus members that give a pose; below 6 the pose
+        is flagged ``weak`` (an honest covariance, but few checks). The paper
+        (step 6): 6.
+    min_consensus_with_prior : int >= 4
+        The same when a navigation ``prior`` is given and agrees with the
+        image-only pose (it then stands in for the missing checks).
+    use_prior : bool
+        Whether :func:`locate` may take a ``prior`` (the paper preset has none).
 
     The batch sizes of the search (performance only, no effect on the
     results but through the random stream) are constants of
@@ -111,7 +134,11 @@ class LDOptions:
     max_trials: int = 5000
     min_trials: int = 0
     max_refinements: int = 10
-    covariance_scale: str = "auto"
+    covariance_scale: str = "variance_factor"
+    final_fit: str = "settle"
+    min_consensus: int = 5
+    min_consensus_with_prior: int = 4
+    use_prior: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.outlier_prob) < 1.0:
@@ -130,7 +157,8 @@ class LDOptions:
             "sampler": ("spread", "uniform", "prosac"),
             "uncertainty": ("analytic", "perturb"),
             "p3p": ("closed", "iterative"),
-            "covariance_scale": ("auto", "apriori", "aposteriori"),
+            "covariance_scale": ("variance_factor", "auto", "apriori", "aposteriori"),
+            "final_fit": ("settle", "paper"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -138,6 +166,11 @@ class LDOptions:
         a = self.accept_consensus
         if not (a is None or a == "paper" or (isinstance(a, (int, np.integer)) and a >= 6)):
             raise InputError(f"`accept_consensus` must be an int >= 6, 'paper' or None, got {a!r}")
+        for name in ("min_consensus", "min_consensus_with_prior"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, np.integer)) and value >= 4):
+                raise InputError(f"`{name}` must be an int >= 4 (three points fit any pose "
+                                 f"exactly, a fourth is the first check), got {value!r}")
         for name in ("max_trials", "grid"):
             if int(getattr(self, name)) < 1:
                 raise InputError(f"`{name}` must be >= 1, got {getattr(self, name)!r}")
@@ -154,10 +187,12 @@ PRESETS = {
     "default": LDOptions(),
     # Sec. IV.A as written: fixed k from the given w, accept at the first
     # consensus >= t, consensus size as the score, no local optimisation, the
-    # perturbation estimate of step (3).
+    # perturbation estimate of step (3); fewer than six members: no pose; the
+    # covariance a priori when sigma is given (a posteriori otherwise); no prior.
     "paper": LDOptions(accept_consensus="paper", stopping="paper", scoring="count",
                        local_optimization=False, uncertainty="perturb", max_model_px=None,
-                       extension_confidence=None),
+                       extension_confidence=None, covariance_scale="auto", final_fit="paper",
+                       min_consensus=6, min_consensus_with_prior=6, use_prior=False),
 }
 
 

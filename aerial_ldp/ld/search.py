@@ -146,8 +146,12 @@ def pretest_floor(support: int, N: int, n_sub: int) -> float:
 
 
 def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stopping, chi2, t_accept,
-           rng, sigma_given):
+           rng, sigma_given, min_members: int = 6):
     """The sampling loop of steps (1)-(6); returns a :class:`SearchOutcome`.
+
+    A new best candidate with at least ``min_members`` members is locally
+    optimised (the least consensus that can give a pose, see
+    ``LDOptions.min_consensus``).
 
     Beyond the paper, with the uncertainty cap and N >= 4 ``PRETEST_POINTS``:
     the candidates of a batch are first counted on a fixed subset of
@@ -291,9 +295,9 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             # LO on a new best, unless its consensus adds nothing to the best
             # refined consensus (it would refine to the same set).
             novel = best_lo is None or np.any(best_mask & ~best_lo[1])
-            if opts.local_optimization and best_count >= 6 and novel:
+            if opts.local_optimization and best_count >= min_members and novel:
                 lo = refine_lean(points_world, pixels, sigma, camera, (best_R, best_t), best_mask,
-                             chi2_ext, opts.max_refinements)
+                                 chi2_ext, opts.max_refinements, min_members)
                 stats.refinements += len(lo[2])
                 if lo[0] is not None:
                     lo_count = int(lo[1].sum())

@@ -17,8 +17,13 @@ def test_aerial_ldp_adapter_outliers_recovers_pose_and_covariance(noisy_problem)
     assert np.all(np.linalg.eigvalsh(r.covariance) > 0)
 
 
-def test_aerial_ldp_adapter_five_inliers_is_no_pose_not_a_wrong_one():
+def test_aerial_ldp_adapter_five_inliers_is_a_weak_pose_four_is_none():
     p = make_ldp(25, n_inliers=5, view="nadir", rng=21)
+    r = estimate_pose("aerial_ldp", p.points_world, p.pixels, p.camera, seed=0)
+    assert r.ok and r.extra["weak"] and r.extra["covariance_source"]
+    e = r.pose.center - p.pose_true.center
+    assert e @ np.linalg.solve(r.covariance[:3, :3], e) < 16.27  # inside its 99.9 % ellipsoid
+    p = make_ldp(25, n_inliers=4, view="nadir", rng=21)
     r = estimate_pose("aerial_ldp", p.points_world, p.pixels, p.camera, seed=0)
     assert not r and r.pose is None and r.reason
 

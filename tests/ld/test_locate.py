@@ -57,21 +57,33 @@ def test_locate_prosac_uses_scores():
 
 def test_locate_per_point_sigma_widens_the_tolerance():
     p = make_ldp(40, 0.0, rng=14, noise_px=3.0)
-    tight = locate(p.points_world, p.pixels, CAM, rng=0)               # assumes 1 px
-    loose = locate(p.points_world, p.pixels, CAM, rng=0, sigma=np.full(40, 3.0))
+    # the paper takes the expected error as given
+    tight = locate(p.points_world, p.pixels, CAM, rng=0, options="paper")     # assumes 1 px
+    loose = locate(p.points_world, p.pixels, CAM, rng=0, sigma=np.full(40, 3.0), options="paper")
     assert loose.ok and loose.num_consensus > tight.num_consensus
+    # the default widens a claim the residuals contradict (robust scale, at most 3x)
+    widened = locate(p.points_world, p.pixels, CAM, rng=0)
+    assert widened.num_consensus == 40 and widened.sigma_scale > 2.5
+    assert widened.variance_factor > 4 and widened.covariance_source == "variance_factor"
 
 
 def test_locate_too_few_inliers_says_so_instead_of_a_wrong_pose():
-    p = make_ldp(25, n_inliers=5, rng=15)
+    p = make_ldp(25, n_inliers=4, rng=15)
     r = locate(p.points_world, p.pixels, CAM, rng=0)
-    assert not r.ok and r.pose is None and r.center is None and r.reason
+    assert not r.ok and r.pose is None and r.center is None and "fewer than 5" in r.reason
+    p = make_ldp(25, n_inliers=5, rng=15)
+    r = locate(p.points_world, p.pixels, CAM, rng=0, options="paper")
+    assert not r.ok and r.pose is None and r.center is None and "fewer than 6" in r.reason
 
 
 def test_locate_fewer_than_six_tuples_is_not_ok():
     p = make_ldp(5, 0.0, rng=16)
-    r = locate(p.points_world, p.pixels, CAM)
+    r = locate(p.points_world, p.pixels, CAM, options="paper")
     assert not r.ok and "at least 6" in r.reason and r.pose is None
+    r = locate(p.points_world[:4], p.pixels[:4], CAM)
+    assert not r.ok and "at least 5" in r.reason and r.pose is None
+    r = locate(p.points_world, p.pixels, CAM)                 # five good tuples: weak, not wrong
+    assert r.ok and r.weak and np.linalg.norm(r.center - p.pose_true.center) < 20
 
 
 def test_locate_collinear_landmarks_is_not_ok():
