@@ -109,7 +109,8 @@ def _manifest_entry(path: Path, record: FrameRecord | None, skipped: bool = Fals
         return {"frame": frame_name(path), "image": str(path), "status": "pending",
                 "reason": "", "outputs": {}}
     return {"frame": record.frame, "image": str(path), "status": "done" if record.ok else "failed",
-            "reason": record.reason, "outputs": record.outputs, "skipped": skipped}
+            "reason": record.reason, "outputs": record.outputs, "skipped": skipped,
+            "weak": bool(record.stats.get("weak", False))}
 
 
 def _write_manifest(out: Path, entries: dict, extra: dict) -> Path:

@@ -109,6 +109,19 @@ def _matcher(spec: str):
     return getattr(importlib.import_module(module), attr)
 
 
+def _pose_prior(nav, locate_options: dict):
+    """The frame's navigation prior for ``locate``: None when its options do not use one
+    (``use_prior``, off in the paper preset) or a sigma is 0 (not a weighted observation)."""
+    from aerial_ldp.ld import LDOptions, PosePrior
+
+    base = locate_options.get("options") or "default"
+    opts = LDOptions.preset(base) if isinstance(base, str) else base
+    if not locate_options.get("use_prior", opts.use_prior) or np.any(nav.sigmas <= 0):
+        return None
+    return PosePrior(center=nav.center_enu, center_sigma=nav.sigma_center_m, hpr=nav.hpr,
+                     hpr_sigma=nav.sigma_hpr_rad)
+
+
 def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     """Georeference one frame and write its outputs; never raises for a bad frame.
 
@@ -161,21 +174,25 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         rng = np.random.default_rng([int(context.options.seed), zlib.crc32(name.encode())])
         n = len(matches)
         stats = {"matches": n, "landmarks": len(database)}
-        if n < 6:
-            raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 6)", stats)
+        if n < 4:
+            raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats)
         # undistorted once: RANSAC/LD solves in the ideal pinhole of the camera
         ideal, sigma = camera.undistort_pixels(matches.pixels), matches.sigma_px
         if camera.model != "SIMPLE_PINHOLE":
             sigma = sigma * camera.pinhole_scale(matches.pixels)
         ld = locate(matches.points_world, ideal, camera.pinhole, sigma=sigma,
-                    scores=matches.score, rng=rng, **context.options.locate_options)
+                    scores=matches.score, rng=rng,
+                    prior=_pose_prior(prior, context.options.locate_options),
+                    **context.options.locate_options)
         timings["ransac_ld"] = time.perf_counter() - t
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
                      triples_considered=int(ld.triples_considered),
                      positions_considered=int(ld.positions_considered),
                      first_consensus=int(ld.first_consensus),
                      consensus_history=[int(c) for c in ld.consensus_history],
-                     sigma0=float(ld.sigma0))
+                     sigma0=float(ld.sigma0), weak=bool(ld.weak),
+                     variance_factor=float(ld.variance_factor),
+                     covariance_source=ld.covariance_source, prior_used=bool(ld.prior_used))
         if not ld.ok:
             raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats)
         t = time.perf_counter()

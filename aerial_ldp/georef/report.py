@@ -306,8 +306,10 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
         cls = "" if e["status"] == "done" else " class='failed'"
         if r is not None and r.ok:
             c, hpr, sd = r.center["crs"], r.attitude["heading_pitch_roll"], r.std or {}
+            weak = (f"weak pose ({len(r.consensus_ids)} members)" if r.stats.get("weak")
+                    else "")
             cells = [len(r.matches), len(r.consensus_ids), r.residual_rms_px, c[0], c[1], c[2],
-                     hpr[0], hpr[1], hpr[2], sd.get("X"), sd.get("Y"), sd.get("Z"), *leg, ""]
+                     hpr[0], hpr[1], hpr[2], sd.get("X"), sd.get("Y"), sd.get("Z"), *leg, weak]
         else:
             cells = ["-"] * 14 + [e.get("reason", "")]
         parts.append(f"<tr{cls}><td><a href='#frame-{html.escape(e['frame'])}'>"
