@@ -404,8 +404,11 @@ def edge_part(trials: int, seed: int) -> tuple[list[dict], dict]:
                   for (v, s), w in wrong_outside.items()}
 
 
-def gnss_prior(pose: Pose, rng: np.random.Generator, sigma_m: float = 5.0,
-               sigma_deg: float = 2.0):
+PRIOR_SIGMA_M, PRIOR_SIGMA_DEG = 5.0, 2.0  # GNSS-grade: the issue's 5 m and 2 deg
+
+
+def gnss_prior(pose: Pose, rng: np.random.Generator, sigma_m: float = PRIOR_SIGMA_M,
+               sigma_deg: float = PRIOR_SIGMA_DEG):
     """A navigation prior drawn around the truth: centre +- sigma_m, attitude +- sigma_deg."""
     from aerial_ldp.ld import PosePrior
 
@@ -443,7 +446,7 @@ def prior_part(trials: int, grid_trials: int, seed: int) -> tuple[dict, list[dic
     for view in VIEWS:
         for n in (100, 1000):
             for ratio in (0.2, 0.5):
-                m = []
+                m, ratio_sp = [], []
                 for trial in range(grid_trials):
                     p = make_ldp(n, ratio, view=view, rng=problem_rng(seed, view, n, ratio, trial))
                     a = locate(p.points_world, p.pixels, p.camera, rng=trial)
@@ -452,17 +455,20 @@ def prior_part(trials: int, grid_trials: int, seed: int) -> tuple[dict, list[dic
                     if a.ok and b.ok:
                         s = np.array([a.std[k] for k in AXES[:3]])
                         m.append(np.abs(b.center - a.center) / s)
+                        ratio_sp.append(s / PRIOR_SIGMA_M)
                 m = np.array(m)
                 moves.append({"cell": f"{view} N={n} out={ratio}", "problems": len(m),
+                              "median_std_over_prior": float(np.median(ratio_sp)) if len(m) else np.nan,
                               "median_move_over_std": float(np.median(m)) if len(m) else np.nan,
                               "max_move_over_std": float(m.max()) if len(m) else np.nan})
     return groups, moves
 
 
 def moves_table(rows: list[dict]) -> str:
-    head = ("| cell | problems | median move / std (X, Y, Z) | largest move / std |\n"
-            "|---|---:|---:|---:|\n")
-    return head + "\n".join(f"| {r['cell']} | {r['problems']} | {r['median_move_over_std']:.3f} "
+    head = ("| cell | problems | median std / prior sigma | median move / std (X, Y, Z) "
+            "| largest move / std |\n|---|---:|---:|---:|---:|\n")
+    return head + "\n".join(f"| {r['cell']} | {r['problems']} | {r['median_std_over_prior']:.3f} "
+                            f"| {r['median_move_over_std']:.3f} "
                             f"| {r['max_move_over_std']:.3f} |" for r in rows) + "\n"
 
 
