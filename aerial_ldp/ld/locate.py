@@ -53,7 +53,7 @@ import numpy as np
 from aerial_ldp.errors import InputError
 from aerial_ldp.ld.inputs import PosePrior, camera_of, p3p_function, validate
 from aerial_ldp.ld.options import LDOptions, _resolve_options, consensus_threshold
-from aerial_ldp.ld.refine import WEAK_BELOW, extension_chi2, final_fit, lean_of, refine_consensus
+from aerial_ldp.ld.refine import WEAK_BELOW, extension_chi2, final_fit, lean_result, refine_lean
 from aerial_ldp.ld.search import image_strata, search, spread_accept
 from aerial_ldp.camera import Pose
 from aerial_ldp.ransac.options import RansacStats
@@ -332,8 +332,7 @@ def locate(
 
     p3p_batch = p3p_function(opts.p3p)
     sigma_given = sigma is not None
-    outcome = search(X, uv, s, cam, opts, p3p_batch, sampler, stopping, chi2, t_accept, rng,
-                     sigma_given, mc)
+    outcome = search(X, uv, s, cam, opts, p3p_batch, sampler, stopping, chi2, t_accept, rng, mc)
     stats = outcome.stats
     common = dict(triples_considered=stats.trials, positions_considered=stats.hypotheses,
                   first_consensus=stats.best_consensus)
@@ -345,22 +344,22 @@ def locate(
                      N, stats, opts, **common)
     chi2_ext = extension_chi2(opts, chi2)
     if outcome.refined is not None:
-        fit, mask, history = outcome.refined, outcome.refined_mask, outcome.refine_history
+        lean, mask, history = outcome.refined, outcome.refined_mask, outcome.refine_history
     else:
-        fit, mask, history = refine_consensus(X, uv, s, cam, Pose(outcome.R, outcome.t),
-                                              outcome.mask, chi2_ext, opts.max_refinements,
-                                              opts.covariance_scale, sigma_given, mc)
+        lean, mask, history = refine_lean(X, uv, s, cam, (outcome.R, outcome.t), outcome.mask,
+                                          chi2_ext, opts.max_refinements, mc)
         stats.refinements += len(history)
-    if fit is None:
+    if lean is None:
         return _fail(f"the least-squares fit left {int(mask.sum())} consensus members "
                      f"(fewer than {mc}) or failed", N, stats, opts, consensus_history=history,
                      **common)
     if opts.final_fit == "paper" and prior is None and opts.covariance_scale != "variance_factor":
         # the paper's step (5) as the search ended it
+        fit = lean_result(lean, opts.covariance_scale, sigma_given)
         pose, covariance, sigma0 = fit.pose, fit.covariance, fit.sigma0
         extra = dict(variance_factor=fit.sigma0 ** 2, covariance_source=fit.covariance_scale)
     else:
-        out, more = final_fit(X, uv, s, cam, lean_of(fit, s[mask]), mask, chi2_ext,
+        out, more = final_fit(X, uv, s, cam, lean, mask, chi2_ext,
                               max_rounds=2 * opts.max_refinements, min_members=mc,
                               settle=opts.final_fit == "settle",
                               covariance_scale=opts.covariance_scale, sigma_given=sigma_given,

@@ -57,7 +57,7 @@ from aerial_ldp.solvers.resection import ResectionResult, projection_jacobian
 
 __all__ = ["FinalFit", "LsqFit", "as_resection_result", "covariance_scale_of", "extension_chi2",
            "extension_inside", "final_fit", "fit_and_extend", "fit_collinearity",
-           "fit_with_prior", "lean_of", "lean_result", "refine_consensus", "refine_lean",
+           "fit_with_prior", "lean_result", "refine_consensus", "refine_lean",
            "robust_scale", "settle_consensus", "WEAK_BELOW"]
 
 
@@ -342,8 +342,8 @@ def robust_scale(res_u: np.ndarray, res_v: np.ndarray, sigma: np.ndarray) -> flo
     return min(MAX_SIGMA_SCALE, max(1.0, math.sqrt(k2)))
 
 
-def settle_consensus(points_world, pixels, sigma, camera, fit: LsqFit, mask: np.ndarray,
-                     chi2: float, max_rounds: int, min_members: int):
+def settle_consensus(points_world, pixels, sigma, camera, fit: LsqFit, cov: np.ndarray,
+                     mask: np.ndarray, chi2: float, max_rounds: int, min_members: int):
     """Least squares, extension with widened errors, refit: to a fixed point.
 
     Parameters
@@ -351,17 +351,20 @@ def settle_consensus(points_world, pixels, sigma, camera, fit: LsqFit, mask: np.
     points_world, pixels, sigma : (N, 3), (N, 2), (N,) arrays
     camera : Camera
     fit : LsqFit
-        The least-squares fit on ``mask`` the search ended with.
+        The least-squares fit on ``mask`` the search ended with ...
+    cov : (6, 6) array
+        ... and its ``H^-1``.
     mask : (N,) bool array
     chi2 : float
         Ellipse size of the extension test.
-    max_rounds : int
-    min_members : int
+    max_rounds, min_members : int
 
     Returns
     -------
     fit : LsqFit or None
         The fit on the final set (None: below ``min_members`` or no convergence).
+    cov : (6, 6) array or None
+        Its ``H^-1`` (a priori).
     mask : (N,) bool array
         The final set: the members of its own widened extension test, unless
         the rounds ran out or cycled (then the last set).
@@ -371,35 +374,34 @@ def settle_consensus(points_world, pixels, sigma, camera, fit: LsqFit, mask: np.
         The robust scale of the last round (:func:`robust_scale`).
     """
     f, pp = camera.focal_px, camera.principal_point
+    X = np.ascontiguousarray(points_world, dtype=float)
+    uv = np.ascontiguousarray(pixels, dtype=float)
     seen = {mask.tobytes()}
     history: list[int] = []
     k = 1.0
-    for rnd in range(max(1, max_rounds)):
-        if rnd:
-            if np.count_nonzero(mask) < min_members:
-                return None, mask, history, k
-            fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp,
-                                   fit.R, fit.C)
-            if not fit.converged:
-                return None, mask, history, k
+    for _ in range(max(1, max_rounds)):
         k = robust_scale(fit.res_u, fit.res_v, sigma[mask])
         # the pose's covariance and each point's own error widen together
-        widened = fit if k == 1.0 else LsqFit(fit.R, fit.C, fit.H / (k * k), fit.cost, True,
-                                              fit.iterations, fit.message, fit.n, fit.res_u,
-                                              fit.res_v)
-        inside, _ = extension_inside(widened, points_world, pixels, sigma * k, f, pp, chi2)
+        q = _kernels.extension_d2(fit.R, fit.C, cov * (k * k), X, uv,
+                                  np.ascontiguousarray(sigma * k, dtype=float), float(f),
+                                  float(pp[0]), float(pp[1]))
+        inside = q <= chi2
         key = inside.tobytes()
-        if key == mask.tobytes():
-            return fit, mask, history, k
-        history.append(int(np.count_nonzero(inside)))
-        if key in seen:  # a cycle: stop at the current set
+        if key in seen:  # the fixed point (or a cycle: stop at the current set)
             break
         seen.add(key)
         mask = inside
-    if np.count_nonzero(mask) < min_members:
-        return None, mask, history, k
-    fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp, fit.R, fit.C)
-    return (fit if fit.converged else None), mask, history, k
+        history.append(int(np.count_nonzero(mask)))
+        if history[-1] < min_members:
+            return None, None, mask, history, k
+        fit = fit_collinearity(pixels[mask], points_world[mask], sigma[mask], f, pp, fit.R, fit.C)
+        try:
+            cov = np.linalg.inv(fit.H)
+        except np.linalg.LinAlgError:
+            return None, None, mask, history, k
+        if not fit.converged or not np.all(np.isfinite(cov)):
+            return None, None, mask, history, k
+    return fit, cov, mask, history, k
 
 
 def _prior_rows(R: np.ndarray, C: np.ndarray, prior) -> tuple[np.ndarray, np.ndarray]:
@@ -504,15 +506,7 @@ class FinalFit:
     prior_d2: float = math.nan
 
 
-def lean_of(result: ResectionResult, sigma_members: np.ndarray) -> LsqFit:
-    """The search's :class:`ResectionResult` (fitted on its consensus) as an :class:`LsqFit`."""
-    ru, rv = result.residuals[:, 0], result.residuals[:, 1]
-    cost = float(np.sum((ru * ru + rv * rv) / (sigma_members * sigma_members)))
-    return LsqFit(result.pose.R, result.pose.center, result.normal_matrix, cost, True,
-                  result.iterations, result.message, len(ru), ru, rv)
-
-
-def final_fit(points_world, pixels, sigma, camera, first: LsqFit, mask: np.ndarray, chi2: float,
+def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarray, chi2: float,
               *, max_rounds: int, min_members: int, settle: bool, covariance_scale: str,
               sigma_given: bool, prior=None) -> tuple[FinalFit | str, list]:
     """The answer of :func:`aerial_ldp.ld.locate` after the search (module docstring).
@@ -521,8 +515,8 @@ def final_fit(points_world, pixels, sigma, camera, first: LsqFit, mask: np.ndarr
     ----------
     points_world, pixels, sigma : (N, 3), (N, 2), (N,) arrays
     camera : Camera
-    first : LsqFit
-        The search's fit on ``mask``.
+    first : (LsqFit, (6, 6) array)
+        The search's fit on ``mask`` and its ``H^-1`` (:func:`refine_lean`).
     mask : (N,) bool array
     chi2 : float
         Ellipse size of the extension test.
@@ -541,23 +535,19 @@ def final_fit(points_world, pixels, sigma, camera, first: LsqFit, mask: np.ndarr
     """
     history: list[int] = []
     k = 1.0
-    fit = first
+    fit, cov = first
     if settle:
-        fit, mask, history, k = settle_consensus(points_world, pixels, sigma, camera, first,
-                                                 mask, chi2, max_rounds, min_members)
+        fit, cov, mask, history, k = settle_consensus(points_world, pixels, sigma, camera, fit,
+                                                      cov, mask, chi2, max_rounds, min_members)
         if fit is None:
             return (f"the final least-squares fit left {int(mask.sum())} consensus members "
                     f"(fewer than {min_members}) or failed to converge"), history
-    R, C, H, cost = fit.R, fit.C, fit.H, fit.cost
+    if not np.all(np.isfinite(cov)):
+        return "singular normal matrix (degenerate geometry)", history
+    R, C, cost = fit.R, fit.C, fit.cost
     n = int(np.count_nonzero(mask))
     weak = n < WEAK_BELOW
     n_obs = 2 * n
-    try:
-        cov = np.linalg.inv(H)
-    except np.linalg.LinAlgError:
-        cov = None
-    if cov is None or not np.all(np.isfinite(cov)):
-        return "singular normal matrix (degenerate geometry)", history
     prior_used, prior_d2 = False, math.nan
     if prior is not None:
         dof = n_obs - 6

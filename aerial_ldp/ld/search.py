@@ -41,10 +41,9 @@ from aerial_ldp.ld.consensus import (
     ellipse_test_analytic,
     near_counts,
 )
-from aerial_ldp.ld.refine import extension_chi2, lean_result, refine_lean
+from aerial_ldp.ld.refine import extension_chi2, refine_lean
 from aerial_ldp.camera import Camera
 from aerial_ldp.ransac.options import RansacStats, StopReason
-from aerial_ldp.solvers.resection import ResectionResult
 
 # Largest number of triples whose consensus is tested in one vectorised batch
 # (performance only): batches grow 8, 32, 128 (8, 16, 32 ... in paper mode),
@@ -100,7 +99,7 @@ class SearchOutcome:
     mask: np.ndarray
     stats: RansacStats
     accepted: bool = False
-    refined: ResectionResult | None = None
+    refined: tuple | None = None  # (LsqFit, H^-1) of the kept local optimisation
     refined_mask: np.ndarray | None = None
     refine_history: list = field(default_factory=list)
 
@@ -146,7 +145,7 @@ def pretest_floor(support: int, N: int, n_sub: int) -> float:
 
 
 def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stopping, chi2, t_accept,
-           rng, sigma_given, min_members: int = 6):
+           rng, min_members: int = 6):
     """The sampling loop of steps (1)-(6); returns a :class:`SearchOutcome`.
 
     A new best candidate with at least ``min_members`` members is locally
@@ -310,7 +309,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     stats.score = best_score
     out = SearchOutcome(best_R, best_t, best_mask, stats, accepted=accepted)
     if best_lo is not None:
-        out.refined = lean_result(best_lo[0], opts.covariance_scale, sigma_given)
+        out.refined = best_lo[0]
         out.refined_mask, out.refine_history = best_lo[1], best_lo[2]
     return out
 
