@@ -46,11 +46,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 from scipy.special import gammainc
 
 from aerial_ldp.ld import _kernels
 from aerial_ldp.camera import Pose, heading_pitch_roll
-from aerial_ldp.solvers._so3 import exp_so3
 from aerial_ldp.solvers.kernels import lm_fit, lm_outcome
 from aerial_ldp.solvers.pose_uncertainty import hpr_jacobian
 from aerial_ldp.solvers.resection import ResectionResult, projection_jacobian
@@ -446,7 +446,6 @@ def fit_with_prior(points_world, pixels, sigma, camera, R, C, prior, *,
     """
     f, pp = camera.focal_px, camera.principal_point
     w = 1.0 / sigma
-    step_R = np.empty((3, 3))
     for it in range(max_iterations + 1):
         uv, _, J = projection_jacobian(R, -R @ C, points_world, f, pp)
         r = ((pixels - uv) * w[:, None]).reshape(-1)
@@ -458,8 +457,7 @@ def fit_with_prior(points_world, pixels, sigma, camera, R, C, prior, *,
             break
         delta = np.linalg.solve(H, Jw.T @ r + Jp.T @ rp)
         C = C + delta[:3]
-        exp_so3(float(delta[3]), float(delta[4]), float(delta[5]), step_R)
-        R = step_R @ R
+        R = Rotation.from_rotvec(delta[3:]).as_matrix() @ R
         norm_c = math.sqrt(float(C @ C))
         step = math.sqrt(float(delta[:3] @ delta[:3])) + math.sqrt(float(delta[3:] @ delta[3:])) \
             * (1.0 + norm_c)
