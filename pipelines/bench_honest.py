@@ -146,7 +146,7 @@ def match_real_frame(ref, tgt, origin, *, spacing: int = 24, radius: int = 24,
         if (tpl == 0).any() or tpl.std() < opt.min_template_std:
             continue  # outside the swath, or flat
         # the landmark is the chip's centre pixel; its predicted frame pixel
-        E, N = ref.transform * (i + 0.5, j + 0.5)
+        E, N = ref.transform @ (i + 0.5, j + 0.5)
         pu, pv = (E - e_ul) / GSD_M, (n_ul - N) / GSD_M
         x0, y0 = int(np.floor(pu)) - half - radius, int(np.floor(pv)) - half - radius
         x1, y1 = x0 + 2 * (half + radius) + 1, y0 + 2 * (half + radius) + 1
@@ -196,28 +196,36 @@ def true_pose_of_frame(shift_px: np.ndarray) -> Pose:
     return Pose.from_center(R, C)
 
 
-def load_real_frames(cache: Path | None = None, **kw) -> list[RealFrame]:
-    """The matches of every crop (cached as .npz next to the JSON output)."""
+_FIELDS = ("X", "uv", "s", "q", "e", "m")
+
+
+def load_real_frames(cache: Path | None = None, *, spacing: int = 24,
+                     radius: int = 24) -> list[RealFrame]:
+    """The matches of every crop (cached as .npz next to the JSON output).
+
+    The cache is used only if it was made with the same crops, grid spacing
+    and search radius (and this module's matcher: delete it after changing
+    :func:`match_real_frame`).
+    """
+    key = np.array([spacing, radius, *np.ravel(FRAME_ORIGINS)], dtype=float)
     if cache is not None and cache.exists():
         z = np.load(cache, allow_pickle=False)
-        frames = []
-        for k, origin in enumerate(FRAME_ORIGINS):
-            fr = RealFrame(origin, Camera(FRAME_PX, FRAME_PX, ALTITUDE_M / GSD_M),
-                           true_pose_of_frame(MISREGISTRATION_PX),
-                           *(z[f"{k}_{name}"] for name in ("X", "uv", "s", "q", "e", "m")))
-            frames.append(fr)
-        return frames
+        if "key" in z and np.array_equal(z["key"], key):
+            return [RealFrame(origin, Camera(FRAME_PX, FRAME_PX, ALTITUDE_M / GSD_M),
+                              true_pose_of_frame(MISREGISTRATION_PX),
+                              *(z[f"{k}_{name}"] for name in _FIELDS))
+                    for k, origin in enumerate(FRAME_ORIGINS)]
     base = real_dir() / SENTINEL
     ref = read_raster(base / REF_FILE, what="reference image")
     tgt = read_raster(base / TGT_FILE, what="target image")
-    frames = [match_real_frame(ref, tgt, o, **kw) for o in FRAME_ORIGINS]
+    frames = [match_real_frame(ref, tgt, o, spacing=spacing, radius=radius)
+              for o in FRAME_ORIGINS]
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(cache, **{f"{k}_{name}": v for k, fr in enumerate(frames)
-                                      for name, v in zip(
-                                          ("X", "uv", "s", "q", "e", "m"),
-                                          (fr.points_world, fr.pixels, fr.sigma, fr.score,
-                                           fr.error_px, fr.median_shift_px), strict=True)})
+        arrays = {f"{k}_{name}": v for k, fr in enumerate(frames)
+                  for name, v in zip(_FIELDS, (fr.points_world, fr.pixels, fr.sigma, fr.score,
+                                               fr.error_px, fr.median_shift_px), strict=True)}
+        np.savez_compressed(cache, key=key, **arrays)
     return frames
 
 
