@@ -452,9 +452,9 @@ def prior_part(trials: int, grid_trials: int, seed: int) -> tuple[dict, list[dic
         groups[f"5 of 25 {view}, prior 5 m / 2 deg"] = c
     moves = []
     for view in VIEWS:
-        for n in (100, 1000):
+        for n in (25, 100, 1000):
             for ratio in (0.2, 0.5):
-                m, ratio_sp = [], []
+                m, ratio_sp, used = [], [], 0
                 for trial in range(grid_trials):
                     p = make_ldp(n, ratio, view=view, rng=problem_rng(seed, view, n, ratio, trial))
                     a = locate(p.points_world, p.pixels, p.camera, rng=trial)
@@ -463,9 +463,11 @@ def prior_part(trials: int, grid_trials: int, seed: int) -> tuple[dict, list[dic
                     if a.ok and b.ok:
                         s = np.array([a.std[k] for k in AXES[:3]])
                         m.append(np.abs(b.center - a.center) / s)
+                        used += bool(b.prior_used)
                         ratio_sp.append(s / PRIOR_SIGMA_M)
                 m = np.array(m)
                 moves.append({"cell": f"{view} N={n} out={ratio}", "problems": len(m),
+                              "prior_used": used,
                               "median_std_over_prior": float(np.median(ratio_sp)) if len(m) else np.nan,
                               "median_move_over_std": float(np.median(m)) if len(m) else np.nan,
                               "max_move_over_std": float(m.max()) if len(m) else np.nan})
@@ -473,9 +475,11 @@ def prior_part(trials: int, grid_trials: int, seed: int) -> tuple[dict, list[dic
 
 
 def moves_table(rows: list[dict]) -> str:
-    head = ("| cell | problems | median std / prior sigma | median move / std (X, Y, Z) "
-            "| largest move / std |\n|---|---:|---:|---:|---:|\n")
-    return head + "\n".join(f"| {r['cell']} | {r['problems']} | {r['median_std_over_prior']:.3f} "
+    head = ("| cell | problems | prior used | median std / prior sigma "
+            "| median move / std (X, Y, Z) | largest move / std |\n"
+            "|---|---:|---:|---:|---:|---:|\n")
+    return head + "\n".join(f"| {r['cell']} | {r['problems']} | {r['prior_used']} "
+                            f"| {r['median_std_over_prior']:.3f} "
                             f"| {r['median_move_over_std']:.3f} "
                             f"| {r['max_move_over_std']:.3f} |" for r in rows) + "\n"
 

@@ -115,7 +115,9 @@ class LDResult:
         Robust scale by which the final consensus test widened the expected
         errors (1: the claims held).
     prior_used : bool
-        The navigation prior entered the final least squares.
+        The navigation prior entered the final least squares: it agrees with
+        the image-only centre, and the frame is weak or its image-only std
+        reaches ``prior_min_std_ratio`` of the prior's sigma on some axis.
     prior_d2 : float
         Squared Mahalanobis distance of the image-only centre from the
         prior's (NaN without a prior); above 16.27 (chi-square 3 dof, 99.9 %)
@@ -363,7 +365,7 @@ def locate(
                               max_rounds=2 * opts.max_refinements, min_members=mc,
                               settle=opts.final_fit == "settle",
                               covariance_scale=opts.covariance_scale, sigma_given=sigma_given,
-                              prior=prior)
+                              prior=prior, prior_min_std_ratio=opts.prior_min_std_ratio)
         history = history + more
         stats.refinements += len(more)
         if isinstance(out, str):

@@ -109,6 +109,12 @@ class LDOptions:
         image-only pose (it then stands in for the missing checks).
     use_prior : bool
         Whether :func:`locate` may take a ``prior`` (the paper preset has none).
+    prior_min_std_ratio : float >= 0
+        A frame that is not weak takes the prior only where it needs it: when
+        the image-only std on some axis the prior constrains is at least this
+        fraction of the prior's sigma (default 0.3: below it the prior would
+        tighten the std by less than 5 %, and a biased prior would still pull
+        the pose). 0: always (when it agrees).
 
     The batch sizes of the search (performance only, no effect on the
     results but through the random stream) are constants of
@@ -139,6 +145,7 @@ class LDOptions:
     min_consensus: int = 5
     min_consensus_with_prior: int = 4
     use_prior: bool = True
+    prior_min_std_ratio: float = 0.3
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.outlier_prob) < 1.0:
@@ -171,6 +178,8 @@ class LDOptions:
             if not (isinstance(value, (int, np.integer)) and value >= 4):
                 raise InputError(f"`{name}` must be an int >= 4 (three points fit any pose "
                                  f"exactly, a fourth is the first check), got {value!r}")
+        if not (np.isfinite(self.prior_min_std_ratio) and self.prior_min_std_ratio >= 0):
+            raise InputError(f"`prior_min_std_ratio` must be >= 0, got {self.prior_min_std_ratio!r}")
         for name in ("max_trials", "grid"):
             if int(getattr(self, name)) < 1:
                 raise InputError(f"`{name}` must be >= 1, got {getattr(self, name)!r}")

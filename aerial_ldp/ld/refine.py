@@ -57,7 +57,7 @@ from aerial_ldp.solvers.resection import ResectionResult, projection_jacobian
 
 __all__ = ["FinalFit", "LsqFit", "as_resection_result", "covariance_scale_of", "extension_chi2",
            "extension_inside", "final_fit", "fit_and_extend", "fit_collinearity",
-           "fit_with_prior", "lean_result", "refine_consensus", "refine_lean",
+           "fit_with_prior", "lean_result", "prior_std_ratio", "refine_consensus", "refine_lean",
            "robust_scale", "settle_consensus", "WEAK_BELOW"]
 
 
@@ -466,6 +466,26 @@ def fit_with_prior(points_world, pixels, sigma, camera, R, C, prior, *,
     return R, C, H, cost, 2 * len(points_world) + len(rp)
 
 
+def prior_std_ratio(R: np.ndarray, C: np.ndarray, cov: np.ndarray, prior) -> float:
+    """Largest image-only std / prior sigma over the axes the prior constrains.
+
+    Centre X, Y, Z from ``cov[:3, :3]``; heading, pitch, roll through
+    :func:`~aerial_ldp.solvers.pose_uncertainty.hpr_jacobian`. Fusing a prior
+    of sigma ``s_p`` into an estimate of std ``s`` shrinks the std by the
+    factor ``1 / sqrt(1 + (s / s_p)^2)``: below a ratio of 0.3 that is
+    less than 5 %, while a biased prior (lever arm, datum, timing) would
+    still pull the pose by ``s^2 / (s^2 + s_p^2)`` of its bias.
+    """
+    ratios = []
+    if prior.center is not None:
+        ratios.append(np.sqrt(np.maximum(np.diag(cov)[:3], 0.0)) / prior.center_sigma)
+    if prior.hpr is not None:
+        J = hpr_jacobian(Pose.from_trusted(R, -R @ C))
+        var = np.einsum("ij,jk,ik->i", J, cov[3:, 3:], J)
+        ratios.append(np.sqrt(np.maximum(var, 0.0)) / prior.hpr_sigma)
+    return float(np.max(np.concatenate(ratios)))
+
+
 def covariance_scale_of(sigma0_sq: float, dof: int, mode: str, sigma_given: bool,
                         weak: bool) -> tuple[float, str]:
     """``(scale, source)``: what multiplies ``H^-1`` and what it is called.
@@ -506,7 +526,8 @@ class FinalFit:
 
 def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarray, chi2: float,
               *, max_rounds: int, min_members: int, settle: bool, covariance_scale: str,
-              sigma_given: bool, prior=None) -> tuple[FinalFit | str, list]:
+              sigma_given: bool, prior=None,
+              prior_min_std_ratio: float = 0.3) -> tuple[FinalFit | str, list]:
     """The answer of :func:`aerial_ldp.ld.locate` after the search (module docstring).
 
     Parameters
@@ -525,6 +546,10 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
         :func:`covariance_scale_of`'s ``mode``.
     sigma_given : bool
     prior : PosePrior, optional
+    prior_min_std_ratio : float
+        The prior enters a frame that is not weak only if the image-only
+        std of some prior axis is at least this fraction of the prior's
+        sigma there (:func:`prior_std_ratio`; ``LDOptions.prior_min_std_ratio``).
 
     Returns
     -------
@@ -556,7 +581,8 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
             e = C - prior.center
             prior_d2 = float(e @ np.linalg.solve(scale * cov[:3, :3]
                                                  + np.diag(prior.center_sigma ** 2), e))
-        if prior_d2 <= PRIOR_GATE_CHI2:
+        needed = weak or prior_std_ratio(R, C, scale * cov, prior) >= prior_min_std_ratio
+        if prior_d2 <= PRIOR_GATE_CHI2 and needed:
             R, C, H, cost, n_obs = fit_with_prior(points_world[mask], pixels[mask], sigma[mask],
                                                   camera, R, C, prior)
             cov = np.linalg.inv(H)

@@ -14,6 +14,7 @@ from aerial_ldp.ld.refine import (
     PRIOR_GATE_CHI2,
     covariance_scale_of,
     fit_with_prior,
+    prior_std_ratio,
     robust_scale,
 )
 from aerial_ldp.solvers.resection import resection
@@ -118,15 +119,32 @@ def test_prior_far_off_is_refused_and_a_weak_frame_then_has_no_pose():
     assert np.array_equal(a.center, b.center) and np.array_equal(a.covariance, b.covariance)
 
 
-def test_prior_hardly_moves_a_well_determined_frame():
+def test_prior_does_not_pull_a_well_determined_frame():
     p = make_ldp(1000, 0.5, rng=28)
     a = locate(p.points_world, p.pixels, CAM, rng=0)
-    b = locate(p.points_world, p.pixels, CAM, rng=0,
-               prior=_prior(p.pose_true, np.random.default_rng(1)))
-    assert b.prior_used
+    q = _prior(p.pose_true, np.random.default_rng(1))
+    b = locate(p.points_world, p.pixels, CAM, rng=0, prior=q)
+    # image-only std ~0.2 m against the prior's 5 m: the prior is not needed
+    assert b.ok and not b.prior_used and b.prior_d2 <= PRIOR_GATE_CHI2
+    assert np.array_equal(a.center, b.center) and np.array_equal(a.covariance, b.covariance)
+    assert prior_std_ratio(a.pose.R, a.center, a.covariance, q) < 0.3
+    # forced in, it is one weak observation among 1000 points
+    c = locate(p.points_world, p.pixels, CAM, rng=0, prior=q, prior_min_std_ratio=0.0)
+    assert c.prior_used
     std = np.array([a.std[k] for k in ("X", "Y", "Z")])
-    assert np.all(np.abs(b.center - a.center) < 0.1 * std)
-    assert np.all(np.array([b.std[k] for k in ("X", "Y", "Z")]) <= std)
+    assert np.all(np.abs(c.center - a.center) < 0.1 * std)
+    assert np.all(np.array([c.std[k] for k in ("X", "Y", "Z")]) <= std)
+
+
+def test_prior_std_ratio():
+    q = PosePrior(center=[0.0, 0.0, 0.0], center_sigma=[5.0, 5.0, 10.0], hpr=[0.0, 0.0, 0.0],
+                  hpr_sigma=0.01)
+    cov = np.diag([1.0, 4.0, 4.0, 1e-8, 1e-8, 1e-8])
+    R = np.diag([1.0, -1.0, -1.0])
+    assert np.isclose(prior_std_ratio(R, np.array([0.0, 0.0, 1000.0]), cov, q), 0.4)
+    q = PosePrior(hpr=[0.0, 0.0, 0.0], hpr_sigma=1e-5)      # attitude only: 1e-4 / 1e-5
+    assert np.isclose(prior_std_ratio(R, np.array([0.0, 0.0, 1000.0]), cov, q), 10.0,
+                      rtol=1e-3)
 
 
 def test_fit_with_prior_limits():
@@ -175,3 +193,5 @@ def test_prior_and_option_errors_name_the_argument():
         LDOptions(min_consensus=3)
     with pytest.raises(InputError, match="final_fit"):
         LDOptions(final_fit="never")
+    with pytest.raises(InputError, match="prior_min_std_ratio"):
+        LDOptions(prior_min_std_ratio=-1.0)
