@@ -40,8 +40,10 @@ class PosePrior:
 
     Used in the final least squares as weighted pseudo-observations of the
     pose, next to the image observations (:func:`aerial_ldp.ld.refine.fit_with_prior`),
-    when the image-only pose agrees with it; a weak frame (fewer than six
-    consensus members) that disagrees with it gets no pose.
+    when the image-only pose agrees with it and needs it (a weak frame, or an
+    image-only std of at least ``LDOptions.prior_min_std_ratio`` of the
+    prior's sigma); a weak frame (fewer than six consensus members) that
+    disagrees with it gets no pose.
 
     Parameters
     ----------

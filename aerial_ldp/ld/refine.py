@@ -27,7 +27,9 @@ errors are not what they claim:
 * the navigation prior (:class:`~aerial_ldp.ld.inputs.PosePrior`) as
   weighted pseudo-observations of the centre and of heading, pitch, roll
   (:func:`fit_with_prior`), used when the image-only centre agrees with it
-  (chi-square, 3 dof, 99.9 %);
+  (chi-square, 3 dof, 99.9 %) and the frame needs it (weak, or an image-only
+  std of at least ``prior_min_std_ratio`` of the prior's sigma:
+  :func:`prior_std_ratio`);
 * the covariance ``H^-1`` scaled by the variance factor ``sigma0^2 =
   sum(r^2 / sigma^2) / (n_obs - 6)`` of the final fit
   (:func:`covariance_scale_of`).
