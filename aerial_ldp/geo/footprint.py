@@ -34,7 +34,11 @@ class Footprint:
         The same vertices in local ENU metres.
     ok : bool
     reason : str
-        Why the footprint failed (a border ray missed the DEM), else "".
+        Why the footprint failed (a border ray missed the DEM), or why it is
+        approximate; "" for a footprint wholly on the DEM.
+    missed : int
+        Border rays that found no DEM height (closed on a plane instead;
+        see :func:`footprint`'s ``close_missed``).
     """
 
     points_crs: np.ndarray
@@ -42,6 +46,7 @@ class Footprint:
     ok: bool = True
     reason: str = ""
     pixels: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    missed: int = 0
 
     def __bool__(self) -> bool:
         return self.ok
@@ -141,18 +146,31 @@ def intersect_dem(origin_enu, directions_enu, dem: Dem, frame: LocalFrame, *,
 
 
 def footprint(camera: Camera, pose: Pose, dem: Dem, frame: LocalFrame, *,
-              per_side: int = 8) -> Footprint:
+              per_side: int = 8, close_missed: bool = False) -> Footprint:
     """Footprint of a frame with pose ``pose`` (cam_from_world, local ENU).
 
     Returns a falsy :class:`Footprint` with a reason if a border ray does not
-    meet the DEM (horizon in view, or the DEM does not cover the frame).
+    meet the DEM (horizon in view, the DEM does not cover the frame, or
+    nodata cells on the ray's way). With ``close_missed``, the rays that miss
+    are closed on the level plane at the median height of those that hit
+    (a truthy, *approximate* footprint with ``missed > 0`` and the reason);
+    it is still falsy if no ray hits or a missed ray does not point down.
     """
     uv = border_pixels(camera, per_side)
     rays_world = camera.bearings(uv) @ pose.R  # rows: R.T @ bearing
     enu = intersect_dem(pose.center, rays_world, dem, frame)
     missed = ~np.all(np.isfinite(enu), axis=1)
-    if missed.any():
-        return Footprint(np.zeros((0, 3)), np.zeros((0, 3)), False,
-                         f"{int(missed.sum())} of {len(uv)} border rays miss the DEM "
-                         "(horizon in view or DEM too small)", uv)
+    n = int(missed.sum())
+    reason = (f"{n} of {len(uv)} border rays miss the DEM (horizon in view, DEM too small "
+              "or nodata on the way)")
+    if n and close_missed and n < len(uv):
+        d = rays_world[missed] / np.linalg.norm(rays_world[missed], axis=1, keepdims=True)
+        plane_z = float(np.median(enu[~missed, 2]))
+        if np.all(d[:, 2] < -1e-6):
+            enu = enu.copy()
+            enu[missed] = pose.center + ((plane_z - pose.center[2]) / d[:, 2])[:, None] * d
+            closed = f"{reason}; closed on the plane at their neighbours' median height"
+            return Footprint(frame.crs_from_enu(enu), enu, True, closed, uv, missed=n)
+    if n:
+        return Footprint(np.zeros((0, 3)), np.zeros((0, 3)), False, reason, uv, missed=n)
     return Footprint(frame.crs_from_enu(enu), enu, True, "", uv)

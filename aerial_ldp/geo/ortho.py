@@ -48,12 +48,16 @@ class Ortho:
     transform : affine.Affine
         Cell corners -> CRS (north-up).
     crs : pyproj.CRS
+    no_height : int
+        Cells the frame would see (at the median DEM height) but that have
+        no DEM height (off the DEM or nodata): masked, and worth a warning.
     """
 
     image: np.ndarray
     valid: np.ndarray
     transform: Affine
     crs: object
+    no_height: int = 0
 
     @property
     def gsd(self) -> float:
@@ -174,4 +178,20 @@ def orthorectify(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame:
     mu, mv = u, v
     out = cv2.remap(img, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     out[~valid] = 0
-    return Ortho(out, valid, transform, dem.crs)
+    return Ortho(out, valid, transform, dem.crs, _seen_without_height(h, ca, cb, camera, dem))
+
+
+def _seen_without_height(h, ca, cb, camera: Camera, dem: Dem) -> int:
+    """Cells without a height that the frame would see at the median DEM height."""
+    r, c = np.nonzero(~np.isfinite(h))
+    if not len(r):
+        return 0
+    known = h[np.isfinite(h)]
+    level = np.float32(np.median(known) if known.size else np.nanmedian(dem.heights))
+    a, b = ca[r, c], cb[r, c]
+    cam = a + level * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = camera.focal_px * cam[:, 0] / cam[:, 2] + camera.principal_point[0]
+        v = camera.focal_px * cam[:, 1] / cam[:, 2] + camera.principal_point[1]
+        seen = (cam[:, 2] > 0) & (u >= 0) & (u <= camera.width) & (v >= 0) & (v <= camera.height)
+    return int(seen.sum())

@@ -4,25 +4,42 @@ A reader (or a rerun after a kill) sees either the old complete file or the
 new complete file, never a partial one: ``os.replace`` is atomic within a
 file system, and the temporary file lives in the target's directory so it is
 on the same one. The data is flushed and fsynced before the rename.
-Temporary names start with ``.`` and end with ``.part`` so that leftovers of
-a killed run are easy to recognise (:func:`remove_leftovers`).
+Temporary names are ``.NAME.XXXXXXXX[.EXT].part`` (``tempfile.mkstemp``'s
+eight random characters) so that the leftovers of a killed run can be told
+from anybody else's files (:func:`remove_leftovers`).
+
+A write that fails because the file system is full raises
+:class:`~aerial_ldp.errors.DiskFullError` naming the destination, whichever
+writer (Python, GDAL/libtiff, pycolmap) hit it. :func:`output_lock` makes
+one run at a time own an output directory.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
 import json
 import os
+import re
+import socket
 import tempfile
+import time
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator
 
-from aerial_ldp.errors import DataFileError
+from aerial_ldp.errors import DataFileError, DiskFullError, OutputLockedError
 
 __all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "remove_leftovers",
-           "check_writable_dir"]
+           "check_writable_dir", "output_lock", "LOCK_NAME"]
 
 _SUFFIX = ".part"
+# what mkstemp(prefix=".NAME.", suffix="[.EXT].part") makes, and nothing else
+_LEFTOVER = re.compile(r"^\..+\.[A-Za-z0-9_]{8}(\.[A-Za-z0-9]+)?\.part$")
+LOCK_NAME = ".aerial_ldp.lock"
+# below this much free space a failed write is taken for a full disk (GDAL's
+# "Write failed" carries no errno)
+_FULL_BYTES = 1 << 20
 
 
 def _umask() -> int:
@@ -60,10 +77,25 @@ def atomic_path(path, suffix: str | None = None) -> Iterator[Path]:
         _fsync(tmp)
         os.chmod(tmp, _MODE)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as error:
+        full = isinstance(error, Exception) and _disk_full(error, tmp.parent)
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if full:
+            raise DiskFullError(path) from error
         raise
+
+
+def _disk_full(error: BaseException, directory: Path) -> bool:
+    if isinstance(error, DiskFullError):
+        return False  # already names its file
+    if isinstance(error, OSError) and error.errno == errno.ENOSPC:
+        return True
+    try:
+        st = os.statvfs(directory)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize < _FULL_BYTES
 
 
 def _fsync(path: Path) -> None:
@@ -94,13 +126,65 @@ def write_json(path, obj, indent: int = 2) -> Path:
     return write_text(path, json.dumps(obj, indent=indent, allow_nan=False) + "\n")
 
 
-def remove_leftovers(directory) -> list[Path]:
-    """Delete temporary files a killed run left in ``directory``; returns them."""
-    found = sorted(Path(directory).rglob(f".*{_SUFFIX}"))
+def remove_leftovers(directories: Iterable) -> list[Path]:
+    """Delete the temporary files a killed run of this package left; returns them.
+
+    Only files directly in ``directories`` (not below) whose names are this
+    module's temporary names are removed; any other ``*.part`` stays. Call it
+    while holding :func:`output_lock`, so that no live run owns them.
+    """
+    found = []
+    for d in directories:
+        d = Path(d)
+        if d.is_dir():
+            found += sorted(p for p in d.iterdir() if _LEFTOVER.match(p.name) and p.is_file())
     for p in found:
         with contextlib.suppress(FileNotFoundError):
             p.unlink()
     return found
+
+
+@contextlib.contextmanager
+def output_lock(directory, command: str = "aerial-ldp georef") -> Iterator[Path]:
+    """Hold the advisory lock of an output directory for the ``with`` block.
+
+    ``fcntl.flock`` on ``DIRECTORY/.aerial_ldp.lock``; the kernel releases it
+    when the process ends, however it ends, so a killed run never leaves a
+    stale lock. The holder (pid, host, start time, command) is written into
+    the file for the message another run gets.
+
+    Raises
+    ------
+    OutputLockedError
+        Another process holds the lock; the message names it.
+    """
+    directory = Path(directory)
+    path = directory / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, _MODE)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise OutputLockedError(
+                f"output directory `{directory}` is in use by {_holder(fd)}; wait for that "
+                "run to end or stop it") from None
+        holder = {"pid": os.getpid(), "host": socket.gethostname(),
+                  "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                  "command": command}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, (json.dumps(holder) + "\n").encode(), 0)
+        yield path
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _holder(fd: int) -> str:
+    try:
+        h = json.loads(os.pread(fd, 4096, 0) or b"{}")
+        return (f"{h.get('command', 'another run')} (pid {h['pid']} on {h['host']}, "
+                f"since {h.get('since', '?')})")
+    except (OSError, ValueError, KeyError, TypeError):
+        return "another run (its lock file names no holder)"
 
 
 def check_writable_dir(directory) -> Path:

@@ -11,7 +11,9 @@ parameters in COLMAP's order) and the 2-D points are the raw (distorted)
 pixels, as COLMAP stores them. Every
 match of a frame is a 2-D point; consensus matches reference the landmark's
 3-D point, whose track lists every frame that saw it.
-``landmark_ids.txt`` maps POINT3D_ID to the landmark id.
+``landmark_ids.txt`` maps POINT3D_ID to the landmark id. There is one
+camera per distinct camera of the records. COLMAP's reader ends an image
+name at the first blank, so names with blanks are refused.
 
 References
 ----------
@@ -29,6 +31,7 @@ from scipy.spatial.transform import Rotation
 
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.io.atomic import write_text
+from aerial_ldp.io.odm import check_image_name
 from aerial_ldp.io.result_json import FrameRecord
 
 __all__ = ["write_colmap_text"]
@@ -37,8 +40,10 @@ __all__ = ["write_colmap_text"]
 def write_colmap_text(directory, records: list[FrameRecord]) -> Path:
     """Write the model of the successful ``records`` into ``directory``; returns it."""
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
     ok = [r for r in records if r.ok]
+    for r in ok:
+        check_image_name(Path(r.image).name, "COLMAP's images.txt")
+    directory.mkdir(parents=True, exist_ok=True)
     frames = {json.dumps(r.local_frame, sort_keys=True) for r in ok}
     if len(frames) > 1:
         raise DataFileError("frames were solved in different local frames; one model needs one")

@@ -7,13 +7,24 @@
 
 First line: the CRS (``EPSG:<code>``, else a PROJ string); then one line per
 (landmark, frame) consensus correspondence: ``geo_x geo_y geo_z im_x im_y
-image_name gcp_name``, space separated. Image coordinates are this package's
-pixels (origin at the top-left corner of the image, x right, y down).
+image_name gcp_name``, space separated.
+
+Image coordinates are in the convention of the file's reader, OpenSfM
+(which ODM runs): ``opensfm/io.py::_read_gcp_list_lines`` passes ``im_x,
+im_y`` to ``opensfm/features.py::normalized_image_coordinates``, which adds
+0.5 -- integer pixel *centres*, the centre of the top-left pixel at (0, 0).
+This package's pixels put that centre at (0.5, 0.5), so the file holds
+``u - 0.5, v - 0.5`` and :func:`read_gcp_list` adds the 0.5 back. The same
+reader splits a line on whitespace and takes the first token after the
+pixel as the image name, so a name with whitespace cannot be written.
 
 References
 ----------
 Fischler & Bolles (1981), Sec. IV.A: the final consensus set, i.e. control
 points whose image locations agree with the recovered camera.
+OpenSfM, github.com/mapillary/OpenSfM, ``opensfm/io.py`` (``read_gcp_list``,
+``_read_gcp_list_lines``) and ``opensfm/features.py``
+(``normalized_image_coordinates``).
 """
 
 from __future__ import annotations
@@ -25,7 +36,23 @@ from aerial_ldp.geo.crs import as_crs
 from aerial_ldp.io.atomic import write_text
 from aerial_ldp.io.result_json import FrameRecord
 
-__all__ = ["format_gcp_list", "write_gcp_list", "read_gcp_list"]
+__all__ = ["format_gcp_list", "write_gcp_list", "read_gcp_list", "check_image_name",
+           "OPENSFM_PIXEL_OFFSET"]
+
+# this package's pixel minus OpenSfM's (pixel centres at integers)
+OPENSFM_PIXEL_OFFSET = 0.5
+
+
+def check_image_name(name: str, what: str) -> str:
+    """``name`` if a whitespace-split text format can hold it, else a DataFileError.
+
+    ODM/OpenSfM's gcp_list.txt and COLMAP's images.txt both end an image
+    name at the first blank.
+    """
+    if not name or any(c.isspace() for c in name):
+        raise DataFileError(f"image name `{name}` has a space or other blank, which {what} "
+                            "cannot hold (its reader splits on blanks); rename the file")
+    return name
 
 
 def _srs(crs) -> str:
@@ -41,12 +68,12 @@ def format_gcp_list(records: list[FrameRecord]) -> str:
         raise DataFileError(f"frames are in different CRSs: {sorted(crss)}")
     if not ok:
         return ""
+    names = [check_image_name(Path(r.image).name, "ODM's gcp_list.txt") for r in ok]
     lines = [_srs(ok[0].crs)]
-    for r in ok:
-        name = Path(r.image).name
+    for r, name in zip(ok, names):
         for m in r.consensus_matches():
             x, y, z = m.point_crs
-            u, v = m.pixel
+            u, v = (p - OPENSFM_PIXEL_OFFSET for p in m.pixel)
             lines.append(f"{x:.4f} {y:.4f} {z:.4f} {u:.3f} {v:.3f} {name} {m.id}")
     return "\n".join(lines) + "\n"
 
@@ -56,7 +83,10 @@ def write_gcp_list(path, records: list[FrameRecord]) -> Path:
 
 
 def read_gcp_list(path) -> tuple[str, list[dict]]:
-    """Parse as ODM does: the SRS line, then whitespace-split rows."""
+    """Parse as ODM does: the SRS line, then whitespace-split rows.
+
+    ``pixel`` is returned in this package's convention (OpenSfM's + 0.5).
+    """
     lines = [ln for ln in Path(path).read_text().splitlines() if ln.strip()]
     if not lines:
         raise DataFileError(f"`{path}` is empty")
@@ -65,6 +95,7 @@ def read_gcp_list(path) -> tuple[str, list[dict]]:
         f = ln.split()
         if len(f) < 6:
             raise DataFileError(f"`{path}`: a GCP line needs >= 6 fields: {ln!r}")
-        rows.append({"xyz": tuple(map(float, f[:3])), "pixel": (float(f[3]), float(f[4])),
+        rows.append({"xyz": tuple(map(float, f[:3])),
+                     "pixel": (float(f[3]) + OPENSFM_PIXEL_OFFSET, float(f[4]) + OPENSFM_PIXEL_OFFSET),
                      "image": f[5], "id": f[6] if len(f) > 6 else ""})
     return lines[0], rows

@@ -1,4 +1,6 @@
+import json
 import os
+from pathlib import Path
 
 import pytest
 
@@ -31,13 +33,45 @@ def test_atomic_write_json_refuses_nan(tmp_path):
     assert not (tmp_path / "n.json").exists()
 
 
-def test_remove_leftovers_deletes_only_partial_files(tmp_path):
+def test_remove_leftovers_deletes_only_this_modules_temporary_files(tmp_path):
+    import tempfile
+
     (tmp_path / "keep.json").write_text("{}")
     (tmp_path / "sub").mkdir()
-    (tmp_path / "sub" / ".keep.json.abc.json.part").write_text("{")
-    gone = remove_leftovers(tmp_path)
-    assert [g.name for g in gone] == [".keep.json.abc.json.part"]
-    assert (tmp_path / "keep.json").exists()
+    ours = [Path(tempfile.mkstemp(prefix=".a.json.", suffix=".json.part", dir=tmp_path)[1]),
+            Path(tempfile.mkstemp(prefix=".b.", suffix=".part", dir=tmp_path)[1])]
+    others = [tmp_path / "keep.part", tmp_path / ".notes.txt.part", tmp_path / "x.abcdefgh.part",
+              tmp_path / "sub" / ".keep.json.abcdefgh.json.part"]
+    for p in others:
+        p.write_text("mine")
+    gone = remove_leftovers([tmp_path])
+    assert sorted(gone) == sorted(ours)
+    assert all(p.read_text() == "mine" for p in others)  # not ours, or not in the directory
+
+
+def test_output_lock_refuses_a_second_holder_naming_the_first(tmp_path):
+    import socket
+    import subprocess
+    import sys
+
+    from aerial_ldp.errors import OutputLockedError
+    from aerial_ldp.io.atomic import output_lock
+
+    with output_lock(tmp_path):
+        holder = json.loads((tmp_path / ".aerial_ldp.lock").read_text())
+        assert holder["pid"] == os.getpid() and holder["host"] == socket.gethostname()
+        # flock locks are per open file: another process is refused
+        code = ("import sys; from aerial_ldp.io.atomic import output_lock\n"
+                "try:\n    output_lock(sys.argv[1]).__enter__()\n"
+                "except OSError as e:\n    print(e); sys.exit(3)")
+        p = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                           text=True, timeout=60)
+        assert p.returncode == 3, p.stderr
+        assert f"pid {os.getpid()} on {socket.gethostname()}" in p.stdout
+        assert str(tmp_path) in p.stdout and "in use" in p.stdout
+    with output_lock(tmp_path):  # released at the end of the block
+        pass
+    assert issubclass(OutputLockedError, OSError)
 
 
 def test_check_writable_dir_names_an_unwritable_directory(tmp_path):

@@ -1,0 +1,105 @@
+"""Frames on a Dask cluster that loses workers: retried, waited for, stopped clearly.
+
+Each frame is one task carrying everything it needs (no scattered data: a
+scattered object dies with the workers that hold it, and every task that
+needs it fails "already forgotten"). When a worker dies, the scheduler runs
+its tasks again on the others (up to ``distributed.scheduler.allowed-failures``
+deaths per task, then ``KilledWorker``); ``retries`` covers a task that raised.
+When no worker is left, the client waits ``worker_timeout`` seconds for one
+to come back (a nanny restarting it, a new ``dask worker``), then stops with
+:class:`~aerial_ldp.errors.ClusterError`.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from typing import Callable, Iterator
+
+from aerial_ldp.errors import ClusterError
+
+__all__ = ["run_tasks", "TaskFailure"]
+
+
+class TaskFailure:
+    """A task that did not return: its exception (``KilledWorker``, or what it raised)."""
+
+    def __init__(self, error: BaseException):
+        self.error = error
+
+    def __str__(self) -> str:
+        return f"{type(self.error).__name__}: {self.error}"
+
+
+def _workers(client) -> int:
+    return len(client.nthreads())
+
+
+def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2,
+              worker_timeout: float = 60.0, poll: float = 0.5,
+              address: str = "") -> Iterator[tuple[str, object]]:
+    """Submit ``fn(*args)`` per task and yield ``(name, result)`` as they finish.
+
+    A task that did not return yields a :class:`TaskFailure` as its result.
+
+    Parameters
+    ----------
+    client : distributed.Client
+    fn : callable
+    tasks : dict
+        ``{name: args}``.
+    retries : int
+        Dask's ``retries=`` of every task.
+    worker_timeout : float
+        Seconds to wait while the cluster has no worker at all.
+    address : str
+        The scheduler's address, for the messages.
+
+    Raises
+    ------
+    ClusterError
+        No worker for ``worker_timeout`` seconds, or the scheduler is lost;
+        tasks not finished are cancelled.
+    """
+    from distributed import wait
+    from distributed.comm.core import CommClosedError
+
+    run = uuid.uuid4().hex[:8]
+    futures = {client.submit(fn, *args, key=f"georef-{name}-{run}", pure=False,
+                             retries=retries): name for name, args in tasks.items()}
+    pending = set(futures)
+    alone_since = None
+    try:
+        while pending:
+            try:
+                done, pending = wait(pending, timeout=poll, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                done = set()
+            except (CommClosedError, OSError) as error:
+                raise ClusterError(f"lost the Dask scheduler at {address}: {error}; "
+                                   "rerun to resume") from None
+            for future in done:
+                name = futures[future]
+                if future.status == "finished":
+                    yield name, future.result()
+                else:
+                    yield name, TaskFailure(future.exception())
+            if done:
+                continue
+            try:
+                n = _workers(client)
+            except (CommClosedError, OSError) as error:
+                raise ClusterError(f"lost the Dask scheduler at {address}: {error}; "
+                                   "rerun to resume") from None
+            if n:
+                alone_since = None
+            elif alone_since is None:
+                alone_since = time.monotonic()
+            elif time.monotonic() - alone_since > worker_timeout:
+                raise ClusterError(
+                    f"no Dask worker left on the scheduler at {address} for "
+                    f"{worker_timeout:g} s; {len(pending)} frames not done (start workers "
+                    "and rerun to resume)")
+    finally:
+        if pending:
+            client.cancel(list(pending))
