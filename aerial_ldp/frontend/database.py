@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -250,8 +252,10 @@ class LandmarkDatabase:
                 chips, chip_ids = archive["chips"], archive["ids"].astype(str)
         except FileNotFoundError as error:
             raise DataFileError(f"chip archive {str(chips_file)!r} does not exist") from error
-        except (OSError, ValueError, KeyError) as error:
-            raise DataFileError(f"chip archive {str(chips_file)!r} is corrupt: {error}") from error
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as error:
+            # a truncated .npz is a BadZipFile (not an OSError)
+            raise DataFileError(f"chip archive {str(chips_file)!r} is corrupt or truncated: "
+                                f"{error}") from error
         try:
             feats = doc["features"]
             ids = np.array([f["properties"]["id"] for f in feats], dtype=str)

@@ -79,8 +79,8 @@ def test_all_workers_killed_mid_batch_are_retried_on_restarted_workers(tmp_path,
     batch = popen(georef_args(scene, out, "--scheduler", address, "--worker-timeout", 90),
                   matcher=SLOW)
     try:
-        wait_for(lambda: len(ok_results(out)) >= 1, what="a first frame")
-        assert batch.poll() is None, "the batch ended before the kill"
+        wait_for(lambda: len(ok_results(out)) >= 1, batch, what="a first frame")
+        assert batch.poll() is None, batch.communicate()[1]
         _kill_group(group)  # every worker and its nanny, at once
         finished = ok_results(out)
         time.sleep(1.5)
@@ -111,7 +111,8 @@ def test_no_worker_left_is_one_clear_line_and_finished_frames_stay(tmp_path, sch
     batch = popen(georef_args(scene, out, "--scheduler", address, "--worker-timeout", 4),
                   matcher=SLOW)
     try:
-        wait_for(lambda: len(ok_results(out)) >= 1, what="a first frame")
+        wait_for(lambda: len(ok_results(out)) >= 1, batch, what="a first frame")
+        assert batch.poll() is None, batch.communicate()[1]
         _kill_group(group)
         finished = ok_results(out)
         t0 = time.time()

@@ -1,0 +1,122 @@
+"""A batch's output directory: one run at a time, its leftovers, the frames finished in it.
+
+The directory is the batch's state. Its ``frames/*.json`` results say which
+frames are finished and what produced them (their fingerprints), whichever
+run wrote them; the batch exports are rebuilt from all of them. A run holds
+the directory's lock (:func:`aerial_ldp.io.atomic.output_lock`) from before
+it removes the leftovers of a killed run until its last write.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+from pathlib import Path
+from typing import Iterator
+
+from aerial_ldp.errors import DataFileError
+from aerial_ldp.georef.fingerprint import changes
+from aerial_ldp.io.atomic import check_writable_dir, output_lock, remove_leftovers
+from aerial_ldp.io.result_json import FrameRecord, read_record
+
+__all__ = ["claim", "read_results", "reuse", "check_same_local_frame", "FRAMES_DIR"]
+
+log = logging.getLogger("aerial_ldp.georef")
+
+FRAMES_DIR = "frames"
+# the directories this package writes into (its leftovers are looked for only there)
+_OWN_DIRS = (".", FRAMES_DIR, "colmap")
+
+
+def _own_dirs(out: Path) -> list[Path]:
+    return [out / d for d in _OWN_DIRS]
+
+
+@contextlib.contextmanager
+def claim(out_dir) -> Iterator[Path]:
+    """Create/check ``out_dir``, take its lock and remove a killed run's leftovers.
+
+    On a clean exit the leftovers are looked for again: a frame retried after
+    its worker died leaves the dead worker's temporary files.
+
+    Raises
+    ------
+    DataFileError
+        The directory is not writable.
+    OutputLockedError
+        Another run holds it (the message names the holder).
+    """
+    out = check_writable_dir(out_dir)
+    with output_lock(out):
+        gone = remove_leftovers(_own_dirs(out))
+        if gone:
+            log.info("removed %d temporary files of an interrupted run", len(gone))
+        yield out
+        remove_leftovers(_own_dirs(out))
+
+
+def read_results(out: Path) -> dict[str, FrameRecord]:
+    """Every readable frame result in ``out/frames``, by frame name."""
+    found = {}
+    for path in sorted((Path(out) / FRAMES_DIR).glob("*.json")):
+        try:
+            record = read_record(path)
+        except DataFileError:
+            continue  # not a result (or unreadable): redone if it is a frame of the run
+        found[record.frame] = record
+    return found
+
+
+def complete(out: Path, record: FrameRecord | None) -> bool:
+    """A solved record whose every listed output exists."""
+    return (record is not None and record.ok
+            and all((Path(out) / p).exists() for p in record.outputs.values()))
+
+
+def reuse(out: Path, record: FrameRecord | None, fingerprint: dict, *,
+          force_since_ns: int | None = None) -> tuple[FrameRecord | None, list[str]]:
+    """``(record, [])`` if ``record`` can stand for this run, else ``(None, why)``.
+
+    Parameters
+    ----------
+    record : FrameRecord or None
+        The frame's result found in the directory.
+    fingerprint : dict
+        What the frame would be made from now.
+    force_since_ns : int, optional
+        ``--force``: only a result written after this time (``time_ns``), i.e.
+        by this very run, stands.
+
+    Returns
+    -------
+    record or None, list of str
+        The reasons are empty for a frame never done before.
+    """
+    if record is None:
+        return None, []
+    if not record.ok:
+        return None, ["failed before"]
+    if not complete(out, record):
+        return None, ["outputs missing"]
+    if force_since_ns is not None:
+        path = Path(out) / record.outputs.get("result", f"{FRAMES_DIR}/{record.frame}.json")
+        if not path.exists() or path.stat().st_mtime_ns < force_since_ns:
+            return None, ["--force"]
+    diff = changes(record.fingerprint, fingerprint)
+    return (None, [f"{d} changed" for d in diff]) if diff else (record, [])
+
+
+def check_same_local_frame(out: Path, records, local_frame: dict) -> None:
+    """Refuse a run whose local frame differs from the finished frames' in ``out``.
+
+    The batch exports (the COLMAP model above all) need one frame for all.
+    """
+    key = json.dumps(local_frame, sort_keys=True)
+    others = sorted({json.dumps(r.local_frame, sort_keys=True) for r in records
+                     if r.ok and r.local_frame is not None} - {key})
+    if others:
+        raise DataFileError(
+            f"output directory `{out}` holds frames solved in another local frame "
+            f"({others[0]}) than this run's ({key}); use another --out, or the same nav "
+            "local_frame / --crs")
