@@ -7,7 +7,7 @@ from pathlib import Path
 
 from aerial_ldp.errors import DataFileError
 
-__all__ = ["read_json"]
+__all__ = ["read_json", "json_type"]
 
 
 def read_json(path, missing: str | None = "{path}: no such file",
@@ -30,3 +30,10 @@ def read_json(path, missing: str | None = "{path}: no such file",
         raise DataFileError((invalid if missing is None else missing).format(path=str(path), error=error, **fields)) from error
     except (OSError, ValueError) as error:
         raise DataFileError(invalid.format(path=str(path), error=error, **fields)) from error
+
+
+def json_type(value) -> str:
+    """The JSON name of a parsed value's type ("object", "list", "number"...), for messages."""
+    names = {dict: "object", list: "list", str: "string", int: "number", float: "number",
+             bool: "boolean", type(None): "null"}
+    return names.get(type(value), type(value).__name__)

@@ -47,19 +47,27 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--ortho-gsd", type=float, default=None, help="Ortho cell size, m (default: the frame's GSD).")
 @click.option("--no-ortho", is_flag=True, help="Skip the orthorectified GeoTIFFs.")
 @click.option("--seed", type=int, default=0, show_default=True, help="RANSAC/LD seed.")
+@click.option("--force", is_flag=True,
+              help="Redo every frame given, even those finished with the same inputs.")
+@click.option("--dem-nodata", type=float, default=None,
+              help="DEM value meaning 'no height', for a DEM file that does not tag one.")
+@click.option("--worker-timeout", type=click.FloatRange(min=0), default=60.0,
+              show_default=True, help="Seconds to wait for a Dask worker while none is left.")
 @progress_opt
 @no_progress_opt
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
            out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, seed,
-           progress, as_json):
+           force, dem_nodata, worker_timeout, progress, as_json):
     """Georeference FRAMES against the landmark database.
 
     Writes per frame (OUT/frames/): result JSON, footprint GeoJSON, GeoTIFF with
     the consensus as GCPs, orthorectified GeoTIFF; per batch: manifest.json,
     cameras_opk.txt (Metashape OPK), gcp_list.txt (ODM), colmap/ (text model),
-    footprints.geojson. A rerun skips finished frames. Exit status 1 if any
-    frame failed (the manifest says which and why).
+    footprints.geojson, all covering every frame finished in OUT. A rerun
+    skips the frames finished with the same inputs and redoes the others,
+    saying why. One run per OUT at a time. Exit status 1 if any frame failed
+    (the manifest says which and why), 130 after Ctrl-C.
     """
     # before the engine is first imported, so its tqdm is the JSON one even if bound at import
     click.get_current_context().with_resource(progress_mode(progress))
@@ -70,27 +78,49 @@ def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma
         raise click.UsageError("give either --workers N or --scheduler ADDRESS, not both")
     if dem is None:
         dem = _database_dem(landmarks)
+    if scheduler or (workers or 1) > 1:
+        _quiet_dask_logs()
     try:
         options = GeorefOptions(seed=seed, crs=crs, ortho_gsd=ortho_gsd, write_ortho=not no_ortho,
                                 compare_colmap=compare_colmap, height_reference=height_reference,
                                 attitude=attitude, nav_sigma_m=nav_sigma_m,
-                                nav_sigma_deg=nav_sigma_deg)
+                                nav_sigma_deg=nav_sigma_deg, dem_nodata=dem_nodata)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
                                dem=dem, options=options, workers=workers or 1,
-                               scheduler=scheduler, truth=truth, progress=progress != "none")
+                               scheduler=scheduler, truth=truth, progress=progress != "none",
+                               force=force, worker_timeout=worker_timeout,
+                               notify=lambda line: click.echo(line, err=True))
+    except KeyboardInterrupt as stop:
+        click.echo(str(stop) or "interrupted", err=True)
+        raise SystemExit(130) from None
     except (AerialLDPError, ValueError, OSError) as error:
-        raise click.ClickException(str(error)) from error
+        raise click.ClickException(str(error)) from None
     if as_json:
         click.echo(json.dumps(summary_dict(summary), indent=2))
     else:
+        redone = f", {len(summary.redone)} redone" if summary.redone else ""
+        warned = f", {summary.warned} with warnings" if summary.warned else ""
         click.echo(f"{summary.done} of {summary.done + summary.failed} frames georeferenced "
-                   f"({summary.skipped} already done), {summary.failed} failed; "
-                   f"manifest: {summary.manifest}")
-        for r in summary.records:
-            if not r.ok:
-                click.echo(f"  failed {r.frame}: {r.reason}", err=True)
+                   f"({summary.skipped} already done{redone}{warned}), {summary.failed} "
+                   f"failed; manifest: {summary.manifest}")
+    for r in summary.records:
+        if not r.ok:
+            click.echo(f"  failed {r.frame}: {r.reason}", err=True)
+        elif r.warnings:
+            click.echo(f"  warning {r.frame}: {'; '.join(r.warnings)}", err=True)
     if summary.failed:
         raise SystemExit(1)
+
+
+def _quiet_dask_logs() -> None:
+    """Dask's INFO lines (scheduler and worker start/stop) only with ``-v``."""
+    import logging
+
+    import distributed  # noqa: F401 - its import sets its loggers' levels: set ours after
+
+    if not logging.getLogger("aerial_ldp").isEnabledFor(logging.INFO):
+        for name in ("distributed", "dask"):
+            logging.getLogger(name).setLevel(logging.WARNING)
 
 
 def _database_dem(landmarks):

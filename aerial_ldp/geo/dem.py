@@ -86,6 +86,26 @@ def sample_dem(dem, x, y, crs=None) -> np.ndarray:
     return _heights_at(data, dem.transform, x, y)
 
 
+# values GIS tools write for "no height" when they do not tag the file
+_NODATA_MARKERS = (-9999.0, -32768.0, -32767.0)
+_FLOAT32_LOWEST = -3.4028234663852886e38
+
+
+def _refuse_untagged_markers(path: Path, heights: np.ndarray) -> None:
+    for marker in _NODATA_MARKERS:
+        n = int(np.count_nonzero(heights == marker))
+        if n:
+            break
+    else:
+        n = int(np.count_nonzero(heights <= _FLOAT32_LOWEST * 0.999))
+        marker = _FLOAT32_LOWEST
+    if n:
+        raise DataFileError(
+            f"DEM `{path}` has no nodata value but {n} cells hold {marker:g}, a common nodata "
+            f"marker that would be taken for a height; give it as nodata (--dem-nodata "
+            f"{marker:g}) or tag the file")
+
+
 @dataclass(frozen=True)
 class Dem:
     """Heights on a north-up grid.
@@ -113,8 +133,23 @@ class Dem:
         object.__setattr__(self, "crs", require_crs(self.crs, "crs"))
 
     @classmethod
-    def from_file(cls, path) -> "Dem":
-        """Read band 1 of a DEM raster (nodata -> NaN); the file must have a CRS."""
+    def from_file(cls, path, nodata: float | None = None) -> "Dem":
+        """Read band 1 of a DEM raster (nodata -> NaN); the file must have a CRS.
+
+        Parameters
+        ----------
+        path : path-like
+        nodata : float, optional
+            A value that marks cells without a height, for a file that does
+            not tag its own (the file's nodata, if any, is honoured too).
+
+        Raises
+        ------
+        DataFileError
+            Unreadable, no CRS, or untagged cells holding a common nodata
+            marker (-9999, -32768, -32767, float32's lowest) with ``nodata``
+            not given: they would be taken for heights.
+        """
         from aerial_ldp.io.raster import read_bands
 
         r = read_bands(path, what="DEM", max_bands=1, require_crs=False)
@@ -123,6 +158,10 @@ class Dem:
         heights = r.bands[0].astype(float)
         if r.nodata is not None:
             heights[heights == r.nodata] = np.nan
+        if nodata is not None:
+            heights[heights == float(nodata)] = np.nan
+        elif r.nodata is None:
+            _refuse_untagged_markers(Path(path), heights)
         return cls(heights, r.transform, r.crs)
 
     @property

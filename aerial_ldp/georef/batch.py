@@ -8,17 +8,21 @@ JSON). Per batch (:func:`georef_batch`, on the client): the manifest, the OPK
 text, ODM's gcp_list.txt, the COLMAP text model, all footprints, and
 optionally the pycolmap comparison.
 
-Resume and kill safety (docs/georef.md): every file is written atomically
-(temporary file + ``os.replace``) and a frame's result JSON is written
-*after* its other outputs, so a result JSON with ``status: ok`` proves the
-frame is complete. A rerun skips those frames, retries failed or missing
-ones, and rebuilds the manifest and the batch files from the result JSONs --
-so a kill at any instant loses no finished frame and duplicates nothing.
+Resume and kill safety (docs/georef.md): one run per output directory (its
+lock); every file is written atomically (temporary file + ``os.replace``)
+and a frame's result JSON is written *after* its other outputs, so a result
+JSON with ``status: ok`` proves the frame is complete. It also holds the
+frame's fingerprint (what it was made from). A rerun keeps the frames whose
+fingerprint is unchanged, redoes the others (saying why), retries failed or
+missing ones, and rebuilds the manifest and the batch files from every
+result JSON in the directory -- so a kill at any instant loses no finished
+frame and duplicates nothing.
 
 Distribution: ``workers == 1`` runs in this process; ``workers > 1`` starts
 a Dask ``LocalCluster`` of that many single-threaded worker processes;
 ``scheduler=ADDRESS`` connects to a running Dask scheduler. Dask does the
-scheduling; there is no hand-made process pool.
+scheduling (and the retries after lost workers,
+:mod:`aerial_ldp.georef.scheduling`); there is no hand-made process pool.
 
 References
 ----------
@@ -30,24 +34,32 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import time
-from dataclasses import dataclass
+import os
+import signal
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from aerial_ldp import __version__
 from aerial_ldp.camera import Camera
-from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.errors import BatchInterrupted, DataFileError, DiskFullError, InputError
 from aerial_ldp.geo.crs import as_crs, crs_label
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.georef.context import BatchContext, GeorefOptions
+from aerial_ldp.georef.directory import (check_same_local_frame, claim, complete, read_results,
+                                         reuse)
 from aerial_ldp.georef.exports import write_batch_outputs
+from aerial_ldp.georef.fingerprint import batch_fingerprint, frame_fingerprint
 from aerial_ldp.georef.inputs import MANIFEST, MANIFEST_SCHEMA, frame_name, outputs_for
-from aerial_ldp.georef.job import load_database, load_dem, run_frame, single_threaded_libraries
-from aerial_ldp.io.atomic import check_writable_dir, remove_leftovers, write_json
+from aerial_ldp.georef.job import (load_database, load_dem, reusable_result, run_frame,
+                                   single_threaded_libraries)
+from aerial_ldp.georef.scheduling import TaskFailure, run_tasks
 from aerial_ldp.geo.plausibility import check_extents_overlap
+from aerial_ldp.io.atomic import LOCK_NAME, write_json
 from aerial_ldp.io.camera_file import read_camera
 from aerial_ldp.io.navigation import read_nav
+from aerial_ldp.io.odm import check_image_name
 from aerial_ldp.io.result_json import FrameRecord, failed_record, read_record, write_record
 
 __all__ = ["BatchSummary", "georef_batch", "georef_frame", "local_cluster", "summary_dict"]
@@ -65,12 +77,19 @@ class BatchSummary:
     manifest : Path
         ``out_dir/manifest.json``: every frame with its status, reason and outputs.
     done, failed, skipped : int
-        Frames georeferenced (including those finished by an earlier run),
-        frames that failed, and frames an earlier run had already finished.
+        Frames of this run georeferenced (including those finished by an
+        earlier run), frames that failed, and frames an earlier run had
+        already finished with the same inputs.
     records : list of FrameRecord
         The result of every frame, in the order given.
     batch_outputs : dict
-        ``{kind: path relative to out_dir}`` of the batch files written.
+        ``{kind: path relative to out_dir}`` of the batch files written
+        (they cover every frame finished in ``out_dir``).
+    warned : int
+        Frames done with warnings (solved, but some output could not be
+        made: their ``records`` say why).
+    redone : dict
+        ``{frame: [what changed, ...]}`` for the frames done again.
     """
 
     out_dir: Path
@@ -80,6 +99,8 @@ class BatchSummary:
     skipped: int
     records: list[FrameRecord]
     batch_outputs: dict
+    warned: int = 0
+    redone: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -104,34 +125,38 @@ def _make_local_frame(landmarks: str, nav_frame: dict | None, crs=None) -> dict:
     return LocalFrame(target, origin).as_dict()
 
 
-def _manifest_entry(path: Path, record: FrameRecord | None, skipped: bool = False) -> dict:
+STATUSES = ("done", "done_with_warnings", "failed", "pending")
+
+
+def _status(record: FrameRecord) -> str:
+    if not record.ok:
+        return "failed"
+    return "done_with_warnings" if record.warnings else "done"
+
+
+def _manifest_entry(path, record: FrameRecord | None, skipped: bool = False) -> dict:
     if record is None:
         return {"frame": frame_name(path), "image": str(path), "status": "pending",
                 "reason": "", "outputs": {}}
-    return {"frame": record.frame, "image": str(path), "status": "done" if record.ok else "failed",
-            "reason": record.reason, "outputs": record.outputs, "skipped": skipped}
+    return {"frame": record.frame, "image": str(path), "status": _status(record),
+            "reason": record.reason, "warnings": list(record.warnings),
+            "outputs": record.outputs, "skipped": skipped}
 
 
 def _write_manifest(out: Path, entries: dict, extra: dict) -> Path:
-    items = list(entries.values())
-    counts = {s: sum(e["status"] == s for e in items) for s in ("done", "failed", "pending")}
+    items = [entries[k] for k in sorted(entries)]
+    counts = {s: sum(e["status"] == s for e in items) for s in STATUSES}
     return write_json(out / MANIFEST, {"schema": MANIFEST_SCHEMA, **extra, "counts": counts,
                                        "frames": items})
 
 
-def _finished(out: Path, name: str) -> FrameRecord | None:
-    path = out / outputs_for(name)["result"]
-    if not path.exists():
-        return None
-    try:
-        record = read_record(path)
-    except DataFileError:
-        return None  # unreadable leftovers are redone
-    if not record.ok:
-        return None
-    if any(not (out / p).exists() for p in record.outputs.values()):
-        return None
-    return record
+def _absolute(path) -> Path:
+    """``path`` made absolute in this process's directory (workers have their own)."""
+    return Path(os.path.abspath(os.fspath(path)))
+
+
+def _chips_file(landmarks: Path) -> Path:
+    return landmarks.with_name(landmarks.stem + ".chips.npz")
 
 
 @contextlib.contextmanager
@@ -182,15 +207,40 @@ def local_cluster(workers: int):
     import dask
     from dask.distributed import LocalCluster
 
-    with dask.config.set(_worker_config()):
+    with dask.config.set(_worker_config()), _sigint_ignored():
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                             dashboard_address=":0", silence_logs=logging.ERROR)
 
 
-def _context(landmarks, camera, nav, frames, out: Path, dem, options: GeorefOptions
-             ) -> BatchContext:
-    """Read the batch-wide inputs once and check them (before any frame runs)."""
-    cam = camera if isinstance(camera, Camera) else read_camera(camera)
+@contextlib.contextmanager
+def _sigint_ignored():
+    """Start child processes with SIGINT ignored (they inherit it across exec).
+
+    A terminal's Ctrl-C goes to the whole process group: the workers would
+    each die with a traceback while the client stops them in order anyway.
+    """
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
+    """Read the batch-wide inputs once and check them (before any frame runs).
+
+    Returns ``(landmarks, camera, nav entries by frame name, dem, local_frame)``,
+    paths absolute.
+    """
+    landmarks = _absolute(landmarks)
+    nav = None if nav is None else _absolute(nav)
+    dem = None if dem is None else _absolute(dem)
+    cam = camera if isinstance(camera, Camera) else read_camera(_absolute(camera))
     navigation = read_nav(nav, frames, height_reference=options.height_reference,
                           attitude=options.attitude)
     local = _make_local_frame(str(landmarks), navigation.local_frame, options.crs)
@@ -201,10 +251,8 @@ def _context(landmarks, camera, nav, frames, out: Path, dem, options: GeorefOpti
     database = load_database(str(landmarks), crs_wkt)
     _check_overlap(entries, database, navigation.source, landmarks)
     if dem is not None:
-        load_dem(str(dem), crs_wkt)
-    return BatchContext(landmarks=str(landmarks), camera=cam, nav=entries,
-                        local_frame=local, out_dir=str(out),
-                        dem=None if dem is None else str(dem), options=options)
+        load_dem(str(dem), crs_wkt, options.dem_nodata)
+    return landmarks, cam, entries, dem, local
 
 
 def _check_overlap(entries: dict, database, source: str, landmarks) -> None:
@@ -217,6 +265,27 @@ def _check_overlap(entries: dict, database, source: str, landmarks) -> None:
     check_extents_overlap(c[:, :2], database.xyz[:, :2], margin_m=margin,
                           prior_what=f"navigation `{source}`",
                           database_what=f"the landmark database `{landmarks}`")
+
+
+def _fingerprint_options(options: GeorefOptions) -> dict:
+    """The options that change a frame's outputs (seed and DEM nodata are parts of their own)."""
+    return {"ortho_gsd": options.ortho_gsd, "write_ortho": options.write_ortho,
+            "write_gcps_tiff": options.write_gcps_tiff, "locate": options.locate_options,
+            "match": options.match_options, "matcher": options.matcher}
+
+
+def _prepare(out: Path, landmarks: Path, cam: Camera, dem, local: dict, options: GeorefOptions,
+             force: bool) -> tuple[BatchContext, dict]:
+    """The context of a run in ``out`` (whose lock is held) and its shared fingerprint."""
+    force_since = (out / LOCK_NAME).stat().st_mtime_ns if force else None
+    context = BatchContext(landmarks=str(landmarks), camera=cam, nav={}, local_frame=local,
+                           out_dir=str(out), dem=None if dem is None else str(dem),
+                           options=options, force_since_ns=force_since)
+    shared = batch_fingerprint(
+        camera=cam.as_dict(), landmarks=[landmarks, _chips_file(landmarks)], dem=dem,
+        dem_nodata=options.dem_nodata, options=_fingerprint_options(options), seed=options.seed,
+        local_frame=local, version=__version__)
+    return context, shared
 
 
 def georef_frame(frame, *, landmarks, camera, nav=None, out_dir, dem=None,
@@ -263,14 +332,21 @@ def georef_frame(frame, *, landmarks, camera, nav=None, out_dir, dem=None,
     Fischler & Bolles (1981), Sec. IV.A (RANSAC/LD) and IV.E.
     """
     options = GeorefOptions() if options is None else options
-    out = check_writable_dir(out_dir)
-    context = _context(landmarks, camera, nav, [frame], out, dem, options)
-    return run_frame(Path(frame), context)
+    frame = _absolute(frame)
+    landmarks, cam, nav_entries, dem, local = _inputs(landmarks, camera, nav, [frame], dem,
+                                                      options)
+    with claim(_absolute(out_dir)) as out:
+        check_same_local_frame(out, read_results(out).values(), local)
+        context, shared = _prepare(out, landmarks, cam, dem, local, options, force=True)
+        name = frame_name(frame)
+        fingerprints = {name: frame_fingerprint(shared, frame, nav_entries.get(name))}
+        return run_frame(frame, _frame_context(context, name, fingerprints, nav_entries))
 
 
 def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
                  options: GeorefOptions | None = None, workers: int = 1,
-                 scheduler: str | None = None, truth=None, progress: bool = True
+                 scheduler: str | None = None, truth=None, progress: bool = True,
+                 force: bool = False, worker_timeout: float = 60.0, notify=None
                  ) -> BatchSummary:
     """Georeference ``frames`` into ``out_dir``; resumable, local or on Dask.
 
@@ -278,6 +354,7 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
     ----------
     frames : sequence of path
         Frame images; their stems are their names in ``nav`` and in the outputs.
+        A name with a blank is refused (the ODM and COLMAP readers split on them).
     landmarks : path
         Landmark database (must carry a CRS; reprojected to the output CRS).
     camera : path or Camera
@@ -287,11 +364,13 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
         (:func:`aerial_ldp.io.navigation.read_nav`); None: the frames' EXIF GPS
         and XMP attitude.
     out_dir : path
-        Created if needed; a rerun skips the frames already finished there.
+        Created if needed; one run at a time (its lock). A frame finished
+        there with the same inputs (its fingerprint) is kept, the others are
+        (re)done; the batch exports cover every frame finished in it.
     dem : path, optional
         DEM GeoTIFF for footprints and orthos.
     options : GeorefOptions, optional
-        Seed, output CRS, outputs, RANSAC/LD and matcher options.
+        Seed, output CRS, outputs, DEM nodata, RANSAC/LD and matcher options.
     workers : int
         1: in this process; > 1: a Dask LocalCluster of that many processes.
     scheduler : str, optional
@@ -301,6 +380,13 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
         if there).
     progress : bool
         Show a tqdm progress bar.
+    force : bool
+        Redo every frame of ``frames``, finished or not.
+    worker_timeout : float
+        Seconds to wait for a Dask worker while the cluster has none.
+    notify : callable, optional
+        ``notify(line)`` for what the user should read as it happens (the
+        frames redone and why); default: the log.
 
     Returns
     -------
@@ -309,63 +395,108 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
     Raises
     ------
     DataFileError, InputError
-        For problems of the whole batch (unwritable ``out_dir``, unreadable
-        camera/nav/landmarks, a landmark database without a CRS). Problems
-        of one frame are recorded in the manifest instead.
+        For problems of the whole batch (unwritable or locked ``out_dir``,
+        unreadable camera/nav/landmarks/DEM, a name with a blank, frames of
+        another local frame in ``out_dir``, a full disk). Problems of one
+        frame are recorded in the manifest instead.
+    ClusterError
+        No Dask worker left for ``worker_timeout`` seconds.
+    BatchInterrupted
+        Ctrl-C; the finished frames are kept (the message says how many).
 
     References
     ----------
     Fischler & Bolles (1981), Sec. IV.A (RANSAC/LD) and IV.E.
     """
     options = GeorefOptions() if options is None else options
-    out = check_writable_dir(out_dir)
-    frames = [Path(f) for f in frames]
+    notify = notify or log.info
+    frames = [_absolute(f) for f in frames]
     if not frames:
         raise InputError("`frames` is empty")
     names = [frame_name(f) for f in frames]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
         raise InputError(f"`frames` has several files with the same name: {dupes}")
-    leftovers = remove_leftovers(out)
-    if leftovers:
-        log.info("removed %d partial files of an interrupted run", len(leftovers))
-    context = _context(landmarks, camera, nav, frames, out, dem, options)
-    local = context.local_frame
-    entries: dict[str, dict] = {}
-    todo: list[Path] = []
-    records: dict[str, FrameRecord] = {}
     for f in frames:
-        done = _finished(out, frame_name(f))
-        if done is not None:
-            entries[done.frame] = _manifest_entry(f, done, skipped=True)
-            records[done.frame] = done
-        else:
-            entries[frame_name(f)] = _manifest_entry(f, None)
-            todo.append(f)
+        check_image_name(f.name, "the batch exports (ODM gcp_list.txt, COLMAP images.txt)")
+    landmarks, cam, nav_entries, dem, local = _inputs(landmarks, camera, nav, frames, dem,
+                                                      options)
+    if truth is None and nav is not None and (_absolute(nav).parent / "truth.json").exists():
+        truth = _absolute(nav).parent / "truth.json"
+    with claim(_absolute(out_dir)) as out:
+        found = read_results(out)
+        check_same_local_frame(out, found.values(), local)
+        context, shared = _prepare(out, landmarks, cam, dem, local, options, force)
+        return _run(frames, names, found, context, shared, nav_entries, out,
+                    workers=workers, scheduler=scheduler, truth=truth, progress=progress,
+                    worker_timeout=worker_timeout, notify=notify)
+
+
+def _run(frames, names, found, context, shared, nav_entries, out, *, workers, scheduler,
+         truth, progress, worker_timeout, notify) -> BatchSummary:
+    options = context.options
+    entries: dict[str, dict] = {}
+    records: dict[str, FrameRecord] = {}
+    todo: list[Path] = []
+    fingerprints: dict[str, dict] = {}
+    redone: dict[str, list[str]] = {}
+    for r in found.values():  # frames of other runs: listed, not touched
+        if r.frame not in names:
+            entries[r.frame] = _manifest_entry(r.image, r, skipped=True)
+    for f, name in zip(frames, names):
+        fingerprints[name] = frame_fingerprint(shared, f, nav_entries.get(name))
+        record, why = reuse(out, found.get(name), fingerprints[name],
+                            force_since_ns=context.force_since_ns)
+        if record is not None:
+            entries[name] = _manifest_entry(f, record, skipped=True)
+            records[name] = record
+            continue
+        entries[name] = _manifest_entry(f, None)
+        todo.append(f)
+        if why:
+            redone[name] = why
+            notify(f"redo {name}: {', '.join(why)}")
     skipped = len(frames) - len(todo)
-    extra = {"crs": crs_label(LocalFrame.from_dict(local).pyproj_crs), "local_frame": local,
-             "landmarks": str(landmarks), "camera": context.camera.as_dict(), "dem": context.dem}
+    extra = {"crs": crs_label(LocalFrame.from_dict(context.local_frame).pyproj_crs),
+             "local_frame": context.local_frame, "landmarks": context.landmarks,
+             "camera": context.camera.as_dict(), "dem": context.dem}
     _write_manifest(out, entries, extra)
     bar = _progress(len(frames), skipped, progress)
     try:
-        for f, record in _execute(todo, context, workers, scheduler):
+        for f, record in _execute(todo, context, fingerprints, nav_entries, workers, scheduler,
+                                  worker_timeout):
             entries[record.frame] = _manifest_entry(f, record)
             records[record.frame] = record
             _write_manifest(out, entries, extra)
             bar.update(1)
             bar.set_postfix_str(f"{record.frame}: {record.status}")
+    except KeyboardInterrupt:
+        # frames finished on a worker whose result had not come back yet count too
+        on_disk = read_results(out)
+        for f, name in zip(frames, names):
+            if entries[name]["status"] == "pending":
+                record = reuse(out, on_disk.get(name), fingerprints[name],
+                               force_since_ns=context.force_since_ns)[0]
+                if record is not None:
+                    entries[name] = _manifest_entry(f, record)
+        _write_manifest(out, entries, extra)
+        n = sum(entries[name]["status"].startswith("done") for name in names)
+        raise BatchInterrupted(f"interrupted: {n} of {len(frames)} frames done, kept in "
+                               f"`{out}`; rerun the same command to resume") from None
     finally:
         bar.close()
-    ordered = [records[n] for n in names if n in records]
-    if truth is None and nav is not None and (Path(nav).parent / "truth.json").exists():
-        truth = Path(nav).parent / "truth.json"
-    batch_outputs = write_batch_outputs(out, ordered, compare_colmap=options.compare_colmap,
+    # the exports cover every finished frame in the directory, whichever run made it
+    every = {**found, **records}  # read at the start, under this run's lock
+    finished = [every[n] for n in sorted(every) if complete(out, every[n])]
+    batch_outputs = write_batch_outputs(out, finished, compare_colmap=options.compare_colmap,
                                         seed=options.seed, truth=truth)
     extra["batch_outputs"] = batch_outputs
     manifest = _write_manifest(out, entries, extra)
-    failed = sum(e["status"] == "failed" for e in entries.values())
-    return BatchSummary(out, manifest, len(frames) - failed, failed, skipped, ordered,
-                        batch_outputs)
+    mine = [records[n] for n in names if n in records]
+    failed = sum(not r.ok for r in mine)
+    return BatchSummary(out, manifest, len(frames) - failed, failed, skipped, mine,
+                        batch_outputs, warned=sum(bool(r.ok and r.warnings) for r in mine),
+                        redone=redone)
 
 
 def _progress(total: int, initial: int, enabled: bool):
@@ -375,33 +506,64 @@ def _progress(total: int, initial: int, enabled: bool):
                 disable=not enabled, dynamic_ncols=True)
 
 
-def _execute(todo: list[Path], context: BatchContext, workers: int, scheduler: str | None):
+def _frame_context(context: BatchContext, name: str, fingerprints: dict, nav_entries: dict):
+    """The context of one frame: its own nav entry and fingerprint only (small, per task)."""
+    entry = nav_entries.get(name)
+    return replace(context, nav={} if entry is None else {name: entry},
+                   fingerprints={name: fingerprints[name]})
+
+
+def _execute(todo: list[Path], context: BatchContext, fingerprints: dict, nav_entries: dict,
+             workers: int, scheduler: str | None, worker_timeout: float):
     """Yield ``(path, record)`` as frames finish, in this process or on Dask."""
     if not todo:
         return
     if workers <= 1 and not scheduler:
         for f in todo:
-            yield f, run_frame(f, context)
+            yield f, run_frame(f, _frame_context(context, frame_name(f), fingerprints,
+                                                     nav_entries))
         return
-    from dask.distributed import as_completed
-
+    by_name = {frame_name(f): f for f in todo}
+    tasks = {name: (str(f), _frame_context(context, name, fingerprints, nav_entries))
+             for name, f in by_name.items()}
     with _dask_client(workers, scheduler) as client:
         client.run(single_threaded_libraries)
-        ctx = client.scatter(context, broadcast=True)
-        futures = {client.submit(run_frame, str(f), ctx, pure=False,
-                                 key=f"georef-{frame_name(f)}-{time.time_ns()}"): f for f in todo}
-        for future in as_completed(futures):
-            f = futures[future]
+        address = scheduler or client.scheduler.address
+        def read_back(name):  # the task wrote its record last: no need to fetch it
             try:
-                record = future.result()
-            except Exception as error:  # noqa: BLE001 - a lost worker fails one frame
-                record = failed_record(frame_name(f), str(f), f"worker error: {error}")
-                record.outputs = {"result": outputs_for(record.frame)["result"]}
-                write_record(Path(context.out_dir) / record.outputs["result"], record)
-            yield f, record
+                return read_record(Path(context.out_dir) / outputs_for(name)["result"])
+            except DataFileError:
+                return None
+
+        for name, result in run_tasks(client, run_frame, tasks, worker_timeout=worker_timeout,
+                                      address=address, read_back=read_back):
+            f = by_name[name]
+            if isinstance(result, TaskFailure):
+                if isinstance(result.error, DiskFullError):
+                    raise result.error
+                result = _task_failed(Path(context.out_dir), f, fingerprints[name], result)
+            yield f, result
+
+
+def _task_failed(out: Path, f: Path, fingerprint: dict, failure: TaskFailure) -> FrameRecord:
+    """The record of a frame whose task never returned; a finished result is never replaced."""
+    name = frame_name(f)
+    rel = outputs_for(name)["result"]
+    record = failed_record(name, str(f), f"worker error: {failure}")
+    record.outputs = {"result": rel}
+    record.fingerprint = fingerprint
+    try:
+        on_disk = read_record(out / rel) if (out / rel).exists() else None
+    except DataFileError:
+        on_disk = None
+    if on_disk is not None and on_disk.ok:
+        return on_disk if on_disk.fingerprint == fingerprint else record
+    write_record(out / rel, record)
+    return record
 
 
 def summary_dict(summary: BatchSummary) -> dict:
     """The summary as JSON-ready data (what ``aerial-ldp georef --json`` prints)."""
     return {"out_dir": str(summary.out_dir), "done": summary.done, "failed": summary.failed,
-            "skipped": summary.skipped, "batch_outputs": summary.batch_outputs}
+            "skipped": summary.skipped, "done_with_warnings": summary.warned,
+            "redone": summary.redone, "batch_outputs": summary.batch_outputs}

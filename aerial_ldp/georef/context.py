@@ -57,6 +57,9 @@ class GeorefOptions:
         Prior position (m) and attitude (deg) accuracies for the frames whose
         navigation gives none (EXIF, a geo.txt without accuracies); a frame
         with neither is an error.
+    dem_nodata : float, optional
+        The DEM value meaning "no height", for a DEM file that tags none
+        (the file's own nodata is always honoured).
     """
 
     seed: int = 0
@@ -72,6 +75,7 @@ class GeorefOptions:
     attitude: str = "gimbal"
     nav_sigma_m: float | None = None
     nav_sigma_deg: float | None = None
+    dem_nodata: float | None = None
 
 
 @dataclass(frozen=True)
@@ -92,6 +96,12 @@ class BatchContext:
         DEM GeoTIFF for the footprint and the ortho (in any CRS; reprojected
         to the output CRS by rasterio if needed). None: no footprint/ortho.
     options : GeorefOptions
+    fingerprints : dict
+        ``{frame name: fingerprint}`` of what each frame is made from now
+        (:mod:`aerial_ldp.georef.fingerprint`); stored in its result.
+    force_since_ns : int, optional
+        ``--force``: a result written before this time (``time_ns``) is not
+        reused, even with the same fingerprint.
     """
 
     landmarks: str
@@ -101,3 +111,5 @@ class BatchContext:
     out_dir: str
     dem: str | None = None
     options: GeorefOptions = field(default_factory=GeorefOptions)
+    fingerprints: dict = field(default_factory=dict)
+    force_since_ns: int | None = None

@@ -23,14 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_ldp.errors import AerialLDPError, InputError
+from aerial_ldp.errors import AerialLDPError, DiskFullError, InputError
 from aerial_ldp.geo.crs import as_crs
 from aerial_ldp.geo.frame import LocalFrame
-from aerial_ldp.io.result_json import FrameRecord, build_record, failed_record, write_record
+from aerial_ldp.io.result_json import (FrameRecord, build_record, failed_record, read_record,
+                                       write_record)
 from aerial_ldp.georef.context import BatchContext
+from aerial_ldp.georef.directory import reuse
 from aerial_ldp.georef.inputs import FRAMES_DIR, frame_name, outputs_for
 
-__all__ = ["run_frame", "load_database", "load_dem", "warm_worker", "single_threaded_libraries"]
+__all__ = ["run_frame", "load_database", "load_dem", "reusable_result", "warm_worker",
+           "single_threaded_libraries"]
 
 log = logging.getLogger("aerial_ldp.georef")
 
@@ -44,11 +47,14 @@ def load_database(path: str, crs_wkt: str):
 
 
 @lru_cache(maxsize=4)
-def load_dem(path: str, crs_wkt: str):
-    """The DEM in the output CRS (reprojected with rasterio if it is in another one)."""
+def load_dem(path: str, crs_wkt: str, nodata: float | None = None):
+    """The DEM in the output CRS (reprojected with rasterio if it is in another one).
+
+    ``nodata``: the value of cells without a height, for a file that tags none.
+    """
     from aerial_ldp.geo.dem import Dem
 
-    dem = Dem.from_file(path)
+    dem = Dem.from_file(path, nodata)
     target = as_crs(crs_wkt)
     if dem.crs.equals(target):
         return dem
@@ -135,6 +141,10 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     name = frame_name(frame_path)
     out = Path(context.out_dir)
     rel = outputs_for(name)
+    fingerprint = context.fingerprints.get(name, {})
+    done = reusable_result(out, name, fingerprint, context.force_since_ns)
+    if done is not None:
+        return done  # a retry of a frame whose worker died after finishing it
     timings: dict[str, float] = {}
     camera = context.camera
     local = LocalFrame.from_dict(context.local_frame)
@@ -188,6 +198,8 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
+    except DiskFullError:
+        raise  # the whole batch stops: every next frame would fail the same way
     except (AerialLDPError, ValueError, OSError) as error:
         record = failed_record(name, str(frame_path), str(error))
     except Exception as error:  # noqa: BLE001 - a bad frame must not stop the batch
@@ -195,11 +207,25 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         record = failed_record(name, str(frame_path), f"{type(error).__name__}: {error}")
     timings["total"] = time.perf_counter() - t_all
     record.timings = timings
+    record.fingerprint = fingerprint
     record.outputs = {"result": rel["result"], **record.outputs}
     # the result JSON goes last: its presence with status ok proves the frame is complete
     (out / FRAMES_DIR).mkdir(parents=True, exist_ok=True)
     write_record(out / rel["result"], record)
     return record
+
+
+def reusable_result(out: Path, name: str, fingerprint: dict,
+                    force_since_ns: int | None = None) -> FrameRecord | None:
+    """The frame's finished result in ``out`` if made from ``fingerprint``, else None."""
+    path = Path(out) / outputs_for(name)["result"]
+    if not fingerprint or not path.exists():
+        return None
+    try:
+        record = read_record(path)
+    except AerialLDPError:
+        return None
+    return reuse(out, record, fingerprint, force_since_ns=force_since_ns)[0]
 
 
 class _Unsolved(Exception):
@@ -222,6 +248,7 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
     pose = record.pose_enu()
     outputs: dict[str, str] = {}
     notes: list[str] = []
+    warnings: list[str] = []
     timings = {} if timings is None else timings
     t = time.perf_counter()
     if context.options.write_gcps_tiff:
@@ -232,10 +259,12 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
         outputs["gcps_tiff"] = rel["gcps_tiff"]
         timings["gcps_tiff"] = time.perf_counter() - t
     if context.dem:
-        dem = load_dem(str(context.dem), crs_wkt)
-        fp = footprint(camera, pose, dem, local)
+        dem = load_dem(str(context.dem), crs_wkt, context.options.dem_nodata)
+        fp = footprint(camera, pose, dem, local, close_missed=True)
         if fp:
-            props = {"status": "ok", "area_m2": fp.area_m2,
+            if fp.missed:
+                warnings.append(f"footprint approximate: {fp.reason}")
+            props = {"status": "approximate" if fp.missed else "ok", "area_m2": fp.area_m2,
                      "center_crs": record.center["crs"]}
             write_geojson(out / rel["footprint"],
                           footprint_feature(record.frame, fp.points_crs, crs_wkt, props))
@@ -249,15 +278,19 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
                 ortho = orthorectify(image, camera, pose, dem, local,
                                      (*xy.min(axis=0), *xy.max(axis=0)), gsd)
                 timings["ortho"] = time.perf_counter() - t
+                if ortho.no_height:
+                    warnings.append(f"ortho: {ortho.no_height} cells the frame sees have no "
+                                    "DEM height (masked)")
                 t = time.perf_counter()
                 write_ortho(out / rel["ortho"], ortho)
                 timings["ortho_tiff"] = time.perf_counter() - t
                 outputs["ortho"] = rel["ortho"]
         else:
-            notes.append(f"footprint: {fp.reason}")
+            warnings.append(f"no footprint and no ortho: {fp.reason}")
     else:
         notes.append("no DEM given: no footprint and no ortho")
     record.outputs.update(outputs)
+    record.warnings = warnings
     if notes:
         record.stats["notes"] = notes
 

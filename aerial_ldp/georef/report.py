@@ -233,7 +233,7 @@ def _fmt(v, nd=3) -> str:
 
 _CSS = """body{font-family:sans-serif;margin:1.5em;max-width:1200px}
 table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}
-th{background:#eee}.failed{color:#b00}.fig{max-width:100%}section.frame{border-top:1px solid #ddd;
+th{background:#eee}.failed{color:#b00}.warned{color:#a60}.fig{max-width:100%}section.frame{border-top:1px solid #ddd;
 margin-top:1em;padding-top:.5em}code{background:#f4f4f4}"""
 
 _SCRIPT = """<script>
@@ -291,8 +291,9 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
              "<h1>Georeferencing report</h1>",
              f"<p>Output directory <code>{html.escape(str(out.resolve()))}</code>; CRS "
              f"<code>{html.escape(str(manifest.get('crs')))}</code>; frames: "
-             f"{counts.get('done', 0)} done, {counts.get('failed', 0)} failed, "
-             f"{counts.get('pending', 0)} pending.</p>",
+             f"{counts.get('done', 0)} done, {counts.get('done_with_warnings', 0)} done with "
+             f"warnings, {counts.get('failed', 0)} failed, {counts.get('pending', 0)} "
+             "pending.</p>",
              "<p id='render-check'>rendered: (script did not run)</p>"]
     # batch table
     parts.append("<h2>Frames</h2><table><tr><th>frame</th><th>status</th><th>matches</th>"
@@ -303,11 +304,13 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
     legs = _legs([by_name.get(e["frame"]) for e in entries])
     for e, leg in zip(entries, legs, strict=True):
         r = by_name.get(e["frame"])
-        cls = "" if e["status"] == "done" else " class='failed'"
+        cls = {"done": "", "done_with_warnings": " class='warned'"}.get(e["status"],
+                                                                       " class='failed'")
         if r is not None and r.ok:
             c, hpr, sd = r.center["crs"], r.attitude["heading_pitch_roll"], r.std or {}
             cells = [len(r.matches), len(r.consensus_ids), r.residual_rms_px, c[0], c[1], c[2],
-                     hpr[0], hpr[1], hpr[2], sd.get("X"), sd.get("Y"), sd.get("Z"), *leg, ""]
+                     hpr[0], hpr[1], hpr[2], sd.get("X"), sd.get("Y"), sd.get("Z"), *leg,
+                     "; ".join(r.warnings)]
         else:
             cells = ["-"] * 14 + [e.get("reason", "")]
         parts.append(f"<tr{cls}><td><a href='#frame-{html.escape(e['frame'])}'>"
@@ -350,6 +353,8 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
                          f"omega/phi/kappa {opk[0]:.4f} / {opk[1]:.4f} / {opk[2]:.4f} deg; "
                          f"triples considered {r.stats.get('triples_considered')}, camera "
                          f"positions considered {r.stats.get('positions_considered')}.</p>")
+            for w in r.warnings:
+                parts.append(f"<p class='warned'>warning: {html.escape(w)}</p>")
             if figures_left > 0:
                 parts.append(_img(_fig_residuals(r), f"residuals of {name}"))
                 figures_left -= 1

@@ -7,7 +7,11 @@ its tasks again on the others (up to ``distributed.scheduler.allowed-failures``
 deaths per task, then ``KilledWorker``); ``retries`` covers a task that raised.
 When no worker is left, the client waits ``worker_timeout`` seconds for one
 to come back (a nanny restarting it, a new ``dask worker``), then stops with
-:class:`~aerial_ldp.errors.ClusterError`.
+:class:`~aerial_ldp.errors.ClusterError`. A task can finish and its worker die
+before the client fetched the result: Dask then computes it again, once a
+worker is back. ``read_back(name)`` lets the caller take a finished task's
+result from where the task put it (a frame's result JSON, on the shared file
+system) instead of fetching it from the worker at all.
 """
 
 from __future__ import annotations
@@ -36,8 +40,9 @@ def _workers(client) -> int:
 
 
 def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2,
-              worker_timeout: float = 60.0, poll: float = 0.5,
-              address: str = "") -> Iterator[tuple[str, object]]:
+              worker_timeout: float = 60.0, poll: float = 0.5, address: str = "",
+              read_back: Callable | None = None,
+              fetch_timeout: float = 5.0) -> Iterator[tuple[str, object]]:
     """Submit ``fn(*args)`` per task and yield ``(name, result)`` as they finish.
 
     A task that did not return yields a :class:`TaskFailure` as its result.
@@ -54,6 +59,10 @@ def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2
         Seconds to wait while the cluster has no worker at all.
     address : str
         The scheduler's address, for the messages.
+    read_back : callable, optional
+        ``read_back(name)``: a finished task's result read from where the
+        task stored it, or None to fetch it from the worker (within
+        ``fetch_timeout`` seconds, else Dask computes it again).
 
     Raises
     ------
@@ -80,10 +89,18 @@ def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2
                                    "rerun to resume") from None
             for future in done:
                 name = futures[future]
-                if future.status == "finished":
-                    yield name, future.result()
-                else:
+                if future.status != "finished":
                     yield name, TaskFailure(future.exception())
+                    continue
+                result = read_back(name) if read_back is not None else None
+                if result is None:
+                    try:
+                        result = future.result(timeout=fetch_timeout)
+                    except TimeoutError:
+                        pending.add(future)  # its worker died: Dask computes it again
+                        continue
+                future.release()  # the worker may drop its copy
+                yield name, result
             if done:
                 continue
             try:

@@ -1,7 +1,11 @@
 """GeoTIFF writers: the raw frame with GCPs, and the orthorectified frame.
 
 Both go through :func:`aerial_ldp.io.atomic.atomic_path`, so a kill never
-leaves a truncated GeoTIFF under the final name.
+leaves a truncated GeoTIFF under the final name, and a full disk is one
+:class:`~aerial_ldp.errors.DiskFullError` naming the file. libtiff prints its
+own lines for a failed write (``_tiffWriteProc: No space left on device.``)
+straight to the process's stderr, past GDAL's error handler: the writers
+hold them back and let them through only if the write succeeds.
 
 References
 ----------
@@ -11,6 +15,11 @@ verified control points written as GCPs).
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import os
+import tempfile
+import threading
 import warnings
 from pathlib import Path
 
@@ -22,6 +31,41 @@ from aerial_ldp.geo.ortho import Ortho
 from aerial_ldp.io.atomic import atomic_path
 
 __all__ = ["write_frame_gcps", "write_ortho"]
+
+log = logging.getLogger("aerial_ldp.io")
+
+
+@contextlib.contextmanager
+def _native_stderr_held():
+    """Hold back what C libraries write to file descriptor 2 inside the block.
+
+    Replayed on a clean exit; on an exception only logged (debug), the
+    exception saying what failed. Only in the main thread (a file
+    descriptor is process-wide); elsewhere a no-op.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    with tempfile.TemporaryFile() as held:
+        saved = os.dup(2)
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        except BaseException:
+            os.dup2(saved, 2)
+            held.seek(0)
+            log.debug("native library output of a failed write: %s",
+                      held.read().decode(errors="replace").strip())
+            raise
+        else:
+            os.dup2(saved, 2)
+            held.seek(0)
+            data = held.read()
+            if data:
+                os.write(2, data)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
 
 _PROFILE = {"driver": "GTiff", "tiled": True, "blockxsize": 256, "blockysize": 256,
             "compress": "deflate"}
@@ -46,7 +90,7 @@ def write_frame_gcps(path, image: np.ndarray, gcps, crs) -> Path:
     if min(bands.shape[1:]) < 256:
         profile.update(tiled=False)
         profile.pop("blockxsize"), profile.pop("blockysize")
-    with atomic_path(path) as tmp, warnings.catch_warnings():
+    with atomic_path(path) as tmp, warnings.catch_warnings(), _native_stderr_held():
         # the raster is placed by its GCPs, not by a geotransform: expected
         warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
         with rasterio.open(tmp, "w", **profile) as dst:
@@ -66,7 +110,7 @@ def write_ortho(path, ortho: Ortho) -> Path:
         profile.update(tiled=False)
         profile.pop("blockxsize"), profile.pop("blockysize")
     with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True):
-        with atomic_path(path) as tmp:
+        with atomic_path(path) as tmp, _native_stderr_held():
             with rasterio.open(tmp, "w", **profile) as dst:
                 dst.write(bands)
                 dst.write_mask(ortho.valid.astype(np.uint8) * 255)

@@ -46,7 +46,7 @@ def test_georef_batch_writes_every_output_and_the_manifest(scene, batch):
     assert summary.ok and summary.done == 3 and summary.skipped == 0
     manifest = json.loads((out / MANIFEST).read_text())
     assert [e["status"] for e in manifest["frames"]] == ["done"] * 3
-    assert manifest["counts"] == {"done": 3, "failed": 0, "pending": 0}
+    assert manifest["counts"] == {"done": 3, "done_with_warnings": 0, "failed": 0, "pending": 0}
     for e in manifest["frames"]:
         assert set(e["outputs"]) == {"result", "footprint", "gcps_tiff", "ortho"}
         assert all((out / p).exists() for p in e["outputs"].values())
@@ -101,8 +101,13 @@ def test_georef_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
         proc.wait(timeout=30)
     killed = json.loads((out / MANIFEST).read_text())
     assert killed["counts"]["done"] >= 1 and killed["counts"]["pending"] >= 1
-    scene = make_scene(scene_dir, n_frames=4)  # same seed: same files
-    summary = _run(scene, out)
+    # the same files (not written again: a rewritten frame is a changed frame), and the
+    # same correlator (another one would be a changed option)
+    scene = make_scene(tmp_path / "same", n_frames=4)
+    scene.frames = [scene_dir / p.name for p in scene.frames]
+    scene.landmarks, scene.camera, scene.nav, scene.dem = (
+        scene_dir / p.name for p in (scene.landmarks, scene.camera, scene.nav, scene.dem))
+    summary = _run(scene, out, matcher="tests.georef.scene:slow_match_frame")
     assert summary.ok and summary.done == 4 and summary.skipped >= 1
     assert not list(out.rglob("*.part"))
     opk = read_opk(out / "cameras_opk.txt")

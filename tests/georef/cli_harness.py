@@ -1,8 +1,8 @@
 """``aerial-ldp georef`` with the test correlator: in this process (CliRunner) or a subprocess.
 
 The CLI has no option for the correlator (a real one needs rendered frames),
-so the default ``matcher`` of the engine's options is swapped for one of
-``tests/.../scene.py``'s. A subprocess runs ``python -m <this module> MATCHER
+so the default ``matcher`` of :class:`aerial_ldp.georef.GeorefOptions` is
+swapped for one of ``tests/georef/scene.py``'s. A subprocess runs ``python -m <this module> MATCHER
 georef ...``; Dask workers receive the matcher's ``module:function`` inside
 the context and import it themselves (``PYTHONPATH`` is the repo).
 """
@@ -33,22 +33,10 @@ def paced_match_frame(frame_image, camera, prior, database, frame, *, options=No
     return scene.fake_match_frame(frame_image, camera, prior, database, frame, options=options)
 
 
-def _options_class():
-    # the engine's options: aerial_ldp.georef.GeorefOptions once the engine is
-    # a package, pipelines' BatchContext before
-    try:
-        from aerial_ldp.georef import GeorefOptions
-
-        return GeorefOptions
-    except ImportError:
-        from pipelines._georef_inputs import BatchContext
-
-        return BatchContext
-
-
 def use_matcher(spec: str, monkeypatch=None) -> None:
     """Make ``spec`` the default correlator of every batch started afterwards."""
-    cls = _options_class()
+    from aerial_ldp.georef import GeorefOptions as cls
+
     init = cls.__init__
 
     def wrapped(self, *args, **kwargs):

@@ -26,10 +26,10 @@ import rasterio
 
 from aerial_ldp.io.odm import read_gcp_list
 from aerial_ldp.io.opk import read_opk
-from tests.pipelines.georef_cli import (FAST, PACED, SLOW, error_lines, georef_args, invoke,
+from tests.georef.cli_harness import (FAST, PACED, SLOW, error_lines, georef_args, invoke,
                                         ok_results, popen, run, wait_for)
 from tests.faults import disk_full_for_atomic_writes
-from tests.pipelines.scene import make_scene
+from tests.georef.scene import make_scene
 
 NAMES3 = ["frame_000", "frame_001", "frame_002"]
 
@@ -356,7 +356,8 @@ def test_dem_gap_is_a_warning_masks_only_the_gap_and_a_good_dem_repairs_it(tmp_p
     rep = invoke(["report", str(out)], monkeypatch)
     assert rep.exit_code == 0, rep.output
     page = (out / "report.html").read_text()
-    section = page.split('id="frame-frame_001"')[1].split('id="frame-')[0]
+    section = next(part for part in re.split(r"id=['\"]frame-", page)
+                   if part.startswith("frame_001'") or part.startswith('frame_001"'))
     assert "done_with_warnings" in page and "DEM" in section
     # a rerun with the good DEM repairs it (the DEM changed: the frame is redone)
     r = invoke(georef_args(scene, out, frames=scene.frames[1:2]), monkeypatch)
@@ -364,8 +365,8 @@ def test_dem_gap_is_a_warning_masks_only_the_gap_and_a_good_dem_repairs_it(tmp_p
     m = _manifest(out)
     assert m["frames"][0]["status"] == "done" and m["counts"].get("done_with_warnings", 0) == 0
     assert not json.loads((out / "frames" / "frame_001.json").read_text()).get("warnings")
-    mask, x, y = _ortho_mask(out / "frames" / "frame_001.ortho.tif")
-    assert mask[np.hypot(x - centre[0], y - centre[1]) < 100.0].all()
+    mask, _, _ = _ortho_mask(out / "frames" / "frame_001.ortho.tif")
+    assert np.array_equal(mask, gmask)  # as made on the good DEM from the start
 
 
 def test_a_dem_that_misses_the_frame_is_a_warning_not_silence(tmp_path, monkeypatch):
@@ -464,7 +465,7 @@ def _group_alive(pgid: int) -> list[int]:
 def test_ctrl_c_stops_cleanly_at_any_worker_count(tmp_path, workers):
     scene = make_scene(tmp_path / "scene", n_frames=6)
     out = tmp_path / "out"
-    proc = popen(georef_args(scene, out, "--workers", workers), matcher=SLOW)
+    proc = popen(georef_args(scene, out, "--workers", workers), matcher=PACED)
     try:
         wait_for(lambda: len(ok_results(out)) >= 1, proc, what="a first frame")
         assert proc.poll() is None, "the batch ended before Ctrl-C"
@@ -481,7 +482,7 @@ def test_ctrl_c_stops_cleanly_at_any_worker_count(tmp_path, workers):
     m = _manifest(out)
     assert m["counts"]["failed"] == 0 and m["counts"]["done"] >= 1
     assert not list(out.rglob("*.part"))
-    again = run(georef_args(scene, out), matcher=FAST)
+    again = run(georef_args(scene, out), matcher=PACED)  # the same correlator: the same options
     assert again.returncode == 0 and f"{m['counts']['done']} already done" in again.stdout
 
 
@@ -505,7 +506,7 @@ def test_disk_full_on_a_tiny_tmpfs_names_enospc_and_the_file(tmp_path):
     import subprocess
     import sys
 
-    from tests.pipelines.georef_cli import _MODULE, REPO, environment
+    from tests.georef.cli_harness import _MODULE, REPO, environment
 
     cmd = ["unshare", "--user", "--map-root-user", "--mount", "sh", "-c",
            'mount -t tmpfs -o size=96k none "$0" && exec "$@"', str(out),

@@ -18,11 +18,20 @@ from pathlib import Path
 
 import pytest
 
-from tests.pipelines.georef_cli import (FAST, SLOW, environment, error_lines, georef_args,
+from tests.georef.cli_harness import (FAST, SLOW, environment, error_lines, georef_args,
                                         ok_results, popen, run, wait_for)
-from tests.pipelines.scene import make_scene
+from tests.georef.scene import make_scene
 
 DASK = str(Path(sys.executable).with_name("dask"))
+
+
+def _finish(proc: subprocess.Popen, timeout: float) -> str:
+    """Wait for ``proc``; its stderr. A hang fails with what it printed so far."""
+    try:
+        return proc.communicate(timeout=timeout)[1]
+    except subprocess.TimeoutExpired:
+        _kill_group(proc)
+        raise AssertionError(f"the batch hung; stderr:\n{proc.communicate()[1]}") from None
 
 
 def _kill_group(proc: subprocess.Popen) -> None:
@@ -85,7 +94,7 @@ def test_all_workers_killed_mid_batch_are_retried_on_restarted_workers(tmp_path,
         finished = ok_results(out)
         time.sleep(1.5)
         group = _workers(address, client, 2, tmp_path / "w2")
-        _, err = batch.communicate(timeout=240)
+        err = _finish(batch, 240)
     finally:
         _kill_group(batch)
         _kill_group(group)
@@ -116,7 +125,7 @@ def test_no_worker_left_is_one_clear_line_and_finished_frames_stay(tmp_path, sch
         _kill_group(group)
         finished = ok_results(out)
         t0 = time.time()
-        _, err = batch.communicate(timeout=120)
+        err = _finish(batch, 120)
         waited = time.time() - t0
     finally:
         _kill_group(batch)
