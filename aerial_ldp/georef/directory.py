@@ -17,14 +17,14 @@ from typing import Iterator
 
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.georef.fingerprint import changes
+from aerial_ldp.georef.inputs import FRAMES_DIR
 from aerial_ldp.io.atomic import check_writable_dir, output_lock, remove_leftovers
 from aerial_ldp.io.result_json import FrameRecord, read_record
 
-__all__ = ["claim", "read_results", "reuse", "check_same_local_frame", "FRAMES_DIR"]
+__all__ = ["claim", "read_results", "complete", "reuse", "check_same_local_frame"]
 
 log = logging.getLogger("aerial_ldp.georef")
 
-FRAMES_DIR = "frames"
 # the directories this package writes into (its leftovers are looked for only there)
 _OWN_DIRS = (".", FRAMES_DIR, "colmap")
 
