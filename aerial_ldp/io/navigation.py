@@ -297,8 +297,24 @@ _NAV_ENTRY = {"frame", "name", "image", "file", "center_crs", "center_enu", "eas
               "sigma_z_m", "sigma_hpr_deg", "sigma_hpr_rad", "sigma_attitude_deg"}
 
 
+_NAV_NAME_KEYS = {"frame", "name", "image", "file"}
+
+
 def _triple(value, n=3) -> np.ndarray:
     return np.broadcast_to(np.asarray(value, dtype=float), (n,)).astype(float)
+
+
+def _check_numbers(path, frame, entry: dict) -> None:
+    """Refuse a prior value that is not a number (or numbers), naming the key."""
+    def number(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    for k, v in entry.items():
+        if k in _NAV_NAME_KEYS or v is None:
+            continue
+        if not (number(v) or (isinstance(v, list) and v and all(map(number, v)))):
+            raise DataFileError(f"navigation file `{path}`: frame `{frame}`: `{k}` must be a "
+                                f"number or a list of numbers, got {v!r}")
 
 
 def read_nav_json(path: str | os.PathLike) -> Navigation:
@@ -353,6 +369,7 @@ def read_nav_json(path: str | os.PathLike) -> Navigation:
         if key is None:
             raise DataFileError(f"navigation file `{path}`: frame entry {i + 1} has no `frame`")
         e = {**defaults, **e}
+        _check_numbers(path, key, e)
         names.append(frame_name(str(key)))
         try:
             if "center_crs" in e or {"easting", "northing"} <= e.keys():
