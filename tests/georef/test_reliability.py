@@ -305,18 +305,21 @@ def _hole(scene, radius: float = 120.0):
     centre = fp.points_crs[4, :2]  # border_pixels: index 4 = (w/2, 0)
     with rasterio.open(scene.dem) as src:
         h = src.read(1)
-        rows, cols = np.mgrid[0:h.shape[0], 0:h.shape[1]]
-        x, y = src.xy(rows.ravel(), cols.ravel())
-    dist = np.hypot(np.reshape(x, h.shape) - centre[0], np.reshape(y, h.shape) - centre[1])
-    return h, dist < radius, centre
+        x, y = _cell_centres(src.transform, h.shape)
+    return h, np.hypot(x - centre[0], y - centre[1]) < radius, centre
+
+
+def _cell_centres(t, shape):
+    """CRS x, y of every cell centre of a north-up grid (rows, cols)."""
+    rows, cols = np.mgrid[0:shape[0], 0:shape[1]]
+    return t.c + (cols + 0.5) * t.a, t.f + (rows + 0.5) * t.e
 
 
 def _ortho_mask(path: Path):
     with rasterio.open(path) as src:
         mask = src.read_masks(1) > 0
-        rows, cols = np.mgrid[0:src.height, 0:src.width]
-        x, y = src.xy(rows.ravel(), cols.ravel())
-    return mask, np.reshape(x, mask.shape), np.reshape(y, mask.shape)
+        x, y = _cell_centres(src.transform, mask.shape)
+    return mask, x, y
 
 
 def test_dem_gap_is_a_warning_masks_only_the_gap_and_a_good_dem_repairs_it(tmp_path, monkeypatch):
