@@ -167,16 +167,37 @@ def _dask_client(workers: int, scheduler: str | None):
         client = Client(scheduler, timeout="30s")
         try:
             yield client
-        finally:
-            client.close()
+        except BaseException:
+            with _dask_quiet():
+                client.close()
+            raise
+        client.close()
         return
     cluster = local_cluster(workers)
     client = Client(cluster)
     try:
         yield client
+    except BaseException:
+        # stopped (Ctrl-C, no worker, a full disk): the workers are busy and get
+        # killed after Dask's grace period, which it would report as a warning
+        with _dask_quiet():
+            client.close()
+            cluster.close()
+        raise
+    client.close()
+    cluster.close()
+
+
+@contextlib.contextmanager
+def _dask_quiet():
+    """Dask's own log lines below ERROR held back (its shutdown after a stop)."""
+    logger = logging.getLogger("distributed")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
     finally:
-        client.close()
-        cluster.close()
+        logger.setLevel(level)
 
 
 def _worker_config() -> dict:
@@ -207,9 +228,14 @@ def local_cluster(workers: int):
     import dask
     from dask.distributed import LocalCluster
 
+    # the workers' own log lines are about Dask's plumbing (a heartbeat to a
+    # scheduler that is shutting down...): only with -v; what matters about a
+    # frame or a lost worker reaches the client
+    verbose = logging.getLogger("aerial_ldp").isEnabledFor(logging.INFO)
     with dask.config.set(_worker_config()), _sigint_ignored():
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=":0", silence_logs=logging.ERROR)
+                            dashboard_address=":0",
+                            silence_logs=logging.ERROR if verbose else logging.CRITICAL)
 
 
 @contextlib.contextmanager
