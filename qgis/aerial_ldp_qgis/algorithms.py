@@ -299,9 +299,13 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
             raise QgsProcessingException(result.error_line())
         manifest = _read_json(manifest_path)
         entries = manifest["frames"]
-        failed = [e for e in entries if e["status"] != "done"]
+        done = ("done", "done_with_warnings")  # the latter: solved, some output not made
+        failed = [e for e in entries if e["status"] not in done]
         for e in failed:
             warn(e)
+        for e in entries:
+            if e["status"] == "done_with_warnings":
+                feedback.pushWarning(f"frame {e['frame']}: {'; '.join(e.get('warnings', []))}")
         if summary["done"] == 0:
             first = f" (first: {failed[0]['frame']}: {failed[0]['reason']})" if failed else ""
             raise QgsProcessingException(f"no frame was georeferenced: {len(failed)} of "
@@ -310,7 +314,7 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
                           f"({summary['skipped']} by an earlier run), {summary['failed']} failed")
         batch = manifest.get("batch_outputs", {})
         orthos = [os.path.join(out, e["outputs"]["ortho"]) for e in entries
-                  if e["status"] == "done" and "ortho" in e["outputs"]]
+                  if e["status"] in done and "ortho" in e["outputs"]]
 
         def batch_file(key):
             return os.path.join(out, batch[key]) if key in batch else None

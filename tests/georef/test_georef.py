@@ -100,7 +100,10 @@ def test_georef_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     finally:
         proc.wait(timeout=30)
     killed = json.loads((out / MANIFEST).read_text())
-    assert killed["counts"]["done"] >= 1 and killed["counts"]["pending"] >= 1
+    # the kill comes as soon as the first result JSON exists: the manifest (rewritten after
+    # each result) may not count it yet; the result JSONs are what a rerun trusts
+    assert killed["counts"]["pending"] >= 1
+    assert json.loads((out / "frames" / "frame_000.json").read_text())["status"] == "ok"
     # the same files (not written again: a rewritten frame is a changed frame), and the
     # same correlator (another one would be a changed option)
     scene = make_scene(tmp_path / "same", n_frames=4)

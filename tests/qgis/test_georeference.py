@@ -60,7 +60,8 @@ def test_georeference_gives_the_cli_poses_and_warns_about_a_failed_frame(qgis, f
     assert sorted(results["ORTHO_LAYERS"]) == sorted(
         str(tmp_path / "qgis" / "frames" / f"{n}.ortho.tif") for n in qgis_poses)
     manifest = json.loads(open(results["MANIFEST"]).read())
-    assert manifest["counts"] == {"done": len(flight.frames), "failed": 1, "pending": 0}
+    assert manifest["counts"] == {"done": len(flight.frames), "done_with_warnings": 0,
+                                  "failed": 1, "pending": 0}
 
 
 def test_bad_input_fails_with_the_cli_one_line_error(qgis, flight, tmp_path):
