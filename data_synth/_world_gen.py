@@ -36,6 +36,61 @@ def _scene_origin(ortho_tr, ortho_shape, dem, dem_tr, crs) -> LocalFrame:
     return LocalFrame(crs, [cx, cy, hz])
 
 
+@dataclasses.dataclass
+class WorldParts:
+    """What :func:`make_world` draws before painting: the random stream at that
+    point (``rng``), terrain, water, vector content, grids."""
+
+    rng: np.random.Generator
+    terrain: np.ndarray
+    water: np.ndarray
+    content: object
+    dem_tr: object
+    ortho_tr: object
+    shape: tuple[int, int]
+    options: SceneOptions
+    w_m: float
+    h_m: float
+
+
+def generate_parts(*, size_m, gsd_m, dem_cell_m, relief_m, center, base_height_m, scene,
+                   seed) -> WorldParts:
+    """Terrain and content of :func:`make_world` (same arguments), before the ortho is painted."""
+    w_m, h_m = (float(v) for v in size_m)
+    if not (w_m > 0 and h_m > 0):
+        raise InputError(f"`size_m` must be positive, got {size_m!r}")
+    if not gsd_m > 0 or not dem_cell_m >= gsd_m:
+        raise InputError(f"`gsd_m` must be positive and `dem_cell_m` >= it, got {gsd_m}, {dem_cell_m}")
+    ratio = dem_cell_m / gsd_m
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise InputError(f"`dem_cell_m` must be a multiple of `gsd_m`, got {dem_cell_m}, {gsd_m}")
+    rng = np.random.default_rng(seed)
+    cols_d, rows_d = int(round(w_m / dem_cell_m)), int(round(h_m / dem_cell_m))
+    w_m, h_m = cols_d * dem_cell_m, rows_d * dem_cell_m
+    left = np.floor((center[0] - w_m / 2) / dem_cell_m) * dem_cell_m
+    top = np.floor((center[1] + h_m / 2) / dem_cell_m) * dem_cell_m
+    dem_tr = from_origin(left, top, dem_cell_m, dem_cell_m)
+    ortho_tr = from_origin(left, top, gsd_m, gsd_m)
+    shape = (int(round(h_m / gsd_m)), int(round(w_m / gsd_m)))
+
+    opt = scene or SceneOptions()
+    terrain = fractal_heights((rows_d, cols_d), dem_cell_m, relief_m, rng, base_m=base_height_m)
+    water = np.zeros(terrain.shape, bool)
+    if opt.water_fraction > 0 and relief_m > 0:
+        level = float(np.quantile(terrain, opt.water_fraction))
+        water = terrain <= level
+        terrain = np.maximum(terrain, level).astype(np.float32)
+    content = make_scene(w_m, h_m, rng, opt)
+    # no buildings in the water
+    keep = []
+    for b in content.buildings:
+        i, j = int(b.cy / dem_cell_m), int(b.cx / dem_cell_m)
+        if 0 <= i < rows_d and 0 <= j < cols_d and not water[i, j]:
+            keep.append(b)
+    content.buildings = keep
+    return WorldParts(rng, terrain, water, content, dem_tr, ortho_tr, shape, opt, w_m, h_m)
+
+
 def make_world(
     out_dir=None,
     *,
@@ -84,38 +139,10 @@ def make_world(
     -------
     World
     """
-    w_m, h_m = (float(v) for v in size_m)
-    if not (w_m > 0 and h_m > 0):
-        raise InputError(f"`size_m` must be positive, got {size_m!r}")
-    if not gsd_m > 0 or not dem_cell_m >= gsd_m:
-        raise InputError(f"`gsd_m` must be positive and `dem_cell_m` >= it, got {gsd_m}, {dem_cell_m}")
-    ratio = dem_cell_m / gsd_m
-    if abs(ratio - round(ratio)) > 1e-9:
-        raise InputError(f"`dem_cell_m` must be a multiple of `gsd_m`, got {dem_cell_m}, {gsd_m}")
-    rng = np.random.default_rng(seed)
-    cols_d, rows_d = int(round(w_m / dem_cell_m)), int(round(h_m / dem_cell_m))
-    w_m, h_m = cols_d * dem_cell_m, rows_d * dem_cell_m
-    left = np.floor((center[0] - w_m / 2) / dem_cell_m) * dem_cell_m
-    top = np.floor((center[1] + h_m / 2) / dem_cell_m) * dem_cell_m
-    dem_tr = from_origin(left, top, dem_cell_m, dem_cell_m)
-    ortho_tr = from_origin(left, top, gsd_m, gsd_m)
-    shape = (int(round(h_m / gsd_m)), int(round(w_m / gsd_m)))
-
-    opt = scene or SceneOptions()
-    terrain = fractal_heights((rows_d, cols_d), dem_cell_m, relief_m, rng, base_m=base_height_m)
-    water = np.zeros(terrain.shape, bool)
-    if opt.water_fraction > 0 and relief_m > 0:
-        level = float(np.quantile(terrain, opt.water_fraction))
-        water = terrain <= level
-        terrain = np.maximum(terrain, level).astype(np.float32)
-    content = make_scene(w_m, h_m, rng, opt)
-    # no buildings in the water
-    keep = []
-    for b in content.buildings:
-        i, j = int(b.cy / dem_cell_m), int(b.cx / dem_cell_m)
-        if 0 <= i < rows_d and 0 <= j < cols_d and not water[i, j]:
-            keep.append(b)
-    content.buildings = keep
+    g = generate_parts(size_m=size_m, gsd_m=gsd_m, dem_cell_m=dem_cell_m, relief_m=relief_m,
+                       center=center, base_height_m=base_height_m, scene=scene, seed=seed)
+    rng, terrain, water, content = g.rng, g.terrain, g.water, g.content
+    dem_tr, ortho_tr, shape, opt, w_m, h_m = g.dem_tr, g.ortho_tr, g.shape, g.options, g.w_m, g.h_m
     ortho = paint_ortho(content, terrain, dem_cell_m, gsd_m, shape, rng,
                         sun_azimuth_deg=sun_azimuth_deg, sun_elevation_deg=sun_elevation_deg,
                         water_mask=water)

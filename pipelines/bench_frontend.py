@@ -103,7 +103,7 @@ SOURCES = ("built_over", "removed", "decoy", "decoy_shaded", "cloud")
 # sites out of it, or one decoy's copy would wipe out another's landmark
 DECOY_SEPARATION_M = 160.0
 # as in Sec. IV.E: each landmark on its own over its full window, best peak reported
-PAPER_CORRELATOR = MatchOptions(max_ambiguity=1.0, guide_anchors=0)
+PAPER_CORRELATOR = MatchOptions(similarity="ncc", max_ambiguity=1.0, guide_anchors=0)
 
 
 def gross_rates(world, db, camera, rng, *, sites: int = 10, clouds: int = 4,

@@ -101,7 +101,7 @@ def pick_landmarks(db: LandmarkDatabase, frame, camera: Camera, prior: NavPrior,
 # every landmark searched on its own over its full window (no guidance), no ambiguity
 # rejection,
 # so repeated structure and changed terrain become gross errors for RANSAC/LD.
-PAPER_CORRELATOR = MatchOptions(max_ambiguity=1.0, guide_anchors=0)
+PAPER_CORRELATOR = MatchOptions(similarity="ncc", max_ambiguity=1.0, guide_anchors=0)
 
 
 def plant_gross_sources(world, db: LandmarkDatabase, n_gross: int, sources, rng):

@@ -22,6 +22,8 @@ import numpy as np
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.peaks import second_peak_ratio
+from aerial_ldp.frontend.resolution import blur_sigma_px
+from aerial_ldp.frontend.stability import permanence
 from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.io.raster import Raster
 
@@ -51,11 +53,17 @@ class LandmarkOptions:
     quality : float
         Corner response relative to the strongest one below which candidates
         are dropped (``cv2.goodFeaturesToTrack`` ``qualityLevel``).
-    max_relief_m : float
+    max_relief_m : float or None
         Reject candidates whose terrain over the feature patch departs from a
         plane by more than this (roof edges, walls in the DEM): the matcher
         warps a chip as a plane, so only near-planar patches are located
-        exactly.
+        exactly. None: 3 ortho pixels (1.5 m at 0.5 m; what matters is the
+        parallax in pixels, so a 5 m ortho of mountains may depart by 15 m).
+    permanent : bool
+        Keep only candidates that look permanent
+        (:func:`aerial_ldp.frontend.stability.permanence`: the corner survives
+        a 4x coarser scale, the patch is not mostly shadow nor, with colour,
+        vegetation), for matching frames of another date.
     """
 
     count: int = 100
@@ -65,7 +73,8 @@ class LandmarkOptions:
     max_ambiguity: float = 0.7
     min_distance_px: int = 40
     quality: float = 0.02
-    max_relief_m: float = 1.5
+    max_relief_m: float | None = None
+    permanent: bool = False
 
     def __post_init__(self) -> None:
         for name in ("count", "chip_px", "feature_px", "min_distance_px"):
@@ -98,11 +107,18 @@ def _terrain_plane(dem: Raster, x: np.ndarray, y: np.ndarray, crs, half_m: float
     return sample_dem(dem, x, y, crs), coef[:, 1], coef[:, 2], relief
 
 
-def _candidates(gray: np.ndarray, margin: int, options: LandmarkOptions) -> tuple[np.ndarray, np.ndarray]:
+def _candidates(gray: np.ndarray, margin: int, options: LandmarkOptions,
+                valid: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     h, w = gray.shape
     mask = np.zeros((h, w), np.uint8)
     if h > 2 * margin and w > 2 * margin:
         mask[margin:h - margin, margin:w - margin] = 255
+    if valid is not None:
+        # no nodata anywhere in the chip: its edge would be the strongest "corner"
+        k = options.chip_px
+        inside = cv2.erode(valid.astype(np.uint8), np.ones((k, k), np.uint8),
+                           borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        mask[inside == 0] = 0
     pts = cv2.goodFeaturesToTrack(gray, maxCorners=20 * options.count, qualityLevel=options.quality,
                                   minDistance=options.min_distance_px, mask=mask, blockSize=7)
     if pts is None:
@@ -129,8 +145,13 @@ def _spread(xy: np.ndarray, texture: np.ndarray, shape: tuple[int, int], count: 
     return order[np.lexsort((-texture[order], rank))]
 
 
+def _finite_or_none(value: float) -> float | None:
+    return round(float(value), 3) if np.isfinite(value) else None
+
+
 def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float | None = None,
-                     options: LandmarkOptions | None = None) -> LandmarkDatabase:
+                     options: LandmarkOptions | None = None,
+                     colour: np.ndarray | None = None) -> LandmarkDatabase:
     """Build a landmark database from an orthophoto and a DEM (or a flat height).
 
     Parameters
@@ -142,6 +163,9 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     height : float or None
         Terrain height when there is no DEM.
     options : LandmarkOptions
+    colour : (H, W, 3) array or None
+        The ortho's RGB, for the vegetation and shadow tests of
+        ``options.permanent``.
 
     Returns
     -------
@@ -172,7 +196,12 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     half_feat = options.feature_px // 2
     radius_px = int(np.ceil(options.search_radius_m / gsd))
     margin = max(options.chip_px // 2 + 2, half_feat + 2)
-    ij, texture = _candidates(gray, margin, options)
+    valid = None if ortho.nodata is None else (ortho.data != ortho.nodata)
+    ij, texture = _candidates(gray, margin, options, valid)
+    dropped = {}
+    if options.permanent and len(ij):
+        keep, dropped = permanence(gray, ij, options.feature_px, colour=colour)
+        ij, texture = ij[keep], texture[keep]
 
     # Uniqueness: NCC of the feature patch over its search neighbourhood.
     g32 = gray.astype(np.float32)
@@ -197,7 +226,8 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
         relief = _terrain_plane(dem, x, y, ortho.crs, 0.5 * options.feature_px * gsd)[3]
         if len(z) and np.all(np.isnan(z)):
             raise DataFileError(f"DEM {dem.path!r} does not cover the ortho {ortho.path!r}")
-        z = np.where(relief <= options.max_relief_m, z, np.nan)
+        max_relief = 3.0 * gsd if options.max_relief_m is None else options.max_relief_m
+        z = np.where(relief <= max_relief, z, np.nan)
     else:
         z = np.full(len(x), float(height))
         zx = zy = np.zeros(len(x))
@@ -228,4 +258,7 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
                             np.full(n, gsd), texture, uniq,
                             {"source_ortho": str(ortho.path),
                              "source_dem": None if dem is None else str(dem.path),
-                             "search_radius_m": options.search_radius_m})
+                             "search_radius_m": options.search_radius_m,
+                             # the ortho's effective blur (px), for match_resolution
+                             "reference_blur_px": _finite_or_none(blur_sigma_px(gray, mask=valid)),
+                             **({"impermanent_rejected": dropped} if options.permanent else {})})

@@ -23,7 +23,7 @@ located by cross correlation, with gross errors).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -36,6 +36,7 @@ from aerial_ldp.frontend.match_options import MatchOptions
 # the peak grading lives in its own module; its names stay importable from here
 from aerial_ldp.frontend.peaks import second_peak_ratio, subpixel_peaks
 from aerial_ldp.frontend.predict import NavPrior, predict
+from aerial_ldp.frontend.resolution import BlurPlan, blur_sigma_px, matching_blur
 from aerial_ldp.frontend.warp import frame_from_chip
 from aerial_ldp.geo.frame import LocalFrame
 
@@ -49,6 +50,7 @@ class Matches:
     Attributes
     ----------
     ids : (M,) array of str
+        With ``max_peaks`` > 1 an ambiguous landmark's id appears once per peak.
     points_world : (M, 3) array
         Ground X, Y, Z in the local ENU frame (m).
     pixels : (M, 2) array
@@ -63,6 +65,8 @@ class Matches:
         Where the prior predicted them.
     rejected_ids : (K,) array of str
     rejected_reasons : (K,) array of str
+    rejected_scores : (K,) array
+        Best score each rejected landmark reached (NaN: never correlated).
     stats : dict
         How the frame was searched (``guided``, anchors, ...).
     """
@@ -76,6 +80,7 @@ class Matches:
     predicted: np.ndarray
     rejected_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
     rejected_reasons: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
+    rejected_scores: np.ndarray = field(default_factory=lambda: np.zeros(0))
     stats: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
@@ -88,6 +93,41 @@ class Matches:
     def rejection_counts(self) -> dict[str, int]:
         reasons, counts = np.unique(self.rejected_reasons, return_counts=True)
         return dict(zip(reasons.tolist(), counts.tolist(), strict=True))
+
+    def diagnostics(self) -> dict:
+        """What a user needs to see why a frame matched badly (JSON-ready).
+
+        ``rejections``: counts per reason; ``rejected``: each landmark that was
+        predicted inside the frame but not matched, with its reason and the
+        best score it reached (None: never correlated); ``scores``: median and
+        best score of the matches; ``search``: how the frame was searched
+        (:attr:`stats`).
+        """
+        inside = self.rejected_reasons != "outside frame"
+        best = [None if not np.isfinite(v) else round(float(v), 3)
+                for v in np.asarray(self.rejected_scores, float)[inside]] \
+            if len(self.rejected_scores) == len(self.rejected_ids) else [None] * int(inside.sum())
+        return {
+            "rejections": self.rejection_counts(),
+            "rejected": [{"id": str(i), "reason": str(r), "best_score": b} for i, r, b in
+                         zip(self.rejected_ids[inside], self.rejected_reasons[inside], best,
+                             strict=True)],
+            "scores": ({"median": round(float(np.median(self.score)), 3),
+                        "best": round(float(np.max(self.score)), 3)} if len(self) else {}),
+            "search": _jsonable(self.stats),
+        }
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return float(value) if np.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
 
 
 def _spread_pick(uv: np.ndarray, quality: np.ndarray, camera: Camera, k: int) -> np.ndarray:
@@ -172,9 +212,18 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     if img.ndim != 2 or img.shape != (camera.height, camera.width):
         raise InputError(f"`frame_image` has shape {img.shape} but the camera is "
                          f"{camera.height} x {camera.width} (rows x cols)")
+    if opt.similarity == "auto":
+        return _match_auto(img, camera, prior, database, frame, opt)
     X = database.points_enu(frame)
-    pred = predict(X, camera, prior, n_sigma=opt.n_sigma)
     H = frame_from_chip(database.chip_affine_enu(frame), camera, prior.pose, X)
+    chips = None
+    plan = None
+    if opt.match_resolution:
+        plan = _blur_plan(img, database, H, camera, opt)
+        if plan.downsample > 1:
+            return _match_downsampled(img, camera, prior, database, frame, opt, plan)
+        img, chips = _apply_blur(img, database.chips, plan)
+    pred = predict(X, camera, prior, n_sigma=opt.n_sigma)
     n = len(database)
     s = int(opt.template_px)
     p = pred.pixels.copy()
@@ -189,7 +238,7 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     if opt.guide_anchors and len(todo) > 2 * opt.guide_anchors and np.nanmax(half[todo]) > opt.coarse_radius_px:
         anchors = _spread_pick(p[todo], database.uniqueness[todo], camera, opt.guide_anchors)
         anchors = todo[anchors]
-        _search_batch(anchors, img, database, H, p, half, opt, st, cache)
+        _search_batch(anchors, img, database, H, p, half, opt, st, cache, chips)
         guide = _guide(anchors, st, X, camera, prior, opt)
         if guide is not None:
             H_img, radius, inliers = guide
@@ -207,7 +256,11 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         else:
             stats = {"guided": False, "anchors": len(anchors), "reason": "anchors disagree"}
             todo = np.setdiff1d(todo, anchors)
-    _search_batch(todo, img, database, H, p, half, opt, st, cache)
+    _search_batch(todo, img, database, H, p, half, opt, st, cache, chips)
+    if plan is not None:
+        stats["resolution"] = plan.as_dict()
+    n_min = np.full(n, opt.min_score)
+    n_scale = np.full(n, opt.error_scale)
     found, meas_base, patches, score, ambiguity, reason = (
         st.found, st.meas_base, st.patches, st.score, st.ambiguity, st.reason)
     p = pred.pixels
@@ -215,24 +268,158 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     offsets, curvature = subpixel_peaks(patches)
     with np.errstate(divide="ignore", invalid="ignore"):
         sigma = np.sqrt(opt.error_floor_px**2
-                        + opt.error_scale**2 * np.maximum(1 - score, 0) / curvature)
+                        + n_scale**2 * np.maximum(1 - score, 0) / curvature)
     sigma = np.where(np.isfinite(sigma), sigma, np.inf)
-    low = found & (score < opt.min_score)
+    low = found & (score < n_min)
     reason[low] = "low score"
     amb_bad = found & ~low & (ambiguity > opt.max_ambiguity)
     reason[amb_bad] = "ambiguous"
     flat = found & ~low & ~amb_bad & (curvature <= 0)
     reason[flat] = "no peak curvature"
     ok = found & (reason == "")
+    rows = np.flatnonzero(ok)
+    pixels = meas_base + offsets
+    if opt.max_peaks > 1:
+        # an ambiguous landmark passes its plausible peaks on as separate
+        # correspondences (same world point): RANSAC/LD's consensus picks at most
+        # one of them, the others are gross errors it rejects (Sec. IV.A)
+        multi = np.flatnonzero(amb_bad & ~flat)
+        extra = [(k, r) for k in multi for r in st.alternates[k][: opt.max_peaks - 1]]
+        if extra:
+            k_extra = np.array([k for k, _ in extra])
+            off_e, curv_e = subpixel_peaks(np.array([r[2] for _, r in extra]))
+            sc_e = np.array([r[0] for _, r in extra])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sig_e = np.sqrt(opt.error_floor_px**2
+                                + n_scale[k_extra]**2 * np.maximum(1 - sc_e, 0) / curv_e)
+            good = np.isfinite(sig_e) & (curv_e > 0) & (sc_e >= n_min[k_extra])
+            k_extra, sc_e, sig_e = k_extra[good], sc_e[good], sig_e[good]
+            px_e = (np.array([r[1] for _, r in extra]) + off_e)[good]
+            reason[multi] = ""
+            ok = found & (reason == "")
+            rows = np.r_[np.flatnonzero(ok), k_extra]
+            pixels = np.vstack([pixels, px_e])
+            sigma = np.r_[sigma, sig_e]
+            score = np.r_[score, sc_e]
+            ambiguity = np.r_[ambiguity, ambiguity[k_extra]]
+            stats["multi_peak_landmarks"] = int(len(multi))
+            stats["extra_peaks"] = int(len(k_extra))
+            pick = np.r_[np.flatnonzero(ok), len(found) + np.arange(len(k_extra))]
+        else:
+            pick = rows
+    else:
+        pick = rows
     return Matches(
-        ids=database.ids[ok],
-        points_world=X[ok],
-        pixels=(meas_base + offsets)[ok],
-        sigma_px=sigma[ok],
-        score=score[ok],
-        ambiguity=ambiguity[ok],
-        predicted=p[ok],
+        ids=database.ids[rows],
+        points_world=X[rows],
+        pixels=pixels[pick],
+        sigma_px=sigma[pick],
+        score=score[pick],
+        ambiguity=ambiguity[pick],
+        predicted=p[rows],
         rejected_ids=database.ids[~ok],
         rejected_reasons=reason[~ok].astype(str),
+        rejected_scores=np.where(found, st.score, np.nan)[~ok],
         stats=stats,
     )
+
+
+# rejections that say the similarity did not recognise the place
+_SIMILARITY_FAILURES = ("low score", "ambiguous", "no peak curvature")
+
+
+def _match_auto(img, camera: Camera, prior: NavPrior, database: LandmarkDatabase,
+                frame: LocalFrame, opt: MatchOptions) -> Matches:
+    """``similarity="auto"``: NCC; when NCC matched fewer than ``opt.auto_ncc_rate``
+    of the landmarks whose correlation peaked inside their window (matched, or
+    rejected for a low score, ambiguity or no curvature), the frame is of another
+    date or sensor than the reference and is matched again, wholly, with CFOG
+    (guidance included).
+
+    A frame of the reference's own date and sensor costs NCC's time; one of
+    another date costs NCC's plus CFOG's, and keeps none of NCC's matches (on the
+    real pairs NCC's accepted peaks held gross errors of 4-16 px that CFOG's
+    did not: docs/frontend.md).
+    """
+    first = match_frame(img, camera, prior, database, frame, options=replace(opt, similarity="ncc"))
+    # the rate counts the landmarks whose correlation peaked inside their window:
+    # an edge peak is as often a window clipped by the frame's border
+    matched = len(set(first.ids.tolist()))
+    failed = int(np.isin(first.rejected_reasons, _SIMILARITY_FAILURES).sum())
+    rate = matched / max(matched + failed, 1)
+    if rate >= opt.auto_ncc_rate:
+        return replace(first, stats=dict(first.stats, similarity="ncc", ncc_rate=round(rate, 3)))
+    second = match_frame(img, camera, prior, database, frame, options=replace(opt, similarity="cfog"))
+    return replace(second, stats=dict(second.stats, similarity="cfog", ncc_rate=round(rate, 3)))
+
+
+def _chip_to_frame_scale(H: np.ndarray, chip_px: int) -> np.ndarray:
+    """(N,) frame pixels per chip pixel at each chip's centre (sqrt |det| of the warp's Jacobian)."""
+    c = chip_px / 2.0
+    q = H @ np.array([c, c, 1.0])
+    w = q[:, 2]
+    x = q[:, :2] / w[:, None]
+    J = (H[:, :2, :2] - x[:, :, None] * H[:, 2:3, :2]) / w[:, None, None]
+    with np.errstate(invalid="ignore"):
+        return np.sqrt(np.abs(np.linalg.det(J)))
+
+
+def _blur_plan(img: np.ndarray, database: LandmarkDatabase, H: np.ndarray, camera: Camera,
+               opt: MatchOptions) -> BlurPlan:
+    """Effective blurs of chips and frame, and how to meet at the coarser."""
+    ref = opt.reference_blur_px
+    if ref is None:
+        ref = database.meta.get("reference_blur_px")
+    if ref is None:
+        # a fixed spread subset keeps this cheap on big databases
+        ref = blur_sigma_px(database.chips[:: max(1, len(database) // 64)])
+    h, w = img.shape
+    # a central crop of at most 1024 x 1024 px: the frame's optics and
+    # motion blur are the same all over, and a full 2000 x 2000 frame costs ~0.1 s
+    y0, x0 = max(0, (h - 1024) // 2), max(0, (w - 1024) // 2)
+    frame_blur = blur_sigma_px(img[y0:y0 + 1024, x0:x0 + 1024])
+    scale = _chip_to_frame_scale(H, database.chip_px)
+    uv = (H @ np.array([database.chip_px / 2.0, database.chip_px / 2.0, 1.0]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = uv[:, :2] / uv[:, 2:3]
+    seen = camera.contains(np.nan_to_num(uv, nan=-1e9)) & np.isfinite(scale)
+    s = float(np.median(scale[seen])) if seen.any() else float("nan")
+    return matching_blur(float(ref), frame_blur, s)
+
+
+def _apply_blur(img: np.ndarray, chips: np.ndarray, plan: BlurPlan):
+    """(frame, chips) blurred as ``plan`` says (chips None when left alone)."""
+    if plan.frame_sigma_px > 0:
+        img = cv2.GaussianBlur(img.astype(np.float32), (0, 0), plan.frame_sigma_px)
+    if plan.chip_sigma_px <= 0 or len(chips) == 0:
+        return img, None
+    # chips as the channels of one image: one OpenCV call per 128 chips (the most
+    # channels the binding takes), not per chip
+    stack = np.moveaxis(chips.astype(np.float32), 0, 2)
+    out = np.concatenate([
+        cv2.GaussianBlur(np.ascontiguousarray(stack[:, :, k:k + 128]), (0, 0), plan.chip_sigma_px)
+        .reshape(stack.shape[:2] + (-1,)) for k in range(0, stack.shape[2], 128)], axis=2)
+    return img, np.moveaxis(out, 2, 0)
+
+
+def _match_downsampled(img: np.ndarray, camera: Camera, prior: NavPrior,
+                       database: LandmarkDatabase, frame: LocalFrame, opt: MatchOptions,
+                       plan: BlurPlan) -> Matches:
+    """Match on the frame area-averaged by ``plan.downsample`` (a frame far sharper
+    than the reference), then scale pixels and expected errors back.
+
+    Area-averaging by ``d`` maps continuous pixel ``x`` to ``x / d`` (corner
+    origin), so the camera becomes ``f / d``, ``c / d`` (same distortion).
+    """
+    d = plan.downsample
+    h, w = (img.shape[0] // d) * d, (img.shape[1] // d) * d
+    small = cv2.resize(img[:h, :w].astype(np.float32), (w // d, h // d), interpolation=cv2.INTER_AREA)
+    # the distortion coefficients act on normalised coordinates: they stay
+    cam_d = Camera(w // d, h // d, camera.focal_px / d, camera.principal_point / d,
+                   model=camera.model,
+                   focal_y=None if camera.focal_y is None else camera.focal_y / d,
+                   distortion=camera.distortion)
+    m = match_frame(small, cam_d, prior, database, frame, options=opt)
+    stats = dict(m.stats, downsample=d, resolution_full=plan.as_dict())
+    return replace(m, pixels=m.pixels * d, sigma_px=m.sigma_px * d, predicted=m.predicted * d,
+                   stats=stats)

@@ -10,8 +10,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from aerial_ldp.errors import InputError
+from aerial_ldp.frontend.similarity import SIMILARITIES
 
-__all__ = ["MatchOptions"]
+__all__ = ["MatchOptions", "SIMILARITY_DEFAULTS"]
+
+
+# per similarity: the score below which a peak is rejected and the scale of the
+# expected error (calibrated on the correct matches of pipelines.bench_real and
+# pipelines.bench_frontend: docs/frontend.md); "auto" grades each landmark by
+# the similarity it chose for the frame
+SIMILARITY_DEFAULTS = {"ncc": {"min_score": 0.5, "error_scale": 0.2},
+                       "cfog": {"min_score": 0.25, "error_scale": 0.15}}
 
 
 @dataclass(frozen=True)
@@ -34,8 +43,40 @@ class MatchOptions:
         Search half-width in standard deviations of the predicted position.
     max_search_px : float
         Cap on the search half-width.
-    min_score : float
-        Reject peaks with a lower NCC.
+    similarity : {"auto", "ncc", "cfog"}
+        ``"ncc"``: normalised cross correlation of grey values (the paper's
+        correlator). ``"cfog"``: correlation of dense gradient-orientation
+        channels (:mod:`.similarity`), made for a reference of another date,
+        season or sensor (about 6 x NCC's time). ``"auto"``: NCC; when NCC
+        matched fewer than ``auto_ncc_rate`` of the landmarks whose
+        correlation peaked inside their window (matched or rejected for a low
+        score, ambiguity or no curvature), the frame is matched again with
+        CFOG and that result is returned (``Matches.stats["similarity"]``).
+    auto_ncc_rate : float
+        See ``similarity="auto"`` (0.8: NCC recognised 80-100 % on the same-date
+        and same-day frames measured, 11-83 % on frames of another date:
+        docs/frontend.md).
+    match_resolution : bool
+        Estimate the effective blur of the chips and of the frame
+        (:mod:`.resolution`) and blur the sharper to the softer (downsampling
+        a frame far sharper than the reference) before correlating.
+    coarse_candidates : int
+        Local maxima of the coarse level verified at full resolution (best
+        first, at least ``exclusion_px`` apart); the best full-resolution score
+        wins and the ambiguity is the runner-up's score over it. 1: the coarse
+        maximum only (a maximum on the window's border is then rejected).
+    max_peaks : int
+        Up to this many peaks of an *ambiguous* landmark are passed on as
+        separate correspondences (same id and world point, each with its score
+        and expected error) instead of rejecting it; 1: rejected.
+    reference_blur_px : float or None
+        Effective blur of the reference chips (chip pixels); None: the
+        database's ``meta["reference_blur_px"]``, else estimated from the chips.
+    min_score : float or None
+        Reject peaks with a lower score; None: ``SIMILARITY_DEFAULTS`` (0.5
+        for NCC, 0.25 for CFOG, whose scores run lower: docs/frontend.md;
+        with ``"auto"`` each pass takes its own). ``dataclasses.replace``
+        keeps a resolved value: pass None again when changing ``similarity``.
     max_ambiguity : float
         Reject when the second peak exceeds this fraction of the best.
     exclusion_px : int
@@ -43,10 +84,10 @@ class MatchOptions:
         which other maxima do not count as rivals.
     min_template_std : float
         Reject templates flatter than this (grey levels).
-    error_floor_px, error_scale : float
+    error_floor_px, error_scale : float (error_scale None: ``SIMILARITY_DEFAULTS``)
         Expected error ``sqrt(floor^2 + scale^2 (1 - score) / curvature)``,
         with ``curvature`` the smallest principal curvature (1/px^2) of the
-        NCC peak (docs/frontend.md: calibration in the benchmark).
+        correlation peak (docs/frontend.md: calibration in the benchmarks).
     guide_anchors : int
         Guided matching (0: off). Search this many spread anchor landmarks
         over their full windows first, fit the image homography from their
@@ -64,20 +105,37 @@ class MatchOptions:
     max_downsample: int = 4
     n_sigma: float = 3.0
     max_search_px: float = 400.0
-    min_score: float = 0.5
+    min_score: float | None = None
     max_ambiguity: float = 0.85
     exclusion_px: int = 2
     min_template_std: float = 2.0
     error_floor_px: float = 0.1
-    error_scale: float = 0.2
+    error_scale: float | None = None
     guide_anchors: int = 12
     guide_max_residual_px: float = 2.0
+    similarity: str = "auto"
+    auto_ncc_rate: float = 0.8
+    match_resolution: bool = False
+    coarse_candidates: int = 1
+    max_peaks: int = 1
+    reference_blur_px: float | None = None
 
     def __post_init__(self) -> None:
+        if self.similarity not in SIMILARITIES:
+            raise InputError(f"`similarity` must be one of {SIMILARITIES}, got {self.similarity!r}")
+        for name in ("coarse_candidates", "max_peaks"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"`{name}` must be an integer >= 1")
+        # "auto" leaves them unresolved: each of its passes takes its similarity's
+        for name in ("min_score", "error_scale"):
+            if getattr(self, name) is None and self.similarity != "auto":
+                object.__setattr__(self, name, SIMILARITY_DEFAULTS[self.similarity][name])
         for name in ("template_px", "coarse_template_px", "coarse_radius_px", "max_downsample"):
             if int(getattr(self, name)) < 3:
                 raise InputError(f"`{name}` must be an integer >= 3")
-        if not 0 <= self.min_score < 1:
+        if self.min_score is not None and not 0 <= self.min_score < 1:
             raise InputError("`min_score` must be in [0, 1)")
+        if not 0 <= self.auto_ncc_rate <= 1:
+            raise InputError("`auto_ncc_rate` must be in [0, 1]")
         if not 0 < self.max_ambiguity <= 1:
             raise InputError("`max_ambiguity` must be in (0, 1]")

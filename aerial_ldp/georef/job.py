@@ -173,7 +173,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         t = time.perf_counter()
         rng = np.random.default_rng([int(context.options.seed), zlib.crc32(name.encode())])
         n = len(matches)
-        stats = {"matches": n, "landmarks": len(database)}
+        stats = {"matches": n, "landmarks": len(database), "matcher": matches.diagnostics()}
         if n < 4:
             raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats)
         # undistorted once: RANSAC/LD solves in the ideal pinhole of the camera

@@ -20,7 +20,7 @@ from data_synth.render import render_frame
 from data_synth.world import make_world
 
 # the Sec. IV.E correlator: every landmark over its whole window, best peak reported
-PAPER = MatchOptions(max_ambiguity=1.0, guide_anchors=0)
+PAPER = MatchOptions(similarity="ncc", max_ambiguity=1.0, guide_anchors=0)
 
 
 @pytest.fixture(scope="module")

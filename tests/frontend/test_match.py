@@ -103,9 +103,9 @@ def test_match_frame_guided_search_agrees_with_full_windows(scene, shot):
     database = select_landmarks(read_raster(scene.ortho_path), read_raster(scene.dem_path),
                                 options=LandmarkOptions(count=250, min_distance_px=24))
     guided = match_frame(image, scene.camera, prior, database, scene.frame,
-                         options=MatchOptions(guide_anchors=10))
+                         options=MatchOptions(similarity="ncc", guide_anchors=10))
     full = match_frame(image, scene.camera, prior, database, scene.frame,
-                       options=MatchOptions(guide_anchors=0))
+                       options=MatchOptions(similarity="ncc", guide_anchors=0))
     assert guided.stats["guided"] and guided.stats["anchor_inliers"] >= 6
     assert not full.stats["guided"]
     common, gi, fi = np.intersect1d(guided.ids, full.ids, return_indices=True)

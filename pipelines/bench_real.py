@@ -1,0 +1,314 @@
+"""Benchmark of the front end on real frame/reference pairs (docs/frontend.md, "Real pairs").
+
+For each real pair of :mod:`pipelines.real_pairs` (a real frame with a known
+pose against a reference ortho of another date and/or sensor) and each
+matcher setting: landmarks selected from the reference ortho + DEM, the
+frame matched from a navigation prior drawn around the true pose, RANSAC/LD
+(:func:`aerial_ldp.locate`) on the matches. Reported per pair and matcher:
+landmarks visible (true projection inside the frame), matched, correct
+(within the pair's tolerance of the true projection), the rejection reasons,
+the pose error (centre, m; rotation, deg) and the gross errors left in the
+final consensus.
+
+Truth scores only, after the fact; the matcher sees the frame, the camera,
+the prior and the database.
+
+Run: ``python -m pipelines.bench_real [--priors 2] [--json] [--cases ngi-qb2,s2]``.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A, Sec. IV.E.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import cv2
+import numpy as np
+
+from aerial_ldp.camera import Pose, heading_pitch_roll
+from aerial_ldp.frontend import LandmarkOptions, MatchOptions, NavPrior, match_frame, select_landmarks
+from aerial_ldp.ld import locate
+
+# matcher settings compared (fresh options: min_score follows the similarity)
+MATCHERS = {
+    "auto (default)": dict(),
+    "ncc": dict(similarity="ncc"),
+    "cfog": dict(similarity="cfog"),
+    "cfog+res": dict(similarity="cfog", match_resolution=True),
+    "cfog+res+c3": dict(similarity="cfog", match_resolution=True, coarse_candidates=3),
+    "cfog+res+c3+mp": dict(similarity="cfog", match_resolution=True, coarse_candidates=3,
+                           max_peaks=3),
+}
+# navigation priors per kind of pair: (centre sigma m, attitude sigma deg)
+PRIORS = {"ngi": (30.0, 0.5), "s2": (30.0, 0.1), "synth": (5.0, 2.0)}
+# the issue's wide prior at UAV height, tried on the synthetic frames (250 m up)
+WIDE_PRIOR = (20.0, 6.0)
+
+
+def draw_prior(pose: Pose, rng, sigma_m: float, sigma_deg: float) -> NavPrior:
+    hpr = heading_pitch_roll(pose)
+    return NavPrior(pose.center + rng.normal(0, sigma_m, 3),
+                    hpr + np.radians(rng.normal(0, sigma_deg, 3)), sigma_m, np.radians(sigma_deg))
+
+
+def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None) -> dict:
+    """Match one frame, solve, and score against the truth.
+
+    ``permanent`` (N,) bool (synthetic pairs): also count the visible permanent
+    landmarks and how many of them were matched correctly.
+    """
+    X = db.points_enu(case.frame)
+    truth_uv = case.camera.project(X, case.pose)
+    # visible: the true image at least half a coarse template inside the frame (what
+    # the matcher can search without its window leaving the frame)
+    visible = case.camera.contains(np.nan_to_num(truth_uv, nan=-1e9),
+                                   margin=opt.coarse_template_px / 2)
+    t0 = time.perf_counter()
+    m = match_frame(case.image, case.camera, prior, db, case.frame, options=opt)
+    t_match = time.perf_counter() - t0
+    idx = np.searchsorted(db.ids, m.ids)
+    err = np.linalg.norm(m.pixels - truth_uv[idx], axis=1)
+    correct = err < case.tolerance_px
+    row = {"visible": int(visible.sum()), "matched": len(m), "correct": int(correct.sum()),
+           "gross": int((~correct).sum()), "reasons": m.rejection_counts(),
+           "match_s": round(t_match, 3), "stats": m.stats}
+    if permanent is not None:
+        row["permanent_visible"] = int((visible & permanent).sum())
+        row["permanent_correct"] = int((correct & permanent[idx] & visible[idx]).sum())
+    if correct.any():
+        # calibration of the expected error on the correct matches
+        row["err_over_sigma_rms"] = float(np.sqrt(np.mean((err[correct] / m.sigma_px[correct]) ** 2)))
+    if len(correct):
+        row["median_err_correct_px"] = float(np.median(err[correct])) if correct.any() else None
+    row.update(ok=False, centre_err_m=None, rot_err_deg=None, consensus=0, consensus_gross=0)
+    if len(m) >= 6:
+        ld = locate(m.points_world, m.pixels, case.camera, sigma=m.sigma_px, scores=m.score, rng=rng)
+        if ld.ok:
+            row.update(ok=True,
+                       centre_err_m=float(np.linalg.norm(ld.pose.center - case.pose.center)),
+                       rot_err_deg=float(np.degrees(ld.pose.rotation_angle_to(case.pose))),
+                       consensus=int(ld.num_consensus),
+                       consensus_gross=int(np.sum(ld.consensus & ~correct)),
+                       consensus_gross_err_px=np.round(err[ld.consensus & ~correct], 1).tolist(),
+                       # several peaks of one landmark in the consensus
+                       consensus_dup=int(ld.num_consensus - len(np.unique(m.ids[ld.consensus]))),
+                       std_centre_m=float(np.linalg.norm([ld.std[k] for k in ("X", "Y", "Z")]))
+                       if ld.std else None)
+    return row
+
+
+def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
+        matchers: list[str] | None = None, count: int = 120, root=None,
+        synth_seeds=(0, 1, 2, 3, 4, 5), wide: bool = True, min_distance_px: int = 40) -> dict:
+    from data_synth.another_date import permanent_landmarks
+    from pipelines.real_pairs import ngi_cases, s2_cases, synthetic_cases
+
+    cv2.setNumThreads(1)
+    out = {"pairs": {}, "priors": {k: {"sigma_m": v[0], "sigma_deg": v[1]} for k, v in PRIORS.items()}}
+    wanted = lambda prefix: not cases or any(c.startswith(prefix) or prefix.startswith(c)  # noqa: E731
+                                             for c in cases)
+    todo = []
+    if wanted("ngi-qb2") or wanted("ngi-ngi"):
+        todo += ngi_cases(root, qb2=wanted("ngi-qb2"), across=wanted("ngi-ngi"))
+    if wanted("s2"):
+        todo += s2_cases(root)
+    if wanted("synth-date"):
+        todo += synthetic_cases(synth_seeds, changed=True)
+    if wanted("synth-same"):
+        todo += synthetic_cases(synth_seeds[:2], changed=False)
+    for case in todo:
+        kind = case.name.split()[0]
+        if cases and not any(case.name.startswith(c) for c in cases):
+            continue
+        db = select_landmarks(case.ortho, case.dem, height=case.height,
+                              options=LandmarkOptions(count=3 * count if kind.startswith("synth")
+                                                      else count, min_distance_px=min_distance_px))
+        permanent = (permanent_landmarks(case.two_dates, db) if hasattr(case, "two_dates")
+                     else None)
+        levels = [("", PRIORS[kind.split("-")[0]])]
+        if kind.startswith("synth") and wide:
+            levels.append((f" wide ({WIDE_PRIOR[0]:g} m, {WIDE_PRIOR[1]:g} deg)", WIDE_PRIOR))
+        for suffix, (sig_m, sig_deg) in levels:
+            rng = np.random.default_rng([seed, sum(map(ord, case.name))])
+            drawn = [draw_prior(case.pose, rng, sig_m, sig_deg) for _ in range(priors)]
+            rows = {}
+            for name in matchers or MATCHERS:
+                opt = MatchOptions(**MATCHERS[name])
+                rows[name] = [evaluate(case, db, p, opt, np.random.default_rng(seed + k), permanent)
+                              for k, p in enumerate(drawn)]
+            out["pairs"][case.name + suffix] = {"note": case.note, "landmarks": len(db),
+                                                "pose_fit_rms_px": case.pose_fit_rms_px,
+                                                "tolerance_px": case.tolerance_px, "rows": rows}
+    return out
+
+
+def permanence_table(seeds=(0, 1, 2, 3, 4, 5), count: int = 360) -> list[dict]:
+    """Per two-date world: landmarks and permanent ones without and with
+    ``LandmarkOptions(permanent=True)`` (RGB reference)."""
+    from pyproj import CRS
+
+    from aerial_ldp.io.raster import Raster, to_gray
+    from data_synth.another_date import make_two_dates, permanent_landmarks
+
+    out = []
+    for seed in seeds:
+        two = make_two_dates(size_m=(700.0, 700.0), seed=seed)
+        ref = two.reference
+        crs = CRS.from_user_input(ref.crs)
+        ortho = Raster(to_gray(ref.ortho), ref.ortho_transform, crs)
+        dem = Raster(ref.dem, ref.dem_transform, crs)
+        plain = select_landmarks(ortho, dem, options=LandmarkOptions(count=count))
+        perm = select_landmarks(ortho, dem, options=LandmarkOptions(count=count, permanent=True),
+                                colour=ref.ortho)
+        out.append({"seed": seed, "landmarks": len(plain),
+                    "permanent": int(permanent_landmarks(two, plain).sum()),
+                    "landmarks_with_tests": len(perm),
+                    "permanent_with_tests": int(permanent_landmarks(two, perm).sum()),
+                    "dropped": perm.meta["impermanent_rejected"]})
+    return out
+
+
+def _summary(rows: list[dict]) -> dict:
+    """Means over the priors of a pair (counts), medians of the pose errors."""
+    n = len(rows)
+    ok = [r for r in rows if r["ok"]]
+    med = lambda key: float(np.median([r[key] for r in ok])) if ok else float("nan")  # noqa: E731
+    calib = [r["err_over_sigma_rms"] for r in rows if "err_over_sigma_rms" in r]
+    reasons: dict = {}
+    for r in rows:
+        for k, v in r["reasons"].items():
+            if k != "outside frame":
+                reasons[k] = reasons.get(k, 0) + v
+    return {
+        "visible": sum(r["visible"] for r in rows) / n, "matched": sum(r["matched"] for r in rows) / n,
+        "correct": sum(r["correct"] for r in rows) / n, "gross": sum(r["gross"] for r in rows) / n,
+        "solved": f"{len(ok)}/{n}", "centre_m": med("centre_err_m"), "std_m": med("std_centre_m"),
+        "rot_deg": med("rot_err_deg"),
+        "cons_gross": sum(r["consensus_gross"] for r in ok),
+        # a false pose: further from the truth than 3 of its own standard deviations
+        "false_pose": sum(1 for r in ok if r["centre_err_m"] > 3 * r["std_centre_m"]),
+        "permanent": (f"{sum(r['permanent_correct'] for r in rows)}/"
+                      f"{sum(r['permanent_visible'] for r in rows)}"
+                      if "permanent_visible" in rows[0] else ""),
+        "err_sigma": float(np.median(calib)) if calib else float("nan"),
+        "reasons": reasons,
+    }
+
+
+_COLUMNS = ("pair", "matcher", "visible", "matched", "correct", "gross", "solved", "centre err m",
+            "centre std m", "rot err deg", "gross in consensus", "false pose", "permanent",
+            "err/sigma", "rejections (not outside frame)")
+
+
+def print_table(out: dict, markdown: bool = False) -> None:
+    """One row per pair and matcher (means over the priors drawn)."""
+    print("priors (centre sigma m, attitude sigma deg): "
+          + ", ".join(f"{k} {v['sigma_m']} m {v['sigma_deg']} deg" for k, v in out["priors"].items()))
+    rows = []
+    for pair, p in out["pairs"].items():
+        for name, got in p["rows"].items():
+            s = _summary(got)
+            rows.append([pair, name, f"{s['visible']:.1f}", f"{s['matched']:.1f}",
+                         f"{s['correct']:.1f}", f"{s['gross']:.1f}", s["solved"],
+                         f"{s['centre_m']:.2f}", f"{s['std_m']:.2f}", f"{s['rot_deg']:.3f}",
+                         str(s["cons_gross"]), str(s["false_pose"]), s["permanent"],
+                         f"{s['err_sigma']:.2f}",
+                         ", ".join(f"{k} {v}" for k, v in sorted(s["reasons"].items()))])
+    if markdown:
+        print("| " + " | ".join(_COLUMNS) + " |")
+        print("|" + "---|" * len(_COLUMNS))
+        for r in rows:
+            print("| " + " | ".join(r) + " |")
+        return
+    widths = [max(len(c), *(len(r[i]) for r in rows)) if rows else len(c)
+              for i, c in enumerate(_COLUMNS[:-1])]
+    print("  ".join(c.rjust(w) for c, w in zip(_COLUMNS[:-1], widths, strict=True)) + "  rejections")
+    for r in rows:
+        print("  ".join(v.rjust(w) for v, w in zip(r[:-1], widths, strict=True)) + "  " + r[-1])
+
+
+def pooled_table(out: dict, markdown: bool = False) -> None:
+    """Sums per kind of pair (``ngi-qb2``, ``ngi-ngi``, ``s2``, ``synth-date``,
+    ``synth-same``, and their wide-prior rows) and matcher."""
+    acc: dict = {}
+    for pair, p in out["pairs"].items():
+        group = pair.split()[0] + (" wide prior" if "wide" in pair else "")
+        for name, rows in p["rows"].items():
+            a = acc.setdefault((group, name), dict(runs=0, solved=0, visible=0, correct=0,
+                                                   gross=0, cons_gross=0, false_pose=0,
+                                                   perm_visible=0, perm_correct=0))
+            for r in rows:
+                a["runs"] += 1
+                a["visible"] += r["visible"]
+                a["correct"] += r["correct"]
+                a["gross"] += r["gross"]
+                a["perm_visible"] += r.get("permanent_visible", 0)
+                a["perm_correct"] += r.get("permanent_correct", 0)
+                if r["ok"]:
+                    a["solved"] += 1
+                    a["cons_gross"] += r["consensus_gross"]
+                    a["false_pose"] += int(r["centre_err_m"] > 3 * r["std_centre_m"])
+    cols = ("pairs", "matcher", "frames solved", "correct / visible", "gross matches",
+            "gross in consensus", "false poses", "permanent correct / visible")
+    lines = []
+    for (group, name), a in acc.items():
+        perm = (f"{a['perm_correct']}/{a['perm_visible']} ({a['perm_correct'] / a['perm_visible']:.0%})"
+                if a["perm_visible"] else "")
+        lines.append([group, name, f"{a['solved']}/{a['runs']}", f"{a['correct']}/{a['visible']}",
+                      str(a["gross"]), str(a["cons_gross"]), str(a["false_pose"]), perm])
+    if markdown:
+        print("| " + " | ".join(cols) + " |")
+        print("|" + "---|" * len(cols))
+        for row in lines:
+            print("| " + " | ".join(row) + " |")
+        return
+    widths = [max(len(c), *(len(r[i]) for r in lines)) if lines else len(c)
+              for i, c in enumerate(cols)]
+    print("  ".join(c.rjust(w) for c, w in zip(cols, widths, strict=True)))
+    for row in lines:
+        print("  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)))
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--priors", type=int, default=2, help="Priors drawn per pair.")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cases", default=None, help="Comma-separated name prefixes (ngi-qb2, ngi-ngi, s2).")
+    ap.add_argument("--matchers", default=None, help=f"Comma-separated, of {', '.join(MATCHERS)}.")
+    ap.add_argument("--count", type=int, default=120, help="Landmarks selected per reference.")
+    ap.add_argument("--min-distance-px", type=int, default=40,
+                    help="Landmark spacing in reference pixels (LandmarkOptions.min_distance_px).")
+    ap.add_argument("--no-wide", action="store_true",
+                    help=f"Skip the wide prior {WIDE_PRIOR} on the synthetic frames.")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--table", default=None, help="Print the table of a --json output file.")
+    ap.add_argument("--markdown", action="store_true", help="The table as Markdown.")
+    ap.add_argument("--pooled", action="store_true",
+                    help="Sums per kind of pair and matcher instead of one row per pair.")
+    ap.add_argument("--permanence", action="store_true",
+                    help="Only the permanence tests on the two-date worlds.")
+    args = ap.parse_args(argv)
+    if args.permanence:
+        for row in permanence_table():
+            print(row)
+        return
+    if args.table:
+        with open(args.table) as fh:
+            out = json.load(fh)
+        (pooled_table if args.pooled else print_table)(out, args.markdown)
+        return
+    out = run(args.priors, args.seed, args.cases.split(",") if args.cases else None,
+              args.matchers.split(",") if args.matchers else None, args.count,
+              wide=not args.no_wide, min_distance_px=args.min_distance_px)
+    if args.json:
+        print(json.dumps(out, indent=1, default=str))
+        return
+    (pooled_table if args.pooled else print_table)(out, args.markdown)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,58 @@
+"""The front end on frames of another date: synthetic two-date worlds and the real pairs.
+
+The real pairs are read in place from ``../shared/real`` (tests/_real_data.py);
+their licences keep them out of the repository.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipelines import bench_real
+from tests._real_data import REAL_ROOT
+
+
+def _rows(out, matcher):
+    return [r for p in out["pairs"].values() for r in p["rows"][matcher]]
+
+
+def test_another_date_frames_match_most_permanent_landmarks_without_a_false_pose():
+    # soft reference, moved vehicles, trees, another sun, season and sensor
+    out = bench_real.run(priors=1, cases=["synth-date"], matchers=["auto (default)", "ncc"],
+                         synth_seeds=(0, 1), wide=False)
+    rows = _rows(out, "auto (default)")
+    assert len(rows) == 2
+    visible = sum(r["permanent_visible"] for r in rows)
+    correct = sum(r["permanent_correct"] for r in rows)
+    # 30 of 39 over six seeds (docs/frontend.md); NCC alone: 14 of 39
+    assert visible >= 10 and correct >= 0.7 * visible
+    assert sum(r["permanent_correct"] for r in _rows(out, "ncc")) <= 0.5 * visible
+    for r in rows:
+        assert r["ok"] and r["centre_err_m"] < 3 * r["std_centre_m"]
+
+
+def test_sentinel2_two_dates_cross_date_chips_locate_the_frame():
+    out = bench_real.run(priors=1, cases=["s2"], matchers=["auto (default)", "ncc"], root=REAL_ROOT)
+    for r in _rows(out, "auto (default)"):
+        assert r["ok"] and r["consensus_gross"] == 0
+        assert r["correct"] >= 0.6 * r["visible"]
+        # within the accuracy the geometry allows (the pose's own standard deviation)
+        assert r["centre_err_m"] < 3 * r["std_centre_m"]
+    # NCC alone matches fewer landmarks on the cloudy pair
+    cloudy = out["pairs"]["s2 cloudy"]["rows"]
+    assert cloudy["auto (default)"][0]["correct"] > cloudy["ncc"][0]["correct"]
+
+
+def test_ngi_frames_against_quickbird_of_another_decade_and_sensor():
+    out = bench_real.run(priors=1, cases=["ngi-qb2"], matchers=["auto (default)"], root=REAL_ROOT)
+    solved = 0
+    for name, pair in out["pairs"].items():
+        r = pair["rows"]["auto (default)"][0]
+        # RPC bias from the GCPs as SOURCE.md states: about (3, 2) px, 0.1 px after
+        assert "'gcp_rms_after_px': 0.09" in pair["note"]
+        if r["visible"] >= 20:
+            assert r["ok"] and r["correct"] >= 15
+            assert r["centre_err_m"] < 3 * r["std_centre_m"]
+            assert np.isfinite(r["rot_err_deg"]) and r["rot_err_deg"] < 0.5
+            solved += 1
+    assert solved == 3  # 0253: the QuickBird scene covers a sixth of the frame
