@@ -44,7 +44,11 @@ MATCHERS = {
                            max_peaks=3),
 }
 # navigation priors per kind of pair: (centre sigma m, attitude sigma deg)
-PRIORS = {"ngi": (30.0, 0.5), "s2": (30.0, 0.1), "synth": (5.0, 2.0)}
+PRIORS = {"ngi": (30.0, 0.5), "s2": (30.0, 0.1), "synth": (5.0, 2.0), "odm": (5.0, 2.0)}
+# the ODM orthos (0.25 m, from one oblique frame each) have small valid areas over
+# a DSM of trees and roofs: smaller chips, closer and flatter landmarks
+ODM_LANDMARKS = dict(chip_px=65, feature_px=31, min_distance_px=20, max_relief_m=1.5,
+                     search_radius_m=15.0)
 # the wide prior at UAV height, tried on the synthetic frames (250 m up)
 WIDE_PRIOR = (20.0, 6.0)
 
@@ -105,7 +109,7 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         matchers: list[str] | None = None, count: int = 120, root=None,
         synth_seeds=(0, 1, 2, 3, 4, 5), wide: bool = True, min_distance_px: int = 40) -> dict:
     from data_synth.another_date import permanent_landmarks
-    from pipelines.real_pairs import ngi_cases, s2_cases, synthetic_cases
+    from pipelines.real_pairs import ngi_cases, odm_cases, s2_cases, synthetic_cases
 
     cv2.setNumThreads(1)
     out = {"pairs": {}, "priors": {k: {"sigma_m": v[0], "sigma_deg": v[1]} for k, v in PRIORS.items()}}
@@ -116,6 +120,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         todo += ngi_cases(root, qb2=wanted("ngi-qb2"), across=wanted("ngi-ngi"))
     if wanted("s2"):
         todo += s2_cases(root)
+    if wanted("odm"):
+        todo += odm_cases(root)
     if wanted("synth-date"):
         todo += synthetic_cases(synth_seeds, changed=True)
     if wanted("synth-same"):
@@ -124,9 +130,12 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         kind = case.name.split()[0]
         if cases and not any(case.name.startswith(c) for c in cases):
             continue
+        lm = dict(count=3 * count if kind.startswith("synth") else count,
+                  min_distance_px=min_distance_px)
+        if kind == "odm":
+            lm.update(ODM_LANDMARKS, count=200)
         db = select_landmarks(case.ortho, case.dem, height=case.height,
-                              options=LandmarkOptions(count=3 * count if kind.startswith("synth")
-                                                      else count, min_distance_px=min_distance_px))
+                              options=LandmarkOptions(**lm))
         permanent = (permanent_landmarks(case.two_dates, db) if hasattr(case, "two_dates")
                      else None)
         levels = [("", PRIORS[kind.split("-")[0]])]
@@ -277,7 +286,8 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--priors", type=int, default=2, help="Priors drawn per pair.")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--cases", default=None, help="Comma-separated name prefixes (ngi-qb2, ngi-ngi, s2).")
+    ap.add_argument("--cases", default=None,
+                    help="Comma-separated name prefixes (ngi-qb2, ngi-ngi, s2, odm, synth-date, synth-same).")
     ap.add_argument("--matchers", default=None, help=f"Comma-separated, of {', '.join(MATCHERS)}.")
     ap.add_argument("--count", type=int, default=120, help="Landmarks selected per reference.")
     ap.add_argument("--min-distance-px", type=int, default=40,

@@ -13,6 +13,8 @@ describes:
 * ``s2``: a crop of the 2016-05-29 Sentinel-2 scene modelled as a nadir frame
   20 km up, against the 2016-06-08 scene (10 days, clouds), with the measured
   misregistration between the dates as the truth.
+* ``odm``: a DJI frame of a 2019 UAV flight against the ortho of another frame
+  of the flight (another viewing direction) on the ODM DSM.
 
 The true pose in ENU is fitted (``cv2.solvePnP``) to the source's own
 projection of a grid of DEM points, so it carries no convention of ours; the
@@ -126,7 +128,9 @@ def orthorectify(image: np.ndarray, project_crs, dem: Raster | None, height: flo
     y = tf.f - rows * gsd
     z = (sample_dem(dem, x.ravel(), y.ravel()) if dem is not None
          else np.full(x.size, float(height)))
-    uv = project_crs(np.column_stack([x.ravel(), y.ravel(), z]))
+    uv = np.full((z.size, 2), np.nan)
+    has_z = np.isfinite(z)  # DEM holes stay nodata
+    uv[has_z] = project_crs(np.column_stack([x.ravel(), y.ravel(), z])[has_z])
     mx = (uv[:, 0] - 0.5).reshape(h, w).astype(np.float32)
     my = (uv[:, 1] - 0.5).reshape(h, w).astype(np.float32)
     bad = ~np.isfinite(mx) | ~np.isfinite(my)
@@ -385,4 +389,68 @@ def synthetic_cases(seeds=(0, 1), *, changed: bool = True) -> list[RealCase]:
                         "data_synth.make_two_dates " + ("(another date)" if changed else "(no change)"))
         case.two_dates = two
         cases.append(case)
+    return cases
+
+
+# ---------------------------------------------------------------- ODM (UAV, same flight)
+
+_ODM = "orthority_ngi_qb2/odm"
+ODM_PAIRS = (("100_0005_0136", "100_0005_0142"), ("100_0005_0142", "100_0005_0136"),
+             ("100_0005_0140", "100_0005_0142"), ("100_0005_0018", "100_0005_0136"))
+
+
+def odm_cases(root: Path | None = None, *, gsd: float = 0.25) -> list[RealCase]:
+    """DJI frames (2019, 30 deg oblique, four viewing directions) against the
+    ortho of another frame of the flight on the ODM DSM.
+
+    The frames are undistorted (OpenSfM's Brown model, ``cv2.undistort``) to a
+    pinhole of the same focal length; OpenSfM's world is the topocentric ENU
+    frame at ``reference_lla``, which is the local ENU frame of the DSM's CRS
+    at that point (heights above the ellipsoid, reference altitude 0).
+    """
+    import json
+
+    root = root or real_root()
+    d = root / _ODM
+    rec = json.loads((d / "opensfm" / "reconstruction.json").read_text())[0]
+    cam = next(iter(rec["cameras"].values()))
+    w, h = int(cam["width"]), int(cam["height"])
+    size = max(w, h)
+    f = cam["focal_x"] * size
+    cx, cy = w / 2 - 0.5 + cam["c_x"] * size, h / 2 - 0.5 + cam["c_y"] * size
+    K = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1.0]])
+    dist = np.array([cam["k1"], cam["k2"], cam["p1"], cam["p2"], cam["k3"]])
+    camera = Camera(w, h, f, np.array([cx + 0.5, cy + 0.5]))
+    dsm = read_raster(d / "odm_dem" / "dsm.tif", what="DSM")
+    ref = rec["reference_lla"]
+    e0, n0 = Transformer.from_crs("EPSG:4326", dsm.crs, always_xy=True).transform(
+        ref["longitude"], ref["latitude"])
+    local = LocalFrame(dsm.crs.to_wkt(), np.array([e0, n0, float(ref["altitude"])]))
+    frames = {}
+    for name, shot in rec["shots"].items():
+        with rasterio.open(d / "images" / f"{name}.tif") as ds:
+            img = to_gray(ds.read())
+        undist = cv2.undistort(img, K, dist)
+        pose = Pose(cv2.Rodrigues(np.asarray(shot["rotation"], float))[0],
+                    np.asarray(shot["translation"], float))
+        frames[name] = (undist, pose)
+
+    def projector(pose):
+        def project(X):
+            uv = camera.project(local.enu_from_crs(np.asarray(X, float)), pose)
+            z = pose.transform(local.enu_from_crs(np.asarray(X, float)))[:, 2]
+            uv[z <= 0] = np.nan
+            return uv
+        return project
+
+    x0, y0, x1, y1 = dsm.bounds()
+    cases = []
+    for target, source in ODM_PAIRS:
+        img_s, pose_s = frames[source]
+        ortho = orthorectify(img_s, projector(pose_s), dsm, None, (x0, y0, x1, y1), gsd,
+                             dsm.crs, f"ODM ortho {source}")
+        img, pose = frames[target]
+        cases.append(RealCase(f"odm {target[-4:]}<-{source[-4:]}", img, camera, pose, local,
+                              ortho, dsm, None, 2.0, 0.0,
+                              "DJI frame vs the ortho of another frame of the flight on the DSM"))
     return cases
