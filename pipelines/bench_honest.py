@@ -122,7 +122,8 @@ def match_real_frame(ref, tgt, origin, *, spacing: int = 24, radius: int = 24,
     graded as the front end grades it (sub-pixel fit, second-peak ratio,
     ``error_floor_px`` / ``error_scale`` expected error).
     """
-    opt = options or MatchOptions()
+    # this matcher is NCC (cv2.matchTemplate below): its score floor and error scale
+    opt = options or MatchOptions(similarity="ncc")
     half = opt.template_px // 2
     c0, r0 = origin
     frame = tgt.data[r0:r0 + FRAME_PX, c0:c0 + FRAME_PX].astype(np.float32)

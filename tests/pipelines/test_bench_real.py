@@ -1,6 +1,6 @@
 """The front end on frames of another date: synthetic two-date worlds and the real pairs.
 
-The real pairs are read in place from ``../shared/real`` (tests/_real_data.py);
+The real pairs are read in place from ``../shared/real`` (tests/real_data.py);
 their licences keep them out of the repository.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipelines import bench_real
-from tests._real_data import REAL_ROOT
+from tests.real_data import real_dir
 
 
 def _rows(out, matcher):
@@ -32,7 +32,7 @@ def test_another_date_frames_match_most_permanent_landmarks_without_a_false_pose
 
 
 def test_sentinel2_two_dates_cross_date_chips_locate_the_frame():
-    out = bench_real.run(priors=1, cases=["s2"], matchers=["auto (default)", "ncc"], root=REAL_ROOT)
+    out = bench_real.run(priors=1, cases=["s2"], matchers=["auto (default)", "ncc"], root=real_dir())
     for r in _rows(out, "auto (default)"):
         assert r["ok"] and r["consensus_gross"] == 0
         assert r["correct"] >= 0.6 * r["visible"]
@@ -44,7 +44,7 @@ def test_sentinel2_two_dates_cross_date_chips_locate_the_frame():
 
 
 def test_ngi_frames_against_quickbird_of_another_decade_and_sensor():
-    out = bench_real.run(priors=1, cases=["ngi-qb2"], matchers=["auto (default)"], root=REAL_ROOT)
+    out = bench_real.run(priors=1, cases=["ngi-qb2"], matchers=["auto (default)"], root=real_dir())
     solved = 0
     for name, pair in out["pairs"].items():
         r = pair["rows"]["auto (default)"][0]
