@@ -44,8 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_ldp.compare import DEFAULT_THRESHOLD_PX, PEERS, PeerResult, estimate_pose, oracle
-from aerial_ldp.compare._result import rotation_error_vector
+from aerial_ldp.compare import (DEFAULT_THRESHOLD_PX, PEERS, PeerResult, estimate_pose, oracle,
+                                 rotation_error_vector)
 from data_synth.ldp import make_ldp
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -441,7 +441,8 @@ def machine_line() -> str:
     import poselib
     import pycolmap
 
-    return (f"Code at {code_version()}; Python {platform.python_version()}, numpy "
+    # the commit goes into the JSON record only: docs carry the command, not the commit
+    return (f"Python {platform.python_version()}, numpy "
             f"{np.__version__}, pycolmap {pycolmap.__version__}, PoseLib "
             f"{poselib.__version__}, OpenCV {cv2.__version__}")
 
@@ -494,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({
         "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
-        "wall_s": wall, "machine": machine_line(), "rows": rows, "edge": edge_rows,
+        "wall_s": wall, "commit": code_version(), "machine": machine_line(), "rows": rows, "edge": edge_rows,
         "targets": targets, "edge_targets": check_targets(edge_rows), "records": [asdict(r) for r in records + edge]}, indent=1))
 
     command = "python -m pipelines.bench_ld" + "".join(

@@ -285,9 +285,9 @@ def format_per_call(rows, markdown: bool = False) -> str:
 _COMPILE_SNIPPET = """
 import time
 t0 = time.perf_counter()
-from aerial_ldp.solvers import _p3p_numba
+from aerial_ldp.solvers import p3p_kernels
 t1 = time.perf_counter()
-_p3p_numba.warm_up()
+p3p_kernels.warm_up()
 print(t1 - t0, time.perf_counter() - t1)
 """
 

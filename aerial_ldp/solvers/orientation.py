@@ -11,7 +11,7 @@ Three ways, which agree to rounding (``tests/solvers/test_orientation.py``):
 * :func:`absolute_orientation` -- Kabsch/Umeyama: the rotation that best maps
   the control points onto the points ``leg * bearing`` in the camera frame.
 * the triad (orthonormal frame of the control triangle in both frames), the
-  vectorised form ``p3p_batch`` uses (:func:`aerial_ldp.solvers._p3p_core.poses_from_legs`).
+  vectorised form ``p3p_batch`` uses (:func:`aerial_ldp.solvers.p3p_core.poses_from_legs`).
 
 All return ``cam_from_world`` (x_cam = R X + t).
 
@@ -154,7 +154,7 @@ def pose_from_legs(points_world, bearings, legs, *, method="triad") -> Pose:
     f = as_bearings(bearings, "bearings", (3, 3))
     legs = as_array(legs, "legs", (3,))
     if method == "triad":
-        from aerial_ldp.solvers._p3p_core import poses_from_legs, split
+        from aerial_ldp.solvers.p3p_core import poses_from_legs, split
 
         origin = X.mean(axis=0)
         R, t = poses_from_legs(split(f[None]), split((X - origin)[None]), np.zeros(1, dtype=int),

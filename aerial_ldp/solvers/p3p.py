@@ -31,7 +31,7 @@ from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp._validate import as_array, as_bearings, as_triples
 from aerial_ldp.solvers._checks import Solutions
-from aerial_ldp.solvers._p3p_core import p3p_soa, quartic_from_K, solve_batch, solve_legs, split
+from aerial_ldp.solvers.p3p_core import p3p_soa, quartic_from_K, solve_batch, solve_legs, split
 from aerial_ldp.solvers.degeneracy import danger_cylinder_warning, triple_reason
 from aerial_ldp.solvers.orientation import pose_from_legs
 
@@ -44,7 +44,7 @@ _METHODS = ("triad", "kabsch", "paper")
 NEAR_REAL_DEFAULT = False
 # p3p_batch's kernels: the compiled loop over triples (numba, the default) and
 # the vectorised numpy reference; the same algorithm and solution sets
-# (tests/solvers/test_p3p_numba.py, docs/solvers.md "Backends").
+# (tests/solvers/testp3p_kernels.py, docs/solvers.md "Backends").
 _BACKENDS = ("numba", "numpy")
 BACKEND_DEFAULT = "numba"
 
@@ -119,8 +119,8 @@ def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT,
         triple near the danger cylinder is often one of these.
     backend : {"numba", "numpy"}
         ``"numba"``: the compiled kernel (one loop over the triples,
-        :mod:`aerial_ldp.solvers._p3p_numba`); ``"numpy"``: the vectorised
-        reference (:mod:`aerial_ldp.solvers._p3p_core`). Same algorithm, same
+        :mod:`aerial_ldp.solvers.p3p_kernels`); ``"numpy"``: the vectorised
+        reference (:mod:`aerial_ldp.solvers.p3p_core`). Same algorithm, same
         solutions (to rounding), same order.
 
     Returns
@@ -153,9 +153,9 @@ _NUMBA = []
 def _numba_kernel():
     """The compiled kernel's module, imported on first use (numba takes ~0.4 s to import)."""
     if not _NUMBA:
-        from aerial_ldp.solvers import _p3p_numba
+        from aerial_ldp.solvers import p3p_kernels
 
-        _NUMBA.append(_p3p_numba)
+        _NUMBA.append(p3p_kernels)
     return _NUMBA[0]
 
 

@@ -33,7 +33,7 @@ import numpy as np
 from aerial_ldp.errors import InputError
 from aerial_ldp._validate import as_array, as_bearings, as_triples
 from aerial_ldp.solvers._checks import Solutions
-from aerial_ldp.solvers._p3p_core import normalise, poses_from_legs, split, unique_mask
+from aerial_ldp.solvers.p3p_core import normalise, poses_from_legs, split, unique_mask
 from aerial_ldp.solvers.degeneracy import triple_reason, triples_ok
 from aerial_ldp.solvers.orientation import pose_from_legs
 from aerial_ldp.solvers.p3p import P3PBatch

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from aerial_ldp import solvers
-from aerial_ldp.solvers import _p3p_numba
+from aerial_ldp.solvers import p3p_kernels
 from data_synth.paper_figures import fig5
 from tests.solvers._instances import pose_error, random_instances
 from tests.solvers.test_p3p_near_real import _bearings, _on_cylinder
@@ -13,7 +13,7 @@ from tests.solvers.test_p3p_near_real import _bearings, _on_cylinder
 @pytest.fixture(scope="module", autouse=True)
 def _compiled():
     # load the kernel from numba's cache (or compile it) once, not inside a test
-    _p3p_numba.warm_up()
+    p3p_kernels.warm_up()
 
 
 def _assert_same(f, X, near_real, atol=1e-10):
@@ -79,7 +79,7 @@ def test_p3p_numba_any_array_layout():
     ro = f.copy()
     ro.setflags(write=False)          # read-only: copied, not a new specialisation
     np.testing.assert_array_equal(solvers.p3p_batch(ro, X).R, ref.R)
-    assert len(_p3p_numba.solve_batch.signatures) == 1
+    assert len(p3p_kernels.solve_batch.signatures) == 1
     f32 = f.astype(np.float32)
     out, ref = solvers.p3p_batch(f32, X), solvers.p3p_batch(f32.astype(float), X)
     np.testing.assert_array_equal(out.R, ref.R)
@@ -111,9 +111,9 @@ def test_p3p_numba_bad_arguments():
 def test_p3p_numba_kernel_reports_short_outputs():
     f, X, _, _ = random_instances(2, rng=10)
     R, t, kk = np.empty((1, 3, 3)), np.empty((1, 3)), np.empty(1, dtype=np.intp)
-    n = _p3p_numba.solve_batch(f, X, False, _p3p_numba.PARAMS, R, t, kk)
+    n = p3p_kernels.solve_batch(f, X, False, p3p_kernels.PARAMS, R, t, kk)
     assert n == -2                     # solve() then retries with room for every candidate
-    kk2, R2, _ = _p3p_numba.solve(f, X)
+    kk2, R2, _ = p3p_kernels.solve(f, X)
     assert len(kk2) >= 2 and R2.shape == (len(kk2), 3, 3)
 
 

@@ -1,8 +1,8 @@
 """Compiled kernel of the App. A P3P solver (numba), one loop over triples.
 
 The same algorithm, step for step and expression for expression, as the
-numpy reference in :mod:`aerial_ldp.solvers._p3p_core` (and
-:mod:`aerial_ldp.solvers._quartic`): the degeneracy tests, the quartic A18
+numpy reference in :mod:`aerial_ldp.solvers.p3p_core` (and
+:mod:`aerial_ldp.solvers.quartic`): the degeneracy tests, the quartic A18
 with coefficients A19-A23 (solved for 1/x where |G4| < FLIP_RATIO |G0|),
 Ferrari's roots, the candidate and near-real selection, one Newton step on
 A18, a and b from A24-A25, y from A26 or both values of A27, one Newton step
@@ -12,7 +12,7 @@ out in the reference's order. The two differ only by the last bits of
 ``cbrt``, ``arccos`` and ``cos`` (numpy evaluates them with SIMD routines).
 
 The tuning constants are passed in (``params``), not frozen into the
-cached machine code, so a change in ``_p3p_core`` cannot leave a stale cache.
+cached machine code, so a change in ``p3p_core`` cannot leave a stale cache.
 
 References
 ----------
@@ -27,16 +27,16 @@ import numba
 import numpy as np
 
 from aerial_ldp.errors import InputError
-from aerial_ldp.solvers import _p3p_core as core
-from aerial_ldp.solvers import _quartic
+from aerial_ldp.solvers import p3p_core as core
+from aerial_ldp.solvers import quartic
 from aerial_ldp.solvers import degeneracy
 from aerial_ldp._validate import as_triples
 
 __all__ = ["solve", "solve_batch", "PARAMS", "warm_up"]
 
-if _quartic.NEWTON_CUBIC != 0 or core.QUARTIC_ITERATIONS != 1 or core.POLISH_ITERATIONS != 1:
+if quartic.NEWTON_CUBIC != 0 or core.QUARTIC_ITERATIONS != 1 or core.POLISH_ITERATIONS != 1:
     # the kernel unrolls exactly these step counts
-    raise ImportError("_p3p_numba: the kernel assumes NEWTON_CUBIC = 0 and one Newton "
+    raise ImportError("p3p_kernels: the kernel assumes NEWTON_CUBIC = 0 and one Newton "
                       "step on A18 and on A1-A3")
 
 PARAMS = np.array([
@@ -102,7 +102,7 @@ def _quadratic(B, C):
 
 @numba.njit(**_JIT)
 def _quartic_roots(G4, G3, G2, G1, G0, re, im):
-    """Ferrari's method as :func:`aerial_ldp.solvers._quartic.quartic_roots`."""
+    """Ferrari's method as :func:`aerial_ldp.solvers.quartic.quartic_roots`."""
     inv = 1.0 / G4
     a, b, c, d = G3 * inv, G2 * inv, G1 * inv, G0 * inv
     a2 = a * a
@@ -121,7 +121,7 @@ def _quartic_roots(G4, G3, G2, G1, G0, re, im):
 
 @numba.njit(**_JIT)
 def _roots(G4, G3, G2, G1, G0, flip_ratio, re, im):
-    """Roots of A18, for 1/x where |G4| < flip_ratio |G0| (``_p3p_core._roots``)."""
+    """Roots of A18, for 1/x where |G4| < flip_ratio |G0| (``p3p_core.a18_roots``)."""
     if abs(G4) < flip_ratio * abs(G0):
         _quartic_roots(G0, G1, G2, G3, G4, re, im)
         for i in range(4):
@@ -174,7 +174,7 @@ def _weighted(a, b, c, Rab2, Rac2, Rbc2, cab, cac, cbc, w1, w2, w3):
 
 @numba.njit(**_JIT)
 def _near_real_legs(x, Rab2, Rac2, Rbc2, cab, cac, cbc, K1, K2, iterations, angle_tol):
-    """``_p3p_core.near_real_legs`` + ``lm_legs`` for one candidate: a, b, c, ok."""
+    """``p3p_core.near_real_legs`` + ``lm_legs`` for one candidate: a, b, c, ok."""
     a = math.sqrt(Rab2 / (x * x - 2.0 * x * cab + 1.0))               # A24
     b = a * x                                                          # A25
     m, p, q = 1.0 - K1, 2.0 * (K1 * cac - x * cbc), x * x - K1
@@ -226,7 +226,7 @@ def _near_real_legs(x, Rab2, Rac2, Rbc2, cab, cac, cbc, K1, K2, iterations, angl
 
 @numba.njit(**_JIT)
 def _unique(la, lb, lc, n, tol, start, keep):
-    """``_p3p_core.unique_mask`` on one triple's list: ``keep[i]`` False when
+    """``p3p_core.unique_mask`` on one triple's list: ``keep[i]`` False when
     solution i (i >= ``start``) equals one of the 9 before it (kept or not)."""
     for i in range(n):
         keep[i] = True
@@ -249,7 +249,7 @@ def _unit3(x, y, z):
 
 @numba.njit(**_JIT)
 def _triad(A0, A1, A2, B0, B1, B2, C0, C1, C2):
-    """u1 along AB, u2 = u3 x u1, u3 along AB x AC (``_p3p_core.triad``), 9 scalars."""
+    """u1 along AB, u2 = u3 x u1, u3 along AB x AC (``p3p_core.triad``), 9 scalars."""
     e10, e11, e12 = B0 - A0, B1 - A1, B2 - A2
     e20, e21, e22 = C0 - A0, C1 - A1, C2 - A2
     u10, u11, u12 = _unit3(e10, e11, e12)
@@ -334,7 +334,7 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
         cac = f[0, 0] * f[2, 0] + f[0, 1] * f[2, 1] + f[0, 2] * f[2, 2]
         cbc = f[1, 0] * f[2, 0] + f[1, 1] * f[2, 1] + f[1, 2] * f[2, 2]
         K1, K2 = Rbc2 / Rac2, Rbc2 / Rab2                                  # A10
-        # A19-A23 (_p3p_core.quartic_from_K)
+        # A19-A23 (p3p_core.quartic_from_K)
         k12 = K1 * K2
         qu = k12 - K1 - K2
         qv = k12 + K1 - K2
@@ -422,7 +422,7 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
             continue
         if n_out + n_sol > cap:
             return -2
-        # legs -> pose by the triads of both triangles (_p3p_core.poses_from_legs);
+        # legs -> pose by the triads of both triangles (p3p_core.poses_from_legs);
         # R = Fc Fw^T: R_ij = sum_m (u_m^cam)_i (u_m^world)_j
         w00, w01, w02, w10, w11, w12, w20, w21, w22 = _triad(
             Xc[0, 0], Xc[0, 1], Xc[0, 2], Xc[1, 0], Xc[1, 1], Xc[1, 2], Xc[2, 0], Xc[2, 1], Xc[2, 2])

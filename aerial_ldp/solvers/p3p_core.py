@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aerial_ldp.solvers._quartic import newton_polish4, quartic_roots
+from aerial_ldp.solvers.quartic import newton_polish4, quartic_roots
 from aerial_ldp.solvers._soa import cross3, dot3, split, unit3
 from aerial_ldp.solvers.degeneracy import triples_ok
 
@@ -112,7 +112,7 @@ def solve_legs(R2, cos, near_real=False):
     Rab2, Rac2, Rbc2 = R2
     K1, K2 = K1t, K2t = Rbc2 / Rac2, Rbc2 / Rab2                         # A10
     G = quartic_from_K(K1, K2, *cos)                                     # A19-A23
-    re, im = _roots(G)                                                   # A18
+    re, im = a18_roots(G)                                                   # A18
     cand = (im <= IMAG_TOL * (1.0 + np.abs(re))) & (re > 0)
     if near_real:
         # one candidate per pair (slots 0 and 2 hold the first of a pair)
@@ -294,7 +294,7 @@ def lm_legs(a, b, c, R2, cos, iterations):
     return a, b, c
 
 
-def _roots(G):
+def a18_roots(G):
     """Roots of A18; where |G4| < FLIP_RATIO |G0| the quartic is solved for 1/x
     (a root near infinity ruins Ferrari's method; its reciprocal is harmless)."""
     flip = np.abs(G[0]) < FLIP_RATIO * np.abs(G[4])
