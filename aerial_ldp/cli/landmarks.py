@@ -44,6 +44,12 @@ def landmarks():
               help="Radius within which a landmark must be unambiguous.")
 @click.option("--max-ambiguity", type=float, default=0.7, show_default=True,
               help="Largest second/best autocorrelation peak ratio accepted.")
+@click.option("--permanent", is_flag=True, default=False,
+              help="Keep only landmarks that look permanent: corners that survive a 4x coarser "
+                   "scale, not mostly shadow nor (RGB orthos) vegetation.")
+@click.option("--stable-against", "stable_against", type=click.Path(dir_okay=False), default=None,
+              help="Another ortho of the place (other date, same CRS): keep the landmarks "
+                   "found at their place in it.")
 @click.option("--tile-px", type=click.IntRange(min=64), default=2048, show_default=True,
               help="Tile side the ortho is processed in (rounded up to its blocks); bounds memory.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
@@ -53,8 +59,8 @@ def landmarks():
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="tqdm progress bars over the tiles (off with --json).")
 @json_opt
-def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguity, tile_px,
-          workers, scheduler, progress, as_json):
+def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguity, permanent,
+          stable_against, tile_px, workers, scheduler, progress, as_json):
     """Select textured, unambiguous landmarks in ORTHO and write a database.
 
     The ortho is read tile by tile (memory does not grow with its size);
@@ -64,8 +70,10 @@ def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguit
     """
     from pathlib import Path
 
-    from aerial_ldp.frontend import LandmarkOptions
+    from aerial_ldp.frontend import LandmarkDatabase, LandmarkOptions
     from aerial_ldp.frontend.landmark_tiles import build_landmarks
+    from aerial_ldp.frontend.stability import stable_against as keep_stable
+    from aerial_ldp.io.raster import read_raster
 
     if dem is None and height is None:
         raise click.UsageError("give --dem DEM or --height H")
@@ -75,11 +83,21 @@ def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguit
     if path.suffix.lower() not in (".gpkg", ".geojson", ".json"):
         path = path.with_name(path.name + ".gpkg")
     try:
-        options = LandmarkOptions(count=count, chip_px=chip_px, search_radius_m=search_radius_m,
-                                  max_ambiguity=max_ambiguity, tile_px=tile_px)
+        # with --stable-against, twice the candidates: the other ortho drops some
+        wanted = 2 * count if stable_against else count
+        options = LandmarkOptions(count=wanted, chip_px=chip_px, search_radius_m=search_radius_m,
+                                  max_ambiguity=max_ambiguity, permanent=permanent,
+                                  tile_px=tile_px)
         with _tile_map(workers or 1, scheduler) as map_tiles:
             written, n = build_landmarks(ortho, path, dem=dem, height=height, options=options,
                                          map_tiles=map_tiles, progress=progress and not as_json)
+        stable = None
+        if stable_against:
+            # the other ortho is read whole (the test keeps what it still shows)
+            db, stable = keep_stable(LandmarkDatabase.load(written),
+                                     read_raster(stable_against, what="other ortho"))
+            db = db.subset(range(min(count, len(db))))
+            written, n = db.save(written), len(db)
     except AerialLDPError as error:
         raise click.ClickException(str(error)) from error
     from pyproj import CRS
@@ -88,10 +106,16 @@ def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguit
 
     crs = CRS.from_wkt(read_database_meta(written)["crs_wkt"]).to_string()
     summary = {"database": str(written), "landmarks": n, "crs": crs, "chip_px": chip_px}
+    if stable is not None:
+        summary["stable_against"] = stable
     if as_json:
         click.echo(json.dumps(summary))
     else:
         click.echo(f"wrote {n} landmarks ({crs}, {chip_px} px chips) to {written}")
+        if stable is not None:
+            click.echo(f"stable against {stable_against}: kept {stable['kept']} of "
+                       f"{stable['tested']} (median offset {stable['median_offset_px']} px; "
+                       f"dropped {stable['reasons']})")
         if n < count:
             click.echo(f"note: only {n} of {count} candidates were textured and "
                        "unambiguous enough")

@@ -46,6 +46,7 @@ from pyproj import CRS, Transformer
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend import landmarks as sel
 from aerial_ldp.frontend.database import LandmarkDatabase
+from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.io.raster import Raster, read_info, read_window, to_gray
 from aerial_ldp.io.atomic import atomic_path, remove_leftovers, write_json
 
@@ -79,6 +80,7 @@ class OrthoSource:
     block: tuple[int, int]
     bands: int
     stretch: tuple[float, float] | None
+    nodata: float | None = None
 
     @classmethod
     def open(cls, path) -> "OrthoSource":
@@ -101,7 +103,7 @@ class OrthoSource:
                                                           -(-info.shape[1] // step)))
             stretch = sel.stretch_of(to_gray(sample))
         return cls(info.path, info.shape, info.transform, info.crs.to_wkt(), info.block, bands,
-                   stretch)
+                   stretch, info.nodata)
 
     @property
     def gsd(self) -> float:
@@ -112,10 +114,19 @@ class OrthoSource:
     def crs(self) -> CRS:
         return CRS.from_wkt(self.crs_wkt)
 
-    def read(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
-        """uint8 grey pixels of rows ``[r0, r1)`` and columns ``[c0, c1)``."""
+    def read(self, r0: int, r1: int, c0: int, c1: int, *, with_bands: bool = False):
+        """uint8 grey pixels of rows ``[r0, r1)`` and columns ``[c0, c1)``.
+
+        ``with_bands``: also the valid mask (False on nodata; None without
+        nodata) and the RGB (h, w, 3) (None for a grey ortho).
+        """
         data = read_window(self.path, (r0, r1), (c0, c1), bands=self.bands, what="ortho")
-        return np.ascontiguousarray(sel.to_gray_u8(to_gray(data), self.stretch))
+        grey = np.ascontiguousarray(sel.to_gray_u8(to_gray(data), self.stretch))
+        if not with_bands:
+            return grey
+        valid = None if self.nodata is None else np.all(data != self.nodata, axis=0)
+        colour = np.moveaxis(data, 0, -1) if self.bands == 3 else None
+        return grey, valid, colour
 
 
 @dataclass(frozen=True)
@@ -194,17 +205,26 @@ def detect_tile(job: TileJob) -> str:
     if target.exists():
         return name
     shape = src.shape
-    owned = _owned(tile, opt.min_distance_px, shape)
+    owned = _owned(tile, sel.nms_cell_px(opt), shape)
+    dropped: dict = {}
+    blur = np.nan
     if owned[1] <= owned[0] or owned[3] <= owned[2]:  # a sliver narrower than a cell
         found = {**sel.no_candidates(), "uniqueness": np.zeros(0)}
+        if opt.permanent:
+            found["permanent"] = np.zeros(0, bool)
     else:
         halo = sel.select_halo_px(opt, src.gsd)
         r0, r1 = max(owned[0] - halo, 0), min(owned[1] + halo, shape[0])
         c0, c1 = max(owned[2] - halo, 0), min(owned[3] + halo, shape[1])
-        window = src.read(r0, r1, c0, c1)
-        found = sel.detect_window(window, (r0, c0), owned, shape, opt)
-        found.update(sel.candidate_scores(window, (r0, c0), found["col"], found["row"], src.gsd, opt))
-        del window
+        window, valid, colour = src.read(r0, r1, c0, c1, with_bands=True)
+        found = sel.detect_window(window, (r0, c0), owned, shape, opt, valid)
+        scores, dropped = sel.candidate_scores(window, (r0, c0), found["col"], found["row"],
+                                               src.gsd, opt, colour)
+        found.update(scores)
+        # the ortho's blur: this tile's estimate (the database keeps the median over tiles)
+        inner = (slice(owned[0] - r0, owned[1] - r0), slice(owned[2] - c0, owned[3] - c0))
+        blur = blur_sigma_px(window[inner], mask=None if valid is None else valid[inner])
+        del window, valid, colour
     crs = src.crs
     dem = None
     if job.dem is not None and len(found["col"]):
@@ -219,7 +239,7 @@ def detect_tile(job: TileJob) -> str:
         found.update(sel.candidate_terrain(found["col"], found["row"], src.transform, crs, src.gsd,
                                            dem, job.height, opt))
     with atomic_path(target) as tmp, open(tmp, "wb") as fh:
-        np.savez(fh, **found)
+        np.savez(fh, **found, _blur=np.float64(blur), _dropped=np.array(json.dumps(dropped)))
     return name
 
 
@@ -267,7 +287,7 @@ def _work_dir(out: Path, fingerprint: dict) -> Path:
         if not same:
             shutil.rmtree(work)
     work.mkdir(parents=True, exist_ok=True)
-    remove_leftovers(work)
+    remove_leftovers([work])
     if not plan.exists():
         write_json(plan, fingerprint)
     return work
@@ -328,13 +348,15 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         todo = [j for j in jobs if not (work / f"detect_{j.tile.name}.npz").exists()]
         for _ in map_tiles(detect_tile, todo):
             bar.update(1)
-    parts = []
+    parts, blurs, dropped = [], [], {}
     for t in tiles:
         with np.load(work / f"detect_{t.name}.npz") as z:
-            parts.append({k: z[k] for k in z.files})
+            parts.append({k: z[k] for k in z.files if not k.startswith("_")})
+            blurs.append(float(z["_blur"]))
+            dropped = sel.add_counts(dropped, json.loads(str(z["_dropped"])))
     found = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     sel.check_dem_covers(found, dem, src.path)
-    pick = sel.choose_landmarks(found, src.shape, options)
+    pick = sel.choose_landmarks(found, src.shape, options, src.gsd)
     chosen = {k: v[pick] for k, v in found.items()}
     n = len(pick)
     # chips, tile by tile: the landmarks of each tile in one window read
@@ -361,7 +383,9 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         sel.build_chip_affine(src.transform, chosen["x"], chosen["y"], chosen["z"], chosen["zx"],
                               chosen["zy"], options.chip_px),
         np.full(n, src.gsd), chosen["texture"], chosen["uniqueness"],
-        sel.database_meta(src.path, dem, options))
+        sel.database_meta(src.path, dem, options,
+                          float(np.nanmedian(blurs)) if np.isfinite(blurs).any() else np.nan,
+                          dropped))
     path = db.save(out)
     del db, chips
     shutil.rmtree(work)

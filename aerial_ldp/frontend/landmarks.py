@@ -23,13 +23,15 @@ from scipy.spatial import cKDTree
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.peaks import second_peak_ratio
+from aerial_ldp.frontend.resolution import blur_sigma_px
+from aerial_ldp.frontend.stability import permanence
 from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.io.raster import Raster
 
 __all__ = ["LandmarkOptions", "select_landmarks", "corner_response", "detect_window",
            "candidate_scores", "candidate_terrain", "accept_candidates", "choose_landmarks",
            "cut_chips", "build_chip_affine", "to_gray_u8", "stretch_of", "select_halo_px",
-           "check_dem_covers", "database_meta", "no_candidates"]
+           "check_dem_covers", "database_meta", "no_candidates", "add_counts", "nms_cell_px"]
 
 
 @dataclass(frozen=True)
@@ -51,16 +53,22 @@ class LandmarkOptions:
         Reject a candidate whose best off-peak autocorrelation maximum in the
         search radius exceeds this (NCC units, the main peak being 1).
     min_distance_px : int
-        Minimum spacing of landmarks (ortho pixels); also the side of the
-        cells of which only the strongest corner is a candidate.
+        Minimum spacing of landmarks (ortho pixels); half of it is the side of
+        the cells of which only the strongest corner is a candidate.
     quality : float
         Corner response relative to the strongest candidate below which
         candidates are dropped (as ``cv2.goodFeaturesToTrack``'s ``qualityLevel``).
-    max_relief_m : float
+    max_relief_m : float or None
         Reject candidates whose terrain over the feature patch departs from a
         plane by more than this (roof edges, walls in the DEM): the matcher
         warps a chip as a plane, so only near-planar patches are located
-        exactly.
+        exactly. None: 3 ortho pixels (1.5 m at 0.5 m; what matters is the
+        parallax in pixels, so a 5 m ortho of mountains may depart by 15 m).
+    permanent : bool
+        Keep only candidates that look permanent
+        (:func:`aerial_ldp.frontend.stability.permanence`: the corner survives
+        a 4x coarser scale, the patch is not mostly shadow nor, with colour,
+        vegetation), for matching frames of another date.
     candidates_per_cell : int
         How many of the strongest candidates of each spread cell (the ortho
         cut into about ``count`` cells) are tested for uniqueness and relief.
@@ -76,8 +84,9 @@ class LandmarkOptions:
     max_ambiguity: float = 0.7
     min_distance_px: int = 40
     quality: float = 0.02
-    max_relief_m: float = 1.5
-    candidates_per_cell: int = 8
+    max_relief_m: float | None = None
+    permanent: bool = False
+    candidates_per_cell: int = 24
     tile_px: int = 2048
 
     def __post_init__(self) -> None:
@@ -138,7 +147,14 @@ def corner_response(gray: np.ndarray) -> np.ndarray:
 def select_halo_px(options: LandmarkOptions, gsd: float) -> int:
     """Pixels a tile's window must extend beyond the cells it owns (detection, uniqueness)."""
     radius_px = int(np.ceil(options.search_radius_m / gsd))
-    return options.feature_px // 2 + radius_px + 8
+    # also a half chip: the nodata test erodes the valid mask by a chip
+    return max(options.feature_px // 2 + radius_px, options.chip_px // 2 + 1) + 8
+
+
+def nms_cell_px(options: LandmarkOptions) -> int:
+    """Side of the cells of which only the strongest corner is a candidate: half the
+    minimum distance (the distance itself is enforced between the landmarks chosen)."""
+    return max(1, int(options.min_distance_px) // 2)
 
 
 def _margin(options: LandmarkOptions) -> int:
@@ -176,7 +192,8 @@ def _top_per_group(group: np.ndarray, strength: np.ndarray, tie: np.ndarray, m: 
 
 
 def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int, int, int, int],
-                  shape: tuple[int, int], options: LandmarkOptions) -> dict[str, np.ndarray]:
+                  shape: tuple[int, int], options: LandmarkOptions,
+                  valid: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Candidate corners of the cells a tile owns, strongest first per spread cell.
 
     Parameters
@@ -191,6 +208,9 @@ def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int,
     shape : (H, W)
         The whole ortho's shape.
     options : LandmarkOptions
+    valid : (h, w) bool array or None
+        False on the ortho's nodata: no candidate whose chip holds any (the
+        edge of the data would be the strongest "corner").
 
     Returns
     -------
@@ -202,9 +222,14 @@ def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int,
     """
     r0, c0 = origin
     H, W = shape
-    d = int(options.min_distance_px)
+    d = nms_cell_px(options)
     response = corner_response(window)
     peak = (response == cv2.dilate(response, np.ones((3, 3), np.uint8))) & (response > 0)
+    if valid is not None:
+        k = options.chip_px
+        inside = cv2.erode(valid.astype(np.uint8), np.ones((k, k), np.uint8),
+                           borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        peak &= inside > 0
     m = _margin(options)
     a0, a1 = max(owned[0], m), min(owned[1], H - m)
     b0, b1 = max(owned[2], m), min(owned[3], W - m)
@@ -230,13 +255,17 @@ def no_candidates() -> dict[str, np.ndarray]:
 
 
 def candidate_scores(window: np.ndarray, origin: tuple[int, int], cols: np.ndarray,
-                     rows: np.ndarray, gsd: float, options: LandmarkOptions) -> dict[str, np.ndarray]:
-    """Per-candidate scores on the ortho: ``uniqueness`` (1 - second / best NCC peak).
+                     rows: np.ndarray, gsd: float, options: LandmarkOptions,
+                     colour: np.ndarray | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """Per-candidate scores on the ortho, and the counts of the permanence test's rejections.
 
-    The NCC of the ``feature_px`` patch over a neighbourhood of radius
-    ``search_radius_m`` (clipped to the ortho, so a tile with its halo sees
-    the same pixels as the whole ortho); the highest other local maximum
-    outside a 3 px exclusion zone is the look-alike.
+    ``uniqueness`` (1 - second / best NCC peak): the NCC of the ``feature_px``
+    patch over a neighbourhood of radius ``search_radius_m`` (clipped to the
+    ortho, so a tile with its halo sees the same pixels as the whole ortho);
+    the highest other local maximum outside a 3 px exclusion zone is the
+    look-alike. With ``options.permanent``, ``permanent``
+    (:func:`aerial_ldp.frontend.stability.permanence` on the window, with
+    ``colour`` (h, w, 3) when the ortho has it).
     """
     r0, c0 = origin
     g32 = window.astype(np.float32)
@@ -250,7 +279,13 @@ def candidate_scores(window: np.ndarray, origin: tuple[int, int], cols: np.ndarr
         x0, x1 = max(0, x - half_feat - radius_px), min(w, x + half_feat + radius_px + 1)
         surface = cv2.matchTemplate(g32[y0:y1, x0:x1], patch, cv2.TM_CCOEFF_NORMED)
         uniq[k] = 1.0 - second_peak_ratio(surface, exclusion_px=3)
-    return {"uniqueness": uniq}
+    scores = {"uniqueness": uniq}
+    dropped: dict = {}
+    if options.permanent:
+        ij = np.column_stack([cols - c0, rows - r0])
+        keep, dropped = permanence(window, ij, options.feature_px, colour=colour)
+        scores["permanent"] = keep if len(ij) else np.zeros(0, bool)
+    return scores, dropped
 
 
 def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: float,
@@ -270,15 +305,18 @@ def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: f
     return {"x": x, "y": y, "z": z, "zx": zx, "zy": zy, "relief": relief}
 
 
-def accept_candidates(c: dict[str, np.ndarray], options: LandmarkOptions) -> np.ndarray:
+def accept_candidates(c: dict[str, np.ndarray], options: LandmarkOptions, gsd: float) -> np.ndarray:
     """Boolean mask of the candidates that pass every per-candidate rule."""
-    return ((c["uniqueness"] >= 1.0 - options.max_ambiguity)
-            & (c["relief"] <= options.max_relief_m)
-            & np.isfinite(c["z"]) & np.isfinite(c["zx"]) & np.isfinite(c["zy"]))
+    max_relief = 3.0 * gsd if options.max_relief_m is None else options.max_relief_m
+    ok = ((c["uniqueness"] >= 1.0 - options.max_ambiguity) & (c["relief"] <= max_relief)
+          & np.isfinite(c["z"]) & np.isfinite(c["zx"]) & np.isfinite(c["zy"]))
+    if options.permanent:
+        ok &= c["permanent"].astype(bool)
+    return ok
 
 
 def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
-                     options: LandmarkOptions) -> np.ndarray:
+                     options: LandmarkOptions, gsd: float) -> np.ndarray:
     """The global rules over every tile's candidates: indices of the landmarks, in order.
 
     1. Quality: texture above ``quality`` x the strongest candidate's.
@@ -297,7 +335,7 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     top = _top_per_group(_spread_cells(c["col"][live], c["row"][live], shape, options.count),
                          c["texture"][live], index[live], options.candidates_per_cell)
     live = live[top]
-    live = live[accept_candidates({k: v[live] for k, v in c.items()}, options)]
+    live = live[accept_candidates({k: v[live] for k, v in c.items()}, options, gsd)]
     ij = np.column_stack([c["col"][live], c["row"][live]])
     order = live[_spread(ij, c["texture"][live], shape, options.count)]
     pts = np.column_stack([c["col"][order], c["row"][order]]).astype(float)
@@ -369,7 +407,8 @@ def stretch_of(sample: np.ndarray) -> tuple[float, float] | None:
 
 
 def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float | None = None,
-                     options: LandmarkOptions | None = None) -> LandmarkDatabase:
+                     options: LandmarkOptions | None = None,
+                     colour: np.ndarray | None = None) -> LandmarkDatabase:
     """Build a landmark database from an orthophoto and a DEM (or a flat height).
 
     Parameters
@@ -381,6 +420,9 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     height : float or None
         Terrain height when there is no DEM.
     options : LandmarkOptions
+    colour : (H, W, 3) array or None
+        The ortho's RGB, for the vegetation and shadow tests of
+        ``options.permanent``.
 
     Returns
     -------
@@ -409,12 +451,15 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     shape = gray.shape
     gsd = ortho.gsd
     # the whole ortho as one tile: the tiled builder runs these same steps per tile
-    found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options)
-    found.update(candidate_scores(gray, (0, 0), found["col"], found["row"], gsd, options))
+    valid = None if ortho.nodata is None else (ortho.data != ortho.nodata)
+    found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options, valid)
+    scores, dropped = candidate_scores(gray, (0, 0), found["col"], found["row"], gsd, options,
+                                       colour)
+    found.update(scores)
     found.update(candidate_terrain(found["col"], found["row"], ortho.transform, ortho.crs, gsd,
                                    dem, height, options))
     check_dem_covers(found, dem, ortho.path)
-    pick = choose_landmarks(found, shape, options)
+    pick = choose_landmarks(found, shape, options, gsd)
     sel = {k: v[pick] for k, v in found.items()}
     chips = cut_chips(gray, (0, 0), sel["col"], sel["row"], options.chip_px)
     return LandmarkDatabase(
@@ -423,7 +468,8 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
         build_chip_affine(ortho.transform, sel["x"], sel["y"], sel["z"], sel["zx"], sel["zy"],
                           options.chip_px),
         np.full(len(pick), gsd), sel["texture"], sel["uniqueness"],
-        database_meta(ortho.path, None if dem is None else dem.path, options))
+        database_meta(ortho.path, None if dem is None else dem.path, options,
+                      blur_sigma_px(gray, mask=valid), dropped))
 
 
 def check_dem_covers(found: dict[str, np.ndarray], dem, ortho_path) -> None:
@@ -433,7 +479,22 @@ def check_dem_covers(found: dict[str, np.ndarray], dem, ortho_path) -> None:
         raise DataFileError(f"DEM {str(path)!r} does not cover the ortho {str(ortho_path)!r}")
 
 
-def database_meta(ortho_path, dem_path, options: LandmarkOptions) -> dict:
+def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float,
+                  dropped: dict) -> dict:
+    """The database's metadata: its sources, the search radius, the ortho's blur, what
+    the permanence test dropped."""
     return {"source_ortho": str(ortho_path),
             "source_dem": None if dem_path is None else str(dem_path),
-            "search_radius_m": options.search_radius_m}
+            "search_radius_m": options.search_radius_m,
+            # the ortho's effective blur (px), for match_resolution
+            "reference_blur_px": _finite_or_none(blur_px),
+            **({"impermanent_rejected": dropped} if options.permanent else {})}
+
+
+def _finite_or_none(value: float) -> float | None:
+    return round(float(value), 3) if np.isfinite(value) else None
+
+
+def add_counts(total: dict, more: dict) -> dict:
+    """Per-reason counts summed (the permanence test's, over tiles)."""
+    return {k: int(total.get(k, 0)) + int(more.get(k, 0)) for k in {*total, *more}}

@@ -35,8 +35,8 @@ def _node_interval(k: int, nodes: np.ndarray):
 
 @numba.njit(**_JIT)
 def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, node_rows,
-               node_cols, nodes_a, nodes_b, fx, fy, ppx, ppy, width, height, lens):
-    """(u, v, valid, x_cam) frame pixel maps (OpenCV convention, -1 where invalid) of one block.
+               node_cols, nodes_a, nodes_b, fx, fy, ppx, ppy, width, height, lens, level):
+    """(u, v, valid, x_cam, no_height) frame pixel maps (OpenCV convention, -1 where invalid).
 
     Parameters
     ----------
@@ -60,11 +60,15 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
         cell's camera-frame coordinates ``x_cam`` (3, nr, nc) (NaN where the
         cell is off the DEM or behind the camera); otherwise ``x_cam`` is
         (3, 1, 1) and unused.
+    level : float
+        A typical terrain height: ``no_height`` counts the cells without a DEM
+        height (off the DEM, nodata) that the frame would see at that height.
     """
     u = np.empty((nr, nc), np.float32)
     v = np.empty((nr, nc), np.float32)
     valid = np.zeros((nr, nc), np.bool_)
     x_cam = np.full((3, nr, nc) if lens else (3, 1, 1), np.nan)
+    no_height = 0
     H, W = heights.shape
     kc = np.empty(nc, np.int64)
     sc = np.empty(nc)
@@ -89,16 +93,16 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
         for j in range(nc):
             u[i, j] = -1.0
             v[i, j] = -1.0
-            if not row_ok:
-                continue
+            h = np.nan
             c_lo = int(np.floor(dcol[j]))
-            if c_lo < 0 or c_lo + 1 > W - 1:
-                continue
-            fc = dcol[j] - c_lo
-            h = ((1 - fr) * ((1 - fc) * heights[r_lo, c_lo] + fc * heights[r_lo, c_lo + 1])
-                 + fr * ((1 - fc) * heights[r_lo + 1, c_lo] + fc * heights[r_lo + 1, c_lo + 1]))
-            if not np.isfinite(h):
-                continue
+            if row_ok and c_lo >= 0 and c_lo + 1 <= W - 1:
+                fc = dcol[j] - c_lo
+                h = ((1 - fr) * ((1 - fc) * heights[r_lo, c_lo] + fc * heights[r_lo, c_lo + 1])
+                     + fr * ((1 - fc) * heights[r_lo + 1, c_lo]
+                             + fc * heights[r_lo + 1, c_lo + 1]))
+            missing = not np.isfinite(h)
+            if missing:
+                h = level
             kj = kc[j]
             s = sc[j]
             x = ((1 - s) * (row_a[kj, 0] + h * row_b[kj, 0])
@@ -109,13 +113,18 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
                  + s * (row_a[kj + 1, 2] + h * row_b[kj + 1, 2]))
             if z <= 0:
                 continue
+            uu = fx * x / z + ppx
+            vv = fy * y / z + ppy
+            if missing:
+                # a hole in the DEM the frame sees (pinhole at the typical height): counted
+                if uu >= -0.5 and uu <= width - 0.5 and vv >= -0.5 and vv <= height - 0.5:
+                    no_height += 1
+                continue
             if lens:
                 x_cam[0, i, j], x_cam[1, i, j], x_cam[2, i, j] = x, y, z
                 continue
-            uu = fx * x / z + ppx
-            vv = fy * y / z + ppy
             if uu >= -0.5 and uu <= width - 0.5 and vv >= -0.5 and vv <= height - 0.5:
                 u[i, j] = uu
                 v[i, j] = vv
                 valid[i, j] = True
-    return u, v, valid, x_cam
+    return u, v, valid, x_cam, no_height

@@ -61,12 +61,16 @@ class Ortho:
     transform : affine.Affine
         Cell corners -> CRS (north-up).
     crs : pyproj.CRS
+    no_height : int
+        Cells the frame would see (at the median DEM height) but that have
+        no DEM height (off the DEM or nodata): masked, and worth a warning.
     """
 
     image: np.ndarray
     valid: np.ndarray
     transform: Affine
     crs: object
+    no_height: int = 0
 
     @property
     def gsd(self) -> float:
@@ -112,7 +116,10 @@ def _node_index(n: int, step: int) -> np.ndarray:
 
 def ortho_blocks(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame: LocalFrame,
                  transform: Affine, rows: int, cols: int, block: int = BLOCK) -> Iterator:
-    """Yield ``(row0, col0, image_block, valid_block)`` covering the grid, block by block.
+    """Yield ``(row0, col0, image_block, valid_block, no_height)`` covering the grid, block by block.
+
+    ``no_height``: the block's cells without a DEM height that the frame would
+    see at the DEM's median height (masked; worth a warning).
 
     Parameters
     ----------
@@ -146,11 +153,11 @@ def ortho_blocks(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame:
     for r0 in range(0, rows, block):
         for c0 in range(0, cols, block):
             nr, nc = min(block, rows - r0), min(block, cols - c0)
-            u, v, valid = maps.block(r0, c0, nr, nc)
+            u, v, valid, no_height = maps.block(r0, c0, nr, nc)
             out = cv2.remap(img, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             # 0 off the frame: one multiply (a boolean-mask store is slow on (h, w, bands))
             np.multiply(out, valid[..., None] if out.ndim == 3 else valid, out=out)
-            yield r0, c0, out, valid
+            yield r0, c0, out, valid, no_height
 
 
 class _Maps:
@@ -159,20 +166,22 @@ class _Maps:
     def __init__(self, heights, inv, transform, camera, jn, in_, nodes_a, nodes_b):
         self.heights, self.inv, self.transform, self.camera = heights, inv, transform, camera
         self.jn, self.in_, self.a, self.b = jn, in_, nodes_a, nodes_b
+        finite = heights[np.isfinite(heights)]
+        self.level = float(np.median(finite)) if finite.size else 0.0
         self.f = np.float32(camera.focal_px)
         self.pp = (np.float32(camera.principal_point[0] - 0.5),  # OpenCV: pixel (0, 0) centre at 0
                    np.float32(camera.principal_point[1] - 0.5))
 
     def block(self, r0: int, c0: int, nr: int, nc: int):
-        """(u, v, valid) of cells ``[r0, r0 + nr) x [c0, c0 + nc)`` (-1 where invalid)."""
+        """(u, v, valid, no_height) of cells ``[r0, r0 + nr) x [c0, c0 + nc)`` (-1 where invalid)."""
         t, inv, cam = self.transform, self.inv, self.camera
         lens = cam.model != "SIMPLE_PINHOLE"
-        u, v, valid, x_cam = pixel_maps(
+        u, v, valid, x_cam, no_height = pixel_maps(
             self.heights, np.array([inv.a, inv.c]), np.array([inv.e, inv.f]), t.c + 0.5 * t.a,
             t.f - 0.5 * t.a, t.a, r0, c0, nr, nc, self.in_.astype(np.int64),
             self.jn.astype(np.int64), self.a, self.b, float(cam.focal_px),
             float(cam.focal_y or cam.focal_px), float(self.pp[0]), float(self.pp[1]),
-            float(cam.width), float(cam.height), lens)
+            float(cam.width), float(cam.height), lens, self.level)
         if lens:
             # the real lens: each ground cell goes through the distortion model to its raw pixel
             uv = cam.project_camera(x_cam.reshape(3, -1).T)
@@ -183,7 +192,7 @@ class _Maps:
                     & (v <= cam.height - 0.5)  # NaN (off the DEM, behind) compares False
             u[~valid] = -1.0
             v[~valid] = -1.0
-        return u, v, valid
+        return u, v, valid, no_height
 
 
 def orthorectify(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame: LocalFrame,
@@ -216,7 +225,10 @@ def orthorectify(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame:
     transform, rows, cols = ortho_grid(bounds, gsd)
     out = np.zeros((rows, cols, *img.shape[2:]), img.dtype)
     valid = np.zeros((rows, cols), bool)
-    for r0, c0, block, ok in ortho_blocks(img, camera, pose, dem, frame, transform, rows, cols):
+    no_height = 0
+    for r0, c0, block, ok, missing in ortho_blocks(img, camera, pose, dem, frame, transform,
+                                                  rows, cols):
         out[r0:r0 + block.shape[0], c0:c0 + block.shape[1]] = block
         valid[r0:r0 + ok.shape[0], c0:c0 + ok.shape[1]] = ok
-    return Ortho(out, valid, transform, dem.crs)
+        no_height += missing
+    return Ortho(out, valid, transform, dem.crs, no_height)

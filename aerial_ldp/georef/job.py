@@ -24,15 +24,17 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_ldp.errors import AerialLDPError, InputError
+from aerial_ldp.errors import AerialLDPError, DiskFullError, InputError
 from aerial_ldp.geo.crs import as_crs
 from aerial_ldp.geo.frame import LocalFrame
-from aerial_ldp.io.result_json import FrameRecord, build_record, failed_record, write_record
+from aerial_ldp.io.result_json import (FrameRecord, build_record, failed_record, read_record,
+                                       write_record)
 from aerial_ldp.georef.context import BatchContext
+from aerial_ldp.georef.directory import reuse
 from aerial_ldp.georef.inputs import FRAMES_DIR, frame_name, outputs_for
 
-__all__ = ["run_frame", "load_database", "load_dem", "local_frame", "warm_worker",
-           "single_threaded_libraries"]
+__all__ = ["run_frame", "load_database", "load_dem", "local_frame", "reusable_result",
+           "warm_worker", "single_threaded_libraries"]
 
 log = logging.getLogger("aerial_ldp.georef")
 
@@ -60,11 +62,14 @@ def local_frame(d: dict) -> LocalFrame:
 
 
 @lru_cache(maxsize=4)
-def load_dem(path: str, crs_wkt: str):
-    """The DEM in the output CRS (reprojected with rasterio if it is in another one)."""
+def load_dem(path: str, crs_wkt: str, nodata: float | None = None):
+    """The DEM in the output CRS (reprojected with rasterio if it is in another one).
+
+    ``nodata``: the value of cells without a height, for a file that tags none.
+    """
     from aerial_ldp.geo.dem import Dem
 
-    dem = Dem.from_file(path)
+    dem = Dem.from_file(path, nodata)
     target = as_crs(crs_wkt)
     if dem.crs.equals(target):
         return dem
@@ -125,6 +130,19 @@ def _matcher(spec: str):
     return getattr(importlib.import_module(module), attr)
 
 
+def _pose_prior(nav, locate_options: dict):
+    """The frame's navigation prior for ``locate``: None when its options do not use one
+    (``use_prior``, off in the paper preset) or a sigma is 0 (not a weighted observation)."""
+    from aerial_ldp.ld import LDOptions, PosePrior
+
+    base = locate_options.get("options") or "default"
+    opts = LDOptions.preset(base) if isinstance(base, str) else base
+    if not locate_options.get("use_prior", opts.use_prior) or np.any(nav.sigmas <= 0):
+        return None
+    return PosePrior(center=nav.center_enu, center_sigma=nav.sigma_center_m, hpr=nav.hpr,
+                     hpr_sigma=nav.sigma_hpr_rad)
+
+
 def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     """Georeference one frame and write its outputs; never raises for a bad frame.
 
@@ -151,6 +169,10 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     name = frame_name(frame_path)
     out = Path(context.out_dir)
     rel = outputs_for(name)
+    fingerprint = context.fingerprints.get(name, {})
+    done = reusable_result(out, name, fingerprint, context.force_since_ns)
+    if done is not None:
+        return done  # a retry of a frame whose worker died after finishing it
     timings: dict[str, float] = {}
     camera = context.camera
     local = local_frame(context.local_frame)
@@ -178,22 +200,27 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         t = time.perf_counter()
         rng = np.random.default_rng([int(context.options.seed), zlib.crc32(name.encode())])
         n = len(matches)
-        stats = {"matches": n, "landmarks": len(database), "landmarks_in_database": len(whole)}
-        if n < 6:
-            raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 6)", stats)
+        stats = {"matches": n, "landmarks": len(database), "landmarks_in_database": len(whole),
+                 "matcher": matches.diagnostics()}
+        if n < 4:
+            raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats)
         # undistorted once: RANSAC/LD solves in the ideal pinhole of the camera
         ideal, sigma = camera.undistort_pixels(matches.pixels), matches.sigma_px
         if camera.model != "SIMPLE_PINHOLE":
             sigma = sigma * camera.pinhole_scale(matches.pixels)
         ld = locate(matches.points_world, ideal, camera.pinhole, sigma=sigma,
-                    scores=matches.score, rng=rng, **context.options.locate_options)
+                    scores=matches.score, rng=rng,
+                    prior=_pose_prior(prior, context.options.locate_options),
+                    **context.options.locate_options)
         timings["ransac_ld"] = time.perf_counter() - t
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
                      triples_considered=int(ld.triples_considered),
                      positions_considered=int(ld.positions_considered),
                      first_consensus=int(ld.first_consensus),
                      consensus_history=[int(c) for c in ld.consensus_history],
-                     sigma0=float(ld.sigma0))
+                     sigma0=float(ld.sigma0), weak=bool(ld.weak),
+                     variance_factor=float(ld.variance_factor),
+                     covariance_source=ld.covariance_source, prior_used=bool(ld.prior_used))
         if not ld.ok:
             raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats)
         t = time.perf_counter()
@@ -206,6 +233,8 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
+    except DiskFullError:
+        raise  # the whole batch stops: every next frame would fail the same way
     except (AerialLDPError, ValueError, OSError) as error:
         record = failed_record(name, str(frame_path), str(error))
     except Exception as error:  # noqa: BLE001 - a bad frame must not stop the batch
@@ -213,11 +242,25 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         record = failed_record(name, str(frame_path), f"{type(error).__name__}: {error}")
     timings["total"] = time.perf_counter() - t_all
     record.timings = timings
+    record.fingerprint = fingerprint
     record.outputs = {"result": rel["result"], **record.outputs}
     # the result JSON goes last: its presence with status ok proves the frame is complete
     (out / FRAMES_DIR).mkdir(parents=True, exist_ok=True)
     write_record(out / rel["result"], record)
     return record
+
+
+def reusable_result(out: Path, name: str, fingerprint: dict,
+                    force_since_ns: int | None = None) -> FrameRecord | None:
+    """The frame's finished result in ``out`` if made from ``fingerprint``, else None."""
+    path = Path(out) / outputs_for(name)["result"]
+    if not fingerprint or not path.exists():
+        return None
+    try:
+        record = read_record(path)
+    except AerialLDPError:
+        return None
+    return reuse(out, record, fingerprint, force_since_ns=force_since_ns)[0]
 
 
 class _Unsolved(Exception):
@@ -242,6 +285,7 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
     pose = record.pose_enu()
     outputs: dict[str, str] = {}
     notes: list[str] = []
+    warnings: list[str] = []
     timings = {} if timings is None else timings
     t = time.perf_counter()
     if context.options.write_gcps_tiff:
@@ -252,10 +296,12 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
         outputs["gcps_tiff"] = rel["gcps_tiff"]
         timings["gcps_tiff"] = time.perf_counter() - t
     if context.dem:
-        dem = load_dem(str(context.dem), crs_wkt)
-        fp = footprint(camera, pose, dem, local)
+        dem = load_dem(str(context.dem), crs_wkt, context.options.dem_nodata)
+        fp = footprint(camera, pose, dem, local, close_missed=True)
         if fp:
-            props = {"status": "ok", "area_m2": fp.area_m2,
+            if fp.missed:
+                warnings.append(f"footprint approximate: {fp.reason}")
+            props = {"status": "approximate" if fp.missed else "ok", "area_m2": fp.area_m2,
                      "center_crs": record.center["crs"]}
             write_geojson(out / rel["footprint"],
                           footprint_feature(record.frame, fp.points_crs, crs_wkt, props))
@@ -267,7 +313,7 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
                     np.sqrt(fp.area_m2 / (camera.width * camera.height)))
                 t = time.perf_counter()
                 transform, rows, cols = ortho_grid((*xy.min(axis=0), *xy.max(axis=0)), gsd)
-                rect = [0.0]
+                rect, no_height = [0.0], [0]
 
                 def timed(blocks):
                     # the ortho is made and written block by block (bounded memory at any size)
@@ -277,7 +323,8 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
                         rect[0] += time.perf_counter() - t0
                         if item is None:
                             return
-                        yield item
+                        no_height[0] += item[4]
+                        yield item[:4]
 
                 write_ortho_blocks(out / rel["ortho"],
                                    timed(ortho_blocks(image, camera, pose, dem, local, transform,
@@ -288,12 +335,16 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
                                    cog=opts.cog)
                 timings["ortho"] = rect[0]
                 timings["ortho_tiff"] = time.perf_counter() - t - rect[0]
+                if no_height[0]:
+                    warnings.append(f"ortho: {no_height[0]} cells the frame sees have no "
+                                    "DEM height (masked)")
                 outputs["ortho"] = rel["ortho"]
         else:
-            notes.append(f"footprint: {fp.reason}")
+            warnings.append(f"no footprint and no ortho: {fp.reason}")
     else:
         notes.append("no DEM given: no footprint and no ortho")
     record.outputs.update(outputs)
+    record.warnings = warnings
     if notes:
         record.stats["notes"] = notes
 

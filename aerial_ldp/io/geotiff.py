@@ -8,7 +8,11 @@ deflate for 8-25 % more bytes (docs/georef.md). The ortho is written block by
 block (:func:`write_ortho_blocks`, memory bounded by a block whatever its size)
 and, by default, as a Cloud-Optimized GeoTIFF: GDAL's COG driver, 512 px
 tiles, internal overviews (average) and mask -- the layout map servers and
-``/vsicurl/`` readers fetch by ranges.
+``/vsicurl/`` readers fetch by ranges. A full disk is one
+:class:`~aerial_ldp.errors.DiskFullError` naming the file. libtiff prints its
+own lines for a failed write (``_tiffWriteProc: No space left on device.``)
+straight to the process's stderr, past GDAL's error handler: the writers
+hold them back and let them through only if the write succeeds.
 
 References
 ----------
@@ -18,11 +22,13 @@ verified control points written as GCPs).
 
 from __future__ import annotations
 
-import warnings
-from pathlib import Path
-
+import contextlib
+import logging
 import os
 import tempfile
+import threading
+import warnings
+from pathlib import Path
 from typing import Iterable
 
 import numpy as np
@@ -36,6 +42,42 @@ from aerial_ldp.geo.ortho import Ortho
 from aerial_ldp.io.atomic import atomic_path
 
 __all__ = ["write_frame_gcps", "write_ortho", "write_ortho_blocks", "COMPRESSIONS"]
+
+log = logging.getLogger("aerial_ldp.io")
+
+
+@contextlib.contextmanager
+def _native_stderr_held():
+    """Hold back what C libraries write to file descriptor 2 inside the block.
+
+    Replayed on a clean exit; on an exception only logged (debug), the
+    exception saying what failed. Only in the main thread (a file
+    descriptor is process-wide); elsewhere a no-op.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    with tempfile.TemporaryFile() as held:
+        saved = os.dup(2)
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        except BaseException:
+            os.dup2(saved, 2)
+            held.seek(0)
+            log.debug("native library output of a failed write: %s",
+                      held.read().decode(errors="replace").strip())
+            raise
+        else:
+            os.dup2(saved, 2)
+            held.seek(0)
+            data = held.read()
+            if data:
+                os.write(2, data)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
 
 _PROFILE = {"driver": "GTiff", "tiled": True, "blockxsize": 256, "blockysize": 256}
 COMPRESSIONS = ("zstd", "deflate", "lzw", "none")
@@ -72,7 +114,7 @@ def write_frame_gcps(path, image: np.ndarray, gcps, crs, *, compress: str = "zst
     if min(bands.shape[1:]) < 256:
         profile.update(tiled=False)
         profile.pop("blockxsize"), profile.pop("blockysize")
-    with atomic_path(path) as tmp, warnings.catch_warnings():
+    with atomic_path(path) as tmp, warnings.catch_warnings(), _native_stderr_held():
         # the raster is placed by its GCPs, not by a geotransform: expected
         warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
         with rasterio.open(tmp, "w", **profile) as dst:
@@ -125,7 +167,8 @@ def write_ortho_blocks(path, blocks: Iterable, *, transform, crs, shape: tuple, 
                    transform=transform, crs=rasterio.crs.CRS.from_user_input(_wkt(crs)))
     tiled = dict(tiled=True, blockxsize=_BLOCK, blockysize=_BLOCK) if min(rows, cols) >= _BLOCK \
         else {}
-    with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True), atomic_path(path) as tmp:
+    with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True), atomic_path(path) as tmp, \
+            _native_stderr_held():
         if not cog:
             _write_blocks(tmp, dict(profile, **tiled, **codec), blocks)
             return path

@@ -41,10 +41,9 @@ from aerial_ldp.ld.consensus import (
     ellipse_test_analytic,
     near_counts,
 )
-from aerial_ldp.ld.refine import extension_chi2, lean_result, refine_lean
+from aerial_ldp.ld.refine import extension_chi2, refine_lean
 from aerial_ldp.camera import Camera
 from aerial_ldp.ransac.options import RansacStats, StopReason
-from aerial_ldp.solvers.resection import ResectionResult
 
 # Largest number of triples whose consensus is tested in one vectorised batch
 # (performance only): batches grow 8, 32, 128 (8, 16, 32 ... in paper mode),
@@ -100,7 +99,7 @@ class SearchOutcome:
     mask: np.ndarray
     stats: RansacStats
     accepted: bool = False
-    refined: ResectionResult | None = None
+    refined: tuple | None = None  # (LsqFit, H^-1) of the kept local optimisation
     refined_mask: np.ndarray | None = None
     refine_history: list = field(default_factory=list)
 
@@ -146,8 +145,12 @@ def pretest_floor(support: int, N: int, n_sub: int) -> float:
 
 
 def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stopping, chi2, t_accept,
-           rng, sigma_given):
+           rng, min_members: int = 6):
     """The sampling loop of steps (1)-(6); returns a :class:`SearchOutcome`.
+
+    A new best candidate with at least ``min_members`` members is locally
+    optimised (the least consensus that can give a pose, see
+    ``LDOptions.min_consensus``).
 
     Beyond the paper, with the uncertainty cap and N >= 4 ``PRETEST_POINTS``:
     the candidates of a batch are first counted on a fixed subset of
@@ -291,9 +294,9 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
             # LO on a new best, unless its consensus adds nothing to the best
             # refined consensus (it would refine to the same set).
             novel = best_lo is None or np.any(best_mask & ~best_lo[1])
-            if opts.local_optimization and best_count >= 6 and novel:
+            if opts.local_optimization and best_count >= min_members and novel:
                 lo = refine_lean(points_world, pixels, sigma, camera, (best_R, best_t), best_mask,
-                             chi2_ext, opts.max_refinements)
+                                 chi2_ext, opts.max_refinements, min_members)
                 stats.refinements += len(lo[2])
                 if lo[0] is not None:
                     lo_count = int(lo[1].sum())
@@ -306,7 +309,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
     stats.score = best_score
     out = SearchOutcome(best_R, best_t, best_mask, stats, accepted=accepted)
     if best_lo is not None:
-        out.refined = lean_result(best_lo[0], opts.covariance_scale, sigma_given)
+        out.refined = best_lo[0]
         out.refined_mask, out.refine_history = best_lo[1], best_lo[2]
     return out
 

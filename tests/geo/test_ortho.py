@@ -98,7 +98,7 @@ def test_ortho_block_maps_are_within_a_hundredth_of_a_pixel_of_the_exact_project
     finally:
         mod._Maps.block = real
     worst = 0.0
-    for r0, c0, u, v, valid in maps[::3]:
+    for r0, c0, u, v, valid, _ in maps[::3]:
         nr, nc = u.shape
         jj, ii = np.meshgrid(np.arange(nc), np.arange(nr))
         x = tr.c + (c0 + jj + 0.5) * tr.a

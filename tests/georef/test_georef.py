@@ -46,7 +46,7 @@ def test_georef_batch_writes_every_output_and_the_manifest(scene, batch):
     assert summary.ok and summary.done == 3 and summary.skipped == 0
     manifest = json.loads((out / MANIFEST).read_text())
     assert [e["status"] for e in manifest["frames"]] == ["done"] * 3
-    assert manifest["counts"] == {"done": 3, "failed": 0, "pending": 0}
+    assert manifest["counts"] == {"done": 3, "done_with_warnings": 0, "failed": 0, "pending": 0}
     for e in manifest["frames"]:
         assert set(e["outputs"]) == {"result", "footprint", "gcps_tiff", "ortho"}
         assert all((out / p).exists() for p in e["outputs"].values())
@@ -100,9 +100,17 @@ def test_georef_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     finally:
         proc.wait(timeout=30)
     killed = json.loads((out / MANIFEST).read_text())
-    assert killed["counts"]["done"] >= 1 and killed["counts"]["pending"] >= 1
-    scene = make_scene(scene_dir, n_frames=4)  # same seed: same files
-    summary = _run(scene, out)
+    # the kill comes as soon as the first result JSON exists: the manifest (rewritten after
+    # each result) may not count it yet; the result JSONs are what a rerun trusts
+    assert killed["counts"]["pending"] >= 1
+    assert json.loads((out / "frames" / "frame_000.json").read_text())["status"] == "ok"
+    # the same files (not written again: a rewritten frame is a changed frame), and the
+    # same correlator (another one would be a changed option)
+    scene = make_scene(tmp_path / "same", n_frames=4)
+    scene.frames = [scene_dir / p.name for p in scene.frames]
+    scene.landmarks, scene.camera, scene.nav, scene.dem = (
+        scene_dir / p.name for p in (scene.landmarks, scene.camera, scene.nav, scene.dem))
+    summary = _run(scene, out, matcher="tests.georef.scene:slow_match_frame")
     assert summary.ok and summary.done == 4 and summary.skipped >= 1
     assert not list(out.rglob("*.part"))
     opk = read_opk(out / "cameras_opk.txt")
