@@ -44,7 +44,7 @@ _METHODS = ("triad", "kabsch", "paper")
 NEAR_REAL_DEFAULT = False
 # p3p_batch's kernels: the compiled loop over triples (numba, the default) and
 # the vectorised numpy reference; the same algorithm and solution sets
-# (tests/solvers/testp3p_kernels.py, docs/solvers.md "Backends").
+# (tests/solvers/test_p3p_numba.py, docs/solvers.md "Backends").
 _BACKENDS = ("numba", "numpy")
 BACKEND_DEFAULT = "numba"
 
