@@ -79,22 +79,26 @@ def child_env() -> dict:
     return env
 
 
-def _parent_death_signal():
-    """A pre-exec hook that makes the child get SIGINT when QGIS dies (Linux), or None.
+def _child_signals():
+    """A pre-exec hook: SIGINT at its default in the child, and (Linux) SIGINT when QGIS dies.
 
-    ``start_new_session`` keeps a terminal's Ctrl+C away from the child (cancel goes
-    through :func:`_stop`), so a killed ``qgis_process`` must be noticed this way.
-    ``prctl`` is looked up here, in the parent: after the fork the hook must not
-    import anything (another QGIS thread may hold the import lock).
+    Cancel stops the child with SIGINT (:func:`_stop`), so the child must not inherit an
+    ignored SIGINT (a QGIS started in the background of a shell script ignores it, and
+    Python keeps an inherited SIG_IGN). ``start_new_session`` keeps a terminal's Ctrl+C
+    away from the child, so a killed ``qgis_process`` must be noticed through the
+    parent-death signal. ``prctl`` is looked up here, in the parent: after the fork the
+    hook must not import anything (another QGIS thread may hold the import lock).
     """
     try:
         prctl = ctypes.CDLL(None, use_errno=True).prctl
     except (OSError, AttributeError):
-        return None
+        prctl = None
     sigint = int(signal.SIGINT)
 
     def hook():
-        prctl(_PR_SET_PDEATHSIG, sigint)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if prctl is not None:
+            prctl(_PR_SET_PDEATHSIG, sigint)
 
     return hook
 
@@ -151,7 +155,7 @@ def run(args: list[str], feedback, *, exe: str, on_item=None) -> RunResult:
     try:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 bufsize=1, env=child_env(), start_new_session=True,
-                                preexec_fn=_parent_death_signal())
+                                preexec_fn=_child_signals())
     except OSError as error:
         raise RunError(f"cannot run `{exe}`: {error.strerror}") from error
     lines: queue.Queue = queue.Queue()

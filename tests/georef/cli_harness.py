@@ -10,6 +10,7 @@ the context and import it themselves (``PYTHONPATH`` is the repo).
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -65,11 +66,18 @@ def environment(**extra) -> dict:
     return env
 
 
+def _as_from_a_terminal() -> None:
+    # a command typed at a terminal starts with SIGINT at its default; a test run
+    # started in the background of a script inherits SIG_IGN, which Python keeps
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def popen(args, matcher: str = SLOW, cwd=REPO, **kw) -> subprocess.Popen:
     """``aerial-ldp ARGS`` in a new session (its own process group), output piped."""
     return subprocess.Popen([sys.executable, "-m", _MODULE, matcher, *map(str, args)],
                             cwd=cwd, env=environment(), start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+                            preexec_fn=_as_from_a_terminal, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
 
 
 def run(args, matcher: str = FAST, cwd=REPO, timeout: float = 180) -> subprocess.CompletedProcess:
