@@ -14,7 +14,7 @@ import numpy as np
 import rasterio
 from rasterio.transform import Affine
 
-from aerial_ldp._jsonfile import read_json
+from aerial_ldp.io.jsonfile import read_json
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo import LocalFrame
 from aerial_ldp.geo.dem import bilinear

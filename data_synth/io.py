@@ -18,7 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from aerial_ldp._jsonfile import read_json as _read_json
+from aerial_ldp.io.jsonfile import read_json as _read_json
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.io.raster import read_bands
 

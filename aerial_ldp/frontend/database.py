@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 from pyproj import CRS, Transformer
 
-from aerial_ldp._jsonfile import read_json
+from aerial_ldp.io.jsonfile import read_json
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.io.atomic import atomic_path, write_text

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_ldp._jsonfile import read_json
+from aerial_ldp.io.jsonfile import read_json
 from aerial_ldp.camera import Pose, rotation_from_heading_pitch_roll
 from aerial_ldp.io.atomic import write_json
 from aerial_ldp.io.result_json import FrameRecord

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_ldp._jsonfile import read_json
+from aerial_ldp.io.jsonfile import read_json
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import crs_label, reproject
 from aerial_ldp.io.atomic import write_json

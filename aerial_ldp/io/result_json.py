@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_ldp._jsonfile import read_json
+from aerial_ldp.io.jsonfile import read_json
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import crs_label
