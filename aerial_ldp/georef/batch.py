@@ -260,6 +260,42 @@ def _sigint_ignored():
         signal.signal(signal.SIGINT, previous)
 
 
+class _Interrupt:
+    """Whether a Ctrl-C arrived during the batch (see :func:`_sigint_noted`)."""
+
+    requested = False
+
+
+@contextlib.contextmanager
+def _sigint_noted(state: _Interrupt):
+    """Note every SIGINT in ``state`` as well as raising KeyboardInterrupt.
+
+    A KeyboardInterrupt raised while a garbage-collector callback runs (Dask's
+    distributed installs one) is printed and swallowed, and the batch would go
+    on; the flag lets the loop stop at its next step. An inherited SIG_IGN (a
+    batch started in the background of a script) is left as it is.
+    """
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is signal.SIG_IGN:
+        yield
+        return
+
+    def handler(signum, frame):
+        state.requested = True
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     """Read the batch-wide inputs once and check them (before any frame runs).
 
@@ -491,14 +527,20 @@ def _run(frames, names, found, context, shared, nav_entries, out, *, workers, sc
              "camera": context.camera.as_dict(), "dem": context.dem}
     _write_manifest(out, entries, extra)
     bar = _progress(len(frames), skipped, progress)
+    interrupt = _Interrupt()
     try:
-        for f, record in _execute(todo, context, fingerprints, nav_entries, workers, scheduler,
-                                  worker_timeout, bar):
-            entries[record.frame] = _manifest_entry(f, record)
-            records[record.frame] = record
-            _write_manifest(out, entries, extra)
-            bar.update(1)
-            bar.set_postfix_str(f"{record.frame}: {record.status}")
+        with _sigint_noted(interrupt):
+            for f, record in _execute(todo, context, fingerprints, nav_entries, workers,
+                                      scheduler, worker_timeout, bar):
+                entries[record.frame] = _manifest_entry(f, record)
+                records[record.frame] = record
+                _write_manifest(out, entries, extra)
+                bar.update(1)
+                bar.set_postfix_str(f"{record.frame}: {record.status}")
+                if interrupt.requested:  # a Ctrl-C that something swallowed
+                    raise KeyboardInterrupt
+            if interrupt.requested:
+                raise KeyboardInterrupt
     except KeyboardInterrupt:
         # frames finished on a worker whose result had not come back yet count too
         on_disk = read_results(out)
