@@ -9,9 +9,8 @@ for every solver. For each instance the error of a solver is the smallest
 ``||R - R_true||_F + ||t - t_true||`` over the poses it returns (inf if it
 returns none); "found" is the fraction with error < 1e-6.
 
-Solvers: ``solvers.p3p_batch`` (App. A closed form, all instances in one
-call; the compiled ``backend="numba"`` and the numpy reference
-``backend="numpy"``), ``solvers.p3p_iterative_batch`` (A.3), ``poselib.p3p`` (one Python
+Solvers: ``solvers.p3p_batch`` (App. A closed form, the compiled kernel, all
+instances in one call), ``solvers.p3p_iterative_batch`` (A.3), ``poselib.p3p`` (one Python
 call per instance; PoseLib's P3P, Persson & Nordberg's Lambda Twist),
 ``cv2.solveP3P`` with SOLVEPNP_P3P (Ding et al. 2023) and SOLVEPNP_AP3P
 (Ke & Roumeliotis 2017), normalised image coordinates with K = I.
@@ -20,9 +19,8 @@ three calls, one pass of the Python loops. The ratios use CPU time (the
 machine is shared; wall time includes waiting for a core).
 
 Per-call cost (``--calls``): ``p3p_batch`` on batches of K triples (the
-sizes RANSAC/LD calls with), each backend, against K calls of ``poselib.p3p``.
-Agreement: both backends on the same instances, ``near_real`` off and on
-(same solutions of the same triples in the same order, largest difference).
+sizes RANSAC/LD calls with) against K calls of ``poselib.p3p``. (The kernel's
+agreement with its numpy reference is a test: tests/solvers/test_p3p_numba.py.)
 Compile time (``--compile``): two fresh processes on an empty numba cache
 directory: the first compiles the kernel and writes the cache, the second
 loads it.
@@ -40,7 +38,7 @@ import time
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-__all__ = ["instances", "run", "agreement", "per_call", "compile_time", "main"]
+__all__ = ["instances", "run", "per_call", "compile_time", "main"]
 
 
 def instances(n: int, rng=0):
@@ -83,15 +81,13 @@ def _min_error(R, t, idx, R_true, t_true, n):
     return best
 
 
-def _ours(f, X, iterative=False, backend="numba"):
-    import functools
-
+def _ours(f, X, iterative=False):
     from aerial_ldp import solvers
 
     if iterative:
         fn = solvers.p3p_iterative_batch
     else:
-        fn = functools.partial(solvers.p3p_batch, backend=backend)
+        fn = solvers.p3p_batch
         fn(f[:1], X[:1])            # numba: load the kernel before the clock starts
     times = []
     for _ in range(1 if iterative else 3):
@@ -160,9 +156,7 @@ def run(n: int = 100_000, seed: int = 0, iterative_n: int | None = 20_000) -> li
             "note": note,
         })
 
-    add("aerial_ldp p3p_batch (App. A), numba", *_ours(f, X), note="one call, all triples")
-    add("aerial_ldp p3p_batch (App. A), numpy", *_ours(f, X, backend="numpy"),
-        note="one call, all triples (the reference)")
+    add("aerial_ldp p3p_batch (App. A)", *_ours(f, X), note="one call, all triples")
     if iterative_n:
         m = min(iterative_n, n)
         add("aerial_ldp p3p_iterative_batch (A.3)", *_ours(f[:m], X[:m], iterative=True),
@@ -199,44 +193,9 @@ def format_rows(rows, markdown: bool = False) -> str:
         if r["solver"].startswith("poselib"):
             for o in ours:
                 ratios = [r[f"us_per_triple_{k}"] / o[f"us_per_triple_{k}"] for k in ("cpu", "wall")]
-                lines.append(f"{r['solver']} per call / p3p_batch per triple "
-                             f"({o['solver'].split(', ')[-1]}): {ratios[0]:.1f}x (CPU), "
-                             f"{ratios[1]:.1f}x (wall)")
+                lines.append(f"{r['solver']} per call / p3p_batch per triple: "
+                             f"{ratios[0]:.1f}x (CPU), {ratios[1]:.1f}x (wall)")
     return "\n".join(lines)
-
-
-def agreement(n: int = 100_000, seed: int = 0) -> list[dict]:
-    """``p3p_batch`` with ``backend="numba"`` against ``backend="numpy"`` on the
-    benchmark's instances, ``near_real`` off and on."""
-    from aerial_ldp import solvers
-
-    f, X, _, _ = instances(n, seed)
-    rows = []
-    for near_real in (False, True):
-        ref = solvers.p3p_batch(f, X, near_real=near_real, backend="numpy")
-        out = solvers.p3p_batch(f, X, near_real=near_real, backend="numba")
-        same = np.array_equal(ref.triple_index, out.triple_index)
-        row = {"near_real": near_real, "solutions_numpy": len(ref.R),
-               "solutions_numba": len(out.R), "same_triples_and_order": same}
-        if same:
-            d = np.maximum(np.abs(out.R - ref.R).max(axis=(1, 2)), np.abs(out.t - ref.t).max(axis=1))
-            row.update(max_diff=float(d.max(initial=0.0)), over_1e_10=int(np.sum(d > 1e-10)),
-                       over_1e_12=int(np.sum(d > 1e-12)), identical=float(np.mean(d == 0)))
-        rows.append(row)
-    return rows
-
-
-def format_agreement(rows, markdown: bool = False) -> str:
-    head = ["near_real", "solutions numpy", "solutions numba", "same triples, same order",
-            "max abs diff (R, t)", "solutions > 1e-10", "solutions > 1e-12", "bitwise identical"]
-    cells = [[str(r["near_real"]), str(r["solutions_numpy"]), str(r["solutions_numba"]),
-              str(r["same_triples_and_order"]), f"{r.get('max_diff', float('nan')):.1e}",
-              str(r.get("over_1e_10", "")), str(r.get("over_1e_12", "")),
-              f"{r.get('identical', float('nan')):.3f}"] for r in rows]
-    if markdown:
-        return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-                         + ["| " + " | ".join(c) + " |" for c in cells])
-    return "\n".join("  ".join(f"{c:>12}" for c in line) for line in [head] + cells)
 
 
 def _cpu_per_call(fn, min_seconds=0.3, min_calls=3):
@@ -252,7 +211,7 @@ def _cpu_per_call(fn, min_seconds=0.3, min_calls=3):
 
 
 def per_call(sizes=(1, 8, 128, 6144), seed: int = 0) -> list[dict]:
-    """CPU cost of one ``p3p_batch`` call on K triples, each backend, and of the
+    """CPU cost of one ``p3p_batch`` call on K triples and of the
     K ``poselib.p3p`` calls that solve the same triples."""
     import poselib
 
@@ -263,18 +222,17 @@ def per_call(sizes=(1, 8, 128, 6144), seed: int = 0) -> list[dict]:
     for K in sizes:
         fk, Xk = f[:K], X[:K]
         pl = _cpu_per_call(lambda fk=fk, Xk=Xk: [poselib.p3p(fk[k], Xk[k]) for k in range(len(fk))])
-        for backend in ("numba", "numpy"):
-            us = _cpu_per_call(lambda fk=fk, Xk=Xk, b=backend: solvers.p3p_batch(fk, Xk, backend=b))
-            rows.append({"K": K, "backend": backend, "us_per_call": us * 1e6,
-                         "us_per_triple": us * 1e6 / K, "poselib_us": pl * 1e6,
-                         "poselib_over_ours": pl / us})
+        us = _cpu_per_call(lambda fk=fk, Xk=Xk: solvers.p3p_batch(fk, Xk))
+        rows.append({"K": K, "us_per_call": us * 1e6,
+                     "us_per_triple": us * 1e6 / K, "poselib_us": pl * 1e6,
+                     "poselib_over_ours": pl / us})
     return rows
 
 
 def format_per_call(rows, markdown: bool = False) -> str:
-    head = ["K triples", "backend", "us/call CPU", "us/triple CPU",
+    head = ["K triples", "us/call CPU", "us/triple CPU",
             "poselib.p3p x K, us CPU", "poselib / p3p_batch"]
-    cells = [[f"{r['K']}", r["backend"], f"{r['us_per_call']:.1f}", f"{r['us_per_triple']:.3f}",
+    cells = [[f"{r['K']}", f"{r['us_per_call']:.1f}", f"{r['us_per_triple']:.3f}",
               f"{r['poselib_us']:.1f}", f"{r['poselib_over_ours']:.1f}x"] for r in rows]
     if markdown:
         return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -320,8 +278,6 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     rows = run(args.n, args.seed, args.iterative_n)
     print(format_rows(rows, args.markdown))
-    print()
-    print(format_agreement(agreement(args.n, args.seed), args.markdown))
     if args.calls:
         print()
         print(format_per_call(per_call(tuple(int(k) for k in args.calls.split(",")), args.seed),

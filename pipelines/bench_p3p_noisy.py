@@ -115,14 +115,15 @@ def true_root_complex(f, X, C_true, imag_tol: float = 1e-5) -> np.ndarray:
     """(K,) bool: the root of A18 nearest the true x = b / a is a complex pair
     (imaginary part above ``imag_tol`` relative): the noisy exact system has
     no real solution near the truth."""
-    from aerial_ldp.solvers.p3p_core import a18_roots, quartic_from_K
+    from aerial_ldp.solvers.p3p_core import quartic_from_K
+    from aerial_ldp.solvers.p3p_kernels import a18_roots
 
     legs = np.linalg.norm(X - C_true[:, None, :], axis=2)
     x_true = legs[:, 1] / legs[:, 0]
     u = f / np.linalg.norm(f, axis=2, keepdims=True)
     cos = [np.einsum("ki,ki->k", u[:, i], u[:, j]) for i, j in ((0, 1), (0, 2), (1, 2))]
     d2 = [np.sum((X[:, i] - X[:, j]) ** 2, axis=1) for i, j in ((0, 1), (0, 2), (1, 2))]
-    re, im = a18_roots(quartic_from_K(d2[2] / d2[1], d2[2] / d2[0], *cos))
+    re, im = a18_roots(np.stack(quartic_from_K(d2[2] / d2[1], d2[2] / d2[0], *cos), axis=1))
     j = np.argmin(np.abs(re - x_true[:, None]) + im, axis=1)
     k = np.arange(len(f))
     return im[k, j] > imag_tol * np.abs(re[k, j])

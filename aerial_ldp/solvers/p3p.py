@@ -13,6 +13,9 @@ A3), c from A28. Every candidate is then polished by Newton's method on
 A1-A3 in float64, which removes the quartic's rounding (the printed quartic
 alone is less stable; Haralick et al., IJCV 13(3), 1994).
 
+The solver is the compiled kernel :mod:`aerial_ldp.solvers.p3p_kernels`
+(one loop over the triples; numba is imported on the first solve).
+
 Then ``x_cam = lambda * f = R X + t`` (``f`` the unit bearings in the camera
 frame: x right, y down, z forward) gives the pose ``cam_from_world`` (A.4,
 see :mod:`aerial_ldp.solvers.orientation`).
@@ -29,9 +32,9 @@ import numpy as np
 
 from aerial_ldp.camera import Pose
 from aerial_ldp.errors import InputError
-from aerial_ldp._validate import as_array, as_bearings, as_triples
+from aerial_ldp._validate import as_array, as_bearings
 from aerial_ldp.solvers._checks import Solutions
-from aerial_ldp.solvers.p3p_core import p3p_soa, quartic_from_K, solve_batch, solve_legs, split
+from aerial_ldp.solvers.p3p_core import quartic_from_K
 from aerial_ldp.solvers.degeneracy import danger_cylinder_warning, triple_reason
 from aerial_ldp.solvers.orientation import pose_from_legs
 
@@ -42,11 +45,6 @@ _METHODS = ("triad", "kabsch", "paper")
 # solution sets stay those of A1-A3 (docs/solvers.md). RANSAC/LD on noisy
 # data asks for them (docs/benchmarks.md, "Noisy near-nadir triples").
 NEAR_REAL_DEFAULT = False
-# p3p_batch's kernels: the compiled loop over triples (numba, the default) and
-# the vectorised numpy reference; the same algorithm and solution sets
-# (tests/solvers/test_p3p_numba.py, docs/solvers.md "Backends").
-_BACKENDS = ("numba", "numpy")
-BACKEND_DEFAULT = "numba"
 
 
 class P3PBatch(NamedTuple):
@@ -92,17 +90,14 @@ def p3p_legs(Rab, Rac, Rbc, cos_ab, cos_ac, cos_bc) -> np.ndarray:
         raise _named_error("Rab, Rac, Rbc", "must be positive")
     if np.any(np.abs(cos) > 1):
         raise _named_error("cos_ab, cos_ac, cos_bc", "must lie in [-1, 1]")
-    _, a, b, c = solve_legs(tuple(sides[i : i + 1] ** 2 for i in range(3)),
-                            tuple(cos[i : i + 1] for i in range(3)))
-    return np.column_stack([a, b, c])
+    return _numba_kernel().legs(sides**2, cos)
 
 
 def _named_error(name, text):
     return InputError(f"`{name}` {text}")
 
 
-def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT,
-              backend: str = BACKEND_DEFAULT) -> P3PBatch:
+def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT) -> P3PBatch:
     """All real positive-depth P3P solutions of K triples at once.
 
     Parameters
@@ -117,11 +112,6 @@ def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT,
         near-real complex pairs of A18 (docs/solvers.md, "Noisy triples near
         the danger cylinder"): with noisy bearings, the true solution of a
         triple near the danger cylinder is often one of these.
-    backend : {"numba", "numpy"}
-        ``"numba"``: the compiled kernel (one loop over the triples,
-        :mod:`aerial_ldp.solvers.p3p_kernels`); ``"numpy"``: the vectorised
-        reference (:mod:`aerial_ldp.solvers.p3p_core`). Same algorithm, same
-        solutions (to rounding), same order.
 
     Returns
     -------
@@ -132,18 +122,9 @@ def p3p_batch(bearings, points_world, *, near_real: bool = NEAR_REAL_DEFAULT,
         contributes no rows; :func:`aerial_ldp.solvers.degeneracy.triple_reason`
         says why.
     """
-    if backend == "numba":
-        # validates the arguments itself (the same errors), cheaply for
-        # arrays already in its layout: RANSAC/LD calls with small batches
-        kk, R, t = _numba_kernel().solve(bearings, points_world, bool(near_real))
-        return P3PBatch(R, t, kk)
-    if backend != "numpy":
-        raise _named_error("backend", f"must be one of {_BACKENDS}, got {backend!r}")
-    f, X = as_triples(bearings, points_world)
-    out = solve_batch(f, X, bool(near_real))
-    if out is None:
-        raise _named_error("bearings", "contains a zero-length bearing")
-    kk, R, t = out
+    # the kernel validates the arguments itself, cheaply for arrays already
+    # in its layout: RANSAC/LD calls with small batches
+    kk, R, t = _numba_kernel().solve(bearings, points_world, bool(near_real))
     return P3PBatch(R, t, kk)
 
 
@@ -190,10 +171,14 @@ def p3p(bearings, points_world, *, method: str = "triad",
     if reason:
         return Solutions([], reason=reason)
     if method == "triad":
-        _, Rs, ts, _ = p3p_soa(split(f[None]), split(X[None]), bool(near_real))
+        _, Rs, ts = _numba_kernel().solve(f[None], X[None], bool(near_real))
         poses = [Pose(R, t) for R, t in zip(Rs, ts)]
     else:
-        _, _, _, legs = p3p_soa(split(f[None]), split(X[None]), bool(near_real))
-        poses = [pose_from_legs(X, f, L, method=method) for L in np.column_stack(legs)]
+        # the kernel's legs of the same triple (centred, as it solves them)
+        Xc = X - (X[0] + X[1] + X[2]) * (1.0 / 3.0)
+        R2 = [np.sum((Xc[i] - Xc[j]) ** 2) for i, j in ((0, 1), (0, 2), (1, 2))]
+        cos = [f[i] @ f[j] for i, j in ((0, 1), (0, 2), (1, 2))]
+        legs = _numba_kernel().legs(R2, cos, bool(near_real))
+        poses = [pose_from_legs(X, f, L, method=method) for L in legs]
     warnings = [w for w in (danger_cylinder_warning(X, p.center) for p in poses) if w]
     return Solutions(poses, warnings=sorted(set(warnings)))

@@ -1,22 +1,22 @@
-"""Compiled kernel of the App. A P3P solver (numba), one loop over triples.
+"""The App. A P3P solver (numba): the library's one implementation, one loop over triples.
 
-The same algorithm, step for step and expression for expression, as the
-numpy reference in :mod:`aerial_ldp.solvers.p3p_core` (and
-:mod:`aerial_ldp.solvers.quartic`): the degeneracy tests, the quartic A18
-with coefficients A19-A23 (solved for 1/x where |G4| < FLIP_RATIO |G0|),
-Ferrari's roots, the candidate and near-real selection, one Newton step on
-A18, a and b from A24-A25, y from A26 or both values of A27, one Newton step
-on A1-A3 with the A3 check, the removal of repeats, the near-real
-Levenberg-Marquardt polish, and the triad poses. Per triple, solutions come
-out in the reference's order. The two differ only by the last bits of
-``cbrt``, ``arccos`` and ``cos`` (numpy evaluates them with SIMD routines).
+Per triple: the degeneracy tests, the quartic A18 with coefficients A19-A23
+(solved for 1/x where |G4| < FLIP_RATIO |G0|), Ferrari's roots, the
+candidate and near-real selection, one Newton step on A18, a and b from
+A24-A25, y from A26 or both values of A27, one Newton step on A1-A3 with the
+A3 check, the removal of repeats, the near-real Levenberg-Marquardt polish,
+and the triad poses. :mod:`aerial_ldp.solvers.p3p` validates and calls it;
+the vectorised numpy reference it is tested against lives in
+``tests/solvers/_reference.py``.
 
-The tuning constants are passed in (``params``), not frozen into the
-cached machine code, so a change in ``p3p_core`` cannot leave a stale cache.
+The tuning constants (:mod:`aerial_ldp.solvers.p3p_core`) are passed in
+(``params``), not frozen into the cached machine code, so a change there
+cannot leave a stale cache.
 
 References
 ----------
-Fischler & Bolles (1981), App. A.1-A.2 (A1-A28) and A.4; Ferrari's method.
+Fischler & Bolles (1981), App. A.1-A.2 (A1-A28) and A.4; Ferrari's method,
+e.g. E. Dehn, *Algebraic Equations* (1960) -- the paper's ref. [5].
 """
 
 from __future__ import annotations
@@ -28,16 +28,10 @@ import numpy as np
 
 from aerial_ldp.errors import InputError
 from aerial_ldp.solvers import p3p_core as core
-from aerial_ldp.solvers import quartic
 from aerial_ldp.solvers import degeneracy
 from aerial_ldp._validate import as_triples
 
-__all__ = ["solve", "solve_batch", "PARAMS", "warm_up"]
-
-if quartic.NEWTON_CUBIC != 0 or core.QUARTIC_ITERATIONS != 1 or core.POLISH_ITERATIONS != 1:
-    # the kernel unrolls exactly these step counts
-    raise ImportError("p3p_kernels: the kernel assumes NEWTON_CUBIC = 0 and one Newton "
-                      "step on A18 and on A1-A3")
+__all__ = ["solve", "solve_batch", "legs", "quartic_roots", "a18_roots", "PARAMS", "warm_up"]
 
 PARAMS = np.array([
     core.A27_TOL, core.IMAG_TOL, core.RESIDUAL_TOL, core.FLIP_RATIO,
@@ -102,7 +96,13 @@ def _quadratic(B, C):
 
 @numba.njit(**_JIT)
 def _quartic_roots(G4, G3, G2, G1, G0, re, im):
-    """Ferrari's method as :func:`aerial_ldp.solvers.quartic.quartic_roots`."""
+    """Roots of ``G4 x^4 + .. + G0`` by Ferrari's method, in real arithmetic.
+
+    The resolvent cubic's largest real root in closed form (Cardano or the
+    trigonometric form); each quadratic factor in the cancellation-free form.
+    ``re[0:4]`` real parts, ``im[0:4]`` imaginary magnitudes: a complex pair
+    sits in slots (0, 1) or (2, 3) with the same real part.
+    """
     inv = 1.0 / G4
     a, b, c, d = G3 * inv, G2 * inv, G1 * inv, G0 * inv
     a2 = a * a
@@ -121,7 +121,8 @@ def _quartic_roots(G4, G3, G2, G1, G0, re, im):
 
 @numba.njit(**_JIT)
 def _roots(G4, G3, G2, G1, G0, flip_ratio, re, im):
-    """Roots of A18, for 1/x where |G4| < flip_ratio |G0| (``p3p_core.a18_roots``)."""
+    """Roots of A18, for 1/x where |G4| < flip_ratio |G0| (a root near infinity
+    ruins Ferrari's method; its reciprocal is harmless)."""
     if abs(G4) < flip_ratio * abs(G0):
         _quartic_roots(G0, G1, G2, G3, G4, re, im)
         for i in range(4):
@@ -174,7 +175,9 @@ def _weighted(a, b, c, Rab2, Rac2, Rbc2, cab, cac, cbc, w1, w2, w3):
 
 @numba.njit(**_JIT)
 def _near_real_legs(x, Rab2, Rac2, Rbc2, cab, cac, cbc, K1, K2, iterations, angle_tol):
-    """``p3p_core.near_real_legs`` + ``lm_legs`` for one candidate: a, b, c, ok."""
+    """Legs from the real part ``x`` of a near-real pair of A18, polished by
+    Levenberg-Marquardt to the least-squares solution of A1-A3: a, b, c, ok
+    (legs positive, every angle at L within ``angle_tol`` of consistent)."""
     a = math.sqrt(Rab2 / (x * x - 2.0 * x * cab + 1.0))               # A24
     b = a * x                                                          # A25
     m, p, q = 1.0 - K1, 2.0 * (K1 * cac - x * cbc), x * x - K1
@@ -226,7 +229,7 @@ def _near_real_legs(x, Rab2, Rac2, Rbc2, cab, cac, cbc, K1, K2, iterations, angl
 
 @numba.njit(**_JIT)
 def _unique(la, lb, lc, n, tol, start, keep):
-    """``p3p_core.unique_mask`` on one triple's list: ``keep[i]`` False when
+    """Repeats in one triple's list (as ``p3p_core.unique_mask``): ``keep[i]`` False when
     solution i (i >= ``start``) equals one of the 9 before it (kept or not)."""
     for i in range(n):
         keep[i] = True
@@ -249,7 +252,7 @@ def _unit3(x, y, z):
 
 @numba.njit(**_JIT)
 def _triad(A0, A1, A2, B0, B1, B2, C0, C1, C2):
-    """u1 along AB, u2 = u3 x u1, u3 along AB x AC (``p3p_core.triad``), 9 scalars."""
+    """u1 along AB, u2 = u3 x u1, u3 along AB x AC (as ``p3p_core.triad``), 9 scalars."""
     e10, e11, e12 = B0 - A0, B1 - A1, B2 - A2
     e20, e21, e22 = C0 - A0, C1 - A1, C2 - A2
     u10, u11, u12 = _unit3(e10, e11, e12)
@@ -257,6 +260,106 @@ def _triad(A0, A1, A2, B0, B1, B2, C0, C1, C2):
     return (u10, u11, u12,
             u31 * u12 - u32 * u11, u32 * u10 - u30 * u12, u30 * u11 - u31 * u10,
             u30, u31, u32)
+
+
+# inlined into solve_batch at numba's IR level: called, its 30 arguments
+# cost ~20% of a solve
+@numba.njit(inline="always", **_JIT)
+def _legs(Rab2, Rac2, Rbc2, cab, cac, cbc, near_real, A27_TOL, IMAG_TOL, RESIDUAL_TOL,
+          FLIP_RATIO, NEAR_REAL_TOL, NEAR_ITER, ANGLE_TOL, MERGE_TOL, re, im, ea, eb, ec, ex, ta, tb, tc, tx, la, lb, lc, nx, keep):
+    """Every positive real solution of A1-A3 for one triple, into ``la, lb, lc``.
+
+    ``Rab2, Rac2, Rbc2``: squared sides; ``cab, cac, cbc``: cosines of the
+    angles at L. The other arrays are scratch (roots, candidates). Returns the
+    number of solutions: the exact ones in root order (A27 twins last), then
+    the near-real ones.
+    """
+    K1, K2 = Rbc2 / Rac2, Rbc2 / Rab2                                  # A10
+    # A19-A23 (p3p_core.quartic_from_K)
+    k12 = K1 * K2
+    qu = k12 - K1 - K2
+    qv = k12 + K1 - K2
+    qw = k12 - K1 + K2
+    cac2, cbc2 = cac * cac, cbc * cbc
+    s = K2 * (1.0 - K1) * cab
+    G4 = qu * qu - 4.0 * k12 * cbc2
+    G3 = 4.0 * (qu * s + K1 * cbc * (qw * cac + 2.0 * K2 * cab * cbc))
+    G2 = (4.0 * s * s + 2.0 * qv * qu
+          + 4.0 * K1 * ((K1 - K2) * cbc2 + (1.0 - K2) * K1 * cac2
+                        - 2.0 * K2 * (1.0 + K1) * cab * cac * cbc))
+    G1 = 4.0 * (qv * s + K1 * (qw * cac * cbc + 2.0 * k12 * cab * cac2))
+    G0 = qv * qv - 4.0 * K1 * k12 * cac2
+    _roots(G4, G3, G2, G1, G0, FLIP_RATIO, re, im)                  # A18
+    n_near = 0
+    n_e = 0
+    n_twin = 0
+    for slot in range(4):
+        r, v = re[slot], im[slot]
+        cand = v <= IMAG_TOL * (1.0 + abs(r)) and r > 0
+        if near_real and slot % 2 == 0 and not cand and v <= NEAR_REAL_TOL * r:
+            nx[n_near] = r
+            n_near += 1
+        if not cand:
+            continue
+        # a pair of close real roots turned complex by rounding: one start on each side
+        x = r - v if slot % 2 == 0 else r + v
+        f0, df = _polyval4(G4, G3, G2, G1, G0, x)
+        x1 = x - f0 / df
+        f1, _ = _polyval4(G4, G3, G2, G1, G0, x1)
+        if abs(f1) < abs(f0):
+            x = x1
+        a = math.sqrt(Rab2 / (x * x - 2.0 * x * cab + 1.0))          # A24
+        b = a * x                                                    # A25
+        m, p, q = 1.0 - K1, 2.0 * (K1 * cac - x * cbc), x * x - K1    # A11 = A13
+        pp, qp = -2.0 * x * cbc, x * x * (1.0 - K2) + 2.0 * x * K2 * cab - K2  # A12
+        den = m * qp - q
+        y = (pp * q - p * qp) / den                                  # A26
+        # A26 is 0/0 where m' q = m q': both values of A27 (the twin goes last)
+        if abs(den) <= A27_TOL * (1.0 + abs(m)) * (1.0 + x * x + K1 + K2):
+            sq = math.sqrt(cac * cac + (Rac2 - a * a) / (a * a))
+            y = cac + sq
+            ta[n_twin], tb[n_twin], tc[n_twin], tx[n_twin] = a, b, (cac - sq) * a, x
+            n_twin += 1
+        ea[n_e], eb[n_e], ec[n_e], ex[n_e] = a, b, y * a, x           # A28
+        n_e += 1
+    # the A27 twins after the roots, in root order (the reference's order)
+    for i in range(n_twin):
+        ea[n_e], eb[n_e], ec[n_e], ex[n_e] = ta[i], tb[i], tc[i], tx[i]
+        n_e += 1
+    # Newton on A1-A3 and the check against A3 the paper demands of A27
+    n_ok = 0
+    tol_res = RESIDUAL_TOL * (Rab2 + Rac2 + Rbc2)
+    for i in range(n_e):
+        a, b, c, res = _polish(ea[i], eb[i], ec[i], Rab2, Rac2, Rbc2, cab, cac, cbc)
+        if a > 0 and b > 0 and c > 0 and res <= tol_res:
+            la[n_ok], lb[n_ok], lc[n_ok] = a, b, c
+            n_ok += 1
+        elif near_real:
+            nx[n_near] = ex[i]
+            n_near += 1
+    _unique(la, lb, lc, n_ok, 1e-7, 0, keep)
+    n_sol = 0
+    for i in range(n_ok):
+        if keep[i]:
+            la[n_sol], lb[n_sol], lc[n_sol] = la[i], lb[i], lc[i]
+            n_sol += 1
+    if near_real and n_near:
+        n_exact = n_sol
+        for i in range(n_near):
+            a, b, c, ok = _near_real_legs(nx[i], Rab2, Rac2, Rbc2, cab, cac, cbc,
+                                          K1, K2, NEAR_ITER, ANGLE_TOL)
+            if ok:
+                la[n_sol], lb[n_sol], lc[n_sol] = a, b, c
+                n_sol += 1
+        if n_sol > n_exact:
+            _unique(la, lb, lc, n_sol, MERGE_TOL, n_exact, keep)
+            n_keep = 0
+            for i in range(n_sol):
+                if keep[i]:
+                    la[n_keep], lb[n_keep], lc[n_keep] = la[i], lb[i], lc[i]
+                    n_keep += 1
+            n_sol = n_keep
+    return n_sol
 
 
 @numba.njit(**_JIT)
@@ -333,96 +436,14 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
         cab = f[0, 0] * f[1, 0] + f[0, 1] * f[1, 1] + f[0, 2] * f[1, 2]
         cac = f[0, 0] * f[2, 0] + f[0, 1] * f[2, 1] + f[0, 2] * f[2, 2]
         cbc = f[1, 0] * f[2, 0] + f[1, 1] * f[2, 1] + f[1, 2] * f[2, 2]
-        K1, K2 = Rbc2 / Rac2, Rbc2 / Rab2                                  # A10
-        # A19-A23 (p3p_core.quartic_from_K)
-        k12 = K1 * K2
-        qu = k12 - K1 - K2
-        qv = k12 + K1 - K2
-        qw = k12 - K1 + K2
-        cac2, cbc2 = cac * cac, cbc * cbc
-        s = K2 * (1.0 - K1) * cab
-        G4 = qu * qu - 4.0 * k12 * cbc2
-        G3 = 4.0 * (qu * s + K1 * cbc * (qw * cac + 2.0 * K2 * cab * cbc))
-        G2 = (4.0 * s * s + 2.0 * qv * qu
-              + 4.0 * K1 * ((K1 - K2) * cbc2 + (1.0 - K2) * K1 * cac2
-                            - 2.0 * K2 * (1.0 + K1) * cab * cac * cbc))
-        G1 = 4.0 * (qv * s + K1 * (qw * cac * cbc + 2.0 * k12 * cab * cac2))
-        G0 = qv * qv - 4.0 * K1 * k12 * cac2
-        _roots(G4, G3, G2, G1, G0, FLIP_RATIO, re, im)                  # A18
-        n_near = 0
-        n_e = 0
-        n_twin = 0
-        for slot in range(4):
-            r, v = re[slot], im[slot]
-            cand = v <= IMAG_TOL * (1.0 + abs(r)) and r > 0
-            if near_real and slot % 2 == 0 and not cand and v <= NEAR_REAL_TOL * r:
-                nx[n_near] = r
-                n_near += 1
-            if not cand:
-                continue
-            # a pair of close real roots turned complex by rounding: one start on each side
-            x = r - v if slot % 2 == 0 else r + v
-            f0, df = _polyval4(G4, G3, G2, G1, G0, x)
-            x1 = x - f0 / df
-            f1, _ = _polyval4(G4, G3, G2, G1, G0, x1)
-            if abs(f1) < abs(f0):
-                x = x1
-            a = math.sqrt(Rab2 / (x * x - 2.0 * x * cab + 1.0))          # A24
-            b = a * x                                                    # A25
-            m, p, q = 1.0 - K1, 2.0 * (K1 * cac - x * cbc), x * x - K1    # A11 = A13
-            pp, qp = -2.0 * x * cbc, x * x * (1.0 - K2) + 2.0 * x * K2 * cab - K2  # A12
-            den = m * qp - q
-            y = (pp * q - p * qp) / den                                  # A26
-            # A26 is 0/0 where m' q = m q': both values of A27 (the twin goes last)
-            if abs(den) <= A27_TOL * (1.0 + abs(m)) * (1.0 + x * x + K1 + K2):
-                sq = math.sqrt(cac * cac + (Rac2 - a * a) / (a * a))
-                y = cac + sq
-                ta[n_twin], tb[n_twin], tc[n_twin], tx[n_twin] = a, b, (cac - sq) * a, x
-                n_twin += 1
-            ea[n_e], eb[n_e], ec[n_e], ex[n_e] = a, b, y * a, x           # A28
-            n_e += 1
-        # the A27 twins after the roots, in root order (the reference's order)
-        for i in range(n_twin):
-            ea[n_e], eb[n_e], ec[n_e], ex[n_e] = ta[i], tb[i], tc[i], tx[i]
-            n_e += 1
-        # Newton on A1-A3 and the check against A3 the paper demands of A27
-        n_ok = 0
-        tol_res = RESIDUAL_TOL * (Rab2 + Rac2 + Rbc2)
-        for i in range(n_e):
-            a, b, c, res = _polish(ea[i], eb[i], ec[i], Rab2, Rac2, Rbc2, cab, cac, cbc)
-            if a > 0 and b > 0 and c > 0 and res <= tol_res:
-                la[n_ok], lb[n_ok], lc[n_ok] = a, b, c
-                n_ok += 1
-            elif near_real:
-                nx[n_near] = ex[i]
-                n_near += 1
-        _unique(la, lb, lc, n_ok, 1e-7, 0, keep)
-        n_sol = 0
-        for i in range(n_ok):
-            if keep[i]:
-                la[n_sol], lb[n_sol], lc[n_sol] = la[i], lb[i], lc[i]
-                n_sol += 1
-        if near_real and n_near:
-            n_exact = n_sol
-            for i in range(n_near):
-                a, b, c, ok = _near_real_legs(nx[i], Rab2, Rac2, Rbc2, cab, cac, cbc,
-                                              K1, K2, NEAR_ITER, ANGLE_TOL)
-                if ok:
-                    la[n_sol], lb[n_sol], lc[n_sol] = a, b, c
-                    n_sol += 1
-            if n_sol > n_exact:
-                _unique(la, lb, lc, n_sol, MERGE_TOL, n_exact, keep)
-                n_keep = 0
-                for i in range(n_sol):
-                    if keep[i]:
-                        la[n_keep], lb[n_keep], lc[n_keep] = la[i], lb[i], lc[i]
-                        n_keep += 1
-                n_sol = n_keep
+        n_sol = _legs(Rab2, Rac2, Rbc2, cab, cac, cbc, near_real, A27_TOL, IMAG_TOL,
+                      RESIDUAL_TOL, FLIP_RATIO, NEAR_REAL_TOL, NEAR_ITER, ANGLE_TOL, MERGE_TOL,
+                      re, im, ea, eb, ec, ex, ta, tb, tc, tx, la, lb, lc, nx, keep)
         if n_sol == 0:
             continue
         if n_out + n_sol > cap:
             return -2
-        # legs -> pose by the triads of both triangles (p3p_core.poses_from_legs);
+        # legs -> pose by the triads of both triangles (as p3p_core.poses_from_legs);
         # R = Fc Fw^T: R_ij = sum_m (u_m^cam)_i (u_m^world)_j
         w00, w01, w02, w10, w11, w12, w20, w21, w22 = _triad(
             Xc[0, 0], Xc[0, 1], Xc[0, 2], Xc[1, 0], Xc[1, 1], Xc[1, 2], Xc[2, 0], Xc[2, 1], Xc[2, 2])
@@ -498,6 +519,55 @@ def solve(bearings, points_world, near_real=False):
         if n != _OVERFLOW:
             raise InputError(_ERRORS[n])
         cap = _MAX_ALL * K
+
+
+@numba.njit(**_JIT)
+def _legs_one(R2, cos, near_real, params, out):
+    """:func:`_legs` with its own scratch; the legs into ``out`` (_MAX_ALL, 3)."""
+    re, im = np.empty(4), np.empty(4)
+    e = np.empty((4, _MAX_EXACT))
+    tw = np.empty((4, 4))
+    ll = np.empty((4, _MAX_ALL))
+    keep = np.empty(_MAX_ALL, dtype=np.bool_)
+    n = _legs(R2[0], R2[1], R2[2], cos[0], cos[1], cos[2], near_real, params[0], params[1],
+              params[2], params[3], params[4], int(params[5]), params[6], params[7], re, im, e[0], e[1], e[2], e[3], tw[0], tw[1], tw[2], tw[3],
+              ll[0], ll[1], ll[2], ll[3], keep)
+    for i in range(n):
+        out[i, 0], out[i, 1], out[i, 2] = ll[0, i], ll[1, i], ll[2, i]
+    return n
+
+
+def legs(R2, cos, near_real=False):
+    """Legs ``(k, 3)`` (a, b, c) of one triple from ``R2 = (Rab^2, Rac^2, Rbc^2)``
+    and ``cos = (cos_ab, cos_ac, cos_bc)`` (checked by the caller)."""
+    out = np.empty((_MAX_ALL, 3))
+    n = _legs_one(np.asarray(R2, dtype=np.float64), np.asarray(cos, dtype=np.float64),
+                  bool(near_real), PARAMS, out)
+    return out[:n].copy()
+
+
+@numba.njit(**_JIT)
+def _roots_rows(G, flip_ratio, re, im):
+    for k in range(G.shape[0]):
+        _roots(G[k, 0], G[k, 1], G[k, 2], G[k, 3], G[k, 4], flip_ratio, re[k], im[k])
+
+
+def quartic_roots(G, flip_ratio=0.0):
+    """Roots of the quartics ``G (K, 5)`` = G4..G0 by the kernel's Ferrari method.
+
+    Returns ``re (K, 4)`` real parts and ``im (K, 4)`` imaginary magnitudes
+    (a complex pair in slots (0, 1) or (2, 3), with the same real part). With
+    ``flip_ratio > 0``, rows with |G4| < flip_ratio |G0| are solved for 1/x.
+    """
+    G = np.ascontiguousarray(np.atleast_2d(G), dtype=np.float64)
+    re, im = np.empty((len(G), 4)), np.empty((len(G), 4))
+    _roots_rows(G, float(flip_ratio), re, im)
+    return re, im
+
+
+def a18_roots(G):
+    """Roots of A18 as the solver finds them (``G (K, 5)``; 1/x where |G4| is small)."""
+    return quartic_roots(G, core.FLIP_RATIO)
 
 
 def warm_up():

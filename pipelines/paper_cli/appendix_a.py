@@ -19,13 +19,13 @@ from aerial_ldp.cli.options import json_opt
 def appendix_a_summary() -> dict:
     """The reproduction as plain data (also what ``--json`` prints)."""
     from aerial_ldp import solvers
-    from aerial_ldp.solvers.quartic import quartic_roots
+    from aerial_ldp.solvers.p3p_kernels import quartic_roots
     from data_synth.paper_figures import APPENDIX_A_PRINTED as paper
     from data_synth.paper_figures import fig5
 
     s, c = paper["Rab"], paper["cos"]
     G = solvers.p3p_quartic(s, s, s, c, c, c)
-    re, im = quartic_roots(*G[:, None])
+    re, im = quartic_roots(G[None])
     order = {1.0: 0, 4.0: 1, 0.25: 2}       # the paper's order: [1, 1, 4, 0.25]
     roots = sorted(re[0].tolist(), key=lambda r: order.get(round(r, 6), 3))
     legs = solvers.p3p_legs(s, s, s, c, c, c)
