@@ -47,6 +47,11 @@ _ERRORS = {_ZERO_BEARING: "`bearings` contains a zero-length bearing",
            _BAD_BEARINGS: "`bearings` contains NaN or infinite values",
            _BAD_POINTS: "`points_world` contains NaN or infinite values"}
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+# rows of the per-triple scratch: roots of A18, exact candidates (legs, x),
+# A27 twins, solutions, near-real starts. One 2-D array indexed by constant
+# rows, not 14 array views: each view passed on costs reference counting.
+_RE, _IM, _EA, _EB, _EC, _EX, _TA, _TB, _TC, _TX, _LA, _LB, _LC, _NX = range(14)
+_ROWS = 14
 
 
 @numba.njit(**_JIT)
@@ -95,12 +100,12 @@ def _quadratic(B, C):
 
 
 @numba.njit(**_JIT)
-def _quartic_roots(G4, G3, G2, G1, G0, re, im):
+def _quartic_roots(G4, G3, G2, G1, G0, S, row_re, row_im):
     """Roots of ``G4 x^4 + .. + G0`` by Ferrari's method, in real arithmetic.
 
     The resolvent cubic's largest real root in closed form (Cardano or the
     trigonometric form); each quadratic factor in the cancellation-free form.
-    ``re[0:4]`` real parts, ``im[0:4]`` imaginary magnitudes: a complex pair
+    ``S[row_re, 0:4]`` real parts, ``S[row_im, 0:4]`` imaginary magnitudes: a complex pair
     sits in slots (0, 1) or (2, 3) with the same real part.
     """
     inv = 1.0 / G4
@@ -114,23 +119,23 @@ def _quartic_roots(G4, G3, G2, G1, G0, re, im):
     h = 0.5 * q / s if s > 0 else 0.0
     shift = 0.25 * a
     r1, r2, i12 = _quadratic(s, m - h)
-    re[0], re[1], im[0], im[1] = r1 - shift, r2 - shift, i12, i12
+    S[row_re, 0], S[row_re, 1], S[row_im, 0], S[row_im, 1] = r1 - shift, r2 - shift, i12, i12
     r1, r2, i12 = _quadratic(-s, m + h)
-    re[2], re[3], im[2], im[3] = r1 - shift, r2 - shift, i12, i12
+    S[row_re, 2], S[row_re, 3], S[row_im, 2], S[row_im, 3] = r1 - shift, r2 - shift, i12, i12
 
 
 @numba.njit(**_JIT)
-def _roots(G4, G3, G2, G1, G0, flip_ratio, re, im):
+def _roots(G4, G3, G2, G1, G0, flip_ratio, S, row_re, row_im):
     """Roots of A18, for 1/x where |G4| < flip_ratio |G0| (a root near infinity
     ruins Ferrari's method; its reciprocal is harmless)."""
     if abs(G4) < flip_ratio * abs(G0):
-        _quartic_roots(G0, G1, G2, G3, G4, re, im)
+        _quartic_roots(G0, G1, G2, G3, G4, S, row_re, row_im)
         for i in range(4):
-            r, v = re[i], im[i]
+            r, v = S[row_re, i], S[row_im, i]
             n2 = 1.0 / (r * r + v * v)
-            re[i], im[i] = r * n2, v * n2
+            S[row_re, i], S[row_im, i] = r * n2, v * n2
     else:
-        _quartic_roots(G4, G3, G2, G1, G0, re, im)
+        _quartic_roots(G4, G3, G2, G1, G0, S, row_re, row_im)
 
 
 @numba.njit(**_JIT)
@@ -228,18 +233,18 @@ def _near_real_legs(x, Rab2, Rac2, Rbc2, cab, cac, cbc, K1, K2, iterations, angl
 
 
 @numba.njit(**_JIT)
-def _unique(la, lb, lc, n, tol, start, keep):
+def _unique(S, n, tol, start, keep):
     """Repeats in one triple's list (as ``p3p_core.unique_mask``): ``keep[i]`` False when
     solution i (i >= ``start``) equals one of the 9 before it (kept or not)."""
     for i in range(n):
         keep[i] = True
     for i in range(start, n):
-        xi = lb[i] / la[i]
+        xi = S[_LB, i] / S[_LA, i]
         for j in range(max(0, i - 9), i):
-            if not (abs(xi - lb[j] / la[j]) <= tol * xi):
+            if not (abs(xi - S[_LB, j] / S[_LA, j]) <= tol * xi):
                 continue
-            d = _fmax(abs(la[i] - la[j]), abs(lc[i] - lc[j]))
-            if d <= tol * _fmax(la[i], lc[i]):
+            d = _fmax(abs(S[_LA, i] - S[_LA, j]), abs(S[_LC, i] - S[_LC, j]))
+            if d <= tol * _fmax(S[_LA, i], S[_LC, i]):
                 keep[i] = False
                 break
 
@@ -262,15 +267,15 @@ def _triad(A0, A1, A2, B0, B1, B2, C0, C1, C2):
             u30, u31, u32)
 
 
-# inlined into solve_batch at numba's IR level: called, its 30 arguments
-# cost ~20% of a solve
+# inlined into solve_batch at numba's IR level: no call per triple
 @numba.njit(inline="always", **_JIT)
 def _legs(Rab2, Rac2, Rbc2, cab, cac, cbc, near_real, A27_TOL, IMAG_TOL, RESIDUAL_TOL,
-          FLIP_RATIO, NEAR_REAL_TOL, NEAR_ITER, ANGLE_TOL, MERGE_TOL, re, im, ea, eb, ec, ex, ta, tb, tc, tx, la, lb, lc, nx, keep):
-    """Every positive real solution of A1-A3 for one triple, into ``la, lb, lc``.
+          FLIP_RATIO, NEAR_REAL_TOL, NEAR_ITER, ANGLE_TOL, MERGE_TOL, S, keep):
+    """Every positive real solution of A1-A3 for one triple, into rows _LA, _LB,
+    _LC of the scratch ``S`` (_ROWS, _MAX_ALL).
 
     ``Rab2, Rac2, Rbc2``: squared sides; ``cab, cac, cbc``: cosines of the
-    angles at L. The other arrays are scratch (roots, candidates). Returns the
+    angles at L. The other rows of ``S`` hold roots and candidates. Returns the
     number of solutions: the exact ones in root order (A27 twins last), then
     the near-real ones.
     """
@@ -289,15 +294,15 @@ def _legs(Rab2, Rac2, Rbc2, cab, cac, cbc, near_real, A27_TOL, IMAG_TOL, RESIDUA
                         - 2.0 * K2 * (1.0 + K1) * cab * cac * cbc))
     G1 = 4.0 * (qv * s + K1 * (qw * cac * cbc + 2.0 * k12 * cab * cac2))
     G0 = qv * qv - 4.0 * K1 * k12 * cac2
-    _roots(G4, G3, G2, G1, G0, FLIP_RATIO, re, im)                  # A18
+    _roots(G4, G3, G2, G1, G0, FLIP_RATIO, S, _RE, _IM)                  # A18
     n_near = 0
     n_e = 0
     n_twin = 0
     for slot in range(4):
-        r, v = re[slot], im[slot]
+        r, v = S[_RE, slot], S[_IM, slot]
         cand = v <= IMAG_TOL * (1.0 + abs(r)) and r > 0
         if near_real and slot % 2 == 0 and not cand and v <= NEAR_REAL_TOL * r:
-            nx[n_near] = r
+            S[_NX, n_near] = r
             n_near += 1
         if not cand:
             continue
@@ -318,45 +323,45 @@ def _legs(Rab2, Rac2, Rbc2, cab, cac, cbc, near_real, A27_TOL, IMAG_TOL, RESIDUA
         if abs(den) <= A27_TOL * (1.0 + abs(m)) * (1.0 + x * x + K1 + K2):
             sq = math.sqrt(cac * cac + (Rac2 - a * a) / (a * a))
             y = cac + sq
-            ta[n_twin], tb[n_twin], tc[n_twin], tx[n_twin] = a, b, (cac - sq) * a, x
+            S[_TA, n_twin], S[_TB, n_twin], S[_TC, n_twin], S[_TX, n_twin] = a, b, (cac - sq) * a, x
             n_twin += 1
-        ea[n_e], eb[n_e], ec[n_e], ex[n_e] = a, b, y * a, x           # A28
+        S[_EA, n_e], S[_EB, n_e], S[_EC, n_e], S[_EX, n_e] = a, b, y * a, x           # A28
         n_e += 1
     # the A27 twins after the roots, in root order (the reference's order)
     for i in range(n_twin):
-        ea[n_e], eb[n_e], ec[n_e], ex[n_e] = ta[i], tb[i], tc[i], tx[i]
+        S[_EA, n_e], S[_EB, n_e], S[_EC, n_e], S[_EX, n_e] = S[_TA, i], S[_TB, i], S[_TC, i], S[_TX, i]
         n_e += 1
     # Newton on A1-A3 and the check against A3 the paper demands of A27
     n_ok = 0
     tol_res = RESIDUAL_TOL * (Rab2 + Rac2 + Rbc2)
     for i in range(n_e):
-        a, b, c, res = _polish(ea[i], eb[i], ec[i], Rab2, Rac2, Rbc2, cab, cac, cbc)
+        a, b, c, res = _polish(S[_EA, i], S[_EB, i], S[_EC, i], Rab2, Rac2, Rbc2, cab, cac, cbc)
         if a > 0 and b > 0 and c > 0 and res <= tol_res:
-            la[n_ok], lb[n_ok], lc[n_ok] = a, b, c
+            S[_LA, n_ok], S[_LB, n_ok], S[_LC, n_ok] = a, b, c
             n_ok += 1
         elif near_real:
-            nx[n_near] = ex[i]
+            S[_NX, n_near] = S[_EX, i]
             n_near += 1
-    _unique(la, lb, lc, n_ok, 1e-7, 0, keep)
+    _unique(S, n_ok, 1e-7, 0, keep)
     n_sol = 0
     for i in range(n_ok):
         if keep[i]:
-            la[n_sol], lb[n_sol], lc[n_sol] = la[i], lb[i], lc[i]
+            S[_LA, n_sol], S[_LB, n_sol], S[_LC, n_sol] = S[_LA, i], S[_LB, i], S[_LC, i]
             n_sol += 1
     if near_real and n_near:
         n_exact = n_sol
         for i in range(n_near):
-            a, b, c, ok = _near_real_legs(nx[i], Rab2, Rac2, Rbc2, cab, cac, cbc,
+            a, b, c, ok = _near_real_legs(S[_NX, i], Rab2, Rac2, Rbc2, cab, cac, cbc,
                                           K1, K2, NEAR_ITER, ANGLE_TOL)
             if ok:
-                la[n_sol], lb[n_sol], lc[n_sol] = a, b, c
+                S[_LA, n_sol], S[_LB, n_sol], S[_LC, n_sol] = a, b, c
                 n_sol += 1
         if n_sol > n_exact:
-            _unique(la, lb, lc, n_sol, MERGE_TOL, n_exact, keep)
+            _unique(S, n_sol, MERGE_TOL, n_exact, keep)
             n_keep = 0
             for i in range(n_sol):
                 if keep[i]:
-                    la[n_keep], lb[n_keep], lc[n_keep] = la[i], lb[i], lc[i]
+                    S[_LA, n_keep], S[_LB, n_keep], S[_LC, n_keep] = S[_LA, i], S[_LB, i], S[_LC, i]
                     n_keep += 1
             n_sol = n_keep
     return n_sol
@@ -375,21 +380,14 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
     NEAR_REAL_TOL, NEAR_ITER, ANGLE_TOL = params[4], int(params[5]), params[6]
     MERGE_TOL, COLLINEAR_TOL2, COPLANAR_TOL = params[7], params[8], params[9]
     cap = R_out.shape[0]
-    # scratch in two allocations (each costs ~0.1 us, a large share of a
-    # small call): per-triple unit bearings, centred points, roots, and the
-    # candidate lists (exact: roots then A27 twins; near-real)
-    work = np.empty(9 + 9 + 3 + 4 + 4 + 4 * _MAX_EXACT + 4 * 4 + 4 * _MAX_ALL)
+    # scratch in three allocations (each costs ~0.1 us, a large share of a
+    # small call): per-triple unit bearings, centred points, centroid; the
+    # candidate lists (rows of S)
+    work = np.empty(9 + 9 + 3)
     f = work[0:9].reshape((3, 3))
     Xc = work[9:18].reshape((3, 3))
-    o, re, im = work[18:21], work[21:25], work[25:29]
-    i0 = 29
-    ea, eb = work[i0:i0 + _MAX_EXACT], work[i0 + _MAX_EXACT:i0 + 2 * _MAX_EXACT]
-    ec, ex = work[i0 + 2 * _MAX_EXACT:i0 + 3 * _MAX_EXACT], work[i0 + 3 * _MAX_EXACT:i0 + 4 * _MAX_EXACT]
-    i0 += 4 * _MAX_EXACT
-    ta, tb, tc, tx = work[i0:i0 + 4], work[i0 + 4:i0 + 8], work[i0 + 8:i0 + 12], work[i0 + 12:i0 + 16]
-    i0 += 16
-    la, lb = work[i0:i0 + _MAX_ALL], work[i0 + _MAX_ALL:i0 + 2 * _MAX_ALL]
-    lc, nx = work[i0 + 2 * _MAX_ALL:i0 + 3 * _MAX_ALL], work[i0 + 3 * _MAX_ALL:i0 + 4 * _MAX_ALL]
+    o = work[18:21]
+    S = np.empty((_ROWS, _MAX_ALL))
     keep = np.empty(_MAX_ALL, dtype=np.bool_)
     n_out = 0
     K = f_in.shape[0]
@@ -438,7 +436,7 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
         cbc = f[1, 0] * f[2, 0] + f[1, 1] * f[2, 1] + f[1, 2] * f[2, 2]
         n_sol = _legs(Rab2, Rac2, Rbc2, cab, cac, cbc, near_real, A27_TOL, IMAG_TOL,
                       RESIDUAL_TOL, FLIP_RATIO, NEAR_REAL_TOL, NEAR_ITER, ANGLE_TOL, MERGE_TOL,
-                      re, im, ea, eb, ec, ex, ta, tb, tc, tx, la, lb, lc, nx, keep)
+                      S, keep)
         if n_sol == 0:
             continue
         if n_out + n_sol > cap:
@@ -449,7 +447,7 @@ def solve_batch(f_in, X_in, near_real, params, R_out, t_out, k_out):
             Xc[0, 0], Xc[0, 1], Xc[0, 2], Xc[1, 0], Xc[1, 1], Xc[1, 2], Xc[2, 0], Xc[2, 1], Xc[2, 2])
         o0, o1, o2 = o[0], o[1], o[2]
         for s_i in range(n_sol):
-            a, b, c = la[s_i], lb[s_i], lc[s_i]
+            a, b, c = S[_LA, s_i], S[_LB, s_i], S[_LC, s_i]
             y00, y01, y02 = a * f[0, 0], a * f[0, 1], a * f[0, 2]
             y10, y11, y12 = b * f[1, 0], b * f[1, 1], b * f[1, 2]
             y20, y21, y22 = c * f[2, 0], c * f[2, 1], c * f[2, 2]
@@ -524,16 +522,12 @@ def solve(bearings, points_world, near_real=False):
 @numba.njit(**_JIT)
 def _legs_one(R2, cos, near_real, params, out):
     """:func:`_legs` with its own scratch; the legs into ``out`` (_MAX_ALL, 3)."""
-    re, im = np.empty(4), np.empty(4)
-    e = np.empty((4, _MAX_EXACT))
-    tw = np.empty((4, 4))
-    ll = np.empty((4, _MAX_ALL))
+    S = np.empty((_ROWS, _MAX_ALL))
     keep = np.empty(_MAX_ALL, dtype=np.bool_)
     n = _legs(R2[0], R2[1], R2[2], cos[0], cos[1], cos[2], near_real, params[0], params[1],
-              params[2], params[3], params[4], int(params[5]), params[6], params[7], re, im, e[0], e[1], e[2], e[3], tw[0], tw[1], tw[2], tw[3],
-              ll[0], ll[1], ll[2], ll[3], keep)
+              params[2], params[3], params[4], int(params[5]), params[6], params[7], S, keep)
     for i in range(n):
-        out[i, 0], out[i, 1], out[i, 2] = ll[0, i], ll[1, i], ll[2, i]
+        out[i, 0], out[i, 1], out[i, 2] = S[_LA, i], S[_LB, i], S[_LC, i]
     return n
 
 
@@ -548,8 +542,11 @@ def legs(R2, cos, near_real=False):
 
 @numba.njit(**_JIT)
 def _roots_rows(G, flip_ratio, re, im):
+    S = np.empty((2, 4))
     for k in range(G.shape[0]):
-        _roots(G[k, 0], G[k, 1], G[k, 2], G[k, 3], G[k, 4], flip_ratio, re[k], im[k])
+        _roots(G[k, 0], G[k, 1], G[k, 2], G[k, 3], G[k, 4], flip_ratio, S, 0, 1)
+        for i in range(4):
+            re[k, i], im[k, i] = S[0, i], S[1, i]
 
 
 def quartic_roots(G, flip_ratio=0.0):
