@@ -79,7 +79,9 @@ def test_killing_qgis_process_stops_a_silent_child(qgis, flight, tmp_path):
                               env={**qgis.env, "AERIAL_LDP_EXE": str(silent)},
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 60
+        # qgis_process starts, loads the plugin and runs the algorithm first: slow when the
+        # other test worker is busy (a wait for start-up, not a timing assertion)
+        deadline = time.monotonic() + 180
         while not _children_writing_to(out) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert _children_writing_to(out), "the stand-in aerial-ldp never started"
