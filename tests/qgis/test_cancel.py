@@ -82,9 +82,11 @@ def test_killing_qgis_process_stops_a_silent_child(qgis, flight, tmp_path):
         # qgis_process starts, loads the plugin and runs the algorithm first: slow when the
         # other test worker is busy (a wait for start-up, not a timing assertion)
         deadline = time.monotonic() + 180
-        while not _children_writing_to(out) and time.monotonic() < deadline:
+        while (not _children_writing_to(out) and runner.poll() is None
+               and time.monotonic() < deadline):
             time.sleep(0.1)
-        assert _children_writing_to(out), "the stand-in aerial-ldp never started"
+        assert _children_writing_to(out), ("the stand-in aerial-ldp never started; "
+                                           f"qgis_process exit status {runner.poll()}")
     finally:
         os.kill(runner.pid, signal.SIGKILL)
         runner.wait()
