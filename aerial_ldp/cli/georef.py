@@ -136,7 +136,7 @@ def _database_dem(landmarks):
 
     meta = read_database_meta(landmarks)
     # frontend.select_landmarks records the DEM it read as `source_dem`
-    path = meta.get("source_dem") or meta.get("dem") or meta.get("dem_path")
+    path = meta.get("source_dem")
     if not path:
         return None
     p = Path(path)
