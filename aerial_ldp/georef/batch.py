@@ -36,6 +36,7 @@ import contextlib
 import logging
 import os
 import signal
+import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -272,7 +273,8 @@ def _sigint_noted(state: _Interrupt):
 
     A KeyboardInterrupt raised while a garbage-collector callback runs (Dask's
     distributed installs one) is printed and swallowed, and the batch would go
-    on; the flag lets the loop stop at its next step. An inherited SIG_IGN (a
+    on; the flag lets the loop stop at its next step, and the swallowed one is
+    not printed as a traceback. An inherited SIG_IGN (a
     batch started in the background of a script) is left as it is.
     """
     import threading
@@ -289,11 +291,21 @@ def _sigint_noted(state: _Interrupt):
         state.requested = True
         raise KeyboardInterrupt
 
+    hook = sys.unraisablehook
+
+    def quiet_noted_interrupt(unraisable):
+        # the swallowed Ctrl-C is in the flag; Python would print its traceback
+        if state.requested and isinstance(unraisable.exc_value, KeyboardInterrupt):
+            return
+        hook(unraisable)
+
     signal.signal(signal.SIGINT, handler)
+    sys.unraisablehook = quiet_noted_interrupt
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+        sys.unraisablehook = hook
 
 
 def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):

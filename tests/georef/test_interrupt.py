@@ -1,0 +1,46 @@
+"""A Ctrl-C that a garbage-collector callback swallows still stops the batch, quietly.
+
+Run in a fresh interpreter: pytest installs its own unraisable hook, which would hide
+what a user's terminal shows.
+"""
+
+import subprocess
+import sys
+import textwrap
+
+_SCRIPT = textwrap.dedent("""
+    import gc, os, signal, sys
+    from aerial_ldp.georef.batch import _Interrupt, _sigint_noted
+
+    state, fired = _Interrupt(), []
+
+    def callback(phase, info):
+        # what Dask's GCDiagnosis does: Python code that runs inside the collector
+        if phase == "start" and not fired:
+            fired.append(True)
+            os.kill(os.getpid(), signal.SIGINT)
+            sum(range(1000))  # a bytecode boundary where the handler runs
+
+    class Noisy:
+        def __del__(self):
+            raise RuntimeError("a real error in a finaliser")
+
+    handler, hook = signal.getsignal(signal.SIGINT), sys.unraisablehook
+    gc.callbacks.append(callback)
+    with _sigint_noted(state):
+        gc.collect()
+        Noisy()
+    gc.callbacks.remove(callback)
+    restored = signal.getsignal(signal.SIGINT) is handler and sys.unraisablehook is hook
+    print(f"fired={bool(fired)} requested={state.requested} restored={restored}")
+""")
+
+
+def test_a_ctrl_c_swallowed_by_a_gc_callback_is_noted_and_not_printed():
+    p = subprocess.run([sys.executable, "-c", _SCRIPT], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "fired=True requested=True restored=True", p.stdout + p.stderr
+    assert "KeyboardInterrupt" not in p.stderr, p.stderr
+    # any other error nobody could catch is still printed
+    assert "a real error in a finaliser" in p.stderr, p.stderr
