@@ -1,29 +1,16 @@
-"""Camera models (pinhole and COLMAP's distortion models), pose and the attitude conventions.
+"""The camera: a central perspective projection with one of COLMAP's lens models.
 
-Conventions (docs/conventions.md gives worked examples; tests/test_camera.py
-checks every one):
-
-* Pixels are continuous with the origin at the top-left *corner* of the image:
-  the centre of the top-left pixel is (0.5, 0.5), as in COLMAP and GDAL.
-  x points right, y points down.
-* Camera frame: x right, y down, z forward (the looking direction), as in
-  OpenCV and COLMAP.
-* A pose is ``cam_from_world``: ``x_cam = R @ X + t``; the centre of
-  perspective is ``-R.T @ t``.
-* Camera models: COLMAP's SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL,
-  OPENCV and FULL_OPENCV, with COLMAP's parameter order and formulas.
-* World frame: local right-handed ENU (east, north, up), metres.
-* Heading/pitch/roll: the body frame (forward = image -y, right = image +x,
-  down = optical axis) relative to local NED, as intrinsic Z-Y'-X'' angles.
-  A nadir frame whose image top points north is (0, 0, 0).
-* Omega/phi/kappa: the photogrammetric (PATB / Pix4D / Metashape OPK export)
-  convention, ``R_world_from_photo = Rx(omega) @ Ry(phi) @ Rz(kappa)`` with the
-  photo frame x right, y up, z backwards. The same nadir north-up frame is
-  (0, 0, 0).
+Conventions (docs/conventions.md gives worked examples; tests/camera checks
+every one): pixels are continuous with the origin at the top-left *corner*
+of the image, the centre of the top-left pixel at (0.5, 0.5), x right, y
+down, as in COLMAP and GDAL; the camera frame is x right, y down, z forward
+(the looking direction), as in OpenCV and COLMAP. The lens models are
+:data:`~aerial_ldp.camera.lens.CAMERA_MODELS`, with COLMAP's parameter order
+and formulas (:mod:`aerial_ldp.camera.lens`).
 
 References
 ----------
-Fischler & Bolles (1981), Sec. III (Fig. 2) and Sec. IV.E (attitude figures).
+Fischler & Bolles (1981), Sec. III (Fig. 2).
 """
 
 from __future__ import annotations
@@ -31,159 +18,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from aerial_ldp._validate import as_array
+from aerial_ldp.camera import lens
+from aerial_ldp.camera.lens import CAMERA_MODELS, n_focal
+from aerial_ldp.camera.pose import Pose
 from aerial_ldp.errors import InputError
 
-__all__ = [
-    "CAMERA_MODELS",
-    "Camera",
-    "Pose",
-    "FEET",
-    "INCH",
-    "R_CAM_FROM_BODY",
-    "R_NED_FROM_ENU",
-    "R_PHOTO_FROM_CAM",
-    "heading_pitch_roll",
-    "rotation_from_heading_pitch_roll",
-    "omega_phi_kappa",
-    "rotation_from_omega_phi_kappa",
-]
-
-FEET = 0.3048  # metres per international foot
-INCH = 0.0254  # metres per inch
-
-# Columns are the body axes (forward, right, down) written in the camera frame:
-# forward is image -y, right is image +x, down is the optical axis.
-R_CAM_FROM_BODY = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-# (north, east, down) from (east, north, up).
-R_NED_FROM_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-# Photogrammetric camera (x right, y up, z back) from the OpenCV camera.
-R_PHOTO_FROM_CAM = np.diag([1.0, -1.0, -1.0])
-
-
-@dataclass(frozen=True)
-class Pose:
-    """Rigid transform ``cam_from_world``: ``x_cam = R @ X + t``.
-
-    Parameters
-    ----------
-    R : (3, 3) array
-        Rotation matrix (orthonormal, det +1).
-    t : (3,) array
-        Translation, metres.
-    """
-
-    R: np.ndarray
-    t: np.ndarray
-
-    def __post_init__(self) -> None:
-        R = as_array(self.R, "R", (3, 3))
-        t = as_array(self.t, "t", (3,))
-        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
-            raise InputError("`R` must be a rotation matrix (orthonormal, det +1)")
-        object.__setattr__(self, "R", R)
-        object.__setattr__(self, "t", t)
-
-    @classmethod
-    def from_center(cls, R, center) -> "Pose":
-        """Pose from the rotation ``cam_from_world`` and the centre of perspective."""
-        R = as_array(R, "R", (3, 3))
-        center = as_array(center, "center", (3,))
-        return cls(R, -R @ center)
-
-    @classmethod
-    def from_trusted(cls, R: np.ndarray, t: np.ndarray) -> "Pose":
-        """Pose from a float64 rotation and translation already known to be valid.
-
-        Skips the checks of the constructor (about 0.1 ms, a tenth of a whole
-        RANSAC/LD solve at N = 25); for solver outputs that are orthonormal by
-        construction (SVD) and finite. Anything else must use ``Pose(R, t)``.
-        """
-        pose = object.__new__(cls)
-        object.__setattr__(pose, "R", R)
-        object.__setattr__(pose, "t", t)
-        return pose
-
-    @classmethod
-    def identity(cls) -> "Pose":
-        return cls(np.eye(3), np.zeros(3))
-
-    @property
-    def center(self) -> np.ndarray:
-        """(3,) centre of perspective in the world frame: ``-R.T @ t``."""
-        return -self.R.T @ self.t
-
-    @property
-    def world_from_cam(self) -> "Pose":
-        """The inverse transform (a :class:`Pose` whose R, t map camera to world)."""
-        return Pose(self.R.T, self.center)
-
-    def transform(self, points_world) -> np.ndarray:
-        """(N, 3) points in the camera frame."""
-        X = as_array(points_world, "points_world", (None, 3))
-        return X @ self.R.T + self.t
-
-    def compose(self, other: "Pose") -> "Pose":
-        """``self * other``: if self is c_from_b and other is b_from_a, c_from_a."""
-        return Pose(self.R @ other.R, self.R @ other.t + self.t)
-
-    def rotation_angle_to(self, other: "Pose") -> float:
-        """Angle (rad) of the relative rotation between two poses."""
-        return float(Rotation.from_matrix(self.R @ other.R.T).magnitude())
-
-    def as_dict(self) -> dict:
-        return {"R": self.R.tolist(), "t": self.t.tolist()}
-
-
-#: COLMAP camera models honoured here, with their parameter order (COLMAP's
-#: ``src/colmap/sensor/models.h``). docs/conventions.md writes the formulas.
-CAMERA_MODELS: dict[str, tuple[str, ...]] = {
-    "SIMPLE_PINHOLE": ("f", "cx", "cy"),
-    "PINHOLE": ("fx", "fy", "cx", "cy"),
-    "SIMPLE_RADIAL": ("f", "cx", "cy", "k"),
-    "RADIAL": ("f", "cx", "cy", "k1", "k2"),
-    "OPENCV": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"),
-    "FULL_OPENCV": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
-}
-# Position of each model's distortion coefficients in the FULL_OPENCV vector
-# (k1, k2, p1, p2, k3, k4, k5, k6), which contains every other model.
-_FULL_SLOTS = {"k": 0, "k1": 0, "k2": 1, "p1": 2, "p2": 3, "k3": 4, "k4": 5, "k5": 6, "k6": 7}
-_NEWTON_ITERATIONS = 100
-_NEWTON_STEP2 = 1e-26  # squared step (normalised units) at which a point has converged
-
-
-def _n_focal(model: str) -> int:
-    return 2 if CAMERA_MODELS[model][1] == "fy" else 1
-
-
-def _radial(coeffs: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Radial factor ``(1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6)``
-    and its derivative with respect to ``r^2``."""
-    k1, k2, _, _, k3, k4, k5, k6 = coeffs
-    num = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    den = 1.0 + r2 * (k4 + r2 * (k5 + r2 * k6))
-    dnum = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3)
-    dden = k4 + r2 * (2.0 * k5 + 3.0 * r2 * k6)
-    return num / den, (dnum * den - num * dden) / (den * den)
-
-
-def _distort(coeffs: np.ndarray, x: np.ndarray, y: np.ndarray, jacobian: bool = False):
-    """Distorted normalised coordinates (and the 2 x 2 Jacobian) of the FULL_OPENCV model."""
-    _, _, p1, p2 = coeffs[:4]
-    x2, y2, xy = x * x, y * y, x * y
-    r2 = x2 + y2
-    rad, drad = _radial(coeffs, r2)
-    xd = x * rad + 2.0 * p1 * xy + p2 * (r2 + 2.0 * x2)
-    yd = y * rad + 2.0 * p2 * xy + p1 * (r2 + 2.0 * y2)
-    if not jacobian:
-        return xd, yd
-    j00 = rad + 2.0 * x2 * drad + 2.0 * p1 * y + 6.0 * p2 * x
-    j01 = 2.0 * xy * drad + 2.0 * p1 * x + 2.0 * p2 * y
-    j10 = 2.0 * xy * drad + 2.0 * p2 * y + 2.0 * p1 * x
-    j11 = rad + 2.0 * y2 * drad + 2.0 * p2 * x + 6.0 * p1 * y
-    return xd, yd, j00, j01, j10, j11
+__all__ = ["Camera"]
 
 
 @dataclass(frozen=True)
@@ -257,7 +99,7 @@ class Camera:
             fy = float(self.focal_y)
             if not np.isfinite(fy) or fy <= 0:
                 raise InputError(f"`focal_y` must be positive and finite, got {self.focal_y!r}")
-            if _n_focal(self.model) == 1 and fy != focal:
+            if n_focal(self.model) == 1 and fy != focal:
                 raise InputError(f"`focal_y`: model {self.model} has one focal length "
                                  f"(got fx = {focal:g}, fy = {fy:g}); use PINHOLE/OPENCV/FULL_OPENCV")
         object.__setattr__(self, "focal_y", fy)
@@ -266,7 +108,7 @@ class Camera:
         else:
             pp = as_array(self.principal_point, "principal_point", (2,))
         object.__setattr__(self, "principal_point", pp)
-        names = CAMERA_MODELS[self.model][_n_focal(self.model) + 2:]
+        names = lens.distortion_names(self.model)
         if self.distortion is None:
             dist = np.zeros(len(names))
         else:
@@ -278,11 +120,12 @@ class Camera:
             if not np.all(np.isfinite(dist)):
                 raise InputError("`distortion` contains NaN or infinite values")
         object.__setattr__(self, "distortion", dist)
-        full = np.zeros(8)
-        for name, value in zip(names, dist):
-            full[_FULL_SLOTS[name]] = value
+        full = lens.full_coefficients(self.model, dist)
         object.__setattr__(self, "_full", full)
-        object.__setattr__(self, "_max_r2", self._monotone_radius2())
+        # beyond this squared normalised radius a strong negative k1 folds the
+        # image back (a pixel would belong to two rays): projection is NaN there
+        half_diag = 0.5 * np.hypot(self.width / focal, self.height / fy)
+        object.__setattr__(self, "_max_r2", lens.monotone_radius2(full, half_diag))
 
     @classmethod
     def from_colmap(cls, model: str, width: int, height: int, params) -> "Camera":
@@ -302,7 +145,7 @@ class Camera:
         if p.shape != (len(names),):
             raise InputError(f"`params` of model {model} must be the {len(names)} values "
                              f"({', '.join(names)}), got {p.size}")
-        nf = _n_focal(model)
+        nf = n_focal(model)
         return cls(width, height, p[0], p[nf:nf + 2], model=model,
                    focal_y=p[1] if nf == 2 else None, distortion=p[nf + 2:])
 
@@ -330,7 +173,7 @@ class Camera:
     @property
     def params(self) -> np.ndarray:
         """(P,) COLMAP parameter vector of :attr:`model`, in COLMAP's order."""
-        focal = [self.focal_px, self.focal_y] if _n_focal(self.model) == 2 else [self.focal_px]
+        focal = [self.focal_px, self.focal_y] if n_focal(self.model) == 2 else [self.focal_px]
         return np.array([*focal, *self.principal_point, *self.distortion])
 
     @property
@@ -374,29 +217,12 @@ class Camera:
     def size(self) -> tuple[int, int]:
         return (self.width, self.height)
 
-    def _monotone_radius2(self) -> float:
-        """Squared normalised radius up to which the radial distortion is one-to-one.
-
-        Beyond the first turning point of ``r * radial(r)`` (a strong negative
-        k1 folds the image back) a world point would land on a pixel that
-        belongs to another ray; projection returns NaN there. Searched up to
-        four times the normalised half-diagonal of the image.
-        """
-        if not np.any(self._full[[0, 1, 4, 5, 6, 7]]):
-            return np.inf
-        half_diag = 0.5 * np.hypot(self.width / self.focal_px, self.height / self.focal_y)
-        r = np.linspace(0.0, 4.0 * half_diag + 1.0, 4001)
-        rad, drad = _radial(self._full, r * r)
-        slope = rad + 2.0 * r * r * drad  # d(r * radial(r)) / dr
-        bad = np.flatnonzero((slope <= 0) | (rad <= 0))
-        return float(r[bad[0] - 1] ** 2) if bad.size else np.inf
-
     def distort(self, xy) -> np.ndarray:
         """(N, 2) distorted normalised coordinates of (N, 2) ideal ones ``(x/z, y/z)``."""
         xy = as_array(xy, "xy", (None, 2))
         if not self.has_distortion:
             return xy.copy()
-        return np.column_stack(_distort(self._full, xy[:, 0], xy[:, 1]))
+        return np.column_stack(lens.distort(self._full, xy[:, 0], xy[:, 1]))
 
     def undistort(self, xy_distorted) -> np.ndarray:
         """(N, 2) ideal normalised coordinates of (N, 2) distorted ones (inverse of :meth:`distort`).
@@ -408,27 +234,7 @@ class Camera:
         x0 = as_array(xy_distorted, "xy_distorted", (None, 2))
         if not self.has_distortion:
             return x0.copy()
-        x = x0.copy()
-        active = np.arange(len(x))
-        for _ in range(_NEWTON_ITERATIONS):
-            if active.size == 0:
-                break
-            xa, ya = x[active, 0], x[active, 1]
-            xd, yd, j00, j01, j10, j11 = _distort(self._full, xa, ya, jacobian=True)
-            ex, ey = xd - x0[active, 0], yd - x0[active, 1]
-            det = j00 * j11 - j01 * j10
-            with np.errstate(divide="ignore", invalid="ignore"):
-                sx = (j11 * ex - j01 * ey) / det
-                sy = (j00 * ey - j10 * ex) / det
-            step2 = sx * sx + sy * sy
-            radius2 = np.maximum((xa * xa + ya * ya) * 0.01, 0.01)
-            shrink = np.sqrt(np.minimum(1.0, radius2 / np.where(step2 > 0, step2, 1.0)))
-            x[active, 0] = xa - sx * shrink
-            x[active, 1] = ya - sy * shrink
-            active = active[~(step2 < _NEWTON_STEP2)]
-        x[active] = np.nan  # did not converge (or a singular Jacobian)
-        x[np.sum(x * x, axis=1) > self._max_r2] = np.nan
-        return x
+        return lens.undistort(self._full, x0, self._max_r2)
 
     def project(self, points_world, pose: Pose) -> np.ndarray:
         """(N, 2) pixel positions of world points; NaN for points behind the camera."""
@@ -454,7 +260,7 @@ class Camera:
                 shape = xy.shape
                 flat = xy.reshape(-1, 2)
                 far = np.sum(flat * flat, axis=1) > self._max_r2
-                flat = np.column_stack(_distort(self._full, flat[:, 0], flat[:, 1]))
+                flat = np.column_stack(lens.distort(self._full, flat[:, 0], flat[:, 1]))
                 flat[far] = np.nan
                 xy = flat.reshape(shape)
             uv = xy * np.array([self.focal_px, self.focal_y]) + self.principal_point
@@ -486,7 +292,7 @@ class Camera:
         p = as_array(pinhole_pixels, "pinhole_pixels", (None, 2))
         ideal = self.pinhole
         xy = (p - ideal.principal_point) / ideal.focal_px
-        xd, yd, j00, j01, j10, j11 = _distort(self._full, xy[:, 0], xy[:, 1], jacobian=True)
+        xd, yd, j00, j01, j10, j11 = lens.distort(self._full, xy[:, 0], xy[:, 1], jacobian=True)
         fx, fy, s = self.focal_px, self.focal_y, 1.0 / ideal.focal_px
         out = np.zeros((len(p), 3, 3))
         out[:, 0, 0], out[:, 0, 1] = fx * j00 * s, fx * j01 * s
@@ -569,52 +375,3 @@ class Camera:
             )
         raise InputError("camera needs `focal_px`, or `focal_mm` and `pixel_pitch_um`, "
                          "or `model` and `params`")
-
-
-def _rotation_of(pose_or_R) -> np.ndarray:
-    if isinstance(pose_or_R, Pose):
-        return pose_or_R.R
-    return as_array(pose_or_R, "R", (3, 3))
-
-
-def heading_pitch_roll(pose_or_R, *, degrees: bool = False) -> np.ndarray:
-    """(3,) heading, pitch, roll of a ``cam_from_world`` rotation (ENU world).
-
-    Heading is clockwise from north, pitch is nose-up positive, roll is
-    right-wing-down positive: intrinsic Z-Y'-X'' angles of the body frame
-    (forward = image -y, right = image +x, down = optical axis) in local NED.
-
-    References
-    ----------
-    Fischler & Bolles (1981), Sec. IV.E.
-    """
-    R_cam_from_world = _rotation_of(pose_or_R)
-    R_ned_from_body = R_NED_FROM_ENU @ R_cam_from_world.T @ R_CAM_FROM_BODY
-    return Rotation.from_matrix(R_ned_from_body).as_euler("ZYX", degrees=degrees)
-
-
-def rotation_from_heading_pitch_roll(hpr, *, degrees: bool = False) -> np.ndarray:
-    """(3, 3) ``cam_from_world`` rotation (ENU world) from heading, pitch, roll."""
-    hpr = as_array(hpr, "hpr", (3,))
-    R_ned_from_body = Rotation.from_euler("ZYX", hpr, degrees=degrees).as_matrix()
-    R_world_from_cam = R_NED_FROM_ENU.T @ R_ned_from_body @ R_CAM_FROM_BODY.T
-    return R_world_from_cam.T
-
-
-def omega_phi_kappa(pose_or_R, *, degrees: bool = False) -> np.ndarray:
-    """(3,) omega, phi, kappa (PATB / Pix4D / Metashape OPK) of a ``cam_from_world`` rotation.
-
-    ``R_world_from_photo = Rx(omega) @ Ry(phi) @ Rz(kappa)`` where the photo
-    frame is x right, y up, z backwards, and the world is the (E, N, U) grid of
-    the projected CRS (taken equal to local ENU at the scene).
-    """
-    R_cam_from_world = _rotation_of(pose_or_R)
-    R_world_from_photo = R_cam_from_world.T @ R_PHOTO_FROM_CAM.T
-    return Rotation.from_matrix(R_world_from_photo).as_euler("XYZ", degrees=degrees)
-
-
-def rotation_from_omega_phi_kappa(opk, *, degrees: bool = False) -> np.ndarray:
-    """(3, 3) ``cam_from_world`` rotation from omega, phi, kappa."""
-    opk = as_array(opk, "opk", (3,))
-    R_world_from_photo = Rotation.from_euler("XYZ", opk, degrees=degrees).as_matrix()
-    return (R_world_from_photo @ R_PHOTO_FROM_CAM).T
