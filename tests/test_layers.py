@@ -22,12 +22,14 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 # rank of each subpackage (a module imports only its own rank or lower ones);
-# top-level modules (camera, errors, _validate, ...) are the bottom layer
+# the camera package and the top-level modules (errors, _validate, ...) are the
+# bottom layer
 LAYERS = {
     "cli": 4,
     "georef": 3,
     "ld": 2, "frontend": 2, "geo": 2, "io": 2, "compare": 2, "baselines": 2,
     "solvers": 1, "ransac": 1,
+    "camera": 0,
 }
 BOTTOM = 0
 FORBIDDEN_ROOTS = ("data_synth", "pipelines")
@@ -80,7 +82,7 @@ def import_edges(root: Path) -> tuple[set[str], list[Edge]]:
 
 def _package(mod: str) -> str:
     """The layer name of a module: its subpackage (``aerial_ldp.ld.search`` -> ``ld``);
-    top-level modules (camera, errors, _validate) are ''."""
+    top-level modules (errors, _validate) are ''."""
     parts = mod.split(".")
     if len(parts) < 2:
         return "__root__"

@@ -1,19 +1,10 @@
-"""Camera, pose and the attitude conventions of docs/conventions.md."""
+"""The camera (aerial_ldp.camera.model): units, the pixel convention and projection of docs/conventions.md."""
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from aerial_ldp.camera import (
-    FEET,
-    INCH,
-    Camera,
-    Pose,
-    heading_pitch_roll,
-    omega_phi_kappa,
-    rotation_from_heading_pitch_roll,
-    rotation_from_omega_phi_kappa,
-)
+from aerial_ldp.camera import FEET, INCH, Camera, Pose
 
 NADIR_NORTH_UP = np.diag([1.0, -1.0, -1.0])  # camera x east, y south, z down
 
@@ -62,56 +53,6 @@ def test_camera_nadir_north_up_image_axes():
     assert uv[1, 0] > 1000 and uv[1, 1] == pytest.approx(1000)
 
 
-def test_camera_heading_pitch_roll_nadir_north_up_is_zero():
-    np.testing.assert_allclose(heading_pitch_roll(NADIR_NORTH_UP), 0.0, atol=1e-12)
-
-
-def test_camera_heading_pitch_roll_east_is_plus_90():
-    R = rotation_from_heading_pitch_roll([90.0, 0.0, 0.0], degrees=True)
-    np.testing.assert_allclose(R[0], [0, -1, 0], atol=1e-12)  # camera x points south
-    np.testing.assert_allclose(heading_pitch_roll(R, degrees=True), [90, 0, 0], atol=1e-9)
-
-
-def test_camera_heading_pitch_roll_signs():
-    # Nose up tilts the optical axis forward (north); right wing down tilts it west.
-    axis_pitch = rotation_from_heading_pitch_roll([0, 10, 0], degrees=True)[2]
-    axis_roll = rotation_from_heading_pitch_roll([0, 0, 10], degrees=True)[2]
-    assert axis_pitch[1] > 0.17 and abs(axis_pitch[0]) < 1e-12
-    assert axis_roll[0] < -0.17 and abs(axis_roll[1]) < 1e-12
-
-
-def test_camera_heading_pitch_roll_round_trip():
-    rng = np.random.default_rng(3)
-    for hpr in rng.uniform([-3, -1.2, -1.2], [3, 1.2, 1.2], size=(50, 3)):
-        R = rotation_from_heading_pitch_roll(hpr)
-        np.testing.assert_allclose(heading_pitch_roll(R), hpr, atol=1e-10)
-
-
-def test_camera_omega_phi_kappa_nadir_and_east():
-    np.testing.assert_allclose(omega_phi_kappa(NADIR_NORTH_UP), 0.0, atol=1e-12)
-    R_east = rotation_from_heading_pitch_roll([90, 0, 0], degrees=True)
-    np.testing.assert_allclose(omega_phi_kappa(R_east, degrees=True), [0, 0, -90], atol=1e-9)
-
-
-def test_camera_omega_phi_kappa_matches_pix4d_formulas():
-    # Pix4D: omega = atan2(-C23, C33), phi = asin(C13), kappa = atan2(-C12, C11)
-    # for C = R_world_from_photo.
-    rng = np.random.default_rng(4)
-    for opk in rng.uniform(-0.5, 0.5, size=(20, 3)):
-        R = rotation_from_omega_phi_kappa(opk)
-        C = R.T @ np.diag([1.0, -1.0, -1.0])
-        got = [np.arctan2(-C[1, 2], C[2, 2]), np.arcsin(C[0, 2]), np.arctan2(-C[0, 1], C[0, 0])]
-        np.testing.assert_allclose(got, opk, atol=1e-12)
-        np.testing.assert_allclose(omega_phi_kappa(R), opk, atol=1e-12)
-
-
-def test_pose_compose_and_inverse():
-    a = Pose(Rotation.random(random_state=5).as_matrix(), [1.0, 2.0, 3.0])
-    ident = a.compose(a.world_from_cam)
-    np.testing.assert_allclose(ident.R, np.eye(3), atol=1e-12)
-    np.testing.assert_allclose(ident.t, 0.0, atol=1e-12)
-
-
 @pytest.mark.parametrize(
     "kwargs, name",
     [
@@ -123,21 +64,6 @@ def test_pose_compose_and_inverse():
 def test_camera_bad_arguments_name_themselves(kwargs, name):
     with pytest.raises(ValueError, match=name):
         Camera(**kwargs)
-
-
-def test_pose_rejects_non_rotation_and_nan():
-    with pytest.raises(ValueError, match="`R`"):
-        Pose(np.eye(3) * 2, np.zeros(3))
-    with pytest.raises(ValueError, match="`t`"):
-        Pose(np.eye(3), [np.nan, 0, 0])
-
-
-def test_pose_from_trusted_equals_checked_constructor():
-    R = Rotation.random(random_state=7).as_matrix()
-    t = np.array([1.0, -2.0, 3.0])
-    trusted, checked = Pose.from_trusted(R, t), Pose(R, t)
-    np.testing.assert_array_equal(trusted.R, checked.R)
-    np.testing.assert_array_equal(trusted.center, checked.center)
 
 
 def test_camera_aerial_default_is_the_sec4e_scenario():
