@@ -48,7 +48,7 @@ from aerial_ldp.compare import (DEFAULT_THRESHOLD_PX, PEERS, PeerResult, estimat
                                  rotation_error_vector)
 from data_synth.ldp import make_ldp
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs" / "benchmarks.md"
 
 VIEWS = ("nadir", "oblique")

@@ -1,0 +1,5 @@
+import sys
+
+from pipelines.bench_ld.grid import main
+
+sys.exit(main())
