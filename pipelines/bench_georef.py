@@ -41,41 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_ldp.camera import FEET
-
-CAMERA_IV_E = {"width": 2000, "height": 2000, "focal_px": 2000.0}
-ALTITUDE_M = 4000 * FEET
-
-
-def _prepare(root: Path, frames: int, seed: int):
-    import json
-
-    from aerial_ldp.camera import Camera
-    from aerial_ldp.frontend import LandmarkOptions, select_landmarks
-    from aerial_ldp.io.raster import read_raster
-    from data_synth.flight import make_flight
-    from data_synth.world import World, make_world
-
-    overlap = 0.85  # a long batch on a small world: 183 m between frames
-    spacing = (1 - overlap) * ALTITUDE_M
-    width = ALTITUDE_M + spacing * (frames - 1) + 500.0
-    if (root / "world" / "world.json").exists():
-        world = World.load(root / "world")
-    else:
-        world = make_world(root / "world", size_m=(width, ALTITUDE_M + 500.0), gsd_m=0.5,
-                           dem_cell_m=2.0, relief_m=80.0, seed=seed)
-    db_path = root / "landmarks.geojson"
-    if not db_path.exists():
-        db = select_landmarks(read_raster(world.ortho_path, what="ortho"),
-                              read_raster(world.dem_path, what="DEM"),
-                              options=LandmarkOptions(count=400))
-        db.save(db_path)
-    flight = root / "flight"
-    if not (flight / "truth.json").exists():
-        make_flight(world, flight, frames=frames, altitude_m=ALTITUDE_M,
-                    camera=Camera.from_dict(CAMERA_IV_E), overlap=overlap, seed=seed)
-    names = [e["frame"] for e in json.loads((flight / "nav.json").read_text())["frames"]]
-    return world, db_path, [flight / n for n in names], flight / "nav.json", flight / "truth.json"
+from pipelines.bench_setup import prepare_flight
 
 
 # georef_frame's timings: the four stages, the outputs' parts, the whole frame
@@ -142,7 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_georef_"))
     root.mkdir(parents=True, exist_ok=True)
     t = time.perf_counter()
-    world, db, paths, nav, _ = _prepare(root, args.frames, args.seed)
+    # a long batch on a small world: 183 m between frames
+    flight = prepare_flight(root, args.frames, overlap=0.85, margin_m=500.0, landmarks=400,
+                            seed=args.seed)
+    world, db, paths, nav = flight.world, flight.landmarks, flight.frames, flight.nav
     print(f"prepared {len(paths)} frames of 2000 x 2000 px in {time.perf_counter() - t:.0f} s "
           f"({root})", flush=True)
 
