@@ -23,6 +23,8 @@ _PKG = _MODULE.rpartition(".")[0]  # the tests package this file lives in
 FAST = f"{_PKG}.scene:fake_match_frame"
 SLOW = f"{_PKG}.scene:slow_match_frame"  # one second per frame
 PACED = f"{_MODULE}:paced_match_frame"  # 0.4 s per frame
+GATED = f"{_MODULE}:gated_match_frame"  # after the first frame, waits for the file $GATE_ENV
+GATE_ENV = "AERIAL_LDP_TEST_GATE"
 
 
 def paced_match_frame(frame_image, camera, prior, database, frame, *, options=None):
@@ -31,6 +33,26 @@ def paced_match_frame(frame_image, camera, prior, database, frame, *, options=No
 
     scene = importlib.import_module(f"{_PKG}.scene")
     time.sleep(0.4)
+    return scene.fake_match_frame(frame_image, camera, prior, database, frame, options=options)
+
+
+def gated_match_frame(frame_image, camera, prior, database, frame, *, options=None):
+    """The fake correlator, holding every frame after the first until the gate file exists.
+
+    A test that needs a batch still running at some step (a second run reaching the
+    lock, say) opens the gate when that step is done, however slow the host is.
+    """
+    import importlib
+
+    scene = importlib.import_module(f"{_PKG}.scene")
+    gate = Path(os.environ[GATE_ENV])
+    started = gate.with_name(gate.name + ".started")
+    if started.exists():
+        deadline = time.time() + 300
+        while not gate.exists() and time.time() < deadline:
+            time.sleep(0.05)
+    else:
+        started.touch()
     return scene.fake_match_frame(frame_image, camera, prior, database, frame, options=options)
 
 
@@ -72,10 +94,14 @@ def _as_from_a_terminal() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def popen(args, matcher: str = SLOW, cwd=REPO, **kw) -> subprocess.Popen:
-    """``aerial-ldp ARGS`` in a new session (its own process group), output piped."""
+def popen(args, matcher: str = SLOW, cwd=REPO, env: dict | None = None,
+          **kw) -> subprocess.Popen:
+    """``aerial-ldp ARGS`` in a new session (its own process group), output piped.
+
+    ``env``: extra environment variables (e.g. ``{GATE_ENV: path}`` for ``GATED``).
+    """
     return subprocess.Popen([sys.executable, "-m", _MODULE, matcher, *map(str, args)],
-                            cwd=cwd, env=environment(), start_new_session=True,
+                            cwd=cwd, env=environment(**(env or {})), start_new_session=True,
                             preexec_fn=_as_from_a_terminal, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
 

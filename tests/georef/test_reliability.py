@@ -26,7 +26,8 @@ import rasterio
 
 from aerial_ldp.io.odm import read_gcp_list
 from aerial_ldp.io.opk import read_opk
-from tests.georef.cli_harness import (FAST, PACED, SLOW, error_lines, georef_args, invoke,
+from tests.georef.cli_harness import (FAST, GATE_ENV, GATED, PACED, error_lines,
+                                        georef_args, invoke,
                                         ok_results, popen, run, wait_for)
 from tests.faults import disk_full_for_atomic_writes
 from tests.georef.scene import make_scene
@@ -128,13 +129,16 @@ def test_a_second_run_on_the_same_directory_is_refused_naming_the_holder(tmp_pat
                  out / "frames" / "user.part": b"user"}
     for p, data in unrelated.items():
         p.write_bytes(data)
-    first = popen(georef_args(scene, out), matcher=SLOW)
+    gate = tmp_path / "gate"  # the first run holds its second frame until the gate opens
+    first = popen(georef_args(scene, out), matcher=GATED, env={GATE_ENV: str(gate)})
     try:
         wait_for(lambda: len(ok_results(out)) >= 1, first, what="the first run's first frame")
         assert first.poll() is None, "the first run ended before the second started"
         holder = json.loads((out / ".aerial_ldp.lock").read_text())
         assert holder["pid"] == first.pid and holder["host"] == socket.gethostname()
         second = run(georef_args(scene, out), matcher=FAST, timeout=120)
+        assert first.poll() is None, "the first run ended while the second ran"
+        gate.touch()
         line = _one_line_error(second, str(out), str(first.pid), socket.gethostname())
         assert "in use" in line or "locked" in line
         out1, err1 = first.communicate(timeout=180)
@@ -146,8 +150,10 @@ def test_a_second_run_on_the_same_directory_is_refused_naming_the_holder(tmp_pat
     assert m["counts"]["done"] == 4 and m["counts"]["failed"] == 0
     for p, data in unrelated.items():
         assert p.read_bytes() == data, p
-    again = run(georef_args(scene, out), matcher=SLOW)
-    assert again.returncode == 0 and "4 already done" in again.stdout, again.stderr
+    # the same correlator (it is part of the frames' fingerprint), its gate open
+    again = popen(georef_args(scene, out), matcher=GATED, env={GATE_ENV: str(gate)})
+    out2, err2 = again.communicate(timeout=180)
+    assert again.returncode == 0 and "4 already done" in out2, err2
 
 
 # disjoint subsets into one directory -------------------------------------------
