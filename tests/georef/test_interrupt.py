@@ -9,7 +9,7 @@ import sys
 import textwrap
 
 _SCRIPT = textwrap.dedent("""
-    import gc, os, signal, sys
+    import gc, signal, sys, time
     from aerial_ldp.georef.batch import _Interrupt, _sigint_noted
 
     state, fired = _Interrupt(), []
@@ -18,8 +18,10 @@ _SCRIPT = textwrap.dedent("""
         # what Dask's GCDiagnosis does: Python code that runs inside the collector
         if phase == "start" and not fired:
             fired.append(True)
-            os.kill(os.getpid(), signal.SIGINT)
-            sum(range(1000))  # a bytecode boundary where the handler runs
+            signal.raise_signal(signal.SIGINT)  # to this thread, not any of the process's
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline:  # bytecode boundaries, where the handler runs
+                sum(range(100))
 
     class Noisy:
         def __del__(self):
