@@ -122,6 +122,12 @@ class LDResult:
         Squared Mahalanobis distance of the image-only centre from the
         prior's (NaN without a prior); above 16.27 (chi-square 3 dof, 99.9 %)
         the prior is not used (and a weak frame gets no pose).
+    profile_gain : float
+        Weak poses: the largest factor by which a principal axis of the
+        centre covariance (std) was widened so that its 99.9 % ellipsoid
+        holds the profile-likelihood region (:mod:`aerial_ldp.ld.profile`);
+        1 where the quadratic model of the cost holds, and on every frame
+        that is not weak.
     """
 
     ok: bool
@@ -145,6 +151,7 @@ class LDResult:
     sigma_scale: float = 1.0
     prior_used: bool = False
     prior_d2: float = float("nan")
+    profile_gain: float = 1.0
 
     def __bool__(self) -> bool:
         return bool(self.ok)
@@ -171,6 +178,7 @@ class LDResult:
             "covariance_source": self.covariance_source,
             "sigma_scale": self.sigma_scale,
             "prior_used": self.prior_used,
+            "profile_gain": self.profile_gain,
             "options": None if self.options is None else asdict(self.options),
         }
 
@@ -374,7 +382,7 @@ def locate(
         sigma0 = math.sqrt(out.variance_factor) if out.variance_factor >= 0 else math.nan
         extra = dict(variance_factor=out.variance_factor, covariance_source=out.covariance_source,
                      sigma_scale=out.sigma_scale, prior_used=out.prior_used,
-                     prior_d2=out.prior_d2)
+                     prior_d2=out.prior_d2, profile_gain=out.profile_gain)
     stats.num_inliers = int(mask.sum())
     # Camera.project's arithmetic without its argument checks (X is validated).
     x_cam = X @ pose.R.T + pose.t

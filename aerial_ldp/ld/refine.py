@@ -52,7 +52,8 @@ from scipy.spatial.transform import Rotation
 from scipy.special import gammainc
 
 from aerial_ldp.ld import _kernels
-from aerial_ldp.camera import Pose, heading_pitch_roll
+from aerial_ldp.ld.profile import prior_rows, profile_widen
+from aerial_ldp.camera import Pose
 from aerial_ldp.solvers.kernels import lm_fit, lm_outcome
 from aerial_ldp.solvers.pose_uncertainty import hpr_jacobian
 from aerial_ldp.solvers.resection import ResectionResult, projection_jacobian
@@ -406,27 +407,6 @@ def settle_consensus(points_world, pixels, sigma, camera, fit: LsqFit, cov: np.n
     return fit, cov, mask, history, k
 
 
-def _prior_rows(R: np.ndarray, C: np.ndarray, prior) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted residuals (k,) and Jacobian (k, 6) of the prior's pseudo-observations.
-
-    Centre: ``(C_prior - C) / sigma``, d/dC = I / sigma. Attitude: the
-    wrapped ``(hpr_prior - hpr(R)) / sigma``, d/dtheta =
-    :func:`~aerial_ldp.solvers.pose_uncertainty.hpr_jacobian` / sigma.
-    """
-    rows_r, rows_J = [], []
-    if prior.center is not None:
-        w = 1.0 / prior.center_sigma
-        rows_r.append(w * (prior.center - C))
-        rows_J.append(np.hstack([np.diag(w), np.zeros((3, 3))]))
-    if prior.hpr is not None:
-        w = 1.0 / prior.hpr_sigma
-        pose = Pose.from_trusted(R, -R @ C)
-        d = np.angle(np.exp(1j * (prior.hpr - heading_pitch_roll(pose))))
-        rows_r.append(w * d)
-        rows_J.append(np.hstack([np.zeros((3, 3)), w[:, None] * hpr_jacobian(pose)]))
-    return np.concatenate(rows_r), np.vstack(rows_J)
-
-
 def fit_with_prior(points_world, pixels, sigma, camera, R, C, prior, *,
                    max_iterations: int = 20, xtol: float = 1e-10):
     """Gauss-Newton on the collinearity equations plus the prior's pseudo-observations.
@@ -452,7 +432,7 @@ def fit_with_prior(points_world, pixels, sigma, camera, R, C, prior, *,
         uv, _, J = projection_jacobian(R, -R @ C, points_world, f, pp)
         r = ((pixels - uv) * w[:, None]).reshape(-1)
         Jw = (J * w[:, None, None]).reshape(-1, 6)
-        rp, Jp = _prior_rows(R, C, prior)
+        rp, Jp = prior_rows(R, C, prior)
         H = Jw.T @ Jw + Jp.T @ Jp
         cost = float(r @ r + rp @ rp)
         if it == max_iterations:
@@ -524,6 +504,7 @@ class FinalFit:
     sigma_scale: float = 1.0
     prior_used: bool = False
     prior_d2: float = math.nan
+    profile_gain: float = 1.0
 
 
 def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarray, chi2: float,
@@ -595,5 +576,13 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
     dof = n_obs - 6
     s0sq = cost / dof if dof > 0 else math.nan
     scale, source = covariance_scale_of(s0sq, dof, covariance_scale, sigma_given, weak)
-    return FinalFit(_fitted_pose(R, C), cov * scale, mask, history, s0sq, source, k,
-                    prior_used, prior_d2), history
+    cov = cov * scale
+    widen = 1.0
+    if weak:
+        # 2-4 redundant observations: the quadratic model of the cost may not hold
+        # out to the ellipsoid's edge (module docstring of aerial_ldp.ld.profile)
+        cov, gains = profile_widen(points_world[mask], pixels[mask], sigma[mask], camera, R, C,
+                                   cov, scale, prior if prior_used else None)
+        widen = float(gains.max())
+    return FinalFit(_fitted_pose(R, C), cov, mask, history, s0sq, source, k,
+                    prior_used, prior_d2, widen), history
