@@ -53,7 +53,8 @@ import numpy as np
 from aerial_ldp.errors import InputError
 from aerial_ldp.ld.inputs import PosePrior, camera_of, p3p_function, validate
 from aerial_ldp.ld.options import LDOptions, _resolve_options, consensus_threshold
-from aerial_ldp.ld.refine import WEAK_BELOW, extension_chi2, final_fit, lean_result, refine_lean
+from aerial_ldp.ld.final import WEAK_BELOW, final_fit
+from aerial_ldp.ld.refine import extension_chi2, lean_result, refine_lean
 from aerial_ldp.ld.search import image_strata, search, spread_accept
 from aerial_ldp.camera import Pose
 from aerial_ldp.ransac.options import RansacStats
@@ -128,6 +129,14 @@ class LDResult:
         holds the profile-likelihood region (:mod:`aerial_ldp.ld.profile`);
         1 where the quadratic model of the cost holds, and on every frame
         that is not weak.
+    rival_sets : int
+        Weak poses: other sets of as many members, one member swapped for
+        another landmark, that fit as well (global chi-square test, 99.9 %;
+        :mod:`aerial_ldp.ld.rivals`). The best-fitting set is the answer and
+        the others' offsets, weighted by their likelihood, widen its
+        covariance.
+    rival_probability : float
+        The weight of those other sets together (0: no rival).
     """
 
     ok: bool
@@ -152,6 +161,8 @@ class LDResult:
     prior_used: bool = False
     prior_d2: float = float("nan")
     profile_gain: float = 1.0
+    rival_sets: int = 0
+    rival_probability: float = 0.0
 
     def __bool__(self) -> bool:
         return bool(self.ok)
@@ -179,6 +190,8 @@ class LDResult:
             "sigma_scale": self.sigma_scale,
             "prior_used": self.prior_used,
             "profile_gain": self.profile_gain,
+            "rival_sets": self.rival_sets,
+            "rival_probability": self.rival_probability,
             "options": None if self.options is None else asdict(self.options),
         }
 
@@ -382,7 +395,8 @@ def locate(
         sigma0 = math.sqrt(out.variance_factor) if out.variance_factor >= 0 else math.nan
         extra = dict(variance_factor=out.variance_factor, covariance_source=out.covariance_source,
                      sigma_scale=out.sigma_scale, prior_used=out.prior_used,
-                     prior_d2=out.prior_d2, profile_gain=out.profile_gain)
+                     prior_d2=out.prior_d2, profile_gain=out.profile_gain,
+                     rival_sets=out.rival_sets, rival_probability=out.rival_probability)
     stats.num_inliers = int(mask.sum())
     # Camera.project's arithmetic without its argument checks (X is validated).
     x_cam = X @ pose.R.T + pose.t

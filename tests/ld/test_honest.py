@@ -9,7 +9,7 @@ from aerial_ldp import Camera
 from aerial_ldp.camera import heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.ld import LDOptions, PosePrior, locate
-from aerial_ldp.ld.refine import (
+from aerial_ldp.ld.final import (
     MAX_SIGMA_SCALE,
     PRIOR_GATE_CHI2,
     covariance_scale_of,

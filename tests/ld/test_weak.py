@@ -1,4 +1,5 @@
-"""aerial_ldp.ld.profile: the weak pose's centre ellipsoid widened to its profile-likelihood region."""
+"""Weak poses: the centre ellipsoid widened to the profile-likelihood region (aerial_ldp.ld.profile),
+rival consensus sets one swap away (aerial_ldp.ld.rivals)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.ld import locate
 from aerial_ldp.ld.profile import profile_cost, profile_widen
 from aerial_ldp.solvers.resection import resection
+from data_synth.ldp import make_ldp
 
 CAM = Camera(2000, 2000, 2000.0)
 POSE = Pose.from_center(np.diag([1.0, -1.0, -1.0]), np.array([0.0, 0.0, 1219.0]))
@@ -82,3 +84,31 @@ def test_locate_widens_weak_poses_only():
     X, uv = _draw(rng, 12, 0.9, 1.0)
     r = locate(X, uv, CAM, sigma=1.0, rng=0)
     assert r.ok and not r.weak and r.profile_gain == 1.0
+
+
+def test_weak_pose_takes_the_best_fitting_of_its_rival_sets():
+    # the edge case's nadir problem 217 (bench_honest / bench_ld seeds): the search
+    # ends on four good members and one gross error, 476 m off with a tight
+    # covariance; the five good ones are a rival one swap away and fit far better
+    p = make_ldp(25, view="nadir", n_inliers=5, rng=np.random.default_rng([2026, 99, 0, 217]))
+    r = locate(p.points_world, p.pixels, p.camera, confidence=0.99, rng=217, max_trials=10000)
+    assert r.ok and r.weak and r.rival_sets >= 1
+    assert np.array_equal(r.consensus, p.is_inlier)
+    assert np.linalg.norm(r.center - p.pose_true.center) < 10
+    assert 0 < r.rival_probability < 0.01  # the swapped set fits far worse
+
+
+def test_rival_weights_are_likelihood_ratios():
+    from aerial_ldp.ld.refine import LsqFit
+    from aerial_ldp.ld.rivals import Rival, weigh_rivals
+
+    def fit(C, cost):
+        return LsqFit(np.eye(3), np.asarray(C, float), np.eye(6), cost, True, 1, "", 5,
+                      np.zeros(5), np.zeros(5))
+    a = Rival(np.ones(3, bool), fit([0, 0, 0], 4.0), np.eye(6))
+    b = Rival(np.ones(3, bool), fit([10, 0, 0], 2.0), np.eye(6))
+    best, M, p_other = weigh_rivals(a, [b])
+    assert best is b
+    p = np.exp(-1.0) / (1 + np.exp(-1.0))
+    assert np.isclose(p_other, p)
+    assert np.isclose(M[0, 0], p * 100) and np.isclose(M.sum(), p * 100)
