@@ -41,7 +41,7 @@ from scipy.special import gammainc
 
 from aerial_ldp.ld import _kernels
 from aerial_ldp.ld.profile import prior_rows, profile_widen
-from aerial_ldp.ld.refine import LsqFit, fit_and_extend, fit_collinearity, fitted_pose
+from aerial_ldp.ld.refine import LsqFit, fit_collinearity, fitted_pose
 from aerial_ldp.ld.rivals import Rival, swap_rivals, weigh_rivals
 from aerial_ldp.camera import Pose
 from aerial_ldp.solvers.pose_uncertainty import hpr_jacobian

@@ -26,14 +26,13 @@ Photogrammetry* (1974): the a-posteriori variance factor.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from aerial_ldp.ld import _kernels
 from aerial_ldp.camera import Pose
 from aerial_ldp.solvers.kernels import lm_fit, lm_outcome
-from aerial_ldp.solvers.resection import ResectionResult, projection_jacobian
+from aerial_ldp.solvers.resection import ResectionResult
 
 __all__ = ["LsqFit", "as_resection_result", "extension_chi2", "extension_inside",
            "fit_and_extend", "fit_collinearity", "fitted_pose", "lean_result", "refine_consensus",
