@@ -12,7 +12,10 @@ an :class:`LDOptions` or a preset name from :data:`PRESETS` (``"default"``,
 * :mod:`~aerial_ldp.ld.consensus` -- steps (3)-(4): candidate uncertainty,
   per-point error ellipses;
 * :mod:`~aerial_ldp.ld.refine` -- step (5): least squares, extension, refit;
-  the final fit (fixed point, variance factor, prior);
+* :mod:`~aerial_ldp.ld.final` -- the answer after the search (fixed point,
+  variance factor, weak poses, the prior), with :mod:`~aerial_ldp.ld.rivals`
+  (a weak consensus's rival sets) and :mod:`~aerial_ldp.ld.profile` (its
+  profile-likelihood region);
 * :mod:`~aerial_ldp.ld._kernels` -- their compiled (numba) kernels.
 
 References

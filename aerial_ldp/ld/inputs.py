@@ -39,7 +39,7 @@ class PosePrior:
     """A navigation prior (GNSS / INS) for :func:`aerial_ldp.ld.locate`.
 
     Used in the final least squares as weighted pseudo-observations of the
-    pose, next to the image observations (:func:`aerial_ldp.ld.refine.fit_with_prior`),
+    pose, next to the image observations (:func:`aerial_ldp.ld.final.fit_with_prior`),
     when the image-only pose agrees with it and needs it (a weak frame, or an
     image-only std of at least ``LDOptions.prior_min_std_ratio`` of the
     prior's sigma); a weak frame (fewer than six consensus members) that

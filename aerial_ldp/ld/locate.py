@@ -35,7 +35,7 @@ scale of the residuals, scales the covariance by the variance factor when
 the residuals say the claims were too small (or significantly too large),
 gives a pose flagged ``weak`` to a final consensus of 5 (4 with an agreeing
 navigation prior), and uses a ``prior`` (:class:`~aerial_ldp.ld.inputs.PosePrior`)
-as weighted pseudo-observations (:mod:`aerial_ldp.ld.refine`).
+as weighted pseudo-observations (:mod:`aerial_ldp.ld.final`).
 
 References
 ----------

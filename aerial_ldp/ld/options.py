@@ -84,7 +84,7 @@ class LDOptions:
         :class:`aerial_ldp.ransac.RansacOptions`).
     covariance_scale : {"variance_factor", "auto", "apriori", "aposteriori"}
         Scaling of the reported covariance by the variance factor
-        ``sigma0^2`` of the final fit (:mod:`aerial_ldp.ld.refine`).
+        ``sigma0^2`` of the final fit (:mod:`aerial_ldp.ld.final`).
         ``"variance_factor"`` (default): scaled when ``sigma0^2 > 1`` (the
         residuals are larger than the expected errors say), and when it is
         significantly below 1 (chi-square test, 1 % two-sided) on a frame
@@ -96,7 +96,7 @@ class LDOptions:
         Beyond the paper, ``"settle"`` (default): after the search, least
         squares, extension and refit are iterated to a fixed point with the
         expected errors widened by the robust scale of the consensus
-        residuals (at least 1, at most 3; :func:`aerial_ldp.ld.refine.settle_consensus`),
+        residuals (at least 1, at most 3; :func:`aerial_ldp.ld.final.settle_consensus`),
         so that a good match whose error is larger than claimed is not
         dropped by the draw of the seed. ``"paper"``: step (5)'s refit loop
         as it ended in the search.

@@ -64,8 +64,8 @@ def test_widening_restores_the_coverage_of_a_nonlinear_four_point_resection():
         lin += e @ np.linalg.solve(fit.covariance[:3, :3], e) <= q95
         wide += e @ np.linalg.solve(cov[:3, :3], e) <= q95
         gains.append(g.max())
-    assert lin / trials < 0.90             # the linearised ellipsoid under-covers
-    assert wide / trials >= lin / trials + 0.03
+    assert lin < 0.90 * trials             # the linearised ellipsoid under-covers (88 of 100)
+    assert wide >= lin + 3                 # 91 of 100
     assert min(gains) >= 1.0 and max(gains) > 1.2
 
 
