@@ -63,7 +63,8 @@ MAX_SIGMA_SCALE = 3.0
 # ... and is estimated from at least this many members (else it stays 1).
 MIN_SCALE_MEMBERS = 8
 # A variance factor below 1 is used only when significantly so: chi-square
-# test, 1 % two-sided (the claims are then pessimistic, as on real NCC matches).
+# lower-tail test at 0.5 % on 2n - 6 dof (the claims are then pessimistic, as
+# on real NCC matches).
 VARIANCE_FACTOR_ALPHA = 0.005
 # The prior is used when the image-only centre agrees with it: chi-square, 3 dof, 99.9 %.
 PRIOR_GATE_CHI2 = 16.266236196238129

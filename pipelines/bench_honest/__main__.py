@@ -9,8 +9,8 @@ Five measurements (issue "honest poses"), each printed as a table:
     ``sigma = 1 px`` (the matcher's claim is half the truth).
 (b) ``real``: real correspondences between two Sentinel-2 dates
     (``../shared/real/sentinel2_t33uuu``): 33 px chips of the reference date
-    on a 24 px grid, matched by normalised cross-correlation into 1024 x 1024
-    crops of the other date, with the front end's sub-pixel peak, ambiguity
+    on a 24 px grid, matched by normalised cross-correlation into six crops
+    of the other date (1024 x 1024 and 1024 x 655 px), with the front end's sub-pixel peak, ambiguity
     test and expected error (``aerial_ldp.frontend.peaks``,
     ``MatchOptions``); each crop is a nadir frame 10 km above a flat plane
     (f = 1000 px, a 54 deg field of view; 1 px = 10 m on the ground, image axes = the UTM grid).
@@ -93,14 +93,14 @@ def main(argv: list[str] | None = None) -> int:
         for k, fr in enumerate(frames):
             c = fr.correct
             ratio = np.linalg.norm(fr.error_px[c], axis=1) / (np.sqrt(2) * fr.sigma[c])
-            lines.append(f"| f{k} {fr.origin} | {len(c)} | {int(c.sum())} "
+            lines.append(f"| f{k} {fr.crop} | {len(c)} | {int(c.sum())} "
                          f"| {fr.median_shift_px[0]:+.2f}, {fr.median_shift_px[1]:+.2f} "
                          f"| {np.median(fr.sigma[c]):.2f} "
                          f"| {np.sqrt(np.mean(ratio ** 2)):.2f} |")
         parts.append("Sentinel-2 crops: matches, correct ones (within 1.5 px of the "
                      "misregistration), their median residual (px; SOURCE.md: +0.67, -1.89), "
                      "the matcher's median sigma and the RMS of true error / claimed sigma "
-                     "per axis:\n\n| crop (col, row) | matches | correct | median shift "
+                     "per axis:\n\n| crop (col, row, width, height) | matches | correct | median shift "
                      "| median sigma | RMS error / sigma |\n|---|---:|---:|---|---:|---:|\n"
                      + "\n".join(lines) + "\n")
     groups: dict[str, dict] = {}

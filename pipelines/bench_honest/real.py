@@ -1,8 +1,8 @@
 """Real correspondences between two Sentinel-2 dates, split into disjoint pose problems.
 
 ``../shared/real/sentinel2_t33uuu``: 33 px chips of the reference date on a
-24 px grid, matched by normalised cross-correlation into 1024 x 1024 crops
-of the other date, with the front end's sub-pixel peak, ambiguity test and
+24 px grid, matched by normalised cross-correlation into six crops of the
+other date (four of 1024 x 1024 px, two of 1024 x 655), with the front end's sub-pixel peak, ambiguity test and
 expected error (``aerial_ldp.frontend.peaks``, ``MatchOptions``); each crop
 is a nadir frame 10 km above a flat plane (f = 1000 px, a 54 deg field of
 view; 1 px = 10 m on the ground, image axes = the UTM grid).
@@ -30,11 +30,13 @@ TGT_FILE = "tgt_S2A_20160529T153631_T33UUU_sub.jp2"
 # SOURCE.md: target against reference, whole-window NCC (clear window), pixels (x, y).
 MISREGISTRATION_PX = np.array([0.673, -1.893])
 CORRECT_PX = 1.5  # SOURCE.md: a correspondence is correct within ~1.5 px of the shift
-FRAME_PX = 1024
 ALTITUDE_M = 10000.0
 GSD_M = 10.0
-# Crop origins (target pixels, col, row) inside the area both dates cover.
-FRAME_ORIGINS = ((0, 449), (832, 449), (0, 1473), (832, 1473))
+# Crops (target pixels: col, row of the upper-left corner, width, height) inside
+# the area both dates cover (target columns 0-1856, rows 449-3152): two columns
+# of 1024 x 1024 frames and, below them, two 1024 x 655 strips.
+CROPS = ((0, 449, 1024, 1024), (832, 449, 1024, 1024), (0, 1473, 1024, 1024),
+         (832, 1473, 1024, 1024), (0, 2497, 1024, 655), (832, 2497, 1024, 655))
 
 
 def real_dir() -> Path:
@@ -47,7 +49,7 @@ def real_dir() -> Path:
 class RealFrame:
     """The matches of one crop of the target date, with the truth."""
 
-    origin: tuple[int, int]
+    crop: tuple[int, int, int, int]  # col, row, width, height (target pixels)
     camera: Camera
     pose_true: Pose
     points_world: np.ndarray  # (M, 3) UTM grid minus the crop centre, Z = 0
@@ -62,7 +64,7 @@ class RealFrame:
         return np.linalg.norm(self.error_px, axis=1) <= CORRECT_PX
 
 
-def match_real_frame(ref, tgt, origin, *, spacing: int = 24, radius: int = 24,
+def match_real_frame(ref, tgt, crop, *, spacing: int = 24, radius: int = 24,
                      options: MatchOptions | None = None) -> RealFrame:
     """NCC matches of reference chips into one crop of the target date.
 
@@ -74,17 +76,18 @@ def match_real_frame(ref, tgt, origin, *, spacing: int = 24, radius: int = 24,
     # this matcher is NCC (cv2.matchTemplate below): its score floor and error scale
     opt = options or MatchOptions(similarity="ncc")
     half = opt.template_px // 2
-    c0, r0 = origin
-    frame = tgt.data[r0:r0 + FRAME_PX, c0:c0 + FRAME_PX].astype(np.float32)
+    c0, r0, width, height = crop
+    frame = tgt.data[r0:r0 + height, c0:c0 + width].astype(np.float32)
     ref_img = ref.data.astype(np.float32)
-    cam = Camera(FRAME_PX, FRAME_PX, ALTITUDE_M / GSD_M)
+    cam = Camera(width, height, ALTITUDE_M / GSD_M)
     # frame pixel (continuous) -> UTM of the target's georeferencing
     t = tgt.transform
     e_ul, n_ul = t.c + t.a * c0, t.f + t.e * r0
-    e_mid, n_mid = e_ul + GSD_M * FRAME_PX / 2, n_ul - GSD_M * FRAME_PX / 2
+    e_mid, n_mid = e_ul + GSD_M * width / 2, n_ul - GSD_M * height / 2
     # landmarks: reference pixel centres of a grid over the crop's footprint
-    g = np.arange(radius + half + 1, FRAME_PX - radius - half - 1, spacing) + 0.5
-    fu, fv = np.meshgrid(g, g)
+    edge = radius + half + 1
+    fu, fv = np.meshgrid(np.arange(edge, width - edge, spacing) + 0.5,
+                         np.arange(edge, height - edge, spacing) + 0.5)
     fu, fv = fu.ravel(), fv.ravel()
     col_r, row_r = ref.pixel_from_xy(e_ul + GSD_M * fu, n_ul - GSD_M * fv)
     ci, ri = np.floor(col_r).astype(int), np.floor(row_r).astype(int)
@@ -100,7 +103,7 @@ def match_real_frame(ref, tgt, origin, *, spacing: int = 24, radius: int = 24,
         pu, pv = (E - e_ul) / GSD_M, (n_ul - N) / GSD_M
         x0, y0 = int(np.floor(pu)) - half - radius, int(np.floor(pv)) - half - radius
         x1, y1 = x0 + 2 * (half + radius) + 1, y0 + 2 * (half + radius) + 1
-        if x0 < 0 or y0 < 0 or x1 > FRAME_PX or y1 > FRAME_PX:
+        if x0 < 0 or y0 < 0 or x1 > width or y1 > height:
             continue
         win = frame[y0:y1, x0:x1]
         if (win == 0).any():
@@ -131,7 +134,7 @@ def match_real_frame(ref, tgt, origin, *, spacing: int = 24, radius: int = 24,
     err = resid - MISREGISTRATION_PX
     good = np.linalg.norm(err, axis=1) <= CORRECT_PX
     med = np.median(resid[good], axis=0) if good.any() else np.full(2, np.nan)
-    return RealFrame(origin, cam, pose, pts, pix, np.array(sig), np.array(sco), err, med)
+    return RealFrame(crop, cam, pose, pts, pix, np.array(sig), np.array(sco), err, med)
 
 
 def true_pose_of_frame(shift_px: np.ndarray) -> Pose:
@@ -157,19 +160,19 @@ def load_real_frames(cache: Path | None = None, *, spacing: int = 24,
     and search radius (and this module's matcher: delete it after changing
     :func:`match_real_frame`).
     """
-    key = np.array([spacing, radius, *np.ravel(FRAME_ORIGINS)], dtype=float)
+    key = np.array([spacing, radius, *np.ravel(CROPS)], dtype=float)
     if cache is not None and cache.exists():
         z = np.load(cache, allow_pickle=False)
         if "key" in z and np.array_equal(z["key"], key):
-            return [RealFrame(origin, Camera(FRAME_PX, FRAME_PX, ALTITUDE_M / GSD_M),
+            return [RealFrame(crop, Camera(crop[2], crop[3], ALTITUDE_M / GSD_M),
                               true_pose_of_frame(MISREGISTRATION_PX),
                               *(z[f"{k}_{name}"] for name in _FIELDS))
-                    for k, origin in enumerate(FRAME_ORIGINS)]
+                    for k, crop in enumerate(CROPS)]
     base = real_dir() / SENTINEL
     ref = read_raster(base / REF_FILE, what="reference image")
     tgt = read_raster(base / TGT_FILE, what="target image")
     frames = [match_real_frame(ref, tgt, o, spacing=spacing, radius=radius)
-              for o in FRAME_ORIGINS]
+              for o in CROPS]
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         arrays = {f"{k}_{name}": v for k, fr in enumerate(frames)

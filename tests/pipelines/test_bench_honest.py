@@ -16,7 +16,7 @@ def frame():
     base = real_dir() / real.SENTINEL
     ref = read_raster(base / real.REF_FILE, what="reference image")
     tgt = read_raster(base / real.TGT_FILE, what="target image")
-    return real.match_real_frame(ref, tgt, real.FRAME_ORIGINS[0], spacing=48)
+    return real.match_real_frame(ref, tgt, real.CROPS[0], spacing=48)
 
 
 def test_real_matches_find_the_sources_misregistration(frame):
