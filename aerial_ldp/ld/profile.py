@@ -32,8 +32,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import cv2
 from scipy.optimize import brentq
-from scipy.spatial.transform import Rotation
 
 from aerial_ldp.camera import Pose, heading_pitch_roll
 from aerial_ldp.solvers.pose_uncertainty import hpr_jacobian
@@ -85,10 +85,12 @@ def _attitude_rows(R, C, points_world, pixels, w, focal_px, pp, prior):
 
 
 def profile_cost(points_world, pixels, sigma, camera, R0, C, prior=None, *,
-                 iterations: int = 8) -> tuple[float, np.ndarray]:
+                 iterations: int = 6, tol: float = 1e-10) -> tuple[float, np.ndarray]:
     """``min over the attitude of S(R, C)`` with the centre held at ``C``.
 
-    Gauss-Newton on the rotation vector from ``R0``.
+    Gauss-Newton on the rotation vector from ``R0``, until a step is below
+    ``tol`` rad (from a start on the quadratic model's profile path, one or
+    two steps where the cost is nearly quadratic).
 
     Parameters
     ----------
@@ -117,9 +119,12 @@ def profile_cost(points_world, pixels, sigma, camera, R0, C, prior=None, *,
         r, Jt, front = _attitude_rows(R, C, points_world, pixels, w, f, pp, prior)
         if not front:
             return math.inf, R
-        delta = np.linalg.lstsq(Jt, r, rcond=None)[0]
-        R = Rotation.from_rotvec(delta).as_matrix() @ R
-        if float(delta @ delta) < 1e-20:
+        try:
+            delta = np.linalg.solve(Jt.T @ Jt, Jt.T @ r)
+        except np.linalg.LinAlgError:
+            return math.inf, R
+        R = cv2.Rodrigues(delta)[0] @ R
+        if float(delta @ delta) < tol * tol:
             break
     r, _, front = _attitude_rows(R, C, points_world, pixels, w, f, pp, prior)
     return (float(r @ r) if front else math.inf), R
@@ -171,14 +176,16 @@ def profile_widen(points_world, pixels, sigma, camera, R, C, cov, scale: float, 
         u, half = U[:, i], math.sqrt(lam[i] * quantile)
         w = cov[:, :3] @ u / lam[i]
         for sign in (1.0, -1.0):
-            def rise(a, sign=sign, u=u, w=w, half=half):
+            def rise(a, sign=sign, u=u, w=w, half=half, iterations=6):
                 # start the attitude on the quadratic model's profile path
-                R0 = Rotation.from_rotvec(sign * a * half * w[3:]).as_matrix() @ R
+                R0 = cv2.Rodrigues(sign * a * half * w[3:])[0] @ R
                 c, _ = profile_cost(points_world, pixels, sigma, camera, R0,
-                                    C + sign * a * half * u, prior)
+                                    C + sign * a * half * u, prior, iterations=iterations)
                 return min((c - base) / scale - quantile, 1e12)  # inf: behind the camera
 
-            if rise(1.0) >= -_LINEAR_TOL * quantile:
+            # screen: one Gauss-Newton step from the path's start reaches the
+            # minimum where the cost is nearly quadratic (an upper bound elsewhere)
+            if rise(1.0, iterations=1) >= -_LINEAR_TOL * quantile:
                 continue
             lo, hi = 1.0, 2.0
             while hi < MAX_WIDEN and rise(hi) < 0:
