@@ -1,6 +1,6 @@
 """RANSAC/LD after the search: the answer :func:`aerial_ldp.ld.locate` returns.
 
-Beyond the paper, :func:`final_fit` ( ``final_fit="settle"``
+Beyond the paper, :func:`final_fit` (``final_fit="settle"``
 and ``covariance_scale="variance_factor"`` of the default preset) makes the
 answer independent of the seed and its error bars hold when the matches'
 errors are not what they claim:
@@ -20,7 +20,11 @@ errors are not what they claim:
   :func:`prior_std_ratio`);
 * the covariance ``H^-1`` scaled by the variance factor ``sigma0^2 =
   sum(r^2 / sigma^2) / (n_obs - 6)`` of the final fit
-  (:func:`covariance_scale_of`).
+  (:func:`covariance_scale_of`);
+* a weak consensus (4-5 members): its rival sets one member swapped
+  (:mod:`aerial_ldp.ld.rivals`; the best-fitting one is kept, the others
+  widen its covariance) and its centre covariance widened to the
+  profile-likelihood region (:mod:`aerial_ldp.ld.profile`).
 
 References
 ----------
