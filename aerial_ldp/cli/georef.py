@@ -6,6 +6,8 @@ import json
 
 import click
 
+from aerial_ldp.cli.options import (match_config_opt, match_resolution_opt, match_settings,
+                                    similarity_opt)
 from aerial_ldp.cli.progress import no_progress_opt, progress_mode, progress_opt
 from aerial_ldp.errors import AerialLDPError
 
@@ -50,6 +52,9 @@ from aerial_ldp.errors import AerialLDPError
               show_default=True, help="GeoTIFF compression (zstd: level 1, the fastest to write).")
 @click.option("--cog/--no-cog", default=True, show_default=True,
               help="Write the orthos as Cloud-Optimized GeoTIFFs (tiled, with overviews).")
+@match_config_opt
+@similarity_opt
+@match_resolution_opt
 @click.option("--seed", type=int, default=0, show_default=True, help="RANSAC/LD seed.")
 @click.option("--force", is_flag=True,
               help="Redo every frame given, even those finished with the same inputs.")
@@ -62,7 +67,8 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
            out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, compress,
-           cog, seed, force, dem_nodata, worker_timeout, progress, as_json):
+           cog, match_config, similarity, match_resolution, seed, force, dem_nodata,
+           worker_timeout, progress, as_json):
     """Georeference FRAMES against the landmark database.
 
     Writes per frame (OUT/frames/): result JSON, footprint GeoJSON, GeoTIFF with
@@ -85,11 +91,12 @@ def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma
     if scheduler or (workers or 1) > 1:
         _quiet_dask_logs()
     try:
+        match_options = match_settings(match_config, similarity, match_resolution)
         options = GeorefOptions(seed=seed, crs=crs, ortho_gsd=ortho_gsd, write_ortho=not no_ortho,
                                 compare_colmap=compare_colmap, height_reference=height_reference,
                                 attitude=attitude, nav_sigma_m=nav_sigma_m,
                                 nav_sigma_deg=nav_sigma_deg, dem_nodata=dem_nodata,
-                                compress=compress, cog=cog)
+                                compress=compress, cog=cog, match_options=match_options)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
                                dem=dem, options=options, workers=workers or 1,
                                scheduler=scheduler, truth=truth, progress=progress != "none",

@@ -117,3 +117,86 @@ def test_cli_georef_geo_txt_and_nav_sigmas(scene, tmp_path, monkeypatch):
     assert result.exit_code != 0 and "no horizontal accuracy" in result.output
     result = _invoke(args + ["--nav-sigma-m", "10", "--nav-sigma-deg", "1"], monkeypatch)
     assert result.exit_code == 0, result.output
+
+
+SEEN_OPTIONS = []
+
+
+def recording_match_frame(frame_image, camera, prior, database, frame, *, options=None):
+    """The fake correlator, noting the ``MatchOptions`` the batch gave it."""
+    from tests.georef.scene import fake_match_frame
+
+    SEEN_OPTIONS.append(options)
+    return fake_match_frame(frame_image, camera, prior, database, frame, options=options)
+
+
+def _invoke_recording(args, monkeypatch):
+    from tests.georef.cli_harness import invoke
+
+    SEEN_OPTIONS.clear()
+    return invoke(args, monkeypatch, matcher=f"{__name__}:recording_match_frame")
+
+
+def test_cli_georef_match_config_reaches_the_matcher_and_flags_override_it(scene, tmp_path,
+                                                                           monkeypatch):
+    from aerial_ldp.frontend import MatchOptions
+
+    config = tmp_path / "matcher.json"
+    config.write_text(json.dumps({"similarity": "ncc", "max_peaks": 2, "min_score": 0.4,
+                                  "match_resolution": True}))
+    result = _invoke_recording(_args(scene, tmp_path / "out", "--match-config", config),
+                               monkeypatch)
+    assert result.exit_code == 0, result.output
+    assert SEEN_OPTIONS == [MatchOptions(similarity="ncc", max_peaks=2, min_score=0.4,
+                                         match_resolution=True)] * 2
+    result = _invoke_recording(_args(scene, tmp_path / "out2", "--match-config", config,
+                                     "--similarity", "cfog", "--no-match-resolution"),
+                               monkeypatch)
+    assert result.exit_code == 0, result.output
+    assert SEEN_OPTIONS == [MatchOptions(similarity="cfog", max_peaks=2, min_score=0.4,
+                                         match_resolution=False)] * 2
+    # no file, no flag: the matcher's defaults
+    result = _invoke_recording(_args(scene, tmp_path / "out3"), monkeypatch)
+    assert result.exit_code == 0 and SEEN_OPTIONS == [None, None]
+
+
+@pytest.mark.parametrize("content, words", [
+    ({"simlarity": "cfog"}, ["unknown matcher setting `simlarity`"]),
+    ({"max_peaks": "3"}, ["`max_peaks` must be an integer", '"3"']),
+    ({"match_resolution": 1}, ["`match_resolution` must be true or false"]),
+    ({"min_score": 1.5}, ["`min_score` must be in [0, 1)"]),
+    ({"similarity": "mi"}, ["`similarity` must be one of"]),
+    (["similarity", "cfog"], ["must be a JSON object"]),
+    ("similarity: cfog", ["unreadable JSON"]),
+])
+def test_cli_georef_bad_match_config_is_one_line_naming_file_and_key(scene, tmp_path,
+                                                                      monkeypatch, content,
+                                                                      words):
+    config = tmp_path / "matcher.json"
+    config.write_text(content if isinstance(content, str) else json.dumps(content))
+    out = tmp_path / "out"
+    result = _invoke_recording(_args(scene, out, "--match-config", config), monkeypatch)
+    assert result.exit_code == 1
+    line, = result.output.strip().splitlines()
+    assert line.startswith("Error: matcher config ") and str(config) in line
+    assert all(w in line for w in words), line
+    assert SEEN_OPTIONS == [] and not (out / "manifest.json").exists()
+
+
+def test_cli_georef_changed_match_config_redoes_the_frames(scene, tmp_path, monkeypatch):
+    config = tmp_path / "matcher.json"
+    out = tmp_path / "out"
+    config.write_text(json.dumps({"similarity": "cfog"}))
+    assert _invoke_recording(_args(scene, out, "--match-config", config),
+                             monkeypatch).exit_code == 0
+    result = _invoke_recording(_args(scene, out, "--match-config", config), monkeypatch)
+    assert result.exit_code == 0 and "(2 already done)" in result.output and not SEEN_OPTIONS
+    config.write_text(json.dumps({"similarity": "cfog", "max_peaks": 3}))
+    result = _invoke_recording(_args(scene, out, "--match-config", config), monkeypatch)
+    assert result.exit_code == 0 and "2 redone" in result.output, result.output
+    assert len(SEEN_OPTIONS) == 2
+    # the same settings given by a flag, with a default restated: nothing to redo
+    config.write_text(json.dumps({"max_peaks": 3, "guide_anchors": 12}))
+    result = _invoke_recording(_args(scene, out, "--match-config", config, "--similarity",
+                                     "cfog"), monkeypatch)
+    assert result.exit_code == 0 and "(2 already done)" in result.output, result.output
