@@ -25,6 +25,7 @@ from qgis.core import (
     QgsProcessingParameterBoolean,
     QgsProcessingParameterCrs,
     QgsProcessingParameterDefinition,
+    QgsProcessingParameterEnum,
     QgsProcessingParameterFile,
     QgsProcessingParameterFileDestination,
     QgsProcessingParameterFolderDestination,
@@ -37,6 +38,8 @@ from qgis.core import (
 from . import layers, runner
 
 PROVIDER_ID = "aerial_ldp"
+# the choices of `aerial-ldp georef --similarity`
+SIMILARITIES = ["auto", "ncc", "cfog"]
 SETTING_EXE = "AERIAL_LDP_EXE"
 
 
@@ -225,6 +228,17 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
                     advanced=True, help="Ortho cell size in metres (default: the frame's GSD)."))
         add(_help("Skip the orthorectified GeoTIFFs.",
                   QgsProcessingParameterBoolean("NO_ORTHO", "No orthos", False), advanced=True))
+        add(_help("Matcher settings: a JSON object whose keys are the matcher's options "
+                  "(MatchOptions fields), e.g. {\"similarity\": \"cfog\", \"max_peaks\": 3}. "
+                  "An unknown key or a bad value is an error. SIMILARITY overrides it.",
+                  QgsProcessingParameterFile("MATCH_CONFIG", "Matcher config", extension="json",
+                                             optional=True), advanced=True))
+        add(_help("Similarity of the correlator: ncc (the paper's NCC), cfog (gradient "
+                  "orientations, for a reference of another date or sensor), auto (NCC, then "
+                  "CFOG on a frame NCC mostly misses). Not set: MATCH_CONFIG's, else auto.",
+                  QgsProcessingParameterEnum("SIMILARITY", "Similarity", SIMILARITIES,
+                                             defaultValue=None, optional=True,
+                                             usesStaticStrings=True), advanced=True))
         add(_number("SEED", "Seed", INT, 0, advanced=True,
                     help="RANSAC/LD seed (results are reproducible)."))
         add(_help("Output directory (created; a rerun resumes it).",
@@ -273,6 +287,12 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
             args += ["--ortho-gsd", repr(self.parameterAsDouble(parameters, "ORTHO_GSD", context))]
         if self.parameterAsBoolean(parameters, "NO_ORTHO", context):
             args.append("--no-ortho")
+        match_config = self._file(parameters, "MATCH_CONFIG", context)
+        if match_config:
+            args += ["--match-config", match_config]
+        similarity = self.parameterAsEnumString(parameters, "SIMILARITY", context)
+        if similarity:
+            args += ["--similarity", similarity]
         return args, out
 
     def processAlgorithm(self, parameters, context, feedback):

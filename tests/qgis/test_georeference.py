@@ -13,11 +13,12 @@ import rasterio
 from tests.qgis.conftest import AERIAL_LDP, MODEL, PLUGIN_PATH, QGIS_PYTHON, georef_args
 
 
-def _cli_georef(flight, frames, out, progress="none"):
+def _cli_georef(flight, frames, out, progress="none", extra=()):
     return subprocess.run([str(AERIAL_LDP), "georef", *map(str, frames),
                            "--landmarks", str(flight.landmarks), "--camera", str(flight.camera),
                            "--nav", str(flight.nav), "--dem", str(flight.dem), "--out", str(out),
-                           "--progress", progress], capture_output=True, text=True, timeout=300)
+                           "--progress", progress, *extra], capture_output=True, text=True,
+                          timeout=300)
 
 
 def _poses(out):
@@ -77,6 +78,28 @@ def test_bad_input_fails_with_the_cli_one_line_error(qgis, flight, tmp_path):
     assert run.returncode != 0
     assert f"ERROR:\t{message}" in run.stderr.splitlines(), run.stderr
     assert "Traceback" not in run.stdout + run.stderr
+
+
+def test_match_config_and_similarity_reach_the_cli(qgis, flight, tmp_path):
+    config = tmp_path / "matcher.json"
+    config.write_text(json.dumps({"similarity": "ncc", "max_peaks": 2}))
+    frames = flight.frames[:1]
+    default = _cli_georef(flight, frames, tmp_path / "default", extra=["--no-ortho"])
+    cli = _cli_georef(flight, frames, tmp_path / "cli",
+                      extra=["--no-ortho", "--match-config", str(config), "--similarity", "cfog"])
+    assert default.returncode == 0 and cli.returncode == 0, cli.stderr
+    qgis.run_json("run", "aerial_ldp:georeference", *georef_args(flight, frames, tmp_path / "q"),
+                  "--NO_ORTHO=true", f"--MATCH_CONFIG={config}", "--SIMILARITY=cfog")
+    (name, (R, t)), = _poses(tmp_path / "q").items()
+    np.testing.assert_array_equal(_poses(tmp_path / "cli")[name][1], t)
+    # CFOG's peaks are not NCC's: had SIMILARITY not reached the command, the poses would agree
+    assert not np.array_equal(_poses(tmp_path / "default")[name][1], t)
+    # an unknown key: the command's one-line error, naming the file and the key
+    config.write_text(json.dumps({"simlarity": "cfog"}))
+    run = qgis.run("run", "aerial_ldp:georeference", *georef_args(flight, frames, tmp_path / "b"),
+                   f"--MATCH_CONFIG={config}")
+    assert run.returncode != 0 and "Traceback" not in run.stdout + run.stderr
+    assert f"ERROR:\tmatcher config {config}: unknown matcher setting `simlarity`" in run.stderr
 
 
 def test_model_chains_landmarks_georeference_a_vrt_mosaic_and_the_report(qgis, flight,

@@ -25,10 +25,15 @@ def test_parameters_are_the_cli_options_in_upper_case_with_help(qgis):
     params = georef["parameters"]
     assert set(params) == {"FRAMES", "LANDMARKS", "CAMERA", "NAV", "DEM", "OUT", "WORKERS",
                            "SCHEDULER", "COMPARE_COLMAP", "TRUTH", "CRS", "ORTHO_GSD",
-                           "NO_ORTHO", "SEED"}
+                           "NO_ORTHO", "SEED", "MATCH_CONFIG", "SIMILARITY"}
     assert all(p["help"] for p in params.values())
     assert params["FRAMES"]["type"]["id"] == "multilayer"
     assert params["OUT"]["is_destination"] and params["WORKERS"]["default_value"] == 1
+    # the CLI's --similarity choices, as strings; not set: the CLI's default (or the file's)
+    similarity = params["SIMILARITY"]["raw_definition"]
+    assert similarity["options"] == ["auto", "ncc", "cfog"] and similarity["uses_static_strings"]
+    assert params["SIMILARITY"]["optional"] and params["SIMILARITY"]["default_value"] is None
+    assert params["MATCH_CONFIG"]["type"]["id"] == "file" and params["MATCH_CONFIG"]["optional"]
     assert {"FOOTPRINTS", "ORTHO_LAYERS", "ORTHOS", "MANIFEST", "OPK", "GCP_LIST", "COLMAP",
             "DONE", "FAILED", "SKIPPED"} <= set(georef["outputs"])
     landmarks = qgis.run_json("help", "aerial_ldp:landmarks")["parameters"]
