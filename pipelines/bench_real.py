@@ -76,7 +76,8 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None) 
     t_match = time.perf_counter() - t0
     idx = np.searchsorted(db.ids, m.ids)
     err = np.linalg.norm(m.pixels - truth_uv[idx], axis=1)
-    correct = err < case.tolerance_px
+    # the pair's tolerance with the truth's own accuracy in pixels at each landmark
+    correct = err < case.tolerance_at(X)[idx]
     row = {"visible": int(visible.sum()), "matched": len(m), "correct": int(correct.sum()),
            "gross": int((~correct).sum()), "reasons": m.rejection_counts(),
            "match_s": round(t_match, 3), "stats": m.stats}

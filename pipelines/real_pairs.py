@@ -72,11 +72,15 @@ class RealCase:
         Heights, in the ortho's CRS (None: ``height``).
     height : float or None
     tolerance_px : float
-        A match within this of the truth is correct (the pair's own consistency
-        plus the matcher's error).
+        The matcher's part of the tolerance: a match within this of the truth
+        is correct where the truth itself is exact (see :meth:`tolerance_at`).
     pose_fit_rms_px : float
         RMS of the ENU pose against the source's projection.
     note : str
+    truth_m : float
+        Accuracy on the ground of the truth of a landmark's position (the
+        consistency of the frame's pose, the reference ortho and the height
+        model as the pair's ``SOURCE.md`` measured it), metres; 0: exact.
     """
 
     name: str
@@ -90,6 +94,24 @@ class RealCase:
     tolerance_px: float
     pose_fit_rms_px: float
     note: str = ""
+    truth_m: float = 0.0
+
+    def tolerance_at(self, points_enu: np.ndarray) -> np.ndarray:
+        """(N,) px: the tolerance of a match of each landmark, the matcher's and the truth's.
+
+        ``sqrt(tolerance_px^2 + (truth_m * s)^2)`` with ``s`` the largest
+        singular value of the (2, 2) Jacobian of the true projection against
+        horizontal ground metres at the landmark (frame pixels per metre):
+        a match cannot be held closer to the truth than the truth is known.
+        For a UAV frame a few centimetres a pixel, a truth good to 0.16 m is
+        2-4 pixels; for a 5.6 m aerial frame, 1 m is 0.2 pixel.
+        """
+        X = np.asarray(points_enu, float)
+        uv = self.camera.project(X, self.pose)
+        cols = [(self.camera.project(X + step, self.pose) - uv) for step in np.eye(3)[:2]]
+        J = np.stack(cols, axis=-1)  # (N, 2, 2): pixels per ground metre east, north
+        s = np.linalg.svd(np.nan_to_num(J), compute_uv=False)[:, 0]
+        return np.sqrt(self.tolerance_px ** 2 + (self.truth_m * s) ** 2)
 
 
 # ---------------------------------------------------------------- geometry helpers
@@ -277,8 +299,10 @@ def ngi_cases(root: Path | None = None, *, qb2: bool = True, across: bool = True
     for name in NGI_FRAMES if qb2 else ():
         img, proj, C = frames[name]
         pose, rms = poses[name]
+        # SOURCE.md, check 3: the QuickBird and NGI orthos agree within 1 m
         cases.append(RealCase(f"ngi-qb2 {name[-8:-4]}", img, camera, pose, local, qb, dem, None,
-                              2.0, rms, f"QuickBird 2003 pan vs NGI 2015 RGB; RPC {info}"))
+                              2.0, rms, f"QuickBird 2003 pan vs NGI 2015 RGB; RPC {info}",
+                              truth_m=1.0))
     # across strips: each strip-05 frame against the ortho of the strip-06 frame that
     # overlaps it most, and the reverse
     pairs = [(NGI_FRAMES[0], NGI_FRAMES[3]), (NGI_FRAMES[1], NGI_FRAMES[2]),
@@ -291,7 +315,8 @@ def ngi_cases(root: Path | None = None, *, qb2: bool = True, across: bool = True
         pose, rms = poses[target]
         cases.append(RealCase(f"ngi-ngi {target[-8:-4]}<-{source[-8:-4]}", img, camera, pose,
                               local, ortho, dem, None, 2.0, rms,
-                              "NGI 2015 frame vs the other strip's ortho (same day)"))
+                              "NGI 2015 frame vs the other strip's ortho (same day)",
+                              truth_m=0.8))  # SOURCE.md, check 1: within 0.8 m
     return cases
 
 
@@ -452,5 +477,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25) -> list[RealCase]:
         img, pose = frames[target]
         cases.append(RealCase(f"odm {target[-4:]}<-{source[-4:]}", img, camera, pose, local,
                               ortho, dsm, None, 2.0, 0.0,
-                              "DJI frame vs the ortho of another frame of the flight on the DSM"))
+                              "DJI frame vs the ortho of another frame of the flight on the DSM",
+                              # SOURCE.md, check 4: the frames' orthos on the DSM agree within
+                              # 0.2 px of its 0.8 m grid
+                              truth_m=0.16))
     return cases
