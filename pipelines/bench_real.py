@@ -31,7 +31,7 @@ import numpy as np
 
 from aerial_ldp.camera import Pose, heading_pitch_roll
 from aerial_ldp.frontend import LandmarkOptions, MatchOptions, NavPrior, match_frame, select_landmarks
-from aerial_ldp.ld import locate
+from aerial_ldp.ld import PosePrior, locate
 
 # matcher settings compared (fresh options: min_score follows the similarity)
 MATCHERS = {
@@ -59,11 +59,15 @@ def draw_prior(pose: Pose, rng, sigma_m: float, sigma_deg: float) -> NavPrior:
                     hpr + np.radians(rng.normal(0, sigma_deg, 3)), sigma_m, np.radians(sigma_deg))
 
 
-def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None) -> dict:
+def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
+             ld_prior: bool = False) -> dict:
     """Match one frame, solve, and score against the truth.
 
     ``permanent`` (N,) bool (synthetic pairs): also count the visible permanent
-    landmarks and how many of them were matched correctly.
+    landmarks and how many of them were matched correctly. ``ld_prior``:
+    RANSAC/LD as ``aerial-ldp georef`` runs it, with the navigation prior
+    (a weak pose from 4-5 members, docs/ld.md "Honest poses") from 4 matches;
+    else without the prior, from 6.
     """
     X = db.points_enu(case.frame)
     truth_uv = case.camera.project(X, case.pose)
@@ -90,13 +94,16 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None) 
     if len(correct):
         row["median_err_correct_px"] = float(np.median(err[correct])) if correct.any() else None
     row.update(ok=False, centre_err_m=None, rot_err_deg=None, consensus=0, consensus_gross=0)
-    if len(m) >= 6:
-        ld = locate(m.points_world, m.pixels, case.camera, sigma=m.sigma_px, scores=m.score, rng=rng)
+    if len(m) >= (4 if ld_prior else 6):
+        nav = (PosePrior(center=prior.center_enu, center_sigma=prior.sigma_center_m,
+                         hpr=prior.hpr, hpr_sigma=prior.sigma_hpr_rad) if ld_prior else None)
+        ld = locate(m.points_world, m.pixels, case.camera, sigma=m.sigma_px, scores=m.score,
+                    rng=rng, prior=nav)
         if ld.ok:
             row.update(ok=True,
                        centre_err_m=float(np.linalg.norm(ld.pose.center - case.pose.center)),
                        rot_err_deg=float(np.degrees(ld.pose.rotation_angle_to(case.pose))),
-                       consensus=int(ld.num_consensus),
+                       consensus=int(ld.num_consensus), weak=bool(ld.weak),
                        consensus_gross=int(np.sum(ld.consensus & ~correct)),
                        consensus_gross_err_px=np.round(err[ld.consensus & ~correct], 1).tolist(),
                        # several peaks of one landmark in the consensus
@@ -108,7 +115,8 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None) 
 
 def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         matchers: list[str] | None = None, count: int = 120, root=None,
-        synth_seeds=(0, 1, 2, 3, 4, 5), wide: bool = True, min_distance_px: int = 40) -> dict:
+        synth_seeds=(0, 1, 2, 3, 4, 5), wide: bool = True, min_distance_px: int = 40,
+        ld_prior: bool = False) -> dict:
     from data_synth.another_date import permanent_landmarks
     from pipelines.real_pairs import ngi_cases, odm_cases, s2_cases, synthetic_cases
 
@@ -148,8 +156,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
             rows = {}
             for name in matchers or MATCHERS:
                 opt = MatchOptions(**MATCHERS[name])
-                rows[name] = [evaluate(case, db, p, opt, np.random.default_rng(seed + k), permanent)
-                              for k, p in enumerate(drawn)]
+                rows[name] = [evaluate(case, db, p, opt, np.random.default_rng(seed + k), permanent,
+                                       ld_prior) for k, p in enumerate(drawn)]
             out["pairs"][case.name + suffix] = {"note": case.note, "landmarks": len(db),
                                                 "pose_fit_rms_px": case.pose_fit_rms_px,
                                                 "tolerance_px": case.tolerance_px, "rows": rows}
@@ -295,6 +303,9 @@ def main(argv=None) -> None:
                     help="Landmark spacing in reference pixels (LandmarkOptions.min_distance_px).")
     ap.add_argument("--no-wide", action="store_true",
                     help=f"Skip the wide prior {WIDE_PRIOR} on the synthetic frames.")
+    ap.add_argument("--ld-prior", action="store_true",
+                    help="RANSAC/LD as aerial-ldp georef runs it: with the navigation prior, "
+                         "from 4 matches (default: no prior, from 6).")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--table", default=None, help="Print the table of a --json output file.")
     ap.add_argument("--markdown", action="store_true", help="The table as Markdown.")
@@ -314,7 +325,8 @@ def main(argv=None) -> None:
         return
     out = run(args.priors, args.seed, args.cases.split(",") if args.cases else None,
               args.matchers.split(",") if args.matchers else None, args.count,
-              wide=not args.no_wide, min_distance_px=args.min_distance_px)
+              wide=not args.no_wide, min_distance_px=args.min_distance_px,
+              ld_prior=args.ld_prior)
     if args.json:
         print(json.dumps(out, indent=1, default=str))
         return

@@ -7,6 +7,7 @@ their licences keep them out of the repository.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from pipelines import bench_real
 from tests.real_data import real_dir
@@ -56,3 +57,19 @@ def test_ngi_frames_against_quickbird_of_another_decade_and_sensor():
             assert np.isfinite(r["rot_err_deg"]) and r["rot_err_deg"] < 0.5
             solved += 1
     assert solved == 3  # 0253: the QuickBird scene covers a sixth of the frame
+
+
+@pytest.mark.slow
+def test_odm_frames_with_four_correct_matches_are_located_without_gross_consensus():
+    # RANSAC/LD as `aerial-ldp georef` runs it (navigation prior: weak poses from 4);
+    # correct = within 2 px plus the truth's own 0.16 m (SOURCE.md), 2-4 px on these frames
+    out = bench_real.run(priors=2, cases=["odm"], matchers=["auto (default)"], root=real_dir(),
+                         ld_prior=True)
+    rows = _rows(out, "auto (default)")
+    located = [r for r in rows if r["correct"] >= 4]
+    assert len(located) >= 5
+    for r in located:
+        assert r["ok"] and r["consensus_gross"] == 0, r
+        assert r["centre_err_m"] < 3 * r["std_centre_m"]
+    # opposite viewing directions (SOURCE.md: no distinct peak): no pose, and no false one
+    assert not any(r["ok"] for r in out["pairs"]["odm 0018<-0136"]["rows"]["auto (default)"])
