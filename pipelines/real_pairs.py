@@ -103,8 +103,8 @@ class RealCase:
         singular value of the (2, 2) Jacobian of the true projection against
         horizontal ground metres at the landmark (frame pixels per metre):
         a match cannot be held closer to the truth than the truth is known.
-        For a UAV frame a few centimetres a pixel, a truth good to 0.16 m is
-        2-4 pixels; for a 5.6 m aerial frame, 1 m is 0.2 pixel.
+        For a UAV frame of 7 cm pixels, a truth good to 0.16 m is 2.3 pixels;
+        for a 5.6 m aerial frame, 1 m is 0.2 pixel.
         """
         X = np.asarray(points_enu, float)
         uv = self.camera.project(X, self.pose)
