@@ -56,7 +56,8 @@ def test_ngi_frames_against_quickbird_of_another_decade_and_sensor():
             assert r["centre_err_m"] < 3 * r["std_centre_m"]
             assert np.isfinite(r["rot_err_deg"]) and r["rot_err_deg"] < 0.5
             solved += 1
-    assert solved == 3  # 0253: the QuickBird scene covers a sixth of the frame
+    # 0253: 14 visible; the planarity rule leaves few landmarks on its mountains (docs/frontend.md)
+    assert solved == 3
 
 
 @pytest.mark.slow
