@@ -14,9 +14,14 @@ own.
 
 Memory: the resident set of every process, sampled every 0.5 s, reported at
 the first 10 % of the frames done and at the end (per-worker and the client).
-Targets: memory flat over the batch; 2 workers >= 1.8 x one.
+Client CPU: the user + system CPU seconds of this process (the client, and the
+LocalCluster's scheduler it hosts) over the 2-worker run, per frame -- what the
+client takes from the cores the workers need; it is measurable on a busy host,
+the speed-up is not. Targets: memory flat over the batch; 2 workers >= 1.8 x one.
 
-Run: ``.venv/bin/python -m pipelines.bench_batch [--frames 1000] [--out DIR]``.
+Run: ``.venv/bin/python -m pipelines.bench_batch [--frames 1000] [--out DIR]
+[--only-dask] [--profile-client PROFILE.html]``. The last lines are markdown
+tables for docs/benchmarks.md.
 
 References
 ----------
@@ -120,7 +125,14 @@ class _Sampler:
         return out
 
 
-def _run(frames, db, batch, world, out: Path, sampler: _Sampler, **kw):
+def _cpu_s() -> float:
+    """User + system CPU seconds of this process so far (all its threads)."""
+    t = os.times()
+    return t.user + t.system
+
+
+def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | None = None,
+         **kw):
     from aerial_ldp.georef import GeorefOptions, georef_batch
 
     shutil.rmtree(out, ignore_errors=True)
@@ -136,16 +148,27 @@ def _run(frames, db, batch, world, out: Path, sampler: _Sampler, **kw):
 
     t_count = threading.Thread(target=count, daemon=True)
     t_count.start()
-    t = time.perf_counter()
+    profiler = None
+    if profile:
+        from pyinstrument import Profiler
+
+        profiler = Profiler(interval=0.002)
+        profiler.start()
+    cpu, t = _cpu_s(), time.perf_counter()
     try:
         s = georef_batch(frames, landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
                          out_dir=out, dem=world.dem_path, options=GeorefOptions(), progress=False,
                          **kw)
     finally:
+        wall, cpu = time.perf_counter() - t, _cpu_s() - cpu
         stop.set()
         t_count.join()
+        if profiler is not None:
+            profiler.stop()
+            Path(profile).write_text(profiler.output_html())
+            print(profiler.output_text(unicode=False, color=False, show_all=False)[:6000])
     sampler.done = len(frames)
-    return time.perf_counter() - t, s
+    return wall, cpu, s
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -154,6 +177,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--unique", type=int, default=10, help="frames rendered (then linked)")
     parser.add_argument("--out", default=None)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--only-dask", action="store_true",
+                        help="skip the 1-worker run (client CPU per frame only)")
+    parser.add_argument("--profile-client", default=None, metavar="HTML",
+                        help="pyinstrument profile of the client over the 2-worker run")
     args = parser.parse_args(argv)
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_batch_"))
     root.mkdir(parents=True, exist_ok=True)
@@ -172,9 +199,11 @@ def main(argv: list[str] | None = None) -> int:
     warm_kernels()
     georef_batch(frames[:1], landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
                  out_dir=root / "warm", dem=world.dem_path, progress=False)
-    with _Sampler({"client_and_worker": os.getpid()}) as s1:
-        t1, r1 = _run(frames, db, batch, world, root / "out1", s1)
-    print(f"1 worker: {t1:.1f} s, {r1.done}/{len(frames)} ok", flush=True)
+    t1 = cpu1 = r1 = s1 = None
+    if not args.only_dask:
+        with _Sampler({"client_and_worker": os.getpid()}) as s1:
+            t1, cpu1, r1 = _run(frames, db, batch, world, root / "out1", s1)
+        print(f"1 worker: {t1:.1f} s, {r1.done}/{len(frames)} ok", flush=True)
 
     cluster = local_cluster(2)
     client = Client(cluster)
@@ -187,27 +216,44 @@ def main(argv: list[str] | None = None) -> int:
                                         dem=world.dem_path, progress=False) and None)
         procs = {"client": os.getpid(), **{f"worker{k}": p for k, p in enumerate(pids.values())}}
         with _Sampler(procs) as s2:
-            t2, r2 = _run(frames, db, batch, world, root / "out2", s2,
-                          scheduler=cluster.scheduler_address)
+            t2, cpu2, r2 = _run(frames, db, batch, world, root / "out2", s2,
+                                profile=args.profile_client,
+                                scheduler=cluster.scheduler_address)
     finally:
         client.close()
         cluster.close()
-    print(f"2 workers: {t2:.1f} s, {r2.done}/{len(frames)} ok", flush=True)
-    result = {"frames": len(frames), "ok_1": r1.done, "ok_2": r2.done, "wall_1_s": t1,
-              "wall_2_s": t2, "speedup": t1 / t2, "memory_1": s1.summary(len(frames)),
-              "memory_2": s2.summary(len(frames)), "load_average": os.getloadavg()}
+    n = len(frames)
+    print(f"2 workers: {t2:.1f} s, {r2.done}/{n} ok; client CPU {cpu2:.1f} s "
+          f"({1e3 * cpu2 / n:.1f} ms per frame)", flush=True)
+    result = {"frames": n, "ok_2": r2.done, "wall_2_s": t2, "client_cpu_2_s": cpu2,
+              "client_cpu_ms_per_frame": 1e3 * cpu2 / n, "memory_2": s2.summary(n),
+              "load_average": os.getloadavg()}
+    if t1 is not None:
+        result.update({"ok_1": r1.done, "wall_1_s": t1, "speedup": t1 / t2,
+                       "memory_1": s1.summary(n)})
     (root / "bench_batch.json").write_text(json.dumps(result, indent=2))
-    print(f"\n| {len(frames)} frames of {PX} x {PX} px | wall s | frames/s | speed-up |")
-    print("|---|---|---|---|")
-    print(f"| 1 worker (in process) | {t1:.1f} | {len(frames) / t1:.2f} | 1.00 |")
-    print(f"| Dask LocalCluster, 2 workers (running cluster) | {t2:.1f} | {len(frames) / t2:.2f} | "
-          f"{t1 / t2:.2f} |")
-    print("\n| process | RSS MB, first 10 % of frames | RSS MB, last 10 % | peak MB |")
-    print("|---|---|---|---|")
-    for label, summ in (("1 worker", result["memory_1"]), ("2 workers", result["memory_2"])):
+    load = "/".join(f"{v:.1f}" for v in result["load_average"])
+    print(f"\nload average at the end (1/5/15 min): {load} on {os.cpu_count()} cores")
+    print(f"\n| {n} frames of {PX} x {PX} px | wall s | frames/s | speed-up | "
+          "client CPU ms per frame |")
+    print("|---|---|---|---|---|")
+    if t1 is not None:
+        print(f"| 1 worker (in process) | {t1:.1f} | {n / t1:.2f} | 1.00 | - |")
+    speedup = f"{t1 / t2:.2f}" if t1 is not None else "-"
+    print(f"| Dask LocalCluster, 2 workers (running cluster) | {t2:.1f} | {n / t2:.2f} | "
+          f"{speedup} | {1e3 * cpu2 / n:.1f} |")
+    print("\n| process | RSS MB, first 10 % of frames | RSS MB, last 10 % | peak MB | "
+          "growth kB per frame |")
+    print("|---|---|---|---|---|")
+    runs = [("2 workers", result["memory_2"])]
+    if t1 is not None:
+        runs.insert(0, ("1 worker", result["memory_1"]))
+    for label, summ in runs:
         for k, v in summ.items():
-            print(f"| {label}: {k} | {v['first_10pct_mb']:.0f} | {v['last_10pct_mb']:.0f} | "
-                  f"{v['peak_mb']:.0f} |")
+            # first to last 10 %: 80 % of the frames apart
+            growth = 1e3 * (v["last_10pct_mb"] - v["first_10pct_mb"]) / (0.8 * n)
+            print(f"| {label}: {k.replace('_', ' ')} | {v['first_10pct_mb']:.0f} | "
+                  f"{v['last_10pct_mb']:.0f} | {v['peak_mb']:.0f} | {growth:.1f} |")
     return 0
 
 

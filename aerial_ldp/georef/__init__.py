@@ -9,7 +9,8 @@ References
 Fischler & Bolles (1981), Sec. IV.A (RANSAC/LD) and IV.E.
 """
 
-from aerial_ldp.georef.batch import BatchSummary, georef_batch, georef_frame, local_cluster
+from aerial_ldp.georef.batch import BatchSummary, georef_batch, georef_frame
+from aerial_ldp.georef.cluster import local_cluster
 from aerial_ldp.georef.context import BatchContext, GeorefOptions
 from aerial_ldp.io.result_json import FrameRecord
 

@@ -35,35 +35,35 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-import signal
-import sys
-from dataclasses import dataclass, field, replace
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from aerial_ldp import __version__
 from aerial_ldp.camera import Camera
-from aerial_ldp.errors import BatchInterrupted, DataFileError, DiskFullError, InputError
+from aerial_ldp.errors import BatchInterrupted, DataFileError, InputError
 from aerial_ldp.geo.crs import as_crs, crs_label
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.georef.context import BatchContext, GeorefOptions
-from aerial_ldp.georef.directory import (check_same_local_frame, claim, complete, read_results,
-                                         reuse)
+from aerial_ldp.georef.directory import (RecordsOnDisk, ResultEntry, check_same_local_frame,
+                                         claim, complete, read_results, reuse)
+from aerial_ldp.georef.execute import execute, frame_context
 from aerial_ldp.georef.exports import write_batch_outputs
 from aerial_ldp.georef.fingerprint import batch_fingerprint, frame_fingerprint
-from aerial_ldp.georef.inputs import MANIFEST, MANIFEST_SCHEMA, frame_name, outputs_for
-from aerial_ldp.georef.job import (load_database, load_dem, reusable_result, run_frame,
-                                   single_threaded_libraries)
-from aerial_ldp.georef.scheduling import TaskFailure, run_tasks
+from aerial_ldp.georef.inputs import frame_name
+from aerial_ldp.georef.interrupt import Interrupt, sigint_noted
+from aerial_ldp.georef.job import load_database, load_dem, run_frame
+from aerial_ldp.georef.manifest import Manifest, manifest_entry
 from aerial_ldp.geo.plausibility import check_extents_overlap
-from aerial_ldp.io.atomic import LOCK_NAME, write_json
+from aerial_ldp.io.atomic import LOCK_NAME
 from aerial_ldp.io.camera_file import read_camera
 from aerial_ldp.io.navigation import read_nav
 from aerial_ldp.io.odm import check_image_name
-from aerial_ldp.io.result_json import FrameRecord, failed_record, read_record, write_record
+from aerial_ldp.io.result_json import FrameRecord
 
-__all__ = ["BatchSummary", "georef_batch", "georef_frame", "local_cluster", "summary_dict"]
+__all__ = ["BatchSummary", "georef_batch", "georef_frame", "summary_dict"]
 
 log = logging.getLogger("aerial_ldp.georef")
 
@@ -81,8 +81,9 @@ class BatchSummary:
         Frames of this run georeferenced (including those finished by an
         earlier run), frames that failed, and frames an earlier run had
         already finished with the same inputs.
-    records : list of FrameRecord
-        The result of every frame, in the order given.
+    records : sequence of FrameRecord
+        The result of every frame, in the order given, read from its result
+        JSON when accessed (the batch does not hold them).
     batch_outputs : dict
         ``{kind: path relative to out_dir}`` of the batch files written
         (they cover every frame finished in ``out_dir``).
@@ -98,7 +99,7 @@ class BatchSummary:
     done: int
     failed: int
     skipped: int
-    records: list[FrameRecord]
+    records: Sequence[FrameRecord]
     batch_outputs: dict
     warned: int = 0
     redone: dict = field(default_factory=dict)
@@ -126,32 +127,6 @@ def _make_local_frame(landmarks: str, nav_frame: dict | None, crs=None) -> dict:
     return LocalFrame(target, origin).as_dict()
 
 
-STATUSES = ("done", "done_with_warnings", "failed", "pending")
-
-
-def _status(record: FrameRecord) -> str:
-    if not record.ok:
-        return "failed"
-    return "done_with_warnings" if record.warnings else "done"
-
-
-def _manifest_entry(path, record: FrameRecord | None, skipped: bool = False) -> dict:
-    if record is None:
-        return {"frame": frame_name(path), "image": str(path), "status": "pending",
-                "reason": "", "outputs": {}}
-    return {"frame": record.frame, "image": str(path), "status": _status(record),
-            "reason": record.reason, "warnings": list(record.warnings),
-            "outputs": record.outputs, "skipped": skipped,
-            "weak": bool(record.stats.get("weak", False))}
-
-
-def _write_manifest(out: Path, entries: dict, extra: dict) -> Path:
-    items = [entries[k] for k in sorted(entries)]
-    counts = {s: sum(e["status"] == s for e in items) for s in STATUSES}
-    return write_json(out / MANIFEST, {"schema": MANIFEST_SCHEMA, **extra, "counts": counts,
-                                       "frames": items})
-
-
 def _absolute(path) -> Path:
     """``path`` made absolute in this process's directory (workers have their own)."""
     return Path(os.path.abspath(os.fspath(path)))
@@ -161,151 +136,6 @@ def _chips_file(landmarks: Path) -> Path:
     """The chip file beside a database: ``.chips.npy`` for a GeoPackage, else ``.chips.npz``."""
     suffix = ".chips.npy" if landmarks.suffix.lower() == ".gpkg" else ".chips.npz"
     return landmarks.with_name(landmarks.stem + suffix)
-
-
-@contextlib.contextmanager
-def _dask_client(workers: int, scheduler: str | None):
-    from dask.distributed import Client
-
-    if scheduler:
-        client = Client(scheduler, timeout="30s")
-        try:
-            yield client
-        except BaseException:
-            with _dask_quiet():
-                client.close()
-            raise
-        client.close()
-        return
-    cluster = local_cluster(workers)
-    client = Client(cluster)
-    try:
-        yield client
-    except BaseException:
-        # stopped (Ctrl-C, no worker, a full disk): the workers are busy and get
-        # killed after Dask's grace period, which it would report as a warning
-        with _dask_quiet():
-            client.close()
-            cluster.close()
-        raise
-    client.close()
-    cluster.close()
-
-
-@contextlib.contextmanager
-def _dask_quiet():
-    """Dask's own log lines below ERROR held back (its shutdown after a stop)."""
-    logger = logging.getLogger("distributed")
-    level = logger.level
-    logger.setLevel(logging.ERROR)
-    try:
-        yield
-    finally:
-        logger.setLevel(level)
-
-
-def _worker_config() -> dict:
-    """Dask settings for the LocalCluster's worker processes (docs/georef.md, Speed).
-
-    - No statistical profiler: it samples the task thread every 10 ms for
-      the dashboard, taking the GIL and a core share from the frame job.
-    - No ``MALLOC_TRIM_THRESHOLD_``: Dask sets it to 64 kB, which turns
-      off glibc's adaptive mmap threshold, so every large temporary of the
-      ortho and the GeoTIFF writers is a fresh mmap with page faults (2.3 x
-      the minor faults of a plain process on the same frames). The other
-      variables (one OpenMP/MKL/OpenBLAS thread) stay.
-    """
-    import dask
-    import distributed  # noqa: F401 - loads the distributed.* defaults
-
-    env = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))
-    env["MALLOC_TRIM_THRESHOLD_"] = None  # None: not set in the worker's environment
-    return {"distributed.worker.profile.enabled": False,
-            "distributed.nanny.pre-spawn-environ": env}
-
-
-def local_cluster(workers: int):
-    """A Dask ``LocalCluster`` of ``workers`` single-threaded processes set up for frames.
-
-    The caller closes it. Worker settings: :func:`_worker_config`.
-    """
-    import dask
-    from dask.distributed import LocalCluster
-
-    # the workers' own log lines are about Dask's plumbing (a heartbeat to a
-    # scheduler that is shutting down...): only with -v; what matters about a
-    # frame or a lost worker reaches the client
-    verbose = logging.getLogger("aerial_ldp").isEnabledFor(logging.INFO)
-    with dask.config.set(_worker_config()), _sigint_ignored():
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=":0",
-                            silence_logs=logging.ERROR if verbose else logging.CRITICAL)
-
-
-@contextlib.contextmanager
-def _sigint_ignored():
-    """Start child processes with SIGINT ignored (they inherit it across exec).
-
-    A terminal's Ctrl-C goes to the whole process group: the workers would
-    each die with a traceback while the client stops them in order anyway.
-    """
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-class _Interrupt:
-    """Whether a Ctrl-C arrived during the batch (see :func:`_sigint_noted`)."""
-
-    requested = False
-
-
-@contextlib.contextmanager
-def _sigint_noted(state: _Interrupt):
-    """Note every SIGINT in ``state`` as well as raising KeyboardInterrupt.
-
-    A KeyboardInterrupt raised while a garbage-collector callback runs (Dask's
-    distributed installs one) is printed and swallowed, and the batch would go
-    on; the flag lets the loop stop at its next step, and the swallowed one is
-    not printed as a traceback. An inherited SIG_IGN (a
-    batch started in the background of a script) is left as it is.
-    """
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if previous is signal.SIG_IGN:
-        yield
-        return
-
-    def handler(signum, frame):
-        state.requested = True
-        raise KeyboardInterrupt
-
-    hook = sys.unraisablehook
-
-    def quiet_noted_interrupt(unraisable):
-        # the swallowed Ctrl-C is in the flag; Python would print its traceback
-        if state.requested and isinstance(unraisable.exc_value, KeyboardInterrupt):
-            return
-        hook(unraisable)
-
-    signal.signal(signal.SIGINT, handler)
-    sys.unraisablehook = quiet_noted_interrupt
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        sys.unraisablehook = hook
 
 
 def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
@@ -417,7 +247,7 @@ def georef_frame(frame, *, landmarks, camera, nav=None, out_dir, dem=None,
         context, shared = _prepare(out, landmarks, cam, dem, local, options, force=True)
         name = frame_name(frame)
         fingerprints = {name: frame_fingerprint(shared, frame, nav_entries.get(name))}
-        return run_frame(frame, _frame_context(context, name, fingerprints, nav_entries))
+        return run_frame(frame, frame_context(context, name, fingerprints, nav_entries))
 
 
 def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
@@ -512,43 +342,44 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
 def _run(frames, names, found, context, shared, nav_entries, out, *, workers, scheduler,
          truth, progress, worker_timeout, notify) -> BatchSummary:
     options = context.options
-    entries: dict[str, dict] = {}
-    records: dict[str, FrameRecord] = {}
+    extra = {"crs": crs_label(LocalFrame.from_dict(context.local_frame).pyproj_crs),
+             "local_frame": context.local_frame, "landmarks": context.landmarks,
+             "camera": context.camera.as_dict(), "dem": context.dem}
+    manifest = Manifest(out, extra)
+    results: dict[str, ResultEntry] = {}  # this run's frames, done or reused
     todo: list[Path] = []
     fingerprints: dict[str, dict] = {}
     redone: dict[str, list[str]] = {}
     for r in found.values():  # frames of other runs: listed, not touched
         if r.frame not in names:
-            entries[r.frame] = _manifest_entry(r.image, r, skipped=True)
+            manifest.entries[r.frame] = manifest_entry(r.image, r, skipped=True)
     for f, name in zip(frames, names):
         fingerprints[name] = frame_fingerprint(shared, f, nav_entries.get(name))
-        record, why = reuse(out, found.get(name), fingerprints[name],
+        result, why = reuse(out, found.get(name), fingerprints[name],
                             force_since_ns=context.force_since_ns)
-        if record is not None:
-            entries[name] = _manifest_entry(f, record, skipped=True)
-            records[name] = record
+        if result is not None:
+            manifest.entries[name] = manifest_entry(f, result, skipped=True)
+            results[name] = result
             continue
-        entries[name] = _manifest_entry(f, None)
+        manifest.entries[name] = manifest_entry(f, None)
         todo.append(f)
         if why:
             redone[name] = why
             notify(f"redo {name}: {', '.join(why)}")
     skipped = len(frames) - len(todo)
-    extra = {"crs": crs_label(LocalFrame.from_dict(context.local_frame).pyproj_crs),
-             "local_frame": context.local_frame, "landmarks": context.landmarks,
-             "camera": context.camera.as_dict(), "dem": context.dem}
-    _write_manifest(out, entries, extra)
+    manifest.write()
     bar = _progress(len(frames), skipped, progress)
-    interrupt = _Interrupt()
+    interrupt = Interrupt()
     try:
-        with _sigint_noted(interrupt):
-            for f, record in _execute(todo, context, fingerprints, nav_entries, workers,
-                                      scheduler, worker_timeout, bar):
-                entries[record.frame] = _manifest_entry(f, record)
-                records[record.frame] = record
-                _write_manifest(out, entries, extra)
+        with sigint_noted(interrupt):
+            for f, result in execute(todo, context, fingerprints, nav_entries, workers,
+                                     scheduler, worker_timeout, bar):
+                manifest.entries[result.frame] = manifest_entry(f, result)
+                results[result.frame] = result
+                manifest.write_soon()
                 bar.update(1)
-                bar.set_postfix_str(f"{record.frame}: {record.status}")
+                # no forced redraw per frame: tqdm redraws at its own pace
+                bar.set_postfix_str(f"{result.frame}: {result.status}", refresh=False)
                 if interrupt.requested:  # a Ctrl-C that something swallowed
                     raise KeyboardInterrupt
             if interrupt.requested:
@@ -557,29 +388,35 @@ def _run(frames, names, found, context, shared, nav_entries, out, *, workers, sc
         # frames finished on a worker whose result had not come back yet count too
         on_disk = read_results(out)
         for f, name in zip(frames, names):
-            if entries[name]["status"] == "pending":
-                record = reuse(out, on_disk.get(name), fingerprints[name],
+            if manifest.status(name) == "pending":
+                result = reuse(out, on_disk.get(name), fingerprints[name],
                                force_since_ns=context.force_since_ns)[0]
-                if record is not None:
-                    entries[name] = _manifest_entry(f, record)
-        _write_manifest(out, entries, extra)
-        n = sum(entries[name]["status"].startswith("done") for name in names)
+                if result is not None:
+                    manifest.entries[name] = manifest_entry(f, result)
+        manifest.write()
+        n = sum(manifest.status(name).startswith("done") for name in names)
         raise BatchInterrupted(f"interrupted: {n} of {len(frames)} frames done, kept in "
                                f"`{out}`; rerun the same command to resume") from None
+    except BaseException:
+        # stopped by an error (no worker left, a full disk): the manifest says what was done
+        with contextlib.suppress(Exception):
+            manifest.write()
+        raise
     finally:
         bar.close()
     # the exports cover every finished frame in the directory, whichever run made it
-    every = {**found, **records}  # read at the start, under this run's lock
+    every = {**found, **results}  # read at the start, under this run's lock
     finished = [every[n] for n in sorted(every) if complete(out, every[n])]
-    batch_outputs = write_batch_outputs(out, finished, compare_colmap=options.compare_colmap,
+    batch_outputs = write_batch_outputs(out, RecordsOnDisk(out, finished),
+                                        compare_colmap=options.compare_colmap,
                                         seed=options.seed, truth=truth)
     extra["batch_outputs"] = batch_outputs
-    manifest = _write_manifest(out, entries, extra)
-    mine = [records[n] for n in names if n in records]
+    manifest_path = manifest.write()
+    mine = [results[n] for n in names if n in results]
     failed = sum(not r.ok for r in mine)
-    return BatchSummary(out, manifest, len(frames) - failed, failed, skipped, mine,
-                        batch_outputs, warned=sum(bool(r.ok and r.warnings) for r in mine),
-                        redone=redone)
+    return BatchSummary(out, manifest_path, len(frames) - failed, failed, skipped,
+                        RecordsOnDisk(out, mine), batch_outputs,
+                        warned=sum(bool(r.ok and r.warnings) for r in mine), redone=redone)
 
 
 def _progress(total: int, initial: int, enabled: bool):
@@ -587,82 +424,6 @@ def _progress(total: int, initial: int, enabled: bool):
 
     return tqdm(total=total, initial=initial, unit="frame", desc="georef",
                 disable=not enabled, dynamic_ncols=True)
-
-
-def _frame_context(context: BatchContext, name: str, fingerprints: dict, nav_entries: dict):
-    """The context of one frame: its own nav entry and fingerprint only (small, per task)."""
-    entry = nav_entries.get(name)
-    return replace(context, nav={} if entry is None else {name: entry},
-                   fingerprints={name: fingerprints[name]})
-
-
-def _execute(todo: list[Path], context: BatchContext, fingerprints: dict, nav_entries: dict,
-             workers: int, scheduler: str | None, worker_timeout: float, bar=None):
-    """Yield ``(path, record)`` as frames finish, in this process or on Dask.
-
-    Before the first frame, every process loads (or, without the set-up's
-    cache, compiles) the numba kernels, with the progress bar saying so.
-    """
-    from aerial_ldp.georef.warmup import warm_kernels  # not at import: `python -m` runs it
-
-    if not todo:
-        return
-    if workers <= 1 and not scheduler:
-        _stage(bar, "georef: compiling kernels")
-        warm_kernels()
-        _stage(bar, "georef")
-        for f in todo:
-            yield f, run_frame(f, _frame_context(context, frame_name(f), fingerprints,
-                                                     nav_entries))
-        return
-    by_name = {frame_name(f): f for f in todo}
-    tasks = {name: (str(f), _frame_context(context, name, fingerprints, nav_entries))
-             for name, f in by_name.items()}
-    _stage(bar, "georef: starting Dask workers")
-    with _dask_client(workers, scheduler) as client:
-        client.run(single_threaded_libraries)
-        _stage(bar, "georef: compiling kernels")
-        client.run(warm_kernels)
-        _stage(bar, "georef")
-        address = scheduler or client.scheduler.address
-
-        def read_back(name):  # the task wrote its record last: no need to fetch it
-            try:
-                return read_record(Path(context.out_dir) / outputs_for(name)["result"])
-            except DataFileError:
-                return None
-
-        for name, result in run_tasks(client, run_frame, tasks, worker_timeout=worker_timeout,
-                                      address=address, read_back=read_back):
-            f = by_name[name]
-            if isinstance(result, TaskFailure):
-                if isinstance(result.error, DiskFullError):
-                    raise result.error
-                result = _task_failed(Path(context.out_dir), f, fingerprints[name], result)
-            yield f, result
-
-
-def _task_failed(out: Path, f: Path, fingerprint: dict, failure: TaskFailure) -> FrameRecord:
-    """The record of a frame whose task never returned; a finished result is never replaced."""
-    name = frame_name(f)
-    rel = outputs_for(name)["result"]
-    record = failed_record(name, str(f), f"worker error: {failure}")
-    record.outputs = {"result": rel}
-    record.fingerprint = fingerprint
-    try:
-        on_disk = read_record(out / rel) if (out / rel).exists() else None
-    except DataFileError:
-        on_disk = None
-    if on_disk is not None and on_disk.ok:
-        return on_disk if on_disk.fingerprint == fingerprint else record
-    write_record(out / rel, record)
-    return record
-
-
-def _stage(bar, text: str) -> None:
-    if bar is not None:
-        bar.set_description(text)
-        bar.refresh()
 
 
 def summary_dict(summary: BatchSummary) -> dict:

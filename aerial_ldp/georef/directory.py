@@ -12,6 +12,8 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
@@ -21,7 +23,8 @@ from aerial_ldp.georef.inputs import FRAMES_DIR
 from aerial_ldp.io.atomic import check_writable_dir, output_lock, remove_leftovers
 from aerial_ldp.io.result_json import FrameRecord, read_record
 
-__all__ = ["claim", "read_results", "complete", "reuse", "check_same_local_frame"]
+__all__ = ["claim", "read_results", "complete", "reuse", "check_same_local_frame", "ResultEntry",
+           "RecordsOnDisk"]
 
 log = logging.getLogger("aerial_ldp.georef")
 
@@ -56,32 +59,88 @@ def claim(out_dir) -> Iterator[Path]:
         remove_leftovers(_own_dirs(out))
 
 
-def read_results(out: Path) -> dict[str, FrameRecord]:
-    """Every readable frame result in ``out/frames``, by frame name."""
+@dataclass
+class ResultEntry:
+    """What a batch keeps of a frame's result while it runs (the record stays on disk).
+
+    Status, reason, warnings, outputs, fingerprint and local frame: a few
+    hundred bytes, where the record (every match) is tens of kB. The batch
+    exports and :class:`RecordsOnDisk` read the records back from the
+    result JSONs.
+    """
+
+    frame: str
+    image: str
+    status: str
+    reason: str = ""
+    warnings: list[str] = field(default_factory=list)
+    outputs: dict = field(default_factory=dict)
+    fingerprint: dict = field(default_factory=dict)
+    local_frame: dict | None = None
+    weak: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @classmethod
+    def of(cls, record: FrameRecord) -> "ResultEntry":
+        return cls(frame=record.frame, image=record.image, status=record.status,
+                   reason=record.reason, warnings=list(record.warnings),
+                   outputs=dict(record.outputs), fingerprint=record.fingerprint,
+                   local_frame=record.local_frame, weak=bool(record.stats.get("weak", False)))
+
+
+class RecordsOnDisk(Sequence):
+    """The frames' records, read from their result JSONs on access (one at a time).
+
+    Parameters
+    ----------
+    out : Path
+        The batch's output directory.
+    entries : list of ResultEntry
+        The frames, in order; each is read from ``out / outputs["result"]``.
+    """
+
+    def __init__(self, out: Path, entries: list[ResultEntry]) -> None:
+        self.out = Path(out)
+        self._paths = [e.outputs.get("result", f"{FRAMES_DIR}/{e.frame}.json") for e in entries]
+
+    def __len__(self) -> int:
+        return len(self._paths)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [read_record(self.out / p) for p in self._paths[index]]
+        return read_record(self.out / self._paths[index])
+
+
+def read_results(out: Path) -> dict[str, ResultEntry]:
+    """Every readable frame result in ``out/frames``, by frame name (entries, not records)."""
     found = {}
     for path in sorted((Path(out) / FRAMES_DIR).glob("*.json")):
         try:
             record = read_record(path)
         except DataFileError:
             continue  # not a result (or unreadable): redone if it is a frame of the run
-        found[record.frame] = record
+        found[record.frame] = ResultEntry.of(record)
     return found
 
 
-def complete(out: Path, record: FrameRecord | None) -> bool:
+def complete(out: Path, record: FrameRecord | ResultEntry | None) -> bool:
     """A solved record whose every listed output exists."""
     return (record is not None and record.ok
             and all((Path(out) / p).exists() for p in record.outputs.values()))
 
 
-def reuse(out: Path, record: FrameRecord | None, fingerprint: dict, *,
-          force_since_ns: int | None = None) -> tuple[FrameRecord | None, list[str]]:
+def reuse(out: Path, record, fingerprint: dict, *,
+          force_since_ns: int | None = None) -> tuple[object, list[str]]:
     """``(record, [])`` if ``record`` can stand for this run, else ``(None, why)``.
 
     Parameters
     ----------
-    record : FrameRecord or None
-        The frame's result found in the directory.
+    record : FrameRecord, ResultEntry or None
+        The frame's result found in the directory (returned as it is).
     fingerprint : dict
         What the frame would be made from now.
     force_since_ns : int, optional
@@ -90,7 +149,7 @@ def reuse(out: Path, record: FrameRecord | None, fingerprint: dict, *,
 
     Returns
     -------
-    record or None, list of str
+    record (the one given) or None, list of str
         The reasons are empty for a frame never done before.
     """
     if record is None:

@@ -2,11 +2,16 @@
 
 OPK text, ODM's gcp_list.txt, the COLMAP text model, all footprints, and
 optionally the pycolmap comparison -- written from the records alone, so a
-resumed batch rebuilds them identically.
+resumed batch rebuilds them identically. The records are read once, one at
+a time (a :class:`~aerial_ldp.georef.directory.RecordsOnDisk` reads each
+from its result JSON), and every export is streamed, so the exports of a
+batch of any size take memory for one record plus what the files need to
+hold at once (the COLMAP model's 3-D points and their tracks).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 from aerial_ldp.io.result_json import FrameRecord
@@ -14,16 +19,17 @@ from aerial_ldp.io.result_json import FrameRecord
 __all__ = ["write_batch_outputs"]
 
 
-def write_batch_outputs(out: Path, records: list[FrameRecord], *, compare_colmap: bool = False,
-                        seed: int = 0, truth=None) -> dict:
+def write_batch_outputs(out: Path, records: Sequence[FrameRecord], *,
+                        compare_colmap: bool = False, seed: int = 0, truth=None) -> dict:
     """Write the batch files from the frames' result records.
 
     Parameters
     ----------
     out : Path
         The batch's output directory (the records' outputs are relative to it).
-    records : list of FrameRecord
+    records : sequence of FrameRecord
         Every frame of the batch, in order; only the ``ok`` ones are exported.
+        Iterated once (twice with ``compare_colmap``).
     compare_colmap : bool
         Also run pycolmap on the same matches (``compare_colmap.json``).
     seed : int
@@ -36,25 +42,33 @@ def write_batch_outputs(out: Path, records: list[FrameRecord], *, compare_colmap
     dict
         ``{kind: path relative to out}`` of what was written.
     """
-    from aerial_ldp.io.colmap_text import write_colmap_text
-    from aerial_ldp.io.geojson import feature_collection, read_geojson, write_geojson
-    from aerial_ldp.io.odm import write_gcp_list
-    from aerial_ldp.io.opk import write_opk
+    from aerial_ldp.io.colmap_text import ColmapTextWriter
+    from aerial_ldp.io.geojson import read_geojson, write_feature_collection
+    from aerial_ldp.io.odm import GCPListWriter
+    from aerial_ldp.io.opk import OPKWriter
 
     out = Path(out)
-    ok = [r for r in records if r.ok]
+    opk, gcps, colmap = OPKWriter(), GCPListWriter(), ColmapTextWriter()
+    footprints = []
+    for r in records:
+        if not r.ok:
+            continue
+        opk.add(r)
+        gcps.add(r)
+        colmap.add(r)
+        if "footprint" in r.outputs:
+            footprints.append(out / r.outputs["footprint"])
     written = {}
-    if not ok:
+    if not opk.count:
         return written
-    write_opk(out / "cameras_opk.txt", ok)
+    opk.write(out / "cameras_opk.txt")
     written["opk"] = "cameras_opk.txt"
-    write_gcp_list(out / "gcp_list.txt", ok)
+    gcps.write(out / "gcp_list.txt")
     written["odm_gcp_list"] = "gcp_list.txt"
-    write_colmap_text(out / "colmap", ok)
+    colmap.write(out / "colmap")
     written["colmap"] = "colmap"
-    feats = [read_geojson(out / r.outputs["footprint"]) for r in ok if "footprint" in r.outputs]
-    if feats:
-        write_geojson(out / "footprints.geojson", feature_collection(feats))
+    if footprints:
+        write_feature_collection(out / "footprints.geojson", map(read_geojson, footprints))
         written["footprints"] = "footprints.geojson"
     if compare_colmap:
         from aerial_ldp.georef.colmap_check import compare_records, load_truth, write_comparison
@@ -64,4 +78,3 @@ def write_batch_outputs(out: Path, records: list[FrameRecord], *, compare_colmap
         write_comparison(out / "compare_colmap.json", rows)
         written["compare_colmap"] = "compare_colmap.json"
     return written
-

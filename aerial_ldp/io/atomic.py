@@ -31,7 +31,7 @@ from typing import Iterable, Iterator
 from aerial_ldp.errors import DataFileError, DiskFullError, OutputLockedError
 
 __all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "remove_leftovers",
-           "check_writable_dir", "output_lock", "LOCK_NAME"]
+           "check_writable_dir", "output_lock", "LOCK_NAME", "TextBody"]
 
 _SUFFIX = ".part"
 # what mkstemp(prefix=".NAME.", suffix="[.EXT].part") makes, and nothing else
@@ -124,6 +124,50 @@ def write_text(path, text: str) -> Path:
 def write_json(path, obj, indent: int = 2) -> Path:
     """Write ``obj`` as JSON to ``path`` atomically (NaN is refused: not JSON)."""
     return write_text(path, json.dumps(obj, indent=indent, allow_nan=False) + "\n")
+
+
+class TextBody:
+    """The body of a text file written in pieces, whose head is known only at the end.
+
+    The pieces go to a spooled temporary file (in memory up to ``max_size``
+    bytes, then on disk), so a file of any size is written in bounded
+    memory; :meth:`write_to` writes the head and the body to the
+    destination atomically. :meth:`text` returns it all as a string instead.
+    """
+
+    def __init__(self, max_size: int = 1 << 20) -> None:
+        self._file = tempfile.SpooledTemporaryFile(max_size=max_size, mode="w+",
+                                                   encoding="utf-8", newline="")
+
+    def write(self, text: str) -> None:
+        self._file.write(text)
+
+    def lines(self) -> Iterator[str]:
+        """The body's lines so far, without their newlines."""
+        self._file.seek(0)
+        for line in self._file:
+            yield line.rstrip("\n")
+
+    def text(self, head: str = "") -> str:
+        self._file.seek(0)
+        return head + self._file.read()
+
+    def write_to(self, path, head: str = "") -> Path:
+        """Write ``head`` then the body to ``path`` atomically; closes the body."""
+        import shutil
+
+        path = Path(path)
+        try:
+            with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as f:
+                f.write(head)
+                self._file.seek(0)
+                shutil.copyfileobj(self._file, f)
+        finally:
+            self.close()
+        return path
+
+    def close(self) -> None:
+        self._file.close()
 
 
 def remove_leftovers(directories: Iterable) -> list[Path]:

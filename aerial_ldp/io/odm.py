@@ -33,10 +33,10 @@ from pathlib import Path
 
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import as_crs
-from aerial_ldp.io.atomic import write_text
+from aerial_ldp.io.atomic import TextBody
 from aerial_ldp.io.result_json import FrameRecord
 
-__all__ = ["format_gcp_list", "write_gcp_list", "read_gcp_list", "check_image_name",
+__all__ = ["GCPListWriter", "format_gcp_list", "write_gcp_list", "read_gcp_list", "check_image_name",
            "OPENSFM_PIXEL_OFFSET"]
 
 # this package's pixel minus OpenSfM's (pixel centres at integers)
@@ -61,25 +61,56 @@ def _srs(crs) -> str:
     return f"{auth[0]}:{auth[1]}" if auth and auth[0] == "EPSG" else c.to_proj4()
 
 
-def format_gcp_list(records: list[FrameRecord]) -> str:
-    ok = [r for r in records if r.ok]
-    crss = {r.crs for r in ok}
-    if len(crss) > 1:
-        raise DataFileError(f"frames are in different CRSs: {sorted(crss)}")
-    if not ok:
-        return ""
-    names = [check_image_name(Path(r.image).name, "ODM's gcp_list.txt") for r in ok]
-    lines = [_srs(ok[0].crs)]
-    for r, name in zip(ok, names):
+class GCPListWriter:
+    """ODM's gcp_list.txt built one record at a time; ``add`` in order, then write.
+
+    Memory: the lines spooled to disk past 1 MB.
+    """
+
+    def __init__(self) -> None:
+        self.crs: str | None = None
+        self._body = TextBody()
+
+    def add(self, r: FrameRecord) -> None:
+        if not r.ok:
+            return
+        if self.crs is None:
+            self.crs = r.crs
+        elif r.crs != self.crs:
+            raise DataFileError(f"frames are in different CRSs: {sorted({self.crs, r.crs})}")
+        name = check_image_name(Path(r.image).name, "ODM's gcp_list.txt")
+        lines = []
         for m in r.consensus_matches():
             x, y, z = m.point_crs
             u, v = (p - OPENSFM_PIXEL_OFFSET for p in m.pixel)
-            lines.append(f"{x:.4f} {y:.4f} {z:.4f} {u:.3f} {v:.3f} {name} {m.id}")
-    return "\n".join(lines) + "\n"
+            lines.append(f"{x:.4f} {y:.4f} {z:.4f} {u:.3f} {v:.3f} {name} {m.id}\n")
+        self._body.write("".join(lines))
+
+    def _head(self) -> str:
+        return "" if self.crs is None else _srs(self.crs) + "\n"
+
+    def text(self) -> str:
+        text = self._body.text(self._head())
+        self._body.close()
+        return text
+
+    def write(self, path) -> Path:
+        return self._body.write_to(path, self._head())
 
 
-def write_gcp_list(path, records: list[FrameRecord]) -> Path:
-    return write_text(path, format_gcp_list(records))
+def format_gcp_list(records) -> str:
+    writer = GCPListWriter()
+    for r in records:
+        writer.add(r)
+    return writer.text()
+
+
+def write_gcp_list(path, records) -> Path:
+    """Write the gcp_list.txt of ``records`` (any iterable, read once)."""
+    writer = GCPListWriter()
+    for r in records:
+        writer.add(r)
+    return writer.write(path)
 
 
 def read_gcp_list(path) -> tuple[str, list[dict]]:

@@ -6,7 +6,7 @@ import os
 import dask
 
 from aerial_ldp.georef import GeorefOptions, georef_batch, local_cluster
-from aerial_ldp.georef.batch import _worker_config
+from aerial_ldp.georef.cluster import _worker_config
 from tests.georef.scene import MATCHER, make_scene
 
 

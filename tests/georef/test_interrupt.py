@@ -10,9 +10,9 @@ import textwrap
 
 _SCRIPT = textwrap.dedent("""
     import gc, signal, sys, time
-    from aerial_ldp.georef.batch import _Interrupt, _sigint_noted
+    from aerial_ldp.georef.interrupt import Interrupt, sigint_noted
 
-    state, fired = _Interrupt(), []
+    state, fired = Interrupt(), []
 
     def callback(phase, info):
         # what Dask's GCDiagnosis does: Python code that runs inside the collector
@@ -29,7 +29,7 @@ _SCRIPT = textwrap.dedent("""
 
     handler, hook = signal.getsignal(signal.SIGINT), sys.unraisablehook
     gc.callbacks.append(callback)
-    with _sigint_noted(state):
+    with sigint_noted(state):
         gc.collect()
         Noisy()
     gc.callbacks.remove(callback)

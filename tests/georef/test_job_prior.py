@@ -3,7 +3,7 @@
 import numpy as np
 
 from aerial_ldp.frontend.predict import NavPrior
-from aerial_ldp.georef.batch import _manifest_entry
+from aerial_ldp.georef.manifest import manifest_entry
 from aerial_ldp.georef.job import _pose_prior
 from aerial_ldp.io.result_json import FrameRecord
 from aerial_ldp.ld import LDOptions, PosePrior
@@ -31,6 +31,6 @@ def test_no_pose_prior_for_the_paper_preset_or_a_zero_sigma():
 
 def test_manifest_says_weak():
     rec = FrameRecord(frame="f1", image="f1.tif", status="ok", stats={"weak": True})
-    assert _manifest_entry("f1.tif", rec)["weak"] is True
+    assert manifest_entry("f1.tif", rec)["weak"] is True
     rec = FrameRecord(frame="f2", image="f2.tif", status="ok", stats={})
-    assert _manifest_entry("f2.tif", rec)["weak"] is False
+    assert manifest_entry("f2.tif", rec)["weak"] is False
