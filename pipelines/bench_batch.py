@@ -131,6 +131,18 @@ def _cpu_s() -> float:
     return t.user + t.system
 
 
+def _thread_cpu() -> dict[str, float]:
+    """CPU seconds of each thread of this process, by thread name."""
+    import psutil
+
+    names = {t.native_id: t.name for t in threading.enumerate()}
+    out: dict[str, float] = {}
+    for t in psutil.Process().threads():
+        name = names.get(t.id, "other (native)")
+        out[name] = out.get(name, 0.0) + t.user_time + t.system_time
+    return out
+
+
 def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | None = None,
          **kw):
     from aerial_ldp.georef import GeorefOptions, georef_batch
@@ -154,6 +166,7 @@ def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | 
 
         profiler = Profiler(interval=0.002)
         profiler.start()
+    threads = _thread_cpu()
     cpu, t = _cpu_s(), time.perf_counter()
     try:
         s = georef_batch(frames, landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
@@ -161,6 +174,10 @@ def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | 
                          **kw)
     finally:
         wall, cpu = time.perf_counter() - t, _cpu_s() - cpu
+        after = _thread_cpu()
+        split = {k: v - threads.get(k, 0.0) for k, v in after.items()}
+        print("client CPU s by thread: " + ", ".join(
+            f"{k} {v:.1f}" for k, v in sorted(split.items(), key=lambda kv: -kv[1]) if v >= 0.05))
         stop.set()
         t_count.join()
         if profiler is not None:

@@ -73,7 +73,7 @@ def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguit
     from aerial_ldp.frontend import LandmarkDatabase, LandmarkOptions
     from aerial_ldp.frontend.landmark_tiles import build_landmarks
     from aerial_ldp.frontend.stability import stable_against as keep_stable
-    from aerial_ldp.io.raster import read_raster
+    from aerial_ldp.io.raster import open_windows
 
     if dem is None and height is None:
         raise click.UsageError("give --dem DEM or --height H")
@@ -93,9 +93,9 @@ def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguit
                                          map_tiles=map_tiles, progress=progress and not as_json)
         stable = None
         if stable_against:
-            # the other ortho is read whole (the test keeps what it still shows)
-            db, stable = keep_stable(LandmarkDatabase.load(written),
-                                     read_raster(stable_against, what="other ortho"))
+            # only the windows around the landmarks are read from the other ortho
+            with open_windows(stable_against, what="other ortho") as other:
+                db, stable = keep_stable(LandmarkDatabase.load(written), other)
             db = db.subset(range(min(count, len(db))))
             written, n = db.save(written), len(db)
     except AerialLDPError as error:

@@ -166,8 +166,11 @@ def stable_against(database, other, *, search_px: int = 8, min_score: float = 0.
     ----------
     database : LandmarkDatabase
         Built from the first ortho (chips north-up slices of it).
-    other : Raster
-        The other ortho (grey), in the database's CRS.
+    other : Raster or RasterWindows
+        The other ortho (grey), in the database's CRS: in memory, or open for
+        window reads (:func:`aerial_ldp.io.raster.open_windows`), when only
+        the window around each landmark is read -- memory bounded by one
+        window for an ortho of any size, the same result.
 
     Returns
     -------
@@ -180,8 +183,7 @@ def stable_against(database, other, *, search_px: int = 8, min_score: float = 0.
     if other.crs is not None and database.crs is not None and other.crs != database.crs:
         raise InputError(f"other ortho {other.path!r} is not in the database's CRS; reproject it")
     n = len(database)
-    img = np.asarray(other.data, np.float32)
-    h, w = img.shape
+    h, w = other.shape
     inv = ~other.transform
     to_px = np.array([[inv.a, inv.b, inv.c], [inv.d, inv.e, inv.f], [0, 0, 1.0]])
     s, m = int(template_px), DESCRIPTOR_MARGIN_PX
@@ -207,7 +209,7 @@ def stable_against(database, other, *, search_px: int = 8, min_score: float = 0.
         if float(tpl.std()) < 2.0:
             reason[k] = "flat"
             continue
-        window = img[y0:y1, x0:x1]
+        window = np.asarray(other.window((y0, y1), (x0, x1)), np.float32)
         if other.nodata is not None and np.any(window == other.nodata):
             reason[k] = "nodata in other ortho"
             continue

@@ -352,16 +352,16 @@ def _run(frames, names, found, context, shared, nav_entries, out, *, workers, sc
     redone: dict[str, list[str]] = {}
     for r in found.values():  # frames of other runs: listed, not touched
         if r.frame not in names:
-            manifest.entries[r.frame] = manifest_entry(r.image, r, skipped=True)
+            manifest.set(r.frame, manifest_entry(r.image, r, skipped=True))
     for f, name in zip(frames, names):
         fingerprints[name] = frame_fingerprint(shared, f, nav_entries.get(name))
         result, why = reuse(out, found.get(name), fingerprints[name],
                             force_since_ns=context.force_since_ns)
         if result is not None:
-            manifest.entries[name] = manifest_entry(f, result, skipped=True)
+            manifest.set(name, manifest_entry(f, result, skipped=True))
             results[name] = result
             continue
-        manifest.entries[name] = manifest_entry(f, None)
+        manifest.set(name, manifest_entry(f, None))
         todo.append(f)
         if why:
             redone[name] = why
@@ -374,7 +374,7 @@ def _run(frames, names, found, context, shared, nav_entries, out, *, workers, sc
         with sigint_noted(interrupt):
             for f, result in execute(todo, context, fingerprints, nav_entries, workers,
                                      scheduler, worker_timeout, bar):
-                manifest.entries[result.frame] = manifest_entry(f, result)
+                manifest.set(result.frame, manifest_entry(f, result))
                 results[result.frame] = result
                 manifest.write_soon()
                 bar.update(1)
@@ -392,7 +392,7 @@ def _run(frames, names, found, context, shared, nav_entries, out, *, workers, sc
                 result = reuse(out, on_disk.get(name), fingerprints[name],
                                force_since_ns=context.force_since_ns)[0]
                 if result is not None:
-                    manifest.entries[name] = manifest_entry(f, result)
+                    manifest.set(name, manifest_entry(f, result))
         manifest.write()
         n = sum(manifest.status(name).startswith("done") for name in names)
         raise BatchInterrupted(f"interrupted: {n} of {len(frames)} frames done, kept in "

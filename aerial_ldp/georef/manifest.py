@@ -15,7 +15,7 @@ from pathlib import Path
 
 from aerial_ldp.georef.directory import ResultEntry
 from aerial_ldp.georef.inputs import MANIFEST, MANIFEST_SCHEMA, frame_name
-from aerial_ldp.io.atomic import write_json
+from aerial_ldp.io.atomic import json_list_item, write_json_with_list
 from aerial_ldp.io.result_json import FrameRecord
 
 __all__ = ["STATUSES", "Manifest", "manifest_entry"]
@@ -44,6 +44,11 @@ def manifest_entry(path, result: ResultEntry | FrameRecord | None, skipped: bool
 class Manifest:
     """The manifest of a run in ``out``: its entries, written now or throttled.
 
+    Each entry is encoded once (:meth:`set`); a write joins the texts. The
+    throttle also keeps the writes under 5 % of the time: the interval is at
+    least 20 times the last write's duration (a manifest of 10,000 frames is
+    megabytes).
+
     Parameters
     ----------
     out : Path
@@ -56,22 +61,34 @@ class Manifest:
 
     def __init__(self, out: Path, extra: dict, every_s: float = 1.0) -> None:
         self.out, self.extra, self.every_s = Path(out), extra, every_s
-        self.entries: dict[str, dict] = {}
+        self._status: dict[str, str] = {}
+        self._text: dict[str, str] = {}
         self._written = float("-inf")
+        self._took = 0.0
+
+    def set(self, name: str, entry: dict) -> None:
+        """Put the frame's :func:`manifest_entry` (written at the next write)."""
+        self._status[name] = entry["status"]
+        self._text[name] = json_list_item(entry)
 
     def status(self, name: str) -> str:
-        return self.entries[name]["status"]
+        return self._status[name]
 
     def write(self) -> Path:
         """Write the manifest now (atomically); returns its path."""
-        items = [self.entries[k] for k in sorted(self.entries)]
-        counts = {s: sum(e["status"] == s for e in items) for s in STATUSES}
-        path = write_json(self.out / MANIFEST, {"schema": MANIFEST_SCHEMA, **self.extra,
-                                                "counts": counts, "frames": items})
+        start = time.monotonic()
+        names = sorted(self._text)
+        counts = {s: 0 for s in STATUSES}
+        for name in names:
+            counts[self._status[name]] += 1
+        path = write_json_with_list(self.out / MANIFEST,
+                                    {"schema": MANIFEST_SCHEMA, **self.extra, "counts": counts},
+                                    "frames", (self._text[n] for n in names))
         self._written = time.monotonic()
+        self._took = self._written - start
         return path
 
     def write_soon(self) -> None:
-        """Write the manifest if the last write is :attr:`every_s` seconds old."""
-        if time.monotonic() - self._written >= self.every_s:
+        """Write the manifest if the last write is old enough (:class:`Manifest`)."""
+        if time.monotonic() - self._written >= max(self.every_s, 20.0 * self._took):
             self.write()

@@ -71,26 +71,33 @@ def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2
         No worker for ``worker_timeout`` seconds, or the scheduler is lost;
         tasks not finished are cancelled.
     """
-    from distributed import wait
+    from distributed import as_completed
     from distributed.comm.core import CommClosedError
 
     run = uuid.uuid4().hex[:8]
-    futures = {client.submit(fn, *args, key=f"georef-{name}-{run}", pure=False,
-                             retries=retries): name for name, args in tasks.items()}
+    names = list(tasks)
+    # one graph update for all the tasks (a submit per task costs a round of its own)
+    submitted = client.map(fn, *zip(*tasks.values()), key=[f"georef-{n}-{run}" for n in names],
+                           pure=False, retries=retries) if names else []
+    futures = dict(zip(submitted, names))
     pending = set(futures)
+    # as_completed follows each future once; a wait() on every pending future per
+    # completion would cost the client O(frames) per frame
+    finished = as_completed(submitted)
     alone_since = None
+    quiet_since = time.monotonic()
     try:
         while pending:
-            try:
-                done, pending = wait(pending, timeout=poll, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                done = set()
-            except (CommClosedError, OSError) as error:
-                raise ClusterError(f"lost the Dask scheduler at {address}: {error}; "
-                                   "rerun to resume") from None
+            done = finished.next_batch(block=False)
+            if not done:
+                time.sleep(min(poll, 0.05))
+                if time.monotonic() - quiet_since < poll:
+                    continue
+            quiet_since = time.monotonic()
             for future in done:
                 name = futures[future]
                 if future.status != "finished":
+                    pending.discard(future)
                     yield name, TaskFailure(future.exception())
                     continue
                 try:
@@ -99,8 +106,9 @@ def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2
                     # its worker died: the task's own copy, else Dask computes it again
                     result = read_back(name) if read_back is not None else None
                     if result is None:
-                        pending.add(future)
+                        finished.add(future)
                         continue
+                pending.discard(future)
                 future.release()  # the worker may drop its copy
                 yield name, result
             if done:

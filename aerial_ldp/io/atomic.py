@@ -31,7 +31,8 @@ from typing import Iterable, Iterator
 from aerial_ldp.errors import DataFileError, DiskFullError, OutputLockedError
 
 __all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "remove_leftovers",
-           "check_writable_dir", "output_lock", "LOCK_NAME", "TextBody"]
+           "check_writable_dir", "output_lock", "LOCK_NAME", "TextBody", "json_list_item",
+           "write_json_with_list"]
 
 _SUFFIX = ".part"
 # what mkstemp(prefix=".NAME.", suffix="[.EXT].part") makes, and nothing else
@@ -168,6 +169,30 @@ class TextBody:
 
     def close(self) -> None:
         self._file.close()
+
+
+def json_list_item(obj) -> str:
+    """``obj`` laid out as :func:`write_json` lays out an item of a top-level key's list."""
+    import textwrap
+
+    return textwrap.indent(json.dumps(obj, indent=2, allow_nan=False), "    ")
+
+
+def write_json_with_list(path, head: dict, key: str, items: Iterable[str]) -> Path:
+    """:func:`write_json` of ``{**head, key: [...]}``, the list streamed, byte for byte.
+
+    ``items`` are :func:`json_list_item` texts (any iterable, read once): a
+    document of any length is written in bounded memory, and a caller that
+    keeps its items' texts does not encode them again.
+    """
+    text = json.dumps({**head, key: []}, indent=2, allow_nan=False)
+    empty = "[]\n}"  # how the dump ends, the list being last
+    body, count = TextBody(), 0
+    for item in items:
+        body.write(("," if count else "") + "\n" + item)
+        count += 1
+    body.write("\n  ]\n}\n" if count else "]\n}\n")
+    return body.write_to(path, text[:-len(empty)] + "[")
 
 
 def remove_leftovers(directories: Iterable) -> list[Path]:

@@ -13,8 +13,6 @@ from its recovered pose).
 
 from __future__ import annotations
 
-import json
-import textwrap
 from pathlib import Path
 from typing import Iterable
 
@@ -23,7 +21,7 @@ import numpy as np
 from aerial_ldp.io.jsonfile import read_json
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import crs_label, reproject
-from aerial_ldp.io.atomic import TextBody, write_json
+from aerial_ldp.io.atomic import json_list_item, write_json, write_json_with_list
 
 __all__ = ["footprint_feature", "feature_collection", "write_geojson", "write_feature_collection",
            "read_geojson"]
@@ -55,14 +53,8 @@ def write_feature_collection(path, features: Iterable[dict]) -> Path:
     Streamed, one feature in memory at a time; the bytes are those of
     :func:`write_geojson` on the whole collection (2-space indented JSON).
     """
-    body, count = TextBody(), 0
-    for feature in features:
-        text = json.dumps(feature, indent=2, allow_nan=False)
-        # a list item two levels down: every line indented by 4 more spaces
-        body.write(("," if count else "") + "\n" + textwrap.indent(text, "    "))
-        count += 1
-    body.write("\n  ]\n}\n" if count else "]\n}\n")
-    return body.write_to(path, '{\n  "type": "FeatureCollection",\n  "features": [')
+    return write_json_with_list(path, {"type": "FeatureCollection"}, "features",
+                                map(json_list_item, features))
 
 
 def write_geojson(path, obj: dict) -> Path:

@@ -16,6 +16,7 @@ import contextlib
 import os
 import warnings
 from dataclasses import dataclass
+from typing import Iterator
 
 import numpy as np
 import rasterio
@@ -26,7 +27,7 @@ from rasterio.errors import NotGeoreferencedWarning, RasterioError
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
 
-__all__ = ["Raster", "RasterBands", "RasterInfo", "read_bands", "read_raster", "read_frame",
+__all__ = ["Raster", "RasterBands", "RasterInfo", "RasterWindows", "open_windows", "read_bands", "read_raster", "read_frame",
            "read_frame_bands", "read_preview", "read_info", "read_window", "to_gray"]
 
 
@@ -66,6 +67,14 @@ class Raster:
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         return inv.a * x + inv.b * y + inv.c, inv.d * x + inv.e * y + inv.f
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.data.shape
+
+    def window(self, rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray:
+        """The band's rows ``[r0, r1)`` and columns ``[c0, c1)`` (a view); as :class:`RasterWindows`."""
+        return self.data[rows[0]:rows[1], cols[0]:cols[1]]
 
     def bounds(self) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) in CRS units."""
@@ -327,3 +336,68 @@ def read_window(path: str | os.PathLike, rows: tuple[int, int], cols: tuple[int,
     with rasterio.Env(**cache), _opened(os.fspath(path), what) as ds:
         shape = None if out_shape is None else (bands, *out_shape)
         return ds.read(list(range(1, bands + 1)), window=window, out_shape=shape)
+
+
+class RasterWindows:
+    """An open raster read window by window, as :func:`read_raster` would see it.
+
+    ``window(rows, cols)`` is the same slice of :func:`read_raster`'s band
+    (grey for RGB) without reading the rest of the file: only the blocks
+    under the window are decoded, so memory stays bounded by the window
+    for an ortho of any size. Open it with :func:`open_windows`.
+
+    Attributes
+    ----------
+    path : str
+    shape : (H, W)
+    transform : affine.Affine
+    crs : pyproj.CRS or None
+    nodata : float or None
+    pixels_read : int
+        Pixels (per band) read so far.
+    """
+
+    def __init__(self, ds, path: str, what: str) -> None:
+        self._ds, self.path, self._what = ds, path, what
+        self.shape = (ds.height, ds.width)
+        self.transform = ds.transform
+        self.crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
+        self.nodata = ds.nodata
+        self.pixels_read = 0
+
+    def window(self, rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray:
+        """(h, w) grey pixels of rows ``[r0, r1)`` and columns ``[c0, c1)``."""
+        from rasterio.windows import Window
+
+        r0, r1 = max(int(rows[0]), 0), min(int(rows[1]), self.shape[0])
+        c0, c1 = max(int(cols[0]), 0), min(int(cols[1]), self.shape[1])
+        try:
+            bands = self._ds.read(list(range(1, self._ds.count + 1)),
+                                  window=Window(c0, r0, max(c1 - c0, 0), max(r1 - r0, 0)))
+        except (RasterioError, OSError, ValueError) as error:
+            raise DataFileError(f"{self._what} file {self.path!r} is corrupt or unreadable: "
+                                f"{error}") from error
+        self.pixels_read += bands.shape[1] * bands.shape[2]
+        # the same conversion as read_raster's, pixel by pixel
+        return to_gray(bands if len(bands) >= 3 else bands[0])
+
+
+@contextlib.contextmanager
+def open_windows(path: str | os.PathLike, *, what: str = "raster",
+                 require_crs: bool = True) -> Iterator[RasterWindows]:
+    """Open ``path`` for window reads (:class:`RasterWindows`); errors as :func:`read_bands`."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise DataFileError(f"{what} file {path!r} does not exist")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            ds = rasterio.open(path)
+    except (RasterioError, OSError, ValueError) as error:
+        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
+    # the caller's own errors in the block pass as they are (not "unreadable")
+    with ds:
+        windows = RasterWindows(ds, path, what)
+        if require_crs and windows.crs is None:
+            raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
+        yield windows
