@@ -143,7 +143,7 @@ def _tile_map(workers: int, scheduler: str | None):
         return
     from dask.distributed import Client, as_completed
 
-    from aerial_ldp.georef.batch import local_cluster
+    from aerial_ldp.georef.cluster import local_cluster
     from aerial_ldp.georef.job import single_threaded_libraries
 
     cluster = None if scheduler else local_cluster(workers)

@@ -67,6 +67,12 @@ def _worker_config() -> dict:
       ortho and the GeoTIFF writers is a fresh mmap with page faults (2.3 x
       the minor faults of a plain process on the same frames). The other
       variables (one OpenMP/MKL/OpenBLAS thread) stay.
+    - A quieter scheduler (it runs in the client's process and takes a core
+      share from the two workers of a 2-core machine): no work stealing (every
+      frame costs about the same, and the scheduler hands the queued tasks
+      out as workers free up), the event-loop watchdog every second instead
+      of every 20 ms, the system monitor every 2 s; with no dashboard
+      (:func:`local_cluster`), 6 % of a core idle becomes 2 %.
     """
     import dask
     import distributed  # noqa: F401 - loads the distributed.* defaults
@@ -74,13 +80,19 @@ def _worker_config() -> dict:
     env = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))
     env["MALLOC_TRIM_THRESHOLD_"] = None  # None: not set in the worker's environment
     return {"distributed.worker.profile.enabled": False,
-            "distributed.nanny.pre-spawn-environ": env}
+            "distributed.nanny.pre-spawn-environ": env,
+            "distributed.scheduler.work-stealing": False,
+            "distributed.admin.tick.interval": "1s",
+            "distributed.admin.system-monitor.interval": "2s"}
 
 
 def local_cluster(workers: int):
     """A Dask ``LocalCluster`` of ``workers`` single-threaded processes set up for frames.
 
-    The caller closes it. Worker settings: :func:`_worker_config`.
+    The caller closes it. Settings: :func:`_worker_config`. No dashboard: its
+    port would be a random one nobody is told (a scheduler started with
+    ``dask scheduler`` for ``--scheduler`` has its own), and it costs the
+    client's process CPU all along.
     """
     import dask
     from dask.distributed import LocalCluster
@@ -91,5 +103,5 @@ def local_cluster(workers: int):
     verbose = logging.getLogger("aerial_ldp").isEnabledFor(logging.INFO)
     with dask.config.set(_worker_config()), sigint_ignored():
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=":0",
+                            dashboard_address=None,
                             silence_logs=logging.ERROR if verbose else logging.CRITICAL)

@@ -46,3 +46,37 @@ def test_permanence_refuses_a_colour_image_of_another_size():
     gray, rgb, ij = _scene()
     with pytest.raises(InputError, match="colour"):
         permanence(gray, ij, 21, colour=rgb[:100])
+
+
+def test_stable_against_reads_only_windows_of_the_other_ortho_with_the_same_result(tmp_path):
+    import rasterio
+
+    from aerial_ldp.frontend import LandmarkDatabase, LandmarkOptions
+    from aerial_ldp.frontend.landmark_tiles import build_landmarks
+    from aerial_ldp.frontend.stability import stable_against
+    from aerial_ldp.io.raster import open_windows, read_raster
+    from tests.frontend._scene import make_scene, texture
+
+    scene = make_scene(tmp_path, size=800, seed=4)
+    written, n = build_landmarks(scene.ortho_path, tmp_path / "db.gpkg", dem=scene.dem_path,
+                                 options=LandmarkOptions(count=12), progress=False)
+    db = LandmarkDatabase.load(written)
+    # the other date: another sensor's grey levels, the west half rebuilt, some nodata
+    other = 255.0 - 255.0 * (scene.ortho / 255.0) ** 0.7
+    other[:, :400] = texture(800, 9)[:, :400]
+    other[700:, 700:] = 0
+    path = tmp_path / "other.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=800, height=800, count=1, dtype="uint8",
+                       crs="EPSG:32610", transform=scene.transform, nodata=0, tiled=True,
+                       blockxsize=64, blockysize=64) as ds:
+        ds.write(other.astype(np.uint8), 1)
+    whole, whole_summary = stable_against(db, read_raster(path, what="other ortho"))
+    with open_windows(path, what="other ortho") as windows:
+        kept, summary = stable_against(db, windows)
+        read = windows.pixels_read
+    assert summary == whole_summary
+    assert 0 < summary["kept"] < summary["tested"] == n
+    np.testing.assert_array_equal(kept.xyz, whole.xyz)
+    np.testing.assert_array_equal(kept.chips, whole.chips)
+    # one window (template + search + descriptor margins) per landmark tested, not the ortho
+    assert 0 < read <= n * 70 * 70 < 0.15 * 800 * 800

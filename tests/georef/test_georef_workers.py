@@ -20,6 +20,9 @@ def test_georef_worker_config_drops_the_profiler_and_the_malloc_trim_threshold()
     config = _worker_config()
     env = config["distributed.nanny.pre-spawn-environ"]
     assert config["distributed.worker.profile.enabled"] is False
+    # the scheduler in the client's process: no work stealing, a slow watchdog
+    assert config["distributed.scheduler.work-stealing"] is False
+    assert dask.utils.parse_timedelta(config["distributed.admin.tick.interval"]) == 1.0
     assert env["MALLOC_TRIM_THRESHOLD_"] is None
     assert str(env["OMP_NUM_THREADS"]) == "1"  # Dask's one-thread settings are kept
 
