@@ -33,8 +33,7 @@ from pathlib import Path
 
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import as_crs
-from aerial_ldp.io.atomic import TextBody
-from aerial_ldp.io.result_json import FrameRecord
+from aerial_ldp.io.result_json import FrameRecord, RecordsText
 
 __all__ = ["GCPListWriter", "format_gcp_list", "write_gcp_list", "read_gcp_list", "check_image_name",
            "OPENSFM_PIXEL_OFFSET"]
@@ -61,56 +60,29 @@ def _srs(crs) -> str:
     return f"{auth[0]}:{auth[1]}" if auth and auth[0] == "EPSG" else c.to_proj4()
 
 
-class GCPListWriter:
-    """ODM's gcp_list.txt built one record at a time; ``add`` in order, then write.
+class GCPListWriter(RecordsText):
+    """ODM's gcp_list.txt built one record at a time (:class:`RecordsText`)."""
 
-    Memory: the lines spooled to disk past 1 MB.
-    """
-
-    def __init__(self) -> None:
-        self.crs: str | None = None
-        self._body = TextBody()
-
-    def add(self, r: FrameRecord) -> None:
-        if not r.ok:
-            return
-        if self.crs is None:
-            self.crs = r.crs
-        elif r.crs != self.crs:
-            raise DataFileError(f"frames are in different CRSs: {sorted({self.crs, r.crs})}")
+    def lines(self, r: FrameRecord) -> str:
         name = check_image_name(Path(r.image).name, "ODM's gcp_list.txt")
         lines = []
         for m in r.consensus_matches():
             x, y, z = m.point_crs
             u, v = (p - OPENSFM_PIXEL_OFFSET for p in m.pixel)
             lines.append(f"{x:.4f} {y:.4f} {z:.4f} {u:.3f} {v:.3f} {name} {m.id}\n")
-        self._body.write("".join(lines))
+        return "".join(lines)
 
-    def _head(self) -> str:
+    def head(self) -> str:
         return "" if self.crs is None else _srs(self.crs) + "\n"
-
-    def text(self) -> str:
-        text = self._body.text(self._head())
-        self._body.close()
-        return text
-
-    def write(self, path) -> Path:
-        return self._body.write_to(path, self._head())
 
 
 def format_gcp_list(records) -> str:
-    writer = GCPListWriter()
-    for r in records:
-        writer.add(r)
-    return writer.text()
+    return GCPListWriter().text(records)
 
 
 def write_gcp_list(path, records) -> Path:
     """Write the gcp_list.txt of ``records`` (any iterable, read once)."""
-    writer = GCPListWriter()
-    for r in records:
-        writer.add(r)
-    return writer.write(path)
+    return GCPListWriter().write(path, records)
 
 
 def read_gcp_list(path) -> tuple[str, list[dict]]:

@@ -28,8 +28,7 @@ import numpy as np
 from aerial_ldp.camera import rotation_from_omega_phi_kappa, R_PHOTO_FROM_CAM
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import as_crs
-from aerial_ldp.io.atomic import TextBody
-from aerial_ldp.io.result_json import FrameRecord
+from aerial_ldp.io.result_json import FrameRecord, RecordsText
 
 __all__ = ["OPKWriter", "format_opk", "write_opk", "read_opk"]
 
@@ -43,27 +42,14 @@ def _crs_line(crs) -> str:
     return f"# CoordinateSystem: {c.name}{code}"
 
 
-class OPKWriter:
-    """The OPK file built one record at a time (a batch's frames, read one by one).
-
-    ``add`` the records in order (failed ones are skipped), then
-    :meth:`write` it or take its :meth:`text`. Memory: one line per frame,
-    spooled to disk past 1 MB.
-    """
+class OPKWriter(RecordsText):
+    """The OPK file built one record at a time (:class:`RecordsText`)."""
 
     def __init__(self, photo_ids: dict[str, str] | None = None) -> None:
+        super().__init__()
         self.photo_ids = photo_ids or {}
-        self.crs: str | None = None
-        self.count = 0
-        self._body = TextBody()
 
-    def add(self, r: FrameRecord) -> None:
-        if not r.ok:
-            return
-        if self.crs is None:
-            self.crs = r.crs
-        elif r.crs != self.crs:
-            raise DataFileError(f"frames are in different CRSs: {sorted({self.crs, r.crs})}")
+    def lines(self, r: FrameRecord) -> str:
         x, y, z = r.center["crs"]
         opk = np.array(r.attitude["omega_phi_kappa"])
         M = (rotation_from_omega_phi_kappa(opk, degrees=True).T @ R_PHOTO_FROM_CAM.T).T
@@ -71,36 +57,21 @@ class OPKWriter:
         name = self.photo_ids.get(r.frame, Path(r.image).name)
         vals = [f"{x:.6f}", f"{y:.6f}", f"{z:.6f}"] + [f"{a:.8f}" for a in opk]
         vals += [f"{m:.10f}" for m in M.ravel()]
-        self._body.write("\t".join([name] + vals) + "\n")
-        self.count += 1
+        return "\t".join([name] + vals) + "\n"
 
-    def _head(self) -> str:
+    def head(self) -> str:
         crs = _crs_line(self.crs) if self.count else "# CoordinateSystem: (none)"
         return "\n".join([crs, f"# Cameras ({self.count})", HEADER]) + "\n"
-
-    def text(self) -> str:
-        text = self._body.text(self._head())
-        self._body.close()
-        return text
-
-    def write(self, path) -> Path:
-        return self._body.write_to(path, self._head())
 
 
 def format_opk(records, photo_ids: dict[str, str] | None = None) -> str:
     """Text of the OPK file for the successful ``records`` (one CRS for all)."""
-    writer = OPKWriter(photo_ids)
-    for r in records:
-        writer.add(r)
-    return writer.text()
+    return OPKWriter(photo_ids).text(records)
 
 
 def write_opk(path, records) -> Path:
     """Write the OPK file of ``records`` (any iterable, read once)."""
-    writer = OPKWriter()
-    for r in records:
-        writer.add(r)
-    return writer.write(path)
+    return OPKWriter().write(path, records)
 
 
 def read_opk(path) -> dict[str, dict]:

@@ -42,10 +42,10 @@ from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import crs_label
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.geo.pose import geodetic_pose
-from aerial_ldp.io.atomic import write_json
+from aerial_ldp.io.atomic import TextBody, write_json
 
 __all__ = ["SCHEMA", "FrameRecord", "Match", "build_record", "failed_record",
-           "write_record", "read_record"]
+           "write_record", "read_record", "RecordsText"]
 
 SCHEMA = "aerial_ldp.frame/1"
 
@@ -213,3 +213,50 @@ def read_record(path) -> FrameRecord:
     if d.get("schema") != SCHEMA:
         raise DataFileError(f"result `{path}` is not an aerial_ldp frame result")
     return FrameRecord.from_dict(d)
+
+
+class RecordsText:
+    """A text export of the solved records in one CRS, built one record at a time.
+
+    ``add`` the records in order (failed ones are skipped), then :meth:`write`
+    the file or take its :meth:`text`. The lines are spooled (to disk past
+    1 MB), so a batch of any size is exported in bounded memory. A subclass
+    gives a record's :meth:`lines` and the :meth:`head`, which may use
+    ``crs`` and ``count`` (known once every record is in).
+    """
+
+    def __init__(self) -> None:
+        self.crs: str | None = None
+        self.count = 0
+        self._body = TextBody()
+
+    def lines(self, record: FrameRecord) -> str:
+        raise NotImplementedError
+
+    def head(self) -> str:
+        raise NotImplementedError
+
+    def add(self, record: FrameRecord) -> None:
+        if not record.ok:
+            return
+        if self.crs is None:
+            self.crs = record.crs
+        elif record.crs != self.crs:
+            raise DataFileError(f"frames are in different CRSs: {sorted({self.crs, record.crs})}")
+        self._body.write(self.lines(record))
+        self.count += 1
+
+    def text(self, records=()) -> str:
+        """The whole text, after adding ``records`` (any iterable, read once)."""
+        for r in records:
+            self.add(r)
+        try:
+            return self._body.text(self.head())
+        finally:
+            self._body.close()
+
+    def write(self, path, records=()) -> Path:
+        """Write the file atomically, after adding ``records`` (any iterable, read once)."""
+        for r in records:
+            self.add(r)
+        return self._body.write_to(path, self.head())
