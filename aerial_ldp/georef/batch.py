@@ -19,10 +19,16 @@ result JSON in the directory -- so a kill at any instant loses no finished
 frame and duplicates nothing.
 
 Distribution: ``workers == 1`` runs in this process; ``workers > 1`` starts
-a Dask ``LocalCluster`` of that many single-threaded worker processes;
-``scheduler=ADDRESS`` connects to a running Dask scheduler. Dask does the
-scheduling (and the retries after lost workers,
-:mod:`aerial_ldp.georef.scheduling`); there is no hand-made process pool.
+a Dask ``LocalCluster`` of that many single-threaded worker processes
+(:mod:`aerial_ldp.georef.cluster`); ``scheduler=ADDRESS`` connects to a
+running Dask scheduler. Dask does the scheduling (and the retries after lost
+workers, :mod:`aerial_ldp.georef.scheduling`); there is no hand-made process
+pool. The execution loop is :mod:`aerial_ldp.georef.execute`, Ctrl-C
+:mod:`aerial_ldp.georef.interrupt`, the manifest
+:mod:`aerial_ldp.georef.manifest`. The client keeps a small
+:class:`~aerial_ldp.georef.directory.ResultEntry` per frame, never its record,
+and the batch exports are streamed from the result JSONs: its memory does not
+grow with the batch.
 
 References
 ----------
