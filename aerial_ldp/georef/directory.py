@@ -21,7 +21,7 @@ from aerial_ldp.errors import DataFileError
 from aerial_ldp.georef.fingerprint import changes
 from aerial_ldp.georef.inputs import FRAMES_DIR
 from aerial_ldp.io.atomic import check_writable_dir, output_lock, remove_leftovers
-from aerial_ldp.io.result_json import FrameRecord, read_record
+from aerial_ldp.io.result_json import FrameRecord, failed_record, read_record
 
 __all__ = ["claim", "read_results", "complete", "reuse", "check_same_local_frame", "ResultEntry",
            "RecordsOnDisk"]
@@ -99,20 +99,31 @@ class RecordsOnDisk(Sequence):
     out : Path
         The batch's output directory.
     entries : list of ResultEntry
-        The frames, in order; each is read from ``out / outputs["result"]``.
+        The frames, in order; each is read from ``out / outputs["result"]``
+        (a frame whose task failed after an earlier run finished it reads
+        as its failure, not as the earlier result).
     """
 
     def __init__(self, out: Path, entries: list[ResultEntry]) -> None:
         self.out = Path(out)
-        self._paths = [e.outputs.get("result", f"{FRAMES_DIR}/{e.frame}.json") for e in entries]
+        self._entries = list(entries)
 
     def __len__(self) -> int:
-        return len(self._paths)
+        return len(self._entries)
+
+    def _read(self, entry: ResultEntry) -> FrameRecord:
+        path = self.out / entry.outputs.get("result", f"{FRAMES_DIR}/{entry.frame}.json")
+        record = read_record(path)
+        if record.status != entry.status or record.fingerprint != entry.fingerprint:
+            # a task that failed on the cluster left an older finished result in place
+            record = failed_record(entry.frame, entry.image, entry.reason,
+                                   outputs=dict(entry.outputs), fingerprint=entry.fingerprint)
+        return record
 
     def __getitem__(self, index):
         if isinstance(index, slice):
-            return [read_record(self.out / p) for p in self._paths[index]]
-        return read_record(self.out / self._paths[index])
+            return [self._read(e) for e in self._entries[index]]
+        return self._read(self._entries[index])
 
 
 def read_results(out: Path) -> dict[str, ResultEntry]:
