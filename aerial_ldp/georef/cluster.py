@@ -103,5 +103,7 @@ def local_cluster(workers: int):
     verbose = logging.getLogger("aerial_ldp").isEnabledFor(logging.INFO)
     with dask.config.set(_worker_config()), sigint_ignored():
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None,
+                            # a free port for the scheduler's HTTP server (/health);
+                            # without the dashboard's pages and their periodic work
+                            dashboard_address=":0", scheduler_kwargs={"dashboard": False},
                             silence_logs=logging.ERROR if verbose else logging.CRITICAL)
