@@ -21,7 +21,8 @@ from aerial_ldp.errors import DataFileError
 from aerial_ldp.georef.fingerprint import changes
 from aerial_ldp.georef.inputs import FRAMES_DIR
 from aerial_ldp.io.atomic import check_writable_dir, output_lock, remove_leftovers
-from aerial_ldp.io.result_json import FrameRecord, failed_record, read_record
+from aerial_ldp.io.jsonfile import read_json
+from aerial_ldp.io.result_json import SCHEMA, FrameRecord, failed_record, read_record
 
 __all__ = ["claim", "read_results", "complete", "reuse", "check_same_local_frame", "ResultEntry",
            "RecordsOnDisk"]
@@ -82,6 +83,27 @@ class ResultEntry:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    @classmethod
+    def read(cls, path) -> "ResultEntry":
+        """The entry of the result JSON at ``path``, without building its record (the matches).
+
+        Raises
+        ------
+        DataFileError
+            Unreadable, or not a frame result.
+        """
+        d = read_json(path, None, "result `{path}` cannot be read: {error}")
+        try:
+            if d.get("schema") != SCHEMA:
+                raise KeyError("schema")
+            return cls(frame=d["frame"], image=d["image"], status=d["status"],
+                       reason=d.get("reason", ""), warnings=list(d.get("warnings") or []),
+                       outputs=dict(d.get("outputs") or {}),
+                       fingerprint=d.get("fingerprint") or {}, local_frame=d.get("local_frame"),
+                       weak=bool((d.get("stats") or {}).get("weak", False)))
+        except (AttributeError, KeyError, TypeError):
+            raise DataFileError(f"result `{path}` is not an aerial_ldp frame result") from None
 
     @classmethod
     def of(cls, record: FrameRecord) -> "ResultEntry":

@@ -1,11 +1,12 @@
 """The execution loop of a batch: frames run in this process or as Dask tasks.
 
 Each frame is one call of :func:`aerial_ldp.georef.job.run_frame` with its
-own small context. On Dask the task returns the frame's
-:class:`~aerial_ldp.georef.directory.ResultEntry` (a few hundred bytes), not
-its record: the record is in the result JSON the task wrote, and the client
-has no use for its matches while the batch runs. A task whose worker died
-after it finished is read back from that JSON.
+own small context. On Dask the client reads a finished frame's
+:class:`~aerial_ldp.georef.directory.ResultEntry` (a few hundred bytes) from
+the result JSON the task wrote last, without building its record: it has no
+use for the matches while the batch runs, and a worker that died right after
+the frame costs nothing. The task returns the same entry (fetched only when
+the JSON cannot be read).
 """
 
 from __future__ import annotations
@@ -68,10 +69,9 @@ def execute(todo: list[Path], context: BatchContext, fingerprints: dict, nav_ent
         stage(bar, "georef")
         address = scheduler or client.scheduler.address
 
-        def read_back(name):  # a finished task wrote its record last
+        def read_back(name):  # the task wrote its record last: no need to fetch it
             try:
-                return ResultEntry.of(read_record(Path(context.out_dir)
-                                                  / outputs_for(name)["result"]))
+                return ResultEntry.read(Path(context.out_dir) / outputs_for(name)["result"])
             except DataFileError:
                 return None
 

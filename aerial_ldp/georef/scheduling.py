@@ -9,9 +9,9 @@ When no worker is left, the client waits ``worker_timeout`` seconds for one
 to come back (a nanny restarting it, a new ``dask worker``), then stops with
 :class:`~aerial_ldp.errors.ClusterError`. A task can finish and its worker die
 before the client fetched the result: Dask then computes it again, once a
-worker is back. ``read_back(name)`` lets the caller take such a task's
+worker is back. ``read_back(name)`` lets the caller take a finished task's
 result from where the task put it (a frame's result JSON, on the shared file
-system) instead.
+system) instead of fetching it from the worker at all.
 """
 
 from __future__ import annotations
@@ -61,9 +61,8 @@ def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2
         The scheduler's address, for the messages.
     read_back : callable, optional
         ``read_back(name)``: a finished task's result read from where the
-        task stored it, or None; used when the result cannot be fetched
-        from the worker within ``fetch_timeout`` seconds (else Dask computes
-        it again).
+        task stored it, or None to fetch it from the worker (within
+        ``fetch_timeout`` seconds, else Dask computes it again).
 
     Raises
     ------
@@ -100,13 +99,12 @@ def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2
                     pending.discard(future)
                     yield name, TaskFailure(future.exception())
                     continue
-                try:
-                    result = future.result(timeout=fetch_timeout)
-                except TimeoutError:
-                    # its worker died: the task's own copy, else Dask computes it again
-                    result = read_back(name) if read_back is not None else None
-                    if result is None:
-                        finished.add(future)
+                result = read_back(name) if read_back is not None else None
+                if result is None:
+                    try:
+                        result = future.result(timeout=fetch_timeout)
+                    except TimeoutError:
+                        finished.add(future)  # its worker died: Dask computes it again
                         continue
                 pending.discard(future)
                 future.release()  # the worker may drop its copy
