@@ -292,7 +292,9 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
         cons = record.consensus_matches()
         gcps = ground_control_points([m.pixel for m in cons], [m.point_crs for m in cons],
                                      [m.id for m in cons])
-        write_frame_gcps(out / rel["gcps_tiff"], image, gcps, crs_wkt, compress=opts.compress)
+        # a TIFF frame is copied with the GCPs added, not decoded and re-encoded
+        write_frame_gcps(out / rel["gcps_tiff"], image, gcps, crs_wkt, compress=opts.compress,
+                         source=record.image)
         outputs["gcps_tiff"] = rel["gcps_tiff"]
         timings["gcps_tiff"] = time.perf_counter() - t
     if context.dem:

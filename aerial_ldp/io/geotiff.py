@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import shutil
 import tempfile
 import threading
 import warnings
@@ -100,27 +101,58 @@ def _bands(image: np.ndarray) -> np.ndarray:
     return img[None] if img.ndim == 2 else np.moveaxis(img, -1, 0)
 
 
-def write_frame_gcps(path, image: np.ndarray, gcps, crs, *, compress: str = "zstd") -> Path:
+def write_frame_gcps(path, image: np.ndarray, gcps, crs, *, compress: str = "zstd",
+                     source=None) -> Path:
     """Write ``image`` (H, W[, C]) with ``gcps`` (rasterio GroundControlPoint) in ``crs``.
 
     The raster has no geotransform: GIS tools warp it through the GCPs
     (``gdalwarp -tps`` or a polynomial fit). GeoTIFF tie points carry no ids;
     they are stored in the order of the result JSON's ``consensus_ids``.
+
+    ``source``: the frame file ``image`` was read from. When it is a TIFF
+    without georeferencing (no geotransform, GCPs or RPCs) and holds exactly
+    ``image``'s bands, the product is a byte-for-byte copy of it with the GCPs
+    added to its tags: the same pixels without decoding or re-encoding them,
+    in the frame's own compression and layout (``compress`` is then not
+    used). Otherwise ``image`` is encoded with ``compress`` (256 px tiles).
     """
-    bands = _bands(image)
     path = Path(path)
-    profile = dict(_PROFILE, count=bands.shape[0], height=bands.shape[1], width=bands.shape[2],
-                   dtype=bands.dtype, **_compression(compress))
-    if min(bands.shape[1:]) < 256:
-        profile.update(tiled=False)
-        profile.pop("blockxsize"), profile.pop("blockysize")
+    gcp_crs = rasterio.crs.CRS.from_user_input(_wkt(crs))
+    copy = source is not None and _plain_tiff_of(source, image)
     with atomic_path(path) as tmp, warnings.catch_warnings(), _native_stderr_held():
         # the raster is placed by its GCPs, not by a geotransform: expected
         warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+        if copy:
+            shutil.copyfile(source, tmp)
+            with rasterio.open(tmp, "r+") as dst:
+                dst.gcps = (list(gcps), gcp_crs)
+            return path
+        bands = _bands(image)
+        profile = dict(_PROFILE, count=bands.shape[0], height=bands.shape[1],
+                       width=bands.shape[2], dtype=bands.dtype, **_compression(compress))
+        if min(bands.shape[1:]) < 256:
+            profile.update(tiled=False)
+            profile.pop("blockxsize"), profile.pop("blockysize")
         with rasterio.open(tmp, "w", **profile) as dst:
             dst.write(bands)
-            dst.gcps = (list(gcps), rasterio.crs.CRS.from_user_input(_wkt(crs)))
+            dst.gcps = (list(gcps), gcp_crs)
     return path
+
+
+def _plain_tiff_of(source, image: np.ndarray) -> bool:
+    """``source`` is a TIFF without georeferencing holding ``image``'s bands (so a copy is it)."""
+    img = np.asarray(image)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+            with rasterio.open(source) as src:
+                return (src.driver == "GTiff" and src.crs is None and not src.gcps[0]
+                        and src.rpcs is None and src.transform.is_identity
+                        and (src.height, src.width) == img.shape[:2]
+                        and src.count == (img.shape[2] if img.ndim == 3 else 1)
+                        and all(np.dtype(d) == img.dtype for d in src.dtypes))
+    except rasterio.errors.RasterioIOError:
+        return False
 
 
 def write_ortho(path, ortho: Ortho, *, compress: str = "zstd", cog: bool = True) -> Path:

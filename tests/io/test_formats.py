@@ -133,6 +133,75 @@ def test_frame_geotiff_carries_the_consensus_gcps(records, tmp_path):
     assert np.allclose([[g.x, g.y, g.z] for g in back], [m.point_crs for m in cons])
 
 
+def _gcps_of(record):
+    cons = record.consensus_matches()
+    return cons, ground_control_points([m.pixel for m in cons], [m.point_crs for m in cons],
+                                       [m.id for m in cons])
+
+
+def test_frame_geotiff_of_a_tiff_frame_is_the_frame_file_with_the_gcps_added(records, tmp_path):
+    # a TIFF frame is copied byte for byte (its LZW strips kept) and only the GCPs are added;
+    # gdalwarp places the copy through them like the encoded GeoTIFF
+    import subprocess
+
+    cons, gcps = _gcps_of(records[0])
+    img = np.random.default_rng(1).integers(0, 255, (300, 400, 3), dtype=np.uint8)
+    frame = tmp_path / "frame.tif"
+    with rasterio.open(frame, "w", driver="GTiff", width=400, height=300, count=3, dtype="uint8",
+                       compress="lzw", photometric="rgb") as dst:
+        dst.write(np.moveaxis(img, -1, 0))
+    copied = write_frame_gcps(tmp_path / "copy.tif", img, gcps, "EPSG:32610", source=frame)
+    encoded = write_frame_gcps(tmp_path / "enc.tif", img, gcps, "EPSG:32610")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+        with rasterio.open(copied) as a, rasterio.open(encoded) as b:
+            assert a.compression.name == "lzw" and b.compression.name == "zstd"
+            assert np.array_equal(a.read(), b.read())
+            assert np.array_equal(np.moveaxis(a.read(), 0, -1), img)
+            ga, ca = a.gcps
+            gb, cb = b.gcps
+            assert ca.to_epsg() == cb.to_epsg() == 32610
+            for one in (ga, gb):
+                assert np.allclose([[g.col, g.row, g.x, g.y, g.z] for g in one],
+                                   [[*m.pixel, *m.point_crs] for m in cons])
+    # the frame's bytes stay as they were; the new directory (with the GCPs) goes after them
+    before, after = frame.read_bytes(), copied.read_bytes()
+    assert after[8:len(before)] == before[8:] and len(after) > len(before)
+    assert not list(tmp_path.glob("*.aux.xml"))  # the GCPs are in the TIFF, not a side-car
+    warped = {}
+    for name in ("copy", "enc"):
+        out = tmp_path / f"{name}_warped.tif"
+        subprocess.run(["gdalwarp", "-q", "-order", "1", "-tr", "5", "5",
+                        str(tmp_path / f"{name}.tif"), str(out)], check=True)
+        with rasterio.open(out) as w:
+            warped[name] = (w.transform, w.read())
+    assert warped["copy"][0] == warped["enc"][0]
+    assert np.array_equal(warped["copy"][1], warped["enc"][1])
+
+
+def test_frame_geotiff_is_encoded_when_the_frame_is_not_a_plain_tiff(records, tmp_path):
+    # a georeferenced TIFF (a copy would carry a geotransform beside the GCPs) and a PNG
+    _, gcps = _gcps_of(records[0])
+    img = np.random.default_rng(2).integers(0, 255, (300, 400), dtype=np.uint8)
+    geo = tmp_path / "geo.tif"
+    with rasterio.open(geo, "w", driver="GTiff", width=400, height=300, count=1, dtype="uint8",
+                       crs="EPSG:32610", transform=rasterio.Affine(1, 0, 5e5, 0, -1, 4e6)) as dst:
+        dst.write(img, 1)
+    png = tmp_path / "frame.png"
+    with rasterio.open(png, "w", driver="PNG", width=400, height=300, count=1,
+                       dtype="uint8") as dst:
+        dst.write(img, 1)
+    for source in (geo, png):
+        out = write_frame_gcps(tmp_path / f"{source.stem}.gcps.tif", img, gcps, "EPSG:32610",
+                               source=source)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+            with rasterio.open(out) as src:
+                assert src.compression.name == "zstd" and src.transform.is_identity
+                assert src.crs is None and len(src.gcps[0]) == len(gcps)
+                assert np.array_equal(src.read(1), img)
+
+
 def test_ortho_geotiff_has_transform_crs_and_mask(tmp_path):
     img = np.full((20, 30), 7, np.uint8)
     valid = np.ones((20, 30), bool)
