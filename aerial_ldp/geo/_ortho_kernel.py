@@ -8,6 +8,13 @@ as ``cv2.remap`` with a NaN border), its camera-frame coordinates
 exactly transformed nodes, and its frame pixel. Fused, it reads and writes
 each cell once instead of the ~30 full-array passes of the numpy form.
 
+A cell seen by the frame is clamped to the frame's pixel centres (a bilinear
+sample within half a pixel of the edge is the edge pixel, as
+``BORDER_REPLICATE`` gives it); a cell it does not see points well outside
+the frame, so ``cv2.remap`` with ``BORDER_CONSTANT`` makes it 0 without a
+mask pass over the sampled bands (the same ortho, bit for bit, at a third of
+the sampling time).
+
 References
 ----------
 Fischler & Bolles (1981), Sec. IV.E: with the camera's location and attitude
@@ -33,10 +40,17 @@ def _node_interval(k: int, nodes: np.ndarray):
     return lo, (k - nodes[lo]) / width if width > 0 else 0.0
 
 
+OFF = -4.0  # a pixel position whose 2 x 2 neighbourhood is all outside the frame
+
+
 @numba.njit(**_JIT)
 def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, node_rows,
                node_cols, nodes_a, nodes_b, fx, fy, ppx, ppy, width, height, lens, level):
-    """(u, v, valid, x_cam, no_height) frame pixel maps (OpenCV convention, -1 where invalid).
+    """(u, v, valid, x_cam, no_height) frame pixel maps (OpenCV convention) of a block.
+
+    ``u, v`` (nr, nc) float32: the OpenCV pixel (pixel 0's centre at 0) of
+    every cell the frame sees, clamped to its pixel centres; :data:`OFF`
+    elsewhere.
 
     Parameters
     ----------
@@ -64,11 +78,12 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
         A typical terrain height: ``no_height`` counts the cells without a DEM
         height (off the DEM, nodata) that the frame would see at that height.
     """
-    u = np.empty((nr, nc), np.float32)
-    v = np.empty((nr, nc), np.float32)
+    u = np.full((nr, nc), OFF, np.float32)
+    v = np.full((nr, nc), OFF, np.float32)
     valid = np.zeros((nr, nc), np.bool_)
     x_cam = np.full((3, nr, nc) if lens else (3, 1, 1), np.nan)
     no_height = 0
+    umax, vmax = width - 1.0, height - 1.0
     H, W = heights.shape
     kc = np.empty(nc, np.int64)
     sc = np.empty(nc)
@@ -91,8 +106,6 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
         fr = drow - r_lo
         row_ok = r_lo >= 0 and r_lo + 1 <= H - 1
         for j in range(nc):
-            u[i, j] = -1.0
-            v[i, j] = -1.0
             h = np.nan
             c_lo = int(np.floor(dcol[j]))
             if row_ok and c_lo >= 0 and c_lo + 1 <= W - 1:
@@ -124,7 +137,7 @@ def pixel_maps(heights, dem_ac, dem_ef, x_first, y_first, gsd, r0, c0, nr, nc, n
                 x_cam[0, i, j], x_cam[1, i, j], x_cam[2, i, j] = x, y, z
                 continue
             if uu >= -0.5 and uu <= width - 0.5 and vv >= -0.5 and vv <= height - 0.5:
-                u[i, j] = uu
-                v[i, j] = vv
+                u[i, j] = min(max(uu, 0.0), umax)
+                v[i, j] = min(max(vv, 0.0), vmax)
                 valid[i, j] = True
     return u, v, valid, x_cam, no_height

@@ -14,10 +14,12 @@ them; CRS -> ENU departs from bilinear over 128 cells by a fraction of a
 millimetre (the earth's curvature, ``L^2 / 16 R``). The DEM heights are
 sampled at every cell, so relief is exact. The per-cell pass (height, ray,
 pixel) is one compiled loop (:mod:`aerial_ldp.geo._ortho_kernel`), then
-``cv2.remap`` samples the frame. ``tests/geo/test_ortho.py`` measures the
-maps < 0.01 px from a per-cell exact projection. No visibility test: cells hidden behind relief take the colour of
-the terrain in front (a true ortho needs a z-buffer; at aerial look angles
-over moderate relief the difference is small).
+``cv2.remap`` samples the frame, 0 where the frame does not see the cell
+(the maps point outside it). ``tests/geo/test_ortho.py`` measures the maps
+< 0.01 px from a per-cell exact projection. No visibility test: cells
+hidden behind relief take the colour of the terrain in front (a true ortho
+needs a z-buffer; at aerial look angles over moderate relief the difference
+is small).
 
 References
 ----------
@@ -37,7 +39,7 @@ from affine import Affine
 from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.errors import InputError
 from aerial_ldp.geo.dem import Dem
-from aerial_ldp.geo._ortho_kernel import pixel_maps
+from aerial_ldp.geo._ortho_kernel import OFF, pixel_maps
 from aerial_ldp.geo.frame import LocalFrame
 
 __all__ = ["Ortho", "ortho_grid", "orthorectify", "ortho_blocks", "BLOCK"]
@@ -148,15 +150,16 @@ def ortho_blocks(image: np.ndarray, camera: Camera, pose: Pose, dem: Dem, frame:
     # camera-frame coordinates are affine in h per cell: x_cam = R (e0 - C) + h R dh
     nodes_a = ((e0 - pose.center) @ pose.R.T).reshape(len(in_), len(jn), 3)
     nodes_b = (dh @ pose.R.T).reshape(len(in_), len(jn), 3)
-    maps = _Maps(dem.heights.astype(np.float32), ~dem.transform, transform, camera, jn, in_,
-                 nodes_a, nodes_b)
+    maps = _Maps(np.asarray(dem.heights, dtype=np.float32), ~dem.transform, transform, camera,
+                 jn, in_, nodes_a, nodes_b)
     for r0 in range(0, rows, block):
         for c0 in range(0, cols, block):
             nr, nc = min(block, rows - r0), min(block, cols - c0)
             u, v, valid, no_height = maps.block(r0, c0, nr, nc)
-            out = cv2.remap(img, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-            # 0 off the frame: one multiply (a boolean-mask store is slow on (h, w, bands))
-            np.multiply(out, valid[..., None] if out.ndim == 3 else valid, out=out)
+            # cells the frame does not see point outside it: 0 by the constant border (valid
+            # cells are clamped to the pixel centres, which is BORDER_REPLICATE for them)
+            out = cv2.remap(img, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                            borderValue=0)
             yield r0, c0, out, valid, no_height
 
 
@@ -166,14 +169,21 @@ class _Maps:
     def __init__(self, heights, inv, transform, camera, jn, in_, nodes_a, nodes_b):
         self.heights, self.inv, self.transform, self.camera = heights, inv, transform, camera
         self.jn, self.in_, self.a, self.b = jn, in_, nodes_a, nodes_b
-        finite = heights[np.isfinite(heights)]
+        # a typical height (for counting DEM holes only): a strided sample of <= ~10^5 cells
+        step = max(1, int(np.sqrt(heights.size / 1e5)))
+        sample = heights[::step, ::step]
+        finite = sample[np.isfinite(sample)]
         self.level = float(np.median(finite)) if finite.size else 0.0
         self.f = np.float32(camera.focal_px)
         self.pp = (np.float32(camera.principal_point[0] - 0.5),  # OpenCV: pixel (0, 0) centre at 0
                    np.float32(camera.principal_point[1] - 0.5))
 
     def block(self, r0: int, c0: int, nr: int, nc: int):
-        """(u, v, valid, no_height) of cells ``[r0, r0 + nr) x [c0, c0 + nc)`` (-1 where invalid)."""
+        """(u, v, valid, no_height) of cells ``[r0, r0 + nr) x [c0, c0 + nc)``.
+
+        ``u, v``: OpenCV pixel of the cells seen, clamped to the frame's pixel
+        centres, :data:`~aerial_ldp.geo._ortho_kernel.OFF` elsewhere.
+        """
         t, inv, cam = self.transform, self.inv, self.camera
         lens = cam.model != "SIMPLE_PINHOLE"
         u, v, valid, x_cam, no_height = pixel_maps(
@@ -190,8 +200,8 @@ class _Maps:
                 v = (uv[:, 1] - 0.5).astype(np.float32).reshape(nr, nc)
                 valid = (u >= -0.5) & (u <= cam.width - 0.5) & (v >= -0.5) \
                     & (v <= cam.height - 0.5)  # NaN (off the DEM, behind) compares False
-            u[~valid] = -1.0
-            v[~valid] = -1.0
+            u = np.where(valid, np.clip(u, 0, cam.width - 1), np.float32(OFF))
+            v = np.where(valid, np.clip(v, 0, cam.height - 1), np.float32(OFF))
         return u, v, valid, no_height
 
 

@@ -105,6 +105,45 @@ def test_ortho_block_maps_are_within_a_hundredth_of_a_pixel_of_the_exact_project
         y = tr.f - (r0 + ii + 0.5) * tr.a
         uv = cam.project(frame.enu_from_crs(np.column_stack([x.ravel(), y.ravel(),
                                                              dem.height(x, y).ravel()])), pose)
-        err = np.hypot(u.ravel() + 0.5 - uv[:, 0], v.ravel() + 0.5 - uv[:, 1])[valid.ravel()]
+        # the maps clamp the cells within half a pixel of the edge to the edge pixel's centre
+        ex = np.clip(uv[:, 0] - 0.5, 0, cam.width - 1)
+        ey = np.clip(uv[:, 1] - 0.5, 0, cam.height - 1)
+        err = np.hypot(u.ravel() - ex, v.ravel() - ey)[valid.ravel()]
         worst = max(worst, float(err.max(initial=0.0)))
     assert 0 < worst < 0.01
+
+
+@pytest.mark.parametrize("distorted", [False, True])
+def test_ortho_is_the_frame_sampled_at_the_exact_projection_up_to_its_edge_pixels(distorted):
+    # every cell against cv2.remap of the frame at the cell's exact per-cell projection with
+    # BORDER_REPLICATE, 0 where the frame does not see it: the cells within half a pixel of
+    # the frame's edge (sampled from the edge pixel) and the zeros off the frame included
+    import cv2
+
+    dem, frame, cam, pose, _ = _setup(DISTORTED if distorted else None)
+    jj, ii = np.meshgrid(np.arange(cam.width), np.arange(cam.height))
+    img = np.dstack([100 + 80 * np.sin(jj / 23.0 + k) * np.cos(ii / 31.0) for k in range(3)])
+    img = np.rint(img).astype(np.uint8)
+    fp = footprint(cam, pose, dem, frame)
+    xy = fp.points_crs[:, :2]
+    o = orthorectify(img, cam, pose, dem, frame, (*xy.min(0) - 40, *xy.max(0) + 40), 2.0)
+    rows, cols = o.valid.shape
+    j, i = np.meshgrid(np.arange(cols), np.arange(rows))
+    x = o.transform.c + (j.ravel() + 0.5) * o.gsd
+    y = o.transform.f - (i.ravel() + 0.5) * o.gsd
+    uv = cam.project(frame.enu_from_crs(np.column_stack([x, y, dem.height(x, y)])), pose)
+    u = (uv[:, 0] - 0.5).reshape(rows, cols).astype(np.float32)
+    v = (uv[:, 1] - 0.5).reshape(rows, cols).astype(np.float32)
+    seen = (u >= -0.5) & (u <= cam.width - 0.5) & (v >= -0.5) & (v <= cam.height - 0.5)
+    want = cv2.remap(img, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    want[~seen] = 0
+    edge = seen & ((u < 0) | (v < 0) | (u > cam.width - 1) | (v > cam.height - 1))
+    assert edge.sum() > 20 and (~seen).sum() > 100
+    # seen or not differs only where the exact projection is within 0.01 px of the frame's border
+    margin = np.minimum.reduce([u + 0.5, v + 0.5, cam.width - 0.5 - u, cam.height - 0.5 - v])
+    differ = o.valid != seen
+    assert differ.sum() < 10 and np.all(np.abs(margin[differ]) < 0.01)
+    same = ~differ
+    assert np.abs(o.image[same].astype(int) - want[same]).max() <= 1
+    assert np.abs(o.image[edge & same].astype(int) - want[edge & same]).max() <= 1
+    assert not o.image[~o.valid].any()
