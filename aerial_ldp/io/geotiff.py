@@ -28,14 +28,17 @@ import os
 import shutil
 import tempfile
 import threading
+import uuid
 import warnings
 from pathlib import Path
 from typing import Iterable
 
+import cv2
 import numpy as np
 import rasterio
 import rasterio.errors
 import rasterio.shutil
+from affine import Affine
 
 from aerial_ldp.errors import InputError
 
@@ -155,7 +158,8 @@ def _plain_tiff_of(source, image: np.ndarray) -> bool:
         return False
 
 
-def write_ortho(path, ortho: Ortho, *, compress: str = "zstd", cog: bool = True) -> Path:
+def write_ortho(path, ortho: Ortho, *, compress: str = "zstd", cog: bool = True,
+                threads: int = 1) -> Path:
     """Write an :class:`Ortho` as a north-up GeoTIFF with an internal mask (see :func:`write_ortho_blocks`)."""
     image = np.asarray(ortho.image)
     rows, cols = image.shape[:2]
@@ -166,18 +170,20 @@ def write_ortho(path, ortho: Ortho, *, compress: str = "zstd", cog: bool = True)
                 yield r, c, image[r:r + _BLOCK, c:c + _BLOCK], ortho.valid[r:r + _BLOCK, c:c + _BLOCK]
 
     return write_ortho_blocks(path, blocks(), transform=ortho.transform, crs=ortho.crs,
-                              shape=image.shape, dtype=image.dtype, compress=compress, cog=cog)
+                              shape=image.shape, dtype=image.dtype, compress=compress, cog=cog,
+                              threads=threads)
 
 
 def write_ortho_blocks(path, blocks: Iterable, *, transform, crs, shape: tuple, dtype,
-                       compress: str = "zstd", cog: bool = True) -> Path:
+                       compress: str = "zstd", cog: bool = True, threads: int = 1) -> Path:
     """Write an ortho given block by block, as a (Cloud-Optimized) GeoTIFF with a mask.
 
     Parameters
     ----------
     path : path-like
     blocks : iterable of (row0, col0, image (h, w[, C]), valid (h, w))
-        Covering the grid, e.g. :func:`aerial_ldp.geo.ortho.ortho_blocks`.
+        Covering the grid in 512-cell blocks, e.g.
+        :func:`aerial_ldp.geo.ortho.ortho_blocks`.
     transform : affine.Affine
     crs : CRS-like
     shape : (rows, cols[, bands])
@@ -186,41 +192,188 @@ def write_ortho_blocks(path, blocks: Iterable, *, transform, crs, shape: tuple, 
     cog : bool
         Cloud-Optimized GeoTIFF (COG driver: 512 px tiles, overviews); else a
         tiled GeoTIFF without overviews.
+    threads : int
+        GDAL's compression threads (``NUM_THREADS``); 1 keeps a worker on
+        its one core.
 
-    Memory: one block at a time. For a COG the blocks first go to an
-    uncompressed temporary GeoTIFF beside ``path`` (with its overviews), which
-    the COG driver then compresses into place.
+    For a COG the overviews (mean of the valid cells of each 2 x 2 block of
+    the level below, GDAL's ``average`` with a mask) are made from the blocks
+    as they pass, and the full-resolution blocks go to an uncompressed
+    temporary GeoTIFF (in memory up to :data:`IN_MEMORY_BYTES`, else beside
+    ``path``); GDAL's COG driver then compresses the three into place in one
+    pass. Memory: a block, the overviews (a third of the ortho's bytes) and,
+    for an ortho up to :data:`IN_MEMORY_BYTES`, the temporary.
     """
     path = Path(path)
     rows, cols = int(shape[0]), int(shape[1])
     count = int(shape[2]) if len(shape) > 2 else 1
     codec = _compression(compress)
+    if not (isinstance(threads, int) and threads >= 1):
+        raise InputError(f"`threads` must be a positive integer, got {threads!r}")
     profile = dict(driver="GTiff", count=count, height=rows, width=cols, dtype=np.dtype(dtype),
                    transform=transform, crs=rasterio.crs.CRS.from_user_input(_wkt(crs)))
     tiled = dict(tiled=True, blockxsize=_BLOCK, blockysize=_BLOCK) if min(rows, cols) >= _BLOCK \
         else {}
-    with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True), atomic_path(path) as tmp, \
-            _native_stderr_held():
+    with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True, GDAL_NUM_THREADS=threads), \
+            atomic_path(path) as tmp, _native_stderr_held():
         if not cog:
-            _write_blocks(tmp, dict(profile, **tiled, **codec), blocks)
+            _write_blocks(tmp, dict(profile, **tiled, **codec, num_threads=threads), blocks)
             return path
-        fd, raw = tempfile.mkstemp(prefix=f".{path.name}.raw.", suffix=".tif.part", dir=path.parent)
-        os.close(fd)
+        in_memory = rows * cols * count * np.dtype(dtype).itemsize <= IN_MEMORY_BYTES
+        if in_memory:
+            raw = f"/vsimem/aerial_ldp_{uuid.uuid4().hex}.tif"
+        else:
+            fd, raw = tempfile.mkstemp(prefix=f".{path.name}.raw.", suffix=".tif.part",
+                                       dir=path.parent)
+            os.close(fd)
+        pyramid = _Pyramid(rows, cols, count, np.dtype(dtype))
+        names = [raw]
         try:
-            _write_blocks(raw, dict(profile, **tiled), blocks, overviews=True)
+            _write_blocks(raw, dict(profile, **tiled), pyramid.passing(blocks))
+            for k, (image, valid) in enumerate(pyramid.levels(), start=1):
+                names.append(f"/vsimem/aerial_ldp_{uuid.uuid4().hex}_{k}.tif")
+                _write_blocks(names[-1], dict(profile, height=valid.shape[0],
+                                              width=valid.shape[1],
+                                              transform=transform * Affine.scale(2 ** k)),
+                              [(0, 0, image, valid)])
             # the COG driver compresses with LZW unless told otherwise
             cog_options = {"compress": codec.get("compress", "none")}
             if "zstd_level" in codec:
                 cog_options["level"] = codec["zstd_level"]
-            rasterio.shutil.copy(raw, tmp, driver="COG", blocksize=_BLOCK,
-                                 overviews="FORCE_USE_EXISTING", **cog_options)
+            rasterio.shutil.copy(_vrt_with_overviews(names, profile), tmp, driver="COG",
+                                 blocksize=_BLOCK, overviews="FORCE_USE_EXISTING",
+                                 num_threads=threads, **cog_options)
         finally:
-            os.unlink(raw)
+            for name in names:
+                if name.startswith("/vsimem/"):
+                    rasterio.shutil.delete(name)
+                else:
+                    os.unlink(name)
     return path
 
 
-def _write_blocks(target: Path, profile: dict, blocks: Iterable, overviews: bool = False) -> None:
-    from rasterio.enums import Resampling
+IN_MEMORY_BYTES = 512 * 2 ** 20  # the uncompressed COG source of a larger ortho goes to disk
+
+
+class _Pyramid:
+    """The overviews of an ortho, made from its 512-cell blocks as they are written.
+
+    Level k (1, 2, ...) halves level k - 1 (its size rounded up) while its
+    longer side stays >= 256 cells, as GDAL's ``average`` with a mask does:
+    each cell is the mean of the valid cells of its 2 x 2 block (rounded to
+    the nearest for integer types), valid if any of them is.
+    """
+
+    def __init__(self, rows: int, cols: int, count: int, dtype: np.dtype):
+        self.sizes = []
+        h, w = rows, cols
+        while max(rows, cols) // 2 ** (len(self.sizes) + 1) >= _BLOCK // 2:
+            h, w = -(-h // 2), -(-w // 2)
+            self.sizes.append((h, w))
+        if self.sizes:
+            h, w = self.sizes[0]
+            self.first = np.zeros((h, w, count) if count > 1 else (h, w), dtype)
+            self.first_valid = np.zeros((h, w), bool)
+
+    def passing(self, blocks: Iterable):
+        """Yield ``blocks`` unchanged, adding each to the first overview."""
+        for r0, c0, image, valid in blocks:
+            if self.sizes:
+                if r0 % 2 or c0 % 2:
+                    raise InputError(f"ortho block at ({r0}, {c0}): blocks must start at even "
+                                     "rows and columns")
+                half, ok = _halve(np.asarray(image).reshape(*valid.shape, *self.first.shape[2:]),
+                                  valid)
+                rows = slice(r0 // 2, r0 // 2 + ok.shape[0])
+                cols = slice(c0 // 2, c0 // 2 + ok.shape[1])
+                self.first[rows, cols] = half
+                self.first_valid[rows, cols] = ok
+            yield r0, c0, image, valid
+
+    def levels(self):
+        """Yield each overview as ``(image (h, w[, C]), valid (h, w))``, largest first."""
+        if not self.sizes:
+            return
+        image, valid = self.first, self.first_valid
+        for k in range(len(self.sizes)):
+            if k:
+                image, valid = _halve(image, valid)
+            yield image, valid
+
+
+_AREA_TYPES = {np.dtype(t) for t in (np.uint8, np.uint16, np.float32, np.float64)}
+
+
+def _halve(image: np.ndarray, valid: np.ndarray):
+    """Mean of the valid cells of each 2 x 2 block of ``image`` (h, w[, C]): (image', valid').
+
+    Where all four cells are valid, ``cv2.resize`` with ``INTER_AREA`` (for
+    8- and 16-bit data it rounds the mean to the nearest, halves up); the
+    blocks at the mask's edge are averaged over their valid cells only.
+    """
+    dtype = image.dtype
+    work = image if dtype in _AREA_TYPES else image.astype(np.float64)
+    m = valid.astype(np.uint8) * np.uint8(64)  # INTER_AREA's mean of it: 16 x the valid count
+    h, w = valid.shape
+    if h % 2 or w % 2:
+        work = cv2.copyMakeBorder(work, 0, h % 2, 0, w % 2, cv2.BORDER_CONSTANT, value=0)
+        m = cv2.copyMakeBorder(m, 0, h % 2, 0, w % 2, cv2.BORDER_CONSTANT, value=0)
+    if work.ndim == 3 and work.shape[2] == 1:
+        work = work[..., 0]
+    size = (work.shape[1] // 2, work.shape[0] // 2)
+    mean = cv2.resize(work, size, interpolation=cv2.INTER_AREA).reshape(
+        size[1], size[0], *image.shape[2:])
+    if work.dtype != dtype:
+        mean = np.floor(mean + 0.5) if np.issubdtype(dtype, np.integer) else mean
+    out = mean.astype(dtype, copy=False)
+    n = cv2.resize(m, size, interpolation=cv2.INTER_AREA)
+    i, j = np.nonzero((n > 0) & (n < 64))
+    if i.size:
+        total, count = 0.0, 0
+        for dy in (0, 1):
+            for dx in (0, 1):
+                ok = m[2 * i + dy, 2 * j + dx] > 0
+                cells = work[2 * i + dy, 2 * j + dx].astype(np.float64)
+                total = total + np.where(ok.reshape(-1, *[1] * (cells.ndim - 1)), cells, 0.0)
+                count = count + ok
+        part = total / count.reshape(-1, *[1] * (total.ndim - 1))
+        out[i, j] = np.floor(part + 0.5) if np.issubdtype(dtype, np.integer) else part
+    out[n == 0] = 0
+    return out, n > 0
+
+
+def _vrt_with_overviews(names: list, profile: dict) -> str:
+    """VRT XML of ``names[0]`` (bands and mask) whose overviews are the datasets ``names[1:]``."""
+    from xml.sax.saxutils import escape
+
+    with rasterio.open(names[0]) as src:
+        colors = [c.name.capitalize() for c in src.colorinterp]
+        wkt = src.crs.to_wkt()
+    gdal_type = {"uint8": "Byte", "uint16": "UInt16", "int16": "Int16", "uint32": "UInt32",
+                 "int32": "Int32", "float32": "Float32", "float64": "Float64"}
+    dtype = gdal_type.get(np.dtype(profile["dtype"]).name)
+    if dtype is None:
+        raise InputError(f"ortho dtype {np.dtype(profile['dtype']).name} cannot be written as a COG")
+
+    def band(source_band: str, overviews: list, color: str | None = None) -> str:
+        ovr = "".join(f"<Overview><SourceFilename>{escape(n)}</SourceFilename>"
+                      f"<SourceBand>{source_band}</SourceBand></Overview>" for n in overviews)
+        interp = f"<ColorInterp>{color}</ColorInterp>" if color else ""
+        return (f"{interp}<SimpleSource><SourceFilename>{escape(names[0])}</SourceFilename>"
+                f"<SourceBand>{source_band}</SourceBand></SimpleSource>{ovr}")
+
+    bands = "".join(f'<VRTRasterBand dataType="{dtype}" band="{b}">'
+                    f"{band(str(b), names[1:], colors[b - 1])}</VRTRasterBand>"
+                    for b in range(1, profile["count"] + 1))
+    mask = (f'<MaskBand><VRTRasterBand dataType="Byte">{band("mask,1", names[1:])}'
+            "</VRTRasterBand></MaskBand>")
+    geo = ", ".join(repr(v) for v in profile["transform"].to_gdal())
+    return (f'<VRTDataset rasterXSize="{profile["width"]}" rasterYSize="{profile["height"]}">'
+            f"<SRS>{escape(wkt)}</SRS><GeoTransform>{geo}</GeoTransform>{bands}{mask}"
+            "</VRTDataset>")
+
+
+def _write_blocks(target, profile: dict, blocks: Iterable) -> None:
     from rasterio.windows import Window
 
     with rasterio.open(target, "w", **profile) as dst:
@@ -228,11 +381,6 @@ def _write_blocks(target: Path, profile: dict, blocks: Iterable, overviews: bool
             win = Window(c0, r0, image.shape[1], image.shape[0])
             dst.write(_bands(image), window=win)
             dst.write_mask(valid.astype(np.uint8) * 255, window=win)
-        if overviews:
-            factors = [2 ** k for k in range(1, 12) if max(profile["height"], profile["width"])
-                       // 2 ** k >= _BLOCK // 2]
-            if factors:
-                dst.build_overviews(factors, Resampling.average)
 
 
 def _wkt(crs) -> str:

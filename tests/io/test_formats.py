@@ -255,3 +255,99 @@ def test_unknown_compression_is_an_error_naming_it(tmp_path):
                     compress="jpeg2000")
     with pytest.raises(InputError, match="`compress`"):
         GeorefOptions(compress="lzma")
+
+
+def _cog_layout_errors(path) -> list[str]:
+    """What keeps ``path`` from being a Cloud-Optimized GeoTIFF (the checks of GDAL's
+    ``validate_cloud_optimized_geotiff.py``, on the TIFF structure read by tifffile)."""
+    import tifffile
+
+    errors = []
+    with tifffile.TiffFile(path) as tif:
+        pages = list(tif.pages)
+        images = [p for p in pages if not p.subfiletype & 4]  # 4: a mask
+        main = pages[0]
+        if main.subfiletype != 0:
+            errors.append("the first IFD is not the full-resolution image")
+        if max(main.shape[:2]) > 512 and len(images) < 2:
+            errors.append("no overviews")
+        first_data = min(min(o for o, n in zip(p.dataoffsets, p.databytecounts) if n)
+                         for p in pages)
+        if any(p.offset > first_data for p in pages):
+            errors.append("an IFD after the image data (IFDs must come first)")
+        if [p.offset for p in pages] != sorted(p.offset for p in pages):
+            errors.append("IFDs out of order")
+        for p in pages:
+            if not p.is_tiled:
+                errors.append(f"IFD at {p.offset} is not tiled")
+            offsets = [o for o, n in zip(p.dataoffsets, p.databytecounts) if n]
+            if offsets != sorted(offsets):
+                errors.append(f"IFD at {p.offset}: tiles out of order")
+        sizes = [p.shape[:2] for p in images]
+        if sizes != sorted(sizes, reverse=True):
+            errors.append("overviews not in decreasing size")
+        starts = [min(p.dataoffsets) for p in images]
+        if starts != sorted(starts, reverse=True):
+            errors.append("the smaller overviews' data must come before the larger ones'")
+    return errors
+
+
+def _masked_halves(image, valid):
+    """Reference overview: each cell the mean of the valid cells of its 2 x 2 block."""
+    h, w = valid.shape
+    pad = ((0, h % 2), (0, w % 2))
+    img = np.pad(image.astype(float) * valid[..., None], (*pad, (0, 0)))
+    ok = np.pad(valid, pad).astype(float)
+    total = img[0::2, 0::2] + img[1::2, 0::2] + img[0::2, 1::2] + img[1::2, 1::2]
+    n = ok[0::2, 0::2] + ok[1::2, 0::2] + ok[0::2, 1::2] + ok[1::2, 1::2]
+    mean = np.where(n[..., None] > 0, np.floor(total / np.maximum(n, 1)[..., None] + 0.5), 0)
+    return mean.astype(image.dtype), n > 0
+
+
+@pytest.mark.parametrize("on_disk", [False, True])
+def test_ortho_cog_overviews_are_masked_means_and_the_layout_is_cloud_optimized(
+        tmp_path, monkeypatch, on_disk):
+    # level 1 is the mean of the valid cells of each 2 x 2 block, level 2 the same of level 1
+    # (GDAL's `average` with a mask); the COG layout holds whether the uncompressed source
+    # is in memory or (a large ortho) in a temporary file beside the product
+    from aerial_ldp.io import geotiff
+
+    if on_disk:
+        monkeypatch.setattr(geotiff, "IN_MEMORY_BYTES", 0)
+    rng = np.random.default_rng(4)
+    rows, cols = 1301, 1107  # odd: the overviews' last row and column cover one cell
+    jj, ii = np.meshgrid(np.arange(cols), np.arange(rows))
+    full = np.dstack([(120 + 100 * np.sin(jj / 7.0 + k) * np.cos(ii / 5.0)
+                       + rng.normal(0, 9, (rows, cols))).clip(0, 255) for k in range(3)])
+    full = full.astype(np.uint8)
+    valid = (ii - 600) ** 2 / 700 ** 2 + (jj - 500) ** 2 / 620 ** 2 < 1  # an oblique footprint
+    full[~valid] = 0
+    o = Ortho(full, valid, Affine(0.5, 0, 570000.0, 0, -0.5, 4145000.0), "EPSG:32610")
+    path = write_ortho(tmp_path / "o.tif", o)
+    assert _cog_layout_errors(path) == []
+    assert [p.name for p in tmp_path.iterdir()] == ["o.tif"]
+    want1, ok1 = _masked_halves(full, valid)
+    want2, ok2 = _masked_halves(want1, ok1)
+    with rasterio.open(path) as src:
+        assert src.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
+        assert src.overviews(1) == [2, 4] and src.colorinterp[0].name == "red"
+        assert np.array_equal(src.read(), np.moveaxis(full, -1, 0))
+        for k, (want, ok) in enumerate([(want1, ok1), (want2, ok2)], start=1):
+            shape = ok.shape
+            got = src.read(out_shape=(3, *shape))
+            mask = src.read_masks(1, out_shape=shape) > 0
+            assert np.array_equal(mask, ok), k
+            assert np.array_equal(got, np.moveaxis(want, -1, 0)), k
+
+
+def test_the_cog_check_finds_a_tiled_geotiff_with_overviews_after_the_data(tmp_path):
+    # the layout check can fail: overviews built after the image data are not a COG
+    from rasterio.enums import Resampling
+
+    img = (np.random.default_rng(5).random((1100, 1000)) * 255).astype(np.uint8)
+    path = tmp_path / "late.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=1000, height=1100, count=1,
+                       dtype="uint8", tiled=True, blockxsize=256, blockysize=256) as dst:
+        dst.write(img, 1)
+        dst.build_overviews([2, 4], Resampling.average)
+    assert _cog_layout_errors(path)
