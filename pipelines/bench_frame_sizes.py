@@ -10,6 +10,9 @@ georeferenced, matches, consensus, the per-frame time split from
 decode (target for 2000 px: <= 2.5 x).
 
 Run: ``.venv/bin/python -m pipelines.bench_frame_sizes [--sizes 1000 2000 4000] [--out DIR]``.
+``--variants default no-cog gdal-threads-2 --rounds 3`` runs those product
+options in interleaved rounds on the same frames (the load of a shared host
+falls on all alike) and prints each run's total / decode.
 
 References
 ----------
@@ -34,6 +37,8 @@ ALTITUDE_M = 4000 * FEET
 FRAMES = 2
 _KEYS = ("decode", "correlation", "ransac_ld", "gcps_tiff", "ortho", "ortho_tiff", "outputs",
          "total")
+# product options by variant name (--variants)
+VARIANTS = {"default": {}, "no-cog": {"cog": False}, "gdal-threads-2": {"gdal_threads": 2}}
 
 
 def _world(root: Path, seed: int, db_format: str = "gpkg"):
@@ -67,6 +72,36 @@ def _flight(world, root: Path, px: int, seed: int, frames: int = FRAMES):
     return [flight / n for n in names], flight
 
 
+def _run(frames, flight, world, db, out: Path, options) -> dict:
+    from aerial_ldp.georef import georef_batch
+
+    shutil.rmtree(out, ignore_errors=True)
+    s = georef_batch(frames, landmarks=db, camera=flight / "camera.json", nav=flight / "nav.json",
+                     out_dir=out, dem=world.dem_path, options=options, progress=False)
+    ok = [r for r in s.records if r.ok]
+    split = {k: float(np.median([r.timings.get(k, np.nan) for r in ok])) if ok else np.nan
+             for k in _KEYS}
+    return {"ok": len(ok), "frames": len(frames), "reasons": [r.reason for r in s.records if not r.ok],
+            "matches": float(np.median([len(r.matches) for r in ok])) if ok else 0,
+            "consensus": float(np.median([len(r.consensus_ids) for r in ok])) if ok else 0,
+            "split_s": split, "total_over_decode": split["total"] / split["decode"]}
+
+
+def _variants_table(px: int, runs: dict) -> None:
+    print(f"\n| {px} px frame, median of {len(next(iter(runs.values())))} runs | decode s | "
+          "correlation s | GCP tiff s | ortho s | ortho tiff s | total s | "
+          "total / decode (each run) | products / decode (each run) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, rs in runs.items():
+        med = {k: float(np.median([r["split_s"][k] for r in rs])) for k in _KEYS}
+        prod = [(r["split_s"]["gcps_tiff"] + r["split_s"]["ortho"] + r["split_s"]["ortho_tiff"])
+                / r["split_s"]["decode"] for r in rs]
+        print(f"| {name} | " + " | ".join(f"{med[k]:.3f}" for k in (
+            "decode", "correlation", "gcps_tiff", "ortho", "ortho_tiff", "total"))
+            + " | " + ", ".join(f"{r['total_over_decode']:.2f}" for r in rs)
+            + " | " + ", ".join(f"{p:.2f}" for p in prod) + " |")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pipelines.bench_frame_sizes")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 2000, 4000])
@@ -78,8 +113,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-cog", action="store_true", help="plain tiled GeoTIFF orthos")
     parser.add_argument("--frames", type=int, default=FRAMES, help="frames per size")
     parser.add_argument("--tag", default="", help="suffix of the output directories and JSON")
+    parser.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=None,
+                        help="product options to compare in interleaved rounds")
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of --variants")
     args = parser.parse_args(argv)
-    from aerial_ldp.georef import georef_batch
     from aerial_ldp.georef.job import single_threaded_libraries
 
     single_threaded_libraries()  # one core, as one Dask worker
@@ -100,24 +137,24 @@ def main(argv: list[str] | None = None) -> int:
         frames, flight = _flight(world, root, px, args.seed, args.frames)
         print(f"{px} px: {len(frames)} frames rendered in {time.perf_counter() - t:.0f} s", flush=True)
         # warm this process on the first frame (first-call costs), then time both
-        warm = root / f"warm_{px}{args.tag}"
-        shutil.rmtree(warm, ignore_errors=True)
-        georef_batch(frames[:1], landmarks=db, camera=flight / "camera.json", nav=flight / "nav.json",
-                  out_dir=warm, dem=world.dem_path, options=options, progress=False)
-        out = root / f"out_{px}{args.tag}"
-        shutil.rmtree(out, ignore_errors=True)
-        s = georef_batch(frames, landmarks=db, camera=flight / "camera.json", nav=flight / "nav.json",
-                      out_dir=out, dem=world.dem_path, options=options, progress=False)
-        ok = [r for r in s.records if r.ok]
-        split = {k: float(np.median([r.timings.get(k, np.nan) for r in ok])) if ok else np.nan
-                 for k in _KEYS}
-        rows.append({"px": px, "ok": len(ok), "frames": len(frames),
-                     "reasons": [r.reason for r in s.records if not r.ok],
-                     "matches": float(np.median([len(r.matches) for r in ok])) if ok else 0,
-                     "consensus": float(np.median([len(r.consensus_ids) for r in ok])) if ok else 0,
-                     "split_s": split, "total_over_decode": split["total"] / split["decode"]})
+        _run(frames[:1], flight, world, db, root / f"warm_{px}{args.tag}", options)
+        if args.variants:
+            runs = {name: [] for name in args.variants}
+            for k in range(args.rounds):
+                for name in args.variants:
+                    opts = GeorefOptions(**{**extra, **VARIANTS[name]})
+                    row = _run(frames, flight, world, db, root / f"out_{px}_{name}{args.tag}", opts)
+                    runs[name].append(dict(row, px=px, variant=name, round=k))
+                    print(json.dumps(runs[name][-1]), flush=True)
+            rows.extend(r for rs in runs.values() for r in rs)
+            _variants_table(px, runs)
+            continue
+        rows.append(dict(_run(frames, flight, world, db, root / f"out_{px}{args.tag}", options),
+                         px=px))
         print(json.dumps(rows[-1]), flush=True)
     (root / f"bench_frame_sizes{args.tag}.json").write_text(json.dumps(rows, indent=2))
+    if args.variants:
+        return 0
     print("\n| frame | ok | matches | consensus | decode s | correlation s | RANSAC/LD s | "
           "GCP tiff s | ortho s | ortho tiff s | total s | total / decode |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")

@@ -52,6 +52,8 @@ from aerial_ldp.errors import AerialLDPError
               show_default=True, help="GeoTIFF compression (zstd: level 1, the fastest to write).")
 @click.option("--cog/--no-cog", default=True, show_default=True,
               help="Write the orthos as Cloud-Optimized GeoTIFFs (tiled, with overviews).")
+@click.option("--gdal-threads", type=click.IntRange(min=1), default=1, show_default=True,
+              help="GDAL threads compressing the GeoTIFFs (2: compression on a second core).")
 @match_config_opt
 @similarity_opt
 @match_resolution_opt
@@ -67,7 +69,7 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
            out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, compress,
-           cog, match_config, similarity, match_resolution, seed, force, dem_nodata,
+           cog, gdal_threads, match_config, similarity, match_resolution, seed, force, dem_nodata,
            worker_timeout, progress, as_json):
     """Georeference FRAMES against the landmark database.
 
@@ -96,7 +98,8 @@ def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma
                                 compare_colmap=compare_colmap, height_reference=height_reference,
                                 attitude=attitude, nav_sigma_m=nav_sigma_m,
                                 nav_sigma_deg=nav_sigma_deg, dem_nodata=dem_nodata,
-                                compress=compress, cog=cog, match_options=match_options)
+                                compress=compress, cog=cog, gdal_threads=gdal_threads,
+                                match_options=match_options)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
                                dem=dem, options=options, workers=workers or 1,
                                scheduler=scheduler, truth=truth, progress=progress != "none",

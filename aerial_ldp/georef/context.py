@@ -66,6 +66,9 @@ class GeorefOptions:
         3-6 x faster to write than deflate for 8-25 % more bytes, docs/georef.md).
     cog : bool
         Write the ortho as a Cloud-Optimized GeoTIFF (512 px tiles, overviews).
+    gdal_threads : int
+        GDAL's threads compressing the GeoTIFFs (``NUM_THREADS``); the default
+        1 keeps a worker on its one core, 2 moves compression onto a second.
     """
 
     seed: int = 0
@@ -84,6 +87,7 @@ class GeorefOptions:
     dem_nodata: float | None = None
     compress: str = "zstd"
     cog: bool = True
+    gdal_threads: int = 1
 
     def __post_init__(self) -> None:
         from aerial_ldp.io.geotiff import COMPRESSIONS
@@ -91,6 +95,8 @@ class GeorefOptions:
         if self.compress not in COMPRESSIONS:
             raise InputError(f"`compress` must be one of {', '.join(COMPRESSIONS)}, "
                              f"got {self.compress!r}")
+        if not (isinstance(self.gdal_threads, int) and self.gdal_threads >= 1):
+            raise InputError(f"`gdal_threads` must be a positive integer, got {self.gdal_threads!r}")
 
 
 @dataclass(frozen=True)

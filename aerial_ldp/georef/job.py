@@ -294,7 +294,7 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
                                      [m.id for m in cons])
         # a TIFF frame is copied with the GCPs added, not decoded and re-encoded
         write_frame_gcps(out / rel["gcps_tiff"], image, gcps, crs_wkt, compress=opts.compress,
-                         source=record.image)
+                         source=record.image, threads=opts.gdal_threads)
         outputs["gcps_tiff"] = rel["gcps_tiff"]
         timings["gcps_tiff"] = time.perf_counter() - t
     if context.dem:
@@ -334,7 +334,7 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
                                    transform=transform, crs=dem.crs,
                                    shape=(rows, cols, *np.shape(image)[2:]),
                                    dtype=np.asarray(image).dtype, compress=opts.compress,
-                                   cog=opts.cog)
+                                   cog=opts.cog, threads=opts.gdal_threads)
                 timings["ortho"] = rect[0]
                 timings["ortho_tiff"] = time.perf_counter() - t - rect[0]
                 if no_height[0]:

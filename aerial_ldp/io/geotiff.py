@@ -99,13 +99,19 @@ def _compression(compress: str) -> dict:
     return {"compress": compress}
 
 
+def _threads(threads) -> int:
+    if not (isinstance(threads, int) and threads >= 1):
+        raise InputError(f"`threads` must be a positive integer, got {threads!r}")
+    return threads
+
+
 def _bands(image: np.ndarray) -> np.ndarray:
     img = np.asarray(image)
     return img[None] if img.ndim == 2 else np.moveaxis(img, -1, 0)
 
 
 def write_frame_gcps(path, image: np.ndarray, gcps, crs, *, compress: str = "zstd",
-                     source=None) -> Path:
+                     source=None, threads: int = 1) -> Path:
     """Write ``image`` (H, W[, C]) with ``gcps`` (rasterio GroundControlPoint) in ``crs``.
 
     The raster has no geotransform: GIS tools warp it through the GCPs
@@ -117,7 +123,8 @@ def write_frame_gcps(path, image: np.ndarray, gcps, crs, *, compress: str = "zst
     ``image``'s bands, the product is a byte-for-byte copy of it with the GCPs
     added to its tags: the same pixels without decoding or re-encoding them,
     in the frame's own compression and layout (``compress`` is then not
-    used). Otherwise ``image`` is encoded with ``compress`` (256 px tiles).
+    used). Otherwise ``image`` is encoded with ``compress`` (256 px tiles)
+    on ``threads`` GDAL threads.
     """
     path = Path(path)
     gcp_crs = rasterio.crs.CRS.from_user_input(_wkt(crs))
@@ -132,7 +139,8 @@ def write_frame_gcps(path, image: np.ndarray, gcps, crs, *, compress: str = "zst
             return path
         bands = _bands(image)
         profile = dict(_PROFILE, count=bands.shape[0], height=bands.shape[1],
-                       width=bands.shape[2], dtype=bands.dtype, **_compression(compress))
+                       width=bands.shape[2], dtype=bands.dtype, num_threads=_threads(threads),
+                       **_compression(compress))
         if min(bands.shape[1:]) < 256:
             profile.update(tiled=False)
             profile.pop("blockxsize"), profile.pop("blockysize")
@@ -208,8 +216,7 @@ def write_ortho_blocks(path, blocks: Iterable, *, transform, crs, shape: tuple, 
     rows, cols = int(shape[0]), int(shape[1])
     count = int(shape[2]) if len(shape) > 2 else 1
     codec = _compression(compress)
-    if not (isinstance(threads, int) and threads >= 1):
-        raise InputError(f"`threads` must be a positive integer, got {threads!r}")
+    threads = _threads(threads)
     profile = dict(driver="GTiff", count=count, height=rows, width=cols, dtype=np.dtype(dtype),
                    transform=transform, crs=rasterio.crs.CRS.from_user_input(_wkt(crs)))
     tiled = dict(tiled=True, blockxsize=_BLOCK, blockysize=_BLOCK) if min(rows, cols) >= _BLOCK \
