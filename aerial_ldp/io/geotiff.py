@@ -206,11 +206,12 @@ def write_ortho_blocks(path, blocks: Iterable, *, transform, crs, shape: tuple, 
 
     For a COG the overviews (mean of the valid cells of each 2 x 2 block of
     the level below, GDAL's ``average`` with a mask) are made from the blocks
-    as they pass, and the full-resolution blocks go to an uncompressed
-    temporary GeoTIFF (in memory up to :data:`IN_MEMORY_BYTES`, else beside
-    ``path``); GDAL's COG driver then compresses the three into place in one
-    pass. Memory: a block, the overviews (a third of the ortho's bytes) and,
-    for an ortho up to :data:`IN_MEMORY_BYTES`, the temporary.
+    as they pass; the blocks are kept in memory (up to
+    :data:`IN_MEMORY_BYTES`; a larger ortho goes to an uncompressed temporary
+    GeoTIFF beside ``path``), and GDAL's COG driver reads them in place (a
+    MEM dataset behind a VRT that lists the overviews) and compresses them
+    and the overviews into the COG in one pass. Memory: the ortho up to :data:`IN_MEMORY_BYTES`,
+    else a block, plus the overviews (a third of the ortho's bytes).
     """
     path = Path(path)
     rows, cols = int(shape[0]), int(shape[1])
@@ -226,36 +227,40 @@ def write_ortho_blocks(path, blocks: Iterable, *, transform, crs, shape: tuple, 
         if not cog:
             _write_blocks(tmp, dict(profile, **tiled, **codec, num_threads=threads), blocks)
             return path
-        in_memory = rows * cols * count * np.dtype(dtype).itemsize <= IN_MEMORY_BYTES
-        if in_memory:
-            raw = f"/vsimem/aerial_ldp_{uuid.uuid4().hex}.tif"
-        else:
-            fd, raw = tempfile.mkstemp(prefix=f".{path.name}.raw.", suffix=".tif.part",
-                                       dir=path.parent)
-            os.close(fd)
         pyramid = _Pyramid(rows, cols, count, np.dtype(dtype))
-        names = [raw]
+        raw, temporary = None, []
         try:
-            _write_blocks(raw, dict(profile, **tiled), pyramid.passing(blocks))
+            if rows * cols * count * np.dtype(dtype).itemsize <= IN_MEMORY_BYTES:
+                # the blocks stay in memory; GDAL reads them in place
+                levels = [_assemble(pyramid.passing(blocks), rows, cols, count, dtype)]
+            else:
+                fd, raw = tempfile.mkstemp(prefix=f".{path.name}.raw.", suffix=".tif.part",
+                                           dir=path.parent)
+                os.close(fd)
+                _write_blocks(raw, dict(profile, **tiled), pyramid.passing(blocks))
+                levels = [raw]
+            # the overviews (small) as in-memory GeoTIFFs with their masks: GDAL's COG driver
+            # writes the mask's overviews only from such sources, not from MEM datasets
             for k, (image, valid) in enumerate(pyramid.levels(), start=1):
-                names.append(f"/vsimem/aerial_ldp_{uuid.uuid4().hex}_{k}.tif")
-                _write_blocks(names[-1], dict(profile, height=valid.shape[0],
-                                              width=valid.shape[1],
-                                              transform=transform * Affine.scale(2 ** k)),
+                temporary.append(f"/vsimem/aerial_ldp_{uuid.uuid4().hex}_{k}.tif")
+                _write_blocks(temporary[-1], dict(profile, height=valid.shape[0],
+                                                  width=valid.shape[1],
+                                                  transform=transform * Affine.scale(2 ** k)),
                               [(0, 0, image, valid)])
+            levels += temporary
             # the COG driver compresses with LZW unless told otherwise
             cog_options = {"compress": codec.get("compress", "none")}
             if "zstd_level" in codec:
                 cog_options["level"] = codec["zstd_level"]
-            rasterio.shutil.copy(_vrt_with_overviews(names, profile), tmp, driver="COG",
-                                 blocksize=_BLOCK, overviews="FORCE_USE_EXISTING",
-                                 num_threads=threads, **cog_options)
+            with rasterio.Env(GDAL_MEM_ENABLE_OPEN=True):
+                rasterio.shutil.copy(_vrt_with_overviews(levels, profile), tmp, driver="COG",
+                                     blocksize=_BLOCK, overviews="FORCE_USE_EXISTING",
+                                     num_threads=threads, **cog_options)
         finally:
-            for name in names:
-                if name.startswith("/vsimem/"):
-                    rasterio.shutil.delete(name)
-                else:
-                    os.unlink(name)
+            for name in temporary:
+                rasterio.shutil.delete(name)
+            if raw is not None:
+                os.unlink(raw)
     return path
 
 
@@ -349,35 +354,72 @@ def _halve(image: np.ndarray, valid: np.ndarray):
     return out, n > 0
 
 
-def _vrt_with_overviews(names: list, profile: dict) -> str:
-    """VRT XML of ``names[0]`` (bands and mask) whose overviews are the datasets ``names[1:]``."""
+_GDAL_TYPES = {"uint8": "Byte", "uint16": "UInt16", "int16": "Int16", "uint32": "UInt32",
+               "int32": "Int32", "float32": "Float32", "float64": "Float64"}
+
+
+def _assemble(blocks: Iterable, rows: int, cols: int, count: int, dtype):
+    """The whole ortho (rows, cols[, C]) and its 0/255 mask from its blocks."""
+    image = np.zeros((rows, cols, count) if count > 1 else (rows, cols), dtype)
+    mask = np.zeros((rows, cols), np.uint8)
+    for r0, c0, block, valid in blocks:
+        h, w = valid.shape
+        image[r0:r0 + h, c0:c0 + w] = np.asarray(block).reshape(h, w, *image.shape[2:])
+        mask[r0:r0 + h, c0:c0 + w] = valid
+    mask *= 255
+    return image, mask
+
+
+def _mem_name(array: np.ndarray) -> str:
+    """GDAL MEM dataset over a C-contiguous (h, w[, C]) ``array`` (the caller keeps it alive)."""
+    h, w = array.shape[:2]
+    c = array.shape[2] if array.ndim == 3 else 1
+    size = array.dtype.itemsize
+    return (f"MEM:::DATAPOINTER={array.ctypes.data},PIXELS={w},LINES={h},BANDS={c},"
+            f"DATATYPE={_GDAL_TYPES[array.dtype.name]},PIXELOFFSET={c * size},"
+            f"LINEOFFSET={w * c * size},BANDOFFSET={size}")
+
+
+def _vrt_with_overviews(levels: list, profile: dict) -> str:
+    """VRT XML of the ortho whose overviews are ``levels[1:]``.
+
+    Each level is ``(image, mask)`` arrays (read in place as MEM datasets)
+    or the path of a GeoTIFF with an internal mask.
+    """
     from xml.sax.saxutils import escape
 
-    with rasterio.open(names[0]) as src:
+    dtype = np.dtype(profile["dtype"]).name
+    if dtype not in _GDAL_TYPES:
+        raise InputError(f"ortho dtype {dtype} cannot be written as a COG")
+    # the colour interpretation GDAL's GeoTIFF driver gives these bands (RGB for 3 bytes)
+    with rasterio.MemoryFile() as probe, probe.open(
+            driver="GTiff", width=1, height=1, count=profile["count"], dtype=dtype) as src:
         colors = [c.name.capitalize() for c in src.colorinterp]
-        wkt = src.crs.to_wkt()
-    gdal_type = {"uint8": "Byte", "uint16": "UInt16", "int16": "Int16", "uint32": "UInt32",
-                 "int32": "Int32", "float32": "Float32", "float64": "Float64"}
-    dtype = gdal_type.get(np.dtype(profile["dtype"]).name)
-    if dtype is None:
-        raise InputError(f"ortho dtype {np.dtype(profile['dtype']).name} cannot be written as a COG")
+    sources = []
+    for level in levels:
+        if isinstance(level, tuple):
+            sources.append((_mem_name(level[0]), "{}", _mem_name(level[1]), "1"))
+        else:
+            sources.append((str(level), "{}", str(level), "mask,1"))
 
-    def band(source_band: str, overviews: list, color: str | None = None) -> str:
-        ovr = "".join(f"<Overview><SourceFilename>{escape(n)}</SourceFilename>"
-                      f"<SourceBand>{source_band}</SourceBand></Overview>" for n in overviews)
+    def band(k: int, color: str | None = None) -> str:
+        # k: a band number, or 0 for the mask
+        def src(name, fmt):
+            return f"<SourceFilename>{escape(name)}</SourceFilename><SourceBand>{fmt}</SourceBand>"
+
+        picks = [(s[0], s[1].format(k)) if k else (s[2], s[3]) for s in sources]
+        ovr = "".join(f"<Overview>{src(*p)}</Overview>" for p in picks[1:])
         interp = f"<ColorInterp>{color}</ColorInterp>" if color else ""
-        return (f"{interp}<SimpleSource><SourceFilename>{escape(names[0])}</SourceFilename>"
-                f"<SourceBand>{source_band}</SourceBand></SimpleSource>{ovr}")
+        return f"{interp}<SimpleSource>{src(*picks[0])}</SimpleSource>{ovr}"
 
-    bands = "".join(f'<VRTRasterBand dataType="{dtype}" band="{b}">'
-                    f"{band(str(b), names[1:], colors[b - 1])}</VRTRasterBand>"
+    bands = "".join(f'<VRTRasterBand dataType="{_GDAL_TYPES[dtype]}" band="{b}">'
+                    f"{band(b, colors[b - 1])}</VRTRasterBand>"
                     for b in range(1, profile["count"] + 1))
-    mask = (f'<MaskBand><VRTRasterBand dataType="Byte">{band("mask,1", names[1:])}'
-            "</VRTRasterBand></MaskBand>")
+    mask = f'<MaskBand><VRTRasterBand dataType="Byte">{band(0)}</VRTRasterBand></MaskBand>'
     geo = ", ".join(repr(v) for v in profile["transform"].to_gdal())
     return (f'<VRTDataset rasterXSize="{profile["width"]}" rasterYSize="{profile["height"]}">'
-            f"<SRS>{escape(wkt)}</SRS><GeoTransform>{geo}</GeoTransform>{bands}{mask}"
-            "</VRTDataset>")
+            f"<SRS>{escape(profile['crs'].to_wkt())}</SRS><GeoTransform>{geo}</GeoTransform>"
+            f"{bands}{mask}</VRTDataset>")
 
 
 def _write_blocks(target, profile: dict, blocks: Iterable) -> None:
