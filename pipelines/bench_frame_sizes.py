@@ -12,7 +12,9 @@ decode (target for 2000 px: <= 2.5 x).
 Run: ``.venv/bin/python -m pipelines.bench_frame_sizes [--sizes 1000 2000 4000] [--out DIR]``.
 ``--variants default no-cog gdal-threads-2 --rounds 3`` runs those product
 options in interleaved rounds on the same frames (the load of a shared host
-falls on all alike) and prints each run's total / decode.
+falls on all alike) and prints each run's total / decode. ``--clock cpu``
+times every stage in this process's CPU time instead of wall time (steadier
+on a loaded host; GDAL's extra threads add to it, they do not shorten it).
 
 References
 ----------
@@ -72,6 +74,17 @@ def _flight(world, root: Path, px: int, seed: int, frames: int = FRAMES):
     return [flight / n for n in names], flight
 
 
+def _cpu_clock() -> None:
+    """Make the per-frame job's stage timings CPU time of this process (all its threads)."""
+    import types
+
+    from aerial_ldp.georef import job
+
+    job.time = types.SimpleNamespace(**{**{k: getattr(time, k) for k in dir(time)
+                                           if not k.startswith("_")},
+                                        "perf_counter": time.process_time})
+
+
 def _run(frames, flight, world, db, out: Path, options) -> dict:
     from aerial_ldp.georef import georef_batch
 
@@ -116,7 +129,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=None,
                         help="product options to compare in interleaved rounds")
     parser.add_argument("--rounds", type=int, default=3, help="rounds of --variants")
+    parser.add_argument("--clock", choices=["wall", "cpu"], default="wall",
+                        help="time the stages in wall time or in this process's CPU time")
     args = parser.parse_args(argv)
+    if args.clock == "cpu":
+        _cpu_clock()
     from aerial_ldp.georef.job import single_threaded_libraries
 
     single_threaded_libraries()  # one core, as one Dask worker
