@@ -23,6 +23,7 @@ verified control points written as GCPs).
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import os
 import shutil
@@ -242,11 +243,11 @@ def write_ortho_blocks(path, blocks: Iterable, *, transform, crs, shape: tuple, 
             # the overviews (small) as in-memory GeoTIFFs with their masks: GDAL's COG driver
             # writes the mask's overviews only from such sources, not from MEM datasets
             for k, (image, valid) in enumerate(pyramid.levels(), start=1):
-                temporary.append(f"/vsimem/aerial_ldp_{uuid.uuid4().hex}_{k}.tif")
-                _write_blocks(temporary[-1], dict(profile, height=valid.shape[0],
-                                                  width=valid.shape[1],
-                                                  transform=transform * Affine.scale(2 ** k)),
+                name = f"/vsimem/aerial_ldp_{uuid.uuid4().hex}_{k}.tif"
+                _write_blocks(name, dict(profile, height=valid.shape[0], width=valid.shape[1],
+                                         transform=transform @ Affine.scale(2 ** k)),
                               [(0, 0, image, valid)])
+                temporary.append(name)
             levels += temporary
             # the COG driver compresses with LZW unless told otherwise
             cog_options = {"compress": codec.get("compress", "none")}
@@ -380,6 +381,16 @@ def _mem_name(array: np.ndarray) -> str:
             f"LINEOFFSET={w * c * size},BANDOFFSET={size}")
 
 
+@functools.lru_cache(maxsize=16)
+def _colour_interpretation(count: int, dtype: str) -> list[str]:
+    """The colour interpretation GDAL's GeoTIFF driver gives such bands (RGB for 3 bytes)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+        with rasterio.MemoryFile() as probe, probe.open(
+                driver="GTiff", width=1, height=1, count=count, dtype=dtype) as src:
+            return [c.name.capitalize() for c in src.colorinterp]
+
+
 def _vrt_with_overviews(levels: list, profile: dict) -> str:
     """VRT XML of the ortho whose overviews are ``levels[1:]``.
 
@@ -391,10 +402,7 @@ def _vrt_with_overviews(levels: list, profile: dict) -> str:
     dtype = np.dtype(profile["dtype"]).name
     if dtype not in _GDAL_TYPES:
         raise InputError(f"ortho dtype {dtype} cannot be written as a COG")
-    # the colour interpretation GDAL's GeoTIFF driver gives these bands (RGB for 3 bytes)
-    with rasterio.MemoryFile() as probe, probe.open(
-            driver="GTiff", width=1, height=1, count=profile["count"], dtype=dtype) as src:
-        colors = [c.name.capitalize() for c in src.colorinterp]
+    colors = _colour_interpretation(profile["count"], dtype)
     sources = []
     for level in levels:
         if isinstance(level, tuple):
