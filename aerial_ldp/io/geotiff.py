@@ -4,11 +4,12 @@ Both go through :func:`aerial_ldp.io.atomic.atomic_path`, so a kill never
 leaves a truncated GeoTIFF under the final name. Compression is an option
 (``compress``: ``zstd`` (level 1, the default), ``deflate``, ``lzw`` or
 ``none``): on 2000 px frames' orthos ZSTD level 1 encoded 3-6 x faster than
-deflate for 8-25 % more bytes (docs/georef.md). The ortho is written block by
-block (:func:`write_ortho_blocks`, memory bounded by a block whatever its size)
-and, by default, as a Cloud-Optimized GeoTIFF: GDAL's COG driver, 512 px
-tiles, internal overviews (average) and mask -- the layout map servers and
-``/vsicurl/`` readers fetch by ranges. A full disk is one
+deflate for 8-25 % more bytes (docs/georef.md). The GCP GeoTIFF of a plain
+TIFF frame is a copy of the frame file with the GCPs added (no re-encoding).
+The ortho is written block by block (:func:`write_ortho_blocks`) and, by
+default, as a Cloud-Optimized GeoTIFF: GDAL's COG driver, 512 px tiles,
+internal overviews (masked 2 x 2 means, made from the blocks as they pass)
+and mask -- the layout map servers and ``/vsicurl/`` readers fetch by ranges. A full disk is one
 :class:`~aerial_ldp.errors.DiskFullError` naming the file. libtiff prints its
 own lines for a failed write (``_tiffWriteProc: No space left on device.``)
 straight to the process's stderr, past GDAL's error handler: the writers
