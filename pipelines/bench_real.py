@@ -30,12 +30,16 @@ import cv2
 import numpy as np
 
 from aerial_ldp.camera import Pose, heading_pitch_roll
-from aerial_ldp.frontend import LandmarkOptions, MatchOptions, NavPrior, match_frame, select_landmarks
-from aerial_ldp.ld import PosePrior, locate
+from aerial_ldp.frontend import LandmarkOptions, MatchOptions, NavPrior, select_landmarks
+from aerial_ldp.georef.passes import PassOptions, match_and_locate
+from aerial_ldp.ld import PosePrior
 
-# matcher settings compared (fresh options: min_score follows the similarity)
+# matcher settings compared (fresh options: min_score follows the similarity); each runs
+# as the batch does (aerial_ldp.georef.passes: match, locate, match again from the pose)
+# except "one pass", the matcher once and RANSAC/LD once
 MATCHERS = {
     "auto (default)": dict(),
+    "auto, one pass": dict(passes=False),
     "ncc": dict(similarity="ncc"),
     "cfog": dict(similarity="cfog"),
     "cfog+res": dict(similarity="cfog", match_resolution=True),
@@ -60,8 +64,9 @@ def draw_prior(pose: Pose, rng, sigma_m: float, sigma_deg: float) -> NavPrior:
 
 
 def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
-             ld_prior: bool = False) -> dict:
-    """Match one frame, solve, and score against the truth.
+             ld_prior: bool = False, passes: PassOptions | None = None) -> dict:
+    """Match one frame, solve (:func:`aerial_ldp.georef.passes.match_and_locate`,
+    default RANSAC/LD options), and score against the truth.
 
     ``permanent`` (N,) bool (synthetic pairs): also count the visible permanent
     landmarks and how many of them were matched correctly. ``ld_prior``:
@@ -75,16 +80,20 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
     # the matcher can search without its window leaving the frame)
     visible = case.camera.contains(np.nan_to_num(truth_uv, nan=-1e9),
                                    margin=opt.coarse_template_px / 2)
+    nav = (PosePrior(center=prior.center_enu, center_sigma=prior.sigma_center_m,
+                     hpr=prior.hpr, hpr_sigma=prior.sigma_hpr_rad) if ld_prior else None)
     t0 = time.perf_counter()
-    m = match_frame(case.image, case.camera, prior, db, case.frame, options=opt)
+    solved = match_and_locate(case.image, case.camera, prior, db, case.frame, match_options=opt,
+                              pose_prior=nav, rng=rng, options=passes)
     t_match = time.perf_counter() - t0
+    m, ld = solved.matches, solved.ld
     idx = np.searchsorted(db.ids, m.ids)
     err = np.linalg.norm(m.pixels - truth_uv[idx], axis=1)
     # the pair's tolerance with the truth's own accuracy in pixels at each landmark
     correct = err < case.tolerance_at(X)[idx]
     row = {"visible": int(visible.sum()), "matched": len(m), "correct": int(correct.sum()),
            "gross": int((~correct).sum()), "reasons": m.rejection_counts(),
-           "match_s": round(t_match, 3), "stats": m.stats}
+           "match_s": round(t_match, 3), "stats": m.stats, "passes": solved.passes}
     if permanent is not None:
         row["permanent_visible"] = int((visible & permanent).sum())
         row["permanent_correct"] = int((correct & permanent[idx] & visible[idx]).sum())
@@ -94,11 +103,7 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
     if len(correct):
         row["median_err_correct_px"] = float(np.median(err[correct])) if correct.any() else None
     row.update(ok=False, centre_err_m=None, rot_err_deg=None, consensus=0, consensus_gross=0)
-    if len(m) >= (4 if ld_prior else 6):
-        nav = (PosePrior(center=prior.center_enu, center_sigma=prior.sigma_center_m,
-                         hpr=prior.hpr, hpr_sigma=prior.sigma_hpr_rad) if ld_prior else None)
-        ld = locate(m.points_world, m.pixels, case.camera, sigma=m.sigma_px, scores=m.score,
-                    rng=rng, prior=nav)
+    if ld is not None:
         if ld.ok:
             row.update(ok=True,
                        centre_err_m=float(np.linalg.norm(ld.pose.center - case.pose.center)),
@@ -155,9 +160,12 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
             drawn = [draw_prior(case.pose, rng, sig_m, sig_deg) for _ in range(priors)]
             rows = {}
             for name in matchers or MATCHERS:
-                opt = MatchOptions(**MATCHERS[name])
+                kw = dict(MATCHERS[name])
+                passes = None if kw.pop("passes", True) else PassOptions.single()
+                opt = MatchOptions(**kw)
                 rows[name] = [evaluate(case, db, p, opt, np.random.default_rng(seed + k), permanent,
-                                       ld_prior) for k, p in enumerate(drawn)]
+                                       ld_prior, passes)
+                              for k, p in enumerate(drawn)]
             out["pairs"][case.name + suffix] = {"note": case.note, "landmarks": len(db),
                                                 "pose_fit_rms_px": case.pose_fit_rms_px,
                                                 "tolerance_px": case.tolerance_px, "rows": rows}

@@ -134,9 +134,12 @@ class MatchOptions:
         for name in ("min_score", "error_scale"):
             if getattr(self, name) is None and self.similarity != "auto":
                 object.__setattr__(self, name, SIMILARITY_DEFAULTS[self.similarity][name])
-        for name in ("template_px", "coarse_template_px", "coarse_radius_px", "max_downsample"):
+        for name in ("template_px", "coarse_template_px", "coarse_radius_px"):
             if int(getattr(self, name)) < 3:
                 raise InputError(f"`{name}` must be an integer >= 3")
+        d = int(self.max_downsample)
+        if d < 1 or d & (d - 1):
+            raise InputError("`max_downsample` must be a power of two (1: no coarse level)")
         if self.min_score is not None and not 0 <= self.min_score < 1:
             raise InputError("`min_score` must be in [0, 1)")
         if not 0 <= self.auto_ncc_rate <= 1:

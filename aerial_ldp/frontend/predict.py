@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
+from aerial_ldp.camera import Camera, Pose, heading_pitch_roll, rotation_from_heading_pitch_roll
 from aerial_ldp.errors import InputError
 
 __all__ = ["NavPrior", "Prediction", "predict", "landmarks_in_view"]
@@ -46,12 +46,20 @@ class NavPrior:
         Standard deviation of each centre coordinate (m).
     sigma_hpr_rad : float or (3,) array
         Standard deviation of heading, pitch, roll (rad).
+    covariance : (6, 6) array or None
+        Full covariance of (E, N, U, heading, pitch, roll) (m, rad), e.g. of a
+        pose RANSAC/LD determined (:meth:`from_pose`); its diagonal must be
+        the squared sigmas. None: the six are independent (a navigation
+        record). A pose fitted to image points has strongly correlated centre
+        and attitude errors whose effects on the image cancel: propagating
+        the sigmas alone would predict windows many times too wide.
     """
 
     center_enu: np.ndarray
     hpr: np.ndarray
     sigma_center_m: np.ndarray
     sigma_hpr_rad: np.ndarray
+    covariance: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center_enu", _vec3(self.center_enu, "center_enu"))
@@ -61,6 +69,17 @@ class NavPrior:
             if np.any(arr < 0):
                 raise InputError(f"`{name}` must be non-negative")
             object.__setattr__(self, name, arr)
+        if self.covariance is not None:
+            cov = np.array(self.covariance, dtype=float)
+            if cov.shape != (6, 6) or not np.all(np.isfinite(cov)):
+                raise InputError(f"`covariance` must be a finite (6, 6) array, got shape {cov.shape}")
+            if not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-12):
+                raise InputError("`covariance` must be symmetric")
+            if not np.allclose(np.sqrt(np.maximum(np.diag(cov), 0)), self.sigmas, rtol=1e-6,
+                               atol=1e-9):
+                raise InputError("`covariance`'s diagonal must be the squares of "
+                                 "`sigma_center_m` and `sigma_hpr_rad`")
+            object.__setattr__(self, "covariance", cov)
 
     @property
     def pose(self) -> Pose:
@@ -76,6 +95,26 @@ class NavPrior:
     def sigmas(self) -> np.ndarray:
         """(6,) standard deviations matching :attr:`params`."""
         return np.r_[self.sigma_center_m, self.sigma_hpr_rad]
+
+    @classmethod
+    def from_pose(cls, pose: Pose, covariance) -> "NavPrior":
+        """Prior from a determined pose and its covariance (e.g. a first RANSAC/LD pass).
+
+        Parameters
+        ----------
+        pose : Pose
+            ``cam_from_world``, local ENU.
+        covariance : (6, 6) array
+            Of (X, Y, Z, heading, pitch, roll), m and rad
+            (:func:`aerial_ldp.solvers.resection.hpr_covariance` of an
+            :class:`aerial_ldp.ld.LDResult`'s ``covariance``).
+        """
+        cov = np.asarray(covariance, dtype=float)
+        if cov.shape != (6, 6):
+            raise InputError(f"`covariance` must be a (6, 6) array, got shape {cov.shape}")
+        cov = 0.5 * (cov + cov.T)
+        sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        return cls(pose.center, heading_pitch_roll(pose), sig[:3], sig[3:], covariance=cov)
 
     @classmethod
     def from_nav(cls, entry: dict, frame=None) -> "NavPrior":
@@ -190,7 +229,10 @@ def predict(points_world, camera: Camera, prior: NavPrior, *, n_sigma: float = 3
     params = np.vstack([p0, p0 + np.diag(step), p0 - np.diag(step)])
     uv = _project_params(X, camera, params)
     J = (uv[1:7] - uv[7:13]) / (2 * step[:, None, None])  # (6, N, 2)
-    cov = np.einsum("kni,k,knj->nij", J, sig**2, J)
+    if prior.covariance is None:
+        cov = np.einsum("kni,k,knj->nij", J, sig**2, J)
+    else:
+        cov = np.einsum("kni,kl,lnj->nij", J, prior.covariance, J)
     half = n_sigma * np.sqrt(np.stack([cov[:, 0, 0], cov[:, 1, 1]], axis=1)) + margin_px
     return Prediction(uv[0], cov, half)
 

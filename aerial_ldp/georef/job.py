@@ -19,6 +19,7 @@ import logging
 import time
 import traceback
 import zlib
+from dataclasses import fields
 from functools import lru_cache
 from pathlib import Path
 
@@ -29,7 +30,7 @@ from aerial_ldp.geo.crs import as_crs
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.io.result_json import (FrameRecord, build_record, failed_record, read_record,
                                        write_record)
-from aerial_ldp.georef.context import BatchContext
+from aerial_ldp.georef.context import BatchContext, GeorefOptions
 from aerial_ldp.georef.directory import reuse
 from aerial_ldp.georef.inputs import FRAMES_DIR, frame_name, outputs_for
 
@@ -123,6 +124,9 @@ def single_threaded_libraries() -> int:
     return previous
 
 
+_BUILT_IN_MATCHER = next(f.default for f in fields(GeorefOptions) if f.name == "matcher")
+
+
 def _matcher(spec: str):
     import importlib
 
@@ -160,8 +164,8 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     ----------
     Fischler & Bolles (1981), Sec. IV.A, IV.E.
     """
-    from aerial_ldp.ld import locate
     from aerial_ldp.frontend.match_options import MatchOptions
+    from aerial_ldp.georef.passes import PassOptions, match_and_locate
     from aerial_ldp.frontend.predict import NavPrior, landmarks_in_view
     from aerial_ldp.io.raster import read_frame_bands, to_gray
 
@@ -195,24 +199,24 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
         database = landmarks_in_view(whole, camera, prior, local)
         opts = context.options
         options = MatchOptions(**opts.match_options) if opts.match_options else None
-        matches = _matcher(opts.matcher)(grey, camera, prior, database, local, options=options)
-        timings["correlation"] = time.perf_counter() - t
-        t = time.perf_counter()
         rng = np.random.default_rng([int(context.options.seed), zlib.crc32(name.encode())])
+        # match -> RANSAC/LD -> match again from the pose (georef.passes); one pass in the
+        # paper preset and for a matcher of the user's (it may not size its windows by the prior)
+        solved = match_and_locate(grey, camera, prior, database, local,
+                                  matcher=_matcher(opts.matcher), match_options=options,
+                                  locate_options=context.options.locate_options,
+                                  pose_prior=_pose_prior(prior, context.options.locate_options),
+                                  rng=rng, options=None if opts.matcher == _BUILT_IN_MATCHER
+                                  else PassOptions.single())
+        matches, ld = solved.matches, solved.ld
+        # the database's loading counts with the correlation, as before the passes
+        timings["ransac_ld"] = solved.timings["ransac_ld"]
+        timings["correlation"] = time.perf_counter() - t - timings["ransac_ld"]
         n = len(matches)
         stats = {"matches": n, "landmarks": len(database), "landmarks_in_database": len(whole),
-                 "matcher": matches.diagnostics()}
-        if n < 4:
+                 "matcher": matches.diagnostics(), "passes": solved.passes}
+        if ld is None:
             raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats)
-        # undistorted once: RANSAC/LD solves in the ideal pinhole of the camera
-        ideal, sigma = camera.undistort_pixels(matches.pixels), matches.sigma_px
-        if camera.model != "SIMPLE_PINHOLE":
-            sigma = sigma * camera.pinhole_scale(matches.pixels)
-        ld = locate(matches.points_world, ideal, camera.pinhole, sigma=sigma,
-                    scores=matches.score, rng=rng,
-                    prior=_pose_prior(prior, context.options.locate_options),
-                    **context.options.locate_options)
-        timings["ransac_ld"] = time.perf_counter() - t
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
                      triples_considered=int(ld.triples_considered),
                      positions_considered=int(ld.positions_considered),

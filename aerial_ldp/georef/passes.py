@@ -1,0 +1,254 @@
+"""Match, locate, and match again from the pose: the correlator and RANSAC/LD in passes.
+
+A navigation prior predicts each landmark only as well as its sigmas allow;
+once RANSAC/LD has a pose, the landmarks can be predicted to a pixel or two
+(the pose's covariance propagated to the image), matched again in narrow
+windows with templates warped by that pose, and the pose solved again. A
+wide prior (a heading sigma of several degrees) gets a first pass of its
+own (:func:`aerial_ldp.frontend.match.match_candidates`: heading cells, the
+most distinctive landmarks, several peaks each for RANSAC/LD to sort out).
+
+Lives here, above the front end and RANSAC/LD, because it runs both.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.A (RANSAC/LD; step (4): error ellipses
+propagated from a pose) and Sec. IV.E (landmarks located by the correlator).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from aerial_ldp.camera import Camera, heading_pitch_roll
+from aerial_ldp.errors import InputError
+from aerial_ldp.frontend.database import LandmarkDatabase
+from aerial_ldp.frontend.match import Matches, match_candidates, match_frame
+from aerial_ldp.frontend.match_options import MatchOptions
+from aerial_ldp.frontend.predict import NavPrior
+from aerial_ldp.geo.frame import LocalFrame
+from aerial_ldp.ld import LDOptions, LDResult, PosePrior, locate
+from aerial_ldp.solvers.resection import hpr_covariance
+
+__all__ = ["PassOptions", "PassResult", "match_and_locate"]
+
+# chi-square, 6 degrees of freedom, 99.9 %: a pose further from the navigation
+# prior (in its own sigmas) is not taken as the next pass's prior
+_CHI2_6 = 22.46
+
+
+@dataclass(frozen=True)
+class PassOptions:
+    """How :func:`match_and_locate` chains the matcher and RANSAC/LD.
+
+    Parameters
+    ----------
+    repredict : int
+        Narrow passes at most: the landmarks predicted from the last pose
+        (its covariance, ``window_scale`` x its standard deviations) and
+        matched again. 0: one pass (match, locate), as the paper.
+    settle_px : float
+        Stop when a pass moved no landmark's predicted pixel by more than
+        this. A correlation peak's subpixel fit is biased towards whole
+        pixels by up to ~0.1 px, the same way over neighbouring landmarks
+        when the templates are warped by an offset pose; a pass from a pose
+        within a fraction of a pixel removes that (measured: a same-date
+        frame located 0.08 m off against a 0.02 m standard deviation after
+        one narrow pass, 0.03 m after two).
+    window_scale : float
+        Pose standard deviations are multiplied by this for the windows (the
+        covariance of a consensus with a few near misses is optimistic).
+    wide_heading_deg : float
+        A prior whose heading sigma exceeds this starts with the first pass of
+        :func:`aerial_ldp.frontend.match.match_candidates`; its pose counts
+        only when a narrow pass confirms it.
+    first_pass_landmarks, first_pass_candidates : int
+        ``count`` and ``candidates`` of that first pass.
+    heading_step_deg : float
+        Its heading cells.
+    """
+
+    repredict: int = 2
+    settle_px: float = 0.25
+    window_scale: float = 2.0
+    wide_heading_deg: float = 3.0
+    first_pass_landmarks: int = 36
+    first_pass_candidates: int = 3
+    heading_step_deg: float = 8.0
+
+    def __post_init__(self) -> None:
+        if int(self.repredict) < 0:
+            raise InputError("`repredict` must be an integer >= 0")
+        for name in ("settle_px", "window_scale", "wide_heading_deg", "heading_step_deg"):
+            if not float(getattr(self, name)) > 0:
+                raise InputError(f"`{name}` must be positive")
+
+    @classmethod
+    def single(cls) -> "PassOptions":
+        """One pass, no first pass for wide priors (the paper's correlator, then RANSAC/LD)."""
+        return cls(repredict=0, wide_heading_deg=float("inf"))
+
+
+@dataclass
+class PassResult:
+    """Outcome of :func:`match_and_locate`.
+
+    Attributes
+    ----------
+    matches : Matches
+        The matches RANSAC/LD solved last (those of ``ld``).
+    ld : LDResult or None
+        None when fewer than four landmarks matched.
+    passes : list of dict
+        Per pass: ``kind`` (``"prior"``, ``"first"`` or ``"pose"``), matches,
+        consensus, ``ok`` and why a pass was not taken.
+    timings : dict
+        Seconds spent in the matcher (``"correlation"``) and in RANSAC/LD
+        (``"ransac_ld"``), summed over the passes.
+    """
+
+    matches: Matches
+    ld: LDResult | None
+    passes: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+
+
+def _solve(matches: Matches, camera: Camera, rng, pose_prior, locate_options: dict):
+    if len(matches) < 4:
+        return None
+    # RANSAC/LD solves in the ideal pinhole of the camera: pixels undistorted once
+    ideal, sigma = camera.undistort_pixels(matches.pixels), matches.sigma_px
+    if camera.model != "SIMPLE_PINHOLE":
+        sigma = sigma * camera.pinhole_scale(matches.pixels)
+    return locate(matches.points_world, ideal, camera.pinhole, sigma=sigma, scores=matches.score,
+                  rng=rng, prior=pose_prior, **locate_options)
+
+
+def _agrees(ld: LDResult | None, prior: NavPrior) -> bool:
+    """A pose, and within the navigation prior's 99.9 % region (6 dof, its sigmas)."""
+    if ld is None or not ld.ok or ld.covariance is None or not np.all(np.isfinite(ld.covariance)):
+        return False
+    d = np.r_[ld.pose.center - prior.center_enu,
+              (heading_pitch_roll(ld.pose) - prior.hpr + np.pi) % (2 * np.pi) - np.pi]
+    s = prior.sigmas
+    used = s > 0  # a zero sigma is a value given without an uncertainty
+    return float(np.sum((d[used] / s[used]) ** 2)) <= _CHI2_6
+
+
+def _note(kind: str, matches: Matches, ld: LDResult | None, **extra) -> dict:
+    return {"kind": kind, "matches": len(matches),
+            "consensus": int(ld.num_consensus) if ld is not None and ld.ok else 0,
+            "ok": bool(ld is not None and ld.ok), **extra}
+
+
+def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
+                     database: LandmarkDatabase, frame: LocalFrame, *,
+                     matcher: Callable = match_frame, match_options: MatchOptions | None = None,
+                     locate_options: dict | None = None, pose_prior: PosePrior | None = None,
+                     rng=None, options: PassOptions | None = None) -> PassResult:
+    """Landmarks matched and the pose located, in passes.
+
+    1. **First**: with a heading sigma above ``wide_heading_deg``, the
+       candidates pass (:func:`~aerial_ldp.frontend.match.match_candidates`);
+       otherwise ``matcher`` with the navigation prior. RANSAC/LD on it.
+    2. **Narrow** (up to ``repredict`` times): when the last pose lies within the
+       navigation prior's 99.9 % region, the landmarks are predicted from it
+       (:meth:`NavPrior.from_pose` with its covariance, ``window_scale`` x
+       its sigmas), matched again by ``matcher`` and located; a pass that
+       gives no pose, or one outside the navigation prior's region, is not
+       taken. Stops once the predictions move less than ``settle_px``.
+
+    The candidates pass's own pose is never the result: when no narrow pass
+    confirms it the frame is reported unlocated (``ld`` of that pass with
+    ``ok=False``).
+
+    Parameters
+    ----------
+    frame_image : (H, W) array
+        Grey frame.
+    camera : Camera
+    prior : NavPrior
+        Navigation prior (local ENU of ``frame``).
+    database : LandmarkDatabase
+    frame : LocalFrame
+    matcher : callable
+        ``matcher(frame_image, camera, prior, database, frame, options=...)``
+        returning :class:`~aerial_ldp.frontend.match.Matches`.
+    match_options : MatchOptions or None
+    locate_options : dict or None
+        Keywords of :func:`aerial_ldp.locate` (``options``, overrides). The
+        ``"paper"`` preset runs one pass (:meth:`PassOptions.single`) unless
+        ``options`` is given.
+    pose_prior : PosePrior or None
+        The navigation prior as RANSAC/LD's pseudo-observations (every pass).
+    rng : seed or Generator
+    options : PassOptions or None
+
+    Returns
+    -------
+    PassResult
+
+    References
+    ----------
+    Fischler & Bolles (1981), Sec. IV.A, Sec. IV.E.
+    """
+    locate_options = dict(locate_options or {})
+    if options is None:
+        base = locate_options.get("options") or "default"
+        paper = (base == "paper") if isinstance(base, str) else base == LDOptions.preset("paper")
+        options = PassOptions.single() if paper else PassOptions()
+    rng = np.random.default_rng(rng)
+    passes: list[dict] = []
+    clock = {"correlation": 0.0, "ransac_ld": 0.0}
+
+    def timed(key, fn, *args, **kw):
+        t0 = time.perf_counter()
+        out = fn(*args, **kw)
+        clock[key] += time.perf_counter() - t0
+        return out
+
+    wide = float(prior.sigma_hpr_rad[0]) > np.radians(options.wide_heading_deg)
+    if wide:
+        matches = timed("correlation", match_candidates, frame_image, camera, prior, database, frame,
+                                   options=match_options, count=options.first_pass_landmarks,
+                                   candidates=options.first_pass_candidates,
+                                   heading_step_deg=options.heading_step_deg)
+        kind = "first"
+    else:
+        matches = timed("correlation", matcher, frame_image, camera, prior, database, frame,
+                        options=match_options)
+        kind = "prior"
+    ld = timed("ransac_ld", _solve, matches, camera, rng, pose_prior, locate_options)
+    passes.append(_note(kind, matches, ld))
+    confirmed = not wide
+    for _ in range(int(options.repredict)):
+        if not _agrees(ld, prior):
+            if ld is not None and ld.ok:
+                passes[-1]["not_taken"] = "pose outside the navigation prior's 99.9 % region"
+            break
+        cov = options.window_scale**2 * hpr_covariance(ld.pose, ld.covariance)
+        again = NavPrior.from_pose(ld.pose, cov)
+        m2 = timed("correlation", matcher, frame_image, camera, again, database, frame,
+                   options=match_options)
+        ld2 = timed("ransac_ld", _solve, m2, camera, rng, pose_prior, locate_options)
+        passes.append(_note("pose", m2, ld2))
+        if not _agrees(ld2, prior):
+            passes[-1]["not_taken"] = ("no pose" if ld2 is None or not ld2.ok
+                                       else "pose outside the navigation prior's 99.9 % region")
+            break
+        # over the landmarks the frame shows (the matched ones), not the whole view's
+        Xm = m2.points_world
+        moved = np.nanmax(np.linalg.norm(camera.project(Xm, ld2.pose)
+                                         - camera.project(Xm, ld.pose), axis=1), initial=0.0)
+        matches, ld, confirmed = m2, ld2, True
+        passes[-1]["moved_px"] = round(float(moved), 3)
+        if moved < options.settle_px:
+            break
+    if not confirmed and ld is not None and ld.ok:
+        ld = LDResult(ok=False, reason="the first pass's pose was not confirmed by a narrow pass",
+                      consensus=np.zeros(len(matches), bool), options=ld.options)
+    return PassResult(matches, ld, passes, {k: round(v, 6) for k, v in clock.items()})
