@@ -36,10 +36,10 @@ from aerial_ldp.ld import PosePrior
 
 # matcher settings compared (fresh options: min_score follows the similarity); each runs
 # as the batch does (aerial_ldp.georef.passes: match, locate, match again from the pose)
-# except "one pass", the matcher once and RANSAC/LD once
+# except "one pass" (the default matcher once, RANSAC/LD once: the behaviour before the passes)
 MATCHERS = {
     "auto (default)": dict(),
-    "auto, one pass": dict(passes=False),
+    "one pass": dict(passes=False),
     "ncc": dict(similarity="ncc"),
     "cfog": dict(similarity="cfog"),
     "cfog+res": dict(similarity="cfog", match_resolution=True),
