@@ -148,3 +148,38 @@ def test_match_frame_on_a_frame_coarser_than_the_ortho(tmp_path, database, shot)
     assert "chip too small for template" not in m.rejection_counts()
     err = np.linalg.norm(m.pixels - half.camera.project(m.points_world, pose), axis=1)
     assert len(m) >= 8 and np.median(err) < 0.3
+
+
+def test_match_candidates_searches_heading_cells_and_passes_several_peaks(scene, database):
+    # a wide prior 14 deg off in heading: the cells put a template within 4 deg of the
+    # frame's rotation, and the landmarks' peaks are pooled (one per place) for RANSAC/LD
+    from aerial_ldp.camera import heading_pitch_roll
+    from aerial_ldp.frontend import NavPrior
+    from aerial_ldp.frontend.match import match_candidates
+    from tests.frontend._scene import true_pose
+
+    pose = true_pose()
+    image = render(scene, pose)
+    prior = NavPrior(pose.center + [15.0, -12.0, 6.0],
+                     heading_pitch_roll(pose) + np.radians([14.0, 4.0, -3.0]), 20.0,
+                     np.radians(6.0))
+    m = match_candidates(image, scene.camera, prior, database, scene.frame, count=24)
+    assert [h[0] for h in m.stats["hypotheses"]] == [-16.0, -8.0, 0.0, 8.0, 16.0]
+    X = database.points_enu(scene.frame)
+    truth = scene.camera.project(X[np.searchsorted(database.ids, m.ids)], pose)
+    correct = np.linalg.norm(m.pixels - truth, axis=1) < 1.0
+    assert len(np.unique(m.ids[correct])) >= 10
+    # no landmark twice at one place (a duplicate would count twice in a consensus)
+    for i in np.unique(m.ids):
+        px = m.pixels[m.ids == i]
+        d = np.max(np.abs(px[:, None] - px[None]), axis=2) + np.eye(len(px)) * 1e9
+        assert np.all(d > 2)
+    with pytest.raises(InputError, match="count"):
+        match_candidates(image, scene.camera, prior, database, scene.frame, count=2)
+
+
+def test_max_downsample_is_any_power_of_two():
+    assert MatchOptions(max_downsample=1).max_downsample == 1
+    assert MatchOptions(max_downsample=2).max_downsample == 2
+    with pytest.raises(InputError, match="power of two"):
+        MatchOptions(max_downsample=3)

@@ -100,3 +100,55 @@ def test_landmarks_in_view_keeps_every_landmark_a_pose_within_three_sigma_can_se
         uv = cam.project(enu, pose)
         seen = cam.contains(np.nan_to_num(uv, nan=-1e9))
         assert set(db.ids[seen]) <= kept
+
+
+def test_a_prior_from_a_pose_predicts_with_its_full_covariance():
+    # a pose fitted to image points: centre and attitude errors are strongly
+    # correlated and cancel in the image; the windows must follow the covariance,
+    # not its diagonal (checked against poses drawn from it)
+    from aerial_ldp.camera import Camera, Pose, heading_pitch_roll, rotation_from_heading_pitch_roll
+    from aerial_ldp.frontend import NavPrior, predict
+
+    cam = Camera(800, 600, 700.0)
+    pose = Pose.from_center(rotation_from_heading_pitch_roll(np.radians([30.0, 2.0, -1.0])),
+                            [0.0, 0.0, 300.0])
+    rng = np.random.default_rng(0)
+    X = np.column_stack([rng.uniform(-120, 120, (40, 2)), rng.uniform(0, 10, 40)])
+    p0 = np.r_[pose.center, heading_pitch_roll(pose)]
+
+    def pixels(p):
+        return cam.project(X, Pose.from_center(rotation_from_heading_pitch_roll(p[3:]), p[:3]))
+
+    # the direction that moves the image least (a centre error and the tilt that
+    # compensates it), scaled to 1 m of centre
+    step = np.r_[np.full(3, 1e-3), np.full(3, 1e-6)]
+    J = np.column_stack([((pixels(p0 + np.eye(6)[k] * step[k]) - pixels(p0 - np.eye(6)[k] * step[k]))
+                          / (2 * step[k])).ravel() for k in range(6)])
+    a = np.linalg.svd(J / np.r_[1.0, 1, 1, 300, 300, 300])[2][-1] / np.r_[1.0, 1, 1, 300, 300, 300]
+    a /= np.linalg.norm(a[:3])
+    b = np.diag([0.05, 0.05, 0.05, 1e-4, 1e-4, 1e-4]) ** 2
+    cov = 4.0 * np.outer(a, a) + b
+    prior = NavPrior.from_pose(pose, cov)
+    assert np.allclose(prior.sigmas, np.sqrt(np.diag(cov)))
+    full = predict(X, cam, prior, n_sigma=3.0)
+    diag = predict(X, cam, NavPrior(prior.center_enu, prior.hpr, prior.sigma_center_m,
+                                    prior.sigma_hpr_rad), n_sigma=3.0)
+    # Monte Carlo: the pixels of poses drawn from the covariance
+    draws = rng.multivariate_normal(p0, cov, 4000)
+    uv = np.stack([pixels(d) for d in draws])
+    emp = np.std(uv, axis=0)
+    pred = np.sqrt(np.stack([full.covariance[:, 0, 0], full.covariance[:, 1, 1]], axis=1))
+    np.testing.assert_allclose(pred, emp, rtol=0.1, atol=0.02)
+    assert np.median(diag.half_window / full.half_window) > 2.0
+
+
+def test_a_nav_prior_covariance_is_checked():
+    from aerial_ldp.errors import InputError
+    from aerial_ldp.frontend import NavPrior
+
+    with pytest.raises(InputError, match="covariance"):
+        NavPrior(np.zeros(3), np.zeros(3), 1.0, 0.01, covariance=np.eye(5))
+    with pytest.raises(InputError, match="diagonal"):
+        NavPrior(np.zeros(3), np.zeros(3), 1.0, 0.01, covariance=np.eye(6))
+    ok = NavPrior(np.zeros(3), np.zeros(3), 1.0, 0.01, covariance=np.diag([1.0] * 3 + [1e-4] * 3))
+    assert ok.covariance.shape == (6, 6)

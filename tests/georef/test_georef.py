@@ -232,3 +232,10 @@ def test_georef_dem_in_another_crs_is_reprojected(scene, batch, tmp_path):
     got, ref = summary.records[0], batch[1].records[0]
     assert got.ok and "ortho" in got.outputs
     assert got.stats["footprint_area_m2"] == pytest.approx(ref.stats["footprint_area_m2"], rel=5e-3)
+
+
+def test_a_matcher_of_the_users_runs_one_pass(batch):
+    # the narrow passes re-predict from the pose for the built-in matcher only: a
+    # matcher of the user's (here the tests' fake) may not size its windows by the prior
+    _, summary = batch
+    assert all([p["kind"] for p in r.stats["passes"]] == ["prior"] for r in summary.records)

@@ -1,0 +1,120 @@
+"""Match, locate, match again from the pose (aerial_ldp.georef.passes)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pyproj import CRS
+
+from aerial_ldp.camera import Camera, Pose, heading_pitch_roll, rotation_from_heading_pitch_roll
+from aerial_ldp.errors import InputError
+from aerial_ldp.frontend import LandmarkOptions, NavPrior, select_landmarks
+from aerial_ldp.frontend.match import Matches
+from aerial_ldp.georef.passes import PassOptions, match_and_locate
+from aerial_ldp.io.raster import Raster, read_raster, to_gray
+from tests.frontend._scene import make_scene, render, true_pose
+
+
+@pytest.fixture(scope="module")
+def planar(tmp_path_factory):
+    sc = make_scene(tmp_path_factory.mktemp("passes"), seed=3)
+    db = select_landmarks(read_raster(sc.ortho_path), read_raster(sc.dem_path),
+                          options=LandmarkOptions(count=80))
+    pose = true_pose()
+    return sc, db, pose, render(sc, pose)
+
+
+def _wide_prior(pose, dh_deg):
+    # the issue's wide prior (20 m, 6 deg), drawn about 2 sigma off in heading
+    return NavPrior(pose.center + [15.0, -12.0, 6.0],
+                    heading_pitch_roll(pose) + np.radians([dh_deg, 4.0, -3.0]), 20.0,
+                    np.radians(6.0))
+
+
+@pytest.fixture(scope="module")
+def two_dates():
+    from data_synth.another_date import make_two_dates
+    from data_synth.render import render_frame
+
+    two = make_two_dates(size_m=(300.0, 300.0), seed=0)
+    ref = two.reference
+    crs = CRS.from_user_input(ref.crs)
+    db = select_landmarks(Raster(to_gray(ref.ortho), ref.ortho_transform, crs),
+                          Raster(ref.dem, ref.dem_transform, crs),
+                          options=LandmarkOptions(count=200))
+    camera = Camera(640, 480, 320.0)
+    ground = float(np.nanmedian(ref.dem))
+    pose = Pose.from_center(rotation_from_heading_pitch_roll(np.radians([40.0, 5.0, -4.0])),
+                            np.r_[5.0, -5.0, ground - ref.frame.origin[2] + 160.0])
+    return ref.frame, db, camera, pose, to_gray(render_frame(two.other, camera, pose))
+
+
+def test_a_wide_prior_on_another_date_is_found_by_the_first_pass(two_dates):
+    # a frame of another date, heading 11 deg off under a 6 deg prior: one pass
+    # (the matcher with the prior's windows, then RANSAC/LD) finds nothing; the
+    # heading cells and several peaks per landmark give a pose the narrow passes confirm
+    local, db, camera, pose, image = two_dates
+    prior = NavPrior(pose.center + [14.0, -10.0, 8.0],
+                     heading_pitch_roll(pose) + np.radians([11.0, 4.0, -4.0]), 20.0,
+                     np.radians(6.0))
+    one = match_and_locate(image, camera, prior, db, local, rng=0, options=PassOptions.single())
+    assert one.ld is None or not one.ld.ok
+    got = match_and_locate(image, camera, prior, db, local, rng=0)
+    assert got.ld is not None and got.ld.ok, got.passes
+    assert [p["kind"] for p in got.passes][:2] == ["first", "pose"]
+    err = np.linalg.norm(got.ld.pose.center - pose.center)
+    std = np.linalg.norm([got.ld.std[k] for k in "XYZ"])
+    assert err < 3.0 and err < 3 * std, (err, std)
+    # the consensus: correct matches (2 px) but for a near miss on a changed place, no
+    # gross error (a wrong place would be tens of pixels off)
+    X = got.matches.points_world[got.ld.consensus]
+    err_px = np.linalg.norm(got.matches.pixels[got.ld.consensus] - camera.project(X, pose), axis=1)
+    assert np.sum(err_px < 2.0) >= 5 and np.max(err_px) < 5.0, err_px
+
+
+def test_narrow_passes_make_the_pose_several_times_more_accurate(planar):
+    # templates warped by a pose within a pixel: the subpixel fits' bias towards whole
+    # pixels no longer adds up over neighbouring landmarks
+    sc, db, pose, image = planar
+    prior = _wide_prior(pose, 14.0)
+    one = match_and_locate(image, sc.camera, prior, db, sc.frame, rng=0,
+                           options=PassOptions.single())
+    got = match_and_locate(image, sc.camera, prior, db, sc.frame, rng=0)
+    assert one.ld.ok and got.ld.ok
+    e1 = np.linalg.norm(one.ld.pose.center - pose.center)
+    e2 = np.linalg.norm(got.ld.pose.center - pose.center)
+    assert e2 < 0.3 * e1 and e2 < 0.2, (e1, e2)
+    assert got.passes[-1]["kind"] == "pose" and got.timings["correlation"] > 0
+
+
+def test_the_paper_preset_runs_one_pass(planar):
+    sc, db, pose, image = planar
+    prior = NavPrior(pose.center + [3.0, -2.0, 1.0], heading_pitch_roll(pose), 5.0,
+                     np.radians(1.0))
+    got = match_and_locate(image, sc.camera, prior, db, sc.frame, rng=0,
+                           locate_options={"options": "paper"})
+    assert [p["kind"] for p in got.passes] == ["prior"]
+    assert got.ld.ok and got.ld.options.stopping == "paper"
+
+
+def _nothing(frame_image, camera, prior, database, frame, *, options=None) -> Matches:
+    z = np.zeros(0)
+    return Matches(database.ids[:0], np.zeros((0, 3)), np.zeros((0, 2)), z, z, z,
+                   np.zeros((0, 2)))
+
+
+def test_a_first_pass_pose_no_narrow_pass_confirms_is_not_returned(planar):
+    sc, db, pose, image = planar
+    got = match_and_locate(image, sc.camera, _wide_prior(pose, 14.0), db, sc.frame, rng=0,
+                           matcher=_nothing)
+    assert got.passes[0]["kind"] == "first" and got.passes[0]["ok"]
+    assert got.passes[1]["not_taken"] == "no pose"
+    assert not got.ld.ok and "not confirmed" in got.ld.reason
+
+
+def test_pass_options_are_checked():
+    with pytest.raises(InputError, match="repredict"):
+        PassOptions(repredict=-1)
+    with pytest.raises(InputError, match="window_scale"):
+        PassOptions(window_scale=0)
+    assert PassOptions.single().repredict == 0
