@@ -19,7 +19,7 @@ propagated from a pose) and Sec. IV.E (landmarks located by the correlator).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -52,8 +52,8 @@ class PassOptions:
         (its covariance, ``window_scale`` x its standard deviations) and
         matched again. 0: one pass (match, locate), as the paper.
     settle_px : float
-        Stop when a pass moved no landmark's predicted pixel by more than
-        this. A correlation peak's subpixel fit is biased towards whole
+        Stop when a pass moved no matched landmark's predicted pixel by more
+        than this. A correlation peak's subpixel fit is biased towards whole
         pixels by up to ~0.1 px, the same way over neighbouring landmarks
         when the templates are warped by an offset pose; a pass from a pose
         within a fraction of a pixel removes that (measured: a same-date
@@ -73,7 +73,7 @@ class PassOptions:
     """
 
     repredict: int = 2
-    settle_px: float = 0.25
+    settle_px: float = 0.1
     window_scale: float = 2.0
     wide_heading_deg: float = 3.0
     first_pass_landmarks: int = 36
@@ -137,6 +137,19 @@ def _agrees(ld: LDResult | None, prior: NavPrior) -> bool:
     s = prior.sigmas
     used = s > 0  # a zero sigma is a value given without an uncertainty
     return float(np.sum((d[used] / s[used]) ** 2)) <= _CHI2_6
+
+
+def _same_similarity(match_options: MatchOptions | None, last: Matches) -> MatchOptions | None:
+    """``"auto"`` decides once per frame, on the first pass of ``match_frame``: in narrow
+    windows NCC "recognises" most places of a frame of another date (there is no room
+    to go wrong) while its peaks there are less accurate than CFOG's (measured on the
+    Sentinel-2 pair: 41 correct matches instead of 54). After the candidates pass,
+    which decides nothing, the first narrow pass decides."""
+    opt = match_options or MatchOptions()
+    chosen = last.stats.get("similarity") if not last.stats.get("first_pass") else None
+    if opt.similarity != "auto" or chosen not in ("ncc", "cfog"):
+        return match_options
+    return replace(opt, similarity=chosen)
 
 
 def _note(kind: str, matches: Matches, ld: LDResult | None, **extra) -> dict:
@@ -233,7 +246,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         cov = options.window_scale**2 * hpr_covariance(ld.pose, ld.covariance)
         again = NavPrior.from_pose(ld.pose, cov)
         m2 = timed("correlation", matcher, frame_image, camera, again, database, frame,
-                   options=match_options)
+                   options=_same_similarity(match_options, matches))
         ld2 = timed("ransac_ld", _solve, m2, camera, rng, pose_prior, locate_options)
         passes.append(_note("pose", m2, ld2))
         if not _agrees(ld2, prior):
@@ -244,7 +257,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         Xm = m2.points_world
         moved = np.nanmax(np.linalg.norm(camera.project(Xm, ld2.pose)
                                          - camera.project(Xm, ld.pose), axis=1), initial=0.0)
-        matches, ld, confirmed = m2, ld2, True
+        matches, ld, confirmed = m2, ld2, True  # the next pass keeps this one's similarity
         passes[-1]["moved_px"] = round(float(moved), 3)
         if moved < options.settle_px:
             break
