@@ -41,6 +41,7 @@ MATCHERS = {
     "auto (default)": dict(),
     "one pass": dict(passes=False),
     "ncc": dict(similarity="ncc"),
+    "ncc one pass": dict(similarity="ncc", passes=False),
     "cfog": dict(similarity="cfog"),
     "cfog+res": dict(similarity="cfog", match_resolution=True),
     "cfog+res+c3": dict(similarity="cfog", match_resolution=True, coarse_candidates=3),

@@ -19,15 +19,17 @@ def _rows(out, matcher):
 
 def test_another_date_frames_match_most_permanent_landmarks_without_a_false_pose():
     # soft reference, moved vehicles, trees, another sun, season and sensor
-    out = bench_real.run(priors=1, cases=["synth-date"], matchers=["auto (default)", "ncc"],
-                         synth_seeds=(0, 1), wide=False)
+    out = bench_real.run(priors=1, cases=["synth-date"],
+                         matchers=["auto (default)", "ncc one pass"], synth_seeds=(0, 1),
+                         wide=False)
     rows = _rows(out, "auto (default)")
     assert len(rows) == 2
     visible = sum(r["permanent_visible"] for r in rows)
     correct = sum(r["permanent_correct"] for r in rows)
-    # 30 of 39 over six seeds (docs/frontend.md); NCC alone: 14 of 39
-    assert visible >= 10 and correct >= 0.7 * visible
-    assert sum(r["permanent_correct"] for r in _rows(out, "ncc")) <= 0.5 * visible
+    # 34 of 40 with the passes (docs/benchmarks.md); the paper's correlator, NCC in
+    # one pass, recognises fewer than half of them
+    assert visible >= 10 and correct >= 0.8 * visible
+    assert sum(r["permanent_correct"] for r in _rows(out, "ncc one pass")) <= 0.5 * visible
     for r in rows:
         assert r["ok"] and r["centre_err_m"] < 3 * r["std_centre_m"]
 
