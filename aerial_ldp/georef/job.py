@@ -224,7 +224,9 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
                      consensus_history=[int(c) for c in ld.consensus_history],
                      sigma0=float(ld.sigma0), weak=bool(ld.weak),
                      variance_factor=float(ld.variance_factor),
-                     covariance_source=ld.covariance_source, prior_used=bool(ld.prior_used))
+                     covariance_source=ld.covariance_source, prior_used=bool(ld.prior_used),
+                     profile_gain=float(ld.profile_gain), rival_sets=int(ld.rival_sets),
+                     rival_probability=float(ld.rival_probability))
         if not ld.ok:
             raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats)
         t = time.perf_counter()

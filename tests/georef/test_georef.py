@@ -64,6 +64,16 @@ def test_georef_poses_match_the_truth(scene, batch):
         assert len(r.consensus_ids) >= 0.6 * len(r.matches)
 
 
+def test_georef_result_json_says_how_its_covariance_was_made(scene, batch):
+    out, _ = batch
+    for e in json.loads((out / MANIFEST).read_text())["frames"]:
+        stats = json.loads((out / e["outputs"]["result"]).read_text())["stats"]
+        assert stats["covariance_source"] in ("apriori", "variance_factor", "aposteriori")
+        assert stats["weak"] is False and stats["rival_sets"] == 0
+        # a pose that is not weak is not widened and has no rivals
+        assert stats["profile_gain"] == 1.0 and stats["rival_probability"] == 0.0
+
+
 def test_georef_rerun_skips_finished_frames(scene, batch):
     out, first = batch
     stamp = {p: p.stat().st_mtime_ns for p in (out / "frames").glob("*.json")}
