@@ -40,9 +40,13 @@ from aerial_ldp.ld import PosePrior
 MATCHERS = {
     "auto (default)": dict(),
     "one pass": dict(passes=False),
+    "window >= 0": dict(min_search_px=0.0),
+    "window >= 8": dict(min_search_px=8.0),
+    "window >= 16": dict(min_search_px=16.0),
     "ncc": dict(similarity="ncc"),
     "ncc one pass": dict(similarity="ncc", passes=False),
     "cfog": dict(similarity="cfog"),
+    "cfog 0.3": dict(similarity="cfog", min_score=0.3),
     "cfog+res": dict(similarity="cfog", match_resolution=True),
     "cfog+res+c3": dict(similarity="cfog", match_resolution=True, coarse_candidates=3),
     "cfog+res+c3+mp": dict(similarity="cfog", match_resolution=True, coarse_candidates=3,

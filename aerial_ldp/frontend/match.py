@@ -265,7 +265,7 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     pred = predict(X, camera, prior, n_sigma=opt.n_sigma)
     n = len(database)
     p = pred.pixels.copy()
-    half = np.minimum(pred.half_window, opt.max_search_px)
+    half = np.clip(pred.half_window, opt.min_search_px, opt.max_search_px)
     st = _State(n)
     visible = np.all(np.isfinite(p), axis=1) & camera.contains(
         np.nan_to_num(p, nan=-1e9), margin=opt.template_px / 2 + 1)

@@ -47,6 +47,12 @@ class MatchOptions:
         Search half-width in standard deviations of the predicted position.
     max_search_px : float
         Cap on the search half-width.
+    min_search_px : float
+        Floor on the search half-width. A prediction from a well-determined
+        pose (a narrow pass) can leave a window of a few pixels, in which no
+        rival peak can be seen and the ambiguity and window-edge tests have
+        no room: 12 px cut the gross matches in the final consensus of the
+        real and two-date pairs from 72 to 43 (docs/frontend.md, "Passes").
     similarity : {"auto", "ncc", "cfog"}
         ``"ncc"``: normalised cross correlation of grey values (the paper's
         correlator). ``"cfog"``: correlation of dense gradient-orientation
@@ -109,6 +115,7 @@ class MatchOptions:
     max_downsample: int = 4
     n_sigma: float = 3.0
     max_search_px: float = 400.0
+    min_search_px: float = 12.0
     min_score: float | None = None
     max_ambiguity: float = 0.85
     exclusion_px: int = 2
@@ -140,6 +147,8 @@ class MatchOptions:
         d = int(self.max_downsample)
         if d < 1 or d & (d - 1):
             raise InputError("`max_downsample` must be a power of two (1: no coarse level)")
+        if not 0 <= self.min_search_px <= self.max_search_px:
+            raise InputError("`min_search_px` must be in [0, max_search_px]")
         if self.min_score is not None and not 0 <= self.min_score < 1:
             raise InputError("`min_score` must be in [0, 1)")
         if not 0 <= self.auto_ncc_rate <= 1:
