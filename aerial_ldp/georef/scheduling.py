@@ -35,8 +35,13 @@ class TaskFailure:
         return f"{type(self.error).__name__}: {self.error}"
 
 
-def _workers(client) -> int:
-    return len(client.nthreads())
+def _workers(client, timeout: float = 5.0) -> int:
+    """Workers the scheduler knows; 0 when it does not answer within ``timeout`` s
+    (a sync call without a timeout could hold the batch forever)."""
+    try:
+        return len(client.nthreads(callback_timeout=timeout))
+    except TimeoutError:
+        return 0
 
 
 def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2,

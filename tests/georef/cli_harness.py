@@ -83,7 +83,8 @@ def invoke(args, monkeypatch, matcher: str = FAST):
 
 
 def environment(**extra) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(REPO), **extra)
+    # PYTHONFAULTHANDLER: a SIGABRT prints every thread's stack (how a hung run is diagnosed)
+    env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONFAULTHANDLER="1", **extra)
     env.pop("PYTEST_CURRENT_TEST", None)
     return env
 

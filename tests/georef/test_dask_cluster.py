@@ -30,8 +30,14 @@ def _finish(proc: subprocess.Popen, timeout: float) -> str:
     try:
         return proc.communicate(timeout=timeout)[1]
     except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGABRT)  # the harness's PYTHONFAULTHANDLER: where it hung
+        try:
+            err = proc.communicate(timeout=15)[1]
+        except subprocess.TimeoutExpired:
+            _kill_group(proc)
+            err = proc.communicate()[1]
         _kill_group(proc)
-        raise AssertionError(f"the batch hung; stderr:\n{proc.communicate()[1]}") from None
+        raise AssertionError(f"the batch hung; stderr:\n{err}") from None
 
 
 def _kill_group(proc: subprocess.Popen) -> None:
