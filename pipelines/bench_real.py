@@ -43,6 +43,7 @@ MATCHERS = {
     "window >= 0": dict(min_search_px=0.0),
     "window >= 8": dict(min_search_px=8.0),
     "window >= 16": dict(min_search_px=16.0),
+    "narrow as first": dict(narrow_similarity=None),
     "ncc": dict(similarity="ncc"),
     "ncc one pass": dict(similarity="ncc", passes=False),
     "cfog": dict(similarity="cfog"),
@@ -167,6 +168,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
             for name in matchers or MATCHERS:
                 kw = dict(MATCHERS[name])
                 passes = None if kw.pop("passes", True) else PassOptions.single()
+                if "narrow_similarity" in kw:
+                    passes = PassOptions(narrow_similarity=kw.pop("narrow_similarity"))
                 opt = MatchOptions(**kw)
                 rows[name] = [evaluate(case, db, p, opt, np.random.default_rng(seed + k), permanent,
                                        ld_prior, passes)

@@ -70,6 +70,14 @@ class PassOptions:
         ``count`` and ``candidates`` of that first pass.
     heading_step_deg : float
         Its heading cells.
+    narrow_similarity : {"cfog", "ncc", None}
+        The narrow passes' similarity when the matcher's is ``"auto"``;
+        None: the one ``"auto"`` chose on the first pass. CFOG (the default):
+        in a narrow window NCC "recognises" a frame of another date (no room
+        to go wrong) with less accurate peaks; measured with
+        ``pipelines.bench_real``, CFOG there takes the same-day NGI strips
+        from 194 to 202 correct matches and from 3 gross matches in the
+        final consensus to 0, and changes no other pair's consensus.
     """
 
     repredict: int = 2
@@ -79,10 +87,14 @@ class PassOptions:
     first_pass_landmarks: int = 36
     first_pass_candidates: int = 3
     heading_step_deg: float = 8.0
+    narrow_similarity: str | None = "cfog"
 
     def __post_init__(self) -> None:
         if int(self.repredict) < 0:
             raise InputError("`repredict` must be an integer >= 0")
+        if self.narrow_similarity not in (None, "ncc", "cfog"):
+            raise InputError("`narrow_similarity` must be None, 'ncc' or 'cfog', got "
+                             f"{self.narrow_similarity!r}")
         for name in ("settle_px", "window_scale", "wide_heading_deg", "heading_step_deg"):
             if not float(getattr(self, name)) > 0:
                 raise InputError(f"`{name}` must be positive")
@@ -139,13 +151,16 @@ def _agrees(ld: LDResult | None, prior: NavPrior) -> bool:
     return float(np.sum((d[used] / s[used]) ** 2)) <= _CHI2_6
 
 
-def _same_similarity(match_options: MatchOptions | None, last: Matches) -> MatchOptions | None:
-    """``"auto"`` decides once per frame, on the first pass of ``match_frame``: in narrow
-    windows NCC "recognises" most places of a frame of another date (there is no room
-    to go wrong) while its peaks there are less accurate than CFOG's (measured on the
-    Sentinel-2 pair: 41 correct matches instead of 54). After the candidates pass,
-    which decides nothing, the first narrow pass decides."""
+def _same_similarity(match_options: MatchOptions | None, last: Matches,
+                     narrow: str | None = None) -> MatchOptions | None:
+    """The narrow passes' options: with ``"auto"``, ``narrow`` (PassOptions.narrow_similarity)
+    or, when that is None, what ``"auto"`` chose on the first pass of ``match_frame`` (in
+    narrow windows NCC "recognises" most places of a frame of another date while its peaks
+    there are less accurate than CFOG's). After the candidates pass, which decides nothing,
+    the first narrow pass decides."""
     opt = match_options or MatchOptions()
+    if narrow is not None and opt.similarity == "auto":
+        return replace(opt, similarity=narrow)
     chosen = last.stats.get("similarity") if not last.stats.get("first_pass") else None
     if opt.similarity != "auto" or chosen not in ("ncc", "cfog"):
         return match_options
@@ -246,7 +261,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         cov = options.window_scale**2 * hpr_covariance(ld.pose, ld.covariance)
         again = NavPrior.from_pose(ld.pose, cov)
         m2 = timed("correlation", matcher, frame_image, camera, again, database, frame,
-                   options=_same_similarity(match_options, matches))
+                   options=_same_similarity(match_options, matches, options.narrow_similarity))
         ld2 = timed("ransac_ld", _solve, m2, camera, rng, pose_prior, locate_options)
         passes.append(_note("pose", m2, ld2))
         if not _agrees(ld2, prior):
