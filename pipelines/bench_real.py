@@ -43,7 +43,7 @@ MATCHERS = {
     "window >= 0": dict(min_search_px=0.0),
     "window >= 8": dict(min_search_px=8.0),
     "window >= 16": dict(min_search_px=16.0),
-    "narrow as first": dict(narrow_similarity=None),
+    "narrow cfog": dict(narrow_similarity="cfog"),
     "ncc": dict(similarity="ncc"),
     "ncc one pass": dict(similarity="ncc", passes=False),
     "cfog": dict(similarity="cfog"),

@@ -70,14 +70,15 @@ class PassOptions:
         ``count`` and ``candidates`` of that first pass.
     heading_step_deg : float
         Its heading cells.
-    narrow_similarity : {"cfog", "ncc", None}
+    narrow_similarity : {None, "ncc", "cfog"}
         The narrow passes' similarity when the matcher's is ``"auto"``;
-        None: the one ``"auto"`` chose on the first pass. CFOG (the default):
-        in a narrow window NCC "recognises" a frame of another date (no room
-        to go wrong) with less accurate peaks; measured with
-        ``pipelines.bench_real``, CFOG there takes the same-day NGI strips
-        from 194 to 202 correct matches and from 3 gross matches in the
-        final consensus to 0, and changes no other pair's consensus.
+        None (the default): the one ``"auto"`` chose on the first pass.
+        ``"cfog"`` there, measured with ``pipelines.bench_real``: the
+        same-day NGI strips (where ``"auto"`` keeps NCC) from 194 to 202
+        correct matches and from 3 gross matches in the final consensus to
+        0, no other pair's consensus changed; but 0.74 CPU s more per 2000 px
+        frame of 140 landmarks (``pipelines.bench_frame_sizes``: correlation
+        0.16 s with NCC, 0.89 s with CFOG), so it is not the default.
     """
 
     repredict: int = 2
@@ -87,7 +88,7 @@ class PassOptions:
     first_pass_landmarks: int = 36
     first_pass_candidates: int = 3
     heading_step_deg: float = 8.0
-    narrow_similarity: str | None = "cfog"
+    narrow_similarity: str | None = None
 
     def __post_init__(self) -> None:
         if int(self.repredict) < 0:
