@@ -26,7 +26,7 @@ def dask_client(workers: int, scheduler: str | None):
             yield client
         except BaseException:
             with _dask_quiet():
-                client.close()
+                _close_within(client)
             raise
         client.close()
         return
@@ -38,11 +38,20 @@ def dask_client(workers: int, scheduler: str | None):
         # stopped (Ctrl-C, no worker, a full disk): the workers are busy and get
         # killed after Dask's grace period, which it would report as a warning
         with _dask_quiet():
-            client.close()
+            _close_within(client)
             cluster.close()
         raise
     client.close()
     cluster.close()
+
+
+def _close_within(client, timeout: float = 10.0) -> None:
+    """Close ``client`` after a stop without letting the close hang or replace the
+    reason for the stop (a cluster that lost its workers may not answer)."""
+    try:
+        client.close(timeout=timeout)
+    except Exception:  # noqa: BLE001 - the stop's own error is the one to report
+        pass
 
 
 @contextlib.contextmanager
