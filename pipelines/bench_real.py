@@ -31,21 +31,20 @@ import numpy as np
 
 from aerial_ldp.camera import Pose, heading_pitch_roll
 from aerial_ldp.frontend import LandmarkOptions, MatchOptions, NavPrior, select_landmarks
-from aerial_ldp.georef.passes import PassOptions, match_and_locate
-from aerial_ldp.ld import PosePrior
+from aerial_ldp.georef.passes import PassOptions, match_and_locate, pose_prior_of
 
 # matcher settings compared (fresh options: min_score follows the similarity); each runs
 # as the batch does (aerial_ldp.georef.passes: match, locate, match again from the pose)
-# except "one pass" (the default matcher once, RANSAC/LD once: the behaviour before the passes)
+# unless it gives its own `passes` (PassOptions; "one pass": the matcher once, RANSAC/LD once)
 MATCHERS = {
     "auto (default)": dict(),
-    "one pass": dict(passes=False),
+    "one pass": dict(passes=PassOptions.single()),
     "window >= 0": dict(min_search_px=0.0),
     "window >= 8": dict(min_search_px=8.0),
     "window >= 16": dict(min_search_px=16.0),
-    "narrow cfog": dict(narrow_similarity="cfog"),
+    "narrow cfog": dict(passes=PassOptions(narrow_similarity="cfog")),
     "ncc": dict(similarity="ncc"),
-    "ncc one pass": dict(similarity="ncc", passes=False),
+    "ncc one pass": dict(similarity="ncc", passes=PassOptions.single()),
     "cfog": dict(similarity="cfog"),
     "cfog 0.3": dict(similarity="cfog", min_score=0.3),
     "cfog+res": dict(similarity="cfog", match_resolution=True),
@@ -86,8 +85,7 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
     # the matcher can search without its window leaving the frame)
     visible = case.camera.contains(np.nan_to_num(truth_uv, nan=-1e9),
                                    margin=opt.coarse_template_px / 2)
-    nav = (PosePrior(center=prior.center_enu, center_sigma=prior.sigma_center_m,
-                     hpr=prior.hpr, hpr_sigma=prior.sigma_hpr_rad) if ld_prior else None)
+    nav = pose_prior_of(prior) if ld_prior else None
     t0 = time.perf_counter()
     solved = match_and_locate(case.image, case.camera, prior, db, case.frame, match_options=opt,
                               pose_prior=nav, rng=rng, options=passes)
@@ -167,9 +165,7 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
             rows = {}
             for name in matchers or MATCHERS:
                 kw = dict(MATCHERS[name])
-                passes = None if kw.pop("passes", True) else PassOptions.single()
-                if "narrow_similarity" in kw:
-                    passes = PassOptions(narrow_similarity=kw.pop("narrow_similarity"))
+                passes = kw.pop("passes", None)  # PassOptions; None: the batch's
                 opt = MatchOptions(**kw)
                 rows[name] = [evaluate(case, db, p, opt, np.random.default_rng(seed + k), permanent,
                                        ld_prior, passes)

@@ -137,14 +137,14 @@ def _matcher(spec: str):
 def _pose_prior(nav, locate_options: dict):
     """The frame's navigation prior for ``locate``: None when its options do not use one
     (``use_prior``, off in the paper preset) or a sigma is 0 (not a weighted observation)."""
-    from aerial_ldp.ld import LDOptions, PosePrior
+    from aerial_ldp.georef.passes import pose_prior_of
+    from aerial_ldp.ld import LDOptions
 
     base = locate_options.get("options") or "default"
     opts = LDOptions.preset(base) if isinstance(base, str) else base
     if not locate_options.get("use_prior", opts.use_prior) or np.any(nav.sigmas <= 0):
         return None
-    return PosePrior(center=nav.center_enu, center_sigma=nav.sigma_center_m, hpr=nav.hpr,
-                     hpr_sigma=nav.sigma_hpr_rad)
+    return pose_prior_of(nav)
 
 
 def run_frame(frame_path, context: BatchContext) -> FrameRecord:

@@ -34,7 +34,7 @@ from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.ld import LDOptions, LDResult, PosePrior, locate
 from aerial_ldp.solvers.resection import hpr_covariance
 
-__all__ = ["PassOptions", "PassResult", "match_and_locate"]
+__all__ = ["PassOptions", "PassResult", "match_and_locate", "pose_prior_of"]
 
 # chi-square, 6 degrees of freedom, 99.9 %: a pose further from the navigation
 # prior (in its own sigmas) is not taken as the next pass's prior
@@ -128,6 +128,13 @@ class PassResult:
     ld: LDResult | None
     passes: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+
+
+def pose_prior_of(nav: NavPrior) -> PosePrior:
+    """The navigation prior as RANSAC/LD's pseudo-observations (centre and attitude
+    with their sigmas, the same local ENU frame)."""
+    return PosePrior(center=nav.center_enu, center_sigma=nav.sigma_center_m, hpr=nav.hpr,
+                     hpr_sigma=nav.sigma_hpr_rad)
 
 
 def _solve(matches: Matches, camera: Camera, rng, pose_prior, locate_options: dict):
