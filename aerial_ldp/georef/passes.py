@@ -5,7 +5,7 @@ once RANSAC/LD has a pose, the landmarks can be predicted to a pixel or two
 (the pose's covariance propagated to the image), matched again in narrow
 windows with templates warped by that pose, and the pose solved again. A
 wide prior (a heading sigma of several degrees) gets a first pass of its
-own (:func:`aerial_ldp.frontend.match.match_candidates`: heading cells, the
+own (:func:`aerial_ldp.frontend.candidates.match_candidates`: heading cells, the
 most distinctive landmarks, several peaks each for RANSAC/LD to sort out).
 
 Lives here, above the front end and RANSAC/LD, because it runs both.
@@ -27,7 +27,8 @@ import numpy as np
 from aerial_ldp.camera import Camera, heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
-from aerial_ldp.frontend.match import Matches, match_candidates, match_frame
+from aerial_ldp.frontend.candidates import match_candidates
+from aerial_ldp.frontend.match import Matches, match_frame
 from aerial_ldp.frontend.match_options import MatchOptions
 from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.frame import LocalFrame
@@ -64,7 +65,7 @@ class PassOptions:
         covariance of a consensus with a few near misses is optimistic).
     wide_heading_deg : float
         A prior whose heading sigma exceeds this starts with the first pass of
-        :func:`aerial_ldp.frontend.match.match_candidates`; its pose counts
+        :func:`aerial_ldp.frontend.candidates.match_candidates`; its pose counts
         only when a narrow pass confirms it.
     first_pass_landmarks, first_pass_candidates : int
         ``count`` and ``candidates`` of that first pass.
@@ -189,7 +190,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     """Landmarks matched and the pose located, in passes.
 
     1. **First**: with a heading sigma above ``wide_heading_deg``, the
-       candidates pass (:func:`~aerial_ldp.frontend.match.match_candidates`);
+       candidates pass (:func:`~aerial_ldp.frontend.candidates.match_candidates`);
        otherwise ``matcher`` with the navigation prior. RANSAC/LD on it.
     2. **Narrow** (up to ``repredict`` times): when the last pose lies within the
        navigation prior's 99.9 % region, the landmarks are predicted from it

@@ -155,7 +155,7 @@ def test_match_candidates_searches_heading_cells_and_passes_several_peaks(scene,
     # frame's rotation, and the landmarks' peaks are pooled (one per place) for RANSAC/LD
     from aerial_ldp.camera import heading_pitch_roll
     from aerial_ldp.frontend import NavPrior
-    from aerial_ldp.frontend.match import match_candidates
+    from aerial_ldp.frontend.candidates import match_candidates
     from tests.frontend._scene import true_pose
 
     pose = true_pose()
