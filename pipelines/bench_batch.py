@@ -20,7 +20,7 @@ client takes from the cores the workers need; it is measurable on a busy host,
 the speed-up is not. Targets: memory flat over the batch; 2 workers >= 1.8 x one.
 
 Run: ``.venv/bin/python -m pipelines.bench_batch [--frames 1000] [--out DIR]
-[--only-dask] [--profile-client PROFILE.html]``. The last lines are markdown
+[--only-dask] [--fsync] [--profile-client PROFILE.html]``. The last lines are markdown
 tables for docs/benchmarks.md.
 
 References
@@ -131,6 +131,13 @@ def _cpu_s() -> float:
     return t.user + t.system
 
 
+def _process_cpu(pids) -> list[float]:
+    """User + system CPU seconds of each process so far."""
+    import psutil
+
+    return [sum(psutil.Process(p).cpu_times()[:2]) for p in pids]
+
+
 def _thread_cpu() -> dict[str, float]:
     """CPU seconds of each thread of this process, by thread name."""
     import psutil
@@ -144,7 +151,7 @@ def _thread_cpu() -> dict[str, float]:
 
 
 def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | None = None,
-         **kw):
+         fsync: bool = False, **kw):
     from aerial_ldp.georef import GeorefOptions, georef_batch
 
     shutil.rmtree(out, ignore_errors=True)
@@ -170,8 +177,8 @@ def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | 
     cpu, t = _cpu_s(), time.perf_counter()
     try:
         s = georef_batch(frames, landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
-                         out_dir=out, dem=world.dem_path, options=GeorefOptions(), progress=False,
-                         **kw)
+                         out_dir=out, dem=world.dem_path, options=GeorefOptions(fsync=fsync),
+                         progress=False, **kw)
     finally:
         wall, cpu = time.perf_counter() - t, _cpu_s() - cpu
         after = _thread_cpu()
@@ -196,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--only-dask", action="store_true",
                         help="skip the 1-worker run (client CPU per frame only)")
+    parser.add_argument("--fsync", action="store_true",
+                        help="georef with GeorefOptions(fsync=True) (every file fsynced)")
     parser.add_argument("--profile-client", default=None, metavar="HTML",
                         help="pyinstrument profile of the client over the 2-worker run")
     args = parser.parse_args(argv)
@@ -219,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     t1 = cpu1 = r1 = s1 = None
     if not args.only_dask:
         with _Sampler({"client_and_worker": os.getpid()}) as s1:
-            t1, cpu1, r1 = _run(frames, db, batch, world, root / "out1", s1)
+            t1, cpu1, r1 = _run(frames, db, batch, world, root / "out1", s1, fsync=args.fsync)
         print(f"1 worker: {t1:.1f} s, {r1.done}/{len(frames)} ok", flush=True)
 
     cluster = local_cluster(2)
@@ -232,21 +241,27 @@ def main(argv: list[str] | None = None) -> int:
                                         nav=batch / "nav.json", out_dir=root / f"warm{os.getpid()}",
                                         dem=world.dem_path, progress=False) and None)
         procs = {"client": os.getpid(), **{f"worker{k}": p for k, p in enumerate(pids.values())}}
+        worker_cpu0 = _process_cpu(pids.values())
         with _Sampler(procs) as s2:
             t2, cpu2, r2 = _run(frames, db, batch, world, root / "out2", s2,
-                                profile=args.profile_client,
+                                profile=args.profile_client, fsync=args.fsync,
                                 scheduler=cluster.scheduler_address)
+        worker_cpu = [b - a for a, b in zip(worker_cpu0, _process_cpu(pids.values()))]
     finally:
         client.close()
         cluster.close()
     n = len(frames)
     print(f"2 workers: {t2:.1f} s, {r2.done}/{n} ok; client CPU {cpu2:.1f} s "
-          f"({1e3 * cpu2 / n:.1f} ms per frame)", flush=True)
+          f"({1e3 * cpu2 / n:.1f} ms per frame); workers' CPU "
+          + " + ".join(f"{c:.1f}" for c in worker_cpu) + " s", flush=True)
+    if cpu1 is not None:
+        print(f"1 worker: CPU {cpu1:.1f} s ({1e3 * cpu1 / n:.1f} ms per frame)")
     result = {"frames": n, "ok_2": r2.done, "wall_2_s": t2, "client_cpu_2_s": cpu2,
-              "client_cpu_ms_per_frame": 1e3 * cpu2 / n, "memory_2": s2.summary(n),
+              "client_cpu_ms_per_frame": 1e3 * cpu2 / n,
+              "worker_cpu_2_s": worker_cpu, "memory_2": s2.summary(n),
               "load_average": os.getloadavg()}
     if t1 is not None:
-        result.update({"ok_1": r1.done, "wall_1_s": t1, "speedup": t1 / t2,
+        result.update({"ok_1": r1.done, "wall_1_s": t1, "cpu_1_s": cpu1, "speedup": t1 / t2,
                        "memory_1": s1.summary(n)})
     (root / "bench_batch.json").write_text(json.dumps(result, indent=2))
     load = "/".join(f"{v:.1f}" for v in result["load_average"])

@@ -54,6 +54,8 @@ from aerial_ldp.errors import AerialLDPError
               help="Write the orthos as Cloud-Optimized GeoTIFFs (tiled, with overviews).")
 @click.option("--gdal-threads", type=click.IntRange(min=1), default=1, show_default=True,
               help="GDAL threads compressing the GeoTIFFs (2: compression on a second core).")
+@click.option("--fsync", is_flag=True,
+              help="Fsync every file written: finished frames survive a crash of the machine.")
 @match_config_opt
 @similarity_opt
 @match_resolution_opt
@@ -69,7 +71,7 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
            out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, compress,
-           cog, gdal_threads, match_config, similarity, match_resolution, seed, force, dem_nodata,
+           cog, gdal_threads, fsync, match_config, similarity, match_resolution, seed, force, dem_nodata,
            worker_timeout, progress, as_json):
     """Georeference FRAMES against the landmark database.
 
@@ -99,7 +101,7 @@ def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma
                                 attitude=attitude, nav_sigma_m=nav_sigma_m,
                                 nav_sigma_deg=nav_sigma_deg, dem_nodata=dem_nodata,
                                 compress=compress, cog=cog, gdal_threads=gdal_threads,
-                                match_options=match_options)
+                                fsync=fsync, match_options=match_options)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
                                dem=dem, options=options, workers=workers or 1,
                                scheduler=scheduler, truth=truth, progress=progress != "none",

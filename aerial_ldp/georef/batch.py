@@ -63,7 +63,7 @@ from aerial_ldp.georef.interrupt import Interrupt, sigint_noted
 from aerial_ldp.georef.job import load_database, load_dem, run_frame
 from aerial_ldp.georef.manifest import Manifest, manifest_entry
 from aerial_ldp.geo.plausibility import check_extents_overlap
-from aerial_ldp.io.atomic import LOCK_NAME
+from aerial_ldp.io.atomic import LOCK_NAME, durable_writes
 from aerial_ldp.io.camera_file import read_camera
 from aerial_ldp.io.navigation import read_nav
 from aerial_ldp.io.odm import check_image_name
@@ -340,9 +340,10 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
         found = read_results(out)
         check_same_local_frame(out, found.values(), local)
         context, shared = _prepare(out, landmarks, cam, dem, local, options, force)
-        return _run(frames, names, found, context, shared, nav_entries, out,
-                    workers=workers, scheduler=scheduler, truth=truth, progress=progress,
-                    worker_timeout=worker_timeout, notify=notify)
+        with durable_writes(options.fsync):  # the manifest and the batch files too
+            return _run(frames, names, found, context, shared, nav_entries, out,
+                        workers=workers, scheduler=scheduler, truth=truth, progress=progress,
+                        worker_timeout=worker_timeout, notify=notify)
 
 
 def _run(frames, names, found, context, shared, nav_entries, out, *, workers, scheduler,

@@ -69,6 +69,13 @@ class GeorefOptions:
     gdal_threads : int
         GDAL's threads compressing the GeoTIFFs (``NUM_THREADS``); the default
         1 keeps a worker on its one core, 2 moves compression onto a second.
+    fsync : bool
+        Fsync every file written (:func:`aerial_ldp.io.atomic.durable_writes`),
+        so a finished frame survives a crash of the machine, not only of the
+        batch. Off by default: a kill loses nothing without it, and a rerun
+        redoes a frame whose files a machine crash left short (their sizes
+        are in its result). It costs a batch of 500 px frames about a sixth
+        of its time (docs/georef.md, "Resume and kill safety").
     """
 
     seed: int = 0
@@ -88,6 +95,7 @@ class GeorefOptions:
     compress: str = "zstd"
     cog: bool = True
     gdal_threads: int = 1
+    fsync: bool = False
 
     def __post_init__(self) -> None:
         from aerial_ldp.io.geotiff import COMPRESSIONS

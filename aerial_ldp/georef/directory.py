@@ -24,7 +24,7 @@ from aerial_ldp.io.atomic import check_writable_dir, output_lock, remove_leftove
 from aerial_ldp.io.jsonfile import read_json
 from aerial_ldp.io.result_json import SCHEMA, FrameRecord, failed_record, read_record
 
-__all__ = ["claim", "read_results", "complete", "reuse", "check_same_local_frame", "ResultEntry",
+__all__ = ["claim", "read_results", "complete", "output_problems", "reuse", "check_same_local_frame", "ResultEntry",
            "RecordsOnDisk"]
 
 log = logging.getLogger("aerial_ldp.georef")
@@ -79,6 +79,7 @@ class ResultEntry:
     fingerprint: dict = field(default_factory=dict)
     local_frame: dict | None = None
     weak: bool = False
+    output_bytes: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -101,7 +102,8 @@ class ResultEntry:
                        reason=d.get("reason", ""), warnings=list(d.get("warnings") or []),
                        outputs=dict(d.get("outputs") or {}),
                        fingerprint=d.get("fingerprint") or {}, local_frame=d.get("local_frame"),
-                       weak=bool((d.get("stats") or {}).get("weak", False)))
+                       weak=bool((d.get("stats") or {}).get("weak", False)),
+                       output_bytes=dict(d.get("output_bytes") or {}))
         except (AttributeError, KeyError, TypeError):
             raise DataFileError(f"result `{path}` is not an aerial_ldp frame result") from None
 
@@ -110,7 +112,8 @@ class ResultEntry:
         return cls(frame=record.frame, image=record.image, status=record.status,
                    reason=record.reason, warnings=list(record.warnings),
                    outputs=dict(record.outputs), fingerprint=record.fingerprint,
-                   local_frame=record.local_frame, weak=bool(record.stats.get("weak", False)))
+                   local_frame=record.local_frame, weak=bool(record.stats.get("weak", False)),
+                   output_bytes=dict(record.output_bytes))
 
 
 class RecordsOnDisk(Sequence):
@@ -161,9 +164,29 @@ def read_results(out: Path) -> dict[str, ResultEntry]:
 
 
 def complete(out: Path, record: FrameRecord | ResultEntry | None) -> bool:
-    """A solved record whose every listed output exists."""
-    return (record is not None and record.ok
-            and all((Path(out) / p).exists() for p in record.outputs.values()))
+    """A solved record whose every listed output exists, with the size it was written with."""
+    return record is not None and record.ok and not output_problems(out, record)
+
+
+def output_problems(out: Path, record: FrameRecord | ResultEntry) -> list[str]:
+    """What is wrong with the outputs a result lists: missing, or not the size written.
+
+    Writes are not fsynced by default (:func:`aerial_ldp.io.atomic.durable_writes`):
+    after a crash of the machine a file can be there with fewer bytes (ext4
+    and XFS leave a renamed, unsynced file empty), which the sizes catch.
+    Results written before the sizes were recorded are checked for presence.
+    """
+    sizes = getattr(record, "output_bytes", None) or {}
+    problems = []
+    for kind, rel in record.outputs.items():
+        try:
+            size = (Path(out) / rel).stat().st_size
+        except OSError:
+            problems.append(f"{kind} missing")
+            continue
+        if kind in sizes and size != sizes[kind]:
+            problems.append(f"{kind} has {size} of its {sizes[kind]} bytes")
+    return problems
 
 
 def reuse(out: Path, record, fingerprint: dict, *,
@@ -189,8 +212,9 @@ def reuse(out: Path, record, fingerprint: dict, *,
         return None, []
     if not record.ok:
         return None, ["failed before"]
-    if not complete(out, record):
-        return None, ["outputs missing"]
+    problems = output_problems(out, record)
+    if problems:
+        return None, problems
     if force_since_ns is not None:
         path = Path(out) / record.outputs.get("result", f"{FRAMES_DIR}/{record.frame}.json")
         if not path.exists() or path.stat().st_mtime_ns < force_since_ns:

@@ -43,7 +43,7 @@ def write_batch_outputs(out: Path, records: Sequence[FrameRecord], *,
         ``{kind: path relative to out}`` of what was written.
     """
     from aerial_ldp.io.colmap_text import ColmapTextWriter
-    from aerial_ldp.io.geojson import read_geojson, write_feature_collection
+    from aerial_ldp.io.geojson import read_feature_item, write_feature_items
     from aerial_ldp.io.odm import GCPListWriter
     from aerial_ldp.io.opk import OPKWriter
 
@@ -68,7 +68,7 @@ def write_batch_outputs(out: Path, records: Sequence[FrameRecord], *,
     colmap.write(out / "colmap")
     written["colmap"] = "colmap"
     if footprints:
-        write_feature_collection(out / "footprints.geojson", map(read_geojson, footprints))
+        write_feature_items(out / "footprints.geojson", map(read_feature_item, footprints))
         written["footprints"] = "footprints.geojson"
     if compare_colmap:
         from aerial_ldp.georef.colmap_check import compare_records, load_truth, write_comparison

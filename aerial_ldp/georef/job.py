@@ -28,6 +28,7 @@ import numpy as np
 from aerial_ldp.errors import AerialLDPError, DiskFullError, InputError
 from aerial_ldp.geo.crs import as_crs
 from aerial_ldp.geo.frame import LocalFrame
+from aerial_ldp.io.atomic import durable_writes
 from aerial_ldp.io.result_json import (FrameRecord, build_record, failed_record, read_record,
                                        write_record)
 from aerial_ldp.georef.context import BatchContext, GeorefOptions
@@ -235,7 +236,8 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
             pixels=matches.pixels, points_enu=matches.points_world, consensus=ld.consensus,
             sigma_px=matches.sigma_px, score=matches.score, std=ld.std,
             covariance=ld.covariance, stats=stats)
-        _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local)
+        with durable_writes(context.options.fsync):
+            _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local)
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
@@ -252,7 +254,8 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     record.outputs = {"result": rel["result"], **record.outputs}
     # the result JSON goes last: its presence with status ok proves the frame is complete
     (out / FRAMES_DIR).mkdir(parents=True, exist_ok=True)
-    write_record(out / rel["result"], record)
+    with durable_writes(context.options.fsync):
+        write_record(out / rel["result"], record)
     return record
 
 
@@ -352,6 +355,8 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
     else:
         notes.append("no DEM given: no footprint and no ortho")
     record.outputs.update(outputs)
+    # what a rerun checks the files against (they are not fsynced: directory.complete)
+    record.output_bytes = {k: (out / p).stat().st_size for k, p in outputs.items()}
     record.warnings = warnings
     if notes:
         record.stats["notes"] = notes

@@ -3,7 +3,12 @@
 A reader (or a rerun after a kill) sees either the old complete file or the
 new complete file, never a partial one: ``os.replace`` is atomic within a
 file system, and the temporary file lives in the target's directory so it is
-on the same one. The data is flushed and fsynced before the rename.
+on the same one. That is what a kill (Ctrl-C, SIGKILL, a lost worker) needs:
+the page cache outlives the process. Surviving a crash of the machine itself
+takes ``fsync``, which costs a batch of small frames a sixth of its time (four
+files per frame); it is asked for with :func:`durable_writes` (``georef
+--fsync``): the data is then fsynced before the rename and the directory
+after it.
 Temporary names are ``.NAME.XXXXXXXX[.EXT].part`` (``tempfile.mkstemp``'s
 eight random characters) so that the leftovers of a killed run can be told
 from anybody else's files (:func:`remove_leftovers`).
@@ -30,7 +35,7 @@ from typing import Iterable, Iterator
 
 from aerial_ldp.errors import DataFileError, DiskFullError, OutputLockedError
 
-__all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "remove_leftovers",
+__all__ = ["atomic_path", "durable_writes", "write_bytes", "write_text", "write_json", "remove_leftovers",
            "check_writable_dir", "output_lock", "LOCK_NAME", "TextBody", "json_list_item",
            "write_json_with_list"]
 
@@ -41,6 +46,26 @@ LOCK_NAME = ".aerial_ldp.lock"
 # below this much free space a failed write is taken for a full disk (GDAL's
 # "Write failed" carries no errno)
 _FULL_BYTES = 1 << 20
+
+
+# durable_writes() turns it on for the writes of its block, in this process
+_DURABLE = [False]
+
+
+@contextlib.contextmanager
+def durable_writes(enabled: bool = True) -> Iterator[None]:
+    """Fsync every atomic write of the block (data before the rename, directory after).
+
+    Without it a write survives the end of the process however it ends, not
+    a crash of the machine; a batch then finds a frame whose outputs lost
+    their bytes by their sizes (recorded in its result) and redoes it.
+    """
+    before = _DURABLE[0]
+    _DURABLE[0] = bool(enabled)
+    try:
+        yield
+    finally:
+        _DURABLE[0] = before
 
 
 def _umask() -> int:
@@ -75,9 +100,12 @@ def atomic_path(path, suffix: str | None = None) -> Iterator[Path]:
     tmp = Path(tmp)
     try:
         yield tmp
-        _fsync(tmp)
+        if _DURABLE[0]:
+            _fsync(tmp)
         os.chmod(tmp, _MODE)
         os.replace(tmp, path)
+        if _DURABLE[0]:
+            _fsync(path.parent)  # the rename itself
     except BaseException as error:
         full = isinstance(error, Exception) and _disk_full(error, tmp.parent)
         with contextlib.suppress(FileNotFoundError):

@@ -13,6 +13,7 @@ from its recovered pose).
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Iterable
 
@@ -24,7 +25,7 @@ from aerial_ldp.geo.crs import crs_label, reproject
 from aerial_ldp.io.atomic import json_list_item, write_json, write_json_with_list
 
 __all__ = ["footprint_feature", "feature_collection", "write_geojson", "write_feature_collection",
-           "read_geojson"]
+           "read_geojson", "read_feature_item", "write_feature_items"]
 
 
 def footprint_feature(name: str, points_crs, crs, properties: dict | None = None) -> dict:
@@ -55,6 +56,35 @@ def write_feature_collection(path, features: Iterable[dict]) -> Path:
     """
     return write_json_with_list(path, {"type": "FeatureCollection"}, "features",
                                 map(json_list_item, features))
+
+
+def write_feature_items(path, items: Iterable[str]) -> Path:
+    """:func:`write_feature_collection` of features already laid out as list items
+    (:func:`read_feature_item`), without decoding and encoding them again."""
+    return write_json_with_list(path, {"type": "FeatureCollection"}, "features", items)
+
+
+def read_feature_item(path) -> str:
+    """A Feature file of :func:`write_geojson` as an item of a collection's list.
+
+    The text of the file indented as :func:`aerial_ldp.io.atomic.json_list_item`
+    would lay the decoded feature out, so a collection of them is byte for byte
+    :func:`write_feature_collection`'s: the Python JSON encoder that
+    indentation needs costs a batch ten times what the copy does. The file is
+    still decoded once, to refuse one that is not a Feature.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise DataFileError(f"GeoJSON `{path}` cannot be read: {error}") from None
+    try:
+        kind = json.loads(text).get("type")
+    except (ValueError, AttributeError) as error:
+        raise DataFileError(f"GeoJSON `{path}` cannot be read: {error}") from None
+    if kind != "Feature":
+        raise DataFileError(f"`{path}` is not a GeoJSON Feature")
+    return "    " + text.rstrip("\n").replace("\n", "\n    ")
 
 
 def write_geojson(path, obj: dict) -> Path:

@@ -16,7 +16,9 @@ Layout (``schema: aerial_ldp.frame/1``; angles in degrees, lengths in metres):
   sigma_px, score, consensus, residual_px = measured - predicted); ``consensus_ids``;
   ``residual_rms_px`` over the consensus;
 * ``stats`` (triples and positions considered...), ``timings`` (s), ``outputs``
-  (file names relative to the output directory);
+  (file names relative to the output directory) and ``output_bytes`` (their
+  sizes as written: a rerun redoes a frame whose files lost bytes in a crash
+  of the machine);
 * ``warnings``: what could not be made although the pose was solved (a
   footprint or ortho cells without DEM heights...); empty if none;
 * ``fingerprint``: a digest of every input that produced the result
@@ -86,6 +88,7 @@ class FrameRecord:
     stats: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     outputs: dict = field(default_factory=dict)
+    output_bytes: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     fingerprint: dict = field(default_factory=dict)
     schema: str = SCHEMA

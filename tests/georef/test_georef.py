@@ -83,6 +83,29 @@ def test_georef_rerun_skips_finished_frames(scene, batch):
     assert [r.pose for r in again.records] == [r.pose for r in first.records]
 
 
+def test_a_rerun_after_a_machine_crash_redoes_the_frames_whose_files_lost_bytes(scene, tmp_path):
+    # unsynced files a crash of the machine cut short: still there, not the size written
+    out = tmp_path / "out"
+    _run(scene, out)
+    entries = {e["frame"]: e for e in json.loads((out / MANIFEST).read_text())["frames"]}
+    ortho = out / entries["frame_001"]["outputs"]["ortho"]
+    written = ortho.stat().st_size
+    ortho.write_bytes(b"")
+    footprint = out / entries["frame_002"]["outputs"]["footprint"]
+    footprint.write_bytes(footprint.read_bytes()[:-10])
+    said = []
+    again = georef_batch(scene.frames, landmarks=scene.landmarks, camera=scene.camera,
+                         nav=scene.nav, out_dir=out, dem=scene.dem, progress=False,
+                         options=GeorefOptions(matcher=MATCHER), notify=said.append)
+    assert again.skipped == 1 and again.done == 3
+    assert any("frame_001" in line and f"ortho has 0 of its {written} bytes" in line
+               for line in said), said
+    assert any("frame_002" in line and "footprint has" in line for line in said), said
+    assert ortho.stat().st_size == written
+    result = json.loads((out / entries["frame_001"]["outputs"]["result"]).read_text())
+    assert result["output_bytes"]["ortho"] == written
+
+
 _KILL_SCRIPT = """
 import sys
 from aerial_ldp.georef import GeorefOptions, georef_batch

@@ -525,3 +525,23 @@ def test_disk_full_on_a_tiny_tmpfs_names_enospc_and_the_file(tmp_path):
     line = _one_line_error(p, "no space left on device")
     assert re.search(r"frame_000\.\w+(\.\w+)?`", line) or "manifest.json" in line, line
     assert ".part" not in line and "TIFF" not in p.stderr
+
+
+def test_fsync_makes_every_file_of_the_batch_durable_and_is_off_by_default(tmp_path, monkeypatch):
+    scene = make_scene(tmp_path / "scene", n_frames=2)
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(os.readlink(f"/proc/self/fd/{fd}"))
+                        or real(fd))
+    r = invoke(georef_args(scene, tmp_path / "plain"), monkeypatch)
+    assert r.exit_code == 0, r.output
+    assert synced == []
+    out = tmp_path / "durable"
+    r = invoke(georef_args(scene, out, "--fsync"), monkeypatch)
+    assert r.exit_code == 0, r.output
+    files = {Path(p).name for p in synced}
+    # each file's temporary before its rename, then its directory
+    for name in ("frame_000.json", "frame_001.ortho.tif", "frame_001.gcps.tif", "manifest.json",
+                 "footprints.geojson"):
+        assert any(f.startswith(f".{name}.") for f in files), (name, sorted(files))
+    assert str(out / "frames") in synced and str(out) in synced

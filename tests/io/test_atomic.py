@@ -100,3 +100,22 @@ def test_atomic_write_gives_the_usual_permissions(tmp_path):
     from aerial_ldp.io.atomic import _MODE
 
     assert (p.stat().st_mode & 0o777) == _MODE and _MODE & 0o044  # readable by others
+
+
+def test_writes_are_fsynced_only_inside_durable_writes(tmp_path, monkeypatch):
+    from aerial_ldp.io.atomic import durable_writes
+
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(os.readlink(f"/proc/self/fd/{fd}"))
+                        or real(fd))
+    write_text(tmp_path / "plain.txt", "a")
+    assert synced == []  # a kill loses nothing without it: the page cache outlives the process
+    with durable_writes():
+        write_text(tmp_path / "durable.txt", "b")
+        with durable_writes(False):
+            write_text(tmp_path / "inner.txt", "c")
+    write_text(tmp_path / "after.txt", "d")
+    # the data before the rename (the temporary file), the directory after it
+    assert len(synced) == 2 and ".durable.txt." in synced[0] and synced[1] == str(tmp_path)
+    assert (tmp_path / "durable.txt").read_text() == "b"

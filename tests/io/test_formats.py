@@ -1,5 +1,6 @@
 """Every batch and frame format read back by its real reader."""
 
+import json
 import warnings
 
 import numpy as np
@@ -9,11 +10,14 @@ import rasterio
 from affine import Affine
 
 from aerial_ldp.camera import rotation_from_omega_phi_kappa
+from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import reproject
 from aerial_ldp.geo.gcps import ground_control_points
 from aerial_ldp.geo.ortho import Ortho
 from aerial_ldp.io.colmap_text import write_colmap_text
-from aerial_ldp.io.geojson import feature_collection, footprint_feature, read_geojson, write_geojson
+from aerial_ldp.io.geojson import (feature_collection, footprint_feature, read_feature_item,
+                                   read_geojson, write_feature_collection, write_feature_items,
+                                   write_geojson)
 from aerial_ldp.io.geotiff import write_frame_gcps, write_ortho
 from aerial_ldp.io.odm import read_gcp_list, write_gcp_list
 from aerial_ldp.io.opk import read_opk, write_opk
@@ -351,3 +355,22 @@ def test_the_cog_check_finds_a_tiled_geotiff_with_overviews_after_the_data(tmp_p
         dst.write(img, 1)
         dst.build_overviews([2, 4], Resampling.average)
     assert _cog_layout_errors(path)
+
+
+def test_footprints_collected_from_their_files_are_byte_for_byte_the_encoded_collection(tmp_path):
+    feats = [footprint_feature(f"f{k}", [[500000.0 + k, 4e6, 10.0], [500100.0, 4e6, 12.5],
+                                         [500100.0, 4e6 + 80, 11.0]], "EPSG:32610",
+                               {"status": "ok", "area_m2": 4000.0 + k}) for k in range(3)]
+    paths = []
+    for f in feats:
+        paths.append(write_geojson(tmp_path / f"{f['id']}.geojson", f))
+    write_feature_collection(tmp_path / "encoded.geojson", feats)
+    write_feature_items(tmp_path / "copied.geojson", map(read_feature_item, paths))
+    assert (tmp_path / "copied.geojson").read_bytes() == (tmp_path / "encoded.geojson").read_bytes()
+    assert read_geojson(tmp_path / "copied.geojson")["features"] == feats
+    (tmp_path / "coll.geojson").write_text(json.dumps(feature_collection(feats)))
+    with pytest.raises(DataFileError, match="coll.geojson.*not a GeoJSON Feature"):
+        read_feature_item(tmp_path / "coll.geojson")
+    (tmp_path / "cut.geojson").write_text(paths[0].read_text()[:50])
+    with pytest.raises(DataFileError, match="cut.geojson.*cannot be read"):
+        read_feature_item(tmp_path / "cut.geojson")
