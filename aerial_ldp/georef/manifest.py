@@ -45,8 +45,8 @@ class Manifest:
     """The manifest of a run in ``out``: its entries, written now or throttled.
 
     Each entry is encoded once (:meth:`set`); a write joins the texts. The
-    throttle also keeps the writes under 5 % of the time: the interval is at
-    least 20 times the last write's duration (a manifest of 10,000 frames is
+    throttle also keeps the writes under 2 % of the time: the interval is at
+    least 50 times the last write's duration (a manifest of 10,000 frames is
     megabytes).
 
     Parameters
@@ -90,5 +90,5 @@ class Manifest:
 
     def write_soon(self) -> None:
         """Write the manifest if the last write is old enough (:class:`Manifest`)."""
-        if time.monotonic() - self._written >= max(self.every_s, 20.0 * self._took):
+        if time.monotonic() - self._written >= max(self.every_s, 50.0 * self._took):
             self.write()

@@ -22,7 +22,7 @@ from typing import Callable, Iterator
 
 from aerial_ldp.errors import ClusterError
 
-__all__ = ["run_tasks", "TaskFailure"]
+__all__ = ["run_tasks", "TaskFailure", "cluster_threads"]
 
 
 class TaskFailure:
@@ -40,6 +40,14 @@ def _workers(client, timeout: float = 5.0) -> int:
     (a sync call without a timeout could hold the batch forever)."""
     try:
         return len(client.nthreads(callback_timeout=timeout))
+    except TimeoutError:
+        return 0
+
+
+def cluster_threads(client, timeout: float = 5.0) -> int:
+    """Task threads over the scheduler's workers; 0 when it does not answer in ``timeout`` s."""
+    try:
+        return int(sum(client.nthreads(callback_timeout=timeout).values()))
     except TimeoutError:
         return 0
 

@@ -228,6 +228,30 @@ def test_georef_on_a_dask_local_cluster_of_two_workers_matches_serial(scene, bat
         assert r.pose == serial[r.frame].pose  # per-frame seeds: the same draws anywhere
 
 
+def test_georef_dask_tasks_of_several_frames_give_every_frame_its_own_result(scene, batch, tmp_path,
+                                                                            monkeypatch):
+    import aerial_ldp.georef.execute as execute
+
+    monkeypatch.setattr(execute, "frames_per_task", lambda *args: 2)  # tasks of 2 and 1 frames
+    summary = _run(scene, tmp_path / "out", workers=2)
+    assert summary.ok and summary.done == 3
+    serial = {r.frame: r for r in batch[1].records}
+    assert [r.frame for r in summary.records] == sorted(serial)
+    for r in summary.records:
+        assert r.pose == serial[r.frame].pose
+
+
+def test_frames_per_task_groups_small_frames_but_keeps_every_worker_busy():
+    from aerial_ldp.georef.execute import frames_per_task
+
+    assert frames_per_task(1000, 2, 500 * 500) == 4  # ~1 Mpx a task
+    assert frames_per_task(1000, 2, 100 * 100) == 8  # at most 8 frames
+    assert frames_per_task(1000, 2, 2000 * 2000) == 1  # a large frame is a task of its own
+    assert frames_per_task(40, 2, 500 * 500) == 2  # 8 tasks per worker at least
+    assert frames_per_task(3, 2, 500 * 500) == 1
+    assert frames_per_task(1000, 0, 500 * 500) == 4
+
+
 def test_georef_on_an_existing_scheduler(scene, batch, tmp_path):
     from dask.distributed import LocalCluster
 
