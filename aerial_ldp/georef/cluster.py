@@ -80,8 +80,13 @@ def _worker_config() -> dict:
       share from the two workers of a 2-core machine): no work stealing (every
       frame costs about the same, and the scheduler hands the queued tasks
       out as workers free up), the event-loop watchdog every second instead
-      of every 20 ms, the system monitor every 2 s; with no dashboard
-      (:func:`local_cluster`), 6 % of a core idle becomes 2 %.
+      of every 20 ms, the system monitor every 2 s and without its disk
+      counters, no active memory manager (it manages replicas of results;
+      a frame's result is one small entry); with no dashboard
+      (:func:`local_cluster`), 6 % of a core idle becomes 1.2 %.
+    - Each worker checks its memory against Dask's pause / terminate
+      thresholds every second instead of every 100 ms (0.5 % of a core idle
+      instead of 1 %).
     """
     import dask
     import distributed  # noqa: F401 - loads the distributed.* defaults
@@ -92,7 +97,10 @@ def _worker_config() -> dict:
             "distributed.nanny.pre-spawn-environ": env,
             "distributed.scheduler.work-stealing": False,
             "distributed.admin.tick.interval": "1s",
-            "distributed.admin.system-monitor.interval": "2s"}
+            "distributed.admin.system-monitor.interval": "2s",
+            "distributed.admin.system-monitor.disk": False,
+            "distributed.scheduler.active-memory-manager.start": False,
+            "distributed.worker.memory.monitor-interval": "1s"}
 
 
 def local_cluster(workers: int):

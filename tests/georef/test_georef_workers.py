@@ -13,7 +13,9 @@ from tests.georef.scene import MATCHER, make_scene
 def _worker_state() -> dict:
     return {"trim": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
             "omp": os.environ.get("OMP_NUM_THREADS"),
-            "profile": bool(dask.config.get("distributed.worker.profile.enabled"))}
+            "profile": bool(dask.config.get("distributed.worker.profile.enabled")),
+            "memory_s": dask.utils.parse_timedelta(
+                dask.config.get("distributed.worker.memory.monitor-interval"))}
 
 
 def test_georef_worker_config_drops_the_profiler_and_the_malloc_trim_threshold():
@@ -23,6 +25,9 @@ def test_georef_worker_config_drops_the_profiler_and_the_malloc_trim_threshold()
     # the scheduler in the client's process: no work stealing, a slow watchdog
     assert config["distributed.scheduler.work-stealing"] is False
     assert dask.utils.parse_timedelta(config["distributed.admin.tick.interval"]) == 1.0
+    # nothing to replicate, memory checked every second
+    assert config["distributed.scheduler.active-memory-manager.start"] is False
+    assert dask.utils.parse_timedelta(config["distributed.worker.memory.monitor-interval"]) == 1.0
     assert env["MALLOC_TRIM_THRESHOLD_"] is None
     assert str(env["OMP_NUM_THREADS"]) == "1"  # Dask's one-thread settings are kept
 
@@ -32,7 +37,7 @@ def test_georef_local_cluster_workers_get_the_config():
 
     with local_cluster(1) as cluster, Client(cluster) as client:
         states = list(client.run(_worker_state).values())
-    assert states == [{"trim": None, "omp": "1", "profile": False}]
+    assert states == [{"trim": None, "omp": "1", "profile": False, "memory_s": 1.0}]
     # the client process's own configuration is left as it was
     assert "MALLOC_TRIM_THRESHOLD_" in dask.config.get("distributed.nanny.pre-spawn-environ")
 
