@@ -16,6 +16,8 @@ an :class:`LDOptions` or a preset name from :data:`PRESETS` (``"default"``,
   variance factor, weak poses, the prior), with :mod:`~aerial_ldp.ld.rivals`
   (a weak consensus's rival sets) and :mod:`~aerial_ldp.ld.profile` (its
   profile-likelihood region);
+* :mod:`~aerial_ldp.ld.gate` -- the navigation prior as a gate on the
+  candidates of a second search, when the prior refused the first's answer;
 * :mod:`~aerial_ldp.ld._kernels` -- their compiled (numba) kernels.
 
 References

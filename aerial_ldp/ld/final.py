@@ -51,8 +51,8 @@ from aerial_ldp.camera import Pose
 from aerial_ldp.solvers.pose_uncertainty import hpr_jacobian
 from aerial_ldp.solvers.resection import projection_jacobian
 
-__all__ = ["FinalFit", "covariance_scale_of", "final_fit", "fit_with_prior", "prior_std_ratio",
-           "robust_scale", "settle_consensus", "WEAK_BELOW"]
+__all__ = ["FinalFit", "Refused", "covariance_scale_of", "final_fit", "fit_with_prior",
+           "prior_std_ratio", "robust_scale", "settle_consensus", "WEAK_BELOW"]
 
 
 # ----------------------------------------------------------------------------- final fit
@@ -72,6 +72,15 @@ MIN_SCALE_MEMBERS = 8
 VARIANCE_FACTOR_ALPHA = 0.005
 # The prior is used when the image-only centre agrees with it: chi-square, 3 dof, 99.9 %.
 PRIOR_GATE_CHI2 = 16.266236196238129
+
+
+class Refused(str):
+    """A reason for no pose that a search within the navigation prior may overcome.
+
+    The consensus fell below the least size, or a weak pose disagrees with
+    the prior: either way the search may have ended on a wrong consensus
+    (``LDOptions.prior_gate``). A plain ``str`` otherwise.
+    """
 
 
 def robust_scale(res_u: np.ndarray, res_v: np.ndarray, sigma: np.ndarray) -> float:
@@ -295,7 +304,8 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
     Returns
     -------
     (FinalFit or str, history)
-        A reason string instead of the fit when there is no pose.
+        A reason string instead of the fit when there is no pose (a
+        :class:`Refused` when another search could find one).
     """
     history: list[int] = []
     k = 1.0
@@ -304,8 +314,8 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
         fit, cov, mask, history, k = settle_consensus(points_world, pixels, sigma, camera, fit,
                                                       cov, mask, chi2, max_rounds, min_members)
         if fit is None:
-            return (f"the final least-squares fit left {int(mask.sum())} consensus members "
-                    f"(fewer than {min_members}) or failed to converge"), history
+            return Refused(f"the final least-squares fit left {int(mask.sum())} consensus "
+                           f"members (fewer than {min_members}) or failed to converge"), history
     if not np.all(np.isfinite(cov)):
         return "singular normal matrix (degenerate geometry)", history
     R, C, cost = fit.R, fit.C, fit.cost
@@ -339,8 +349,8 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
             cov = np.linalg.inv(H)
             prior_used = True
         elif weak:
-            return (f"the weak pose ({n} members) disagrees with the navigation prior "
-                    f"(centre d^2 = {prior_d2:.1f} > {PRIOR_GATE_CHI2:.1f})"), history
+            return Refused(f"the weak pose ({n} members) disagrees with the navigation prior "
+                           f"(centre d^2 = {prior_d2:.1f} > {PRIOR_GATE_CHI2:.1f})"), history
     dof = n_obs - 6
     s0sq = cost / dof if dof > 0 else math.nan
     scale, source = covariance_scale_of(s0sq, dof, covariance_scale, sigma_given, weak)

@@ -35,7 +35,9 @@ scale of the residuals, scales the covariance by the variance factor when
 the residuals say the claims were too small (or significantly too large),
 gives a pose flagged ``weak`` to a final consensus of 5 (4 with an agreeing
 navigation prior), and uses a ``prior`` (:class:`~aerial_ldp.ld.inputs.PosePrior`)
-as weighted pseudo-observations (:mod:`aerial_ldp.ld.final`).
+as weighted pseudo-observations (:mod:`aerial_ldp.ld.final`); when the prior
+refuses the answer of the search (or there is none), it searches once more
+among the candidates consistent with the prior (:mod:`aerial_ldp.ld.gate`).
 
 References
 ----------
@@ -53,7 +55,8 @@ import numpy as np
 from aerial_ldp.errors import InputError
 from aerial_ldp.ld.inputs import PosePrior, camera_of, p3p_function, validate
 from aerial_ldp.ld.options import LDOptions, _resolve_options, consensus_threshold
-from aerial_ldp.ld.final import WEAK_BELOW, final_fit
+from aerial_ldp.ld.final import WEAK_BELOW, Refused, final_fit
+from aerial_ldp.ld.gate import prior_gate
 from aerial_ldp.ld.refine import extension_chi2, lean_result, refine_lean
 from aerial_ldp.ld.search import image_strata, search, spread_accept
 from aerial_ldp.camera import Pose
@@ -137,6 +140,14 @@ class LDResult:
         covariance.
     rival_probability : float
         The weight of those other sets together (0: no rival).
+    prior_gated : bool
+        The first search's answer was refused (no consensus of
+        ``min_consensus_with_prior`` members, or a weak pose that disagrees
+        with the prior) and the answer is that of a second search among
+        the candidates consistent with the prior (``LDOptions.prior_gate``,
+        :mod:`aerial_ldp.ld.gate`). ``stats`` and ``first_consensus`` are
+        then the second search's; ``triples_considered`` and
+        ``positions_considered`` count both.
     """
 
     ok: bool
@@ -163,6 +174,7 @@ class LDResult:
     profile_gain: float = 1.0
     rival_sets: int = 0
     rival_probability: float = 0.0
+    prior_gated: bool = False
 
     def __bool__(self) -> bool:
         return bool(self.ok)
@@ -192,6 +204,7 @@ class LDResult:
             "profile_gain": self.profile_gain,
             "rival_sets": self.rival_sets,
             "rival_probability": self.rival_probability,
+            "prior_gated": self.prior_gated,
             "options": None if self.options is None else asdict(self.options),
         }
 
@@ -267,7 +280,10 @@ def locate(
         Navigation prior (centre and/or heading, pitch, roll with their
         sigmas, world frame): weighted pseudo-observations in the final
         least squares when the image-only centre agrees with it
-        (``use_prior``; not in the paper preset).
+        (``use_prior``; not in the paper preset). When it refuses the
+        search's weak pose, or the search found no consensus large enough,
+        a second search keeps only the candidates consistent with it
+        (``prior_gate``; ``LDResult.prior_gated``).
     **overrides
         Any :class:`LDOptions` field, applied on top of ``options``.
 
@@ -356,15 +372,40 @@ def locate(
     p3p_batch = p3p_function(opts.p3p)
     sigma_given = sigma is not None
     outcome = search(X, uv, s, cam, opts, p3p_batch, sampler, stopping, chi2, t_accept, rng, mc)
+    result, refused = _answer(outcome, X, uv, s, cam, opts, chi2, mc, sigma_given, prior)
+    if not (refused and opts.prior_gate is not None):
+        return result
+    # The prior refused the search's answer (or there was no answer): look for the best
+    # consensus among the poses the navigation allows, on the same random stream.
+    if isinstance(sampler, QuasiRandomSampler) and sampler.strata is not None:
+        # good points crowded into one or two image cells are never drawn together from
+        # three distinct cells: within the prior's gate the spread test alone will do
+        sampler = QuasiRandomSampler(accept=accept)
+    gated = search(X, uv, s, cam, opts, p3p_batch, sampler, stopping, chi2, t_accept, rng, mc,
+                   gate=prior_gate(prior, opts.prior_gate, cam))
+    second, _ = _answer(gated, X, uv, s, cam, opts, chi2, mc, sigma_given, prior)
+    second.prior_gated = True
+    second.triples_considered += result.triples_considered
+    second.positions_considered += result.positions_considered
+    if not second.ok:
+        second.reason = f"{result.reason}; searched again within the prior: {second.reason}"
+    return second
+
+
+def _answer(outcome, X, uv, s, cam, opts, chi2, mc, sigma_given, prior) -> tuple[LDResult, bool]:
+    """``(LDResult, refused)`` of one search; ``refused``: no pose, and the prior could
+    help find one (no consensus of ``mc`` members, or a weak pose it disagrees with)."""
+    N = len(X)
     stats = outcome.stats
     common = dict(triples_considered=stats.trials, positions_considered=stats.hypotheses,
                   first_consensus=stats.best_consensus)
+    helps = prior is not None
     if outcome.R is None:
         return _fail(f"no P3P candidate in {stats.trials} triples (degenerate geometry?)", N,
-                     stats, opts, **common)
+                     stats, opts, **common), False
     if stats.best_consensus < mc and outcome.refined is None:
         return _fail(f"the largest consensus has {stats.best_consensus} members, fewer than {mc}",
-                     N, stats, opts, **common)
+                     N, stats, opts, **common), helps
     chi2_ext = extension_chi2(opts, chi2)
     if outcome.refined is not None:
         lean, mask, history = outcome.refined, outcome.refined_mask, outcome.refine_history
@@ -375,7 +416,7 @@ def locate(
     if lean is None:
         return _fail(f"the least-squares fit left {int(mask.sum())} consensus members "
                      f"(fewer than {mc}) or failed", N, stats, opts, consensus_history=history,
-                     **common)
+                     **common), helps
     if opts.final_fit == "paper" and prior is None and opts.covariance_scale != "variance_factor":
         # the paper's step (5) as the search ended it
         fit = lean_result(lean, opts.covariance_scale, sigma_given)
@@ -390,7 +431,8 @@ def locate(
         history = history + more
         stats.refinements += len(more)
         if isinstance(out, str):
-            return _fail(out, N, stats, opts, consensus_history=history, **common)
+            return _fail(out, N, stats, opts, consensus_history=history, **common), \
+                helps and isinstance(out, Refused)
         mask, pose, covariance = out.mask, out.pose, out.covariance
         sigma0 = math.sqrt(out.variance_factor) if out.variance_factor >= 0 else math.nan
         extra = dict(variance_factor=out.variance_factor, covariance_source=out.covariance_source,
@@ -421,5 +463,5 @@ def locate(
         weak=stats.num_inliers < WEAK_BELOW,
         **extra,
         **common,
-    )
+    ), False
 

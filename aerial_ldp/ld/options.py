@@ -115,6 +115,18 @@ class LDOptions:
         fraction of the prior's sigma (default 0.3: below it the prior would
         tighten the std by less than 5 %, and a biased prior would still pull
         the pose). 0: always (when it agrees).
+    prior_gate : float in (0, 1) or None
+        Beyond the paper: when a ``prior`` is given and the search's answer
+        is refused (a weak pose that disagrees with the prior, or no
+        consensus of ``min_consensus_with_prior`` members), search once more
+        keeping only the P3P candidates consistent with the prior: their
+        pose within this chi-square quantile of the prior's covariance plus
+        their own step (3) covariance (:mod:`aerial_ldp.ld.gate`); the
+        second search draws its triples without the image strata (a few
+        good points crowded into one or two cells are never drawn from
+        three). Default 0.9999; None (the paper preset): no second search.
+        A frame whose first search gives a pose is never searched again, so
+        a well-determined frame keeps its image-only pose whatever the prior.
 
     The batch sizes of the search (performance only, no effect on the
     results but through the random stream) are constants of
@@ -146,16 +158,18 @@ class LDOptions:
     min_consensus_with_prior: int = 4
     use_prior: bool = True
     prior_min_std_ratio: float = 0.3
+    prior_gate: float | None = 0.9999
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.outlier_prob) < 1.0:
             raise InputError(f"`outlier_prob` must be in [0, 1), got {self.outlier_prob!r}")
         if not 0.0 < float(self.confidence) < 1.0:
             raise InputError(f"`confidence` must be in (0, 1), got {self.confidence!r}")
-        for name in ("ellipse_confidence", "extension_confidence"):
+        for name in ("ellipse_confidence", "extension_confidence", "prior_gate"):
             value = getattr(self, name)
-            if value is not None and not 0.0 < value < 1.0:
-                raise InputError(f"`{name}` must be in (0, 1), got {value!r}")
+            number = isinstance(value, (float, int, np.number)) and not isinstance(value, bool)
+            if value is not None and not (number and 0.0 < value < 1.0):
+                raise InputError(f"`{name}` must be in (0, 1) or None, got {value!r}")
         if not (np.isfinite(self.sigma_default) and self.sigma_default > 0):
             raise InputError(f"`sigma_default` must be positive, got {self.sigma_default!r}")
         choices = {
@@ -201,7 +215,8 @@ PRESETS = {
     "paper": LDOptions(accept_consensus="paper", stopping="paper", scoring="count",
                        local_optimization=False, uncertainty="perturb", max_model_px=None,
                        extension_confidence=None, covariance_scale="auto", final_fit="paper",
-                       min_consensus=6, min_consensus_with_prior=6, use_prior=False),
+                       min_consensus=6, min_consensus_with_prior=6, use_prior=False,
+                       prior_gate=None),
 }
 
 

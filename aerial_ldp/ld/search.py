@@ -145,12 +145,17 @@ def pretest_floor(support: int, N: int, n_sub: int) -> float:
 
 
 def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stopping, chi2, t_accept,
-           rng, min_members: int = 6):
+           rng, min_members: int = 6, gate=None):
     """The sampling loop of steps (1)-(6); returns a :class:`SearchOutcome`.
 
     A new best candidate with at least ``min_members`` members is locally
     optimised (the least consensus that can give a pose, see
     ``LDOptions.min_consensus``).
+
+    ``gate`` (:func:`aerial_ldp.ld.gate.prior_gate`), if given, drops the
+    candidates inconsistent with the navigation prior after P3P, before
+    their consensus is tested (counted in ``stats.preempted``); the triples
+    drawn are those of the same random stream without it.
 
     Beyond the paper, with the uncertainty cap and N >= 4 ``PRETEST_POINTS``:
     the candidates of a batch are first counted on a fixed subset of
@@ -245,7 +250,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
         pos += take
         s3 = sigma[samples]
         M = len(idx)
-        if M and sub is None and not perturb:
+        if M and sub is None and not perturb and gate is None:
             # Every candidate goes through the full test (no pre-test subset):
             # the general path below with `tested` = all, without its copies.
             # = ellipse_test_analytic(R, t, X3[idx], s3[idx], ..., min_near=4)
@@ -260,7 +265,7 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
                 R, t, idx, samples, X3, s3, M, N, sub, sub_X if sub is not None else None,
                 sub_uv if sub is not None else None, sub_s if sub is not None else None,
                 support, stats, points_world, pixels, sigma, norm_xy, f, pp, chi2, opts,
-                p3p_batch, msac, perturb)
+                p3p_batch, msac, perturb, gate)
         n_samples = len(samples)
         # Paper acceptance: cut the batch at the first candidate reaching t.
         if t_accept is not None and M and np.any(counts >= t_accept):
@@ -316,8 +321,9 @@ def search(points_world, pixels, sigma, camera, opts, p3p_batch, sampler, stoppi
 
 def _test_batch(R, t, idx, samples, X3, s3, M, N, sub, sub_X, sub_uv, sub_s, support, stats,
                 points_world, pixels, sigma, norm_xy, f, pp, chi2, opts, p3p_batch, msac,
-                perturb):
-    """Steps (3)-(4) of one batch with the pre-test subset and/or the perturbation step (3).
+                perturb, gate=None):
+    """Steps (3)-(4) of one batch with the prior gate, the pre-test subset and/or the
+    perturbation step (3).
 
     Returns ``(counts, scores, inside, row)``: per candidate its consensus
     size and score (a candidate not tested in full counts 0 with the worst
@@ -327,11 +333,14 @@ def _test_batch(R, t, idx, samples, X3, s3, M, N, sub, sub_X, sub_uv, sub_s, sup
     counts = np.zeros(M, int)
     scores = np.full(M, -N * chi2 if msac else 0.0)
     tested = np.arange(M)
-    if M and sub is not None:
+    if M and gate is not None:
+        tested = np.flatnonzero(gate(R, t, X3[idx], s3[idx]))
+    if len(tested) and sub is not None:
         floor = pretest_floor(support, N, len(sub))
-        near = near_counts(R, t, sub_X, sub_uv, sub_s, f, pp, chi2, opts.max_model_px)
-        tested = np.flatnonzero(near >= floor)
-        stats.preempted += M - len(tested)
+        near = near_counts(R[tested], t[tested], sub_X, sub_uv, sub_s, f, pp, chi2,
+                           opts.max_model_px)
+        tested = tested[near >= floor]
+    stats.preempted += M - len(tested)
     inside = np.zeros((0, N), bool)
     if len(tested):
         Rk, tk, ik = R[tested], t[tested], idx[tested]

@@ -127,8 +127,9 @@ class RansacStats:
     refinements : int
         Least-squares refits done in the refine/extend step.
     preempted : int
-        Hypotheses a cheap pre-test on a subset of the data ruled out before
-        the full scoring (counted in ``hypotheses`` too).
+        Hypotheses a cheap pre-test on a subset of the data (or RANSAC/LD's
+        navigation-prior gate) ruled out before the full scoring (counted in
+        ``hypotheses`` too).
     num_inliers : int
         Size of the final consensus (after refinement).
     score : float
