@@ -225,6 +225,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
                      sigma0=float(ld.sigma0), weak=bool(ld.weak),
                      variance_factor=float(ld.variance_factor),
                      covariance_source=ld.covariance_source, prior_used=bool(ld.prior_used),
+                     prior_gated=bool(ld.prior_gated),
                      profile_gain=float(ld.profile_gain), rival_sets=int(ld.rival_sets),
                      rival_probability=float(ld.rival_probability))
         if not ld.ok:

@@ -72,6 +72,7 @@ def test_georef_result_json_says_how_its_covariance_was_made(scene, batch):
         assert stats["weak"] is False and stats["rival_sets"] == 0
         # a pose that is not weak is not widened and has no rivals
         assert stats["profile_gain"] == 1.0 and stats["rival_probability"] == 0.0
+        assert stats["prior_gated"] is False  # the first search's pose was not refused
 
 
 def test_georef_rerun_skips_finished_frames(scene, batch):
