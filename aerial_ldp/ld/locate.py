@@ -376,7 +376,7 @@ def locate(
     if not (refused and opts.prior_gate is not None):
         return result
     # The prior refused the search's answer (or there was no answer): look for the best
-    # consensus among the poses the navigation allows, on the same random stream.
+    # consensus among the poses the navigation allows, the random stream continued.
     if isinstance(sampler, QuasiRandomSampler) and sampler.strata is not None:
         # good points crowded into one or two image cells are never drawn together from
         # three distinct cells: within the prior's gate the spread test alone will do
