@@ -9,7 +9,13 @@ and written (footprint, GCP GeoTIFF, ortho COG, result JSON) as a frame of its
 own.
 
 1. One worker in this process (single-threaded libraries, warmed on one frame).
-2. A Dask LocalCluster of 2 workers (started and warmed before the clock, as
+2. The host's own ceiling: two independent processes, each one worker on
+   half of the frames, started together (warmed first); their wall time is
+   what two cores of this host give without Dask. A shared 2-vCPU host runs
+   one busy process faster than each of two (the per-frame CPU time went
+   from 142 to 165 ms between two runs), so the speed-up alone swings with
+   the host; ``2 workers / ceiling`` is Dask's and the batch's share.
+3. A Dask LocalCluster of 2 workers (started and warmed before the clock, as
    ``bench_georef`` does), through ``--scheduler``.
 
 Memory: the resident set of every process, sampled every 0.5 s, reported at
@@ -195,6 +201,39 @@ def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | 
     return wall, cpu, s
 
 
+def _half(frames, db, batch, dem, out: Path, fsync: bool, start_at: float) -> tuple:
+    """One of the ceiling's two processes: warmed, then one worker on ``frames`` from
+    ``start_at`` (``time.time()``); returns its start, end and CPU seconds."""
+    from aerial_ldp.georef import GeorefOptions, georef_batch
+    from aerial_ldp.georef.job import single_threaded_libraries
+    from aerial_ldp.georef.warmup import warm_kernels
+
+    single_threaded_libraries()
+    warm_kernels()
+    georef_batch(frames[:1], landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
+                 out_dir=out.with_name(out.name + "_warm"), dem=dem, progress=False)
+    shutil.rmtree(out, ignore_errors=True)
+    time.sleep(max(0.0, start_at - time.time()))
+    start, cpu = time.time(), _cpu_s()
+    georef_batch(frames, landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
+                 out_dir=out, dem=dem, options=GeorefOptions(fsync=fsync), progress=False)
+    return start, time.time(), _cpu_s() - cpu
+
+
+def _ceiling(frames, db, batch, dem, root: Path, fsync: bool) -> tuple[float, float]:
+    """Wall and CPU seconds of two independent one-worker processes on the two halves."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    half = len(frames) // 2
+    start_at = time.time() + 30.0  # after both have imported and warmed up
+    with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as pool:
+        runs = [pool.submit(_half, part, db, batch, dem, root / f"ceiling{k}", fsync, start_at)
+                for k, part in enumerate((frames[:half], frames[half:]))]
+        done = [r.result() for r in runs]
+    return max(d[1] for d in done) - min(d[0] for d in done), sum(d[2] for d in done)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pipelines.bench_batch")
     parser.add_argument("--frames", type=int, default=1000)
@@ -225,11 +264,13 @@ def main(argv: list[str] | None = None) -> int:
     warm_kernels()
     georef_batch(frames[:1], landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
                  out_dir=root / "warm", dem=world.dem_path, progress=False)
-    t1 = cpu1 = r1 = s1 = None
+    t1 = cpu1 = r1 = s1 = tc = cpuc = None
     if not args.only_dask:
         with _Sampler({"client_and_worker": os.getpid()}) as s1:
             t1, cpu1, r1 = _run(frames, db, batch, world, root / "out1", s1, fsync=args.fsync)
         print(f"1 worker: {t1:.1f} s, {r1.done}/{len(frames)} ok", flush=True)
+        tc, cpuc = _ceiling(frames, db, batch, world.dem_path, root, args.fsync)
+        print(f"2 independent processes: {tc:.1f} s, CPU {cpuc:.1f} s", flush=True)
 
     cluster = local_cluster(2)
     client = Client(cluster)
@@ -262,18 +303,22 @@ def main(argv: list[str] | None = None) -> int:
               "load_average": os.getloadavg()}
     if t1 is not None:
         result.update({"ok_1": r1.done, "wall_1_s": t1, "cpu_1_s": cpu1, "speedup": t1 / t2,
-                       "memory_1": s1.summary(n)})
+                       "memory_1": s1.summary(n), "wall_ceiling_s": tc, "cpu_ceiling_s": cpuc,
+                       "speedup_ceiling": t1 / tc})
     (root / "bench_batch.json").write_text(json.dumps(result, indent=2))
     load = "/".join(f"{v:.1f}" for v in result["load_average"])
     print(f"\nload average at the end (1/5/15 min): {load} on {os.cpu_count()} cores")
-    print(f"\n| {n} frames of {PX} x {PX} px | wall s | frames/s | speed-up | "
-          "client CPU ms per frame |")
-    print("|---|---|---|---|---|")
+    print(f"\n| {n} frames of {PX} x {PX} px | wall s | frames/s | speed-up | CPU ms per frame "
+          "(workers) | client CPU ms per frame |")
+    print("|---|---|---|---|---|---|")
     if t1 is not None:
-        print(f"| 1 worker (in process) | {t1:.1f} | {n / t1:.2f} | 1.00 | - |")
-    speedup = f"{t1 / t2:.2f}" if t1 is not None else "-"
+        print(f"| 1 worker (in process) | {t1:.1f} | {n / t1:.2f} | 1.00 | "
+              f"{1e3 * cpu1 / n:.0f} | - |")
+        print(f"| ceiling: 2 independent processes, half each | {tc:.1f} | {n / tc:.2f} | "
+              f"{t1 / tc:.2f} | {1e3 * cpuc / n:.0f} | - |")
+    speedup = f"{t1 / t2:.2f} ({tc / t2:.2f} of the ceiling)" if t1 is not None else "-"
     print(f"| Dask LocalCluster, 2 workers (running cluster) | {t2:.1f} | {n / t2:.2f} | "
-          f"{speedup} | {1e3 * cpu2 / n:.1f} |")
+          f"{speedup} | {1e3 * sum(worker_cpu) / n:.0f} | {1e3 * cpu2 / n:.1f} |")
     print("\n| process | RSS MB, first 10 % of frames | RSS MB, last 10 % | peak MB | "
           "growth kB per frame |")
     print("|---|---|---|---|---|")
