@@ -26,7 +26,7 @@ client takes from the cores the workers need; it is measurable on a busy host,
 the speed-up is not. Targets: memory flat over the batch; 2 workers >= 1.8 x one.
 
 Run: ``.venv/bin/python -m pipelines.bench_batch [--frames 1000] [--out DIR]
-[--only-dask] [--fsync] [--profile-client PROFILE.html]``. The last lines are markdown
+[--only-dask] [--rounds R] [--fsync] [--profile-client PROFILE.html]``. The last lines are markdown
 tables for docs/benchmarks.md.
 
 References
@@ -234,43 +234,13 @@ def _ceiling(frames, db, batch, dem, root: Path, fsync: bool) -> tuple[float, fl
     return max(d[1] for d in done) - min(d[0] for d in done), sum(d[2] for d in done)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pipelines.bench_batch")
-    parser.add_argument("--frames", type=int, default=1000)
-    parser.add_argument("--unique", type=int, default=10, help="frames rendered (then linked)")
-    parser.add_argument("--out", default=None)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--only-dask", action="store_true",
-                        help="skip the 1-worker run (client CPU per frame only)")
-    parser.add_argument("--fsync", action="store_true",
-                        help="georef with GeorefOptions(fsync=True) (every file fsynced)")
-    parser.add_argument("--profile-client", default=None, metavar="HTML",
-                        help="pyinstrument profile of the client over the 2-worker run")
-    args = parser.parse_args(argv)
-    root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_batch_"))
-    root.mkdir(parents=True, exist_ok=True)
-    t = time.perf_counter()
-    world, db, frames, batch = _prepare(root, args.frames, args.unique, args.seed)
-    print(f"prepared {len(frames)} frames ({args.unique} rendered) in "
-          f"{time.perf_counter() - t:.0f} s ({root})", flush=True)
-
+def _dask_run(frames, db, batch, world, root: Path, args):
+    """The batch on a LocalCluster of 2 workers, started and warmed outside the clock."""
     from dask.distributed import Client
 
     from aerial_ldp.georef import georef_batch, local_cluster
     from aerial_ldp.georef.job import single_threaded_libraries
     from aerial_ldp.georef.warmup import warm_kernels
-
-    single_threaded_libraries()
-    warm_kernels()
-    georef_batch(frames[:1], landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
-                 out_dir=root / "warm", dem=world.dem_path, progress=False)
-    t1 = cpu1 = r1 = s1 = tc = cpuc = None
-    if not args.only_dask:
-        with _Sampler({"client_and_worker": os.getpid()}) as s1:
-            t1, cpu1, r1 = _run(frames, db, batch, world, root / "out1", s1, fsync=args.fsync)
-        print(f"1 worker: {t1:.1f} s, {r1.done}/{len(frames)} ok", flush=True)
-        tc, cpuc = _ceiling(frames, db, batch, world.dem_path, root, args.fsync)
-        print(f"2 independent processes: {tc:.1f} s, CPU {cpuc:.1f} s", flush=True)
 
     cluster = local_cluster(2)
     client = Client(cluster)
@@ -291,6 +261,53 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         client.close()
         cluster.close()
+    return t2, cpu2, r2, s2, worker_cpu
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pipelines.bench_batch")
+    parser.add_argument("--frames", type=int, default=1000)
+    parser.add_argument("--unique", type=int, default=10, help="frames rendered (then linked)")
+    parser.add_argument("--out", default=None)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--only-dask", action="store_true",
+                        help="skip the 1-worker run (client CPU per frame only)")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="repeat 1 worker / ceiling / 2 workers this often; the speed-ups "
+                             "of every round and their median (the host's speed drifts)")
+    parser.add_argument("--fsync", action="store_true",
+                        help="georef with GeorefOptions(fsync=True) (every file fsynced)")
+    parser.add_argument("--profile-client", default=None, metavar="HTML",
+                        help="pyinstrument profile of the client over the 2-worker run")
+    args = parser.parse_args(argv)
+    root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_batch_"))
+    root.mkdir(parents=True, exist_ok=True)
+    t = time.perf_counter()
+    world, db, frames, batch = _prepare(root, args.frames, args.unique, args.seed)
+    print(f"prepared {len(frames)} frames ({args.unique} rendered) in "
+          f"{time.perf_counter() - t:.0f} s ({root})", flush=True)
+
+    from aerial_ldp.georef import georef_batch
+    from aerial_ldp.georef.job import single_threaded_libraries
+    from aerial_ldp.georef.warmup import warm_kernels
+
+    single_threaded_libraries()
+    warm_kernels()
+    georef_batch(frames[:1], landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
+                 out_dir=root / "warm", dem=world.dem_path, progress=False)
+    t1 = cpu1 = r1 = s1 = tc = cpuc = None
+    rounds = []
+    for k in range(args.rounds):
+        if not args.only_dask:
+            with _Sampler({"client_and_worker": os.getpid()}) as s1:
+                t1, cpu1, r1 = _run(frames, db, batch, world, root / "out1", s1,
+                                    fsync=args.fsync)
+            print(f"1 worker: {t1:.1f} s, {r1.done}/{len(frames)} ok", flush=True)
+            tc, cpuc = _ceiling(frames, db, batch, world.dem_path, root, args.fsync)
+            print(f"2 independent processes: {tc:.1f} s, CPU {cpuc:.1f} s", flush=True)
+        t2, cpu2, r2, s2, worker_cpu = _dask_run(frames, db, batch, world, root, args)
+        rounds.append({"wall_1_s": t1, "wall_ceiling_s": tc, "wall_2_s": t2})
+        print(f"round {k + 1}: 2 workers {t2:.1f} s", flush=True)
     n = len(frames)
     print(f"2 workers: {t2:.1f} s, {r2.done}/{n} ok; client CPU {cpu2:.1f} s "
           f"({1e3 * cpu2 / n:.1f} ms per frame); workers' CPU "
@@ -305,6 +322,7 @@ def main(argv: list[str] | None = None) -> int:
         result.update({"ok_1": r1.done, "wall_1_s": t1, "cpu_1_s": cpu1, "speedup": t1 / t2,
                        "memory_1": s1.summary(n), "wall_ceiling_s": tc, "cpu_ceiling_s": cpuc,
                        "speedup_ceiling": t1 / tc})
+    result["rounds"] = rounds
     (root / "bench_batch.json").write_text(json.dumps(result, indent=2))
     load = "/".join(f"{v:.1f}" for v in result["load_average"])
     print(f"\nload average at the end (1/5/15 min): {load} on {os.cpu_count()} cores")
@@ -319,6 +337,18 @@ def main(argv: list[str] | None = None) -> int:
     speedup = f"{t1 / t2:.2f} ({tc / t2:.2f} of the ceiling)" if t1 is not None else "-"
     print(f"| Dask LocalCluster, 2 workers (running cluster) | {t2:.1f} | {n / t2:.2f} | "
           f"{speedup} | {1e3 * sum(worker_cpu) / n:.0f} | {1e3 * cpu2 / n:.1f} |")
+    if t1 is not None and len(rounds) > 1:
+        print("\n| round | 1 worker s | ceiling s | 2 workers s | speed-up | ceiling's | "
+              "2 workers / ceiling |")
+        print("|---|---|---|---|---|---|---|")
+        for k, r in enumerate(rounds, 1):
+            print(f"| {k} | {r['wall_1_s']:.1f} | {r['wall_ceiling_s']:.1f} | {r['wall_2_s']:.1f} | "
+                  f"{r['wall_1_s'] / r['wall_2_s']:.2f} | {r['wall_1_s'] / r['wall_ceiling_s']:.2f} "
+                  f"| {r['wall_ceiling_s'] / r['wall_2_s']:.2f} |")
+        med = np.median([r["wall_1_s"] / r["wall_2_s"] for r in rounds])
+        print(f"| median | | | | {med:.2f} | "
+              f"{np.median([r['wall_1_s'] / r['wall_ceiling_s'] for r in rounds]):.2f} | "
+              f"{np.median([r['wall_ceiling_s'] / r['wall_2_s'] for r in rounds]):.2f} |")
     print("\n| process | RSS MB, first 10 % of frames | RSS MB, last 10 % | peak MB | "
           "growth kB per frame |")
     print("|---|---|---|---|---|")
