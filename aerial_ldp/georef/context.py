@@ -74,8 +74,8 @@ class GeorefOptions:
         so a finished frame survives a crash of the machine, not only of the
         batch. Off by default: a kill loses nothing without it, and a rerun
         redoes a frame whose files a machine crash left short (their sizes
-        are in its result). It costs a batch of 500 px frames about a sixth
-        of its time (docs/georef.md, "Resume and kill safety").
+        are in its result). It costs a batch of 500 px frames 8-20 % more
+        time in one process (docs/georef.md, "Resume and kill safety").
     """
 
     seed: int = 0

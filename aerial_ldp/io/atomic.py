@@ -5,7 +5,7 @@ new complete file, never a partial one: ``os.replace`` is atomic within a
 file system, and the temporary file lives in the target's directory so it is
 on the same one. That is what a kill (Ctrl-C, SIGKILL, a lost worker) needs:
 the page cache outlives the process. Surviving a crash of the machine itself
-takes ``fsync``, which costs a batch of small frames a sixth of its time (four
+takes ``fsync``, which costs a batch of small frames 8-20 % more time (four
 files per frame); it is asked for with :func:`durable_writes` (``georef
 --fsync``): the data is then fsynced before the rename and the directory
 after it.
