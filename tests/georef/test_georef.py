@@ -242,6 +242,30 @@ def test_georef_dask_tasks_of_several_frames_give_every_frame_its_own_result(sce
         assert r.pose == serial[r.frame].pose
 
 
+def test_a_task_run_again_after_its_worker_died_skips_the_frames_it_finished(scene, batch,
+                                                                            tmp_path, monkeypatch):
+    import aerial_ldp.georef.execute as execute
+
+    monkeypatch.setattr(execute, "frames_per_task", lambda *args: 3)  # one task of 3 frames
+    rewritten = []
+
+    def twice(client, fn, tasks, **kw):
+        # the task finished, its worker died before the client heard: Dask runs it again
+        for key, args in tasks.items():
+            fn(*args)
+            frames = tmp_path / "out" / "frames"
+            stamps = {p: p.stat().st_mtime_ns for p in frames.iterdir()}
+            again = fn(*args)
+            rewritten.extend(p for p in frames.iterdir() if stamps.get(p) != p.stat().st_mtime_ns)
+            yield key, again
+
+    monkeypatch.setattr(execute, "run_tasks", twice)
+    summary = _run(scene, tmp_path / "out", workers=2)
+    assert summary.ok and summary.done == 3 and rewritten == []
+    serial = {r.frame: r for r in batch[1].records}
+    assert all(r.pose == serial[r.frame].pose for r in summary.records)
+
+
 def test_frames_per_task_groups_small_frames_but_keeps_every_worker_busy():
     from aerial_ldp.georef.execute import frames_per_task
 
