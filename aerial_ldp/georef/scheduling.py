@@ -1,6 +1,6 @@
 """Frames on a Dask cluster that loses workers: retried, waited for, stopped clearly.
 
-Each frame is one task carrying everything it needs (no scattered data: a
+Each task carries everything its frames need (no scattered data: a
 scattered object dies with the workers that hold it, and every task that
 needs it fails "already forgotten"). When a worker dies, the scheduler runs
 its tasks again on the others (up to ``distributed.scheduler.allowed-failures``
