@@ -156,10 +156,28 @@ def _thread_cpu() -> dict[str, float]:
     return out
 
 
-def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | None = None,
-         fsync: bool = False, **kw):
+def _batch(frames, db, batch, dem, out: Path, fsync: bool = False, **kw):
+    """``georef_batch`` of ``frames`` with the batch's camera and nav, no progress bar."""
     from aerial_ldp.georef import GeorefOptions, georef_batch
 
+    return georef_batch(frames, landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
+                        out_dir=out, dem=dem, options=GeorefOptions(fsync=fsync), progress=False,
+                        **kw)
+
+
+def _warm(frames, db, batch, dem, out: Path) -> None:
+    """A process made ready as a worker is: single-threaded libraries, kernels loaded, one
+    frame done (its first decode, ortho and GeoTIFF)."""
+    from aerial_ldp.georef.job import single_threaded_libraries
+    from aerial_ldp.georef.warmup import warm_kernels
+
+    single_threaded_libraries()
+    warm_kernels()
+    _batch(frames[:1], db, batch, dem, out)
+
+
+def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | None = None,
+         fsync: bool = False, **kw):
     shutil.rmtree(out, ignore_errors=True)
     # frames done: the result files as they appear
     stop = threading.Event()
@@ -182,9 +200,7 @@ def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | 
     threads = _thread_cpu()
     cpu, t = _cpu_s(), time.perf_counter()
     try:
-        s = georef_batch(frames, landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
-                         out_dir=out, dem=world.dem_path, options=GeorefOptions(fsync=fsync),
-                         progress=False, **kw)
+        s = _batch(frames, db, batch, world.dem_path, out, fsync=fsync, **kw)
     finally:
         wall, cpu = time.perf_counter() - t, _cpu_s() - cpu
         after = _thread_cpu()
@@ -204,19 +220,11 @@ def _run(frames, db, batch, world, out: Path, sampler: _Sampler, profile: str | 
 def _half(frames, db, batch, dem, out: Path, fsync: bool, start_at: float) -> tuple:
     """One of the ceiling's two processes: warmed, then one worker on ``frames`` from
     ``start_at`` (``time.time()``); returns its start, end and CPU seconds."""
-    from aerial_ldp.georef import GeorefOptions, georef_batch
-    from aerial_ldp.georef.job import single_threaded_libraries
-    from aerial_ldp.georef.warmup import warm_kernels
-
-    single_threaded_libraries()
-    warm_kernels()
-    georef_batch(frames[:1], landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
-                 out_dir=out.with_name(out.name + "_warm"), dem=dem, progress=False)
+    _warm(frames, db, batch, dem, out.with_name(out.name + "_warm"))
     shutil.rmtree(out, ignore_errors=True)
     time.sleep(max(0.0, start_at - time.time()))
     start, cpu = time.time(), _cpu_s()
-    georef_batch(frames, landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
-                 out_dir=out, dem=dem, options=GeorefOptions(fsync=fsync), progress=False)
+    _batch(frames, db, batch, dem, out, fsync=fsync)
     return start, time.time(), _cpu_s() - cpu
 
 
@@ -238,19 +246,13 @@ def _dask_run(frames, db, batch, world, root: Path, args):
     """The batch on a LocalCluster of 2 workers, started and warmed outside the clock."""
     from dask.distributed import Client
 
-    from aerial_ldp.georef import georef_batch, local_cluster
-    from aerial_ldp.georef.job import single_threaded_libraries
-    from aerial_ldp.georef.warmup import warm_kernels
+    from aerial_ldp.georef import local_cluster
 
     cluster = local_cluster(2)
     client = Client(cluster)
     try:
-        client.run(single_threaded_libraries)
-        client.run(warm_kernels)
         pids = client.run(os.getpid)
-        client.run(lambda: georef_batch(frames[:1], landmarks=db, camera=batch / "camera.json",
-                                        nav=batch / "nav.json", out_dir=root / f"warm{os.getpid()}",
-                                        dem=world.dem_path, progress=False) and None)
+        client.run(lambda: _warm(frames, db, batch, world.dem_path, root / f"warm{os.getpid()}"))
         procs = {"client": os.getpid(), **{f"worker{k}": p for k, p in enumerate(pids.values())}}
         worker_cpu0 = _process_cpu(pids.values())
         with _Sampler(procs) as s2:
@@ -287,14 +289,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"prepared {len(frames)} frames ({args.unique} rendered) in "
           f"{time.perf_counter() - t:.0f} s ({root})", flush=True)
 
-    from aerial_ldp.georef import georef_batch
-    from aerial_ldp.georef.job import single_threaded_libraries
-    from aerial_ldp.georef.warmup import warm_kernels
-
-    single_threaded_libraries()
-    warm_kernels()
-    georef_batch(frames[:1], landmarks=db, camera=batch / "camera.json", nav=batch / "nav.json",
-                 out_dir=root / "warm", dem=world.dem_path, progress=False)
+    _warm(frames, db, batch, world.dem_path, root / "warm")
     t1 = cpu1 = r1 = s1 = tc = cpuc = None
     rounds = []
     for k in range(args.rounds):

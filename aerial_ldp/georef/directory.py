@@ -24,8 +24,8 @@ from aerial_ldp.io.atomic import check_writable_dir, output_lock, remove_leftove
 from aerial_ldp.io.jsonfile import read_json
 from aerial_ldp.io.result_json import SCHEMA, FrameRecord, failed_record, read_record
 
-__all__ = ["claim", "read_results", "complete", "output_problems", "reuse", "check_same_local_frame", "ResultEntry",
-           "RecordsOnDisk"]
+__all__ = ["claim", "read_results", "complete", "output_problems", "reuse",
+           "check_same_local_frame", "ResultEntry", "RecordsOnDisk"]
 
 log = logging.getLogger("aerial_ldp.georef")
 
@@ -176,7 +176,7 @@ def output_problems(out: Path, record: FrameRecord | ResultEntry) -> list[str]:
     and XFS leave a renamed, unsynced file empty), which the sizes catch.
     Results written before the sizes were recorded are checked for presence.
     """
-    sizes = getattr(record, "output_bytes", None) or {}
+    sizes = record.output_bytes
     problems = []
     for kind, rel in record.outputs.items():
         try:

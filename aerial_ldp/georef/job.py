@@ -165,6 +165,13 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     ----------
     Fischler & Bolles (1981), Sec. IV.A, IV.E.
     """
+    # every file of the frame, on whichever process runs it (GeorefOptions.fsync)
+    with durable_writes(context.options.fsync):
+        return _georeference(frame_path, context)
+
+
+def _georeference(frame_path, context: BatchContext) -> FrameRecord:
+    """:func:`run_frame`'s work."""
     from aerial_ldp.frontend.match_options import MatchOptions
     from aerial_ldp.georef.passes import PassOptions, match_and_locate
     from aerial_ldp.frontend.predict import NavPrior, landmarks_in_view
@@ -237,8 +244,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
             pixels=matches.pixels, points_enu=matches.points_world, consensus=ld.consensus,
             sigma_px=matches.sigma_px, score=matches.score, std=ld.std,
             covariance=ld.covariance, stats=stats)
-        with durable_writes(context.options.fsync):
-            _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local)
+        _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local)
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
@@ -255,8 +261,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
     record.outputs = {"result": rel["result"], **record.outputs}
     # the result JSON goes last: its presence with status ok proves the frame is complete
     (out / FRAMES_DIR).mkdir(parents=True, exist_ok=True)
-    with durable_writes(context.options.fsync):
-        write_record(out / rel["result"], record)
+    write_record(out / rel["result"], record)
     return record
 
 

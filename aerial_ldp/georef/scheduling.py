@@ -35,21 +35,23 @@ class TaskFailure:
         return f"{type(self.error).__name__}: {self.error}"
 
 
-def _workers(client, timeout: float = 5.0) -> int:
-    """Workers the scheduler knows; 0 when it does not answer within ``timeout`` s
-    (a sync call without a timeout could hold the batch forever)."""
+def _nthreads(client, timeout: float = 5.0) -> dict:
+    """``{worker: threads}`` the scheduler knows; empty when it does not answer within
+    ``timeout`` s (a sync call without a timeout could hold the batch forever)."""
     try:
-        return len(client.nthreads(callback_timeout=timeout))
+        return client.nthreads(callback_timeout=timeout)
     except TimeoutError:
-        return 0
+        return {}
 
 
-def cluster_threads(client, timeout: float = 5.0) -> int:
-    """Task threads over the scheduler's workers; 0 when it does not answer in ``timeout`` s."""
-    try:
-        return int(sum(client.nthreads(callback_timeout=timeout).values()))
-    except TimeoutError:
-        return 0
+def _workers(client) -> int:
+    """Workers the scheduler knows (0 when it does not answer)."""
+    return len(_nthreads(client))
+
+
+def cluster_threads(client) -> int:
+    """Task threads over the scheduler's workers (0 when it does not answer)."""
+    return int(sum(_nthreads(client).values()))
 
 
 def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2,

@@ -35,9 +35,9 @@ from typing import Iterable, Iterator
 
 from aerial_ldp.errors import DataFileError, DiskFullError, OutputLockedError
 
-__all__ = ["atomic_path", "durable_writes", "write_bytes", "write_text", "write_json", "remove_leftovers",
-           "check_writable_dir", "output_lock", "LOCK_NAME", "TextBody", "json_list_item",
-           "write_json_with_list"]
+__all__ = ["atomic_path", "durable_writes", "write_bytes", "write_text", "write_json",
+           "remove_leftovers", "check_writable_dir", "output_lock", "LOCK_NAME", "TextBody",
+           "json_list_item", "as_list_item", "write_json_with_list"]
 
 _SUFFIX = ".part"
 # what mkstemp(prefix=".NAME.", suffix="[.EXT].part") makes, and nothing else
@@ -201,9 +201,13 @@ class TextBody:
 
 def json_list_item(obj) -> str:
     """``obj`` laid out as :func:`write_json` lays out an item of a top-level key's list."""
-    import textwrap
+    return as_list_item(json.dumps(obj, indent=2, allow_nan=False))
 
-    return textwrap.indent(json.dumps(obj, indent=2, allow_nan=False), "    ")
+
+def as_list_item(text: str) -> str:
+    """A document of :func:`write_json` (2-space indented) laid out as :func:`json_list_item`
+    lays out its object, without decoding it (an indented dump has no blank lines)."""
+    return "    " + text.rstrip("\n").replace("\n", "\n    ")
 
 
 def write_json_with_list(path, head: dict, key: str, items: Iterable[str]) -> Path:

@@ -22,7 +22,7 @@ import numpy as np
 from aerial_ldp.io.jsonfile import read_json
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.crs import crs_label, reproject
-from aerial_ldp.io.atomic import json_list_item, write_json, write_json_with_list
+from aerial_ldp.io.atomic import as_list_item, json_list_item, write_json, write_json_with_list
 
 __all__ = ["footprint_feature", "feature_collection", "write_geojson", "write_feature_collection",
            "read_geojson", "read_feature_item", "write_feature_items"]
@@ -54,8 +54,7 @@ def write_feature_collection(path, features: Iterable[dict]) -> Path:
     Streamed, one feature in memory at a time; the bytes are those of
     :func:`write_geojson` on the whole collection (2-space indented JSON).
     """
-    return write_json_with_list(path, {"type": "FeatureCollection"}, "features",
-                                map(json_list_item, features))
+    return write_feature_items(path, map(json_list_item, features))
 
 
 def write_feature_items(path, items: Iterable[str]) -> Path:
@@ -68,10 +67,11 @@ def read_feature_item(path) -> str:
     """A Feature file of :func:`write_geojson` as an item of a collection's list.
 
     The text of the file indented as :func:`aerial_ldp.io.atomic.json_list_item`
-    would lay the decoded feature out, so a collection of them is byte for byte
-    :func:`write_feature_collection`'s: the Python JSON encoder that
-    indentation needs costs a batch ten times what the copy does. The file is
-    still decoded once, to refuse one that is not a Feature.
+    would lay the decoded feature out (:func:`~aerial_ldp.io.atomic.as_list_item`),
+    so a collection of them is byte for byte :func:`write_feature_collection`'s:
+    the Python JSON encoder that indentation needs costs a batch ten times what
+    the copy does. The file is still decoded once, to refuse one that is not a
+    Feature.
     """
     path = Path(path)
     try:
@@ -84,7 +84,7 @@ def read_feature_item(path) -> str:
         raise DataFileError(f"GeoJSON `{path}` cannot be read: {error}") from None
     if kind != "Feature":
         raise DataFileError(f"`{path}` is not a GeoJSON Feature")
-    return "    " + text.rstrip("\n").replace("\n", "\n    ")
+    return as_list_item(text)
 
 
 def write_geojson(path, obj: dict) -> Path:
