@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 import uuid
+from concurrent.futures import CancelledError
 from typing import Callable, Iterator
 
 from aerial_ldp.errors import ClusterError
@@ -52,6 +53,18 @@ def _workers(client) -> int:
 def cluster_threads(client) -> int:
     """Task threads over the scheduler's workers (0 when it does not answer)."""
     return int(sum(_nthreads(client).values()))
+
+
+def _error_of(future, timeout: float) -> BaseException:
+    """What a task in state ``error`` raised, or why a ``cancelled`` one stopped."""
+    if future.status == "error":
+        try:
+            error = future.exception(timeout=timeout)
+        except TimeoutError:
+            error = None
+        if error is not None:
+            return error
+    return CancelledError(f"task {future.key} was {future.status} on the scheduler")
 
 
 def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2,
@@ -110,9 +123,16 @@ def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2
             quiet_since = time.monotonic()
             for future in done:
                 name = futures[future]
-                if future.status != "finished":
+                status = future.status
+                if status in ("error", "cancelled"):
                     pending.discard(future)
-                    yield name, TaskFailure(future.exception())
+                    yield name, TaskFailure(_error_of(future, fetch_timeout))
+                    continue
+                if status != "finished":
+                    # lost with its worker between finishing and now ("lost", or
+                    # "pending" again): Dask computes it again once a worker is
+                    # back; a blocking wait for it here would outlast the workers
+                    finished.add(future)
                     continue
                 result = read_back(name) if read_back is not None else None
                 if result is None:
