@@ -131,8 +131,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
 
     cv2.setNumThreads(1)
     out = {"pairs": {}, "priors": {k: {"sigma_m": v[0], "sigma_deg": v[1]} for k, v in PRIORS.items()}}
-    wanted = lambda prefix: not cases or any(c.startswith(prefix) or prefix.startswith(c)  # noqa: E731
-                                             for c in cases)
+    wanted = lambda kind: not cases or any(c == kind or c.startswith(kind + " ")  # noqa: E731
+                                           for c in cases)
     todo = []
     if wanted("ngi-qb2") or wanted("ngi-ngi"):
         todo += ngi_cases(root, qb2=wanted("ngi-qb2"), across=wanted("ngi-ngi"))
@@ -140,17 +140,20 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         todo += s2_cases(root)
     if wanted("odm"):
         todo += odm_cases(root)
+    if wanted("odm-pair"):
+        todo += odm_cases(root, mosaic=False)
     if wanted("synth-date"):
         todo += synthetic_cases(synth_seeds, changed=True)
     if wanted("synth-same"):
         todo += synthetic_cases(synth_seeds[:2], changed=False)
     for case in todo:
         kind = case.name.split()[0]
-        if cases and not any(case.name.startswith(c) for c in cases):
+        # a kind ("odm" is not "odm-pair"), or a pair by the start of its name
+        if cases and not any(c == kind or (" " in c and case.name.startswith(c)) for c in cases):
             continue
         lm = dict(count=3 * count if kind.startswith("synth") else count,
                   min_distance_px=min_distance_px)
-        if kind == "odm":
+        if kind.startswith("odm"):
             lm.update(ODM_LANDMARKS, count=200)
         db = select_landmarks(case.ortho, case.dem, height=case.height,
                               options=LandmarkOptions(**lm))
@@ -308,7 +311,8 @@ def main(argv=None) -> None:
     ap.add_argument("--priors", type=int, default=2, help="Priors drawn per pair.")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cases", default=None,
-                    help="Comma-separated name prefixes (ngi-qb2, ngi-ngi, s2, odm, synth-date, synth-same).")
+                    help="Comma-separated kinds of pair (ngi-qb2, ngi-ngi, s2, odm, odm-pair, "
+                         "synth-date, synth-same) or pair names (\"odm 0018<-mosaic\").")
     ap.add_argument("--matchers", default=None, help=f"Comma-separated, of {', '.join(MATCHERS)}.")
     ap.add_argument("--count", type=int, default=120, help="Landmarks selected per reference.")
     ap.add_argument("--min-distance-px", type=int, default=40,

@@ -136,20 +136,28 @@ def fit_pose(project_crs, ground_crs: np.ndarray, frame: LocalFrame, camera: Cam
     return pose, rms
 
 
-def orthorectify(image: np.ndarray, project_crs, dem: Raster | None, height: float | None,
-                 bounds, gsd: float, crs: CRS, path: str) -> Raster:
-    """North-up ortho of ``image`` on the DEM through ``project_crs`` (CRS -> package pixels).
-
-    Pixels whose source falls outside the image are 0 (nodata).
-    """
+def _ground_grid(bounds, gsd: float, dem: Raster | None, height: float | None):
+    """(transform, x, y, z) of a north-up grid's cell centres; z NaN off the DEM."""
     x0, y0, x1, y1 = bounds
     w, h = int((x1 - x0) / gsd), int((y1 - y0) / gsd)
     tf = Affine(gsd, 0, x0, 0, -gsd, y1)
     cols, rows = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
     x = tf.c + cols * gsd
     y = tf.f - rows * gsd
-    z = (sample_dem(dem, x.ravel(), y.ravel()) if dem is not None
-         else np.full(x.size, float(height)))
+    z = (sample_dem(dem, x.ravel(), y.ravel()).reshape(h, w) if dem is not None
+         else np.full((h, w), float(height)))
+    return tf, x, y, z
+
+
+def orthorectify(image: np.ndarray, project_crs, dem: Raster | None, height: float | None,
+                 bounds, gsd: float, crs: CRS, path: str) -> Raster:
+    """North-up ortho of ``image`` on the DEM through ``project_crs`` (CRS -> package pixels).
+
+    Pixels whose source falls outside the image are 0 (nodata).
+    """
+    tf, x, y, z = _ground_grid(bounds, gsd, dem, height)
+    h, w = z.shape
+    z = z.ravel()
     uv = np.full((z.size, 2), np.nan)
     has_z = np.isfinite(z)  # DEM holes stay nodata
     uv[has_z] = project_crs(np.column_stack([x.ravel(), y.ravel(), z])[has_z])
@@ -161,6 +169,30 @@ def orthorectify(image: np.ndarray, project_crs, dem: Raster | None, height: flo
                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return Raster(np.clip(out, 0, 255).astype(np.uint8) if image.dtype == np.uint8 else out,
                   tf, crs, path, 0)
+
+
+def mosaic_ortho(images, projectors, centres_crs, dem: Raster, bounds, gsd: float, crs: CRS,
+                 path: str) -> Raster:
+    """One ortho of several frames: each cell from the frame that sees it nearest to vertically.
+
+    ``projectors[k]`` maps CRS points to ``images[k]``'s package pixels and
+    ``centres_crs[k]`` is that frame's camera centre in the CRS. The
+    steepest view of a cell (the smallest angle between the ray to the
+    camera and the vertical) is the one least displaced by what the DSM
+    does not model, as an orthophoto mosaic chooses its seams; cells no
+    frame sees are 0 (nodata).
+    """
+    tf, x, y, z = _ground_grid(bounds, gsd, dem, None)
+    best = np.full(z.shape, -np.inf)
+    out = np.zeros(z.shape, np.uint8)
+    for image, project, centre in zip(images, projectors, centres_crs, strict=True):
+        ortho = orthorectify(image, project, dem, None, bounds, gsd, crs, path)
+        ray = np.asarray(centre, float)[:, None, None] - np.stack([x, y, z])
+        steep = ray[2] / np.linalg.norm(ray, axis=0)  # cos of the ray's angle to the vertical
+        take = (ortho.data > 0) & (steep > best)
+        out[take] = ortho.data[take]
+        best[take] = steep[take]
+    return Raster(out, tf, crs, path, 0)
 
 
 # ---------------------------------------------------------------- NGI + QuickBird
@@ -424,9 +456,17 @@ ODM_PAIRS = (("100_0005_0136", "100_0005_0142"), ("100_0005_0142", "100_0005_013
              ("100_0005_0140", "100_0005_0142"), ("100_0005_0018", "100_0005_0136"))
 
 
-def odm_cases(root: Path | None = None, *, gsd: float = 0.25) -> list[RealCase]:
-    """DJI frames (2019, 30 deg oblique, four viewing directions) against the
-    ortho of another frame of the flight on the ODM DSM.
+def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
+              mosaic: bool = True) -> list[RealCase]:
+    """DJI frames (2019, 30 deg oblique, four viewing directions) against an
+    ortho of the flight's other frames on the ODM DSM.
+
+    ``mosaic=True``: each frame against the mosaic of the other three
+    (:func:`mosaic_ortho`: each cell from the frame that sees it nearest to
+    vertically), as a user's reference ortho of a flight is made; ``False``:
+    the pairs of :data:`ODM_PAIRS`, each frame against the ortho of one other
+    frame (a single 30 deg oblique view: a part of the frame, the far side of
+    every roof and tree).
 
     The frames are undistorted (OpenSfM's Brown model, ``cv2.undistort``) to a
     pinhole of the same focal length; OpenSfM's world is the topocentric ENU
@@ -469,13 +509,29 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25) -> list[RealCase]:
         return project
 
     x0, y0, x1, y1 = dsm.bounds()
+    bounds = (x0, y0, x1, y1)
     cases = []
+    if mosaic:
+        for target in sorted(frames):
+            others = [n for n in sorted(frames) if n != target]
+            ortho = mosaic_ortho([frames[n][0] for n in others],
+                                 [projector(frames[n][1]) for n in others],
+                                 [local.crs_from_enu(frames[n][1].center[None])[0]
+                                  for n in others],
+                                 dsm, bounds, gsd, dsm.crs,
+                                 "ODM mosaic of " + ", ".join(n[-4:] for n in others))
+            img, pose = frames[target]
+            cases.append(RealCase(f"odm {target[-4:]}<-mosaic", img, camera, pose, local,
+                                  ortho, dsm, None, 2.0, 0.0,
+                                  "DJI frame vs the mosaic ortho of the flight's other frames",
+                                  truth_m=0.16))
+        return cases
     for target, source in ODM_PAIRS:
         img_s, pose_s = frames[source]
         ortho = orthorectify(img_s, projector(pose_s), dsm, None, (x0, y0, x1, y1), gsd,
                              dsm.crs, f"ODM ortho {source}")
         img, pose = frames[target]
-        cases.append(RealCase(f"odm {target[-4:]}<-{source[-4:]}", img, camera, pose, local,
+        cases.append(RealCase(f"odm-pair {target[-4:]}<-{source[-4:]}", img, camera, pose, local,
                               ortho, dsm, None, 2.0, 0.0,
                               "DJI frame vs the ortho of another frame of the flight on the DSM",
                               # SOURCE.md, check 4: the frames' orthos on the DSM agree within

@@ -63,11 +63,11 @@ def test_ngi_frames_against_quickbird_of_another_decade_and_sensor():
 
 
 @pytest.mark.slow
-def test_odm_frames_with_four_correct_matches_are_located_without_gross_consensus():
+def test_odm_frames_against_one_other_frame_are_located_without_gross_consensus():
     # RANSAC/LD as `aerial-ldp georef` runs it (navigation prior: weak poses from 4);
     # correct = within 2 px plus the truth's own 0.16 m (SOURCE.md), 2-4 px on these frames
-    out = bench_real.run(priors=2, cases=["odm"], matchers=["auto (default)"], root=real_dir(),
-                         ld_prior=True)
+    out = bench_real.run(priors=2, cases=["odm-pair"], matchers=["auto (default)"],
+                         root=real_dir(), ld_prior=True)
     rows = _rows(out, "auto (default)")
     located = [r for r in rows if r["correct"] >= 4]
     assert len(located) >= 5
@@ -75,4 +75,21 @@ def test_odm_frames_with_four_correct_matches_are_located_without_gross_consensu
         assert r["ok"] and r["consensus_gross"] == 0, r
         assert r["centre_err_m"] < 3 * r["std_centre_m"]
     # opposite viewing directions (SOURCE.md: no distinct peak): no pose, and no false one
-    assert not any(r["ok"] for r in out["pairs"]["odm 0018<-0136"]["rows"]["auto (default)"])
+    assert not any(r["ok"] for r in out["pairs"]["odm-pair 0018<-0136"]["rows"]["auto (default)"])
+
+
+@pytest.mark.slow
+def test_odm_frames_against_the_mosaic_of_the_others_are_located_to_centimetres():
+    out = bench_real.run(priors=2, cases=["odm"], matchers=["auto (default)"], root=real_dir(),
+                         ld_prior=True)
+    assert sorted(out["pairs"]) == [f"odm {n}<-mosaic" for n in ("0018", "0136", "0140", "0142")]
+    rows = {pair: p["rows"]["auto (default)"] for pair, p in out["pairs"].items()}
+    for pair in ("odm 0136<-mosaic", "odm 0140<-mosaic", "odm 0142<-mosaic"):
+        for r in rows[pair]:
+            assert r["ok"] and r["correct"] >= 10, (pair, r)
+            assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), (pair, r)
+            # near misses at most: every member within 3 px of the truth
+            assert all(e < 3.0 for e in r["consensus_gross_err_px"]), (pair, r)
+    # 0018 looks the other way from the three (the far side of every roof and tree):
+    # 0-3 correct matches, and no pose rather than a false one
+    assert not any(r["ok"] for r in rows["odm 0018<-mosaic"])
