@@ -508,9 +508,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
             return uv
         return project
 
-    x0, y0, x1, y1 = dsm.bounds()
-    bounds = (x0, y0, x1, y1)
-    cases = []
+    bounds = dsm.bounds()
+    references = []  # (case name, target frame, reference ortho, note)
     if mosaic:
         for target in sorted(frames):
             others = [n for n in sorted(frames) if n != target]
@@ -520,21 +519,16 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
                                   for n in others],
                                  dsm, bounds, gsd, dsm.crs,
                                  "ODM mosaic of " + ", ".join(n[-4:] for n in others))
-            img, pose = frames[target]
-            cases.append(RealCase(f"odm {target[-4:]}<-mosaic", img, camera, pose, local,
-                                  ortho, dsm, None, 2.0, 0.0,
-                                  "DJI frame vs the mosaic ortho of the flight's other frames",
-                                  truth_m=0.16))
-        return cases
-    for target, source in ODM_PAIRS:
-        img_s, pose_s = frames[source]
-        ortho = orthorectify(img_s, projector(pose_s), dsm, None, (x0, y0, x1, y1), gsd,
-                             dsm.crs, f"ODM ortho {source}")
-        img, pose = frames[target]
-        cases.append(RealCase(f"odm-pair {target[-4:]}<-{source[-4:]}", img, camera, pose, local,
-                              ortho, dsm, None, 2.0, 0.0,
-                              "DJI frame vs the ortho of another frame of the flight on the DSM",
-                              # SOURCE.md, check 4: the frames' orthos on the DSM agree within
-                              # 0.2 px of its 0.8 m grid
-                              truth_m=0.16))
-    return cases
+            references.append((f"odm {target[-4:]}<-mosaic", target, ortho,
+                               "DJI frame vs the mosaic ortho of the flight's other frames"))
+    else:
+        for target, source in ODM_PAIRS:
+            img_s, pose_s = frames[source]
+            ortho = orthorectify(img_s, projector(pose_s), dsm, None, bounds, gsd, dsm.crs,
+                                 f"ODM ortho {source}")
+            references.append((f"odm-pair {target[-4:]}<-{source[-4:]}", target, ortho,
+                               "DJI frame vs the ortho of another frame of the flight on the DSM"))
+    # SOURCE.md, check 4: the frames' orthos on the DSM agree within 0.2 px of its 0.8 m grid
+    return [RealCase(name, frames[target][0], camera, frames[target][1], local, ortho, dsm, None,
+                     2.0, 0.0, note, truth_m=0.16)
+            for name, target, ortho, note in references]
