@@ -37,6 +37,36 @@ def _children_writing_to(out: Path) -> list[int]:
     return pids
 
 
+def _where(pid: int) -> str:
+    """What a process is doing, from /proc: state, CPU seconds, and each thread's wait channel."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        tids = sorted(p.name for p in Path(f"/proc/{pid}/task").iterdir())
+        waits = [Path(f"/proc/{pid}/task/{t}/wchan").read_text() or "-" for t in tids]
+    except OSError as error:
+        return f"pid {pid}: {error}"
+    cpu_s = (int(stat[11]) + int(stat[12])) / os.sysconf("SC_CLK_TCK")
+    return (f"pid {pid} state {stat[0]}, {cpu_s:.1f} CPU s, {len(tids)} threads waiting in "
+            f"{sorted(set(waits))}; children {_children(pid)}")
+
+
+def _children(pid: int) -> list[str]:
+    """Command lines of ``pid``'s child processes."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            kids = (task / "children").read_text().split()
+        except OSError:
+            continue
+        for kid in kids:
+            try:
+                out.append(Path(f"/proc/{kid}/cmdline").read_bytes().replace(b"\0", b" ")
+                           .decode(errors="replace")[:200])
+            except OSError:
+                pass
+    return out
+
+
 def test_cancel_stops_the_child_and_the_batch_resumes(qgis, flight, tmp_path):
     out = tmp_path / "out"
     params = {"FRAMES": [str(f) for f in flight.frames], "LANDMARKS": str(flight.landmarks),
@@ -74,10 +104,12 @@ def test_killing_qgis_process_stops_a_silent_child(qgis, flight, tmp_path):
     silent.write_text("#!/usr/bin/env python3\nimport time\ntime.sleep(300)\n")
     silent.chmod(0o755)
     out = tmp_path / "out"
-    runner = subprocess.Popen([qgis.exe, "run", "aerial_ldp:georeference",
-                               *georef_args(flight, flight.frames, out)],
-                              env={**qgis.env, "AERIAL_LDP_EXE": str(silent)},
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = tmp_path / "qgis_process.log"
+    with open(log, "w") as sink:
+        runner = subprocess.Popen([qgis.exe, "run", "aerial_ldp:georeference",
+                                   *georef_args(flight, flight.frames, out)],
+                                  env={**qgis.env, "AERIAL_LDP_EXE": str(silent)},
+                                  stdout=sink, stderr=subprocess.STDOUT)
     try:
         # qgis_process starts, loads the plugin and runs the algorithm first: slow when the
         # other test worker is busy (a wait for start-up, not a timing assertion)
@@ -86,7 +118,9 @@ def test_killing_qgis_process_stops_a_silent_child(qgis, flight, tmp_path):
                and time.monotonic() < deadline):
             time.sleep(0.1)
         assert _children_writing_to(out), ("the stand-in aerial-ldp never started; "
-                                           f"qgis_process exit status {runner.poll()}")
+                                           f"qgis_process exit status {runner.poll()}; "
+                                           f"{_where(runner.pid)}; its output ends:\n"
+                                           f"{log.read_text()[-3000:]}")
     finally:
         os.kill(runner.pid, signal.SIGKILL)
         runner.wait()
