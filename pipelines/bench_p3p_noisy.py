@@ -116,7 +116,7 @@ def true_root_complex(f, X, C_true, imag_tol: float = 1e-5) -> np.ndarray:
     (imaginary part above ``imag_tol`` relative): the noisy exact system has
     no real solution near the truth."""
     from aerial_ldp.solvers.p3p_core import quartic_from_K
-    from aerial_ldp.solvers.p3p_kernels import a18_roots
+    from aerial_ldp.solvers.quartic import a18_roots
 
     legs = np.linalg.norm(X - C_true[:, None, :], axis=2)
     x_true = legs[:, 1] / legs[:, 0]

@@ -19,7 +19,7 @@ from aerial_ldp.cli.options import json_opt
 def appendix_a_summary() -> dict:
     """The reproduction as plain data (also what ``--json`` prints)."""
     from aerial_ldp import solvers
-    from aerial_ldp.solvers.p3p_kernels import quartic_roots
+    from aerial_ldp.solvers.quartic import quartic_roots
     from data_synth.paper_figures import APPENDIX_A_PRINTED as paper
     from data_synth.paper_figures import fig5
 

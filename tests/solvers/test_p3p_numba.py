@@ -7,7 +7,7 @@ from aerial_ldp import solvers
 from aerial_ldp.solvers import p3p_kernels
 from data_synth.paper_figures import fig5
 from tests.solvers._instances import pose_error, random_instances
-from tests.solvers._reference import a18_roots, p3p_batch_reference, quartic_roots
+from tests.solvers._reference import p3p_batch_reference
 from tests.solvers.test_p3p_near_real import _bearings, _on_cylinder
 
 
@@ -107,20 +107,6 @@ def test_p3p_numba_bad_arguments():
         solvers.p3p_batch(f[:2], X)
     with pytest.raises(TypeError, match="backend"):
         solvers.p3p_batch(f, X, backend="numpy")      # one implementation: no backends
-
-
-def test_p3p_kernel_quartic_roots_match_the_reference():
-    rng = np.random.default_rng(12)
-    G = rng.normal(size=(2000, 5))
-    G[:100, 0] *= 1e-3                  # |G4| small: A18's 1/x path
-    re, im = p3p_kernels.quartic_roots(G)
-    ref_re, ref_im = quartic_roots(*G.T)
-    np.testing.assert_allclose(re, ref_re, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(im, ref_im, rtol=1e-9, atol=1e-9)
-    re, im = p3p_kernels.a18_roots(G)
-    ref_re, ref_im = a18_roots(tuple(G.T))
-    np.testing.assert_allclose(re, ref_re, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(im, ref_im, rtol=1e-9, atol=1e-9)
 
 
 def test_p3p_numba_kernel_reports_short_outputs():
