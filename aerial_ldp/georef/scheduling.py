@@ -57,14 +57,16 @@ def cluster_threads(client) -> int:
 
 def _error_of(future, timeout: float) -> BaseException:
     """What a task in state ``error`` raised, or why a ``cancelled`` one stopped."""
-    if future.status == "error":
-        try:
-            error = future.exception(timeout=timeout)
-        except TimeoutError:
-            error = None
-        if error is not None:
-            return error
-    return CancelledError(f"task {future.key} was {future.status} on the scheduler")
+    if future.status != "error":
+        return CancelledError(f"task {future.key} was cancelled on the scheduler")
+    try:
+        error = future.exception(timeout=timeout)
+    except TimeoutError:
+        error = None
+    if error is None:
+        return RuntimeError(f"task {future.key} failed; its error could not be fetched "
+                            f"within {timeout:g} s")
+    return error
 
 
 def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2,

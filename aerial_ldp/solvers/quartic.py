@@ -5,7 +5,8 @@ trigonometric form), each quadratic factor in the cancellation-free form,
 and A18 solved for 1/x where its leading coefficient is small. The compiled
 functions are called by :mod:`aerial_ldp.solvers.p3p_kernels` inside its
 loop over triples; :func:`quartic_roots` and :func:`a18_roots` run them on
-rows of coefficients (the tests compare them with numpy's roots).
+rows of coefficients (``tests/solvers/test_quartic.py`` checks them
+against the numpy twin in ``tests/solvers/_reference.py``).
 
 References
 ----------

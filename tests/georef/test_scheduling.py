@@ -92,8 +92,12 @@ def test_a_lost_future_with_no_worker_left_stops_with_a_cluster_error(scripted):
 
 def test_failed_and_cancelled_tasks_are_failures_that_say_why(scripted):
     client = _Client({"a": _Future("a", ["error"], error=ValueError("bad frame")),
-                      "b": _Future("b", ["cancelled"])}, workers=1)
-    out = _run(client, ["a", "b"])
+                      "b": _Future("b", ["cancelled"]),
+                      "c": _Future("c", ["error"], error=None)}, workers=1)
+    out = _run(client, ["a", "b", "c"], fetch_timeout=0.5)
     assert all(isinstance(r, TaskFailure) for r in out.values())
     assert str(out["a"]) == "ValueError: bad frame"
     assert str(out["b"]) == "CancelledError: task b was cancelled on the scheduler"
+    # its error not fetched in time (the scheduler's reply lost): a failure all the same
+    assert str(out["c"]) == ("RuntimeError: task c failed; its error could not be fetched "
+                             "within 0.5 s")
