@@ -149,13 +149,9 @@ def _ground_grid(bounds, gsd: float, dem: Raster | None, height: float | None):
     return tf, x, y, z
 
 
-def orthorectify(image: np.ndarray, project_crs, dem: Raster | None, height: float | None,
-                 bounds, gsd: float, crs: CRS, path: str) -> Raster:
-    """North-up ortho of ``image`` on the DEM through ``project_crs`` (CRS -> package pixels).
-
-    Pixels whose source falls outside the image are 0 (nodata).
-    """
-    tf, x, y, z = _ground_grid(bounds, gsd, dem, height)
+def _resample(image: np.ndarray, project_crs, grid) -> np.ndarray:
+    """``image`` sampled at the cells of ``grid`` (:func:`_ground_grid`); 0 where it has none."""
+    _, x, y, z = grid
     h, w = z.shape
     z = z.ravel()
     uv = np.full((z.size, 2), np.nan)
@@ -167,8 +163,17 @@ def orthorectify(image: np.ndarray, project_crs, dem: Raster | None, height: flo
     mx[bad] = my[bad] = -1e6
     out = cv2.remap(image.astype(np.float32), mx, my, cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    return Raster(np.clip(out, 0, 255).astype(np.uint8) if image.dtype == np.uint8 else out,
-                  tf, crs, path, 0)
+    return np.clip(out, 0, 255).astype(np.uint8) if image.dtype == np.uint8 else out
+
+
+def orthorectify(image: np.ndarray, project_crs, dem: Raster | None, height: float | None,
+                 bounds, gsd: float, crs: CRS, path: str) -> Raster:
+    """North-up ortho of ``image`` on the DEM through ``project_crs`` (CRS -> package pixels).
+
+    Pixels whose source falls outside the image are 0 (nodata).
+    """
+    grid = _ground_grid(bounds, gsd, dem, height)
+    return Raster(_resample(image, project_crs, grid), grid[0], crs, path, 0)
 
 
 def mosaic_ortho(images, projectors, centres_crs, dem: Raster, bounds, gsd: float, crs: CRS,
@@ -182,17 +187,18 @@ def mosaic_ortho(images, projectors, centres_crs, dem: Raster, bounds, gsd: floa
     does not model, as an orthophoto mosaic chooses its seams; cells no
     frame sees are 0 (nodata).
     """
-    tf, x, y, z = _ground_grid(bounds, gsd, dem, None)
-    best = np.full(z.shape, -np.inf)
-    out = np.zeros(z.shape, np.uint8)
+    grid = _ground_grid(bounds, gsd, dem, None)  # the cells and their heights, once
+    ground = np.stack(grid[1:])
+    best = np.full(ground.shape[1:], -np.inf)
+    out = np.zeros(ground.shape[1:], np.uint8)
     for image, project, centre in zip(images, projectors, centres_crs, strict=True):
-        ortho = orthorectify(image, project, dem, None, bounds, gsd, crs, path)
-        ray = np.asarray(centre, float)[:, None, None] - np.stack([x, y, z])
+        data = _resample(image, project, grid)
+        ray = np.asarray(centre, float)[:, None, None] - ground
         steep = ray[2] / np.linalg.norm(ray, axis=0)  # cos of the ray's angle to the vertical
-        take = (ortho.data > 0) & (steep > best)
-        out[take] = ortho.data[take]
+        take = (data > 0) & (steep > best)
+        out[take] = data[take]
         best[take] = steep[take]
-    return Raster(out, tf, crs, path, 0)
+    return Raster(out, grid[0], crs, path, 0)
 
 
 # ---------------------------------------------------------------- NGI + QuickBird
