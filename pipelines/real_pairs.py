@@ -43,6 +43,7 @@ from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.io.raster import Raster, read_raster, to_gray
 from aerial_ldp.geo.frame import LocalFrame
+from pipelines.real_geometry import fit_pose, mosaic_ortho, orthorectify
 
 __all__ = ["RealCase", "real_root", "ngi_cases", "s2_cases", "all_cases"]
 
@@ -112,93 +113,6 @@ class RealCase:
         J = np.stack(cols, axis=-1)  # (N, 2, 2): pixels per ground metre east, north
         s = np.linalg.svd(np.nan_to_num(J), compute_uv=False)[:, 0]
         return np.sqrt(self.tolerance_px ** 2 + (self.truth_m * s) ** 2)
-
-
-# ---------------------------------------------------------------- geometry helpers
-
-def fit_pose(project_crs, ground_crs: np.ndarray, frame: LocalFrame, camera: Camera):
-    """True pose in ENU from the source's projection of CRS ground points.
-
-    ``project_crs`` maps (N, 3) CRS points to (N, 2) package pixels. Returns
-    (pose, RMS px).
-    """
-    uv = project_crs(ground_crs)
-    inside = camera.contains(uv)
-    X = frame.enu_from_crs(ground_crs[inside])
-    uv = uv[inside]
-    K = camera.K.copy()
-    K[:2, 2] -= 0.5  # OpenCV's pixel centres are integers
-    ok, rvec, tvec = cv2.solvePnP(X, uv - 0.5, K, None, flags=cv2.SOLVEPNP_EPNP)
-    ok, rvec, tvec = cv2.solvePnP(X, uv - 0.5, K, None, rvec, tvec, useExtrinsicGuess=True,
-                                  flags=cv2.SOLVEPNP_ITERATIVE)
-    pose = Pose(cv2.Rodrigues(rvec)[0], tvec.ravel())
-    rms = float(np.sqrt(np.mean(np.sum((camera.project(X, pose) - uv) ** 2, axis=1))))
-    return pose, rms
-
-
-def _ground_grid(bounds, gsd: float, dem: Raster | None, height: float | None):
-    """(transform, x, y, z) of a north-up grid's cell centres; z NaN off the DEM."""
-    x0, y0, x1, y1 = bounds
-    w, h = int((x1 - x0) / gsd), int((y1 - y0) / gsd)
-    tf = Affine(gsd, 0, x0, 0, -gsd, y1)
-    cols, rows = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
-    x = tf.c + cols * gsd
-    y = tf.f - rows * gsd
-    z = (sample_dem(dem, x.ravel(), y.ravel()).reshape(h, w) if dem is not None
-         else np.full((h, w), float(height)))
-    return tf, x, y, z
-
-
-def _resample(image: np.ndarray, project_crs, grid) -> np.ndarray:
-    """``image`` sampled at the cells of ``grid`` (:func:`_ground_grid`); 0 where it has none."""
-    _, x, y, z = grid
-    h, w = z.shape
-    z = z.ravel()
-    uv = np.full((z.size, 2), np.nan)
-    has_z = np.isfinite(z)  # DEM holes stay nodata
-    uv[has_z] = project_crs(np.column_stack([x.ravel(), y.ravel(), z])[has_z])
-    mx = (uv[:, 0] - 0.5).reshape(h, w).astype(np.float32)
-    my = (uv[:, 1] - 0.5).reshape(h, w).astype(np.float32)
-    bad = ~np.isfinite(mx) | ~np.isfinite(my)
-    mx[bad] = my[bad] = -1e6
-    out = cv2.remap(image.astype(np.float32), mx, my, cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    return np.clip(out, 0, 255).astype(np.uint8) if image.dtype == np.uint8 else out
-
-
-def orthorectify(image: np.ndarray, project_crs, dem: Raster | None, height: float | None,
-                 bounds, gsd: float, crs: CRS, path: str) -> Raster:
-    """North-up ortho of ``image`` on the DEM through ``project_crs`` (CRS -> package pixels).
-
-    Pixels whose source falls outside the image are 0 (nodata).
-    """
-    grid = _ground_grid(bounds, gsd, dem, height)
-    return Raster(_resample(image, project_crs, grid), grid[0], crs, path, 0)
-
-
-def mosaic_ortho(images, projectors, centres_crs, dem: Raster, bounds, gsd: float, crs: CRS,
-                 path: str) -> Raster:
-    """One ortho of several frames: each cell from the frame that sees it nearest to vertically.
-
-    ``projectors[k]`` maps CRS points to ``images[k]``'s package pixels and
-    ``centres_crs[k]`` is that frame's camera centre in the CRS. The
-    steepest view of a cell (the smallest angle between the ray to the
-    camera and the vertical) is the one least displaced by what the DSM
-    does not model, as an orthophoto mosaic chooses its seams; cells no
-    frame sees are 0 (nodata).
-    """
-    grid = _ground_grid(bounds, gsd, dem, None)  # the cells and their heights, once
-    ground = np.stack(grid[1:])
-    best = np.full(ground.shape[1:], -np.inf)
-    out = np.zeros(ground.shape[1:], np.uint8)
-    for image, project, centre in zip(images, projectors, centres_crs, strict=True):
-        data = _resample(image, project, grid)
-        ray = np.asarray(centre, float)[:, None, None] - ground
-        steep = ray[2] / np.linalg.norm(ray, axis=0)  # cos of the ray's angle to the vertical
-        take = (data > 0) & (steep > best)
-        out[take] = data[take]
-        best[take] = steep[take]
-    return Raster(out, grid[0], crs, path, 0)
 
 
 # ---------------------------------------------------------------- NGI + QuickBird
