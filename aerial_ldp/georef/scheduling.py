@@ -55,9 +55,9 @@ def cluster_threads(client) -> int:
     return int(sum(_nthreads(client).values()))
 
 
-def _error_of(future, timeout: float) -> BaseException:
+def _error_of(future, status: str, timeout: float) -> BaseException:
     """What a task in state ``error`` raised, or why a ``cancelled`` one stopped."""
-    if future.status != "error":
+    if status != "error":
         return CancelledError(f"task {future.key} was cancelled on the scheduler")
     try:
         error = future.exception(timeout=timeout)
@@ -128,7 +128,7 @@ def run_tasks(client, fn: Callable, tasks: dict[str, tuple], *, retries: int = 2
                 status = future.status
                 if status in ("error", "cancelled"):
                     pending.discard(future)
-                    yield name, TaskFailure(_error_of(future, fetch_timeout))
+                    yield name, TaskFailure(_error_of(future, status, fetch_timeout))
                     continue
                 if status != "finished":
                     # lost with its worker between finishing and now ("lost", or
