@@ -60,6 +60,9 @@ ODM_LANDMARKS = dict(chip_px=65, feature_px=31, min_distance_px=20, max_relief_m
                      search_radius_m=15.0)
 # the issue's wide prior at UAV height, tried on the synthetic frames (250 m up)
 WIDE_PRIOR = (20.0, 6.0)
+# the true pose as the prior (`--oracle`): the matcher's ceiling on a pair, what its
+# appearance allows once the search is not in the way (the pose is then the prior's)
+ORACLE_PRIOR = (0.05, 0.01)
 
 
 def draw_prior(pose: Pose, rng, sigma_m: float, sigma_deg: float) -> NavPrior:
@@ -94,7 +97,17 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
     idx = np.searchsorted(db.ids, m.ids)
     err = np.linalg.norm(m.pixels - truth_uv[idx], axis=1)
     # the pair's tolerance with the truth's own accuracy in pixels at each landmark
-    correct = err < case.tolerance_at(X)[idx]
+    tol = case.tolerance_at(X)[idx]
+    correct = err < tol
+    # a DEM height error moves the truth along the epipolar line of the frame and the
+    # reference's source image, never across it: the part of an error across the line is
+    # the matcher's, the part along it may be the DEM's (the height error it implies)
+    par = case.epipolar_at(case.frame.crs_from_enu(X), X)[idx]
+    d = m.pixels - truth_uv[idx]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        along_unit = par / np.linalg.norm(par, axis=1, keepdims=True)
+        across = np.abs(d[:, 0] * along_unit[:, 1] - d[:, 1] * along_unit[:, 0])
+        dh = np.sum(d * par, axis=1) / np.sum(par * par, axis=1)  # the height error it implies
     row = {"visible": int(visible.sum()), "matched": len(m), "correct": int(correct.sum()),
            "gross": int((~correct).sum()), "reasons": m.rejection_counts(),
            "match_s": round(t_match, 3), "stats": m.stats, "passes": solved.passes}
@@ -106,6 +119,8 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
         row["err_over_sigma_rms"] = float(np.sqrt(np.mean((err[correct] / m.sigma_px[correct]) ** 2)))
     if len(correct):
         row["median_err_correct_px"] = float(np.median(err[correct])) if correct.any() else None
+        if case.reference_los is not None and correct.any():
+            row["median_across_correct_px"] = float(np.nanmedian(across[correct]))
     row.update(ok=False, centre_err_m=None, rot_err_deg=None, consensus=0, consensus_gross=0)
     if ld is not None:
         if ld.ok:
@@ -115,6 +130,11 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
                        consensus=int(ld.num_consensus), weak=bool(ld.weak),
                        consensus_gross=int(np.sum(ld.consensus & ~correct)),
                        consensus_gross_err_px=np.round(err[ld.consensus & ~correct], 1).tolist(),
+                       # across the epipolar line (px), and the DEM height error (m) along it
+                       consensus_gross_across_px=np.round(
+                           across[ld.consensus & ~correct], 2).tolist(),
+                       consensus_gross_dh_m=np.round(dh[ld.consensus & ~correct], 2).tolist(),
+
                        # several peaks of one landmark in the consensus
                        consensus_dup=int(ld.num_consensus - len(np.unique(m.ids[ld.consensus]))),
                        std_centre_m=float(np.linalg.norm([ld.std[k] for k in ("X", "Y", "Z")]))
@@ -125,7 +145,7 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
 def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         matchers: list[str] | None = None, count: int = 120, root=None,
         synth_seeds=(0, 1, 2, 3, 4, 5), wide: bool = True, min_distance_px: int = 40,
-        ld_prior: bool = False) -> dict:
+        ld_prior: bool = False, oracle: bool = False) -> dict:
     from data_synth.another_date import permanent_landmarks
     from pipelines.real_pairs import ngi_cases, odm_cases, s2_cases, synthetic_cases
 
@@ -162,6 +182,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         levels = [("", PRIORS[kind.split("-")[0]])]
         if kind.startswith("synth") and wide:
             levels.append((f" wide ({WIDE_PRIOR[0]:g} m, {WIDE_PRIOR[1]:g} deg)", WIDE_PRIOR))
+        if oracle:
+            levels.append((" oracle (the true pose as the prior)", ORACLE_PRIOR))
         for suffix, (sig_m, sig_deg) in levels:
             rng = np.random.default_rng([seed, sum(map(ord, case.name))])
             drawn = [draw_prior(case.pose, rng, sig_m, sig_deg) for _ in range(priors)]
@@ -269,11 +291,13 @@ def pooled_table(out: dict, markdown: bool = False) -> None:
     ``synth-same``, and their wide-prior rows) and matcher."""
     acc: dict = {}
     for pair, p in out["pairs"].items():
-        group = pair.split()[0] + (" wide prior" if "wide" in pair else "")
+        group = pair.split()[0] + (" wide prior" if "wide" in pair else
+                                   " oracle prior" if "oracle" in pair else "")
         for name, rows in p["rows"].items():
             a = acc.setdefault((group, name), dict(runs=0, solved=0, visible=0, correct=0,
                                                    gross=0, cons_gross=0, false_pose=0,
-                                                   perm_visible=0, perm_correct=0))
+                                                   perm_visible=0, perm_correct=0,
+                                                   across=[], dh=[]))
             for r in rows:
                 a["runs"] += 1
                 a["visible"] += r["visible"]
@@ -284,15 +308,23 @@ def pooled_table(out: dict, markdown: bool = False) -> None:
                 if r["ok"]:
                     a["solved"] += 1
                     a["cons_gross"] += r["consensus_gross"]
+                    a["across"] += [x for x in r.get("consensus_gross_across_px", [])
+                                    if x == x]  # NaN: no line of sight for the reference
+                    a["dh"] += [abs(h) for h in r.get("consensus_gross_dh_m", []) if h == h]
                     a["false_pose"] += int(r["centre_err_m"] > 3 * r["std_centre_m"])
     cols = ("pairs", "matcher", "frames solved", "correct / visible", "gross matches",
-            "gross in consensus", "false poses", "permanent correct / visible")
+            "gross in consensus", "their error across the epipolar line, px",
+            "the DEM error along it, m",
+            "false poses", "permanent correct / visible")
     lines = []
     for (group, name), a in acc.items():
         perm = (f"{a['perm_correct']}/{a['perm_visible']} ({a['perm_correct'] / a['perm_visible']:.0%})"
                 if a["perm_visible"] else "")
         lines.append([group, name, f"{a['solved']}/{a['runs']}", f"{a['correct']}/{a['visible']}",
-                      str(a["gross"]), str(a["cons_gross"]), str(a["false_pose"]), perm])
+                      str(a["gross"]), str(a["cons_gross"]),
+                      f"{min(a['across']):.1f}-{max(a['across']):.1f}" if a["across"] else "",
+                      f"{min(a['dh']):.1f}-{max(a['dh']):.1f}" if a["dh"] else "",
+                      str(a["false_pose"]), perm])
     if markdown:
         print("| " + " | ".join(cols) + " |")
         print("|" + "---|" * len(cols))
@@ -319,6 +351,9 @@ def main(argv=None) -> None:
                     help="Landmark spacing in reference pixels (LandmarkOptions.min_distance_px).")
     ap.add_argument("--no-wide", action="store_true",
                     help=f"Skip the wide prior {WIDE_PRIOR} on the synthetic frames.")
+    ap.add_argument("--oracle", action="store_true",
+                    help="Also match every pair from the true pose (0.05 m, 0.01 deg): the "
+                         "matcher's ceiling on it, search aside.")
     ap.add_argument("--ld-prior", action="store_true",
                     help="RANSAC/LD as aerial-ldp georef runs it: with the navigation prior, "
                          "from 4 matches (default: no prior, from 6).")
@@ -342,7 +377,7 @@ def main(argv=None) -> None:
     out = run(args.priors, args.seed, args.cases.split(",") if args.cases else None,
               args.matchers.split(",") if args.matchers else None, args.count,
               wide=not args.no_wide, min_distance_px=args.min_distance_px,
-              ld_prior=args.ld_prior)
+              ld_prior=args.ld_prior, oracle=args.oracle)
     if args.json:
         print(json.dumps(out, indent=1, default=str))
         return

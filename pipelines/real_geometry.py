@@ -3,7 +3,9 @@
 A true pose fitted to a source's own projection (:func:`fit_pose`), a frame
 orthorectified on a DEM through any projection (the NGI collinearity, the
 QuickBird RPC, an OpenSfM camera: :func:`orthorectify`) and a mosaic of
-several frames' orthos (:func:`mosaic_ortho`). Benchmark tools, not the
+several frames' orthos (:func:`mosaic_ortho`), and the line of sight of a
+reference's source image (:func:`line_of_sight`, which says how far a DEM
+height error moves the truth of a landmark). Benchmark tools, not the
 product's orthorectifier (:mod:`aerial_ldp.geo.ortho`, which takes this
 package's cameras only).
 """
@@ -20,7 +22,7 @@ from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.io.raster import Raster
 
-__all__ = ["fit_pose", "orthorectify", "mosaic_ortho"]
+__all__ = ["fit_pose", "orthorectify", "mosaic_ortho", "line_of_sight", "mosaic_line_of_sight"]
 
 
 def fit_pose(project_crs, ground_crs: np.ndarray, frame: LocalFrame, camera: Camera):
@@ -84,7 +86,7 @@ def orthorectify(image: np.ndarray, project_crs, dem: Raster | None, height: flo
 
 
 def mosaic_ortho(images, projectors, centres_crs, dem: Raster, bounds, gsd: float, crs: CRS,
-                 path: str) -> Raster:
+                 path: str) -> tuple[Raster, np.ndarray]:
     """One ortho of several frames: each cell from the frame that sees it nearest to vertically.
 
     ``projectors[k]`` maps CRS points to ``images[k]``'s package pixels and
@@ -92,17 +94,69 @@ def mosaic_ortho(images, projectors, centres_crs, dem: Raster, bounds, gsd: floa
     steepest view of a cell (the smallest angle between the ray to the
     camera and the vertical) is the one least displaced by what the DSM
     does not model, as an orthophoto mosaic chooses its seams; cells no
-    frame sees are 0 (nodata).
+    frame sees are 0 (nodata). Returns the ortho and the (H, W) index of
+    each cell's frame (-1: none).
     """
     grid = _ground_grid(bounds, gsd, dem, None)  # the cells and their heights, once
     ground = np.stack(grid[1:])
     best = np.full(ground.shape[1:], -np.inf)
     out = np.zeros(ground.shape[1:], np.uint8)
-    for image, project, centre in zip(images, projectors, centres_crs, strict=True):
+    source = np.full(ground.shape[1:], -1, np.int8)
+    for k, (image, project, centre) in enumerate(zip(images, projectors, centres_crs,
+                                                     strict=True)):
         data = _resample(image, project, grid)
         ray = np.asarray(centre, float)[:, None, None] - ground
         steep = ray[2] / np.linalg.norm(ray, axis=0)  # cos of the ray's angle to the vertical
         take = (data > 0) & (steep > best)
         out[take] = data[take]
         best[take] = steep[take]
-    return Raster(out, grid[0], crs, path, 0)
+        source[take] = k
+    return Raster(out, grid[0], crs, path, 0), source
+
+
+def line_of_sight(project_crs, points_crs: np.ndarray, iterations: int = 3) -> np.ndarray:
+    """(N, 3) CRS step along the source image's ray through each point, per metre up.
+
+    The displacement ``d`` with ``d_z = 1`` and ``project_crs(X + d) ==
+    project_crs(X)``: where the feature an ortho shows at ``X`` really is if
+    the DEM under it is one metre too low. An ortho made through
+    ``project_crs`` on a DEM places a feature on its source ray; an error
+    ``dh`` of the DEM's height moves the feature's true ground position by
+    ``dh * d``, which a frame seen from elsewhere shows as a shift along its
+    epipolar line (the projection of that ray), never across it. Any
+    projection (pinhole, RPC), by Newton steps on finite differences.
+    """
+    X = np.asarray(points_crs, float)
+    u0 = project_crs(X)
+    d = np.zeros_like(X)
+    d[:, 2] = 1.0
+    for _ in range(iterations):
+        base = X + d
+        u = project_crs(base)
+        J = np.stack([project_crs(base + step) - u for step in np.eye(3)[:2]], axis=-1)
+        ok = np.isfinite(J).all(axis=(1, 2)) & (np.abs(np.linalg.det(np.nan_to_num(J))) > 1e-12)
+        dxy = np.full((len(X), 2), np.nan)
+        dxy[ok] = np.linalg.solve(J[ok], (u0 - u)[ok][..., None])[..., 0]
+        d[:, :2] += dxy
+    return d
+
+
+def mosaic_line_of_sight(projectors, source: np.ndarray, transform: Affine):
+    """:func:`line_of_sight` of a mosaic (:func:`mosaic_ortho`): each point
+    through the frame its cell was taken from (NaN where none)."""
+    inv = ~transform
+
+    def los(points_crs: np.ndarray) -> np.ndarray:
+        X = np.asarray(points_crs, float)
+        col, row = inv * (X[:, 0], X[:, 1])
+        r, c = np.floor(row).astype(int), np.floor(col).astype(int)
+        inside = (r >= 0) & (c >= 0) & (r < source.shape[0]) & (c < source.shape[1])
+        k = np.full(len(X), -1)
+        k[inside] = source[r[inside], c[inside]]
+        d = np.full_like(X, np.nan)
+        for i, project in enumerate(projectors):
+            sel = k == i
+            if sel.any():
+                d[sel] = line_of_sight(project, X[sel])
+        return d
+    return los

@@ -29,7 +29,9 @@ Fischler & Bolles (1981), Sec. IV.E (a real frame against reference imagery).
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 
 import cv2
@@ -43,7 +45,8 @@ from aerial_ldp.camera import Camera, Pose
 from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.io.raster import Raster, read_raster, to_gray
 from aerial_ldp.geo.frame import LocalFrame
-from pipelines.real_geometry import fit_pose, mosaic_ortho, orthorectify
+from pipelines.real_geometry import (fit_pose, line_of_sight, mosaic_line_of_sight, mosaic_ortho,
+                                     orthorectify)
 
 __all__ = ["RealCase", "real_root", "ngi_cases", "s2_cases", "all_cases"]
 
@@ -82,6 +85,11 @@ class RealCase:
         Accuracy on the ground of the truth of a landmark's position (the
         consistency of the frame's pose, the reference ortho and the height
         model as the pair's ``SOURCE.md`` measured it), metres; 0: exact.
+    reference_los : callable or None
+        (N, 3) ortho-CRS points -> (N, 3) their step along the line of sight
+        of the image the reference ortho was made from, per metre of height
+        (:func:`pipelines.real_geometry.line_of_sight`); None where the
+        reference has no DEM-dependent view (Sentinel-2, synthetic).
     """
 
     name: str
@@ -96,6 +104,7 @@ class RealCase:
     pose_fit_rms_px: float
     note: str = ""
     truth_m: float = 0.0
+    reference_los: Callable[[np.ndarray], np.ndarray] | None = None
 
     def tolerance_at(self, points_enu: np.ndarray) -> np.ndarray:
         """(N,) px: the tolerance of a match of each landmark, the matcher's and the truth's.
@@ -113,6 +122,21 @@ class RealCase:
         J = np.stack(cols, axis=-1)  # (N, 2, 2): pixels per ground metre east, north
         s = np.linalg.svd(np.nan_to_num(J), compute_uv=False)[:, 0]
         return np.sqrt(self.tolerance_px ** 2 + (self.truth_m * s) ** 2)
+
+    def epipolar_at(self, points_crs: np.ndarray, points_enu: np.ndarray) -> np.ndarray:
+        """(N, 2) px: how far a landmark's true image moves per metre of DEM height error.
+
+        The reference ortho shows a feature where its source image's ray meets
+        the DEM; if the DEM is ``dh`` off there, the feature's true image in
+        this frame is ``dh`` times this vector away from the truth computed
+        on the DEM, along the epipolar line of the two views. NaN without
+        :attr:`reference_los`.
+        """
+        if self.reference_los is None:
+            return np.full((len(points_enu), 2), np.nan)
+        d = self.reference_los(np.asarray(points_crs, float))
+        moved = self.frame.enu_from_crs(np.asarray(points_crs, float) + d)
+        return self.camera.project(moved, self.pose) - self.camera.project(points_enu, self.pose)
 
 
 # ---------------------------------------------------------------- NGI + QuickBird
@@ -174,8 +198,9 @@ def _rpc_projector(rpc: dict, bias=(0.0, 0.0)):
     return project
 
 
-def _qb2_ortho(root: Path, dem: Raster, crs: CRS, bounds) -> tuple[Raster, dict]:
-    """QuickBird-2 (2003) orthorectified with the GCP-bias-corrected RPC on the DEM (5 m)."""
+def _qb2_ortho(root: Path, dem: Raster, crs: CRS, bounds) -> tuple[Raster, Callable, dict]:
+    """QuickBird-2 (2003) orthorectified with the GCP-bias-corrected RPC on the DEM (5 m):
+    the ortho, its projection (CRS -> QuickBird pixels) and the GCP check."""
     import json
 
     d = root / _NGI / "rpc"
@@ -198,7 +223,7 @@ def _qb2_ortho(root: Path, dem: Raster, crs: CRS, bounds) -> tuple[Raster, dict]
         return project_rpc(np.column_stack([lon, lat, X[:, 2] + _GEOID_N])) + 0.5
 
     ortho = orthorectify(qb, project, dem, None, bounds, 5.0, crs, "QuickBird-2 2003 RPC ortho")
-    return ortho, {"gcp_bias_px": bias.round(2).tolist(), "gcp_rms_after_px": round(rms, 3),
+    return ortho, project, {"gcp_bias_px": bias.round(2).tolist(), "gcp_rms_after_px": round(rms, 3),
                    "gcps_used": int(inside.sum())}
 
 
@@ -247,14 +272,14 @@ def ngi_cases(root: Path | None = None, *, qb2: bool = True, across: bool = True
     x0, y0, x1, y1 = dem.bounds()
     qb_bounds = (max(x0, min(xb) - 3000), max(y0, min(yb) - 4500), min(x1, max(xb) + 3000),
                  min(y1, max(yb) + 4500))
-    qb, info = _qb2_ortho(root, dem, crs, qb_bounds) if qb2 else (None, {})
+    qb, qb_project, info = _qb2_ortho(root, dem, crs, qb_bounds) if qb2 else (None, None, {})
     for name in NGI_FRAMES if qb2 else ():
         img, proj, C = frames[name]
         pose, rms = poses[name]
         # SOURCE.md, check 3: the QuickBird and NGI orthos agree within 1 m
         cases.append(RealCase(f"ngi-qb2 {name[-8:-4]}", img, camera, pose, local, qb, dem, None,
                               2.0, rms, f"QuickBird 2003 pan vs NGI 2015 RGB; RPC {info}",
-                              truth_m=1.0))
+                              truth_m=1.0, reference_los=partial(line_of_sight, qb_project)))
     # across strips: each strip-05 frame against the ortho of the strip-06 frame that
     # overlaps it most, and the reverse
     pairs = [(NGI_FRAMES[0], NGI_FRAMES[3]), (NGI_FRAMES[1], NGI_FRAMES[2]),
@@ -268,7 +293,8 @@ def ngi_cases(root: Path | None = None, *, qb2: bool = True, across: bool = True
         cases.append(RealCase(f"ngi-ngi {target[-8:-4]}<-{source[-8:-4]}", img, camera, pose,
                               local, ortho, dem, None, 2.0, rms,
                               "NGI 2015 frame vs the other strip's ortho (same day)",
-                              truth_m=0.8))  # SOURCE.md, check 1: within 0.8 m
+                              truth_m=0.8,  # SOURCE.md, check 1: within 0.8 m
+                              reference_los=partial(line_of_sight, proj_s)))
     return cases
 
 
@@ -429,17 +455,18 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
         return project
 
     bounds = dsm.bounds()
-    references = []  # (case name, target frame, reference ortho, note)
+    references = []  # (case name, target frame, reference ortho, its line of sight, note)
     if mosaic:
         for target in sorted(frames):
             others = [n for n in sorted(frames) if n != target]
-            ortho = mosaic_ortho([frames[n][0] for n in others],
-                                 [projector(frames[n][1]) for n in others],
-                                 [local.crs_from_enu(frames[n][1].center[None])[0]
-                                  for n in others],
-                                 dsm, bounds, gsd, dsm.crs,
-                                 "ODM mosaic of " + ", ".join(n[-4:] for n in others))
+            projectors = [projector(frames[n][1]) for n in others]
+            ortho, source = mosaic_ortho([frames[n][0] for n in others], projectors,
+                                         [local.crs_from_enu(frames[n][1].center[None])[0]
+                                          for n in others],
+                                         dsm, bounds, gsd, dsm.crs,
+                                         "ODM mosaic of " + ", ".join(n[-4:] for n in others))
             references.append((f"odm {target[-4:]}<-mosaic", target, ortho,
+                               mosaic_line_of_sight(projectors, source, ortho.transform),
                                "DJI frame vs the mosaic ortho of the flight's other frames"))
     else:
         for target, source in ODM_PAIRS:
@@ -447,8 +474,9 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
             ortho = orthorectify(img_s, projector(pose_s), dsm, None, bounds, gsd, dsm.crs,
                                  f"ODM ortho {source}")
             references.append((f"odm-pair {target[-4:]}<-{source[-4:]}", target, ortho,
+                               partial(line_of_sight, projector(pose_s)),
                                "DJI frame vs the ortho of another frame of the flight on the DSM"))
     # SOURCE.md, check 4: the frames' orthos on the DSM agree within 0.2 px of its 0.8 m grid
     return [RealCase(name, frames[target][0], camera, frames[target][1], local, ortho, dsm, None,
-                     2.0, 0.0, note, truth_m=0.16)
-            for name, target, ortho, note in references]
+                     2.0, 0.0, note, truth_m=0.16, reference_los=los)
+            for name, target, ortho, los, note in references]

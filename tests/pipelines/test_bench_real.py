@@ -88,8 +88,11 @@ def test_odm_frames_against_the_mosaic_of_the_others_are_located_to_centimetres(
         for r in rows[pair]:
             assert r["ok"] and r["correct"] >= 10, (pair, r)
             assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), (pair, r)
-            # near misses at most: every member within 3 px of the truth
+            # near misses at most: every member within 3 px of the truth, and those beyond
+            # its tolerance off by less than it across the epipolar line (their error along
+            # it is the DSM's height error of 0.8-1.9 m, docs/benchmarks.md)
             assert all(e < 3.0 for e in r["consensus_gross_err_px"]), (pair, r)
+            assert all(x < 2.0 for x in r["consensus_gross_across_px"]), (pair, r)
     # 0018 looks the other way from the three (the far side of every roof and tree):
     # 0-3 correct matches, and no pose rather than a false one
     assert not any(r["ok"] for r in rows["odm 0018<-mosaic"])
