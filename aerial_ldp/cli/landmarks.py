@@ -40,6 +40,14 @@ def landmarks():
               help="Landmarks wanted.")
 @click.option("--chip-px", type=click.IntRange(min=3), default=129, show_default=True,
               help="Chip side in ortho pixels (odd).")
+@click.option("--feature-px", type=click.IntRange(min=3), default=41, show_default=True,
+              help="Side of the patch tested for texture, uniqueness and relief (ortho pixels, "
+                   "at most --chip-px).")
+@click.option("--min-distance-px", type=click.IntRange(min=1), default=40, show_default=True,
+              help="Minimum spacing of landmarks (ortho pixels).")
+@click.option("--max-relief-m", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Largest departure of the terrain from a plane over the feature patch "
+                   "(roof edges, walls).  [default: 3 ortho pixels]")
 @click.option("--search-radius-m", type=float, default=60.0, show_default=True,
               help="Radius within which a landmark must be unambiguous.")
 @click.option("--max-ambiguity", type=float, default=0.7, show_default=True,
@@ -59,8 +67,9 @@ def landmarks():
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="tqdm progress bars over the tiles (off with --json).")
 @json_opt
-def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguity, permanent,
-          stable_against, tile_px, workers, scheduler, progress, as_json):
+def build(ortho, dem, height, out, count, chip_px, feature_px, min_distance_px, max_relief_m,
+          search_radius_m, max_ambiguity, permanent, stable_against, tile_px, workers, scheduler,
+          progress, as_json):
     """Select textured, unambiguous landmarks in ORTHO and write a database.
 
     The ortho is read tile by tile (memory does not grow with its size);
@@ -85,9 +94,10 @@ def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguit
     try:
         # with --stable-against, twice the candidates: the other ortho drops some
         wanted = 2 * count if stable_against else count
-        options = LandmarkOptions(count=wanted, chip_px=chip_px, search_radius_m=search_radius_m,
-                                  max_ambiguity=max_ambiguity, permanent=permanent,
-                                  tile_px=tile_px)
+        options = LandmarkOptions(count=wanted, chip_px=chip_px, feature_px=feature_px,
+                                  min_distance_px=min_distance_px, max_relief_m=max_relief_m,
+                                  search_radius_m=search_radius_m, max_ambiguity=max_ambiguity,
+                                  permanent=permanent, tile_px=tile_px)
         with _tile_map(workers or 1, scheduler) as map_tiles:
             written, n = build_landmarks(ortho, path, dem=dem, height=height, options=options,
                                          map_tiles=map_tiles, progress=progress and not as_json)
@@ -104,10 +114,16 @@ def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguit
 
     from aerial_ldp.frontend.database import read_database_meta
 
-    crs = CRS.from_wkt(read_database_meta(written)["crs_wkt"]).to_string()
-    summary = {"database": str(written), "landmarks": n, "crs": crs, "chip_px": chip_px}
+    meta = read_database_meta(written)
+    crs = CRS.from_wkt(meta["crs_wkt"]).to_string()
+    summary = {"database": str(written), "landmarks": n, "crs": crs, "chip_px": chip_px,
+               "candidates": meta.get("candidates")}
     if stable is not None:
         summary["stable_against"] = stable
+    note = (f"only {n} of {count} landmarks: " + _shortfall(meta.get("candidates") or {}, options)
+            if n < count else None)
+    if note:
+        summary["note"] = note
     if as_json:
         click.echo(json.dumps(summary))
     else:
@@ -116,9 +132,37 @@ def build(ortho, dem, height, out, count, chip_px, search_radius_m, max_ambiguit
             click.echo(f"stable against {stable_against}: kept {stable['kept']} of "
                        f"{stable['tested']} (median offset {stable['median_offset_px']} px; "
                        f"dropped {stable['reasons']})")
-        if n < count:
-            click.echo(f"note: only {n} of {count} candidates were textured and "
-                       "unambiguous enough")
+        if note:
+            click.echo(f"note: {note}")
+
+
+# per rule of LandmarkOptions: what a user can change about it
+_RULES = {"relief": "terrain off a plane by more than {relief} over the {feature_px} px patch "
+                    "(--max-relief-m, --feature-px)",
+          "ambiguous": "a look-alike within {search_radius_m:g} m (--max-ambiguity, "
+                       "--search-radius-m)",
+          "no DEM height": "no DEM height under the chip (a hole or the DEM's edge)",
+          "impermanent": "not permanent-looking (--permanent)"}
+
+
+def _shortfall(counts: dict, options) -> str:
+    """Why a database holds fewer landmarks than asked: the candidates' fate, largest first."""
+    tested = counts.get("tested")
+    if not tested:
+        return ("no candidate corner: the ortho has too little texture, or no place where a "
+                f"{options.chip_px} px chip fits in its data (--chip-px)")
+    limit = counts.get("max_relief_m")
+    relief = f"{limit:g} m" + (" (3 ortho pixels)" if options.max_relief_m is None else "")
+    failed = sorted(counts.get("failed", {}).items(), key=lambda kv: -kv[1])
+    fields = dict(relief=relief, feature_px=options.feature_px,
+                  search_radius_m=options.search_radius_m)
+    why = [f"{k} {_RULES[name].format(**fields)}" for name, k in failed if k]
+    if counts.get("too close"):
+        why.append(f"{counts['too close']} within {options.min_distance_px} px of a better one "
+                   "(--min-distance-px)")
+    return (f"of {tested} candidate corners (textured, chips inside the data), "
+            f"{counts.get('accepted', 0)} passed every rule; " + "; ".join(why)
+            + " (a candidate may fail several rules)")
 
 
 @landmarks.command("convert")

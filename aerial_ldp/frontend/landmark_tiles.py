@@ -356,7 +356,8 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
             dropped = sel.add_counts(dropped, json.loads(str(z["_dropped"])))
     found = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     sel.check_dem_covers(found, dem, src.path)
-    pick = sel.choose_landmarks(found, src.shape, options, src.gsd)
+    counts: dict = {}
+    pick = sel.choose_landmarks(found, src.shape, options, src.gsd, counts)
     chosen = {k: v[pick] for k, v in found.items()}
     n = len(pick)
     # chips, tile by tile: the landmarks of each tile in one window read
@@ -385,7 +386,7 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         np.full(n, src.gsd), chosen["texture"], chosen["uniqueness"],
         sel.database_meta(src.path, dem, options,
                           float(np.nanmedian(blurs)) if np.isfinite(blurs).any() else np.nan,
-                          dropped))
+                          dropped, counts))
     path = db.save(out)
     del db, chips
     shutil.rmtree(work)

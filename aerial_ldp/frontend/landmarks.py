@@ -305,18 +305,38 @@ def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: f
     return {"x": x, "y": y, "z": z, "zx": zx, "zy": zy, "relief": relief}
 
 
+def rule_failures(c: dict[str, np.ndarray], options: LandmarkOptions, gsd: float
+                  ) -> dict[str, np.ndarray]:
+    """Per per-candidate rule, the boolean mask of the candidates that fail it.
+
+    Keys: ``ambiguous`` (a look-alike within ``search_radius_m``), ``relief``
+    (terrain off a plane by more than ``max_relief_m`` over the feature
+    patch), ``no DEM height`` (the chip's or the patch's terrain leaves the
+    DEM or meets a hole in it) and,
+    with ``options.permanent``, ``impermanent``. A candidate may fail several.
+    """
+    max_relief = max_relief_of(options, gsd)
+    out = {"ambiguous": ~(c["uniqueness"] >= 1.0 - options.max_ambiguity),
+           # NaN relief (off the DEM) is counted below, not as relief
+           "relief": c["relief"] > max_relief,
+           "no DEM height": ~(np.isfinite(c["z"]) & np.isfinite(c["zx"]) & np.isfinite(c["zy"])
+                              & np.isfinite(c["relief"]))}
+    if options.permanent:
+        out["impermanent"] = ~c["permanent"].astype(bool)
+    return out
+
+
 def accept_candidates(c: dict[str, np.ndarray], options: LandmarkOptions, gsd: float) -> np.ndarray:
     """Boolean mask of the candidates that pass every per-candidate rule."""
-    max_relief = 3.0 * gsd if options.max_relief_m is None else options.max_relief_m
-    ok = ((c["uniqueness"] >= 1.0 - options.max_ambiguity) & (c["relief"] <= max_relief)
-          & np.isfinite(c["z"]) & np.isfinite(c["zx"]) & np.isfinite(c["zy"]))
-    if options.permanent:
-        ok &= c["permanent"].astype(bool)
+    ok = np.ones(len(c["col"]), bool)
+    for failed in rule_failures(c, options, gsd).values():
+        ok &= ~failed
     return ok
 
 
 def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
-                     options: LandmarkOptions, gsd: float) -> np.ndarray:
+                     options: LandmarkOptions, gsd: float,
+                     counts: dict | None = None) -> np.ndarray:
     """The global rules over every tile's candidates: indices of the landmarks, in order.
 
     1. Quality: texture above ``quality`` x the strongest candidate's.
@@ -325,9 +345,13 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     3. The per-candidate rules (:func:`accept_candidates`).
     4. Spread order (:func:`_spread`), then ``min_distance_px`` between the
        landmarks taken in that order (greedy), then the first ``count``.
+
+    ``counts``: filled with what became of the candidates (:func:`candidate_counts`).
     """
     n = len(c["col"])
     if n == 0:
+        if counts is not None:
+            counts.update(candidate_counts({}, 0, 0, 0, max_relief_of(options, gsd)))
         return np.zeros(0, np.int64)
     W = shape[1]
     index = c["row"] * W + c["col"]
@@ -335,11 +359,36 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     top = _top_per_group(_spread_cells(c["col"][live], c["row"][live], shape, options.count),
                          c["texture"][live], index[live], options.candidates_per_cell)
     live = live[top]
-    live = live[accept_candidates({k: v[live] for k, v in c.items()}, options, gsd)]
-    ij = np.column_stack([c["col"][live], c["row"][live]])
-    order = live[_spread(ij, c["texture"][live], shape, options.count)]
+    tested = {k: v[live] for k, v in c.items()}
+    failures = rule_failures(tested, options, gsd)
+    accepted = live[accept_candidates(tested, options, gsd)]
+    ij = np.column_stack([c["col"][accepted], c["row"][accepted]])
+    order = accepted[_spread(ij, c["texture"][accepted], shape, options.count)]
     pts = np.column_stack([c["col"][order], c["row"][order]]).astype(float)
-    return order[_min_distance_greedy(pts, options.min_distance_px)][: options.count]
+    spaced = order[_min_distance_greedy(pts, options.min_distance_px)]
+    if counts is not None:
+        counts.update(candidate_counts({k: int(v.sum()) for k, v in failures.items()},
+                                       len(live), len(accepted), len(spaced),
+                                       max_relief_of(options, gsd)))
+    return spaced[: options.count]
+
+
+def max_relief_of(options: LandmarkOptions, gsd: float) -> float:
+    """The relief rule's limit, m: ``max_relief_m``, or 3 ortho pixels."""
+    return 3.0 * gsd if options.max_relief_m is None else float(options.max_relief_m)
+
+
+def candidate_counts(failed: dict[str, int], tested: int, accepted: int, spaced: int,
+                     max_relief_m: float) -> dict:
+    """What became of the candidates, for the database's metadata and the CLI's note.
+
+    ``tested``: candidates the per-candidate rules saw; ``failed``: per rule,
+    how many failed it (a candidate may fail several); ``accepted``: passed
+    them all; ``too close``: accepted but within ``min_distance_px`` of a
+    better-spread one; ``max_relief_m``: the relief rule's limit.
+    """
+    return {"tested": int(tested), "failed": dict(failed), "accepted": int(accepted),
+            "too close": int(accepted - spaced), "max_relief_m": round(float(max_relief_m), 3)}
 
 
 def _min_distance_greedy(pts: np.ndarray, d: float) -> np.ndarray:
@@ -459,7 +508,8 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     found.update(candidate_terrain(found["col"], found["row"], ortho.transform, ortho.crs, gsd,
                                    dem, height, options))
     check_dem_covers(found, dem, ortho.path)
-    pick = choose_landmarks(found, shape, options, gsd)
+    counts: dict = {}
+    pick = choose_landmarks(found, shape, options, gsd, counts)
     sel = {k: v[pick] for k, v in found.items()}
     chips = cut_chips(gray, (0, 0), sel["col"], sel["row"], options.chip_px)
     return LandmarkDatabase(
@@ -469,7 +519,7 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
                           options.chip_px),
         np.full(len(pick), gsd), sel["texture"], sel["uniqueness"],
         database_meta(ortho.path, None if dem is None else dem.path, options,
-                      blur_sigma_px(gray, mask=valid), dropped))
+                      blur_sigma_px(gray, mask=valid), dropped, counts))
 
 
 def check_dem_covers(found: dict[str, np.ndarray], dem, ortho_path) -> None:
@@ -480,15 +530,16 @@ def check_dem_covers(found: dict[str, np.ndarray], dem, ortho_path) -> None:
 
 
 def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float,
-                  dropped: dict) -> dict:
+                  dropped: dict, candidates: dict | None = None) -> dict:
     """The database's metadata: its sources, the search radius, the ortho's blur, what
-    the permanence test dropped."""
+    the permanence test dropped, what became of the candidates (:func:`candidate_counts`)."""
     return {"source_ortho": str(ortho_path),
             "source_dem": None if dem_path is None else str(dem_path),
             "search_radius_m": options.search_radius_m,
             # the ortho's effective blur (px), for match_resolution
             "reference_blur_px": _finite_or_none(blur_px),
-            **({"impermanent_rejected": dropped} if options.permanent else {})}
+            **({"impermanent_rejected": dropped} if options.permanent else {}),
+            **({"candidates": candidates} if candidates is not None else {})}
 
 
 def _finite_or_none(value: float) -> float | None:

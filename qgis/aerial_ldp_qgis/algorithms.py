@@ -138,6 +138,17 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
                     help="Number of landmarks wanted."))
         add(_number("CHIP_PX", "Chip size (px)", INT, 129, minValue=3, advanced=True,
                     help="Chip side in ortho pixels (odd)."))
+        add(_number("FEATURE_PX", "Feature patch (px)", INT, 41, minValue=3, advanced=True,
+                    help="Side of the patch tested for texture, uniqueness and relief (ortho "
+                         "pixels, at most the chip size)."))
+        add(_number("MIN_DISTANCE_PX", "Minimum spacing (px)", INT, 40, minValue=1,
+                    advanced=True, help="Minimum spacing of landmarks (ortho pixels)."))
+        add(_number("MAX_RELIEF_M", "Maximum relief (m)", DOUBLE, optional=True, minValue=0.01,
+                    advanced=True,
+                    help="Largest departure of the terrain from a plane over the feature patch "
+                         "(roof edges, walls); empty: 3 ortho pixels. A UAV ortho on a "
+                         "photogrammetric DSM may need more (the log says which rule left the "
+                         "database short)."))
         add(_number("SEARCH_RADIUS_M", "Search radius (m)", DOUBLE, 60.0, advanced=True,
                     help="Radius (m) within which a landmark must be unambiguous."))
         add(_number("MAX_AMBIGUITY", "Maximum ambiguity", DOUBLE, 0.7, advanced=True,
@@ -158,6 +169,9 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
         args = ["landmarks", ortho, "--out", out, "--json",
                 "--count", str(self.parameterAsInt(parameters, "COUNT", context)),
                 "--chip-px", str(self.parameterAsInt(parameters, "CHIP_PX", context)),
+                "--feature-px", str(self.parameterAsInt(parameters, "FEATURE_PX", context)),
+                "--min-distance-px",
+                str(self.parameterAsInt(parameters, "MIN_DISTANCE_PX", context)),
                 "--search-radius-m",
                 repr(self.parameterAsDouble(parameters, "SEARCH_RADIUS_M", context)),
                 "--max-ambiguity", repr(self.parameterAsDouble(parameters, "MAX_AMBIGUITY",
@@ -166,6 +180,9 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
             args += ["--dem", dem]
         if parameters.get("HEIGHT") not in (None, ""):
             args += ["--height", repr(self.parameterAsDouble(parameters, "HEIGHT", context))]
+        if parameters.get("MAX_RELIEF_M") not in (None, ""):
+            args += ["--max-relief-m",
+                     repr(self.parameterAsDouble(parameters, "MAX_RELIEF_M", context))]
         feedback.pushInfo("selecting landmarks")
         result = self._run(args, feedback)
         if result.returncode != 0:
@@ -173,6 +190,8 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
         summary = json.loads(result.stdout.strip().splitlines()[-1])
         feedback.pushInfo(f"wrote {summary['landmarks']} landmarks ({summary['crs']}) to "
                           f"{summary['database']}")
+        if summary.get("note"):
+            feedback.pushWarning(summary["note"])
         feedback.setProgress(100)
         database = summary["database"]
         layers.load_on_completion(context, database, "landmarks", "LANDMARKS",

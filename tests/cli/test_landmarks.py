@@ -128,3 +128,64 @@ def test_landmarks_permanent_records_what_it_dropped(tmp_path):
     # the grey test scene: its smallest rectangles are blobs; no colour, no vegetation test
     assert dropped["small blob"] > 0 and dropped["vegetation"] == 0
     assert 0 < len(db) <= json.loads(plain.output)["landmarks"]
+
+
+def _rough_dem(scene, path, step_m: float):
+    """The scene's DEM with a step of ``step_m`` every 8 m (walls everywhere)."""
+    import rasterio
+
+    with rasterio.open(scene.dem_path) as ds:
+        profile, z = ds.profile, ds.read(1)
+        rows, cols = np.indices(z.shape)
+        x, _ = ds.transform * (cols, rows)
+    z = z + step_m * ((np.floor(x / 8.0) % 2) == 0)
+    with rasterio.open(path, "w", **profile) as ds:
+        ds.write(z.astype(profile["dtype"]), 1)
+    return path
+
+
+def test_landmarks_says_which_rule_left_it_short_and_the_option_to_change(tmp_path):
+    scene = make_scene(tmp_path, size=400, seed=2)
+    dem = _rough_dem(scene, tmp_path / "rough.tif", 4.0)
+    args = ["landmarks", str(scene.ortho_path), "--dem", str(dem), "--count", "40",
+            "--no-progress"]
+    short = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "a")])
+    assert short.exit_code == 0, short.output
+    # 4 m walls against the default 3 ortho pixels (1.5 m): the relief rule, by name and option
+    note = short.output.splitlines()[-1]
+    assert note.startswith("note: only ") and "--max-relief-m" in note, short.output
+    assert "1.5 m (3 ortho pixels)" in note
+    summary = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "b"), "--json"])
+    counts = json.loads(summary.output)["candidates"]
+    assert counts["failed"]["relief"] > 0 and counts["max_relief_m"] == 1.5
+    assert counts["accepted"] <= counts["tested"] - counts["failed"]["relief"]
+    # the option it names reaches the selection: walls allowed, more landmarks, none failing
+    loose = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "c"), "--json",
+                                            "--max-relief-m", "5"])
+    assert loose.exit_code == 0, loose.output
+    got = json.loads(loose.output)
+    assert got["landmarks"] > json.loads(summary.output)["landmarks"]
+    assert got["candidates"]["failed"]["relief"] == 0
+    db = LandmarkDatabase.load(got["database"])
+    assert db.meta["candidates"] == got["candidates"]
+
+
+def test_landmarks_feature_and_spacing_options_reach_the_selection(tmp_path):
+    scene = make_scene(tmp_path, size=400, seed=2)
+    args = ["landmarks", str(scene.ortho_path), "--dem", str(scene.dem_path), "--count", "400",
+            "--json", "--no-progress"]
+    wide = json.loads(CliRunner().invoke(cli, args + ["--out", str(tmp_path / "a")]).output)
+    dense = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "b"), "--min-distance-px",
+                                            "10"])
+    assert dense.exit_code == 0, dense.output
+    dense = json.loads(dense.output)
+    assert dense["landmarks"] > wide["landmarks"]
+    xy = LandmarkDatabase.load(dense["database"]).xyz[:, :2] / 0.5  # ortho pixels
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + 1e9 * np.eye(len(xy))
+    assert d.min() >= 10 - 1e-6
+    # a smaller feature patch is a smaller uniqueness test: other candidates pass it
+    small = json.loads(CliRunner().invoke(cli, args + ["--out", str(tmp_path / "c"),
+                                                       "--feature-px", "21"]).output)
+    assert small["candidates"] != wide["candidates"]
+    bad = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "d"), "--feature-px", "201"])
+    assert bad.exit_code != 0 and "feature_px" in bad.output

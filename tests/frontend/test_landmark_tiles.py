@@ -77,6 +77,9 @@ def test_tiled_selection_equals_the_whole_ortho(files, whole, tile_px):
     assert n == len(tiled) == len(whole)
     # 128 px tiles: 64 tiles, every min-distance cell and search radius crosses borders
     _same(tiled, whole)
+    # and the same account of the candidates (the CLI's note when a database is short)
+    assert tiled.meta["candidates"] == whole.meta["candidates"]
+    assert whole.meta["candidates"]["tested"] >= whole.meta["candidates"]["accepted"] >= n
     assert not (root / f"tiled_{tile_px}.gpkg.tiles").exists()  # work files removed
 
 
