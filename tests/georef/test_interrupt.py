@@ -12,11 +12,12 @@ _SCRIPT = textwrap.dedent("""
     import gc, signal, sys, time
     from aerial_ldp.georef.interrupt import Interrupt, sigint_noted
 
-    state, fired = Interrupt(), []
+    state, fired, armed = Interrupt(), [], []
 
     def callback(phase, info):
-        # what Dask's GCDiagnosis does: Python code that runs inside the collector
-        if phase == "start" and not fired:
+        # what Dask's GCDiagnosis does: Python code that runs inside the collector; only
+        # in the collection below, not an automatic one before the handler is installed
+        if phase == "start" and armed and not fired:
             fired.append(True)
             signal.raise_signal(signal.SIGINT)  # to this thread, not any of the process's
             deadline = time.monotonic() + 30
@@ -28,8 +29,10 @@ _SCRIPT = textwrap.dedent("""
             raise RuntimeError("a real error in a finaliser")
 
     handler, hook = signal.getsignal(signal.SIGINT), sys.unraisablehook
+    gc.disable()  # no automatic collection: the one below is the callback's
     gc.callbacks.append(callback)
     with sigint_noted(state):
+        armed.append(True)
         gc.collect()
         Noisy()
     gc.callbacks.remove(callback)
