@@ -106,19 +106,25 @@ class LandmarkOptions:
 
 
 def _terrain_plane(dem: Raster, x: np.ndarray, y: np.ndarray, crs, half_m: float, n: int = 5):
-    """Height at each point and the least-squares terrain plane over a square.
+    """The least-squares terrain plane over a square around each point.
 
-    Returns (height, dz/dx, dz/dy, max |residual| from the plane) per point;
-    NaN where the square leaves the DEM.
+    Returns (offset, dz/dx, dz/dy, max |residual| from the plane, samples) per
+    point, ``samples`` (N, n * n) the DEM heights on the square's grid
+    (:func:`_square`); NaN where the square leaves the DEM.
     """
-    g = np.linspace(-half_m, half_m, n)
-    gx, gy = (a.ravel() for a in np.meshgrid(g, g))
+    gx, gy = _square(half_m, n)
     zs = sample_dem(dem, (x[:, None] + gx).ravel(), (y[:, None] + gy).ravel(), crs)
     zs = zs.reshape(len(x), n * n)
     design = np.column_stack([np.ones(n * n), gx, gy])
     coef = zs @ np.linalg.pinv(design).T  # (N, 3): offset, slope x, slope y
     relief = np.max(np.abs(zs - coef @ design.T), axis=1)
-    return sample_dem(dem, x, y, crs), coef[:, 1], coef[:, 2], relief
+    return coef[:, 0], coef[:, 1], coef[:, 2], relief, zs
+
+
+def _square(half_m: float, n: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """(n * n,) x and y offsets of an n x n grid over a square of half-side ``half_m``."""
+    g = np.linspace(-half_m, half_m, n)
+    return tuple(a.ravel() for a in np.meshgrid(g, g))
 
 
 def corner_response(gray: np.ndarray) -> np.ndarray:
@@ -297,8 +303,18 @@ def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: f
     x = t.a * centre_c + t.b * centre_r + t.c
     y = t.d * centre_c + t.e * centre_r + t.f
     if dem is not None:
-        z, zx, zy, _ = _terrain_plane(dem, x, y, crs, 0.5 * options.chip_px * gsd)
-        relief = _terrain_plane(dem, x, y, crs, 0.5 * options.feature_px * gsd)[3]
+        z = sample_dem(dem, x, y, crs)
+        _, zx, zy, _, _ = _terrain_plane(dem, x, y, crs, 0.5 * options.chip_px * gsd)
+        _, fx, fy, relief, zs = _terrain_plane(dem, x, y, crs, 0.5 * options.feature_px * gsd)
+        # the chip is warped as one plane and matched by templates about a feature patch
+        # wide: the chip's plane (more DEM samples, less of the DEM's noise) where it fits
+        # the terrain under the patch as well as the relief rule asks, else the patch's own
+        gx, gy = _square(0.5 * options.feature_px * gsd)
+        chip_offset = np.nanmean(zs - zx[:, None] * gx - zy[:, None] * gy, axis=1)
+        misfit = np.max(np.abs(zs - chip_offset[:, None] - zx[:, None] * gx - zy[:, None] * gy),
+                        axis=1)
+        local = misfit > max_relief_of(options, gsd)
+        zx, zy = np.where(local, fx, zx), np.where(local, fy, zy)
     else:
         z = np.full(len(x), float(height))
         zx = zy = relief = np.zeros(len(x))

@@ -92,3 +92,33 @@ def test_select_landmarks_needs_dem_or_height(scene):
 def test_landmark_options_reject_even_chip():
     with pytest.raises(InputError, match="`chip_px`"):
         LandmarkOptions(chip_px=128)
+
+
+def _ridge_dem(slope):
+    """A ridge running north at ORIGIN's easting: z = 30 + slope |x - x0| (10 m grid)."""
+    tf = from_origin(ORIGIN[0] - 400, ORIGIN[1] + 400, 10, 10)
+    cols, rows = np.meshgrid(np.arange(80) + 0.5, np.arange(80) + 0.5)
+    x = tf.c + tf.a * cols
+    return Raster((30 + slope * np.abs(x - ORIGIN[0])).astype(np.float64), tf,
+                  rasterio.crs.CRS.from_string(CRS))
+
+
+def test_chip_plane_is_the_patch_plane_where_the_chip_plane_misses_the_terrain():
+    from aerial_ldp.frontend.landmarks import candidate_terrain
+
+    opt = LandmarkOptions(chip_px=129, feature_px=41)  # 1 m pixels: 129 m chips, 41 m patches
+    tf = from_origin(ORIGIN[0] - 200, ORIGIN[1] + 200, 1.0, 1.0)
+    # 50 m east of the ridge: the patch (29.5-70.5 m) is on its east flank, the chip
+    # (-14.5-114.5 m) straddles it: its plane (slope 0.82) leaves the flank by 3.7 m under
+    # the patch, more than the 3 m (3 ortho pixels) the relief rule allows
+    cols, rows = np.array([250, 350]), np.array([200, 200])  # 50 and 150 m east
+    ridge = candidate_terrain(cols, rows, tf, CRS, 1.0, _ridge_dem(1.0), None, opt)
+    # both warped with the flank's slope: the first by its patch's plane, the second
+    # (the chip on the flank too) by the chip's, the same plane
+    np.testing.assert_allclose(ridge["zx"], [1.0, 1.0], atol=1e-9)
+    np.testing.assert_allclose(ridge["zy"], 0.0, atol=1e-9)
+    np.testing.assert_allclose(ridge["relief"], 0.0, atol=1e-9)  # each patch is planar
+    # a plane everywhere: the chip's plane, as it always was
+    plane = candidate_terrain(cols, rows, tf, CRS, 1.0, _tilted_dem(), None, opt)
+    np.testing.assert_allclose(plane["zx"], 0.05, atol=1e-9)
+    np.testing.assert_allclose(plane["zy"], -0.02, atol=1e-9)
