@@ -313,7 +313,9 @@ def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: f
         chip_offset = np.nanmean(zs - zx[:, None] * gx - zy[:, None] * gy, axis=1)
         misfit = np.max(np.abs(zs - chip_offset[:, None] - zx[:, None] * gx - zy[:, None] * gy),
                         axis=1)
-        local = misfit > max_relief_of(options, gsd)
+        # a chip across a ridge, not a rough DEM: the patch's plane must also fit it
+        # markedly better (with half the misfit at most)
+        local = (misfit > max_relief_of(options, gsd)) & (relief <= 0.5 * misfit)
         zx, zy = np.where(local, fx, zx), np.where(local, fy, zy)
     else:
         z = np.full(len(x), float(height))

@@ -122,3 +122,16 @@ def test_chip_plane_is_the_patch_plane_where_the_chip_plane_misses_the_terrain()
     plane = candidate_terrain(cols, rows, tf, CRS, 1.0, _tilted_dem(), None, opt)
     np.testing.assert_allclose(plane["zx"], 0.05, atol=1e-9)
     np.testing.assert_allclose(plane["zy"], -0.02, atol=1e-9)
+    # a rough DEM (5 m of noise on the plane): the patch's plane misses it about as much
+    # as the chip's, so the chip's, fitted on more of the DEM, stays
+    from aerial_ldp.frontend.landmarks import _terrain_plane
+
+    tilted = _tilted_dem()
+    noise = np.random.default_rng(0).normal(0.0, 5.0, tilted.data.shape)
+    rough = Raster(tilted.data + noise, tilted.transform, tilted.crs)
+    got = candidate_terrain(cols, rows, tf, CRS, 1.0, rough, None, opt)
+    x, y = tf * (cols + 0.5, rows + 0.5)
+    chip = _terrain_plane(rough, np.asarray(x), np.asarray(y), CRS, 64.5)
+    assert np.all(got["relief"] > 3.0)
+    np.testing.assert_allclose(got["zx"], chip[1], atol=1e-12)
+    np.testing.assert_allclose(got["zy"], chip[2], atol=1e-12)
