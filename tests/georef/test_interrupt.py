@@ -28,6 +28,9 @@ _SCRIPT = textwrap.dedent("""
         def __del__(self):
             raise RuntimeError("a real error in a finaliser")
 
+    # an interactive client's SIGINT: a suite started in the background of a shell
+    # inherits SIG_IGN, which sigint_noted rightly leaves alone
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     handler, hook = signal.getsignal(signal.SIGINT), sys.unraisablehook
     gc.disable()  # no automatic collection: the one below is the callback's
     gc.callbacks.append(callback)
