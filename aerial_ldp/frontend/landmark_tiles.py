@@ -45,6 +45,7 @@ from pyproj import CRS, Transformer
 
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend import landmarks as sel
+from aerial_ldp.frontend import terrain
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.io.raster import Raster, read_info, read_window, to_gray
@@ -236,8 +237,8 @@ def detect_tile(job: TileJob) -> str:
         n = len(found["col"])
         found.update({k: np.full(n, np.nan) for k in ("x", "y", "z", "zx", "zy", "relief")})
     else:
-        found.update(sel.candidate_terrain(found["col"], found["row"], src.transform, crs, src.gsd,
-                                           dem, job.height, opt))
+        found.update(terrain.candidate_terrain(found["col"], found["row"], src.transform, crs,
+                                               src.gsd, dem, job.height, opt))
     with atomic_path(target) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **found, _blur=np.float64(blur), _dropped=np.array(json.dumps(dropped)))
     return name
@@ -355,7 +356,7 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
             blurs.append(float(z["_blur"]))
             dropped = sel.add_counts(dropped, json.loads(str(z["_dropped"])))
     found = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    sel.check_dem_covers(found, dem, src.path)
+    terrain.check_dem_covers(found, dem, src.path)
     counts: dict = {}
     pick = sel.choose_landmarks(found, src.shape, options, src.gsd, counts)
     chosen = {k: v[pick] for k, v in found.items()}
@@ -381,8 +382,8 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
     db = LandmarkDatabase(
         np.array([f"L{k:04d}" for k in range(n)]),
         np.column_stack([chosen["x"], chosen["y"], chosen["z"]]), src.crs, chips,
-        sel.build_chip_affine(src.transform, chosen["x"], chosen["y"], chosen["z"], chosen["zx"],
-                              chosen["zy"], options.chip_px),
+        terrain.build_chip_affine(src.transform, chosen["x"], chosen["y"], chosen["z"],
+                                  chosen["zx"], chosen["zy"], options.chip_px),
         np.full(n, src.gsd), chosen["texture"], chosen["uniqueness"],
         sel.database_meta(src.path, dem, options,
                           float(np.nanmedian(blurs)) if np.isfinite(blurs).any() else np.nan,

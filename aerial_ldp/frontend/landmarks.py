@@ -4,8 +4,8 @@ A good control point for cross correlation (Sec. IV.E) has strong texture in
 both directions (a high minimum eigenvalue of the structure tensor, Shi &
 Tomasi) and no look-alike within the radius the matcher will search: its
 normalised autocorrelation over that radius has no second peak close to the
-main one. Heights come from the DEM by bilinear sampling, the local terrain
-slope from DEM differences across the chip, chips from the ortho.
+main one. Heights, chip planes and relief come from the DEM
+(:mod:`aerial_ldp.frontend.terrain`), chips from the ortho.
 
 References
 ----------
@@ -20,18 +20,19 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.peaks import second_peak_ratio
 from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.frontend.stability import permanence
-from aerial_ldp.geo.dem import sample_dem
+from aerial_ldp.frontend.terrain import (build_chip_affine, candidate_terrain, check_dem_covers,
+                                         max_relief_of)
 from aerial_ldp.io.raster import Raster
 
 __all__ = ["LandmarkOptions", "select_landmarks", "corner_response", "detect_window",
-           "candidate_scores", "candidate_terrain", "accept_candidates", "choose_landmarks",
-           "cut_chips", "build_chip_affine", "to_gray_u8", "stretch_of", "select_halo_px",
-           "check_dem_covers", "database_meta", "no_candidates", "add_counts", "nms_cell_px"]
+           "candidate_scores", "accept_candidates", "rule_failures", "choose_landmarks",
+           "candidate_counts", "cut_chips", "to_gray_u8", "stretch_of", "select_halo_px",
+           "database_meta", "no_candidates", "add_counts", "nms_cell_px"]
 
 
 @dataclass(frozen=True)
@@ -103,28 +104,6 @@ class LandmarkOptions:
             raise InputError("`max_ambiguity` must be in (0, 1]")
         if not self.search_radius_m > 0:
             raise InputError("`search_radius_m` must be positive")
-
-
-def _terrain_plane(dem: Raster, x: np.ndarray, y: np.ndarray, crs, half_m: float, n: int = 5):
-    """The least-squares terrain plane over a square around each point.
-
-    Returns (offset, dz/dx, dz/dy, max |residual| from the plane, samples) per
-    point, ``samples`` (N, n * n) the DEM heights on the square's grid
-    (:func:`_square`); NaN where the square leaves the DEM.
-    """
-    gx, gy = _square(half_m, n)
-    zs = sample_dem(dem, (x[:, None] + gx).ravel(), (y[:, None] + gy).ravel(), crs)
-    zs = zs.reshape(len(x), n * n)
-    design = np.column_stack([np.ones(n * n), gx, gy])
-    coef = zs @ np.linalg.pinv(design).T  # (N, 3): offset, slope x, slope y
-    relief = np.max(np.abs(zs - coef @ design.T), axis=1)
-    return coef[:, 0], coef[:, 1], coef[:, 2], relief, zs
-
-
-def _square(half_m: float, n: int = 5) -> tuple[np.ndarray, np.ndarray]:
-    """(n * n,) x and y offsets of an n x n grid over a square of half-side ``half_m``."""
-    g = np.linspace(-half_m, half_m, n)
-    return tuple(a.ravel() for a in np.meshgrid(g, g))
 
 
 def corner_response(gray: np.ndarray) -> np.ndarray:
@@ -294,35 +273,6 @@ def candidate_scores(window: np.ndarray, origin: tuple[int, int], cols: np.ndarr
     return scores, dropped
 
 
-def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: float,
-                      dem: Raster | None, height: float | None,
-                      options: LandmarkOptions) -> dict[str, np.ndarray]:
-    """CRS ``x, y``, DEM height ``z``, terrain slope ``zx, zy`` and ``relief`` per candidate."""
-    centre_c, centre_r = cols + 0.5, rows + 0.5  # continuous pixel centres
-    t = transform
-    x = t.a * centre_c + t.b * centre_r + t.c
-    y = t.d * centre_c + t.e * centre_r + t.f
-    if dem is not None:
-        z = sample_dem(dem, x, y, crs)
-        _, zx, zy, _, _ = _terrain_plane(dem, x, y, crs, 0.5 * options.chip_px * gsd)
-        _, fx, fy, relief, zs = _terrain_plane(dem, x, y, crs, 0.5 * options.feature_px * gsd)
-        # the chip is warped as one plane and matched by templates about a feature patch
-        # wide: the chip's plane (more DEM samples, less of the DEM's noise) where it fits
-        # the terrain under the patch as well as the relief rule asks, else the patch's own
-        gx, gy = _square(0.5 * options.feature_px * gsd)
-        chip_offset = np.nanmean(zs - zx[:, None] * gx - zy[:, None] * gy, axis=1)
-        misfit = np.max(np.abs(zs - chip_offset[:, None] - zx[:, None] * gx - zy[:, None] * gy),
-                        axis=1)
-        # a chip across a ridge, not a rough DEM: the patch's plane must also fit it
-        # markedly better (with half the misfit at most)
-        local = (misfit > max_relief_of(options, gsd)) & (relief <= 0.5 * misfit)
-        zx, zy = np.where(local, fx, zx), np.where(local, fy, zy)
-    else:
-        z = np.full(len(x), float(height))
-        zx = zy = relief = np.zeros(len(x))
-    return {"x": x, "y": y, "z": z, "zx": zx, "zy": zy, "relief": relief}
-
-
 def rule_failures(c: dict[str, np.ndarray], options: LandmarkOptions, gsd: float
                   ) -> dict[str, np.ndarray]:
     """Per per-candidate rule, the boolean mask of the candidates that fail it.
@@ -391,11 +341,6 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     return spaced[: options.count]
 
 
-def max_relief_of(options: LandmarkOptions, gsd: float) -> float:
-    """The relief rule's limit, m: ``max_relief_m``, or 3 ortho pixels."""
-    return 3.0 * gsd if options.max_relief_m is None else float(options.max_relief_m)
-
-
 def candidate_counts(failed: dict[str, int], tested: int, accepted: int, spaced: int,
                      max_relief_m: float) -> dict:
     """What became of the candidates, for the database's metadata and the CLI's note.
@@ -432,19 +377,6 @@ def _min_distance_greedy(pts: np.ndarray, d: float) -> np.ndarray:
         status[new] = 1
         status[j[new[i] & (status[j] == 0)]] = -1
     return np.flatnonzero(status == 1)
-
-
-def build_chip_affine(transform, x, y, z, zx, zy, chip_px: int) -> np.ndarray:
-    """(N, 3, 3) chip pixel -> CRS (x, y, height) on each landmark's terrain plane."""
-    t = transform
-    n = len(x)
-    c = chip_px / 2.0
-    a_u = np.tile([t.a, t.d, 0.0], (n, 1))
-    a_v = np.tile([t.b, t.e, 0.0], (n, 1))
-    a_u[:, 2] = zx * a_u[:, 0] + zy * a_u[:, 1]
-    a_v[:, 2] = zx * a_v[:, 0] + zy * a_v[:, 1]
-    b = np.column_stack([x, y, z]) - c * a_u - c * a_v
-    return np.stack([a_u, a_v, b], axis=2)
 
 
 def cut_chips(window: np.ndarray, origin: tuple[int, int], cols: np.ndarray, rows: np.ndarray,
@@ -538,13 +470,6 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
         np.full(len(pick), gsd), sel["texture"], sel["uniqueness"],
         database_meta(ortho.path, None if dem is None else dem.path, options,
                       blur_sigma_px(gray, mask=valid), dropped, counts))
-
-
-def check_dem_covers(found: dict[str, np.ndarray], dem, ortho_path) -> None:
-    """A DEM under none of the candidates is a :class:`DataFileError` naming it."""
-    if dem is not None and len(found["z"]) and np.all(np.isnan(found["z"])):
-        path = getattr(dem, "path", dem)
-        raise DataFileError(f"DEM {str(path)!r} does not cover the ortho {str(ortho_path)!r}")
 
 
 def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float,

@@ -104,7 +104,7 @@ def _ridge_dem(slope):
 
 
 def test_chip_plane_is_the_patch_plane_where_the_chip_plane_misses_the_terrain():
-    from aerial_ldp.frontend.landmarks import candidate_terrain
+    from aerial_ldp.frontend.terrain import candidate_terrain
 
     opt = LandmarkOptions(chip_px=129, feature_px=41)  # 1 m pixels: 129 m chips, 41 m patches
     tf = from_origin(ORIGIN[0] - 200, ORIGIN[1] + 200, 1.0, 1.0)
@@ -124,7 +124,7 @@ def test_chip_plane_is_the_patch_plane_where_the_chip_plane_misses_the_terrain()
     np.testing.assert_allclose(plane["zy"], -0.02, atol=1e-9)
     # a rough DEM (5 m of noise on the plane): the patch's plane misses it about as much
     # as the chip's, so the chip's, fitted on more of the DEM, stays
-    from aerial_ldp.frontend.landmarks import _terrain_plane
+    from aerial_ldp.frontend.terrain import _terrain_plane
 
     tilted = _tilted_dem()
     noise = np.random.default_rng(0).normal(0.0, 5.0, tilted.data.shape)

@@ -1,0 +1,102 @@
+"""A landmark's terrain: its height, the plane its chip is warped by, its relief.
+
+Heights come from the DEM by bilinear sampling (any CRS). The matcher warps a
+chip as one plane, so each landmark carries the least-squares terrain plane
+under its chip (or, across a ridge or valley, under its feature patch), and
+the planarity rule of the selection measures how far the terrain under the
+feature patch departs from a plane.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (landmarks located by cross correlation).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from aerial_ldp.errors import DataFileError
+from aerial_ldp.geo.dem import sample_dem
+from aerial_ldp.io.raster import Raster
+
+if TYPE_CHECKING:
+    from aerial_ldp.frontend.landmarks import LandmarkOptions
+
+__all__ = ["candidate_terrain", "max_relief_of", "build_chip_affine", "check_dem_covers"]
+
+
+def _terrain_plane(dem: Raster, x: np.ndarray, y: np.ndarray, crs, half_m: float, n: int = 5):
+    """The least-squares terrain plane over a square around each point.
+
+    Returns (offset, dz/dx, dz/dy, max |residual| from the plane, samples) per
+    point, ``samples`` (N, n * n) the DEM heights on the square's grid
+    (:func:`_square`); NaN where the square leaves the DEM.
+    """
+    gx, gy = _square(half_m, n)
+    zs = sample_dem(dem, (x[:, None] + gx).ravel(), (y[:, None] + gy).ravel(), crs)
+    zs = zs.reshape(len(x), n * n)
+    design = np.column_stack([np.ones(n * n), gx, gy])
+    coef = zs @ np.linalg.pinv(design).T  # (N, 3): offset, slope x, slope y
+    relief = np.max(np.abs(zs - coef @ design.T), axis=1)
+    return coef[:, 0], coef[:, 1], coef[:, 2], relief, zs
+
+
+def _square(half_m: float, n: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """(n * n,) x and y offsets of an n x n grid over a square of half-side ``half_m``."""
+    g = np.linspace(-half_m, half_m, n)
+    return tuple(a.ravel() for a in np.meshgrid(g, g))
+
+
+def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: float,
+                      dem: Raster | None, height: float | None,
+                      options: LandmarkOptions) -> dict[str, np.ndarray]:
+    """CRS ``x, y``, DEM height ``z``, terrain slope ``zx, zy`` and ``relief`` per candidate."""
+    centre_c, centre_r = cols + 0.5, rows + 0.5  # continuous pixel centres
+    t = transform
+    x = t.a * centre_c + t.b * centre_r + t.c
+    y = t.d * centre_c + t.e * centre_r + t.f
+    if dem is not None:
+        z = sample_dem(dem, x, y, crs)
+        _, zx, zy, _, _ = _terrain_plane(dem, x, y, crs, 0.5 * options.chip_px * gsd)
+        _, fx, fy, relief, zs = _terrain_plane(dem, x, y, crs, 0.5 * options.feature_px * gsd)
+        # the chip is warped as one plane and matched by templates about a feature patch
+        # wide: the chip's plane (more DEM samples, less of the DEM's noise) where it fits
+        # the terrain under the patch as well as the relief rule asks, else the patch's own
+        gx, gy = _square(0.5 * options.feature_px * gsd)
+        off_chip = zs - zx[:, None] * gx - zy[:, None] * gy  # the chip plane's residuals + offset
+        misfit = np.max(np.abs(off_chip - np.nanmean(off_chip, axis=1, keepdims=True)), axis=1)
+        # a chip across a ridge, not a rough DEM: the patch's plane must also fit it
+        # markedly better (with half the misfit at most)
+        local = (misfit > max_relief_of(options, gsd)) & (relief <= 0.5 * misfit)
+        zx, zy = np.where(local, fx, zx), np.where(local, fy, zy)
+    else:
+        z = np.full(len(x), float(height))
+        zx = zy = relief = np.zeros(len(x))
+    return {"x": x, "y": y, "z": z, "zx": zx, "zy": zy, "relief": relief}
+
+
+def max_relief_of(options: LandmarkOptions, gsd: float) -> float:
+    """The relief rule's limit, m: ``max_relief_m``, or 3 ortho pixels."""
+    return 3.0 * gsd if options.max_relief_m is None else float(options.max_relief_m)
+
+
+def build_chip_affine(transform, x, y, z, zx, zy, chip_px: int) -> np.ndarray:
+    """(N, 3, 3) chip pixel -> CRS (x, y, height) on each landmark's terrain plane."""
+    t = transform
+    n = len(x)
+    c = chip_px / 2.0
+    a_u = np.tile([t.a, t.d, 0.0], (n, 1))
+    a_v = np.tile([t.b, t.e, 0.0], (n, 1))
+    a_u[:, 2] = zx * a_u[:, 0] + zy * a_u[:, 1]
+    a_v[:, 2] = zx * a_v[:, 0] + zy * a_v[:, 1]
+    b = np.column_stack([x, y, z]) - c * a_u - c * a_v
+    return np.stack([a_u, a_v, b], axis=2)
+
+
+def check_dem_covers(found: dict[str, np.ndarray], dem, ortho_path) -> None:
+    """A DEM under none of the candidates is a :class:`DataFileError` naming it."""
+    if dem is not None and len(found["z"]) and np.all(np.isnan(found["z"])):
+        path = getattr(dem, "path", dem)
+        raise DataFileError(f"DEM {str(path)!r} does not cover the ortho {str(ortho_path)!r}")
