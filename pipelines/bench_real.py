@@ -95,7 +95,8 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
     t_match = time.perf_counter() - t0
     m, ld = solved.matches, solved.ld
     idx = np.searchsorted(db.ids, m.ids)
-    err = np.linalg.norm(m.pixels - truth_uv[idx], axis=1)
+    d = m.pixels - truth_uv[idx]
+    err = np.linalg.norm(d, axis=1)
     # the pair's tolerance with the truth's own accuracy in pixels at each landmark
     tol = case.tolerance_at(X)[idx]
     correct = err < tol
@@ -103,7 +104,6 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
     # reference's source image, never across it: the part of an error across the line is
     # the matcher's, the part along it may be the DEM's (the height error it implies)
     par = case.epipolar_at(case.frame.crs_from_enu(X), X)[idx]
-    d = m.pixels - truth_uv[idx]
     with np.errstate(invalid="ignore", divide="ignore"):
         along_unit = par / np.linalg.norm(par, axis=1, keepdims=True)
         across = np.abs(d[:, 0] * along_unit[:, 1] - d[:, 1] * along_unit[:, 0])
@@ -134,7 +134,6 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
                        consensus_gross_across_px=np.round(
                            across[ld.consensus & ~correct], 2).tolist(),
                        consensus_gross_dh_m=np.round(dh[ld.consensus & ~correct], 2).tolist(),
-
                        # several peaks of one landmark in the consensus
                        consensus_dup=int(ld.num_consensus - len(np.unique(m.ids[ld.consensus]))),
                        std_centre_m=float(np.linalg.norm([ld.std[k] for k in ("X", "Y", "Z")]))
