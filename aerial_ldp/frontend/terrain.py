@@ -13,16 +13,11 @@ Fischler & Bolles (1981), Sec. IV.E (landmarks located by cross correlation).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.io.raster import Raster
-
-if TYPE_CHECKING:
-    from aerial_ldp.frontend.landmarks import LandmarkOptions
 
 __all__ = ["candidate_terrain", "max_relief_of", "build_chip_affine", "check_dem_covers"]
 
@@ -51,8 +46,13 @@ def _square(half_m: float, n: int = 5) -> tuple[np.ndarray, np.ndarray]:
 
 def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: float,
                       dem: Raster | None, height: float | None,
-                      options: LandmarkOptions) -> dict[str, np.ndarray]:
-    """CRS ``x, y``, DEM height ``z``, terrain slope ``zx, zy`` and ``relief`` per candidate."""
+                      options) -> dict[str, np.ndarray]:
+    """CRS ``x, y``, DEM height ``z``, terrain slope ``zx, zy`` and ``relief`` per candidate.
+
+    ``options``: the :class:`~aerial_ldp.frontend.landmarks.LandmarkOptions`
+    (``chip_px``, ``feature_px``, ``max_relief_m``; not imported here: the
+    options' module imports this one).
+    """
     centre_c, centre_r = cols + 0.5, rows + 0.5  # continuous pixel centres
     t = transform
     x = t.a * centre_c + t.b * centre_r + t.c
@@ -77,7 +77,7 @@ def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: f
     return {"x": x, "y": y, "z": z, "zx": zx, "zy": zy, "relief": relief}
 
 
-def max_relief_of(options: LandmarkOptions, gsd: float) -> float:
+def max_relief_of(options, gsd: float) -> float:
     """The relief rule's limit, m: ``max_relief_m``, or 3 ortho pixels."""
     return 3.0 * gsd if options.max_relief_m is None else float(options.max_relief_m)
 
