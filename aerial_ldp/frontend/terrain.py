@@ -66,7 +66,12 @@ def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: f
         # the terrain under the patch as well as the relief rule asks, else the patch's own
         gx, gy = _square(0.5 * options.feature_px * gsd)
         off_chip = zs - zx[:, None] * gx - zy[:, None] * gy  # the chip plane's residuals + offset
-        misfit = np.max(np.abs(off_chip - np.nanmean(off_chip, axis=1, keepdims=True)), axis=1)
+        # a patch wholly off the DEM has no mean (NaN, and no warning for the user)
+        seen = np.isfinite(off_chip)
+        n_seen = seen.sum(axis=1, keepdims=True)
+        mean = np.where(seen, off_chip, 0.0).sum(axis=1, keepdims=True) / np.maximum(n_seen, 1)
+        mean[n_seen == 0] = np.nan
+        misfit = np.max(np.abs(off_chip - mean), axis=1)
         # a chip across a ridge, not a rough DEM: the patch's plane must also fit it
         # markedly better (with half the misfit at most)
         local = (misfit > max_relief_of(options, gsd)) & (relief <= 0.5 * misfit)

@@ -16,6 +16,13 @@ Formats (docs/inputs.md, "Camera files"):
   (``camera_matrix``, ``distortion_coefficients``, ``image_width``,
   ``image_height``, as the OpenCV calibration sample writes them).
 * COLMAP ``cameras.txt`` (``CAMERA_ID MODEL WIDTH HEIGHT PARAMS...``).
+* OpenSfM / ODM ``cameras.json`` (camera id -> ``projection_type``,
+  ``width``, ``height`` and the parameters normalised by ``max(width,
+  height)``), or the cameras of a ``reconstruction.json``: ``perspective``
+  -> RADIAL, ``simple_radial`` / ``radial`` -> SIMPLE_RADIAL / RADIAL (OPENCV
+  if ``focal_x != focal_y``), ``brown`` -> FULL_OPENCV (OpenSfM's Brown
+  model is OpenCV's ``k1, k2, p1, p2, k3``); the fisheye, dual and spherical
+  projections are refused.
 * A JPEG / TIFF frame: EXIF focal length with the sensor resolution or the
   35 mm equivalent; **approximate** (no calibration: principal point at the
   centre, no distortion).
@@ -41,7 +48,7 @@ from aerial_ldp.camera import CAMERA_MODELS, Camera
 from aerial_ldp.errors import DataFileError, InputError
 
 __all__ = ["CameraSource", "read_camera", "read_camera_file", "camera_from_opencv",
-           "camera_from_exif", "read_colmap_cameras_txt"]
+           "camera_from_opensfm", "camera_from_exif", "read_colmap_cameras_txt"]
 
 _IMAGE_SUFFIXES = {".jpg", ".jpeg", ".tif", ".tiff"}
 _OPENCV_DIST_KEYS = ("dist_coeffs", "distortion_coefficients", "distortion_coeffs")
@@ -66,7 +73,7 @@ class CameraSource:
     camera : Camera
     format : str
         ``"camera.json"``, ``"opencv-json"``, ``"opencv-filestorage"``,
-        ``"colmap-cameras.txt"`` or ``"exif"``.
+        ``"colmap-cameras.txt"``, ``"opensfm"`` or ``"exif"``.
     approximate : bool
         True for a camera guessed from EXIF (not a calibration).
     note : str
@@ -129,6 +136,89 @@ def camera_from_opencv(width: int, height: int, camera_matrix, dist_coeffs=(), *
     return Camera.from_colmap("FULL_OPENCV", width, height, [fx, fy, cx, cy, *full])
 
 
+# OpenSfM's parameters per projection type (opensfm/io.py, camera_from_json);
+# ``*_prior`` keys (the calibration's starting values) are read past.
+_OPENSFM_PARAMS = {
+    "perspective": ("focal", "k1", "k2"),
+    "simple_radial": ("focal_x", "focal_y", "c_x", "c_y", "k1"),
+    "radial": ("focal_x", "focal_y", "c_x", "c_y", "k1", "k2"),
+    "brown": ("focal_x", "focal_y", "c_x", "c_y", "k1", "k2", "p1", "p2", "k3"),
+}
+_OPENSFM_REFUSED = ("fisheye", "fisheye_opencv", "fisheye62", "fisheye624", "dual", "spherical",
+                    "equirectangular")
+
+
+def _is_opensfm(d) -> bool:
+    """An OpenSfM cameras.json (id -> camera) or reconstruction.json (a list of reconstructions)."""
+    if isinstance(d, list):
+        return bool(d) and all(isinstance(r, dict) and "cameras" in r for r in d)
+    return (isinstance(d, dict) and bool(d)
+            and all(isinstance(v, dict) and "projection_type" in v for v in d.values()))
+
+
+def camera_from_opensfm(d: dict, *, where: str = "camera") -> Camera:
+    """Camera from one OpenSfM camera (``projection_type``, ``width``,
+    ``height``, parameters normalised by ``max(width, height)``).
+
+    OpenSfM's normalised image coordinates have the image centre at (0, 0);
+    its pixel ``x_n * max(w, h) + (w - 1) / 2`` has the centre of the
+    top-left pixel at (0, 0), so this package's principal point is
+    ``w / 2 + c_x * max(w, h)``.
+    """
+    kind = d.get("projection_type")
+    if kind in _OPENSFM_REFUSED:
+        raise InputError(f"{where}: `projection_type` {kind!r} cannot be honoured by the camera "
+                         f"models (supported: {', '.join(_OPENSFM_PARAMS)})")
+    if kind not in _OPENSFM_PARAMS:
+        raise InputError(f"{where}: unknown `projection_type` {kind!r} "
+                         f"(supported: {', '.join(_OPENSFM_PARAMS)})")
+    names = _OPENSFM_PARAMS[kind]
+    missing = [k for k in ("width", "height", *names) if k not in d]
+    if missing:
+        raise InputError(f"{where}: {kind} camera lacks {', '.join(map(repr, missing))}")
+    unknown = sorted(k for k in d if k not in {"projection_type", "width", "height", *names}
+                     and not k.endswith("_prior"))
+    if unknown:
+        raise InputError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))} of a {kind} "
+                         "camera")
+    try:
+        w, h = int(d["width"]), int(d["height"])
+        v = {k: float(d[k]) for k in names}
+    except (TypeError, ValueError) as error:
+        raise InputError(f"{where}: {error}") from error
+    size = max(w, h)
+    if kind == "perspective":
+        return Camera.from_colmap("RADIAL", w, h, [v["focal"] * size, w / 2, h / 2,
+                                                   v["k1"], v["k2"]])
+    fx, fy = v["focal_x"] * size, v["focal_y"] * size
+    cx, cy = w / 2 + v["c_x"] * size, h / 2 + v["c_y"] * size
+    k1, k2 = v["k1"], v.get("k2", 0.0)
+    if kind == "brown":
+        return Camera.from_colmap("FULL_OPENCV", w, h, [fx, fy, cx, cy, k1, k2, v["p1"], v["p2"],
+                                                        v["k3"], 0.0, 0.0, 0.0])
+    if fx != fy:
+        return Camera.from_colmap("OPENCV", w, h, [fx, fy, cx, cy, k1, k2, 0.0, 0.0])
+    if kind == "simple_radial":
+        return Camera.from_colmap("SIMPLE_RADIAL", w, h, [fx, cx, cy, k1])
+    return Camera.from_colmap("RADIAL", w, h, [fx, cx, cy, k1, k2])
+
+
+def _from_opensfm(d, path: Path) -> CameraSource:
+    cameras: dict = {}
+    for rec in d if isinstance(d, list) else [{"cameras": d}]:
+        if not isinstance(rec["cameras"], dict):
+            raise _fail(path, "`cameras` must be an object (camera id -> camera)")
+        cameras.update(rec["cameras"])
+    if len(cameras) != 1:
+        raise _fail(path, f"holds {len(cameras)} cameras ({', '.join(map(repr, cameras))}): "
+                          "a flight's frames share one camera; keep that one")
+    (key, cam), = cameras.items()
+    try:
+        return CameraSource(camera_from_opensfm(cam, where=f"camera {key!r}"), "opensfm")
+    except InputError as error:
+        raise _fail(path, str(error)) from error
+
+
 def _size_from(d: dict, path) -> tuple[int, int]:
     out = []
     for what, keys in _OPENCV_SIZE_KEYS.items():
@@ -144,6 +234,8 @@ def _from_json(path: Path) -> CameraSource:
         d = json.loads(path.read_text())
     except json.JSONDecodeError as error:
         raise DataFileError(f"camera file `{path}` is not valid JSON: {error}") from error
+    if _is_opensfm(d):
+        return _from_opensfm(d, path)
     if not isinstance(d, dict):
         raise _fail(path, "must be a JSON object")
     if isinstance(d.get("camera"), dict):  # wrapped, as in data_synth's flight documents
@@ -284,7 +376,8 @@ def read_camera_file(path: str | os.PathLike, *, camera_id: int | None = None) -
     Parameters
     ----------
     path : path
-        ``.json`` (camera.json, OpenCV JSON, cv::FileStorage JSON), ``.yaml``
+        ``.json`` (camera.json, OpenCV JSON, cv::FileStorage JSON, OpenSfM
+        cameras.json or reconstruction.json), ``.yaml``
         / ``.yml`` / ``.xml`` (cv::FileStorage), ``.txt`` (COLMAP
         cameras.txt), ``.jpg`` / ``.tif`` (EXIF, approximate).
     camera_id : int, optional

@@ -2,9 +2,12 @@
 
 Pillow reads the EXIF IFDs (IFD0, the Exif IFD, the GPS IFD); the XMP packet
 (an XML document in a JPEG APP1 segment, or TIFF tag 700) is parsed with the
-standard library. Nothing here interprets the values: the camera and
-navigation readers do (``aerial_ldp.io.camera_file``,
-``aerial_ldp.io.navigation``).
+standard library. A TIFF written by GDAL (``gdal_translate`` of a camera
+JPEG, a frame resampled with rasterio) keeps the camera's EXIF as
+``EXIF_<Name>`` items of its GDAL_METADATA tag (42112) instead of EXIF IFDs;
+those items are read too, into the same dictionaries, where no IFD gives the
+tag. Nothing here interprets the values: the camera and navigation readers
+do (``aerial_ldp.io.camera_file``, ``aerial_ldp.io.navigation``).
 """
 
 from __future__ import annotations
@@ -27,6 +30,9 @@ XMP_NAMESPACES = {
 }
 _PREFIX_OF = {uri: prefix for prefix, uri in XMP_NAMESPACES.items()}
 _TIFF_XMP_TAG = 700
+_GDAL_METADATA_TAG = 42112
+# GDAL's EXIF item names that are not Pillow's names of the same tag
+_GDAL_NAME_ALIASES = {"PixelXDimension": "ExifImageWidth", "PixelYDimension": "ExifImageHeight"}
 
 
 def exif_float(value) -> float:
@@ -103,6 +109,51 @@ def _parse_xmp(packet: bytes, path: str) -> dict[str, str]:
     return out
 
 
+def _gdal_value(text: str):
+    """A value as GDAL prints an EXIF tag: ``(8.8)`` rationals (space-separated
+    when several), ``0x00 0x03`` bytes, integers, or an ASCII string."""
+    tokens = text.split()
+    if tokens and all(t.startswith("(") and t.endswith(")") for t in tokens):
+        try:
+            values = tuple(float(t[1:-1]) for t in tokens)
+        except ValueError:
+            return text
+        return values if len(values) > 1 else values[0]
+    if tokens and all(t.lower().startswith("0x") for t in tokens):
+        try:
+            return bytes(int(t, 16) for t in tokens)
+        except ValueError:
+            return text
+    if tokens and all(t.lstrip("-").isdigit() for t in tokens):
+        values = tuple(int(t) for t in tokens)
+        return values if len(values) > 1 else values[0]
+    return text
+
+
+def _gdal_exif(xml_text, path: str) -> tuple[dict, dict]:
+    """(exif, gps) from the ``EXIF_*`` dataset items of a GDAL_METADATA tag."""
+    from PIL import ExifTags
+
+    if isinstance(xml_text, bytes):
+        xml_text = xml_text.decode("utf-8", errors="replace")
+    try:
+        root = ET.fromstring(str(xml_text).strip("\x00 \n"))
+    except ET.ParseError as error:
+        raise DataFileError(f"`{path}`: the GDAL_METADATA tag is not valid XML: {error}") from error
+    gps_names = set(ExifTags.GPSTAGS.values())
+    exif: dict = {}
+    gps: dict = {}
+    for item in root.iter("Item"):
+        name = item.get("name", "")
+        # band items (``sample``) and other domains are not the camera's EXIF
+        if not name.startswith("EXIF_") or item.get("sample") or item.get("domain"):
+            continue
+        name = _GDAL_NAME_ALIASES.get(name[5:], name[5:])
+        value = _gdal_value(item.text or "")
+        (gps if name in gps_names else exif)[name] = value
+    return exif, gps
+
+
 def read_metadata(path: str | os.PathLike) -> ImageMetadata:
     """EXIF and XMP of a JPEG or TIFF frame.
 
@@ -120,8 +171,11 @@ def read_metadata(path: str | os.PathLike) -> ImageMetadata:
             width, height = im.size
             raw = im.getexif()
             xmp_packet = im.info.get("xmp")
-            if xmp_packet is None and hasattr(im, "tag_v2"):
-                xmp_packet = im.tag_v2.get(_TIFF_XMP_TAG)
+            gdal_metadata = None
+            if hasattr(im, "tag_v2"):
+                if xmp_packet is None:
+                    xmp_packet = im.tag_v2.get(_TIFF_XMP_TAG)
+                gdal_metadata = im.tag_v2.get(_GDAL_METADATA_TAG)
     except FileNotFoundError as error:
         raise DataFileError(f"image `{path}` does not exist") from error
     except (UnidentifiedImageError, OSError) as error:
@@ -130,6 +184,10 @@ def read_metadata(path: str | os.PathLike) -> ImageMetadata:
     exif.update({ExifTags.TAGS.get(k, str(k)): v
                  for k, v in raw.get_ifd(ExifTags.IFD.Exif).items()})
     gps = {ExifTags.GPSTAGS.get(k, str(k)): v for k, v in raw.get_ifd(ExifTags.IFD.GPSInfo).items()}
+    if gdal_metadata:
+        gdal_exif, gdal_gps = _gdal_exif(gdal_metadata, str(path))
+        exif = {**gdal_exif, **exif}
+        gps = {**gdal_gps, **gps}
     xmp = {}
     if xmp_packet:
         if isinstance(xmp_packet, str):

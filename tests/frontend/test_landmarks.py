@@ -135,3 +135,22 @@ def test_chip_plane_is_the_patch_plane_where_the_chip_plane_misses_the_terrain()
     assert np.all(got["relief"] > 3.0)
     np.testing.assert_allclose(got["zx"], chip[1], atol=1e-12)
     np.testing.assert_allclose(got["zy"], chip[2], atol=1e-12)
+
+
+def test_candidate_over_a_dem_hole_has_no_terrain_and_warns_nothing():
+    import warnings
+
+    from aerial_ldp.frontend.terrain import candidate_terrain
+
+    opt = LandmarkOptions(chip_px=129, feature_px=41)
+    tf = from_origin(ORIGIN[0] - 200, ORIGIN[1] + 200, 1.0, 1.0)
+    dem = _tilted_dem()
+    holed = dem.data.copy()
+    holed[:40, :40] = np.nan  # nodata under the north-west quarter (a DSM's hole)
+    dem = Raster(holed, dem.transform, dem.crs)
+    cols, rows = np.array([0, 350]), np.array([0, 350])  # in the hole, clear of it
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the user's console: no "Mean of empty slice"
+        got = candidate_terrain(cols, rows, tf, CRS, 1.0, dem, None, opt)
+    assert np.isnan(got["z"][0]) and np.isnan(got["relief"][0])
+    np.testing.assert_allclose([got["zx"][1], got["zy"][1]], [0.05, -0.02], atol=1e-9)

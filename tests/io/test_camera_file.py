@@ -96,6 +96,56 @@ def test_camera_from_exif_is_approximate(tmp_path):
     assert src.camera.focal_px == pytest.approx(28 / 43.27 * np.hypot(W, H))
 
 
+# an OpenSfM Brown camera, parameters normalised by max(width, height)
+_BROWN = {"projection_type": "brown", "width": W, "height": H, "focal_x": 0.93, "focal_y": 0.94,
+          "c_x": 0.004, "c_y": -0.003, "k1": -0.26, "k2": 0.10, "p1": 7e-4, "p2": -3e-4,
+          "k3": -0.026, "focal_x_prior": 0.9}
+
+
+def _opensfm_pixels(cam: dict, xy: np.ndarray) -> np.ndarray:
+    """OpenSfM's projection of normalised points (its pixel origin: the centre of the
+    top-left pixel), written out as its documentation gives it."""
+    w, h = cam["width"], cam["height"]
+    size = max(w, h)
+    x, y = xy.T
+    r2 = x * x + y * y
+    k1, k2, k3, p1, p2 = (cam.get(k, 0.0) for k in ("k1", "k2", "k3", "p1", "p2"))
+    radial = 1 + k1 * r2 + k2 * r2 ** 2 + k3 * r2 ** 3
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    fx, fy = (cam["focal"], cam["focal"]) if "focal" in cam else (cam["focal_x"], cam["focal_y"])
+    cx, cy = cam.get("c_x", 0.0), cam.get("c_y", 0.0)
+    return np.column_stack([fx * xd * size + cx * size + (w - 1) / 2,
+                            fy * yd * size + cy * size + (h - 1) / 2])
+
+
+@pytest.mark.parametrize("cam, model", [
+    (_BROWN, "FULL_OPENCV"),
+    ({"projection_type": "perspective", "width": W, "height": H, "focal": 0.9, "k1": -0.1,
+      "k2": 0.02}, "RADIAL"),
+    ({"projection_type": "simple_radial", "width": W, "height": H, "focal_x": 0.9, "focal_y": 0.9,
+      "c_x": 0.01, "c_y": 0.0, "k1": -0.1}, "SIMPLE_RADIAL"),
+    ({"projection_type": "radial", "width": W, "height": H, "focal_x": 0.9, "focal_y": 0.92,
+      "c_x": 0.01, "c_y": 0.0, "k1": -0.1, "k2": 0.02}, "OPENCV"),
+])
+def test_camera_opensfm_projects_as_opensfm_does(tmp_path, cam, model):
+    from aerial_ldp.camera import Pose
+
+    xy = np.random.default_rng(0).uniform(-0.35, 0.35, (50, 2))
+    expect = _opensfm_pixels(cam, xy) + 0.5  # this package's origin: the pixel's corner
+    cameras = tmp_path / "cameras.json"
+    cameras.write_text(json.dumps({"v2 dji fc6310r 5472 3648 brown 0.6666": cam}))
+    reconstruction = tmp_path / "reconstruction.json"
+    reconstruction.write_text(json.dumps([{"cameras": {"c": cam}, "shots": {},
+                                           "reference_lla": {}}]))
+    for path in (cameras, reconstruction):
+        src = read_camera_file(path)
+        assert src.format == "opensfm" and src.camera.model == model and not src.approximate
+        X = np.column_stack([xy, np.ones(len(xy))])
+        uv = src.camera.project(X, Pose(np.eye(3), np.zeros(3)))
+        np.testing.assert_allclose(uv, expect, atol=1e-9)
+
+
 def _bad_camera_files(tmp_path):
     """(file, text expected in the one-line error) for each bad camera file."""
     cases = []
@@ -146,6 +196,11 @@ def _bad_camera_files(tmp_path):
     p.parent.mkdir()
     p.write_text("1 SIMPLE_PINHOLE 320 240 300 160 120\n2 SIMPLE_PINHOLE 320 240 310 160 120\n")
     cases.append((p, "`camera_id`"))
+    js("opensfm_fisheye.json", {"c": {**_BROWN, "projection_type": "fisheye"}}, "'fisheye'")
+    js("opensfm_two.json", {"a": _BROWN, "b": _BROWN}, "holds 2 cameras")
+    js("opensfm_extra.json", {"c": {**_BROWN, "k4": 0.0}}, "'k4'")
+    js("opensfm_missing.json", [{"cameras": {"c": {k: v for k, v in _BROWN.items() if k != "p2"}},
+                                 "shots": {}}], "'p2'")
     cases.append((_jpeg(tmp_path / "nofocal.jpg", {}), "`FocalLengthIn35mmFilm`"))
     cases.append((_jpeg(tmp_path / "rotated.jpg", {"FocalLengthIn35mmFilm": 28}, orientation=6),
                   "`Orientation`"))
@@ -157,7 +212,7 @@ def _bad_camera_files(tmp_path):
 
 def test_camera_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     cases = _bad_camera_files(tmp_path)
-    assert len(cases) == 16
+    assert len(cases) == 20
     assert_each_names_file_and_key(cases, read_camera_file)
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from pyproj import Transformer
 
+from aerial_ldp.camera import heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.frame import LocalFrame
@@ -14,6 +15,7 @@ from aerial_ldp.geo.plausibility import check_extents_overlap
 from aerial_ldp.io.navigation import read_exif_nav, read_geo_txt, read_nav, read_nav_json
 from data_synth.exif import dji_xmp, write_exif_jpeg
 from tests.io._bad_files import assert_each_names_file_and_key
+from tests.real_data import real_dir
 
 CRS = "EPSG:32610"
 FRAME = LocalFrame(CRS, np.array([570000.0, 4145000.0, 20.0]))
@@ -51,6 +53,20 @@ def _jpegs(tmp_path, **kwargs):
     return paths
 
 
+def _gdal_tiffs(jpegs):
+    """The frames as ``gdal_translate`` writes them: EXIF as GDAL_METADATA items, XMP kept."""
+    import rasterio.shutil
+    from rasterio.errors import NotGeoreferencedWarning
+
+    out = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        for p in jpegs:
+            rasterio.shutil.copy(p, p.with_suffix(".tif"), driver="GTiff")
+            out.append(p.with_suffix(".tif"))
+    return out
+
+
 def _centres(table):
     e = table.entries(CRS, sigma_xy_m=20.0, sigma_z_m=10.0, sigma_hpr_deg=2.0)
     assert list(e) == NAMES
@@ -68,6 +84,7 @@ def test_nav_every_source_gives_the_same_priors(tmp_path):
         "geo.txt WGS84 UTM": read_geo_txt(_geo_txt(tmp_path / "geo2.txt", "WGS84 UTM 10N", UTM)),
         "geo.txt lon/lat": read_geo_txt(_geo_txt(tmp_path / "geo3.txt", "EPSG:4326", _lonlat())),
         "exif": read_exif_nav(_jpegs(tmp_path)),
+        "exif of GDAL TIFFs": read_exif_nav(_gdal_tiffs(_jpegs(tmp_path))),
     }
     for label, table in tables.items():
         c, hpr = _centres(table)
@@ -75,6 +92,38 @@ def test_nav_every_source_gives_the_same_priors(tmp_path):
         np.testing.assert_allclose(c, expect_c, atol=5e-3, err_msg=label)
         np.testing.assert_allclose(hpr, HPR, atol=1e-9, err_msg=label)
     assert tables["exif"].attitude == "gimbal"
+
+
+def test_nav_exif_of_real_dji_frames_is_near_their_opensfm_poses():
+    # SOURCE.md: the camera centres lie within about 2 m of the EXIF GPS positions;
+    # the frames are TIFFs resampled with GDAL (EXIF in GDAL_METADATA, XMP kept)
+    import cv2
+
+    d = real_dir() / "orthority_ngi_qb2" / "odm"
+    rec = json.loads((d / "opensfm" / "reconstruction.json").read_text())[0]
+    names = sorted(rec["shots"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # rasterio: the frames have no geotransform
+        table = read_exif_nav([d / "images" / f"{n}.tif" for n in names],
+                              height_reference="ellipsoidal")
+    assert list(table.names) == names and table.attitude == "gimbal"
+    ref = rec["reference_lla"]
+    frame = LocalFrame("EPSG:4979", np.array([ref["longitude"], ref["latitude"],
+                                              ref["altitude"]]))
+    priors = table.entries("EPSG:4979", sigma_hpr_deg=2.0)
+    for n in names:
+        R = cv2.Rodrigues(np.asarray(rec["shots"][n]["rotation"], float))[0]
+        centre = -R.T @ np.asarray(rec["shots"][n]["translation"], float)
+        prior = NavPrior.from_nav(priors[n], frame)
+        off = prior.center_enu - centre
+        assert np.hypot(*off[:2]) < 3.0 and abs(off[2]) < 0.1, (n, off)
+        # DJI's gimbal pitch -60 is 30 deg off nadir; heading, pitch and roll within a
+        # degree and a half of OpenSfM's (the gimbal holds roll 0: 0.04-0.99 deg measured)
+        true = heading_pitch_roll(R, degrees=True)
+        np.testing.assert_allclose((np.degrees(prior.hpr) - true + 180) % 360 - 180, 0.0,
+                                   atol=1.5, err_msg=n)
+        # RTK: the receiver's own sigmas, 1-2 cm
+        assert max(priors[n]["sigma_center_m"]) < 0.05
 
 
 def test_nav_json_crs_is_honoured_not_read_as_metres(tmp_path):
