@@ -161,6 +161,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         todo += odm_cases(root)
     if wanted("odm-pair"):
         todo += odm_cases(root, mosaic=False)
+    if wanted("odm-exif"):
+        todo += odm_cases(root, as_stored=True)
     if wanted("synth-date"):
         todo += synthetic_cases(synth_seeds, changed=True)
     if wanted("synth-same"):
@@ -183,9 +185,12 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
             levels.append((f" wide ({WIDE_PRIOR[0]:g} m, {WIDE_PRIOR[1]:g} deg)", WIDE_PRIOR))
         if oracle:
             levels.append((" oracle (the true pose as the prior)", ORACLE_PRIOR))
-        for suffix, (sig_m, sig_deg) in levels:
+        if case.nav is not None:  # the frame's own prior (EXIF), not one drawn
+            levels = [(" (EXIF prior)", None)]
+        for suffix, level in levels:
             rng = np.random.default_rng([seed, sum(map(ord, case.name))])
-            drawn = [draw_prior(case.pose, rng, sig_m, sig_deg) for _ in range(priors)]
+            drawn = ([case.nav] if level is None else
+                     [draw_prior(case.pose, rng, *level) for _ in range(priors)])
             rows = {}
             for name in matchers or MATCHERS:
                 kw = dict(MATCHERS[name])

@@ -42,6 +42,7 @@ from affine import Affine
 from pyproj import CRS, Proj, Transformer
 
 from aerial_ldp.camera import Camera, Pose
+from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.io.raster import Raster, read_raster, to_gray
 from aerial_ldp.geo.frame import LocalFrame
@@ -90,6 +91,9 @@ class RealCase:
         of the image the reference ortho was made from, per metre of height
         (:func:`pipelines.real_geometry.line_of_sight`); None where the
         reference has no DEM-dependent view (Sentinel-2, synthetic).
+    nav : NavPrior or None
+        The frame's own navigation prior (its EXIF GPS and gimbal attitude);
+        None: the benchmark draws priors around the truth.
     """
 
     name: str
@@ -105,6 +109,7 @@ class RealCase:
     note: str = ""
     truth_m: float = 0.0
     reference_los: Callable[[np.ndarray], np.ndarray] | None = None
+    nav: NavPrior | None = None
 
     def tolerance_at(self, points_enu: np.ndarray) -> np.ndarray:
         """(N,) px: the tolerance of a match of each landmark, the matcher's and the truth's.
@@ -398,12 +403,15 @@ def synthetic_cases(seeds=(0, 1), *, changed: bool = True) -> list[RealCase]:
 # ---------------------------------------------------------------- ODM (UAV, same flight)
 
 _ODM = "orthority_ngi_qb2/odm"
+# the DJI gimbal's attitude accuracy, which its EXIF does not give (its heading, pitch
+# and roll lie within 1.5 deg of the OpenSfM poses: tests/io/test_navigation.py)
+ODM_ATTITUDE_SIGMA_DEG = 2.0
 ODM_PAIRS = (("100_0005_0136", "100_0005_0142"), ("100_0005_0142", "100_0005_0136"),
              ("100_0005_0140", "100_0005_0142"), ("100_0005_0018", "100_0005_0136"))
 
 
 def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
-              mosaic: bool = True) -> list[RealCase]:
+              mosaic: bool = True, as_stored: bool = False) -> list[RealCase]:
     """DJI frames (2019, 30 deg oblique, four viewing directions) against an
     ortho of the flight's other frames on the ODM DSM.
 
@@ -413,6 +421,15 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
     the pairs of :data:`ODM_PAIRS`, each frame against the ortho of one other
     frame (a single 30 deg oblique view: a part of the frame, the far side of
     every roof and tree).
+
+    ``as_stored=True`` (with the mosaic): each frame as a user has it, read
+    as ``aerial-ldp georef`` reads it: the stored file (distorted), the
+    camera from ``reconstruction.json`` through
+    :func:`aerial_ldp.io.camera_file.read_camera`, and its own EXIF prior
+    (:func:`aerial_ldp.io.navigation.read_exif_nav`: RTK GPS with its sigmas
+    raised to georef's ``nav_sigma_min_m``, gimbal angles with
+    :data:`ODM_ATTITUDE_SIGMA_DEG`, heights as ODM takes them) as
+    :attr:`RealCase.nav`; names ``odm-exif ...``.
 
     The frames are undistorted (OpenSfM's Brown model, ``cv2.undistort``) to a
     pinhole of the same focal length; OpenSfM's world is the topocentric ENU
@@ -454,6 +471,22 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
             return uv
         return project
 
+    stored = {}  # as_stored: name -> (grey frame as stored, camera, EXIF prior)
+    if as_stored:
+        from aerial_ldp.io.camera_file import read_camera
+        from aerial_ldp.io.navigation import read_exif_nav
+        from aerial_ldp.io.raster import read_frame
+
+        recon = read_camera(d / "opensfm" / "reconstruction.json")
+        paths = [d / "images" / f"{n}.tif" for n in sorted(frames)]
+        from aerial_ldp.georef.context import GeorefOptions
+
+        # as georef takes them: the RTK sigmas (1 cm) raised to nav_sigma_min_m
+        nav = read_exif_nav(paths, height_reference="ellipsoidal").entries(
+            dsm.crs.to_wkt(), sigma_hpr_deg=ODM_ATTITUDE_SIGMA_DEG,
+            sigma_min_m=GeorefOptions().nav_sigma_min_m)
+        stored = {n: (read_frame(p, recon), recon, NavPrior.from_nav(nav[n], local))
+                  for n, p in zip(sorted(frames), paths)}
     bounds = dsm.bounds()
     references = []  # (case name, target frame, reference ortho, its line of sight, note)
     if mosaic:
@@ -465,9 +498,11 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
                                           for n in others],
                                          dsm, bounds, gsd, dsm.crs,
                                          "ODM mosaic of " + ", ".join(n[-4:] for n in others))
-            references.append((f"odm {target[-4:]}<-mosaic", target, ortho,
+            references.append((f"odm{'-exif' if as_stored else ''} {target[-4:]}<-mosaic",
+                               target, ortho,
                                mosaic_line_of_sight(projectors, source, ortho.transform),
-                               "DJI frame vs the mosaic ortho of the flight's other frames"))
+                               "DJI frame vs the mosaic ortho of the flight's other frames"
+                               + (" (the frame as stored, its EXIF prior)" if as_stored else "")))
     else:
         for target, source in ODM_PAIRS:
             img_s, pose_s = frames[source]
@@ -477,6 +512,11 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
                                partial(line_of_sight, projector(pose_s)),
                                "DJI frame vs the ortho of another frame of the flight on the DSM"))
     # SOURCE.md, check 4: the frames' orthos on the DSM agree within 0.2 px of its 0.8 m grid
+    if as_stored:
+        return [RealCase(name, stored[target][0], stored[target][1], frames[target][1], local,
+                         ortho, dsm, None, 2.0, 0.0, note, truth_m=0.16, reference_los=los,
+                         nav=stored[target][2])
+                for name, target, ortho, los, note in references]
     return [RealCase(name, frames[target][0], camera, frames[target][1], local, ortho, dsm, None,
                      2.0, 0.0, note, truth_m=0.16, reference_los=los)
             for name, target, ortho, los, note in references]

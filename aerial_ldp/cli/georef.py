@@ -33,6 +33,10 @@ from aerial_ldp.errors import AerialLDPError
               help="Prior position accuracy (m) where the navigation gives none.")
 @click.option("--nav-sigma-deg", type=float, default=None,
               help="Prior attitude accuracy (deg) where the navigation gives none.")
+@click.option("--nav-sigma-min-m", type=click.FloatRange(min=0), default=1.0, show_default=True,
+              help="Prior position accuracy (m) at least: a smaller stated one (an RTK "
+                   "receiver's 1-2 cm, which leaves out lever arm, trigger latency and the "
+                   "reference's own error) is raised to it, and the result says so.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False),
               help="Output directory (created; a rerun resumes it).")
 @click.option("--dem", type=click.Path(dir_okay=False), default=None,
@@ -70,7 +74,7 @@ from aerial_ldp.errors import AerialLDPError
 @no_progress_opt
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
-           out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, compress,
+           nav_sigma_min_m, out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, compress,
            cog, gdal_threads, fsync, match_config, similarity, match_resolution, seed, force, dem_nodata,
            worker_timeout, progress, as_json):
     """Georeference FRAMES against the landmark database.
@@ -99,7 +103,8 @@ def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma
         options = GeorefOptions(seed=seed, crs=crs, ortho_gsd=ortho_gsd, write_ortho=not no_ortho,
                                 compare_colmap=compare_colmap, height_reference=height_reference,
                                 attitude=attitude, nav_sigma_m=nav_sigma_m,
-                                nav_sigma_deg=nav_sigma_deg, dem_nodata=dem_nodata,
+                                nav_sigma_deg=nav_sigma_deg, nav_sigma_min_m=nav_sigma_min_m,
+                                dem_nodata=dem_nodata,
                                 compress=compress, cog=cog, gdal_threads=gdal_threads,
                                 fsync=fsync, match_options=match_options)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,

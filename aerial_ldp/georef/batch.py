@@ -160,7 +160,8 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     # fail the batch early (not per frame) if the database or the DEM is unusable
     crs_wkt = LocalFrame.from_dict(local).pyproj_crs.to_wkt()
     entries = navigation.entries(crs_wkt, sigma_xy_m=options.nav_sigma_m,
-                                 sigma_z_m=options.nav_sigma_m, sigma_hpr_deg=options.nav_sigma_deg)
+                                 sigma_z_m=options.nav_sigma_m, sigma_hpr_deg=options.nav_sigma_deg,
+                                 sigma_min_m=options.nav_sigma_min_m)
     database = load_database(str(landmarks), crs_wkt)
     _check_overlap(entries, database, navigation.source, landmarks)
     if dem is not None:

@@ -58,6 +58,15 @@ class GeorefOptions:
         Prior position (m) and attitude (deg) accuracies for the frames whose
         navigation gives none (EXIF, a geo.txt without accuracies); a frame
         with neither is an error.
+    nav_sigma_min_m : float or None
+        Position accuracy (m) the prior is given at least: a smaller stated
+        sigma is raised to it (the frame's result says so). A navigation
+        states its receiver's accuracy; an RTK fix's 1-2 cm leaves out the
+        camera's lever arm and trigger latency and the reference map's own
+        error: the real DJI frames of the project's benchmarks lie 2.0-2.5 m
+        from their poses against RtkStd of 1 cm, and at that sigma every pose
+        was outside the prior's 99.9 % region, so the narrow passes never ran
+        (docs/benchmarks.md, "Front end on real imagery"). None: as stated.
     dem_nodata : float, optional
         The DEM value meaning "no height", for a DEM file that tags none
         (the file's own nodata is always honoured).
@@ -91,6 +100,7 @@ class GeorefOptions:
     attitude: str = "gimbal"
     nav_sigma_m: float | None = None
     nav_sigma_deg: float | None = None
+    nav_sigma_min_m: float | None = 1.0
     dem_nodata: float | None = None
     compress: str = "zstd"
     cog: bool = True
@@ -103,6 +113,8 @@ class GeorefOptions:
         if self.compress not in COMPRESSIONS:
             raise InputError(f"`compress` must be one of {', '.join(COMPRESSIONS)}, "
                              f"got {self.compress!r}")
+        if self.nav_sigma_min_m is not None and not self.nav_sigma_min_m >= 0:
+            raise InputError(f"`nav_sigma_min_m` must be >= 0 or None, got {self.nav_sigma_min_m!r}")
         if not (isinstance(self.gdal_threads, int) and self.gdal_threads >= 1):
             raise InputError(f"`gdal_threads` must be a positive integer, got {self.gdal_threads!r}")
 

@@ -223,6 +223,9 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         n = len(matches)
         stats = {"matches": n, "landmarks": len(database), "landmarks_in_database": len(whole),
                  "matcher": matches.diagnostics(), "passes": solved.passes}
+        if "sigma_center_stated_m" in entry:  # GeorefOptions.nav_sigma_min_m
+            stats["nav_sigma_raised"] = {"stated_m": entry["sigma_center_stated_m"],
+                                         "used_m": entry["sigma_center_m"]}
         if ld is None:
             raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats)
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
@@ -245,6 +248,14 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
             sigma_px=matches.sigma_px, score=matches.score, std=ld.std,
             covariance=ld.covariance, stats=stats)
         _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local)
+        if "nav_sigma_raised" in stats:
+            raised = stats["nav_sigma_raised"]
+            record.warnings.append(
+                "navigation position sigmas (E, N, up) "
+                f"{', '.join(f'{v:g}' for v in raised['stated_m'])} m raised to "
+                f"{', '.join(f'{v:g}' for v in raised['used_m'])} m (nav_sigma_min_m): a "
+                "receiver's stated accuracy "
+                "leaves out lever arm, trigger latency and the reference's own error")
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)

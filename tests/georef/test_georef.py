@@ -321,3 +321,26 @@ def test_a_matcher_of_the_users_runs_one_pass(batch):
     # matcher of the user's (here the tests' fake) may not size its windows by the prior
     _, summary = batch
     assert all([p["kind"] for p in r.stats["passes"]] == ["prior"] for r in summary.records)
+
+
+def test_an_rtk_sigma_is_raised_to_nav_sigma_min_m_and_the_result_says_so(scene, tmp_path):
+    # an RTK receiver states 1-2 cm; the camera against the map is not known that well
+    nav = json.loads(scene.nav.read_text())
+    nav["frames"] = [dict(nav["frames"][0], sigma_center_m=[0.01, 0.01, 0.02])]
+    nav_path = tmp_path / "nav.json"
+    nav_path.write_text(json.dumps(nav))
+    got = {}
+    for floor in (1.0, None):
+        summary = georef_batch(scene.frames[:1], landmarks=scene.landmarks, camera=scene.camera,
+                               nav=nav_path, out_dir=tmp_path / f"out{floor}", dem=scene.dem,
+                               progress=False, options=GeorefOptions(
+                                   matcher=MATCHER, write_ortho=False, nav_sigma_min_m=floor))
+        got[floor] = summary.records[0]
+    raised = got[1.0].stats["nav_sigma_raised"]
+    assert raised == {"stated_m": [0.01, 0.01, 0.02], "used_m": [1.0, 1.0, 1.0]}
+    assert any("0.01, 0.01, 0.02 m raised to 1, 1, 1 m (nav_sigma_min_m)" in w
+               for w in got[1.0].warnings)
+    assert "nav_sigma_raised" not in got[None].stats
+    assert not any("nav_sigma_min_m" in w for w in got[None].warnings)
+    with pytest.raises(Exception, match="nav_sigma_min_m"):
+        GeorefOptions(nav_sigma_min_m=-1.0)

@@ -96,3 +96,21 @@ def test_odm_frames_against_the_mosaic_of_the_others_are_located_to_centimetres(
     # 0018 looks the other way from the three (the far side of every roof and tree):
     # 0-3 correct matches, and no pose rather than a false one
     assert not any(r["ok"] for r in rows["odm 0018<-mosaic"])
+
+
+@pytest.mark.slow
+def test_odm_frames_as_stored_with_their_own_exif_are_all_located():
+    # as a user runs them: the stored (distorted) frame, the camera of reconstruction.json,
+    # the EXIF RTK position (its 1 cm raised to georef's 1 m) and gimbal angles as the prior
+    out = bench_real.run(cases=["odm-exif"], matchers=["auto (default)"], root=real_dir(),
+                         ld_prior=True)
+    assert sorted(out["pairs"]) == [f"odm-exif {n}<-mosaic (EXIF prior)"
+                                    for n in ("0018", "0136", "0140", "0142")]
+    for pair, p in out["pairs"].items():
+        (r,) = p["rows"]["auto (default)"]
+        # the narrow passes ran: the EXIF pose is 2.0-2.5 m from the truth, within 1 m sigmas
+        assert [q["kind"] for q in r["passes"]][:2] == ["prior", "pose"], (pair, r["passes"])
+        assert r["ok"] and r["correct"] >= 15, (pair, r)
+        assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), (pair, r)
+        # 0018 (it looks the other way) keeps near misses of 2.4-3.8 px in its consensus
+        assert r["consensus_gross"] <= 0.4 * r["consensus"], (pair, r)

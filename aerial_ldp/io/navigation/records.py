@@ -118,19 +118,24 @@ class Navigation:
 
     def entries(self, frame_crs, *, sigma_xy_m: float | None = None,
                 sigma_z_m: float | None = None, sigma_hpr_deg: float | None = None,
-                ) -> dict[str, dict]:
+                sigma_min_m: float | None = None) -> dict[str, dict]:
         """``NavPrior.from_nav`` entries by frame name, the centre in ``frame_crs``.
 
         Sigmas the source lacks come from the keyword defaults; a frame
         without an attitude, a height or a sigma (and no default) is an error
-        naming the source and the frame.
+        naming the source and the frame. ``sigma_min_m``: position sigmas
+        below it are raised to it, the stated ones kept in the entry as
+        ``sigma_center_stated_m`` (a receiver's own sigmas, an RTK fix's
+        1-2 cm, say nothing of the camera's lever arm and trigger latency,
+        nor of the reference map's own error).
         """
         xyz = self.in_crs(frame_crs)
         return {name: self._row(i, xyz[i], sigma_xy_m=sigma_xy_m, sigma_z_m=sigma_z_m,
-                                sigma_hpr_deg=sigma_hpr_deg)
+                                sigma_hpr_deg=sigma_hpr_deg, sigma_min_m=sigma_min_m)
                 for i, name in enumerate(self.names)}
 
-    def _row(self, i: int, xyz, *, sigma_xy_m=None, sigma_z_m=None, sigma_hpr_deg=None) -> dict:
+    def _row(self, i: int, xyz, *, sigma_xy_m=None, sigma_z_m=None, sigma_hpr_deg=None,
+             sigma_min_m=None) -> dict:
         name = self.names[i]
         if not np.all(np.isfinite(self.hpr_deg[i])):
             raise InputError(f"`{self.source}`: frame `{name}` has no attitude (yaw pitch "
@@ -141,8 +146,12 @@ class Navigation:
         sz = _pick(self.sigma_z_m[i], sigma_z_m, self.source, name, "vertical accuracy")
         sa = [_pick(s, sigma_hpr_deg, self.source, name, "attitude accuracy")
               for s in self.sigma_hpr_deg[i]]
-        return {"center_crs": np.asarray(xyz, float).tolist(), "hpr_deg": self.hpr_deg[i].tolist(),
-                "sigma_center_m": [sxy, sxy, sz], "sigma_hpr_deg": sa}
+        row = {"center_crs": np.asarray(xyz, float).tolist(), "hpr_deg": self.hpr_deg[i].tolist(),
+               "sigma_center_m": [sxy, sxy, sz], "sigma_hpr_deg": sa}
+        if sigma_min_m is not None and min(sxy, sz) < sigma_min_m:
+            row["sigma_center_stated_m"] = [sxy, sxy, sz]
+            row["sigma_center_m"] = [max(v, float(sigma_min_m)) for v in (sxy, sxy, sz)]
+        return row
 
 
 def _pick(value, default, source, name, what) -> float:
