@@ -520,3 +520,25 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
     return [RealCase(name, frames[target][0], camera, frames[target][1], local, ortho, dsm, None,
                      2.0, 0.0, note, truth_m=0.16, reference_los=los)
             for name, target, ortho, los, note in references]
+
+
+def write_odm_reference(target: str, path: Path, root: Path | None = None) -> dict:
+    """The ``odm`` reference of frame ``target`` (``"0136"``) as a GeoTIFF a user would
+    have: the mosaic ortho of the flight's other frames (grey, 0.25 m, nodata 0).
+
+    Returns ``{"ortho", "dsm", "frame", "camera", "centre_crs"}``: the paths
+    ``aerial-ldp`` is given (the frame as stored, OpenSfM's
+    ``reconstruction.json`` as its camera file, the ODM DSM) and the frame's
+    true camera centre in the DSM's CRS.
+    """
+    case = next(c for c in odm_cases(root) if c.name == f"odm {target}<-mosaic")
+    o = case.ortho
+    with rasterio.open(path, "w", driver="GTiff", width=o.data.shape[1], height=o.data.shape[0],
+                       count=1, dtype=o.data.dtype, crs=o.crs, transform=o.transform,
+                       nodata=0) as ds:
+        ds.write(o.data, 1)
+    d = (root or real_root()) / _ODM
+    return {"ortho": Path(path), "dsm": d / "odm_dem" / "dsm.tif",
+            "frame": d / "images" / f"100_0005_{target}.tif",
+            "camera": d / "opensfm" / "reconstruction.json",
+            "centre_crs": case.frame.crs_from_enu(case.pose.center[None])[0]}

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -200,3 +201,39 @@ def test_cli_georef_changed_match_config_redoes_the_frames(scene, tmp_path, monk
     result = _invoke_recording(_args(scene, out, "--match-config", config, "--similarity",
                                      "cfog"), monkeypatch)
     assert result.exit_code == 0 and "(2 already done)" in result.output, result.output
+
+
+@pytest.mark.slow
+def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
+    # ../shared/real/orthority_ngi_qb2/odm, read in place: the frame as the drone wrote it
+    # (distorted; a GDAL TIFF with its EXIF and DJI XMP), OpenSfM's reconstruction.json as
+    # the camera file, the EXIF prior; the reference: the mosaic of the flight's other frames
+    from pipelines.real_pairs import write_odm_reference
+    from tests.real_data import real_dir
+
+    real = write_odm_reference("0136", tmp_path / "mosaic.tif", real_dir())
+    runner = CliRunner()
+    db = tmp_path / "db.gpkg"
+    built = runner.invoke(cli, ["landmarks", str(real["ortho"]), "--dem", str(real["dsm"]),
+                                "--out", str(db), "--count", "200", "--chip-px", "65",
+                                "--feature-px", "31", "--min-distance-px", "20",
+                                "--max-relief-m", "1.5", "--search-radius-m", "15"])
+    assert built.exit_code == 0, built.output
+    args = ["georef", str(real["frame"]), "--landmarks", str(db), "--camera",
+            str(real["camera"]), "--out", str(tmp_path / "out"), "--no-ortho", "--json"]
+    # DJI's altitude is "above sea level" in EXIF and its gimbal states no accuracy:
+    # each is asked for, in one line naming the frames' folder
+    refused = runner.invoke(cli, args)
+    assert refused.exit_code != 0 and "height_reference" in refused.output, refused.output
+    refused = runner.invoke(cli, args + ["--height-reference", "ellipsoidal"])
+    assert refused.exit_code != 0 and "attitude accuracy" in refused.output, refused.output
+    done = runner.invoke(cli, args + ["--height-reference", "ellipsoidal", "--nav-sigma-deg", "2"])
+    assert done.exit_code == 0, done.output
+    result = json.loads((tmp_path / "out" / "frames" / "100_0005_0136.json").read_text())
+    assert result["status"] == "ok" and result["camera"]["model"] == "FULL_OPENCV"
+    off = np.asarray(result["center"]["crs"]) - real["centre_crs"]
+    std = np.array([result["std"][k] for k in "XYZ"])
+    assert np.linalg.norm(off) < 0.3 and np.all(np.abs(off) < 3 * std + 0.02), (off, std)
+    # the RTK sigma (1 cm) was raised, so the narrow passes ran from the first pose
+    assert any("nav_sigma_min_m" in w for w in result["warnings"])
+    assert [p["kind"] for p in result["stats"]["passes"]][:2] == ["prior", "pose"]
