@@ -58,7 +58,8 @@ PRIORS = {"ngi": (30.0, 0.5), "s2": (30.0, 0.1), "synth": (5.0, 2.0), "odm": (5.
 # a DSM of trees and roofs: smaller chips, closer and flatter landmarks
 ODM_LANDMARKS = dict(chip_px=65, feature_px=31, min_distance_px=20, max_relief_m=1.5,
                      search_radius_m=15.0)
-# the wide prior at UAV height, tried on the synthetic frames (250 m up)
+# the wide prior at UAV height, tried on the synthetic frames (250 m up) and
+# the ODM frames (100 m up)
 WIDE_PRIOR = (20.0, 6.0)
 # the true pose as the prior (`--oracle`): the matcher's ceiling on a pair, what its
 # appearance allows once the search is not in the way (the pose is then the prior's)
@@ -181,7 +182,7 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         permanent = (permanent_landmarks(case.two_dates, db) if hasattr(case, "two_dates")
                      else None)
         levels = [("", PRIORS[kind.split("-")[0]])]
-        if kind.startswith("synth") and wide:
+        if (kind.startswith("synth") or kind in ("odm", "odm-pair")) and wide:
             levels.append((f" wide ({WIDE_PRIOR[0]:g} m, {WIDE_PRIOR[1]:g} deg)", WIDE_PRIOR))
         if oracle:
             levels.append((" oracle (the true pose as the prior)", ORACLE_PRIOR))

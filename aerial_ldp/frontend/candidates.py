@@ -43,7 +43,8 @@ def match_candidates(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     ``n_sigma`` sigmas, each searched with a heading sigma of ``step /
     n_sigma``, so neighbouring cells overlap): for each, the ``count``
     landmarks of the highest uniqueness spread over the image (4 x 4 cells)
-    are searched over their windows (CFOG when ``similarity`` is ``"auto"``,
+    are searched over their windows (out to ``max_search_px`` or half the
+    frame's larger side, whichever is larger; CFOG when ``similarity`` is ``"auto"``,
     ``candidates`` coarse maxima verified each) and every verified peak is
     passed on as a separate correspondence (the same id and world point).
     RANSAC/LD sorts them out (Sec. IV.A): at most one peak of a landmark
@@ -90,9 +91,13 @@ def match_candidates(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     K = int(candidates)
     # every rival peak becomes a correspondence of its own (an "ambiguous" landmark
     # passes up to K peaks): the consensus, not the correlator, decides between them
+    # windows out to half the frame's larger side: a UAV frame's wide prior (20 m at
+    # 100 m above ground) moves its landmarks 200-500 px, past the 400 px default cap
+    reach = max(opt.max_search_px, 0.5 * max(camera.width, camera.height))
     first = replace(opt, similarity="cfog" if opt.similarity == "auto" else opt.similarity,
                     coarse_candidates=max(K, opt.coarse_candidates), max_peaks=K,
-                    guide_anchors=0, max_ambiguity=1e-3, min_score=None, error_scale=None)
+                    guide_anchors=0, max_ambiguity=1e-3, min_score=None, error_scale=None,
+                    max_search_px=reach)
     if first.similarity == opt.similarity:
         first = replace(first, min_score=opt.min_score, error_scale=opt.error_scale)
     step = np.radians(float(heading_step_deg))
