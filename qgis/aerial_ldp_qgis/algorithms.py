@@ -40,6 +40,10 @@ from . import layers, runner
 PROVIDER_ID = "aerial_ldp"
 # the choices of `aerial-ldp georef --similarity`
 SIMILARITIES = ["auto", "ncc", "cfog"]
+ATTITUDES = ["gimbal", "body"]
+CAMERA_FILES = ("Camera files (*.json *.yaml *.yml *.xml *.txt *.jpg *.jpeg *.tif *.tiff);;"
+                "All files (*)")
+NAV_FILES = "Navigation (*.json *.txt *.csv);;All files (*)"
 SETTING_EXE = "AERIAL_LDP_EXE"
 
 
@@ -221,11 +225,35 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
                   "aerial_ldp:landmarks.",
                   QgsProcessingParameterFile("LANDMARKS", "Landmark database",
                                              extension="geojson")))
-        add(_help("camera.json: width, height, focal_px [, principal_point] or focal_mm and "
-                  "pixel_pitch_um.", QgsProcessingParameterFile("CAMERA", "Camera",
-                                                                extension="json")))
-        add(_help("nav.json: the navigation prior (position, attitude, sigmas) of every frame.",
-                  QgsProcessingParameterFile("NAV", "Navigation", extension="json")))
+        add(_help("Camera file: camera.json, OpenCV calibration (JSON, YAML, XML), COLMAP "
+                  "cameras.txt, OpenSfM / ODM cameras.json or reconstruction.json, or a frame "
+                  "(an approximate camera from its EXIF).",
+                  QgsProcessingParameterFile("CAMERA", "Camera", fileFilter=CAMERA_FILES)))
+        add(_help("Navigation prior of every frame: nav.json, or ODM geo.txt / CSV. Not set: "
+                  "the frames' own EXIF GPS and XMP attitude (a DJI frame: give "
+                  "HEIGHT_REFERENCE and NAV_SIGMA_DEG).",
+                  QgsProcessingParameterFile("NAV", "Navigation", fileFilter=NAV_FILES,
+                                             optional=True)))
+        add(_help("How navigation heights are read: 'ellipsoidal' or a vertical CRS (e.g. "
+                  "EPSG:5773, EGM96). Required for EXIF altitudes above sea level.",
+                  QgsProcessingParameterString("HEIGHT_REFERENCE", "Height reference",
+                                               optional=True)))
+        add(_help("EXIF/XMP navigation: the gimbal's (camera's) or the airframe's attitude.",
+                  QgsProcessingParameterEnum("ATTITUDE", "Attitude", ATTITUDES,
+                                             defaultValue="gimbal", usesStaticStrings=True),
+                  advanced=True))
+        add(_number("NAV_SIGMA_M", "Prior position accuracy (m)", DOUBLE, optional=True,
+                    minValue=0.0, advanced=True,
+                    help="Prior position accuracy (m) where the navigation gives none."))
+        add(_number("NAV_SIGMA_DEG", "Prior attitude accuracy (deg)", DOUBLE, optional=True,
+                    minValue=0.0,
+                    help="Prior attitude accuracy (deg) where the navigation gives none "
+                         "(DJI's EXIF gives none)."))
+        add(_number("NAV_SIGMA_MIN_M", "Least prior position accuracy (m)", DOUBLE, 1.0,
+                    minValue=0.0, advanced=True,
+                    help="A smaller stated position accuracy (an RTK receiver's 1-2 cm, which "
+                         "leaves out lever arm, trigger latency and the reference's own "
+                         "error) is raised to this, and the frame's result says so."))
         add(_help("DEM GeoTIFF for footprints and orthos (default: the one the database "
                   "records, if it exists).",
                   QgsProcessingParameterRasterLayer("DEM", "DEM", optional=True)))
@@ -282,10 +310,21 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
         args = ["georef", *frames,
                 "--landmarks", self.parameterAsFile(parameters, "LANDMARKS", context),
                 "--camera", self.parameterAsFile(parameters, "CAMERA", context),
-                "--nav", self.parameterAsFile(parameters, "NAV", context),
                 "--out", out,
                 "--seed", str(self.parameterAsInt(parameters, "SEED", context)),
                 "--progress", "json", "--json"]
+        nav = self._file(parameters, "NAV", context)
+        if nav:
+            args += ["--nav", nav]
+        height_reference = self.parameterAsString(parameters, "HEIGHT_REFERENCE", context)
+        if height_reference:
+            args += ["--height-reference", height_reference]
+        args += ["--attitude", self.parameterAsEnumString(parameters, "ATTITUDE", context)
+                 or "gimbal"]
+        for name, option in (("NAV_SIGMA_M", "--nav-sigma-m"), ("NAV_SIGMA_DEG", "--nav-sigma-deg"),
+                             ("NAV_SIGMA_MIN_M", "--nav-sigma-min-m")):
+            if parameters.get(name) not in (None, ""):
+                args += [option, repr(self.parameterAsDouble(parameters, name, context))]
         dem = self._raster_path(parameters, "DEM", context, required=False)
         if dem:
             args += ["--dem", dem]

@@ -27,6 +27,7 @@ from qgis.core import (
     QgsProcessingParameterMultipleLayers,
     QgsProcessingParameterNumber,
     QgsProcessingParameterRasterLayer,
+    QgsProcessingParameterString,
 )
 from qgis.PyQt.QtCore import QPointF
 
@@ -62,6 +63,9 @@ def _defaults(child):
 
 
 def build() -> QgsProcessingModelAlgorithm:
+    # the georeference algorithm's own file filters (main() puts the plugin on the path)
+    from aerial_ldp_qgis.algorithms import CAMERA_FILES, NAV_FILES
+
     model = QgsProcessingModelAlgorithm("georeference_flight", "aerial_ldp")
     model.setHelpContent({
         "ALG_DESC": "Builds a landmark database from an orthophoto and a DEM, georeferences a "
@@ -70,8 +74,14 @@ def build() -> QgsProcessingModelAlgorithm:
         "ORTHO": "Georeferenced orthophoto the landmark chips are cut from.",
         "DEM": "DEM GeoTIFF: landmark heights, footprints and orthos.",
         "FRAMES": "Frame images; names (file stems) as in the navigation file.",
-        "CAMERA": "camera.json of the frames.",
-        "NAV": "nav.json: the navigation prior of every frame.",
+        "CAMERA": "Camera file of the frames (camera.json, OpenCV, COLMAP cameras.txt, "
+                  "OpenSfM / ODM cameras.json or reconstruction.json, or a frame's EXIF).",
+        "NAV": "Navigation prior of every frame (nav.json, ODM geo.txt / CSV); not set: the "
+               "frames' own EXIF GPS and XMP attitude.",
+        "HEIGHT_REFERENCE": "How navigation heights are read: 'ellipsoidal' or a vertical CRS "
+                            "(required for EXIF altitudes above sea level).",
+        "NAV_SIGMA_DEG": "Prior attitude accuracy (deg) where the navigation gives none "
+                         "(DJI's EXIF gives none).",
         "COUNT": "Landmarks wanted.",
         "WORKERS": "Dask worker processes for the georeferencing.",
     })
@@ -79,8 +89,15 @@ def build() -> QgsProcessingModelAlgorithm:
     _input(model, QgsProcessingParameterRasterLayer("DEM", "DEM"), 320, 60)
     _input(model, QgsProcessingParameterMultipleLayers("FRAMES", "Frames",
                                                        QgsProcessing.TypeFile), 520, 60)
-    _input(model, QgsProcessingParameterFile("CAMERA", "Camera", extension="json"), 720, 60)
-    _input(model, QgsProcessingParameterFile("NAV", "Navigation", extension="json"), 920, 60)
+    _input(model, QgsProcessingParameterFile("CAMERA", "Camera", fileFilter=CAMERA_FILES),
+           720, 60)
+    _input(model, QgsProcessingParameterFile("NAV", "Navigation", fileFilter=NAV_FILES,
+                                             optional=True), 920, 60)
+    _input(model, QgsProcessingParameterString("HEIGHT_REFERENCE", "Height reference",
+                                               optional=True), 1520, 60)
+    _input(model, QgsProcessingParameterNumber("NAV_SIGMA_DEG", "Prior attitude accuracy (deg)",
+                                               QgsProcessingParameterNumber.Double,
+                                               optional=True, minValue=0.0), 1720, 60)
     _input(model, QgsProcessingParameterNumber("COUNT", "Landmarks wanted",
                                                QgsProcessingParameterNumber.Integer, 100,
                                                minValue=1), 1120, 60)
@@ -107,6 +124,8 @@ def build() -> QgsProcessingModelAlgorithm:
     georef.addParameterSources("LANDMARKS", [Source.fromChildOutput("landmarks", "OUT")])
     georef.addParameterSources("CAMERA", [Source.fromModelParameter("CAMERA")])
     georef.addParameterSources("NAV", [Source.fromModelParameter("NAV")])
+    georef.addParameterSources("HEIGHT_REFERENCE", [Source.fromModelParameter("HEIGHT_REFERENCE")])
+    georef.addParameterSources("NAV_SIGMA_DEG", [Source.fromModelParameter("NAV_SIGMA_DEG")])
     georef.addParameterSources("DEM", [Source.fromModelParameter("DEM")])
     georef.addParameterSources("WORKERS", [Source.fromModelParameter("WORKERS")])
     _output(georef, "OUT", "georef", "Georeference output folder")

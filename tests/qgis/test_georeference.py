@@ -145,3 +145,21 @@ def test_committed_model_is_what_build_model_writes(qgis, tmp_path):
     subprocess.run([QGIS_PYTHON, str(PLUGIN_PATH / "models" / "build_model.py"), str(fresh)],
                    env=qgis.env, check=True, capture_output=True, timeout=120)
     assert _tree(ET.parse(fresh).getroot()) == _tree(ET.parse(MODEL).getroot())
+
+
+def test_navigation_parameters_reach_the_cli(qgis, flight, tmp_path):
+    frames = flight.frames[:1]
+    # NAV_SIGMA_MIN_M above the flight's stated accuracy: the result says it was raised
+    args = [a for a in georef_args(flight, frames, tmp_path / "q")]
+    qgis.run_json("run", "aerial_ldp:georeference", *args, "--NO_ORTHO=true",
+                  "--NAV_SIGMA_MIN_M=50")
+    (result,) = (tmp_path / "q" / "frames").glob("*.json")
+    raised = json.loads(result.read_text())["stats"]["nav_sigma_raised"]
+    assert raised["used_m"] == [50.0, 50.0, 50.0] and max(raised["stated_m"]) < 50
+    # NAV not set: the frames' own EXIF, which these synthetic frames lack -- the
+    # command's one-line error names the frame and the tag
+    no_nav = [a for a in georef_args(flight, frames, tmp_path / "e") if not a.startswith("--NAV=")]
+    run = qgis.run("run", "aerial_ldp:georeference", *no_nav, "--HEIGHT_REFERENCE=ellipsoidal",
+                   "--NAV_SIGMA_DEG=2")
+    assert run.returncode != 0 and "Traceback" not in run.stdout + run.stderr
+    assert "EXIF has no `GPSLatitude`" in run.stderr and frames[0].name in run.stderr
