@@ -355,7 +355,7 @@ def main(argv=None) -> None:
     ap.add_argument("--min-distance-px", type=int, default=40,
                     help="Landmark spacing in reference pixels (LandmarkOptions.min_distance_px).")
     ap.add_argument("--no-wide", action="store_true",
-                    help=f"Skip the wide prior {WIDE_PRIOR} on the synthetic frames.")
+                    help=f"Skip the wide prior {WIDE_PRIOR} on the synthetic and ODM frames.")
     ap.add_argument("--oracle", action="store_true",
                     help="Also match every pair from the true pose (0.05 m, 0.01 deg): the "
                          "matcher's ceiling on it, search aside.")

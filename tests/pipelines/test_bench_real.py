@@ -67,7 +67,7 @@ def test_odm_frames_against_one_other_frame_are_located_without_gross_consensus(
     # RANSAC/LD as `aerial-ldp georef` runs it (navigation prior: weak poses from 4);
     # correct = within 2 px plus the truth's own 0.16 m (SOURCE.md), 2-4 px on these frames
     out = bench_real.run(priors=2, cases=["odm-pair"], matchers=["auto (default)"],
-                         root=real_dir(), ld_prior=True)
+                         root=real_dir(), ld_prior=True, wide=False)
     rows = _rows(out, "auto (default)")
     located = [r for r in rows if r["correct"] >= 4]
     assert len(located) >= 5
@@ -81,7 +81,7 @@ def test_odm_frames_against_one_other_frame_are_located_without_gross_consensus(
 @pytest.mark.slow
 def test_odm_frames_against_the_mosaic_of_the_others_are_located_to_centimetres():
     out = bench_real.run(priors=2, cases=["odm"], matchers=["auto (default)"], root=real_dir(),
-                         ld_prior=True)
+                         ld_prior=True, wide=False)
     assert sorted(out["pairs"]) == [f"odm {n}<-mosaic" for n in ("0018", "0136", "0140", "0142")]
     rows = {pair: p["rows"]["auto (default)"] for pair, p in out["pairs"].items()}
     for pair in ("odm 0136<-mosaic", "odm 0140<-mosaic", "odm 0142<-mosaic"):
@@ -96,6 +96,22 @@ def test_odm_frames_against_the_mosaic_of_the_others_are_located_to_centimetres(
     # 0018 looks the other way from the three (the far side of every roof and tree):
     # 0-3 correct matches, and no pose rather than a false one
     assert not any(r["ok"] for r in rows["odm 0018<-mosaic"])
+
+
+@pytest.mark.slow
+def test_odm_frames_from_a_wide_prior_are_located_or_not_never_falsely():
+    # 20 m in each axis and 6 deg at 100 m above ground: the camera 30-50 m off, the
+    # landmarks 200-500 px from their predictions; the first pass searches half the frame
+    out = bench_real.run(priors=2, cases=["odm"], matchers=["auto (default)"], root=real_dir(),
+                         ld_prior=True)
+    wide = [r for pair, p in out["pairs"].items() if "wide" in pair
+            for r in p["rows"]["auto (default)"]]
+    assert len(wide) == 8
+    located = [r for r in wide if r["ok"]]
+    # 5 of 8 (docs/benchmarks.md); 3 when the windows stopped at 400 px
+    assert len(located) >= 5
+    for r in located:
+        assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), r
 
 
 @pytest.mark.slow
