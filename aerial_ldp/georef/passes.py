@@ -262,6 +262,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     ld = timed("ransac_ld", _solve, matches, camera, rng, pose_prior, locate_options)
     passes.append(_note(kind, matches, ld))
     confirmed = not wide
+    narrow_options = None  # fixed by the first narrow pass taken (its similarity)
     for _ in range(int(options.repredict)):
         if not _agrees(ld, prior):
             if ld is not None and ld.ok:
@@ -269,8 +270,10 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
             break
         cov = options.window_scale**2 * hpr_covariance(ld.pose, ld.covariance)
         again = NavPrior.from_pose(ld.pose, cov)
+        this = (narrow_options if narrow_options is not None
+                else _same_similarity(match_options, matches, options.narrow_similarity))
         m2 = timed("correlation", matcher, frame_image, camera, again, database, frame,
-                   options=_same_similarity(match_options, matches, options.narrow_similarity))
+                   options=this)
         ld2 = timed("ransac_ld", _solve, m2, camera, rng, pose_prior, locate_options)
         passes.append(_note("pose", m2, ld2))
         if not _agrees(ld2, prior):
@@ -281,7 +284,13 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         Xm = m2.points_world
         moved = np.nanmax(np.linalg.norm(camera.project(Xm, ld2.pose)
                                          - camera.project(Xm, ld.pose), axis=1), initial=0.0)
-        matches, ld, confirmed = m2, ld2, True  # the next pass keeps this one's similarity
+        matches, ld, confirmed = m2, ld2, True
+        if narrow_options is None:
+            # the next passes keep this one's similarity: the one it was given, or the
+            # one "auto" chose in it (after the candidates pass, which decides nothing);
+            # m2's own stats name no similarity when it was given one
+            narrow_options = (this if this is not None and this.similarity != "auto"
+                              else _same_similarity(match_options, m2, options.narrow_similarity))
         passes[-1]["moved_px"] = round(float(moved), 3)
         if moved < options.settle_px:
             break

@@ -118,3 +118,31 @@ def test_pass_options_are_checked():
     with pytest.raises(InputError, match="window_scale"):
         PassOptions(window_scale=0)
     assert PassOptions.single().repredict == 0
+
+
+def test_every_narrow_pass_keeps_the_similarity_auto_chose(planar):
+    # "auto" decides once: on the prior pass here (its result says which it chose); the
+    # narrow passes are then matched with that one, each of them, not "auto" again
+    from dataclasses import replace
+
+    from aerial_ldp.frontend.match import match_frame
+    from aerial_ldp.frontend.match_options import MatchOptions
+
+    sc, db, pose, image = planar
+    asked = []
+
+    def recording(frame_image, camera, prior, database, frame, *, options=None):
+        opt = options or MatchOptions()
+        asked.append(opt.similarity)
+        got = match_frame(frame_image, camera, prior, database, frame,
+                          options=replace(opt, similarity="ncc"))
+        # as "auto" reports a frame it matched again with CFOG
+        return replace(got, stats=dict(got.stats, similarity="cfog")) if opt.similarity == "auto" \
+            else got
+
+    prior = NavPrior(pose.center + [3.0, -2.0, 1.0], heading_pitch_roll(pose), 5.0,
+                     np.radians(1.0))
+    got = match_and_locate(image, sc.camera, prior, db, sc.frame, rng=0, matcher=recording,
+                           options=PassOptions(repredict=3, settle_px=1e-9))
+    assert [p["kind"] for p in got.passes] == ["prior", "pose", "pose", "pose"], got.passes
+    assert asked == ["auto", "cfog", "cfog", "cfog"]
