@@ -163,7 +163,7 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
     if wanted("odm-pair"):
         todo += odm_cases(root, mosaic=False)
     if wanted("odm-exif"):
-        todo += odm_cases(root, as_stored=True)
+        todo += odm_cases(root, exif_prior=True)
     if wanted("synth-date"):
         todo += synthetic_cases(synth_seeds, changed=True)
     if wanted("synth-same"):

@@ -410,8 +410,8 @@ ODM_PAIRS = (("100_0005_0136", "100_0005_0142"), ("100_0005_0142", "100_0005_013
              ("100_0005_0140", "100_0005_0142"), ("100_0005_0018", "100_0005_0136"))
 
 
-def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
-              mosaic: bool = True, as_stored: bool = False) -> list[RealCase]:
+def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = True,
+              stored: bool = True, exif_prior: bool = False) -> list[RealCase]:
     """DJI frames (2019, 30 deg oblique, four viewing directions) against an
     ortho of the flight's other frames on the ODM DSM.
 
@@ -422,22 +422,27 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
     frame (a single 30 deg oblique view: a part of the frame, the far side of
     every roof and tree).
 
-    ``as_stored=True`` (with the mosaic): each frame as a user has it, read
-    as ``aerial-ldp georef`` reads it: the stored file (distorted), the
-    camera from ``reconstruction.json`` through
-    :func:`aerial_ldp.io.camera_file.read_camera`, and its own EXIF prior
+    ``stored=True``: each frame as a user has it, read as ``aerial-ldp
+    georef`` reads it: the stored file (distorted) and the camera of
+    ``reconstruction.json`` through
+    :func:`aerial_ldp.io.camera_file.read_camera`. ``False``: the frame
+    undistorted (``cv2.undistort``) to the pinhole of the same focal length,
+    which crops its periphery (0018: 15 landmarks in view instead of 36).
+    ``exif_prior=True`` (stored, mosaic): also the frame's own EXIF prior
     (:func:`aerial_ldp.io.navigation.read_exif_nav`: RTK GPS with its sigmas
     raised to georef's ``nav_sigma_min_m``, gimbal angles with
     :data:`ODM_ATTITUDE_SIGMA_DEG`, heights as ODM takes them) as
     :attr:`RealCase.nav`; names ``odm-exif ...``.
 
-    The frames are undistorted (OpenSfM's Brown model, ``cv2.undistort``) to a
-    pinhole of the same focal length; OpenSfM's world is the topocentric ENU
-    frame at ``reference_lla``, which is the local ENU frame of the DSM's CRS
-    at that point (heights above the ellipsoid, reference altitude 0).
+    The references are made from the undistorted frames; OpenSfM's world is
+    the topocentric ENU frame at ``reference_lla``, which is the local ENU
+    frame of the DSM's CRS at that point (heights above the ellipsoid,
+    reference altitude 0).
     """
     import json
 
+    if exif_prior and not (stored and mosaic):
+        raise ValueError("`exif_prior` needs `stored` and `mosaic`")
     root = root or real_root()
     d = root / _ODM
     rec = json.loads((d / "opensfm" / "reconstruction.json").read_text())[0]
@@ -471,24 +476,28 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
             return uv
         return project
 
-    stored = {}  # as_stored: name -> (grey frame as stored, camera, EXIF prior)
-    if as_stored:
+    # the target frames: name -> (grey frame, its camera, its EXIF prior or None)
+    targets = {n: (frames[n][0], camera, None) for n in frames}
+    if stored:
+        from aerial_ldp.georef.context import GeorefOptions
         from aerial_ldp.io.camera_file import read_camera
         from aerial_ldp.io.navigation import read_exif_nav
         from aerial_ldp.io.raster import read_frame
 
         recon = read_camera(d / "opensfm" / "reconstruction.json")
-        paths = [d / "images" / f"{n}.tif" for n in sorted(frames)]
-        from aerial_ldp.georef.context import GeorefOptions
-
-        # as georef takes them: the RTK sigmas (1 cm) raised to nav_sigma_min_m
-        nav = read_exif_nav(paths, height_reference="ellipsoidal").entries(
-            dsm.crs.to_wkt(), sigma_hpr_deg=ODM_ATTITUDE_SIGMA_DEG,
-            sigma_min_m=GeorefOptions().nav_sigma_min_m)
-        stored = {n: (read_frame(p, recon), recon, NavPrior.from_nav(nav[n], local))
-                  for n, p in zip(sorted(frames), paths)}
+        paths = {n: d / "images" / f"{n}.tif" for n in sorted(frames)}
+        nav = {}
+        if exif_prior:
+            # as georef takes them: the RTK sigmas (1 cm) raised to nav_sigma_min_m
+            entries = read_exif_nav(list(paths.values()), height_reference="ellipsoidal").entries(
+                dsm.crs.to_wkt(), sigma_hpr_deg=ODM_ATTITUDE_SIGMA_DEG,
+                sigma_min_m=GeorefOptions().nav_sigma_min_m)
+            nav = {n: NavPrior.from_nav(entries[n], local) for n in paths}
+        targets = {n: (read_frame(p, recon), recon, nav.get(n)) for n, p in paths.items()}
     bounds = dsm.bounds()
     references = []  # (case name, target frame, reference ortho, its line of sight, note)
+    how = ("the frame as stored, " if stored else "the frame undistorted, ") + (
+        "its EXIF prior" if exif_prior else "priors drawn about the truth")
     if mosaic:
         for target in sorted(frames):
             others = [n for n in sorted(frames) if n != target]
@@ -498,11 +507,10 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
                                           for n in others],
                                          dsm, bounds, gsd, dsm.crs,
                                          "ODM mosaic of " + ", ".join(n[-4:] for n in others))
-            references.append((f"odm{'-exif' if as_stored else ''} {target[-4:]}<-mosaic",
+            references.append((f"odm{'-exif' if exif_prior else ''} {target[-4:]}<-mosaic",
                                target, ortho,
                                mosaic_line_of_sight(projectors, source, ortho.transform),
-                               "DJI frame vs the mosaic ortho of the flight's other frames"
-                               + (" (the frame as stored, its EXIF prior)" if as_stored else "")))
+                               f"DJI frame vs the mosaic ortho of the flight's other frames ({how})"))
     else:
         for target, source in ODM_PAIRS:
             img_s, pose_s = frames[source]
@@ -510,15 +518,12 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25,
                                  f"ODM ortho {source}")
             references.append((f"odm-pair {target[-4:]}<-{source[-4:]}", target, ortho,
                                partial(line_of_sight, projector(pose_s)),
-                               "DJI frame vs the ortho of another frame of the flight on the DSM"))
+                               "DJI frame vs the ortho of another frame of the flight on the DSM "
+                               f"({how})"))
     # SOURCE.md, check 4: the frames' orthos on the DSM agree within 0.2 px of its 0.8 m grid
-    if as_stored:
-        return [RealCase(name, stored[target][0], stored[target][1], frames[target][1], local,
-                         ortho, dsm, None, 2.0, 0.0, note, truth_m=0.16, reference_los=los,
-                         nav=stored[target][2])
-                for name, target, ortho, los, note in references]
-    return [RealCase(name, frames[target][0], camera, frames[target][1], local, ortho, dsm, None,
-                     2.0, 0.0, note, truth_m=0.16, reference_los=los)
+    return [RealCase(name, targets[target][0], targets[target][1], frames[target][1], local,
+                     ortho, dsm, None, 2.0, 0.0, note, truth_m=0.16, reference_los=los,
+                     nav=targets[target][2])
             for name, target, ortho, los, note in references]
 
 

@@ -63,41 +63,35 @@ def test_ngi_frames_against_quickbird_of_another_decade_and_sensor():
 
 
 @pytest.mark.slow
-def test_odm_frames_against_one_other_frame_are_located_without_gross_consensus():
+def test_odm_frames_against_one_other_frame_are_located_or_not_never_falsely():
     # RANSAC/LD as `aerial-ldp georef` runs it (navigation prior: weak poses from 4);
     # correct = within 2 px plus the truth's own 0.16 m (SOURCE.md), 2-4 px on these frames
     out = bench_real.run(priors=2, cases=["odm-pair"], matchers=["auto (default)"],
                          root=real_dir(), ld_prior=True, wide=False)
     rows = _rows(out, "auto (default)")
-    located = [r for r in rows if r["correct"] >= 4]
-    assert len(located) >= 5
+    located = [r for r in rows if r["ok"]]
+    assert len(located) >= 6
     for r in located:
-        assert r["ok"] and r["centre_err_m"] < 3 * r["std_centre_m"], r
-    # 4-10 correct matches per frame: one gross match (5.8 px) in a weak consensus of six
-    # (0136<-0142, 3.5 m off against 3.0 m), none in the others (docs/benchmarks.md)
-    assert sum(r["consensus_gross"] for r in located) <= 1, located
-    # opposite viewing directions (SOURCE.md: no distinct peak): no pose, and no false one
-    assert not any(r["ok"] for r in out["pairs"]["odm-pair 0018<-0136"]["rows"]["auto (default)"])
+        assert r["correct"] >= 4 and r["centre_err_m"] < 3 * r["std_centre_m"], r
+    # 4-15 correct matches per frame: gross matches of 2.6 and 4.6 px in the consensus of
+    # 0140<-0142 (docs/benchmarks.md), none in the others
+    assert sum(r["consensus_gross"] for r in located) <= 4, located
 
 
 @pytest.mark.slow
-def test_odm_frames_against_the_mosaic_of_the_others_are_located_to_centimetres():
+def test_odm_frames_against_the_mosaic_of_the_others_are_located_to_decimetres():
+    # the frames as stored (distorted), as georef reads them, priors drawn 5 m / 2 deg
     out = bench_real.run(priors=2, cases=["odm"], matchers=["auto (default)"], root=real_dir(),
                          ld_prior=True, wide=False)
     assert sorted(out["pairs"]) == [f"odm {n}<-mosaic" for n in ("0018", "0136", "0140", "0142")]
-    rows = {pair: p["rows"]["auto (default)"] for pair, p in out["pairs"].items()}
-    for pair in ("odm 0136<-mosaic", "odm 0140<-mosaic", "odm 0142<-mosaic"):
-        for r in rows[pair]:
+    for pair, p in out["pairs"].items():
+        for r in p["rows"]["auto (default)"]:
             assert r["ok"] and r["correct"] >= 10, (pair, r)
             assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), (pair, r)
-            # near misses at most: every member within 3 px of the truth, and those beyond
-            # its tolerance off by less than it across the epipolar line (their error along
-            # it is the DSM's height error of 0.8-1.9 m, docs/benchmarks.md)
-            assert all(e < 3.0 for e in r["consensus_gross_err_px"]), (pair, r)
-            assert all(x < 2.0 for x in r["consensus_gross_across_px"]), (pair, r)
-    # 0018 looks the other way from the three (the far side of every roof and tree):
-    # 0-3 correct matches, and no pose rather than a false one
-    assert not any(r["ok"] for r in rows["odm 0018<-mosaic"])
+            # near misses at most: every member within 5.5 px of the truth, the part of
+            # it along the epipolar line a DSM height error of up to 2 m
+            assert all(e < 5.5 for e in r["consensus_gross_err_px"]), (pair, r)
+            assert all(abs(h) < 2.0 for h in r["consensus_gross_dh_m"]), (pair, r)
 
 
 @pytest.mark.slow
@@ -110,8 +104,9 @@ def test_odm_frames_from_a_wide_prior_are_located_or_not_never_falsely():
             for r in p["rows"]["auto (default)"]]
     assert len(wide) == 8
     located = [r for r in wide if r["ok"]]
-    # 5 of 8 (docs/benchmarks.md); 3 when the windows stopped at 400 px
-    assert len(located) >= 5
+    # 6 of 8 (docs/benchmarks.md; with the frames undistorted to a cropped pinhole 5,
+    # and 3 when the windows stopped at 400 px)
+    assert len(located) >= 6
     for r in located:
         assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), r
 
