@@ -213,6 +213,8 @@ def _from_opensfm(d, path: Path) -> CameraSource:
         raise _fail(path, f"holds {len(cameras)} cameras ({', '.join(map(repr, cameras))}): "
                           "a flight's frames share one camera; keep that one")
     (key, cam), = cameras.items()
+    if not isinstance(cam, dict):
+        raise _fail(path, f"camera {key!r} must be an object (projection_type, width, ...)")
     try:
         return CameraSource(camera_from_opensfm(cam, where=f"camera {key!r}"), "opensfm")
     except InputError as error:
@@ -358,6 +360,12 @@ def camera_from_exif(image: str | os.PathLike) -> CameraSource:
         focal_px = focal_mm * px_per_mm
         note = (f"EXIF FocalLength {focal_mm:g} mm x FocalPlaneXResolution "
                 f"{px_per_mm:g} px/mm")
+        # the focal plane's pixels are the sensor's: a frame resampled since (GDAL keeps
+        # the EXIF) is ExifImageWidth / width times coarser
+        sensor_w = ex.get("ExifImageWidth")
+        if isinstance(sensor_w, (int, float)) and sensor_w > 0 and int(sensor_w) != w:
+            focal_px *= w / float(sensor_w)
+            note += f" x {w} / {int(sensor_w)} px (the frame resampled from the sensor's width)"
     elif ex.get("FocalLengthIn35mmFilm"):
         f35 = exif_float(ex["FocalLengthIn35mmFilm"])
         focal_px = f35 / 43.27 * float(np.hypot(w, h))

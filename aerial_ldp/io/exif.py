@@ -64,6 +64,9 @@ class ImageMetadata:
     xmp : dict
         XMP properties as ``"prefix:Name" -> str`` for the namespaces of
         :data:`XMP_NAMESPACES` (attributes and simple elements alike).
+    from_gdal : frozenset of str
+        The ``exif`` and ``gps`` names read from a GDAL_METADATA tag, whose
+        rationals GDAL printed with 6 significant digits.
     """
 
     path: str
@@ -72,6 +75,7 @@ class ImageMetadata:
     exif: dict = field(default_factory=dict)
     gps: dict = field(default_factory=dict)
     xmp: dict = field(default_factory=dict)
+    from_gdal: frozenset = frozenset()
 
     @property
     def orientation(self) -> int:
@@ -124,10 +128,13 @@ def _gdal_value(text: str):
             return bytes(int(t, 16) for t in tokens)
         except ValueError:
             return text
-    if tokens and all(t.lstrip("-").isdigit() for t in tokens):
+    try:
         values = tuple(int(t) for t in tokens)
-        return values if len(values) > 1 else values[0]
-    return text
+    except ValueError:
+        return text
+    if not values:
+        return text
+    return values if len(values) > 1 else values[0]
 
 
 def _gdal_exif(xml_text, path: str) -> tuple[dict, dict]:
@@ -170,6 +177,12 @@ def read_metadata(path: str | os.PathLike) -> ImageMetadata:
         with Image.open(path) as im:
             width, height = im.size
             raw = im.getexif()
+            # a TIFF's sub-IFDs are read from the open file
+            exif = {ExifTags.TAGS.get(k, str(k)): v for k, v in raw.items()}
+            exif.update({ExifTags.TAGS.get(k, str(k)): v
+                         for k, v in raw.get_ifd(ExifTags.IFD.Exif).items()})
+            gps = {ExifTags.GPSTAGS.get(k, str(k)): v
+                   for k, v in raw.get_ifd(ExifTags.IFD.GPSInfo).items()}
             xmp_packet = im.info.get("xmp")
             gdal_metadata = None
             if hasattr(im, "tag_v2"):
@@ -178,14 +191,12 @@ def read_metadata(path: str | os.PathLike) -> ImageMetadata:
                 gdal_metadata = im.tag_v2.get(_GDAL_METADATA_TAG)
     except FileNotFoundError as error:
         raise DataFileError(f"image `{path}` does not exist") from error
-    except (UnidentifiedImageError, OSError) as error:
+    except (UnidentifiedImageError, OSError, ValueError) as error:
         raise DataFileError(f"image `{path}` cannot be read: {error}") from error
-    exif = {ExifTags.TAGS.get(k, str(k)): v for k, v in raw.items()}
-    exif.update({ExifTags.TAGS.get(k, str(k)): v
-                 for k, v in raw.get_ifd(ExifTags.IFD.Exif).items()})
-    gps = {ExifTags.GPSTAGS.get(k, str(k)): v for k, v in raw.get_ifd(ExifTags.IFD.GPSInfo).items()}
+    from_gdal = frozenset()
     if gdal_metadata:
         gdal_exif, gdal_gps = _gdal_exif(gdal_metadata, str(path))
+        from_gdal = frozenset((set(gdal_exif) - set(exif)) | (set(gdal_gps) - set(gps)))
         exif = {**gdal_exif, **exif}
         gps = {**gdal_gps, **gps}
     xmp = {}
@@ -193,4 +204,4 @@ def read_metadata(path: str | os.PathLike) -> ImageMetadata:
         if isinstance(xmp_packet, str):
             xmp_packet = xmp_packet.encode()
         xmp = _parse_xmp(bytes(xmp_packet), str(path))
-    return ImageMetadata(str(path), int(width), int(height), exif, gps, xmp)
+    return ImageMetadata(str(path), int(width), int(height), exif, gps, xmp, from_gdal)

@@ -91,6 +91,12 @@ def test_camera_from_exif_is_approximate(tmp_path):
     with pytest.warns(AerialLDPWarning, match="approximate camera from EXIF FocalLength"):
         assert read_camera(tmp_path / "a.jpg").focal_px == pytest.approx(450.0)
     np.testing.assert_allclose(src.camera.principal_point, [W / 2, H / 2])
+    # resampled to half the sensor's width since (GDAL keeps the EXIF): half the focal
+    src = read_camera_file(_jpeg(tmp_path / "half.jpg", {"FocalLength": 4.5,
+                                                          "FocalPlaneXResolution": 1000.0,
+                                                          "FocalPlaneResolutionUnit": 3,
+                                                          "ExifImageWidth": 2 * W}))
+    assert src.camera.focal_px == pytest.approx(225.0) and "resampled" in src.note
     # 35 mm equivalent 28 mm over the 43.27 mm diagonal (CIPA, as COLMAP)
     src = read_camera_file(_jpeg(tmp_path / "b.jpg", {"FocalLengthIn35mmFilm": 28}))
     assert src.camera.focal_px == pytest.approx(28 / 43.27 * np.hypot(W, H))
@@ -198,6 +204,7 @@ def _bad_camera_files(tmp_path):
     cases.append((p, "`camera_id`"))
     js("opensfm_fisheye.json", {"c": {**_BROWN, "projection_type": "fisheye"}}, "'fisheye'")
     js("opensfm_two.json", {"a": _BROWN, "b": _BROWN}, "holds 2 cameras")
+    js("opensfm_not_object.json", [{"cameras": {"c": 3}, "shots": {}}], "must be an object")
     js("opensfm_extra.json", {"c": {**_BROWN, "k4": 0.0}}, "'k4'")
     js("opensfm_missing.json", [{"cameras": {"c": {k: v for k, v in _BROWN.items() if k != "p2"}},
                                  "shots": {}}], "'p2'")
@@ -212,7 +219,7 @@ def _bad_camera_files(tmp_path):
 
 def test_camera_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     cases = _bad_camera_files(tmp_path)
-    assert len(cases) == 20
+    assert len(cases) == 21
     assert_each_names_file_and_key(cases, read_camera_file)
 
 

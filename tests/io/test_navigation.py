@@ -267,3 +267,74 @@ def test_read_nav_layouts_and_batch_wide_sigmas(tmp_path):
     p.write_text(json.dumps([{"name": "c.png", "lon_deg": -122.2, "lat_deg": 37.4,
                               "height_m": 900.0, "hpr_deg": [0, 0, 0]}]))
     assert read_nav(p).names == ("c",) and read_nav(p).crs.is_geographic
+
+
+def test_nav_exif_of_a_tiff_with_gps_ifds(tmp_path):
+    # a TIFF whose IFD0 points to a GPS IFD (read from the open file: it used to fail
+    # with "seek of closed file")
+    from PIL import ExifTags, Image, TiffImagePlugin
+
+    from data_synth.exif import _dms
+
+    lon, lat, h = _lonlat()[0]
+    info = TiffImagePlugin.ImageFileDirectory_v2()
+    info[34853] = {ExifTags.GPS.GPSLatitudeRef: "N", ExifTags.GPS.GPSLatitude: _dms(lat),
+                   ExifTags.GPS.GPSLongitudeRef: "W", ExifTags.GPS.GPSLongitude: _dms(lon),
+                   ExifTags.GPS.GPSAltitudeRef: b"\x02",
+                   ExifTags.GPS.GPSAltitude: TiffImagePlugin.IFDRational(round(h * 100), 100)}
+    info[700] = dji_xmp(HPR[0])
+    path = tmp_path / "f000.tif"
+    Image.fromarray(np.zeros((8, 8), np.uint8)).save(path, format="TIFF", tiffinfo=info)
+    e = read_exif_nav([path]).entries(CRS, sigma_xy_m=20.0, sigma_z_m=10.0, sigma_hpr_deg=2.0)
+    np.testing.assert_allclose(e["f000"]["center_crs"], UTM[0], atol=5e-3)
+    np.testing.assert_allclose(e["f000"]["hpr_deg"], HPR[0], atol=1e-9)
+
+
+def test_nav_exif_decimal_degrees_through_gdal_warn_of_their_precision(tmp_path):
+    # GDAL prints rationals with 6 significant digits: decimal degrees in one rational
+    # lose up to 1e-3 deg; degrees, minutes, seconds keep millimetres (no warning)
+    from PIL import ExifTags, Image
+    from PIL.TiffImagePlugin import IFDRational
+
+    from aerial_ldp.errors import AerialLDPWarning
+
+    lon, lat, h = _lonlat()[0]
+    ex = Image.Exif()
+    gps = ex.get_ifd(ExifTags.IFD.GPSInfo)
+    gps[ExifTags.GPS.GPSLatitudeRef] = "N"
+    gps[ExifTags.GPS.GPSLatitude] = (IFDRational(round(lat * 1e7), 10**7), IFDRational(0, 1),
+                                     IFDRational(0, 1))
+    gps[ExifTags.GPS.GPSLongitudeRef] = "W"
+    gps[ExifTags.GPS.GPSLongitude] = (IFDRational(round(-lon * 1e7), 10**7), IFDRational(0, 1),
+                                      IFDRational(0, 1))
+    gps[ExifTags.GPS.GPSAltitudeRef] = b"\x02"
+    gps[ExifTags.GPS.GPSAltitude] = IFDRational(round(h * 100), 100)
+    jpeg = tmp_path / "f000.jpg"
+    Image.fromarray(np.zeros((8, 8), np.uint8)).save(jpeg, exif=ex, xmp=dji_xmp(HPR[0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AerialLDPWarning)
+        read_exif_nav([jpeg])  # the camera's own file: exact, no warning
+    (tiff,) = _gdal_tiffs([jpeg])
+    with pytest.warns(AerialLDPWarning, match="6 significant digits"):
+        read_exif_nav([tiff])
+    dms = tmp_path / "dms"
+    dms.mkdir()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AerialLDPWarning)
+        read_exif_nav(_gdal_tiffs(_jpegs(dms)))
+
+
+def test_nav_sigma_min_m_raises_stated_sigmas_not_the_given_defaults(tmp_path):
+    # EXIF without accuracies: the user's default is taken as given, even below the floor
+    table = read_exif_nav(_jpegs(tmp_path))
+    e = table.entries(CRS, sigma_xy_m=0.5, sigma_z_m=0.5, sigma_hpr_deg=2.0, sigma_min_m=1.0)
+    assert e["f000"]["sigma_center_m"] == [0.5, 0.5, 0.5]
+    assert "sigma_center_stated_m" not in e["f000"]
+    # a nav.json stating 1 cm: raised, and the stated sigmas kept
+    path = _nav_json(tmp_path / "rtk.json", CRS, UTM)
+    nav = json.loads(path.read_text())
+    nav["sigma_center_m"] = [0.01, 0.01, 0.02]
+    path.write_text(json.dumps(nav))
+    e = read_nav_json(path).entries(CRS, sigma_hpr_deg=2.0, sigma_min_m=1.0)
+    assert e["f000"]["sigma_center_m"] == [1.0, 1.0, 1.0]
+    assert e["f000"]["sigma_center_stated_m"] == [0.01, 0.01, 0.02]

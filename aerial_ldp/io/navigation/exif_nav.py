@@ -17,12 +17,13 @@ take-off point) is never used as a height. DJI RTK sigmas
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 from pyproj import CRS
 
-from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.errors import AerialLDPWarning, DataFileError, InputError
 from aerial_ldp.io.exif import exif_dms, exif_float
 from aerial_ldp.io.navigation.heights import WGS84_3D, vertical_crs, with_heights
 from aerial_ldp.io.navigation.records import Navigation, frame_name, navigation_table
@@ -52,6 +53,15 @@ def _xmp_angles(xmp: dict, prefix: str, names: tuple[str, str, str]):
     return [float(xmp[k]) for k in keys]
 
 
+def _decimal_degrees(value) -> bool:
+    """Degrees with a fraction and zero minutes and seconds: the whole angle in one rational."""
+    try:
+        d, m, sec = (exif_float(v) for v in value)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return False
+    return d != int(d) and m == 0 and sec == 0
+
+
 def _exif_record(meta, attitude: str, vertical_given: bool):
     """(lon, lat, h, height kind, hpr, sigma_xy, sigma_z, attitude label) of one frame."""
     where = f"image `{meta.path}`"
@@ -64,6 +74,15 @@ def _exif_record(meta, attitude: str, vertical_given: bool):
                                            else 1)
     except (TypeError, ValueError, ZeroDivisionError) as error:
         raise DataFileError(f"{where}: EXIF `GPSLatitude` / `GPSLongitude`: {error}") from error
+    coarse = [k for k in ("GPSLatitude", "GPSLongitude") if k in meta.from_gdal
+              and _decimal_degrees(gps[k])]
+    if coarse:
+        # GDAL prints a rational with 6 significant digits: seconds keep millimetres,
+        # decimal degrees in the degrees' rational keep only 1e-3 deg (up to ~55 m)
+        warnings.warn(f"{where}: EXIF {' / '.join(f'`{k}`' for k in coarse)} came through "
+                      "GDAL's metadata as decimal degrees, printed to 6 significant digits "
+                      "(up to ~55 m off): read the camera's original file, or give a nav file",
+                      AerialLDPWarning, stacklevel=3)
     xmp = meta.xmp
     kind = None
     if "GPSAltitude" in gps:

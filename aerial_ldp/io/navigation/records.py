@@ -124,7 +124,8 @@ class Navigation:
         Sigmas the source lacks come from the keyword defaults; a frame
         without an attitude, a height or a sigma (and no default) is an error
         naming the source and the frame. ``sigma_min_m``: position sigmas
-        below it are raised to it, the stated ones kept in the entry as
+        the source states below it are raised to it (the keyword defaults
+        are not), the stated ones kept in the entry as
         ``sigma_center_stated_m`` (a receiver's own sigmas, an RTK fix's
         1-2 cm, say nothing of the camera's lever arm and trigger latency,
         nor of the reference map's own error).
@@ -148,9 +149,13 @@ class Navigation:
               for s in self.sigma_hpr_deg[i]]
         row = {"center_crs": np.asarray(xyz, float).tolist(), "hpr_deg": self.hpr_deg[i].tolist(),
                "sigma_center_m": [sxy, sxy, sz], "sigma_hpr_deg": sa}
-        if sigma_min_m is not None and min(sxy, sz) < sigma_min_m:
+        # only what the navigation states: a default given by the user is taken as given
+        stated = [np.isfinite(self.sigma_xy_m[i])] * 2 + [np.isfinite(self.sigma_z_m[i])]
+        if sigma_min_m is not None and any(
+                st and v < sigma_min_m for st, v in zip(stated, (sxy, sxy, sz))):
             row["sigma_center_stated_m"] = [sxy, sxy, sz]
-            row["sigma_center_m"] = [max(v, float(sigma_min_m)) for v in (sxy, sxy, sz)]
+            row["sigma_center_m"] = [max(v, float(sigma_min_m)) if st else v
+                                     for st, v in zip(stated, (sxy, sxy, sz))]
         return row
 
 
