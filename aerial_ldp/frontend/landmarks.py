@@ -296,8 +296,13 @@ def rule_failures(c: dict[str, np.ndarray], options: LandmarkOptions, gsd: float
 
 def accept_candidates(c: dict[str, np.ndarray], options: LandmarkOptions, gsd: float) -> np.ndarray:
     """Boolean mask of the candidates that pass every per-candidate rule."""
-    ok = np.ones(len(c["col"]), bool)
-    for failed in rule_failures(c, options, gsd).values():
+    return _passing(rule_failures(c, options, gsd), len(c["col"]))
+
+
+def _passing(failures: dict[str, np.ndarray], n: int) -> np.ndarray:
+    """(n,) bool: failing none of :func:`rule_failures`' masks."""
+    ok = np.ones(n, bool)
+    for failed in failures.values():
         ok &= ~failed
     return ok
 
@@ -329,7 +334,7 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     live = live[top]
     tested = {k: v[live] for k, v in c.items()}
     failures = rule_failures(tested, options, gsd)
-    accepted = live[accept_candidates(tested, options, gsd)]
+    accepted = live[_passing(failures, len(live))]
     ij = np.column_stack([c["col"][accepted], c["row"][accepted]])
     order = accepted[_spread(ij, c["texture"][accepted], shape, options.count)]
     pts = np.column_stack([c["col"][order], c["row"][order]]).astype(float)

@@ -149,13 +149,13 @@ class Navigation:
               for s in self.sigma_hpr_deg[i]]
         row = {"center_crs": np.asarray(xyz, float).tolist(), "hpr_deg": self.hpr_deg[i].tolist(),
                "sigma_center_m": [sxy, sxy, sz], "sigma_hpr_deg": sa}
-        # only what the navigation states: a default given by the user is taken as given
-        stated = [np.isfinite(self.sigma_xy_m[i])] * 2 + [np.isfinite(self.sigma_z_m[i])]
-        if sigma_min_m is not None and any(
-                st and v < sigma_min_m for st, v in zip(stated, (sxy, sxy, sz))):
-            row["sigma_center_stated_m"] = [sxy, sxy, sz]
-            row["sigma_center_m"] = [max(v, float(sigma_min_m)) if st else v
-                                     for st, v in zip(stated, (sxy, sxy, sz))]
+        if sigma_min_m is not None:
+            # only what the navigation states: a default given by the user is taken as given
+            stated = np.isfinite([self.sigma_xy_m[i]] * 2 + [self.sigma_z_m[i]])
+            used = [max(v, float(sigma_min_m)) if st else v
+                    for st, v in zip(stated, row["sigma_center_m"])]
+            if used != row["sigma_center_m"]:
+                row["sigma_center_stated_m"], row["sigma_center_m"] = row["sigma_center_m"], used
         return row
 
 
