@@ -147,7 +147,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         synth_seeds=(0, 1, 2, 3, 4, 5), wide: bool = True, min_distance_px: int = 40,
         ld_prior: bool = False, oracle: bool = False) -> dict:
     from data_synth.another_date import permanent_landmarks
-    from pipelines.real_pairs import ngi_cases, odm_cases, s2_cases, synthetic_cases
+    from pipelines.real_odm import odm_cases
+    from pipelines.real_pairs import ngi_cases, s2_cases, synthetic_cases
 
     cv2.setNumThreads(1)
     out = {"pairs": {}, "priors": {k: {"sigma_m": v[0], "sigma_deg": v[1]} for k, v in PRIORS.items()}}

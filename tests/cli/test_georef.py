@@ -208,7 +208,7 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     # ../shared/real/orthority_ngi_qb2/odm, read in place: the frame as the drone wrote it
     # (distorted; a GDAL TIFF with its EXIF and DJI XMP), OpenSfM's reconstruction.json as
     # the camera file, the EXIF prior; the reference: the mosaic of the flight's other frames
-    from pipelines.real_pairs import write_odm_reference
+    from pipelines.real_odm import write_odm_reference
     from tests.real_data import real_dir
 
     real = write_odm_reference("0136", tmp_path / "mosaic.tif", real_dir())
