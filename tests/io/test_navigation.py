@@ -45,6 +45,38 @@ def _geo_txt(path, header, xyz):
     return path
 
 
+def _csv(path, xyz, *, lonlat=False, opk=False, prj=None):
+    """An Orthority-style CSV: comma separated with OPK, space separated and quoted with RPY."""
+    pos = "latitude,longitude,altitude" if lonlat else "x,y,z"
+    att = "omega,phi,kappa" if opk else "roll,pitch,yaw"
+    rows = []
+    for n, p, h in zip(NAMES, xyz, HPR):
+        p = [p[1], p[0], p[2]] if lonlat else p
+        a = _opk_at(p, h) if opk else [h[2], h[1], h[0]]
+        rows.append([f"{n}.jpg", *map(repr, map(float, p)), *map(repr, map(float, a))])
+    if opk:
+        text = "\n".join([f"filename,{pos},{att}"] + [",".join(r) for r in rows])
+    else:
+        head = ["filename", *pos.split(","), *att.split(","), "camera"]
+        text = "\n".join([" ".join(f"'{h}'" for h in head)]
+                         + [" ".join(r) + " 'one camera'" for r in rows])
+    path.write_text(text + "\n")
+    if prj:
+        path.with_suffix(".prj").write_text(prj)
+    return path
+
+
+def _opk_at(xyz_crs, hpr_deg):
+    """Omega, phi, kappa (deg, CRS grid at the camera) of heading/pitch/roll at the camera,
+    as the OPK exports compute them (:func:`aerial_ldp.geo.pose.geodetic_pose`)."""
+    from aerial_ldp.camera import Pose, rotation_from_heading_pitch_roll
+    from aerial_ldp.geo.pose import geodetic_pose
+
+    R = rotation_from_heading_pitch_roll(hpr_deg, degrees=True)
+    at = LocalFrame(CRS, np.asarray(xyz_crs, float))
+    return np.degrees(geodetic_pose(Pose(R, np.zeros(3)), at).omega_phi_kappa)
+
+
 def _jpegs(tmp_path, **kwargs):
     paths = []
     for n, p, h in zip(NAMES, _lonlat(), HPR):
@@ -85,13 +117,24 @@ def test_nav_every_source_gives_the_same_priors(tmp_path):
         "geo.txt lon/lat": read_geo_txt(_geo_txt(tmp_path / "geo3.txt", "EPSG:4326", _lonlat())),
         "exif": read_exif_nav(_jpegs(tmp_path)),
         "exif of GDAL TIFFs": read_exif_nav(_gdal_tiffs(_jpegs(tmp_path))),
+        "csv x, y, z, omega, phi, kappa (.prj)": read_nav(_csv(tmp_path / "opk.csv", UTM,
+                                                              opk=True, prj=CRS)),
+        "csv x, y, z, roll, pitch, yaw (--nav-crs)": read_nav(_csv(tmp_path / "rpy.csv", UTM),
+                                                              crs=CRS),
+        "csv latitude, longitude, altitude, roll, pitch, yaw": read_nav(
+            _csv(tmp_path / "lla.csv", _lonlat(), lonlat=True)),
     }
     for label, table in tables.items():
         c, hpr = _centres(table)
         # EXIF stores seconds of arc as rationals over 1e7: ~3 mm
         np.testing.assert_allclose(c, expect_c, atol=5e-3, err_msg=label)
-        np.testing.assert_allclose(hpr, HPR, atol=1e-9, err_msg=label)
+        # omega, phi, kappa: through the grid axes at the camera (differenced over 1 m)
+        np.testing.assert_allclose(hpr, HPR, atol=1e-7 if "omega" in label else 1e-9,
+                                   err_msg=label)
     assert tables["exif"].attitude == "gimbal"
+    # the grid convergence 70 km east of the central meridian at 37 N: kappa holds it
+    opk = _opk_at(UTM[0], HPR[0])
+    assert 0.3 < abs(((-opk[2] - HPR[0][0]) + 180) % 360 - 180) < 0.6
 
 
 def test_nav_exif_of_real_dji_frames_is_near_their_opensfm_poses():

@@ -1,6 +1,7 @@
 """The navigation of a flight: the one reader of the frames' priors, from every source users have.
 
-nav.json, ODM geo.txt / CSV, or the EXIF GPS + XMP attitude of the frames.
+nav.json, ODM geo.txt, a CSV with a header (Orthority's exterior parameters),
+or the EXIF GPS + XMP attitude of the frames.
 Every reader returns a :class:`Navigation`: per frame a position in the
 source's CRS, an attitude (heading, pitch, roll in this package's convention,
 degrees) and accuracies where the source gives them; :meth:`Navigation.entries`
@@ -17,6 +18,8 @@ One module per source, each with its units and conventions in its docstring
 * ``nav_json``: this package's ``nav.json`` (:func:`read_nav_json`);
 * ``geo_txt``: OpenDroneMap's ``geo.txt`` and CSVs of its layout
   (:func:`read_geo_txt`);
+* ``nav_csv``: a CSV whose header names its columns, Orthority's
+  exterior-parameter CSV (:func:`read_nav_csv`);
 * ``exif_nav``: the EXIF GPS and XMP attitude of the frames
   (:func:`read_exif_nav`);
 
@@ -33,22 +36,25 @@ from aerial_ldp.errors import InputError
 from aerial_ldp.io.navigation.exif_nav import ATTITUDE_SOURCES, read_exif_nav
 from aerial_ldp.io.navigation.geo_txt import read_geo_txt
 from aerial_ldp.io.navigation.heights import HEIGHT_REFERENCES, vertical_crs, with_heights
+from aerial_ldp.io.navigation.nav_csv import is_nav_csv, read_nav_csv
 from aerial_ldp.io.navigation.nav_json import read_nav_json
 from aerial_ldp.io.navigation.records import Navigation, frame_name
 
-__all__ = ["Navigation", "read_nav", "read_geo_txt", "read_nav_json", "read_exif_nav", "frame_name",
+__all__ = ["Navigation", "read_nav", "read_geo_txt", "read_nav_csv", "read_nav_json", "read_exif_nav", "frame_name",
            "HEIGHT_REFERENCES", "ATTITUDE_SOURCES"]
 
 
 def read_nav(nav=None, frames=(), *, height_reference: str | None = None,
-                    attitude: str = "gimbal") -> Navigation:
+             attitude: str = "gimbal", crs=None) -> Navigation:
     """The navigation of a batch from whichever source the user has.
 
     Parameters
     ----------
     nav : path or None
-        ``.json``: :func:`read_nav_json`; ``.txt`` / ``.csv``: :func:`read_geo_txt`;
-        None: the EXIF GPS and XMP attitude of ``frames`` (:func:`read_exif_nav`).
+        ``.json``: :func:`read_nav_json`; ``.txt`` / ``.csv``: :func:`read_nav_csv`
+        when its first line is a header naming a frame and a position column,
+        else :func:`read_geo_txt`; None: the EXIF GPS and XMP attitude of
+        ``frames`` (:func:`read_exif_nav`).
     frames : sequence of path
         The frames (only read when ``nav`` is None).
     height_reference : str, optional
@@ -59,14 +65,30 @@ def read_nav(nav=None, frames=(), *, height_reference: str | None = None,
     attitude : {"gimbal", "body"}
         For the EXIF source only; anything but the default with a nav file
         is an error.
+    crs : CRS-like, optional
+        The CRS of a CSV's positions when no ``.prj`` lies beside it
+        (:func:`read_nav_csv`); the other sources state their own, and
+        giving one for them is an error.
     """
     if nav is None:
+        if crs is not None:
+            raise InputError(f"`crs` {crs!r} applies to a CSV navigation file; EXIF positions "
+                             "are WGS 84")
         return read_exif_nav(frames, height_reference=height_reference, attitude=attitude)
     path = Path(nav)
     if attitude != "gimbal":
         raise InputError(f"`attitude` {attitude!r} applies to EXIF / XMP navigation, not to "
                          f"`{path}`")
-    table = read_geo_txt(path) if path.suffix.lower() in {".txt", ".csv"} else read_nav_json(path)
+    table_csv = path.suffix.lower() in {".txt", ".csv"} and path.is_file() and is_nav_csv(path)
+    if crs is not None and not table_csv:
+        raise InputError(f"`crs` {crs!r} applies to a CSV with a header; `{path}` states its "
+                         "own CRS")
+    if table_csv:
+        table = read_nav_csv(path, crs=crs)
+    elif path.suffix.lower() in {".txt", ".csv"}:
+        table = read_geo_txt(path)
+    else:
+        table = read_nav_json(path)
     if height_reference is None:
         return table
     vertical = vertical_crs(height_reference, f"`{path}`")

@@ -1,0 +1,240 @@
+"""A CSV of frames with a header naming its columns (Orthority's exterior parameters and their kin).
+
+One row per frame; comma, semicolon, tab or space separated (sniffed), values
+optionally quoted; the header's names are case-insensitive and a leading
+``#`` is read past. Columns:
+
+* ``filename`` (or ``image``, ``imagename``, ``label``, ``photoid``,
+  ``name``): the frame, with or without its extension (the stem is its key);
+* the position: ``x, y, z`` in the file's CRS (a ``.prj`` beside the file,
+  WKT, PROJ string or ``EPSG:code``, as Orthority and ESRI keep it; or the
+  ``crs`` argument, ``aerial-ldp georef --nav-crs``), or ``latitude,
+  longitude, altitude`` in degrees on WGS 84 with ellipsoidal heights (as
+  Orthority reads them; ``--height-reference`` for another vertical datum);
+* the attitude: ``omega, phi, kappa`` in degrees, the PATB angles of
+  Orthority, Metashape and Pix4D (camera x right, y up, z back, to the grid
+  of the projected CRS at the camera: kappa holds the grid convergence), or
+  ``roll, pitch, yaw`` in degrees as Orthority, OpenDroneMap and Pix4D
+  define them (a body x forward = image top, y right, z down, in local
+  north-east-down: yaw 0 = image top to true north, pitch 0 = nadir) --
+  this package's roll, pitch and heading;
+* accuracies (optional, 1 sigma): ``sigma_xy_m``, ``sigma_z_m``,
+  ``sigma_hpr_deg``, as nav.json names them;
+* ``camera`` (optional): the camera's id; a batch has one camera, so the
+  rows must name one.
+
+Omega/phi/kappa with a latitude/longitude position is refused (the angles
+refer to a projected grid the file does not give), and so are a file
+without a header (Orthority's legacy column order cannot be told from a
+geo.txt) and angles in radians (give degrees). Other columns are read past,
+with a warning naming them.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (a navigation prior of every frame).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+from pyproj import CRS
+
+from aerial_ldp.camera import heading_pitch_roll, rotation_from_omega_phi_kappa
+from aerial_ldp.errors import AerialLDPWarning, DataFileError, InputError
+from aerial_ldp.geo.crs import enu_from_grid_at
+from aerial_ldp.geo.frame import LocalFrame
+from aerial_ldp.io.navigation.records import Navigation, frame_name, navigation_table
+
+__all__ = ["read_nav_csv", "is_nav_csv"]
+
+_NAME_KEYS = ("filename", "image", "imagename", "image_name", "label", "photoid", "name")
+_XYZ = ("x", "y", "z")
+_LLA = ("latitude", "longitude", "altitude")
+_OPK = ("omega", "phi", "kappa")
+_RPY = ("roll", "pitch", "yaw")
+_SIGMAS = ("sigma_xy_m", "sigma_z_m", "sigma_hpr_deg")
+_CAMERA = "camera"
+# the WGS 84 of a latitude/longitude table: 2-D, so that a height reference can be put under it
+_LLA_CRS = "EPSG:4326"
+
+
+def _header_names(line: str) -> list[str]:
+    text = line.strip().lstrip("#").strip()
+    return [t.strip("'\"").strip().lower() for t in re.split(r"[,;\t ]+", text) if t.strip("'\"")]
+
+
+def is_nav_csv(path: str | os.PathLike) -> bool:
+    """Whether the first non-empty line of ``path`` is a header naming a frame and a position."""
+    with open(path, encoding="utf-8-sig") as f:
+        for line in f:
+            if line.strip():
+                names = set(_header_names(line))
+                return bool(names & set(_NAME_KEYS)) and (set(_XYZ) <= names
+                                                          or set(_LLA) <= names)
+    return False
+
+
+def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int]]:
+    lines = path.read_text(encoding="utf-8-sig").splitlines()
+    numbered = [(i, s) for i, s in enumerate(lines, start=1) if s.strip()]
+    if not numbered:
+        raise DataFileError(f"`{path}` is empty")
+    (head_no, head), rest = numbered[0], numbered[1:]
+    head = head.strip().lstrip("#").strip()
+    sample = "\n".join([head] + [s for _, s in rest[:50]])
+    try:
+        dialect = csv.Sniffer().sniff(sample, delimiters=",;\t ")
+    except csv.Error:  # rows of unequal length (reported below, with their line): the header's
+        delimiter = next((c for c in ",;\t" if c in head), " ")
+        quote = "'" if head.startswith("'") else '"'
+        dialect = type("HeaderDialect", (csv.excel,), {"delimiter": delimiter,
+                                                        "quotechar": quote})
+    dialect.skipinitialspace = dialect.delimiter != " "
+    names = [n.strip().lower() for n in next(csv.reader([head], dialect=dialect))]
+    rows, numbers = [], []
+    for number, line in rest:
+        if line.lstrip().startswith("#"):
+            continue
+        fields = [f.strip() for f in next(csv.reader([line.strip()], dialect=dialect))]
+        if dialect.delimiter == " ":
+            fields = [f for f in fields if f]  # runs of spaces align the columns
+        if len(fields) != len(names):
+            raise DataFileError(f"`{path}` line {number}: {len(fields)} fields, the header "
+                                f"names {len(names)} ({', '.join(names)})")
+        rows.append(fields)
+        numbers.append(number)
+    if not rows:
+        raise DataFileError(f"`{path}` has a header and no frames")
+    return names, rows, numbers
+
+
+def _file_crs(path: Path, crs, geographic: bool) -> CRS | None:
+    """The CRS the file's positions are in: ``crs``, else the ``.prj`` beside it (None: neither)."""
+    prj = path.with_suffix(".prj")
+    stated = []
+    if crs is not None:
+        try:
+            stated.append(("`crs`", CRS.from_user_input(crs)))
+        except Exception as error:  # pyproj.exceptions.CRSError
+            raise InputError(f"`crs` {crs!r} is not a CRS: {error}") from error
+    if prj.is_file():
+        try:
+            stated.append((f"`{prj}`", CRS.from_user_input(prj.read_text().strip())))
+        except Exception as error:  # pyproj.exceptions.CRSError
+            raise DataFileError(f"`{prj}` is not a CRS (WKT, PROJ or EPSG:code): {error}") from error
+    if len(stated) == 2 and not stated[0][1].equals(stated[1][1]):
+        raise InputError(f"`{path}`: `crs` {crs!r} and `{prj}` ({stated[1][1].name}) differ; "
+                         "give one or the other")
+    if not stated:
+        return None
+    where, found = stated[0]
+    if geographic and not found.is_geographic:
+        raise InputError(f"`{path}`: latitude/longitude positions, but {where} is "
+                         f"{found.name}, not a geographic CRS")
+    if not geographic and found.is_geographic:
+        raise InputError(f"`{path}`: x, y, z positions need a projected CRS; {where} is "
+                         f"{found.name} (name the columns latitude, longitude, altitude)")
+    return found
+
+
+def _hpr_from_opk(crs: CRS, xyz: np.ndarray, opk_deg: np.ndarray) -> np.ndarray:
+    """(N, 3) heading, pitch, roll (deg, local NED at each camera) from grid omega/phi/kappa."""
+    wkt = crs.to_wkt()
+    out = np.empty_like(opk_deg)
+    for i, (p, a) in enumerate(zip(xyz, opk_deg)):  # a few frames per file, not a hot path
+        z = p[2] if np.isfinite(p[2]) else 0.0
+        at = np.array([p[0], p[1], z])
+        R_enu_from_grid = enu_from_grid_at(LocalFrame(wkt, at), at)
+        R_cam_from_grid = rotation_from_omega_phi_kappa(a, degrees=True)
+        out[i] = heading_pitch_roll(R_cam_from_grid @ R_enu_from_grid.T, degrees=True)
+    return out
+
+
+def read_nav_csv(path: str | os.PathLike, *, crs=None) -> Navigation:
+    """A CSV of frames with a header (:mod:`aerial_ldp.io.navigation.nav_csv`).
+
+    Parameters
+    ----------
+    path : path
+    crs : CRS-like, optional
+        The CRS of the positions, for a file without a ``.prj`` beside it
+        (x, y, z: projected; latitude, longitude: geographic, default WGS 84).
+
+    Raises
+    ------
+    DataFileError, InputError
+        One line naming the file (and the line or column) for a missing
+        column, a bad value, a CRS that is missing or disagrees, several
+        cameras, OPK angles with a latitude/longitude position.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataFileError(f"navigation file `{path}` does not exist")
+    names, rows, numbers = _read_rows(path)
+    col = {n: i for i, n in enumerate(names)}
+    if len(col) != len(names):
+        raise DataFileError(f"`{path}`: a column is named twice ({', '.join(names)})")
+    name_key = next((k for k in _NAME_KEYS if k in col), None)
+    has_xyz, has_lla = set(_XYZ) <= set(col), set(_LLA) <= set(col)
+    has_opk, has_rpy = set(_OPK) <= set(col), set(_RPY) <= set(col)
+    if name_key is None or not (has_xyz or has_lla) or not (has_opk or has_rpy):
+        raise DataFileError(
+            f"`{path}`: the header must name the frame ({' or '.join(_NAME_KEYS[:2])}), a "
+            "position (x, y, z or latitude, longitude, altitude) and an attitude (omega, phi, "
+            f"kappa or roll, pitch, yaw); it names {', '.join(names)}")
+    if has_xyz and has_lla or has_opk and has_rpy:
+        raise DataFileError(f"`{path}`: two positions or two attitudes ({', '.join(names)}); "
+                            "keep one")
+    if has_lla and has_opk:
+        raise DataFileError(f"`{path}`: omega, phi, kappa refer to a projected grid, but the "
+                            "positions are latitude/longitude: give x, y, z in that CRS (with "
+                            "its .prj), or roll, pitch, yaw")
+    pos_keys, att_keys = (_XYZ if has_xyz else _LLA), (_OPK if has_opk else _RPY)
+    read = {name_key, *pos_keys, *att_keys, *_SIGMAS, _CAMERA}
+    ignored = [n for n in names if n not in read]
+    if ignored:
+        warnings.warn(f"`{path}`: column(s) {', '.join(ignored)} not read", AerialLDPWarning,
+                      stacklevel=2)
+    if _CAMERA in col:
+        cameras = sorted({r[col[_CAMERA]] for r in rows} - {""})
+        if len(cameras) > 1:
+            raise DataFileError(f"`{path}`: {len(cameras)} cameras ({', '.join(cameras)}); a "
+                                "batch has one camera: georeference each camera's frames apart")
+
+    def numbers_of(keys) -> np.ndarray:
+        out = np.full((len(rows), len(keys)), np.nan)
+        for j, key in enumerate(keys):
+            if key not in col:
+                continue
+            for i, r in enumerate(rows):
+                text = r[col[key]]
+                try:
+                    out[i, j] = float(text) if text else np.nan
+                except ValueError:
+                    raise DataFileError(f"`{path}` line {numbers[i]}: {key} {text!r} is not "
+                                        "a number") from None
+        return out
+
+    pos, att = numbers_of(pos_keys), numbers_of(att_keys)
+    file_crs = _file_crs(path, crs, geographic=has_lla)
+    if has_lla:
+        file_crs = file_crs or CRS.from_user_input(_LLA_CRS)
+        pos = pos[:, [1, 0, 2]]  # always_xy: longitude first
+    elif file_crs is None:
+        raise InputError(f"`{path}`: x, y, z with no CRS: put it in `{path.with_suffix('.prj').name}` "
+                         "beside the file (WKT, PROJ or EPSG:code), or give `--nav-crs`")
+    if has_opk:
+        hpr = _hpr_from_opk(file_crs, pos, att)
+    else:
+        hpr = att[:, [2, 1, 0]]  # roll, pitch, yaw -> heading, pitch, roll
+    sig = numbers_of(_SIGMAS)
+    shpr = np.repeat(sig[:, 2:3], 3, axis=1)
+    frames = [frame_name(r[col[name_key]]) for r in rows]
+    return navigation_table(path, file_crs, frames, pos, hpr, sig[:, 0], sig[:, 1], shpr,
+                            attitude="csv")
