@@ -19,10 +19,16 @@ from aerial_ldp.errors import AerialLDPError
 @click.option("--camera", "camera", required=True, type=click.Path(dir_okay=False),
               help="Camera file: camera.json (pinhole, or COLMAP model + params, or OpenCV "
                    "camera_matrix + dist_coeffs), OpenCV calibration YAML/XML/JSON, COLMAP "
-                   "cameras.txt, or a frame (approximate camera from its EXIF).")
+                   "cameras.txt, OpenSfM / ODM cameras.json or reconstruction.json, "
+                   "Orthority interior parameters (YAML), or a frame (approximate camera from "
+                   "its EXIF).")
 @click.option("--nav", "nav", default=None, type=click.Path(dir_okay=False),
-              help="Navigation priors: nav.json or ODM geo.txt / CSV. Default: the frames' "
-                   "EXIF GPS and XMP attitude.")
+              help="Navigation priors: nav.json, ODM geo.txt, or a CSV with a header "
+                   "(Orthority's: filename, x y z or latitude longitude altitude, omega phi "
+                   "kappa or roll pitch yaw). Default: the frames' EXIF GPS and XMP attitude.")
+@click.option("--nav-crs", default=None, metavar="CRS",
+              help="CRS of a navigation CSV's x, y, z when no .prj lies beside it "
+                   "(e.g. EPSG:32651).")
 @click.option("--height-reference", default=None, metavar="ellipsoidal|EPSG:CODE",
               help="How navigation heights are to be read: 'ellipsoidal' or a vertical CRS "
                    "(e.g. EPSG:5773, EGM96). Required for EXIF altitudes above sea level.")
@@ -73,7 +79,7 @@ from aerial_ldp.errors import AerialLDPError
 @progress_opt
 @no_progress_opt
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
+def georef(frames, landmarks, camera, nav, nav_crs, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
            nav_sigma_min_m, out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, compress,
            cog, gdal_threads, fsync, match_config, similarity, match_resolution, seed, force, dem_nodata,
            worker_timeout, progress, as_json):
@@ -102,7 +108,7 @@ def georef(frames, landmarks, camera, nav, height_reference, attitude, nav_sigma
         match_options = match_settings(match_config, similarity, match_resolution)
         options = GeorefOptions(seed=seed, crs=crs, ortho_gsd=ortho_gsd, write_ortho=not no_ortho,
                                 compare_colmap=compare_colmap, height_reference=height_reference,
-                                attitude=attitude, nav_sigma_m=nav_sigma_m,
+                                attitude=attitude, nav_crs=nav_crs, nav_sigma_m=nav_sigma_m,
                                 nav_sigma_deg=nav_sigma_deg, nav_sigma_min_m=nav_sigma_min_m,
                                 dem_nodata=dem_nodata,
                                 compress=compress, cog=cog, gdal_threads=gdal_threads,

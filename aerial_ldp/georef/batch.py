@@ -155,7 +155,7 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     dem = None if dem is None else _absolute(dem)
     cam = camera if isinstance(camera, Camera) else read_camera(_absolute(camera))
     navigation = read_nav(nav, frames, height_reference=options.height_reference,
-                          attitude=options.attitude)
+                          attitude=options.attitude, crs=options.nav_crs)
     local = _make_local_frame(str(landmarks), navigation.local_frame, options.crs)
     # fail the batch early (not per frame) if the database or the DEM is unusable
     crs_wkt = LocalFrame.from_dict(local).pyproj_crs.to_wkt()

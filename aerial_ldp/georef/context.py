@@ -54,6 +54,10 @@ class GeorefOptions:
     attitude : {"gimbal", "body"}
         EXIF / XMP navigation: the gimbal's (the camera's) or the airframe's
         attitude.
+    nav_crs : CRS-like, optional
+        The CRS of a navigation CSV's positions when no ``.prj`` lies beside
+        it (:func:`aerial_ldp.io.navigation.read_nav_csv`); an error with a
+        source that states its own CRS.
     nav_sigma_m, nav_sigma_deg : float, optional
         Prior position (m) and attitude (deg) accuracies for the frames whose
         navigation gives none (EXIF, a geo.txt without accuracies); a frame
@@ -98,6 +102,7 @@ class GeorefOptions:
     matcher: str = "aerial_ldp.frontend.match:match_frame"
     height_reference: str | None = None
     attitude: str = "gimbal"
+    nav_crs: str | None = None
     nav_sigma_m: float | None = None
     nav_sigma_deg: float | None = None
     nav_sigma_min_m: float | None = 1.0

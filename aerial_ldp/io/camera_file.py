@@ -23,6 +23,11 @@ Formats (docs/inputs.md, "Camera files"):
   if ``focal_x != focal_y``), ``brown`` -> FULL_OPENCV (OpenSfM's Brown
   model is OpenCV's ``k1, k2, p1, p2, k3``); the fisheye, dual and spherical
   projections are refused.
+* Orthority's interior parameters (``.yaml``: camera id -> ``type``,
+  ``im_size``, ``focal_len``, ``sensor_size``, ``cx``, ``cy`` and the
+  distortion coefficients; or the ``camera`` section of a legacy
+  simple-ortho ``config.yaml``): ``pinhole`` -> PINHOLE, ``brown`` /
+  ``opencv`` -> OPENCV's coefficients (FULL_OPENCV); ``fisheye`` is refused.
 * A JPEG / TIFF frame: EXIF focal length with the sensor resolution or the
   35 mm equivalent; **approximate** (no calibration: principal point at the
   centre, no distortion).
@@ -48,7 +53,7 @@ from aerial_ldp.camera import CAMERA_MODELS, Camera
 from aerial_ldp.errors import DataFileError, InputError
 
 __all__ = ["CameraSource", "read_camera", "read_camera_file", "camera_from_opencv",
-           "camera_from_opensfm", "camera_from_exif", "read_colmap_cameras_txt"]
+           "camera_from_opensfm", "camera_from_orthority", "camera_from_exif", "read_colmap_cameras_txt"]
 
 _IMAGE_SUFFIXES = {".jpg", ".jpeg", ".tif", ".tiff"}
 _OPENCV_DIST_KEYS = ("dist_coeffs", "distortion_coefficients", "distortion_coeffs")
@@ -73,7 +78,7 @@ class CameraSource:
     camera : Camera
     format : str
         ``"camera.json"``, ``"opencv-json"``, ``"opencv-filestorage"``,
-        ``"colmap-cameras.txt"``, ``"opensfm"`` or ``"exif"``.
+        ``"colmap-cameras.txt"``, ``"opensfm"``, ``"orthority"`` or ``"exif"``.
     approximate : bool
         True for a camera guessed from EXIF (not a calibration).
     note : str
@@ -217,6 +222,98 @@ def _from_opensfm(d, path: Path) -> CameraSource:
         raise _fail(path, f"camera {key!r} must be an object (projection_type, width, ...)")
     try:
         return CameraSource(camera_from_opensfm(cam, where=f"camera {key!r}"), "opensfm")
+    except InputError as error:
+        raise _fail(path, str(error)) from error
+
+
+# Orthority's distortion coefficients per camera type (its interior parameter format)
+_ORTHORITY_DIST = {
+    "pinhole": (),
+    "brown": ("k1", "k2", "p1", "p2", "k3"),
+    "opencv": ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tx", "ty"),
+}
+# ``alpha`` scales Orthority's undistorted ortho source; it is not part of the camera
+_ORTHORITY_KEYS = {"type", "im_size", "focal_len", "sensor_size", "cx", "cy", "alpha"}
+
+
+def _pair(value, what: str, where: str) -> np.ndarray:
+    v = np.asarray(value, dtype=float).ravel()
+    if v.size == 1:
+        v = np.repeat(v, 2)
+    if v.size != 2 or not np.all(np.isfinite(v)) or np.any(v <= 0):
+        raise InputError(f"{where}: `{what}` must be one or two positive numbers, got {value!r}")
+    return v
+
+
+def camera_from_orthority(d: dict, *, where: str = "camera") -> Camera:
+    """Camera from one camera of Orthority's interior parameters.
+
+    ``im_size`` is ``[width, height]``; ``focal_len`` (one value or
+    ``[x, y]``) is in the units of ``sensor_size`` ``[width, height]``, or,
+    without it, normalised by ``max(width, height)``; ``cx, cy`` are the
+    principal point's offsets in OpenSfM's normalised image coordinates
+    (this package's principal point is ``w / 2 + cx * max(w, h)``, as for
+    :func:`camera_from_opensfm`).
+    """
+    kind = d.get("type")
+    if kind not in _ORTHORITY_DIST:
+        raise InputError(f"{where}: `type` {kind!r} cannot be honoured (supported: "
+                         f"{', '.join(_ORTHORITY_DIST)})")
+    names = _ORTHORITY_DIST[kind]
+    missing = [k for k in ("im_size", "focal_len") if k not in d]
+    if missing:
+        raise InputError(f"{where}: {kind} camera lacks {', '.join(map(repr, missing))}")
+    unknown = sorted(set(d) - _ORTHORITY_KEYS - set(names))
+    if unknown:
+        raise InputError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))} of a {kind} "
+                         "camera")
+    try:
+        w, h = (int(v) for v in d["im_size"])
+        focal = _pair(d["focal_len"], "focal_len", where)
+        size = max(w, h)
+        scale = (np.array([w, h]) / _pair(d["sensor_size"], "sensor_size", where)
+                 if d.get("sensor_size") is not None else np.array([size, size]))
+        fx, fy = focal * scale
+        cx, cy = w / 2 + float(d.get("cx", 0.0)) * size, h / 2 + float(d.get("cy", 0.0)) * size
+        dist = [float(d.get(k, 0.0)) for k in names]
+    except (TypeError, ValueError) as error:
+        raise InputError(f"{where}: {error}") from error
+    # OpenCV's matrix has the centre of the top-left pixel at (0, 0)
+    K = [[fx, 0.0, cx - 0.5], [0.0, fy, cy - 0.5], [0.0, 0.0, 1.0]]
+    return camera_from_opencv(w, h, K, dist, where=where)
+
+
+def _orthority_cameras(path: Path) -> dict | None:
+    """The cameras of an Orthority interior parameter YAML (or of a legacy simple-ortho
+    ``config.yaml``'s ``camera`` section); None: not such a file (a cv::FileStorage one)."""
+    import yaml
+
+    text = path.read_text(encoding="utf-8-sig")
+    if text.lstrip().startswith("%YAML"):  # cv::FileStorage's header
+        return None
+    try:
+        d = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return None
+
+    def is_camera(v) -> bool:
+        return isinstance(v, dict) and "type" in v and "im_size" in v
+
+    if not isinstance(d, dict) or not d:
+        return None
+    if is_camera(d.get("camera")):  # simple-ortho's config.yaml: the camera is named inside
+        cam = dict(d["camera"])
+        return {str(cam.pop("name", "camera")): cam}
+    return d if all(is_camera(v) for v in d.values()) else None
+
+
+def _from_orthority(cameras: dict, path: Path) -> CameraSource:
+    if len(cameras) != 1:
+        raise _fail(path, f"holds {len(cameras)} cameras ({', '.join(map(repr, cameras))}): "
+                          "a flight's frames share one camera; keep that one")
+    (key, cam), = cameras.items()
+    try:
+        return CameraSource(camera_from_orthority(cam, where=f"camera {key!r}"), "orthority")
     except InputError as error:
         raise _fail(path, str(error)) from error
 
@@ -385,8 +482,9 @@ def read_camera_file(path: str | os.PathLike, *, camera_id: int | None = None) -
     ----------
     path : path
         ``.json`` (camera.json, OpenCV JSON, cv::FileStorage JSON, OpenSfM
-        cameras.json or reconstruction.json), ``.yaml``
-        / ``.yml`` / ``.xml`` (cv::FileStorage), ``.txt`` (COLMAP
+        cameras.json or reconstruction.json), ``.yaml`` / ``.yml``
+        (Orthority's interior parameters, else cv::FileStorage), ``.xml``
+        (cv::FileStorage), ``.txt`` (COLMAP
         cameras.txt), ``.jpg`` / ``.tif`` (EXIF, approximate).
     camera_id : int, optional
         Which camera of a ``cameras.txt`` holding several.
@@ -397,6 +495,10 @@ def read_camera_file(path: str | os.PathLike, *, camera_id: int | None = None) -
     suffix = path.suffix.lower()
     if suffix in _IMAGE_SUFFIXES:
         return camera_from_exif(path)
+    if suffix in {".yaml", ".yml"}:
+        cameras = _orthority_cameras(path)
+        if cameras is not None:
+            return _from_orthority(cameras, path)
     if suffix in {".yaml", ".yml", ".xml"}:
         return _from_filestorage(path)
     if suffix == ".txt":

@@ -226,14 +226,18 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
                   QgsProcessingParameterFile("LANDMARKS", "Landmark database",
                                              extension="geojson")))
         add(_help("Camera file: camera.json, OpenCV calibration (JSON, YAML, XML), COLMAP "
-                  "cameras.txt, OpenSfM / ODM cameras.json or reconstruction.json, or a frame "
-                  "(an approximate camera from its EXIF).",
+                  "cameras.txt, OpenSfM / ODM cameras.json or reconstruction.json, Orthority "
+                  "interior parameters (YAML), or a frame (an approximate camera from its EXIF).",
                   QgsProcessingParameterFile("CAMERA", "Camera", fileFilter=CAMERA_FILES)))
-        add(_help("Navigation prior of every frame: nav.json, or ODM geo.txt / CSV. Not set: "
-                  "the frames' own EXIF GPS and XMP attitude (a DJI frame: give "
-                  "HEIGHT_REFERENCE and NAV_SIGMA_DEG).",
+        add(_help("Navigation prior of every frame: nav.json, ODM geo.txt, or a CSV with a "
+                  "header (Orthority's: filename, x y z or latitude longitude altitude, omega "
+                  "phi kappa or roll pitch yaw). Not set: the frames' own EXIF GPS and XMP "
+                  "attitude (a DJI frame: give HEIGHT_REFERENCE and NAV_SIGMA_DEG).",
                   QgsProcessingParameterFile("NAV", "Navigation", fileFilter=NAV_FILES,
                                              optional=True)))
+        add(_help("CRS of a navigation CSV's x, y, z when no .prj lies beside it.",
+                  QgsProcessingParameterCrs("NAV_CRS", "Navigation CSV CRS", optional=True),
+                  advanced=True))
         add(_help("How navigation heights are read: 'ellipsoidal' or a vertical CRS (e.g. "
                   "EPSG:5773, EGM96). Required for EXIF altitudes above sea level.",
                   QgsProcessingParameterString("HEIGHT_REFERENCE", "Height reference",
@@ -316,6 +320,9 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
         nav = self._file(parameters, "NAV", context)
         if nav:
             args += ["--nav", nav]
+        nav_crs = self.parameterAsCrs(parameters, "NAV_CRS", context)
+        if nav_crs.isValid():
+            args += ["--nav-crs", nav_crs.authid() or nav_crs.toWkt()]
         height_reference = self.parameterAsString(parameters, "HEIGHT_REFERENCE", context)
         if height_reference:
             args += ["--height-reference", height_reference]

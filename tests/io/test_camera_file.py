@@ -152,6 +152,56 @@ def test_camera_opensfm_projects_as_opensfm_does(tmp_path, cam, model):
         np.testing.assert_allclose(uv, expect, atol=1e-9)
 
 
+# the "Brown camera" of Orthority's interior parameter format (docs/file_formats/oty_int.rst)
+_OTY_BROWN = {"type": "brown", "im_size": [400, 300], "focal_len": 0.8333, "cx": -0.01,
+              "cy": 0.02, "k1": -0.25, "k2": 0.2, "p1": 0.01, "p2": 0.01, "k3": -0.1}
+
+
+@pytest.mark.parametrize("cam, model", [
+    (_OTY_BROWN, "FULL_OPENCV"),
+    ({"type": "pinhole", "im_size": [150, 200], "focal_len": 120.0, "sensor_size": [75.0, 100.0],
+      "cx": -0.01, "cy": 0.02}, "PINHOLE"),
+    ({"type": "opencv", "im_size": [400, 300], "focal_len": [0.8, 0.81], "k1": -0.2, "k2": 0.05,
+      "p1": 0.001, "p2": -0.002, "k3": 0.01, "k4": 0.02, "alpha": 0.5}, "FULL_OPENCV"),
+])
+def test_camera_orthority_projects_as_orthority_does(tmp_path, cam, model):
+    import yaml
+    from aerial_ldp.camera import Pose
+
+    # Orthority's pixel: K with (w - 1) / 2 + c * max(w, h) (the centre of the top-left
+    # pixel at 0), focal in sensor units or normalised by max(w, h), OpenCV's distortion
+    w, h = cam["im_size"]
+    size = max(w, h)
+    f = np.broadcast_to(np.asarray(cam["focal_len"], float), (2,))
+    fxy = f * np.array([w, h]) / cam["sensor_size"] if "sensor_size" in cam else f * size
+    K = np.array([[fxy[0], 0, (w - 1) / 2 + cam.get("cx", 0) * size],
+                  [0, fxy[1], (h - 1) / 2 + cam.get("cy", 0) * size], [0, 0, 1]])
+    dist = np.array([cam.get(k, 0.0) for k in ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")])
+    X = np.column_stack([np.random.default_rng(0).uniform(-0.3, 0.3, (50, 2)), np.ones(50)])
+    expect = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K, dist)[0][:, 0] + 0.5
+    path = tmp_path / "int_param.yaml"
+    path.write_text(yaml.safe_dump({"my camera": cam}))
+    src = read_camera_file(path)
+    assert src.format == "orthority" and src.camera.model == model and not src.approximate
+    np.testing.assert_allclose(src.camera.project(X, Pose(np.eye(3), np.zeros(3))), expect,
+                               atol=1e-9)
+
+
+def test_camera_orthority_files_of_the_real_ngi_frames_are_the_benchmark_camera():
+    from tests.real_data import real_dir
+
+    d = real_dir() / "orthority_ngi_qb2"
+    # 120 mm over a 165.888 mm tall sensor of 1152 rows (pipelines/real_pairs.py)
+    expect = Camera(640, 1152, 120.0 / 165.888 * 1152)
+    for path in (d / "io" / "ngi_int_param.yaml", d / "ngi" / "config.yaml"):
+        src = read_camera_file(path)
+        assert src.format == "orthority"
+        assert (src.camera.width, src.camera.height) == (640, 1152)
+        assert src.camera.focal_px == src.camera.focal_y == pytest.approx(expect.focal_px)
+        np.testing.assert_allclose(src.camera.principal_point, expect.principal_point)
+        assert not np.any(src.camera.distortion)
+
+
 def _bad_camera_files(tmp_path):
     """(file, text expected in the one-line error) for each bad camera file."""
     cases = []
@@ -214,12 +264,25 @@ def _bad_camera_files(tmp_path):
     p = tmp_path / "broken.json"
     p.write_text("{")
     cases.append((p, "not valid JSON"))
+
+    def oty(name, d, expect):
+        import yaml
+
+        p = tmp_path / name
+        p.write_text(yaml.safe_dump(d))
+        cases.append((p, expect))
+
+    oty("oty_fisheye.yaml", {"c": {**_OTY_BROWN, "type": "fisheye"}}, "'fisheye'")
+    oty("oty_two.yaml", {"a": _OTY_BROWN, "b": _OTY_BROWN}, "holds 2 cameras")
+    oty("oty_extra.yaml", {"c": {**_OTY_BROWN, "k4": 0.1}}, "'k4'")
+    oty("oty_prism.yaml", {"c": {**_OTY_BROWN, "type": "opencv", "s1": 0.01}}, "s1")
+    oty("oty_focal.yaml", {"c": {**_OTY_BROWN, "focal_len": [1, 2, 3]}}, "`focal_len`")
     return cases
 
 
 def test_camera_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     cases = _bad_camera_files(tmp_path)
-    assert len(cases) == 21
+    assert len(cases) == 26
     assert_each_names_file_and_key(cases, read_camera_file)
 
 

@@ -163,3 +163,8 @@ def test_navigation_parameters_reach_the_cli(qgis, flight, tmp_path):
                    "--NAV_SIGMA_DEG=2")
     assert run.returncode != 0 and "Traceback" not in run.stdout + run.stderr
     assert "EXIF has no `GPSLatitude`" in run.stderr and frames[0].name in run.stderr
+    # NAV_CRS reaches --nav-crs: for a nav.json, which states its CRS, the CLI refuses it
+    run = qgis.run("run", "aerial_ldp:georeference", *georef_args(flight, frames, tmp_path / "c"),
+                   "--NAV_CRS=EPSG:32610")
+    assert run.returncode != 0 and "Traceback" not in run.stdout + run.stderr
+    assert "(`--nav-crs`) applies to a CSV with a header" in run.stderr

@@ -26,7 +26,8 @@ def test_parameters_are_the_cli_options_in_upper_case_with_help(qgis):
     assert set(params) == {"FRAMES", "LANDMARKS", "CAMERA", "NAV", "DEM", "OUT", "WORKERS",
                            "SCHEDULER", "COMPARE_COLMAP", "TRUTH", "CRS", "ORTHO_GSD",
                            "NO_ORTHO", "SEED", "MATCH_CONFIG", "SIMILARITY", "HEIGHT_REFERENCE",
-                           "ATTITUDE", "NAV_SIGMA_M", "NAV_SIGMA_DEG", "NAV_SIGMA_MIN_M"}
+                           "ATTITUDE", "NAV_SIGMA_M", "NAV_SIGMA_DEG", "NAV_SIGMA_MIN_M",
+                           "NAV_CRS"}
     # a frame's own EXIF when NAV is not set; the CLI's default accuracy floor
     assert params["NAV"]["optional"] and params["HEIGHT_REFERENCE"]["optional"]
     assert params["NAV_SIGMA_MIN_M"]["default_value"] == 1.0

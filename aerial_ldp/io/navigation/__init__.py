@@ -72,8 +72,8 @@ def read_nav(nav=None, frames=(), *, height_reference: str | None = None,
     """
     if nav is None:
         if crs is not None:
-            raise InputError(f"`crs` {crs!r} applies to a CSV navigation file; EXIF positions "
-                             "are WGS 84")
+            raise InputError(f"the navigation CRS {crs!r} (`--nav-crs`) applies to a CSV "
+                             "navigation file; EXIF positions are WGS 84")
         return read_exif_nav(frames, height_reference=height_reference, attitude=attitude)
     path = Path(nav)
     if attitude != "gimbal":
@@ -81,8 +81,8 @@ def read_nav(nav=None, frames=(), *, height_reference: str | None = None,
                          f"`{path}`")
     table_csv = path.suffix.lower() in {".txt", ".csv"} and path.is_file() and is_nav_csv(path)
     if crs is not None and not table_csv:
-        raise InputError(f"`crs` {crs!r} applies to a CSV with a header; `{path}` states its "
-                         "own CRS")
+        raise InputError(f"the navigation CRS {crs!r} (`--nav-crs`) applies to a CSV with a "
+                         f"header; `{path}` states its own CRS")
     if table_csv:
         table = read_nav_csv(path, crs=crs)
     elif path.suffix.lower() in {".txt", ".csv"}:

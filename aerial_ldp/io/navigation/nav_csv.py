@@ -122,15 +122,16 @@ def _file_crs(path: Path, crs, geographic: bool) -> CRS | None:
         try:
             stated.append(("`crs`", CRS.from_user_input(crs)))
         except Exception as error:  # pyproj.exceptions.CRSError
-            raise InputError(f"`crs` {crs!r} is not a CRS: {error}") from error
+            raise InputError(f"the navigation CRS {crs!r} (`--nav-crs`) is not a CRS: "
+                             f"{error}") from error
     if prj.is_file():
         try:
             stated.append((f"`{prj}`", CRS.from_user_input(prj.read_text().strip())))
         except Exception as error:  # pyproj.exceptions.CRSError
             raise DataFileError(f"`{prj}` is not a CRS (WKT, PROJ or EPSG:code): {error}") from error
     if len(stated) == 2 and not stated[0][1].equals(stated[1][1]):
-        raise InputError(f"`{path}`: `crs` {crs!r} and `{prj}` ({stated[1][1].name}) differ; "
-                         "give one or the other")
+        raise InputError(f"`{path}`: the navigation CRS {crs!r} (`--nav-crs`) and `{prj}` "
+                         f"({stated[1][1].name}) differ; give one or the other")
     if not stated:
         return None
     where, found = stated[0]
