@@ -26,7 +26,7 @@ from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.io.raster import read_raster, to_gray
 from pipelines.real_geometry import line_of_sight, mosaic_line_of_sight, mosaic_ortho, orthorectify
-from pipelines.real_pairs import RealCase, real_root
+from pipelines.real_pairs import RealCase, real_root, write_reference
 
 __all__ = ["odm_cases", "write_odm_reference", "ODM_PAIRS", "ODM_ATTITUDE_SIGMA_DEG"]
 
@@ -165,11 +165,7 @@ def write_odm_reference(target: str, path: Path, root: Path | None = None) -> di
     true camera centre in the DSM's CRS.
     """
     case = next(c for c in odm_cases(root) if c.name == f"odm {target}<-mosaic")
-    o = case.ortho
-    with rasterio.open(path, "w", driver="GTiff", width=o.data.shape[1], height=o.data.shape[0],
-                       count=1, dtype=o.data.dtype, crs=o.crs, transform=o.transform,
-                       nodata=0) as ds:
-        ds.write(o.data, 1)
+    write_reference(case.ortho, path)
     d = (root or real_root()) / _ODM
     return {"ortho": Path(path), "dsm": d / "odm_dem" / "dsm.tif",
             "frame": d / "images" / f"100_0005_{target}.tif",

@@ -301,6 +301,34 @@ def ngi_cases(root: Path | None = None, *, qb2: bool = True, across: bool = True
     return cases
 
 
+def write_reference(ortho: Raster, path: Path) -> None:
+    """A case's reference ortho as a single-band GeoTIFF (nodata 0), as a user has one."""
+    with rasterio.open(path, "w", driver="GTiff", width=ortho.data.shape[1],
+                       height=ortho.data.shape[0], count=1, dtype=ortho.data.dtype,
+                       crs=ortho.crs, transform=ortho.transform, nodata=0) as ds:
+        ds.write(ortho.data, 1)
+
+
+def write_ngi_reference(target: str, path: Path, root: Path | None = None) -> dict:
+    """The ``ngi-qb2`` reference of NGI frame ``target`` (``"0182"``) as a GeoTIFF a user
+    would have: the QuickBird-2 image of 2003 orthorectified by its RPCs on the NGI DEM
+    (grey, 5 m, nodata 0).
+
+    Returns ``{"ortho", "dem", "frame", "camera", "nav", "centre_crs"}``: the paths
+    ``aerial-ldp`` is given (the DEM, the frame, Orthority's interior parameters and
+    exterior-parameter CSV with its ``.prj``, all read in place) and the frame's true
+    camera centre in the ortho's CRS.
+    """
+    case = next(c for c in ngi_cases(root, across=False) if c.name == f"ngi-qb2 {target}")
+    write_reference(case.ortho, path)
+    d = (root or real_root()) / _NGI
+    frame = next(n for n in NGI_FRAMES if f"_{target}_" in n)
+    return {"ortho": Path(path), "dem": d / "ngi" / "dem.tif",
+            "frame": d / "ngi" / f"{frame}.tif", "camera": d / "io" / "ngi_int_param.yaml",
+            "nav": d / "io" / "ngi_xyz_opk.csv",
+            "centre_crs": case.frame.crs_from_enu(case.pose.center[None])[0]}
+
+
 # ---------------------------------------------------------------- Sentinel-2
 
 _S2 = "sentinel2_t33uuu"
@@ -349,7 +377,7 @@ def s2_cases(root: Path | None = None, size_px: int = 1024) -> list[RealCase]:
         c0, r0 = max(c0, 0), max(r0, 0)
         span = size_px + 400
         sub = ref.data[r0:r0 + span, c0:c0 + span]
-        tf = ref.transform * Affine.translation(c0, r0)
+        tf = ref.transform @ Affine.translation(c0, r0)
         ortho = Raster(sub, tf, crs, ref.path, 0)
         cases.append(RealCase(f"s2 {key}", img, camera, pose, local, ortho, None, height, 1.5, rms,
                               "Sentinel-2 2016-05-29 crop vs 2016-06-08 (10 days"

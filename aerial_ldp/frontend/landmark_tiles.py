@@ -192,7 +192,7 @@ def _dem_window(path: str, x: np.ndarray, y: np.ndarray, crs: CRS, pad_m: float)
     if c1 - c0 < 2 or r1 - r0 < 2:
         return None
     data = read_window(path, (r0, r1), (c0, c1), what="DEM")[0]
-    return Raster(data, info.transform * Affine.translation(c0, r0), info.crs, path, info.nodata)
+    return Raster(data, info.transform @ Affine.translation(c0, r0), info.crs, path, info.nodata)
 
 
 def detect_tile(job: TileJob) -> str:

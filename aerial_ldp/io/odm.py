@@ -29,6 +29,7 @@ OpenSfM, github.com/mapillary/OpenSfM, ``opensfm/io.py`` (``read_gcp_list``,
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from aerial_ldp.errors import DataFileError
@@ -55,9 +56,15 @@ def check_image_name(name: str, what: str) -> str:
 
 
 def _srs(crs) -> str:
+    """The header of gcp_list.txt: ``EPSG:code``, else a PROJ string (what ODM reads)."""
     c = as_crs(crs)
     auth = c.to_authority()
-    return f"{auth[0]}:{auth[1]}" if auth and auth[0] == "EPSG" else c.to_proj4()
+    if auth and auth[0] == "EPSG":
+        return f"{auth[0]}:{auth[1]}"
+    with warnings.catch_warnings():
+        # pyproj warns that a PROJ string loses the WKT's names; ODM's header takes nothing else
+        warnings.filterwarnings("ignore", "You will likely lose important projection", UserWarning)
+        return c.to_proj4()
 
 
 class GCPListWriter(RecordsText):

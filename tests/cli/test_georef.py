@@ -237,3 +237,47 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     # the RTK sigma (1 cm) was raised, so the narrow passes ran from the first pose
     assert any("nav_sigma_min_m" in w for w in result["warnings"])
     assert [p["kind"] for p in result["stats"]["passes"]][:2] == ["prior", "pose"]
+
+
+def test_a_real_ngi_frame_with_orthority_files_is_georeferenced(tmp_path):
+    # ../shared/real/orthority_ngi_qb2, read in place: the NGI frame of 2015 with Orthority's
+    # interior parameters (YAML) and exterior parameters (CSV + .prj), moved 32 m and
+    # 0.3 deg as a navigation would be; the reference: the QuickBird-2 ortho of 2003
+    import csv
+    import warnings
+
+    from pipelines.real_pairs import write_ngi_reference
+    from tests.real_data import real_dir
+
+    real = write_ngi_reference("0182", tmp_path / "qb2.tif", real_dir())
+    rows = list(csv.reader(real["nav"].read_text().splitlines()))
+    for r in rows[1:]:
+        r[1], r[2], r[6] = (repr(float(r[1]) + 25.0), repr(float(r[2]) - 20.0),
+                            repr(float(r[6]) + 0.3))
+    nav = tmp_path / "nav.csv"
+    nav.write_text("\n".join(",".join(r) for r in rows) + "\n")
+    runner = CliRunner()
+    db = tmp_path / "db.geojson"
+    built = runner.invoke(cli, ["landmarks", str(real["ortho"]), "--dem", str(real["dem"]),
+                                "--out", str(db)])
+    assert built.exit_code == 0, built.output
+    args = ["georef", str(real["frame"]), "--landmarks", str(db), "--camera",
+            str(real["camera"]), "--nav", str(nav), "--nav-sigma-m", "30", "--nav-sigma-deg",
+            "0.5", "--dem", str(real["dem"]), "--out", str(tmp_path / "out"), "--no-progress"]
+    # no .prj beside the CSV: the CRS of its x, y, z is asked for, in one line
+    refused = runner.invoke(cli, args)
+    assert refused.exit_code != 0 and "--nav-crs" in refused.output, refused.output
+    (tmp_path / "nav.prj").write_text(real["nav"].with_suffix(".prj").read_text())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        done = runner.invoke(cli, args)
+    assert done.exit_code == 0, done.output
+    # no warning for the user's console: pyproj's about the PROJ string of the gcp_list.txt
+    # header (ODM's header takes nothing else) is not the user's business
+    assert not [str(w.message) for w in caught if issubclass(w.category, UserWarning)]
+    result = json.loads((tmp_path / "out" / "frames" / f"{real['frame'].stem}.json").read_text())
+    assert result["status"] == "ok" and result["camera"]["model"] == "PINHOLE"
+    off = np.asarray(result["center"]["crs"]) - real["centre_crs"]
+    std = np.array([result["std"][k] for k in "XYZ"])
+    # 3.9 m from the truth, against standard deviations of 8.5, 6.3 and 1.7 m
+    assert np.linalg.norm(off) < 10.0 and np.all(np.abs(off) < 3 * std), (off, std)
