@@ -48,6 +48,7 @@ from aerial_ldp.frontend import landmarks as sel
 from aerial_ldp.frontend import terrain
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.resolution import blur_sigma_px
+from aerial_ldp.geo.crs import ground_pixel_m
 from aerial_ldp.io.raster import Raster, read_info, read_window, to_gray
 from aerial_ldp.io.atomic import atomic_path, remove_leftovers, write_json
 
@@ -114,6 +115,12 @@ class OrthoSource:
     @property
     def crs(self) -> CRS:
         return CRS.from_wkt(self.crs_wkt)
+
+    @property
+    def gsd_m(self) -> float:
+        """Metres per pixel on the ground (:attr:`gsd` is in the CRS's units: degrees for a
+        lon/lat ortho, feet for a State Plane one); the rules in metres use this."""
+        return ground_pixel_m(self.transform, self.crs, self.shape)
 
     def read(self, r0: int, r1: int, c0: int, c1: int, *, with_bands: bool = False):
         """uint8 grey pixels of rows ``[r0, r1)`` and columns ``[c0, c1)``.
@@ -214,13 +221,13 @@ def detect_tile(job: TileJob) -> str:
         if opt.permanent:
             found["permanent"] = np.zeros(0, bool)
     else:
-        halo = sel.select_halo_px(opt, src.gsd)
+        halo = sel.select_halo_px(opt, src.gsd_m)
         r0, r1 = max(owned[0] - halo, 0), min(owned[1] + halo, shape[0])
         c0, c1 = max(owned[2] - halo, 0), min(owned[3] + halo, shape[1])
         window, valid, colour = src.read(r0, r1, c0, c1, with_bands=True)
         found = sel.detect_window(window, (r0, c0), owned, shape, opt, valid)
         scores, dropped = sel.candidate_scores(window, (r0, c0), found["col"], found["row"],
-                                               src.gsd, opt, colour)
+                                               src.gsd_m, opt, colour)
         found.update(scores)
         # the ortho's blur: this tile's estimate (the database keeps the median over tiles)
         inner = (slice(owned[0] - r0, owned[1] - r0), slice(owned[2] - c0, owned[3] - c0))
@@ -238,7 +245,8 @@ def detect_tile(job: TileJob) -> str:
         found.update({k: np.full(n, np.nan) for k in ("x", "y", "z", "zx", "zy", "relief")})
     else:
         found.update(terrain.candidate_terrain(found["col"], found["row"], src.transform, crs,
-                                               src.gsd, dem, job.height, opt))
+                                               src.gsd, dem, job.height, opt,
+                                               ground_gsd_m=src.gsd_m))
     with atomic_path(target) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **found, _blur=np.float64(blur), _dropped=np.array(json.dumps(dropped)))
     return name
@@ -358,7 +366,7 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
     found = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     terrain.check_dem_covers(found, dem, src.path)
     counts: dict = {}
-    pick = sel.choose_landmarks(found, src.shape, options, src.gsd, counts)
+    pick = sel.choose_landmarks(found, src.shape, options, src.gsd_m, counts)
     chosen = {k: v[pick] for k, v in found.items()}
     n = len(pick)
     # chips, tile by tile: the landmarks of each tile in one window read

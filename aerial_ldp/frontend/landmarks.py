@@ -27,6 +27,7 @@ from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.frontend.stability import permanence
 from aerial_ldp.frontend.terrain import (build_chip_affine, candidate_terrain, check_dem_covers,
                                          max_relief_of)
+from aerial_ldp.geo.crs import ground_pixel_m
 from aerial_ldp.io.raster import Raster
 
 __all__ = ["LandmarkOptions", "select_landmarks", "corner_response", "detect_window",
@@ -453,18 +454,19 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     step = max(1, int(np.ceil(max(data.shape) / 1024)))
     gray = to_gray_u8(data, stretch_of(data[::step, ::step]))
     shape = gray.shape
-    gsd = ortho.gsd
+    # CRS units per pixel for the geometry, metres for the rules in metres
+    gsd, gsd_m = ortho.gsd, ground_pixel_m(ortho.transform, ortho.crs, shape)
     # the whole ortho as one tile: the tiled builder runs these same steps per tile
     valid = None if ortho.nodata is None else (ortho.data != ortho.nodata)
     found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options, valid)
-    scores, dropped = candidate_scores(gray, (0, 0), found["col"], found["row"], gsd, options,
+    scores, dropped = candidate_scores(gray, (0, 0), found["col"], found["row"], gsd_m, options,
                                        colour)
     found.update(scores)
     found.update(candidate_terrain(found["col"], found["row"], ortho.transform, ortho.crs, gsd,
-                                   dem, height, options))
+                                   dem, height, options, ground_gsd_m=gsd_m))
     check_dem_covers(found, dem, ortho.path)
     counts: dict = {}
-    pick = choose_landmarks(found, shape, options, gsd, counts)
+    pick = choose_landmarks(found, shape, options, gsd_m, counts)
     sel = {k: v[pick] for k, v in found.items()}
     chips = cut_chips(gray, (0, 0), sel["col"], sel["row"], options.chip_px)
     return LandmarkDatabase(

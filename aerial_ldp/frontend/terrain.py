@@ -46,9 +46,11 @@ def _square(half_m: float, n: int = 5) -> tuple[np.ndarray, np.ndarray]:
 
 def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: float,
                       dem: Raster | None, height: float | None,
-                      options) -> dict[str, np.ndarray]:
+                      options, *, ground_gsd_m: float | None = None) -> dict[str, np.ndarray]:
     """CRS ``x, y``, DEM height ``z``, terrain slope ``zx, zy`` and ``relief`` per candidate.
 
+    ``gsd``: the ortho's pixel in CRS units (the chip's and the patch's squares);
+    ``ground_gsd_m``: in metres (the relief rule's default limit), default ``gsd``.
     ``options``: the :class:`~aerial_ldp.frontend.landmarks.LandmarkOptions`
     (``chip_px``, ``feature_px``, ``max_relief_m``; not imported here: the
     options' module imports this one).
@@ -74,7 +76,8 @@ def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: f
         misfit = np.max(np.abs(off_chip - mean), axis=1)
         # a chip across a ridge, not a rough DEM: the patch's plane must also fit it
         # markedly better (with half the misfit at most)
-        local = (misfit > max_relief_of(options, gsd)) & (relief <= 0.5 * misfit)
+        limit = max_relief_of(options, gsd if ground_gsd_m is None else ground_gsd_m)
+        local = (misfit > limit) & (relief <= 0.5 * misfit)
         zx, zy = np.where(local, fx, zx), np.where(local, fy, zy)
     else:
         z = np.full(len(x), float(height))

@@ -27,6 +27,7 @@ __all__ = [
     "transformer",
     "reproject",
     "enu_from_grid_at",
+    "ground_pixel_m",
 ]
 
 
@@ -110,6 +111,27 @@ def reproject(points, crs_from, crs_to) -> np.ndarray:
             f"`points` fall outside the area where {crs_label(src)} -> {crs_label(dst)} is defined"
         )
     return out
+
+
+def ground_pixel_m(transform, crs, shape) -> float:
+    """Metres on the ground per pixel of a raster, at its centre, whatever its CRS's units.
+
+    ``transform`` (affine, pixel -> CRS), ``crs`` and ``shape`` (rows, cols):
+    the geodesic lengths on WGS 84 of one column and one row step at the
+    raster's centre, their geometric mean (as the CRS-unit GSD takes the
+    root of the pixel's area). A projected CRS in metres gives its cell size
+    (times the projection's scale there); feet and degrees give metres.
+    """
+    from pyproj import Geod
+
+    t = transform
+    r, c = shape[0] / 2.0, shape[1] / 2.0
+    px = np.array([[c, r], [c + 1.0, r], [c, r + 1.0]])
+    x = t.a * px[:, 0] + t.b * px[:, 1] + t.c
+    y = t.d * px[:, 0] + t.e * px[:, 1] + t.f
+    lon, lat = transformer(as_crs(crs), CRS.from_epsg(4326)).transform(x, y)
+    _, _, d = Geod(ellps="WGS84").inv(np.full(2, lon[0]), np.full(2, lat[0]), lon[1:], lat[1:])
+    return float(np.sqrt(d[0] * d[1]))
 
 
 def enu_from_grid_at(frame: LocalFrame, point_crs, step: float = 1.0) -> np.ndarray:

@@ -116,6 +116,20 @@ class BatchSummary:
         return self.failed == 0
 
 
+def _utm_hint(db) -> str:
+    """The WGS 84 UTM zone of a geographic database's median landmark, as a hint to the user."""
+    from pyproj import Transformer
+    from pyproj.aoi import AreaOfInterest
+    from pyproj.database import query_utm_crs_info
+
+    lonlat = Transformer.from_crs(db.crs, "EPSG:4326", always_xy=True).transform(*db.xyz[:, :2].T)
+    lon, lat = np.median(np.column_stack(lonlat), axis=0)
+    found = query_utm_crs_info(datum_name="WGS 84",
+                               area_of_interest=AreaOfInterest(lon, lat, lon, lat))
+    return f", e.g. `--crs {found[0].auth_name}:{found[0].code}` (the UTM zone of its landmarks)" \
+        if found else ""
+
+
 def _make_local_frame(landmarks: str, nav_frame: dict | None, crs=None) -> dict:
     """The solving frame: the nav file's, else ENU at the landmarks' centre."""
     if nav_frame:
@@ -124,11 +138,12 @@ def _make_local_frame(landmarks: str, nav_frame: dict | None, crs=None) -> dict:
 
     db = LandmarkDatabase.load(landmarks)
     target = as_crs(crs) if crs is not None else db.crs
-    if not target.is_projected and crs is None:
-        raise InputError("`landmarks` are in a geographic CRS; give an output `crs` (projected)")
-    db = db.reprojected(target) if not db.crs.equals(target) else db
     if len(db) == 0:
         raise DataFileError(f"landmark database `{landmarks}` is empty")
+    if not target.is_projected and crs is None:
+        raise InputError(f"landmark database `{landmarks}` is in a geographic CRS "
+                         f"({db.crs.name}): give a projected output CRS{_utm_hint(db)}")
+    db = db.reprojected(target) if not db.crs.equals(target) else db
     origin = np.median(db.xyz, axis=0)
     return LocalFrame(target, origin).as_dict()
 

@@ -163,3 +163,48 @@ def test_non_uint8_ortho_is_stretched_once_for_all_tiles(files, tmp_path):
     assert len(dbs[0]) == OPTIONS.count
     _same(dbs[0], dbs[1])
     assert dbs[0].chips.dtype == np.uint8 and int(np.asarray(dbs[0].chips).max()) > 200
+
+
+def test_the_rules_in_metres_hold_in_feet_and_degrees(files, tmp_path):
+    # The same ortho in US survey feet (the same pixels) and in lon/lat (resampled): the
+    # search radius and the relief limit are metres on the ground, not CRS units -- in
+    # degrees a CRS-unit "3 ortho pixels" relief limit was 1e-5 m and a 20 m radius the
+    # whole tile (60 x slower on a real ortho)
+    from pyproj import CRS as ProjCRS
+    from rasterio.warp import Resampling, calculate_default_transform, reproject
+
+    _, ortho, dem = files
+    with rasterio.open(ortho) as src:
+        grey, profile, tf = src.read(1), src.profile, src.transform
+    metric, _ = build_landmarks(ortho, tmp_path / "m.gpkg", dem=dem, options=OPTIONS,
+                                progress=False)
+    metric = LandmarkDatabase.load(metric)
+    ft = 1200.0 / 3937.0  # the US survey foot
+    us_ft = ProjCRS.from_proj4("+proj=utm +zone=10 +datum=WGS84 +units=us-ft +no_defs")
+    feet = tmp_path / "ortho_ft.tif"
+    profile.update(crs=us_ft, transform=rasterio.Affine(tf.a / ft, 0, tf.c / ft, 0, tf.e / ft,
+                                                        tf.f / ft))
+    with rasterio.open(feet, "w", **profile) as dst:
+        dst.write(grey, 1)
+    in_feet, _ = build_landmarks(feet, tmp_path / "ft.gpkg", dem=dem, options=OPTIONS,
+                                 progress=False)
+    in_feet = LandmarkDatabase.load(in_feet, crs=CRS)
+    np.testing.assert_allclose(in_feet.xyz, metric.xyz, atol=1e-3)
+    assert in_feet.meta["candidates"] == metric.meta["candidates"]
+    lonlat = tmp_path / "ortho_ll.tif"
+    with rasterio.open(ortho) as src:
+        t, w, h = calculate_default_transform(src.crs, "EPSG:4326", src.width, src.height,
+                                              *src.bounds)
+        profile = {**src.profile, "crs": "EPSG:4326", "transform": t, "width": w, "height": h}
+        with rasterio.open(lonlat, "w", **profile) as dst:
+            reproject(rasterio.band(src, 1), rasterio.band(dst, 1), dst_transform=t,
+                      dst_crs="EPSG:4326", resampling=Resampling.bilinear)
+    in_degrees, _ = build_landmarks(lonlat, tmp_path / "ll.gpkg", dem=dem, options=OPTIONS,
+                                    progress=False)
+    in_degrees = LandmarkDatabase.load(in_degrees, crs=CRS)
+    got, want = in_degrees.meta["candidates"], metric.meta["candidates"]
+    assert got["max_relief_m"] == pytest.approx(want["max_relief_m"], rel=0.02)
+    assert len(in_degrees) == len(metric)
+    # resampled, so not the same pixels; about half the same places on the ground
+    d = np.linalg.norm(in_degrees.xyz[:, None, :2] - metric.xyz[None, :, :2], axis=2).min(axis=1)
+    assert np.mean(d < 2.0) > 0.35, np.sort(d)  # 0.48 measured

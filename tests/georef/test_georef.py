@@ -196,6 +196,15 @@ def test_georef_landmarks_in_another_crs_are_reprojected(scene, batch, tmp_path)
     got = summary.records[0]
     assert got.ok and got.crs == "EPSG:32610"
     assert np.linalg.norm(got.pose_enu().center - ref.pose_enu().center) < 1e-3
+    # with no local frame from the nav file nor an output CRS, the solving frame cannot be
+    # lon/lat: one line naming the database, with the UTM zone of its landmarks as a hint
+    from aerial_ldp.errors import InputError
+    from aerial_ldp.georef.batch import _make_local_frame
+
+    with pytest.raises(InputError, match=r"lonlat.geojson` is in a geographic CRS .* "
+                                         r"`--crs EPSG:32610` \(the UTM zone"):
+        _make_local_frame(str(path), None)
+    assert _make_local_frame(str(path), None, "EPSG:32610")["crs"]
 
 
 def test_georef_landmarks_without_a_crs_are_an_error(scene, tmp_path):
