@@ -49,7 +49,7 @@ from aerial_ldp.frontend import terrain
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.geo.crs import ground_pixel_m
-from aerial_ldp.io.raster import Raster, read_info, read_window, to_gray
+from aerial_ldp.io.raster import Raster, read_info, read_window, read_window_mask, to_gray
 from aerial_ldp.io.atomic import atomic_path, remove_leftovers, write_json
 
 __all__ = ["OrthoSource", "Tile", "plan_tiles", "build_landmarks", "serial_map"]
@@ -73,6 +73,10 @@ class OrthoSource:
         Bands read: 3 (RGB -> grey) or 1.
     stretch : (lo, hi) or None
         Grey stretch of a non-uint8 ortho (from a decimated read), None for uint8.
+    nodata : float or None
+    masked : bool
+        The file has an alpha band or a mask band (:attr:`RasterInfo.masked`),
+        honoured with the nodata value.
     """
 
     path: str
@@ -83,6 +87,7 @@ class OrthoSource:
     bands: int
     stretch: tuple[float, float] | None
     nodata: float | None = None
+    masked: bool = False
 
     @classmethod
     def open(cls, path) -> "OrthoSource":
@@ -105,7 +110,7 @@ class OrthoSource:
                                                           -(-info.shape[1] // step)))
             stretch = sel.stretch_of(to_gray(sample))
         return cls(info.path, info.shape, info.transform, info.crs.to_wkt(), info.block, bands,
-                   stretch, info.nodata)
+                   stretch, info.nodata, info.masked)
 
     @property
     def gsd(self) -> float:
@@ -125,14 +130,18 @@ class OrthoSource:
     def read(self, r0: int, r1: int, c0: int, c1: int, *, with_bands: bool = False):
         """uint8 grey pixels of rows ``[r0, r1)`` and columns ``[c0, c1)``.
 
-        ``with_bands``: also the valid mask (False on nodata; None without
-        nodata) and the RGB (h, w, 3) (None for a grey ortho).
+        ``with_bands``: also the valid mask (False on nodata and where the
+        alpha or mask band says no data; None without either) and the RGB
+        (h, w, 3) (None for a grey ortho).
         """
         data = read_window(self.path, (r0, r1), (c0, c1), bands=self.bands, what="ortho")
         grey = np.ascontiguousarray(sel.to_gray_u8(to_gray(data), self.stretch))
         if not with_bands:
             return grey
         valid = None if self.nodata is None else np.all(data != self.nodata, axis=0)
+        if self.masked:
+            mask = read_window_mask(self.path, (r0, r1), (c0, c1), what="ortho")
+            valid = mask if valid is None else valid & mask
         colour = np.moveaxis(data, 0, -1) if self.bands == 3 else None
         return grey, valid, colour
 
@@ -199,7 +208,9 @@ def _dem_window(path: str, x: np.ndarray, y: np.ndarray, crs: CRS, pad_m: float)
     if c1 - c0 < 2 or r1 - r0 < 2:
         return None
     data = read_window(path, (r0, r1), (c0, c1), what="DEM")[0]
-    return Raster(data, info.transform @ Affine.translation(c0, r0), info.crs, path, info.nodata)
+    mask = read_window_mask(path, (r0, r1), (c0, c1), what="DEM") if info.masked else None
+    return Raster(data, info.transform @ Affine.translation(c0, r0), info.crs, path, info.nodata,
+                  mask)
 
 
 def detect_tile(job: TileJob) -> str:

@@ -457,7 +457,7 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     # CRS units per pixel for the geometry, metres for the rules in metres
     gsd, gsd_m = ortho.gsd, ground_pixel_m(ortho.transform, ortho.crs, shape)
     # the whole ortho as one tile: the tiled builder runs these same steps per tile
-    valid = None if ortho.nodata is None else (ortho.data != ortho.nodata)
+    valid = ortho.valid()
     found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options, valid)
     scores, dropped = candidate_scores(gray, (0, 0), found["col"], found["row"], gsd_m, options,
                                        colour)

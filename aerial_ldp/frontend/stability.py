@@ -210,7 +210,9 @@ def stable_against(database, other, *, search_px: int = 8, min_score: float = 0.
             reason[k] = "flat"
             continue
         window = np.asarray(other.window((y0, y1), (x0, x1)), np.float32)
-        if other.nodata is not None and np.any(window == other.nodata):
+        valid = other.valid_window((y0, y1), (x0, x1))
+        if (other.nodata is not None and np.any(window == other.nodata)
+                or valid is not None and not valid.all()):
             reason[k] = "nodata in other ortho"
             continue
         surf = correlate(cfog(window)[m:-m, m:-m], cfog(tpl)[m:-m, m:-m])

@@ -83,6 +83,9 @@ def sample_dem(dem, x, y, crs=None) -> np.ndarray:
     data = dem.data.astype(np.float64)
     if dem.nodata is not None:
         data = np.where(data == dem.nodata, np.nan, data)
+    mask = getattr(dem, "mask", None)  # a Raster's alpha or mask band
+    if mask is not None:
+        data = np.where(mask, data, np.nan)
     return _heights_at(data, dem.transform, x, y)
 
 
@@ -158,6 +161,8 @@ class Dem:
         heights = r.bands[0].astype(float)
         if r.nodata is not None:
             heights[heights == r.nodata] = np.nan
+        if r.mask is not None:  # an alpha or mask band
+            heights[~r.mask] = np.nan
         if nodata is not None:
             heights[heights == float(nodata)] = np.nan
         elif r.nodata is None:

@@ -28,7 +28,8 @@ from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
 
 __all__ = ["Raster", "RasterBands", "RasterInfo", "RasterWindows", "open_windows", "read_bands", "read_raster", "read_frame",
-           "read_frame_bands", "read_preview", "read_info", "read_window", "to_gray"]
+           "read_frame_bands", "read_preview", "read_info", "read_window", "read_window_mask",
+           "to_gray"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,9 @@ class Raster:
         Where it was read from (for error messages).
     nodata : float or None
         The band's nodata value.
+    mask : (H, W) bool array or None
+        True where the file's alpha band or mask band says there is data
+        (None: the file has neither; nodata is then the only mark).
     """
 
     data: np.ndarray
@@ -54,6 +58,22 @@ class Raster:
     crs: CRS | None
     path: str = "<memory>"
     nodata: float | None = None
+    mask: np.ndarray | None = None
+
+    def valid(self) -> np.ndarray | None:
+        """(H, W) bool: neither nodata nor masked out; None when the raster has neither."""
+        valid = None if self.nodata is None else self.data != self.nodata
+        if self.mask is not None:
+            valid = self.mask if valid is None else valid & self.mask
+        return valid
+
+    def valid_window(self, rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray | None:
+        """The :attr:`mask` over rows ``[r0, r1)`` and columns ``[c0, c1)`` (clipped), as
+        :meth:`RasterWindows.valid_window`; None without a mask."""
+        if self.mask is None:
+            return None
+        r0, c0 = max(int(rows[0]), 0), max(int(cols[0]), 0)
+        return self.mask[r0:max(int(rows[1]), r0), c0:max(int(cols[1]), c0)]
 
     @property
     def gsd(self) -> float:
@@ -132,6 +152,9 @@ class RasterBands:
     crs : pyproj.CRS or None
     nodata : float or None
     path : str
+    mask : (H, W) bool array or None
+        The file's dataset mask where it has an alpha band or a mask band
+        (True: data), else None.
     """
 
     bands: np.ndarray
@@ -139,6 +162,7 @@ class RasterBands:
     crs: CRS | None
     nodata: float | None
     path: str
+    mask: np.ndarray | None = None
 
 
 def read_bands(path: str | os.PathLike, *, what: str = "raster", max_bands: int | None = None,
@@ -170,9 +194,18 @@ def read_bands(path: str | os.PathLike, *, what: str = "raster", max_bands: int 
         transform = ds.transform
         crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
         nodata = ds.nodata
+        mask = ds.dataset_mask() > 0 if _masked(ds) else None
     if require_crs and crs is None:
         raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
-    return RasterBands(bands, transform, crs, nodata, path)
+    return RasterBands(bands, transform, crs, nodata, path, mask)
+
+
+def _masked(ds) -> bool:
+    """The open dataset has an alpha band or a mask band (beyond a nodata value)."""
+    from rasterio.enums import MaskFlags
+
+    flags = set(ds.mask_flag_enums[0]) if ds.count else set()
+    return bool(flags & {MaskFlags.alpha, MaskFlags.per_dataset})
 
 
 def read_raster(path: str | os.PathLike, *, what: str = "raster",
@@ -184,7 +217,7 @@ def read_raster(path: str | os.PathLike, *, what: str = "raster",
     """
     r = read_bands(path, what=what, require_crs=require_crs)
     bands = r.bands if len(r.bands) >= 3 else r.bands[0]
-    return Raster(to_gray(bands), r.transform, r.crs, r.path, r.nodata)
+    return Raster(to_gray(bands), r.transform, r.crs, r.path, r.nodata, r.mask)
 
 
 def _tiff_orientation(path: str) -> int:
@@ -294,6 +327,10 @@ class RasterInfo:
     nodata : float or None
     block : (rows, cols)
         The file's block (tile or strip) shape of band 1.
+    masked : bool
+        The file has a mask beyond its nodata value: an alpha band (an
+        OpenDroneMap orthophoto's RGBA) or a mask band (GDAL's ``.msk`` or
+        internal mask); :func:`read_window_mask` reads it.
     """
 
     path: str
@@ -304,6 +341,7 @@ class RasterInfo:
     crs: CRS | None
     nodata: float | None
     block: tuple[int, int]
+    masked: bool = False
 
 
 def read_info(path: str | os.PathLike, *, what: str = "raster", require_crs: bool = True) -> RasterInfo:
@@ -312,7 +350,7 @@ def read_info(path: str | os.PathLike, *, what: str = "raster", require_crs: boo
     with _opened(path, what) as ds:
         info = RasterInfo(path, (ds.height, ds.width), ds.count, ds.dtypes[0], ds.transform,
                           CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None, ds.nodata,
-                          tuple(int(v) for v in ds.block_shapes[0]))
+                          tuple(int(v) for v in ds.block_shapes[0]), _masked(ds))
     if require_crs and info.crs is None:
         raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
     return info
@@ -338,6 +376,18 @@ def read_window(path: str | os.PathLike, rows: tuple[int, int], cols: tuple[int,
         return ds.read(list(range(1, bands + 1)), window=window, out_shape=shape)
 
 
+def read_window_mask(path: str | os.PathLike, rows: tuple[int, int], cols: tuple[int, int], *,
+                     what: str = "raster") -> np.ndarray:
+    """(h, w) bool: True where the file's dataset mask (alpha band, mask band or nodata,
+    as GDAL combines them) says there is data, over rows ``[r0, r1)`` and columns
+    ``[c0, c1)``. Errors as :func:`read_bands`."""
+    from rasterio.windows import Window
+
+    window = Window(cols[0], rows[0], cols[1] - cols[0], rows[1] - rows[0])
+    with _opened(os.fspath(path), what) as ds:
+        return ds.dataset_mask(window=window) > 0
+
+
 class RasterWindows:
     """An open raster read window by window, as :func:`read_raster` would see it.
 
@@ -353,6 +403,8 @@ class RasterWindows:
     transform : affine.Affine
     crs : pyproj.CRS or None
     nodata : float or None
+    masked : bool
+        The file has an alpha band or a mask band (:meth:`valid_window`).
     pixels_read : int
         Pixels (per band) read so far.
     """
@@ -363,7 +415,20 @@ class RasterWindows:
         self.transform = ds.transform
         self.crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
         self.nodata = ds.nodata
+        self.masked = _masked(ds)
         self.pixels_read = 0
+
+    def valid_window(self, rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray | None:
+        """(h, w) bool of the window (clipped as :meth:`window`): True where the alpha or
+        mask band says there is data; None for a file with neither (nodata marks it)."""
+        from rasterio.windows import Window
+
+        if not self.masked:
+            return None
+        r0, r1 = max(int(rows[0]), 0), min(int(rows[1]), self.shape[0])
+        c0, c1 = max(int(cols[0]), 0), min(int(cols[1]), self.shape[1])
+        return self._ds.dataset_mask(
+            window=Window(c0, r0, max(c1 - c0, 0), max(r1 - r0, 0))) > 0
 
     def window(self, rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray:
         """(h, w) grey pixels of rows ``[r0, r1)`` and columns ``[c0, c1)``."""

@@ -208,3 +208,35 @@ def test_the_rules_in_metres_hold_in_feet_and_degrees(files, tmp_path):
     # resampled, so not the same pixels; about half the same places on the ground
     d = np.linalg.norm(in_degrees.xyz[:, None, :2] - metric.xyz[None, :, :2], axis=2).min(axis=1)
     assert np.mean(d < 2.0) > 0.35, np.sort(d)  # 0.48 measured
+
+
+@pytest.mark.parametrize("kind", ["alpha", "mask band"])
+def test_an_alpha_or_mask_band_is_honoured_like_nodata(files, tmp_path, kind):
+    # OpenDroneMap writes its orthophoto as RGBA: the alpha band, not a nodata value, says
+    # where there is no data; here the left third is masked out but keeps its texture, so
+    # only the mask can keep landmarks (and their chips) off it
+    _, ortho, dem = files
+    with rasterio.open(ortho) as src:
+        grey, profile = src.read(1), src.profile
+    keep = np.ones(grey.shape, bool)
+    keep[:, :300] = False
+    path = tmp_path / f"ortho_{kind.replace(' ', '_')}.tif"
+    if kind == "alpha":
+        profile.update(count=4, photometric="RGB", alpha="YES")
+        with rasterio.open(path, "w", **profile) as dst:
+            dst.write(np.stack([grey, grey, grey, np.where(keep, 255, 0).astype(np.uint8)]))
+    else:
+        profile.update(count=3, photometric="RGB")
+        with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True), rasterio.open(path, "w", **profile) as dst:
+            dst.write(np.stack([grey, grey, grey]))
+            dst.write_mask(keep)
+    tiled, _ = build_landmarks(path, tmp_path / "t.gpkg", dem=dem, options=OPTIONS,
+                               progress=False)
+    tiled = LandmarkDatabase.load(tiled)
+    whole = select_landmarks(read_raster(path), read_raster(dem), options=OPTIONS)
+    with rasterio.open(path) as src:
+        inv = ~src.transform
+    for db in (tiled, whole):
+        cols, _ = inv * (db.xyz[:, 0], db.xyz[:, 1])
+        # every chip wholly on data: its left edge right of the masked third
+        assert len(db) > 20 and np.all(cols - OPTIONS.chip_px / 2 >= 300), np.sort(cols)[:5]

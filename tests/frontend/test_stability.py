@@ -64,7 +64,7 @@ def test_stable_against_reads_only_windows_of_the_other_ortho_with_the_same_resu
     # the other date: another sensor's grey levels, the west half rebuilt, some nodata
     other = 255.0 - 255.0 * (scene.ortho / 255.0) ** 0.7
     other[:, :400] = texture(800, 9)[:, :400]
-    other[700:, 700:] = 0
+    other[500:, 500:] = 0
     path = tmp_path / "other.tif"
     with rasterio.open(path, "w", driver="GTiff", width=800, height=800, count=1, dtype="uint8",
                        crs="EPSG:32610", transform=scene.transform, nodata=0, tiled=True,
@@ -76,7 +76,27 @@ def test_stable_against_reads_only_windows_of_the_other_ortho_with_the_same_resu
         read = windows.pixels_read
     assert summary == whole_summary
     assert 0 < summary["kept"] < summary["tested"] == n
+    assert summary["reasons"]["nodata in other ortho"] > 0
     np.testing.assert_array_equal(kept.xyz, whole.xyz)
     np.testing.assert_array_equal(kept.chips, whole.chips)
     # one window (template + search + descriptor margins) per landmark tested, not the ortho
     assert 0 < read <= n * 70 * 70 < 0.15 * 800 * 800
+    # the same other ortho as OpenDroneMap writes one, RGBA: its alpha band, not a nodata
+    # value, marks where it has no data (and the pixels under it, here the first date's,
+    # are not data); the same landmarks are kept
+    grey = other.astype(np.uint8)
+    alpha = np.where(grey > 0, 255, 0).astype(np.uint8)
+    under = np.where(alpha > 0, grey, scene.ortho.astype(np.uint8))
+    rgba = tmp_path / "other_rgba.tif"
+    with rasterio.open(rgba, "w", driver="GTiff", width=800, height=800, count=4, dtype="uint8",
+                       crs="EPSG:32610", transform=scene.transform, photometric="RGB",
+                       alpha="YES") as ds:
+        ds.write(np.stack([under, under, under, alpha]))
+    for source in (read_raster(rgba, what="other ortho"), None):
+        if source is None:
+            with open_windows(rgba, what="other ortho") as windows:
+                kept_a, summary_a = stable_against(db, windows)
+        else:
+            kept_a, summary_a = stable_against(db, source)
+        assert summary_a == summary, (summary_a, summary)
+        np.testing.assert_array_equal(kept_a.xyz, kept.xyz)

@@ -81,3 +81,27 @@ def test_read_frame_refuses_a_rotated_exif_orientation(tmp_path, suffix):
     ex[ExifTags.Base.Orientation] = 1
     Image.fromarray(np.zeros((12, 16, 3), np.uint8)).save(path, exif=ex)
     assert read_frame(path).shape == (12, 16)
+
+
+def test_a_dem_mask_band_is_no_height(tmp_path):
+    # a DEM whose mask band (not a nodata value) says where there is no height
+    import rasterio
+    from rasterio.transform import from_origin
+
+    from aerial_ldp.geo.dem import sample_dem
+    from aerial_ldp.io.raster import read_info, read_raster, read_window_mask
+
+    path = tmp_path / "dem.tif"
+    keep = np.ones((20, 20), bool)
+    keep[:, :10] = False
+    with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True), rasterio.open(
+            path, "w", driver="GTiff", width=20, height=20, count=1, dtype="float32",
+            crs="EPSG:32610", transform=from_origin(500000, 4100000, 10, 10)) as ds:
+        ds.write(np.full((1, 20, 20), 50.0, np.float32))
+        ds.write_mask(keep)
+    assert read_info(path).masked
+    dem = read_raster(path, what="DEM")
+    np.testing.assert_array_equal(dem.valid(), keep)
+    np.testing.assert_array_equal(read_window_mask(path, (0, 20), (5, 15)), keep[:, 5:15])
+    z = sample_dem(dem, [500025.0, 500175.0], [4099900.0, 4099900.0])
+    assert np.isnan(z[0]) and z[1] == 50.0
