@@ -19,10 +19,11 @@ _DJI = "http://www.dji.com/drone-dji/1.0/"
 
 
 def dji_xmp(hpr_deg, *, flight_hpr_deg=None, absolute_altitude=None,
-            relative_altitude=None) -> bytes:
+            relative_altitude=None, extra: dict[str, str] | None = None) -> bytes:
     """The XMP packet of a DJI frame whose camera has heading/pitch/roll ``hpr_deg``.
 
-    This package's pitch 0 (nadir) is DJI's gimbal pitch -90.
+    This package's pitch 0 (nadir) is DJI's gimbal pitch -90. ``extra``: more
+    ``drone-dji`` attributes as written (``{"DewarpData": "date;fx,fy,..."}``).
     """
     h, p, r = (float(v) for v in hpr_deg)
     attrs = {"GimbalYawDegree": h, "GimbalPitchDegree": p - 90.0, "GimbalRollDegree": r}
@@ -34,6 +35,7 @@ def dji_xmp(hpr_deg, *, flight_hpr_deg=None, absolute_altitude=None,
     if relative_altitude is not None:
         attrs["RelativeAltitude"] = float(relative_altitude)
     body = " ".join(f'drone-dji:{k}="{v:+.10f}"' for k, v in attrs.items())
+    body += "".join(f' drone-dji:{k}="{v}"' for k, v in (extra or {}).items())
     return ('<?xpacket begin="\ufeff" id="W5M0MpCehiHzreSzNTczkc9d"?>'
             '<x:xmpmeta xmlns:x="adobe:ns:meta/"><rdf:RDF '
             'xmlns:rdf="http://www.w3.org/1999/02/22-rdf-syntax-ns#">'

@@ -20,8 +20,8 @@ from aerial_ldp.errors import AerialLDPError
               help="Camera file: camera.json (pinhole, or COLMAP model + params, or OpenCV "
                    "camera_matrix + dist_coeffs), OpenCV calibration YAML/XML/JSON, COLMAP "
                    "cameras.txt, OpenSfM / ODM cameras.json or reconstruction.json, "
-                   "Orthority interior parameters (YAML), or a frame (approximate camera from "
-                   "its EXIF).")
+                   "Orthority interior parameters (YAML), or a frame (a DJI frame's factory "
+                   "calibration from its XMP, else an approximate camera from its EXIF).")
 @click.option("--nav", "nav", default=None, type=click.Path(dir_okay=False),
               help="Navigation priors: nav.json, ODM geo.txt, or a CSV with a header "
                    "(Orthority's: filename, x y z or latitude longitude altitude, omega phi "

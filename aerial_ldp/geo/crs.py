@@ -114,22 +114,27 @@ def reproject(points, crs_from, crs_to) -> np.ndarray:
 
 
 def ground_pixel_m(transform, crs, shape) -> float:
-    """Metres on the ground per pixel of a raster, at its centre, whatever its CRS's units.
+    """Metres per pixel of a raster, whatever its CRS's units.
 
-    ``transform`` (affine, pixel -> CRS), ``crs`` and ``shape`` (rows, cols):
-    the geodesic lengths on WGS 84 of one column and one row step at the
-    raster's centre, their geometric mean (as the CRS-unit GSD takes the
-    root of the pixel's area). A projected CRS in metres gives its cell size
-    (times the projection's scale there); feet and degrees give metres.
+    ``transform`` (affine, pixel -> CRS), ``crs`` and ``shape`` (rows, cols).
+    A projected CRS: the pixel's side in CRS units (the root of its area, as
+    :attr:`Raster.gsd`) times the metres of its linear unit (1 for metres,
+    1200 / 3937 for US survey feet), so that a 0.5 m ortho is 0.5 m. A
+    geographic CRS (degrees): the geodesic lengths on WGS 84 of one column and
+    one row step at the raster's centre, their geometric mean.
     """
     from pyproj import Geod
 
+    c = as_crs(crs)
     t = transform
-    r, c = shape[0] / 2.0, shape[1] / 2.0
-    px = np.array([[c, r], [c + 1.0, r], [c, r + 1.0]])
+    if not c.is_geographic:
+        unit = c.axis_info[0].unit_conversion_factor if c.axis_info else 1.0
+        return float(np.sqrt(abs(t.a * t.e - t.b * t.d)) * unit)
+    r, col = shape[0] / 2.0, shape[1] / 2.0
+    px = np.array([[col, r], [col + 1.0, r], [col, r + 1.0]])
     x = t.a * px[:, 0] + t.b * px[:, 1] + t.c
     y = t.d * px[:, 0] + t.e * px[:, 1] + t.f
-    lon, lat = transformer(as_crs(crs), CRS.from_epsg(4326)).transform(x, y)
+    lon, lat = transformer(c, CRS.from_epsg(4326)).transform(x, y)
     _, _, d = Geod(ellps="WGS84").inv(np.full(2, lon[0]), np.full(2, lat[0]), lon[1:], lat[1:])
     return float(np.sqrt(d[0] * d[1]))
 

@@ -28,8 +28,10 @@ Formats (docs/inputs.md, "Camera files"):
   distortion coefficients; or the ``camera`` section of a legacy
   simple-ortho ``config.yaml``): ``pinhole`` -> PINHOLE, ``brown`` /
   ``opencv`` -> OPENCV's coefficients (FULL_OPENCV); ``fisheye`` is refused.
-* A JPEG / TIFF frame: EXIF focal length with the sensor resolution or the
-  35 mm equivalent; **approximate** (no calibration: principal point at the
+* A JPEG / TIFF frame: DJI's factory calibration in its XMP
+  (``drone-dji:DewarpData``: the matrix and OpenCV's Brown coefficients);
+  else the EXIF focal length with the sensor resolution or the 35 mm
+  equivalent, **approximate** (no calibration: principal point at the
   centre, no distortion).
 
 OpenCV's principal point has the centre of the top-left pixel at (0, 0);
@@ -78,7 +80,8 @@ class CameraSource:
     camera : Camera
     format : str
         ``"camera.json"``, ``"opencv-json"``, ``"opencv-filestorage"``,
-        ``"colmap-cameras.txt"``, ``"opensfm"``, ``"orthority"`` or ``"exif"``.
+        ``"colmap-cameras.txt"``, ``"opensfm"``, ``"orthority"``, ``"dji-dewarp"``
+        (a DJI frame's factory calibration) or ``"exif"``.
     approximate : bool
         True for a camera guessed from EXIF (not a calibration).
     note : str
@@ -429,14 +432,64 @@ def read_colmap_cameras_txt(path: str | os.PathLike) -> dict[int, Camera]:
 _PLANE_UNIT_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 1e-3}  # FocalPlaneResolutionUnit -> mm
 
 
-def camera_from_exif(image: str | os.PathLike) -> CameraSource:
-    """An **approximate** camera from a frame's EXIF (no calibration available).
+def _dji_dewarp(meta, image) -> CameraSource | None:
+    """The camera of DJI's factory calibration in the frame's XMP, or None without one.
 
-    The focal length in pixels is ``FocalLength`` (mm) times
-    ``FocalPlaneXResolution`` (pixels per ``FocalPlaneResolutionUnit``), else
-    ``FocalLengthIn35mmFilm / 43.27 mm * image diagonal (px)`` (the CIPA
-    definition, as COLMAP uses it). Principal point at the image centre, no
-    distortion: good enough to start, not a calibration.
+    ``drone-dji:DewarpData`` is ``date;fx,fy,cx,cy,k1,k2,p1,p2,k3`` (DJI's
+    metadata documentation): focal lengths in pixels, the optical centre's
+    offset in pixels from ``CalibratedOpticalCenterX/Y`` (the photo's centre
+    when absent), OpenCV's Brown coefficients, all for the sensor's full
+    image (``ExifImageWidth`` x ``ExifImageHeight``); a resampled frame scales
+    the pixels. ``DewarpFlag`` 1: the camera already removed the distortion
+    (the pinhole of the same matrix).
+    """
+    xmp, ex = meta.xmp, meta.exif
+    text = xmp.get("drone-dji:DewarpData")
+    if not text:
+        return None
+    date, _, values = text.strip().rpartition(";")
+    try:
+        v = [float(s) for s in values.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 9 or not np.all(np.isfinite(v)) or v[0] <= 0 or v[1] <= 0:
+        raise _fail(image, f"XMP `drone-dji:DewarpData` {text!r} is not `date;fx,fy,cx,cy,"
+                           "k1,k2,p1,p2,k3`")
+    w, h = meta.width, meta.height
+    full = [ex.get("ExifImageWidth"), ex.get("ExifImageHeight")]
+    full_w, full_h = (float(full[0]), float(full[1])) if all(
+        isinstance(s, (int, float)) and s > 0 for s in full) else (float(w), float(h))
+    scale = w / full_w
+    if abs(h / full_h - scale) > 1e-3 * scale:
+        raise _fail(image, f"the frame ({w} x {h}) is not the sensor's image ({full_w:g} x "
+                           f"{full_h:g}) scaled: DJI's calibration cannot be carried over")
+    centre = [float(xmp.get("drone-dji:CalibratedOpticalCenterX", full_w / 2)),
+              float(xmp.get("drone-dji:CalibratedOpticalCenterY", full_h / 2))]
+    fx, fy = v[0] * scale, v[1] * scale
+    # DJI's matrix is OpenCV's (the centre of the top-left pixel at 0): the +0.5 of
+    # camera_from_opencv, after scaling the sensor's pixel centres to the frame's
+    cx = (centre[0] + v[2] + 0.5) * scale - 0.5
+    cy = (centre[1] + v[3] + 0.5) * scale - 0.5
+    dewarped = str(xmp.get("drone-dji:DewarpFlag", "0")).strip() == "1"
+    dist = [] if dewarped else v[4:9]
+    camera = camera_from_opencv(w, h, [[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]], dist,
+                                where=f"`{image}`")
+    note = (f"DJI factory calibration (XMP DewarpData of {date.strip() or 'no date'}"
+            + (f", scaled by {scale:g} from the sensor's {full_w:g} px" if scale != 1 else "")
+            + ("; DewarpFlag 1: distortion already removed" if dewarped else "") + ")")
+    return CameraSource(camera, "dji-dewarp", approximate=False, note=note)
+
+
+def camera_from_exif(image: str | os.PathLike) -> CameraSource:
+    """A camera from a frame's own metadata: DJI's factory calibration, else **approximate**.
+
+    A DJI frame's XMP ``drone-dji:DewarpData`` (:func:`_dji_dewarp`) gives the
+    calibrated matrix and distortion. Otherwise the focal length in pixels is
+    ``FocalLength`` (mm) times ``FocalPlaneXResolution`` (pixels per
+    ``FocalPlaneResolutionUnit``), else ``FocalLengthIn35mmFilm / 43.27 mm *
+    image diagonal (px)`` (the CIPA definition, as COLMAP uses it); principal
+    point at the image centre, no distortion: good enough to start, not a
+    calibration.
     """
     from aerial_ldp.io.exif import exif_float, read_metadata
 
@@ -444,6 +497,9 @@ def camera_from_exif(image: str | os.PathLike) -> CameraSource:
     if meta.orientation != 1:
         raise _fail(image, f"EXIF `Orientation` is {meta.orientation}: rotated frames are not "
                            "supported; store the frame as seen (Orientation 1)")
+    dji = _dji_dewarp(meta, image)
+    if dji is not None:
+        return dji
     w, h = meta.width, meta.height
     ex = meta.exif
     focal_px = None
@@ -536,4 +592,11 @@ def read_camera(path: str | os.PathLike, *, camera_id: int | None = None) -> Cam
     source = read_camera_file(path, camera_id=camera_id)
     if source.approximate:
         warnings.warn(f"camera `{path}`: {source.note}", AerialLDPWarning, stacklevel=2)
+    elif source.format == "dji-dewarp":
+        # measured on the real DJI frames of the benchmarks (docs/inputs.md)
+        warnings.warn(f"camera `{path}`: {source.note}; the poses' standard deviations take it "
+                      "as exact, and on real DJI frames it lies 1.4 px (median) from the "
+                      "flight's self-calibration, the poses 0.4-0.5 m from the truth against "
+                      "0.06-0.18 m with it: give the flight's calibration where there is one "
+                      "(OpenDroneMap's cameras.json)", AerialLDPWarning, stacklevel=2)
     return source.camera

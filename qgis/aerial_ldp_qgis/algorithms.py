@@ -227,7 +227,8 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
                                              extension="geojson")))
         add(_help("Camera file: camera.json, OpenCV calibration (JSON, YAML, XML), COLMAP "
                   "cameras.txt, OpenSfM / ODM cameras.json or reconstruction.json, Orthority "
-                  "interior parameters (YAML), or a frame (an approximate camera from its EXIF).",
+                  "interior parameters (YAML), or a frame (a DJI frame's factory calibration "
+                  "from its XMP, else an approximate camera from its EXIF).",
                   QgsProcessingParameterFile("CAMERA", "Camera", fileFilter=CAMERA_FILES)))
         add(_help("Navigation prior of every frame: nav.json, ODM geo.txt, or a CSV with a "
                   "header (Orthority's: filename, x y z or latitude longitude altitude, omega "

@@ -7,6 +7,7 @@ import pytest
 from click.testing import CliRunner
 
 from aerial_ldp.cli.main import cli
+from aerial_ldp.errors import AerialLDPWarning
 from tests.georef.scene import make_scene
 
 
@@ -237,6 +238,18 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     # the RTK sigma (1 cm) was raised, so the narrow passes ran from the first pose
     assert any("nav_sigma_min_m" in w for w in result["warnings"])
     assert [p["kind"] for p in result["stats"]["passes"]][:2] == ["prior", "pose"]
+    # the frame as its own camera: DJI's factory calibration in its XMP (DewarpData) --
+    # located, 0.45 m off (the calibration is not the flight's), and the user is told that
+    # the standard deviations take the calibration as exact
+    own = [a if a != str(real["camera"]) else str(real["frame"]) for a in args]
+    own[own.index("--out") + 1] = str(tmp_path / "own")
+    with pytest.warns(AerialLDPWarning, match="factory calibration"):
+        done = runner.invoke(cli, own + ["--height-reference", "ellipsoidal",
+                                         "--nav-sigma-deg", "2"])
+    assert done.exit_code == 0, done.output
+    result = json.loads((tmp_path / "own" / "frames" / "100_0005_0136.json").read_text())
+    off = np.asarray(result["center"]["crs"]) - real["centre_crs"]
+    assert result["status"] == "ok" and np.linalg.norm(off) < 0.8, off
 
 
 def test_a_real_ngi_frame_with_orthority_files_is_georeferenced(tmp_path):

@@ -1,6 +1,7 @@
 """The one reader of camera files: every format gives the same camera; bad files name the key."""
 
 import json
+import warnings
 
 import cv2
 import numpy as np
@@ -202,6 +203,59 @@ def test_camera_orthority_files_of_the_real_ngi_frames_are_the_benchmark_camera(
         assert not np.any(src.camera.distortion)
 
 
+_DEWARP = "2020-01-02;400.0,398.0,3.0,-2.0,-0.2,0.05,0.001,-0.0005,0.01"
+
+
+def _dji_jpeg(path, dewarp=_DEWARP, flag="0"):
+    from data_synth.exif import dji_xmp, write_exif_jpeg
+
+    xmp = dji_xmp([0.0, 0.0, 0.0], extra={"DewarpData": dewarp, "DewarpFlag": flag})
+    return write_exif_jpeg(path, np.zeros((300, 400), np.uint8), [-122.0, 37.0, 100.0],
+                           focal_35mm=24.0, xmp=xmp)
+
+
+def test_camera_of_a_dji_frame_is_its_factory_calibration(tmp_path):
+    from aerial_ldp.camera import Pose
+
+    # DewarpData: fx, fy, the optical centre's offset from the photo's centre, OpenCV's
+    # k1, k2, p1, p2, k3 (DJI's metadata documentation); OpenCV's pixel origin
+    K = np.array([[400.0, 0.0, 200.0 + 3.0], [0.0, 398.0, 150.0 - 2.0], [0.0, 0.0, 1.0]])
+    dist = np.array([-0.2, 0.05, 0.001, -0.0005, 0.01])
+    X = np.column_stack([np.random.default_rng(1).uniform(-0.4, 0.4, (40, 2)), np.ones(40)])
+    src = read_camera_file(_dji_jpeg(tmp_path / "a.jpg"))
+    assert src.format == "dji-dewarp" and not src.approximate and "2020-01-02" in src.note
+    assert src.camera.model == "FULL_OPENCV"
+    expect = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K, dist)[0][:, 0] + 0.5
+    np.testing.assert_allclose(src.camera.project(X, Pose(np.eye(3), np.zeros(3))), expect,
+                               atol=1e-9)
+    with pytest.warns(AerialLDPWarning, match="factory calibration.*standard deviations"):
+        read_camera(tmp_path / "a.jpg")
+    # DewarpFlag 1: the camera removed the distortion; the same matrix, no distortion
+    flat = read_camera_file(_dji_jpeg(tmp_path / "b.jpg", flag="1")).camera
+    assert flat.model == "PINHOLE" and flat.focal_px == 400.0 and flat.focal_y == 398.0
+
+
+def test_camera_of_the_real_dji_frames_is_near_their_self_calibration():
+    from tests.real_data import real_dir
+
+    d = real_dir() / "orthority_ngi_qb2" / "odm"
+    sfm = read_camera_file(d / "opensfm" / "reconstruction.json").camera
+    for frame in sorted((d / "images").glob("*.tif")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # rasterio: the frames have no geotransform
+            src = read_camera_file(frame)
+        # frames resampled by 1/4 from the 5472 px sensor the calibration is for
+        assert src.format == "dji-dewarp" and "scaled by 0.25" in src.note
+        u, v = np.meshgrid(np.linspace(0, sfm.width, 15), np.linspace(0, sfm.height, 11))
+        uv = np.column_stack([u.ravel(), v.ravel()])
+        rays = np.column_stack([sfm.cam_from_img(uv), np.ones(len(uv))])
+        from aerial_ldp.camera import Pose
+
+        off = np.linalg.norm(src.camera.project(rays, Pose(np.eye(3), np.zeros(3))) - uv, axis=1)
+        # 1.42 px median, 4.87 px in the corners (the pinhole of its focal length: 44 and 284)
+        assert np.median(off) < 2.0 and off.max() < 6.0, (frame.name, np.median(off), off.max())
+
+
 def _bad_camera_files(tmp_path):
     """(file, text expected in the one-line error) for each bad camera file."""
     cases = []
@@ -277,12 +331,14 @@ def _bad_camera_files(tmp_path):
     oty("oty_extra.yaml", {"c": {**_OTY_BROWN, "k4": 0.1}}, "'k4'")
     oty("oty_prism.yaml", {"c": {**_OTY_BROWN, "type": "opencv", "s1": 0.01}}, "s1")
     oty("oty_focal.yaml", {"c": {**_OTY_BROWN, "focal_len": [1, 2, 3]}}, "`focal_len`")
+    cases.append((_dji_jpeg(tmp_path / "dewarp.jpg", dewarp="2020-01-02;400,398,3"),
+                  "`drone-dji:DewarpData`"))
     return cases
 
 
 def test_camera_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     cases = _bad_camera_files(tmp_path)
-    assert len(cases) == 26
+    assert len(cases) == 27
     assert_each_names_file_and_key(cases, read_camera_file)
 
 
