@@ -258,7 +258,8 @@ def camera_from_orthority(d: dict, *, where: str = "camera") -> Camera:
     (this package's principal point is ``w / 2 + cx * max(w, h)``, as for
     :func:`camera_from_opensfm`).
     """
-    kind = d.get("type")
+    d = {k: v for k, v in d.items() if k != "name"}  # Orthority reads past a camera's name
+    kind = str(d.get("type", "")).lower()  # as Orthority reads it
     if kind not in _ORTHORITY_DIST:
         raise InputError(f"{where}: `type` {kind!r} cannot be honoured (supported: "
                          f"{', '.join(_ORTHORITY_DIST)})")
@@ -271,9 +272,19 @@ def camera_from_orthority(d: dict, *, where: str = "camera") -> Camera:
         raise InputError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))} of a {kind} "
                          "camera")
     try:
-        w, h = (int(v) for v in d["im_size"])
+        size_wh = np.asarray(d["im_size"], dtype=float).ravel()
+        if size_wh.size != 2 or np.any(size_wh != np.round(size_wh)) or np.any(size_wh < 1):
+            raise InputError(f"{where}: `im_size` must be two whole numbers [width, height], "
+                             f"got {d['im_size']!r}")
+        w, h = (int(v) for v in size_wh)
         focal = _pair(d["focal_len"], "focal_len", where)
         size = max(w, h)
+        if d.get("sensor_size") is None and h > w:
+            # Orthority's documentation divides by max(w, h), its code by the width: for a
+            # portrait frame the two differ, and the focal length would be guessed
+            raise InputError(f"{where}: `focal_len` without `sensor_size` on a portrait frame "
+                             f"({w} x {h}) is ambiguous (normalised by the width or by the "
+                             "height?): give `sensor_size`")
         scale = (np.array([w, h]) / _pair(d["sensor_size"], "sensor_size", where)
                  if d.get("sensor_size") is not None else np.array([size, size]))
         fx, fy = focal * scale
@@ -291,12 +302,24 @@ def _orthority_cameras(path: Path) -> dict | None:
     ``config.yaml``'s ``camera`` section); None: not such a file (a cv::FileStorage one)."""
     import yaml
 
-    text = path.read_text(encoding="utf-8-sig")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise _fail(path, f"is not UTF-8 text ({error})") from error
     if text.lstrip().startswith("%YAML"):  # cv::FileStorage's header
         return None
     try:
         d = yaml.safe_load(text)
-    except yaml.YAMLError:
+    except yaml.YAMLError as error:
+        # perhaps cv::FileStorage's (its !!opencv-matrix tags), else broken: try that reader,
+        # and if it cannot read the file either, say where the YAML breaks
+        mark = getattr(error, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        try:
+            _from_filestorage(path)
+        except DataFileError:
+            raise _fail(path, f"is not valid YAML{at}: {problem}") from error
         return None
 
     def is_camera(v) -> bool:
@@ -304,9 +327,11 @@ def _orthority_cameras(path: Path) -> dict | None:
 
     if not isinstance(d, dict) or not d:
         return None
+    if is_camera(d):  # one camera at the top level, unnamed
+        return {str(d.get("name", "camera")): d}
     if is_camera(d.get("camera")):  # simple-ortho's config.yaml: the camera is named inside
         cam = dict(d["camera"])
-        return {str(cam.pop("name", "camera")): cam}
+        return {str(cam.get("name", "camera")): cam}
     return d if all(is_camera(v) for v in d.values()) else None
 
 
@@ -370,7 +395,10 @@ def _from_json(path: Path) -> CameraSource:
 def _from_filestorage(path: Path) -> CameraSource:
     import cv2
 
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    except (cv2.error, SystemError) as error:  # OpenCV's parser raises on a malformed file
+        raise _fail(path, f"cv2.FileStorage cannot parse it: {str(error).strip()[:200]}") from None
     try:
         if not fs.isOpened():
             raise _fail(path, "cv2.FileStorage cannot open it (not an OpenCV YAML/XML/JSON file)")

@@ -47,6 +47,13 @@ NAV_FILES = "Navigation (*.json *.txt *.csv);;All files (*)"
 SETTING_EXE = "AERIAL_LDP_EXE"
 
 
+def _crs_text(crs) -> str:
+    """A QGIS CRS for the CLI: its authority code, or its WKT for a user-defined one
+    (``USER:100000``, which pyproj does not know)."""
+    authid = crs.authid()
+    return authid if authid and not authid.upper().startswith("USER:") else crs.toWkt()
+
+
 def executable_setting() -> str | None:
     """The provider's 'aerial-ldp executable' setting (desktop), if any."""
     try:
@@ -323,7 +330,7 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
             args += ["--nav", nav]
         nav_crs = self.parameterAsCrs(parameters, "NAV_CRS", context)
         if nav_crs.isValid():
-            args += ["--nav-crs", nav_crs.authid() or nav_crs.toWkt()]
+            args += ["--nav-crs", _crs_text(nav_crs)]
         height_reference = self.parameterAsString(parameters, "HEIGHT_REFERENCE", context)
         if height_reference:
             args += ["--height-reference", height_reference]
@@ -348,7 +355,7 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
             args += ["--truth", truth]
         crs = self.parameterAsCrs(parameters, "CRS", context)
         if crs.isValid():
-            args += ["--crs", crs.authid() or crs.toWkt()]
+            args += ["--crs", _crs_text(crs)]
         if parameters.get("ORTHO_GSD") not in (None, ""):
             args += ["--ortho-gsd", repr(self.parameterAsDouble(parameters, "ORTHO_GSD", context))]
         if self.parameterAsBoolean(parameters, "NO_ORTHO", context):

@@ -188,6 +188,30 @@ def test_camera_orthority_projects_as_orthority_does(tmp_path, cam, model):
                                atol=1e-9)
 
 
+def test_camera_orthority_layouts_orthority_reads(tmp_path):
+    # one camera at the top level, `type` in capitals, a `name` inside: the same camera
+    ref = read_camera_file(_write_yaml(tmp_path / "ref.yaml", {"c": _OTY_BROWN})).camera
+    for name, doc in {"flat.yaml": _OTY_BROWN,
+                      "caps.yaml": {"c": {**_OTY_BROWN, "type": "Brown", "name": "DJI"}}}.items():
+        cam = read_camera_file(_write_yaml(tmp_path / name, doc)).camera
+        np.testing.assert_array_equal(cam.params, ref.params)
+    # a cv::FileStorage YAML is still OpenCV's
+    p = tmp_path / "cv.yaml"
+    fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", W)
+    fs.write("image_height", H)
+    fs.write("camera_matrix", _opencv_K(OPENCV))
+    fs.release()
+    assert read_camera_file(p).format == "opencv-filestorage"
+
+
+def _write_yaml(path, doc):
+    import yaml
+
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
 def test_camera_orthority_files_of_the_real_ngi_frames_are_the_benchmark_camera():
     from tests.real_data import real_dir
 
@@ -333,12 +357,18 @@ def _bad_camera_files(tmp_path):
     oty("oty_focal.yaml", {"c": {**_OTY_BROWN, "focal_len": [1, 2, 3]}}, "`focal_len`")
     cases.append((_dji_jpeg(tmp_path / "dewarp.jpg", dewarp="2020-01-02;400,398,3"),
                   "`drone-dji:DewarpData`"))
+    oty("oty_portrait.yaml", {"c": {"type": "pinhole", "im_size": [300, 400], "focal_len": 0.8}},
+        "ambiguous")
+    oty("oty_size.yaml", {"c": {**_OTY_BROWN, "im_size": [400.5, 300]}}, "whole numbers")
+    p = tmp_path / "tab.yaml"
+    p.write_text("cam:\n\ttype: pinhole\n  im_size: [1, 2\n")
+    cases.append((p, "not valid YAML at line 2"))
     return cases
 
 
 def test_camera_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     cases = _bad_camera_files(tmp_path)
-    assert len(cases) == 27
+    assert len(cases) == 30
     assert_each_names_file_and_key(cases, read_camera_file)
 
 

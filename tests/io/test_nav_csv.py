@@ -123,8 +123,24 @@ def test_nav_csv_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
                          "a,570000,4145000,1200,0,0,10,cam1\nb,570000,4145000,1200,0,0,10,cam2\n",
              prj="EPSG:32610"), "2 cameras"),
         (csv("empty.csv", head), "no frames"),
+        (csv("noomega.csv", head + "a.jpg,570000,4145000,1200,,2,10\n", prj="EPSG:32610"),
+         "line 2: omega '' is not a number"),
+        (csv("nanx.csv", head + "a.jpg,nan,4145000,1200,0,2,10\n", prj="EPSG:32610"),
+         "line 2: x 'nan' is not a finite number"),
+        (csv("far.csv", head + "a.jpg,1e300,4145000,1200,0,2,10\n", prj="EPSG:32610"),
+         "line 2: x, y 1e+300"),
+        (csv("noname.csv", head + ",570000,4145000,1200,0,2,10\n", prj="EPSG:32610"),
+         "line 2: no frame name"),
+        (csv("latin1.csv", "filename;x;y;z;omega;phi;kappa\n", prj="EPSG:32610"), "UTF-8"),
     ]
+    # a Latin-1 name (not UTF-8): said, not a traceback
+    (tmp_path / "latin1.csv").write_bytes("filename;x;y;z;omega;phi;kappa\n"
+                                          "é.jpg;570000;4145000;1200;0;2;10\n".encode("latin-1"))
     assert_each_names_file_and_key(cases, read_nav_csv)
+    # a row after the header is a row, even one starting with `#`: never dropped unseen
+    hashed = read_nav_csv(csv("hashrow.csv", head + row + "#b.jpg,570000,4145000,1200,0,2,10\n",
+                              prj="EPSG:32610"))
+    assert hashed.names == ("a", "#b")
     # the file at fault is the .prj
     with pytest.raises(DataFileError, match=r"badprj\.prj` is not a CRS"):
         read_nav_csv(csv("badprj.csv", head + row, prj="not a crs"))
@@ -132,3 +148,43 @@ def test_nav_csv_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     with pytest.raises(InputError, match="differ"):
         read_nav_csv(csv("both.csv", head + row, prj="EPSG:32610"), crs="EPSG:32611")
     assert read_nav_csv(tmp_path / "both.csv", crs="EPSG:32610").crs.to_epsg() == 32610
+
+
+def test_nav_csv_layouts_users_have(tmp_path):
+    # comment lines before the header, Metashape's `#Label` header, tab / semicolon / colon
+    # delimiters, lat/lon/alt names, no height column, UTF-16 (Excel's "Unicode text"),
+    # a .prj with a byte-order mark: the same frame
+    from tests.io.test_navigation import HPR, UTM, _lonlat
+
+    lon, lat, h = map(float, _lonlat()[0])
+    heading, pitch, roll = map(float, HPR[0])
+    texts = {
+        "comments.csv": f"# exported 2026-12-17\n# Cameras (1)\nfilename,latitude,longitude,"
+                        f"altitude,roll,pitch,yaw\nf000.jpg,{lat!r},{lon!r},{h!r},{roll},{pitch},"
+                        f"{heading}\n",
+        "label.txt": f"#Label\tLat\tLon\tAlt\tRoll\tPitch\tYaw\nf000.jpg\t{lat!r}\t{lon!r}"
+                     f"\t{h!r}\t{roll}\t{pitch}\t{heading}\n",
+        "semicolon.csv": f"image;lat;lng;alt;roll;pitch;yaw\nf000;{lat!r};{lon!r};{h!r};{roll};"
+                         f"{pitch};{heading}\n",
+        "colon.csv": f"filename:lat:lon:alt:roll:pitch:yaw\nf000:{lat!r}:{lon!r}:{h!r}:{roll}:"
+                     f"{pitch}:{heading}\n",
+    }
+    paths = []
+    for name, text in texts.items():
+        paths.append(tmp_path / name)
+        paths[-1].write_text(text)
+    utf16 = tmp_path / "utf16.csv"
+    utf16.write_bytes(texts["comments.csv"].encode("utf-16"))
+    paths.append(utf16)
+    for p in paths:
+        t = read_nav(p)
+        assert t.names == ("f000",) and t.attitude == "csv", p.name
+        e = t.entries("EPSG:32610", sigma_xy_m=1.0, sigma_z_m=1.0, sigma_hpr_deg=1.0)["f000"]
+        np.testing.assert_allclose(e["center_crs"], UTM[0], atol=5e-3, err_msg=p.name)
+        np.testing.assert_allclose(e["hpr_deg"], HPR[0], atol=1e-9, err_msg=p.name)
+    # no height column: the frame has no height, said when its prior is made
+    flat = tmp_path / "flat.csv"
+    flat.write_text(f"filename,x,y,roll,pitch,yaw\nf000,{UTM[0][0]},{UTM[0][1]},0,0,10\n")
+    flat.with_suffix(".prj").write_bytes("\ufeffEPSG:32610".encode("utf-8"))
+    with pytest.raises(InputError, match="`f000` has no height"):
+        read_nav(flat).entries("EPSG:32610", sigma_xy_m=1.0, sigma_z_m=1.0, sigma_hpr_deg=1.0)

@@ -132,9 +132,10 @@ def test_nav_every_source_gives_the_same_priors(tmp_path):
         np.testing.assert_allclose(hpr, HPR, atol=1e-7 if "omega" in label else 1e-9,
                                    err_msg=label)
     assert tables["exif"].attitude == "gimbal"
-    # the grid convergence 70 km east of the central meridian at 37 N: kappa holds it
+    # the grid convergence 70 km east of the central meridian at 37 N (grid north 0.46 deg
+    # east of true north): kappa holds it, with its sign
     opk = _opk_at(UTM[0], HPR[0])
-    assert 0.3 < abs(((-opk[2] - HPR[0][0]) + 180) % 360 - 180) < 0.6
+    assert -0.6 < ((-opk[2] - HPR[0][0]) + 180) % 360 - 180 < -0.3
 
 
 def test_nav_exif_of_real_dji_frames_is_near_their_opensfm_poses():

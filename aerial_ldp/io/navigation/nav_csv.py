@@ -1,15 +1,18 @@
 """A CSV of frames with a header naming its columns (Orthority's exterior parameters and their kin).
 
-One row per frame; comma, semicolon, tab or space separated (sniffed), values
-optionally quoted; the header's names are case-insensitive and a leading
-``#`` is read past. Columns:
+One row per frame; comma, semicolon, colon, tab or space separated
+(sniffed), values optionally quoted; UTF-8 (or UTF-16 with its byte-order
+mark). The header is the first line; ``#`` lines before it are comments, and
+a leading ``#`` on the header itself is read past (``#Label,X,...``). Names
+are case-insensitive. Columns:
 
 * ``filename`` (or ``image``, ``imagename``, ``label``, ``photoid``,
   ``name``): the frame, with or without its extension (the stem is its key);
-* the position: ``x, y, z`` in the file's CRS (a ``.prj`` beside the file,
+* the position: ``x, y[, z]`` in the file's CRS (a ``.prj`` beside the file,
   WKT, PROJ string or ``EPSG:code``, as Orthority and ESRI keep it; or the
   ``crs`` argument, ``aerial-ldp georef --nav-crs``), or ``latitude,
-  longitude, altitude`` in degrees on WGS 84 with ellipsoidal heights (as
+  longitude[, altitude]`` (or ``lat``, ``lon`` / ``long`` / ``lng``, ``alt``)
+  in degrees on WGS 84 with ellipsoidal heights (as
   Orthority reads them; ``--height-reference`` for another vertical datum);
 * the attitude: ``omega, phi, kappa`` in degrees, the PATB angles of
   Orthority, Metashape and Pix4D (camera x right, y up, z back, to the grid
@@ -24,9 +27,12 @@ optionally quoted; the header's names are case-insensitive and a leading
   rows must name one.
 
 Omega/phi/kappa with a latitude/longitude position is refused (the angles
-refer to a projected grid the file does not give), and so are a file
-without a header (Orthority's legacy column order cannot be told from a
-geo.txt) and angles in radians (give degrees). Other columns are read past,
+refer to a projected grid the file does not give), and so is a file without
+a header (Orthority's legacy column order cannot be told from a geo.txt).
+Angles are read as degrees: a file in radians must be converted (nothing in
+it says so). A missing or non-finite position or attitude, an empty frame
+name, a row of another length than the header are errors naming the line;
+an empty height or accuracy is "not given". Other columns are read past,
 with a warning naming them.
 
 References
@@ -62,53 +68,89 @@ _SIGMAS = ("sigma_xy_m", "sigma_z_m", "sigma_hpr_deg")
 _CAMERA = "camera"
 # the WGS 84 of a latitude/longitude table: 2-D, so that a height reference can be put under it
 _LLA_CRS = "EPSG:4326"
+_SYNONYMS = {"lat": "latitude", "lon": "longitude", "long": "longitude", "lng": "longitude",
+             "alt": "altitude"}
+_KNOWN = {*_NAME_KEYS, *_XYZ, *_LLA, *_OPK, *_RPY, *_SIGMAS, _CAMERA, *_SYNONYMS}
+_DELIMITERS = ",;:\t "
+
+
+def _canonical(name: str) -> str:
+    name = name.strip().strip("'\"").strip().lower()
+    return _SYNONYMS.get(name, name)
 
 
 def _header_names(line: str) -> list[str]:
     text = line.strip().lstrip("#").strip()
-    return [t.strip("'\"").strip().lower() for t in re.split(r"[,;\t ]+", text) if t.strip("'\"")]
+    return [_canonical(t) for t in re.split(r"[,;:\t ]+", text) if t.strip("'\"")]
+
+
+def _is_header(line: str) -> bool:
+    """A line naming the frame column, or at least two of the columns this reader knows."""
+    names = set(_header_names(line))
+    return bool(names & set(_NAME_KEYS)) or len(names & _KNOWN) >= 2
+
+
+def _text(path: Path) -> str:
+    raw = path.read_bytes()
+    try:
+        if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):  # Excel's "Unicode text"
+            return raw.decode("utf-16")
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise DataFileError(f"`{path}` is not UTF-8 text ({error}); save it as UTF-8") from error
+
+
+def _header_line(lines: list[str]) -> int | None:
+    """Index of the header: the first line not a ``#`` comment, or a ``#`` line that is one."""
+    for i, line in enumerate(lines):
+        text = line.strip()
+        if not text:
+            continue
+        if text.startswith("#") and not _is_header(text):
+            continue
+        return i if _is_header(text) else None
+    return None
 
 
 def is_nav_csv(path: str | os.PathLike) -> bool:
-    """Whether the first non-empty line of ``path`` is a header naming a frame and a position."""
-    with open(path, encoding="utf-8-sig") as f:
-        for line in f:
-            if line.strip():
-                names = set(_header_names(line))
-                return bool(names & set(_NAME_KEYS)) and (set(_XYZ) <= names
-                                                          or set(_LLA) <= names)
-    return False
+    """Whether ``path`` starts (after ``#`` comments) with a header of known column names."""
+    path = Path(path)
+    return _header_line(_text(path).splitlines()) is not None
 
 
 def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int]]:
-    lines = path.read_text(encoding="utf-8-sig").splitlines()
-    numbered = [(i, s) for i, s in enumerate(lines, start=1) if s.strip()]
-    if not numbered:
-        raise DataFileError(f"`{path}` is empty")
-    (head_no, head), rest = numbered[0], numbered[1:]
-    head = head.strip().lstrip("#").strip()
+    lines = _text(path).splitlines()
+    at = _header_line(lines)
+    if at is None:
+        raise DataFileError(f"`{path}` has no header naming its columns (filename, x, y, z or "
+                            "latitude, longitude, altitude, and omega, phi, kappa or roll, "
+                            "pitch, yaw)")
+    head = lines[at].strip().lstrip("#").strip()
+    rest = [(i, s) for i, s in enumerate(lines[at + 1:], start=at + 2) if s.strip()]
     sample = "\n".join([head] + [s for _, s in rest[:50]])
     try:
-        dialect = csv.Sniffer().sniff(sample, delimiters=",;\t ")
+        dialect = csv.Sniffer().sniff(sample, delimiters=_DELIMITERS)
     except csv.Error:  # rows of unequal length (reported below, with their line): the header's
-        delimiter = next((c for c in ",;\t" if c in head), " ")
+        delimiter = next((c for c in ",;\t:" if c in head), " ")
         quote = "'" if head.startswith("'") else '"'
         dialect = type("HeaderDialect", (csv.excel,), {"delimiter": delimiter,
                                                         "quotechar": quote})
     dialect.skipinitialspace = dialect.delimiter != " "
-    names = [n.strip().lower() for n in next(csv.reader([head], dialect=dialect))]
     rows, numbers = [], []
-    for number, line in rest:
-        if line.lstrip().startswith("#"):
-            continue
-        fields = [f.strip() for f in next(csv.reader([line.strip()], dialect=dialect))]
-        if dialect.delimiter == " ":
-            fields = [f for f in fields if f]  # runs of spaces align the columns
-        if len(fields) != len(names):
-            raise DataFileError(f"`{path}` line {number}: {len(fields)} fields, the header "
-                                f"names {len(names)} ({', '.join(names)})")
-        rows.append(fields)
-        numbers.append(number)
+    number = at + 1
+    try:
+        names = [_canonical(n) for n in next(csv.reader([head], dialect=dialect))]
+        for number, line in rest:
+            fields = [f.strip() for f in next(csv.reader([line.strip()], dialect=dialect))]
+            if dialect.delimiter == " ":
+                fields = [f for f in fields if f]  # runs of spaces align the columns
+            if len(fields) != len(names):
+                raise DataFileError(f"`{path}` line {number}: {len(fields)} fields, the header "
+                                    f"names {len(names)} ({', '.join(names)})")
+            rows.append(fields)
+            numbers.append(number)
+    except csv.Error as error:
+        raise DataFileError(f"`{path}` line {number}: {error}") from error
     if not rows:
         raise DataFileError(f"`{path}` has a header and no frames")
     return names, rows, numbers
@@ -126,7 +168,7 @@ def _file_crs(path: Path, crs, geographic: bool) -> CRS | None:
                              f"{error}") from error
     if prj.is_file():
         try:
-            stated.append((f"`{prj}`", CRS.from_user_input(prj.read_text().strip())))
+            stated.append((f"`{prj}`", CRS.from_user_input(_text(prj).strip())))
         except Exception as error:  # pyproj.exceptions.CRSError
             raise DataFileError(f"`{prj}` is not a CRS (WKT, PROJ or EPSG:code): {error}") from error
     if len(stated) == 2 and not stated[0][1].equals(stated[1][1]):
@@ -144,14 +186,22 @@ def _file_crs(path: Path, crs, geographic: bool) -> CRS | None:
     return found
 
 
-def _hpr_from_opk(crs: CRS, xyz: np.ndarray, opk_deg: np.ndarray) -> np.ndarray:
-    """(N, 3) heading, pitch, roll (deg, local NED at each camera) from grid omega/phi/kappa."""
+def _hpr_from_opk(crs: CRS, xyz: np.ndarray, opk_deg: np.ndarray, where) -> np.ndarray:
+    """(N, 3) heading, pitch, roll (deg, local NED at each camera) from grid omega/phi/kappa.
+
+    ``where(i)``: the message prefix naming row ``i``'s file and line.
+    """
     wkt = crs.to_wkt()
     out = np.empty_like(opk_deg)
     for i, (p, a) in enumerate(zip(xyz, opk_deg)):  # a few frames per file, not a hot path
         z = p[2] if np.isfinite(p[2]) else 0.0
         at = np.array([p[0], p[1], z])
-        R_enu_from_grid = enu_from_grid_at(LocalFrame(wkt, at), at)
+        try:
+            with np.errstate(invalid="ignore", over="ignore"):  # a place off the CRS: below
+                R_enu_from_grid = enu_from_grid_at(LocalFrame(wkt, at), at)
+        except (InputError, ValueError, np.linalg.LinAlgError) as error:
+            raise DataFileError(f"{where(i)}: x, y {p[0]:g}, {p[1]:g} is not a place in "
+                                f"{crs.name} ({error})") from error
         R_cam_from_grid = rotation_from_omega_phi_kappa(a, degrees=True)
         out[i] = heading_pitch_roll(R_cam_from_grid @ R_enu_from_grid.T, degrees=True)
     return out
@@ -182,12 +232,13 @@ def read_nav_csv(path: str | os.PathLike, *, crs=None) -> Navigation:
     if len(col) != len(names):
         raise DataFileError(f"`{path}`: a column is named twice ({', '.join(names)})")
     name_key = next((k for k in _NAME_KEYS if k in col), None)
-    has_xyz, has_lla = set(_XYZ) <= set(col), set(_LLA) <= set(col)
+    # the height is optional (a frame without one is refused when its prior is made)
+    has_xyz, has_lla = set(_XYZ[:2]) <= set(col), set(_LLA[:2]) <= set(col)
     has_opk, has_rpy = set(_OPK) <= set(col), set(_RPY) <= set(col)
     if name_key is None or not (has_xyz or has_lla) or not (has_opk or has_rpy):
         raise DataFileError(
             f"`{path}`: the header must name the frame ({' or '.join(_NAME_KEYS[:2])}), a "
-            "position (x, y, z or latitude, longitude, altitude) and an attitude (omega, phi, "
+            "position (x, y[, z] or latitude, longitude[, altitude]) and an attitude (omega, phi, "
             f"kappa or roll, pitch, yaw); it names {', '.join(names)}")
     if has_xyz and has_lla or has_opk and has_rpy:
         raise DataFileError(f"`{path}`: two positions or two attitudes ({', '.join(names)}); "
@@ -208,21 +259,32 @@ def read_nav_csv(path: str | os.PathLike, *, crs=None) -> Navigation:
             raise DataFileError(f"`{path}`: {len(cameras)} cameras ({', '.join(cameras)}); a "
                                 "batch has one camera: georeference each camera's frames apart")
 
-    def numbers_of(keys) -> np.ndarray:
+    def where(i: int) -> str:
+        return f"`{path}` line {numbers[i]}"
+
+    def numbers_of(keys, required) -> np.ndarray:
+        """(N, len(keys)); an empty cell of an optional column is NaN, "not given"."""
         out = np.full((len(rows), len(keys)), np.nan)
         for j, key in enumerate(keys):
             if key not in col:
                 continue
             for i, r in enumerate(rows):
                 text = r[col[key]]
+                if not text and key not in required:
+                    continue
                 try:
-                    out[i, j] = float(text) if text else np.nan
+                    out[i, j] = float(text)
                 except ValueError:
-                    raise DataFileError(f"`{path}` line {numbers[i]}: {key} {text!r} is not "
-                                        "a number") from None
+                    raise DataFileError(f"{where(i)}: {key} {text!r} is not a number") from None
+                if not np.isfinite(out[i, j]):
+                    raise DataFileError(f"{where(i)}: {key} {text!r} is not a finite number")
         return out
 
-    pos, att = numbers_of(pos_keys), numbers_of(att_keys)
+    for i, r in enumerate(rows):
+        if not r[col[name_key]]:
+            raise DataFileError(f"{where(i)}: no frame name ({name_key})")
+    pos = numbers_of(pos_keys, required=pos_keys[:2])
+    att = numbers_of(att_keys, required=att_keys)
     file_crs = _file_crs(path, crs, geographic=has_lla)
     if has_lla:
         file_crs = file_crs or CRS.from_user_input(_LLA_CRS)
@@ -231,10 +293,10 @@ def read_nav_csv(path: str | os.PathLike, *, crs=None) -> Navigation:
         raise InputError(f"`{path}`: x, y, z with no CRS: put it in `{path.with_suffix('.prj').name}` "
                          "beside the file (WKT, PROJ or EPSG:code), or give `--nav-crs`")
     if has_opk:
-        hpr = _hpr_from_opk(file_crs, pos, att)
+        hpr = _hpr_from_opk(file_crs, pos, att, where)
     else:
         hpr = att[:, [2, 1, 0]]  # roll, pitch, yaw -> heading, pitch, roll
-    sig = numbers_of(_SIGMAS)
+    sig = numbers_of(_SIGMAS, required=())
     shpr = np.repeat(sig[:, 2:3], 3, axis=1)
     frames = [frame_name(r[col[name_key]]) for r in rows]
     return navigation_table(path, file_crs, frames, pos, hpr, sig[:, 0], sig[:, 1], shpr,
