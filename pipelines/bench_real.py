@@ -84,7 +84,8 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
     else without the prior, from 6.
     """
     X = db.points_enu(case.frame)
-    truth_uv = case.camera.project(X, case.pose)
+    # the true image of each landmark: the true pose through the true camera
+    truth_uv = (case.truth_camera or case.camera).project(X, case.pose)
     # visible: the true image at least half a coarse template inside the frame (what
     # the matcher can search without its window leaving the frame)
     visible = case.camera.contains(np.nan_to_num(truth_uv, nan=-1e9),
@@ -165,6 +166,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         todo += odm_cases(root, mosaic=False)
     if wanted("odm-exif"):
         todo += odm_cases(root, exif_prior=True)
+    if wanted("odm-dji"):
+        todo += odm_cases(root, exif_prior=True, calibration="dji")
     if wanted("synth-date"):
         todo += synthetic_cases(synth_seeds, changed=True)
     if wanted("synth-same"):
@@ -350,7 +353,8 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cases", default=None,
                     help="Comma-separated kinds of pair (ngi-qb2, ngi-ngi, s2, odm, odm-pair, "
-                         "synth-date, synth-same) or pair names (\"odm 0018<-mosaic\").")
+                         "odm-exif, odm-dji, synth-date, synth-same) or pair names "
+                         "(\"odm 0018<-mosaic\").")
     ap.add_argument("--matchers", default=None, help=f"Comma-separated, of {', '.join(MATCHERS)}.")
     ap.add_argument("--count", type=int, default=120, help="Landmarks selected per reference.")
     ap.add_argument("--min-distance-px", type=int, default=40,

@@ -39,7 +39,8 @@ ODM_PAIRS = (("100_0005_0136", "100_0005_0142"), ("100_0005_0142", "100_0005_013
 
 
 def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = True,
-              stored: bool = True, exif_prior: bool = False) -> list[RealCase]:
+              stored: bool = True, exif_prior: bool = False,
+              calibration: str = "opensfm") -> list[RealCase]:
     """DJI frames (2019, 30 deg oblique, four viewing directions) against an
     ortho of the flight's other frames on the ODM DSM.
 
@@ -60,7 +61,10 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     (:func:`aerial_ldp.io.navigation.read_exif_nav`: RTK GPS with its sigmas
     raised to georef's ``nav_sigma_min_m``, gimbal angles with
     :data:`ODM_ATTITUDE_SIGMA_DEG`, heights as ODM takes them) as
-    :attr:`RealCase.nav`; names ``odm-exif ...``.
+    :attr:`RealCase.nav`; names ``odm-exif ...``. ``calibration="dji"`` (with
+    ``exif_prior``): each frame's camera read from the frame itself, DJI's
+    factory calibration in its XMP (``--camera FRAME``), not OpenSfM's
+    self-calibration; names ``odm-dji ...``.
 
     The references are made from the undistorted frames; OpenSfM's world is
     the topocentric ENU frame at ``reference_lla``, which is the local ENU
@@ -71,6 +75,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
 
     if exif_prior and not (stored and mosaic):
         raise ValueError("`exif_prior` needs `stored` and `mosaic`")
+    if calibration not in ("opensfm", "dji") or calibration == "dji" and not exif_prior:
+        raise ValueError("`calibration` is 'opensfm', or 'dji' with `exif_prior`")
     root = root or real_root()
     d = root / _ODM
     rec = json.loads((d / "opensfm" / "reconstruction.json").read_text())[0]
@@ -121,11 +127,20 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
                 dsm.crs.to_wkt(), sigma_hpr_deg=ODM_ATTITUDE_SIGMA_DEG,
                 sigma_min_m=GeorefOptions().nav_sigma_min_m)
             nav = {n: NavPrior.from_nav(entries[n], local) for n in paths}
-        targets = {n: (read_frame(p, recon), recon, nav.get(n)) for n, p in paths.items()}
+        cams = {n: recon for n in paths}
+        if calibration == "dji":
+            import warnings
+
+            with warnings.catch_warnings():
+                # rasterio: no geotransform; ours: the calibration taken as exact (measured here)
+                warnings.simplefilter("ignore")
+                cams = {n: read_camera(p) for n, p in paths.items()}
+        targets = {n: (read_frame(p, cams[n]), cams[n], nav.get(n)) for n, p in paths.items()}
     bounds = dsm.bounds()
     references = []  # (case name, target frame, reference ortho, its line of sight, note)
     how = ("the frame as stored, " if stored else "the frame undistorted, ") + (
-        "its EXIF prior" if exif_prior else "priors drawn about the truth")
+        "its EXIF prior" if exif_prior else "priors drawn about the truth") + (
+        ", DJI's factory calibration" if calibration == "dji" else "")
     if mosaic:
         for target in sorted(frames):
             others = [n for n in sorted(frames) if n != target]
@@ -135,7 +150,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
                                           for n in others],
                                          dsm, bounds, gsd, dsm.crs,
                                          "ODM mosaic of " + ", ".join(n[-4:] for n in others))
-            references.append((f"odm{'-exif' if exif_prior else ''} {target[-4:]}<-mosaic",
+            kind = "odm-dji" if calibration == "dji" else "odm-exif" if exif_prior else "odm"
+            references.append((f"{kind} {target[-4:]}<-mosaic",
                                target, ortho,
                                mosaic_line_of_sight(projectors, source, ortho.transform),
                                f"DJI frame vs the mosaic ortho of the flight's other frames ({how})"))
@@ -151,7 +167,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     # SOURCE.md, check 4: the frames' orthos on the DSM agree within 0.2 px of its 0.8 m grid
     return [RealCase(name, targets[target][0], targets[target][1], frames[target][1], local,
                      ortho, dsm, None, 2.0, 0.0, note, truth_m=0.16, reference_los=los,
-                     nav=targets[target][2])
+                     nav=targets[target][2],
+                     truth_camera=recon if calibration == "dji" else None)
             for name, target, ortho, los, note in references]
 
 

@@ -92,6 +92,10 @@ class RealCase:
     nav : NavPrior or None
         The frame's own navigation prior (its EXIF GPS and gimbal attitude);
         None: the benchmark draws priors around the truth.
+    truth_camera : Camera or None
+        The camera the truth is projected with, where the one the frame is
+        matched and located with is not the true one (DJI's factory
+        calibration against the flight's self-calibration); None: ``camera``.
     """
 
     name: str
@@ -108,6 +112,7 @@ class RealCase:
     truth_m: float = 0.0
     reference_los: Callable[[np.ndarray], np.ndarray] | None = None
     nav: NavPrior | None = None
+    truth_camera: Camera | None = None
 
     def tolerance_at(self, points_enu: np.ndarray) -> np.ndarray:
         """(N,) px: the tolerance of a match of each landmark, the matcher's and the truth's.

@@ -41,6 +41,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,7 +50,7 @@ import numpy as np
 
 from aerial_ldp import __version__
 from aerial_ldp.camera import Camera
-from aerial_ldp.errors import BatchInterrupted, DataFileError, InputError
+from aerial_ldp.errors import AerialLDPWarning, BatchInterrupted, DataFileError, InputError
 from aerial_ldp.geo.crs import as_crs, crs_label
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.georef.context import BatchContext, GeorefOptions
@@ -64,7 +65,7 @@ from aerial_ldp.georef.job import load_database, load_dem, run_frame
 from aerial_ldp.georef.manifest import Manifest, manifest_entry
 from aerial_ldp.geo.plausibility import check_extents_overlap
 from aerial_ldp.io.atomic import LOCK_NAME, durable_writes
-from aerial_ldp.io.camera_file import read_camera
+from aerial_ldp.io.camera_file import camera_caveat, read_camera_file
 from aerial_ldp.io.navigation import read_nav
 from aerial_ldp.io.odm import check_image_name
 from aerial_ldp.io.result_json import FrameRecord
@@ -162,13 +163,22 @@ def _chips_file(landmarks: Path) -> Path:
 def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     """Read the batch-wide inputs once and check them (before any frame runs).
 
-    Returns ``(landmarks, camera, nav entries by frame name, dem, local_frame)``,
-    paths absolute.
+    Returns ``(landmarks, camera, nav entries by frame name, dem, local_frame,
+    camera caveat)``, paths absolute; the caveat (``""`` for a calibration of
+    the flight): :func:`aerial_ldp.io.camera_file.camera_caveat`.
     """
     landmarks = _absolute(landmarks)
     nav = None if nav is None else _absolute(nav)
     dem = None if dem is None else _absolute(dem)
-    cam = camera if isinstance(camera, Camera) else read_camera(_absolute(camera))
+    caveat = ""
+    if isinstance(camera, Camera):
+        cam = camera
+    else:
+        source = read_camera_file(_absolute(camera))
+        cam, caveat = source.camera, camera_caveat(source)
+        if caveat:  # on the console once, and in every frame's result (BatchContext)
+            warnings.warn(f"camera `{_absolute(camera)}`: {caveat}", AerialLDPWarning,
+                          stacklevel=3)
     navigation = read_nav(nav, frames, height_reference=options.height_reference,
                           attitude=options.attitude, crs=options.nav_crs)
     local = _make_local_frame(str(landmarks), navigation.local_frame, options.crs)
@@ -181,7 +191,7 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     _check_overlap(entries, database, navigation.source, landmarks)
     if dem is not None:
         load_dem(str(dem), crs_wkt, options.dem_nodata)
-    return landmarks, cam, entries, dem, local
+    return landmarks, cam, entries, dem, local, caveat
 
 
 def _check_overlap(entries: dict, database, source: str, landmarks) -> None:
@@ -204,12 +214,13 @@ def _fingerprint_options(options: GeorefOptions) -> dict:
 
 
 def _prepare(out: Path, landmarks: Path, cam: Camera, dem, local: dict, options: GeorefOptions,
-             force: bool) -> tuple[BatchContext, dict]:
+             force: bool, camera_caveat: str = "") -> tuple[BatchContext, dict]:
     """The context of a run in ``out`` (whose lock is held) and its shared fingerprint."""
     force_since = (out / LOCK_NAME).stat().st_mtime_ns if force else None
     context = BatchContext(landmarks=str(landmarks), camera=cam, nav={}, local_frame=local,
                            out_dir=str(out), dem=None if dem is None else str(dem),
-                           options=options, force_since_ns=force_since)
+                           options=options, force_since_ns=force_since,
+                           camera_caveat=camera_caveat)
     shared = batch_fingerprint(
         camera=cam.as_dict(), landmarks=[landmarks, _chips_file(landmarks)], dem=dem,
         dem_nodata=options.dem_nodata, options=_fingerprint_options(options), seed=options.seed,
@@ -262,11 +273,12 @@ def georef_frame(frame, *, landmarks, camera, nav=None, out_dir, dem=None,
     """
     options = GeorefOptions() if options is None else options
     frame = _absolute(frame)
-    landmarks, cam, nav_entries, dem, local = _inputs(landmarks, camera, nav, [frame], dem,
-                                                      options)
+    landmarks, cam, nav_entries, dem, local, caveat = _inputs(landmarks, camera, nav, [frame],
+                                                              dem, options)
     with claim(_absolute(out_dir)) as out:
         check_same_local_frame(out, read_results(out).values(), local)
-        context, shared = _prepare(out, landmarks, cam, dem, local, options, force=True)
+        context, shared = _prepare(out, landmarks, cam, dem, local, options, force=True,
+                                   camera_caveat=caveat)
         name = frame_name(frame)
         fingerprints = {name: frame_fingerprint(shared, frame, nav_entries.get(name))}
         return run_frame(frame, frame_context(context, name, fingerprints, nav_entries))
@@ -348,14 +360,15 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
         raise InputError(f"`frames` has several files with the same name: {dupes}")
     for f in frames:
         check_image_name(f.name, "the batch exports (ODM gcp_list.txt, COLMAP images.txt)")
-    landmarks, cam, nav_entries, dem, local = _inputs(landmarks, camera, nav, frames, dem,
-                                                      options)
+    landmarks, cam, nav_entries, dem, local, caveat = _inputs(landmarks, camera, nav, frames,
+                                                              dem, options)
     if truth is None and nav is not None and (_absolute(nav).parent / "truth.json").exists():
         truth = _absolute(nav).parent / "truth.json"
     with claim(_absolute(out_dir)) as out:
         found = read_results(out)
         check_same_local_frame(out, found.values(), local)
-        context, shared = _prepare(out, landmarks, cam, dem, local, options, force)
+        context, shared = _prepare(out, landmarks, cam, dem, local, options, force,
+                                   camera_caveat=caveat)
         with durable_writes(options.fsync):  # the manifest and the batch files too
             return _run(frames, names, found, context, shared, nav_entries, out,
                         workers=workers, scheduler=scheduler, truth=truth, progress=progress,

@@ -145,6 +145,10 @@ class BatchContext:
     fingerprints : dict
         ``{frame name: fingerprint}`` of what each frame is made from now
         (:mod:`aerial_ldp.georef.fingerprint`); stored in its result.
+    camera_caveat : str
+        What the frames' results must say of the camera (an approximate EXIF
+        camera, DJI's factory calibration; ``""`` for a calibration):
+        :func:`aerial_ldp.io.camera_file.camera_caveat`.
     force_since_ns : int, optional
         ``--force``: a result written before this time (``time_ns``) is not
         reused, even with the same fingerprint.
@@ -159,3 +163,4 @@ class BatchContext:
     options: GeorefOptions = field(default_factory=GeorefOptions)
     fingerprints: dict = field(default_factory=dict)
     force_since_ns: int | None = None
+    camera_caveat: str = ""

@@ -248,6 +248,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
             sigma_px=matches.sigma_px, score=matches.score, std=ld.std,
             covariance=ld.covariance, stats=stats)
         _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local)
+        if context.camera_caveat:
+            record.warnings.append(f"camera: {context.camera_caveat}")
         if "nav_sigma_raised" in stats:
             raised = stats["nav_sigma_raised"]
             record.warnings.append(

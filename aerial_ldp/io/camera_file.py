@@ -55,7 +55,7 @@ from aerial_ldp.camera import CAMERA_MODELS, Camera
 from aerial_ldp.errors import DataFileError, InputError
 
 __all__ = ["CameraSource", "read_camera", "read_camera_file", "camera_from_opencv",
-           "camera_from_opensfm", "camera_from_orthority", "camera_from_exif", "read_colmap_cameras_txt"]
+           "camera_from_opensfm", "camera_from_orthority", "camera_caveat", "camera_from_exif", "read_colmap_cameras_txt"]
 
 _IMAGE_SUFFIXES = {".jpg", ".jpeg", ".tif", ".tiff"}
 _OPENCV_DIST_KEYS = ("dist_coeffs", "distortion_coefficients", "distortion_coeffs")
@@ -618,13 +618,24 @@ def read_camera(path: str | os.PathLike, *, camera_id: int | None = None) -> Cam
     from aerial_ldp.errors import AerialLDPWarning
 
     source = read_camera_file(path, camera_id=camera_id)
-    if source.approximate:
-        warnings.warn(f"camera `{path}`: {source.note}", AerialLDPWarning, stacklevel=2)
-    elif source.format == "dji-dewarp":
-        # measured on the real DJI frames of the benchmarks (docs/inputs.md)
-        warnings.warn(f"camera `{path}`: {source.note}; the poses' standard deviations take it "
-                      "as exact, and on real DJI frames it lies 1.4 px (median) from the "
-                      "flight's self-calibration, the poses 0.4-0.5 m from the truth against "
-                      "0.06-0.18 m with it: give the flight's calibration where there is one "
-                      "(OpenDroneMap's cameras.json)", AerialLDPWarning, stacklevel=2)
+    caveat = camera_caveat(source)
+    if caveat:
+        warnings.warn(f"camera `{path}`: {caveat}", AerialLDPWarning, stacklevel=2)
     return source.camera
+
+
+def camera_caveat(source: CameraSource) -> str:
+    """What a user must know of a camera that is not a calibration of the flight ("" for one).
+
+    An approximate camera (EXIF) says how it was made; DJI's factory calibration
+    that the poses' standard deviations take it as exact.
+    """
+    if source.approximate:
+        return source.note
+    if source.format == "dji-dewarp":
+        # measured on the real DJI frames of the benchmarks (docs/inputs.md)
+        return (f"{source.note}; the poses' standard deviations take it as exact, and on "
+                "real DJI frames it lies 1.4 px (median) from the flight's self-calibration, "
+                "the poses 0.4-0.5 m from the truth against 0.06-0.18 m with it: give the "
+                "flight's calibration where there is one (OpenDroneMap's cameras.json)")
+    return ""

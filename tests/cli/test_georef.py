@@ -250,6 +250,9 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     result = json.loads((tmp_path / "own" / "frames" / "100_0005_0136.json").read_text())
     off = np.asarray(result["center"]["crs"]) - real["centre_crs"]
     assert result["status"] == "ok" and np.linalg.norm(off) < 0.8, off
+    # and the frame's result says so too, for a pipeline that reads results, not consoles
+    assert any(w.startswith("camera: DJI factory calibration") and "standard deviations" in w
+               for w in result["warnings"]), result["warnings"]
 
 
 def test_a_real_ngi_frame_with_orthority_files_is_georeferenced(tmp_path):
