@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import warnings
 
 import click
 
@@ -20,6 +22,27 @@ BUILTIN_COMMANDS = {
 PLUGIN_GROUP = "aerial_ldp.plugins"
 
 
+@contextlib.contextmanager
+def one_line_warnings():
+    """The library's warnings to the user as one line each, ``warning: ...`` on stderr
+    (not Python's file, line and source line); other warnings as Python shows them."""
+    from aerial_ldp.errors import AerialLDPWarning
+
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, AerialLDPWarning):
+            click.echo(f"warning: {message}", err=True)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = shown
+
+
 @click.group(
     cls=LazyGroup,
     lazy_commands=BUILTIN_COMMANDS,
@@ -34,6 +57,7 @@ def cli(ctx: click.Context, verbose: int, quiet: int) -> None:
     """Georeference aerial frames by RANSAC location determination
     (Fischler & Bolles 1981)."""
     verbosity = verbose - quiet
+    ctx.with_resource(one_line_warnings())
     ctx.ensure_object(dict)
     ctx.obj["verbosity"] = verbosity
     level = {-2: logging.ERROR, -1: logging.WARNING, 0: logging.WARNING,

@@ -7,7 +7,6 @@ import pytest
 from click.testing import CliRunner
 
 from aerial_ldp.cli.main import cli
-from aerial_ldp.errors import AerialLDPWarning
 from tests.georef.scene import make_scene
 
 
@@ -243,10 +242,12 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     # the standard deviations take the calibration as exact
     own = [a if a != str(real["camera"]) else str(real["frame"]) for a in args]
     own[own.index("--out") + 1] = str(tmp_path / "own")
-    with pytest.warns(AerialLDPWarning, match="factory calibration"):
-        done = runner.invoke(cli, own + ["--height-reference", "ellipsoidal",
-                                         "--nav-sigma-deg", "2"])
+    done = runner.invoke(cli, own + ["--height-reference", "ellipsoidal", "--nav-sigma-deg", "2"])
     assert done.exit_code == 0, done.output
+    # one line on the console, not Python's warning with its file and source line
+    said = [line for line in done.output.splitlines() if "factory calibration" in line]
+    assert said and said[0].startswith(f"warning: camera `{real['frame']}`: DJI factory"), said
+    assert "AerialLDPWarning" not in done.output
     result = json.loads((tmp_path / "own" / "frames" / "100_0005_0136.json").read_text())
     off = np.asarray(result["center"]["crs"]) - real["centre_crs"]
     assert result["status"] == "ok" and np.linalg.norm(off) < 0.8, off
