@@ -55,6 +55,25 @@ def test_georef_batch_writes_every_output_and_the_manifest(scene, batch):
         assert (out / name).exists(), name
 
 
+def test_the_opk_export_reads_back_as_navigation(scene, batch):
+    # cameras_opk.txt (Metashape's OPK text) is a navigation CSV too: its CRS from its
+    # `# CoordinateSystem` comment, its r11..r33 checked against omega/phi/kappa, and its
+    # poses the results' own, to the export's decimals
+    import warnings
+
+    from aerial_ldp.io.navigation import read_nav
+
+    out, summary = batch
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # every column read: no "not read" warning
+        table = read_nav(out / "cameras_opk.txt")
+    assert table.crs.to_epsg() == 32610 and table.attitude == "csv"
+    for r in summary.records:
+        i = table.names.index(r.frame)
+        np.testing.assert_allclose(table.xyz[i], r.center["crs"], atol=1e-5)
+        np.testing.assert_allclose(table.hpr_deg[i], r.attitude["heading_pitch_roll"], atol=1e-6)
+
+
 def test_georef_poses_match_the_truth(scene, batch):
     _, summary = batch
     for r in summary.records:

@@ -141,6 +141,15 @@ def test_nav_csv_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
     hashed = read_nav_csv(csv("hashrow.csv", head + row + "#b.jpg,570000,4145000,1200,0,2,10\n",
                               prj="EPSG:32610"))
     assert hashed.names == ("a", "#b")
+    # the OPK text's CRS comment against a .prj; its rotation matrix against its angles
+    opk_text = ("# CoordinateSystem: WGS 84 / UTM zone 11N (EPSG::32611)\n# PhotoID, X, Y, Z, "
+                "Omega, Phi, Kappa, r11, r12, r13, r21, r22, r23, r31, r32, r33\n"
+                "a.jpg\t570000\t4145000\t1200\t0\t0\t10\t" + "\t".join(["1", "0", "0"] * 3)
+                + "\n")
+    with pytest.raises(InputError, match="its `# CoordinateSystem` comment .* differ"):
+        read_nav_csv(csv("opk_crs.txt", opk_text, prj="EPSG:32610"))
+    with pytest.raises(DataFileError, match="line 3: r11..r33 are not the rotation"):
+        read_nav_csv(csv("opk_matrix.txt", opk_text))
     # the file at fault is the .prj
     with pytest.raises(DataFileError, match=r"badprj\.prj` is not a CRS"):
         read_nav_csv(csv("badprj.csv", head + row, prj="not a crs"))

@@ -10,7 +10,9 @@ are case-insensitive. Columns:
   ``name``): the frame, with or without its extension (the stem is its key);
 * the position: ``x, y[, z]`` in the file's CRS (a ``.prj`` beside the file,
   WKT, PROJ string or ``EPSG:code``, as Orthority and ESRI keep it; or the
-  ``crs`` argument, ``aerial-ldp georef --nav-crs``), or ``latitude,
+  ``crs`` argument, ``aerial-ldp georef --nav-crs``, or a Metashape-style
+  ``# CoordinateSystem: NAME (EPSG::code)`` comment before the header, as in
+  the OPK text ``aerial-ldp georef`` writes), or ``latitude,
   longitude[, altitude]`` (or ``lat``, ``lon`` / ``long`` / ``lng``, ``alt``)
   in degrees on WGS 84 with ellipsoidal heights (as
   Orthority reads them; ``--height-reference`` for another vertical datum);
@@ -24,7 +26,10 @@ are case-insensitive. Columns:
 * accuracies (optional, 1 sigma): ``sigma_xy_m``, ``sigma_z_m``,
   ``sigma_hpr_deg``, as nav.json names them;
 * ``camera`` (optional): the camera's id; a batch has one camera, so the
-  rows must name one.
+  rows must name one;
+* ``r11 .. r33`` (optional, with omega, phi, kappa): their rotation matrix
+  ``R_photo_from_grid`` as Metashape's OPK text has it; checked against the
+  angles.
 
 Omega/phi/kappa with a latitude/longitude position is refused (the angles
 refer to a projected grid the file does not give), and so is a file without
@@ -51,7 +56,7 @@ from pathlib import Path
 import numpy as np
 from pyproj import CRS
 
-from aerial_ldp.camera import heading_pitch_roll, rotation_from_omega_phi_kappa
+from aerial_ldp.camera import R_PHOTO_FROM_CAM, heading_pitch_roll, rotation_from_omega_phi_kappa
 from aerial_ldp.errors import AerialLDPWarning, DataFileError, InputError
 from aerial_ldp.geo.crs import enu_from_grid_at
 from aerial_ldp.geo.frame import LocalFrame
@@ -65,6 +70,8 @@ _LLA = ("latitude", "longitude", "altitude")
 _OPK = ("omega", "phi", "kappa")
 _RPY = ("roll", "pitch", "yaw")
 _SIGMAS = ("sigma_xy_m", "sigma_z_m", "sigma_hpr_deg")
+# Metashape's OPK text (and this package's export) adds omega/phi/kappa's rotation matrix
+_MATRIX = tuple(f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
 _CAMERA = "camera"
 # the WGS 84 of a latitude/longitude table: 2-D, so that a height reference can be put under it
 _LLA_CRS = "EPSG:4326"
@@ -127,7 +134,9 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int]]:
                             "pitch, yaw)")
     head = lines[at].strip().lstrip("#").strip()
     rest = [(i, s) for i, s in enumerate(lines[at + 1:], start=at + 2) if s.strip()]
-    sample = "\n".join([head] + [s for _, s in rest[:50]])
+    # the rows' dialect from the rows (a Metashape export heads its tab-separated rows
+    # with a comma-separated `# PhotoID, X, Y, ...`)
+    sample = "\n".join([s for _, s in rest[:50]] or [head])
     try:
         dialect = csv.Sniffer().sniff(sample, delimiters=_DELIMITERS)
     except csv.Error:  # rows of unequal length (reported below, with their line): the header's
@@ -140,6 +149,11 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int]]:
     number = at + 1
     try:
         names = [_canonical(n) for n in next(csv.reader([head], dialect=dialect))]
+        if rest:
+            first = [f for f in next(csv.reader([rest[0][1].strip()], dialect=dialect))
+                     if f.strip() or dialect.delimiter != " "]
+            if len(names) != len(first):  # a header with a delimiter of its own
+                names = [_canonical(n) for n in re.split(r"\s*[,;:\t]\s*|\s+", head) if n]
         for number, line in rest:
             fields = [f.strip() for f in next(csv.reader([line.strip()], dialect=dialect))]
             if dialect.delimiter == " ":
@@ -156,8 +170,27 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int]]:
     return names, rows, numbers
 
 
+# Metashape's camera exports state their CRS in a comment: "# CoordinateSystem: NAME (EPSG::32610)"
+_COMMENT_CRS = re.compile(r"^#\s*CoordinateSystem:.*\((\w+)::(\w+)\)\s*$", re.IGNORECASE)
+
+
+def _comment_crs(path: Path) -> CRS | None:
+    """The CRS a ``# CoordinateSystem: ... (EPSG::code)`` comment before the header states."""
+    lines = _text(path).splitlines()
+    for line in lines[:_header_line(lines) or 0]:
+        m = _COMMENT_CRS.match(line.strip())
+        if m:
+            try:
+                return CRS.from_authority(m.group(1), m.group(2))
+            except Exception as error:  # pyproj.exceptions.CRSError
+                raise DataFileError(f"`{path}`: `{line.strip()}` names no CRS PROJ knows "
+                                    f"({error})") from error
+    return None
+
+
 def _file_crs(path: Path, crs, geographic: bool) -> CRS | None:
-    """The CRS the file's positions are in: ``crs``, else the ``.prj`` beside it (None: neither)."""
+    """The CRS the file's positions are in, from whichever of ``crs``, the ``.prj`` beside it
+    and a ``# CoordinateSystem`` comment state one (they must agree; None: none does)."""
     prj = path.with_suffix(".prj")
     stated = []
     if crs is not None:
@@ -171,9 +204,14 @@ def _file_crs(path: Path, crs, geographic: bool) -> CRS | None:
             stated.append((f"`{prj}`", CRS.from_user_input(_text(prj).strip())))
         except Exception as error:  # pyproj.exceptions.CRSError
             raise DataFileError(f"`{prj}` is not a CRS (WKT, PROJ or EPSG:code): {error}") from error
-    if len(stated) == 2 and not stated[0][1].equals(stated[1][1]):
-        raise InputError(f"`{path}`: the navigation CRS {crs!r} (`--nav-crs`) and `{prj}` "
-                         f"({stated[1][1].name}) differ; give one or the other")
+    comment = _comment_crs(path)
+    if comment is not None:
+        stated.append(("its `# CoordinateSystem` comment", comment))
+    for where, other in stated[1:]:
+        if not stated[0][1].equals(other):
+            raise InputError(f"`{path}`: {stated[0][0].replace('`crs`', '`--nav-crs`')} "
+                             f"({stated[0][1].name}) and {where} ({other.name}) differ; give "
+                             "one or the other")
     if not stated:
         return None
     where, found = stated[0]
@@ -205,6 +243,15 @@ def _hpr_from_opk(crs: CRS, xyz: np.ndarray, opk_deg: np.ndarray, where) -> np.n
         R_cam_from_grid = rotation_from_omega_phi_kappa(a, degrees=True)
         out[i] = heading_pitch_roll(R_cam_from_grid @ R_enu_from_grid.T, degrees=True)
     return out
+
+
+def _check_matrix(m: np.ndarray, opk_deg: np.ndarray, where) -> None:
+    """The rows' ``r11..r33`` (``R_photo_from_grid``, row-major) are their omega/phi/kappa's."""
+    for i, (row, a) in enumerate(zip(m, opk_deg)):
+        M = R_PHOTO_FROM_CAM @ rotation_from_omega_phi_kappa(a, degrees=True)
+        if not np.allclose(row.reshape(3, 3), M, atol=1e-6):
+            raise DataFileError(f"{where(i)}: r11..r33 are not the rotation of its omega, phi, "
+                                "kappa (another convention?)")
 
 
 def read_nav_csv(path: str | os.PathLike, *, crs=None) -> Navigation:
@@ -248,7 +295,8 @@ def read_nav_csv(path: str | os.PathLike, *, crs=None) -> Navigation:
                             "positions are latitude/longitude: give x, y, z in that CRS (with "
                             "its .prj), or roll, pitch, yaw")
     pos_keys, att_keys = (_XYZ if has_xyz else _LLA), (_OPK if has_opk else _RPY)
-    read = {name_key, *pos_keys, *att_keys, *_SIGMAS, _CAMERA}
+    read = {name_key, *pos_keys, *att_keys, *_SIGMAS, _CAMERA,
+            *(_MATRIX if has_opk and set(_MATRIX) <= set(col) else ())}
     ignored = [n for n in names if n not in read]
     if ignored:
         warnings.warn(f"`{path}`: column(s) {', '.join(ignored)} not read", AerialLDPWarning,
@@ -292,6 +340,8 @@ def read_nav_csv(path: str | os.PathLike, *, crs=None) -> Navigation:
     elif file_crs is None:
         raise InputError(f"`{path}`: x, y, z with no CRS: put it in `{path.with_suffix('.prj').name}` "
                          "beside the file (WKT, PROJ or EPSG:code), or give `--nav-crs`")
+    if has_opk and set(_MATRIX) <= set(col):
+        _check_matrix(numbers_of(_MATRIX, required=_MATRIX), att, where)
     if has_opk:
         hpr = _hpr_from_opk(file_crs, pos, att, where)
     else:
