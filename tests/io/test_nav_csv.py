@@ -177,6 +177,10 @@ def test_nav_csv_layouts_users_have(tmp_path):
                          f"{pitch};{heading}\n",
         "colon.csv": f"filename:lat:lon:alt:roll:pitch:yaw\nf000:{lat!r}:{lon!r}:{h!r}:{roll}:"
                      f"{pitch}:{heading}\n",
+        # Pix4D's image geolocation names, its accuracies read as the sigmas
+        "pix4d.csv": f"imagename,latitude,longitude,altitude,yaw,pitch,roll,accuracy_horz,"
+                     f"accuracy_vert\nf000.jpg,{lat!r},{lon!r},{h!r},{heading},{pitch},{roll},"
+                     "0.05,0.1\n",
     }
     paths = []
     for name, text in texts.items():
@@ -191,6 +195,8 @@ def test_nav_csv_layouts_users_have(tmp_path):
         e = t.entries("EPSG:32610", sigma_xy_m=1.0, sigma_z_m=1.0, sigma_hpr_deg=1.0)["f000"]
         np.testing.assert_allclose(e["center_crs"], UTM[0], atol=5e-3, err_msg=p.name)
         np.testing.assert_allclose(e["hpr_deg"], HPR[0], atol=1e-9, err_msg=p.name)
+        if p.name == "pix4d.csv":
+            assert e["sigma_center_m"] == [0.05, 0.05, 0.1]
     # no height column: the frame has no height, said when its prior is made
     flat = tmp_path / "flat.csv"
     flat.write_text(f"filename,x,y,roll,pitch,yaw\nf000,{UTM[0][0]},{UTM[0][1]},0,0,10\n")

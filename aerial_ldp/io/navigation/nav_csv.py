@@ -24,7 +24,8 @@ are case-insensitive. Columns:
   north-east-down: yaw 0 = image top to true north, pitch 0 = nadir) --
   this package's roll, pitch and heading;
 * accuracies (optional, 1 sigma): ``sigma_xy_m``, ``sigma_z_m``,
-  ``sigma_hpr_deg``, as nav.json names them;
+  ``sigma_hpr_deg``, as nav.json names them (or Pix4D's ``accuracy_horz``,
+  ``accuracy_vert``);
 * ``camera`` (optional): the camera's id; a batch has one camera, so the
   rows must name one;
 * ``r11 .. r33`` (optional, with omega, phi, kappa): their rotation matrix
@@ -76,7 +77,9 @@ _CAMERA = "camera"
 # the WGS 84 of a latitude/longitude table: 2-D, so that a height reference can be put under it
 _LLA_CRS = "EPSG:4326"
 _SYNONYMS = {"lat": "latitude", "lon": "longitude", "long": "longitude", "lng": "longitude",
-             "alt": "altitude"}
+             "alt": "altitude",
+             # Pix4D's image geolocation file names its 1-sigma accuracies so (metres)
+             "accuracy_horz": "sigma_xy_m", "accuracy_vert": "sigma_z_m"}
 _KNOWN = {*_NAME_KEYS, *_XYZ, *_LLA, *_OPK, *_RPY, *_SIGMAS, _CAMERA, *_SYNONYMS}
 _DELIMITERS = ",;:\t "
 
