@@ -314,6 +314,11 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
         self.addOutput(QgsProcessingOutputNumber("FAILED", "Frames failed"))
         self.addOutput(QgsProcessingOutputNumber("SKIPPED", "Frames done by an earlier run"))
 
+    def _crs_option(self, parameters, name: str, option: str, context) -> list[str]:
+        """``[option, CRS]`` for a set CRS parameter, ``[]`` for an unset one."""
+        crs = self.parameterAsCrs(parameters, name, context)
+        return [option, _crs_text(crs)] if crs.isValid() else []
+
     def _args(self, parameters, context) -> tuple[list[str], str]:
         frames = self.parameterAsFileList(parameters, "FRAMES", context)
         if not frames:
@@ -328,9 +333,7 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
         nav = self._file(parameters, "NAV", context)
         if nav:
             args += ["--nav", nav]
-        nav_crs = self.parameterAsCrs(parameters, "NAV_CRS", context)
-        if nav_crs.isValid():
-            args += ["--nav-crs", _crs_text(nav_crs)]
+        args += self._crs_option(parameters, "NAV_CRS", "--nav-crs", context)
         height_reference = self.parameterAsString(parameters, "HEIGHT_REFERENCE", context)
         if height_reference:
             args += ["--height-reference", height_reference]
@@ -353,9 +356,7 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
         truth = self._file(parameters, "TRUTH", context)
         if truth:
             args += ["--truth", truth]
-        crs = self.parameterAsCrs(parameters, "CRS", context)
-        if crs.isValid():
-            args += ["--crs", _crs_text(crs)]
+        args += self._crs_option(parameters, "CRS", "--crs", context)
         if parameters.get("ORTHO_GSD") not in (None, ""):
             args += ["--ortho-gsd", repr(self.parameterAsDouble(parameters, "ORTHO_GSD", context))]
         if self.parameterAsBoolean(parameters, "NO_ORTHO", context):

@@ -128,7 +128,8 @@ def is_nav_csv(path: str | os.PathLike) -> bool:
     return _header_line(_text(path).splitlines()) is not None
 
 
-def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int]]:
+def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int], list[str]]:
+    """The header's names, the rows' fields, their line numbers, the comments before it."""
     lines = _text(path).splitlines()
     at = _header_line(lines)
     if at is None:
@@ -170,17 +171,16 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int]]:
         raise DataFileError(f"`{path}` line {number}: {error}") from error
     if not rows:
         raise DataFileError(f"`{path}` has a header and no frames")
-    return names, rows, numbers
+    return names, rows, numbers, lines[:at]
 
 
 # Metashape's camera exports state their CRS in a comment: "# CoordinateSystem: NAME (EPSG::32610)"
 _COMMENT_CRS = re.compile(r"^#\s*CoordinateSystem:.*\((\w+)::(\w+)\)\s*$", re.IGNORECASE)
 
 
-def _comment_crs(path: Path) -> CRS | None:
+def _comment_crs(path: Path, comments: list[str]) -> CRS | None:
     """The CRS a ``# CoordinateSystem: ... (EPSG::code)`` comment before the header states."""
-    lines = _text(path).splitlines()
-    for line in lines[:_header_line(lines) or 0]:
+    for line in comments:
         m = _COMMENT_CRS.match(line.strip())
         if m:
             try:
@@ -191,7 +191,7 @@ def _comment_crs(path: Path) -> CRS | None:
     return None
 
 
-def _file_crs(path: Path, crs, geographic: bool) -> CRS | None:
+def _file_crs(path: Path, crs, geographic: bool, comments: list[str]) -> CRS | None:
     """The CRS the file's positions are in, from whichever of ``crs``, the ``.prj`` beside it
     and a ``# CoordinateSystem`` comment state one (they must agree; None: none does)."""
     prj = path.with_suffix(".prj")
@@ -207,7 +207,7 @@ def _file_crs(path: Path, crs, geographic: bool) -> CRS | None:
             stated.append((f"`{prj}`", CRS.from_user_input(_text(prj).strip())))
         except Exception as error:  # pyproj.exceptions.CRSError
             raise DataFileError(f"`{prj}` is not a CRS (WKT, PROJ or EPSG:code): {error}") from error
-    comment = _comment_crs(path)
+    comment = _comment_crs(path, comments)
     if comment is not None:
         stated.append(("its `# CoordinateSystem` comment", comment))
     for where, other in stated[1:]:
@@ -277,7 +277,7 @@ def read_nav_csv(path: str | os.PathLike, *, crs=None) -> Navigation:
     path = Path(path)
     if not path.is_file():
         raise DataFileError(f"navigation file `{path}` does not exist")
-    names, rows, numbers = _read_rows(path)
+    names, rows, numbers, comments = _read_rows(path)
     col = {n: i for i, n in enumerate(names)}
     if len(col) != len(names):
         raise DataFileError(f"`{path}`: a column is named twice ({', '.join(names)})")
@@ -336,7 +336,7 @@ def read_nav_csv(path: str | os.PathLike, *, crs=None) -> Navigation:
             raise DataFileError(f"{where(i)}: no frame name ({name_key})")
     pos = numbers_of(pos_keys, required=pos_keys[:2])
     att = numbers_of(att_keys, required=att_keys)
-    file_crs = _file_crs(path, crs, geographic=has_lla)
+    file_crs = _file_crs(path, crs, geographic=has_lla, comments=comments)
     if has_lla:
         file_crs = file_crs or CRS.from_user_input(_LLA_CRS)
         pos = pos[:, [1, 0, 2]]  # always_xy: longitude first
