@@ -34,6 +34,7 @@ from aerial_ldp.io.result_json import (FrameRecord, build_record, failed_record,
 from aerial_ldp.georef.context import BatchContext, GeorefOptions
 from aerial_ldp.georef.directory import reuse
 from aerial_ldp.georef.inputs import FRAMES_DIR, frame_name, outputs_for
+from aerial_ldp.georef.nav_check import nav_offset
 
 __all__ = ["run_frame", "load_database", "load_dem", "local_frame", "reusable_result",
            "warm_worker", "single_threaded_libraries"]
@@ -241,6 +242,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                      rival_probability=float(ld.rival_probability))
         if not ld.ok:
             raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats)
+        offset = nav_offset(prior, ld.pose, ld.covariance)
+        stats["nav_offset"] = offset.as_dict()
         t = time.perf_counter()
         record = build_record(
             name, str(frame_path), camera, local, pose=ld.pose, ids=matches.ids,
@@ -250,6 +253,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local)
         if context.camera_caveat:
             record.warnings.append(f"camera: {context.camera_caveat}")
+        if not offset.agrees:
+            record.warnings.append(f"navigation: {offset.warning()}")
         if "nav_sigma_raised" in stats:
             raised = stats["nav_sigma_raised"]
             record.warnings.append(

@@ -24,6 +24,7 @@ from pyproj import CRS
 from aerial_ldp.camera import Camera, Pose, rotation_from_heading_pitch_roll
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.match import Matches
+from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.frame import LocalFrame
 
 CRS_UTM = "EPSG:32610"
@@ -120,3 +121,16 @@ def slow_match_frame(frame_image, camera, prior, database, frame, *, options=Non
 
     time.sleep(1.0)
     return fake_match_frame(frame_image, camera, prior, database, frame, options=options)
+
+
+# the navigation of `lagging_match_frame`'s frames lies this far from the truth (ENU, m)
+NAV_LAG_M = np.array([60.0, 0.0, 0.0])
+
+
+def lagging_match_frame(frame_image, camera, prior, database, frame, *, options=None) -> Matches:
+    """`fake_match_frame` for a navigation ``NAV_LAG_M`` off the truth: the landmarks
+    are seen where the true pose (the prior moved back) puts them."""
+    true = NavPrior(prior.center_enu - NAV_LAG_M, prior.hpr, prior.sigma_center_m,
+                    prior.sigma_hpr_rad)
+    return fake_match_frame(frame_image, camera, true, database, frame, options=options)
+

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,7 +19,7 @@ from aerial_ldp.io.odm import read_gcp_list
 from aerial_ldp.io.opk import read_opk
 from aerial_ldp.georef import GeorefOptions, georef_batch
 from aerial_ldp.georef.inputs import MANIFEST
-from tests.georef.scene import MATCHER, make_scene
+from tests.georef.scene import MATCHER, NAV_LAG_M, make_scene
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -349,6 +350,41 @@ def test_a_matcher_of_the_users_runs_one_pass(batch):
     # matcher of the user's (here the tests' fake) may not size its windows by the prior
     _, summary = batch
     assert all([p["kind"] for p in r.stats["passes"]] == ["prior"] for r in summary.records)
+
+
+def test_every_result_says_how_far_the_pose_lies_from_its_navigation(batch):
+    _, summary = batch
+    for r in summary.records:
+        off = r.stats["nav_offset"]
+        # the fake matcher sees the landmarks where the prior puts them
+        assert off["agrees"] and off["distance_m"] < 1.0 and off["d2"] < off["limit"]
+        assert np.hypot(*off["center_m"][:2]) <= off["distance_m"] + 1e-9
+        assert not any(w.startswith("navigation:") for w in r.warnings)
+
+
+def test_a_pose_outside_its_navigation_prior_is_kept_and_the_result_says_so(scene, tmp_path):
+    # a navigation 60 m east of the truth at 10 m sigma (a wrong time offset, say): the
+    # image-only pose of many members is kept, and the frame is done with a warning
+    nav = json.loads(scene.nav.read_text())
+    nav["frames"] = [dict(f, center_enu=(np.array(f["center_enu"]) + NAV_LAG_M).tolist())
+                     for f in nav["frames"][:1]]
+    nav_path = tmp_path / "nav.json"
+    nav_path.write_text(json.dumps(nav))
+    summary = georef_batch(scene.frames[:1], landmarks=scene.landmarks, camera=scene.camera,
+                           nav=nav_path, out_dir=tmp_path / "out", dem=scene.dem, progress=False,
+                           options=GeorefOptions(matcher="tests.georef.scene:lagging_match_frame",
+                                                 write_ortho=False))
+    r = summary.records[0]
+    assert r.ok
+    np.testing.assert_allclose(r.pose_enu().center, scene.poses[r.frame].center, atol=1.0)
+    off = r.stats["nav_offset"]
+    np.testing.assert_allclose(off["center_m"], -NAV_LAG_M, atol=1.0)
+    assert not off["agrees"] and off["d2"] == pytest.approx(36.0, rel=0.05)
+    warned = [w for w in r.warnings if w.startswith("navigation:")]
+    assert len(warned) == 1 and "outside its 99.9 % region" in warned[0]
+    assert re.search(r"lies 6\d\.\d m \(east -6\d\.\d, north [+-]\d\.\d", warned[0])
+    manifest = json.loads((tmp_path / "out" / MANIFEST).read_text())
+    assert manifest["frames"][0]["status"] == "done_with_warnings"
 
 
 def test_an_rtk_sigma_is_raised_to_nav_sigma_min_m_and_the_result_says_so(scene, tmp_path):
