@@ -93,7 +93,8 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
     nav = pose_prior_of(prior) if ld_prior else None
     t0 = time.perf_counter()
     solved = match_and_locate(case.image, case.camera, prior, db, case.frame, match_options=opt,
-                              pose_prior=nav, rng=rng, options=passes)
+                              pose_prior=nav, rng=rng, options=passes,
+                              camera_sigma=case.camera_sigma)
     t_match = time.perf_counter() - t0
     m, ld = solved.matches, solved.ld
     idx = np.searchsorted(db.ids, m.ids)
@@ -112,7 +113,8 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
         dh = np.sum(d * par, axis=1) / np.sum(par * par, axis=1)  # the height error it implies
     row = {"visible": int(visible.sum()), "matched": len(m), "correct": int(correct.sum()),
            "gross": int((~correct).sum()), "reasons": m.rejection_counts(),
-           "match_s": round(t_match, 3), "stats": m.stats, "passes": solved.passes}
+           "match_s": round(t_match, 3), "stats": m.stats, "passes": solved.passes,
+           "camera_fit": solved.camera_fit}
     if permanent is not None:
         row["permanent_visible"] = int((visible & permanent).sum())
         row["permanent_correct"] = int((correct & permanent[idx] & visible[idx]).sum())

@@ -114,7 +114,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     targets = {n: (frames[n][0], camera, None) for n in frames}
     if stored:
         from aerial_ldp.georef.context import GeorefOptions
-        from aerial_ldp.io.camera_file import read_camera
+        from aerial_ldp.camera import IntrinsicsPrior
+        from aerial_ldp.io.camera_file import camera_sigma_of, read_camera, read_camera_file
         from aerial_ldp.io.navigation import read_exif_nav
         from aerial_ldp.io.raster import read_frame
 
@@ -128,13 +129,17 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
                 sigma_min_m=GeorefOptions().nav_sigma_min_m)
             nav = {n: NavPrior.from_nav(entries[n], local) for n in paths}
         cams = {n: recon for n in paths}
+        sigma = {}
         if calibration == "dji":
             import warnings
 
             with warnings.catch_warnings():
                 # rasterio: no geotransform; ours: the calibration taken as exact (measured here)
                 warnings.simplefilter("ignore")
-                cams = {n: read_camera(p) for n, p in paths.items()}
+                sources = {n: read_camera_file(p) for n, p in paths.items()}
+                cams = {n: src.camera for n, src in sources.items()}
+            # as georef takes a camera file's uncertainty (--camera-sigma's default)
+            sigma = {n: IntrinsicsPrior(**camera_sigma_of(src)) for n, src in sources.items()}
         targets = {n: (read_frame(p, cams[n]), cams[n], nav.get(n)) for n, p in paths.items()}
     bounds = dsm.bounds()
     references = []  # (case name, target frame, reference ortho, its line of sight, note)
@@ -168,7 +173,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     return [RealCase(name, targets[target][0], targets[target][1], frames[target][1], local,
                      ortho, dsm, None, 2.0, 0.0, note, truth_m=0.16, reference_los=los,
                      nav=targets[target][2],
-                     truth_camera=recon if calibration == "dji" else None)
+                     truth_camera=recon if calibration == "dji" else None,
+                     camera_sigma=sigma.get(target) if stored else None)
             for name, target, ortho, los, note in references]
 
 

@@ -40,7 +40,7 @@ import yaml
 from affine import Affine
 from pyproj import CRS, Proj, Transformer
 
-from aerial_ldp.camera import Camera, Pose
+from aerial_ldp.camera import Camera, IntrinsicsPrior, Pose
 from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.io.raster import Raster, read_raster, to_gray
@@ -96,6 +96,10 @@ class RealCase:
         The camera the truth is projected with, where the one the frame is
         matched and located with is not the true one (DJI's factory
         calibration against the flight's self-calibration); None: ``camera``.
+    camera_sigma : IntrinsicsPrior or None
+        How well ``camera`` is known, as ``aerial-ldp georef`` takes it from
+        the camera file (:func:`aerial_ldp.io.camera_file.camera_sigma_of`);
+        None: exact.
     """
 
     name: str
@@ -113,6 +117,7 @@ class RealCase:
     reference_los: Callable[[np.ndarray], np.ndarray] | None = None
     nav: NavPrior | None = None
     truth_camera: Camera | None = None
+    camera_sigma: IntrinsicsPrior | None = None
 
     def tolerance_at(self, points_enu: np.ndarray) -> np.ndarray:
         """(N,) px: the tolerance of a match of each landmark, the matcher's and the truth's.

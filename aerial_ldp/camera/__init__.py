@@ -24,7 +24,8 @@ every one):
 One concept per module: ``model`` (:class:`Camera`), ``lens`` (the COLMAP
 lens models: parameter order, distortion and its inverse), ``pose``
 (:class:`Pose`), ``attitude`` (heading/pitch/roll, omega/phi/kappa and the
-frame rotations), ``units`` (feet, inches).
+frame rotations), ``units`` (feet, inches), ``uncertainty``
+(:class:`IntrinsicsPrior`: how well the interior orientation is known).
 
 References
 ----------
@@ -41,7 +42,8 @@ from aerial_ldp.camera.attitude import (R_CAM_FROM_BODY, R_NED_FROM_ENU, R_PHOTO
 from aerial_ldp.camera.lens import CAMERA_MODELS
 from aerial_ldp.camera.model import Camera
 from aerial_ldp.camera.pose import Pose
+from aerial_ldp.camera.uncertainty import IntrinsicsPrior
 from aerial_ldp.camera.units import FEET, INCH
 
-__all__ = ["CAMERA_MODELS", "Camera", "Pose", "FEET", "INCH"]
+__all__ = ["CAMERA_MODELS", "Camera", "IntrinsicsPrior", "Pose", "FEET", "INCH"]
 __all__ += attitude.__all__

@@ -22,6 +22,13 @@ from aerial_ldp.errors import AerialLDPError
                    "cameras.txt, OpenSfM / ODM cameras.json or reconstruction.json, "
                    "Orthority interior parameters (YAML), or a frame (a DJI frame's factory "
                    "calibration from its XMP, else an approximate camera from its EXIF).")
+@click.option("--camera-sigma", "camera_sigma", nargs=3, type=click.FloatRange(min=0),
+              default=None, metavar="FOCAL_PCT PP_PX K1",
+              help="How well the camera is known (1 sigma): focal length in percent, "
+                   "principal point in pixels, radial k1; each pose is adjusted with them and "
+                   "its standard deviations carry them. 0 0 0: exact. Default: exact for a "
+                   "calibration, 0.5 % and 0.5 % of the larger side for DJI's factory "
+                   "calibration, 3 %, 2 % and 0.1 for an approximate EXIF camera.")
 @click.option("--nav", "nav", default=None, type=click.Path(dir_okay=False),
               help="Navigation priors: nav.json, ODM geo.txt, or a CSV with a header "
                    "(Orthority's: filename, x y z or latitude longitude altitude, omega phi "
@@ -79,7 +86,7 @@ from aerial_ldp.errors import AerialLDPError
 @progress_opt
 @no_progress_opt
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def georef(frames, landmarks, camera, nav, nav_crs, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
+def georef(frames, landmarks, camera, camera_sigma, nav, nav_crs, height_reference, attitude, nav_sigma_m, nav_sigma_deg,
            nav_sigma_min_m, out, dem, workers, scheduler, compare_colmap, truth, crs, ortho_gsd, no_ortho, compress,
            cog, gdal_threads, fsync, match_config, similarity, match_resolution, seed, force, dem_nodata,
            worker_timeout, progress, as_json):
@@ -110,7 +117,9 @@ def georef(frames, landmarks, camera, nav, nav_crs, height_reference, attitude, 
                                 compare_colmap=compare_colmap, height_reference=height_reference,
                                 attitude=attitude, nav_crs=nav_crs, nav_sigma_m=nav_sigma_m,
                                 nav_sigma_deg=nav_sigma_deg, nav_sigma_min_m=nav_sigma_min_m,
-                                dem_nodata=dem_nodata,
+                                dem_nodata=dem_nodata, camera_sigma=None if not camera_sigma else
+                                {"focal_rel": camera_sigma[0] / 100.0,
+                                 "principal_point_px": camera_sigma[1], "k1": camera_sigma[2]},
                                 compress=compress, cog=cog, gdal_threads=gdal_threads,
                                 fsync=fsync, match_options=match_options)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,

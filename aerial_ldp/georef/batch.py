@@ -65,7 +65,7 @@ from aerial_ldp.georef.job import load_database, load_dem, run_frame
 from aerial_ldp.georef.manifest import Manifest, manifest_entry
 from aerial_ldp.geo.plausibility import check_extents_overlap
 from aerial_ldp.io.atomic import LOCK_NAME, durable_writes
-from aerial_ldp.io.camera_file import camera_caveat, read_camera_file
+from aerial_ldp.io.camera_file import camera_caveat, camera_sigma_of, read_camera_file
 from aerial_ldp.io.navigation import read_nav
 from aerial_ldp.io.odm import check_image_name
 from aerial_ldp.io.result_json import FrameRecord
@@ -164,18 +164,20 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     """Read the batch-wide inputs once and check them (before any frame runs).
 
     Returns ``(landmarks, camera, nav entries by frame name, dem, local_frame,
-    camera caveat)``, paths absolute; the caveat (``""`` for a calibration of
-    the flight): :func:`aerial_ldp.io.camera_file.camera_caveat`.
+    (camera caveat, camera sigma))``, paths absolute; the caveat (``""`` for a
+    calibration of the flight): :func:`aerial_ldp.io.camera_file.camera_caveat`;
+    the sigma: ``options.camera_sigma``, else the camera file's
+    (:func:`aerial_ldp.io.camera_file.camera_sigma_of`; ``{}`` exact).
     """
     landmarks = _absolute(landmarks)
     nav = None if nav is None else _absolute(nav)
     dem = None if dem is None else _absolute(dem)
-    caveat = ""
+    caveat, sigma = "", {}
     if isinstance(camera, Camera):
         cam = camera
     else:
         source = read_camera_file(_absolute(camera))
-        cam, caveat = source.camera, camera_caveat(source)
+        cam, caveat, sigma = source.camera, camera_caveat(source), camera_sigma_of(source)
         if caveat:  # on the console once, and in every frame's result (BatchContext)
             warnings.warn(f"camera `{_absolute(camera)}`: {caveat}", AerialLDPWarning,
                           stacklevel=3)
@@ -191,7 +193,9 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     _check_overlap(entries, database, navigation.source, landmarks)
     if dem is not None:
         load_dem(str(dem), crs_wkt, options.dem_nodata)
-    return landmarks, cam, entries, dem, local, caveat
+    if options.camera_sigma is not None:
+        sigma = dict(options.camera_sigma)
+    return landmarks, cam, entries, dem, local, (caveat, sigma)
 
 
 def _check_overlap(entries: dict, database, source: str, landmarks) -> None:
@@ -214,15 +218,18 @@ def _fingerprint_options(options: GeorefOptions) -> dict:
 
 
 def _prepare(out: Path, landmarks: Path, cam: Camera, dem, local: dict, options: GeorefOptions,
-             force: bool, camera_caveat: str = "") -> tuple[BatchContext, dict]:
-    """The context of a run in ``out`` (whose lock is held) and its shared fingerprint."""
+             force: bool, camera_info: tuple = ("", {})) -> tuple[BatchContext, dict]:
+    """The context of a run in ``out`` (whose lock is held) and its shared fingerprint;
+    ``camera_info``: the camera's caveat and sigma (:func:`_inputs`)."""
     force_since = (out / LOCK_NAME).stat().st_mtime_ns if force else None
+    caveat, sigma = camera_info
     context = BatchContext(landmarks=str(landmarks), camera=cam, nav={}, local_frame=local,
                            out_dir=str(out), dem=None if dem is None else str(dem),
                            options=options, force_since_ns=force_since,
-                           camera_caveat=camera_caveat)
+                           camera_caveat=caveat, camera_sigma=sigma)
     shared = batch_fingerprint(
-        camera=cam.as_dict(), landmarks=[landmarks, _chips_file(landmarks)], dem=dem,
+        camera=dict(cam.as_dict(), **({'sigma': sigma} if sigma else {})), landmarks=[landmarks, _chips_file(landmarks)],
+        dem=dem,
         dem_nodata=options.dem_nodata, options=_fingerprint_options(options), seed=options.seed,
         local_frame=local, version=__version__)
     return context, shared
@@ -273,12 +280,12 @@ def georef_frame(frame, *, landmarks, camera, nav=None, out_dir, dem=None,
     """
     options = GeorefOptions() if options is None else options
     frame = _absolute(frame)
-    landmarks, cam, nav_entries, dem, local, caveat = _inputs(landmarks, camera, nav, [frame],
-                                                              dem, options)
+    landmarks, cam, nav_entries, dem, local, camera_info = _inputs(landmarks, camera, nav,
+                                                                   [frame], dem, options)
     with claim(_absolute(out_dir)) as out:
         check_same_local_frame(out, read_results(out).values(), local)
         context, shared = _prepare(out, landmarks, cam, dem, local, options, force=True,
-                                   camera_caveat=caveat)
+                                   camera_info=camera_info)
         name = frame_name(frame)
         fingerprints = {name: frame_fingerprint(shared, frame, nav_entries.get(name))}
         return run_frame(frame, frame_context(context, name, fingerprints, nav_entries))
@@ -360,15 +367,15 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
         raise InputError(f"`frames` has several files with the same name: {dupes}")
     for f in frames:
         check_image_name(f.name, "the batch exports (ODM gcp_list.txt, COLMAP images.txt)")
-    landmarks, cam, nav_entries, dem, local, caveat = _inputs(landmarks, camera, nav, frames,
-                                                              dem, options)
+    landmarks, cam, nav_entries, dem, local, camera_info = _inputs(landmarks, camera, nav,
+                                                                   frames, dem, options)
     if truth is None and nav is not None and (_absolute(nav).parent / "truth.json").exists():
         truth = _absolute(nav).parent / "truth.json"
     with claim(_absolute(out_dir)) as out:
         found = read_results(out)
         check_same_local_frame(out, found.values(), local)
         context, shared = _prepare(out, landmarks, cam, dem, local, options, force,
-                                   camera_caveat=caveat)
+                                   camera_info=camera_info)
         with durable_writes(options.fsync):  # the manifest and the batch files too
             return _run(frames, names, found, context, shared, nav_entries, out,
                         workers=workers, scheduler=scheduler, truth=truth, progress=progress,

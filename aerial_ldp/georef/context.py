@@ -62,6 +62,15 @@ class GeorefOptions:
         Prior position (m) and attitude (deg) accuracies for the frames whose
         navigation gives none (EXIF, a geo.txt without accuracies); a frame
         with neither is an error.
+    camera_sigma : dict or None
+        How well the camera is known: the fields of
+        :class:`aerial_ldp.camera.IntrinsicsPrior` (``focal_rel``,
+        ``principal_point_px``, ``k1``); the final pose is adjusted with them
+        and its covariance carries them (docs/georef.md, "The camera's own
+        uncertainty"). None: by the camera file (a calibration of the
+        flight: exact; DJI's factory calibration and an approximate EXIF
+        camera: :func:`aerial_ldp.io.camera_file.camera_sigma_of`); ``{}``:
+        exact.
     nav_sigma_min_m : float or None
         Position accuracy (m) the prior is given at least: a smaller stated
         sigma is raised to it (the frame's result says so). A navigation
@@ -106,6 +115,7 @@ class GeorefOptions:
     nav_sigma_m: float | None = None
     nav_sigma_deg: float | None = None
     nav_sigma_min_m: float | None = 1.0
+    camera_sigma: dict | None = None
     dem_nodata: float | None = None
     compress: str = "zstd"
     cog: bool = True
@@ -120,6 +130,13 @@ class GeorefOptions:
                              f"got {self.compress!r}")
         if self.nav_sigma_min_m is not None and not self.nav_sigma_min_m >= 0:
             raise InputError(f"`nav_sigma_min_m` must be >= 0 or None, got {self.nav_sigma_min_m!r}")
+        if self.camera_sigma is not None:
+            from aerial_ldp.camera import IntrinsicsPrior
+
+            try:
+                IntrinsicsPrior(**self.camera_sigma)
+            except TypeError as error:
+                raise InputError(f"`camera_sigma`: {error}") from None
         if not (isinstance(self.gdal_threads, int) and self.gdal_threads >= 1):
             raise InputError(f"`gdal_threads` must be a positive integer, got {self.gdal_threads!r}")
 
@@ -149,6 +166,10 @@ class BatchContext:
         What the frames' results must say of the camera (an approximate EXIF
         camera, DJI's factory calibration; ``""`` for a calibration):
         :func:`aerial_ldp.io.camera_file.camera_caveat`.
+    camera_sigma : dict
+        The camera's uncertainty the frames are adjusted with
+        (:class:`aerial_ldp.camera.IntrinsicsPrior` fields; ``{}``: exact):
+        ``GeorefOptions.camera_sigma`` or the camera file's.
     force_since_ns : int, optional
         ``--force``: a result written before this time (``time_ns``) is not
         reused, even with the same fingerprint.
@@ -164,3 +185,4 @@ class BatchContext:
     fingerprints: dict = field(default_factory=dict)
     force_since_ns: int | None = None
     camera_caveat: str = ""
+    camera_sigma: dict = field(default_factory=dict)

@@ -173,6 +173,7 @@ def run_frame(frame_path, context: BatchContext) -> FrameRecord:
 
 def _georeference(frame_path, context: BatchContext) -> FrameRecord:
     """:func:`run_frame`'s work."""
+    from aerial_ldp.camera import IntrinsicsPrior
     from aerial_ldp.frontend.match_options import MatchOptions
     from aerial_ldp.georef.passes import PassOptions, match_and_locate
     from aerial_ldp.frontend.predict import NavPrior, landmarks_in_view
@@ -216,7 +217,9 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                                   locate_options=context.options.locate_options,
                                   pose_prior=_pose_prior(prior, context.options.locate_options),
                                   rng=rng, options=None if opts.matcher == _BUILT_IN_MATCHER
-                                  else PassOptions.single())
+                                  else PassOptions.single(),
+                                  camera_sigma=IntrinsicsPrior(**context.camera_sigma)
+                                  if context.camera_sigma else None)
         matches, ld = solved.matches, solved.ld
         # the database's loading counts with the correlation, as before the passes
         timings["ransac_ld"] = solved.timings["ransac_ld"]
@@ -244,13 +247,17 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
             raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats)
         offset = nav_offset(prior, ld.pose, ld.covariance)
         stats["nav_offset"] = offset.as_dict()
+        if solved.camera_fit is not None:
+            # the pose is that of the adjusted camera: so are the residuals, footprint, ortho
+            stats["camera_fit"] = solved.camera_fit
+            camera = solved.camera
         t = time.perf_counter()
         record = build_record(
             name, str(frame_path), camera, local, pose=ld.pose, ids=matches.ids,
             pixels=matches.pixels, points_enu=matches.points_world, consensus=ld.consensus,
             sigma_px=matches.sigma_px, score=matches.score, std=ld.std,
             covariance=ld.covariance, stats=stats)
-        _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local)
+        _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local, camera)
         if context.camera_caveat:
             record.warnings.append(f"camera: {context.camera_caveat}")
         if not offset.agrees:
@@ -304,7 +311,7 @@ class _Unsolved(Exception):
 
 def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out: Path,
                          rel: dict, crs_wkt: str, timings: dict | None = None,
-                         local: LocalFrame | None = None) -> None:
+                         local: LocalFrame | None = None, camera=None) -> None:
     from aerial_ldp.geo.footprint import footprint
     from aerial_ldp.geo.gcps import ground_control_points
     from aerial_ldp.geo.ortho import ortho_blocks, ortho_grid
@@ -312,7 +319,7 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
     from aerial_ldp.io.geotiff import write_frame_gcps, write_ortho_blocks
 
     (out / FRAMES_DIR).mkdir(parents=True, exist_ok=True)
-    camera = context.camera
+    camera = camera or context.camera  # the adjusted one, when the pose is its (camera_fit)
     local = local or record.frame_model()
     opts = context.options
     pose = record.pose_enu()

@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from aerial_ldp.camera import Camera, heading_pitch_roll
+from aerial_ldp.camera import Camera, IntrinsicsPrior, heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.candidates import match_candidates
@@ -33,7 +33,8 @@ from aerial_ldp.frontend.match_options import MatchOptions
 from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.ld import LDOptions, LDResult, PosePrior, locate
-from aerial_ldp.solvers.resection import hpr_covariance
+from aerial_ldp.solvers.resection import hpr_covariance, pose_std
+from aerial_ldp.solvers.self_calibration import resection_with_intrinsics
 
 __all__ = ["PassOptions", "PassResult", "match_and_locate", "pose_prior_of"]
 
@@ -123,12 +124,20 @@ class PassResult:
     timings : dict
         Seconds spent in the matcher (``"correlation"``) and in RANSAC/LD
         (``"ransac_ld"``), summed over the passes.
+    camera : Camera or None
+        The camera of ``ld``'s pose: the given one, or the one adjusted with
+        it (``camera_sigma``).
+    camera_fit : dict or None
+        That adjustment (:meth:`SelfCalibration.as_dict` and the sigmas it
+        was given); None when the camera was held exact.
     """
 
     matches: Matches
     ld: LDResult | None
     passes: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    camera: Camera | None = None
+    camera_fit: dict | None = None
 
 
 def pose_prior_of(nav: NavPrior) -> PosePrior:
@@ -186,7 +195,8 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
                      database: LandmarkDatabase, frame: LocalFrame, *,
                      matcher: Callable = match_frame, match_options: MatchOptions | None = None,
                      locate_options: dict | None = None, pose_prior: PosePrior | None = None,
-                     rng=None, options: PassOptions | None = None) -> PassResult:
+                     rng=None, options: PassOptions | None = None,
+                     camera_sigma: IntrinsicsPrior | None = None) -> PassResult:
     """Landmarks matched and the pose located, in passes.
 
     1. **First**: with a heading sigma above ``wide_heading_deg``, the
@@ -224,6 +234,15 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         The navigation prior as RANSAC/LD's pseudo-observations (every pass).
     rng : seed or Generator
     options : PassOptions or None
+    camera_sigma : IntrinsicsPrior or None
+        How well ``camera`` is known. When any sigma is set, the final pose
+        (six or more members: a weak pose keeps RANSAC/LD's answer and its
+        widened covariance) is adjusted with the camera's focal length,
+        principal point and k1 as weighted observations
+        (:func:`~aerial_ldp.solvers.self_calibration.resection_with_intrinsics`,
+        on the raw pixels of the consensus, with the navigation prior's
+        observations when RANSAC/LD used them): its covariance then carries
+        the camera's uncertainty.
 
     Returns
     -------
@@ -297,4 +316,27 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     if not confirmed and ld is not None and ld.ok:
         ld = LDResult(ok=False, reason="the first pass's pose was not confirmed by a narrow pass",
                       consensus=np.zeros(len(matches), bool), options=ld.options)
-    return PassResult(matches, ld, passes, {k: round(v, 6) for k, v in clock.items()})
+    used, fit = camera, None
+    if camera_sigma and ld is not None and ld.ok and not ld.weak:
+        ld, used, fit = timed("ransac_ld", _with_camera_sigma, ld, matches, camera, camera_sigma,
+                              pose_prior)
+    return PassResult(matches, ld, passes, {k: round(v, 6) for k, v in clock.items()},
+                      camera=used, camera_fit=fit)
+
+
+def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: IntrinsicsPrior,
+                       pose_prior: PosePrior | None):
+    """RANSAC/LD's pose adjusted with the camera's interior orientation."""
+    from aerial_ldp.ld.profile import prior_rows
+
+    c = ld.consensus
+    rows = (None if not ld.prior_used or pose_prior is None
+            else (lambda R, C: prior_rows(R, C, pose_prior)[0]))
+    sc = resection_with_intrinsics(matches.points_world[c], matches.pixels[c],
+                                   matches.sigma_px[c], camera, ld.pose, sigma, pose_rows=rows)
+    # LDResult's residuals are in the ideal pinhole RANSAC/LD solves in (_solve)
+    residuals = (sc.camera.undistort_pixels(matches.pixels)
+                 - sc.camera.pinhole.project(matches.points_world, sc.pose))
+    ld = replace(ld, pose=sc.pose, center=sc.pose.center, covariance=sc.covariance,
+                 std=pose_std(sc.pose, sc.covariance), residuals=residuals)
+    return ld, sc.camera, {**sc.as_dict(), "given_sigma": sigma.as_dict()}

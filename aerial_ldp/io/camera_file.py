@@ -50,7 +50,8 @@ from aerial_ldp.io.camera_source import fail as _fail
 
 # the readers of camera_sfm and camera_source are this module's too (one import for users)
 __all__ = ["CameraSource", "read_camera", "read_camera_file", "camera_from_opencv",
-           "camera_from_opensfm", "camera_from_orthority", "camera_caveat", "camera_from_exif",
+           "camera_from_opensfm", "camera_from_orthority", "camera_caveat", "camera_sigma_of",
+           "camera_from_exif",
            "read_colmap_cameras_txt"]
 
 _IMAGE_SUFFIXES = {".jpg", ".jpeg", ".tif", ".tiff"}
@@ -349,18 +350,48 @@ def read_camera(path: str | os.PathLike, *, camera_id: int | None = None) -> Cam
     return source.camera
 
 
+# How well a camera that is not a calibration of the flight is known (1 sigma).
+# DJI's factory calibration: on the real DJI frames of the benchmarks the flight's
+# self-calibration lies 0.15-0.45 % from its focal length and 1-4 px (of 1368)
+# from its principal point (docs/benchmarks.md); DJI states no accuracy.
+DJI_FACTORY_SIGMA = {"focal_rel": 0.005, "principal_point_frac": 0.005, "k1": 0.0}
+# An EXIF camera: a focal length rounded in the EXIF, a principal point assumed at
+# the centre, no distortion where drone lenses have k1 of -0.3 to 0.1.
+EXIF_SIGMA = {"focal_rel": 0.03, "principal_point_frac": 0.02, "k1": 0.1}
+
+
+def camera_sigma_of(source: CameraSource) -> dict:
+    """How well a camera file's camera is known: :class:`aerial_ldp.camera.IntrinsicsPrior`
+    fields, ``{}`` for a calibration (held exact).
+
+    A principal point's sigma is given as a fraction of the larger image side.
+    """
+    table = (EXIF_SIGMA if source.approximate
+             else DJI_FACTORY_SIGMA if source.format == "dji-dewarp" else None)
+    if table is None:
+        return {}
+    side = max(source.camera.width, source.camera.height)
+    return {"focal_rel": table["focal_rel"],
+            "principal_point_px": round(table["principal_point_frac"] * side, 3),
+            "k1": table["k1"]}
+
+
 def camera_caveat(source: CameraSource) -> str:
     """What a user must know of a camera that is not a calibration of the flight ("" for one).
 
     An approximate camera (EXIF) says how it was made; DJI's factory calibration
-    that the poses' standard deviations take it as exact.
+    with what uncertainty the poses are adjusted (:func:`camera_sigma_of`).
     """
+    sig = camera_sigma_of(source)
     if source.approximate:
-        return source.note
+        return (f"{source.note}; each pose is adjusted with its focal length "
+                f"({100 * sig['focal_rel']:g} %), principal point ({sig['principal_point_px']:g} "
+                f"px) and k1 ({sig['k1']:g}) as uncertain (--camera-sigma)")
     if source.format == "dji-dewarp":
         # measured on the real DJI frames of the benchmarks (docs/inputs.md)
-        return (f"{source.note}; the poses' standard deviations take it as exact, and on "
-                "real DJI frames it lies 1.4 px (median) from the flight's self-calibration, "
-                "the poses 0.4-0.5 m from the truth against 0.06-0.18 m with it: give the "
-                "flight's calibration where there is one (OpenDroneMap's cameras.json)")
+        return (f"{source.note}; on real DJI frames it lies 1.4 px (median) from the flight's "
+                f"self-calibration: each pose is adjusted with its focal length "
+                f"({100 * sig['focal_rel']:g} %) and principal point "
+                f"({sig['principal_point_px']:g} px) as uncertain (--camera-sigma), but give "
+                "the flight's calibration where there is one (OpenDroneMap's cameras.json)")
     return ""

@@ -237,22 +237,36 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     # the RTK sigma (1 cm) was raised, so the narrow passes ran from the first pose
     assert any("nav_sigma_min_m" in w for w in result["warnings"])
     assert [p["kind"] for p in result["stats"]["passes"]][:2] == ["prior", "pose"]
-    # the frame as its own camera: DJI's factory calibration in its XMP (DewarpData) --
-    # located, 0.45 m off (the calibration is not the flight's), and the user is told that
-    # the standard deviations take the calibration as exact
+    # the frame as its own camera: DJI's factory calibration in its XMP (DewarpData), not
+    # the flight's: held exact (--camera-sigma 0 0 0) the pose is 0.45 m off at a few cm of
+    # standard deviation; by default the focal length and principal point are adjusted
+    # with it as uncertain, and the standard deviations cover the offset
     own = [a if a != str(real["camera"]) else str(real["frame"]) for a in args]
-    own[own.index("--out") + 1] = str(tmp_path / "own")
-    done = runner.invoke(cli, own + ["--height-reference", "ellipsoidal", "--nav-sigma-deg", "2"])
-    assert done.exit_code == 0, done.output
+    own += ["--height-reference", "ellipsoidal", "--nav-sigma-deg", "2"]
+    got = {}
+    for label, extra in (("exact", ["--camera-sigma", "0", "0", "0"]), ("default", [])):
+        own[own.index("--out") + 1] = str(tmp_path / label)
+        done = runner.invoke(cli, own + extra)
+        assert done.exit_code == 0, done.output
+        result = json.loads((tmp_path / label / "frames" / "100_0005_0136.json").read_text())
+        assert result["status"] == "ok"
+        off = np.asarray(result["center"]["crs"]) - real["centre_crs"]
+        got[label] = off, np.array([result["std"][k] for k in "XYZ"]), result, done.output
+    off, std, result, output = got["exact"]
+    assert np.linalg.norm(off) < 0.8 and np.any(np.abs(off) > 3 * std), (off, std)
+    assert "camera_fit" not in result["stats"]
+    off, std, result, output = got["default"]
+    assert np.linalg.norm(off) < 0.8 and np.all(np.abs(off) < 3 * std), (off, std)
+    fit = result["stats"]["camera_fit"]
+    assert fit["given_sigma"] == {"focal_rel": 0.005, "principal_point_px": 6.84, "k1": 0.0}
+    assert abs(fit["correction"]["focal_rel"]) < 3 * 0.005
+    assert result["camera"] == fit["camera"] and result["camera"]["model"] == "FULL_OPENCV"
     # one line on the console, not Python's warning with its file and source line
-    said = [line for line in done.output.splitlines() if "factory calibration" in line]
+    said = [line for line in output.splitlines() if "factory calibration" in line]
     assert said and said[0].startswith(f"warning: camera `{real['frame']}`: DJI factory"), said
-    assert "AerialLDPWarning" not in done.output
-    result = json.loads((tmp_path / "own" / "frames" / "100_0005_0136.json").read_text())
-    off = np.asarray(result["center"]["crs"]) - real["centre_crs"]
-    assert result["status"] == "ok" and np.linalg.norm(off) < 0.8, off
+    assert "AerialLDPWarning" not in output
     # and the frame's result says so too, for a pipeline that reads results, not consoles
-    assert any(w.startswith("camera: DJI factory calibration") and "standard deviations" in w
+    assert any(w.startswith("camera: DJI factory calibration") and "as uncertain" in w
                for w in result["warnings"]), result["warnings"]
 
 
