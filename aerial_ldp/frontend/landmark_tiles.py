@@ -49,7 +49,8 @@ from aerial_ldp.frontend import terrain
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.geo.crs import ground_pixel_m
-from aerial_ldp.io.raster import Raster, read_info, read_window, read_window_mask, to_gray
+from aerial_ldp.io.raster import (Raster, data_pixels, read_info, read_window, read_window_mask,
+                               to_gray)
 from aerial_ldp.io.atomic import atomic_path, remove_leftovers, write_json
 
 __all__ = ["OrthoSource", "Tile", "plan_tiles", "build_landmarks", "serial_map"]
@@ -105,10 +106,16 @@ class OrthoSource:
         stretch = None
         if info.dtype != "uint8":  # uint8 grey levels are used as they are
             step = max(1, int(np.ceil(max(info.shape) / _SAMPLE_PX)))
+            out_shape = (-(-info.shape[0] // step), -(-info.shape[1] // step))
             sample = read_window(info.path, (0, info.shape[0]), (0, info.shape[1]), bands=bands,
-                                 what="ortho", out_shape=(-(-info.shape[0] // step),
-                                                          -(-info.shape[1] // step)))
-            stretch = sel.stretch_of(to_gray(sample))
+                                 what="ortho", out_shape=out_shape)
+            # the stretch of the data, not of its nodata value (-9999, 65535) or NaN
+            valid = data_pixels(sample, info.nodata)
+            if info.masked:
+                mask = read_window_mask(info.path, (0, info.shape[0]), (0, info.shape[1]),
+                                        what="ortho", out_shape=out_shape)
+                valid = mask if valid is None else valid & mask
+            stretch = sel.stretch_of(to_gray(sample), valid)
         return cls(info.path, info.shape, info.transform, info.crs.to_wkt(), info.block, bands,
                    stretch, info.nodata, info.masked)
 
@@ -138,7 +145,7 @@ class OrthoSource:
         grey = np.ascontiguousarray(sel.to_gray_u8(to_gray(data), self.stretch))
         if not with_bands:
             return grey
-        valid = None if self.nodata is None else np.all(data != self.nodata, axis=0)
+        valid = data_pixels(data, self.nodata)
         if self.masked:
             mask = read_window_mask(self.path, (r0, r1), (c0, c1), what="ortho")
             valid = mask if valid is None else valid & mask

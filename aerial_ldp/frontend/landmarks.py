@@ -396,18 +396,26 @@ def cut_chips(window: np.ndarray, origin: tuple[int, int], cols: np.ndarray, row
 
 
 def to_gray_u8(data: np.ndarray, lo_hi: tuple[float, float] | None) -> np.ndarray:
-    """uint8 grey levels: as they are, or stretched from ``lo_hi`` (the ortho's 0.5 / 99.5 %)."""
+    """uint8 grey levels: as they are, or stretched from ``lo_hi`` (the ortho's 0.5 / 99.5 %);
+    NaN (no data) becomes 0."""
     if lo_hi is None:
         return np.asarray(data)
     lo, hi = lo_hi
-    return np.clip((data - lo) * (255.0 / max(hi - lo, 1e-9)), 0, 255).astype(np.uint8)
+    g = np.clip((data - lo) * (255.0 / max(hi - lo, 1e-9)), 0, 255)
+    return np.nan_to_num(g, nan=0.0).astype(np.uint8)
 
 
-def stretch_of(sample: np.ndarray) -> tuple[float, float] | None:
-    """Grey stretch of a non-uint8 ortho from a decimated sample of it (None for uint8)."""
+def stretch_of(sample: np.ndarray, valid: np.ndarray | None = None
+               ) -> tuple[float, float] | None:
+    """Grey stretch of a non-uint8 ortho from a decimated sample of it (None for uint8),
+    over its data pixels only (``valid``, and finite values)."""
     if sample.dtype == np.uint8:
         return None
-    lo, hi = np.nanpercentile(sample, [0.5, 99.5])
+    values = np.asarray(sample if valid is None else sample[valid], dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return 0.0, 1.0  # no data in the sample: nothing to stretch
+    lo, hi = np.percentile(values, [0.5, 99.5])
     return float(lo), float(hi)
 
 
@@ -452,12 +460,13 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
         raise InputError("give a `dem` or a flat `height`")
     data = ortho.data
     step = max(1, int(np.ceil(max(data.shape) / 1024)))
-    gray = to_gray_u8(data, stretch_of(data[::step, ::step]))
+    valid = ortho.valid()
+    gray = to_gray_u8(data, stretch_of(data[::step, ::step],
+                                       None if valid is None else valid[::step, ::step]))
     shape = gray.shape
     # CRS units per pixel for the geometry, metres for the rules in metres
     gsd, gsd_m = ortho.gsd, ground_pixel_m(ortho.transform, ortho.crs, shape)
     # the whole ortho as one tile: the tiled builder runs these same steps per tile
-    valid = ortho.valid()
     found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options, valid)
     scores, dropped = candidate_scores(gray, (0, 0), found["col"], found["row"], gsd_m, options,
                                        colour)

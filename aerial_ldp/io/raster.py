@@ -27,7 +27,8 @@ from rasterio.errors import NotGeoreferencedWarning, RasterioError
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
 
-__all__ = ["Raster", "RasterBands", "RasterInfo", "RasterWindows", "open_windows", "read_bands", "read_raster", "read_frame",
+__all__ = ["Raster", "RasterBands", "RasterInfo", "RasterWindows", "data_pixels", "open_windows",
+           "read_bands", "read_raster", "read_frame",
            "read_frame_bands", "read_preview", "read_info", "read_window", "read_window_mask",
            "to_gray"]
 
@@ -61,8 +62,9 @@ class Raster:
     mask: np.ndarray | None = None
 
     def valid(self) -> np.ndarray | None:
-        """(H, W) bool: neither nodata nor masked out; None when the raster has neither."""
-        valid = None if self.nodata is None else self.data != self.nodata
+        """(H, W) bool: neither nodata (nor NaN) nor masked out; None when nothing marks
+        a pixel so (:func:`data_pixels`, :attr:`mask`)."""
+        valid = data_pixels(self.data, self.nodata)
         if self.mask is not None:
             valid = self.mask if valid is None else valid & self.mask
         return valid
@@ -121,7 +123,9 @@ def to_gray(image: np.ndarray) -> np.ndarray:
         return arr[0]  # grey (+ alpha)
     rgb = arr[:3].astype(np.float32)
     gray = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2]
-    return gray.astype(arr.dtype) if arr.dtype == np.uint8 else gray
+    # rounded, as OpenCV's cvtColor (truncation took a grey (g, g, g) to g - 1: the weights
+    # sum to 1 only up to float32's rounding)
+    return np.rint(gray).astype(np.uint8) if arr.dtype == np.uint8 else gray
 
 
 @contextlib.contextmanager
@@ -189,8 +193,9 @@ def read_bands(path: str | os.PathLike, *, what: str = "raster", max_bands: int 
     """
     path = os.fspath(path)
     with _opened(path, what) as ds:
-        count = ds.count if max_bands is None else min(ds.count, max_bands)
-        bands = ds.read(list(range(1, count + 1)))
+        count = (3 if _paletted(ds) else ds.count) if max_bands is None else \
+            min(ds.count, max_bands)
+        bands = _read(ds, count, what)
         transform = ds.transform
         crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
         nodata = ds.nodata
@@ -206,6 +211,49 @@ def _masked(ds) -> bool:
 
     flags = set(ds.mask_flag_enums[0]) if ds.count else set()
     return bool(flags & {MaskFlags.alpha, MaskFlags.per_dataset})
+
+
+def _paletted(ds) -> bool:
+    """Band 1 holds indices into a colour table (a paletted GeoTIFF, PNG or GIF)."""
+    from rasterio.enums import ColorInterp
+
+    return ds.count == 1 and ds.colorinterp[0] == ColorInterp.palette
+
+
+def _read(ds, count: int, what: str, **kw) -> np.ndarray:
+    """(count, h, w) of bands 1..count; a paletted band expanded through its colour table
+    to RGB (its indices are no grey levels), which is then 3 bands. A DEM's palette is
+    refused: colour indices are no heights."""
+    if not _paletted(ds):
+        return ds.read(list(range(1, count + 1)), **kw)
+    if what == "DEM":
+        raise DataFileError(f"DEM file {ds.name!r} is paletted: its values are colour indices, "
+                            "not heights")
+    table = ds.colormap(1)
+    lut = np.zeros((256 if ds.dtypes[0] == "uint8" else 65536, 3), np.uint8)
+    for index, rgba in table.items():
+        if index < len(lut):
+            lut[index] = rgba[:3]
+    rgb = np.moveaxis(lut[ds.read(1, **kw)], -1, 0)
+    return rgb[:max(count, 3)] if count >= 3 else rgb
+
+
+def data_pixels(bands: np.ndarray, nodata: float | None) -> np.ndarray | None:
+    """(H, W) bool: True where a pixel is data by its values: no band at ``nodata``
+    (a NaN nodata is any NaN) and, in float rasters, every band finite. None when
+    nothing marks a pixel so (no nodata, integer values).
+
+    ``bands``: (H, W) or (C, H, W).
+    """
+    b = np.asarray(bands)
+    b = b[None] if b.ndim == 2 else b
+    floating = np.issubdtype(b.dtype, np.floating)
+    if nodata is None and not floating:
+        return None
+    valid = np.all(np.isfinite(b), axis=0) if floating else np.ones(b.shape[1:], bool)
+    if nodata is not None and not np.isnan(nodata):
+        valid &= np.all(b != nodata, axis=0)
+    return valid
 
 
 def read_raster(path: str | os.PathLike, *, what: str = "raster",
@@ -250,7 +298,7 @@ def read_frame_bands(path: str | os.PathLike, camera: Camera | None = None) -> n
     """
     path = os.fspath(path)
     with _opened(path, "frame") as ds:
-        bands = ds.read()
+        bands = _read(ds, ds.count, "frame")
         orientation = ds.tags().get("EXIF_Orientation", "1")  # GDAL's JPEG driver
         driver = ds.driver
     orientation = int(orientation) if str(orientation).strip().isdigit() else 1
@@ -320,7 +368,7 @@ class RasterInfo:
     path : str
     shape : (H, W)
     count : int
-        Bands.
+        Bands, as read (a paletted band is read as its colour table's RGB: 3).
     dtype : str
     transform : affine.Affine
     crs : pyproj.CRS or None
@@ -348,7 +396,9 @@ def read_info(path: str | os.PathLike, *, what: str = "raster", require_crs: boo
     """The header of a raster (errors as :func:`read_bands`)."""
     path = os.fspath(path)
     with _opened(path, what) as ds:
-        info = RasterInfo(path, (ds.height, ds.width), ds.count, ds.dtypes[0], ds.transform,
+        count = 3 if _paletted(ds) else ds.count  # as read: a palette expanded to RGB
+        info = RasterInfo(path, (ds.height, ds.width), count,
+                          "uint8" if _paletted(ds) else ds.dtypes[0], ds.transform,
                           CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None, ds.nodata,
                           tuple(int(v) for v in ds.block_shapes[0]), _masked(ds))
     if require_crs and info.crs is None:
@@ -373,19 +423,20 @@ def read_window(path: str | os.PathLike, rows: tuple[int, int], cols: tuple[int,
     cache = {} if out_shape is None else {"GDAL_CACHEMAX": 64}
     with rasterio.Env(**cache), _opened(os.fspath(path), what) as ds:
         shape = None if out_shape is None else (bands, *out_shape)
-        return ds.read(list(range(1, bands + 1)), window=window, out_shape=shape)
+        return _read(ds, bands, what, window=window, out_shape=shape)
 
 
 def read_window_mask(path: str | os.PathLike, rows: tuple[int, int], cols: tuple[int, int], *,
-                     what: str = "raster") -> np.ndarray:
+                     what: str = "raster", out_shape: tuple[int, int] | None = None) -> np.ndarray:
     """(h, w) bool: True where the file's dataset mask (alpha band, mask band or nodata,
     as GDAL combines them) says there is data, over rows ``[r0, r1)`` and columns
-    ``[c0, c1)``. Errors as :func:`read_bands`."""
+    ``[c0, c1)`` (``out_shape``: decimated, as :func:`read_window`). Errors as
+    :func:`read_bands`."""
     from rasterio.windows import Window
 
     window = Window(cols[0], rows[0], cols[1] - cols[0], rows[1] - rows[0])
     with _opened(os.fspath(path), what) as ds:
-        return ds.dataset_mask(window=window) > 0
+        return ds.dataset_mask(window=window, out_shape=out_shape) > 0
 
 
 class RasterWindows:
@@ -437,8 +488,8 @@ class RasterWindows:
         r0, r1 = max(int(rows[0]), 0), min(int(rows[1]), self.shape[0])
         c0, c1 = max(int(cols[0]), 0), min(int(cols[1]), self.shape[1])
         try:
-            bands = self._ds.read(list(range(1, self._ds.count + 1)),
-                                  window=Window(c0, r0, max(c1 - c0, 0), max(r1 - r0, 0)))
+            bands = _read(self._ds, self._ds.count, self._what,
+                          window=Window(c0, r0, max(c1 - c0, 0), max(r1 - r0, 0)))
         except (RasterioError, OSError, ValueError) as error:
             raise DataFileError(f"{self._what} file {self.path!r} is corrupt or unreadable: "
                                 f"{error}") from error

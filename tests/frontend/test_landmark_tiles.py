@@ -240,3 +240,61 @@ def test_an_alpha_or_mask_band_is_honoured_like_nodata(files, tmp_path, kind):
         cols, _ = inv * (db.xyz[:, 0], db.xyz[:, 1])
         # every chip wholly on data: its left edge right of the masked third
         assert len(db) > 20 and np.all(cols - OPTIONS.chip_px / 2 >= 300), np.sort(cols)[:5]
+
+
+@pytest.mark.parametrize("dtype, nodata", [("float32", -9999.0), ("uint16", 65535.0),
+                                           ("float32", float("nan"))])
+def test_a_non_uint8_ortho_is_stretched_over_its_data_and_its_nodata_is_no_data(
+        files, tmp_path, dtype, nodata):
+    # a float or 16-bit ortho with its no-data third at -9999, 65535 or NaN: the grey
+    # stretch (0.5 / 99.5 %) must come from the data alone (with the nodata cells in it the
+    # chips were all 254-255, or 14 grey levels), and NaN, which equals nothing, is no data
+    _, ortho, dem = files
+    with rasterio.open(ortho) as src:
+        grey, profile = src.read(1), src.profile
+    data = grey.astype(dtype) * (16 if dtype == "uint16" else 1.0 / 255)
+    data[:, :300] = nodata
+    path = tmp_path / "ortho.tif"
+    profile.update(dtype=dtype, nodata=nodata)
+    with rasterio.open(path, "w", **profile) as dst:
+        dst.write(data, 1)
+    tiled, _ = build_landmarks(path, tmp_path / "t.gpkg", dem=dem, options=OPTIONS,
+                               progress=False)
+    tiled = LandmarkDatabase.load(tiled)
+    whole = select_landmarks(read_raster(path), read_raster(dem), options=OPTIONS)
+    inv = ~profile["transform"]
+    for db in (tiled, whole):
+        cols, _ = inv * (db.xyz[:, 0], db.xyz[:, 1])
+        assert len(db) > 20 and np.all(cols - OPTIONS.chip_px / 2 >= 300), np.sort(cols)[:5]
+        chips = np.asarray(db.chips)
+        # the data's full range of grey levels, as the uint8 ortho's chips have
+        assert np.ptp(chips) > 200 and len(np.unique(chips)) > 150
+
+
+def test_a_paletted_ortho_is_read_through_its_colour_table(files, tmp_path):
+    # a paletted ortho's values are indices, not grey levels: here the table reverses and
+    # scrambles the grey levels, so read as indices its texture would be another image
+    _, ortho, dem = files
+    with rasterio.open(ortho) as src:
+        grey, profile = src.read(1), src.profile
+    perm = np.random.default_rng(0).permutation(256).astype(np.uint8)
+    inverse = np.argsort(perm).astype(np.uint8)  # index i shows grey perm[i]
+    path = tmp_path / "paletted.tif"
+    profile.update(photometric="palette")
+    with rasterio.open(path, "w", **profile) as dst:
+        dst.write(inverse[grey], 1)
+        dst.write_colormap(1, {i: (int(perm[i]),) * 3 + (255,) for i in range(256)})
+    np.testing.assert_array_equal(read_raster(path).data, grey)
+    got = select_landmarks(read_raster(path), read_raster(dem), options=OPTIONS)
+    want = select_landmarks(read_raster(ortho), read_raster(dem), options=OPTIONS)
+    _same(got, want)
+    tiled, _ = build_landmarks(path, tmp_path / "t.gpkg", dem=dem, options=OPTIONS,
+                               progress=False)
+    _same(LandmarkDatabase.load(tiled), want)
+    # a paletted DEM: colour indices are no heights
+    dem_path = tmp_path / "dem_paletted.tif"
+    with rasterio.open(dem_path, "w", **profile) as dst:
+        dst.write(inverse[grey], 1)
+        dst.write_colormap(1, {i: (i, i, i, 255) for i in range(256)})
+    with pytest.raises(DataFileError, match="paletted.*colour indices, not heights"):
+        read_raster(dem_path, what="DEM")

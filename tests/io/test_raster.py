@@ -105,3 +105,25 @@ def test_a_dem_mask_band_is_no_height(tmp_path):
     np.testing.assert_array_equal(read_window_mask(path, (0, 20), (5, 15)), keep[:, 5:15])
     z = sample_dem(dem, [500025.0, 500175.0], [4099900.0, 4099900.0])
     assert np.isnan(z[0]) and z[1] == 50.0
+
+
+def test_data_pixels_marks_nodata_nan_and_nothing_in_integer_rasters():
+    from aerial_ldp.io.raster import data_pixels
+
+    f = np.array([[1.0, np.nan], [-9999.0, 2.0]], np.float32)
+    np.testing.assert_array_equal(data_pixels(f, -9999.0), [[True, False], [False, True]])
+    np.testing.assert_array_equal(data_pixels(f, float("nan")), [[True, False], [True, True]])
+    np.testing.assert_array_equal(data_pixels(f, None), [[True, False], [True, True]])
+    rgb = np.zeros((3, 2, 2), np.uint16)
+    rgb[0, 0, 0] = 65535
+    rgb[:, 1, 1] = 65535
+    # a pixel is no data when any band holds the nodata value
+    np.testing.assert_array_equal(data_pixels(rgb, 65535), [[False, True], [True, False]])
+    assert data_pixels(rgb, None) is None
+
+
+def test_an_rgb_grey_rounds():
+    from aerial_ldp.io.raster import to_gray
+
+    g = np.arange(256, dtype=np.uint8).reshape(16, 16)
+    np.testing.assert_array_equal(to_gray(np.stack([g, g, g])), g)
