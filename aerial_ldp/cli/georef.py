@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import click
 
 from aerial_ldp.cli.options import (match_config_opt, match_resolution_opt, match_settings,
                                     similarity_opt)
 from aerial_ldp.cli.progress import no_progress_opt, progress_mode, progress_opt
-from aerial_ldp.errors import AerialLDPError
+from aerial_ldp.errors import AerialLDPError, AerialLDPWarning
 
 
 @click.command(short_help="Georeference frames: pose, footprint, GCPs, ortho, batch exports.")
@@ -172,6 +173,10 @@ def _database_dem(landmarks):
     if not path:
         return None
     p = Path(path)
-    if not p.is_absolute():
+    if not p.is_absolute():  # a database of an older version recorded the path as typed
         p = Path(landmarks).parent / p
-    return str(p) if p.exists() else None
+    if not p.exists():
+        warnings.warn(f"the DEM the database `{landmarks}` was built from, `{path}`, does not "
+                      "exist (moved?): give it as --dem", AerialLDPWarning, stacklevel=2)
+        return None
+    return str(p)

@@ -33,6 +33,8 @@ def landmarks():
               help="DEM GeoTIFF (any CRS); without it, --height gives flat terrain.")
 @click.option("--height", type=float, default=None,
               help="Terrain height (m) when there is no DEM.")
+@click.option("--dem-nodata", type=float, default=None,
+              help="DEM value meaning 'no height', for a DEM file that tags none.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="Database path: OUT.gpkg + OUT.chips.npy (default, and for a .gpkg name), "
                    "or OUT.geojson + OUT.chips.npz for a .geojson name.")
@@ -67,7 +69,7 @@ def landmarks():
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="tqdm progress bars over the tiles (off with --json).")
 @json_opt
-def build(ortho, dem, height, out, count, chip_px, feature_px, min_distance_px, max_relief_m,
+def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_distance_px, max_relief_m,
           search_radius_m, max_ambiguity, permanent, stable_against, tile_px, workers, scheduler,
           progress, as_json):
     """Select textured, unambiguous landmarks in ORTHO and write a database.
@@ -99,7 +101,8 @@ def build(ortho, dem, height, out, count, chip_px, feature_px, min_distance_px, 
                                   search_radius_m=search_radius_m, max_ambiguity=max_ambiguity,
                                   permanent=permanent, tile_px=tile_px)
         with _tile_map(workers or 1, scheduler) as map_tiles:
-            written, n = build_landmarks(ortho, path, dem=dem, height=height, options=options,
+            written, n = build_landmarks(ortho, path, dem=dem, height=height,
+                                         dem_nodata=dem_nodata, options=options,
                                          map_tiles=map_tiles, progress=progress and not as_json)
         stable = None
         if stable_against:

@@ -49,6 +49,7 @@ from aerial_ldp.frontend import terrain
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.geo.crs import ground_pixel_m
+from aerial_ldp.geo.dem import check_dem_nodata
 from aerial_ldp.io.raster import (Raster, data_pixels, read_info, read_window, read_window_mask,
                                to_gray)
 from aerial_ldp.io.atomic import atomic_path, remove_leftovers, write_json
@@ -195,10 +196,13 @@ class TileJob:
     height: float | None
     options: sel.LandmarkOptions
     work_dir: str
+    dem_nodata: float | None = None
 
 
-def _dem_window(path: str, x: np.ndarray, y: np.ndarray, crs: CRS, pad_m: float) -> Raster | None:
-    """The DEM cells under points ``x, y`` (in ``crs``) +- ``pad_m``, two cells of margin."""
+def _dem_window(path: str, x: np.ndarray, y: np.ndarray, crs: CRS, pad_m: float,
+                nodata: float | None = None) -> Raster | None:
+    """The DEM cells under points ``x, y`` (in ``crs``) +- ``pad_m``, two cells of margin;
+    ``nodata``: the value of cells without a height where the file tags none."""
     info = read_info(path, what="DEM")
     xs = np.r_[x - pad_m, x + pad_m, x - pad_m, x + pad_m]
     ys = np.r_[y - pad_m, y - pad_m, y + pad_m, y + pad_m]
@@ -216,8 +220,8 @@ def _dem_window(path: str, x: np.ndarray, y: np.ndarray, crs: CRS, pad_m: float)
         return None
     data = read_window(path, (r0, r1), (c0, c1), what="DEM")[0]
     mask = read_window_mask(path, (r0, r1), (c0, c1), what="DEM") if info.masked else None
-    return Raster(data, info.transform @ Affine.translation(c0, r0), info.crs, path, info.nodata,
-                  mask)
+    return Raster(data, info.transform @ Affine.translation(c0, r0), info.crs, path,
+                  info.nodata if info.nodata is not None else nodata, mask)
 
 
 def detect_tile(job: TileJob) -> str:
@@ -257,7 +261,7 @@ def detect_tile(job: TileJob) -> str:
         t = src.transform
         x = t.a * (found["col"] + 0.5) + t.b * (found["row"] + 0.5) + t.c
         y = t.d * (found["col"] + 0.5) + t.e * (found["row"] + 0.5) + t.f
-        dem = _dem_window(job.dem, x, y, crs, 0.75 * opt.chip_px * src.gsd)
+        dem = _dem_window(job.dem, x, y, crs, 0.75 * opt.chip_px * src.gsd, job.dem_nodata)
     if job.dem is not None and dem is None:
         n = len(found["col"])
         found.update({k: np.full(n, np.nan) for k in ("x", "y", "z", "zx", "zy", "relief")})
@@ -321,6 +325,7 @@ def _work_dir(out: Path, fingerprint: dict) -> Path:
 
 
 def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
+                    dem_nodata: float | None = None,
                     options: sel.LandmarkOptions | None = None,
                     map_tiles: Callable[[Callable, list], Iterable] | None = None,
                     progress: bool = True) -> tuple[Path, int]:
@@ -336,6 +341,10 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         DEM GeoTIFF (any CRS), read by windows per tile.
     height : float, optional
         Flat terrain height when there is no DEM.
+    dem_nodata : float, optional
+        The DEM value meaning "no height", for a DEM file that tags none (a
+        file that tags none and holds -9999, -32768, -32767 or float32's
+        lowest is refused without it: those would be taken for heights).
     options : LandmarkOptions
     map_tiles : callable, optional
         ``map_tiles(fn, jobs)`` yields ``fn(job)`` for every job, in any
@@ -361,14 +370,16 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         raise InputError("give a `dem` or a flat `height`")
     if dem is not None and not os.path.exists(dem):
         raise DataFileError(f"DEM file {os.fspath(dem)!r} does not exist")
+    if dem is not None:
+        check_dem_nodata(dem, dem_nodata)
     map_tiles = map_tiles or serial_map
     src = OrthoSource.open(ortho)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    work = _work_dir(out, _fingerprint(src, dem, height, options))
+    work = _work_dir(out, {**_fingerprint(src, dem, height, options), "dem_nodata": dem_nodata})
     tiles = plan_tiles(src.shape, src.block, options.tile_px)
-    jobs = [TileJob(src, t, None if dem is None else os.fspath(dem), height, options, str(work))
-            for t in tiles]
+    jobs = [TileJob(src, t, None if dem is None else os.fspath(dem), height, options, str(work),
+                    dem_nodata) for t in tiles]
     done = sum((work / f"detect_{t.name}.npz").exists() for t in tiles)
     with tqdm(total=len(jobs), initial=done, unit="tile", desc="landmarks: detecting",
               disable=not progress, dynamic_ncols=True) as bar:

@@ -14,6 +14,7 @@ Fischler & Bolles (1981), Sec. IV.E (landmarks located by cross correlation).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import cv2
@@ -492,8 +493,9 @@ def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float
                   dropped: dict, candidates: dict | None = None) -> dict:
     """The database's metadata: its sources, the search radius, the ortho's blur, what
     the permanence test dropped, what became of the candidates (:func:`candidate_counts`)."""
-    return {"source_ortho": str(ortho_path),
-            "source_dem": None if dem_path is None else str(dem_path),
+    # absolute: georef finds the DEM from wherever it runs, the database from wherever it lies
+    return {"source_ortho": os.path.abspath(ortho_path) if ortho_path else None,
+            "source_dem": None if dem_path is None else os.path.abspath(dem_path),
             "search_radius_m": options.search_radius_m,
             # the ortho's effective blur (px), for match_resolution
             "reference_blur_px": _finite_or_none(blur_px),

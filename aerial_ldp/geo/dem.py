@@ -26,7 +26,7 @@ from scipy.ndimage import map_coordinates
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.crs import require_crs
 
-__all__ = ["Dem", "bilinear", "sample_dem"]
+__all__ = ["Dem", "bilinear", "check_dem_nodata", "sample_dem"]
 
 
 def bilinear(grid: np.ndarray, col, row) -> np.ndarray:
@@ -107,6 +107,24 @@ def _refuse_untagged_markers(path: Path, heights: np.ndarray) -> None:
             f"DEM `{path}` has no nodata value but {n} cells hold {marker:g}, a common nodata "
             f"marker that would be taken for a height; give it as nodata (--dem-nodata "
             f"{marker:g}) or tag the file")
+
+
+def check_dem_nodata(path, nodata: float | None = None) -> None:
+    """Refuse a DEM file that tags no nodata but holds a common marker (:class:`Dem`'s
+    rule, for readers that take it by windows), read block by block.
+
+    ``nodata``: the caller's value for such a file (then nothing is refused).
+    """
+    import rasterio
+
+    from aerial_ldp.io.raster import read_info
+
+    info = read_info(path, what="DEM")
+    if info.nodata is not None or nodata is not None:
+        return
+    with rasterio.open(path) as ds:
+        for _, window in ds.block_windows(1):
+            _refuse_untagged_markers(Path(path), ds.read(1, window=window).astype(float))
 
 
 @dataclass(frozen=True)

@@ -195,6 +195,9 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
         load_dem(str(dem), crs_wkt, options.dem_nodata)
     if options.camera_sigma is not None:
         sigma = dict(options.camera_sigma)
+    if dem is None:
+        warnings.warn("no DEM (--dem, or the one the database was built from): the frames get "
+                      "no footprint and no ortho", AerialLDPWarning, stacklevel=3)
     return landmarks, cam, entries, dem, local, (caveat, sigma)
 
 

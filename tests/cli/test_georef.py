@@ -7,6 +7,8 @@ import pytest
 from click.testing import CliRunner
 
 from aerial_ldp.cli.main import cli
+from aerial_ldp.errors import AerialLDPWarning
+from aerial_ldp.frontend import LandmarkDatabase
 from tests.georef.scene import make_scene
 
 
@@ -89,7 +91,41 @@ def test_cli_georef_without_dem_uses_the_database_source_dem(tmp_path):
         assert _database_dem(db) == str(dem)
     db.write_text(json.dumps({"type": "FeatureCollection", "features": [],
                               "aerial_ldp": {"source_dem": str(tmp_path / "missing.tif")}}))
-    assert _database_dem(db) is None
+    # a DEM that moved: said, not silently no footprints and orthos
+    with pytest.warns(AerialLDPWarning, match=r"missing.tif`, does not exist \(moved\?\): give "
+                                              r"it as --dem"):
+        assert _database_dem(db) is None
+
+
+def test_a_database_built_with_relative_paths_finds_its_dem_from_anywhere(tmp_path,
+                                                                          monkeypatch):
+    # `landmarks ortho.tif --dem dem.tif --out db/db.gpkg` in the data's folder, then
+    # georef from another one: the DEM recorded as typed was looked for beside the database
+    from aerial_ldp.cli.georef import _database_dem
+    from tests.frontend._scene import make_scene
+
+    (tmp_path / "data").mkdir()
+    scene = make_scene(tmp_path / "data", size=300)
+    monkeypatch.chdir(tmp_path / "data")
+    (tmp_path / "data" / "db").mkdir()
+    built = CliRunner().invoke(cli, ["landmarks", scene.ortho_path.name, "--dem",
+                                     scene.dem_path.name, "--out", "db/db.gpkg", "--count", "5"])
+    assert built.exit_code == 0, built.output
+    monkeypatch.chdir(tmp_path)
+    assert _database_dem(tmp_path / "data" / "db" / "db.gpkg") == str(scene.dem_path)
+    meta = LandmarkDatabase.load(tmp_path / "data" / "db" / "db.gpkg").meta
+    assert meta["source_ortho"] == str(scene.ortho_path)
+
+
+def test_cli_georef_without_any_dem_says_there_will_be_no_footprints_nor_orthos(
+        scene, tmp_path, monkeypatch):
+    args = [a for a in _args(scene, tmp_path / "out")]
+    i = args.index("--dem")
+    del args[i:i + 2]
+    result = _invoke(args, monkeypatch)
+    assert result.exit_code == 0, result.output
+    assert "warning: no DEM (--dem, or the one the database was built from): the frames get " \
+        "no footprint and no ortho" in result.output
 
 
 def test_cli_georef_without_nav_reads_exif_and_names_what_is_missing(scene, tmp_path,

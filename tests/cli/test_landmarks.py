@@ -189,3 +189,26 @@ def test_landmarks_feature_and_spacing_options_reach_the_selection(tmp_path):
     assert small["candidates"] != wide["candidates"]
     bad = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "d"), "--feature-px", "201"])
     assert bad.exit_code != 0 and "feature_px" in bad.output
+
+
+def test_landmarks_refuses_untagged_nodata_heights_and_takes_dem_nodata(tmp_path):
+    # a DEM whose holes hold -9999 without a nodata tag: the heights would be -9999 m
+    import rasterio
+
+    scene = make_scene(tmp_path, size=400)
+    with rasterio.open(scene.dem_path) as src:
+        z, profile = src.read(1), src.profile
+    z[: z.shape[0] // 3] = -9999.0
+    profile.pop("nodata", None)
+    dem = tmp_path / "holes.tif"
+    with rasterio.open(dem, "w", **profile) as dst:
+        dst.write(z, 1)
+    args = ["landmarks", str(scene.ortho_path), "--dem", str(dem), "--count", "12", "--json"]
+    refused = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "a")])
+    assert refused.exit_code != 0
+    assert f"DEM `{dem}` has no nodata value but" in refused.output
+    assert "(--dem-nodata -9999)" in refused.output
+    done = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "b"), "--dem-nodata", "-9999"])
+    assert done.exit_code == 0, done.output
+    db = LandmarkDatabase.load(json.loads(done.output)["database"])
+    assert len(db) > 0 and db.xyz[:, 2].min() > -100
