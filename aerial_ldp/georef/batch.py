@@ -186,9 +186,15 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     local = _make_local_frame(str(landmarks), navigation.local_frame, options.crs)
     # fail the batch early (not per frame) if the database or the DEM is unusable
     crs_wkt = LocalFrame.from_dict(local).pyproj_crs.to_wkt()
+    # a frame without a usable record fails alone; when none has one, the batch at once
     entries = navigation.entries(crs_wkt, sigma_xy_m=options.nav_sigma_m,
                                  sigma_z_m=options.nav_sigma_m, sigma_hpr_deg=options.nav_sigma_deg,
-                                 sigma_min_m=options.nav_sigma_min_m)
+                                 sigma_min_m=options.nav_sigma_min_m, per_frame=True)
+    unread = [e["unread"] for e in entries.values() if "unread" in e]
+    if unread and len(unread) == len(entries):
+        raise InputError(unread[0] if len(unread) == 1 else
+                         f"no frame has a usable navigation record ({len(unread)} frames); "
+                         f"the first: {unread[0]}")
     database = load_database(str(landmarks), crs_wkt)
     _check_overlap(entries, database, navigation.source, landmarks)
     if dem is not None:
@@ -203,7 +209,7 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
 
 def _check_overlap(entries: dict, database, source: str, landmarks) -> None:
     """Priors that all miss the database: a wrong CRS or another site, said at once."""
-    c = np.array([e["center_crs"] for e in entries.values()])
+    c = np.array([e["center_crs"] for e in entries.values() if "center_crs" in e])
     if len(c) == 0 or len(database) == 0:
         return
     # a frame sees about its flying height around its centre (wider for obliques)

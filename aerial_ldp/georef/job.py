@@ -202,6 +202,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         entry = context.nav.get(name)
         if entry is None:
             raise InputError(f"no navigation prior for frame `{name}` in the nav file")
+        if "unread" in entry:  # Navigation.unread: this frame's record, not the batch
+            raise InputError(entry["unread"])
         prior = NavPrior.from_nav(entry, local)
         t = time.perf_counter()
         whole = load_database(str(context.landmarks), crs_wkt)

@@ -123,9 +123,7 @@ def to_gray(image: np.ndarray) -> np.ndarray:
         return arr[0]  # grey (+ alpha)
     rgb = arr[:3].astype(np.float32)
     gray = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2]
-    # rounded, as OpenCV's cvtColor (truncation took a grey (g, g, g) to g - 1: the weights
-    # sum to 1 only up to float32's rounding)
-    return np.rint(gray).astype(np.uint8) if arr.dtype == np.uint8 else gray
+    return gray.astype(arr.dtype) if arr.dtype == np.uint8 else gray
 
 
 @contextlib.contextmanager

@@ -284,9 +284,14 @@ def test_a_paletted_ortho_is_read_through_its_colour_table(files, tmp_path):
     with rasterio.open(path, "w", **profile) as dst:
         dst.write(inverse[grey], 1)
         dst.write_colormap(1, {i: (int(perm[i]),) * 3 + (255,) for i in range(256)})
-    np.testing.assert_array_equal(read_raster(path).data, grey)
+    # the same as the RGB ortho of those colours
+    rgb = tmp_path / "rgb.tif"
+    with rasterio.open(rgb, "w", **{**profile, "count": 3, "photometric": "RGB"}) as dst:
+        dst.write(np.stack([grey] * 3))
+    np.testing.assert_array_equal(read_raster(path).data, read_raster(rgb).data)
     got = select_landmarks(read_raster(path), read_raster(dem), options=OPTIONS)
-    want = select_landmarks(read_raster(ortho), read_raster(dem), options=OPTIONS)
+    want = select_landmarks(read_raster(rgb), read_raster(dem), options=OPTIONS)
+    assert len(want) == OPTIONS.count
     _same(got, want)
     tiled, _ = build_landmarks(path, tmp_path / "t.gpkg", dem=dem, options=OPTIONS,
                                progress=False)

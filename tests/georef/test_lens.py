@@ -197,6 +197,41 @@ def test_every_navigation_source_gives_the_same_poses(lens_flights, tmp_path):
         np.testing.assert_allclose(c, centres["nav.json"], atol=1e-2, err_msg=label)
 
 
+def test_a_frame_whose_exif_gives_no_prior_fails_alone(lens_flights, tmp_path):
+    # navigation from the frames' own EXIF: a zero-byte file and a JPEG without the DJI
+    # XMP attitude each fail with their reason; the batch goes on with the others
+    from pyproj import Transformer
+
+    from data_synth.exif import write_exif_jpeg
+
+    root, world, landmarks, flights = lens_flights
+    fl = flights["opencv"]
+    nav = json.loads((fl.out_dir / "nav.json").read_text())
+    to_ll = Transformer.from_crs(nav["crs"], "EPSG:4979", always_xy=True)
+    frames = []
+    for k, e in enumerate(nav["frames"][:3]):
+        image = cv2.imread(str(fl.out_dir / e["frame"]), cv2.IMREAD_UNCHANGED)
+        hpr = [e["heading_deg"], e["pitch_deg"], e["roll_deg"]] if k != 2 else None
+        frames.append(write_exif_jpeg(tmp_path / f"f{k}.jpg", image,
+                                      np.array(to_ll.transform(*e["center_crs"])), hpr_deg=hpr))
+    frames[1].write_bytes(b"")
+    s = run_batch(frames, landmarks=landmarks, camera=fl.out_dir / "camera.json", nav=None,
+                  out_dir=tmp_path / "out", write_ortho=False, write_gcps_tiff=False,
+                  nav_sigma_m=6.0, nav_sigma_deg=1.0)
+    got = {r.frame: r for r in s.records}
+    assert not s.ok and got["f0"].ok and not got["f1"].ok and not got["f2"].ok
+    assert "f1.jpg" in got["f1"].reason
+    assert "frame `f2` has no attitude" in got["f2"].reason and "--nav" in got["f2"].reason
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert manifest["counts"]["failed"] == 2
+    # and when no frame has one, the batch says so at once, naming the first reason
+    with pytest.raises(Exception, match=r"no frame has a usable navigation record \(2 frames\); "
+                                        r"the first: image `.*f1.jpg` cannot be read"):
+        run_batch(frames[1:], landmarks=landmarks, camera=fl.out_dir / "camera.json", nav=None,
+                  out_dir=tmp_path / "none", write_ortho=False, nav_sigma_m=6.0,
+                  nav_sigma_deg=1.0)
+
+
 def test_rgb_16_bit_frames_stay_16_bit_rgb_in_the_outputs(lens_flights, tmp_path):
     import tifffile
 

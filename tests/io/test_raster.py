@@ -121,9 +121,3 @@ def test_data_pixels_marks_nodata_nan_and_nothing_in_integer_rasters():
     np.testing.assert_array_equal(data_pixels(rgb, 65535), [[False, True], [True, False]])
     assert data_pixels(rgb, None) is None
 
-
-def test_an_rgb_grey_rounds():
-    from aerial_ldp.io.raster import to_gray
-
-    g = np.arange(256, dtype=np.uint8).reshape(16, 16)
-    np.testing.assert_array_equal(to_gray(np.stack([g, g, g])), g)

@@ -153,8 +153,21 @@ def read_exif_nav(images, *, height_reference: str | None = None,
         raise InputError("`images` is empty")
     where = f"{images[0].parent}/ (EXIF)"
     vertical = vertical_crs(height_reference, where)
-    rows = [_exif_record(read_metadata(p), attitude, height_reference is not None)
-            for p in images]
+    # a frame whose EXIF gives no prior fails alone (Navigation.unread); the others go on
+    rows, names, unread = [], [], {}
+    for p in images:
+        try:
+            rows.append(_exif_record(read_metadata(p), attitude, height_reference is not None))
+            names.append(frame_name(p))
+        except DataFileError as error:  # this file's (a batch-wide InputError passes)
+            unread[frame_name(p)] = error
+    if not rows:
+        first = next(iter(unread.values()))
+        if len(unread) == 1:
+            raise first
+        raise DataFileError(f"{where}: no frame's EXIF gives a navigation prior ({len(unread)} "
+                            f"frames; the first: {first})")
+    unread = {name: str(error) for name, error in unread.items()}
     kinds = {r[3] for r in rows}
     if kinds == {"ellipsoidal"} or (height_reference == "ellipsoidal"):
         crs = CRS(WGS84_3D)
@@ -164,6 +177,6 @@ def read_exif_nav(images, *, height_reference: str | None = None,
         raise DataFileError(f"{where}: some frames give ellipsoidal and others sea-level "
                             "altitudes (EXIF `GPSAltitudeRef`); make them agree")
     labels = {r[7] for r in rows}
-    return navigation_table(where, crs, [frame_name(p) for p in images], [r[:3] for r in rows],
+    return navigation_table(where, crs, names, [r[:3] for r in rows],
                   [r[4] for r in rows], [r[5] for r in rows], [r[6] for r in rows],
-                  attitude=", ".join(sorted(labels)))
+                  attitude=", ".join(sorted(labels)), unread=unread)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +59,10 @@ class Navigation:
     local_frame : dict or None
         The solving frame the source fixes (a nav.json ``frame`` /
         ``local_frame``), else None.
+    unread : dict
+        Frames the source holds no usable record of, by name, with why (a
+        frame whose own EXIF is unreadable or lacks a GPS position or an
+        attitude): each fails alone, the batch goes on.
     """
 
     source: str
@@ -71,6 +75,7 @@ class Navigation:
     sigma_hpr_deg: np.ndarray
     attitude: str
     local_frame: dict | None = None
+    unread: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if len(set(self.names)) != len(self.names):
@@ -118,7 +123,7 @@ class Navigation:
 
     def entries(self, frame_crs, *, sigma_xy_m: float | None = None,
                 sigma_z_m: float | None = None, sigma_hpr_deg: float | None = None,
-                sigma_min_m: float | None = None) -> dict[str, dict]:
+                sigma_min_m: float | None = None, per_frame: bool = False) -> dict[str, dict]:
         """``NavPrior.from_nav`` entries by frame name, the centre in ``frame_crs``.
 
         Sigmas the source lacks come from the keyword defaults; a frame
@@ -128,19 +133,31 @@ class Navigation:
         are not), the stated ones kept in the entry as
         ``sigma_center_stated_m`` (a receiver's own sigmas, an RTK fix's
         1-2 cm, say nothing of the camera's lever arm and trigger latency,
-        nor of the reference map's own error).
+        nor of the reference map's own error). ``per_frame``: a frame without a
+        usable record (:attr:`unread`, or a missing attitude, height or sigma)
+        gets ``{"unread": why}`` instead of failing them all.
         """
         xyz = self.in_crs(frame_crs)
-        return {name: self._row(i, xyz[i], sigma_xy_m=sigma_xy_m, sigma_z_m=sigma_z_m,
-                                sigma_hpr_deg=sigma_hpr_deg, sigma_min_m=sigma_min_m)
-                for i, name in enumerate(self.names)}
+        kw = dict(sigma_xy_m=sigma_xy_m, sigma_z_m=sigma_z_m, sigma_hpr_deg=sigma_hpr_deg,
+                  sigma_min_m=sigma_min_m)
+        if not per_frame:
+            return {name: self._row(i, xyz[i], **kw) for i, name in enumerate(self.names)}
+        out: dict[str, dict] = {name: {"unread": why} for name, why in self.unread.items()}
+        for i, name in enumerate(self.names):
+            try:
+                out[name] = self._row(i, xyz[i], **kw)
+            except (DataFileError, InputError) as error:
+                out[name] = {"unread": str(error)}
+        return out
 
     def _row(self, i: int, xyz, *, sigma_xy_m=None, sigma_z_m=None, sigma_hpr_deg=None,
              sigma_min_m=None) -> dict:
         name = self.names[i]
         if not np.all(np.isfinite(self.hpr_deg[i])):
+            hint = ("its XMP has no DJI gimbal or flight angles: give the navigation as --nav"
+                    if self.source.endswith("(EXIF)") else "give one in the navigation file")
             raise InputError(f"`{self.source}`: frame `{name}` has no attitude (yaw pitch "
-                             "roll); the landmark search needs an attitude prior")
+                             f"roll); the landmark search needs an attitude prior ({hint})")
         if not np.all(np.isfinite(xyz)):
             raise InputError(f"`{self.source}`: frame `{name}` has no height")
         sxy = _pick(self.sigma_xy_m[i], sigma_xy_m, self.source, name, "horizontal accuracy")
@@ -168,7 +185,7 @@ def _pick(value, default, source, name, what) -> float:
 
 
 def navigation_table(source, crs, names, xyz, hpr, sxy=None, sz=None, shpr=None, attitude="",
-           local_frame=None) -> Navigation:
+           local_frame=None, unread=None) -> Navigation:
     """A :class:`Navigation` from per-frame lists (None sigmas: NaN, the source gives none)."""
     n = len(names)
     nan = np.full(n, np.nan)
@@ -177,4 +194,4 @@ def navigation_table(source, crs, names, xyz, hpr, sxy=None, sz=None, shpr=None,
                     nan if sxy is None else np.asarray(sxy, float),
                     nan if sz is None else np.asarray(sz, float),
                     np.full((n, 3), np.nan) if shpr is None else np.asarray(shpr, float),
-                    attitude, local_frame)
+                    attitude, local_frame, dict(unread or {}))
