@@ -424,7 +424,8 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         np.full(n, src.gsd), chosen["texture"], chosen["uniqueness"],
         sel.database_meta(src.path, dem, options,
                           float(np.nanmedian(blurs)) if np.isfinite(blurs).any() else np.nan,
-                          dropped, counts))
+                          dropped, counts,
+                          dem_crs=None if dem is None else read_info(dem, what="DEM").crs))
     path = db.save(out)
     del db, chips
     shutil.rmtree(work)

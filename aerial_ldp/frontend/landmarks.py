@@ -486,16 +486,23 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
                           options.chip_px),
         np.full(len(pick), gsd), sel["texture"], sel["uniqueness"],
         database_meta(ortho.path, None if dem is None else dem.path, options,
-                      blur_sigma_px(gray, mask=valid), dropped, counts))
+                      blur_sigma_px(gray, mask=valid), dropped, counts,
+                      dem_crs=None if dem is None else dem.crs))
 
 
 def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float,
-                  dropped: dict, candidates: dict | None = None) -> dict:
-    """The database's metadata: its sources, the search radius, the ortho's blur, what
-    the permanence test dropped, what became of the candidates (:func:`candidate_counts`)."""
+                  dropped: dict, candidates: dict | None = None, dem_crs=None) -> dict:
+    """The database's metadata: its sources, the reference of its heights (the DEM's: a
+    vertical CRS, or ``"ellipsoidal"`` for a 2-D one), the search radius, the ortho's
+    blur, what the permanence test dropped, what became of the candidates
+    (:func:`candidate_counts`)."""
+    from aerial_ldp.geo.crs import height_label, vertical_of
+
     # absolute: georef finds the DEM from wherever it runs, the database from wherever it lies
     return {"source_ortho": os.path.abspath(ortho_path) if ortho_path else None,
             "source_dem": None if dem_path is None else os.path.abspath(dem_path),
+            # the heights are the DEM's own: georef brings the navigation's into them
+            "height_reference": height_label(None if dem_crs is None else vertical_of(dem_crs)),
             "search_radius_m": options.search_radius_m,
             # the ortho's effective blur (px), for match_resolution
             "reference_blur_px": _finite_or_none(blur_px),

@@ -28,6 +28,10 @@ __all__ = [
     "reproject",
     "enu_from_grid_at",
     "ground_pixel_m",
+    "vertical_of",
+    "height_label",
+    "with_vertical",
+    "heights_transformer",
 ]
 
 
@@ -111,6 +115,71 @@ def reproject(points, crs_from, crs_to) -> np.ndarray:
             f"`points` fall outside the area where {crs_label(src)} -> {crs_label(dst)} is defined"
         )
     return out
+
+
+def vertical_of(crs) -> CRS | None:
+    """The vertical CRS of a compound CRS's heights (EGM96, NAVD88, ...); None for a 2-D or
+    3-D CRS, whose heights are ellipsoidal (this package's convention for a 2-D one)."""
+    c = as_crs(crs)
+    if c.is_vertical and not c.is_compound:
+        return c
+    for sub in c.sub_crs_list if c.is_compound else ():
+        if sub.is_vertical:
+            return sub
+    return None
+
+
+def height_label(vertical: CRS | None) -> str:
+    """``"ellipsoidal"`` or the vertical CRS as ``EPSG:code`` (else its name)."""
+    if vertical is None:
+        return "ellipsoidal"
+    code = vertical.to_epsg()
+    return f"EPSG:{code}" if code else vertical.name
+
+
+def with_vertical(horizontal, vertical: CRS | None) -> CRS:
+    """``horizontal`` (its horizontal part) with heights in ``vertical``: a compound CRS;
+    with ``vertical`` None, the horizontal CRS in 3-D (ellipsoidal heights)."""
+    from pyproj.crs import CompoundCRS
+
+    c = as_crs(horizontal)
+    if c.is_compound:
+        c = next(sub for sub in c.sub_crs_list if not sub.is_vertical)
+    if vertical is None:
+        return c if len(c.axis_info) == 3 else c.to_3d()
+    return CompoundCRS(f"{c.name} + {vertical.name}", [c, vertical])
+
+
+def heights_transformer(src, dst, where: str, *, what: str = "heights") -> Transformer:
+    """A 3-D transformer ``src -> dst`` (2-D CRSs taken as ellipsoidal), refused when its
+    best operation needs a grid PROJ does not have here: without the geoid the heights
+    would pass unchanged, silently off by the geoid undulation (tens of metres).
+
+    Raises
+    ------
+    InputError
+        Naming ``where``, the grids missing and how to proceed.
+    """
+    import warnings
+
+    from pyproj.transformer import TransformerGroup
+
+    a, b = as_crs(src), as_crs(dst)
+    a = a if len(a.axis_info) == 3 else a.to_3d()
+    b = b if len(b.axis_info) == 3 else b.to_3d()
+    with warnings.catch_warnings():
+        # pyproj warns when the best operation lacks a grid; that case is an error below
+        warnings.simplefilter("ignore", UserWarning)
+        group = TransformerGroup(a, b, always_xy=True)
+    if not group.best_available or not group.transformers:
+        missing = sorted({g.short_name for op in group.unavailable_operations
+                          for g in op.grids if not g.available})
+        raise InputError(
+            f"{where}: {what} are {height_label(vertical_of(a))}, and reaching "
+            f"{height_label(vertical_of(b))} heights needs the grid(s) "
+            f"{', '.join(missing) or '?'}, which PROJ does not have here; install them "
+            "(PROJ_DATA, projsync), or give both in the same heights")
+    return group.transformers[0]
 
 
 def ground_pixel_m(transform, crs, shape) -> float:

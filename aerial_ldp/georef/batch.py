@@ -51,7 +51,7 @@ import numpy as np
 from aerial_ldp import __version__
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import AerialLDPWarning, BatchInterrupted, DataFileError, InputError
-from aerial_ldp.geo.crs import as_crs, crs_label
+from aerial_ldp.geo.crs import as_crs, crs_label, with_vertical
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.georef.context import BatchContext, GeorefOptions
 from aerial_ldp.georef.directory import (RecordsOnDisk, ResultEntry, check_same_local_frame,
@@ -61,7 +61,7 @@ from aerial_ldp.georef.exports import write_batch_outputs
 from aerial_ldp.georef.fingerprint import batch_fingerprint, frame_fingerprint
 from aerial_ldp.georef.inputs import frame_name
 from aerial_ldp.georef.interrupt import Interrupt, sigint_noted
-from aerial_ldp.georef.job import load_database, load_dem, run_frame
+from aerial_ldp.georef.job import database_heights, load_database, load_dem, run_frame
 from aerial_ldp.georef.manifest import Manifest, manifest_entry
 from aerial_ldp.geo.plausibility import check_extents_overlap
 from aerial_ldp.io.atomic import LOCK_NAME, durable_writes
@@ -164,10 +164,13 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     """Read the batch-wide inputs once and check them (before any frame runs).
 
     Returns ``(landmarks, camera, nav entries by frame name, dem, local_frame,
-    (camera caveat, camera sigma))``, paths absolute; the caveat (``""`` for a
-    calibration of the flight): :func:`aerial_ldp.io.camera_file.camera_caveat`;
-    the sigma: ``options.camera_sigma``, else the camera file's
-    (:func:`aerial_ldp.io.camera_file.camera_sigma_of`; ``{}`` exact).
+    extras)``, paths absolute; ``extras``, the :class:`BatchContext` fields
+    ``camera_caveat`` (``""`` for a calibration of the flight:
+    :func:`aerial_ldp.io.camera_file.camera_caveat`), ``camera_sigma``
+    (``options.camera_sigma``, else the camera file's,
+    :func:`aerial_ldp.io.camera_file.camera_sigma_of`; ``{}`` exact) and
+    ``height_reference`` (the landmarks', :func:`aerial_ldp.georef.job.database_heights`:
+    the navigation's heights and the DEM's are brought into it).
     """
     landmarks = _absolute(landmarks)
     nav = None if nav is None else _absolute(nav)
@@ -186,8 +189,11 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     local = _make_local_frame(str(landmarks), navigation.local_frame, options.crs)
     # fail the batch early (not per frame) if the database or the DEM is unusable
     crs_wkt = LocalFrame.from_dict(local).pyproj_crs.to_wkt()
+    # the navigation's heights in the landmarks' reference (a DEM's EGM96, say), or refused
+    heights = database_heights(landmarks)
+    nav_crs = crs_wkt if heights == "ellipsoidal" else with_vertical(crs_wkt, as_crs(heights))
     # a frame without a usable record fails alone; when none has one, the batch at once
-    entries = navigation.entries(crs_wkt, sigma_xy_m=options.nav_sigma_m,
+    entries = navigation.entries(nav_crs, sigma_xy_m=options.nav_sigma_m,
                                  sigma_z_m=options.nav_sigma_m, sigma_hpr_deg=options.nav_sigma_deg,
                                  sigma_min_m=options.nav_sigma_min_m, per_frame=True)
     unread = [e["unread"] for e in entries.values() if "unread" in e]
@@ -198,13 +204,14 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     database = load_database(str(landmarks), crs_wkt)
     _check_overlap(entries, database, navigation.source, landmarks)
     if dem is not None:
-        load_dem(str(dem), crs_wkt, options.dem_nodata)
+        load_dem(str(dem), crs_wkt, options.dem_nodata, heights)
     if options.camera_sigma is not None:
         sigma = dict(options.camera_sigma)
     if dem is None:
         warnings.warn("no DEM (--dem, or the one the database was built from): the frames get "
                       "no footprint and no ortho", AerialLDPWarning, stacklevel=3)
-    return landmarks, cam, entries, dem, local, (caveat, sigma)
+    return landmarks, cam, entries, dem, local, {"camera_caveat": caveat, "camera_sigma": sigma,
+                                                 "height_reference": heights}
 
 
 def _check_overlap(entries: dict, database, source: str, landmarks) -> None:
@@ -227,15 +234,15 @@ def _fingerprint_options(options: GeorefOptions) -> dict:
 
 
 def _prepare(out: Path, landmarks: Path, cam: Camera, dem, local: dict, options: GeorefOptions,
-             force: bool, camera_info: tuple = ("", {})) -> tuple[BatchContext, dict]:
+             force: bool, extras: dict | None = None) -> tuple[BatchContext, dict]:
     """The context of a run in ``out`` (whose lock is held) and its shared fingerprint;
-    ``camera_info``: the camera's caveat and sigma (:func:`_inputs`)."""
+    ``extras``: more :class:`BatchContext` fields (:func:`_inputs`)."""
     force_since = (out / LOCK_NAME).stat().st_mtime_ns if force else None
-    caveat, sigma = camera_info
+    extras = dict(extras or {})
+    sigma = extras.get("camera_sigma", {})
     context = BatchContext(landmarks=str(landmarks), camera=cam, nav={}, local_frame=local,
                            out_dir=str(out), dem=None if dem is None else str(dem),
-                           options=options, force_since_ns=force_since,
-                           camera_caveat=caveat, camera_sigma=sigma)
+                           options=options, force_since_ns=force_since, **extras)
     shared = batch_fingerprint(
         camera=dict(cam.as_dict(), **({'sigma': sigma} if sigma else {})), landmarks=[landmarks, _chips_file(landmarks)],
         dem=dem,
@@ -289,12 +296,12 @@ def georef_frame(frame, *, landmarks, camera, nav=None, out_dir, dem=None,
     """
     options = GeorefOptions() if options is None else options
     frame = _absolute(frame)
-    landmarks, cam, nav_entries, dem, local, camera_info = _inputs(landmarks, camera, nav,
-                                                                   [frame], dem, options)
+    landmarks, cam, nav_entries, dem, local, extras = _inputs(landmarks, camera, nav, [frame],
+                                                              dem, options)
     with claim(_absolute(out_dir)) as out:
         check_same_local_frame(out, read_results(out).values(), local)
         context, shared = _prepare(out, landmarks, cam, dem, local, options, force=True,
-                                   camera_info=camera_info)
+                                   extras=extras)
         name = frame_name(frame)
         fingerprints = {name: frame_fingerprint(shared, frame, nav_entries.get(name))}
         return run_frame(frame, frame_context(context, name, fingerprints, nav_entries))
@@ -376,15 +383,15 @@ def georef_batch(frames, *, landmarks, camera, nav=None, out_dir, dem=None,
         raise InputError(f"`frames` has several files with the same name: {dupes}")
     for f in frames:
         check_image_name(f.name, "the batch exports (ODM gcp_list.txt, COLMAP images.txt)")
-    landmarks, cam, nav_entries, dem, local, camera_info = _inputs(landmarks, camera, nav,
-                                                                   frames, dem, options)
+    landmarks, cam, nav_entries, dem, local, extras = _inputs(landmarks, camera, nav, frames,
+                                                              dem, options)
     if truth is None and nav is not None and (_absolute(nav).parent / "truth.json").exists():
         truth = _absolute(nav).parent / "truth.json"
     with claim(_absolute(out_dir)) as out:
         found = read_results(out)
         check_same_local_frame(out, found.values(), local)
         context, shared = _prepare(out, landmarks, cam, dem, local, options, force,
-                                   camera_info=camera_info)
+                                   extras=extras)
         with durable_writes(options.fsync):  # the manifest and the batch files too
             return _run(frames, names, found, context, shared, nav_entries, out,
                         workers=workers, scheduler=scheduler, truth=truth, progress=progress,

@@ -170,6 +170,10 @@ class BatchContext:
         The camera's uncertainty the frames are adjusted with
         (:class:`aerial_ldp.camera.IntrinsicsPrior` fields; ``{}``: exact):
         ``GeorefOptions.camera_sigma`` or the camera file's.
+    height_reference : str
+        The reference of the landmarks' heights, and so of the poses' and
+        the DEM's as the frames use them: ``"ellipsoidal"`` or a vertical CRS
+        (:func:`aerial_ldp.georef.job.database_heights`).
     force_since_ns : int, optional
         ``--force``: a result written before this time (``time_ns``) is not
         reused, even with the same fingerprint.
@@ -186,3 +190,4 @@ class BatchContext:
     force_since_ns: int | None = None
     camera_caveat: str = ""
     camera_sigma: dict = field(default_factory=dict)
+    height_reference: str = "ellipsoidal"

@@ -64,15 +64,42 @@ def local_frame(d: dict) -> LocalFrame:
     return _local_frame_cached(json.dumps(d, sort_keys=True))
 
 
-@lru_cache(maxsize=4)
-def load_dem(path: str, crs_wkt: str, nodata: float | None = None):
-    """The DEM in the output CRS (reprojected with rasterio if it is in another one).
+def database_heights(landmarks) -> str:
+    """The reference of a landmark database's heights: ``"ellipsoidal"`` or a vertical CRS
+    (``"EPSG:5773"``), that of the DEM it was built from (older databases: ellipsoidal)."""
+    from aerial_ldp.frontend.database import read_database_meta
 
-    ``nodata``: the value of cells without a height, for a file that tags none.
+    return read_database_meta(landmarks).get("height_reference") or "ellipsoidal"
+
+
+@lru_cache(maxsize=4)
+def load_dem(path: str, crs_wkt: str, nodata: float | None = None,
+             heights: str = "ellipsoidal"):
+    """The DEM in the output CRS (reprojected with rasterio if it is in another one), its
+    heights in ``heights`` (:func:`database_heights`: the landmarks' own).
+
+    ``nodata``: the value of cells without a height, for a file that tags none. A DEM
+    whose heights are in another reference (a compound CRS's vertical one, or a 2-D
+    CRS's ellipsoidal heights) is converted through PROJ, and refused when that needs a
+    geoid grid PROJ does not have (:func:`aerial_ldp.geo.crs.heights_transformer`).
     """
+    from aerial_ldp.geo.crs import height_label, heights_transformer, vertical_of, with_vertical
     from aerial_ldp.geo.dem import Dem
 
     dem = Dem.from_file(path, nodata)
+    own = vertical_of(dem.crs)
+    horizontal = with_vertical(dem.crs, None).to_2d()
+    if height_label(own) != heights:
+        wanted = None if heights == "ellipsoidal" else as_crs(heights)
+        t = heights_transformer(dem.crs, with_vertical(dem.crs, wanted), f"DEM `{path}`")
+        h, w = dem.shape
+        cols, rows = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+        t_ = dem.transform
+        x, y = t_.c + t_.a * cols + t_.b * rows, t_.f + t_.d * cols + t_.e * rows
+        z = t.transform(x, y, np.nan_to_num(dem.heights))[2]
+        dem = Dem(np.where(np.isfinite(dem.heights), z, np.nan), dem.transform, horizontal)
+    elif own is not None:
+        dem = Dem(dem.heights, dem.transform, horizontal)
     target = as_crs(crs_wkt)
     if dem.crs.equals(target):
         return dem
@@ -106,7 +133,7 @@ def warm_worker(landmarks: str, local_frame: dict, dem: str | None = None) -> bo
     crs_wkt = LocalFrame.from_dict(local_frame).pyproj_crs.to_wkt()
     load_database(str(landmarks), crs_wkt)
     if dem:
-        load_dem(str(dem), crs_wkt)
+        load_dem(str(dem), crs_wkt, None, database_heights(landmarks))
     import aerial_ldp.frontend.match  # noqa: F401
     import aerial_ldp.ld  # noqa: F401
     return True
@@ -259,6 +286,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
             pixels=matches.pixels, points_enu=matches.points_world, consensus=ld.consensus,
             sigma_px=matches.sigma_px, score=matches.score, std=ld.std,
             covariance=ld.covariance, stats=stats)
+        # what the centre's height means: the landmarks' reference (a DEM's EGM96, say)
+        record.center["height_reference"] = context.height_reference
         _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local, camera)
         if context.camera_caveat:
             record.warnings.append(f"camera: {context.camera_caveat}")
@@ -340,7 +369,8 @@ def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out:
         outputs["gcps_tiff"] = rel["gcps_tiff"]
         timings["gcps_tiff"] = time.perf_counter() - t
     if context.dem:
-        dem = load_dem(str(context.dem), crs_wkt, context.options.dem_nodata)
+        dem = load_dem(str(context.dem), crs_wkt, context.options.dem_nodata,
+                       context.height_reference)
         fp = footprint(camera, pose, dem, local, close_missed=True)
         if fp:
             if fp.missed:

@@ -335,6 +335,23 @@ def test_a_real_ngi_frame_with_orthority_files_is_georeferenced(tmp_path):
     refused = runner.invoke(cli, args)
     assert refused.exit_code != 0 and "--nav-crs" in refused.output, refused.output
     (tmp_path / "nav.prj").write_text(real["nav"].with_suffix(".prj").read_text())
+    # the DEM's heights are EGM2008 (its compound CRS) and so are the landmarks'; the CSV's
+    # (SOURCE.md) too, but its .prj says nothing of heights: taken as ellipsoidal, they
+    # could reach EGM2008 only through a geoid grid PROJ lacks here, and are refused
+    # (where PROJ has the grid, they are converted instead)
+    from pyproj.transformer import TransformerGroup
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        has_grid = TransformerGroup("EPSG:4979", "EPSG:4326+3855").best_available
+    refused = runner.invoke(cli, args + ["--out", str(tmp_path / "as_ellipsoidal")])
+    if has_grid:
+        assert refused.exit_code == 0, refused.output
+    else:
+        assert refused.exit_code != 0, refused.output
+        assert "navigation heights are ellipsoidal, and reaching EPSG:3855 heights needs the " \
+            "grid(s)" in refused.output, refused.output
+    args += ["--height-reference", "EPSG:3855"]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         done = runner.invoke(cli, args)
@@ -344,6 +361,7 @@ def test_a_real_ngi_frame_with_orthority_files_is_georeferenced(tmp_path):
     assert not [str(w.message) for w in caught if issubclass(w.category, UserWarning)]
     result = json.loads((tmp_path / "out" / "frames" / f"{real['frame'].stem}.json").read_text())
     assert result["status"] == "ok" and result["camera"]["model"] == "PINHOLE"
+    assert result["center"]["height_reference"] == "EPSG:3855"
     off = np.asarray(result["center"]["crs"]) - real["centre_crs"]
     std = np.array([result["std"][k] for k in "XYZ"])
     # 3.9 m from the truth, against standard deviations of 8.5, 6.3 and 1.7 m

@@ -46,3 +46,45 @@ def test_geo_package_exports_resolve():
     import aerial_ldp.geo as geo
 
     assert all(getattr(geo, name) is not None for name in geo.__all__)
+
+
+def test_heights_of_a_compound_crs_are_its_vertical_ones_and_a_2d_crs_is_ellipsoidal():
+    from aerial_ldp.geo.crs import height_label, vertical_of, with_vertical
+
+    assert vertical_of("EPSG:32610") is None and height_label(None) == "ellipsoidal"
+    v = vertical_of("EPSG:32610+5773")
+    assert v is not None and height_label(v) == "EPSG:5773"
+    c = with_vertical("EPSG:32610+3855", v)  # the horizontal part kept, the heights swapped
+    assert c.is_compound and height_label(vertical_of(c)) == "EPSG:5773"
+    assert c.sub_crs_list[0].to_epsg() == 32610
+    assert len(with_vertical("EPSG:32610", None).axis_info) == 3
+
+
+def test_heights_are_converted_or_refused_never_passed_through():
+    # EGM96 -> ellipsoidal needs PROJ's geoid grid: where it is missing the best operation
+    # is PROJ's "ballpark" one, which passes the heights unchanged (tens of metres off)
+    import warnings
+
+    from pyproj.transformer import TransformerGroup
+
+    from aerial_ldp.geo.crs import heights_transformer
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        has_grid = TransformerGroup("EPSG:4326+5773", "EPSG:4979").best_available
+    if has_grid:
+        t = heights_transformer("EPSG:4326+5773", "EPSG:4979", "here")
+        # the geoid lies 17-18 m above the ellipsoid at 45 N, 7 E (EGM96)
+        assert abs(t.transform(7.0, 45.0, 0.0)[2] - 0.0) > 10
+    else:
+        with pytest.raises(InputError, match=r"here: heights are EPSG:5773, and reaching "
+                                             r"ellipsoidal heights needs the grid\(s\) "
+                                             r"us_nga_egm96_15.tif"):
+            heights_transformer("EPSG:4326+5773", "EPSG:4979", "here")
+    # the same heights on both sides need no grid: a horizontal change only
+    t = heights_transformer("EPSG:4326+5773", "EPSG:32632+5773", "here")
+    x, y, z = t.transform(9.0, 45.0, 123.0)
+    assert z == pytest.approx(123.0) and abs(x - 500000.0) < 1e-6
+    # 2-D CRSs: ellipsoidal on both sides
+    assert heights_transformer("EPSG:4326", "EPSG:32632", "here").transform(9.0, 45.0, 5.0)[2] \
+        == pytest.approx(5.0)

@@ -14,13 +14,11 @@ Fischler & Bolles (1981), Sec. IV.E (a navigation prior of every frame).
 from __future__ import annotations
 
 import os
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pyproj import CRS
-from pyproj.transformer import TransformerGroup
 
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.plausibility import check_geographic
@@ -96,21 +94,10 @@ class Navigation:
             here: install it (``projsync`` / PROJ_DATA) or state ellipsoidal
             heights; the heights are never guessed.
         """
-        src = self.crs if len(self.crs.axis_info) == 3 else self.crs.to_3d()
-        dst = CRS.from_user_input(target)
-        dst = dst if len(dst.axis_info) == 3 else dst.to_3d()
-        with warnings.catch_warnings():
-            # pyproj warns when the best operation lacks a grid; that case is an error below
-            warnings.simplefilter("ignore", UserWarning)
-            group = TransformerGroup(src, dst, always_xy=True)
-        if not group.best_available or not group.transformers:
-            missing = sorted({g.short_name for op in group.unavailable_operations
-                              for g in op.grids if not g.available})
-            raise InputError(
-                f"`{self.source}`: heights in {self.crs.name} need the grid(s) "
-                f"{', '.join(missing) or '?'} to reach {dst.name}, and PROJ does not have them "
-                "here; install them (PROJ_DATA, projsync) or give ellipsoidal heights")
-        x, y, z = group.transformers[0].transform(*self.xyz.T)
+        from aerial_ldp.geo.crs import heights_transformer
+
+        t = heights_transformer(self.crs, target, f"`{self.source}`", what="navigation heights")
+        x, y, z = t.transform(*self.xyz.T)
         return np.column_stack([x, y, z])
 
     def entry(self, frame, frame_crs, **defaults) -> dict | None:
