@@ -147,6 +147,8 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
                     help="Flat terrain height (m) when there is no DEM."))
         add(_number("COUNT", "Landmarks wanted", INT, 100, minValue=1,
                     help="Number of landmarks wanted."))
+        add(_number("DEM_NODATA", "DEM nodata value", DOUBLE, optional=True, advanced=True,
+                    help="The DEM value meaning 'no height', for a DEM file that tags none."))
         add(_number("CHIP_PX", "Chip size (px)", INT, 129, minValue=3, advanced=True,
                     help="Chip side in ortho pixels (odd)."))
         add(_number("FEATURE_PX", "Feature patch (px)", INT, 41, minValue=3, advanced=True,
@@ -191,6 +193,9 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
             args += ["--dem", dem]
         if parameters.get("HEIGHT") not in (None, ""):
             args += ["--height", repr(self.parameterAsDouble(parameters, "HEIGHT", context))]
+        if parameters.get("DEM_NODATA") not in (None, ""):
+            args += ["--dem-nodata",
+                     repr(self.parameterAsDouble(parameters, "DEM_NODATA", context))]
         if parameters.get("MAX_RELIEF_M") not in (None, ""):
             args += ["--max-relief-m",
                      repr(self.parameterAsDouble(parameters, "MAX_RELIEF_M", context))]
@@ -237,6 +242,12 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
                   "interior parameters (YAML), or a frame (a DJI frame's factory calibration "
                   "from its XMP, else an approximate camera from its EXIF).",
                   QgsProcessingParameterFile("CAMERA", "Camera", fileFilter=CAMERA_FILES)))
+        add(_help("How well the camera is known (1 sigma), as three numbers: focal length in "
+                  "percent, principal point in pixels, radial k1 (e.g. '0.5 6.8 0'; '0 0 0': "
+                  "exact). Empty: exact for a calibration, DJI's factory calibration and an "
+                  "approximate EXIF camera get their defaults.",
+                  QgsProcessingParameterString("CAMERA_SIGMA", "Camera uncertainty",
+                                               optional=True), advanced=True))
         add(_help("Navigation prior of every frame: nav.json, ODM geo.txt, or a CSV with a "
                   "header (Orthority's: filename, x y z or latitude longitude altitude, omega "
                   "phi kappa or roll pitch yaw). Not set: the frames' own EXIF GPS and XMP "
@@ -334,6 +345,13 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
         if nav:
             args += ["--nav", nav]
         args += self._crs_option(parameters, "NAV_CRS", "--nav-crs", context)
+        camera_sigma = self.parameterAsString(parameters, "CAMERA_SIGMA", context).split()
+        if camera_sigma:
+            if len(camera_sigma) != 3:
+                raise QgsProcessingException(
+                    f"CAMERA_SIGMA: three numbers (focal %, principal point px, k1), got "
+                    f"{' '.join(camera_sigma)!r}")
+            args += ["--camera-sigma", *camera_sigma]
         height_reference = self.parameterAsString(parameters, "HEIGHT_REFERENCE", context)
         if height_reference:
             args += ["--height-reference", height_reference]

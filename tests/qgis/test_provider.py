@@ -27,7 +27,7 @@ def test_parameters_are_the_cli_options_in_upper_case_with_help(qgis):
                            "SCHEDULER", "COMPARE_COLMAP", "TRUTH", "CRS", "ORTHO_GSD",
                            "NO_ORTHO", "SEED", "MATCH_CONFIG", "SIMILARITY", "HEIGHT_REFERENCE",
                            "ATTITUDE", "NAV_SIGMA_M", "NAV_SIGMA_DEG", "NAV_SIGMA_MIN_M",
-                           "NAV_CRS"}
+                           "NAV_CRS", "CAMERA_SIGMA"}
     # a frame's own EXIF when NAV is not set; the CLI's default accuracy floor
     assert params["NAV"]["optional"] and params["HEIGHT_REFERENCE"]["optional"]
     assert params["NAV_SIGMA_MIN_M"]["default_value"] == 1.0
@@ -43,7 +43,8 @@ def test_parameters_are_the_cli_options_in_upper_case_with_help(qgis):
             "DONE", "FAILED", "SKIPPED"} <= set(georef["outputs"])
     landmarks = qgis.run_json("help", "aerial_ldp:landmarks")["parameters"]
     assert {"ORTHO", "DEM", "OUT", "COUNT", "CHIP_PX", "FEATURE_PX", "MIN_DISTANCE_PX",
-            "MAX_RELIEF_M", "SEARCH_RADIUS_M", "MAX_AMBIGUITY", "HEIGHT"} == set(landmarks)
+            "MAX_RELIEF_M", "SEARCH_RADIUS_M", "MAX_AMBIGUITY", "HEIGHT",
+            "DEM_NODATA"} == set(landmarks)
     # empty: the library's default (3 ortho pixels), not a number the plugin made up
     assert landmarks["MAX_RELIEF_M"]["optional"] and landmarks["MAX_RELIEF_M"]["default_value"] is None
     report = qgis.run_json("help", "aerial_ldp:report")
