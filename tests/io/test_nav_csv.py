@@ -161,8 +161,8 @@ def test_nav_csv_bad_files_give_one_line_naming_the_file_and_the_key(tmp_path):
 
 def test_nav_csv_layouts_users_have(tmp_path):
     # comment lines before the header, Metashape's `#Label` header, tab / semicolon / colon
-    # delimiters, lat/lon/alt names, no height column, UTF-16 (Excel's "Unicode text"),
-    # a .prj with a byte-order mark: the same frame
+    # delimiters, decimal commas, empty rows, lat/lon/alt names, no height column, UTF-16
+    # (Excel's "Unicode text"), a .prj with a byte-order mark: the same frame
     from tests.io.test_navigation import HPR, UTM, _lonlat
 
     lon, lat, h = map(float, _lonlat()[0])
@@ -177,6 +177,14 @@ def test_nav_csv_layouts_users_have(tmp_path):
                          f"{pitch};{heading}\n",
         "colon.csv": f"filename:lat:lon:alt:roll:pitch:yaw\nf000:{lat!r}:{lon!r}:{h!r}:{roll}:"
                      f"{pitch}:{heading}\n",
+        # Excel's CSV where the decimal mark is a comma: semicolons, decimal commas, and the
+        # empty rows a spreadsheet leaves below its data
+        "excel_eu.csv": ("filename;latitude;longitude;altitude;roll;pitch;yaw\n"
+                         + ";".join(["f000.jpg"] + [repr(v).replace(".", ",") for v in
+                                                    (lat, lon, h, roll, pitch, heading)])
+                         + "\n;;;;;;\n;;;;;;\n"),
+        "trailing_commas.csv": f"filename,latitude,longitude,altitude,roll,pitch,yaw\nf000.jpg,"
+                               f"{lat!r},{lon!r},{h!r},{roll},{pitch},{heading}\n,,,,,,\n",
         # Pix4D's image geolocation names, its accuracies read as the sigmas
         "pix4d.csv": f"imagename,latitude,longitude,altitude,yaw,pitch,roll,accuracy_horz,"
                      f"accuracy_vert\nf000.jpg,{lat!r},{lon!r},{h!r},{heading},{pitch},{roll},"

@@ -82,6 +82,7 @@ _SYNONYMS = {"lat": "latitude", "lon": "longitude", "long": "longitude", "lng": 
              "accuracy_horz": "sigma_xy_m", "accuracy_vert": "sigma_z_m"}
 _KNOWN = {*_NAME_KEYS, *_XYZ, *_LLA, *_OPK, *_RPY, *_SIGMAS, _CAMERA, *_SYNONYMS}
 _DELIMITERS = ",;:\t "
+_DECIMAL_COMMA = re.compile(r"^[+-]?\d*,\d+$")
 
 
 def _canonical(name: str) -> str:
@@ -142,6 +143,10 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int], list[
     # with a comma-separated `# PhotoID, X, Y, ...`)
     sample = "\n".join([s for _, s in rest[:50]] or [head])
     try:
+        if ";" in head and "," not in head:
+            # a semicolon header (Excel's CSV where the decimal mark is a comma): its rows'
+            # decimal commas would have the sniffer take the comma for the delimiter
+            raise csv.Error("the header's delimiter")
         dialect = csv.Sniffer().sniff(sample, delimiters=_DELIMITERS)
     except csv.Error:  # rows of unequal length (reported below, with their line): the header's
         delimiter = next((c for c in ",;\t:" if c in head), " ")
@@ -162,6 +167,10 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int], list[
             fields = [f.strip() for f in next(csv.reader([line.strip()], dialect=dialect))]
             if dialect.delimiter == " ":
                 fields = [f for f in fields if f]  # runs of spaces align the columns
+            if not any(fields):  # a spreadsheet's empty row (",,,,"): a blank line
+                continue
+            if dialect.delimiter != ",":  # decimal commas ("24,68027804"), Excel's in Europe
+                fields = [f.replace(",", ".") if _DECIMAL_COMMA.match(f) else f for f in fields]
             if len(fields) != len(names):
                 raise DataFileError(f"`{path}` line {number}: {len(fields)} fields, the header "
                                     f"names {len(names)} ({', '.join(names)})")
