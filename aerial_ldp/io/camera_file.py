@@ -352,8 +352,8 @@ def read_camera(path: str | os.PathLike, *, camera_id: int | None = None) -> Cam
 
 # How well a camera that is not a calibration of the flight is known (1 sigma).
 # DJI's factory calibration: on the real DJI frames of the benchmarks the flight's
-# self-calibration lies 0.15-0.45 % from its focal length and 1-4 px (of 1368)
-# from its principal point (docs/benchmarks.md); DJI states no accuracy.
+# self-calibration has a focal length 0.28 % (fx) and 0.10 % (fy) shorter and a
+# principal point 1.3 px (of 1368) away (docs/benchmarks.md); DJI states no accuracy.
 DJI_FACTORY_SIGMA = {"focal_rel": 0.005, "principal_point_frac": 0.005, "k1": 0.0}
 # An EXIF camera: a focal length rounded in the EXIF, a principal point assumed at
 # the centre, no distortion where drone lenses have k1 of -0.3 to 0.1.
