@@ -170,6 +170,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         todo += odm_cases(root, exif_prior=True)
     if wanted("odm-dji"):
         todo += odm_cases(root, exif_prior=True, calibration="dji")
+    if wanted("odm-approx"):
+        todo += odm_cases(root, exif_prior=True, calibration="exif")
     if wanted("synth-date"):
         todo += synthetic_cases(synth_seeds, changed=True)
     if wanted("synth-same"):
@@ -355,7 +357,7 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cases", default=None,
                     help="Comma-separated kinds of pair (ngi-qb2, ngi-ngi, s2, odm, odm-pair, "
-                         "odm-exif, odm-dji, synth-date, synth-same) or pair names "
+                         "odm-exif, odm-dji, odm-approx, synth-date, synth-same) or pair names "
                          "(\"odm 0018<-mosaic\").")
     ap.add_argument("--matchers", default=None, help=f"Comma-separated, of {', '.join(MATCHERS)}.")
     ap.add_argument("--count", type=int, default=120, help="Landmarks selected per reference.")

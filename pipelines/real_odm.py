@@ -64,7 +64,10 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     :attr:`RealCase.nav`; names ``odm-exif ...``. ``calibration="dji"`` (with
     ``exif_prior``): each frame's camera read from the frame itself, DJI's
     factory calibration in its XMP (``--camera FRAME``), not OpenSfM's
-    self-calibration; names ``odm-dji ...``.
+    self-calibration; names ``odm-dji ...``. ``calibration="exif"``: the
+    approximate camera of the frame's EXIF focal length (principal point at the
+    centre, no distortion: what a frame without a factory calibration gives);
+    names ``odm-approx ...``.
 
     The references are made from the undistorted frames; OpenSfM's world is
     the topocentric ENU frame at ``reference_lla``, which is the local ENU
@@ -75,8 +78,9 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
 
     if exif_prior and not (stored and mosaic):
         raise ValueError("`exif_prior` needs `stored` and `mosaic`")
-    if calibration not in ("opensfm", "dji") or calibration == "dji" and not exif_prior:
-        raise ValueError("`calibration` is 'opensfm', or 'dji' with `exif_prior`")
+    if calibration not in ("opensfm", "dji", "exif") or (calibration != "opensfm"
+                                                        and not exif_prior):
+        raise ValueError("`calibration` is 'opensfm', or 'dji' or 'exif' with `exif_prior`")
     root = root or real_root()
     d = root / _ODM
     rec = json.loads((d / "opensfm" / "reconstruction.json").read_text())[0]
@@ -130,13 +134,16 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
             nav = {n: NavPrior.from_nav(entries[n], local) for n in paths}
         cams = {n: recon for n in paths}
         sigma = {}
-        if calibration == "dji":
+        if calibration in ("dji", "exif"):
             import warnings
 
+            from aerial_ldp.io.camera_file import camera_from_exif
+
             with warnings.catch_warnings():
-                # rasterio: no geotransform; ours: the calibration taken as exact (measured here)
+                # rasterio: no geotransform; ours: the camera's caveat (measured here)
                 warnings.simplefilter("ignore")
-                sources = {n: read_camera_file(p) for n, p in paths.items()}
+                sources = {n: camera_from_exif(p, factory=calibration == "dji")
+                           for n, p in paths.items()}
                 cams = {n: src.camera for n, src in sources.items()}
             # as georef takes a camera file's uncertainty (--camera-sigma's default)
             sigma = {n: IntrinsicsPrior(**camera_sigma_of(src)) for n, src in sources.items()}
@@ -145,7 +152,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     references = []  # (case name, target frame, reference ortho, its line of sight, note)
     how = ("the frame as stored, " if stored else "the frame undistorted, ") + (
         "its EXIF prior" if exif_prior else "priors drawn about the truth") + (
-        ", DJI's factory calibration" if calibration == "dji" else "")
+        {"dji": ", DJI's factory calibration",
+         "exif": ", the approximate camera of its EXIF focal length"}.get(calibration, ""))
     if mosaic:
         for target in sorted(frames):
             others = [n for n in sorted(frames) if n != target]
@@ -155,7 +163,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
                                           for n in others],
                                          dsm, bounds, gsd, dsm.crs,
                                          "ODM mosaic of " + ", ".join(n[-4:] for n in others))
-            kind = "odm-dji" if calibration == "dji" else "odm-exif" if exif_prior else "odm"
+            kind = {"dji": "odm-dji", "exif": "odm-approx"}.get(
+                calibration, "odm-exif" if exif_prior else "odm")
             references.append((f"{kind} {target[-4:]}<-mosaic",
                                target, ortho,
                                mosaic_line_of_sight(projectors, source, ortho.transform),
@@ -173,7 +182,7 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     return [RealCase(name, targets[target][0], targets[target][1], frames[target][1], local,
                      ortho, dsm, None, 2.0, 0.0, note, truth_m=0.16, reference_los=los,
                      nav=targets[target][2],
-                     truth_camera=recon if calibration == "dji" else None,
+                     truth_camera=recon if calibration != "opensfm" else None,
                      camera_sigma=sigma.get(target) if stored else None)
             for name, target, ortho, los, note in references]
 

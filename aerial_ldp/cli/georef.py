@@ -23,13 +23,14 @@ from aerial_ldp.errors import AerialLDPError, AerialLDPWarning
                    "cameras.txt, OpenSfM / ODM cameras.json or reconstruction.json, "
                    "Orthority interior parameters (YAML), or a frame (a DJI frame's factory "
                    "calibration from its XMP, else an approximate camera from its EXIF).")
-@click.option("--camera-sigma", "camera_sigma", nargs=3, type=click.FloatRange(min=0),
-              default=None, metavar="FOCAL_PCT PP_PX K1",
-              help="How well the camera is known (1 sigma): focal length in percent, "
-                   "principal point in pixels, radial k1; each pose is adjusted with them and "
-                   "its standard deviations carry them. 0 0 0: exact. Default: exact for a "
-                   "calibration, 0.5 % and 0.5 % of the larger side for DJI's factory "
-                   "calibration, 3 %, 2 % and 0.1 for an approximate EXIF camera.")
+@click.option("--camera-sigma", "camera_sigma", default=None,
+              metavar="focal=PCT%,pp=PX,k1=S,k2=S,p=S",
+              help="How well the camera is known (1 sigma), e.g. 'focal=0.5%,pp=6.8' (a term "
+                   "not named is exact; 'exact': all). Each pose is adjusted with them and its "
+                   "standard deviations carry them. Default: exact for a calibration; "
+                   "focal=0.5%,pp=0.5% of the larger side for DJI's factory calibration; "
+                   "focal=3%,pp=2% of the larger side,k1=0.1,k2=0.1,p=0.002 for an "
+                   "approximate EXIF camera.")
 @click.option("--nav", "nav", default=None, type=click.Path(dir_okay=False),
               help="Navigation priors: nav.json, ODM geo.txt, or a CSV with a header "
                    "(Orthority's: filename, x y z or latitude longitude altitude, omega phi "
@@ -103,6 +104,7 @@ def georef(frames, landmarks, camera, camera_sigma, nav, nav_crs, height_referen
     """
     # before the engine is first imported, so its tqdm is the JSON one even if bound at import
     click.get_current_context().with_resource(progress_mode(progress))
+    from aerial_ldp.camera import IntrinsicsPrior
     from aerial_ldp.georef import GeorefOptions, georef_batch
     from aerial_ldp.georef.batch import summary_dict
 
@@ -118,9 +120,9 @@ def georef(frames, landmarks, camera, camera_sigma, nav, nav_crs, height_referen
                                 compare_colmap=compare_colmap, height_reference=height_reference,
                                 attitude=attitude, nav_crs=nav_crs, nav_sigma_m=nav_sigma_m,
                                 nav_sigma_deg=nav_sigma_deg, nav_sigma_min_m=nav_sigma_min_m,
-                                dem_nodata=dem_nodata, camera_sigma=None if not camera_sigma else
-                                {"focal_rel": camera_sigma[0] / 100.0,
-                                 "principal_point_px": camera_sigma[1], "k1": camera_sigma[2]},
+                                dem_nodata=dem_nodata,
+                                camera_sigma=None if camera_sigma is None else
+                                IntrinsicsPrior.from_text(camera_sigma).as_dict(),
                                 compress=compress, cog=cog, gdal_threads=gdal_threads,
                                 fsync=fsync, match_options=match_options)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,

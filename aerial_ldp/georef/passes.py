@@ -147,13 +147,18 @@ def pose_prior_of(nav: NavPrior) -> PosePrior:
                      hpr_sigma=nav.sigma_hpr_rad)
 
 
-def _solve(matches: Matches, camera: Camera, rng, pose_prior, locate_options: dict):
+def _solve(matches: Matches, camera: Camera, rng, pose_prior, locate_options: dict,
+           camera_sigma: IntrinsicsPrior | None = None):
     if len(matches) < 4:
         return None
     # RANSAC/LD solves in the ideal pinhole of the camera: pixels undistorted once
     ideal, sigma = camera.undistort_pixels(matches.pixels), matches.sigma_px
     if camera.model != "SIMPLE_PINHOLE":
         sigma = sigma * camera.pinhole_scale(matches.pixels)
+    if camera_sigma:
+        # an uncertain camera places a match in the pinhole only so well: the corners of
+        # an approximate camera's frame (k1 unknown) by tens of pixels, its centre exactly
+        sigma = np.hypot(sigma, camera_sigma.pixel_sigma(camera, matches.pixels))
     return locate(matches.points_world, ideal, camera.pinhole, sigma=sigma, scores=matches.score,
                   rng=rng, prior=pose_prior, **locate_options)
 
@@ -238,7 +243,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         How well ``camera`` is known. When any sigma is set, the final pose
         (six or more members: a weak pose keeps RANSAC/LD's answer and its
         widened covariance) is adjusted with the camera's focal length,
-        principal point and k1 as weighted observations
+        principal point and lens terms as weighted observations
         (:func:`~aerial_ldp.solvers.self_calibration.resection_with_intrinsics`,
         on the raw pixels of the consensus, with the navigation prior's
         observations when RANSAC/LD used them): its covariance then carries
@@ -278,11 +283,21 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         matches = timed("correlation", matcher, frame_image, camera, prior, database, frame,
                         options=match_options)
         kind = "prior"
-    ld = timed("ransac_ld", _solve, matches, camera, rng, pose_prior, locate_options)
+    # an uncertain camera: each pass's pose adjusts it, the next pass predicts and solves with
+    # the adjusted one and what is left of its uncertainty; the result's own adjustment
+    # (below) ties it to the given camera again
+    cam, cam_sigma = camera, camera_sigma if camera_sigma else None
+    ld = timed("ransac_ld", _solve, matches, cam, rng, pose_prior, locate_options, cam_sigma)
     passes.append(_note(kind, matches, ld))
     confirmed = not wide
     narrow_options = None  # fixed by the first narrow pass taken (its similarity)
     for _ in range(int(options.repredict)):
+        if cam_sigma and ld is not None and ld.ok and not ld.weak:
+            # before the prior judges it: a pose of an uncorrected lens can lie metres off
+            refined, cam2, fit = timed("ransac_ld", _with_camera_sigma, ld, matches, camera,
+                                       camera_sigma, pose_prior)
+            if fit is not None:
+                ld, cam, cam_sigma = refined, cam2, _posterior(fit)
         if not _agrees(ld, prior):
             if ld is not None and ld.ok:
                 passes[-1]["not_taken"] = "pose outside the navigation prior's 99.9 % region"
@@ -291,9 +306,9 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         again = NavPrior.from_pose(ld.pose, cov)
         this = (narrow_options if narrow_options is not None
                 else _same_similarity(match_options, matches, options.narrow_similarity))
-        m2 = timed("correlation", matcher, frame_image, camera, again, database, frame,
+        m2 = timed("correlation", matcher, frame_image, cam, again, database, frame,
                    options=this)
-        ld2 = timed("ransac_ld", _solve, m2, camera, rng, pose_prior, locate_options)
+        ld2 = timed("ransac_ld", _solve, m2, cam, rng, pose_prior, locate_options, cam_sigma)
         passes.append(_note("pose", m2, ld2))
         if not _agrees(ld2, prior):
             passes[-1]["not_taken"] = ("no pose" if ld2 is None or not ld2.ok
@@ -301,8 +316,8 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
             break
         # over the landmarks the frame shows (the matched ones), not the whole view's
         Xm = m2.points_world
-        moved = np.nanmax(np.linalg.norm(camera.project(Xm, ld2.pose)
-                                         - camera.project(Xm, ld.pose), axis=1), initial=0.0)
+        moved = np.nanmax(np.linalg.norm(cam.project(Xm, ld2.pose)
+                                         - cam.project(Xm, ld.pose), axis=1), initial=0.0)
         matches, ld, confirmed = m2, ld2, True
         if narrow_options is None:
             # the next passes keep this one's similarity: the one it was given, or the
@@ -320,23 +335,78 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     if camera_sigma and ld is not None and ld.ok and not ld.weak:
         ld, used, fit = timed("ransac_ld", _with_camera_sigma, ld, matches, camera, camera_sigma,
                               pose_prior)
+        used = used if fit is not None else cam
     return PassResult(matches, ld, passes, {k: round(v, 6) for k, v in clock.items()},
                       camera=used, camera_fit=fit)
 
 
+# chi-square, 2 dof, 99.99 %: a match further from the adjusted camera and pose, in its own
+# expected error (widened by the set's robust scale), leaves the consensus
+_CHI2_2 = 18.420680743952367
+
+
 def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: IntrinsicsPrior,
-                       pose_prior: PosePrior | None):
-    """RANSAC/LD's pose adjusted with the camera's interior orientation."""
+                       pose_prior: PosePrior | None, rounds: int = 4):
+    """RANSAC/LD's pose adjusted with the camera's interior orientation.
+
+    The consensus RANSAC/LD found with the camera's uncertainty in every match's
+    expected error (:func:`_solve`) is tested again under the adjusted camera with the
+    matches' own errors, and the adjustment redone on what passes, until it holds: a
+    gross match that the wide tolerance of a frame's corner let in leaves it. Returns
+    ``(ld, camera, fit)``; ``ld`` unchanged and ``fit`` None when fewer than six members
+    would remain, the adjustment is degenerate, or the adjusted lens would fold back
+    inside the frame.
+    """
+    from aerial_ldp.ld.final import WEAK_BELOW, robust_scale
     from aerial_ldp.ld.profile import prior_rows
 
-    c = ld.consensus
     rows = (None if not ld.prior_used or pose_prior is None
             else (lambda R, C: prior_rows(R, C, pose_prior)[0]))
-    sc = resection_with_intrinsics(matches.points_world[c], matches.pixels[c],
-                                   matches.sigma_px[c], camera, ld.pose, sigma, pose_rows=rows)
+    X, uv, own = matches.points_world, matches.pixels, matches.sigma_px
+    c, pose = ld.consensus.copy(), ld.pose
+    for last in range(rounds + 1):
+        try:
+            sc = resection_with_intrinsics(X[c], uv[c], own[c], camera, pose, sigma,
+                                           pose_rows=rows)
+        except (InputError, np.linalg.LinAlgError):  # too few members left, or degenerate
+            return ld, camera, None
+        if last == rounds:  # the rounds ran out: the fit on the last set
+            break
+        res = uv - sc.camera.project(X, sc.pose)
+        k = robust_scale(res[c, 0], res[c, 1], own[c])
+        q = np.nan_to_num(np.sum(res * res, axis=1) / (own * k) ** 2, nan=np.inf)
+        keep = q <= _CHI2_2
+        if np.array_equal(keep, c):
+            break
+        if keep.sum() < WEAK_BELOW:
+            return ld, camera, None
+        c, pose = keep, sc.pose
+    if not _one_to_one(sc.camera):
+        return ld, camera, None
     # LDResult's residuals are in the ideal pinhole RANSAC/LD solves in (_solve)
-    residuals = (sc.camera.undistort_pixels(matches.pixels)
-                 - sc.camera.pinhole.project(matches.points_world, sc.pose))
+    residuals = (sc.camera.undistort_pixels(uv) - sc.camera.pinhole.project(X, sc.pose))
     ld = replace(ld, pose=sc.pose, center=sc.pose.center, covariance=sc.covariance,
-                 std=pose_std(sc.pose, sc.covariance), residuals=residuals)
+                 std=pose_std(sc.pose, sc.covariance), residuals=residuals, consensus=c)
     return ld, sc.camera, {**sc.as_dict(), "given_sigma": sigma.as_dict()}
+
+
+def _one_to_one(camera: Camera, n: int = 9) -> bool:
+    """The camera's distortion is invertible over its whole frame (an adjusted k1, k2 of a
+    few matches could fold back inside it, and every pixel past the fold has no ray)."""
+    u, v = np.meshgrid(np.linspace(0.0, camera.width, n), np.linspace(0.0, camera.height, n))
+    uv = np.column_stack([u.ravel(), v.ravel()])
+    try:
+        xy = camera.cam_from_img(uv)
+        back = camera.project_camera(np.column_stack([xy, np.ones(len(xy))]))
+    except (ValueError, FloatingPointError):
+        return False
+    return bool(np.all(np.isfinite(back)) and np.max(np.abs(back - uv)) < 0.01)
+
+
+def _posterior(fit: dict) -> IntrinsicsPrior:
+    """What an adjustment left of the camera's uncertainty: its corrections' sigmas."""
+    s = fit["std"]
+    return IntrinsicsPrior(focal_rel=float(s["focal_rel"]),
+                           principal_point_px=float(max(s["principal_point_px"])),
+                           k1=float(s["k1"]), k2=float(s["k2"]),
+                           tangential=float(max(s["tangential"])))

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aerial_ldp.camera import CAMERA_MODELS, Camera
+from aerial_ldp.camera import CAMERA_MODELS, Camera, IntrinsicsPrior
 from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.io.camera_sfm import (camera_from_opensfm, camera_from_orthority, from_opensfm,
                                       from_orthority, is_opensfm, orthority_cameras)
@@ -228,8 +228,11 @@ def _dji_dewarp(meta, image) -> CameraSource | None:
     return CameraSource(camera, "dji-dewarp", approximate=False, note=note)
 
 
-def camera_from_exif(image: str | os.PathLike) -> CameraSource:
+def camera_from_exif(image: str | os.PathLike, *, factory: bool = True) -> CameraSource:
     """A camera from a frame's own metadata: DJI's factory calibration, else **approximate**.
+
+    ``factory=False``: the approximate camera even of a frame that carries a factory
+    calibration (what a camera without one gives; the benchmarks use it).
 
     A DJI frame's XMP ``drone-dji:DewarpData`` (:func:`_dji_dewarp`) gives the
     calibrated matrix and distortion. Otherwise the focal length in pixels is
@@ -245,7 +248,7 @@ def camera_from_exif(image: str | os.PathLike) -> CameraSource:
     if meta.orientation != 1:
         raise _fail(image, f"EXIF `Orientation` is {meta.orientation}: rotated frames are not "
                            "supported; store the frame as seen (Orientation 1)")
-    dji = _dji_dewarp(meta, image)
+    dji = _dji_dewarp(meta, image) if factory else None
     if dji is not None:
         return dji
     w, h = meta.width, meta.height
@@ -354,10 +357,12 @@ def read_camera(path: str | os.PathLike, *, camera_id: int | None = None) -> Cam
 # DJI's factory calibration: on the real DJI frames of the benchmarks the flight's
 # self-calibration has a focal length 0.28 % (fx) and 0.10 % (fy) shorter and a
 # principal point 1.3 px (of 1368) away (docs/benchmarks.md); DJI states no accuracy.
-DJI_FACTORY_SIGMA = {"focal_rel": 0.005, "principal_point_frac": 0.005, "k1": 0.0}
+DJI_FACTORY_SIGMA = {"focal_rel": 0.005, "principal_point_frac": 0.005}
 # An EXIF camera: a focal length rounded in the EXIF, a principal point assumed at
-# the centre, no distortion where drone lenses have k1 of -0.3 to 0.1.
-EXIF_SIGMA = {"focal_rel": 0.03, "principal_point_frac": 0.02, "k1": 0.1}
+# the centre, no distortion where drone lenses have k1 of -0.3 to 0.1, k2 of -0.1 to
+# 0.2 and p1, p2 of a few 1e-3 (the real DJI lens of the benchmarks: -0.27, 0.11, 9e-4).
+EXIF_SIGMA = {"focal_rel": 0.03, "principal_point_frac": 0.02, "k1": 0.1, "k2": 0.1,
+              "tangential": 0.002}
 
 
 def camera_sigma_of(source: CameraSource) -> dict:
@@ -371,9 +376,9 @@ def camera_sigma_of(source: CameraSource) -> dict:
     if table is None:
         return {}
     side = max(source.camera.width, source.camera.height)
-    return {"focal_rel": table["focal_rel"],
-            "principal_point_px": round(table["principal_point_frac"] * side, 3),
-            "k1": table["k1"]}
+    sigma = {k: v for k, v in table.items() if k != "principal_point_frac"}
+    return IntrinsicsPrior(principal_point_px=round(table["principal_point_frac"] * side, 3),
+                           **sigma).as_dict()
 
 
 def camera_caveat(source: CameraSource) -> str:
@@ -386,7 +391,8 @@ def camera_caveat(source: CameraSource) -> str:
     if source.approximate:
         return (f"{source.note}; each pose is adjusted with its focal length "
                 f"({100 * sig['focal_rel']:g} %), principal point ({sig['principal_point_px']:g} "
-                f"px) and k1 ({sig['k1']:g}) as uncertain (--camera-sigma)")
+                f"px) and lens (k1 {sig['k1']:g}, k2 {sig['k2']:g}, p1 and p2 "
+                f"{sig['tangential']:g}) as uncertain (--camera-sigma)")
     if source.format == "dji-dewarp":
         # measured on the real DJI frames of the benchmarks (docs/inputs.md)
         return (f"{source.note}; on real DJI frames it lies 1.4 px (median) from the flight's "

@@ -6,7 +6,7 @@ percent in focal length and a few pixels in principal point; held exact, its
 error goes into the pose, whose covariance then claims an accuracy it does
 not have (on the real DJI frames of the benchmarks the factory calibration
 left the centres 0.4-0.5 m off at 0.04-0.18 m standard deviations). Here the
-focal length, principal point and first radial coefficient are parameters of
+focal length, principal point and lens coefficients k1, k2, p1, p2 are parameters of
 the adjustment next to the pose, each tied to the given camera by a
 pseudo-observation with its standard deviation (:class:`aerial_ldp.camera.IntrinsicsPrior`):
 what the points determine they correct, and the pose's covariance, the
@@ -29,14 +29,10 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from aerial_ldp.camera import Camera, IntrinsicsPrior, Pose
-from aerial_ldp.camera.lens import CAMERA_MODELS
+from aerial_ldp.camera.uncertainty import perturbed
 from aerial_ldp.errors import InputError
 
 __all__ = ["SelfCalibration", "resection_with_intrinsics"]
-
-# a distortion-free model gains a radial term when k1 is to be estimated
-_WITH_K1 = {"SIMPLE_PINHOLE": "SIMPLE_RADIAL", "PINHOLE": "OPENCV"}
-
 
 @dataclass(frozen=True)
 class SelfCalibration:
@@ -47,15 +43,16 @@ class SelfCalibration:
     pose : Pose
         ``cam_from_world``.
     camera : Camera
-        The adjusted camera (its model gains a radial term when ``k1`` was
-        estimated on a distortion-free one).
+        The adjusted camera (its model gains the lens terms that were estimated
+        on one without them: :meth:`aerial_ldp.camera.IntrinsicsPrior.lens_model`).
     covariance : (6, 6) array
         Of the pose, centre X, Y, Z then the rotation vector of a left
         perturbation (the order of :mod:`aerial_ldp.solvers.resection`),
         marginal over the interior orientation, scaled by ``sigma0^2`` when
         that is above 1.
     correction : dict
-        ``focal_rel``, ``principal_point_px`` (2,), ``k1``: the adjusted
+        ``focal_rel``, ``principal_point_px`` (2,), ``k1``, ``k2``, ``tangential``
+        (2,: p1, p2): the adjusted
         camera minus the given one ...
     correction_std : dict
         ... and their standard deviations.
@@ -77,19 +74,9 @@ class SelfCalibration:
                 "sigma0": round(float(self.sigma0), 4), "camera": self.camera.as_dict()}
 
 
-def _apply(camera: Camera, names: tuple, base: np.ndarray, q: np.ndarray) -> Camera:
-    """``camera`` with focal scale ``1 + q[0]``, principal point ``+ q[1:3]``, k1 ``+ q[3]``."""
-    p = base.copy()
-    for i, n in enumerate(names):
-        if n in ("f", "fx", "fy"):
-            p[i] *= 1.0 + q[0]
-        elif n == "cx":
-            p[i] += q[1]
-        elif n == "cy":
-            p[i] += q[2]
-        elif n in ("k", "k1"):
-            p[i] += q[3]
-    return Camera.from_colmap(camera.model, camera.width, camera.height, p)
+def _named(q: np.ndarray) -> dict:
+    return {"focal_rel": q[0], "principal_point_px": q[1:3], "k1": q[3], "k2": q[4],
+            "tangential": q[5:7]}
 
 
 def resection_with_intrinsics(points_world, pixels, sigma, camera: Camera, pose: Pose,
@@ -109,8 +96,8 @@ def resection_with_intrinsics(points_world, pixels, sigma, camera: Camera, pose:
     pose : Pose
         A pose to start from (the consensus's own fit).
     prior : IntrinsicsPrior
-        Standard deviations of the camera's focal length, principal point and
-        k1; a zero one holds that parameter at the given camera's value.
+        Standard deviations of the camera's focal length, principal point, k1,
+        k2 and p1, p2; a zero one holds that parameter at the given camera's value.
     pose_rows : callable or None
         ``pose_rows(R, C) -> (k,)`` weighted residuals of further observations
         of the pose (a navigation prior that the pose's fit used).
@@ -122,35 +109,31 @@ def resection_with_intrinsics(points_world, pixels, sigma, camera: Camera, pose:
     Raises
     ------
     InputError
-        Fewer points than the adjustment has unknowns, or mismatched shapes.
+        Fewer than four points, or mismatched shapes.
     """
     X = np.asarray(points_world, dtype=float)
     uv = np.asarray(pixels, dtype=float)
     s = np.asarray(sigma, dtype=float)
     if X.ndim != 2 or X.shape[1] != 3 or uv.shape != (len(X), 2) or s.shape != (len(X),):
         raise InputError("`points_world` (n, 3), `pixels` (n, 2) and `sigma` (n,) must match")
-    if prior.k1 > 0 and camera.model in _WITH_K1:
-        camera = Camera.from_colmap(_WITH_K1[camera.model], camera.width, camera.height,
-                                    np.r_[camera.params, np.zeros(len(CAMERA_MODELS[
-                                        _WITH_K1[camera.model]]) - len(camera.params))])
-    names = CAMERA_MODELS[camera.model]
-    sig_q = np.array([prior.focal_rel, prior.principal_point_px, prior.principal_point_px,
-                      prior.k1 if ("k" in names or "k1" in names) else 0.0])
+    camera = prior.lens_model(camera)
+    sig_q = prior.sigmas
     free = sig_q > 0
-    if 2 * len(X) < 6 + int(free.sum()):
-        raise InputError(f"{len(X)} points cannot determine the pose and {int(free.sum())} "
-                         "interior parameters")
-    base, R0, C0 = camera.params, pose.R, pose.center
+    # the interior parameters have their own observations (the prior): the points need
+    # only determine the pose, with one observation to spare
+    if 2 * len(X) <= 6:
+        raise InputError(f"{len(X)} points cannot determine the pose (4 at least)")
+    R0, C0 = pose.R, pose.center
 
     def unpack(p):
-        q = np.zeros(4)
+        q = np.zeros(7)
         q[free] = p[6:]
         R = Rotation.from_rotvec(p[3:6]).as_matrix() @ R0
         return p[:3] + C0, R, q
 
     def residuals(p):
         C, R, q = unpack(p)
-        cam = _apply(camera, names, base, q)
+        cam = perturbed(camera, q)
         proj = cam.project(X, Pose.from_trusted(R, -R @ C))
         r = ((proj - uv) / s[:, None]).ravel()
         rows = [np.nan_to_num(r, nan=1e6), q[free] / sig_q[free]]
@@ -167,12 +150,11 @@ def resection_with_intrinsics(points_world, pixels, sigma, camera: Camera, pose:
     cov_all = np.linalg.pinv(J.T @ J) * (s0sq if s0sq > 1 else 1.0)
     # the left-perturbation rotation vector is p[3:6] itself; centre first as in resection
     cov = cov_all[:6, :6]
-    q_std = np.zeros(4)
+    q_std = np.zeros(7)
     q_std[free] = np.sqrt(np.maximum(np.diag(cov_all)[6:], 0.0))
-    cam = _apply(camera, names, base, q)
+    cam = perturbed(camera, q)
     return SelfCalibration(
         pose=Pose.from_center(R, C), camera=cam, covariance=0.5 * (cov + cov.T),
-        correction={"focal_rel": q[0], "principal_point_px": q[1:3], "k1": q[3]},
-        correction_std={"focal_rel": q_std[0], "principal_point_px": q_std[1:3], "k1": q_std[3]},
+        correction=_named(q), correction_std=_named(q_std),
         sigma0=float(np.sqrt(s0sq)))
 

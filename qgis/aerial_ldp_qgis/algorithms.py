@@ -242,10 +242,10 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
                   "interior parameters (YAML), or a frame (a DJI frame's factory calibration "
                   "from its XMP, else an approximate camera from its EXIF).",
                   QgsProcessingParameterFile("CAMERA", "Camera", fileFilter=CAMERA_FILES)))
-        add(_help("How well the camera is known (1 sigma), as three numbers: focal length in "
-                  "percent, principal point in pixels, radial k1 (e.g. '0.5 6.8 0'; '0 0 0': "
-                  "exact). Empty: exact for a calibration, DJI's factory calibration and an "
-                  "approximate EXIF camera get their defaults.",
+        add(_help("How well the camera is known (1 sigma), e.g. 'focal=0.5%,pp=6.8' or "
+                  "'focal=3%,pp=27,k1=0.1,k2=0.1,p=0.002' (a term not named is exact; "
+                  "'exact': all). Empty: exact for a calibration; DJI's factory calibration "
+                  "and an approximate EXIF camera get their defaults.",
                   QgsProcessingParameterString("CAMERA_SIGMA", "Camera uncertainty",
                                                optional=True), advanced=True))
         add(_help("Navigation prior of every frame: nav.json, ODM geo.txt, or a CSV with a "
@@ -345,13 +345,9 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
         if nav:
             args += ["--nav", nav]
         args += self._crs_option(parameters, "NAV_CRS", "--nav-crs", context)
-        camera_sigma = self.parameterAsString(parameters, "CAMERA_SIGMA", context).split()
-        if camera_sigma:
-            if len(camera_sigma) != 3:
-                raise QgsProcessingException(
-                    f"CAMERA_SIGMA: three numbers (focal %, principal point px, k1), got "
-                    f"{' '.join(camera_sigma)!r}")
-            args += ["--camera-sigma", *camera_sigma]
+        camera_sigma = self.parameterAsString(parameters, "CAMERA_SIGMA", context).strip()
+        if camera_sigma:  # checked by the CLI, whose one-line error the algorithm shows
+            args += ["--camera-sigma", camera_sigma]
         height_reference = self.parameterAsString(parameters, "HEIGHT_REFERENCE", context)
         if height_reference:
             args += ["--height-reference", height_reference]

@@ -280,7 +280,7 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     own = [a if a != str(real["camera"]) else str(real["frame"]) for a in args]
     own += ["--height-reference", "ellipsoidal", "--nav-sigma-deg", "2"]
     got = {}
-    for label, extra in (("exact", ["--camera-sigma", "0", "0", "0"]), ("default", [])):
+    for label, extra in (("exact", ["--camera-sigma", "exact"]), ("default", [])):
         own[own.index("--out") + 1] = str(tmp_path / label)
         done = runner.invoke(cli, own + extra)
         assert done.exit_code == 0, done.output
@@ -294,7 +294,8 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     off, std, result, output = got["default"]
     assert np.linalg.norm(off) < 0.8 and np.all(np.abs(off) < 3 * std), (off, std)
     fit = result["stats"]["camera_fit"]
-    assert fit["given_sigma"] == {"focal_rel": 0.005, "principal_point_px": 6.84, "k1": 0.0}
+    assert fit["given_sigma"] == {"focal_rel": 0.005, "principal_point_px": 6.84, "k1": 0.0,
+                                  "k2": 0.0, "tangential": 0.0}
     assert abs(fit["correction"]["focal_rel"]) < 3 * 0.005
     assert result["camera"] == fit["camera"] and result["camera"]["model"] == "FULL_OPENCV"
     # one line on the console, not Python's warning with its file and source line

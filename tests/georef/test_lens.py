@@ -90,6 +90,40 @@ def test_distorted_flights_georeference_as_accurately_as_the_pinhole_one(lens_fl
         assert rms[f"{name} without distortion"] > 5.0 * rms[name], rms
 
 
+def test_a_distorted_flight_with_an_approximate_camera_is_adjusted_to_honest_poses(lens_flights):
+    # the OPENCV flight (k1 -0.15) with only its pinhole, as a frame's EXIF focal length gives
+    # it: held exact the poses are metres off at decimetres of standard deviation; with the
+    # camera uncertain (3 % focal length, 8 px principal point, k1 and k2 0.1, p1 and p2
+    # 0.002: an EXIF camera's default) RANSAC/LD widens the corners' tolerance by k1's sigma, each pass adjusts the
+    # camera, and the poses are near the truth with standard deviations that cover them
+    root, world, landmarks, flights = lens_flights
+    fl = flights["opencv"]
+    pinhole = _camera_json(root / "opencv_pinhole.json", LENSES["opencv"].pinhole)
+    truth = {n: p.center for n, p in zip(fl.names, fl.poses)}
+    got = {}
+    uncertain = {"focal_rel": 0.03, "principal_point_px": 8.0, "k1": 0.1, "k2": 0.1,
+                 "tangential": 0.002}
+    for label, sigma in (("exact", None), ("uncertain", uncertain)):
+        s = _run(root, landmarks, fl, pinhole, f"out_approx_{label}", camera_sigma=sigma)
+        ok = [r for r in s.records if r.ok]
+        err = np.array([np.array(r.center["enu"]) - truth[r.image.split("/")[-1]] for r in ok])
+        std = np.array([[r.std[k] for k in "XYZ"] for r in ok])
+        got[label] = len(ok), err, std, ok
+    n, err, std, _ = got["exact"]
+    print({k: (v[0], np.round(np.linalg.norm(v[1], axis=1), 2).tolist(),
+               np.round(np.abs(v[1] / v[2]).max(axis=1), 1).tolist()) for k, v in got.items()})
+    assert np.sum(np.any(np.abs(err) > 3 * std, axis=1)) >= n // 2  # false poses
+    n, err, std, ok = got["uncertain"]
+    assert n == 8 and np.all(np.abs(err) < 3 * std), (err, std)
+    # across the ground within metres; in height as well as a focal length known to 3 %
+    # allows over gentle relief (the standard deviations say so: 5-7 m at 244 m)
+    assert np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1))) < 2.0, err
+    # the adjusted camera found the lens's radial distortion
+    k1 = [r.stats["camera_fit"]["correction"]["k1"] for r in ok]
+    assert np.all(np.abs(np.array(k1) + 0.15) < 0.05), k1
+    assert all(r.camera["model"] == "OPENCV" for r in ok)
+
+
 def test_distorted_flight_outputs_use_the_real_lens(lens_flights):
     root, world, landmarks, flights = lens_flights
     fl = flights["opencv"]

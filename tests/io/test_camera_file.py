@@ -93,10 +93,12 @@ def test_camera_from_exif_is_approximate(tmp_path):
     with pytest.warns(AerialLDPWarning, match="approximate camera from EXIF FocalLength"):
         assert read_camera(tmp_path / "a.jpg").focal_px == pytest.approx(450.0)
     np.testing.assert_allclose(src.camera.principal_point, [W / 2, H / 2])
-    # held uncertain (3 %, 2 % of the larger side, k1 0.1), and the caveat says so
-    assert camera_sigma_of(src) == {"focal_rel": 0.03, "principal_point_px": 0.02 * W, "k1": 0.1}
-    assert "focal length (3 %), principal point (6.4 px) and k1 (0.1) as uncertain" in \
-        camera_caveat(src)
+    # held uncertain (3 %, 2 % of the larger side, k1 and k2 0.1, p1 and p2 0.002), and the
+    # caveat says so
+    assert camera_sigma_of(src) == {"focal_rel": 0.03, "principal_point_px": 0.02 * W,
+                                    "k1": 0.1, "k2": 0.1, "tangential": 0.002}
+    assert "focal length (3 %), principal point (6.4 px) and lens (k1 0.1, k2 0.1, p1 and " \
+        "p2 0.002) as uncertain" in camera_caveat(src)
     # resampled to half the sensor's width since (GDAL keeps the EXIF): half the focal
     src = read_camera_file(_jpeg(tmp_path / "half.jpg", {"FocalLength": 4.5,
                                                           "FocalPlaneXResolution": 1000.0,
@@ -261,7 +263,8 @@ def test_camera_of_a_dji_frame_is_its_factory_calibration(tmp_path):
                                               r"and principal point \(2 px\) as uncertain"):
         read_camera(tmp_path / "a.jpg")
     # held uncertain: 0.5 % of the focal length, 0.5 % of the larger side (400 px)
-    assert camera_sigma_of(src) == {"focal_rel": 0.005, "principal_point_px": 2.0, "k1": 0.0}
+    assert camera_sigma_of(src) == {"focal_rel": 0.005, "principal_point_px": 2.0, "k1": 0.0,
+                                    "k2": 0.0, "tangential": 0.0}
     # DewarpFlag 1: the camera removed the distortion; the same matrix, no distortion
     flat = read_camera_file(_dji_jpeg(tmp_path / "b.jpg", flag="1")).camera
     assert flat.model == "PINHOLE" and flat.focal_px == 400.0 and flat.focal_y == 398.0

@@ -170,10 +170,11 @@ def test_navigation_parameters_reach_the_cli(qgis, flight, tmp_path):
     assert "(`--nav-crs`) applies to a CSV with a header" in run.stderr
     # CAMERA_SIGMA reaches --camera-sigma: the pose is adjusted with the camera as uncertain
     qgis.run_json("run", "aerial_ldp:georeference", *georef_args(flight, frames, tmp_path / "s"),
-                  "--NO_ORTHO=true", "--CAMERA_SIGMA=1 5 0")
+                  "--NO_ORTHO=true", "--CAMERA_SIGMA=focal=1%,pp=5")
     (result,) = (tmp_path / "s" / "frames").glob("*.json")
     fit = json.loads(result.read_text())["stats"]["camera_fit"]
-    assert fit["given_sigma"] == {"focal_rel": 0.01, "principal_point_px": 5.0, "k1": 0.0}
+    assert fit["given_sigma"] == {"focal_rel": 0.01, "principal_point_px": 5.0, "k1": 0.0,
+                                  "k2": 0.0, "tangential": 0.0}
     run = qgis.run("run", "aerial_ldp:georeference", *georef_args(flight, frames, tmp_path / "t"),
-                   "--CAMERA_SIGMA=1 5")
-    assert run.returncode != 0 and "CAMERA_SIGMA: three numbers" in run.stdout + run.stderr
+                   "--CAMERA_SIGMA=focal=1")
+    assert run.returncode != 0 and "the focal length's in percent" in run.stdout + run.stderr

@@ -52,16 +52,22 @@ def test_the_correction_recovers_the_true_camera_within_its_std():
     assert abs(c["focal_rel"] - 0.006) < 3 * s["focal_rel"] and s["focal_rel"] < 0.004
     np.testing.assert_array_less(np.abs(c["principal_point_px"] - [4.0, -3.0]),
                                  3 * s["principal_point_px"])
-    assert c["k1"] == 0.0 and s["k1"] == 0.0  # held
+    assert c["k1"] == c["k2"] == 0.0 and s["k1"] == s["k2"] == 0.0  # held
     assert fit.camera.focal_px == pytest.approx(914.0 * (1 + c["focal_rel"]))
     assert 0.7 < fit.sigma0 < 1.3
 
 
-def test_k1_on_a_pinhole_adds_a_radial_term_and_zero_sigmas_hold_the_camera():
+def test_k1_on_a_pinhole_adds_radial_terms_and_zero_sigmas_hold_the_camera():
     X, uv, sigma, pose = _problem(1)
     pin = Camera(1368, 912, 914.0)
     fit = resection_with_intrinsics(X, uv, sigma, pin, pose, IntrinsicsPrior(0.05, 10.0, 0.3))
-    assert fit.camera.model == "SIMPLE_RADIAL" and fit.correction["k1"] < -0.1
+    assert fit.camera.model == "RADIAL" and fit.correction["k1"] < -0.1
+    assert fit.correction["k2"] == 0.0  # held (no sigma)
+    both = resection_with_intrinsics(X, uv, sigma, pin, pose,
+                                     IntrinsicsPrior(0.05, 10.0, 0.3, 0.3))
+    # the true lens: k1 -0.26, k2 0.11
+    assert abs(both.correction["k1"] + 0.26) < 3 * both.correction_std["k1"]
+    assert abs(both.correction["k2"] - 0.11) < 3 * both.correction_std["k2"]
     held = resection_with_intrinsics(X, uv, sigma, TRUE, pose, IntrinsicsPrior())
     np.testing.assert_array_equal(held.camera.params, TRUE.params)
     assert _d2(held, pose) < 16.3
@@ -71,7 +77,8 @@ def test_bad_arguments_are_named():
     X, uv, sigma, pose = _problem(2, n=4)
     with pytest.raises(InputError, match="focal_rel"):
         IntrinsicsPrior(focal_rel=-1.0)
-    with pytest.raises(InputError, match="cannot determine"):
-        resection_with_intrinsics(X[:3], uv[:3], sigma[:3], GIVEN, pose, IntrinsicsPrior(0.01, 5, 0.1))
+    with pytest.raises(InputError, match="cannot determine the pose"):
+        resection_with_intrinsics(X[:3], uv[:3], sigma[:3], GIVEN, pose,
+                                  IntrinsicsPrior(0.01, 5, 0.1))
     with pytest.raises(InputError, match="must match"):
         resection_with_intrinsics(X, uv[:2], sigma, GIVEN, pose, IntrinsicsPrior(0.01))
