@@ -153,14 +153,30 @@ def _solve(matches: Matches, camera: Camera, rng, pose_prior, locate_options: di
         return None
     # RANSAC/LD solves in the ideal pinhole of the camera: pixels undistorted once
     ideal, sigma = camera.undistort_pixels(matches.pixels), matches.sigma_px
+    # an adjusted lens may fold back in a corner no consensus member reached: the matches
+    # past the fold have no ray, and take no part
+    ray = np.all(np.isfinite(ideal), axis=1)
+    if ray.sum() < 4:
+        return None
+    pixels = matches.pixels[ray]
+    sigma = sigma[ray]
     if camera.model != "SIMPLE_PINHOLE":
-        sigma = sigma * camera.pinhole_scale(matches.pixels)
+        sigma = sigma * camera.pinhole_scale(pixels)
     if camera_sigma:
         # an uncertain camera places a match in the pinhole only so well: the corners of
         # an approximate camera's frame (k1 unknown) by tens of pixels, its centre exactly
-        sigma = np.hypot(sigma, camera_sigma.pixel_sigma(camera, matches.pixels))
-    return locate(matches.points_world, ideal, camera.pinhole, sigma=sigma, scores=matches.score,
-                  rng=rng, prior=pose_prior, **locate_options)
+        sigma = np.hypot(sigma, camera_sigma.pixel_sigma(camera, pixels))
+    ld = locate(matches.points_world[ray], ideal[ray], camera.pinhole, sigma=sigma,
+                scores=matches.score[ray], rng=rng, prior=pose_prior, **locate_options)
+    if ray.all():
+        return ld
+    consensus = np.zeros(len(ray), bool)
+    consensus[ray] = ld.consensus
+    residuals = None
+    if ld.residuals is not None:
+        residuals = np.full((len(ray), 2), np.nan)
+        residuals[ray] = ld.residuals
+    return replace(ld, consensus=consensus, residuals=residuals)
 
 
 def _agrees(ld: LDResult | None, prior: NavPrior) -> bool:
@@ -354,8 +370,9 @@ def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: In
     matches' own errors, and the adjustment redone on what passes, until it holds: a
     gross match that the wide tolerance of a frame's corner let in leaves it. Returns
     ``(ld, camera, fit)``; ``ld`` unchanged and ``fit`` None when fewer than six members
-    would remain, the adjustment is degenerate, or the adjusted lens would fold back
-    inside the frame.
+    would remain or the adjustment is degenerate. An adjusted lens may fold back in a
+    corner none of the matches reached (a k1 and k2 of a few matches): pixels past the
+    fold have no ray, and the next passes leave the matches there out.
     """
     from aerial_ldp.ld.final import WEAK_BELOW, robust_scale
     from aerial_ldp.ld.profile import prior_rows
@@ -381,26 +398,11 @@ def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: In
         if keep.sum() < WEAK_BELOW:
             return ld, camera, None
         c, pose = keep, sc.pose
-    if not _one_to_one(sc.camera):
-        return ld, camera, None
     # LDResult's residuals are in the ideal pinhole RANSAC/LD solves in (_solve)
     residuals = (sc.camera.undistort_pixels(uv) - sc.camera.pinhole.project(X, sc.pose))
     ld = replace(ld, pose=sc.pose, center=sc.pose.center, covariance=sc.covariance,
                  std=pose_std(sc.pose, sc.covariance), residuals=residuals, consensus=c)
     return ld, sc.camera, {**sc.as_dict(), "given_sigma": sigma.as_dict()}
-
-
-def _one_to_one(camera: Camera, n: int = 9) -> bool:
-    """The camera's distortion is invertible over its whole frame (an adjusted k1, k2 of a
-    few matches could fold back inside it, and every pixel past the fold has no ray)."""
-    u, v = np.meshgrid(np.linspace(0.0, camera.width, n), np.linspace(0.0, camera.height, n))
-    uv = np.column_stack([u.ravel(), v.ravel()])
-    try:
-        xy = camera.cam_from_img(uv)
-        back = camera.project_camera(np.column_stack([xy, np.ones(len(xy))]))
-    except (ValueError, FloatingPointError):
-        return False
-    return bool(np.all(np.isfinite(back)) and np.max(np.abs(back - uv)) < 0.01)
 
 
 def _posterior(fit: dict) -> IntrinsicsPrior:

@@ -147,14 +147,3 @@ def test_every_narrow_pass_keeps_the_similarity_auto_chose(planar):
     assert [p["kind"] for p in got.passes] == ["prior", "pose", "pose", "pose"], got.passes
     assert asked == ["auto", "cfog", "cfog", "cfog"]
 
-
-def test_an_adjusted_lens_that_folds_back_inside_the_frame_is_not_taken():
-    # a k1 a few matches near the centre pulled too far: past the fold, pixels have no ray
-    from aerial_ldp.camera import Camera
-    from aerial_ldp.georef.passes import _one_to_one
-
-    assert _one_to_one(Camera(1368, 912, 914.0))
-    assert _one_to_one(Camera.from_colmap("OPENCV", 1368, 912,
-                                          [914, 914, 684, 456, -0.27, 0.11, 9e-4, 9e-5]))
-    assert not _one_to_one(Camera.from_colmap("OPENCV", 1368, 912,
-                                              [914, 914, 684, 456, -0.6, 0.1, 0, 0]))
