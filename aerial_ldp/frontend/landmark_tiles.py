@@ -394,6 +394,9 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
             dropped = sel.add_counts(dropped, json.loads(str(z["_dropped"])))
     found = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     terrain.check_dem_covers(found, dem, src.path)
+    if dem is not None:
+        info = read_info(dem, what="DEM")
+        terrain.warn_coarse_dem(dem, info.transform, info.crs, info.shape, src.gsd_m, options)
     counts: dict = {}
     pick = sel.choose_landmarks(found, src.shape, options, src.gsd_m, counts)
     chosen = {k: v[pick] for k, v in found.items()}

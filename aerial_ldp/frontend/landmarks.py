@@ -27,7 +27,7 @@ from aerial_ldp.frontend.peaks import second_peak_ratio
 from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.frontend.stability import permanence
 from aerial_ldp.frontend.terrain import (build_chip_affine, candidate_terrain, check_dem_covers,
-                                         max_relief_of)
+                                         max_relief_of, warn_coarse_dem)
 from aerial_ldp.geo.crs import ground_pixel_m
 from aerial_ldp.io.raster import Raster
 
@@ -475,6 +475,8 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     found.update(candidate_terrain(found["col"], found["row"], ortho.transform, ortho.crs, gsd,
                                    dem, height, options, ground_gsd_m=gsd_m))
     check_dem_covers(found, dem, ortho.path)
+    if dem is not None:
+        warn_coarse_dem(dem.path, dem.transform, dem.crs, dem.data.shape, gsd_m, options)
     counts: dict = {}
     pick = choose_landmarks(found, shape, options, gsd_m, counts)
     sel = {k: v[pick] for k, v in found.items()}

@@ -19,7 +19,8 @@ from aerial_ldp.errors import DataFileError
 from aerial_ldp.geo.dem import sample_dem
 from aerial_ldp.io.raster import Raster
 
-__all__ = ["candidate_terrain", "max_relief_of", "build_chip_affine", "check_dem_covers"]
+__all__ = ["candidate_terrain", "max_relief_of", "build_chip_affine", "check_dem_covers",
+           "warn_coarse_dem"]
 
 
 def _terrain_plane(dem: Raster, x: np.ndarray, y: np.ndarray, crs, half_m: float, n: int = 5):
@@ -108,3 +109,24 @@ def check_dem_covers(found: dict[str, np.ndarray], dem, ortho_path) -> None:
     if dem is not None and len(found["z"]) and np.all(np.isnan(found["z"])):
         path = getattr(dem, "path", dem)
         raise DataFileError(f"DEM {str(path)!r} does not cover the ortho {str(ortho_path)!r}")
+
+
+def warn_coarse_dem(path, transform, crs, shape, ortho_gsd_m: float, options) -> None:
+    """Warn (:class:`~aerial_ldp.errors.AerialLDPWarning`) when the DEM's cells are wider
+    than the feature patch the relief rule tests: the relief within a cell (a roof, a
+    wall, a tree) is then in neither the landmarks' heights nor the rule."""
+    import warnings
+
+    from aerial_ldp.errors import AerialLDPWarning
+    from aerial_ldp.geo.crs import ground_pixel_m
+
+    cell = ground_pixel_m(transform, crs, shape)
+    patch = options.feature_px * ortho_gsd_m
+    if cell > patch:
+        warnings.warn(
+            f"DEM `{path}` has {cell:.3g} m cells, wider than the {patch:.3g} m feature patch "
+            f"the relief rule tests ({options.feature_px} ortho pixels of {ortho_gsd_m:.3g} "
+            "m): the relief within a cell (roofs, walls, trees) is not in the landmarks' "
+            "heights, and poses may be off by a metre or more; a DSM of about the ortho's "
+            "resolution avoids it", AerialLDPWarning, stacklevel=3)
+

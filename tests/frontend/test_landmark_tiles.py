@@ -303,3 +303,25 @@ def test_a_paletted_ortho_is_read_through_its_colour_table(files, tmp_path):
         dst.write_colormap(1, {i: (i, i, i, 255) for i in range(256)})
     with pytest.raises(DataFileError, match="paletted.*colour indices, not heights"):
         read_raster(dem_path, what="DEM")
+
+
+def test_a_dem_coarser_than_the_feature_patch_is_said(files, tmp_path):
+    # a 30 m national DEM under a sub-metre ortho: the relief rule cannot see a roof
+    from aerial_ldp.errors import AerialLDPWarning
+
+    _, ortho, dem = files
+    with rasterio.open(dem) as src:
+        z, profile = src.read(1), src.profile
+    coarse = tmp_path / "coarse.tif"
+    t = profile["transform"]
+    profile.update(width=z.shape[1] // 20, height=z.shape[0] // 20,
+                   transform=rasterio.Affine(t.a * 20, 0, t.c, 0, t.e * 20, t.f))
+    with rasterio.open(coarse, "w", **profile) as dst:
+        dst.write(z[10::20, 10::20], 1)
+    with rasterio.open(ortho) as src:
+        patch = OPTIONS.feature_px * src.res[0]
+    said = rf"DEM `.*coarse.tif` has 100 m cells, wider than the {patch:.3g} m feature patch"
+    with pytest.warns(AerialLDPWarning, match=said):
+        build_landmarks(ortho, tmp_path / "t.gpkg", dem=coarse, options=OPTIONS, progress=False)
+    with pytest.warns(AerialLDPWarning, match=said):
+        select_landmarks(read_raster(ortho), read_raster(coarse), options=OPTIONS)
