@@ -127,6 +127,6 @@ def warn_coarse_dem(path, transform, crs, shape, ortho_gsd_m: float, options) ->
             f"DEM `{path}` has {cell:.3g} m cells, wider than the {patch:.3g} m feature patch "
             f"the relief rule tests ({options.feature_px} ortho pixels of {ortho_gsd_m:.3g} "
             "m): the relief within a cell (roofs, walls, trees) is not in the landmarks' "
-            "heights, and poses may be off by a metre or more; a DSM of about the ortho's "
+            "heights, and poses may be off by about a metre; a DSM of about the ortho's "
             "resolution avoids it", AerialLDPWarning, stacklevel=3)
 
