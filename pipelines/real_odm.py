@@ -119,7 +119,7 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     if stored:
         from aerial_ldp.georef.context import GeorefOptions
         from aerial_ldp.camera import IntrinsicsPrior
-        from aerial_ldp.io.camera_file import camera_sigma_of, read_camera, read_camera_file
+        from aerial_ldp.io.camera_file import camera_sigma_of, read_camera
         from aerial_ldp.io.navigation import read_exif_nav
         from aerial_ldp.io.raster import read_frame
 

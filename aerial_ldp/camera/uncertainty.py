@@ -190,5 +190,8 @@ class IntrinsicsPrior:
             q[k] = self.sigmas[k]
             if q[k] > 0:
                 d = (perturbed(base, q).cam_from_img(pixels) - ref) * base.pinhole.focal_px
-                total += np.nan_to_num(np.sum(d * d, axis=1), nan=0.0)
+                d2 = np.sum(d * d, axis=1)
+                # a pixel the moved lens gives no ray is as uncertain as the worst that has one
+                worst = np.nanmax(d2) if np.isfinite(d2).any() else 0.0
+                total += np.where(np.isfinite(d2), d2, worst)
         return np.sqrt(total)

@@ -27,10 +27,10 @@ from aerial_ldp.errors import AerialLDPError, AerialLDPWarning
               metavar="focal=PCT%,pp=PX,k1=S,k2=S,p=S",
               help="How well the camera is known (1 sigma), e.g. 'focal=0.5%,pp=6.8' (a term "
                    "not named is exact; 'exact': all). Each pose is adjusted with them and its "
-                   "standard deviations carry them. Default: exact for a calibration; "
-                   "focal=0.5%,pp=0.5% of the larger side for DJI's factory calibration; "
-                   "focal=3%,pp=2% of the larger side,k1=0.1,k2=0.1,p=0.002 for an "
-                   "approximate EXIF camera.")
+                   "standard deviations carry them. focal in percent, pp in pixels. Default: "
+                   "exact for a calibration; for DJI's factory calibration focal 0.5 % and pp "
+                   "0.5 % of the larger side; for an approximate EXIF camera focal 3 %, pp 2 % "
+                   "of the larger side, k1 and k2 0.1, p 0.002.")
 @click.option("--nav", "nav", default=None, type=click.Path(dir_okay=False),
               help="Navigation priors: nav.json, ODM geo.txt, or a CSV with a header "
                    "(Orthority's: filename, x y z or latitude longitude altitude, omega phi "
@@ -104,7 +104,6 @@ def georef(frames, landmarks, camera, camera_sigma, nav, nav_crs, height_referen
     """
     # before the engine is first imported, so its tqdm is the JSON one even if bound at import
     click.get_current_context().with_resource(progress_mode(progress))
-    from aerial_ldp.camera import IntrinsicsPrior
     from aerial_ldp.georef import GeorefOptions, georef_batch
     from aerial_ldp.georef.batch import summary_dict
 
@@ -122,7 +121,7 @@ def georef(frames, landmarks, camera, camera_sigma, nav, nav_crs, height_referen
                                 nav_sigma_deg=nav_sigma_deg, nav_sigma_min_m=nav_sigma_min_m,
                                 dem_nodata=dem_nodata,
                                 camera_sigma=None if camera_sigma is None else
-                                IntrinsicsPrior.from_text(camera_sigma).as_dict(),
+                                _camera_sigma(camera_sigma),
                                 compress=compress, cog=cog, gdal_threads=gdal_threads,
                                 fsync=fsync, match_options=match_options)
         summary = georef_batch(frames, landmarks=landmarks, camera=camera, nav=nav, out_dir=out,
@@ -182,3 +181,12 @@ def _database_dem(landmarks):
                       "exist (moved?): give it as --dem", AerialLDPWarning, stacklevel=2)
         return None
     return str(p)
+
+
+def _camera_sigma(text: str) -> dict:
+    """``--camera-sigma``'s sigmas (``{}``: exact, the same as a calibration's)."""
+    from aerial_ldp.camera import IntrinsicsPrior
+
+    sigma = IntrinsicsPrior.from_text(text)
+    return sigma.as_dict() if sigma else {}
+

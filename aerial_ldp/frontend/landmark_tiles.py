@@ -48,7 +48,7 @@ from aerial_ldp.frontend import landmarks as sel
 from aerial_ldp.frontend import terrain
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.resolution import blur_sigma_px
-from aerial_ldp.geo.crs import ground_pixel_m
+from aerial_ldp.geo.crs import ground_pixel_m, require_metre_heights
 from aerial_ldp.geo.dem import check_dem_nodata
 from aerial_ldp.io.raster import (Raster, data_pixels, read_info, read_window, read_window_mask,
                                to_gray)
@@ -372,6 +372,7 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         raise DataFileError(f"DEM file {os.fspath(dem)!r} does not exist")
     if dem is not None:
         check_dem_nodata(dem, dem_nodata)
+        require_metre_heights(read_info(dem, what="DEM").crs, f"DEM `{dem}`")
     map_tiles = map_tiles or serial_map
     src = OrthoSource.open(ortho)
     out = Path(out)

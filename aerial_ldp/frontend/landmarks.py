@@ -28,7 +28,7 @@ from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.frontend.stability import permanence
 from aerial_ldp.frontend.terrain import (build_chip_affine, candidate_terrain, check_dem_covers,
                                          max_relief_of, warn_coarse_dem)
-from aerial_ldp.geo.crs import ground_pixel_m
+from aerial_ldp.geo.crs import ground_pixel_m, require_metre_heights
 from aerial_ldp.io.raster import Raster
 
 __all__ = ["LandmarkOptions", "select_landmarks", "corner_response", "detect_window",
@@ -459,6 +459,8 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
         raise InputError(f"ortho {ortho.path!r} has no CRS")
     if dem is None and height is None:
         raise InputError("give a `dem` or a flat `height`")
+    if dem is not None and dem.crs is not None:
+        require_metre_heights(dem.crs, f"DEM `{dem.path}`")
     data = ortho.data
     step = max(1, int(np.ceil(max(data.shape) / 1024)))
     valid = ortho.valid()

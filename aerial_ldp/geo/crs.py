@@ -32,6 +32,7 @@ __all__ = [
     "height_label",
     "with_vertical",
     "heights_transformer",
+    "require_metre_heights",
 ]
 
 
@@ -127,6 +128,19 @@ def vertical_of(crs) -> CRS | None:
         if sub.is_vertical:
             return sub
     return None
+
+
+def require_metre_heights(crs, where: str) -> None:
+    """Refuse heights that a compound CRS gives in another unit than the metre (NAVD88 in
+    US survey feet, EPSG:6360): the landmarks' heights are metres, as their ENU frame is."""
+    v = vertical_of(crs)
+    if v is None or not v.axis_info:
+        return
+    unit = v.axis_info[0]
+    if abs(unit.unit_conversion_factor - 1.0) > 1e-12:
+        raise InputError(f"{where}: its heights are in {unit.unit_name} ({height_label(v)}); "
+                         "give them in metres (e.g. gdal_calc.py, or the same datum's metre "
+                         "CRS)")
 
 
 def height_label(vertical: CRS | None) -> str:

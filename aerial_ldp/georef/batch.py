@@ -180,7 +180,9 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
         cam = camera
     else:
         source = read_camera_file(_absolute(camera))
-        cam, caveat, sigma = source.camera, camera_caveat(source), camera_sigma_of(source)
+        sigma = camera_sigma_of(source) if options.camera_sigma is None else \
+            dict(options.camera_sigma)
+        cam, caveat = source.camera, camera_caveat(source, sigma)
         if caveat:  # on the console once, and in every frame's result (BatchContext)
             warnings.warn(f"camera `{_absolute(camera)}`: {caveat}", AerialLDPWarning,
                           stacklevel=3)
@@ -205,7 +207,7 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     _check_overlap(entries, database, navigation.source, landmarks)
     if dem is not None:
         load_dem(str(dem), crs_wkt, options.dem_nodata, heights)
-    if options.camera_sigma is not None:
+    if options.camera_sigma is not None and isinstance(camera, Camera):
         sigma = dict(options.camera_sigma)
     if dem is None:
         warnings.warn("no DEM (--dem, or the one the database was built from): the frames get "

@@ -65,7 +65,8 @@ class GeorefOptions:
     camera_sigma : dict or None
         How well the camera is known: the fields of
         :class:`aerial_ldp.camera.IntrinsicsPrior` (``focal_rel``,
-        ``principal_point_px``, ``k1``); the final pose is adjusted with them
+        ``principal_point_px``, ``k1``, ``k2``, ``tangential``); each pass and the
+        final pose are adjusted with them
         and its covariance carries them (docs/georef.md, "The camera's own
         uncertainty"). None: by the camera file (a calibration of the
         flight: exact; DJI's factory calibration and an approximate EXIF

@@ -83,10 +83,12 @@ def load_dem(path: str, crs_wkt: str, nodata: float | None = None,
     CRS's ellipsoidal heights) is converted through PROJ, and refused when that needs a
     geoid grid PROJ does not have (:func:`aerial_ldp.geo.crs.heights_transformer`).
     """
-    from aerial_ldp.geo.crs import height_label, heights_transformer, vertical_of, with_vertical
+    from aerial_ldp.geo.crs import (height_label, heights_transformer, require_metre_heights,
+                                    vertical_of, with_vertical)
     from aerial_ldp.geo.dem import Dem
 
     dem = Dem.from_file(path, nodata)
+    require_metre_heights(dem.crs, f"DEM `{path}`")
     own = vertical_of(dem.crs)
     horizontal = with_vertical(dem.crs, None).to_2d()
     if height_label(own) != heights:
@@ -97,7 +99,9 @@ def load_dem(path: str, crs_wkt: str, nodata: float | None = None,
         t_ = dem.transform
         x, y = t_.c + t_.a * cols + t_.b * rows, t_.f + t_.d * cols + t_.e * rows
         z = t.transform(x, y, np.nan_to_num(dem.heights))[2]
-        dem = Dem(np.where(np.isfinite(dem.heights), z, np.nan), dem.transform, horizontal)
+        # PROJ gives inf off a regional geoid's grid: no height there
+        dem = Dem(np.where(np.isfinite(dem.heights) & np.isfinite(z), z, np.nan),
+                  dem.transform, horizontal)
     elif own is not None:
         dem = Dem(dem.heights, dem.transform, horizontal)
     target = as_crs(crs_wkt)
@@ -277,9 +281,10 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         offset = nav_offset(prior, ld.pose, ld.covariance)
         stats["nav_offset"] = offset.as_dict()
         if solved.camera_fit is not None:
-            # the pose is that of the adjusted camera: so are the residuals, footprint, ortho
             stats["camera_fit"] = solved.camera_fit
-            camera = solved.camera
+        # the pose is that of the camera it was solved with: so are the residuals, footprint,
+        # ortho (a camera adjusted with it, or the given one)
+        camera = solved.camera or camera
         t = time.perf_counter()
         record = build_record(
             name, str(frame_path), camera, local, pose=ld.pose, ids=matches.ids,

@@ -128,8 +128,9 @@ class PassResult:
         The camera of ``ld``'s pose: the given one, or the one adjusted with
         it (``camera_sigma``).
     camera_fit : dict or None
-        That adjustment (:meth:`SelfCalibration.as_dict` and the sigmas it
-        was given); None when the camera was held exact.
+        That adjustment (:meth:`SelfCalibration.as_dict`, the sigmas it was
+        given, and ``final``: False when it is a pass's, the final one having
+        failed or the pose being weak); None when the camera was held exact.
     """
 
     matches: Matches
@@ -303,6 +304,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     # the adjusted one and what is left of its uncertainty; the result's own adjustment
     # (below) ties it to the given camera again
     cam, cam_sigma = camera, camera_sigma if camera_sigma else None
+    pass_fit = None  # the last pass's adjustment of the camera
     ld = timed("ransac_ld", _solve, matches, cam, rng, pose_prior, locate_options, cam_sigma)
     passes.append(_note(kind, matches, ld))
     confirmed = not wide
@@ -313,7 +315,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
             refined, cam2, fit = timed("ransac_ld", _with_camera_sigma, ld, matches, camera,
                                        camera_sigma, pose_prior)
             if fit is not None:
-                ld, cam, cam_sigma = refined, cam2, _posterior(fit)
+                ld, cam, cam_sigma, pass_fit = refined, cam2, _posterior(fit), fit
         if not _agrees(ld, prior):
             if ld is not None and ld.ok:
                 passes[-1]["not_taken"] = "pose outside the navigation prior's 99.9 % region"
@@ -347,11 +349,14 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     if not confirmed and ld is not None and ld.ok:
         ld = LDResult(ok=False, reason="the first pass's pose was not confirmed by a narrow pass",
                       consensus=np.zeros(len(matches), bool), options=ld.options)
-    used, fit = camera, None
+    # the camera of the pose: the final adjustment's; if that fails (or the pose is weak),
+    # the one the last pass solved with, adjusted by an earlier pass or the given one
+    used, fit = cam, None if pass_fit is None else {**pass_fit, "final": False}
     if camera_sigma and ld is not None and ld.ok and not ld.weak:
-        ld, used, fit = timed("ransac_ld", _with_camera_sigma, ld, matches, camera, camera_sigma,
-                              pose_prior)
-        used = used if fit is not None else cam
+        ld2, cam2, fit2 = timed("ransac_ld", _with_camera_sigma, ld, matches, camera,
+                                camera_sigma, pose_prior)
+        if fit2 is not None:
+            ld, used, fit = ld2, cam2, {**fit2, "final": True}
     return PassResult(matches, ld, passes, {k: round(v, 6) for k, v in clock.items()},
                       camera=used, camera_fit=fit)
 
@@ -400,8 +405,13 @@ def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: In
         c, pose = keep, sc.pose
     # LDResult's residuals are in the ideal pinhole RANSAC/LD solves in (_solve)
     residuals = (sc.camera.undistort_pixels(uv) - sc.camera.pinhole.project(X, sc.pose))
+    # the adjustment's own figures: its sigma0 and unscaled-or-scaled covariance
+    # (resection_with_intrinsics scales by sigma0^2 above 1), and the set it settled on
     ld = replace(ld, pose=sc.pose, center=sc.pose.center, covariance=sc.covariance,
-                 std=pose_std(sc.pose, sc.covariance), residuals=residuals, consensus=c)
+                 std=pose_std(sc.pose, sc.covariance), residuals=residuals, consensus=c,
+                 sigma0=sc.sigma0, variance_factor=sc.sigma0 ** 2,
+                 covariance_source="self_calibration",
+                 consensus_history=[*ld.consensus_history, int(c.sum())])
     return ld, sc.camera, {**sc.as_dict(), "given_sigma": sigma.as_dict()}
 
 

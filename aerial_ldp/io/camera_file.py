@@ -381,23 +381,37 @@ def camera_sigma_of(source: CameraSource) -> dict:
                            **sigma).as_dict()
 
 
-def camera_caveat(source: CameraSource) -> str:
+def _adjusted_with(sigma: dict) -> str:
+    """How a pose is adjusted with a camera of these sigmas, in words."""
+    if not IntrinsicsPrior(**sigma):
+        return ("it is held exact (--camera-sigma exact): the poses' standard deviations take "
+                "it as exact")
+    lens = [f"{k} {sigma[k]:g}" for k in ("k1", "k2") if sigma.get(k)]
+    if sigma.get("tangential"):
+        lens.append(f"p1 and p2 {sigma['tangential']:g}")
+    terms = ([f"focal length ({100 * sigma['focal_rel']:g} %)"] if sigma.get("focal_rel") else [])
+    if sigma.get("principal_point_px"):
+        terms.append(f"principal point ({sigma['principal_point_px']:g} px)")
+    if lens:
+        terms.append(f"lens ({', '.join(lens)})")
+    said = terms[0] if len(terms) == 1 else f"{', '.join(terms[:-1])} and {terms[-1]}"
+    return f"each pose is adjusted with its {said} as uncertain (--camera-sigma)"
+
+
+def camera_caveat(source: CameraSource, sigma: dict | None = None) -> str:
     """What a user must know of a camera that is not a calibration of the flight ("" for one).
 
-    An approximate camera (EXIF) says how it was made; DJI's factory calibration
-    with what uncertainty the poses are adjusted (:func:`camera_sigma_of`).
+    An approximate camera (EXIF) says how it was made, DJI's factory calibration how far
+    it lies from a flight's own; both say how the poses are adjusted with it: with
+    ``sigma`` (:class:`aerial_ldp.camera.IntrinsicsPrior` fields, ``--camera-sigma``),
+    else the file's own (:func:`camera_sigma_of`).
     """
-    sig = camera_sigma_of(source)
+    sig = camera_sigma_of(source) if sigma is None else sigma
     if source.approximate:
-        return (f"{source.note}; each pose is adjusted with its focal length "
-                f"({100 * sig['focal_rel']:g} %), principal point ({sig['principal_point_px']:g} "
-                f"px) and lens (k1 {sig['k1']:g}, k2 {sig['k2']:g}, p1 and p2 "
-                f"{sig['tangential']:g}) as uncertain (--camera-sigma)")
+        return f"{source.note}; {_adjusted_with(sig)}"
     if source.format == "dji-dewarp":
         # measured on the real DJI frames of the benchmarks (docs/inputs.md)
         return (f"{source.note}; on real DJI frames it lies 1.4 px (median) from the flight's "
-                f"self-calibration: each pose is adjusted with its focal length "
-                f"({100 * sig['focal_rel']:g} %) and principal point "
-                f"({sig['principal_point_px']:g} px) as uncertain (--camera-sigma), but give "
-                "the flight's calibration where there is one (OpenDroneMap's cameras.json)")
+                f"self-calibration: {_adjusted_with(sig)}; give the flight's calibration "
+                "where there is one (OpenDroneMap's cameras.json)")
     return ""

@@ -196,7 +196,7 @@ def read_bands(path: str | os.PathLike, *, what: str = "raster", max_bands: int 
         bands = _read(ds, count, what)
         transform = ds.transform
         crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
-        nodata = ds.nodata
+        nodata = _nodata(ds)
         mask = ds.dataset_mask() > 0 if _masked(ds) else None
     if require_crs and crs is None:
         raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
@@ -208,7 +208,16 @@ def _masked(ds) -> bool:
     from rasterio.enums import MaskFlags
 
     flags = set(ds.mask_flag_enums[0]) if ds.count else set()
-    return bool(flags & {MaskFlags.alpha, MaskFlags.per_dataset})
+    # a paletted file's nodata is a colour index: its mask (GDAL's, from the index) says
+    # where there is no data, its expanded RGB cannot
+    return bool(flags & {MaskFlags.alpha, MaskFlags.per_dataset}) or (
+        _paletted(ds) and ds.nodata is not None)
+
+
+def _nodata(ds):
+    """The band's nodata value as the pixels are read (None for a paletted file: its nodata
+    is an index, honoured through :func:`_masked`'s mask)."""
+    return None if _paletted(ds) else ds.nodata
 
 
 def _paletted(ds) -> bool:
@@ -220,8 +229,8 @@ def _paletted(ds) -> bool:
 
 def _read(ds, count: int, what: str, **kw) -> np.ndarray:
     """(count, h, w) of bands 1..count; a paletted band expanded through its colour table
-    to RGB (its indices are no grey levels), which is then 3 bands. A DEM's palette is
-    refused: colour indices are no heights."""
+    to RGB (its indices are no grey levels): always 3 bands, whatever ``count``. A DEM's
+    palette is refused: colour indices are no heights. The table's alpha is not read."""
     if not _paletted(ds):
         return ds.read(list(range(1, count + 1)), **kw)
     if what == "DEM":
@@ -232,14 +241,15 @@ def _read(ds, count: int, what: str, **kw) -> np.ndarray:
     for index, rgba in table.items():
         if index < len(lut):
             lut[index] = rgba[:3]
-    rgb = np.moveaxis(lut[ds.read(1, **kw)], -1, 0)
-    return rgb[:max(count, 3)] if count >= 3 else rgb
+    if kw.get("out_shape") is not None:  # (bands, h, w) for the bands asked, (h, w) here
+        kw = {**kw, "out_shape": tuple(kw["out_shape"])[-2:]}
+    return np.moveaxis(lut[ds.read(1, **kw)], -1, 0)
 
 
 def data_pixels(bands: np.ndarray, nodata: float | None) -> np.ndarray | None:
-    """(H, W) bool: True where a pixel is data by its values: no band at ``nodata``
-    (a NaN nodata is any NaN) and, in float rasters, every band finite. None when
-    nothing marks a pixel so (no nodata, integer values).
+    """(H, W) bool: True where a pixel is data by its values: not every band at
+    ``nodata`` (a NaN nodata is any NaN) and, in float rasters, every band finite. None
+    when nothing marks a pixel so (no nodata, integer values).
 
     ``bands``: (H, W) or (C, H, W).
     """
@@ -250,7 +260,9 @@ def data_pixels(bands: np.ndarray, nodata: float | None) -> np.ndarray | None:
         return None
     valid = np.all(np.isfinite(b), axis=0) if floating else np.ones(b.shape[1:], bool)
     if nodata is not None and not np.isnan(nodata):
-        valid &= np.all(b != nodata, axis=0)
+        # no data where every band holds it, as GDAL's dataset mask (a dark red pixel of
+        # an RGB ortho with nodata 0 is data)
+        valid &= np.any(b != nodata, axis=0)
     return valid
 
 
@@ -397,7 +409,7 @@ def read_info(path: str | os.PathLike, *, what: str = "raster", require_crs: boo
         count = 3 if _paletted(ds) else ds.count  # as read: a palette expanded to RGB
         info = RasterInfo(path, (ds.height, ds.width), count,
                           "uint8" if _paletted(ds) else ds.dtypes[0], ds.transform,
-                          CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None, ds.nodata,
+                          CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None, _nodata(ds),
                           tuple(int(v) for v in ds.block_shapes[0]), _masked(ds))
     if require_crs and info.crs is None:
         raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
@@ -463,7 +475,7 @@ class RasterWindows:
         self.shape = (ds.height, ds.width)
         self.transform = ds.transform
         self.crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
-        self.nodata = ds.nodata
+        self.nodata = _nodata(ds)
         self.masked = _masked(ds)
         self.pixels_read = 0
 

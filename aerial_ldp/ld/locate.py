@@ -114,7 +114,9 @@ class LDResult:
         What scaled ``covariance``: ``"apriori"`` (the expected errors taken
         as they are), ``"aposteriori"`` (always ``sigma0^2``: ``sigma`` not
         given, paper preset) or ``"variance_factor"`` (``sigma0^2`` because
-        the residuals disagree with the expected errors).
+        the residuals disagree with the expected errors). ``"self_calibration"``: set by
+        :mod:`aerial_ldp.georef.passes` when the pose was adjusted with an uncertain
+        camera (:func:`aerial_ldp.solvers.self_calibration.resection_with_intrinsics`).
     sigma_scale : float
         Robust scale by which the final consensus test widened the expected
         errors (1: the claims held).

@@ -142,13 +142,18 @@ def resection_with_intrinsics(points_world, pixels, sigma, camera: Camera, pose:
         return np.concatenate(rows)
 
     fit = least_squares(residuals, np.zeros(6 + int(free.sum())), x_scale="jac", method="lm")
+    # again from the solution: the Jacobian is then taken at a zero rotation offset, so
+    # p[3:6] is the left perturbation of the solution's own R (the covariance's convention),
+    # not the offset from the start's
+    R0, C0 = unpack(fit.x)[1], unpack(fit.x)[0]
+    fit = least_squares(residuals, np.r_[np.zeros(6), fit.x[6:]], x_scale="jac", method="lm")
     C, R, q = unpack(fit.x)
     J = fit.jac
     n_img = 2 * len(X)
     dof = n_img - 6 - int(free.sum()) + (len(fit.fun) - n_img)  # prior rows count as observations
     s0sq = float(np.sum(fit.fun ** 2) / dof) if dof > 0 else float("nan")
     cov_all = np.linalg.pinv(J.T @ J) * (s0sq if s0sq > 1 else 1.0)
-    # the left-perturbation rotation vector is p[3:6] itself; centre first as in resection
+    # centre first, then the left-perturbation rotation vector, as in resection
     cov = cov_all[:6, :6]
     q_std = np.zeros(7)
     q_std[free] = np.sqrt(np.maximum(np.diag(cov_all)[6:], 0.0))

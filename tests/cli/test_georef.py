@@ -274,7 +274,7 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     assert any("nav_sigma_min_m" in w for w in result["warnings"])
     assert [p["kind"] for p in result["stats"]["passes"]][:2] == ["prior", "pose"]
     # the frame as its own camera: DJI's factory calibration in its XMP (DewarpData), not
-    # the flight's: held exact (--camera-sigma 0 0 0) the pose is 0.45 m off at a few cm of
+    # the flight's: held exact (--camera-sigma exact) the pose is 0.45 m off at a few cm of
     # standard deviation; by default the focal length and principal point are adjusted
     # with it as uncertain, and the standard deviations cover the offset
     own = [a if a != str(real["camera"]) else str(real["frame"]) for a in args]
@@ -291,6 +291,8 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     off, std, result, output = got["exact"]
     assert np.linalg.norm(off) < 0.8 and np.any(np.abs(off) > 3 * std), (off, std)
     assert "camera_fit" not in result["stats"]
+    assert any(w.startswith("camera: DJI factory calibration") and "held exact" in w
+               for w in result["warnings"]), result["warnings"]
     off, std, result, output = got["default"]
     assert np.linalg.norm(off) < 0.8 and np.all(np.abs(off) < 3 * std), (off, std)
     fit = result["stats"]["camera_fit"]

@@ -105,3 +105,25 @@ def test_a_database_records_the_heights_of_its_dem(tmp_path):
     assert plain.meta["height_reference"] == "ellipsoidal"
     assert db.meta["height_reference"] == "EPSG:3855"
     np.testing.assert_allclose(db.xyz, plain.xyz)  # the DEM's own heights, not converted
+
+
+def test_heights_in_feet_are_refused_not_taken_for_metres(scene, tmp_path):
+    # NAVD88 in US survey feet (EPSG:6360), common for US DEMs: the landmarks' heights and
+    # their ENU frame are metres
+    from aerial_ldp.frontend import LandmarkOptions, select_landmarks
+    from aerial_ldp.io.raster import read_raster
+    from tests.frontend._scene import make_scene as make_ortho_scene
+
+    s = make_ortho_scene(tmp_path, size=300)
+    with rasterio.open(s.dem_path) as src:
+        profile, z = src.profile, src.read(1)
+    profile.update(crs=rasterio.crs.CRS.from_user_input("EPSG:32610+6360"))
+    feet = tmp_path / "feet.tif"
+    with rasterio.open(feet, "w", **profile) as dst:
+        dst.write(z / 0.3048006096, 1)
+    with pytest.raises(InputError, match=r"feet.tif`: its heights are in US survey foot "
+                                         r"\(EPSG:6360\); give them in metres"):
+        select_landmarks(read_raster(s.ortho_path), read_raster(feet),
+                         options=LandmarkOptions(count=5, search_radius_m=20.0))
+    with pytest.raises(InputError, match="US survey foot"):
+        _run(scene, tmp_path / "out", dem=feet)

@@ -110,8 +110,6 @@ def test_a_distorted_flight_with_an_approximate_camera_is_adjusted_to_honest_pos
         std = np.array([[r.std[k] for k in "XYZ"] for r in ok])
         got[label] = len(ok), err, std, ok
     n, err, std, _ = got["exact"]
-    print({k: (v[0], np.round(np.linalg.norm(v[1], axis=1), 2).tolist(),
-               np.round(np.abs(v[1] / v[2]).max(axis=1), 1).tolist()) for k, v in got.items()})
     assert np.sum(np.any(np.abs(err) > 3 * std, axis=1)) >= n // 2  # false poses
     n, err, std, ok = got["uncertain"]
     assert n == 8 and np.all(np.abs(err) < 3 * std), (err, std)

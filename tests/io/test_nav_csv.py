@@ -183,6 +183,11 @@ def test_nav_csv_layouts_users_have(tmp_path):
                          + ";".join(["f000.jpg"] + [repr(v).replace(".", ",") for v in
                                                     (lat, lon, h, roll, pitch, heading)])
                          + "\n;;;;;;\n;;;;;;\n"),
+        # and its tab-separated text
+        "excel_eu_tab.txt": ("filename\tlatitude\tlongitude\taltitude\troll\tpitch\tyaw\n"
+                             + "\t".join(["f000.jpg"] + [repr(v).replace(".", ",") for v in
+                                                         (lat, lon, h, roll, pitch, heading)])
+                             + "\n"),
         "trailing_commas.csv": f"filename,latitude,longitude,altitude,roll,pitch,yaw\nf000.jpg,"
                                f"{lat!r},{lon!r},{h!r},{roll},{pitch},{heading}\n,,,,,,\n",
         # Pix4D's image geolocation names, its accuracies read as the sigmas
@@ -205,6 +210,10 @@ def test_nav_csv_layouts_users_have(tmp_path):
         np.testing.assert_allclose(e["hpr_deg"], HPR[0], atol=1e-9, err_msg=p.name)
         if p.name == "pix4d.csv":
             assert e["sigma_center_m"] == [0.05, 0.05, 0.1]
+    # a frame name that looks like a decimal comma keeps its comma
+    named = tmp_path / "named.csv"
+    named.write_text(texts["excel_eu.csv"].replace("f000.jpg", "0001,5"))
+    assert read_nav(named).names == ("0001,5",)
     # no height column: the frame has no height, said when its prior is made
     flat = tmp_path / "flat.csv"
     flat.write_text(f"filename,x,y,roll,pitch,yaw\nf000,{UTM[0][0]},{UTM[0][1]},0,0,10\n")

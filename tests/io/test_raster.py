@@ -117,7 +117,33 @@ def test_data_pixels_marks_nodata_nan_and_nothing_in_integer_rasters():
     rgb = np.zeros((3, 2, 2), np.uint16)
     rgb[0, 0, 0] = 65535
     rgb[:, 1, 1] = 65535
-    # a pixel is no data when any band holds the nodata value
-    np.testing.assert_array_equal(data_pixels(rgb, 65535), [[False, True], [True, False]])
+    # a pixel is no data when every band holds the nodata value (GDAL's dataset mask)
+    np.testing.assert_array_equal(data_pixels(rgb, 65535), [[True, True], [True, False]])
     assert data_pixels(rgb, None) is None
 
+
+
+def test_a_paletted_rasters_nodata_is_its_index_not_a_colour(tmp_path):
+    # index 0 is nodata and white; index 1 pure red: after the expansion to RGB, the
+    # nodata must still be where the index was 0, and red (a channel at 0) data
+    import rasterio
+
+    from aerial_ldp.io.raster import read_info, read_raster, read_window, read_window_mask
+
+    idx = np.ones((40, 30), np.uint8)
+    idx[:10] = 0
+    path = tmp_path / "pal.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=30, height=40, count=1, dtype="uint8",
+                       crs="EPSG:32610", transform=rasterio.Affine(1, 0, 0, 0, -1, 40),
+                       nodata=0, photometric="palette") as dst:
+        dst.write(idx, 1)
+        dst.write_colormap(1, {0: (255, 255, 255, 255), 1: (255, 0, 0, 255)})
+    r = read_raster(path)
+    valid = r.valid()
+    assert not valid[:10].any() and valid[10:].all()
+    info = read_info(path)
+    assert info.count == 3 and info.nodata is None and info.masked
+    np.testing.assert_array_equal(read_window_mask(path, (0, 40), (0, 30)), idx > 0)
+    # a decimated read of the colours (as the ortho's stretch sample takes it)
+    small = read_window(path, (0, 40), (0, 30), bands=3, out_shape=(20, 15))
+    assert small.shape == (3, 20, 15) and tuple(small[:, -1, -1]) == (255, 0, 0)

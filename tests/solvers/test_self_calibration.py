@@ -82,3 +82,24 @@ def test_bad_arguments_are_named():
                                   IntrinsicsPrior(0.01, 5, 0.1))
     with pytest.raises(InputError, match="must match"):
         resection_with_intrinsics(X, uv[:2], sigma, GIVEN, pose, IntrinsicsPrior(0.01))
+
+
+def test_held_exact_it_is_the_space_resection_in_the_same_parameters():
+    # the covariance's convention is resection's: centre, then the left perturbation of
+    # the solution's rotation, whatever the start (0.3 rad off here)
+    from scipy.spatial.transform import Rotation
+
+    from aerial_ldp.solvers.resection import resection
+
+    X, _, _, pose = _problem(3)
+    pin = Camera(1368, 912, 914.0)
+    uv = pin.project(X, pose) + np.random.default_rng(3).normal(0, 0.5, (len(X), 2))
+    sigma = np.full(len(X), 0.6)  # sigma0 below 1: neither covariance is rescaled
+    start = Pose.from_center(Rotation.from_rotvec([0.3, -0.3, 0.3]).as_matrix() @ pose.R,
+                             pose.center + [3.0, -2.0, 4.0])
+    a = resection_with_intrinsics(X, uv, sigma, pin, start, IntrinsicsPrior())
+    b = resection(uv, X, pin, start, sigma=sigma, covariance_scale="apriori")
+    assert a.sigma0 < 1
+    np.testing.assert_allclose(a.pose.center, b.pose.center, atol=1e-5)
+    np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-4,
+                               atol=1e-6 * np.abs(b.covariance).max())

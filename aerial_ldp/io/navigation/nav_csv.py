@@ -143,9 +143,10 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int], list[
     # with a comma-separated `# PhotoID, X, Y, ...`)
     sample = "\n".join([s for _, s in rest[:50]] or [head])
     try:
-        if ";" in head and "," not in head:
-            # a semicolon header (Excel's CSV where the decimal mark is a comma): its rows'
-            # decimal commas would have the sniffer take the comma for the delimiter
+        if "," not in head and any(c in head for c in ";\t"):
+            # a semicolon or tab header (Excel's CSV or tab-separated text where the decimal
+            # mark is a comma): its rows' decimal commas would have the sniffer take the
+            # comma for the delimiter
             raise csv.Error("the header's delimiter")
         dialect = csv.Sniffer().sniff(sample, delimiters=_DELIMITERS)
     except csv.Error:  # rows of unequal length (reported below, with their line): the header's
@@ -163,14 +164,17 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]], list[int], list[
                      if f.strip() or dialect.delimiter != " "]
             if len(names) != len(first):  # a header with a delimiter of its own
                 names = [_canonical(n) for n in re.split(r"\s*[,;:\t]\s*|\s+", head) if n]
+        numeric = {i for i, n in enumerate(names) if n not in _NAME_KEYS and n != _CAMERA}
         for number, line in rest:
             fields = [f.strip() for f in next(csv.reader([line.strip()], dialect=dialect))]
             if dialect.delimiter == " ":
                 fields = [f for f in fields if f]  # runs of spaces align the columns
             if not any(fields):  # a spreadsheet's empty row (",,,,"): a blank line
                 continue
-            if dialect.delimiter != ",":  # decimal commas ("24,68027804"), Excel's in Europe
-                fields = [f.replace(",", ".") if _DECIMAL_COMMA.match(f) else f for f in fields]
+            if dialect.delimiter != ",":  # decimal commas ("24,68027804"), Excel's in Europe,
+                # in the numbers' columns (a frame named "0001,5" keeps its name)
+                fields = [f.replace(",", ".") if i in numeric and _DECIMAL_COMMA.match(f) else f
+                          for i, f in enumerate(fields)]
             if len(fields) != len(names):
                 raise DataFileError(f"`{path}` line {number}: {len(fields)} fields, the header "
                                     f"names {len(names)} ({', '.join(names)})")
