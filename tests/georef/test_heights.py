@@ -37,13 +37,18 @@ def _run(scene, out, *, landmarks=None, dem=None, nav=None):
                         options=GeorefOptions(matcher=MATCHER, write_ortho=False))
 
 
-def _egm96_dem(scene, path):
-    with rasterio.open(scene.dem) as src:
+def _retagged(dem, path, crs, scale=1.0):
+    """``dem`` written again at ``path`` under ``crs`` (its heights times ``scale``)."""
+    with rasterio.open(dem) as src:
         profile, z = src.profile, src.read(1)
-    profile.update(crs=rasterio.crs.CRS.from_user_input("EPSG:32610+5773"))
+    profile.update(crs=rasterio.crs.CRS.from_user_input(crs))
     with rasterio.open(path, "w", **profile) as dst:
-        dst.write(z, 1)
+        dst.write(z * scale, 1)
     return path
+
+
+def _egm96_dem(scene, path):
+    return _retagged(scene.dem, path, "EPSG:32610+5773")
 
 
 def test_the_results_say_which_heights_their_centres_are_in(scene, tmp_path):
@@ -93,12 +98,7 @@ def test_a_database_records_the_heights_of_its_dem(tmp_path):
     from tests.frontend._scene import make_scene as make_ortho_scene
 
     s = make_ortho_scene(tmp_path, size=300)
-    with rasterio.open(s.dem_path) as src:
-        profile, z = src.profile, src.read(1)
-    profile.update(crs=rasterio.crs.CRS.from_user_input("EPSG:32610+3855"))
-    dem = tmp_path / "egm2008.tif"
-    with rasterio.open(dem, "w", **profile) as dst:
-        dst.write(z, 1)
+    dem = _retagged(s.dem_path, tmp_path / "egm2008.tif", "EPSG:32610+3855")
     opt = LandmarkOptions(count=5, search_radius_m=20.0)
     plain = select_landmarks(read_raster(s.ortho_path), read_raster(s.dem_path), options=opt)
     db = select_landmarks(read_raster(s.ortho_path), read_raster(dem), options=opt)
@@ -115,12 +115,7 @@ def test_heights_in_feet_are_refused_not_taken_for_metres(scene, tmp_path):
     from tests.frontend._scene import make_scene as make_ortho_scene
 
     s = make_ortho_scene(tmp_path, size=300)
-    with rasterio.open(s.dem_path) as src:
-        profile, z = src.profile, src.read(1)
-    profile.update(crs=rasterio.crs.CRS.from_user_input("EPSG:32610+6360"))
-    feet = tmp_path / "feet.tif"
-    with rasterio.open(feet, "w", **profile) as dst:
-        dst.write(z / 0.3048006096, 1)
+    feet = _retagged(s.dem_path, tmp_path / "feet.tif", "EPSG:32610+6360", 1 / 0.3048006096)
     with pytest.raises(InputError, match=r"feet.tif`: its heights are in US survey foot "
                                          r"\(EPSG:6360\); give them in metres"):
         select_landmarks(read_raster(s.ortho_path), read_raster(feet),
