@@ -23,6 +23,7 @@ from scipy.spatial import cKDTree
 
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
+from aerial_ldp.frontend.grey_levels import stretch_of, to_gray_u8
 from aerial_ldp.frontend.peaks import second_peak_ratio
 from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.frontend.stability import permanence
@@ -394,30 +395,6 @@ def cut_chips(window: np.ndarray, origin: tuple[int, int], cols: np.ndarray, row
         return np.zeros((0, chip_px, chip_px), window.dtype)
     windows = np.lib.stride_tricks.sliding_window_view(window, (chip_px, chip_px))
     return windows[rows - origin[0] - half, cols - origin[1] - half]
-
-
-def to_gray_u8(data: np.ndarray, lo_hi: tuple[float, float] | None) -> np.ndarray:
-    """uint8 grey levels: as they are, or stretched from ``lo_hi`` (the ortho's 0.5 / 99.5 %);
-    NaN (no data) becomes 0."""
-    if lo_hi is None:
-        return np.asarray(data)
-    lo, hi = lo_hi
-    g = np.clip((data - lo) * (255.0 / max(hi - lo, 1e-9)), 0, 255)
-    return np.nan_to_num(g, nan=0.0).astype(np.uint8)
-
-
-def stretch_of(sample: np.ndarray, valid: np.ndarray | None = None
-               ) -> tuple[float, float] | None:
-    """Grey stretch of a non-uint8 ortho from a decimated sample of it (None for uint8),
-    over its data pixels only (``valid``, and finite values)."""
-    if sample.dtype == np.uint8:
-        return None
-    values = np.asarray(sample if valid is None else sample[valid], dtype=float)
-    values = values[np.isfinite(values)]
-    if values.size == 0:
-        return 0.0, 1.0  # no data in the sample: nothing to stretch
-    lo, hi = np.percentile(values, [0.5, 99.5])
-    return float(lo), float(hi)
 
 
 def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float | None = None,

@@ -26,6 +26,8 @@ from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import DataFileError, InputError
+from aerial_ldp.io.raster_pixels import (data_pixels, has_mask, is_paletted, nodata_of,
+                                       read_pixels)
 
 __all__ = ["Raster", "RasterBands", "RasterInfo", "RasterWindows", "data_pixels", "open_windows",
            "read_bands", "read_raster", "read_frame",
@@ -191,79 +193,16 @@ def read_bands(path: str | os.PathLike, *, what: str = "raster", max_bands: int 
     """
     path = os.fspath(path)
     with _opened(path, what) as ds:
-        count = (3 if _paletted(ds) else ds.count) if max_bands is None else \
+        count = (3 if is_paletted(ds) else ds.count) if max_bands is None else \
             min(ds.count, max_bands)
-        bands = _read(ds, count, what)
+        bands = read_pixels(ds, count, what)
         transform = ds.transform
         crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
-        nodata = _nodata(ds)
-        mask = ds.dataset_mask() > 0 if _masked(ds) else None
+        nodata = nodata_of(ds)
+        mask = ds.dataset_mask() > 0 if has_mask(ds) else None
     if require_crs and crs is None:
         raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
     return RasterBands(bands, transform, crs, nodata, path, mask)
-
-
-def _masked(ds) -> bool:
-    """The open dataset has an alpha band or a mask band (beyond a nodata value)."""
-    from rasterio.enums import MaskFlags
-
-    flags = set(ds.mask_flag_enums[0]) if ds.count else set()
-    # a paletted file's nodata is a colour index: its mask (GDAL's, from the index) says
-    # where there is no data, its expanded RGB cannot
-    return bool(flags & {MaskFlags.alpha, MaskFlags.per_dataset}) or (
-        _paletted(ds) and ds.nodata is not None)
-
-
-def _nodata(ds):
-    """The band's nodata value as the pixels are read (None for a paletted file: its nodata
-    is an index, honoured through :func:`_masked`'s mask)."""
-    return None if _paletted(ds) else ds.nodata
-
-
-def _paletted(ds) -> bool:
-    """Band 1 holds indices into a colour table (a paletted GeoTIFF, PNG or GIF)."""
-    from rasterio.enums import ColorInterp
-
-    return ds.count == 1 and ds.colorinterp[0] == ColorInterp.palette
-
-
-def _read(ds, count: int, what: str, **kw) -> np.ndarray:
-    """(count, h, w) of bands 1..count; a paletted band expanded through its colour table
-    to RGB (its indices are no grey levels): always 3 bands, whatever ``count``. A DEM's
-    palette is refused: colour indices are no heights. The table's alpha is not read."""
-    if not _paletted(ds):
-        return ds.read(list(range(1, count + 1)), **kw)
-    if what == "DEM":
-        raise DataFileError(f"DEM file {ds.name!r} is paletted: its values are colour indices, "
-                            "not heights")
-    table = ds.colormap(1)
-    lut = np.zeros((256 if ds.dtypes[0] == "uint8" else 65536, 3), np.uint8)
-    for index, rgba in table.items():
-        if index < len(lut):
-            lut[index] = rgba[:3]
-    if kw.get("out_shape") is not None:  # (bands, h, w) for the bands asked, (h, w) here
-        kw = {**kw, "out_shape": tuple(kw["out_shape"])[-2:]}
-    return np.moveaxis(lut[ds.read(1, **kw)], -1, 0)
-
-
-def data_pixels(bands: np.ndarray, nodata: float | None) -> np.ndarray | None:
-    """(H, W) bool: True where a pixel is data by its values: not every band at
-    ``nodata`` (a NaN nodata is any NaN) and, in float rasters, every band finite. None
-    when nothing marks a pixel so (no nodata, integer values).
-
-    ``bands``: (H, W) or (C, H, W).
-    """
-    b = np.asarray(bands)
-    b = b[None] if b.ndim == 2 else b
-    floating = np.issubdtype(b.dtype, np.floating)
-    if nodata is None and not floating:
-        return None
-    valid = np.all(np.isfinite(b), axis=0) if floating else np.ones(b.shape[1:], bool)
-    if nodata is not None and not np.isnan(nodata):
-        # no data where every band holds it, as GDAL's dataset mask (a dark red pixel of
-        # an RGB ortho with nodata 0 is data)
-        valid &= np.any(b != nodata, axis=0)
-    return valid
 
 
 def read_raster(path: str | os.PathLike, *, what: str = "raster",
@@ -308,7 +247,7 @@ def read_frame_bands(path: str | os.PathLike, camera: Camera | None = None) -> n
     """
     path = os.fspath(path)
     with _opened(path, "frame") as ds:
-        bands = _read(ds, ds.count, "frame")
+        bands = read_pixels(ds, ds.count, "frame")
         orientation = ds.tags().get("EXIF_Orientation", "1")  # GDAL's JPEG driver
         driver = ds.driver
     orientation = int(orientation) if str(orientation).strip().isdigit() else 1
@@ -406,11 +345,11 @@ def read_info(path: str | os.PathLike, *, what: str = "raster", require_crs: boo
     """The header of a raster (errors as :func:`read_bands`)."""
     path = os.fspath(path)
     with _opened(path, what) as ds:
-        count = 3 if _paletted(ds) else ds.count  # as read: a palette expanded to RGB
+        count = 3 if is_paletted(ds) else ds.count  # as read: a palette expanded to RGB
         info = RasterInfo(path, (ds.height, ds.width), count,
-                          "uint8" if _paletted(ds) else ds.dtypes[0], ds.transform,
-                          CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None, _nodata(ds),
-                          tuple(int(v) for v in ds.block_shapes[0]), _masked(ds))
+                          "uint8" if is_paletted(ds) else ds.dtypes[0], ds.transform,
+                          CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None, nodata_of(ds),
+                          tuple(int(v) for v in ds.block_shapes[0]), has_mask(ds))
     if require_crs and info.crs is None:
         raise InputError(f"{what} file {path!r} has no CRS; georeference it first")
     return info
@@ -433,7 +372,7 @@ def read_window(path: str | os.PathLike, rows: tuple[int, int], cols: tuple[int,
     cache = {} if out_shape is None else {"GDAL_CACHEMAX": 64}
     with rasterio.Env(**cache), _opened(os.fspath(path), what) as ds:
         shape = None if out_shape is None else (bands, *out_shape)
-        return _read(ds, bands, what, window=window, out_shape=shape)
+        return read_pixels(ds, bands, what, window=window, out_shape=shape)
 
 
 def read_window_mask(path: str | os.PathLike, rows: tuple[int, int], cols: tuple[int, int], *,
@@ -475,8 +414,8 @@ class RasterWindows:
         self.shape = (ds.height, ds.width)
         self.transform = ds.transform
         self.crs = CRS.from_user_input(ds.crs.to_wkt()) if ds.crs else None
-        self.nodata = _nodata(ds)
-        self.masked = _masked(ds)
+        self.nodata = nodata_of(ds)
+        self.masked = has_mask(ds)
         self.pixels_read = 0
 
     def valid_window(self, rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray | None:
@@ -498,7 +437,7 @@ class RasterWindows:
         r0, r1 = max(int(rows[0]), 0), min(int(rows[1]), self.shape[0])
         c0, c1 = max(int(cols[0]), 0), min(int(cols[1]), self.shape[1])
         try:
-            bands = _read(self._ds, self._ds.count, self._what,
+            bands = read_pixels(self._ds, self._ds.count, self._what,
                           window=Window(c0, r0, max(c1 - c0, 0), max(r1 - r0, 0)))
         except (RasterioError, OSError, ValueError) as error:
             raise DataFileError(f"{self._what} file {self.path!r} is corrupt or unreadable: "
