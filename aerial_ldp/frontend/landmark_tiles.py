@@ -47,6 +47,7 @@ from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend import landmarks as sel
 from aerial_ldp.frontend import terrain
 from aerial_ldp.frontend.database import LandmarkDatabase
+from aerial_ldp.frontend.grey_levels import stretch_of, to_gray_u8
 from aerial_ldp.frontend.resolution import blur_sigma_px
 from aerial_ldp.geo.crs import ground_pixel_m, require_metre_heights
 from aerial_ldp.geo.dem import check_dem_nodata
@@ -116,7 +117,7 @@ class OrthoSource:
                 mask = read_window_mask(info.path, (0, info.shape[0]), (0, info.shape[1]),
                                         what="ortho", out_shape=out_shape)
                 valid = mask if valid is None else valid & mask
-            stretch = sel.stretch_of(to_gray(sample), valid)
+            stretch = stretch_of(to_gray(sample), valid)
         return cls(info.path, info.shape, info.transform, info.crs.to_wkt(), info.block, bands,
                    stretch, info.nodata, info.masked)
 
@@ -143,7 +144,7 @@ class OrthoSource:
         (h, w, 3) (None for a grey ortho).
         """
         data = read_window(self.path, (r0, r1), (c0, c1), bands=self.bands, what="ortho")
-        grey = np.ascontiguousarray(sel.to_gray_u8(to_gray(data), self.stretch))
+        grey = np.ascontiguousarray(to_gray_u8(to_gray(data), self.stretch))
         if not with_bands:
             return grey
         valid = data_pixels(data, self.nodata)
@@ -370,9 +371,10 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         raise InputError("give a `dem` or a flat `height`")
     if dem is not None and not os.path.exists(dem):
         raise DataFileError(f"DEM file {os.fspath(dem)!r} does not exist")
+    dem_info = None if dem is None else read_info(dem, what="DEM")
     if dem is not None:
-        check_dem_nodata(dem, dem_nodata)
-        require_metre_heights(read_info(dem, what="DEM").crs, f"DEM `{dem}`")
+        check_dem_nodata(dem, dem_nodata, info=dem_info)
+        require_metre_heights(dem_info.crs, f"DEM `{dem}`")
     map_tiles = map_tiles or serial_map
     src = OrthoSource.open(ortho)
     out = Path(out)
@@ -396,8 +398,8 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
     found = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     terrain.check_dem_covers(found, dem, src.path)
     if dem is not None:
-        info = read_info(dem, what="DEM")
-        terrain.warn_coarse_dem(dem, info.transform, info.crs, info.shape, src.gsd_m, options)
+        terrain.warn_coarse_dem(dem, dem_info.transform, dem_info.crs, dem_info.shape,
+                                src.gsd_m, options)
     counts: dict = {}
     pick = sel.choose_landmarks(found, src.shape, options, src.gsd_m, counts)
     chosen = {k: v[pick] for k, v in found.items()}
@@ -429,7 +431,7 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         sel.database_meta(src.path, dem, options,
                           float(np.nanmedian(blurs)) if np.isfinite(blurs).any() else np.nan,
                           dropped, counts,
-                          dem_crs=None if dem is None else read_info(dem, what="DEM").crs))
+                          dem_crs=None if dem is None else dem_info.crs))
     path = db.save(out)
     del db, chips
     shutil.rmtree(work)

@@ -109,17 +109,18 @@ def _refuse_untagged_markers(path: Path, heights: np.ndarray) -> None:
             f"{marker:g}) or tag the file")
 
 
-def check_dem_nodata(path, nodata: float | None = None) -> None:
+def check_dem_nodata(path, nodata: float | None = None, *, info=None) -> None:
     """Refuse a DEM file that tags no nodata but holds a common marker (:class:`Dem`'s
     rule, for readers that take it by windows), read block by block.
 
-    ``nodata``: the caller's value for such a file (then nothing is refused).
+    ``nodata``: the caller's value for such a file (then nothing is refused);
+    ``info``: its :class:`~aerial_ldp.io.raster.RasterInfo`, if the caller has read it.
     """
     import rasterio
 
     from aerial_ldp.io.raster import read_info
 
-    info = read_info(path, what="DEM")
+    info = info or read_info(path, what="DEM")
     if info.nodata is not None or nodata is not None:
         return
     with rasterio.open(path) as ds:

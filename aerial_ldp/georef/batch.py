@@ -175,9 +175,9 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     landmarks = _absolute(landmarks)
     nav = None if nav is None else _absolute(nav)
     dem = None if dem is None else _absolute(dem)
-    caveat, sigma = "", {}
-    if isinstance(camera, Camera):
-        cam = camera
+    caveat = ""
+    if isinstance(camera, Camera):  # a Camera object: exact unless the options say otherwise
+        cam, sigma = camera, dict(options.camera_sigma or {})
     else:
         source = read_camera_file(_absolute(camera))
         sigma = camera_sigma_of(source) if options.camera_sigma is None else \
@@ -207,8 +207,6 @@ def _inputs(landmarks, camera, nav, frames, dem, options: GeorefOptions):
     _check_overlap(entries, database, navigation.source, landmarks)
     if dem is not None:
         load_dem(str(dem), crs_wkt, options.dem_nodata, heights)
-    if options.camera_sigma is not None and isinstance(camera, Camera):
-        sigma = dict(options.camera_sigma)
     if dem is None:
         warnings.warn("no DEM (--dem, or the one the database was built from): the frames get "
                       "no footprint and no ortho", AerialLDPWarning, stacklevel=3)

@@ -304,7 +304,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     # the adjusted one and what is left of its uncertainty; the result's own adjustment
     # (below) ties it to the given camera again
     cam, cam_sigma = camera, camera_sigma if camera_sigma else None
-    pass_fit = None  # the last pass's adjustment of the camera
+    pass_fit = adjusted = None  # the last pass's adjustment of the camera, and its pose
     ld = timed("ransac_ld", _solve, matches, cam, rng, pose_prior, locate_options, cam_sigma)
     passes.append(_note(kind, matches, ld))
     confirmed = not wide
@@ -316,6 +316,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
                                        camera_sigma, pose_prior)
             if fit is not None:
                 ld, cam, cam_sigma, pass_fit = refined, cam2, _posterior(fit), fit
+                adjusted = ld
         if not _agrees(ld, prior):
             if ld is not None and ld.ok:
                 passes[-1]["not_taken"] = "pose outside the navigation prior's 99.9 % region"
@@ -352,7 +353,11 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     # the camera of the pose: the final adjustment's; if that fails (or the pose is weak),
     # the one the last pass solved with, adjusted by an earlier pass or the given one
     used, fit = cam, None if pass_fit is None else {**pass_fit, "final": False}
-    if camera_sigma and ld is not None and ld.ok and not ld.weak:
+    if ld is adjusted and adjusted is not None:
+        # the last pass ended on its own adjustment (tied to the given camera, as the
+        # final one): it is the final one
+        fit = {**pass_fit, "final": True}
+    elif camera_sigma and ld is not None and ld.ok and not ld.weak:
         ld2, cam2, fit2 = timed("ransac_ld", _with_camera_sigma, ld, matches, camera,
                                 camera_sigma, pose_prior)
         if fit2 is not None:

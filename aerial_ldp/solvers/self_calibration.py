@@ -145,7 +145,7 @@ def resection_with_intrinsics(points_world, pixels, sigma, camera: Camera, pose:
     # again from the solution: the Jacobian is then taken at a zero rotation offset, so
     # p[3:6] is the left perturbation of the solution's own R (the covariance's convention),
     # not the offset from the start's
-    R0, C0 = unpack(fit.x)[1], unpack(fit.x)[0]
+    C0, R0, _ = unpack(fit.x)
     fit = least_squares(residuals, np.r_[np.zeros(6), fit.x[6:]], x_scale="jac", method="lm")
     C, R, q = unpack(fit.x)
     J = fit.jac
