@@ -19,7 +19,10 @@ Two on-disk layouts, chosen by the file name (docs/frontend.md):
     per chip pixel), ``chip_affine`` (3 x 3, maps chip pixel ``(u, v, 1)``,
     corner origin, to CRS ``(x, y, height)`` on the local terrain plane),
     ``texture`` (minimum-eigenvalue corner response), ``uniqueness``
-    (1 - second / best autocorrelation peak within the search radius).
+    (1 - second / best autocorrelation peak within the search radius),
+    ``height_sigma_m`` (the standard deviation of the landmark's height: the
+    DEM's stated accuracy with its roughness under the feature; absent in
+    older databases, read as 0).
     A top-level ``"aerial_ldp"`` member records the format name, version
     and the chip archive's file name.
 ``NAME.chips.npz``
@@ -102,6 +105,13 @@ class LandmarkDatabase:
         CRS units per chip pixel.
     texture, uniqueness : (N,) arrays
         Selection scores (see :mod:`aerial_ldp.frontend.landmarks`).
+    meta : dict
+        The database's metadata (sources, options; ``ortho_sigma_m``: the
+        reference ortho's stated horizontal accuracy, m).
+    height_sigma_m : (N,) array, optional
+        Standard deviation of each landmark's height, m (default 0): how well
+        the DEM gives the height of the feature the chip shows
+        (:mod:`aerial_ldp.frontend.control`).
     """
 
     ids: np.ndarray
@@ -113,6 +123,7 @@ class LandmarkDatabase:
     texture: np.ndarray
     uniqueness: np.ndarray
     meta: dict = field(default_factory=dict)
+    height_sigma_m: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.crs is None:
@@ -134,7 +145,9 @@ class LandmarkDatabase:
         object.__setattr__(self, "xyz", xyz)
         object.__setattr__(self, "chips", chips)
         object.__setattr__(self, "chip_affine", affine)
-        for name in ("chip_gsd", "texture", "uniqueness"):
+        if self.height_sigma_m is None:
+            object.__setattr__(self, "height_sigma_m", np.zeros(n))
+        for name in ("chip_gsd", "texture", "uniqueness", "height_sigma_m"):
             arr = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (n,)).copy()
             object.__setattr__(self, name, arr)
 
@@ -151,6 +164,7 @@ class LandmarkDatabase:
         return LandmarkDatabase(
             self.ids[idx], self.xyz[idx], self.crs, self.chips[idx], self.chip_affine[idx],
             self.chip_gsd[idx], self.texture[idx], self.uniqueness[idx], dict(self.meta),
+            self.height_sigma_m[idx],
         )
 
     def points_enu(self, frame: LocalFrame) -> np.ndarray:
@@ -188,7 +202,7 @@ class LandmarkDatabase:
         if target == self.crs or len(self) == 0:
             return LandmarkDatabase(self.ids, self.xyz, target if len(self) == 0 else self.crs,
                                     self.chips, self.chip_affine, self.chip_gsd, self.texture,
-                                    self.uniqueness, dict(self.meta))
+                                    self.uniqueness, dict(self.meta), self.height_sigma_m)
         n, c = len(self), self.chip_px / 2.0
         step = max(c, 1.0)
         uv1 = np.array([[c, c, 1.0], [c + step, c, 1.0], [c, c + step, 1.0]])
@@ -201,7 +215,8 @@ class LandmarkDatabase:
         xyz = self._in_crs(target, self.xyz)
         gsd = np.sqrt(np.abs(a_u[:, 0] * a_v[:, 1] - a_u[:, 1] * a_v[:, 0]))
         return LandmarkDatabase(self.ids, xyz, target, self.chips, affine, gsd,
-                                self.texture, self.uniqueness, dict(self.meta))
+                                self.texture, self.uniqueness, dict(self.meta),
+                                self.height_sigma_m)
 
     # -- files -------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
@@ -227,11 +242,12 @@ class LandmarkDatabase:
                     "chip_affine": a.tolist(),
                     "texture": float(t),
                     "uniqueness": float(u),
+                    "height_sigma_m": float(hs),
                 },
             }
-            for k, (i, xyz, g, a, t, u) in enumerate(zip(
+            for k, (i, xyz, g, a, t, u, hs) in enumerate(zip(
                 self.ids, self.xyz, self.chip_gsd, self.chip_affine, self.texture,
-                self.uniqueness, strict=True))
+                self.uniqueness, self.height_sigma_m, strict=True))
         ]
         doc = {
             "type": "FeatureCollection",
@@ -270,9 +286,9 @@ class LandmarkDatabase:
         geometry = np.array([raw[k * size:(k + 1) * size] for k in range(n)], dtype=object)
         affine = self.chip_affine.reshape(n, 9)
         fields = ["id", "chip_index", "height", "chip_gsd", "texture", "uniqueness",
-                  *_AFFINE_COLUMNS]
+                  "height_sigma_m", *_AFFINE_COLUMNS]
         data = [self.ids.astype(object), np.arange(n, dtype=np.int64), self.xyz[:, 2],
-                self.chip_gsd, self.texture, self.uniqueness, *affine.T]
+                self.chip_gsd, self.texture, self.uniqueness, self.height_sigma_m, *affine.T]
         with atomic_path(chips_path) as tmp:
             store = np.lib.format.open_memmap(tmp, mode="w+", dtype=self.chips.dtype,
                                               shape=(n, self.chip_px, self.chip_px))
@@ -373,8 +389,12 @@ class LandmarkDatabase:
         affine = np.column_stack([col[c] for c in _AFFINE_COLUMNS]).reshape(-1, 3, 3)
         extra = {k: v for k, v in meta.items()
                  if k not in ("format", "version", "chips", "chip_px", "count", "crs_wkt")}
+        # databases written before the landmarks' height sigma: 0, the DEM taken as exact
+        height_sigma = (values[fields.index("height_sigma_m")] if "height_sigma_m" in fields
+                        else np.zeros(n))
         return cls(np.asarray(col["id"]).astype(str), xyz, db_crs, chips, affine,
-                   col["chip_gsd"], col["texture"], col["uniqueness"], extra)
+                   col["chip_gsd"], col["texture"], col["uniqueness"], extra,
+                   np.asarray(height_sigma, dtype=float))
 
     @classmethod
     def _load_geojson(cls, path) -> "LandmarkDatabase":
@@ -413,6 +433,8 @@ class LandmarkDatabase:
             index = np.array([f["properties"]["chip_index"] for f in feats], dtype=int)
             props = {k: np.array([f["properties"][k] for f in feats], dtype=float)
                      for k in ("chip_gsd", "texture", "uniqueness")}
+            height_sigma = np.array([f["properties"].get("height_sigma_m", 0.0) for f in feats],
+                                    dtype=float)
             affine = np.array([f["properties"]["chip_affine"] for f in feats],
                               dtype=float).reshape(-1, 3, 3)
         except (KeyError, TypeError, ValueError) as error:
@@ -425,7 +447,7 @@ class LandmarkDatabase:
         extra = {k: v for k, v in meta.items()
                  if k not in ("format", "version", "chips", "chip_px", "crs_wkt")}
         return cls(ids, xyz, db_crs, chips[index] if len(index) else chips[:0], affine,
-                   props["chip_gsd"], props["texture"], props["uniqueness"], extra)
+                   props["chip_gsd"], props["texture"], props["uniqueness"], extra, height_sigma)
 
 
 def read_database_meta(path) -> dict:

@@ -265,7 +265,8 @@ def detect_tile(job: TileJob) -> str:
         dem = _dem_window(job.dem, x, y, crs, 0.75 * opt.chip_px * src.gsd, job.dem_nodata)
     if job.dem is not None and dem is None:
         n = len(found["col"])
-        found.update({k: np.full(n, np.nan) for k in ("x", "y", "z", "zx", "zy", "relief")})
+        found.update({k: np.full(n, np.nan) for k in ("x", "y", "z", "zx", "zy", "relief",
+                                                    "roughness")})
     else:
         found.update(terrain.candidate_terrain(found["col"], found["row"], src.transform, crs,
                                                src.gsd, dem, job.height, opt,
@@ -431,7 +432,8 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         sel.database_meta(src.path, dem, options,
                           float(np.nanmedian(blurs)) if np.isfinite(blurs).any() else np.nan,
                           dropped, counts,
-                          dem_crs=None if dem is None else dem_info.crs))
+                          dem_crs=None if dem is None else dem_info.crs),
+        sel.height_sigma_of(chosen, options))
     path = db.save(out)
     del db, chips
     shutil.rmtree(work)

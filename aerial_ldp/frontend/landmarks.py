@@ -15,14 +15,13 @@ Fischler & Bolles (1981), Sec. IV.E (landmarks located by cross correlation).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
+from aerial_ldp.frontend.landmark_options import LandmarkOptions
 from aerial_ldp.frontend.grey_levels import stretch_of, to_gray_u8
 from aerial_ldp.frontend.peaks import second_peak_ratio
 from aerial_ldp.frontend.resolution import blur_sigma_px
@@ -35,78 +34,7 @@ from aerial_ldp.io.raster import Raster
 __all__ = ["LandmarkOptions", "select_landmarks", "corner_response", "detect_window",
            "candidate_scores", "accept_candidates", "rule_failures", "choose_landmarks",
            "candidate_counts", "cut_chips", "to_gray_u8", "stretch_of", "select_halo_px",
-           "database_meta", "no_candidates", "add_counts", "nms_cell_px"]
-
-
-@dataclass(frozen=True)
-class LandmarkOptions:
-    """How landmarks are chosen.
-
-    Parameters
-    ----------
-    count : int
-        Landmarks wanted (fewer when the ortho has fewer good points).
-    chip_px : int
-        Side of the stored chip (ortho pixels); it must cover the matcher's
-        coarse template after warping (docs/frontend.md).
-    feature_px : int
-        Side of the patch whose texture and uniqueness are tested.
-    search_radius_m : float
-        Radius (CRS units) within which a landmark must be unambiguous.
-    max_ambiguity : float
-        Reject a candidate whose best off-peak autocorrelation maximum in the
-        search radius exceeds this (NCC units, the main peak being 1).
-    min_distance_px : int
-        Minimum spacing of landmarks (ortho pixels); half of it is the side of
-        the cells of which only the strongest corner is a candidate.
-    quality : float
-        Corner response relative to the strongest candidate below which
-        candidates are dropped (as ``cv2.goodFeaturesToTrack``'s ``qualityLevel``).
-    max_relief_m : float or None
-        Reject candidates whose terrain over the feature patch departs from a
-        plane by more than this (roof edges, walls in the DEM): the matcher
-        warps a chip as a plane, so only near-planar patches are located
-        exactly. None: 3 ortho pixels (1.5 m at 0.5 m; what matters is the
-        parallax in pixels, so a 5 m ortho of mountains may depart by 15 m).
-    permanent : bool
-        Keep only candidates that look permanent
-        (:func:`aerial_ldp.frontend.stability.permanence`: the corner survives
-        a 4x coarser scale, the patch is not mostly shadow nor, with colour,
-        vegetation), for matching frames of another date.
-    candidates_per_cell : int
-        How many of the strongest candidates of each spread cell (the ortho
-        cut into about ``count`` cells) are tested for uniqueness and relief.
-    tile_px : int
-        Side of the tiles the ortho is read and processed in (rounded up to
-        the ortho's own blocks); memory is bounded by this, not the ortho.
-    """
-
-    count: int = 100
-    chip_px: int = 129
-    feature_px: int = 41
-    search_radius_m: float = 60.0
-    max_ambiguity: float = 0.7
-    min_distance_px: int = 40
-    quality: float = 0.02
-    max_relief_m: float | None = None
-    permanent: bool = False
-    candidates_per_cell: int = 24
-    tile_px: int = 2048
-
-    def __post_init__(self) -> None:
-        for name in ("count", "chip_px", "feature_px", "min_distance_px", "candidates_per_cell",
-                     "tile_px"):
-            if int(getattr(self, name)) < 1:
-                raise InputError(f"`{name}` must be a positive integer")
-        if self.chip_px % 2 == 0:
-            # an even chip centred on a pixel centre would be off by half a pixel
-            raise InputError("`chip_px` must be odd")
-        if self.feature_px > self.chip_px:
-            raise InputError("`feature_px` must not exceed `chip_px`")
-        if not 0 < self.max_ambiguity <= 1:
-            raise InputError("`max_ambiguity` must be in (0, 1]")
-        if not self.search_radius_m > 0:
-            raise InputError("`search_radius_m` must be positive")
+           "database_meta", "height_sigma_of", "no_candidates", "add_counts", "nms_cell_px"]
 
 
 def corner_response(gray: np.ndarray) -> np.ndarray:
@@ -468,7 +396,14 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
         np.full(len(pick), gsd), sel["texture"], sel["uniqueness"],
         database_meta(ortho.path, None if dem is None else dem.path, options,
                       blur_sigma_px(gray, mask=valid), dropped, counts,
-                      dem_crs=None if dem is None else dem.crs))
+                      dem_crs=None if dem is None else dem.crs),
+        height_sigma_of(sel, options))
+
+
+def height_sigma_of(chosen: dict, options: LandmarkOptions) -> np.ndarray:
+    """(N,) each landmark's height standard deviation, m: the DEM's stated
+    accuracy and its roughness under the feature (:func:`candidate_terrain`)."""
+    return np.hypot(options.dem_sigma_m, chosen["roughness"])
 
 
 def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float,
@@ -485,6 +420,8 @@ def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float
             # the heights are the DEM's own: georef brings the navigation's into them
             "height_reference": height_label(None if dem_crs is None else vertical_of(dem_crs)),
             "search_radius_m": options.search_radius_m,
+            # the stated accuracies of the sources (frontend/control.py)
+            "ortho_sigma_m": options.ortho_sigma_m, "dem_sigma_m": options.dem_sigma_m,
             # the ortho's effective blur (px), for match_resolution
             "reference_blur_px": _finite_or_none(blur_px),
             **({"impermanent_rejected": dropped} if options.permanent else {}),

@@ -36,6 +36,7 @@ from aerial_ldp.frontend.match_options import MatchOptions
 # the peak grading lives in its own module; its names stay importable from here
 from aerial_ldp.frontend.peaks import second_peak_ratio, subpixel_peaks
 from aerial_ldp.frontend.predict import NavPrior, predict
+from aerial_ldp.frontend.control import control_sigma_px
 from aerial_ldp.frontend.resolution import BlurPlan, blur_sigma_px, matching_blur
 from aerial_ldp.frontend.warp import frame_from_chip
 from aerial_ldp.geo.frame import LocalFrame
@@ -56,7 +57,9 @@ class Matches:
     pixels : (M, 2) array
         Measured image x, y (package pixel convention).
     sigma_px : (M,) array
-        Expected error of each measured position (px).
+        Expected error of each measured position (px): the correlation's own
+        and the landmark's ground uncertainty seen from the frame
+        (``control_sigma_px``), in quadrature.
     score : (M,) array
         Peak NCC.
     ambiguity : (M,) array
@@ -69,6 +72,9 @@ class Matches:
         Best score each rejected landmark reached (NaN: never correlated).
     stats : dict
         How the frame was searched (``guided``, anchors, ...).
+    control_sigma_px : (M,) array or None
+        The part of ``sigma_px`` that is the landmark's own ground
+        uncertainty (:func:`aerial_ldp.frontend.control.control_sigma_px`).
     """
 
     ids: np.ndarray
@@ -82,6 +88,7 @@ class Matches:
     rejected_reasons: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
     rejected_scores: np.ndarray = field(default_factory=lambda: np.zeros(0))
     stats: dict = field(default_factory=dict)
+    control_sigma_px: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -351,11 +358,16 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
             pick = rows
     else:
         pick = rows
+    # the landmark's own ground uncertainty, seen from the prior's pose
+    control = control_sigma_px(X[rows], camera, prior.pose,
+                               float(database.meta.get("ortho_sigma_m") or 0.0),
+                               database.height_sigma_m[rows])
     return Matches(
         ids=database.ids[rows],
         points_world=X[rows],
         pixels=pixels[pick],
-        sigma_px=sigma[pick],
+        sigma_px=np.hypot(sigma[pick], np.nan_to_num(control)),
+        control_sigma_px=control,
         score=score[pick],
         ambiguity=ambiguity[pick],
         predicted=p[rows],
@@ -464,4 +476,5 @@ def _match_downsampled(img: np.ndarray, camera: Camera, prior: NavPrior,
     m = match_frame(small, cam_d, prior, database, frame, options=opt)
     stats = dict(m.stats, downsample=d, resolution_full=plan.as_dict())
     return replace(m, pixels=m.pixels * d, sigma_px=m.sigma_px * d, predicted=m.predicted * d,
+                   control_sigma_px=None if m.control_sigma_px is None else m.control_sigma_px * d,
                    stats=stats)

@@ -26,17 +26,20 @@ __all__ = ["candidate_terrain", "max_relief_of", "build_chip_affine", "check_dem
 def _terrain_plane(dem: Raster, x: np.ndarray, y: np.ndarray, crs, half_m: float, n: int = 5):
     """The least-squares terrain plane over a square around each point.
 
-    Returns (offset, dz/dx, dz/dy, max |residual| from the plane, samples) per
-    point, ``samples`` (N, n * n) the DEM heights on the square's grid
-    (:func:`_square`); NaN where the square leaves the DEM.
+    Returns (offset, dz/dx, dz/dy, max |residual| from the plane, samples,
+    RMS residual) per point, ``samples`` (N, n * n) the DEM heights on the
+    square's grid (:func:`_square`); NaN where the square leaves the DEM.
     """
     gx, gy = _square(half_m, n)
     zs = sample_dem(dem, (x[:, None] + gx).ravel(), (y[:, None] + gy).ravel(), crs)
     zs = zs.reshape(len(x), n * n)
     design = np.column_stack([np.ones(n * n), gx, gy])
     coef = zs @ np.linalg.pinv(design).T  # (N, 3): offset, slope x, slope y
-    relief = np.max(np.abs(zs - coef @ design.T), axis=1)
-    return coef[:, 0], coef[:, 1], coef[:, 2], relief, zs
+    off = zs - coef @ design.T
+    relief = np.max(np.abs(off), axis=1)
+    # the plane's 3 parameters are fitted to the n * n samples: RMS with n * n - 3 dof
+    rms = np.sqrt(np.sum(off * off, axis=1) / (n * n - 3))
+    return coef[:, 0], coef[:, 1], coef[:, 2], relief, zs, rms
 
 
 def _square(half_m: float, n: int = 5) -> tuple[np.ndarray, np.ndarray]:
@@ -48,7 +51,14 @@ def _square(half_m: float, n: int = 5) -> tuple[np.ndarray, np.ndarray]:
 def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: float,
                       dem: Raster | None, height: float | None,
                       options, *, ground_gsd_m: float | None = None) -> dict[str, np.ndarray]:
-    """CRS ``x, y``, DEM height ``z``, terrain slope ``zx, zy`` and ``relief`` per candidate.
+    """CRS ``x, y``, DEM height ``z``, terrain slope ``zx, zy``, ``relief`` and
+    ``roughness`` per candidate.
+
+    ``relief``: the largest departure of the DEM from the feature patch's
+    plane (the relief rule's quantity); ``roughness``: its RMS, how far the
+    DEM's height at the feature may be from the surface the ortho shows (a
+    roof edge, a tree, a wall in a DSM), the landmark's height uncertainty
+    (:mod:`aerial_ldp.frontend.control`).
 
     ``gsd``: the ortho's pixel in CRS units (the chip's and the patch's squares);
     ``ground_gsd_m``: in metres (the relief rule's default limit), default ``gsd``.
@@ -62,8 +72,9 @@ def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: f
     y = t.d * centre_c + t.e * centre_r + t.f
     if dem is not None:
         z = sample_dem(dem, x, y, crs)
-        _, zx, zy, _, _ = _terrain_plane(dem, x, y, crs, 0.5 * options.chip_px * gsd)
-        _, fx, fy, relief, zs = _terrain_plane(dem, x, y, crs, 0.5 * options.feature_px * gsd)
+        _, zx, zy, _, _, _ = _terrain_plane(dem, x, y, crs, 0.5 * options.chip_px * gsd)
+        _, fx, fy, relief, zs, rough = _terrain_plane(dem, x, y, crs,
+                                                      0.5 * options.feature_px * gsd)
         # the chip is warped as one plane and matched by templates about a feature patch
         # wide: the chip's plane (more DEM samples, less of the DEM's noise) where it fits
         # the terrain under the patch as well as the relief rule asks, else the patch's own
@@ -82,8 +93,8 @@ def candidate_terrain(cols: np.ndarray, rows: np.ndarray, transform, crs, gsd: f
         zx, zy = np.where(local, fx, zx), np.where(local, fy, zy)
     else:
         z = np.full(len(x), float(height))
-        zx = zy = relief = np.zeros(len(x))
-    return {"x": x, "y": y, "z": z, "zx": zx, "zy": zy, "relief": relief}
+        zx = zy = relief = rough = np.zeros(len(x))
+    return {"x": x, "y": y, "z": z, "zx": zx, "zy": zy, "relief": relief, "roughness": rough}
 
 
 def max_relief_of(options, gsd: float) -> float:

@@ -1,0 +1,92 @@
+"""How well a landmark's own ground position is known, in the pixels of a frame.
+
+A landmark is a control point: its X, Y are where the reference ortho shows
+its feature, its height is the DEM's there. Neither is exact. The ortho has
+a horizontal accuracy (``ortho_sigma_m``, stated when the database is
+built), and the DEM's height at a feature is uncertain by its own stated
+accuracy and, above all, by how rough the DEM is under the feature: a roof
+edge, a wall, a tree crown in a DSM (each landmark's ``height_sigma_m``,
+:func:`aerial_ldp.frontend.terrain.candidate_terrain`'s ``roughness``).
+
+Seen from a frame, a ground error ``dX`` moves the landmark's image by
+``J dX`` (``J`` the projection's Jacobian with respect to the point): a
+height error moves it along the frame's line of sight, by more the more
+oblique the view. Its covariance ``J S J^T`` is added to the matcher's own
+expected error as the largest variance over the directions (an isotropic
+bound: RANSAC/LD's ellipses are circles), so the consensus test does not
+call a good match gross for a DSM's error, and the least squares weigh a
+landmark on a rough DSM less.
+
+On the real UAV frames of the benchmarks (docs/benchmarks.md), a metre of
+height moves a landmark 3.7-4.4 px in the frame; every gross match of their
+final consensus sets lay on a DSM rougher than 0.75 m under its feature,
+and none on a smoother one.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (landmarks with known ground
+coordinates; the standard deviations of the camera parameters); Wolf,
+*Elements of Photogrammetry* (1974): control points of a given accuracy in
+space resection.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aerial_ldp.camera import Camera, Pose
+
+__all__ = ["control_sigma_px"]
+
+# finite-difference step of the projection's Jacobian, m: far below a landmark's range
+_STEP_M = 0.05
+
+
+def control_sigma_px(points_world: np.ndarray, camera: Camera, pose: Pose,
+                     horizontal_m: float | np.ndarray, vertical_m: float | np.ndarray
+                     ) -> np.ndarray:
+    """(N,) the image error (px) a landmark's ground uncertainty alone makes.
+
+    Parameters
+    ----------
+    points_world : (N, 3) array
+        Landmarks in the local ENU frame (m).
+    camera : Camera
+    pose : Pose
+        ``cam_from_world`` the frame is seen from (the prior's, or a pass's).
+    horizontal_m : float or (N,) array
+        Standard deviation of each landmark's east and north, m.
+    vertical_m : float or (N,) array
+        Standard deviation of each landmark's height, m.
+
+    Returns
+    -------
+    (N,) array
+        ``sqrt`` of the largest eigenvalue of ``J diag(h^2, h^2, v^2) J^T``;
+        0 where both sigmas are 0, NaN where the point does not project.
+    """
+    X = np.asarray(points_world, dtype=float).reshape(-1, 3)
+    n = len(X)
+    h = np.broadcast_to(np.asarray(horizontal_m, dtype=float), (n,))
+    v = np.broadcast_to(np.asarray(vertical_m, dtype=float), (n,))
+    if np.any(h < 0) or np.any(v < 0):
+        raise ValueError("`horizontal_m` and `vertical_m` must be non-negative")
+    out = np.zeros(n)
+    todo = (h > 0) | (v > 0)
+    if not todo.any():
+        return out
+    Xt = X[todo]
+    base = camera.project(Xt, pose)
+    J = np.empty((len(Xt), 2, 3))
+    for k in range(3):  # three axes, each vectorised over the points
+        step = np.zeros(3)
+        step[k] = _STEP_M
+        J[:, :, k] = (camera.project(Xt + step, pose) - base) / _STEP_M
+    s2 = np.stack([h[todo] ** 2, h[todo] ** 2, v[todo] ** 2], axis=1)  # (M, 3)
+    C = np.einsum("nik,nk,njk->nij", J, s2, J)
+    # largest eigenvalue of a symmetric 2 x 2
+    half_tr = 0.5 * (C[:, 0, 0] + C[:, 1, 1])
+    det = C[:, 0, 0] * C[:, 1, 1] - C[:, 0, 1] ** 2
+    lam = half_tr + np.sqrt(np.maximum(half_tr ** 2 - det, 0.0))
+    out[todo] = np.sqrt(lam)
+    return out

@@ -1,0 +1,101 @@
+"""How landmarks are chosen: :class:`LandmarkOptions`.
+
+References
+----------
+Fischler & Bolles (1981), Sec. IV.E (landmarks located by cross correlation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerial_ldp.errors import InputError
+
+__all__ = ["LandmarkOptions"]
+
+
+@dataclass(frozen=True)
+class LandmarkOptions:
+    """How landmarks are chosen.
+
+    Parameters
+    ----------
+    count : int
+        Landmarks wanted (fewer when the ortho has fewer good points).
+    chip_px : int
+        Side of the stored chip (ortho pixels); it must cover the matcher's
+        coarse template after warping (docs/frontend.md).
+    feature_px : int
+        Side of the patch whose texture and uniqueness are tested.
+    search_radius_m : float
+        Radius (CRS units) within which a landmark must be unambiguous.
+    max_ambiguity : float
+        Reject a candidate whose best off-peak autocorrelation maximum in the
+        search radius exceeds this (NCC units, the main peak being 1).
+    min_distance_px : int
+        Minimum spacing of landmarks (ortho pixels); half of it is the side of
+        the cells of which only the strongest corner is a candidate.
+    quality : float
+        Corner response relative to the strongest candidate below which
+        candidates are dropped (as ``cv2.goodFeaturesToTrack``'s ``qualityLevel``).
+    max_relief_m : float or None
+        Reject candidates whose terrain over the feature patch departs from a
+        plane by more than this (roof edges, walls in the DEM): the matcher
+        warps a chip as a plane, so only near-planar patches are located
+        exactly. None: 3 ortho pixels (1.5 m at 0.5 m; what matters is the
+        parallax in pixels, so a 5 m ortho of mountains may depart by 15 m).
+    permanent : bool
+        Keep only candidates that look permanent
+        (:func:`aerial_ldp.frontend.stability.permanence`: the corner survives
+        a 4x coarser scale, the patch is not mostly shadow nor, with colour,
+        vegetation), for matching frames of another date.
+    candidates_per_cell : int
+        How many of the strongest candidates of each spread cell (the ortho
+        cut into about ``count`` cells) are tested for uniqueness and relief.
+    tile_px : int
+        Side of the tiles the ortho is read and processed in (rounded up to
+        the ortho's own blocks); memory is bounded by this, not the ortho.
+    ortho_sigma_m : float
+        The ortho's stated horizontal accuracy (standard deviation per axis,
+        m; 0: exact), recorded in the database: a landmark's position is the
+        ortho's, so a pose is no better than it
+        (:mod:`aerial_ldp.frontend.control`).
+    dem_sigma_m : float
+        The DEM's stated vertical accuracy (m; 0: exact apart from its
+        roughness under each feature, which every landmark's
+        ``height_sigma_m`` holds anyway).
+    """
+
+    count: int = 100
+    chip_px: int = 129
+    feature_px: int = 41
+    search_radius_m: float = 60.0
+    max_ambiguity: float = 0.7
+    min_distance_px: int = 40
+    quality: float = 0.02
+    max_relief_m: float | None = None
+    permanent: bool = False
+    candidates_per_cell: int = 24
+    tile_px: int = 2048
+    ortho_sigma_m: float = 0.0
+    dem_sigma_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("count", "chip_px", "feature_px", "min_distance_px", "candidates_per_cell",
+                     "tile_px"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"`{name}` must be a positive integer")
+        if self.chip_px % 2 == 0:
+            # an even chip centred on a pixel centre would be off by half a pixel
+            raise InputError("`chip_px` must be odd")
+        if self.feature_px > self.chip_px:
+            raise InputError("`feature_px` must not exceed `chip_px`")
+        if not 0 < self.max_ambiguity <= 1:
+            raise InputError("`max_ambiguity` must be in (0, 1]")
+        if not self.search_radius_m > 0:
+            raise InputError("`search_radius_m` must be positive")
+        for name in ("ortho_sigma_m", "dem_sigma_m"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise InputError(f"`{name}` must be a finite non-negative number of metres")
