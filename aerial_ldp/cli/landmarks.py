@@ -50,6 +50,12 @@ def landmarks():
 @click.option("--max-relief-m", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Largest departure of the terrain from a plane over the feature patch "
                    "(roof edges, walls).  [default: 3 ortho pixels]")
+@click.option("--ortho-sigma-m", type=click.FloatRange(min=0), default=0.0, show_default=True,
+              help="The ortho's horizontal accuracy (standard deviation per axis, m): each "
+                   "pose's standard deviations include it.")
+@click.option("--dem-sigma-m", type=click.FloatRange(min=0), default=0.0, show_default=True,
+              help="The DEM's vertical accuracy (m), on top of its roughness under each "
+                   "feature, which every landmark's height sigma holds anyway.")
 @click.option("--search-radius-m", type=float, default=60.0, show_default=True,
               help="Radius within which a landmark must be unambiguous.")
 @click.option("--max-ambiguity", type=float, default=0.7, show_default=True,
@@ -70,8 +76,8 @@ def landmarks():
               help="tqdm progress bars over the tiles (off with --json).")
 @json_opt
 def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_distance_px, max_relief_m,
-          search_radius_m, max_ambiguity, permanent, stable_against, tile_px, workers, scheduler,
-          progress, as_json):
+          ortho_sigma_m, dem_sigma_m, search_radius_m, max_ambiguity, permanent, stable_against,
+          tile_px, workers, scheduler, progress, as_json):
     """Select textured, unambiguous landmarks in ORTHO and write a database.
 
     The ortho is read tile by tile (memory does not grow with its size);
@@ -99,7 +105,8 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
         options = LandmarkOptions(count=wanted, chip_px=chip_px, feature_px=feature_px,
                                   min_distance_px=min_distance_px, max_relief_m=max_relief_m,
                                   search_radius_m=search_radius_m, max_ambiguity=max_ambiguity,
-                                  permanent=permanent, tile_px=tile_px)
+                                  permanent=permanent, tile_px=tile_px,
+                                  ortho_sigma_m=ortho_sigma_m, dem_sigma_m=dem_sigma_m)
         with _tile_map(workers or 1, scheduler) as map_tiles:
             written, n = build_landmarks(ortho, path, dem=dem, height=height,
                                          dem_nodata=dem_nodata, options=options,

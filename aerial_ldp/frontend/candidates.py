@@ -135,9 +135,9 @@ def _pooled(parts: list[Matches], database: LandmarkDatabase, exclusion_px: floa
     missing = ~np.isin(last.rejected_ids, ids)
     return Matches(ids=ids[rows], points_world=cat("points_world")[rows], pixels=px[rows],
                    sigma_px=cat("sigma_px")[rows], score=score[rows],
-                   control_sigma_px=(cat("control_sigma_px")[rows]
-                                     if all(m.control_sigma_px is not None for m in parts)
-                                     else None),
+                   control_cov_px=(cat("control_cov_px")[rows]
+                                   if all(m.control_cov_px is not None for m in parts)
+                                   else None),
                    ambiguity=cat("ambiguity")[rows], predicted=cat("predicted")[rows],
                    rejected_ids=last.rejected_ids[missing],
                    rejected_reasons=last.rejected_reasons[missing],

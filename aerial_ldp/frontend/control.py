@@ -12,10 +12,11 @@ Seen from a frame, a ground error ``dX`` moves the landmark's image by
 ``J dX`` (``J`` the projection's Jacobian with respect to the point): a
 height error moves it along the frame's line of sight, by more the more
 oblique the view. Its covariance ``J S J^T`` is added to the matcher's own
-expected error as the largest variance over the directions (an isotropic
-bound: RANSAC/LD's ellipses are circles), so the consensus test does not
-call a good match gross for a DSM's error, and the least squares weigh a
-landmark on a rough DSM less.
+expected error: as the largest variance over the directions in the
+isotropic expected error the search and the least squares use (a landmark
+on a rough DSM weighs less), and as it is in the final consensus test
+(``aerial_ldp.locate(covariance=)``), so that a DSM's error along the line
+of sight is not called gross while a match off that line still is.
 
 On the real UAV frames of the benchmarks (docs/benchmarks.md), a metre of
 height moves a landmark 3.7-4.4 px in the frame; every gross match of their
@@ -36,16 +37,16 @@ import numpy as np
 
 from aerial_ldp.camera import Camera, Pose
 
-__all__ = ["control_sigma_px"]
+__all__ = ["control_covariance_px", "largest_sigma"]
 
 # finite-difference step of the projection's Jacobian, m: far below a landmark's range
 _STEP_M = 0.05
 
 
-def control_sigma_px(points_world: np.ndarray, camera: Camera, pose: Pose,
-                     horizontal_m: float | np.ndarray, vertical_m: float | np.ndarray
-                     ) -> np.ndarray:
-    """(N,) the image error (px) a landmark's ground uncertainty alone makes.
+def control_covariance_px(points_world: np.ndarray, camera: Camera, pose: Pose,
+                          horizontal_m: float | np.ndarray, vertical_m: float | np.ndarray
+                          ) -> np.ndarray:
+    """(N, 2, 2) the image covariance (px^2) a landmark's ground uncertainty alone makes.
 
     Parameters
     ----------
@@ -61,9 +62,9 @@ def control_sigma_px(points_world: np.ndarray, camera: Camera, pose: Pose,
 
     Returns
     -------
-    (N,) array
-        ``sqrt`` of the largest eigenvalue of ``J diag(h^2, h^2, v^2) J^T``;
-        0 where both sigmas are 0, NaN where the point does not project.
+    (N, 2, 2) array
+        ``J diag(h^2, h^2, v^2) J^T``; 0 where both sigmas are 0, NaN where
+        the point does not project.
     """
     X = np.asarray(points_world, dtype=float).reshape(-1, 3)
     n = len(X)
@@ -71,7 +72,7 @@ def control_sigma_px(points_world: np.ndarray, camera: Camera, pose: Pose,
     v = np.broadcast_to(np.asarray(vertical_m, dtype=float), (n,))
     if np.any(h < 0) or np.any(v < 0):
         raise ValueError("`horizontal_m` and `vertical_m` must be non-negative")
-    out = np.zeros(n)
+    out = np.zeros((n, 2, 2))
     todo = (h > 0) | (v > 0)
     if not todo.any():
         return out
@@ -83,10 +84,12 @@ def control_sigma_px(points_world: np.ndarray, camera: Camera, pose: Pose,
         step[k] = _STEP_M
         J[:, :, k] = (camera.project(Xt + step, pose) - base) / _STEP_M
     s2 = np.stack([h[todo] ** 2, h[todo] ** 2, v[todo] ** 2], axis=1)  # (M, 3)
-    C = np.einsum("nik,nk,njk->nij", J, s2, J)
-    # largest eigenvalue of a symmetric 2 x 2
-    half_tr = 0.5 * (C[:, 0, 0] + C[:, 1, 1])
-    det = C[:, 0, 0] * C[:, 1, 1] - C[:, 0, 1] ** 2
-    lam = half_tr + np.sqrt(np.maximum(half_tr ** 2 - det, 0.0))
-    out[todo] = np.sqrt(lam)
+    out[todo] = np.einsum("nik,nk,njk->nij", J, s2, J)
     return out
+
+
+def largest_sigma(cov: np.ndarray) -> np.ndarray:
+    """(N,) square root of the largest eigenvalue of each symmetric 2 x 2 of ``cov``."""
+    half_tr = 0.5 * (cov[:, 0, 0] + cov[:, 1, 1])
+    det = cov[:, 0, 0] * cov[:, 1, 1] - cov[:, 0, 1] ** 2
+    return np.sqrt(half_tr + np.sqrt(np.maximum(half_tr ** 2 - det, 0.0)))

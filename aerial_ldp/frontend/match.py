@@ -36,7 +36,7 @@ from aerial_ldp.frontend.match_options import MatchOptions
 # the peak grading lives in its own module; its names stay importable from here
 from aerial_ldp.frontend.peaks import second_peak_ratio, subpixel_peaks
 from aerial_ldp.frontend.predict import NavPrior, predict
-from aerial_ldp.frontend.control import control_sigma_px
+from aerial_ldp.frontend.control import control_covariance_px, largest_sigma
 from aerial_ldp.frontend.resolution import BlurPlan, blur_sigma_px, matching_blur
 from aerial_ldp.frontend.warp import frame_from_chip
 from aerial_ldp.geo.frame import LocalFrame
@@ -72,9 +72,11 @@ class Matches:
         Best score each rejected landmark reached (NaN: never correlated).
     stats : dict
         How the frame was searched (``guided``, anchors, ...).
-    control_sigma_px : (M,) array or None
-        The part of ``sigma_px`` that is the landmark's own ground
-        uncertainty (:func:`aerial_ldp.frontend.control.control_sigma_px`).
+    control_cov_px : (M, 2, 2) array or None
+        The landmark's own ground uncertainty seen from the frame, px^2
+        (:func:`aerial_ldp.frontend.control.control_covariance_px`); its
+        largest variance is the part of ``sigma_px`` that is not the
+        correlation's.
     """
 
     ids: np.ndarray
@@ -88,7 +90,7 @@ class Matches:
     rejected_reasons: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
     rejected_scores: np.ndarray = field(default_factory=lambda: np.zeros(0))
     stats: dict = field(default_factory=dict)
-    control_sigma_px: np.ndarray | None = None
+    control_cov_px: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -359,15 +361,16 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     else:
         pick = rows
     # the landmark's own ground uncertainty, seen from the prior's pose
-    control = control_sigma_px(X[rows], camera, prior.pose,
-                               float(database.meta.get("ortho_sigma_m") or 0.0),
-                               database.height_sigma_m[rows])
+    control = control_covariance_px(X[rows], camera, prior.pose,
+                                    float(database.meta.get("ortho_sigma_m") or 0.0),
+                                    database.height_sigma_m[rows])
+    control = np.where(np.isfinite(control), control, 0.0)
     return Matches(
         ids=database.ids[rows],
         points_world=X[rows],
         pixels=pixels[pick],
-        sigma_px=np.hypot(sigma[pick], np.nan_to_num(control)),
-        control_sigma_px=control,
+        sigma_px=np.hypot(sigma[pick], largest_sigma(control)),
+        control_cov_px=control,
         score=score[pick],
         ambiguity=ambiguity[pick],
         predicted=p[rows],
@@ -476,5 +479,5 @@ def _match_downsampled(img: np.ndarray, camera: Camera, prior: NavPrior,
     m = match_frame(small, cam_d, prior, database, frame, options=opt)
     stats = dict(m.stats, downsample=d, resolution_full=plan.as_dict())
     return replace(m, pixels=m.pixels * d, sigma_px=m.sigma_px * d, predicted=m.predicted * d,
-                   control_sigma_px=None if m.control_sigma_px is None else m.control_sigma_px * d,
+                   control_cov_px=None if m.control_cov_px is None else m.control_cov_px * d * d,
                    stats=stats)

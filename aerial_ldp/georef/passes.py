@@ -28,6 +28,7 @@ from aerial_ldp.camera import Camera, IntrinsicsPrior, heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.candidates import match_candidates
+from aerial_ldp.frontend.control import largest_sigma
 from aerial_ldp.frontend.match import Matches, match_frame
 from aerial_ldp.frontend.match_options import MatchOptions
 from aerial_ldp.frontend.predict import NavPrior
@@ -161,14 +162,23 @@ def _solve(matches: Matches, camera: Camera, rng, pose_prior, locate_options: di
         return None
     pixels = matches.pixels[ray]
     sigma = sigma[ray]
+    # the final consensus test holds each match to the correlator's own expected error:
+    # a landmark whose DEM height is off by more than that is left out, as the paper leaves
+    # out the database's gross errors (Sec. IV.E); the weights include the landmark's own
+    # uncertainty (frontend/control.py: a landmark on a rough DSM weighs less)
+    test = own_sigma(matches)[ray]
     if camera.model != "SIMPLE_PINHOLE":
-        sigma = sigma * camera.pinhole_scale(pixels)
+        scale = camera.pinhole_scale(pixels)
+        sigma, test = sigma * scale, test * scale
     if camera_sigma:
         # an uncertain camera places a match in the pinhole only so well: the corners of
         # an approximate camera's frame (k1 unknown) by tens of pixels, its centre exactly
-        sigma = np.hypot(sigma, camera_sigma.pixel_sigma(camera, pixels))
+        lens = camera_sigma.pixel_sigma(camera, pixels)
+        sigma, test = np.hypot(sigma, lens), np.hypot(test, lens)
+    cov = None if matches.control_cov_px is None else test[:, None, None] ** 2 * np.eye(2)
     ld = locate(matches.points_world[ray], ideal[ray], camera.pinhole, sigma=sigma,
-                scores=matches.score[ray], rng=rng, prior=pose_prior, **locate_options)
+                scores=matches.score[ray], rng=rng, prior=pose_prior, covariance=cov,
+                **locate_options)
     if ray.all():
         return ld
     consensus = np.zeros(len(ray), bool)
@@ -390,6 +400,7 @@ def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: In
     rows = (None if not ld.prior_used or pose_prior is None
             else (lambda R, C: prior_rows(R, C, pose_prior)[0]))
     X, uv, own = matches.points_world, matches.pixels, matches.sigma_px
+    test = own_sigma(matches)  # the correlator's own error, as RANSAC/LD's final test (_solve)
     c, pose = ld.consensus.copy(), ld.pose
     for last in range(rounds + 1):
         try:
@@ -401,7 +412,7 @@ def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: In
             break
         res = uv - sc.camera.project(X, sc.pose)
         k = robust_scale(res[c, 0], res[c, 1], own[c])
-        q = np.nan_to_num(np.sum(res * res, axis=1) / (own * k) ** 2, nan=np.inf)
+        q = np.nan_to_num(np.sum(res * res, axis=1) / (test * k) ** 2, nan=np.inf)
         keep = q <= _CHI2_2
         if np.array_equal(keep, c):
             break
@@ -418,6 +429,15 @@ def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: In
                  covariance_source="self_calibration",
                  consensus_history=[*ld.consensus_history, int(c.sum())])
     return ld, sc.camera, {**sc.as_dict(), "given_sigma": sigma.as_dict()}
+
+
+def own_sigma(matches: Matches) -> np.ndarray:
+    """(M,) the correlator's own expected error of each match: ``sigma_px`` without the
+    landmark's ground uncertainty (``control_cov_px``, whose largest variance it holds)."""
+    if matches.control_cov_px is None:
+        return matches.sigma_px
+    ctrl = largest_sigma(matches.control_cov_px)
+    return np.sqrt(np.maximum(matches.sigma_px ** 2 - ctrl ** 2, 0.0))
 
 
 def _posterior(fit: dict) -> IntrinsicsPrior:

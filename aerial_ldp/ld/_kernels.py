@@ -26,6 +26,7 @@ import numpy as np
 from aerial_ldp.solvers.kernels import lm_collinearity, lu6, lu6_inverse, pixel_rows
 
 __all__ = ["ellipse_analytic", "ellipse_d2", "extension_d2", "factor_analytic", "image_cells",
+           "isotropic_base",
            "lo_round", "near_counts", "spread_ok"]
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -189,9 +190,12 @@ def ellipse_d2(R, t, L, usable, X, uv, s2, f, ppx, ppy, chi2, cap):
 
 
 @numba.njit(**_JIT)
-def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
+def extension_d2(R, C, cov, X, uv, base, f, ppx, ppy):
     """(N,) squared Mahalanobis distances of the least-squares extension test
-    (:func:`aerial_ldp.ld.refine.extension_inside`), ``inf`` behind the camera."""
+    (:func:`aerial_ldp.ld.refine.extension_inside`), ``inf`` behind the camera.
+
+    ``base`` (N, 3): each point's own image covariance ``(s_uu, s_uv, s_vv)``
+    (``(sigma^2, 0, sigma^2)`` for an isotropic expected error)."""
     N = X.shape[0]
     q = np.full(N, np.inf)
     ju = np.empty(6)
@@ -218,15 +222,24 @@ def extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy):
             a += pu * ju[i]
             b += pu * jv[i]
             c += pv * jv[i]
-        s2 = sigma[j] * sigma[j]
-        a += s2
-        c += s2
+        a += base[j, 0]
+        b += base[j, 1]
+        c += base[j, 2]
         ru = uv[j, 0] - (f * xn + ppx)
         rv = uv[j, 1] - (f * yn + ppy)
         v = (c * ru * ru - 2 * b * ru * rv + a * rv * rv) / (a * c - b * b)
         if math.isfinite(v):
             q[j] = v
     return q
+
+
+@numba.njit(**_JIT)
+def isotropic_base(sigma):
+    """(N, 3) ``(sigma^2, 0, sigma^2)``: :func:`extension_d2`'s ``base`` of isotropic errors."""
+    out = np.zeros((sigma.shape[0], 3))
+    for j in range(sigma.shape[0]):
+        out[j, 0] = out[j, 2] = sigma[j] * sigma[j]
+    return out
 
 
 @numba.njit(**_JIT)
@@ -267,7 +280,7 @@ def lo_round(X, uv, sigma, mask, f, ppx, ppy, R0, C0, max_iterations, xtol, lamb
     cov = np.full((6, 6), np.inf)
     inside = np.zeros(X.shape[0], np.bool_)
     if _inverse6(H, cov) and np.isfinite(cov).all():
-        inside = extension_d2(R, C, cov, X, uv, sigma, f, ppx, ppy) <= chi2
+        inside = extension_d2(R, C, cov, X, uv, isotropic_base(sigma), f, ppx, ppy) <= chi2
     return R, C, H, cost, code, it, res_u, res_v, cov, inside
 
 

@@ -111,7 +111,8 @@ def robust_scale(res_u: np.ndarray, res_v: np.ndarray, sigma: np.ndarray) -> flo
 
 
 def settle_consensus(points_world, pixels, sigma, camera, fit: LsqFit, cov: np.ndarray,
-                     mask: np.ndarray, chi2: float, max_rounds: int, min_members: int):
+                     mask: np.ndarray, chi2: float, max_rounds: int, min_members: int,
+                     point_cov: np.ndarray | None = None):
     """Least squares, extension with widened errors, refit: to a fixed point.
 
     Parameters
@@ -126,6 +127,10 @@ def settle_consensus(points_world, pixels, sigma, camera, fit: LsqFit, cov: np.n
     chi2 : float
         Ellipse size of the extension test.
     max_rounds, min_members : int
+    point_cov : (N, 2, 2) array, optional
+        Each point's own image covariance for the test, px^2 (a landmark's
+        height error moves its image along one line); default
+        ``sigma^2 I``. The fits weigh by ``sigma`` either way.
 
     Returns
     -------
@@ -144,14 +149,17 @@ def settle_consensus(points_world, pixels, sigma, camera, fit: LsqFit, cov: np.n
     f, pp = camera.focal_px, camera.principal_point
     X = np.ascontiguousarray(points_world, dtype=float)
     uv = np.ascontiguousarray(pixels, dtype=float)
+    if point_cov is None:
+        base = _kernels.isotropic_base(np.ascontiguousarray(sigma, dtype=float))
+    else:
+        base = np.ascontiguousarray(np.asarray(point_cov, float).reshape(-1, 4)[:, [0, 1, 3]])
     seen = {mask.tobytes()}
     history: list[int] = []
     k = 1.0
     for _ in range(max(1, max_rounds)):
         k = robust_scale(fit.res_u, fit.res_v, sigma[mask])
         # the pose's covariance and each point's own error widen together
-        q = _kernels.extension_d2(fit.R, fit.C, cov * (k * k), X, uv,
-                                  np.ascontiguousarray(sigma * k, dtype=float), float(f),
+        q = _kernels.extension_d2(fit.R, fit.C, cov * (k * k), X, uv, base * (k * k), float(f),
                                   float(pp[0]), float(pp[1]))
         inside = q <= chi2
         key = inside.tobytes()
@@ -277,7 +285,8 @@ class FinalFit:
 def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarray, chi2: float,
               *, max_rounds: int, min_members: int, settle: bool, covariance_scale: str,
               sigma_given: bool, prior=None,
-              prior_min_std_ratio: float = 0.3) -> tuple[FinalFit | str, list]:
+              prior_min_std_ratio: float = 0.3,
+              point_cov: np.ndarray | None = None) -> tuple[FinalFit | str, list]:
     """The answer of :func:`aerial_ldp.ld.locate` after the search (module docstring).
 
     Parameters
@@ -300,6 +309,9 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
         The prior enters a frame that is not weak only if the image-only
         std of some prior axis is at least this fraction of the prior's
         sigma there (:func:`prior_std_ratio`; ``LDOptions.prior_min_std_ratio``).
+    point_cov : (N, 2, 2) array, optional
+        The points' image covariances for the consensus test
+        (:func:`settle_consensus`).
 
     Returns
     -------
@@ -312,7 +324,8 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
     fit, cov = first
     if settle:
         fit, cov, mask, history, k = settle_consensus(points_world, pixels, sigma, camera, fit,
-                                                      cov, mask, chi2, max_rounds, min_members)
+                                                      cov, mask, chi2, max_rounds, min_members,
+                                                      point_cov)
         if fit is None:
             return Refused(f"the final least-squares fit left {int(mask.sum())} consensus "
                            f"members (fewer than {min_members}) or failed to converge"), history

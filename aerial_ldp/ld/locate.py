@@ -250,6 +250,7 @@ def locate(
     scores=None,
     options: LDOptions | str | None = None,
     prior: PosePrior | None = None,
+    covariance=None,
     **overrides,
 ) -> LDResult:
     """Camera pose from landmark-to-image correspondences with gross errors (RANSAC/LD).
@@ -286,6 +287,13 @@ def locate(
         search's weak pose, or the search found no consensus large enough,
         a second search keeps only the candidates consistent with it
         (``prior_gate``; ``LDResult.prior_gated``).
+    covariance : (N, 2, 2) array, optional
+        Each tuple's expected image error as a covariance, px^2, when it is
+        not the same in every direction (a landmark's uncertain height moves
+        its image along one line, :mod:`aerial_ldp.frontend.control`): the
+        final consensus test (``final_fit="settle"``) uses it, while the
+        search and the least-squares weights use ``sigma`` (which should
+        then bound it: the square root of its largest eigenvalue).
     **overrides
         Any :class:`LDOptions` field, applied on top of ``options``.
 
@@ -327,6 +335,7 @@ def locate(
     cam = camera_of(camera)
     X, uv, s, q = validate(points_world, pixels, sigma, scores, opts.sigma_default)
     N = len(X)
+    point_cov = _point_covariance(covariance, N)
     if prior is not None:
         if not isinstance(prior, PosePrior):
             raise InputError(f"`prior` must be an aerial_ldp.ld.PosePrior, got "
@@ -374,7 +383,8 @@ def locate(
     p3p_batch = p3p_function(opts.p3p)
     sigma_given = sigma is not None
     outcome = search(X, uv, s, cam, opts, p3p_batch, sampler, stopping, chi2, t_accept, rng, mc)
-    result, refused = _answer(outcome, X, uv, s, cam, opts, chi2, mc, sigma_given, prior)
+    result, refused = _answer(outcome, X, uv, s, cam, opts, chi2, mc, sigma_given, prior,
+                              point_cov)
     if not (refused and opts.prior_gate is not None):
         return result
     # The prior refused the search's answer (or there was no answer): look for the best
@@ -385,7 +395,7 @@ def locate(
         sampler = QuasiRandomSampler(accept=accept)
     gated = search(X, uv, s, cam, opts, p3p_batch, sampler, stopping, chi2, t_accept, rng, mc,
                    gate=prior_gate(prior, opts.prior_gate, cam))
-    second, _ = _answer(gated, X, uv, s, cam, opts, chi2, mc, sigma_given, prior)
+    second, _ = _answer(gated, X, uv, s, cam, opts, chi2, mc, sigma_given, prior, point_cov)
     second.prior_gated = True
     second.triples_considered += result.triples_considered
     second.positions_considered += result.positions_considered
@@ -394,7 +404,23 @@ def locate(
     return second
 
 
-def _answer(outcome, X, uv, s, cam, opts, chi2, mc, sigma_given, prior) -> tuple[LDResult, bool]:
+def _point_covariance(covariance, n: int) -> np.ndarray | None:
+    """``locate``'s ``covariance`` checked: (n, 2, 2), finite, symmetric, positive definite."""
+    if covariance is None:
+        return None
+    c = np.asarray(covariance, dtype=float)
+    if c.shape != (n, 2, 2):
+        raise InputError(f"`covariance` must have shape ({n}, 2, 2), got {c.shape}")
+    det = c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] * c[:, 1, 0]
+    if not (np.all(np.isfinite(c)) and np.allclose(c[:, 0, 1], c[:, 1, 0])
+            and np.all(c[:, 0, 0] > 0) and np.all(det > 0)):
+        raise InputError("`covariance` must hold finite, symmetric, positive definite 2 x 2 "
+                         "matrices")
+    return c
+
+
+def _answer(outcome, X, uv, s, cam, opts, chi2, mc, sigma_given, prior,
+            point_cov=None) -> tuple[LDResult, bool]:
     """``(LDResult, refused)`` of one search; ``refused``: no pose, and the prior could
     help find one (no consensus of ``mc`` members, or a weak pose it disagrees with)."""
     N = len(X)
@@ -429,7 +455,8 @@ def _answer(outcome, X, uv, s, cam, opts, chi2, mc, sigma_given, prior) -> tuple
                               max_rounds=2 * opts.max_refinements, min_members=mc,
                               settle=opts.final_fit == "settle",
                               covariance_scale=opts.covariance_scale, sigma_given=sigma_given,
-                              prior=prior, prior_min_std_ratio=opts.prior_min_std_ratio)
+                              prior=prior, prior_min_std_ratio=opts.prior_min_std_ratio,
+                              point_cov=point_cov)
         history = history + more
         stats.refinements += len(more)
         if isinstance(out, str):

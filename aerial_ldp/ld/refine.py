@@ -98,7 +98,8 @@ def extension_inside(fit: LsqFit, points_world, pixels, sigma, focal_px, princip
         return np.zeros(N, bool), cov
     q = _kernels.extension_d2(fit.R, fit.C, cov, np.ascontiguousarray(points_world, dtype=float),
                               np.ascontiguousarray(pixels, dtype=float),
-                              np.ascontiguousarray(sigma, dtype=float), float(focal_px),
+                              _kernels.isotropic_base(np.ascontiguousarray(sigma, dtype=float)),
+                              float(focal_px),
                               float(principal_point[0]), float(principal_point[1]))
     return q <= chi2, cov
 

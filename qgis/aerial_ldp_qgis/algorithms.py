@@ -162,6 +162,13 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
                          "(roof edges, walls); empty: 3 ortho pixels. A UAV ortho on a "
                          "photogrammetric DSM may need more (the log says which rule left the "
                          "database short)."))
+        add(_number("ORTHO_SIGMA_M", "Ortho accuracy (m)", DOUBLE, 0.0, minValue=0.0,
+                    advanced=True,
+                    help="The ortho's horizontal accuracy (standard deviation per axis, m): each "
+                         "pose's standard deviations include it."))
+        add(_number("DEM_SIGMA_M", "DEM accuracy (m)", DOUBLE, 0.0, minValue=0.0, advanced=True,
+                    help="The DEM's vertical accuracy (m), on top of its roughness under each "
+                         "feature, which every landmark's height sigma holds anyway."))
         add(_number("SEARCH_RADIUS_M", "Search radius (m)", DOUBLE, 60.0, advanced=True,
                     help="Radius (m) within which a landmark must be unambiguous."))
         add(_number("MAX_AMBIGUITY", "Maximum ambiguity", DOUBLE, 0.7, advanced=True,
@@ -188,7 +195,10 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
                 "--search-radius-m",
                 repr(self.parameterAsDouble(parameters, "SEARCH_RADIUS_M", context)),
                 "--max-ambiguity", repr(self.parameterAsDouble(parameters, "MAX_AMBIGUITY",
-                                                               context))]
+                                                               context)),
+                "--ortho-sigma-m", repr(self.parameterAsDouble(parameters, "ORTHO_SIGMA_M",
+                                                               context)),
+                "--dem-sigma-m", repr(self.parameterAsDouble(parameters, "DEM_SIGMA_M", context))]
         if dem:
             args += ["--dem", dem]
         if parameters.get("HEIGHT") not in (None, ""):

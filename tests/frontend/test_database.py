@@ -71,3 +71,22 @@ def test_database_constructor_requires_crs(database):
     with pytest.raises(InputError, match="`crs`"):
         LandmarkDatabase(database.ids, database.xyz, None, database.chips,
                          database.chip_affine, 0.5, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("name", ["db.gpkg", "db.geojson"])
+def test_the_landmarks_height_sigma_survives_both_layouts_and_an_old_database_reads_zero(
+        tmp_path, database, name):
+    sigma = np.linspace(0.0, 1.0, len(database))
+    db = LandmarkDatabase(database.ids, database.xyz, database.crs, database.chips,
+                          database.chip_affine, database.chip_gsd, database.texture,
+                          database.uniqueness, dict(database.meta), sigma)
+    back = LandmarkDatabase.load(db.save(tmp_path / name))
+    np.testing.assert_allclose(back.height_sigma_m, sigma)
+    np.testing.assert_allclose(back.subset([2, 0]).height_sigma_m, sigma[[2, 0]])
+    # a database of before: no such column or property
+    old = tmp_path / "old.geojson"
+    doc = json.loads(db.save(old).read_text())
+    for f in doc["features"]:
+        del f["properties"]["height_sigma_m"]
+    old.write_text(json.dumps(doc))
+    assert not LandmarkDatabase.load(old).height_sigma_m.any()

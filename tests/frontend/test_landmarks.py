@@ -137,6 +137,26 @@ def test_chip_plane_is_the_patch_plane_where_the_chip_plane_misses_the_terrain()
     np.testing.assert_allclose(got["zy"], chip[2], atol=1e-12)
 
 
+def test_a_landmarks_height_sigma_is_the_dems_roughness_under_it_with_its_stated_accuracy():
+    from aerial_ldp.frontend.landmarks import height_sigma_of
+    from aerial_ldp.frontend.terrain import candidate_terrain
+
+    opt = LandmarkOptions(chip_px=129, feature_px=41, dem_sigma_m=0.4)
+    tf = from_origin(ORIGIN[0] - 200, ORIGIN[1] + 200, 1.0, 1.0)
+    cols, rows = np.array([150, 200, 250]), np.array([200, 150, 250])
+    tilted = _tilted_dem()
+    plane = candidate_terrain(cols, rows, tf, CRS, 1.0, tilted, None, opt)
+    np.testing.assert_allclose(plane["roughness"], 0.0, atol=1e-9)  # a plane: nothing
+    np.testing.assert_allclose(height_sigma_of(plane, opt), 0.4)  # but the DEM's own accuracy
+    # 2 m of noise on a 10 m grid, sampled bilinearly on a 5 x 5 grid over the 41 m patch
+    noise = np.random.default_rng(1).normal(0.0, 2.0, tilted.data.shape)
+    rough = candidate_terrain(cols, rows, tf, CRS, 1.0,
+                              Raster(tilted.data + noise, tilted.transform, tilted.crs), None, opt)
+    assert np.all((rough["roughness"] > 0.5) & (rough["roughness"] < 2.5)), rough["roughness"]
+    assert np.all(rough["roughness"] < rough["relief"])  # an RMS, not the largest departure
+    np.testing.assert_allclose(height_sigma_of(rough, opt), np.hypot(0.4, rough["roughness"]))
+
+
 def test_candidate_over_a_dem_hole_has_no_terrain_and_warns_nothing():
     import warnings
 

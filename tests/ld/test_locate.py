@@ -132,3 +132,44 @@ def test_locate_summary_is_json_ready():
     p = make_ldp(30, 0.2, rng=19)
     s = locate(p.points_world, p.pixels, CAM, rng=0).summary()
     assert json.loads(json.dumps(s))["ok"] is True
+
+
+def test_an_anisotropic_covariance_keeps_an_error_along_its_line_and_not_across_it():
+    """``covariance=``: the final consensus test reads each tuple's 2 x 2 expected error.
+
+    One tuple 6 px off (8 sigma of its isotropic 0.75 px): with a covariance of 4 px
+    along the offset it stays in the consensus; the same offset across that direction
+    leaves it out, as it does with the isotropic sigma alone.
+    """
+    p = make_ldp(30, 0.0, rng=21, noise_px=0.5)
+    uv = p.pixels.copy()
+    off = np.array([0.6, 0.8])
+    uv[0] += 6.0 * off
+    sigma = np.full(30, 0.75)
+    cov = np.repeat((0.75 ** 2 * np.eye(2))[None], 30, axis=0)
+    along = cov.copy()
+    along[0] += 4.0 ** 2 * np.outer(off, off)
+    across = cov.copy()
+    across[0] += 4.0 ** 2 * np.outer([-off[1], off[0]], [-off[1], off[0]])
+    # sigma bounds each covariance (its largest eigenvalue), as locate asks
+    s = sigma.copy()
+    s[0] = np.hypot(0.75, 4.0)
+    iso = locate(p.points_world, uv, p.camera, sigma=sigma, rng=0)
+    kept = locate(p.points_world, uv, p.camera, sigma=s, covariance=along, rng=0)
+    left = locate(p.points_world, uv, p.camera, sigma=s, covariance=across, rng=0)
+    assert iso.ok and kept.ok and left.ok
+    assert not iso.consensus[0] and kept.consensus[0] and not left.consensus[0]
+    assert kept.consensus[1:].all() and left.consensus[1:].all()
+
+
+@pytest.mark.parametrize("bad, match", [
+    (np.zeros((5, 2, 2)), r"shape \(30, 2, 2\)"),
+    (np.repeat(np.array([[[1.0, 2.0], [2.0, 1.0]]]), 30, axis=0), "positive definite"),
+    (np.repeat(np.array([[[1.0, 0.5], [0.0, 1.0]]]), 30, axis=0), "symmetric"),
+])
+def test_a_bad_covariance_is_refused_naming_it(bad, match):
+    from aerial_ldp.errors import InputError
+
+    p = make_ldp(30, 0.0, rng=22)
+    with pytest.raises(InputError, match=match):
+        locate(p.points_world, p.pixels, p.camera, covariance=bad)
