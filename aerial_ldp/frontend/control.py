@@ -11,17 +11,21 @@ edge, a wall, a tree crown in a DSM (each landmark's ``height_sigma_m``,
 Seen from a frame, a ground error ``dX`` moves the landmark's image by
 ``J dX`` (``J`` the projection's Jacobian with respect to the point): a
 height error moves it along the frame's line of sight, by more the more
-oblique the view. Its covariance ``J S J^T`` is added to the matcher's own
-expected error: as the largest variance over the directions in the
-isotropic expected error the search and the least squares use (a landmark
-on a rough DSM weighs less), and as it is in the final consensus test
-(``aerial_ldp.locate(covariance=)``), so that a DSM's error along the line
-of sight is not called gross while a match off that line still is.
+oblique the view. The matcher adds the largest variance of ``J S J^T`` to
+each match's expected error (``Matches.sigma_px``; the covariance itself is
+``Matches.control_cov_px``): RANSAC/LD's search and its least squares use
+it, so a landmark on a rough DSM weighs less and the pose's standard
+deviations hold its share. The final consensus test holds each match to the
+correlator's own expected error alone (:mod:`aerial_ldp.georef.passes`): a
+landmark whose height is off by more than that is left out, as the paper
+leaves out the database's gross errors.
 
-On the real UAV frames of the benchmarks (docs/benchmarks.md), a metre of
-height moves a landmark 3.7-4.4 px in the frame; every gross match of their
-final consensus sets lay on a DSM rougher than 0.75 m under its feature,
-and none on a smoother one.
+Measured on the real UAV frames of the benchmarks (docs/benchmarks.md,
+``odm``): a metre of height moves a landmark 3.7-4.4 px in these frames; of
+46 matches (the four frames, one prior each), the 6 gross ones all lay where
+the DSM leaves the feature's plane by more than 0.75 m, none of the 27 on
+smoother ground; the correct matches' errors were 2.5 times their claimed
+ones (RMS of the ratio, 0140) before this term, 1.2 times with it.
 
 References
 ----------
