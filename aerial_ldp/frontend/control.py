@@ -21,11 +21,13 @@ landmark whose height is off by more than that is left out, as the paper
 leaves out the database's gross errors.
 
 Measured on the real UAV frames of the benchmarks (docs/benchmarks.md,
-``odm``): a metre of height moves a landmark 3.7-4.4 px in these frames; of
-46 matches (the four frames, one prior each), the 6 gross ones all lay where
-the DSM leaves the feature's plane by more than 0.75 m, none of the 27 on
-smoother ground; the correct matches' errors were 2.5 times their claimed
-ones (RMS of the ratio, 0140) before this term, 1.2 times with it.
+``odm``): a metre of height moves a landmark 3.7-4.5 px in these frames; of
+89 matches (the four frames, one prior each), 9 of the 10 gross ones lay
+where the DSM leaves the feature's plane by more than 0.75 m (38 matches),
+1 of 51 on smoother ground, and the correct matches' median error grows
+from 0.5-0.6 px to 0.8-1.0 px from the one to the other; the correct
+matches' errors were 2.5 times their claimed ones (RMS of the ratio, frame
+0140) before this term, 1.2 times with it.
 
 References
 ----------
