@@ -58,8 +58,8 @@ class Matches:
         Measured image x, y (package pixel convention).
     sigma_px : (M,) array
         Expected error of each measured position (px): the correlation's own
-        and the landmark's ground uncertainty seen from the frame
-        (``control_sigma_px``), in quadrature.
+        and the landmark's ground uncertainty seen from the frame (the largest
+        variance of ``control_cov_px``), in quadrature.
     score : (M,) array
         Peak NCC.
     ambiguity : (M,) array

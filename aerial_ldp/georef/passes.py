@@ -37,7 +37,7 @@ from aerial_ldp.ld import LDOptions, LDResult, PosePrior, locate
 from aerial_ldp.solvers.resection import hpr_covariance, pose_std
 from aerial_ldp.solvers.self_calibration import resection_with_intrinsics
 
-__all__ = ["PassOptions", "PassResult", "match_and_locate", "pose_prior_of"]
+__all__ = ["PassOptions", "PassResult", "match_and_locate", "own_sigma", "pose_prior_of"]
 
 # chi-square, 6 degrees of freedom, 99.9 %: a pose further from the navigation
 # prior (in its own sigmas) is not taken as the next pass's prior
@@ -411,6 +411,8 @@ def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: In
         if last == rounds:  # the rounds ran out: the fit on the last set
             break
         res = uv - sc.camera.project(X, sc.pose)
+        # the robust scale says whether the claims the weights use hold (as in RANSAC/LD's
+        # final test, ld/final.py); the test widens the correlator's own error by it
         k = robust_scale(res[c, 0], res[c, 1], own[c])
         q = np.nan_to_num(np.sum(res * res, axis=1) / (test * k) ** 2, nan=np.inf)
         keep = q <= _CHI2_2

@@ -157,6 +157,8 @@ def settle_consensus(points_world, pixels, sigma, camera, fit: LsqFit, cov: np.n
     history: list[int] = []
     k = 1.0
     for _ in range(max(1, max_rounds)):
+        # k: whether the claims the weights use hold; with ``point_cov`` the test's own
+        # errors widen by it too
         k = robust_scale(fit.res_u, fit.res_v, sigma[mask])
         # the pose's covariance and each point's own error widen together
         q = _kernels.extension_d2(fit.R, fit.C, cov * (k * k), X, uv, base * (k * k), float(f),
