@@ -63,6 +63,7 @@ def test_landmarks_convert_geojson_to_geopackage_and_back(tmp_path):
     np.testing.assert_array_equal(a.ids, b.ids)
     np.testing.assert_allclose(a.xyz, b.xyz)
     np.testing.assert_array_equal(a.chips, b.chips)
+    np.testing.assert_allclose(a.height_sigma_m, b.height_sigma_m)
     assert a.meta == b.meta and a.crs == b.crs
 
 

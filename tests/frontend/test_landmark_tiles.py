@@ -54,6 +54,7 @@ def _same(a: LandmarkDatabase, b: LandmarkDatabase) -> None:
     np.testing.assert_array_equal(a.texture, b.texture)
     np.testing.assert_array_equal(a.uniqueness, b.uniqueness)
     np.testing.assert_allclose(a.chip_affine, b.chip_affine, atol=1e-6)
+    np.testing.assert_allclose(a.height_sigma_m, b.height_sigma_m, atol=1e-6)
 
 
 def test_plan_tiles_follow_the_blocks():
