@@ -39,8 +39,8 @@ from aerial_ldp.solvers.self_calibration import resection_with_intrinsics
 
 __all__ = ["PassOptions", "PassResult", "match_and_locate", "own_sigma", "pose_prior_of"]
 
-# chi-square, 6 degrees of freedom, 99.9 %: a pose further from the navigation
-# prior (in its own sigmas) is not taken as the next pass's prior
+# chi-square, 6 degrees of freedom, 99.9 %: a pose further from the navigation prior
+# (in the prior's and its own covariances) is not taken as the next pass's prior
 _CHI2_6 = 22.46
 
 
@@ -191,14 +191,22 @@ def _solve(matches: Matches, camera: Camera, rng, pose_prior, locate_options: di
 
 
 def _agrees(ld: LDResult | None, prior: NavPrior) -> bool:
-    """A pose, and within the navigation prior's 99.9 % region (6 dof, its sigmas)."""
+    """A pose, and consistent with the navigation prior: the difference inside the 99.9 %
+    region (6 dof) of the prior's and the pose's covariances together. A weak pose (an
+    approximate camera adjusted from a few matches) may lie metres from a 1 m prior and
+    still agree with it; held to the prior's sigmas alone, it would get no narrow pass,
+    which is what would find it the matches to be better."""
     if ld is None or not ld.ok or ld.covariance is None or not np.all(np.isfinite(ld.covariance)):
         return False
     d = np.r_[ld.pose.center - prior.center_enu,
               (heading_pitch_roll(ld.pose) - prior.hpr + np.pi) % (2 * np.pi) - np.pi]
     s = prior.sigmas
     used = s > 0  # a zero sigma is a value given without an uncertainty
-    return float(np.sum((d[used] / s[used]) ** 2)) <= _CHI2_6
+    C = (np.diag(s ** 2) + hpr_covariance(ld.pose, ld.covariance))[np.ix_(used, used)]
+    try:
+        return float(d[used] @ np.linalg.solve(C, d[used])) <= _CHI2_6
+    except np.linalg.LinAlgError:
+        return False
 
 
 def _same_similarity(match_options: MatchOptions | None, last: Matches,
@@ -234,11 +242,11 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     1. **First**: with a heading sigma above ``wide_heading_deg``, the
        candidates pass (:func:`~aerial_ldp.frontend.candidates.match_candidates`);
        otherwise ``matcher`` with the navigation prior. RANSAC/LD on it.
-    2. **Narrow** (up to ``repredict`` times): when the last pose lies within the
-       navigation prior's 99.9 % region, the landmarks are predicted from it
-       (:meth:`NavPrior.from_pose` with its covariance, ``window_scale`` x
-       its sigmas), matched again by ``matcher`` and located; a pass that
-       gives no pose, or one outside the navigation prior's region, is not
+    2. **Narrow** (up to ``repredict`` times): when the last pose agrees with the
+       navigation prior (99.9 %, both covariances: :func:`_agrees`), the landmarks
+       are predicted from it (:meth:`NavPrior.from_pose` with its covariance,
+       ``window_scale`` x its sigmas), matched again by ``matcher`` and located;
+       a pass that gives no pose, or one that disagrees with the prior, is not
        taken. Stops once the predictions move less than ``settle_px``.
 
     The candidates pass's own pose is never the result: when no narrow pass
@@ -329,7 +337,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
                 adjusted = ld
         if not _agrees(ld, prior):
             if ld is not None and ld.ok:
-                passes[-1]["not_taken"] = "pose outside the navigation prior's 99.9 % region"
+                passes[-1]["not_taken"] = "pose disagrees with the navigation prior (99.9 %)"
             break
         cov = options.window_scale**2 * hpr_covariance(ld.pose, ld.covariance)
         again = NavPrior.from_pose(ld.pose, cov)
@@ -341,7 +349,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         passes.append(_note("pose", m2, ld2))
         if not _agrees(ld2, prior):
             passes[-1]["not_taken"] = ("no pose" if ld2 is None or not ld2.ok
-                                       else "pose outside the navigation prior's 99.9 % region")
+                                       else "pose disagrees with the navigation prior (99.9 %)")
             break
         # over the landmarks the frame shows (the matched ones), not the whole view's
         Xm = m2.points_world
