@@ -147,3 +147,25 @@ def test_every_narrow_pass_keeps_the_similarity_auto_chose(planar):
     assert [p["kind"] for p in got.passes] == ["prior", "pose", "pose", "pose"], got.passes
     assert asked == ["auto", "cfog", "cfog", "cfog"]
 
+
+
+def test_a_pose_agrees_with_its_prior_under_both_covariances():
+    """The narrow passes' gate: a weak pose metres from a 1 m prior agrees when its own
+    standard deviation covers the gap; the same pose with decimetres of it does not."""
+    from aerial_ldp.georef.passes import _agrees
+    from aerial_ldp.ld import LDResult
+
+    pose = true_pose()
+    prior = NavPrior(pose.center, heading_pitch_roll(pose), 1.0, np.radians(2.0))
+    off = Pose.from_center(pose.R, pose.center + [5.0, 0.0, 0.0])
+
+    def result(std_m):
+        cov = np.diag([std_m ** 2] * 3 + [np.radians(0.5) ** 2] * 3)
+        return LDResult(ok=True, pose=off, center=off.center, covariance=cov,
+                        consensus=np.ones(10, bool))
+
+    assert _agrees(result(4.0), prior)
+    assert not _agrees(result(0.1), prior)
+    assert _agrees(LDResult(ok=True, pose=pose, center=pose.center,
+                            covariance=np.diag([0.01] * 3 + [1e-6] * 3),
+                            consensus=np.ones(10, bool)), prior)
