@@ -7,7 +7,10 @@ import os
 from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
-from .algorithms import ALGORITHMS, PROVIDER_ID, SETTING_EXE
+from .algorithms import PROVIDER_ID, SETTING_EXE, LandmarksAlgorithm, ReportAlgorithm
+from .georeference import GeoreferenceAlgorithm
+
+ALGORITHMS = (LandmarksAlgorithm, GeoreferenceAlgorithm, ReportAlgorithm)
 
 ICON = os.path.join(os.path.dirname(__file__), "icon.png")
 

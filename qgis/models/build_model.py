@@ -64,7 +64,7 @@ def _defaults(child):
 
 def build() -> QgsProcessingModelAlgorithm:
     # the georeference algorithm's own file filters (main() puts the plugin on the path)
-    from aerial_ldp_qgis.algorithms import CAMERA_FILES, NAV_FILES
+    from aerial_ldp_qgis.georeference import CAMERA_FILES, NAV_FILES
 
     model = QgsProcessingModelAlgorithm("georeference_flight", "aerial_ldp")
     model.setHelpContent({
