@@ -33,6 +33,7 @@ __all__ = [
     "with_vertical",
     "heights_transformer",
     "require_metre_heights",
+    "units_label",
 ]
 
 
@@ -149,6 +150,31 @@ def height_label(vertical: CRS | None) -> str:
         return "ellipsoidal"
     code = vertical.to_epsg()
     return f"EPSG:{code}" if code else vertical.name
+
+
+def units_label(crs) -> str:
+    """What a CRS's x, y, z mean and their units, for a text export's header.
+
+    The heights of a 2-D CRS are ellipsoidal metres (this package's convention),
+    whatever its horizontal unit: a CRS in US survey feet gives x, y in feet and z
+    in metres, which a reader must be told.
+
+    >>> units_label("EPSG:2227")
+    'X, Y: US survey foot; Z: metre (ellipsoidal height)'
+    """
+    c = as_crs(crs)
+    horizontal = c
+    if c.is_compound:
+        horizontal = next(sub for sub in c.sub_crs_list if not sub.is_vertical)
+    axes = horizontal.axis_info
+    xy = axes[0].unit_name if axes else "unknown"
+    names = "X, Y (longitude, latitude)" if horizontal.is_geographic else "X, Y"
+    v = vertical_of(c)
+    if v is not None and v.axis_info:
+        z = f"{v.axis_info[0].unit_name} ({height_label(v)} height)"
+    else:
+        z = "metre (ellipsoidal height)"
+    return f"{names}: {xy}; Z: {z}"
 
 
 def with_vertical(horizontal, vertical: CRS | None) -> CRS:

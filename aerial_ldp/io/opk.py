@@ -3,12 +3,14 @@
 ::
 
     # CoordinateSystem: WGS 84 / UTM zone 10N (EPSG::32610)
+    # Units: X, Y: metre; Z: metre (ellipsoidal height)
     # Cameras (2)
     # PhotoID, X, Y, Z, Omega, Phi, Kappa, r11, r12, r13, r21, r22, r23, r31, r32, r33
     frame_000.png	570012.345600	4145001.234500	1249.1234	0.123456	-0.234567	-90.345678	...
 
 Tab separated; X, Y, Z are the centre in the output CRS (Z in its vertical
-reference); angles in degrees, PATB convention (docs/conventions.md) relative
+reference: ellipsoidal metres for a 2-D CRS, whatever its horizontal unit; the
+``# Units:`` line says which); angles in degrees, PATB convention (docs/conventions.md) relative
 to the CRS grid axes at the camera; ``r`` is the rotation matrix
 ``R_photo_from_grid`` = ``(Rx(omega) Ry(phi) Rz(kappa))^T`` (row-major), the
 photogrammetric "M" matrix. Failed frames are left out.
@@ -27,7 +29,7 @@ import numpy as np
 
 from aerial_ldp.camera import rotation_from_omega_phi_kappa, R_PHOTO_FROM_CAM
 from aerial_ldp.errors import DataFileError
-from aerial_ldp.geo.crs import as_crs
+from aerial_ldp.geo.crs import as_crs, units_label
 from aerial_ldp.io.result_json import FrameRecord, RecordsText
 
 __all__ = ["OPKWriter", "format_opk", "write_opk", "read_opk"]
@@ -60,8 +62,12 @@ class OPKWriter(RecordsText):
         return "\t".join([name] + vals) + "\n"
 
     def head(self) -> str:
-        crs = _crs_line(self.crs) if self.count else "# CoordinateSystem: (none)"
-        return "\n".join([crs, f"# Cameras ({self.count})", HEADER]) + "\n"
+        if not self.count:
+            return "\n".join(["# CoordinateSystem: (none)", "# Cameras (0)", HEADER]) + "\n"
+        # the units, because a 2-D CRS in feet still has ellipsoidal heights in metres
+        lines = [_crs_line(self.crs), f"# Units: {units_label(self.crs)}",
+                 f"# Cameras ({self.count})", HEADER]
+        return "\n".join(lines) + "\n"
 
 
 def format_opk(records, photo_ids: dict[str, str] | None = None) -> str:

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from aerial_ldp.errors import CRSMismatchError, InputError
-from aerial_ldp.geo.crs import as_crs, crs_label, enu_from_grid_at, reproject, require_crs
+from aerial_ldp.geo.crs import (as_crs, crs_label, enu_from_grid_at, reproject, require_crs,
+                                 units_label)
 from aerial_ldp.geo.frame import LocalFrame
 
 
@@ -88,3 +89,14 @@ def test_heights_are_converted_or_refused_never_passed_through():
     # 2-D CRSs: ellipsoidal on both sides
     assert heights_transformer("EPSG:4326", "EPSG:32632", "here").transform(9.0, 45.0, 5.0)[2] \
         == pytest.approx(5.0)
+
+
+@pytest.mark.parametrize("crs, units", [
+    # a 2-D CRS in feet keeps ellipsoidal metres for Z: the file must say so
+    ("EPSG:2227", "X, Y: US survey foot; Z: metre (ellipsoidal height)"),
+    ("EPSG:2227+6360", "X, Y: US survey foot; Z: US survey foot (EPSG:6360 height)"),
+    ("EPSG:32610+5773", "X, Y: metre; Z: metre (EPSG:5773 height)"),
+    ("EPSG:4326", "X, Y (longitude, latitude): degree; Z: metre (ellipsoidal height)"),
+])
+def test_units_label_names_the_units_of_x_y_and_z(crs, units):
+    assert units_label(crs) == units

@@ -73,8 +73,9 @@ def test_opk_text_has_the_metashape_layout_and_the_grid_angles(records, tmp_path
     write_opk(tmp_path / "opk.txt", records)
     lines = (tmp_path / "opk.txt").read_text().splitlines()
     assert lines[0].startswith("# CoordinateSystem: WGS 84 / UTM zone 10N (EPSG::32610)")
-    assert lines[1] == "# Cameras (3)"
-    assert lines[2].startswith("# PhotoID, X, Y, Z, Omega, Phi, Kappa, r11")
+    assert lines[1] == "# Units: X, Y: metre; Z: metre (ellipsoidal height)"
+    assert lines[2] == "# Cameras (3)"
+    assert lines[3].startswith("# PhotoID, X, Y, Z, Omega, Phi, Kappa, r11")
     parsed = read_opk(tmp_path / "opk.txt")
     assert list(parsed) == ["f0.tif", "f1.tif", "f2.tif"]
     for r in records[:3]:

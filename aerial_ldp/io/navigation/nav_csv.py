@@ -111,13 +111,18 @@ def _text(path: Path) -> str:
         raise DataFileError(f"`{path}` is not UTF-8 text ({error}); save it as UTF-8") from error
 
 
+_KEY_COMMENT = re.compile(r"^#\s*[A-Za-z][A-Za-z ]*:")
+
+
 def _header_line(lines: list[str]) -> int | None:
     """Index of the header: the first line not a ``#`` comment, or a ``#`` line that is one."""
     for i, line in enumerate(lines):
         text = line.strip()
         if not text:
             continue
-        if text.startswith("#") and not _is_header(text):
+        # "# Key: value" is a comment ("# CoordinateSystem: ...", "# Units: X, Y: ..."),
+        # however many column names its value holds
+        if text.startswith("#") and (_KEY_COMMENT.match(text) or not _is_header(text)):
             continue
         return i if _is_header(text) else None
     return None
