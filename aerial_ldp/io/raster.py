@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import warnings
 from dataclasses import dataclass
 from typing import Iterator
@@ -128,6 +129,24 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return gray.astype(arr.dtype) if arr.dtype == np.uint8 else gray
 
 
+def _unreadable(what: str, path, error: Exception) -> DataFileError:
+    """The one line for a file GDAL cannot read, with GDAL's own first reason.
+
+    rasterio reports a failed read as "Read failed. See previous exception for
+    details."; the exception it means (e.g. libtiff's "Read error at row 1024 ...;
+    got 11114 bytes, expected 17529" of a truncated file) is at the end of the
+    chain, and is what a user can act on.
+    """
+    reason, cause = str(error), error.__cause__ or error.__context__
+    while cause is not None:
+        if str(cause):
+            reason = str(cause)
+        cause = cause.__cause__ or cause.__context__
+    hint = " (truncated?)" if re.search(r"read error|got \d+ bytes|truncat|premature", reason,
+                                        re.IGNORECASE) else ""
+    return DataFileError(f"{what} file {path!r} is corrupt or unreadable{hint}: {reason}")
+
+
 @contextlib.contextmanager
 def _opened(path: str, what: str):
     """``rasterio.open(path)``; a missing, corrupt or truncated file (also when a
@@ -140,7 +159,7 @@ def _opened(path: str, what: str):
             with rasterio.open(path) as ds:
                 yield ds
     except (RasterioError, OSError, ValueError) as error:
-        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
+        raise _unreadable(what, path, error) from error
 
 
 @dataclass(frozen=True)
@@ -224,7 +243,7 @@ def _tiff_orientation(path: str) -> int:
         with tifffile.TiffFile(path) as tif:
             tag = tif.pages[0].tags.get(274)  # baseline TIFF Orientation
     except (tifffile.TiffFileError, OSError, IndexError) as error:
-        raise DataFileError(f"frame file {path!r} is corrupt or unreadable: {error}") from error
+        raise _unreadable("frame", path, error) from error
     return 1 if tag is None else int(tag.value)
 
 
@@ -440,8 +459,7 @@ class RasterWindows:
             bands = read_pixels(self._ds, self._ds.count, self._what,
                           window=Window(c0, r0, max(c1 - c0, 0), max(r1 - r0, 0)))
         except (RasterioError, OSError, ValueError) as error:
-            raise DataFileError(f"{self._what} file {self.path!r} is corrupt or unreadable: "
-                                f"{error}") from error
+            raise _unreadable(self._what, self.path, error) from error
         self.pixels_read += bands.shape[1] * bands.shape[2]
         # the same conversion as read_raster's, pixel by pixel
         return to_gray(bands if len(bands) >= 3 else bands[0])
@@ -459,7 +477,7 @@ def open_windows(path: str | os.PathLike, *, what: str = "raster",
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
             ds = rasterio.open(path)
     except (RasterioError, OSError, ValueError) as error:
-        raise DataFileError(f"{what} file {path!r} is corrupt or unreadable: {error}") from error
+        raise _unreadable(what, path, error) from error
     # the caller's own errors in the block pass as they are (not "unreadable")
     with ds:
         windows = RasterWindows(ds, path, what)

@@ -34,8 +34,22 @@ def test_read_raster_truncated_tiff_names_the_file(tmp_path):
     _write(tmp_path / "whole.tif", shape=(512, 512))
     raw = (tmp_path / "whole.tif").read_bytes()
     (tmp_path / "cut.tif").write_bytes(raw[: len(raw) // 3])
-    with pytest.raises(DataFileError, match="cut.tif"):
+    with pytest.raises(DataFileError, match="cut.tif") as got:
         read_raster(tmp_path / "cut.tif", require_crs=False)
+    # GDAL's own reason, not rasterio's "See previous exception for details."
+    assert "previous exception" not in str(got.value)
+
+
+def test_read_frame_truncated_jpeg_says_why(tmp_path):
+    import cv2
+
+    rng = np.random.default_rng(0)
+    cv2.imwrite(str(tmp_path / "whole.jpg"), rng.integers(0, 255, (480, 640), np.uint8))
+    raw = (tmp_path / "whole.jpg").read_bytes()
+    (tmp_path / "cut.jpg").write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(DataFileError, match=r"cut\.jpg.* corrupt or unreadable") as got:
+        read_frame(tmp_path / "cut.jpg")
+    assert "previous exception" not in str(got.value)
 
 
 def test_read_raster_garbage_names_the_file(tmp_path):
