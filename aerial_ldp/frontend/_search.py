@@ -112,6 +112,12 @@ class _State:
         self.alternates: list[list] = [[] for _ in range(n)]
 
 
+# the smallest fine template a landmark's chip may shrink it to (frame px); measured
+# on the real oblique UAV frames (docs/frontend.md, "Matching"): more correct matches,
+# the same gross ones in the final consensus
+MIN_FINE_PX = 17
+
+
 def _levels(half: np.ndarray, opt: MatchOptions) -> np.ndarray:
     """(N,) downsampling factor of each landmark's coarse search (1: none)."""
     factor = np.ones(len(half), int)
@@ -143,14 +149,28 @@ def _search_batch(idx: np.ndarray, img: np.ndarray, db: LandmarkDatabase, H: np.
     # is later moved with its homography, so the chip region it needs is fixed.
     pi, Hi = p[idx], H[idx]
     f2 = factor[:, None]
-    covered = template_inside_chip(Hi, np.floor(pi) - s // 2, s, db.chip_px)
+    # the fine template shrinks per landmark (3/4, then 1/2 of its side, never
+    # below MIN_FINE_PX) where its chip cannot hold it: in an oblique frame the
+    # far landmarks' chips appear smaller than the near ones'
+    s_k = np.full(len(idx), s)
+    covered = np.zeros(len(idx), bool)
+    for frac in (1.0, 0.75, 0.5):
+        s_try = max(min(s, MIN_FINE_PX), int(round(s * frac)))
+        todo = ~covered
+        if not todo.any():
+            break
+        ok = np.zeros(len(idx), bool)
+        ok[todo] = template_inside_chip(Hi[todo], np.floor(pi[todo]) - s_try // 2, s_try,
+                                        db.chip_px)
+        s_k = np.where(ok, s_try, s_k)
+        covered |= ok
     coarse = factor > 1
     fits = ~coarse
     # the coarse template shrinks (3/4, then 1/2, never below the fine one) where
     # the chip cannot hold it: an oblique or coarser frame sees more ground per pixel
     for frac in (1.0, 0.75, 0.5):
         S_try = np.maximum(-(-np.ceil(opt.coarse_template_px * frac).astype(int) // factor),
-                           -(-s // factor)) * factor
+                           -(-s_k // factor)) * factor
         todo = coarse & ~fits
         if not todo.any():
             break
@@ -162,9 +182,9 @@ def _search_batch(idx: np.ndarray, img: np.ndarray, db: LandmarkDatabase, H: np.
     covered &= fits
     st.reason[idx[~covered]] = "chip too small for template"
     K = max(1, int(opt.coarse_candidates))
-    for k, f, S in zip(idx[covered], factor[covered], S_c[covered], strict=True):
+    for k, f, S, s in zip(idx[covered], factor[covered], S_c[covered], s_k[covered], strict=True):
         # one landmark = a few small OpenCV searches
-        pk, f, S = p[k], int(f), int(S)
+        pk, f, S, s = p[k], int(f), int(S), int(s)
         chip = chips[k]
         Hk = H[k]
         if f > 1:

@@ -125,6 +125,30 @@ def test_match_frame_guidance_falls_back_when_anchors_disagree(database, scene, 
     assert not m.stats["guided"] and m.stats["anchors"] == 6
 
 
+def test_in_reach_takes_the_landmarks_a_window_can_find_in_the_frame():
+    from aerial_ldp.camera import Camera
+    from aerial_ldp.frontend.match import in_reach
+
+    cam = Camera(400, 300, 400.0)
+    # template 33: a centre 17.5 px inside the border; half-windows 30 px (10 px sigma)
+    p = np.array([[200.0, 150.0], [10.0, 150.0], [-5.0, 150.0], [-30.0, 150.0],
+                  [200.0, 300.0], [np.nan, np.nan]])
+    w = np.full((len(p), 2), 30.0)
+    inside = [True, False, False, False, False, False]
+    assert in_reach(p, w, cam, MatchOptions()).tolist() == inside
+    # their distances from the template's room: 0, 7.5, 22.5, 47.5, 17.5 px
+    # one sigma: 10 px
+    assert in_reach(p, w, cam, MatchOptions(off_frame_sigma=1.0)).tolist() == \
+        [True, True, False, False, False, False]
+    # three: the whole window (its 30 px, floored at min_search_px, capped at max_search_px)
+    assert in_reach(p, w, cam, MatchOptions(off_frame_sigma=3.0)).tolist() == \
+        [True, True, True, False, True, False]
+    assert in_reach(p, w, cam, MatchOptions(off_frame_sigma=3.0, max_search_px=20.0)).tolist() \
+        == [True, True, False, False, True, False]
+    with pytest.raises(InputError, match="off_frame_sigma"):
+        MatchOptions(off_frame_sigma=-1.0)
+
+
 def test_template_sizes_follow_the_frame_gsd():
     from aerial_ldp.frontend.match import template_sizes
 
@@ -148,6 +172,31 @@ def test_match_frame_on_a_frame_coarser_than_the_ortho(tmp_path, database, shot)
     assert "chip too small for template" not in m.rejection_counts()
     err = np.linalg.norm(m.pixels - half.camera.project(m.points_world, pose), axis=1)
     assert len(m) >= 8 and np.median(err) < 0.3
+
+
+def test_the_fine_template_shrinks_where_a_far_chip_cannot_hold_it(scene, monkeypatch):
+    # a 45 deg oblique frame: its far landmarks' 65 px chips appear smaller than the
+    # template the frame's median chip holds; each shrinks its own (down to 17 px)
+    import aerial_ldp.frontend._search as search
+    from aerial_ldp.camera import heading_pitch_roll
+    from aerial_ldp.frontend import NavPrior
+    from tests.frontend._scene import true_pose
+
+    db = select_landmarks(read_raster(scene.ortho_path), read_raster(scene.dem_path),
+                          options=LandmarkOptions(count=80, chip_px=65))
+    pose = true_pose(center=(0.0, -150.0, 240.0), hpr_deg=(0.0, 45.0, 0.0))
+    prior = NavPrior(pose.center + [2.0, -1.0, 1.0],
+                     heading_pitch_roll(pose) + np.radians([0.3, -0.2, 0.2]), 3.0, np.radians(0.5))
+    image = render(scene, pose)
+    m = match_frame(image, scene.camera, prior, db, scene.frame)
+    assert "chip too small for template" not in m.rejection_counts()
+    err = np.linalg.norm(m.pixels - scene.camera.project(m.points_world, pose), axis=1)
+    assert len(m) >= 40 and err.max() < 0.5
+    # without the shrink (measured: 12 of them)
+    monkeypatch.setattr(search, "MIN_FINE_PX", 10**6)
+    fixed = match_frame(image, scene.camera, prior, db, scene.frame)
+    assert fixed.rejection_counts().get("chip too small for template", 0) >= 8
+    assert len(fixed) <= len(m) - 8
 
 
 def test_match_candidates_searches_heading_cells_and_passes_several_peaks(scene, database):
