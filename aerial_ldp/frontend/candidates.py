@@ -21,7 +21,7 @@ import numpy as np
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
-from aerial_ldp.frontend.match import Matches, _spread_pick, match_frame
+from aerial_ldp.frontend.match import Matches, _spread_pick, in_reach, match_frame
 from aerial_ldp.frontend.match_options import MatchOptions
 from aerial_ldp.frontend.predict import NavPrior, predict
 from aerial_ldp.geo.frame import LocalFrame
@@ -82,8 +82,7 @@ def match_candidates(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         raise InputError("`count` must be >= 4, `candidates` >= 1 and `heading_step_deg` > 0")
     X = database.points_enu(frame)
     pred = predict(X, camera, prior, n_sigma=opt.n_sigma)
-    inside = np.all(np.isfinite(pred.pixels), axis=1) & camera.contains(
-        np.nan_to_num(pred.pixels, nan=-1e9), margin=opt.template_px / 2 + 1)
+    inside = in_reach(pred.pixels, pred.half_window, camera, opt)
     seen = np.flatnonzero(inside)
     pick = np.sort(seen[_spread_pick(pred.pixels[seen], database.uniqueness[seen], camera,
                                      int(count))])

@@ -41,7 +41,7 @@ from aerial_ldp.frontend.resolution import BlurPlan, blur_sigma_px, matching_blu
 from aerial_ldp.frontend.warp import frame_from_chip
 from aerial_ldp.geo.frame import LocalFrame
 
-__all__ = ["Matches", "match_frame", "template_sizes"]
+__all__ = ["Matches", "in_reach", "match_frame", "template_sizes"]
 
 
 @dataclass(frozen=True)
@@ -224,6 +224,39 @@ def template_sizes(H: np.ndarray, chip_px: int, opt: MatchOptions) -> tuple[int,
     return max(3, min(int(opt.template_px), coarse)), coarse
 
 
+def in_reach(pixels: np.ndarray, half_window: np.ndarray, camera: Camera,
+             opt: MatchOptions) -> np.ndarray:
+    """(N,) bool: the landmark may be in the frame, its template inside it.
+
+    Inside the frame, ``opt.template_px / 2 + 1`` from its border, or predicted
+    off it by at most ``opt.off_frame_sigma`` predicted standard deviations
+    (and the search half-width) on each axis. A prior a few metres and degrees
+    off moves a UAV frame's predictions by more than the template, and where
+    the reference covers only the frame's edge (an ortho of another oblique
+    view) most of the landmarks the frame shows can be predicted just off it;
+    such a landmark is searched in the part of its window inside the frame.
+
+    Parameters
+    ----------
+    pixels : (N, 2) array
+        Predicted positions (NaN: behind the camera).
+    half_window : (N, 2) array
+        The predictions' ``opt.n_sigma``-sigma half-widths, px
+        (:attr:`Prediction.half_window`).
+    camera : Camera
+    opt : MatchOptions
+    """
+    p = np.nan_to_num(np.asarray(pixels, float), nan=-1e9)
+    w = np.asarray(half_window, float)
+    reach = np.minimum(opt.off_frame_sigma * w / opt.n_sigma,
+                       np.clip(w, opt.min_search_px, opt.max_search_px))
+    m = opt.template_px / 2 + 1
+    lo, hi = np.array([m, m]), np.array([camera.width - m, camera.height - m])
+    # how far the prediction is from the nearest template centre inside the frame
+    gap = np.abs(np.clip(p, lo, hi) - p)
+    return np.all(np.isfinite(pixels), axis=1) & np.all(gap <= reach, axis=1)
+
+
 def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
                 database: LandmarkDatabase, frame: LocalFrame, *,
                 options: MatchOptions | None = None) -> Matches:
@@ -281,7 +314,7 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     sizes = template_sizes(H[visible], database.chip_px, opt)
     if sizes != (opt.template_px, opt.coarse_template_px):
         opt = replace(opt, template_px=sizes[0], coarse_template_px=sizes[1])
-    st.reason[~visible] = "outside frame"
+    st.reason[~in_reach(p, pred.half_window, camera, opt)] = "outside frame"
     cache: dict = {}
     todo = np.flatnonzero(st.reason == "")
     stats = {"guided": False}

@@ -47,6 +47,15 @@ class MatchOptions:
         Search half-width in standard deviations of the predicted position.
     max_search_px : float
         Cap on the search half-width.
+    off_frame_sigma : float
+        Also search the landmarks predicted off the frame by up to this many
+        of their predicted standard deviations, in the part of their window
+        inside the frame (:func:`aerial_ldp.frontend.match.in_reach`); 0: only
+        those predicted inside. Most of them are outside, so each is a likely
+        gross error, but a prior a few metres and degrees off a UAV frame puts
+        many of those it does see just outside. The passes
+        (:class:`aerial_ldp.georef.passes.PassOptions.retry_off_frame_sigma`)
+        use it when the prior's own pass gives no pose.
     min_search_px : float
         Floor on the search half-width. A prediction from a well-determined
         pose (a narrow pass) can leave a window of a few pixels, in which no
@@ -116,6 +125,7 @@ class MatchOptions:
     n_sigma: float = 3.0
     max_search_px: float = 400.0
     min_search_px: float = 12.0
+    off_frame_sigma: float = 0.0
     min_score: float | None = None
     max_ambiguity: float = 0.85
     exclusion_px: int = 2
@@ -149,6 +159,8 @@ class MatchOptions:
             raise InputError("`max_downsample` must be a power of two (1: no coarse level)")
         if not 0 <= self.min_search_px <= self.max_search_px:
             raise InputError("`min_search_px` must be in [0, max_search_px]")
+        if not self.off_frame_sigma >= 0:
+            raise InputError("`off_frame_sigma` must be >= 0")
         if self.min_score is not None and not 0 <= self.min_score < 1:
             raise InputError("`min_score` must be in [0, 1)")
         if not 0 <= self.auto_ncc_rate <= 1:

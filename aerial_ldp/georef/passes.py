@@ -73,6 +73,15 @@ class PassOptions:
         ``count`` and ``candidates`` of that first pass.
     heading_step_deg : float
         Its heading cells.
+    retry_off_frame_sigma : float
+        When the prior's pass (or the first pass) gives no pose, the frame is
+        matched again with ``MatchOptions.off_frame_sigma`` this (landmarks
+        predicted off the frame by up to this many predicted standard
+        deviations are searched too) and solved again; 0: no retry. Measured
+        with ``pipelines.bench_real`` (docs/frontend.md, "Passes"): the two
+        `odm-pair` frames a 5 m / 2 deg prior left with no pose (their
+        reference covers the frame's edge) are located; always on, it also
+        put near misses on the frame's edge into the final consensus.
     narrow_similarity : {None, "ncc", "cfog"}
         The narrow passes' similarity when the matcher's is ``"auto"``;
         None (the default): the one ``"auto"`` chose on the first pass.
@@ -92,6 +101,7 @@ class PassOptions:
     first_pass_candidates: int = 3
     heading_step_deg: float = 8.0
     narrow_similarity: str | None = None
+    retry_off_frame_sigma: float = 3.0
 
     def __post_init__(self) -> None:
         if int(self.repredict) < 0:
@@ -99,6 +109,8 @@ class PassOptions:
         if self.narrow_similarity not in (None, "ncc", "cfog"):
             raise InputError("`narrow_similarity` must be None, 'ncc' or 'cfog', got "
                              f"{self.narrow_similarity!r}")
+        if not self.retry_off_frame_sigma >= 0:
+            raise InputError("`retry_off_frame_sigma` must be >= 0")
         for name in ("settle_px", "window_scale", "wide_heading_deg", "heading_step_deg"):
             if not float(getattr(self, name)) > 0:
                 raise InputError(f"`{name}` must be positive")
@@ -106,7 +118,7 @@ class PassOptions:
     @classmethod
     def single(cls) -> "PassOptions":
         """One pass, no first pass for wide priors (the paper's correlator, then RANSAC/LD)."""
-        return cls(repredict=0, wide_heading_deg=float("inf"))
+        return cls(repredict=0, wide_heading_deg=float("inf"), retry_off_frame_sigma=0.0)
 
 
 @dataclass
@@ -308,16 +320,18 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         return out
 
     wide = float(prior.sigma_hpr_rad[0]) > np.radians(options.wide_heading_deg)
-    if wide:
-        matches = timed("correlation", match_candidates, frame_image, camera, prior, database, frame,
-                                   options=match_options, count=options.first_pass_landmarks,
-                                   candidates=options.first_pass_candidates,
-                                   heading_step_deg=options.heading_step_deg)
-        kind = "first"
-    else:
-        matches = timed("correlation", matcher, frame_image, camera, prior, database, frame,
-                        options=match_options)
-        kind = "prior"
+    kind = "first" if wide else "prior"
+
+    def first(opts):
+        if wide:
+            return timed("correlation", match_candidates, frame_image, camera, prior, database,
+                         frame, options=opts, count=options.first_pass_landmarks,
+                         candidates=options.first_pass_candidates,
+                         heading_step_deg=options.heading_step_deg)
+        return timed("correlation", matcher, frame_image, camera, prior, database, frame,
+                     options=opts)
+
+    matches = first(match_options)
     # an uncertain camera: each pass's pose adjusts it, the next pass predicts and solves with
     # the adjusted one and what is left of its uncertainty; the result's own adjustment
     # (below) ties it to the given camera again
@@ -325,6 +339,18 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     pass_fit = adjusted = None  # the last pass's adjustment of the camera, and its pose
     ld = timed("ransac_ld", _solve, matches, cam, rng, pose_prior, locate_options, cam_sigma)
     passes.append(_note(kind, matches, ld))
+    given = match_options or MatchOptions()
+    if (ld is None or not ld.ok) and options.retry_off_frame_sigma > given.off_frame_sigma:
+        # no pose: the prior may have put the landmarks the frame shows just off it
+        reach = replace(given, off_frame_sigma=options.retry_off_frame_sigma)
+        m2 = first(reach)
+        ld2 = timed("ransac_ld", _solve, m2, cam, rng, pose_prior, locate_options, cam_sigma)
+        passes.append(_note(kind, m2, ld2, off_frame_sigma=reach.off_frame_sigma))
+        if ld2 is not None and ld2.ok:
+            matches, ld = m2, ld2
+        else:
+            # both failed: the result keeps the prior's own pass, whose rejections say why
+            passes[-1]["not_taken"] = "no pose"
     confirmed = not wide
     narrow_options = None  # fixed by the first narrow pass taken (its similarity)
     for _ in range(int(options.repredict)):

@@ -112,12 +112,40 @@ def test_a_first_pass_pose_no_narrow_pass_confirms_is_not_returned(planar):
     assert not got.ld.ok and "not confirmed" in got.ld.reason
 
 
+def test_a_prior_that_puts_the_landmarks_off_the_frame_is_retried_with_them(planar):
+    # the reference covers only the frame's left edge, and the prior's roll (8 deg off,
+    # under a 3 deg sigma) puts those landmarks just off it: the prior's pass matches
+    # none; the retry searches them in the part of their windows inside the frame
+    sc, _, pose, image = planar
+    db = select_landmarks(read_raster(sc.ortho_path), read_raster(sc.dem_path),
+                          options=LandmarkOptions(count=200))
+    uv = sc.camera.project(db.points_enu(sc.frame), pose)
+    edge = db.subset(np.flatnonzero((uv[:, 0] > 20) & (uv[:, 0] < 90)
+                                    & (uv[:, 1] > 20) & (uv[:, 1] < 380)))
+    prior = NavPrior(pose.center, heading_pitch_roll(pose) + np.radians([0.0, 0.0, -8.0]), 5.0,
+                     np.radians(3.0))
+    once = match_and_locate(image, sc.camera, prior, edge, sc.frame, rng=0,
+                            options=PassOptions(retry_off_frame_sigma=0.0))
+    assert once.ld is None or not once.ld.ok
+    assert once.passes[0]["matches"] == 0
+    got = match_and_locate(image, sc.camera, prior, edge, sc.frame, rng=0)
+    assert [p["kind"] for p in got.passes][:3] == ["prior", "prior", "pose"], got.passes
+    assert got.passes[1]["off_frame_sigma"] == 3.0 and got.passes[1]["matches"] >= 6
+    assert got.ld.ok and np.linalg.norm(got.ld.pose.center - pose.center) < 0.5
+    X = got.matches.points_world[got.ld.consensus]
+    err = np.linalg.norm(got.matches.pixels[got.ld.consensus] - sc.camera.project(X, pose), axis=1)
+    assert len(X) >= 10 and err.max() < 1.0
+
+
 def test_pass_options_are_checked():
     with pytest.raises(InputError, match="repredict"):
         PassOptions(repredict=-1)
     with pytest.raises(InputError, match="window_scale"):
         PassOptions(window_scale=0)
+    with pytest.raises(InputError, match="retry_off_frame_sigma"):
+        PassOptions(retry_off_frame_sigma=-1.0)
     assert PassOptions.single().repredict == 0
+    assert PassOptions.single().retry_off_frame_sigma == 0
 
 
 def test_every_narrow_pass_keeps_the_similarity_auto_chose(planar):
