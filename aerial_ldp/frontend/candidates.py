@@ -106,7 +106,8 @@ def match_candidates(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     for k in range(-n, n + 1):
         cell = NavPrior(prior.center_enu, prior.hpr + np.array([k * step, 0.0, 0.0]),
                         prior.sigma_center_m,
-                        np.r_[min(s_h, step / opt.n_sigma), prior.sigma_hpr_rad[1:]])
+                        np.r_[min(s_h, step / opt.n_sigma), prior.sigma_hpr_rad[1:]],
+                        camera_sigma=prior.camera_sigma)
         m = match_frame(frame_image, camera, cell, sub, frame, options=first)
         parts.append(m)
         hyps.append([round(float(np.degrees(k * step)), 2), len(m)])

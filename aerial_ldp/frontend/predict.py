@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerial_ldp.camera import Camera, Pose, heading_pitch_roll, rotation_from_heading_pitch_roll
+from aerial_ldp.camera import (Camera, IntrinsicsPrior, Pose, heading_pitch_roll,
+                               rotation_from_heading_pitch_roll)
 from aerial_ldp.errors import InputError
 
 __all__ = ["NavPrior", "Prediction", "predict", "landmarks_in_view"]
@@ -53,6 +54,12 @@ class NavPrior:
         record). A pose fitted to image points has strongly correlated centre
         and attitude errors whose effects on the image cancel: propagating
         the sigmas alone would predict windows many times too wide.
+    camera_sigma : IntrinsicsPrior or None
+        How well the camera's lens is known: its pixel uncertainty
+        (:meth:`IntrinsicsPrior.pixel_sigma`, nothing at the centre, tens of
+        pixels in the corners of a lens known only by its EXIF focal length)
+        widens each prediction's window, added to what the pose's sigmas
+        give. None: the lens is exact.
     """
 
     center_enu: np.ndarray
@@ -60,6 +67,7 @@ class NavPrior:
     sigma_center_m: np.ndarray
     sigma_hpr_rad: np.ndarray
     covariance: np.ndarray | None = None
+    camera_sigma: IntrinsicsPrior | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center_enu", _vec3(self.center_enu, "center_enu"))
@@ -175,7 +183,8 @@ class Prediction:
     pixels : (N, 2) array
         Predicted positions (NaN behind the camera).
     covariance : (N, 2, 2) array
-        Covariance of the predictions (px^2) implied by the prior's sigmas.
+        Covariance of the predictions (px^2) implied by the prior's sigmas
+        (and its camera's, :attr:`NavPrior.camera_sigma`).
     half_window : (N, 2) array
         Search half-widths in x and y (px): ``n_sigma`` standard deviations.
     """
@@ -233,6 +242,12 @@ def predict(points_world, camera: Camera, prior: NavPrior, *, n_sigma: float = 3
         cov = np.einsum("kni,k,knj->nij", J, sig**2, J)
     else:
         cov = np.einsum("kni,kl,lnj->nij", J, prior.covariance, J)
+    if prior.camera_sigma:
+        # the lens's own uncertainty, independent of the pose's, isotropic at each pixel
+        ok = np.all(np.isfinite(uv[0]), axis=1)
+        lens = np.zeros(len(X))
+        lens[ok] = prior.camera_sigma.pixel_sigma(camera, uv[0][ok])
+        cov = cov + lens[:, None, None] ** 2 * np.eye(2)
     half = n_sigma * np.sqrt(np.stack([cov[:, 0, 0], cov[:, 1, 1]], axis=1)) + margin_px
     return Prediction(uv[0], cov, half)
 

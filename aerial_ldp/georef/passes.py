@@ -321,14 +321,18 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
 
     wide = float(prior.sigma_hpr_rad[0]) > np.radians(options.wide_heading_deg)
     kind = "first" if wide else "prior"
+    # the first pass's windows hold an uncertain lens's error too (the narrow passes
+    # predict from a pose fitted through the camera, which has absorbed most of it)
+    start = (replace(prior, camera_sigma=camera_sigma)
+             if camera_sigma and prior.camera_sigma is None else prior)
 
     def first(opts):
         if wide:
-            return timed("correlation", match_candidates, frame_image, camera, prior, database,
+            return timed("correlation", match_candidates, frame_image, camera, start, database,
                          frame, options=opts, count=options.first_pass_landmarks,
                          candidates=options.first_pass_candidates,
                          heading_step_deg=options.heading_step_deg)
-        return timed("correlation", matcher, frame_image, camera, prior, database, frame,
+        return timed("correlation", matcher, frame_image, camera, start, database, frame,
                      options=opts)
 
     matches = first(match_options)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -48,6 +50,26 @@ def test_predict_window_scales_with_prior_sigma():
     np.testing.assert_allclose(w_large, 10 * w_small, rtol=1e-3)
     assert np.all(predict(X, cam, small, n_sigma=6, margin_px=0).half_window
                   == pytest.approx(2 * w_small))
+
+
+def test_an_uncertain_lens_widens_the_windows_where_it_moves_the_pixels():
+    # k1 known to 0.1 (a lens known only by its EXIF focal length): nothing at the
+    # principal point, 8.5 px in this corner, added to the pose's part
+    from aerial_ldp.camera import IntrinsicsPrior
+
+    cam = Camera(400, 300, 400.0)
+    lens = IntrinsicsPrior(k1=0.1)
+    prior = NavPrior([0, 0, 240.0], [0, 0, 0], 2.0, np.radians(0.2))
+    X = np.array([[0.0, 0.0, 0.0], [119.0, 89.0, 0.0], [60.0, 0.0, 0.0]])  # centre, corner
+    plain = predict(X, cam, prior, margin_px=0)
+    wide = predict(X, cam, replace(prior, camera_sigma=lens), margin_px=0)
+    np.testing.assert_allclose(wide.pixels, plain.pixels)
+    s = lens.pixel_sigma(cam, plain.pixels)
+    assert s[0] < 1e-9 and s[1] > 5.0
+    expected = np.sqrt(plain.covariance[:, [0, 1], [0, 1]] + s[:, None] ** 2)
+    np.testing.assert_allclose(np.sqrt(wide.covariance[:, [0, 1], [0, 1]]), expected, rtol=1e-9)
+    np.testing.assert_allclose(wide.half_window, 3 * expected, rtol=1e-9)
+    assert wide.half_window[1, 0] > 2 * plain.half_window[1, 0]
 
 
 def test_navprior_from_nav_entry_in_degrees_and_crs():
