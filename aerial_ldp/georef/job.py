@@ -278,7 +278,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                      rival_probability=float(ld.rival_probability))
         if not ld.ok:
             raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats)
-        offset = nav_offset(prior, ld.pose, ld.covariance)
+        offset = nav_offset(prior, ld.pose, ld.covariance, prior_used=bool(ld.prior_used))
         stats["nav_offset"] = offset.as_dict()
         if solved.camera_fit is not None:
             stats["camera_fit"] = solved.camera_fit

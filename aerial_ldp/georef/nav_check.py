@@ -38,8 +38,8 @@ class NavOffset:
     hpr_deg : (3,) array
         Heading, pitch, roll offsets (deg, wrapped to +-180).
     d2 : float
-        Squared Mahalanobis distance of ``center_m`` under the prior's
-        covariance plus the pose's (3 dof).
+        Squared Mahalanobis distance of ``center_m`` under the covariance of
+        the difference (3 dof; :func:`nav_offset`).
     limit : float
         The chi-square quantile it is held to (99.9 %, 3 dof: the gate under
         which RANSAC/LD takes the prior as an observation).
@@ -73,8 +73,17 @@ class NavOffset:
                 "the reference of its heights, a time offset) or this pose is wrong")
 
 
-def nav_offset(prior: NavPrior, pose: Pose, covariance: np.ndarray | None) -> NavOffset:
+def nav_offset(prior: NavPrior, pose: Pose, covariance: np.ndarray | None, *,
+               prior_used: bool = False) -> NavOffset:
     """Compare a pose with the frame's navigation prior.
+
+    An independent pose differs from the prior by the sum of their
+    covariances. A pose the prior took part in (``prior_used``: RANSAC/LD
+    took it as an observation) is correlated with it, and their difference
+    has the prior's covariance less the pose's; the prior's alone is used
+    there, a bound that cannot go singular (a variance factor on the pose's
+    covariance breaks the exact identity). Adding the pose's covariance too
+    would let a pose pulled metres from its prior pass unseen.
 
     Parameters
     ----------
@@ -85,6 +94,9 @@ def nav_offset(prior: NavPrior, pose: Pose, covariance: np.ndarray | None) -> Na
     covariance : (6, 6) array or None
         The pose's covariance, centre first (:attr:`aerial_ldp.ld.LDResult.covariance`);
         None: the prior's alone.
+    prior_used : bool
+        The prior was an observation of the pose's adjustment
+        (:attr:`aerial_ldp.ld.LDResult.prior_used`): the prior's covariance alone.
 
     Returns
     -------
@@ -97,7 +109,7 @@ def nav_offset(prior: NavPrior, pose: Pose, covariance: np.ndarray | None) -> Na
     cov = np.diag(np.asarray(prior.sigma_center_m, dtype=float) ** 2)
     if prior.covariance is not None:
         cov = np.asarray(prior.covariance, dtype=float)[:3, :3]
-    if covariance is not None:
+    if covariance is not None and not prior_used:
         cov = cov + np.asarray(covariance, dtype=float)[:3, :3]
     try:
         d2 = float(d @ np.linalg.solve(cov, d))

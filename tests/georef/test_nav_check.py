@@ -23,6 +23,9 @@ def test_the_offset_is_pose_minus_prior_and_its_distance_counts_both_covariances
     assert alone.d2 == pytest.approx(4.0) and alone.agrees and alone.warning() == ""
     cov = np.diag([4.0 ** 2, 1.0, 1.0, 1e-6, 1e-6, 1e-6])
     assert nav_offset(prior, pose, cov).d2 == pytest.approx(36.0 / 25.0)
+    # a pose the prior took part in is correlated with it: the prior's covariance alone
+    used = nav_offset(prior, pose, cov, prior_used=True)
+    assert used.d2 == pytest.approx(4.0)
 
 
 def test_a_pose_far_outside_the_prior_gets_a_warning_naming_the_offset():
