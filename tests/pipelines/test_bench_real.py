@@ -70,7 +70,9 @@ def test_odm_frames_against_one_other_frame_are_located_or_not_never_falsely():
                          root=real_dir(), ld_prior=True, wide=False)
     rows = _rows(out, "auto (default)")
     located = [r for r in rows if r["ok"]]
-    assert len(located) >= 6
+    # every one: 0136<-0142 and 0018<-0136, whose reference covers the frame's edge, each
+    # failed from one prior (6/8) until the retry with the landmarks predicted off the frame
+    assert len(located) == 8, [r["passes"] for r in rows if not r["ok"]]
     for r in located:
         assert r["correct"] >= 4 and r["centre_err_m"] < 3 * r["std_centre_m"], r
     # 4-15 correct matches per frame: gross matches of 2.6 and 4.6 px in the consensus of
@@ -106,9 +108,10 @@ def test_odm_frames_from_a_wide_prior_are_located_or_not_never_falsely():
             for r in p["rows"]["auto (default)"]]
     assert len(wide) == 8
     located = [r for r in wide if r["ok"]]
-    # 6 of 8 (docs/benchmarks.md; with the frames undistorted to a cropped pinhole 5,
-    # and 3 when the windows stopped at 400 px)
-    assert len(located) >= 6
+    # 7 of 8 (docs/benchmarks.md; 6 before the retry with the landmarks predicted off the
+    # frame, 5 with the frames undistorted to a cropped pinhole, 3 when the windows
+    # stopped at 400 px)
+    assert len(located) >= 7
     for r in located:
         assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), r
 
