@@ -77,11 +77,13 @@ class PassOptions:
         When the prior's pass (or the first pass) gives no pose, the frame is
         matched again with ``MatchOptions.off_frame_sigma`` this (landmarks
         predicted off the frame by up to this many predicted standard
-        deviations are searched too) and solved again; 0: no retry. Measured
+        deviations are searched too; a wide prior's first pass with twice
+        ``first_pass_landmarks``) and solved again; 0: no retry. Measured
         with ``pipelines.bench_real`` (docs/frontend.md, "Passes"): the two
         `odm-pair` frames a 5 m / 2 deg prior left with no pose (their
-        reference covers the frame's edge) are located; always on, it also
-        put near misses on the frame's edge into the final consensus.
+        reference covers the frame's edge) are located, and the `odm` frame
+        the wide prior left; always on, it also put near misses on the
+        frame's edge into the final consensus.
     narrow_similarity : {None, "ncc", "cfog"}
         The narrow passes' similarity when the matcher's is ``"auto"``;
         None (the default): the one ``"auto"`` chose on the first pass.
@@ -326,10 +328,10 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     start = (replace(prior, camera_sigma=camera_sigma)
              if camera_sigma and prior.camera_sigma is None else prior)
 
-    def first(opts):
+    def first(opts, count=options.first_pass_landmarks):
         if wide:
             return timed("correlation", match_candidates, frame_image, camera, start, database,
-                         frame, options=opts, count=options.first_pass_landmarks,
+                         frame, options=opts, count=count,
                          candidates=options.first_pass_candidates,
                          heading_step_deg=options.heading_step_deg)
         return timed("correlation", matcher, frame_image, camera, start, database, frame,
@@ -347,7 +349,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     if (ld is None or not ld.ok) and options.retry_off_frame_sigma > given.off_frame_sigma:
         # no pose: the prior may have put the landmarks the frame shows just off it
         reach = replace(given, off_frame_sigma=options.retry_off_frame_sigma)
-        m2 = first(reach)
+        m2 = first(reach, 2 * options.first_pass_landmarks)
         ld2 = timed("ransac_ld", _solve, m2, cam, rng, pose_prior, locate_options, cam_sigma)
         passes.append(_note(kind, m2, ld2, off_frame_sigma=reach.off_frame_sigma))
         if ld2 is not None and ld2.ok:

@@ -137,6 +137,26 @@ def test_a_prior_that_puts_the_landmarks_off_the_frame_is_retried_with_them(plan
     assert len(X) >= 10 and err.max() < 1.0
 
 
+def test_a_wide_priors_first_pass_is_retried_over_twice_its_landmarks(planar, monkeypatch):
+    # both fail here (nothing matches): the retry is listed, not taken, and the result
+    # keeps the first pass's matches
+    import aerial_ldp.georef.passes as passes
+
+    sc, db, pose, image = planar
+    asked = []
+
+    def recording(frame_image, camera, prior, database, frame, *, options=None, count=36,
+                  **kw):
+        asked.append((count, options.off_frame_sigma if options else 0.0))
+        return _nothing(frame_image, camera, prior, database, frame, options=options)
+
+    monkeypatch.setattr(passes, "match_candidates", recording)
+    got = match_and_locate(image, sc.camera, _wide_prior(pose, 14.0), db, sc.frame, rng=0)
+    assert asked == [(36, 0.0), (72, 3.0)]
+    assert [p["kind"] for p in got.passes] == ["first", "first"]
+    assert got.passes[1]["not_taken"] == "no pose" and got.ld is None
+
+
 def test_pass_options_are_checked():
     with pytest.raises(InputError, match="repredict"):
         PassOptions(repredict=-1)

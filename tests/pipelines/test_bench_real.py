@@ -108,10 +108,10 @@ def test_odm_frames_from_a_wide_prior_are_located_or_not_never_falsely():
             for r in p["rows"]["auto (default)"]]
     assert len(wide) == 8
     located = [r for r in wide if r["ok"]]
-    # 7 of 8 (docs/benchmarks.md; 6 before the retry with the landmarks predicted off the
-    # frame, 5 with the frames undistorted to a cropped pinhole, 3 when the windows
-    # stopped at 400 px)
-    assert len(located) >= 7
+    # 8 of 8 (docs/benchmarks.md; 6 before the retry with the landmarks predicted off the
+    # frame and twice the landmarks, 5 with the frames undistorted to a cropped pinhole,
+    # 3 when the windows stopped at 400 px)
+    assert len(located) == 8, [r["passes"] for r in wide if not r["ok"]]
     for r in located:
         assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), r
 
