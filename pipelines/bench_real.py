@@ -148,7 +148,7 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
 def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         matchers: list[str] | None = None, count: int = 120, root=None,
         synth_seeds=(0, 1, 2, 3, 4, 5), wide: bool = True, min_distance_px: int = 40,
-        ld_prior: bool = False, oracle: bool = False) -> dict:
+        ld_prior: bool = False, oracle: bool = False, default_landmarks: bool = False) -> dict:
     from data_synth.another_date import permanent_landmarks
     from pipelines.real_odm import odm_cases
     from pipelines.real_pairs import ngi_cases, s2_cases, synthetic_cases
@@ -184,7 +184,9 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         lm = dict(count=3 * count if kind.startswith("synth") else count,
                   min_distance_px=min_distance_px)
         if kind.startswith("odm"):
-            lm.update(ODM_LANDMARKS, count=200)
+            # the landmarks' defaults but for the count (`--default-landmarks`): what a user
+            # who sets nothing gets on these UAV mosaics
+            lm = dict(count=200) if default_landmarks else dict(lm, **ODM_LANDMARKS, count=200)
         db = select_landmarks(case.ortho, case.dem, height=case.height,
                               options=LandmarkOptions(**lm))
         permanent = (permanent_landmarks(case.two_dates, db) if hasattr(case, "two_dates")
@@ -371,6 +373,9 @@ def main(argv=None) -> None:
     ap.add_argument("--ld-prior", action="store_true",
                     help="RANSAC/LD as aerial-ldp georef runs it: with the navigation prior, "
                          "from 4 matches (default: no prior, from 6).")
+    ap.add_argument("--default-landmarks", action="store_true",
+                    help="The ODM pairs with LandmarkOptions' defaults (but count=200), not "
+                         "the settings for UAV mosaics (ODM_LANDMARKS).")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--table", default=None, help="Print the table of a --json output file.")
     ap.add_argument("--markdown", action="store_true", help="The table as Markdown.")
@@ -391,7 +396,8 @@ def main(argv=None) -> None:
     out = run(args.priors, args.seed, args.cases.split(",") if args.cases else None,
               args.matchers.split(",") if args.matchers else None, args.count,
               wide=not args.no_wide, min_distance_px=args.min_distance_px,
-              ld_prior=args.ld_prior, oracle=args.oracle)
+              ld_prior=args.ld_prior, oracle=args.oracle,
+              default_landmarks=args.default_landmarks)
     if args.json:
         print(json.dumps(out, indent=1, default=str))
         return

@@ -50,6 +50,10 @@ def landmarks():
 @click.option("--max-relief-m", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Largest departure of the terrain from a plane over the feature patch "
                    "(roof edges, walls).  [default: 3 ortho pixels]")
+@click.option("--relief-fill", type=click.FloatRange(min=1), default=1.0, show_default=True,
+              help="When fewer than --count landmarks pass --max-relief-m, take the rest from "
+                   "patches within this many times it (after every planar one; each weighs "
+                   "less by its roughness). 1: none.")
 @click.option("--ortho-sigma-m", type=click.FloatRange(min=0), default=0.0, show_default=True,
               help="The ortho's horizontal accuracy (standard deviation per axis, m): each "
                    "pose's standard deviations include it.")
@@ -76,7 +80,7 @@ def landmarks():
               help="tqdm progress bars over the tiles (off with --json).")
 @json_opt
 def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_distance_px, max_relief_m,
-          ortho_sigma_m, dem_sigma_m, search_radius_m, max_ambiguity, permanent, stable_against,
+          relief_fill, ortho_sigma_m, dem_sigma_m, search_radius_m, max_ambiguity, permanent, stable_against,
           tile_px, workers, scheduler, progress, as_json):
     """Select textured, unambiguous landmarks in ORTHO and write a database.
 
@@ -104,6 +108,7 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
         wanted = 2 * count if stable_against else count
         options = LandmarkOptions(count=wanted, chip_px=chip_px, feature_px=feature_px,
                                   min_distance_px=min_distance_px, max_relief_m=max_relief_m,
+                                  relief_fill=relief_fill,
                                   search_radius_m=search_radius_m, max_ambiguity=max_ambiguity,
                                   permanent=permanent, tile_px=tile_px,
                                   ortho_sigma_m=ortho_sigma_m, dem_sigma_m=dem_sigma_m)
@@ -148,7 +153,7 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
 
 # per rule of LandmarkOptions: what a user can change about it
 _RULES = {"relief": "terrain off a plane by more than {relief} over the {feature_px} px patch "
-                    "(--max-relief-m, --feature-px)",
+                    "(--max-relief-m, --feature-px; --relief-fill 2 fills with rougher ones)",
           "ambiguous": "a look-alike within {search_radius_m:g} m (--max-ambiguity, "
                        "--search-radius-m)",
           "no DEM height": "no DEM height under the chip (a hole or the DEM's edge)",
@@ -170,6 +175,10 @@ def _shortfall(counts: dict, options) -> str:
     if counts.get("too close"):
         why.append(f"{counts['too close']} within {options.min_distance_px} px of a better one "
                    "(--min-distance-px)")
+    fill = counts.get("relief fill")
+    if fill:
+        why.append(f"{fill['added']} added from patches within {fill['max_relief_m']:g} m of a "
+                   "plane (--relief-fill)")
     return (f"of {tested} candidate corners (textured, chips inside the data), "
             f"{counts.get('accepted', 0)} passed every rule; " + "; ".join(why)
             + " (a candidate may fail several rules)")

@@ -46,6 +46,17 @@ class LandmarkOptions:
         warps a chip as a plane, so only near-planar patches are located
         exactly. None: 3 ortho pixels (1.5 m at 0.5 m; what matters is the
         parallax in pixels, so a 5 m ortho of mountains may depart by 15 m).
+    relief_fill : float
+        When fewer than ``count`` landmarks pass the relief rule (a DSM of
+        roofs and trees), the rest are taken from the candidates whose relief
+        is within this many times ``max_relief_m``, after every planar one
+        and never displacing one; each carries its roughness in
+        ``height_sigma_m``, so it weighs less. 1 (the default): none.
+        Measured with ``pipelines.bench_real`` at 2 (docs/benchmarks.md):
+        30-40 % more correct matches and better poses on the NGI pairs, one
+        more UAV frame located with the defaults, but DEM height errors of
+        10-15 m among the added landmarks put 5 near misses into the NGI
+        frames' final consensus sets, which held none.
     permanent : bool
         Keep only candidates that look permanent
         (:func:`aerial_ldp.frontend.stability.permanence`: the corner survives
@@ -76,6 +87,7 @@ class LandmarkOptions:
     min_distance_px: int = 40
     quality: float = 0.02
     max_relief_m: float | None = None
+    relief_fill: float = 1.0
     permanent: bool = False
     candidates_per_cell: int = 24
     tile_px: int = 2048
@@ -94,6 +106,8 @@ class LandmarkOptions:
             raise InputError("`feature_px` must not exceed `chip_px`")
         if not 0 < self.max_ambiguity <= 1:
             raise InputError("`max_ambiguity` must be in (0, 1]")
+        if not self.relief_fill >= 1:
+            raise InputError("`relief_fill` must be >= 1 (1: no fill)")
         if not self.search_radius_m > 0:
             raise InputError("`search_radius_m` must be positive")
         for name in ("ortho_sigma_m", "dem_sigma_m"):

@@ -14,6 +14,8 @@ Fischler & Bolles (1981), Sec. IV.E (landmarks located by cross correlation).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import os
 import cv2
 import numpy as np
@@ -270,10 +272,29 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     order = accepted[_spread(ij, c["texture"][accepted], shape, options.count)]
     pts = np.column_stack([c["col"][order], c["row"][order]]).astype(float)
     spaced = order[_min_distance_greedy(pts, options.min_distance_px)]
+    filled = 0
+    if len(spaced) < options.count and options.relief_fill > 1:
+        # too few planar patches (a DSM of roofs and trees): the rest from the candidates
+        # within relief_fill times the limit, never displacing a planar one (they come
+        # first to the spacing rule); each carries its roughness in height_sigma_m
+        loose = _passing(rule_failures(tested, replace(
+            options, max_relief_m=options.relief_fill * max_relief_of(options, gsd)), gsd),
+            len(live)) & ~np.isin(live, accepted)
+        extra = live[loose]
+        ij2 = np.column_stack([c["col"][extra], c["row"][extra]])
+        both = np.r_[spaced, extra[_spread(ij2, c["texture"][extra], shape, options.count)]]
+        pts = np.column_stack([c["col"][both], c["row"][both]]).astype(float)
+        kept = both[_min_distance_greedy(pts, options.min_distance_px)]
+        filled = int(len(kept) - len(spaced))
+        spaced = kept
     if counts is not None:
         counts.update(candidate_counts({k: int(v.sum()) for k, v in failures.items()},
-                                       len(live), len(accepted), len(spaced),
+                                       len(live), len(accepted), len(spaced) - filled,
                                        max_relief_of(options, gsd)))
+        if filled:
+            counts["relief fill"] = {"added": min(filled, options.count - (len(spaced) - filled)),
+                                     "max_relief_m": round(options.relief_fill
+                                                           * max_relief_of(options, gsd), 3)}
     return spaced[: options.count]
 
 

@@ -140,6 +140,10 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
                          "(roof edges, walls); empty: 3 ortho pixels. A UAV ortho on a "
                          "photogrammetric DSM may need more (the log says which rule left the "
                          "database short)."))
+        add(_number("RELIEF_FILL", "Relief fill", DOUBLE, 1.0, minValue=1.0, advanced=True,
+                    help="When fewer landmarks than asked pass the maximum relief, take the "
+                         "rest from patches within this many times it (after every planar "
+                         "one; each weighs less by its roughness). 1: none."))
         add(_number("ORTHO_SIGMA_M", "Ortho accuracy (m)", DOUBLE, 0.0, minValue=0.0,
                     advanced=True,
                     help="The ortho's horizontal accuracy (standard deviation per axis, m): each "
@@ -176,7 +180,8 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
                                                                context)),
                 "--ortho-sigma-m", repr(self.parameterAsDouble(parameters, "ORTHO_SIGMA_M",
                                                                context)),
-                "--dem-sigma-m", repr(self.parameterAsDouble(parameters, "DEM_SIGMA_M", context))]
+                "--dem-sigma-m", repr(self.parameterAsDouble(parameters, "DEM_SIGMA_M", context)),
+                "--relief-fill", repr(self.parameterAsDouble(parameters, "RELIEF_FILL", context))]
         if dem:
             args += ["--dem", dem]
         if parameters.get("HEIGHT") not in (None, ""):

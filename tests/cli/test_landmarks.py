@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import rasterio
 from click.testing import CliRunner
 
 from aerial_ldp.cli.main import cli
@@ -169,6 +170,35 @@ def test_landmarks_says_which_rule_left_it_short_and_the_option_to_change(tmp_pa
     assert got["candidates"]["failed"]["relief"] == 0
     db = LandmarkDatabase.load(got["database"])
     assert db.meta["candidates"] == got["candidates"]
+
+
+def test_landmarks_relief_fill_takes_rougher_patches_when_planar_ones_are_too_few(tmp_path):
+    # a DEM with 2 m of noise: 52 of the 80 landmarks pass the 1.5 m relief rule, and the
+    # note names the fill; with it, the rest come from patches within twice that
+    from rasterio.crs import CRS as RioCRS
+
+    from tests.frontend.test_landmarks import _tilted_dem
+
+    scene = make_scene(tmp_path, seed=3)
+    t = _tilted_dem()
+    noisy = t.data + np.random.default_rng(1).normal(0.0, 2.0, t.data.shape)
+    dem = tmp_path / "noisy.tif"
+    with rasterio.open(dem, "w", driver="GTiff", width=noisy.shape[1], height=noisy.shape[0],
+                       count=1, dtype="float64", crs=RioCRS.from_user_input(t.crs),
+                       transform=t.transform) as ds:
+        ds.write(noisy, 1)
+    args = ["landmarks", str(scene.ortho_path), "--dem", str(dem), "--count", "80",
+            "--no-progress", "--json"]
+    off = json.loads(CliRunner().invoke(cli, args + ["--out", str(tmp_path / "a")]).output)
+    assert off["landmarks"] == 52 and "relief fill" not in off["candidates"]
+    assert off["note"].startswith("only 52 of 80") and "--relief-fill 2" in off["note"]
+    on = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "b"), "--relief-fill", "2"])
+    assert on.exit_code == 0, on.output
+    got = json.loads(on.output)
+    assert got["landmarks"] == 80 and "note" not in got
+    assert got["candidates"]["relief fill"] == {"added": 28, "max_relief_m": 3.0}
+    bad = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "c"), "--relief-fill", "0.5"])
+    assert bad.exit_code != 0 and "--relief-fill" in bad.output
 
 
 def test_landmarks_feature_and_spacing_options_reach_the_selection(tmp_path):

@@ -157,6 +157,26 @@ def test_a_landmarks_height_sigma_is_the_dems_roughness_under_it_with_its_stated
     np.testing.assert_allclose(height_sigma_of(rough, opt), np.hypot(0.4, rough["roughness"]))
 
 
+def test_too_few_planar_patches_are_filled_from_rougher_ones_never_displacing_one(scene):
+    # 2 m of noise on the DEM: 52 of the 80 landmarks asked for pass the 1.5 m relief
+    # rule (3 ortho pixels); the rest come from patches within twice that, after them
+    noise = np.random.default_rng(1).normal(0.0, 2.0, _tilted_dem().data.shape)
+    t = _tilted_dem()
+    dem = Raster(t.data + noise, t.transform, t.crs)
+    ortho = read_raster(scene.ortho_path)
+    strict = select_landmarks(ortho, dem, options=LandmarkOptions(count=80))  # no fill
+    filled = select_landmarks(ortho, dem, options=LandmarkOptions(count=80, relief_fill=2.0))
+    assert 30 < len(strict) < 80 and len(filled) == 80
+    fill = filled.meta["candidates"]["relief fill"]
+    assert fill == {"added": 80 - len(strict), "max_relief_m": 3.0}
+    assert "relief fill" not in strict.meta["candidates"]
+    # every planar landmark is kept, first; the added ones are rougher on average
+    np.testing.assert_allclose(filled.xyz[: len(strict)], strict.xyz)
+    assert filled.height_sigma_m[len(strict):].mean() > strict.height_sigma_m.mean()
+    with pytest.raises(InputError, match="relief_fill"):
+        LandmarkOptions(relief_fill=0.5)
+
+
 def test_candidate_over_a_dem_hole_has_no_terrain_and_warns_nothing():
     import warnings
 
