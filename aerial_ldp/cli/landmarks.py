@@ -60,8 +60,9 @@ def landmarks():
 @click.option("--dem-sigma-m", type=click.FloatRange(min=0), default=0.0, show_default=True,
               help="The DEM's vertical accuracy (m), on top of its roughness under each "
                    "feature, which every landmark's height sigma holds anyway.")
-@click.option("--search-radius-m", type=float, default=60.0, show_default=True,
-              help="Radius within which a landmark must be unambiguous.")
+@click.option("--search-radius-m", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Radius within which a landmark must be unambiguous (m on the ground).  "
+                   "[default: 60 m, at most 256 ortho pixels]")
 @click.option("--max-ambiguity", type=float, default=0.7, show_default=True,
               help="Largest second/best autocorrelation peak ratio accepted.")
 @click.option("--permanent", is_flag=True, default=False,
@@ -154,7 +155,7 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
 # per rule of LandmarkOptions: what a user can change about it
 _RULES = {"relief": "terrain off a plane by more than {relief} over the {feature_px} px patch "
                     "(--max-relief-m, --feature-px; --relief-fill 2 fills with rougher ones)",
-          "ambiguous": "a look-alike within {search_radius_m:g} m (--max-ambiguity, "
+          "ambiguous": "a look-alike within {search_radius} (--max-ambiguity, "
                        "--search-radius-m)",
           "no DEM height": "no DEM height under the chip (a hole or the DEM's edge)",
           "impermanent": "not permanent-looking (--permanent)"}
@@ -169,8 +170,11 @@ def _shortfall(counts: dict, options) -> str:
     limit = counts.get("max_relief_m")
     relief = f"{limit:g} m" + (" (3 ortho pixels)" if options.max_relief_m is None else "")
     failed = sorted(counts.get("failed", {}).items(), key=lambda kv: -kv[1])
-    fields = dict(relief=relief, feature_px=options.feature_px,
-                  search_radius_m=options.search_radius_m)
+    radius = counts.get("search_radius_m", options.search_radius_m)
+    radius = (f"{radius:g} m" + (" (60 m, at most 256 ortho pixels)"
+                                 if options.search_radius_m is None else "")
+              if radius is not None else "the search radius")
+    fields = dict(relief=relief, feature_px=options.feature_px, search_radius=radius)
     why = [f"{k} {_RULES[name].format(**fields)}" for name, k in failed if k]
     if counts.get("too close"):
         why.append(f"{counts['too close']} within {options.min_distance_px} px of a better one "

@@ -13,7 +13,7 @@ import numpy as np
 
 from aerial_ldp.errors import InputError
 
-__all__ = ["LandmarkOptions"]
+__all__ = ["LandmarkOptions", "search_radius_of"]
 
 
 @dataclass(frozen=True)
@@ -29,8 +29,13 @@ class LandmarkOptions:
         coarse template after warping (docs/frontend.md).
     feature_px : int
         Side of the patch whose texture and uniqueness are tested.
-    search_radius_m : float
-        Radius (CRS units) within which a landmark must be unambiguous.
+    search_radius_m : float or None
+        Radius (m on the ground) within which a landmark must be
+        unambiguous. None: 60 m, at most 256 ortho pixels
+        (:func:`search_radius_of`): on a 6 cm UAV ortho 16 m, where 60 m
+        (960 px) made the look-alike test 16 x slower (258 s against 16 s
+        for a 36 MP ortho) and left 56 landmarks of 100 instead of 83; a
+        UAV prior's windows are 15-20 m.
     max_ambiguity : float
         Reject a candidate whose best off-peak autocorrelation maximum in the
         search radius exceeds this (NCC units, the main peak being 1).
@@ -82,7 +87,7 @@ class LandmarkOptions:
     count: int = 100
     chip_px: int = 129
     feature_px: int = 41
-    search_radius_m: float = 60.0
+    search_radius_m: float | None = None
     max_ambiguity: float = 0.7
     min_distance_px: int = 40
     quality: float = 0.02
@@ -108,8 +113,16 @@ class LandmarkOptions:
             raise InputError("`max_ambiguity` must be in (0, 1]")
         if not self.relief_fill >= 1:
             raise InputError("`relief_fill` must be >= 1 (1: no fill)")
-        if not self.search_radius_m > 0:
+        if self.search_radius_m is not None and not self.search_radius_m > 0:
             raise InputError("`search_radius_m` must be positive")
         for name in ("ortho_sigma_m", "dem_sigma_m"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise InputError(f"`{name}` must be a finite non-negative number of metres")
+
+
+def search_radius_of(options: LandmarkOptions, gsd_m: float) -> float:
+    """The look-alike test's radius, m: ``search_radius_m``, or 60 m at most 256 pixels of
+    ``gsd_m`` metres."""
+    if options.search_radius_m is not None:
+        return float(options.search_radius_m)
+    return min(60.0, 256.0 * float(gsd_m))

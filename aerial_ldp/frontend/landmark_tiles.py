@@ -432,7 +432,7 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         sel.database_meta(src.path, dem, options,
                           float(np.nanmedian(blurs)) if np.isfinite(blurs).any() else np.nan,
                           dropped, counts,
-                          dem_crs=None if dem is None else dem_info.crs),
+                          dem_crs=None if dem is None else dem_info.crs, gsd_m=src.gsd_m),
         sel.height_sigma_of(chosen, options))
     path = db.save(out)
     del db, chips

@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
-from aerial_ldp.frontend.landmark_options import LandmarkOptions
+from aerial_ldp.frontend.landmark_options import LandmarkOptions, search_radius_of
 from aerial_ldp.frontend.grey_levels import stretch_of, to_gray_u8
 from aerial_ldp.frontend.peaks import second_peak_ratio
 from aerial_ldp.frontend.resolution import blur_sigma_px
@@ -64,7 +64,7 @@ def corner_response(gray: np.ndarray) -> np.ndarray:
 
 def select_halo_px(options: LandmarkOptions, gsd: float) -> int:
     """Pixels a tile's window must extend beyond the cells it owns (detection, uniqueness)."""
-    radius_px = int(np.ceil(options.search_radius_m / gsd))
+    radius_px = int(np.ceil(search_radius_of(options, gsd) / gsd))
     # also a half chip: the nodata test erodes the valid mask by a chip
     return max(options.feature_px // 2 + radius_px, options.chip_px // 2 + 1) + 8
 
@@ -189,7 +189,7 @@ def candidate_scores(window: np.ndarray, origin: tuple[int, int], cols: np.ndarr
     g32 = window.astype(np.float32)
     h, w = window.shape
     half_feat = options.feature_px // 2
-    radius_px = int(np.ceil(options.search_radius_m / gsd))
+    radius_px = int(np.ceil(search_radius_of(options, gsd) / gsd))
     uniq = np.zeros(len(cols))
     for k, (x, y) in enumerate(zip(cols - c0, rows - r0, strict=True)):
         patch = g32[y - half_feat:y + half_feat + 1, x - half_feat:x + half_feat + 1]
@@ -257,7 +257,8 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     n = len(c["col"])
     if n == 0:
         if counts is not None:
-            counts.update(candidate_counts({}, 0, 0, 0, max_relief_of(options, gsd)))
+            counts.update(candidate_counts({}, 0, 0, 0, max_relief_of(options, gsd),
+                                           search_radius_of(options, gsd)))
         return np.zeros(0, np.int64)
     W = shape[1]
     index = c["row"] * W + c["col"]
@@ -290,7 +291,8 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     if counts is not None:
         counts.update(candidate_counts({k: int(v.sum()) for k, v in failures.items()},
                                        len(live), len(accepted), len(spaced) - filled,
-                                       max_relief_of(options, gsd)))
+                                       max_relief_of(options, gsd),
+                                       search_radius_of(options, gsd)))
         if filled:
             counts["relief fill"] = {"added": min(filled, options.count - (len(spaced) - filled)),
                                      "max_relief_m": round(options.relief_fill
@@ -299,16 +301,20 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
 
 
 def candidate_counts(failed: dict[str, int], tested: int, accepted: int, spaced: int,
-                     max_relief_m: float) -> dict:
+                     max_relief_m: float, search_radius_m: float | None = None) -> dict:
     """What became of the candidates, for the database's metadata and the CLI's note.
 
     ``tested``: candidates the per-candidate rules saw; ``failed``: per rule,
     how many failed it (a candidate may fail several); ``accepted``: passed
     them all; ``too close``: accepted but within ``min_distance_px`` of a
-    better-spread one; ``max_relief_m``: the relief rule's limit.
+    better-spread one; ``max_relief_m``: the relief rule's limit; ``search_radius_m``: the
+    look-alike test's radius.
     """
-    return {"tested": int(tested), "failed": dict(failed), "accepted": int(accepted),
-            "too close": int(accepted - spaced), "max_relief_m": round(float(max_relief_m), 3)}
+    out = {"tested": int(tested), "failed": dict(failed), "accepted": int(accepted),
+           "too close": int(accepted - spaced), "max_relief_m": round(float(max_relief_m), 3)}
+    if search_radius_m is not None:
+        out["search_radius_m"] = round(float(search_radius_m), 3)
+    return out
 
 
 def _min_distance_greedy(pts: np.ndarray, d: float) -> np.ndarray:
@@ -417,7 +423,7 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
         np.full(len(pick), gsd), sel["texture"], sel["uniqueness"],
         database_meta(ortho.path, None if dem is None else dem.path, options,
                       blur_sigma_px(gray, mask=valid), dropped, counts,
-                      dem_crs=None if dem is None else dem.crs),
+                      dem_crs=None if dem is None else dem.crs, gsd_m=gsd_m),
         height_sigma_of(sel, options))
 
 
@@ -428,11 +434,13 @@ def height_sigma_of(chosen: dict, options: LandmarkOptions) -> np.ndarray:
 
 
 def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float,
-                  dropped: dict, candidates: dict | None = None, dem_crs=None) -> dict:
+                  dropped: dict, candidates: dict | None = None, dem_crs=None,
+                  gsd_m: float | None = None) -> dict:
     """The database's metadata: its sources, the reference of its heights (the DEM's: a
     vertical CRS, or ``"ellipsoidal"`` for a 2-D one), the search radius, the ortho's
     blur, what the permanence test dropped, what became of the candidates
-    (:func:`candidate_counts`)."""
+    (:func:`candidate_counts`). ``gsd_m``: the ortho's pixel in metres, for the search
+    radius's default (:func:`search_radius_of`)."""
     from aerial_ldp.geo.crs import height_label, vertical_of
 
     # absolute: georef finds the DEM from wherever it runs, the database from wherever it lies
@@ -440,7 +448,8 @@ def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float
             "source_dem": None if dem_path is None else os.path.abspath(dem_path),
             # the heights are the DEM's own: georef brings the navigation's into them
             "height_reference": height_label(None if dem_crs is None else vertical_of(dem_crs)),
-            "search_radius_m": options.search_radius_m,
+            "search_radius_m": (options.search_radius_m if gsd_m is None
+                                else search_radius_of(options, gsd_m)),
             # the stated accuracies of the sources (frontend/control.py)
             "ortho_sigma_m": options.ortho_sigma_m, "dem_sigma_m": options.dem_sigma_m,
             # the ortho's effective blur (px), for match_resolution

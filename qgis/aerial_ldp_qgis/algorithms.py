@@ -151,8 +151,10 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
         add(_number("DEM_SIGMA_M", "DEM accuracy (m)", DOUBLE, 0.0, minValue=0.0, advanced=True,
                     help="The DEM's vertical accuracy (m), on top of its roughness under each "
                          "feature, which every landmark's height sigma holds anyway."))
-        add(_number("SEARCH_RADIUS_M", "Search radius (m)", DOUBLE, 60.0, advanced=True,
-                    help="Radius (m) within which a landmark must be unambiguous."))
+        add(_number("SEARCH_RADIUS_M", "Search radius (m)", DOUBLE, optional=True,
+                    minValue=0.01, advanced=True,
+                    help="Radius (m) within which a landmark must be unambiguous; empty: 60 m, "
+                         "at most 256 ortho pixels."))
         add(_number("MAX_AMBIGUITY", "Maximum ambiguity", DOUBLE, 0.7, advanced=True,
                     help="Largest second/best autocorrelation peak ratio accepted."))
         add(_help("The database's GeoJSON (OUT.chips.npz is written beside it).",
@@ -174,8 +176,6 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
                 "--feature-px", str(self.parameterAsInt(parameters, "FEATURE_PX", context)),
                 "--min-distance-px",
                 str(self.parameterAsInt(parameters, "MIN_DISTANCE_PX", context)),
-                "--search-radius-m",
-                repr(self.parameterAsDouble(parameters, "SEARCH_RADIUS_M", context)),
                 "--max-ambiguity", repr(self.parameterAsDouble(parameters, "MAX_AMBIGUITY",
                                                                context)),
                 "--ortho-sigma-m", repr(self.parameterAsDouble(parameters, "ORTHO_SIGMA_M",
@@ -189,6 +189,9 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
         if parameters.get("DEM_NODATA") not in (None, ""):
             args += ["--dem-nodata",
                      repr(self.parameterAsDouble(parameters, "DEM_NODATA", context))]
+        if parameters.get("SEARCH_RADIUS_M") not in (None, ""):
+            args += ["--search-radius-m",
+                     repr(self.parameterAsDouble(parameters, "SEARCH_RADIUS_M", context))]
         if parameters.get("MAX_RELIEF_M") not in (None, ""):
             args += ["--max-relief-m",
                      repr(self.parameterAsDouble(parameters, "MAX_RELIEF_M", context))]

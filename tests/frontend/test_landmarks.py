@@ -177,6 +177,19 @@ def test_too_few_planar_patches_are_filled_from_rougher_ones_never_displacing_on
         LandmarkOptions(relief_fill=0.5)
 
 
+def test_the_search_radius_is_60_m_at_most_256_ortho_pixels(database):
+    from aerial_ldp.frontend.landmark_options import search_radius_of
+
+    assert search_radius_of(LandmarkOptions(), 0.5) == 60.0  # 120 px
+    assert search_radius_of(LandmarkOptions(), 0.0625) == 16.0  # a 6 cm UAV ortho: 256 px
+    assert search_radius_of(LandmarkOptions(search_radius_m=90.0), 0.0625) == 90.0  # as given
+    # the database says which it used (the 0.5 m scene: 60 m)
+    assert database.meta["search_radius_m"] == 60.0
+    assert database.meta["candidates"]["search_radius_m"] == 60.0
+    with pytest.raises(InputError, match="search_radius_m"):
+        LandmarkOptions(search_radius_m=0.0)
+
+
 def test_candidate_over_a_dem_hole_has_no_terrain_and_warns_nothing():
     import warnings
 

@@ -47,6 +47,9 @@ def test_parameters_are_the_cli_options_in_upper_case_with_help(qgis):
             "DEM_NODATA", "ORTHO_SIGMA_M", "DEM_SIGMA_M", "RELIEF_FILL"} == set(landmarks)
     # empty: the library's default (3 ortho pixels), not a number the plugin made up
     assert landmarks["MAX_RELIEF_M"]["optional"] and landmarks["MAX_RELIEF_M"]["default_value"] is None
+    # so is the search radius's (60 m, at most 256 ortho pixels)
+    assert landmarks["SEARCH_RADIUS_M"]["optional"]
+    assert landmarks["SEARCH_RADIUS_M"]["default_value"] is None
     report = qgis.run_json("help", "aerial_ldp:report")
     assert set(report["parameters"]) == {"DIRECTORY", "OUTPUT"}
     assert "REPORT" in report["outputs"]
