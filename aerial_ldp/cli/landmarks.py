@@ -171,8 +171,9 @@ def _shortfall(counts: dict, options) -> str:
     relief = f"{limit:g} m" + (" (3 ortho pixels)" if options.max_relief_m is None else "")
     failed = sorted(counts.get("failed", {}).items(), key=lambda kv: -kv[1])
     radius = counts.get("search_radius_m", options.search_radius_m)
-    radius = (f"{radius:g} m" + (" (60 m, at most 256 ortho pixels)"
-                                 if options.search_radius_m is None else "")
+    # the default's cap, said where it applies (a fine ortho)
+    capped = options.search_radius_m is None and radius is not None and radius < 60.0
+    radius = (f"{radius:g} m" + (" (256 ortho pixels)" if capped else "")
               if radius is not None else "the search radius")
     fields = dict(relief=relief, feature_px=options.feature_px, search_radius=radius)
     why = [f"{k} {_RULES[name].format(**fields)}" for name, k in failed if k]
