@@ -177,6 +177,9 @@ def test_nav_csv_layouts_users_have(tmp_path):
                          f"{pitch};{heading}\n",
         "colon.csv": f"filename:lat:lon:alt:roll:pitch:yaw\nf000:{lat!r}:{lon!r}:{h!r}:{roll}:"
                      f"{pitch}:{heading}\n",
+        # a `#Label` header with colons, after a `# Key: value` comment naming columns too
+        "label_colon.txt": f"# Units: X, Y: degree; Z: metre\n#Label:Lat:Lon:Alt:Roll:Pitch:Yaw\n"
+                           f"f000.jpg:{lat!r}:{lon!r}:{h!r}:{roll}:{pitch}:{heading}\n",
         # Excel's CSV where the decimal mark is a comma: semicolons, decimal commas, and the
         # empty rows a spreadsheet leaves below its data
         "excel_eu.csv": ("filename;latitude;longitude;altitude;roll;pitch;yaw\n"

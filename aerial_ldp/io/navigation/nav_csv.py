@@ -111,7 +111,14 @@ def _text(path: Path) -> str:
         raise DataFileError(f"`{path}` is not UTF-8 text ({error}); save it as UTF-8") from error
 
 
-_KEY_COMMENT = re.compile(r"^#\s*[A-Za-z][A-Za-z ]*:")
+_KEY_COMMENT = re.compile(r"^#\s*([A-Za-z][A-Za-z ]*):")
+
+
+def _key_comment(text: str) -> bool:
+    """A ``# Key: value`` comment ("# CoordinateSystem: ...", "# Units: X, Y: ..."), however
+    many column names its value holds; not a colon-separated header ("#Label:lat:lon:...")."""
+    m = _KEY_COMMENT.match(text)
+    return bool(m) and _canonical(m.group(1)) not in _KNOWN
 
 
 def _header_line(lines: list[str]) -> int | None:
@@ -120,9 +127,7 @@ def _header_line(lines: list[str]) -> int | None:
         text = line.strip()
         if not text:
             continue
-        # "# Key: value" is a comment ("# CoordinateSystem: ...", "# Units: X, Y: ..."),
-        # however many column names its value holds
-        if text.startswith("#") and (_KEY_COMMENT.match(text) or not _is_header(text)):
+        if text.startswith("#") and (_key_comment(text) or not _is_header(text)):
             continue
         return i if _is_header(text) else None
     return None
