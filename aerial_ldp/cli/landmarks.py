@@ -154,7 +154,7 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
 
 # per rule of LandmarkOptions: what a user can change about it
 _RULES = {"relief": "terrain off a plane by more than {relief} over the {feature_px} px patch "
-                    "(--max-relief-m, --feature-px; --relief-fill 2 fills with rougher ones)",
+                    "(--max-relief-m, --feature-px{fill})",
           "ambiguous": "a look-alike within {search_radius} (--max-ambiguity, "
                        "--search-radius-m)",
           "no DEM height": "no DEM height under the chip (a hole or the DEM's edge)",
@@ -175,7 +175,9 @@ def _shortfall(counts: dict, options) -> str:
     capped = options.search_radius_m is None and radius is not None and radius < 60.0
     radius = (f"{radius:g} m" + (" (256 ortho pixels)" if capped else "")
               if radius is not None else "the search radius")
-    fields = dict(relief=relief, feature_px=options.feature_px, search_radius=radius)
+    fields = dict(relief=relief, feature_px=options.feature_px, search_radius=radius,
+                  fill="; --relief-fill 2 fills with rougher ones" if options.relief_fill <= 1
+                  else "")
     why = [f"{k} {_RULES[name].format(**fields)}" for name, k in failed if k]
     if counts.get("too close"):
         why.append(f"{counts['too close']} within {options.min_distance_px} px of a better one "

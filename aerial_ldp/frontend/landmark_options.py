@@ -113,8 +113,8 @@ class LandmarkOptions:
             raise InputError("`max_ambiguity` must be in (0, 1]")
         if not self.relief_fill >= 1:
             raise InputError("`relief_fill` must be >= 1 (1: no fill)")
-        if self.search_radius_m is not None and not self.search_radius_m > 0:
-            raise InputError("`search_radius_m` must be positive")
+        if self.search_radius_m is not None and not 0 < self.search_radius_m < np.inf:
+            raise InputError("`search_radius_m` must be a positive finite number")
         for name in ("ortho_sigma_m", "dem_sigma_m"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise InputError(f"`{name}` must be a finite non-negative number of metres")

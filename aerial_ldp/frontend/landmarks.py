@@ -251,6 +251,9 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     3. The per-candidate rules (:func:`accept_candidates`).
     4. Spread order (:func:`_spread`), then ``min_distance_px`` between the
        landmarks taken in that order (greedy), then the first ``count``.
+    5. Fewer than ``count``, with ``relief_fill`` > 1: the candidates within
+       ``relief_fill`` times the relief limit (passing the other rules), in
+       spread order after the planar ones, through the same spacing rule.
 
     ``counts``: filled with what became of the candidates (:func:`candidate_counts`).
     """

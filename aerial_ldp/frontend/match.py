@@ -311,10 +311,11 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     st = _State(n)
     visible = np.all(np.isfinite(p), axis=1) & camera.contains(
         np.nan_to_num(p, nan=-1e9), margin=opt.template_px / 2 + 1)
+    # with the options' own template, as `visible` (not the frame's smaller one below)
+    st.reason[~in_reach(p, pred.half_window, camera, opt)] = "outside frame"
     sizes = template_sizes(H[visible], database.chip_px, opt)
     if sizes != (opt.template_px, opt.coarse_template_px):
         opt = replace(opt, template_px=sizes[0], coarse_template_px=sizes[1])
-    st.reason[~in_reach(p, pred.half_window, camera, opt)] = "outside frame"
     cache: dict = {}
     todo = np.flatnonzero(st.reason == "")
     stats = {"guided": False}

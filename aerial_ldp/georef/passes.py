@@ -255,7 +255,11 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
 
     1. **First**: with a heading sigma above ``wide_heading_deg``, the
        candidates pass (:func:`~aerial_ldp.frontend.candidates.match_candidates`);
-       otherwise ``matcher`` with the navigation prior. RANSAC/LD on it.
+       otherwise ``matcher`` with the navigation prior (its windows widened by an
+       uncertain lens, ``camera_sigma``). RANSAC/LD on it. When that gives no
+       pose, once more with the landmarks predicted off the frame
+       (``retry_off_frame_sigma``; a wide prior's candidates pass over twice
+       its landmarks); a retry that gives none either is listed, not taken.
     2. **Narrow** (up to ``repredict`` times): when the last pose agrees with the
        navigation prior (99.9 %, both covariances: :func:`_agrees`), the landmarks
        are predicted from it (:meth:`NavPrior.from_pose` with its covariance,

@@ -137,8 +137,9 @@ def _unreadable(what: str, path, error: Exception) -> DataFileError:
     got 11114 bytes, expected 17529" of a truncated file) is at the end of the
     chain, and is what a user can act on.
     """
-    reason, cause = str(error), error.__cause__ or error.__context__
-    while cause is not None:
+    reason, cause, seen = str(error), error.__cause__ or error.__context__, set()
+    while cause is not None and id(cause) not in seen:
+        seen.add(id(cause))
         if str(cause):
             reason = str(cause)
         cause = cause.__cause__ or cause.__context__
