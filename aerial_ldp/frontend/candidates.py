@@ -21,7 +21,8 @@ import numpy as np
 from aerial_ldp.camera import Camera
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
-from aerial_ldp.frontend.match import Matches, _spread_pick, in_reach, match_frame
+from aerial_ldp.frontend.match import Matches, _spread_pick, match_frame
+from aerial_ldp.frontend.reach import in_reach
 from aerial_ldp.frontend.match_options import MatchOptions
 from aerial_ldp.frontend.predict import NavPrior, predict
 from aerial_ldp.geo.frame import LocalFrame

@@ -36,6 +36,8 @@ from aerial_ldp.frontend.match_options import MatchOptions
 # the peak grading lives in its own module; its names stay importable from here
 from aerial_ldp.frontend.peaks import second_peak_ratio, subpixel_peaks
 from aerial_ldp.frontend.predict import NavPrior, predict
+# what of the landmarks and their templates the frame holds; importable from here too
+from aerial_ldp.frontend.reach import chip_to_frame_scale, in_reach, template_sizes
 from aerial_ldp.frontend.control import control_covariance_px, largest_sigma
 from aerial_ldp.frontend.resolution import BlurPlan, blur_sigma_px, matching_blur
 from aerial_ldp.frontend.warp import frame_from_chip
@@ -183,78 +185,6 @@ def _guide(anchors: np.ndarray, st: _State, X: np.ndarray, camera: Camera, prior
         parallax = (camera.focal_px * sh + r_img * sv) * np.abs(depth - d_ref) / depth**2
     radius = opt.n_sigma * np.nan_to_num(parallax, nan=0.0) + 2 * float(np.max(resid)) + 3
     return Hm, radius, int(mask.sum())
-
-
-def template_sizes(H: np.ndarray, chip_px: int, opt: MatchOptions) -> tuple[int, int]:
-    """Template and coarse-template sides for one frame, from how large its chips appear.
-
-    A chip of ``chip_px`` ortho pixels appears ``chip_px * s`` frame pixels
-    wide, ``s`` the frame-from-chip scale at the chip centre (square root of
-    the homography's Jacobian determinant, median over the landmarks). An
-    axis-aligned template fits inside it in any rotation up to that side /
-    sqrt(2); 2 px are kept for the warp's interpolation. The options' sizes
-    are the upper limits (a 2000 px frame at 0.61 m over a 0.5 m ortho keeps
-    them: 129 x 0.82 / sqrt(2) = 74 px).
-
-    Parameters
-    ----------
-    H : (N, 3, 3) array
-        Frame-from-chip homographies of the visible landmarks.
-    chip_px : int
-    opt : MatchOptions
-
-    Returns
-    -------
-    (template_px, coarse_template_px)
-    """
-    if len(H) == 0:
-        return int(opt.template_px), int(opt.coarse_template_px)
-    c = chip_px / 2.0
-    q = H @ np.array([c, c, 1.0])
-    w = q[:, 2]
-    x, y = q[:, 0] / w, q[:, 1] / w
-    # Jacobian of (x, y) = (h1 . u, h2 . u) / (h3 . u) at the chip centre
-    j11 = (H[:, 0, 0] - x * H[:, 2, 0]) / w
-    j12 = (H[:, 0, 1] - x * H[:, 2, 1]) / w
-    j21 = (H[:, 1, 0] - y * H[:, 2, 0]) / w
-    j22 = (H[:, 1, 1] - y * H[:, 2, 1]) / w
-    scale = np.sqrt(np.abs(j11 * j22 - j12 * j21))
-    fit = int(np.floor(chip_px * float(np.nanmedian(scale)) / np.sqrt(2.0))) - 2
-    coarse = max(3, min(int(opt.coarse_template_px), fit))
-    return max(3, min(int(opt.template_px), coarse)), coarse
-
-
-def in_reach(pixels: np.ndarray, half_window: np.ndarray, camera: Camera,
-             opt: MatchOptions) -> np.ndarray:
-    """(N,) bool: the landmark may be in the frame, its template inside it.
-
-    Inside the frame, ``opt.template_px / 2 + 1`` from its border, or predicted
-    off it by at most ``opt.off_frame_sigma`` predicted standard deviations
-    (and the search half-width) on each axis. A prior a few metres and degrees
-    off moves a UAV frame's predictions by more than the template, and where
-    the reference covers only the frame's edge (an ortho of another oblique
-    view) most of the landmarks the frame shows can be predicted just off it;
-    such a landmark is searched in the part of its window inside the frame.
-
-    Parameters
-    ----------
-    pixels : (N, 2) array
-        Predicted positions (NaN: behind the camera).
-    half_window : (N, 2) array
-        The predictions' ``opt.n_sigma``-sigma half-widths, px
-        (:attr:`Prediction.half_window`).
-    camera : Camera
-    opt : MatchOptions
-    """
-    p = np.nan_to_num(np.asarray(pixels, float), nan=-1e9)
-    w = np.asarray(half_window, float)
-    reach = np.minimum(opt.off_frame_sigma * w / opt.n_sigma,
-                       np.clip(w, opt.min_search_px, opt.max_search_px))
-    m = opt.template_px / 2 + 1
-    lo, hi = np.array([m, m]), np.array([camera.width - m, camera.height - m])
-    # how far the prediction is from the nearest template centre inside the frame
-    gap = np.abs(np.clip(p, lo, hi) - p)
-    return np.all(np.isfinite(pixels), axis=1) & np.all(gap <= reach, axis=1)
 
 
 def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
@@ -444,17 +374,6 @@ def _match_auto(img, camera: Camera, prior: NavPrior, database: LandmarkDatabase
     return replace(second, stats=dict(second.stats, similarity="cfog", ncc_rate=round(rate, 3)))
 
 
-def _chip_to_frame_scale(H: np.ndarray, chip_px: int) -> np.ndarray:
-    """(N,) frame pixels per chip pixel at each chip's centre (sqrt |det| of the warp's Jacobian)."""
-    c = chip_px / 2.0
-    q = H @ np.array([c, c, 1.0])
-    w = q[:, 2]
-    x = q[:, :2] / w[:, None]
-    J = (H[:, :2, :2] - x[:, :, None] * H[:, 2:3, :2]) / w[:, None, None]
-    with np.errstate(invalid="ignore"):
-        return np.sqrt(np.abs(np.linalg.det(J)))
-
-
 def _blur_plan(img: np.ndarray, database: LandmarkDatabase, H: np.ndarray, camera: Camera,
                opt: MatchOptions) -> BlurPlan:
     """Effective blurs of chips and frame, and how to meet at the coarser."""
@@ -469,7 +388,7 @@ def _blur_plan(img: np.ndarray, database: LandmarkDatabase, H: np.ndarray, camer
     # motion blur are the same all over, and a full 2000 x 2000 frame costs ~0.1 s
     y0, x0 = max(0, (h - 1024) // 2), max(0, (w - 1024) // 2)
     frame_blur = blur_sigma_px(img[y0:y0 + 1024, x0:x0 + 1024])
-    scale = _chip_to_frame_scale(H, database.chip_px)
+    scale = chip_to_frame_scale(H, database.chip_px)
     uv = (H @ np.array([database.chip_px / 2.0, database.chip_px / 2.0, 1.0]))
     with np.errstate(divide="ignore", invalid="ignore"):
         uv = uv[:, :2] / uv[:, 2:3]

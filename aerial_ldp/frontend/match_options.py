@@ -35,7 +35,7 @@ class MatchOptions:
         Largest side (full-resolution pixels) of the template of the coarse
         stage. Both shrink, per frame, to what the chips cover as the frame
         sees them (frame GSD against the chips':
-        :func:`aerial_ldp.frontend.match.template_sizes`), so a frame coarser
+        :func:`aerial_ldp.frontend.reach.template_sizes`), so a frame coarser
         than the ortho still fits its templates in the chips.
     coarse_radius_px : int
         Largest search radius searched at full resolution; wider windows
@@ -50,7 +50,7 @@ class MatchOptions:
     off_frame_sigma : float
         Also search the landmarks predicted off the frame by up to this many
         of their predicted standard deviations, in the part of their window
-        inside the frame (:func:`aerial_ldp.frontend.match.in_reach`); 0: only
+        inside the frame (:func:`aerial_ldp.frontend.reach.in_reach`); 0: only
         those predicted inside. Most of them are outside, so each is a likely
         gross error, but a prior a few metres and degrees off a UAV frame puts
         many of those it does see just outside. The passes
