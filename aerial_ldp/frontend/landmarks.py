@@ -271,35 +271,32 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
     live = live[top]
     tested = {k: v[live] for k, v in c.items()}
     failures = rule_failures(tested, options, gsd)
-    accepted = live[_passing(failures, len(live))]
+    strict = _passing(failures, len(live))
+    accepted = live[strict]
     ij = np.column_stack([c["col"][accepted], c["row"][accepted]])
     order = accepted[_spread(ij, c["texture"][accepted], shape, options.count)]
     pts = np.column_stack([c["col"][order], c["row"][order]]).astype(float)
     spaced = order[_min_distance_greedy(pts, options.min_distance_px)]
-    filled = 0
-    if len(spaced) < options.count and options.relief_fill > 1:
+    planar = len(spaced)
+    relief_limit = max_relief_of(options, gsd)
+    if planar < options.count and options.relief_fill > 1:
         # too few planar patches (a DSM of roofs and trees): the rest from the candidates
         # within relief_fill times the limit, never displacing a planar one (they come
         # first to the spacing rule); each carries its roughness in height_sigma_m
-        loose = _passing(rule_failures(tested, replace(
-            options, max_relief_m=options.relief_fill * max_relief_of(options, gsd)), gsd),
-            len(live)) & ~np.isin(live, accepted)
-        extra = live[loose]
+        loose = options.relief_fill * relief_limit
+        extra = live[_passing(rule_failures(tested, replace(options, max_relief_m=loose), gsd),
+                              len(live)) & ~strict]
         ij2 = np.column_stack([c["col"][extra], c["row"][extra]])
         both = np.r_[spaced, extra[_spread(ij2, c["texture"][extra], shape, options.count)]]
         pts = np.column_stack([c["col"][both], c["row"][both]]).astype(float)
-        kept = both[_min_distance_greedy(pts, options.min_distance_px)]
-        filled = int(len(kept) - len(spaced))
-        spaced = kept
+        spaced = both[_min_distance_greedy(pts, options.min_distance_px)]
     if counts is not None:
         counts.update(candidate_counts({k: int(v.sum()) for k, v in failures.items()},
-                                       len(live), len(accepted), len(spaced) - filled,
-                                       max_relief_of(options, gsd),
+                                       len(live), len(accepted), planar, relief_limit,
                                        search_radius_of(options, gsd)))
-        if filled:
-            counts["relief fill"] = {"added": min(filled, options.count - (len(spaced) - filled)),
-                                     "max_relief_m": round(options.relief_fill
-                                                           * max_relief_of(options, gsd), 3)}
+        if len(spaced) > planar:
+            counts["relief fill"] = {"added": min(len(spaced), options.count) - planar,
+                                     "max_relief_m": round(loose, 3)}
     return spaced[: options.count]
 
 
