@@ -158,6 +158,30 @@ class IntrinsicsPrior:
         """``camera`` in a model that holds every uncertain term (:func:`with_radial`)."""
         return with_radial(camera, tangential=self.tangential > 0) if self.lens else camera
 
+    def radial_hypotheses(self, camera, steps) -> list:
+        """``[(k1, camera), ...]``: ``camera`` with its k1 moved by each of ``steps`` times
+        this prior's k1 sigma (in :meth:`lens_model`'s model); ``[]`` when k1 is exact.
+
+        What a frame of a camera known only by its EXIF focal length may be
+        matched with when the camera as given finds it nothing: a drone lens's
+        k1 of -0.3 moves the frame's edge by a fifth of its radius, which puts
+        the landmarks there off the frame and shrinks them against their
+        templates. The pose's adjustment still starts from the given camera and
+        its prior (:func:`aerial_ldp.solvers.self_calibration.resection_with_intrinsics`).
+        """
+        if not self.k1 > 0:
+            return []
+        from aerial_ldp.camera.lens import full_coefficients
+
+        base = self.lens_model(camera)
+        k1 = float(full_coefficients(base.model, base.distortion)[0])
+        out = []
+        for step in steps:
+            q = np.zeros(7)
+            q[3] = float(step) * self.k1
+            out.append((float(k1 + q[3]), perturbed(base, q)))
+        return out
+
     def as_dict(self) -> dict:
         return {"focal_rel": self.focal_rel, "principal_point_px": self.principal_point_px,
                 "k1": self.k1, "k2": self.k2, "tangential": self.tangential}

@@ -84,6 +84,17 @@ class PassOptions:
         reference covers the frame's edge) are located, and the `odm` frame
         the wide prior left; always on, it also put near misses on the
         frame's edge into the final consensus.
+    retry_lens_k1 : tuple of float
+        When the camera's k1 is uncertain (``camera_sigma``) and those passes
+        give no pose, the first pass again (off the frame's edge as the retry)
+        with the camera's k1 moved by each of these multiples of its sigma
+        (:meth:`aerial_ldp.camera.IntrinsicsPrior.radial_hypotheses`); the
+        largest consensus the navigation prior agrees with is taken, the
+        passes after it predict with its camera and the pose is adjusted from
+        the given one. ``()``: none. Measured with ``pipelines.bench_real``
+        (docs/frontend.md, "Passes"): the DJI frame whose landmarks lie on its
+        edge (k1 -0.27), with only its EXIF focal length, matched 3
+        landmarks; with k1 -0.2 (two sigmas of an EXIF camera) it is located.
     narrow_similarity : {None, "ncc", "cfog"}
         The narrow passes' similarity when the matcher's is ``"auto"``;
         None (the default): the one ``"auto"`` chose on the first pass.
@@ -104,6 +115,7 @@ class PassOptions:
     heading_step_deg: float = 8.0
     narrow_similarity: str | None = None
     retry_off_frame_sigma: float = 3.0
+    retry_lens_k1: tuple = (-1.0, 1.0, -2.0)
 
     def __post_init__(self) -> None:
         if int(self.repredict) < 0:
@@ -113,6 +125,11 @@ class PassOptions:
                              f"{self.narrow_similarity!r}")
         if not self.retry_off_frame_sigma >= 0:
             raise InputError("`retry_off_frame_sigma` must be >= 0")
+        steps = tuple(self.retry_lens_k1)
+        if not all(isinstance(v, (int, float)) and np.isfinite(v) and v != 0 for v in steps):
+            raise InputError("`retry_lens_k1` must be non-zero finite multiples of the k1 sigma, "
+                             f"got {self.retry_lens_k1!r}")
+        object.__setattr__(self, "retry_lens_k1", tuple(float(v) for v in steps))
         for name in ("settle_px", "window_scale", "wide_heading_deg", "heading_step_deg"):
             if not float(getattr(self, name)) > 0:
                 raise InputError(f"`{name}` must be positive")
@@ -120,7 +137,8 @@ class PassOptions:
     @classmethod
     def single(cls) -> "PassOptions":
         """One pass, no first pass for wide priors (the paper's correlator, then RANSAC/LD)."""
-        return cls(repredict=0, wide_heading_deg=float("inf"), retry_off_frame_sigma=0.0)
+        return cls(repredict=0, wide_heading_deg=float("inf"), retry_off_frame_sigma=0.0,
+                   retry_lens_k1=())
 
 
 @dataclass
@@ -260,6 +278,10 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
        pose, once more with the landmarks predicted off the frame
        (``retry_off_frame_sigma``; a wide prior's candidates pass over twice
        its landmarks); a retry that gives none either is listed, not taken.
+       Still none, and the camera's k1 uncertain: the retry again with k1 moved
+       by each of ``retry_lens_k1`` sigmas (``lens_k1`` in its note), each
+       solved with the lens held exact at that k1 and half a sigma either side;
+       the largest consensus the prior agrees with is taken (``solved_k1``).
     2. **Narrow** (up to ``repredict`` times): when the last pose agrees with the
        navigation prior (99.9 %, both covariances: :func:`_agrees`), the landmarks
        are predicted from it (:meth:`NavPrior.from_pose` with its covariance,
@@ -332,13 +354,13 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     start = (replace(prior, camera_sigma=camera_sigma)
              if camera_sigma and prior.camera_sigma is None else prior)
 
-    def first(opts, count=options.first_pass_landmarks):
+    def first(opts, count=options.first_pass_landmarks, with_camera=camera):
         if wide:
-            return timed("correlation", match_candidates, frame_image, camera, start, database,
-                         frame, options=opts, count=count,
+            return timed("correlation", match_candidates, frame_image, with_camera, start,
+                         database, frame, options=opts, count=count,
                          candidates=options.first_pass_candidates,
                          heading_step_deg=options.heading_step_deg)
-        return timed("correlation", matcher, frame_image, camera, start, database, frame,
+        return timed("correlation", matcher, frame_image, with_camera, start, database, frame,
                      options=opts)
 
     matches = first(match_options)
@@ -350,9 +372,10 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     ld = timed("ransac_ld", _solve, matches, cam, rng, pose_prior, locate_options, cam_sigma)
     passes.append(_note(kind, matches, ld))
     given = match_options or MatchOptions()
+    reach = replace(given, off_frame_sigma=max(given.off_frame_sigma,
+                                               options.retry_off_frame_sigma))
     if (ld is None or not ld.ok) and options.retry_off_frame_sigma > given.off_frame_sigma:
         # no pose: the prior may have put the landmarks the frame shows just off it
-        reach = replace(given, off_frame_sigma=options.retry_off_frame_sigma)
         m2 = first(reach, 2 * options.first_pass_landmarks)
         ld2 = timed("ransac_ld", _solve, m2, cam, rng, pose_prior, locate_options, cam_sigma)
         passes.append(_note(kind, m2, ld2, off_frame_sigma=reach.off_frame_sigma))
@@ -361,6 +384,36 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         else:
             # both failed: the result keeps the prior's own pass, whose rejections say why
             passes[-1]["not_taken"] = "no pose"
+    hypotheses = (camera_sigma.radial_hypotheses(camera, options.retry_lens_k1)
+                  if camera_sigma and (ld is None or not ld.ok) else [])
+    best = None  # (consensus, matches, ld, camera, index of its note)
+    for k1, lens in hypotheses:
+        # still no pose, and the lens is not known: the frame's edge may lie a fifth of its
+        # radius from where the given camera puts it, and its landmarks off the frame
+        m2 = first(reach, 2 * options.first_pass_landmarks, with_camera=lens)
+        # the lens is a hypothesis here, tested as RANSAC tests a pose: held exact, at its
+        # k1 and half a sigma either side, the largest consensus the prior agrees with taken
+        # (its sigma as every match's own error would make each triple's pose too uncertain
+        # to gather any consensus: ld/options.py, max_model_px)
+        mine = None  # this hypothesis's best: (consensus, ld, camera, k1)
+        for k1s, solve_with in [(k1, lens)] + camera_sigma.radial_hypotheses(lens, (-0.5, 0.5)):
+            ld2 = timed("ransac_ld", _solve, m2, solve_with, rng, pose_prior, locate_options)
+            n = int(ld2.num_consensus) if ld2 is not None and ld2.ok and not ld2.weak else 0
+            if n and _agrees(ld2, prior) and (mine is None or n > mine[0]):
+                mine = (n, ld2, solve_with, k1s)
+        passes.append(_note(kind, m2, None if mine is None else mine[1],
+                            off_frame_sigma=reach.off_frame_sigma, lens_k1=round(k1, 6),
+                            **({} if mine is None else {"solved_k1": round(mine[3], 6)})))
+        passes[-1]["not_taken"] = "no pose"
+        if mine is not None and (best is None or mine[0] > best[0]):
+            if best is not None:
+                passes[best[4]]["not_taken"] = "a larger consensus with another lens"
+            best = (mine[0], m2, mine[1], mine[2], len(passes) - 1)
+            del passes[-1]["not_taken"]
+        elif mine is not None:
+            passes[-1]["not_taken"] = "a larger consensus with another lens"
+    if best is not None:
+        _, matches, ld, cam, _ = best
     confirmed = not wide
     narrow_options = None  # fixed by the first narrow pass taken (its similarity)
     for _ in range(int(options.repredict)):

@@ -46,3 +46,16 @@ def test_the_lens_terms_move_the_corners_not_the_centre_and_focal_and_pp_move_no
     assert np.all(both >= k1) and both[2] > k1[2]
     # a focal length or principal point error scales or shifts the image: the pose absorbs it
     np.testing.assert_array_equal(IntrinsicsPrior(0.05, 30.0).pixel_sigma(cam, uv), 0.0)
+
+
+def test_radial_hypotheses_move_k1_by_multiples_of_its_sigma():
+    pinhole = Camera(1368, 912, 914.0)
+    got = IntrinsicsPrior(focal_rel=0.03, k1=0.1, k2=0.1).radial_hypotheses(pinhole, (-1.0, 2.0))
+    assert [round(k1, 9) for k1, _ in got] == [-0.1, 0.2]
+    for k1, cam in got:
+        # k1 moved, nothing else: the model that holds k1 and k2, the same focal and centre
+        assert cam.model == "RADIAL" and cam.params.tolist() == [914.0, 684.0, 456.0, k1, 0.0]
+    radial = Camera.from_colmap("RADIAL", 1368, 912, [914.0, 684.0, 456.0, -0.2, 0.05])
+    (k1, cam), = IntrinsicsPrior(k1=0.1).radial_hypotheses(radial, (0.5,))
+    assert np.isclose(k1, -0.15) and np.allclose(cam.params, [914.0, 684.0, 456.0, -0.15, 0.05])
+    assert IntrinsicsPrior(focal_rel=0.03, k2=0.1).radial_hypotheses(pinhole, (-1.0,)) == []

@@ -157,6 +157,46 @@ def test_a_wide_priors_first_pass_is_retried_over_twice_its_landmarks(planar, mo
     assert got.passes[1]["not_taken"] == "no pose" and got.ld is None
 
 
+def test_a_camera_of_unknown_lens_is_retried_with_its_k1_moved(planar):
+    # a camera known only by its focal length (k1 sigma 0.1): the given lens and the
+    # off-frame retry find nothing, nor k1 -0.1 or +0.1; k1 -0.2 does. Its matches are
+    # solved with the lens held at -0.2 and half a sigma either side, the narrow passes
+    # predict with the lens of that pose, and the result says which lens found it
+    from aerial_ldp.camera import IntrinsicsPrior
+    from aerial_ldp.camera.lens import full_coefficients
+    from aerial_ldp.frontend.match import match_frame
+
+    sc, db, pose, image = planar
+    asked = []
+
+    def recording(frame_image, camera, prior, database, frame, *, options=None):
+        k1 = float(full_coefficients(camera.model, camera.distortion)[0])
+        asked.append(round(k1, 6))
+        if len(asked) <= 2 or -0.15 < k1:  # only a k1 near -0.2 "finds" the landmarks
+            return _nothing(frame_image, camera, prior, database, frame, options=options)
+        return match_frame(frame_image, sc.camera, prior, database, frame, options=options)
+
+    sigma = IntrinsicsPrior(focal_rel=0.03, principal_point_px=8.0, k1=0.1, k2=0.1)
+    prior = NavPrior(pose.center + [3.0, -2.0, 1.0], heading_pitch_roll(pose), 5.0,
+                     np.radians(1.0))
+    got = match_and_locate(image, sc.camera, prior, db, sc.frame, rng=0, matcher=recording,
+                           camera_sigma=sigma)
+    assert asked[:5] == [0.0, 0.0, -0.1, 0.1, -0.2], asked
+    lens = [p for p in got.passes if "lens_k1" in p]
+    assert [p["lens_k1"] for p in lens] == [-0.1, 0.1, -0.2]
+    assert [p.get("not_taken") for p in lens] == ["no pose", "no pose", None]
+    assert lens[-1]["ok"] and lens[-1]["solved_k1"] in (-0.25, -0.2, -0.15)
+    assert got.passes[len(lens) + 2]["kind"] == "pose" and got.ld.ok
+    assert np.linalg.norm(got.ld.pose.center - pose.center) < 1.0
+    # none of it without an uncertain k1, or with the retry off
+    for kw in ({"camera_sigma": IntrinsicsPrior(focal_rel=0.03)},
+               {"camera_sigma": sigma, "options": PassOptions(retry_lens_k1=())}):
+        asked.clear()
+        none = match_and_locate(image, sc.camera, prior, db, sc.frame, rng=0, matcher=recording,
+                                **kw)
+        assert asked == [0.0, 0.0] and not any("lens_k1" in p for p in none.passes)
+
+
 def test_pass_options_are_checked():
     with pytest.raises(InputError, match="repredict"):
         PassOptions(repredict=-1)
@@ -164,7 +204,10 @@ def test_pass_options_are_checked():
         PassOptions(window_scale=0)
     with pytest.raises(InputError, match="retry_off_frame_sigma"):
         PassOptions(retry_off_frame_sigma=-1.0)
+    with pytest.raises(InputError, match="retry_lens_k1"):
+        PassOptions(retry_lens_k1=(0.0,))
     assert PassOptions.single().repredict == 0
+    assert PassOptions.single().retry_lens_k1 == ()
     assert PassOptions.single().retry_off_frame_sigma == 0
 
 

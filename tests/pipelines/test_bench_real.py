@@ -135,3 +135,21 @@ def test_odm_frames_as_stored_with_their_own_exif_are_all_located():
     # near misses of 2.4-3.1 px and one of 5.0 px over the four consensus sets of 13-25
     # (docs/benchmarks.md); 11 when the second narrow pass ran "auto" again
     assert gross <= 4
+
+
+@pytest.mark.slow
+def test_odm_frames_with_only_their_exif_focal_length_are_all_located():
+    # the camera of a frame without a calibration: the EXIF focal length, the principal
+    # point at the centre, no distortion, where the lens has k1 -0.27. Frame 0018's
+    # landmarks lie on its right edge, a fifth of the radius from where that camera puts
+    # them: it is found by the first pass with the camera's k1 moved by its sigma
+    out = bench_real.run(cases=["odm-approx"], matchers=["auto (default)"], root=real_dir(),
+                         ld_prior=True)
+    for pair, p in out["pairs"].items():
+        (r,) = p["rows"]["auto (default)"]
+        assert r["ok"] and r["correct"] >= 7, (pair, r)
+        assert r["centre_err_m"] < 3 * r["std_centre_m"], (pair, r)
+        # the adjustment found the lens's barrel distortion
+        assert -0.3 < r["camera_fit"]["correction"]["k1"] < -0.18, (pair, r["camera_fit"])
+        if "0018" in pair:
+            assert any(q.get("lens_k1", 0.0) < 0 and "not_taken" not in q for q in r["passes"])
