@@ -38,6 +38,7 @@ from aerial_ldp.georef.passes import PassOptions, match_and_locate, pose_prior_o
 # unless it gives its own `passes` (PassOptions; "one pass": the matcher once, RANSAC/LD once)
 MATCHERS = {
     "auto (default)": dict(),
+    "res off": dict(match_resolution=False),
     "one pass": dict(passes=PassOptions.single()),
     "window >= 0": dict(min_search_px=0.0),
     "window >= 8": dict(min_search_px=8.0),
@@ -164,6 +165,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         todo += s2_cases(root)
     if wanted("odm"):
         todo += odm_cases(root)
+    if wanted("odm-soft"):
+        todo += odm_cases(root, soft=True)
     if wanted("odm-pair"):
         todo += odm_cases(root, mosaic=False)
     if wanted("odm-exif"):
@@ -359,7 +362,8 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cases", default=None,
                     help="Comma-separated kinds of pair (ngi-qb2, ngi-ngi, s2, odm, odm-pair, "
-                         "odm-exif, odm-dji, odm-approx, synth-date, synth-same) or pair names "
+                         "odm-soft, odm-exif, odm-dji, odm-approx, synth-date, synth-same) or "
+                         "pair names "
                          "(\"odm 0018<-mosaic\").")
     ap.add_argument("--matchers", default=None, help=f"Comma-separated, of {', '.join(MATCHERS)}.")
     ap.add_argument("--count", type=int, default=120, help="Landmarks selected per reference.")

@@ -28,7 +28,8 @@ from aerial_ldp.io.raster import read_raster, to_gray
 from pipelines.real_geometry import line_of_sight, mosaic_line_of_sight, mosaic_ortho, orthorectify
 from pipelines.real_pairs import RealCase, real_root, write_reference
 
-__all__ = ["odm_cases", "write_odm_reference", "ODM_PAIRS", "ODM_ATTITUDE_SIGMA_DEG"]
+__all__ = ["odm_cases", "soften_ortho", "write_odm_reference", "ODM_PAIRS",
+           "ODM_ATTITUDE_SIGMA_DEG", "SOFT_BLUR_M"]
 
 _ODM = "orthority_ngi_qb2/odm"
 # the DJI gimbal's attitude accuracy, which its EXIF does not give (its heading, pitch
@@ -40,7 +41,7 @@ ODM_PAIRS = (("100_0005_0136", "100_0005_0142"), ("100_0005_0142", "100_0005_013
 
 def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = True,
               stored: bool = True, exif_prior: bool = False,
-              calibration: str = "opensfm") -> list[RealCase]:
+              calibration: str = "opensfm", soft: bool = False) -> list[RealCase]:
     """DJI frames (2019, 30 deg oblique, four viewing directions) against an
     ortho of the flight's other frames on the ODM DSM.
 
@@ -67,7 +68,9 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     self-calibration; names ``odm-dji ...``. ``calibration="exif"``: the
     approximate camera of the frame's EXIF focal length (principal point at the
     centre, no distortion: what a frame without a factory calibration gives);
-    names ``odm-approx ...``.
+    names ``odm-approx ...``. ``soft=True`` (mosaic): each mosaic made what a
+    national ortho of another sensor is against a UAV frame
+    (:func:`soften_ortho`); names ``odm-soft ...``.
 
     The references are made from the undistorted frames; OpenSfM's world is
     the topocentric ENU frame at ``reference_lla``, which is the local ENU
@@ -76,6 +79,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     """
     import json
 
+    if soft and not mosaic:
+        raise ValueError("`soft` needs `mosaic`")
     if exif_prior and not (stored and mosaic):
         raise ValueError("`exif_prior` needs `stored` and `mosaic`")
     if calibration not in ("opensfm", "dji", "exif") or (calibration != "opensfm"
@@ -164,11 +169,15 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
                                          dsm, bounds, gsd, dsm.crs,
                                          "ODM mosaic of " + ", ".join(n[-4:] for n in others))
             kind = {"dji": "odm-dji", "exif": "odm-approx"}.get(
-                calibration, "odm-exif" if exif_prior else "odm")
+                calibration, "odm-exif" if exif_prior else "odm-soft" if soft else "odm")
+            what = "the mosaic ortho of the flight's other frames"
+            if soft:
+                ortho = soften_ortho(ortho)
+                what += f", softened ({SOFT_BLUR_M:g} m blur, another sensor's response)"
             references.append((f"{kind} {target[-4:]}<-mosaic",
                                target, ortho,
                                mosaic_line_of_sight(projectors, source, ortho.transform),
-                               f"DJI frame vs the mosaic ortho of the flight's other frames ({how})"))
+                               f"DJI frame vs {what} ({how})"))
     else:
         for target, source in ODM_PAIRS:
             img_s, pose_s = frames[source]
@@ -185,6 +194,33 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
                      truth_camera=recon if calibration != "opensfm" else None,
                      camera_sigma=sigma.get(target) if stored else None)
             for name, target, ortho, los, note in references]
+
+
+# the soft reference: a Gaussian of 0.5 m (a 1.2 m wide edge, about ten of the frames'
+# 0.12 m pixels: the issue's national ortho against its UAV frame), a gamma of 0.7, a
+# gain of 0.8 with a +-15 % sweep across the ortho, an offset of 20 and 2 grey levels of
+# noise
+SOFT_BLUR_M = 0.5
+
+
+def soften_ortho(ortho, seed: int = 0):
+    """``ortho`` (grey, nodata 0) as a reference of another sensor, several times softer
+    than the frames: blurred by :data:`SOFT_BLUR_M`, another response curve (gamma 0.7,
+    gain 0.8 swept by +-15 % across it, offset 20) and sensor noise (2 grey levels)."""
+    from dataclasses import replace
+
+    a = ortho.data.astype(np.float32)
+    nodata = ~(a > 0)
+    sigma_px = SOFT_BLUR_M / abs(ortho.transform.a)
+    a = cv2.GaussianBlur(a, (0, 0), sigma_px)
+    h, w = a.shape
+    yy, xx = np.mgrid[0:h, 0:w]
+    gain = 0.8 * (1 + 0.15 * np.sin(xx / w * 2.1 + 0.3) * np.cos(yy / h * 1.7))
+    a = 255 * (np.clip(a, 0, 255) / 255) ** 0.7 * gain + 20
+    a += np.random.default_rng(seed).normal(0.0, 2.0, a.shape)
+    a = np.clip(np.round(a), 1, 255).astype(ortho.data.dtype)
+    a[nodata] = 0
+    return replace(ortho, data=a)
 
 
 def write_odm_reference(target: str, path: Path, root: Path | None = None) -> dict:

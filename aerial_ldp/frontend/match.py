@@ -394,7 +394,8 @@ def _blur_plan(img: np.ndarray, database: LandmarkDatabase, H: np.ndarray, camer
         uv = uv[:, :2] / uv[:, 2:3]
     seen = camera.contains(np.nan_to_num(uv, nan=-1e9)) & np.isfinite(scale)
     s = float(np.median(scale[seen])) if seen.any() else float("nan")
-    return matching_blur(float(ref), frame_blur, s)
+    tolerance = opt.resolution_tolerance_px if opt.match_resolution == "auto" else 0.0
+    return matching_blur(float(ref), frame_blur, s, tolerance_px=tolerance)
 
 
 def _apply_blur(img: np.ndarray, chips: np.ndarray, plan: BlurPlan):

@@ -20,6 +20,8 @@ __all__ = ["read_match_config", "match_options_dict"]
 
 _FIELDS = {f.name: f for f in dataclasses.fields(MatchOptions)}
 _HINTS = typing.get_type_hints(MatchOptions)
+# a field whose values are fewer than its type's: said as they are
+_WORDS = {"match_resolution": 'true, false or "auto"'}
 
 
 def _accepts(hint, value) -> bool:
@@ -76,7 +78,7 @@ def match_options_dict(settings: dict, what: str) -> dict:
                              f"MatchOptions' fields: {', '.join(_FIELDS)})")
         hint = _HINTS[key]
         if not _accepts(hint, value):
-            raise InputError(f"{what}: `{key}` must be {_type_name(hint)}, got "
+            raise InputError(f"{what}: `{key}` must be {_WORDS.get(key) or _type_name(hint)}, got "
                              f"{json_type(value)} {json.dumps(value)}")
     try:
         MatchOptions(**settings)

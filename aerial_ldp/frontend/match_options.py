@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.similarity import SIMILARITIES
 
@@ -75,10 +77,20 @@ class MatchOptions:
         See ``similarity="auto"`` (0.8: NCC recognised 80-100 % on the same-date
         and same-day frames measured, 11-83 % on frames of another date:
         docs/frontend.md).
-    match_resolution : bool
+    match_resolution : {"auto", True, False}
         Estimate the effective blur of the chips and of the frame
         (:mod:`.resolution`) and blur the sharper to the softer (downsampling
-        a frame far sharper than the reference) before correlating.
+        a frame far sharper than the reference) before correlating. ``"auto"``
+        (the default): only by what their difference exceeds
+        ``resolution_tolerance_px``, which leaves alone a reference as sharp as
+        the frame or nearly, and matches a frame against an ortho far softer
+        than it (a national ortho) at the ortho's resolution; True: to the
+        softer, always; False: never.
+    resolution_tolerance_px : float
+        The difference of blur (a Gaussian's sigma, pixels of the grid the
+        frame is matched on, in quadrature) ``"auto"`` leaves alone. Measured
+        with ``pipelines.bench_real`` (docs/frontend.md, "Matching at the
+        resolution both images have").
     coarse_candidates : int
         Local maxima of the coarse level verified at full resolution (best
         first, at least ``exclusion_px`` apart); the best full-resolution score
@@ -136,7 +148,8 @@ class MatchOptions:
     guide_max_residual_px: float = 2.0
     similarity: str = "auto"
     auto_ncc_rate: float = 0.8
-    match_resolution: bool = False
+    match_resolution: bool | str = "auto"
+    resolution_tolerance_px: float = 1.5
     coarse_candidates: int = 1
     max_peaks: int = 1
     reference_blur_px: float | None = None
@@ -159,6 +172,12 @@ class MatchOptions:
             raise InputError("`max_downsample` must be a power of two (1: no coarse level)")
         if not 0 <= self.min_search_px <= self.max_search_px:
             raise InputError("`min_search_px` must be in [0, max_search_px]")
+        if self.match_resolution not in (True, False, "auto") or (
+                self.match_resolution in (0, 1) and not isinstance(self.match_resolution, bool)):
+            raise InputError("`match_resolution` must be 'auto', True or False, got "
+                             f"{self.match_resolution!r}")
+        if not (np.isfinite(self.resolution_tolerance_px) and self.resolution_tolerance_px >= 0):
+            raise InputError("`resolution_tolerance_px` must be a finite number >= 0")
         if not self.off_frame_sigma >= 0:
             raise InputError("`off_frame_sigma` must be >= 0")
         if self.min_score is not None and not 0 <= self.min_score < 1:

@@ -122,8 +122,13 @@ class BlurPlan:
 
 
 def matching_blur(reference_blur_px: float, frame_blur_px: float, chip_to_frame_scale: float,
-                  *, max_frame_sigma_px: float = 4.0, min_sigma_px: float = 0.3) -> BlurPlan:
+                  *, max_frame_sigma_px: float = 4.0, min_sigma_px: float = 0.3,
+                  tolerance_px: float = 0.0) -> BlurPlan:
     """Blur the sharper of chip and frame to the softer one (in quadrature).
+
+    With ``tolerance_px``, only to within that much of the softer: the blur
+    applied is ``sqrt(need^2 - tolerance^2)`` (frame pixels), nothing when the
+    two differ by less than it.
 
     Parameters
     ----------
@@ -137,6 +142,9 @@ def matching_blur(reference_blur_px: float, frame_blur_px: float, chip_to_frame_
         Above this frame blur the frame is downsampled by powers of two first.
     min_sigma_px : float
         Differences below this are left alone (estimation noise).
+    tolerance_px : float
+        A difference (pixels of the grid the frame is matched on, in
+        quadrature) left alone: what the correlation tolerates.
 
     Returns
     -------
@@ -150,17 +158,19 @@ def matching_blur(reference_blur_px: float, frame_blur_px: float, chip_to_frame_
     ref_in_frame = max(ref * s, SHARP_SIGMA_PX)
     down = 1
     frame_sigma = chip_sigma = 0.0
+    tol2 = float(tolerance_px) ** 2
     if ref_in_frame > frm:
         need = np.sqrt(ref_in_frame**2 - frm**2)
         while need / down > max_frame_sigma_px and down < 8:
             down *= 2
         # after area-averaging by `down` both blurs shrink by it; the frame's
-        # own blur does not fall below the sampling blur of the new grid
+        # own blur does not fall below the sampling blur of the new grid. The
+        # tolerance is on the grid the correlation runs on
         frm_d = max(frm / down, SHARP_SIGMA_PX)
         ref_d = ref_in_frame / down
-        frame_sigma = float(np.sqrt(max(ref_d**2 - frm_d**2, 0.0)))
+        frame_sigma = float(np.sqrt(max(ref_d**2 - frm_d**2 - tol2, 0.0)))
     else:
-        chip_sigma = float(np.sqrt(frm**2 - ref_in_frame**2) / s)
+        chip_sigma = float(np.sqrt(max(frm**2 - ref_in_frame**2 - tol2, 0.0)) / s)
     frame_sigma = frame_sigma if frame_sigma >= min_sigma_px else 0.0
     chip_sigma = chip_sigma if chip_sigma * s >= min_sigma_px else 0.0
     return BlurPlan(frame_sigma, chip_sigma, down, ref, frm, s)

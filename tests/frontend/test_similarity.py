@@ -63,6 +63,34 @@ def test_matching_blur_blurs_the_sharper_side_and_downsamples_a_far_sharper_fram
     assert p.downsample >= 4
 
 
+def test_matching_blur_leaves_a_difference_within_its_tolerance_alone():
+    # "auto": a reference 1.1 px softer than the frame in quadrature is left as it is
+    assert matching_blur(1.2, 0.5, 1.0, tolerance_px=1.5).frame_sigma_px == 0
+    # one 3.9 px softer is blurred to within 1.5 px of it: 3.6 px, not 3.9
+    p = matching_blur(2.0, 0.5, 2.0, tolerance_px=1.5)
+    need = np.sqrt(4.0**2 - 0.5**2)
+    assert p.frame_sigma_px == pytest.approx(np.sqrt(need**2 - 1.5**2), rel=1e-6)
+    assert p.frame_sigma_px < matching_blur(2.0, 0.5, 2.0).frame_sigma_px
+    # the chips' side too (in chip pixels), and the tolerance on the downsampled grid
+    assert matching_blur(0.6, 1.5, 1.0, tolerance_px=1.5).chip_sigma_px == 0
+    assert matching_blur(0.6, 2.5, 1.0, tolerance_px=1.5).chip_sigma_px == pytest.approx(
+        np.sqrt(2.5**2 - 0.6**2 - 1.5**2), rel=1e-6)
+    far = matching_blur(2.0, 0.6, 20 / 3, tolerance_px=1.5)
+    assert far.downsample == matching_blur(2.0, 0.6, 20 / 3).downsample >= 4
+
+
+def test_match_options_take_auto_true_or_false_for_match_resolution():
+    from aerial_ldp.errors import InputError
+    from aerial_ldp.frontend.match_options import MatchOptions
+
+    assert MatchOptions().match_resolution == "auto"
+    for bad in (1, "yes", None):
+        with pytest.raises(InputError, match="match_resolution"):
+            MatchOptions(match_resolution=bad)
+    with pytest.raises(InputError, match="resolution_tolerance_px"):
+        MatchOptions(resolution_tolerance_px=-1.0)
+
+
 def test_match_frame_cfog_and_resolution_keep_subpixel_accuracy(database, scene, shot):
     pose, prior, image = shot
     for opt in (MatchOptions(similarity="cfog"), MatchOptions(similarity="cfog", match_resolution=True)):

@@ -153,3 +153,19 @@ def test_odm_frames_with_only_their_exif_focal_length_are_all_located():
         assert -0.3 < r["camera_fit"]["correction"]["k1"] < -0.18, (pair, r["camera_fit"])
         if "0018" in pair:
             assert any(q.get("lens_k1", 0.0) < 0 and "not_taken" not in q for q in r["passes"])
+
+
+@pytest.mark.slow
+def test_odm_frames_against_a_soft_reference_of_another_sensor_are_located():
+    # the mosaic as a national ortho of another sensor is against a UAV frame: blurred by
+    # 0.5 m (about four of the frames' 0.12 m pixels as a Gaussian's sigma), another
+    # response curve and noise. Matched at the resolution both have (match_resolution
+    # "auto": the frame blurred to within 1.5 px of the reference); not so, 1 of 8 located
+    out = bench_real.run(priors=1, cases=["odm-soft"], matchers=["auto (default)"],
+                         root=real_dir(), ld_prior=True)
+    assert len(out["pairs"]) == 4
+    for pair, p in out["pairs"].items():
+        (r,) = p["rows"]["auto (default)"]
+        assert r["ok"] and r["correct"] >= 10, (pair, r)
+        assert r["centre_err_m"] < min(0.5, 3 * r["std_centre_m"]), (pair, r)
+        assert r["stats"]["resolution"]["frame_sigma_px"] > 1.0, r["stats"]
