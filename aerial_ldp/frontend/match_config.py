@@ -26,6 +26,9 @@ _WORDS = {"match_resolution": 'true, false or "auto"'}
 
 def _accepts(hint, value) -> bool:
     """Whether a parsed JSON value has the type a ``MatchOptions`` field is annotated with."""
+    args = typing.get_args(hint)
+    if args:  # ``X | None``, ``bool | str``
+        return any(value is None if a is type(None) else _accepts(a, value) for a in args)
     if hint is bool:
         return isinstance(value, bool)
     if isinstance(value, bool):  # JSON true/false is no number
@@ -36,9 +39,6 @@ def _accepts(hint, value) -> bool:
         return isinstance(value, (int, float)) and math.isfinite(value)
     if hint is str:
         return isinstance(value, str)
-    args = typing.get_args(hint)
-    if args:  # ``X | None``
-        return any(value is None if a is type(None) else _accepts(a, value) for a in args)
     return isinstance(value, hint)
 
 
