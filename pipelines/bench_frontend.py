@@ -41,6 +41,7 @@ import numpy as np
 from aerial_ldp.camera import FEET, Camera, Pose, heading_pitch_roll, rotation_from_heading_pitch_roll
 from aerial_ldp.frontend import (LandmarkDatabase, LandmarkOptions, MatchOptions, NavPrior,
                                  match_frame, select_landmarks)
+from aerial_ldp.frontend.match import _FRAME_BLUR
 from aerial_ldp.io.raster import read_raster, to_gray
 
 GROSS_PX = 3.0
@@ -187,6 +188,8 @@ def run(frames: int = 3, repeats: int = 5, seed: int = 0, work: str | None = Non
         return out
 
     variants = {"guided (default)": MatchOptions(),
+                # the default before match_resolution "auto": no blur estimated
+                "guided, resolution off": MatchOptions(match_resolution=False),
                 "coarse-to-fine, unguided": MatchOptions(guide_anchors=0),
                 "full-res only (peer)": MatchOptions(guide_anchors=0, coarse_radius_px=10_000)}
     out = {"setup_s": setup_s, "landmarks_in_db": len(db), "frames": frames,
@@ -197,8 +200,12 @@ def run(frames: int = 3, repeats: int = 5, seed: int = 0, work: str | None = Non
         for k, shot in enumerate(shots):
             for count in (25, 100):
                 sub = visible_subset(db, world.frame, camera, shot.prior, count, seed + k)
-                run_once = lambda: match_frame(shot.image, camera, shot.prior, sub, world.frame,  # noqa: E731
-                                               options=opt)
+                def run_once(shot=shot, sub=sub, opt=opt):
+                    # as a frame's first pass: its effective blur estimated (the later
+                    # passes over the same frame reuse it)
+                    _FRAME_BLUR.clear()
+                    return match_frame(shot.image, camera, shot.prior, sub, world.frame,
+                                       options=opt)
                 t[count].append(timed(run_once, repeats))
                 if count == 100:
                     s = score_matches(run_once(), camera, shot.pose)

@@ -23,6 +23,8 @@ located by cross correlation, with gross errors).
 
 from __future__ import annotations
 
+import hashlib
+
 from dataclasses import dataclass, field, replace
 
 import cv2
@@ -374,6 +376,37 @@ def _match_auto(img, camera: Camera, prior: NavPrior, database: LandmarkDatabase
     return replace(second, stats=dict(second.stats, similarity="cfog", ncc_rate=round(rate, 3)))
 
 
+# frame fingerprint -> its effective blur: the passes over one frame estimate it once
+_FRAME_BLUR: dict = {}
+
+
+def _frame_blur(img: np.ndarray, side: int = 192) -> float:
+    """The frame's effective blur (px), pooled over 3 x 3 patches of ``side`` px spread
+    over it (the whole frame when it is smaller than 3 x 3 of them).
+
+    Its optics and motion blur are much the same all over: the patches (5-7 ms)
+    agree with a central 1024 x 1024 crop (13-36 ms, more than a narrow pass's
+    correlation) within 0.1 px on the real frames of the benchmarks, sharp and
+    blurred by 1 and 2 px; a whole 2000 x 2000 frame costs ~0.1 s.
+    """
+    h, w = img.shape
+    # keyed by content (a 1/49 sample of the pixels), not identity: an array may be reused
+    sample = np.ascontiguousarray(img[::7, ::7])
+    key = (img.shape, img.dtype.str, hashlib.blake2b(sample.data, digest_size=16).digest())
+    blur = _FRAME_BLUR.get(key)
+    if blur is None:
+        if min(h, w) < 3 * side:
+            blur = blur_sigma_px(img)
+        else:
+            ys = np.linspace(0, h - side, 5)[1:-1].astype(int)
+            xs = np.linspace(0, w - side, 5)[1:-1].astype(int)
+            blur = blur_sigma_px(np.stack([img[y:y + side, x:x + side] for y in ys for x in xs]))
+        if len(_FRAME_BLUR) >= 8:
+            _FRAME_BLUR.pop(next(iter(_FRAME_BLUR)))
+        _FRAME_BLUR[key] = blur
+    return blur
+
+
 def _blur_plan(img: np.ndarray, database: LandmarkDatabase, H: np.ndarray, camera: Camera,
                opt: MatchOptions) -> BlurPlan:
     """Effective blurs of chips and frame, and how to meet at the coarser."""
@@ -383,11 +416,7 @@ def _blur_plan(img: np.ndarray, database: LandmarkDatabase, H: np.ndarray, camer
     if ref is None:
         # a fixed spread subset keeps this cheap on big databases
         ref = blur_sigma_px(database.chips[:: max(1, len(database) // 64)])
-    h, w = img.shape
-    # a central crop of at most 1024 x 1024 px: the frame's optics and
-    # motion blur are the same all over, and a full 2000 x 2000 frame costs ~0.1 s
-    y0, x0 = max(0, (h - 1024) // 2), max(0, (w - 1024) // 2)
-    frame_blur = blur_sigma_px(img[y0:y0 + 1024, x0:x0 + 1024])
+    frame_blur = _frame_blur(img)
     scale = chip_to_frame_scale(H, database.chip_px)
     uv = (H @ np.array([database.chip_px / 2.0, database.chip_px / 2.0, 1.0]))
     with np.errstate(divide="ignore", invalid="ignore"):
