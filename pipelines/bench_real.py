@@ -39,7 +39,7 @@ from aerial_ldp.georef.passes import PassOptions, match_and_locate, pose_prior_o
 MATCHERS = {
     "auto (default)": dict(),
     "res off": dict(match_resolution=False),
-    "res tol 1": dict(resolution_tolerance_px=1.0),
+    "res tol 1.5": dict(resolution_tolerance_px=1.5),
     "res tol 2": dict(resolution_tolerance_px=2.0),
     "one pass": dict(passes=PassOptions.single()),
     "window >= 0": dict(min_search_px=0.0),

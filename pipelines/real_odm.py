@@ -196,8 +196,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
             for name, target, ortho, los, note in references]
 
 
-# the soft reference: a Gaussian of 0.5 m (a 1.2 m wide edge, about ten of the frames'
-# 0.12 m pixels: the issue's national ortho against its UAV frame), a gamma of 0.7, a
+# the soft reference: a Gaussian of 0.5 m (a 1.2 m wide edge, six to ten of the frames'
+# 0.12-0.2 m pixels: a national ortho against a UAV frame), a gamma of 0.7, a
 # gain of 0.8 with a +-15 % sweep across the ortho, an offset of 20 and 2 grey levels of
 # noise
 SOFT_BLUR_M = 0.5

@@ -25,7 +25,7 @@ match_resolution_opt = click.option(
     "--match-resolution/--no-match-resolution", default=None,
     help="Blur the sharper of frame and chips to the softer's effective resolution before "
          "correlating: always, or never. Overrides --match-config.  [default: where they "
-         "differ by more than 1.5 px, resolution_tolerance_px]")
+         "differ by more than 1 px, resolution_tolerance_px]")
 
 
 def match_settings(config, similarity, match_resolution) -> dict:

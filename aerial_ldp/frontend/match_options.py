@@ -149,7 +149,7 @@ class MatchOptions:
     similarity: str = "auto"
     auto_ncc_rate: float = 0.8
     match_resolution: bool | str = "auto"
-    resolution_tolerance_px: float = 1.5
+    resolution_tolerance_px: float = 1.0
     coarse_candidates: int = 1
     max_peaks: int = 1
     reference_blur_px: float | None = None

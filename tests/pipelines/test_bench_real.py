@@ -158,9 +158,9 @@ def test_odm_frames_with_only_their_exif_focal_length_are_all_located():
 @pytest.mark.slow
 def test_odm_frames_against_a_soft_reference_of_another_sensor_are_located():
     # the mosaic as a national ortho of another sensor is against a UAV frame: blurred by
-    # 0.5 m (about four of the frames' 0.12 m pixels as a Gaussian's sigma), another
+    # 0.5 m (a Gaussian's sigma: 2.5-4 of the frames' 0.12-0.2 m pixels), another
     # response curve and noise. Matched at the resolution both have (match_resolution
-    # "auto": the frame blurred to within 1.5 px of the reference); not so, 1 of 8 located
+    # "auto": the frame blurred to within 1 px of the reference); not so, 1 of 8 located
     out = bench_real.run(priors=1, cases=["odm-soft"], matchers=["auto (default)"],
                          root=real_dir(), ld_prior=True)
     assert len(out["pairs"]) == 4
