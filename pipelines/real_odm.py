@@ -79,8 +79,8 @@ def odm_cases(root: Path | None = None, *, gsd: float = 0.25, mosaic: bool = Tru
     """
     import json
 
-    if soft and not mosaic:
-        raise ValueError("`soft` needs `mosaic`")
+    if soft and (not mosaic or exif_prior):
+        raise ValueError("`soft` needs `mosaic`, and not `exif_prior`")
     if exif_prior and not (stored and mosaic):
         raise ValueError("`exif_prior` needs `stored` and `mosaic`")
     if calibration not in ("opensfm", "dji", "exif") or (calibration != "opensfm"
@@ -212,7 +212,11 @@ def soften_ortho(ortho, seed: int = 0):
     a = ortho.data.astype(np.float32)
     nodata = ~(a > 0)
     sigma_px = SOFT_BLUR_M / abs(ortho.transform.a)
-    a = cv2.GaussianBlur(a, (0, 0), sigma_px)
+    # over the valid pixels only: nodata blurred in would darken the mosaic's edges
+    weight = cv2.GaussianBlur((~nodata).astype(np.float32), (0, 0), sigma_px)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = cv2.GaussianBlur(np.where(nodata, 0.0, a).astype(np.float32), (0, 0), sigma_px) / weight
+    a = np.nan_to_num(a)
     h, w = a.shape
     yy, xx = np.mgrid[0:h, 0:w]
     gain = 0.8 * (1 + 0.15 * np.sin(xx / w * 2.1 + 0.3) * np.cos(yy / h * 1.7))

@@ -24,8 +24,9 @@ similarity_opt = click.option(
 match_resolution_opt = click.option(
     "--match-resolution/--no-match-resolution", default=None,
     help="Blur the sharper of frame and chips to the softer's effective resolution before "
-         "correlating: always, or never. Overrides --match-config.  [default: where they "
-         "differ by more than 1 px, resolution_tolerance_px]")
+         "correlating: always, or never. Overrides --match-config.  [default: auto, only "
+         "where their blurs differ by more than resolution_tolerance_px (1 px); a matcher "
+         "config sets either]")
 
 
 def match_settings(config, similarity, match_resolution) -> dict:

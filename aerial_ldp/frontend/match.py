@@ -24,6 +24,7 @@ located by cross correlation, with gross errors).
 from __future__ import annotations
 
 import hashlib
+import threading
 
 from dataclasses import dataclass, field, replace
 
@@ -377,7 +378,10 @@ def _match_auto(img, camera: Camera, prior: NavPrior, database: LandmarkDatabase
 
 
 # frame fingerprint -> its effective blur: the passes over one frame estimate it once
+# (a frame full size and downsampled: two entries; frames in flight on a threaded worker)
 _FRAME_BLUR: dict = {}
+_FRAME_BLUR_LOCK = threading.Lock()
+_FRAME_BLUR_SIZE = 32
 
 
 def _frame_blur(img: np.ndarray, side: int = 192) -> float:
@@ -393,7 +397,8 @@ def _frame_blur(img: np.ndarray, side: int = 192) -> float:
     # keyed by content (a 1/49 sample of the pixels), not identity: an array may be reused
     sample = np.ascontiguousarray(img[::7, ::7])
     key = (img.shape, img.dtype.str, hashlib.blake2b(sample.data, digest_size=16).digest())
-    blur = _FRAME_BLUR.get(key)
+    with _FRAME_BLUR_LOCK:
+        blur = _FRAME_BLUR.get(key)
     if blur is None:
         if min(h, w) < 3 * side:
             blur = blur_sigma_px(img)
@@ -401,9 +406,10 @@ def _frame_blur(img: np.ndarray, side: int = 192) -> float:
             ys = np.linspace(0, h - side, 5)[1:-1].astype(int)
             xs = np.linspace(0, w - side, 5)[1:-1].astype(int)
             blur = blur_sigma_px(np.stack([img[y:y + side, x:x + side] for y in ys for x in xs]))
-        if len(_FRAME_BLUR) >= 8:
-            _FRAME_BLUR.pop(next(iter(_FRAME_BLUR)))
-        _FRAME_BLUR[key] = blur
+        with _FRAME_BLUR_LOCK:
+            while len(_FRAME_BLUR) >= _FRAME_BLUR_SIZE:
+                _FRAME_BLUR.pop(next(iter(_FRAME_BLUR)))
+            _FRAME_BLUR[key] = blur
     return blur
 
 

@@ -20,8 +20,8 @@ __all__ = ["read_match_config", "match_options_dict"]
 
 _FIELDS = {f.name: f for f in dataclasses.fields(MatchOptions)}
 _HINTS = typing.get_type_hints(MatchOptions)
-# a field whose values are fewer than its type's: said as they are
-_WORDS = {"match_resolution": 'true, false or "auto"'}
+# a field whose values are fewer than its type's: they, and how a JSON file says them
+_VALUES = {"match_resolution": ((True, False, "auto"), 'true, false or "auto"')}
 
 
 def _accepts(hint, value) -> bool:
@@ -77,8 +77,10 @@ def match_options_dict(settings: dict, what: str) -> dict:
             raise InputError(f"{what}: unknown matcher setting `{key}` (the settings are "
                              f"MatchOptions' fields: {', '.join(_FIELDS)})")
         hint = _HINTS[key]
-        if not _accepts(hint, value):
-            raise InputError(f"{what}: `{key}` must be {_WORDS.get(key) or _type_name(hint)}, got "
+        values, words = _VALUES.get(key, (None, None))
+        if not _accepts(hint, value) or (values is not None and not any(
+                value is v or (isinstance(v, str) and value == v) for v in values)):
+            raise InputError(f"{what}: `{key}` must be {words or _type_name(hint)}, got "
                              f"{json_type(value)} {json.dumps(value)}")
     try:
         MatchOptions(**settings)

@@ -7,6 +7,7 @@ Fischler & Bolles (1981), Sec. IV.E.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -172,12 +173,15 @@ class MatchOptions:
             raise InputError("`max_downsample` must be a power of two (1: no coarse level)")
         if not 0 <= self.min_search_px <= self.max_search_px:
             raise InputError("`min_search_px` must be in [0, max_search_px]")
-        if self.match_resolution not in (True, False, "auto") or (
-                self.match_resolution in (0, 1) and not isinstance(self.match_resolution, bool)):
+        if isinstance(self.match_resolution, np.bool_):
+            object.__setattr__(self, "match_resolution", bool(self.match_resolution))
+        if not (isinstance(self.match_resolution, bool) or self.match_resolution == "auto"):
             raise InputError("`match_resolution` must be 'auto', True or False, got "
                              f"{self.match_resolution!r}")
-        if not (np.isfinite(self.resolution_tolerance_px) and self.resolution_tolerance_px >= 0):
-            raise InputError("`resolution_tolerance_px` must be a finite number >= 0")
+        tol = self.resolution_tolerance_px
+        if not (isinstance(tol, numbers.Real) and not isinstance(tol, bool)
+                and np.isfinite(tol) and tol >= 0):
+            raise InputError(f"`resolution_tolerance_px` must be a finite number >= 0, got {tol!r}")
         if not self.off_frame_sigma >= 0:
             raise InputError("`off_frame_sigma` must be >= 0")
         if self.min_score is not None and not 0 <= self.min_score < 1:

@@ -127,8 +127,8 @@ def matching_blur(reference_blur_px: float, frame_blur_px: float, chip_to_frame_
     """Blur the sharper of chip and frame to the softer one (in quadrature).
 
     With ``tolerance_px``, only to within that much of the softer: the blur
-    applied is ``sqrt(need^2 - tolerance^2)`` (frame pixels), nothing when the
-    two differ by less than it.
+    applied is ``sqrt(need^2 - tolerance^2)`` (pixels of the grid the frame is
+    matched on), nothing when the two differ by less than it.
 
     Parameters
     ----------
@@ -160,7 +160,8 @@ def matching_blur(reference_blur_px: float, frame_blur_px: float, chip_to_frame_
     frame_sigma = chip_sigma = 0.0
     tol2 = float(tolerance_px) ** 2
     if ref_in_frame > frm:
-        need = np.sqrt(ref_in_frame**2 - frm**2)
+        # the blur the frame would get at full resolution, the tolerance left alone
+        need = np.sqrt(max(ref_in_frame**2 - frm**2 - tol2, 0.0))
         while need / down > max_frame_sigma_px and down < 8:
             down *= 2
         # after area-averaging by `down` both blurs shrink by it; the frame's

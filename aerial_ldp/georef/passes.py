@@ -18,6 +18,7 @@ propagated from a pose) and Sec. IV.E (landmarks located by the correlator).
 
 from __future__ import annotations
 
+import numbers
 import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
@@ -89,12 +90,16 @@ class PassOptions:
         give no pose, the first pass again (off the frame's edge as the retry)
         with the camera's k1 moved by each of these multiples of its sigma
         (:meth:`aerial_ldp.camera.IntrinsicsPrior.radial_hypotheses`); the
-        largest consensus the navigation prior agrees with is taken, the
+        largest consensus (of a pose that is not weak) the navigation prior
+        agrees with is taken, the
         passes after it predict with its camera and the pose is adjusted from
         the given one. ``()``: none. Measured with ``pipelines.bench_real``
         (docs/frontend.md, "Passes"): the DJI frame whose landmarks lie on its
         edge (k1 -0.27), with only its EXIF focal length, matched 3
         landmarks; with k1 -0.2 (two sigmas of an EXIF camera) it is located.
+        A frame that cannot be located at all (water, off the reference) with
+        such a camera pays three more first passes over twice the landmarks
+        and nine RANSAC/LD runs.
     narrow_similarity : {None, "ncc", "cfog"}
         The narrow passes' similarity when the matcher's is ``"auto"``;
         None (the default): the one ``"auto"`` chose on the first pass.
@@ -125,8 +130,13 @@ class PassOptions:
                              f"{self.narrow_similarity!r}")
         if not self.retry_off_frame_sigma >= 0:
             raise InputError("`retry_off_frame_sigma` must be >= 0")
-        steps = tuple(self.retry_lens_k1)
-        if not all(isinstance(v, (int, float)) and np.isfinite(v) and v != 0 for v in steps):
+        try:
+            steps = tuple(self.retry_lens_k1)
+        except TypeError:
+            raise InputError("`retry_lens_k1` must be a sequence of multiples of the k1 sigma, "
+                             f"got {self.retry_lens_k1!r}") from None
+        if not all(isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+                   and np.isfinite(v) and v != 0 for v in steps):
             raise InputError("`retry_lens_k1` must be non-zero finite multiples of the k1 sigma, "
                              f"got {self.retry_lens_k1!r}")
         object.__setattr__(self, "retry_lens_k1", tuple(float(v) for v in steps))
@@ -407,11 +417,11 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         passes[-1]["not_taken"] = "no pose"
         if mine is not None and (best is None or mine[0] > best[0]):
             if best is not None:
-                passes[best[4]]["not_taken"] = "a larger consensus with another lens"
+                passes[best[4]]["not_taken"] = "an equal or larger consensus with another lens"
             best = (mine[0], m2, mine[1], mine[2], len(passes) - 1)
             del passes[-1]["not_taken"]
         elif mine is not None:
-            passes[-1]["not_taken"] = "a larger consensus with another lens"
+            passes[-1]["not_taken"] = "an equal or larger consensus with another lens"
     if best is not None:
         _, matches, ld, cam, _ = best
     confirmed = not wide

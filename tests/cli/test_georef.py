@@ -201,7 +201,7 @@ def test_cli_georef_match_config_reaches_the_matcher_and_flags_override_it(scene
     ({"simlarity": "cfog"}, ["unknown matcher setting `simlarity`"]),
     ({"max_peaks": "3"}, ["`max_peaks` must be an integer", '"3"']),
     ({"match_resolution": 1}, ['`match_resolution` must be true, false or "auto"']),
-    ({"match_resolution": "yes"}, ["`match_resolution` must be 'auto', True or False"]),
+    ({"match_resolution": "yes"}, ['`match_resolution` must be true, false or "auto"', '"yes"']),
     ({"min_score": 1.5}, ["`min_score` must be in [0, 1)"]),
     ({"similarity": "mi"}, ["`similarity` must be one of"]),
     (["similarity", "cfog"], ["must be a JSON object"]),

@@ -21,6 +21,17 @@ def test_read_match_config_gives_the_fields_that_differ_from_the_defaults(tmp_pa
     assert MatchOptions(**settings) == MatchOptions(similarity="cfog", n_sigma=4.0, max_peaks=3)
 
 
+def test_match_resolution_takes_auto_true_or_false():
+    # "auto" is the default (left out); true and false are settings
+    assert match_options_dict({"match_resolution": "auto"}, "x.json") == {}
+    for value in (True, False):
+        assert match_options_dict({"match_resolution": value}, "x.json") == {
+            "match_resolution": value}
+    for bad in ("Auto", 1, None):
+        with pytest.raises(InputError, match='`match_resolution` must be true, false or "auto"'):
+            match_options_dict({"match_resolution": bad}, "x.json")
+
+
 @pytest.mark.parametrize("settings, words", [
     ({"n_sigma": float("nan")}, "`n_sigma` must be a number"),
     ({"template_px": 33.5}, "`template_px` must be an integer"),

@@ -64,7 +64,7 @@ def test_matching_blur_blurs_the_sharper_side_and_downsamples_a_far_sharper_fram
 
 
 def test_matching_blur_leaves_a_difference_within_its_tolerance_alone():
-    # "auto": a reference 1.1 px softer than the frame in quadrature is left as it is
+    # a reference 1.1 px softer than the frame in quadrature is left as it is under 1.5 px
     assert matching_blur(1.2, 0.5, 1.0, tolerance_px=1.5).frame_sigma_px == 0
     # one 3.9 px softer is blurred to within 1.5 px of it: 3.6 px, not 3.9
     p = matching_blur(2.0, 0.5, 2.0, tolerance_px=1.5)
@@ -77,6 +77,32 @@ def test_matching_blur_leaves_a_difference_within_its_tolerance_alone():
         np.sqrt(2.5**2 - 0.6**2 - 1.5**2), rel=1e-6)
     far = matching_blur(2.0, 0.6, 20 / 3, tolerance_px=1.5)
     assert far.downsample == matching_blur(2.0, 0.6, 20 / 3).downsample >= 4
+
+
+def test_the_frames_blur_is_estimated_once_per_frame_content(monkeypatch):
+    import aerial_ldp.frontend.match as match
+
+    calls = []
+
+    def counting(image, **kw):
+        calls.append(np.shape(image))
+        return 0.7
+
+    monkeypatch.setattr(match, "blur_sigma_px", counting)
+    monkeypatch.setattr(match, "_FRAME_BLUR", {})
+    rng = np.random.default_rng(0)
+    frame = rng.integers(0, 255, (700, 900), dtype=np.uint8)
+    assert match._frame_blur(frame) == match._frame_blur(frame.copy()) == 0.7
+    assert calls == [(9, 192, 192)]  # 3 x 3 patches, once: the copy is the same frame
+    other = frame.copy()
+    other[::7, ::7] = 255 - other[::7, ::7]
+    match._frame_blur(other)
+    small = frame[:300, :400]
+    match._frame_blur(small)  # smaller than 3 x 3 patches: the whole of it
+    assert calls[1:] == [(9, 192, 192), (300, 400)]
+    for k in range(40):  # the cache stays bounded
+        match._frame_blur(rng.integers(0, 255, (50, 60), dtype=np.uint8))
+    assert len(match._FRAME_BLUR) <= match._FRAME_BLUR_SIZE
 
 
 def test_match_options_take_auto_true_or_false_for_match_resolution():

@@ -172,7 +172,9 @@ def test_a_camera_of_unknown_lens_is_retried_with_its_k1_moved(planar):
     def recording(frame_image, camera, prior, database, frame, *, options=None):
         k1 = float(full_coefficients(camera.model, camera.distortion)[0])
         asked.append(round(k1, 6))
-        if len(asked) <= 2 or -0.15 < k1:  # only a k1 near -0.2 "finds" the landmarks
+        # nothing until the k1 -0.2 hypothesis "finds" the landmarks; the narrow passes
+        # after it (with the camera adjusted from the given one) find them too
+        if len(asked) <= 4 and not k1 < -0.15:
             return _nothing(frame_image, camera, prior, database, frame, options=options)
         return match_frame(frame_image, sc.camera, prior, database, frame, options=options)
 
@@ -186,7 +188,12 @@ def test_a_camera_of_unknown_lens_is_retried_with_its_k1_moved(planar):
     assert [p["lens_k1"] for p in lens] == [-0.1, 0.1, -0.2]
     assert [p.get("not_taken") for p in lens] == ["no pose", "no pose", None]
     assert lens[-1]["ok"] and lens[-1]["solved_k1"] in (-0.25, -0.2, -0.15)
-    assert got.passes[len(lens) + 2]["kind"] == "pose" and got.ld.ok
+    narrow = got.passes[len(lens) + 2:]
+    assert narrow and all(p["kind"] == "pose" for p in narrow), got.passes
+    assert "not_taken" not in narrow[0] and got.ld.ok
+    # the frame is a pinhole's: the adjustment, from the given camera, finds no k1
+    assert len(asked) == 5 + len(narrow) and abs(asked[5]) < 0.05, asked
+    assert abs(got.camera_fit["correction"]["k1"]) < 0.05
     assert np.linalg.norm(got.ld.pose.center - pose.center) < 1.0
     # none of it without an uncertain k1, or with the retry off
     for kw in ({"camera_sigma": IntrinsicsPrior(focal_rel=0.03)},
