@@ -197,7 +197,7 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         permanent = (permanent_landmarks(case.two_dates, db) if hasattr(case, "two_dates")
                      else None)
         levels = [("", PRIORS[kind.split("-")[0]])]
-        if (kind.startswith("synth") or kind in ("odm", "odm-pair")) and wide:
+        if (kind.startswith("synth") or kind in ("odm", "odm-pair", "odm-soft")) and wide:
             levels.append((f" wide ({WIDE_PRIOR[0]:g} m, {WIDE_PRIOR[1]:g} deg)", WIDE_PRIOR))
         if oracle:
             levels.append((" oracle (the true pose as the prior)", ORACLE_PRIOR))
