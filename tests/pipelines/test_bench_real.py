@@ -162,7 +162,7 @@ def test_odm_frames_against_a_soft_reference_of_another_sensor_are_located():
     # response curve and noise. Matched at the resolution both have (match_resolution
     # "auto": the frame blurred to within 1 px of the reference); not so, 1 of 8 located
     out = bench_real.run(priors=1, cases=["odm-soft"], matchers=["auto (default)"],
-                         root=real_dir(), ld_prior=True)
+                         root=real_dir(), ld_prior=True, wide=False)
     assert len(out["pairs"]) == 4
     for pair, p in out["pairs"].items():
         (r,) = p["rows"]["auto (default)"]
