@@ -46,6 +46,7 @@ MATCHERS = {
     "window >= 8": dict(min_search_px=8.0),
     "window >= 16": dict(min_search_px=16.0),
     "narrow cfog": dict(passes=PassOptions(narrow_similarity="cfog")),
+    "wide narrow auto": dict(passes=PassOptions(wide_narrow_similarity=None)),
     "ncc": dict(similarity="ncc"),
     "ncc one pass": dict(similarity="ncc", passes=PassOptions.single()),
     "cfog": dict(similarity="cfog"),

@@ -109,6 +109,17 @@ class PassOptions:
         0, no other pair's consensus changed; but 0.74 CPU s more per 2000 px
         frame of 140 landmarks (``pipelines.bench_frame_sizes``: correlation
         0.16 s with NCC, 0.89 s with CFOG), so it is not the default.
+    wide_narrow_similarity : {None, "ncc", "cfog"}
+        The same after a wide prior's candidates pass (which decides none;
+        ``narrow_similarity`` first when given): ``"cfog"`` (the default).
+        In the narrow windows after it ``"auto"`` keeps NCC on most frames
+        of another date, whose peaks there are less accurate. Measured with
+        ``pipelines.bench_real`` from the wide prior (docs/frontend.md,
+        "Passes"): ``odm-soft`` 171 to 180 correct matches and from 72 gross
+        matches in the final consensus to 48, ``odm`` 9 to 8; ``odm-pair``
+        68 to 64 and 2 to 4; the synthetic frames of another date the same;
+        the time per frame the same (the candidates pass dominates). None:
+        ``"auto"`` decides on the first narrow pass.
     """
 
     repredict: int = 2
@@ -119,15 +130,17 @@ class PassOptions:
     first_pass_candidates: int = 3
     heading_step_deg: float = 8.0
     narrow_similarity: str | None = None
+    wide_narrow_similarity: str | None = "cfog"
     retry_off_frame_sigma: float = 3.0
     retry_lens_k1: tuple = (-1.0, 1.0, -2.0)
 
     def __post_init__(self) -> None:
         if int(self.repredict) < 0:
             raise InputError("`repredict` must be an integer >= 0")
-        if self.narrow_similarity not in (None, "ncc", "cfog"):
-            raise InputError("`narrow_similarity` must be None, 'ncc' or 'cfog', got "
-                             f"{self.narrow_similarity!r}")
+        for name in ("narrow_similarity", "wide_narrow_similarity"):
+            if getattr(self, name) not in (None, "ncc", "cfog"):
+                raise InputError(f"`{name}` must be None, 'ncc' or 'cfog', got "
+                                 f"{getattr(self, name)!r}")
         if not self.retry_off_frame_sigma >= 0:
             raise InputError("`retry_off_frame_sigma` must be >= 0")
         try:
@@ -426,6 +439,8 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         _, matches, ld, cam, _ = best
     confirmed = not wide
     narrow_options = None  # fixed by the first narrow pass taken (its similarity)
+    # after the candidates pass (which decides nothing) the narrow passes' similarity
+    narrow = options.narrow_similarity or (options.wide_narrow_similarity if wide else None)
     for _ in range(int(options.repredict)):
         if cam_sigma and ld is not None and ld.ok and not ld.weak:
             # before the prior judges it: a pose of an uncorrected lens can lie metres off
@@ -441,7 +456,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         cov = options.window_scale**2 * hpr_covariance(ld.pose, ld.covariance)
         again = NavPrior.from_pose(ld.pose, cov)
         this = (narrow_options if narrow_options is not None
-                else _same_similarity(match_options, matches, options.narrow_similarity))
+                else _same_similarity(match_options, matches, narrow))
         m2 = timed("correlation", matcher, frame_image, cam, again, database, frame,
                    options=this)
         ld2 = timed("ransac_ld", _solve, m2, cam, rng, pose_prior, locate_options, cam_sigma)
@@ -460,7 +475,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
             # one "auto" chose in it (after the candidates pass, which decides nothing);
             # m2's own stats name no similarity when it was given one
             narrow_options = (this if this is not None and this.similarity != "auto"
-                              else _same_similarity(match_options, m2, options.narrow_similarity))
+                              else _same_similarity(match_options, m2, narrow))
         passes[-1]["moved_px"] = round(float(moved), 3)
         if moved < options.settle_px:
             break

@@ -247,6 +247,35 @@ def test_every_narrow_pass_keeps_the_similarity_auto_chose(planar):
 
 
 
+def test_after_a_wide_priors_candidates_pass_the_narrow_passes_use_cfog(planar):
+    # the candidates pass decides no similarity; in the narrow windows that follow it
+    # NCC "recognises" most landmarks of a frame of another date, with peaks less
+    # accurate than CFOG's: they use CFOG (wide_narrow_similarity), or "auto" with None
+    from dataclasses import replace
+
+    from aerial_ldp.frontend.match import match_frame
+    from aerial_ldp.frontend.match_options import MatchOptions
+
+    sc, db, pose, image = planar
+    asked = []
+
+    def recording(frame_image, camera, prior, database, frame, *, options=None):
+        opt = options or MatchOptions()
+        asked.append(opt.similarity)
+        return match_frame(frame_image, camera, prior, database, frame,
+                           options=replace(opt, similarity="ncc"))
+
+    for passes, first_narrow in ((PassOptions(), "cfog"),
+                                 (PassOptions(wide_narrow_similarity=None), "auto")):
+        asked.clear()
+        got = match_and_locate(image, sc.camera, _wide_prior(pose, 14.0), db, sc.frame, rng=0,
+                               matcher=recording, options=passes)
+        assert got.passes[0]["kind"] == "first" and got.ld.ok, got.passes
+        assert asked and asked[0] == first_narrow, asked
+    with pytest.raises(InputError, match="wide_narrow_similarity"):
+        PassOptions(wide_narrow_similarity="mi")
+
+
 def test_a_pose_agrees_with_its_prior_under_both_covariances():
     """The narrow passes' gate: a weak pose metres from a 1 m prior agrees when its own
     standard deviation covers the gap; the same pose with decimetres of it does not."""
