@@ -382,3 +382,18 @@ def test_nav_sigma_min_m_raises_stated_sigmas_not_the_given_defaults(tmp_path):
     e = read_nav_json(path).entries(CRS, sigma_hpr_deg=2.0, sigma_min_m=1.0)
     assert e["f000"]["sigma_center_m"] == [1.0, 1.0, 1.0]
     assert e["f000"]["sigma_center_stated_m"] == [0.01, 0.01, 0.02]
+
+
+def test_a_frame_or_a_binary_file_given_as_navigation_is_one_line_naming_it(tmp_path):
+    from aerial_ldp.errors import DataFileError
+    from aerial_ldp.io.navigation import read_nav
+
+    frame = tmp_path / "DJI_0001.JPG"
+    frame.write_bytes(b"\xff\xd8\xff\xe1 not a navigation file")
+    with pytest.raises(InputError, match=r"DJI_0001.JPG` is an image, not a navigation file.*"
+                                         r"leave out --nav"):
+        read_nav(frame)
+    binary = tmp_path / "nav.json"
+    binary.write_bytes(b"\x00\x90\xff\xfe" * 8)
+    with pytest.raises(DataFileError, match=r"navigation file `.*nav.json` is not text"):
+        read_nav(binary)

@@ -44,6 +44,10 @@ __all__ = ["Navigation", "read_nav", "read_geo_txt", "read_nav_csv", "read_nav_j
            "HEIGHT_REFERENCES", "ATTITUDE_SOURCES"]
 
 
+# a frame given as the navigation: its EXIF is read without --nav
+_IMAGE_SUFFIXES = {".tif", ".tiff", ".jpg", ".jpeg", ".png", ".dng", ".jp2"}
+
+
 def read_nav(nav=None, frames=(), *, height_reference: str | None = None,
              attitude: str = "gimbal", crs=None) -> Navigation:
     """The navigation of a batch from whichever source the user has.
@@ -76,6 +80,10 @@ def read_nav(nav=None, frames=(), *, height_reference: str | None = None,
                              "navigation file; EXIF positions are WGS 84")
         return read_exif_nav(frames, height_reference=height_reference, attitude=attitude)
     path = Path(nav)
+    if path.suffix.lower() in _IMAGE_SUFFIXES:
+        raise InputError(f"`{path}` is an image, not a navigation file (nav.json, ODM geo.txt "
+                         "or a CSV): leave out --nav and the frames' own EXIF GPS and XMP "
+                         "attitude are read")
     if attitude != "gimbal":
         raise InputError(f"`attitude` {attitude!r} applies to EXIF / XMP navigation, not to "
                          f"`{path}`")

@@ -70,6 +70,12 @@ def read_nav_json(path: str | os.PathLike) -> Navigation:
         raise DataFileError(f"navigation file `{path}` does not exist") from error
     except json.JSONDecodeError as error:
         raise DataFileError(f"navigation file `{path}` is not valid JSON: {error}") from error
+    except UnicodeDecodeError as error:
+        raise DataFileError(f"navigation file `{path}` is not text (a nav.json, ODM geo.txt or "
+                            f"CSV): {error.reason} at byte {error.start}") from error
+    except OSError as error:
+        raise DataFileError(f"navigation file `{path}` cannot be read: "
+                            f"{error.strerror or error}") from error
     if isinstance(d, list):  # a bare list of entries
         d = {"frames": d}
     elif isinstance(d, dict) and "frames" not in d and "entries" not in d:
