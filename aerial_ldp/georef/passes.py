@@ -29,14 +29,13 @@ from aerial_ldp.camera import Camera, IntrinsicsPrior, heading_pitch_roll
 from aerial_ldp.errors import InputError
 from aerial_ldp.frontend.database import LandmarkDatabase
 from aerial_ldp.frontend.candidates import match_candidates
-from aerial_ldp.frontend.control import largest_sigma
 from aerial_ldp.frontend.match import Matches, match_frame
 from aerial_ldp.frontend.match_options import MatchOptions
 from aerial_ldp.frontend.predict import NavPrior
 from aerial_ldp.geo.frame import LocalFrame
 from aerial_ldp.ld import LDOptions, LDResult, PosePrior, locate
-from aerial_ldp.solvers.resection import hpr_covariance, pose_std
-from aerial_ldp.solvers.self_calibration import resection_with_intrinsics
+from aerial_ldp.georef.camera_adjustment import adjust_with_camera, own_sigma, remaining_sigma
+from aerial_ldp.solvers.resection import hpr_covariance
 
 __all__ = ["PassOptions", "PassResult", "match_and_locate", "own_sigma", "pose_prior_of"]
 
@@ -409,7 +408,7 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
             passes[-1]["not_taken"] = "no pose"
     hypotheses = (camera_sigma.radial_hypotheses(camera, options.retry_lens_k1)
                   if camera_sigma and (ld is None or not ld.ok) else [])
-    best = None  # (consensus, matches, ld, camera, index of its note)
+    tried = []  # per hypothesis: the index of its note, its matches, its best solve or None
     for k1, lens in hypotheses:
         # still no pose, and the lens is not known: the frame's edge may lie a fifth of its
         # radius from where the given camera puts it, and its landmarks off the frame
@@ -418,25 +417,23 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         # k1 and half a sigma either side, the largest consensus the prior agrees with taken
         # (its sigma as every match's own error would make each triple's pose too uncertain
         # to gather any consensus: ld/options.py, max_model_px)
-        mine = None  # this hypothesis's best: (consensus, ld, camera, k1)
+        solves = []  # (consensus, k1, ld, camera)
         for k1s, solve_with in [(k1, lens)] + camera_sigma.radial_hypotheses(lens, (-0.5, 0.5)):
             ld2 = timed("ransac_ld", _solve, m2, solve_with, rng, pose_prior, locate_options)
-            n = int(ld2.num_consensus) if ld2 is not None and ld2.ok and not ld2.weak else 0
-            if n and _agrees(ld2, prior) and (mine is None or n > mine[0]):
-                mine = (n, ld2, solve_with, k1s)
-        passes.append(_note(kind, m2, None if mine is None else mine[1],
+            if ld2 is not None and ld2.ok and not ld2.weak and _agrees(ld2, prior):
+                solves.append((int(ld2.num_consensus), k1s, ld2, solve_with))
+        mine = max(solves, key=lambda t: t[0], default=None)  # the first of the largest
+        passes.append(_note(kind, m2, None if mine is None else mine[2],
                             off_frame_sigma=reach.off_frame_sigma, lens_k1=round(k1, 6),
-                            **({} if mine is None else {"solved_k1": round(mine[3], 6)})))
-        passes[-1]["not_taken"] = "no pose"
-        if mine is not None and (best is None or mine[0] > best[0]):
-            if best is not None:
-                passes[best[4]]["not_taken"] = "an equal or larger consensus with another lens"
-            best = (mine[0], m2, mine[1], mine[2], len(passes) - 1)
-            del passes[-1]["not_taken"]
-        elif mine is not None:
-            passes[-1]["not_taken"] = "an equal or larger consensus with another lens"
+                            **({} if mine is None else {"solved_k1": round(mine[1], 6)})))
+        tried.append((len(passes) - 1, m2, mine))
+    best = max((t for t in tried if t[2] is not None), key=lambda t: t[2][0], default=None)
+    for at, _, mine in tried:
+        if best is None or at != best[0]:
+            passes[at]["not_taken"] = ("no pose" if mine is None
+                                       else "an equal or larger consensus with another lens")
     if best is not None:
-        _, matches, ld, cam, _ = best
+        _, matches, (_, _, ld, cam) = best
     confirmed = not wide
     narrow_options = None  # fixed by the first narrow pass taken (its similarity)
     # after the candidates pass (which decides nothing) the narrow passes' similarity
@@ -444,10 +441,10 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     for _ in range(int(options.repredict)):
         if cam_sigma and ld is not None and ld.ok and not ld.weak:
             # before the prior judges it: a pose of an uncorrected lens can lie metres off
-            refined, cam2, fit = timed("ransac_ld", _with_camera_sigma, ld, matches, camera,
+            refined, cam2, fit = timed("ransac_ld", adjust_with_camera, ld, matches, camera,
                                        camera_sigma, pose_prior)
             if fit is not None:
-                ld, cam, cam_sigma, pass_fit = refined, cam2, _posterior(fit), fit
+                ld, cam, cam_sigma, pass_fit = refined, cam2, remaining_sigma(fit), fit
                 adjusted = ld
         if not _agrees(ld, prior):
             if ld is not None and ld.ok:
@@ -490,84 +487,9 @@ def match_and_locate(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
         # final one): it is the final one
         fit = {**pass_fit, "final": True}
     elif camera_sigma and ld is not None and ld.ok and not ld.weak:
-        ld2, cam2, fit2 = timed("ransac_ld", _with_camera_sigma, ld, matches, camera,
+        ld2, cam2, fit2 = timed("ransac_ld", adjust_with_camera, ld, matches, camera,
                                 camera_sigma, pose_prior)
         if fit2 is not None:
             ld, used, fit = ld2, cam2, {**fit2, "final": True}
     return PassResult(matches, ld, passes, {k: round(v, 6) for k, v in clock.items()},
                       camera=used, camera_fit=fit)
-
-
-# chi-square, 2 dof, 99.99 %: a match further from the adjusted camera and pose, in its own
-# expected error (widened by the set's robust scale), leaves the consensus
-_CHI2_2 = 18.420680743952367
-
-
-def _with_camera_sigma(ld: LDResult, matches: Matches, camera: Camera, sigma: IntrinsicsPrior,
-                       pose_prior: PosePrior | None, rounds: int = 4):
-    """RANSAC/LD's pose adjusted with the camera's interior orientation.
-
-    The consensus RANSAC/LD found with the camera's uncertainty in every match's
-    expected error (:func:`_solve`) is tested again under the adjusted camera with the
-    matches' own errors, and the adjustment redone on what passes, until it holds: a
-    gross match that the wide tolerance of a frame's corner let in leaves it. Returns
-    ``(ld, camera, fit)``; ``ld`` unchanged and ``fit`` None when fewer than six members
-    would remain or the adjustment is degenerate. An adjusted lens may fold back in a
-    corner none of the matches reached (a k1 and k2 of a few matches): pixels past the
-    fold have no ray, and the next passes leave the matches there out.
-    """
-    from aerial_ldp.ld.final import WEAK_BELOW, robust_scale
-    from aerial_ldp.ld.profile import prior_rows
-
-    rows = (None if not ld.prior_used or pose_prior is None
-            else (lambda R, C: prior_rows(R, C, pose_prior)[0]))
-    X, uv, own = matches.points_world, matches.pixels, matches.sigma_px
-    test = own_sigma(matches)  # the correlator's own error, as RANSAC/LD's final test (_solve)
-    c, pose = ld.consensus.copy(), ld.pose
-    for last in range(rounds + 1):
-        try:
-            sc = resection_with_intrinsics(X[c], uv[c], own[c], camera, pose, sigma,
-                                           pose_rows=rows)
-        except (InputError, np.linalg.LinAlgError):  # too few members left, or degenerate
-            return ld, camera, None
-        if last == rounds:  # the rounds ran out: the fit on the last set
-            break
-        res = uv - sc.camera.project(X, sc.pose)
-        # the robust scale says whether the claims the weights use hold (as in RANSAC/LD's
-        # final test, ld/final.py); the test widens the correlator's own error by it
-        k = robust_scale(res[c, 0], res[c, 1], own[c])
-        q = np.nan_to_num(np.sum(res * res, axis=1) / (test * k) ** 2, nan=np.inf)
-        keep = q <= _CHI2_2
-        if np.array_equal(keep, c):
-            break
-        if keep.sum() < WEAK_BELOW:
-            return ld, camera, None
-        c, pose = keep, sc.pose
-    # LDResult's residuals are in the ideal pinhole RANSAC/LD solves in (_solve)
-    residuals = (sc.camera.undistort_pixels(uv) - sc.camera.pinhole.project(X, sc.pose))
-    # the adjustment's own figures: its sigma0 and unscaled-or-scaled covariance
-    # (resection_with_intrinsics scales by sigma0^2 above 1), and the set it settled on
-    ld = replace(ld, pose=sc.pose, center=sc.pose.center, covariance=sc.covariance,
-                 std=pose_std(sc.pose, sc.covariance), residuals=residuals, consensus=c,
-                 sigma0=sc.sigma0, variance_factor=sc.sigma0 ** 2,
-                 covariance_source="self_calibration",
-                 consensus_history=[*ld.consensus_history, int(c.sum())])
-    return ld, sc.camera, {**sc.as_dict(), "given_sigma": sigma.as_dict()}
-
-
-def own_sigma(matches: Matches) -> np.ndarray:
-    """(M,) the correlator's own expected error of each match: ``sigma_px`` without the
-    landmark's ground uncertainty (``control_cov_px``, whose largest variance it holds)."""
-    if matches.control_cov_px is None:
-        return matches.sigma_px
-    ctrl = largest_sigma(matches.control_cov_px)
-    return np.sqrt(np.maximum(matches.sigma_px ** 2 - ctrl ** 2, 0.0))
-
-
-def _posterior(fit: dict) -> IntrinsicsPrior:
-    """What an adjustment left of the camera's uncertainty: its corrections' sigmas."""
-    s = fit["std"]
-    return IntrinsicsPrior(focal_rel=float(s["focal_rel"]),
-                           principal_point_px=float(max(s["principal_point_px"])),
-                           k1=float(s["k1"]), k2=float(s["k2"]),
-                           tangential=float(max(s["tangential"])))
