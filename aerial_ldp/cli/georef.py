@@ -144,7 +144,7 @@ def georef(frames, landmarks, camera, camera_sigma, nav, nav_crs, height_referen
                    f"failed; manifest: {summary.manifest}")
     for r in summary.records:
         if not r.ok:
-            click.echo(f"  failed {r.frame}: {r.reason}", err=True)
+            click.echo(f"  failed {r.frame}: {'; '.join([r.reason, *r.warnings])}", err=True)
         elif r.warnings:
             click.echo(f"  warning {r.frame}: {'; '.join(r.warnings)}", err=True)
     if summary.failed:

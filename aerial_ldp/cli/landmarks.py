@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+from dataclasses import replace
 
 import click
 
@@ -47,6 +48,11 @@ def landmarks():
                    "at most --chip-px).")
 @click.option("--min-distance-px", type=click.IntRange(min=1), default=40, show_default=True,
               help="Minimum spacing of landmarks (ortho pixels).")
+@click.option("--frame-gsd-m", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="The GSD the frames will have (m, at their centre): --chip-px, --feature-px "
+                   "and --min-distance-px, stated for frames of the ortho's pixel, are scaled "
+                   "by it over the ortho's pixel (a UAV frame finer than the ortho: smaller, "
+                   "denser landmarks).  [default: the ortho's pixel]")
 @click.option("--max-relief-m", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Largest departure of the terrain from a plane over the feature patch "
                    "(roof edges, walls).  [default: 3 ortho pixels]")
@@ -80,7 +86,8 @@ def landmarks():
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="tqdm progress bars over the tiles (off with --json).")
 @json_opt
-def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_distance_px, max_relief_m,
+def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_distance_px,
+          frame_gsd_m, max_relief_m,
           relief_fill, ortho_sigma_m, dem_sigma_m, search_radius_m, max_ambiguity, permanent, stable_against,
           tile_px, workers, scheduler, progress, as_json):
     """Select textured, unambiguous landmarks in ORTHO and write a database.
@@ -108,7 +115,8 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
         # with --stable-against, twice the candidates: the other ortho drops some
         wanted = 2 * count if stable_against else count
         options = LandmarkOptions(count=wanted, chip_px=chip_px, feature_px=feature_px,
-                                  min_distance_px=min_distance_px, max_relief_m=max_relief_m,
+                                  min_distance_px=min_distance_px, frame_gsd_m=frame_gsd_m,
+                                  max_relief_m=max_relief_m,
                                   relief_fill=relief_fill,
                                   search_radius_m=search_radius_m, max_ambiguity=max_ambiguity,
                                   permanent=permanent, tile_px=tile_px,
@@ -132,18 +140,28 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
 
     meta = read_database_meta(written)
     crs = CRS.from_wkt(meta["crs_wkt"]).to_string()
+    # the sizes the builder used (scaled for --frame-gsd-m)
+    sizes = meta.get("sizes") or {}
+    used = replace(options, **{k: sizes[k] for k in ("chip_px", "feature_px", "min_distance_px")
+                               if k in sizes}, frame_gsd_m=None)
+    chip_px = used.chip_px
     summary = {"database": str(written), "landmarks": n, "crs": crs, "chip_px": chip_px,
                "candidates": meta.get("candidates")}
+    if frame_gsd_m is not None:
+        summary["sizes"] = sizes
     if stable is not None:
         summary["stable_against"] = stable
-    note = (f"only {n} of {count} landmarks: " + _shortfall(meta.get("candidates") or {}, options)
+    note = (f"only {n} of {count} landmarks: " + _shortfall(meta.get("candidates") or {}, used,
+                                                             frame_gsd_m)
             if n < count else None)
     if note:
         summary["note"] = note
     if as_json:
         click.echo(json.dumps(summary))
     else:
-        click.echo(f"wrote {n} landmarks ({crs}, {chip_px} px chips) to {written}")
+        scaled = (f", {used.feature_px} px patches {used.min_distance_px} px apart for frames "
+                  f"of {frame_gsd_m:g} m" if frame_gsd_m is not None else "")
+        click.echo(f"wrote {n} landmarks ({crs}, {chip_px} px chips{scaled}) to {written}")
         if stable is not None:
             click.echo(f"stable against {stable_against}: kept {stable['kept']} of "
                        f"{stable['tested']} (median offset {stable['median_offset_px']} px; "
@@ -161,8 +179,11 @@ _RULES = {"relief": "terrain off a plane by more than {relief} over the {feature
           "impermanent": "not permanent-looking (--permanent)"}
 
 
-def _shortfall(counts: dict, options) -> str:
-    """Why a database holds fewer landmarks than asked: the candidates' fate, largest first."""
+def _shortfall(counts: dict, options, frame_gsd_m: float | None = None) -> str:
+    """Why a database holds fewer landmarks than asked: the candidates' fate, largest first.
+
+    ``options``: with the sizes the builder used; ``frame_gsd_m``: the frames' pixel
+    they were scaled for (None: not given, and the note says what it would change)."""
     tested = counts.get("tested")
     if not tested:
         return ("no candidate corner: the ortho has too little texture, or no place where a "
@@ -186,9 +207,12 @@ def _shortfall(counts: dict, options) -> str:
     if fill:
         why.append(f"{fill['added']} added from patches within {fill['max_relief_m']:g} m of a "
                    "plane (--relief-fill)")
+    sizes = ("" if frame_gsd_m is not None else
+             "; for frames finer than the ortho (a UAV over a national ortho), --frame-gsd-m "
+             "makes the chips, patches and spacing smaller")
     return (f"of {tested} candidate corners (textured, chips inside the data), "
             f"{counts.get('accepted', 0)} passed every rule; " + "; ".join(why)
-            + " (a candidate may fail several rules)")
+            + " (a candidate may fail several rules)" + sizes)
 
 
 @landmarks.command("convert")

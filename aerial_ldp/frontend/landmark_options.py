@@ -7,7 +7,7 @@ Fischler & Bolles (1981), Sec. IV.E (landmarks located by cross correlation).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -82,6 +82,17 @@ class LandmarkOptions:
         The DEM's stated vertical accuracy (m; 0: exact apart from its
         roughness under each feature, which every landmark's
         ``height_sigma_m`` holds anyway).
+    frame_gsd_m : float or None
+        The ground sample distance the frames will have (m, at the frame's
+        centre). ``chip_px``, ``feature_px`` and ``min_distance_px`` are
+        stated for frames of the ortho's own pixel; the matcher's templates
+        are a fixed number of *frame* pixels, so for frames finer or coarser
+        than the ortho the three are scaled by ``frame_gsd_m`` / the ortho's
+        pixel (:meth:`for_frames`; the ratio within 1/4 to 4, the feature
+        patch no smaller than 25 px, what the uniqueness test needs). None:
+        as stated. A UAV frame at 0.12 m over a 0.25 m ortho: 63 px chips,
+        25 px patches, 19 px apart (docs/benchmarks.md, "Landmarks for the
+        frames' pixel").
     """
 
     count: int = 100
@@ -98,6 +109,7 @@ class LandmarkOptions:
     tile_px: int = 2048
     ortho_sigma_m: float = 0.0
     dem_sigma_m: float = 0.0
+    frame_gsd_m: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("count", "chip_px", "feature_px", "min_distance_px", "candidates_per_cell",
@@ -118,6 +130,50 @@ class LandmarkOptions:
         for name in ("ortho_sigma_m", "dem_sigma_m"):
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 raise InputError(f"`{name}` must be a finite non-negative number of metres")
+        if self.frame_gsd_m is not None and not 0 < self.frame_gsd_m < np.inf:
+            raise InputError("`frame_gsd_m` must be a positive finite number of metres")
+
+    def for_frames(self, ortho_gsd_m: float) -> "LandmarkOptions":
+        """These options with their pixel sizes scaled for frames of ``frame_gsd_m``.
+
+        ``chip_px``, ``feature_px`` and ``min_distance_px`` times
+        ``r = frame_gsd_m / ortho_gsd_m`` (within 1/4 to 4): the chip (odd)
+        still holds the coarse template as the frame sees it, the feature
+        patch (odd, at least 25 px or ``feature_px`` if smaller) what the
+        fine template covers. Without ``frame_gsd_m``: these options.
+
+        Parameters
+        ----------
+        ortho_gsd_m : float
+            The ortho's pixel, m.
+
+        Returns
+        -------
+        LandmarkOptions
+            With the scaled sizes and ``frame_gsd_m`` None (applied).
+        """
+        if self.frame_gsd_m is None:
+            return self
+        if not (np.isfinite(ortho_gsd_m) and ortho_gsd_m > 0):
+            raise InputError(f"the ortho's pixel ({ortho_gsd_m!r} m) must be positive")
+        r = float(np.clip(self.frame_gsd_m / ortho_gsd_m, 0.25, 4.0))
+        feature = max(min(self.feature_px, _MIN_FEATURE_PX), _odd(self.feature_px * r))
+        chip = max(feature, _odd(self.chip_px * r))
+        return replace(self, chip_px=chip, feature_px=feature,
+                       min_distance_px=max(1, int(round(self.min_distance_px * r))),
+                       frame_gsd_m=None)
+
+
+# the smallest feature patch frame_gsd_m scales to: below it the texture and uniqueness
+# tests see too few pixels (21 px patches on the odm-soft pairs: 3 of 8 frames located,
+# 25 px: 5 of 8; docs/benchmarks.md)
+_MIN_FEATURE_PX = 25
+
+
+def _odd(x: float) -> int:
+    """The odd integer nearest ``x`` from above (a chip centred on a pixel)."""
+    n = int(round(x))
+    return n if n % 2 else n + 1
 
 
 def search_radius_of(options: LandmarkOptions, gsd_m: float) -> float:

@@ -378,6 +378,7 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         require_metre_heights(dem_info.crs, f"DEM `{dem}`")
     map_tiles = map_tiles or serial_map
     src = OrthoSource.open(ortho)
+    frame_gsd_m, options = options.frame_gsd_m, options.for_frames(src.gsd_m)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     work = _work_dir(out, {**_fingerprint(src, dem, height, options), "dem_nodata": dem_nodata})
@@ -432,7 +433,8 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         sel.database_meta(src.path, dem, options,
                           float(np.nanmedian(blurs)) if np.isfinite(blurs).any() else np.nan,
                           dropped, counts,
-                          dem_crs=None if dem is None else dem_info.crs, gsd_m=src.gsd_m),
+                          dem_crs=None if dem is None else dem_info.crs, gsd_m=src.gsd_m,
+                          frame_gsd_m=frame_gsd_m),
         sel.height_sigma_of(chosen, options))
     path = db.save(out)
     del db, chips

@@ -401,6 +401,7 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     shape = gray.shape
     # CRS units per pixel for the geometry, metres for the rules in metres
     gsd, gsd_m = ortho.gsd, ground_pixel_m(ortho.transform, ortho.crs, shape)
+    frame_gsd_m, options = options.frame_gsd_m, options.for_frames(gsd_m)
     # the whole ortho as one tile: the tiled builder runs these same steps per tile
     found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options, valid)
     scores, dropped = candidate_scores(gray, (0, 0), found["col"], found["row"], gsd_m, options,
@@ -423,7 +424,8 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
         np.full(len(pick), gsd), sel["texture"], sel["uniqueness"],
         database_meta(ortho.path, None if dem is None else dem.path, options,
                       blur_sigma_px(gray, mask=valid), dropped, counts,
-                      dem_crs=None if dem is None else dem.crs, gsd_m=gsd_m),
+                      dem_crs=None if dem is None else dem.crs, gsd_m=gsd_m,
+                      frame_gsd_m=frame_gsd_m),
         height_sigma_of(sel, options))
 
 
@@ -435,11 +437,13 @@ def height_sigma_of(chosen: dict, options: LandmarkOptions) -> np.ndarray:
 
 def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float,
                   dropped: dict, candidates: dict | None = None, dem_crs=None,
-                  gsd_m: float | None = None) -> dict:
+                  gsd_m: float | None = None, frame_gsd_m: float | None = None) -> dict:
     """The database's metadata: its sources, the reference of its heights (the DEM's: a
     vertical CRS, or ``"ellipsoidal"`` for a 2-D one), the search radius, the ortho's
     blur, what the permanence test dropped, what became of the candidates
-    (:func:`candidate_counts`). ``gsd_m``: the ortho's pixel in metres, for the search
+    (:func:`candidate_counts`), the sizes used (``options`` after
+    :meth:`~LandmarkOptions.for_frames`; ``frame_gsd_m`` the frames' pixel they were
+    scaled for, or None). ``gsd_m``: the ortho's pixel in metres, for the search
     radius's default (:func:`search_radius_of`)."""
     from aerial_ldp.geo.crs import height_label, vertical_of
 
@@ -454,6 +458,10 @@ def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float
             "ortho_sigma_m": options.ortho_sigma_m, "dem_sigma_m": options.dem_sigma_m,
             # the ortho's effective blur (px), for match_resolution
             "reference_blur_px": _finite_or_none(blur_px),
+            "sizes": {"chip_px": int(options.chip_px), "feature_px": int(options.feature_px),
+                      "min_distance_px": int(options.min_distance_px),
+                      "frame_gsd_m": None if frame_gsd_m is None else float(frame_gsd_m),
+                      "ortho_gsd_m": None if gsd_m is None else round(float(gsd_m), 6)},
             **({"impermanent_rejected": dropped} if options.permanent else {}),
             **({"candidates": candidates} if candidates is not None else {})}
 

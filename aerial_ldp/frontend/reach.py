@@ -17,7 +17,10 @@ import numpy as np
 from aerial_ldp.camera import Camera
 from aerial_ldp.frontend.match_options import MatchOptions
 
-__all__ = ["chip_to_frame_scale", "in_reach", "template_sizes"]
+__all__ = ["chip_to_frame_scale", "chip_scale_warning", "in_reach", "template_sizes"]
+
+# a frame this much finer or coarser than the landmarks were built for is told so
+_SCALE_WARNING = 1.5
 
 
 def chip_to_frame_scale(H: np.ndarray, chip_px: int) -> np.ndarray:
@@ -29,6 +32,32 @@ def chip_to_frame_scale(H: np.ndarray, chip_px: int) -> np.ndarray:
     J = (H[:, :2, :2] - x[:, :, None] * H[:, 2:3, :2]) / w[:, None, None]
     with np.errstate(invalid="ignore"):
         return np.sqrt(np.abs(np.linalg.det(J)))
+
+
+def chip_scale_warning(scale: float, meta: dict) -> str | None:
+    """A user's next step when a frame sees the chips far from the size they were made for.
+
+    ``scale``: frame pixels per chip pixel (median over the frame's landmarks,
+    ``Matches.stats["chip_to_frame_scale"]``); ``meta``: the database's
+    metadata (its ``sizes``). None when the chips suit the frame (within 1.5x
+    either way of what the database was built for).
+    """
+    sizes = meta.get("sizes") or {}
+    ortho_gsd = sizes.get("ortho_gsd_m")
+    built_for = sizes.get("frame_gsd_m") or ortho_gsd
+    if not (np.isfinite(scale) and scale > 0):
+        return None
+    # the scale the database's sizes assumed: 1 for the ortho's own pixel
+    expected = ortho_gsd / built_for if ortho_gsd and built_for else 1.0
+    ratio = scale / expected
+    if 1.0 / _SCALE_WARNING < ratio < _SCALE_WARNING:
+        return None
+    how = "finer" if ratio > 1 else "coarser"
+    gsd = (f" {ortho_gsd / scale:.2g}" if ortho_gsd else " (the frames' pixel, m)")
+    return (f"landmarks: this frame is {max(ratio, 1 / ratio):.1f}x {how} than the landmark "
+            f"database was built for (each chip pixel {scale:.2f} frame pixels): a database "
+            f"built with `aerial-ldp landmarks ... --frame-gsd-m{gsd}` has chips, patches and "
+            "spacing sized for it")
 
 
 def template_sizes(H: np.ndarray, chip_px: int, opt: MatchOptions) -> tuple[int, int]:

@@ -264,7 +264,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
             stats["nav_sigma_raised"] = {"stated_m": entry["sigma_center_stated_m"],
                                          "used_m": entry["sigma_center_m"]}
         if ld is None:
-            raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats)
+            raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats,
+                            matches, whole)
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
                      triples_considered=int(ld.triples_considered),
                      positions_considered=int(ld.positions_considered),
@@ -277,7 +278,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                      profile_gain=float(ld.profile_gain), rival_sets=int(ld.rival_sets),
                      rival_probability=float(ld.rival_probability))
         if not ld.ok:
-            raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats)
+            raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats, matches, whole)
         offset = nav_offset(prior, ld.pose, ld.covariance, prior_used=bool(ld.prior_used))
         stats["nav_offset"] = offset.as_dict()
         if solved.camera_fit is not None:
@@ -296,6 +297,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local, camera)
         if context.camera_caveat:
             record.warnings.append(f"camera: {context.camera_caveat}")
+        _warn_chip_scale(record, matches, whole)
         if not offset.agrees:
             record.warnings.append(f"navigation: {offset.warning()}")
         if "nav_sigma_raised" in stats:
@@ -309,6 +311,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
+        _warn_chip_scale(record, failure.matches, failure.database)
     except DiskFullError:
         raise  # the whole batch stops: every next frame would fail the same way
     except (AerialLDPError, ValueError, OSError) as error:
@@ -340,9 +343,21 @@ def reusable_result(out: Path, name: str, fingerprint: dict,
 
 
 class _Unsolved(Exception):
-    def __init__(self, message: str, stats: dict):
+    def __init__(self, message: str, stats: dict, matches=None, database=None):
         super().__init__(message)
-        self.stats = stats
+        self.stats, self.matches, self.database = stats, matches, database
+
+
+def _warn_chip_scale(record: FrameRecord, matches, database) -> None:
+    """The warning of :func:`~aerial_ldp.frontend.reach.chip_scale_warning`, if any."""
+    from aerial_ldp.frontend.reach import chip_scale_warning
+
+    if matches is None or database is None:
+        return
+    warning = chip_scale_warning(float(matches.stats.get("chip_to_frame_scale", np.nan)),
+                                 database.meta)
+    if warning:
+        record.warnings.append(warning)
 
 
 def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out: Path,

@@ -365,6 +365,8 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
         else:
             reason = e.get("reason") or (r.reason if r else "not processed yet")
             parts.append(f"<p class='failed'>{html.escape(reason)}</p>")
+            for w in (r.warnings if r is not None else []):
+                parts.append(f"<p class='warned'>warning: {html.escape(w)}</p>")
         parts.append("</section>")
     parts += [_SCRIPT, "</body></html>"]
     path = Path(path) if path else out / REPORT_NAME

@@ -20,7 +20,9 @@ Layout (``schema: aerial_ldp.frame/1``; angles in degrees, lengths in metres):
   sizes as written: a rerun redoes a frame whose files lost bytes in a crash
   of the machine);
 * ``warnings``: what could not be made although the pose was solved (a
-  footprint or ortho cells without DEM heights...); empty if none;
+  footprint or ortho cells without DEM heights...), and, solved or not, what
+  the inputs did not suit (a landmark database built for frames of another
+  pixel); empty if none;
 * ``fingerprint``: a digest of every input that produced the result
   (``aerial_ldp.georef.fingerprint``); a rerun redoes the frame if it differs.
 

@@ -243,3 +243,26 @@ def test_landmarks_refuses_untagged_nodata_heights_and_takes_dem_nodata(tmp_path
     assert done.exit_code == 0, done.output
     db = LandmarkDatabase.load(json.loads(done.output)["database"])
     assert len(db) > 0 and db.xyz[:, 2].min() > -100
+
+
+def test_landmarks_for_frames_finer_than_the_ortho_says_the_sizes_it_used(tmp_path):
+    scene = make_scene(tmp_path, size=400, seed=2)
+    args = ["landmarks", str(scene.ortho_path), "--dem", str(scene.dem_path), "--count", "400",
+            "--no-progress"]
+    plain = json.loads(CliRunner().invoke(cli, args + ["--out", str(tmp_path / "a"),
+                                                       "--json"]).output)
+    # short of 400 on this small scene, the note names the option for finer frames
+    assert "--frame-gsd-m" in plain["note"] and "sizes" not in plain
+    run = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "b"), "--frame-gsd-m", "0.25",
+                                          "--json"])
+    assert run.exit_code == 0, run.output
+    got = json.loads(run.output)
+    # the 0.5 m ortho for 0.25 m frames: the chip, patch and spacing halved (the patch at 25)
+    assert got["chip_px"] == 65 and got["sizes"]["feature_px"] == 25
+    assert got["sizes"]["min_distance_px"] == 20 and "--frame-gsd-m" not in got["note"]
+    db = LandmarkDatabase.load(got["database"])
+    assert db.chip_px == 65 and db.meta["sizes"]["frame_gsd_m"] == 0.25
+    text = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "c"), "--frame-gsd-m", "0.25"])
+    assert "65 px chips, 25 px patches 20 px apart for frames of 0.25 m" in text.output
+    bad = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "d"), "--frame-gsd-m", "0"])
+    assert bad.exit_code != 0 and "--frame-gsd-m" in bad.output

@@ -326,3 +326,16 @@ def test_a_dem_coarser_than_the_feature_patch_is_said(files, tmp_path):
         build_landmarks(ortho, tmp_path / "t.gpkg", dem=coarse, options=OPTIONS, progress=False)
     with pytest.warns(AerialLDPWarning, match=said):
         select_landmarks(read_raster(ortho), read_raster(coarse), options=OPTIONS)
+
+
+def test_the_tiled_builder_scales_the_sizes_for_the_frames_as_the_whole_ortho_does(tmp_path):
+    scene = make_scene(tmp_path, seed=3)
+    options = LandmarkOptions(count=120, frame_gsd_m=0.3, tile_px=256)
+    path, n = build_landmarks(scene.ortho_path, tmp_path / "db.gpkg", dem=scene.dem_path,
+                              options=options, progress=False)
+    tiled = LandmarkDatabase.load(path)
+    whole = select_landmarks(read_raster(scene.ortho_path), read_raster(scene.dem_path),
+                             options=options)
+    assert tiled.chip_px == whole.chip_px == 77
+    assert tiled.meta["sizes"] == whole.meta["sizes"]
+    np.testing.assert_allclose(tiled.xyz, whole.xyz)

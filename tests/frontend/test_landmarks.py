@@ -207,3 +207,39 @@ def test_candidate_over_a_dem_hole_has_no_terrain_and_warns_nothing():
         got = candidate_terrain(cols, rows, tf, CRS, 1.0, dem, None, opt)
     assert np.isnan(got["z"][0]) and np.isnan(got["relief"][0])
     np.testing.assert_allclose([got["zx"][1], got["zy"][1]], [0.05, -0.02], atol=1e-9)
+
+
+def test_frame_gsd_scales_chip_patch_and_spacing_by_the_frames_pixel_over_the_orthos():
+    # a UAV frame at 0.12 m over a 0.25 m ortho: r = 0.48
+    o = LandmarkOptions(frame_gsd_m=0.12).for_frames(0.25)
+    assert (o.chip_px, o.feature_px, o.min_distance_px, o.frame_gsd_m) == (63, 25, 19, None)
+    # the feature patch no smaller than 25 px (or the user's own smaller one), the chip odd
+    # and at least the patch; frames coarser than the ortho: larger, within 4x
+    assert LandmarkOptions(frame_gsd_m=0.05).for_frames(0.25).feature_px == 25
+    assert LandmarkOptions(frame_gsd_m=0.05, feature_px=15, chip_px=31).for_frames(0.25) \
+        .feature_px == 15
+    assert LandmarkOptions(frame_gsd_m=0.05, chip_px=65).for_frames(0.25).chip_px == 25
+    big = LandmarkOptions(frame_gsd_m=10.0).for_frames(0.5)
+    assert (big.chip_px, big.feature_px, big.min_distance_px) == (517, 165, 160)
+    # the stated sizes are for frames of the ortho's pixel; without frame_gsd_m, as given
+    same = LandmarkOptions(chip_px=99)
+    assert same.for_frames(0.25) is same
+    assert LandmarkOptions(frame_gsd_m=0.25, chip_px=99).for_frames(0.25).chip_px == 99
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(InputError, match="frame_gsd_m"):
+            LandmarkOptions(frame_gsd_m=bad)
+
+
+def test_landmarks_for_finer_frames_have_smaller_chips_and_say_what_they_were_built_for(scene):
+    ortho, dem = read_raster(scene.ortho_path), read_raster(scene.dem_path)
+    plain = select_landmarks(ortho, dem, options=LandmarkOptions(count=200))
+    fine = select_landmarks(ortho, dem, options=LandmarkOptions(count=200, frame_gsd_m=0.25))
+    # the 0.5 m scene for 0.25 m frames: half the sizes, so denser landmarks
+    assert plain.chip_px == 129 and fine.chip_px == 65
+    assert fine.meta["sizes"] == {"chip_px": 65, "feature_px": 25, "min_distance_px": 20,
+                                  "frame_gsd_m": 0.25, "ortho_gsd_m": 0.5}
+    assert plain.meta["sizes"]["frame_gsd_m"] is None
+    # spaced by 20 ortho pixels, not 40 (how many: smaller patches find more look-alikes)
+    xy = fine.xyz[:, :2] / 0.5
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + 1e9 * np.eye(len(xy))
+    assert 20 - 1e-6 <= d.min() < 40
