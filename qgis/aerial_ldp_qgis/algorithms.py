@@ -125,6 +125,11 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
                     help="Flat terrain height (m) when there is no DEM."))
         add(_number("COUNT", "Landmarks wanted", INT, 100, minValue=1,
                     help="Number of landmarks wanted."))
+        add(_number("FRAME_GSD_M", "Frames' GSD (m)", DOUBLE, optional=True, minValue=0.001,
+                    help="The GSD the aerial frames will have (m, at their centre). Chip size, "
+                         "feature patch and spacing, stated for frames of the ortho's pixel, "
+                         "are scaled by it over the ortho's pixel: a UAV frame finer than the "
+                         "ortho gets smaller, denser landmarks. Empty: the ortho's pixel."))
         add(_number("DEM_NODATA", "DEM nodata value", DOUBLE, optional=True, advanced=True,
                     help="The DEM value meaning 'no height', for a DEM file that tags none."))
         add(_number("CHIP_PX", "Chip size (px)", INT, 129, minValue=3, advanced=True,
@@ -192,6 +197,9 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
         if parameters.get("SEARCH_RADIUS_M") not in (None, ""):
             args += ["--search-radius-m",
                      repr(self.parameterAsDouble(parameters, "SEARCH_RADIUS_M", context))]
+        if parameters.get("FRAME_GSD_M") not in (None, ""):
+            args += ["--frame-gsd-m",
+                     repr(self.parameterAsDouble(parameters, "FRAME_GSD_M", context))]
         if parameters.get("MAX_RELIEF_M") not in (None, ""):
             args += ["--max-relief-m",
                      repr(self.parameterAsDouble(parameters, "MAX_RELIEF_M", context))]
