@@ -152,7 +152,8 @@ def evaluate(case, db, prior: NavPrior, opt: MatchOptions, rng, permanent=None,
 def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         matchers: list[str] | None = None, count: int = 120, root=None,
         synth_seeds=(0, 1, 2, 3, 4, 5), wide: bool = True, min_distance_px: int = 40,
-        ld_prior: bool = False, oracle: bool = False, default_landmarks: bool = False) -> dict:
+        ld_prior: bool = False, oracle: bool = False, default_landmarks: bool = False,
+        frame_gsd_m: float | None = None) -> dict:
     from data_synth.another_date import permanent_landmarks
     from pipelines.real_odm import odm_cases
     from pipelines.real_pairs import ngi_cases, s2_cases, synthetic_cases
@@ -192,7 +193,10 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         if kind.startswith("odm"):
             # the landmarks' defaults but for the count (`--default-landmarks`): what a user
             # who sets nothing gets on these UAV mosaics
-            lm = dict(count=200) if default_landmarks else dict(lm, **ODM_LANDMARKS, count=200)
+            # or with them scaled for the frames' pixel (`--frame-gsd-m`): what a user who
+            # gives that one option gets
+            lm = (dict(count=200, frame_gsd_m=frame_gsd_m) if default_landmarks or frame_gsd_m
+                  else dict(lm, **ODM_LANDMARKS, count=200))
         db = select_landmarks(case.ortho, case.dem, height=case.height,
                               options=LandmarkOptions(**lm))
         permanent = (permanent_landmarks(case.two_dates, db) if hasattr(case, "two_dates")
@@ -383,6 +387,10 @@ def main(argv=None) -> None:
     ap.add_argument("--default-landmarks", action="store_true",
                     help="The ODM pairs with LandmarkOptions' defaults (but count=200), not "
                          "the settings for UAV mosaics (ODM_LANDMARKS).")
+    ap.add_argument("--frame-gsd-m", type=float, default=None,
+                    help="The ODM pairs with LandmarkOptions' defaults (but count=200) scaled "
+                         "for frames of this GSD (LandmarkOptions.frame_gsd_m; the DJI frames: "
+                         "0.12 m at their centre), not ODM_LANDMARKS.")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--table", default=None, help="Print the table of a --json output file.")
     ap.add_argument("--markdown", action="store_true", help="The table as Markdown.")
@@ -404,7 +412,7 @@ def main(argv=None) -> None:
               args.matchers.split(",") if args.matchers else None, args.count,
               wide=not args.no_wide, min_distance_px=args.min_distance_px,
               ld_prior=args.ld_prior, oracle=args.oracle,
-              default_landmarks=args.default_landmarks)
+              default_landmarks=args.default_landmarks, frame_gsd_m=args.frame_gsd_m)
     if args.json:
         print(json.dumps(out, indent=1, default=str))
         return

@@ -247,10 +247,6 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     # with the options' own template, as `visible` (not the frame's smaller one below)
     st.reason[~in_reach(p, pred.half_window, camera, opt)] = "outside frame"
     sizes = template_sizes(H[visible], database.chip_px, opt)
-    # how large the chips appear: far from 1, landmarks built for the frame's pixel
-    # (LandmarkOptions.frame_gsd_m) would suit it better (georef warns)
-    scale = (float(np.nanmedian(chip_to_frame_scale(H[visible], database.chip_px)))
-             if visible.any() else float("nan"))
     if sizes != (opt.template_px, opt.coarse_template_px):
         opt = replace(opt, template_px=sizes[0], coarse_template_px=sizes[1])
     cache: dict = {}
@@ -280,8 +276,6 @@ def match_frame(frame_image: np.ndarray, camera: Camera, prior: NavPrior,
     _search_batch(todo, img, database, H, p, half, opt, st, cache, chips)
     if plan is not None:
         stats["resolution"] = plan.as_dict()
-    if np.isfinite(scale):
-        stats["chip_to_frame_scale"] = round(scale, 3)
     n_min = np.full(n, opt.min_score)
     n_scale = np.full(n, opt.error_scale)
     found, meas_base, patches, score, ambiguity, reason = (
@@ -473,8 +467,6 @@ def _match_downsampled(img: np.ndarray, camera: Camera, prior: NavPrior,
                    distortion=camera.distortion)
     m = match_frame(small, cam_d, prior, database, frame, options=opt)
     stats = dict(m.stats, downsample=d, resolution_full=plan.as_dict())
-    if "chip_to_frame_scale" in stats:  # on the full-resolution frame
-        stats["chip_to_frame_scale"] = round(stats["chip_to_frame_scale"] * d, 3)
     return replace(m, pixels=m.pixels * d, sigma_px=m.sigma_px * d, predicted=m.predicted * d,
                    control_cov_px=None if m.control_cov_px is None else m.control_cov_px * d * d,
                    stats=stats)

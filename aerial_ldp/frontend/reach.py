@@ -17,10 +17,11 @@ import numpy as np
 from aerial_ldp.camera import Camera
 from aerial_ldp.frontend.match_options import MatchOptions
 
-__all__ = ["chip_to_frame_scale", "chip_scale_warning", "in_reach", "template_sizes"]
+__all__ = ["chip_to_frame_scale", "frame_gsd_m", "in_reach", "landmark_sizes_warning",
+           "template_sizes"]
 
-# a frame this much finer or coarser than the landmarks were built for is told so
-_SCALE_WARNING = 1.5
+# a frame this much finer or coarser than the landmarks were sized for is told so
+_SIZES_WARNING = 1.5
 
 
 def chip_to_frame_scale(H: np.ndarray, chip_px: int) -> np.ndarray:
@@ -34,30 +35,52 @@ def chip_to_frame_scale(H: np.ndarray, chip_px: int) -> np.ndarray:
         return np.sqrt(np.abs(np.linalg.det(J)))
 
 
-def chip_scale_warning(scale: float, meta: dict) -> str | None:
-    """A user's next step when a frame sees the chips far from the size they were made for.
+def frame_gsd_m(camera: Camera, pose, ground_z: float) -> float:
+    """The frame's ground pixel at its centre, m (NaN: its axis does not meet the ground).
 
-    ``scale``: frame pixels per chip pixel (median over the frame's landmarks,
-    ``Matches.stats["chip_to_frame_scale"]``); ``meta``: the database's
-    metadata (its ``sizes``). None when the chips suit the frame (within 1.5x
-    either way of what the database was built for).
+    Where the optical axis meets the horizontal plane at ``ground_z``, the
+    side of the square of equal area a pixel covers there:
+    ``slant / (f * sqrt(cos(theta)))``, ``theta`` the axis's angle from the vertical.
+
+    Parameters
+    ----------
+    camera : Camera
+    pose : Pose
+        ``cam_from_world`` in a local ENU frame (up is +z).
+    ground_z : float
+        The ground's height in that frame (e.g. the median of the landmarks in view).
+    """
+    axis = pose.R.T @ np.array([0.0, 0.0, 1.0])
+    down = -axis[2]
+    height = pose.center[2] - float(ground_z)
+    if not (np.isfinite(height) and height > 0 and down > 1e-3):
+        return float("nan")
+    slant = height / down
+    return float(slant / (camera.focal_px * np.sqrt(down)))
+
+
+def landmark_sizes_warning(gsd_m: float, meta: dict) -> str | None:
+    """A user's next step when a frame's pixel is far from what the landmarks were sized for.
+
+    ``gsd_m``: the frame's ground pixel at its centre (:func:`frame_gsd_m`);
+    ``meta``: the database's metadata, whose ``sizes`` say the frames' pixel
+    its chips, patches and spacing were scaled for (``frame_gsd_m``) or the
+    ortho's own (``ortho_gsd_m``). None within 1.5x either way, or for a
+    database that does not record its sizes.
     """
     sizes = meta.get("sizes") or {}
-    ortho_gsd = sizes.get("ortho_gsd_m")
-    built_for = sizes.get("frame_gsd_m") or ortho_gsd
-    if not (np.isfinite(scale) and scale > 0):
+    built_for = sizes.get("frame_gsd_m") or sizes.get("ortho_gsd_m")
+    if not (built_for and np.isfinite(gsd_m) and gsd_m > 0):
         return None
-    # the scale the database's sizes assumed: 1 for the ortho's own pixel
-    expected = ortho_gsd / built_for if ortho_gsd and built_for else 1.0
-    ratio = scale / expected
-    if 1.0 / _SCALE_WARNING < ratio < _SCALE_WARNING:
+    ratio = built_for / gsd_m
+    if 1.0 / _SIZES_WARNING < ratio < _SIZES_WARNING:
         return None
-    how = "finer" if ratio > 1 else "coarser"
-    gsd = (f" {ortho_gsd / scale:.2g}" if ortho_gsd else " (the frames' pixel, m)")
-    return (f"landmarks: this frame is {max(ratio, 1 / ratio):.1f}x {how} than the landmark "
-            f"database was built for (each chip pixel {scale:.2f} frame pixels): a database "
-            f"built with `aerial-ldp landmarks ... --frame-gsd-m{gsd}` has chips, patches and "
-            "spacing sized for it")
+    whose = "" if sizes.get("frame_gsd_m") else ", the ortho's pixel"
+    return (f"landmarks: this frame's ground pixel at its centre is {gsd_m:.2g} m, "
+            f"{max(ratio, 1 / ratio):.1f}x {'finer' if ratio > 1 else 'coarser'} than the "
+            f"frames the landmark database was sized for ({built_for:.2g} m{whose}): "
+            f"`aerial-ldp landmarks ... --frame-gsd-m {gsd_m:.2g}` sizes its chips, patches "
+            "and spacing for it")
 
 
 def template_sizes(H: np.ndarray, chip_px: int, opt: MatchOptions) -> tuple[int, int]:

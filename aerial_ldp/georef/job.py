@@ -240,6 +240,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         whole = load_database(str(context.landmarks), crs_wkt)
         # only the landmarks the prior can see: a memory-mapped chip store is read for these only
         database = landmarks_in_view(whole, camera, prior, local)
+        # a frame far finer or coarser than the landmarks were sized for: said, solved or not
+        sizes_warning = _sizes_warning(camera, prior, database, local)
         opts = context.options
         options = MatchOptions(**opts.match_options) if opts.match_options else None
         rng = np.random.default_rng([int(context.options.seed), zlib.crc32(name.encode())])
@@ -265,7 +267,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                                          "used_m": entry["sigma_center_m"]}
         if ld is None:
             raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats,
-                            matches, whole)
+                            sizes_warning)
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
                      triples_considered=int(ld.triples_considered),
                      positions_considered=int(ld.positions_considered),
@@ -278,7 +280,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                      profile_gain=float(ld.profile_gain), rival_sets=int(ld.rival_sets),
                      rival_probability=float(ld.rival_probability))
         if not ld.ok:
-            raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats, matches, whole)
+            raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats, sizes_warning)
         offset = nav_offset(prior, ld.pose, ld.covariance, prior_used=bool(ld.prior_used))
         stats["nav_offset"] = offset.as_dict()
         if solved.camera_fit is not None:
@@ -297,7 +299,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local, camera)
         if context.camera_caveat:
             record.warnings.append(f"camera: {context.camera_caveat}")
-        _warn_chip_scale(record, matches, whole)
+        if sizes_warning:
+            record.warnings.append(sizes_warning)
         if not offset.agrees:
             record.warnings.append(f"navigation: {offset.warning()}")
         if "nav_sigma_raised" in stats:
@@ -311,7 +314,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
-        _warn_chip_scale(record, failure.matches, failure.database)
+        if failure.sizes_warning:
+            record.warnings.append(failure.sizes_warning)
     except DiskFullError:
         raise  # the whole batch stops: every next frame would fail the same way
     except (AerialLDPError, ValueError, OSError) as error:
@@ -343,21 +347,20 @@ def reusable_result(out: Path, name: str, fingerprint: dict,
 
 
 class _Unsolved(Exception):
-    def __init__(self, message: str, stats: dict, matches=None, database=None):
+    def __init__(self, message: str, stats: dict, sizes_warning: str | None = None):
         super().__init__(message)
-        self.stats, self.matches, self.database = stats, matches, database
+        self.stats, self.sizes_warning = stats, sizes_warning
 
 
-def _warn_chip_scale(record: FrameRecord, matches, database) -> None:
-    """The warning of :func:`~aerial_ldp.frontend.reach.chip_scale_warning`, if any."""
-    from aerial_ldp.frontend.reach import chip_scale_warning
+def _sizes_warning(camera, prior, database, local) -> str | None:
+    """:func:`~aerial_ldp.frontend.reach.landmark_sizes_warning` for the frame as the prior
+    puts it over the landmarks it can see."""
+    from aerial_ldp.frontend.reach import frame_gsd_m, landmark_sizes_warning
 
-    if matches is None or database is None:
-        return
-    warning = chip_scale_warning(float(matches.stats.get("chip_to_frame_scale", np.nan)),
-                                 database.meta)
-    if warning:
-        record.warnings.append(warning)
+    if not len(database):
+        return None
+    ground = float(np.median(database.points_enu(local)[:, 2]))
+    return landmark_sizes_warning(frame_gsd_m(camera, prior.pose, ground), database.meta)
 
 
 def _write_frame_outputs(record: FrameRecord, image, context: BatchContext, out: Path,

@@ -251,10 +251,9 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     real = write_odm_reference("0136", tmp_path / "mosaic.tif", real_dir())
     runner = CliRunner()
     db = tmp_path / "db.gpkg"
+    # the landmarks sized for the frames' pixel (0.12 m at their centre, the mosaic 0.25 m)
     built = runner.invoke(cli, ["landmarks", str(real["ortho"]), "--dem", str(real["dsm"]),
-                                "--out", str(db), "--count", "200", "--chip-px", "65",
-                                "--feature-px", "31", "--min-distance-px", "20",
-                                "--max-relief-m", "1.5", "--search-radius-m", "15"])
+                                "--out", str(db), "--count", "200", "--frame-gsd-m", "0.12"])
     assert built.exit_code == 0, built.output
     args = ["georef", str(real["frame"]), "--landmarks", str(db), "--camera",
             str(real["camera"]), "--out", str(tmp_path / "out"), "--no-ortho", "--json"]
@@ -273,6 +272,18 @@ def test_a_real_dji_frame_as_stored_is_georeferenced_from_its_exif(tmp_path):
     assert np.linalg.norm(off) < 0.3 and np.all(np.abs(off) < 3 * std + 0.02), (off, std)
     # the RTK sigma (1 cm) was raised, so the narrow passes ran from the first pose
     assert any("nav_sigma_min_m" in w for w in result["warnings"])
+    assert not any(w.startswith("landmarks:") for w in result["warnings"]), result["warnings"]
+    # landmarks sized for the ortho's own pixel: the frame is told the option and its value
+    plain = tmp_path / "plain.gpkg"
+    assert runner.invoke(cli, ["landmarks", str(real["ortho"]), "--dem", str(real["dsm"]),
+                               "--out", str(plain)]).exit_code == 0
+    told = runner.invoke(cli, [str(plain) if a == str(db) else a for a in args[:-3]]
+                         + [str(tmp_path / "plain"), "--no-ortho", "--height-reference",
+                            "ellipsoidal", "--nav-sigma-deg", "2"])
+    said = [w for w in json.loads((tmp_path / "plain" / "frames" / "100_0005_0136.json")
+                                  .read_text())["warnings"] if w.startswith("landmarks:")]
+    assert said and "2.0x finer" in said[0] and "--frame-gsd-m 0.13" in said[0], said
+    assert "--frame-gsd-m 0.13" in told.output
     assert [p["kind"] for p in result["stats"]["passes"]][:2] == ["prior", "pose"]
     # the frame as its own camera: DJI's factory calibration in its XMP (DewarpData), not
     # the flight's: held exact (--camera-sigma exact) the pose is 0.45 m off at a few cm of

@@ -161,44 +161,51 @@ def test_template_sizes_follow_the_frame_gsd():
     assert ctpl == int(129 * 0.5 / 1.22 / np.sqrt(2)) - 2 and tpl == 33
 
 
-def test_match_frame_on_a_frame_coarser_than_the_ortho(tmp_path, scene, database, shot):
+def test_match_frame_on_a_frame_coarser_than_the_ortho(tmp_path, database, shot):
     from aerial_ldp.camera import Camera
-    from aerial_ldp.frontend.reach import chip_scale_warning
 
-    pose, prior, image = shot
+    pose, prior, _ = shot
     # the same ground through half the pixels: 1.2 m frame pixels over a 0.5 m ortho
     half = make_scene(tmp_path, seed=3, camera=Camera(200, 200, 200.0))
-    small = render(half, pose)
-    m = match_frame(small, half.camera, prior, database, half.frame)
+    image = render(half, pose)
+    m = match_frame(image, half.camera, prior, database, half.frame)
     assert "chip too small for template" not in m.rejection_counts()
     err = np.linalg.norm(m.pixels - half.camera.project(m.points_world, pose), axis=1)
     assert len(m) >= 8 and np.median(err) < 0.3
-    # the chips as the frames see them, and what georef tells the user of it: the full
-    # frame at 0.61 m suits the database; at half the pixels it is 2x coarser
-    full = match_frame(image, scene.camera, prior, database, scene.frame)
-    s_full, s_half = full.stats["chip_to_frame_scale"], m.stats["chip_to_frame_scale"]
-    assert abs(s_half / s_full - 0.5) < 0.01 and 0.7 < s_full < 0.9
-    assert chip_scale_warning(s_full, database.meta) is None
-    said = chip_scale_warning(s_half, database.meta)
-    assert "2.4x coarser" in said and "--frame-gsd-m 1.2" in said, said
 
 
-def test_the_chip_scale_warning_knows_what_the_database_was_built_for():
-    from aerial_ldp.frontend.reach import chip_scale_warning
+def test_a_frames_ground_pixel_at_its_centre_and_the_warning_on_the_landmarks_sizes():
+    from scipy.spatial.transform import Rotation
 
-    # a 0.25 m ortho: built for its own pixel, a 0.12 m frame sees each chip pixel 2.1x
+    from aerial_ldp.camera import Camera, Pose
+    from aerial_ldp.frontend.reach import frame_gsd_m, landmark_sizes_warning
+
+    cam = Camera(1000, 800, 1000.0)
+    down = np.diag([1.0, -1.0, -1.0])  # cam_from_world looking straight down
+    nadir = Pose.from_center(down, [0.0, 0.0, 130.0])
+    # 100 m above a ground at 30 m, 1000 px focal length: 0.1 m
+    assert abs(frame_gsd_m(cam, nadir, 30.0) - 0.1) < 1e-9
+    # 30 deg off nadir: the slant 115.5 m, the pixel's footprint 1 / cos(30 deg) longer
+    tilt = Rotation.from_euler("x", 30.0, degrees=True).as_matrix()
+    oblique = Pose.from_center(down @ tilt.T, [0.0, 0.0, 130.0])
+    c = np.cos(np.radians(30.0))
+    assert abs(frame_gsd_m(cam, oblique, 30.0) - 100.0 / c / 1000.0 / np.sqrt(c)) < 1e-9
+    assert np.isnan(frame_gsd_m(cam, nadir, 200.0))  # the ground above the camera
+    # a 0.25 m ortho's landmarks sized for its own pixel, a 0.12 m frame: 2.1x finer
     own = {"sizes": {"ortho_gsd_m": 0.25, "frame_gsd_m": None}}
-    said = chip_scale_warning(2.08, own)
-    assert said.startswith("landmarks: this frame is 2.1x finer") and "--frame-gsd-m 0.12" in said
-    assert chip_scale_warning(1.4, own) is None and chip_scale_warning(0.7, own) is None
-    # built for 0.12 m frames: that frame is what it was made for; a 0.5 m one is not
+    said = landmark_sizes_warning(0.12, own)
+    assert said.startswith("landmarks: this frame's ground pixel at its centre is 0.12 m, 2.1x "
+                           "finer") and "(0.25 m, the ortho's pixel)" in said
+    assert "--frame-gsd-m 0.12" in said
+    assert landmark_sizes_warning(0.2, own) is None and landmark_sizes_warning(0.36, own) is None
+    assert "coarser" in landmark_sizes_warning(0.5, own)
+    # sized for 0.12 m frames: that frame is what they were made for
     built = {"sizes": {"ortho_gsd_m": 0.25, "frame_gsd_m": 0.12}}
-    assert chip_scale_warning(2.08, built) is None
-    assert "coarser" in chip_scale_warning(0.5, built)
-    # a database of before the sizes were recorded: the ortho's own pixel, no number
-    old = chip_scale_warning(2.0, {})
-    assert "2.0x finer" in old and "--frame-gsd-m (the frames' pixel, m)" in old
-    assert chip_scale_warning(float("nan"), own) is None
+    assert landmark_sizes_warning(0.13, built) is None
+    assert "(0.12 m)" in landmark_sizes_warning(0.25, built)
+    # a database that does not record its sizes, or no ground pixel: nothing said
+    assert landmark_sizes_warning(0.12, {}) is None
+    assert landmark_sizes_warning(float("nan"), own) is None
 
 
 def test_the_fine_template_shrinks_where_a_far_chip_cannot_hold_it(scene, monkeypatch):
