@@ -169,3 +169,18 @@ def test_odm_frames_against_a_soft_reference_of_another_sensor_are_located():
         assert r["ok"] and r["correct"] >= 10, (pair, r)
         assert r["centre_err_m"] < min(0.5, 3 * r["std_centre_m"]), (pair, r)
         assert r["stats"]["resolution"]["frame_sigma_px"] > 1.0, r["stats"]
+
+
+@pytest.mark.slow
+def test_odm_frames_with_landmarks_sized_for_their_pixel_are_located_to_decimetres():
+    # the landmarks' defaults but one option, as a user gives it: the frames' ground pixel
+    # at their centre (0.12 m) over the mosaic's 0.25 m; with the defaults alone 5 of 8
+    # runs are located (38-51 landmarks per mosaic, docs/benchmarks.md)
+    out = bench_real.run(priors=1, cases=["odm"], matchers=["auto (default)"], root=real_dir(),
+                         ld_prior=True, wide=False, frame_gsd_m=0.12)
+    assert len(out["pairs"]) == 4
+    for pair, p in out["pairs"].items():
+        (r,) = p["rows"]["auto (default)"]
+        assert r["ok"] and r["correct"] >= 15, (pair, r)
+        assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), (pair, r)
+        assert r["consensus_gross"] <= 1, (pair, r)
