@@ -408,3 +408,36 @@ def test_an_rtk_sigma_is_raised_to_nav_sigma_min_m_and_the_result_says_so(scene,
     assert not any("nav_sigma_min_m" in w for w in got[None].warnings)
     with pytest.raises(Exception, match="nav_sigma_min_m"):
         GeorefOptions(nav_sigma_min_m=-1.0)
+
+
+def no_match_frame(frame_image, camera, prior, database, frame, *, options=None):
+    """A correlator that finds nothing (a frame that fails)."""
+    from aerial_ldp.frontend.match import Matches
+
+    z = np.zeros((0, 3))
+    return Matches(np.zeros(0, str), z, z[:, :2], np.zeros(0), np.zeros(0), np.zeros(0),
+                   z[:, :2])
+
+
+def test_a_frame_far_coarser_than_the_landmarks_were_sized_for_is_told_so_solved_or_not(
+        scene, tmp_path):
+    # the scene's frames see 2.5 m at their centre (1000 m up, 400 px focal length); a
+    # database sized for 0.5 m frames: each result says so and names the option's value
+    db = LandmarkDatabase.load(scene.landmarks)
+    db = LandmarkDatabase(db.ids, db.xyz, db.crs, db.chips, db.chip_affine, db.chip_gsd,
+                          db.texture, db.uniqueness,
+                          dict(db.meta, sizes={"ortho_gsd_m": 0.5, "frame_gsd_m": None}),
+                          db.height_sigma_m)
+    sized = db.save(tmp_path / "sized.geojson")
+    for label, matcher in (("solved", MATCHER),
+                           ("failed", "tests.georef.test_georef:no_match_frame")):
+        summary = georef_batch(scene.frames[:1], landmarks=sized, camera=scene.camera,
+                               nav=scene.nav, out_dir=tmp_path / label, dem=scene.dem,
+                               progress=False, options=GeorefOptions(matcher=matcher))
+        (r,) = summary.records
+        assert r.ok == (label == "solved"), r.reason
+        said = [w for w in r.warnings if w.startswith("landmarks:")]
+        assert len(said) == 1 and "is 2.5 m, 5.0x coarser" in said[0], r.warnings
+        assert "--frame-gsd-m 2.5" in said[0]
+    # the scene's own database records no sizes: nothing said (the batch test above: no
+    # frame done with warnings)
