@@ -17,11 +17,16 @@ import numpy as np
 from aerial_ldp.camera import Camera
 from aerial_ldp.frontend.match_options import MatchOptions
 
-__all__ = ["chip_to_frame_scale", "frame_gsd_m", "in_reach", "landmark_sizes_warning",
-           "template_sizes"]
+__all__ = ["chip_to_frame_scale", "frame_gsd_m", "in_reach", "landmark_density_warning",
+           "landmark_sizes_warning", "template_sizes"]
 
 # a frame this much finer or coarser than the landmarks were sized for is told so
 _SIZES_WARNING = 1.5
+# a frame with fewer landmarks than this predicted in it is told so: RANSAC/LD needs 4,
+# and a consensus worth its standard deviations some 10-20 (the paper's Sec. IV.E frame
+# has 25); the suggested database has about 30 in such a frame
+_FEW_LANDMARKS = 12
+_LANDMARKS_WANTED = 30
 
 
 def chip_to_frame_scale(H: np.ndarray, chip_px: int) -> np.ndarray:
@@ -81,6 +86,27 @@ def landmark_sizes_warning(gsd_m: float, meta: dict) -> str | None:
             f"frames the landmark database was sized for ({built_for:.2g} m{whose}): "
             f"`aerial-ldp landmarks ... --frame-gsd-m {gsd_m:.2g}` sizes its chips, patches "
             "and spacing for it")
+
+
+def landmark_density_warning(in_frame: int, in_database: int) -> str | None:
+    """A user's next step when a frame has few landmarks predicted inside it.
+
+    ``in_frame``: the landmarks predicted inside the frame (matched or rejected
+    for anything but "outside frame"); ``in_database``: the database's. None
+    from 12 landmarks on. A database of a large ortho with the default count
+    spreads its landmarks thin over it: the suggested count puts about 30 in
+    a frame like this one.
+    """
+    if in_frame >= _FEW_LANDMARKS or in_database <= 0:
+        return None
+    if in_frame == 0:
+        return ("landmarks: none of the database's landmarks is predicted inside this frame "
+                "(is the frame over the landmarks' ortho, and its navigation right?)")
+    count = int(np.ceil(in_database * _LANDMARKS_WANTED / in_frame / 10.0) * 10)
+    return (f"landmarks: only {in_frame} of the database's {in_database} landmarks are "
+            f"predicted inside this frame: a denser database (`aerial-ldp landmarks ... "
+            f"--count {count}`; if the database is already short of its count, what its "
+            "note names, e.g. --frame-gsd-m) gives it about 30")
 
 
 def template_sizes(H: np.ndarray, chip_px: int, opt: MatchOptions) -> tuple[int, int]:

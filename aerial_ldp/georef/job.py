@@ -256,6 +256,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                                   camera_sigma=IntrinsicsPrior(**context.camera_sigma)
                                   if context.camera_sigma else None)
         matches, ld = solved.matches, solved.ld
+        input_warnings = [w for w in (sizes_warning, _density_warning(matches, whole)) if w]
         # the database's loading counts with the correlation, as before the passes
         timings["ransac_ld"] = solved.timings["ransac_ld"]
         timings["correlation"] = time.perf_counter() - t - timings["ransac_ld"]
@@ -267,7 +268,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                                          "used_m": entry["sigma_center_m"]}
         if ld is None:
             raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats,
-                            sizes_warning)
+                            input_warnings)
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
                      triples_considered=int(ld.triples_considered),
                      positions_considered=int(ld.positions_considered),
@@ -280,7 +281,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                      profile_gain=float(ld.profile_gain), rival_sets=int(ld.rival_sets),
                      rival_probability=float(ld.rival_probability))
         if not ld.ok:
-            raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats, sizes_warning)
+            raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats, input_warnings)
         offset = nav_offset(prior, ld.pose, ld.covariance, prior_used=bool(ld.prior_used))
         stats["nav_offset"] = offset.as_dict()
         if solved.camera_fit is not None:
@@ -299,8 +300,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local, camera)
         if context.camera_caveat:
             record.warnings.append(f"camera: {context.camera_caveat}")
-        if sizes_warning:
-            record.warnings.append(sizes_warning)
+        record.warnings.extend(input_warnings)
         if not offset.agrees:
             record.warnings.append(f"navigation: {offset.warning()}")
         if "nav_sigma_raised" in stats:
@@ -314,8 +314,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
         record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
-        if failure.sizes_warning:
-            record.warnings.append(failure.sizes_warning)
+        record.warnings.extend(failure.warnings)
     except DiskFullError:
         raise  # the whole batch stops: every next frame would fail the same way
     except (AerialLDPError, ValueError, OSError) as error:
@@ -347,9 +346,18 @@ def reusable_result(out: Path, name: str, fingerprint: dict,
 
 
 class _Unsolved(Exception):
-    def __init__(self, message: str, stats: dict, sizes_warning: str | None = None):
+    def __init__(self, message: str, stats: dict, warnings: list[str] | None = None):
         super().__init__(message)
-        self.stats, self.sizes_warning = stats, sizes_warning
+        self.stats, self.warnings = stats, list(warnings or [])
+
+
+def _density_warning(matches, whole) -> str | None:
+    """:func:`~aerial_ldp.frontend.reach.landmark_density_warning` for the frame's last pass."""
+    from aerial_ldp.frontend.reach import landmark_density_warning
+
+    inside = (len(set(matches.ids.tolist()))
+              + int(np.sum(matches.rejected_reasons != "outside frame")))
+    return landmark_density_warning(inside, len(whole))
 
 
 def _sizes_warning(camera, prior, database, local) -> str | None:

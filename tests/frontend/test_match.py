@@ -266,3 +266,16 @@ def test_max_downsample_is_any_power_of_two():
     assert MatchOptions(max_downsample=2).max_downsample == 2
     with pytest.raises(InputError, match="power of two"):
         MatchOptions(max_downsample=3)
+
+
+def test_a_frame_with_few_landmarks_predicted_inside_is_told_a_denser_count():
+    from aerial_ldp.frontend.reach import landmark_density_warning
+
+    # 100 landmarks over a large ortho, 5 of them in this frame: 600 put about 30 in it
+    said = landmark_density_warning(5, 100)
+    assert said.startswith("landmarks: only 5 of the database's 100 landmarks are predicted")
+    assert "--count 600" in said
+    assert "--count 80" in landmark_density_warning(11, 29)  # 29 * 30 / 11 = 79.1, up to 80
+    assert landmark_density_warning(12, 100) is None  # enough for RANSAC/LD and its sigmas
+    assert "none of the database's landmarks" in landmark_density_warning(0, 100)
+    assert landmark_density_warning(0, 0) is None

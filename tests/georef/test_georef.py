@@ -436,8 +436,42 @@ def test_a_frame_far_coarser_than_the_landmarks_were_sized_for_is_told_so_solved
                                progress=False, options=GeorefOptions(matcher=matcher))
         (r,) = summary.records
         assert r.ok == (label == "solved"), r.reason
-        said = [w for w in r.warnings if w.startswith("landmarks:")]
+        said = [w for w in r.warnings if "ground pixel" in w]
         assert len(said) == 1 and "is 2.5 m, 5.0x coarser" in said[0], r.warnings
         assert "--frame-gsd-m 2.5" in said[0]
+        # the correlator that finds nothing predicts nothing inside the frame either
+        assert any("none of the database's landmarks" in w for w in r.warnings) == (
+            label == "failed"), r.warnings
     # the scene's own database records no sizes: nothing said (the batch test above: no
     # frame done with warnings)
+
+
+def test_a_frame_with_few_landmarks_in_view_is_told_the_count_that_gives_it_more(scene,
+                                                                               tmp_path):
+    from aerial_ldp.camera import Camera
+
+    # 8 of the landmarks frame_000 sees, and 100 it does not: a database spread thin
+    db = LandmarkDatabase.load(scene.landmarks)
+    camera = Camera.from_dict(json.loads(Path(scene.camera).read_text()))
+    X = db.points_enu(scene.local)
+    uv = camera.project(X, scene.poses["frame_000"])
+    seen = camera.contains(np.nan_to_num(uv, nan=-1e9), margin=20)
+    near = db.subset(np.flatnonzero(seen)[:8])
+    # and 100 others 5 km east, far outside every frame
+    far = db.subset(range(100))
+    shift = np.array([5000.0, 0.0, 0.0])
+    affine = far.chip_affine.copy()
+    affine[:, :, 2] += shift
+    thin = LandmarkDatabase(
+        np.r_[near.ids, [f"far{i:03d}" for i in range(100)]], np.r_[near.xyz, far.xyz + shift],
+        db.crs, np.r_[near.chips, far.chips], np.r_[near.chip_affine, affine],
+        np.r_[near.chip_gsd, far.chip_gsd], np.r_[near.texture, far.texture],
+        np.r_[near.uniqueness, far.uniqueness], dict(db.meta),
+        np.r_[near.height_sigma_m, far.height_sigma_m]).save(tmp_path / "thin.geojson")
+    summary = georef_batch(scene.frames[:1], landmarks=thin, camera=scene.camera, nav=scene.nav,
+                           out_dir=tmp_path / "out", dem=scene.dem, progress=False,
+                           options=GeorefOptions(matcher=MATCHER))
+    (r,) = summary.records
+    said = [w for w in r.warnings if w.startswith("landmarks: only")]
+    assert len(said) == 1 and "only 8 of the database's 108 landmarks" in said[0], (r.reason, r.warnings, r.stats.get("matches"))
+    assert "--count 410" in said[0]
