@@ -70,6 +70,13 @@ WIDE_PRIOR = (20.0, 6.0)
 ORACLE_PRIOR = (0.05, 0.01)
 
 
+def _positive(text: str) -> float:
+    value = float(text)
+    if not 0 < value < np.inf:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
+    return value
+
+
 def draw_prior(pose: Pose, rng, sigma_m: float, sigma_deg: float) -> NavPrior:
     hpr = heading_pitch_roll(pose)
     return NavPrior(pose.center + rng.normal(0, sigma_m, 3),
@@ -160,6 +167,8 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
 
     cv2.setNumThreads(1)
     out = {"pairs": {}, "priors": {k: {"sigma_m": v[0], "sigma_deg": v[1]} for k, v in PRIORS.items()}}
+    # the LandmarkOptions of each kind of pair, so that two runs' files can be told apart
+    landmark_settings = out["landmarks"] = {}
     wanted = lambda kind: not cases or any(c == kind or c.startswith(kind + " ")  # noqa: E731
                                            for c in cases)
     todo = []
@@ -195,8 +204,10 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
             # who sets nothing gets on these UAV mosaics
             # or with them scaled for the frames' pixel (`--frame-gsd-m`): what a user who
             # gives that one option gets
-            lm = (dict(count=200, frame_gsd_m=frame_gsd_m) if default_landmarks or frame_gsd_m
+            lm = (dict(count=200, frame_gsd_m=frame_gsd_m)
+                  if default_landmarks or frame_gsd_m is not None
                   else dict(lm, **ODM_LANDMARKS, count=200))
+            landmark_settings[kind] = lm
         db = select_landmarks(case.ortho, case.dem, height=case.height,
                               options=LandmarkOptions(**lm))
         permanent = (permanent_landmarks(case.two_dates, db) if hasattr(case, "two_dates")
@@ -387,7 +398,7 @@ def main(argv=None) -> None:
     ap.add_argument("--default-landmarks", action="store_true",
                     help="The ODM pairs with LandmarkOptions' defaults (but count=200), not "
                          "the settings for UAV mosaics (ODM_LANDMARKS).")
-    ap.add_argument("--frame-gsd-m", type=float, default=None,
+    ap.add_argument("--frame-gsd-m", type=_positive, default=None,
                     help="The ODM pairs with LandmarkOptions' defaults (but count=200) scaled "
                          "for frames of this GSD (LandmarkOptions.frame_gsd_m; the DJI frames: "
                          "0.12 m at their centre), not ODM_LANDMARKS.")

@@ -207,7 +207,12 @@ def _shortfall(counts: dict, options, frame_gsd_m: float | None = None) -> str:
     if fill:
         why.append(f"{fill['added']} added from patches within {fill['max_relief_m']:g} m of a "
                    "plane (--relief-fill)")
-    sizes = ("" if frame_gsd_m is not None else
+    # smaller patches pass the relief rule and closer spacing more often; they find more
+    # look-alikes, so the hint is for a database short by those two rules
+    failures = counts.get("failed", {})
+    sized = max(failures.get("relief", 0), counts.get("too close", 0)) >= failures.get(
+        "ambiguous", 0)
+    sizes = ("" if frame_gsd_m is not None or not sized else
              "; for frames finer than the ortho (a UAV over a national ortho), --frame-gsd-m "
              "makes the chips, patches and spacing smaller")
     return (f"of {tested} candidate corners (textured, chips inside the data), "

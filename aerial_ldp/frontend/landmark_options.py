@@ -152,21 +152,34 @@ class LandmarkOptions:
         LandmarkOptions
             With the scaled sizes and ``frame_gsd_m`` None (applied).
         """
-        if self.frame_gsd_m is None:
+        r = self._ratio(ortho_gsd_m)
+        if r is None:
             return self
-        if not (np.isfinite(ortho_gsd_m) and ortho_gsd_m > 0):
-            raise InputError(f"the ortho's pixel ({ortho_gsd_m!r} m) must be positive")
-        r = float(np.clip(self.frame_gsd_m / ortho_gsd_m, 0.25, 4.0))
         feature = max(min(self.feature_px, _MIN_FEATURE_PX), _odd(self.feature_px * r))
-        chip = max(feature, _odd(self.chip_px * r))
+        chip = max(_odd(feature), _odd(self.chip_px * r))
         return replace(self, chip_px=chip, feature_px=feature,
                        min_distance_px=max(1, int(round(self.min_distance_px * r))),
                        frame_gsd_m=None)
 
 
+    def sized_for(self, ortho_gsd_m: float) -> float | None:
+        """The frames' pixel (m) :meth:`for_frames` sizes for: ``frame_gsd_m`` within 1/4
+        to 4 times ``ortho_gsd_m`` (what the database records); None without it."""
+        r = self._ratio(ortho_gsd_m)
+        return None if r is None else r * float(ortho_gsd_m)
+
+    def _ratio(self, ortho_gsd_m: float) -> float | None:
+        if self.frame_gsd_m is None:
+            return None
+        if not (np.isfinite(ortho_gsd_m) and ortho_gsd_m > 0):
+            raise InputError(f"the ortho's pixel ({ortho_gsd_m!r} m) must be positive to size "
+                             "the landmarks for `frame_gsd_m`")
+        return float(np.clip(self.frame_gsd_m / ortho_gsd_m, 0.25, 4.0))
+
+
 # the smallest feature patch frame_gsd_m scales to: below it the texture and uniqueness
-# tests see too few pixels (21 px patches on the odm-soft pairs: 3 of 8 frames located,
-# 25 px: 5 of 8; docs/benchmarks.md)
+# tests see too few pixels (measured with pipelines.bench_real on the odm-soft pairs, 65 px
+# chips 20 px apart: 21 px patches 3 of 8 frames located, 25 px 5 of 8)
 _MIN_FEATURE_PX = 25
 
 

@@ -378,7 +378,7 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         require_metre_heights(dem_info.crs, f"DEM `{dem}`")
     map_tiles = map_tiles or serial_map
     src = OrthoSource.open(ortho)
-    frame_gsd_m, options = options.frame_gsd_m, options.for_frames(src.gsd_m)
+    frame_gsd_m, options = options.sized_for(src.gsd_m), options.for_frames(src.gsd_m)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     work = _work_dir(out, {**_fingerprint(src, dem, height, options), "dem_nodata": dem_nodata})

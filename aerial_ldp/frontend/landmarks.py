@@ -401,7 +401,7 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     shape = gray.shape
     # CRS units per pixel for the geometry, metres for the rules in metres
     gsd, gsd_m = ortho.gsd, ground_pixel_m(ortho.transform, ortho.crs, shape)
-    frame_gsd_m, options = options.frame_gsd_m, options.for_frames(gsd_m)
+    frame_gsd_m, options = options.sized_for(gsd_m), options.for_frames(gsd_m)
     # the whole ortho as one tile: the tiled builder runs these same steps per tile
     found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options, valid)
     scores, dropped = candidate_scores(gray, (0, 0), found["col"], found["row"], gsd_m, options,
@@ -460,7 +460,7 @@ def database_meta(ortho_path, dem_path, options: LandmarkOptions, blur_px: float
             "reference_blur_px": _finite_or_none(blur_px),
             "sizes": {"chip_px": int(options.chip_px), "feature_px": int(options.feature_px),
                       "min_distance_px": int(options.min_distance_px),
-                      "frame_gsd_m": None if frame_gsd_m is None else float(frame_gsd_m),
+                      "frame_gsd_m": None if frame_gsd_m is None else round(float(frame_gsd_m), 6),
                       "ortho_gsd_m": None if gsd_m is None else round(float(gsd_m), 6)},
             **({"impermanent_rejected": dropped} if options.permanent else {}),
             **({"candidates": candidates} if candidates is not None else {})}

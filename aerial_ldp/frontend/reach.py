@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from aerial_ldp.camera import Camera
+from aerial_ldp.frontend.landmark_options import LandmarkOptions
 from aerial_ldp.frontend.match_options import MatchOptions
 
 __all__ = ["chip_to_frame_scale", "frame_gsd_m", "in_reach", "landmark_density_warning",
@@ -22,6 +23,11 @@ __all__ = ["chip_to_frame_scale", "frame_gsd_m", "in_reach", "landmark_density_w
 
 # a frame this much finer or coarser than the landmarks were sized for is told so
 _SIZES_WARNING = 1.5
+# cos(75 deg): an axis further from the vertical than this has no meaningful centre pixel
+_MIN_COS_TILT = float(np.cos(np.radians(75.0)))
+# LandmarkOptions' default sizes: the ones stated for frames of the ortho's pixel
+_DEFAULT_SIZES = {k: getattr(LandmarkOptions(), k)
+                  for k in ("chip_px", "feature_px", "min_distance_px")}
 # a frame with fewer landmarks than this predicted in it is told so: RANSAC/LD needs 4,
 # and a consensus worth its standard deviations some 10-20 (the paper's Sec. IV.E frame
 # has 25); the suggested database has about 30 in such a frame
@@ -45,7 +51,10 @@ def frame_gsd_m(camera: Camera, pose, ground_z: float) -> float:
 
     Where the optical axis meets the horizontal plane at ``ground_z``, the
     side of the square of equal area a pixel covers there:
-    ``slant / (f * sqrt(cos(theta)))``, ``theta`` the axis's angle from the vertical.
+    ``slant / (f * sqrt(cos(theta)))``, ``theta`` the axis's angle from the
+    vertical, ``f`` the geometric mean of the focal lengths (px). NaN beyond
+    75 deg from the vertical, where the frame's centre says little of where
+    its landmarks lie.
 
     Parameters
     ----------
@@ -58,10 +67,11 @@ def frame_gsd_m(camera: Camera, pose, ground_z: float) -> float:
     axis = pose.R.T @ np.array([0.0, 0.0, 1.0])
     down = -axis[2]
     height = pose.center[2] - float(ground_z)
-    if not (np.isfinite(height) and height > 0 and down > 1e-3):
+    if not (np.isfinite(height) and height > 0 and down > _MIN_COS_TILT):
         return float("nan")
     slant = height / down
-    return float(slant / (camera.focal_px * np.sqrt(down)))
+    f = np.sqrt(camera.focal_px * (camera.focal_y or camera.focal_px))
+    return float(slant / (f * np.sqrt(down)))
 
 
 def landmark_sizes_warning(gsd_m: float, meta: dict) -> str | None:
@@ -70,10 +80,15 @@ def landmark_sizes_warning(gsd_m: float, meta: dict) -> str | None:
     ``gsd_m``: the frame's ground pixel at its centre (:func:`frame_gsd_m`);
     ``meta``: the database's metadata, whose ``sizes`` say the frames' pixel
     its chips, patches and spacing were scaled for (``frame_gsd_m``) or the
-    ortho's own (``ortho_gsd_m``). None within 1.5x either way, or for a
-    database that does not record its sizes.
+    ortho's own (``ortho_gsd_m``). None within 1.5x either way, for a
+    database that does not record its sizes, and for one whose sizes the
+    user chose without saying for which frames (not the defaults, no
+    ``frame_gsd_m``: what they suit is theirs to know).
     """
     sizes = meta.get("sizes") or {}
+    if sizes.get("frame_gsd_m") is None and any(
+            sizes.get(k) not in (None, v) for k, v in _DEFAULT_SIZES.items()):
+        return None
     built_for = sizes.get("frame_gsd_m") or sizes.get("ortho_gsd_m")
     if not (built_for and np.isfinite(gsd_m) and gsd_m > 0):
         return None

@@ -228,21 +228,31 @@ def ground_pixel_m(transform, crs, shape) -> float:
     ``transform`` (affine, pixel -> CRS), ``crs`` and ``shape`` (rows, cols).
     A projected CRS: the pixel's side in CRS units (the root of its area, as
     :attr:`Raster.gsd`) times the metres of its linear unit (1 for metres,
-    1200 / 3937 for US survey feet), so that a 0.5 m ortho is 0.5 m. A
-    geographic CRS (degrees): the geodesic lengths on WGS 84 of one column and
-    one row step at the raster's centre, their geometric mean.
+    1200 / 3937 for US survey feet), so that a 0.5 m ortho is 0.5 m, over the
+    projection's scale at the raster's centre where it departs from 1 by more
+    than 1 % (Web Mercator: 1 / cos(latitude), a 0.25 m EPSG:3857 pixel at
+    50 deg N is 0.16 m on the ground; UTM and national grids, within 0.1 %,
+    are taken as they are). A geographic CRS (degrees): the geodesic lengths
+    on WGS 84 of one column and one row step at the raster's centre, their
+    geometric mean.
     """
-    from pyproj import Geod
+    from pyproj import Geod, Proj
 
     c = as_crs(crs)
     t = transform
-    if not c.is_geographic:
-        unit = c.axis_info[0].unit_conversion_factor if c.axis_info else 1.0
-        return float(np.sqrt(abs(t.a * t.e - t.b * t.d)) * unit)
     r, col = shape[0] / 2.0, shape[1] / 2.0
     px = np.array([[col, r], [col + 1.0, r], [col, r + 1.0]])
     x = t.a * px[:, 0] + t.b * px[:, 1] + t.c
     y = t.d * px[:, 0] + t.e * px[:, 1] + t.f
+    if not c.is_geographic:
+        unit = c.axis_info[0].unit_conversion_factor if c.axis_info else 1.0
+        side = float(np.sqrt(abs(t.a * t.e - t.b * t.d)) * unit)
+        try:
+            lon, lat = transformer(c, CRS.from_epsg(4326)).transform(x[0], y[0])
+            scale = float(np.sqrt(Proj(c).get_factors(lon, lat).areal_scale))
+        except Exception:  # noqa: BLE001 - a CRS pyproj cannot take factors of: as stated
+            scale = 1.0
+        return side / scale if np.isfinite(scale) and abs(scale - 1.0) > 0.01 else side
     lon, lat = transformer(c, CRS.from_epsg(4326)).transform(x, y)
     _, _, d = Geod(ellps="WGS84").inv(np.full(2, lon[0]), np.full(2, lat[0]), lon[1:], lat[1:])
     return float(np.sqrt(d[0] * d[1]))

@@ -224,6 +224,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
     crs_wkt = local.pyproj_crs.to_wkt()
     t_all = time.perf_counter()
     record: FrameRecord
+    # what the inputs do not suit in this frame: said whether it is solved or not
+    said: list[str] = []
     try:
         t = time.perf_counter()
         # the bands as stored (RGB, 16-bit) go to the outputs; the matcher correlates grey
@@ -240,8 +242,8 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         whole = load_database(str(context.landmarks), crs_wkt)
         # only the landmarks the prior can see: a memory-mapped chip store is read for these only
         database = landmarks_in_view(whole, camera, prior, local)
-        # a frame far finer or coarser than the landmarks were sized for: said, solved or not
-        sizes_warning = _sizes_warning(camera, prior, database, local)
+        # a frame far finer or coarser than the landmarks were sized for
+        said += [w for w in [_sizes_warning(camera, prior, database, local)] if w]
         opts = context.options
         options = MatchOptions(**opts.match_options) if opts.match_options else None
         rng = np.random.default_rng([int(context.options.seed), zlib.crc32(name.encode())])
@@ -256,7 +258,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                                   camera_sigma=IntrinsicsPrior(**context.camera_sigma)
                                   if context.camera_sigma else None)
         matches, ld = solved.matches, solved.ld
-        input_warnings = [w for w in (sizes_warning, _density_warning(matches, whole)) if w]
+        said += [w for w in [_density_warning(matches, whole)] if w]
         # the database's loading counts with the correlation, as before the passes
         timings["ransac_ld"] = solved.timings["ransac_ld"]
         timings["correlation"] = time.perf_counter() - t - timings["ransac_ld"]
@@ -267,8 +269,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
             stats["nav_sigma_raised"] = {"stated_m": entry["sigma_center_stated_m"],
                                          "used_m": entry["sigma_center_m"]}
         if ld is None:
-            raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats,
-                            input_warnings)
+            raise _Unsolved(f"only {n} landmarks matched (RANSAC/LD needs >= 4)", stats)
         stats.update(consensus=int(ld.num_consensus) if ld.ok else 0,
                      triples_considered=int(ld.triples_considered),
                      positions_considered=int(ld.positions_considered),
@@ -281,7 +282,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                      profile_gain=float(ld.profile_gain), rival_sets=int(ld.rival_sets),
                      rival_probability=float(ld.rival_probability))
         if not ld.ok:
-            raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats, input_warnings)
+            raise _Unsolved(f"RANSAC/LD failed: {ld.reason}", stats)
         offset = nav_offset(prior, ld.pose, ld.covariance, prior_used=bool(ld.prior_used))
         stats["nav_offset"] = offset.as_dict()
         if solved.camera_fit is not None:
@@ -300,7 +301,7 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
         _write_frame_outputs(record, image, context, out, rel, crs_wkt, timings, local, camera)
         if context.camera_caveat:
             record.warnings.append(f"camera: {context.camera_caveat}")
-        record.warnings.extend(input_warnings)
+        record.warnings.extend(said)
         if not offset.agrees:
             record.warnings.append(f"navigation: {offset.warning()}")
         if "nav_sigma_raised" in stats:
@@ -313,15 +314,16 @@ def _georeference(frame_path, context: BatchContext) -> FrameRecord:
                 "leaves out lever arm, trigger latency and the reference's own error")
         timings["outputs"] = time.perf_counter() - t
     except _Unsolved as failure:
-        record = failed_record(name, str(frame_path), str(failure), stats=failure.stats)
-        record.warnings.extend(failure.warnings)
+        record = failed_record(name, str(frame_path), str(failure), stats=failure.stats,
+                               warnings=said)
     except DiskFullError:
         raise  # the whole batch stops: every next frame would fail the same way
     except (AerialLDPError, ValueError, OSError) as error:
-        record = failed_record(name, str(frame_path), str(error))
+        record = failed_record(name, str(frame_path), str(error), warnings=said)
     except Exception as error:  # noqa: BLE001 - a bad frame must not stop the batch
         log.debug("frame %s crashed:\n%s", name, traceback.format_exc())
-        record = failed_record(name, str(frame_path), f"{type(error).__name__}: {error}")
+        record = failed_record(name, str(frame_path), f"{type(error).__name__}: {error}",
+                               warnings=said)
     timings["total"] = time.perf_counter() - t_all
     record.timings = timings
     record.fingerprint = fingerprint
@@ -346,9 +348,9 @@ def reusable_result(out: Path, name: str, fingerprint: dict,
 
 
 class _Unsolved(Exception):
-    def __init__(self, message: str, stats: dict, warnings: list[str] | None = None):
+    def __init__(self, message: str, stats: dict):
         super().__init__(message)
-        self.stats, self.warnings = stats, list(warnings or [])
+        self.stats = stats
 
 
 def _density_warning(matches, whole) -> str | None:

@@ -314,7 +314,8 @@ def build_report(out_dir, path=None, *, max_figures: int = 300) -> Path:
                      hpr[0], hpr[1], hpr[2], sd.get("X"), sd.get("Y"), sd.get("Z"), *leg,
                      "; ".join(([weak] if weak else []) + list(r.warnings))]
         else:
-            cells = ["-"] * 14 + [e.get("reason", "")]
+            cells = ["-"] * 14 + ["; ".join([e.get("reason", ""),
+                                             *((r.warnings if r is not None else []))])]
         parts.append(f"<tr{cls}><td><a href='#frame-{html.escape(e['frame'])}'>"
                      f"{html.escape(e['frame'])}</a></td><td>{html.escape(e['status'])}</td>"
                      + "".join(f"<td>{_fmt(v, 2)}</td>" for v in cells) + "</tr>")

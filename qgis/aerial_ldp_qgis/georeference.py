@@ -223,7 +223,8 @@ class GeoreferenceAlgorithm(AerialLdpAlgorithm):
         def warn(entry):
             if entry["frame"] not in warned:
                 warned.add(entry["frame"])
-                feedback.pushWarning(f"frame {entry['frame']} failed: {entry['reason']}")
+                said = "; ".join([entry["reason"], *(entry.get("warnings") or [])])
+                feedback.pushWarning(f"frame {entry['frame']} failed: {said}")
 
         def on_item(event):
             # the manifest holds the reason; it is rewritten before each event

@@ -251,8 +251,19 @@ def test_landmarks_for_frames_finer_than_the_ortho_says_the_sizes_it_used(tmp_pa
             "--no-progress"]
     plain = json.loads(CliRunner().invoke(cli, args + ["--out", str(tmp_path / "a"),
                                                        "--json"]).output)
-    # short of 400 on this small scene, the note names the option for finer frames
-    assert "--frame-gsd-m" in plain["note"] and "sizes" not in plain
+    # short of 400 on this small scene, mostly by look-alikes: smaller patches would find
+    # more, so the note does not offer them
+    failed = plain["candidates"]["failed"]
+    assert failed["ambiguous"] > max(failed["relief"], plain["candidates"]["too close"])
+    assert "--frame-gsd-m" not in plain["note"] and "sizes" not in plain
+    # short by the relief rule (walls every 8 m; look-alikes let through): it does
+    walls = json.loads(CliRunner().invoke(
+        cli, [a if a != str(scene.dem_path) else str(_rough_dem(scene, tmp_path / "w.tif", 4.0))
+              for a in args] + ["--out", str(tmp_path / "w"), "--json", "--max-ambiguity",
+                                "0.99"]).output)
+    failed = walls["candidates"]["failed"]
+    assert failed["relief"] > failed["ambiguous"], walls["candidates"]
+    assert "--frame-gsd-m" in walls["note"], walls
     run = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "b"), "--frame-gsd-m", "0.25",
                                           "--json"])
     assert run.exit_code == 0, run.output

@@ -225,6 +225,13 @@ def test_frame_gsd_scales_chip_patch_and_spacing_by_the_frames_pixel_over_the_or
     same = LandmarkOptions(chip_px=99)
     assert same.for_frames(0.25) is same
     assert LandmarkOptions(frame_gsd_m=0.25, chip_px=99).for_frames(0.25).chip_px == 99
+    # an even patch of the user's below the floor still gives an odd chip
+    assert LandmarkOptions(frame_gsd_m=0.05, feature_px=24, chip_px=25).for_frames(0.25) \
+        .chip_px == 25
+    # what the database records: the frames' pixel the sizes are for, the ratio clipped
+    assert LandmarkOptions(frame_gsd_m=10.0).sized_for(0.5) == 2.0
+    assert LandmarkOptions(frame_gsd_m=0.12).sized_for(0.25) == pytest.approx(0.12)
+    assert LandmarkOptions().sized_for(0.25) is None
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(InputError, match="frame_gsd_m"):
             LandmarkOptions(frame_gsd_m=bad)

@@ -191,6 +191,10 @@ def test_a_frames_ground_pixel_at_its_centre_and_the_warning_on_the_landmarks_si
     c = np.cos(np.radians(30.0))
     assert abs(frame_gsd_m(cam, oblique, 30.0) - 100.0 / c / 1000.0 / np.sqrt(c)) < 1e-9
     assert np.isnan(frame_gsd_m(cam, nadir, 200.0))  # the ground above the camera
+    # 80 deg from the vertical: its centre says little of its landmarks
+    near_horizon = Rotation.from_euler("x", 80.0, degrees=True).as_matrix()
+    assert np.isnan(frame_gsd_m(cam, Pose.from_center(down @ near_horizon.T, [0, 0, 130.0]),
+                                30.0))
     # a 0.25 m ortho's landmarks sized for its own pixel, a 0.12 m frame: 2.1x finer
     own = {"sizes": {"ortho_gsd_m": 0.25, "frame_gsd_m": None}}
     said = landmark_sizes_warning(0.12, own)
@@ -203,6 +207,13 @@ def test_a_frames_ground_pixel_at_its_centre_and_the_warning_on_the_landmarks_si
     built = {"sizes": {"ortho_gsd_m": 0.25, "frame_gsd_m": 0.12}}
     assert landmark_sizes_warning(0.13, built) is None
     assert "(0.12 m)" in landmark_sizes_warning(0.25, built)
+    # sizes the user chose, not said for which frames: theirs to know, nothing said
+    tuned = {"sizes": {"ortho_gsd_m": 0.25, "frame_gsd_m": None, "chip_px": 65,
+                       "feature_px": 31, "min_distance_px": 20}}
+    assert landmark_sizes_warning(0.12, tuned) is None
+    defaults = {"sizes": {"ortho_gsd_m": 0.25, "frame_gsd_m": None, "chip_px": 129,
+                          "feature_px": 41, "min_distance_px": 40}}
+    assert landmark_sizes_warning(0.12, defaults) == said
     # a database that does not record its sizes, or no ground pixel: nothing said
     assert landmark_sizes_warning(0.12, {}) is None
     assert landmark_sizes_warning(float("nan"), own) is None

@@ -100,3 +100,21 @@ def test_heights_are_converted_or_refused_never_passed_through():
 ])
 def test_units_label_names_the_units_of_x_y_and_z(crs, units):
     assert units_label(crs) == units
+
+
+def test_a_pixel_in_metres_on_the_ground_whatever_the_projection_or_its_units():
+    from pyproj import Transformer
+    from rasterio.transform import from_origin
+
+    from aerial_ldp.geo.crs import ground_pixel_m
+
+    # UTM: as stated (its scale, within 0.1 % of 1, is not worth a landmark rule)
+    assert ground_pixel_m(from_origin(300000.0, 5.5e6, 0.25, 0.25), "EPSG:32632",
+                          (1000, 1000)) == 0.25
+    # Web Mercator at 50 deg N: its metres are 1 / cos(50 deg) of the ground's
+    x, y = Transformer.from_crs(4326, 3857, always_xy=True).transform(8.0, 50.0)
+    got = ground_pixel_m(from_origin(x, y, 0.25, 0.25), "EPSG:3857", (1000, 1000))
+    assert abs(got - 0.25 * np.cos(np.radians(50.0))) < 1e-4
+    # US survey feet: the unit's metres
+    feet = ground_pixel_m(from_origin(6e6, 2e6, 1.0, 1.0), "EPSG:2227", (100, 100))
+    assert abs(feet - 1200.0 / 3937.0) < 1e-6
