@@ -178,3 +178,13 @@ def test_navigation_parameters_reach_the_cli(qgis, flight, tmp_path):
     run = qgis.run("run", "aerial_ldp:georeference", *georef_args(flight, frames, tmp_path / "t"),
                    "--CAMERA_SIGMA=focal=1")
     assert run.returncode != 0 and "the focal length's in percent" in run.stdout + run.stderr
+
+
+def test_the_frames_gsd_reaches_the_landmarks_command(qgis, flight, tmp_path):
+    out = tmp_path / "lm.geojson"
+    qgis.run_json("run", "aerial_ldp:landmarks", f"--ORTHO={flight.ortho}",
+                  f"--DEM={flight.dem}", "--COUNT=40", "--FRAME_GSD_M=0.25", f"--OUT={out}")
+    sizes = json.loads(out.read_text())["aerial_ldp"]["sizes"]
+    # the world's 0.5 m ortho for 0.25 m frames: the stated sizes halved (the patch at 25)
+    assert sizes["frame_gsd_m"] == 0.25 and sizes["chip_px"] == 65
+    assert sizes["feature_px"] == 25 and sizes["min_distance_px"] == 20
