@@ -200,10 +200,9 @@ def run(priors: int = 2, seed: int = 0, cases: list[str] | None = None,
         lm = dict(count=3 * count if kind.startswith("synth") else count,
                   min_distance_px=min_distance_px)
         if kind.startswith("odm"):
-            # the landmarks' defaults but for the count (`--default-landmarks`): what a user
-            # who sets nothing gets on these UAV mosaics
-            # or with them scaled for the frames' pixel (`--frame-gsd-m`): what a user who
-            # gives that one option gets
+            # `--default-landmarks` and `--frame-gsd-m` measure what a user gets with the
+            # landmarks' defaults (but the count), alone or scaled for the frames' pixel,
+            # instead of the settings tuned by hand for these mosaics
             lm = (dict(count=200, frame_gsd_m=frame_gsd_m)
                   if default_landmarks or frame_gsd_m is not None
                   else dict(lm, **ODM_LANDMARKS, count=200))

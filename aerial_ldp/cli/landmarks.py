@@ -106,6 +106,10 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
 
     if dem is None and height is None:
         raise click.UsageError("give --dem DEM or --height H")
+    if frame_gsd_m is not None and not frame_gsd_m < float("inf"):
+        # click's FloatRange lets nan and inf through
+        raise click.BadParameter("must be a positive finite number of metres",
+                                 param_hint="--frame-gsd-m")
     if scheduler and workers not in (None, 1):
         raise click.UsageError("give either --workers N or --scheduler ADDRESS, not both")
     path = Path(out)

@@ -151,6 +151,11 @@ class LandmarkOptions:
         -------
         LandmarkOptions
             With the scaled sizes and ``frame_gsd_m`` None (applied).
+
+        Raises
+        ------
+        InputError
+            ``ortho_gsd_m`` not a positive number (with ``frame_gsd_m``).
         """
         r = self._ratio(ortho_gsd_m)
         if r is None:
@@ -184,7 +189,7 @@ _MIN_FEATURE_PX = 25
 
 
 def _odd(x: float) -> int:
-    """The odd integer nearest ``x`` from above (a chip centred on a pixel)."""
+    """``x`` rounded, then up to the next odd integer if even (a chip centred on a pixel)."""
     n = int(round(x))
     return n if n % 2 else n + 1
 

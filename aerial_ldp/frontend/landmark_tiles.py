@@ -348,6 +348,8 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         file that tags none and holds -9999, -32768, -32767 or float32's
         lowest is refused without it: those would be taken for heights).
     options : LandmarkOptions
+        With ``frame_gsd_m``, its sizes are scaled for those frames first
+        (:meth:`LandmarkOptions.for_frames`).
     map_tiles : callable, optional
         ``map_tiles(fn, jobs)`` yields ``fn(job)`` for every job, in any
         order (default: in this process).

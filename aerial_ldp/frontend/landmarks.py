@@ -366,6 +366,8 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     height : float or None
         Terrain height when there is no DEM.
     options : LandmarkOptions
+        With ``frame_gsd_m``, its sizes are scaled for those frames first
+        (:meth:`LandmarkOptions.for_frames`).
     colour : (H, W, 3) array or None
         The ortho's RGB, for the vegetation and shadow tests of
         ``options.permanent``.

@@ -63,6 +63,11 @@ def frame_gsd_m(camera: Camera, pose, ground_z: float) -> float:
         ``cam_from_world`` in a local ENU frame (up is +z).
     ground_z : float
         The ground's height in that frame (e.g. the median of the landmarks in view).
+
+    Returns
+    -------
+    float
+        Metres, or NaN.
     """
     axis = pose.R.T @ np.array([0.0, 0.0, 1.0])
     down = -axis[2]

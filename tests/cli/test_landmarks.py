@@ -270,10 +270,20 @@ def test_landmarks_for_frames_finer_than_the_ortho_says_the_sizes_it_used(tmp_pa
     got = json.loads(run.output)
     # the 0.5 m ortho for 0.25 m frames: the chip, patch and spacing halved (the patch at 25)
     assert got["chip_px"] == 65 and got["sizes"]["feature_px"] == 25
-    assert got["sizes"]["min_distance_px"] == 20 and "--frame-gsd-m" not in got["note"]
+    assert got["sizes"]["min_distance_px"] == 20 and "--frame-gsd-m" not in got.get("note", "")
     db = LandmarkDatabase.load(got["database"])
     assert db.chip_px == 65 and db.meta["sizes"]["frame_gsd_m"] == 0.25
     text = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "c"), "--frame-gsd-m", "0.25"])
     assert "65 px chips, 25 px patches 20 px apart for frames of 0.25 m" in text.output
     bad = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "d"), "--frame-gsd-m", "0"])
     assert bad.exit_code != 0 and "--frame-gsd-m" in bad.output
+
+
+def test_landmarks_frame_gsd_that_is_not_a_finite_number_is_one_line_naming_the_option(tmp_path):
+    scene = make_scene(tmp_path, size=400, seed=2)
+    for bad in ("nan", "inf"):
+        run = CliRunner().invoke(cli, ["landmarks", str(scene.ortho_path), "--dem",
+                                       str(scene.dem_path), "--out", str(tmp_path / "a"),
+                                       "--frame-gsd-m", bad])
+        assert run.exit_code == 2 and "--frame-gsd-m" in run.output, run.output
+        assert "Traceback" not in run.output

@@ -442,8 +442,11 @@ def test_a_frame_far_coarser_than_the_landmarks_were_sized_for_is_told_so_solved
         # the correlator that finds nothing predicts nothing inside the frame either
         assert any("none of the database's landmarks" in w for w in r.warnings) == (
             label == "failed"), r.warnings
-    # the scene's own database records no sizes: nothing said (the batch test above: no
-    # frame done with warnings)
+    # the scene's own database records no sizes: nothing said
+    plain = georef_batch(scene.frames[:1], landmarks=scene.landmarks, camera=scene.camera,
+                         nav=scene.nav, out_dir=tmp_path / "plain", dem=scene.dem,
+                         progress=False, options=GeorefOptions(matcher=MATCHER))
+    assert plain.records[0].ok and plain.records[0].warnings == []
 
 
 def test_a_frame_with_few_landmarks_in_view_is_told_the_count_that_gives_it_more(scene,
