@@ -138,6 +138,7 @@ def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int,
         ``min_distance_px`` cell (one per cell), of which the
         ``candidates_per_cell`` strongest of each spread cell are kept.
     """
+    _require_sized(options)
     r0, c0 = origin
     H, W = shape
     d = nms_cell_px(options)
@@ -240,6 +241,13 @@ def _passing(failures: dict[str, np.ndarray], n: int) -> np.ndarray:
     return ok
 
 
+def _require_sized(options: LandmarkOptions) -> None:
+    # the steps take sizes in ortho pixels: frame_gsd_m left unapplied would be ignored
+    if options.frame_gsd_m is not None:
+        raise InputError("options with `frame_gsd_m` must be sized first: "
+                         "`options.for_frames(ortho_gsd_m)`")
+
+
 def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
                      options: LandmarkOptions, gsd: float,
                      counts: dict | None = None) -> np.ndarray:
@@ -257,6 +265,7 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
 
     ``counts``: filled with what became of the candidates (:func:`candidate_counts`).
     """
+    _require_sized(options)
     n = len(c["col"])
     if n == 0:
         if counts is not None:

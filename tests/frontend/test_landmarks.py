@@ -250,3 +250,14 @@ def test_landmarks_for_finer_frames_have_smaller_chips_and_say_what_they_were_bu
     xy = fine.xyz[:, :2] / 0.5
     d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + 1e9 * np.eye(len(xy))
     assert 20 - 1e-6 <= d.min() < 40
+
+
+def test_the_selection_steps_refuse_options_not_yet_sized_for_their_frames(scene):
+    from aerial_ldp.frontend.landmarks import choose_landmarks, detect_window
+
+    unsized = LandmarkOptions(frame_gsd_m=0.25)
+    gray = np.zeros((64, 64), np.uint8)
+    with pytest.raises(InputError, match="for_frames"):
+        detect_window(gray, (0, 0), (0, 64, 0, 64), gray.shape, unsized, None)
+    with pytest.raises(InputError, match="for_frames"):
+        choose_landmarks({"col": np.zeros(0, int)}, (64, 64), unsized, 0.5)
