@@ -175,12 +175,14 @@ def test_odm_frames_against_a_soft_reference_of_another_sensor_are_located():
 def test_odm_frames_with_landmarks_sized_for_their_pixel_are_located_to_decimetres():
     # the landmarks' defaults but one option, as a user gives it: the frames' ground pixel
     # at their centre (0.12 m) over the mosaic's 0.25 m; with the defaults alone 5 of 8
-    # runs are located (38-51 landmarks per mosaic, docs/benchmarks.md)
-    out = bench_real.run(priors=1, cases=["odm"], matchers=["auto (default)"], root=real_dir(),
-                         ld_prior=True, wide=False, frame_gsd_m=0.12)
-    assert len(out["pairs"]) == 4
+    # runs are located (38-51 landmarks per mosaic, docs/benchmarks.md), 0018 from
+    # neither prior, 0142 from one: these two
+    out = bench_real.run(priors=2, cases=["odm 0018<-mosaic", "odm 0142<-mosaic"],
+                         matchers=["auto (default)"], root=real_dir(), ld_prior=True,
+                         wide=False, frame_gsd_m=0.12)
+    assert len(out["pairs"]) == 2
     for pair, p in out["pairs"].items():
-        (r,) = p["rows"]["auto (default)"]
-        assert r["ok"] and r["correct"] >= 15, (pair, r)
-        assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), (pair, r)
-        assert r["consensus_gross"] <= 1, (pair, r)
+        for r in p["rows"]["auto (default)"]:
+            assert r["ok"] and r["correct"] >= 15, (pair, r)
+            assert r["centre_err_m"] < min(0.3, 3 * r["std_centre_m"]), (pair, r)
+            assert r["consensus_gross"] <= 1, (pair, r)
