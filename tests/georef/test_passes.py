@@ -218,26 +218,33 @@ def test_pass_options_are_checked():
     assert PassOptions.single().retry_off_frame_sigma == 0
 
 
-def test_every_narrow_pass_keeps_the_similarity_auto_chose(planar):
-    # "auto" decides once: on the prior pass here (its result says which it chose); the
-    # narrow passes are then matched with that one, each of them, not "auto" again
+def _similarity_recorder(asked: list, *, auto_reports: str | None = None):
+    """A matcher that records the similarity each pass asks for in ``asked`` and matches
+    with NCC; a pass asking "auto" is reported as ``auto_reports`` chose (if given)."""
     from dataclasses import replace
 
     from aerial_ldp.frontend.match import match_frame
     from aerial_ldp.frontend.match_options import MatchOptions
-
-    sc, db, pose, image = planar
-    asked = []
 
     def recording(frame_image, camera, prior, database, frame, *, options=None):
         opt = options or MatchOptions()
         asked.append(opt.similarity)
         got = match_frame(frame_image, camera, prior, database, frame,
                           options=replace(opt, similarity="ncc"))
-        # as "auto" reports a frame it matched again with CFOG
-        return replace(got, stats=dict(got.stats, similarity="cfog")) if opt.similarity == "auto" \
-            else got
+        if auto_reports and opt.similarity == "auto":
+            return replace(got, stats=dict(got.stats, similarity=auto_reports))
+        return got
 
+    return recording
+
+
+def test_every_narrow_pass_keeps_the_similarity_auto_chose(planar):
+    # "auto" decides once: on the prior pass here (its result says which it chose); the
+    # narrow passes are then matched with that one, each of them, not "auto" again
+    sc, db, pose, image = planar
+    asked = []
+    # as "auto" reports a frame it matched again with CFOG
+    recording = _similarity_recorder(asked, auto_reports="cfog")
     prior = NavPrior(pose.center + [3.0, -2.0, 1.0], heading_pitch_roll(pose), 5.0,
                      np.radians(1.0))
     got = match_and_locate(image, sc.camera, prior, db, sc.frame, rng=0, matcher=recording,
@@ -246,25 +253,13 @@ def test_every_narrow_pass_keeps_the_similarity_auto_chose(planar):
     assert asked == ["auto", "cfog", "cfog", "cfog"]
 
 
-
 def test_after_a_wide_priors_candidates_pass_the_narrow_passes_use_cfog(planar):
     # the candidates pass decides no similarity; in the narrow windows that follow it
     # NCC "recognises" most landmarks of a frame of another date, with peaks less
     # accurate than CFOG's: they use CFOG (wide_narrow_similarity), or "auto" with None
-    from dataclasses import replace
-
-    from aerial_ldp.frontend.match import match_frame
-    from aerial_ldp.frontend.match_options import MatchOptions
-
     sc, db, pose, image = planar
     asked = []
-
-    def recording(frame_image, camera, prior, database, frame, *, options=None):
-        opt = options or MatchOptions()
-        asked.append(opt.similarity)
-        return match_frame(frame_image, camera, prior, database, frame,
-                           options=replace(opt, similarity="ncc"))
-
+    recording = _similarity_recorder(asked)
     for passes, first_narrow in ((PassOptions(), "cfog"),
                                  (PassOptions(wide_narrow_similarity=None), "auto")):
         asked.clear()
