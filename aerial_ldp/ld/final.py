@@ -18,9 +18,10 @@ errors are not what they claim:
   (chi-square, 3 dof, 99.9 %) and the frame needs it (weak, or an image-only
   std of at least ``prior_min_std_ratio`` of the prior's sigma:
   :func:`prior_std_ratio`);
-* the covariance ``H^-1`` scaled by the variance factor ``sigma0^2 =
-  sum(r^2 / sigma^2) / (n_obs - 6)`` of the final fit
-  (:func:`covariance_scale_of`);
+* the covariance ``H^-1`` scaled by the matches' variance factor ``sigma0^2 =
+  sum(r^2 / sigma^2) / (2n - 6)`` of the final fit (:func:`covariance_scale_of`);
+  with the prior, the matches' sigmas are scaled before it is fused, the
+  prior's sigmas never;
 * a weak consensus (4-5 members): its rival sets one member swapped
   (:mod:`aerial_ldp.ld.rivals`; the best-fitting one is kept, the others
   widen its covariance) and its centre covariance widened to the
@@ -346,12 +347,16 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
             best, spread, rival_p = weigh_rivals(Rival(mask, fit, cov), rivals, extra)
             fit, cov, mask, n_rivals = best.fit, best.cov, best.mask, len(rivals)
             R, C, cost = fit.R, fit.C, fit.cost
-    n_obs = 2 * n
+    # the variance factor is the matches': their residuals on their own redundancy
+    # (2n - 6). The prior's pseudo-observations are the navigation's claims, which no
+    # image residual can shrink; counted in, they made a few matches that agree
+    # closely (e.g. two tight clusters) look like evidence of pessimistic claims and
+    # shrank the prior's sigmas with the matches'.
+    dof = 2 * n - 6
+    s0sq = cost / dof if dof > 0 else math.nan
+    scale, source = covariance_scale_of(s0sq, dof, covariance_scale, sigma_given, weak)
     prior_used, prior_d2 = False, math.nan
     if prior is not None:
-        dof = n_obs - 6
-        scale, _ = covariance_scale_of(cost / dof if dof > 0 else math.nan, dof,
-                                       covariance_scale, sigma_given, weak)
         prior_d2 = 0.0
         if prior.center is not None:
             e = C - prior.center
@@ -359,23 +364,25 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
                                                  + np.diag(prior.center_sigma ** 2), e))
         needed = weak or prior_std_ratio(R, C, scale * cov, prior) >= prior_min_std_ratio
         if prior_d2 <= PRIOR_GATE_CHI2 and needed:
-            R, C, H, cost, n_obs = fit_with_prior(points_world[mask], pixels[mask], sigma[mask],
-                                                  camera, R, C, prior)
+            # the matches' sigmas scaled by their variance factor, the prior's as given
+            s_img = sigma[mask] * math.sqrt(scale)
+            R, C, H, _, _ = fit_with_prior(points_world[mask], pixels[mask], s_img, camera,
+                                           R, C, prior)
             cov = np.linalg.inv(H)
             prior_used = True
         elif weak:
             return Refused(f"the weak pose ({n} members) disagrees with the navigation prior "
                            f"(centre d^2 = {prior_d2:.1f} > {PRIOR_GATE_CHI2:.1f})"), history
-    dof = n_obs - 6
-    s0sq = cost / dof if dof > 0 else math.nan
-    scale, source = covariance_scale_of(s0sq, dof, covariance_scale, sigma_given, weak)
-    cov = cov * scale
+    if not prior_used:
+        cov = cov * scale
     widen = 1.0
     if weak:
         # 2-4 redundant observations: the quadratic model of the cost may not hold
         # out to the ellipsoid's edge (module docstring of aerial_ldp.ld.profile)
-        cov, gains = profile_widen(points_world[mask], pixels[mask], sigma[mask], camera, R, C,
-                                   cov, scale, prior if prior_used else None)
+        s_w = sigma[mask] * math.sqrt(scale) if prior_used else sigma[mask]
+        cov, gains = profile_widen(points_world[mask], pixels[mask], s_w, camera, R, C,
+                                   cov, 1.0 if prior_used else scale,
+                                   prior if prior_used else None)
         widen = float(gains.max())
     if spread is not None:
         cov = cov + spread

@@ -109,7 +109,9 @@ class LDResult:
         its covariance is honest (never scaled below a priori) but few
         checks guard it against a wrong consensus.
     variance_factor : float
-        ``sigma0^2`` of the final fit (image and prior observations).
+        ``sigma0^2`` of the matches in the final fit (their image residuals
+        on ``2n - 6`` dof; the prior's pseudo-observations are not counted:
+        the factor scales the matches' sigmas, never the prior's).
     covariance_source : str
         What scaled ``covariance``: ``"apriori"`` (the expected errors taken
         as they are), ``"aposteriori"`` (always ``sigma0^2``: ``sigma`` not

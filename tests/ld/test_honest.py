@@ -63,6 +63,31 @@ def test_variance_factor_below_one_only_when_significant():
     assert covariance_scale_of(0.5, 40, "auto", False, False) == (0.5, "aposteriori")
 
 
+@pytest.mark.parametrize("noise_px, seed, source", [(0.5, 32, "apriori"),
+                                                     (0.2, 30, "variance_factor")])
+def test_a_few_close_matches_scale_their_own_sigmas_never_the_priors(noise_px, seed, source):
+    # 8 matches half (or a fifth) of their claimed 1 px off, a prior as loose as the
+    # images: the variance factor is the matches', on their 2n - 6 = 10 dof. The
+    # prior's six pseudo-observations counted in had made 0.5 px errors "significantly"
+    # below the claim (16 dof) and shrunk the prior's sigmas with the matches' (a real
+    # DJI frame 2.4 of its centre std off its truth on 8 members in two clusters).
+    p = make_ldp(8, n_inliers=8, noise_px=noise_px, rng=seed)
+    alone = locate(p.points_world, p.pixels, CAM, sigma=1.0, rng=0)
+    q = PosePrior(center=p.pose_true.center + np.random.default_rng(seed).normal(0, 1, 3),
+                  center_sigma=max(1.0, alone.std["X"]), hpr=heading_pitch_roll(p.pose_true),
+                  hpr_sigma=np.radians(2.0))
+    r = locate(p.points_world, p.pixels, CAM, sigma=1.0, rng=0, prior=q)
+    assert r.ok and r.prior_used and np.array_equal(r.consensus, alone.consensus)
+    assert r.covariance_source == alone.covariance_source == source
+    assert r.variance_factor == alone.variance_factor
+    scale = r.variance_factor if source == "variance_factor" else 1.0
+    c = r.consensus
+    *_, H, _, _ = fit_with_prior(p.points_world[c], p.pixels[c], np.full(c.sum(), np.sqrt(scale)),
+                                 CAM, r.pose.R, r.center, q)
+    assert np.allclose(r.covariance, np.linalg.inv(H), rtol=1e-6)
+    assert r.std["X"] < alone.std["X"] and r.std["Y"] < alone.std["Y"]
+
+
 def test_final_answer_does_not_depend_on_the_seed():
     # 2 px errors claimed as 1 px: before the fixed point the set (17-19 of 20)
     # and the centre moved with the seed by up to 2.5 std (docs/ld.md)
