@@ -257,6 +257,7 @@ def test_a_frame_whose_exif_gives_no_prior_fails_alone(lens_flights, tmp_path):
     assert not s.ok and got["f0"].ok and not got["f1"].ok and not got["f2"].ok
     assert "f1.jpg" in got["f1"].reason
     assert "frame `f2` has no attitude" in got["f2"].reason and "--nav" in got["f2"].reason
+    assert f"`{frames[2]}`" in got["f2"].reason            # the frame's own file, not its folder
     manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
     assert manifest["counts"]["failed"] == 2
     # and when no frame has one, the batch says so at once, naming the first reason

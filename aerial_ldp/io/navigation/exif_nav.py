@@ -154,11 +154,12 @@ def read_exif_nav(images, *, height_reference: str | None = None,
     where = f"{images[0].parent}/ (EXIF)"
     vertical = vertical_crs(height_reference, where)
     # a frame whose EXIF gives no prior fails alone (Navigation.unread); the others go on
-    rows, names, unread = [], [], {}
+    rows, names, unread, files = [], [], {}, {}
     for p in images:
         try:
             rows.append(_exif_record(read_metadata(p), attitude, height_reference is not None))
             names.append(frame_name(p))
+            files[frame_name(p)] = str(p)
         except DataFileError as error:  # this file's (a batch-wide InputError passes)
             unread[frame_name(p)] = error
     if not rows:
@@ -179,4 +180,4 @@ def read_exif_nav(images, *, height_reference: str | None = None,
     labels = {r[7] for r in rows}
     return navigation_table(where, crs, names, [r[:3] for r in rows],
                   [r[4] for r in rows], [r[5] for r in rows], [r[6] for r in rows],
-                  attitude=", ".join(sorted(labels)), unread=unread)
+                  attitude=", ".join(sorted(labels)), unread=unread, files=files)

@@ -61,6 +61,9 @@ class Navigation:
         Frames the source holds no usable record of, by name, with why (a
         frame whose own EXIF is unreadable or lacks a GPS position or an
         attitude): each fails alone, the batch goes on.
+    files : dict
+        The file each frame's record was read from, by name, where that is
+        the frame itself (EXIF): messages about one frame name its file.
     """
 
     source: str
@@ -74,6 +77,7 @@ class Navigation:
     attitude: str
     local_frame: dict | None = None
     unread: dict = field(default_factory=dict)
+    files: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if len(set(self.names)) != len(self.names):
@@ -140,16 +144,17 @@ class Navigation:
     def _row(self, i: int, xyz, *, sigma_xy_m=None, sigma_z_m=None, sigma_hpr_deg=None,
              sigma_min_m=None) -> dict:
         name = self.names[i]
+        where = str(self.files.get(name, self.source))
         if not np.all(np.isfinite(self.hpr_deg[i])):
             hint = ("its XMP has no DJI gimbal or flight angles: give the navigation as --nav"
-                    if self.source.endswith("(EXIF)") else "give one in the navigation file")
-            raise InputError(f"`{self.source}`: frame `{name}` has no attitude (yaw pitch "
+                    if name in self.files else "give one in the navigation file")
+            raise InputError(f"`{where}`: frame `{name}` has no attitude (yaw pitch "
                              f"roll); the landmark search needs an attitude prior ({hint})")
         if not np.all(np.isfinite(xyz)):
-            raise InputError(f"`{self.source}`: frame `{name}` has no height")
-        sxy = _pick(self.sigma_xy_m[i], sigma_xy_m, self.source, name, "horizontal accuracy")
-        sz = _pick(self.sigma_z_m[i], sigma_z_m, self.source, name, "vertical accuracy")
-        sa = [_pick(s, sigma_hpr_deg, self.source, name, "attitude accuracy")
+            raise InputError(f"`{where}`: frame `{name}` has no height")
+        sxy = _pick(self.sigma_xy_m[i], sigma_xy_m, where, name, "horizontal accuracy")
+        sz = _pick(self.sigma_z_m[i], sigma_z_m, where, name, "vertical accuracy")
+        sa = [_pick(s, sigma_hpr_deg, where, name, "attitude accuracy")
               for s in self.sigma_hpr_deg[i]]
         row = {"center_crs": np.asarray(xyz, float).tolist(), "hpr_deg": self.hpr_deg[i].tolist(),
                "sigma_center_m": [sxy, sxy, sz], "sigma_hpr_deg": sa}
@@ -172,7 +177,7 @@ def _pick(value, default, source, name, what) -> float:
 
 
 def navigation_table(source, crs, names, xyz, hpr, sxy=None, sz=None, shpr=None, attitude="",
-           local_frame=None, unread=None) -> Navigation:
+           local_frame=None, unread=None, files=None) -> Navigation:
     """A :class:`Navigation` from per-frame lists (None sigmas: NaN, the source gives none)."""
     n = len(names)
     nan = np.full(n, np.nan)
@@ -181,4 +186,4 @@ def navigation_table(source, crs, names, xyz, hpr, sxy=None, sz=None, shpr=None,
                     nan if sxy is None else np.asarray(sxy, float),
                     nan if sz is None else np.asarray(sz, float),
                     np.full((n, 3), np.nan) if shpr is None else np.asarray(shpr, float),
-                    attitude, local_frame, dict(unread or {}))
+                    attitude, local_frame, dict(unread or {}), dict(files or {}))
