@@ -70,6 +70,11 @@ class LandmarkOptions:
     candidates_per_cell : int
         How many of the strongest candidates of each spread cell (the ortho
         cut into about ``count`` cells) are tested for uniqueness and relief.
+    deeper_per_cell : int
+        A spread cell none of whose ``candidates_per_cell`` strongest passes
+        the tests has its strongest ``deeper_per_cell`` tested (a soft ortho,
+        whose small patches mostly have look-alikes; the cost is only where a
+        cell is empty). Equal to ``candidates_per_cell``: no second round.
     tile_px : int
         Side of the tiles the ortho is read and processed in (rounded up to
         the ortho's own blocks); memory is bounded by this, not the ortho.
@@ -106,6 +111,7 @@ class LandmarkOptions:
     relief_fill: float = 1.0
     permanent: bool = False
     candidates_per_cell: int = 24
+    deeper_per_cell: int = 96
     tile_px: int = 2048
     ortho_sigma_m: float = 0.0
     dem_sigma_m: float = 0.0
@@ -116,6 +122,8 @@ class LandmarkOptions:
                      "tile_px"):
             if int(getattr(self, name)) < 1:
                 raise InputError(f"`{name}` must be a positive integer")
+        if int(self.deeper_per_cell) < int(self.candidates_per_cell):
+            raise InputError("`deeper_per_cell` must be at least `candidates_per_cell`")
         if self.chip_px % 2 == 0:
             # an even chip centred on a pixel centre would be off by half a pixel
             raise InputError("`chip_px` must be odd")

@@ -240,18 +240,21 @@ def detect_tile(job: TileJob) -> str:
     dropped: dict = {}
     blur = np.nan
     if owned[1] <= owned[0] or owned[3] <= owned[2]:  # a sliver narrower than a cell
-        found = {**sel.no_candidates(), "uniqueness": np.zeros(0)}
-        if opt.permanent:
-            found["permanent"] = np.zeros(0, bool)
+        found = {**sel.no_candidates(), **sel.unscored(0, opt), "scored": np.zeros(0, bool)}
     else:
-        halo = sel.select_halo_px(opt, src.gsd_m)
-        r0, r1 = max(owned[0] - halo, 0), min(owned[1] + halo, shape[0])
-        c0, c1 = max(owned[2] - halo, 0), min(owned[3] + halo, shape[1])
+        (r0, r1, c0, c1) = _halo_window(src, owned, opt)
         window, valid, colour = src.read(r0, r1, c0, c1, with_bands=True)
         found = sel.detect_window(window, (r0, c0), owned, shape, opt, valid)
-        scores, dropped = sel.candidate_scores(window, (r0, c0), found["col"], found["row"],
-                                               src.gsd_m, opt, colour)
-        found.update(scores)
+        n = len(found["col"])
+        found.update(sel.unscored(n, opt))
+        # the first round here (this tile's strongest per cell: a superset of the
+        # ortho's); the deeper one once every tile's candidates are known
+        todo = sel.to_score(found, np.zeros(n, bool), shape, opt, src.gsd_m)
+        scores, dropped = sel.candidate_scores(window, (r0, c0), found["col"][todo],
+                                               found["row"][todo], src.gsd_m, opt, colour)
+        for k, v in scores.items():
+            found[k][todo] = v
+        found["scored"] = todo
         # the ortho's blur: this tile's estimate (the database keeps the median over tiles)
         inner = (slice(owned[0] - r0, owned[1] - r0), slice(owned[2] - c0, owned[3] - c0))
         blur = blur_sigma_px(window[inner], mask=None if valid is None else valid[inner])
@@ -273,6 +276,30 @@ def detect_tile(job: TileJob) -> str:
                                                ground_gsd_m=src.gsd_m))
     with atomic_path(target) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **found, _blur=np.float64(blur), _dropped=np.array(json.dumps(dropped)))
+    return name
+
+
+def _halo_window(src: OrthoSource, owned: tuple[int, int, int, int],
+                 opt: sel.LandmarkOptions) -> tuple[int, int, int, int]:
+    """Rows and columns ``(r0, r1, c0, c1)`` a tile reads: its cells and the halo
+    the detection and the look-alike test need (:func:`select_halo_px`)."""
+    halo = sel.select_halo_px(opt, src.gsd_m)
+    return (max(owned[0] - halo, 0), min(owned[1] + halo, src.shape[0]),
+            max(owned[2] - halo, 0), min(owned[3] + halo, src.shape[1]))
+
+
+def score_tile(job: TileJob, index: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> str:
+    """The deeper round's scores of one tile's candidates; writes ``deeper_<tile>.npz``."""
+    src, tile, opt = job.source, job.tile, job.options
+    name = f"deeper_{tile.name}.npz"
+    target = Path(job.work_dir) / name
+    if target.exists():
+        return name
+    r0, r1, c0, c1 = _halo_window(src, _owned(tile, sel.nms_cell_px(opt), src.shape), opt)
+    window, _, colour = src.read(r0, r1, c0, c1, with_bands=True)
+    scores, dropped = sel.candidate_scores(window, (r0, c0), cols, rows, src.gsd_m, opt, colour)
+    with atomic_path(target) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, index=index, **scores, _dropped=np.array(json.dumps(dropped)))
     return name
 
 
@@ -400,6 +427,23 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
             blurs.append(float(z["_blur"]))
             dropped = sel.add_counts(dropped, json.loads(str(z["_dropped"])))
     found = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    # the deeper round: the cells whose strongest candidates all failed, tile by tile
+    todo = sel.to_score(found, found.pop("scored"), src.shape, options, src.gsd_m)
+    tile_of = np.repeat(np.arange(len(tiles)), [len(p["col"]) for p in parts])
+    deep_jobs = [(jobs[k], np.flatnonzero(todo & (tile_of == k))) for k in np.unique(tile_of[todo])]
+    deep_jobs = [(j, idx, found["col"][idx], found["row"][idx]) for j, idx in deep_jobs]
+    done = sum((work / f"deeper_{j[0].tile.name}.npz").exists() for j in deep_jobs)
+    with tqdm(total=len(deep_jobs), initial=done, unit="tile", desc="landmarks: deeper cells",
+              disable=not progress or not deep_jobs, dynamic_ncols=True) as bar:
+        pending = [j for j in deep_jobs if not (work / f"deeper_{j[0].tile.name}.npz").exists()]
+        for _ in map_tiles(_score_tile_args, pending):
+            bar.update(1)
+    for j in deep_jobs:
+        with np.load(work / f"deeper_{j[0].tile.name}.npz") as z:
+            for k in z.files:
+                if not k.startswith("_") and k != "index":
+                    found[k][z["index"]] = z[k]
+            dropped = sel.add_counts(dropped, json.loads(str(z["_dropped"])))
     terrain.check_dem_covers(found, dem, src.path)
     if dem is not None:
         terrain.warn_coarse_dem(dem, dem_info.transform, dem_info.crs, dem_info.shape,
@@ -446,6 +490,10 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
 
 def _chip_tile_args(args) -> str:
     return chip_tile(*args)
+
+
+def _score_tile_args(args) -> str:
+    return score_tile(*args)
 
 
 def _tile_index(rows: np.ndarray, cols: np.ndarray, tiles: list[Tile]) -> np.ndarray:

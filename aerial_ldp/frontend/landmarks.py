@@ -35,6 +35,7 @@ from aerial_ldp.io.raster import Raster
 
 __all__ = ["LandmarkOptions", "select_landmarks", "corner_response", "detect_window",
            "candidate_scores", "accept_candidates", "rule_failures", "choose_landmarks",
+           "to_score", "unscored",
            "candidate_counts", "cut_chips", "to_gray_u8", "stretch_of", "select_halo_px",
            "database_meta", "height_sigma_of", "no_candidates", "add_counts", "nms_cell_px"]
 
@@ -100,13 +101,19 @@ def _spread(xy: np.ndarray, texture: np.ndarray, shape: tuple[int, int], count: 
     return order[np.lexsort((-texture[order], rank))]
 
 
-def _top_per_group(group: np.ndarray, strength: np.ndarray, tie: np.ndarray, m: int) -> np.ndarray:
-    """Indices of the ``m`` strongest of every group (ties: smaller ``tie`` first)."""
+def _rank_per_group(group: np.ndarray, strength: np.ndarray, tie: np.ndarray) -> np.ndarray:
+    """(N,) each element's rank in its group, strongest 0 (ties: smaller ``tie`` first)."""
     order = np.lexsort((tie, -strength, group))
     g = group[order]
     first = np.r_[0, np.flatnonzero(np.diff(g)) + 1] if len(g) else np.zeros(0, int)
-    rank = np.arange(len(order)) - np.repeat(first, np.diff(np.r_[first, len(order)]))
-    return np.sort(order[rank < m])
+    rank = np.empty(len(order), np.int64)
+    rank[order] = np.arange(len(order)) - np.repeat(first, np.diff(np.r_[first, len(order)]))
+    return rank
+
+
+def _top_per_group(group: np.ndarray, strength: np.ndarray, tie: np.ndarray, m: int) -> np.ndarray:
+    """Indices of the ``m`` strongest of every group (ties: smaller ``tie`` first)."""
+    return np.flatnonzero(_rank_per_group(group, strength, tie) < m)
 
 
 def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int, int, int, int],
@@ -164,7 +171,7 @@ def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int,
     keep = _top_per_group((rows // d).astype(np.int64) * (W // d + 1) + cols // d, texture, index, 1)
     rows, cols, texture, index = rows[keep], cols[keep], texture[keep], index[keep]
     keep = _top_per_group(_spread_cells(cols, rows, shape, options.count), texture, index,
-                          options.candidates_per_cell)
+                          options.deeper_per_cell)
     return {"col": cols[keep].astype(np.int64), "row": rows[keep].astype(np.int64),
             "texture": texture[keep]}
 
@@ -248,6 +255,55 @@ def _require_sized(options: LandmarkOptions) -> None:
                          "`options.for_frames(ortho_gsd_m)`")
 
 
+def _cell_pool(c: dict[str, np.ndarray], shape: tuple[int, int], options: LandmarkOptions,
+               gsd: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The candidates above the quality floor and among the ``deeper_per_cell`` strongest
+    of their spread cell: ``(index, cell, first, served)``, ``first`` those among the
+    ``candidates_per_cell`` strongest, ``served[cell]`` whether one of those passes
+    :func:`rule_failures` (only they need their scores here)."""
+    index = c["row"] * shape[1] + c["col"]
+    live = np.flatnonzero(c["texture"] > options.quality * c["texture"].max())
+    cells = _spread_cells(c["col"][live], c["row"][live], shape, options.count)
+    rank = _rank_per_group(cells, c["texture"][live], index[live])
+    pool = rank < options.deeper_per_cell
+    live, cells, first = live[pool], cells[pool], rank[pool] < options.candidates_per_cell
+    ok = _passing(rule_failures({k: v[live[first]] for k, v in c.items()}, options, gsd),
+                  int(first.sum()))
+    served = np.zeros(int(cells.max()) + 1 if len(cells) else 1, bool)
+    served[cells[first][ok]] = True
+    return live, cells, first, served
+
+
+def to_score(c: dict[str, np.ndarray], scored: np.ndarray, shape: tuple[int, int],
+             options: LandmarkOptions, gsd: float) -> np.ndarray:
+    """(N,) bool: the candidates whose uniqueness (and permanence) to compute next.
+
+    First (``scored`` all False) the ``candidates_per_cell`` strongest of each
+    spread cell among ``c`` (a tile's: a superset of the ortho's); then, over
+    the whole ortho's candidates (terrain known), those among the
+    ``deeper_per_cell`` strongest of the cells whose first ones all fail
+    the rules. :func:`choose_landmarks` needs no others.
+    """
+    if not scored.any():
+        index = c["row"] * shape[1] + c["col"]
+        cells = _spread_cells(c["col"], c["row"], shape, options.count)
+        return _rank_per_group(cells, c["texture"], index) < options.candidates_per_cell
+    out = np.zeros(len(scored), bool)
+    if len(scored) == 0:
+        return out
+    live, cells, first, served = _cell_pool(c, shape, options, gsd)
+    out[live[~first & ~served[cells]]] = True
+    return out & ~scored
+
+
+def unscored(n: int, options: LandmarkOptions) -> dict[str, np.ndarray]:
+    """The score arrays of ``n`` candidates not yet scored (:func:`candidate_scores`' keys)."""
+    out = {"uniqueness": np.full(n, np.nan)}
+    if options.permanent:
+        out["permanent"] = np.zeros(n, bool)
+    return out
+
+
 def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
                      options: LandmarkOptions, gsd: float,
                      counts: dict | None = None) -> np.ndarray:
@@ -255,7 +311,9 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
 
     1. Quality: texture above ``quality`` x the strongest candidate's.
     2. The ``candidates_per_cell`` strongest of each spread cell (each tile
-       kept its own strongest, so their union holds these exactly).
+       kept its own strongest, so their union holds these exactly), or its
+       ``deeper_per_cell`` strongest where none of those passes the rules
+       (:func:`to_score` says which need their scores).
     3. The per-candidate rules (:func:`accept_candidates`).
     4. Spread order (:func:`_spread`), then ``min_distance_px`` between the
        landmarks taken in that order (greedy), then the first ``count``.
@@ -272,12 +330,8 @@ def choose_landmarks(c: dict[str, np.ndarray], shape: tuple[int, int],
             counts.update(candidate_counts({}, 0, 0, 0, max_relief_of(options, gsd),
                                            search_radius_of(options, gsd)))
         return np.zeros(0, np.int64)
-    W = shape[1]
-    index = c["row"] * W + c["col"]
-    live = np.flatnonzero(c["texture"] > options.quality * c["texture"].max())
-    top = _top_per_group(_spread_cells(c["col"][live], c["row"][live], shape, options.count),
-                         c["texture"][live], index[live], options.candidates_per_cell)
-    live = live[top]
+    live, cells, first, served = _cell_pool(c, shape, options, gsd)
+    live = live[first | ~served[cells]]
     tested = {k: v[live] for k, v in c.items()}
     failures = rule_failures(tested, options, gsd)
     strict = _passing(failures, len(live))
@@ -415,11 +469,20 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     frame_gsd_m, options = options.sized_for(gsd_m), options.for_frames(gsd_m)
     # the whole ortho as one tile: the tiled builder runs these same steps per tile
     found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options, valid)
-    scores, dropped = candidate_scores(gray, (0, 0), found["col"], found["row"], gsd_m, options,
-                                       colour)
-    found.update(scores)
     found.update(candidate_terrain(found["col"], found["row"], ortho.transform, ortho.crs, gsd,
                                    dem, height, options, ground_gsd_m=gsd_m))
+    found.update(unscored(len(found["col"]), options))
+    scored, dropped = np.zeros(len(found["col"]), bool), {}
+    for _ in range(2):  # the cells' strongest, then deeper where they all failed
+        todo = to_score(found, scored, shape, options, gsd_m)
+        if not todo.any():
+            break
+        scores, more = candidate_scores(gray, (0, 0), found["col"][todo], found["row"][todo],
+                                        gsd_m, options, colour)
+        for k, v in scores.items():
+            found[k][todo] = v
+        scored |= todo
+        dropped = add_counts(dropped, more)
     check_dem_covers(found, dem, ortho.path)
     if dem is not None:
         warn_coarse_dem(dem.path, dem.transform, dem.crs, dem.data.shape, gsd_m, options)

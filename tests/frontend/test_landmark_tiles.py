@@ -84,6 +84,26 @@ def test_tiled_selection_equals_the_whole_ortho(files, whole, tile_px):
     assert not (root / f"tiled_{tile_px}.gpkg.tiles").exists()  # work files removed
 
 
+def test_the_deeper_round_for_cells_left_empty_is_the_same_tiled_as_whole(files):
+    # 2 candidates per cell, then 12 where both have look-alikes (a strict 0.4): a
+    # second round in many cells, scored by the tiles that hold its candidates once
+    # every tile's are known
+    root, ortho, dem = files
+    shallow = LandmarkOptions(**{**OPTIONS.__dict__, "count": 300, "candidates_per_cell": 2,
+                                 "deeper_per_cell": 12, "max_ambiguity": 0.4})
+    only = LandmarkOptions(**{**shallow.__dict__, "deeper_per_cell": 2})
+    a = select_landmarks(read_raster(ortho), read_raster(dem), options=shallow)
+    b = select_landmarks(read_raster(ortho), read_raster(dem), options=only)
+    assert len(a) > len(b)                                  # cells the first round left empty
+    assert a.meta["candidates"]["tested"] > b.meta["candidates"]["tested"]
+    path, _ = build_landmarks(ortho, root / "deeper.gpkg", dem=dem,
+                              options=LandmarkOptions(**{**shallow.__dict__, "tile_px": 128}),
+                              progress=False)
+    tiled = LandmarkDatabase.load(path)
+    _same(tiled, a)
+    assert tiled.meta["candidates"] == a.meta["candidates"]
+
+
 def test_tiled_run_resumes_from_tile_files(files, whole, monkeypatch):
     root, ortho, dem = files
     opt = LandmarkOptions(**{**OPTIONS.__dict__, "tile_px": 256})
