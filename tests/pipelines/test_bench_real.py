@@ -53,13 +53,12 @@ def test_ngi_frames_against_quickbird_of_another_decade_and_sensor():
         r = pair["rows"]["auto (default)"][0]
         # RPC bias from the GCPs as SOURCE.md states: about (3, 2) px, 0.1 px after
         assert "'gcp_rms_after_px': 0.09" in pair["note"]
-        if r["visible"] >= 20:
-            assert r["ok"] and r["correct"] >= 15
-            assert r["centre_err_m"] < 3 * r["std_centre_m"]
-            assert np.isfinite(r["rot_err_deg"]) and r["rot_err_deg"] < 0.5
-            solved += 1
-    # 0253: 14 visible; the planarity rule leaves few landmarks on its mountains (docs/frontend.md)
-    assert solved == 3
+        # 0253: 22 visible, its mountains fail the planarity rule; located from 13
+        assert r["ok"] and r["correct"] >= (15 if r["visible"] >= 30 else 10), (name, r)
+        assert r["centre_err_m"] < 3 * r["std_centre_m"]
+        assert np.isfinite(r["rot_err_deg"]) and r["rot_err_deg"] < 0.5
+        solved += 1
+    assert solved == 4
 
 
 @pytest.mark.slow
