@@ -74,7 +74,8 @@ class LandmarkOptions:
         A spread cell none of whose ``candidates_per_cell`` strongest passes
         the tests has its strongest ``deeper_per_cell`` tested (a soft ortho,
         whose small patches mostly have look-alikes; the cost is only where a
-        cell is empty). Equal to ``candidates_per_cell``: no second round.
+        cell is empty). At most ``candidates_per_cell``: no second round
+        (:attr:`depth`).
     tile_px : int
         Side of the tiles the ortho is read and processed in (rounded up to
         the ortho's own blocks); memory is bounded by this, not the ortho.
@@ -122,8 +123,6 @@ class LandmarkOptions:
                      "tile_px"):
             if int(getattr(self, name)) < 1:
                 raise InputError(f"`{name}` must be a positive integer")
-        if int(self.deeper_per_cell) < int(self.candidates_per_cell):
-            raise InputError("`deeper_per_cell` must be at least `candidates_per_cell`")
         if self.chip_px % 2 == 0:
             # an even chip centred on a pixel centre would be off by half a pixel
             raise InputError("`chip_px` must be odd")
@@ -174,6 +173,12 @@ class LandmarkOptions:
                        min_distance_px=max(1, int(round(self.min_distance_px * r))),
                        frame_gsd_m=None)
 
+
+    @property
+    def depth(self) -> int:
+        """Candidates per spread cell the second round reaches: ``deeper_per_cell``,
+        at least ``candidates_per_cell``."""
+        return max(int(self.candidates_per_cell), int(self.deeper_per_cell))
 
     def sized_for(self, ortho_gsd_m: float) -> float | None:
         """The frames' pixel (m) :meth:`for_frames` sizes for: ``frame_gsd_m`` within 1/4

@@ -427,6 +427,7 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
             blurs.append(float(z["_blur"]))
             dropped = sel.add_counts(dropped, json.loads(str(z["_dropped"])))
     found = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    terrain.check_dem_covers(found, dem, src.path)  # before the deeper round's work
     # the deeper round: the cells whose strongest candidates all failed, tile by tile
     todo = sel.to_score(found, found.pop("scored"), src.shape, options, src.gsd_m)
     tile_of = np.repeat(np.arange(len(tiles)), [len(p["col"]) for p in parts])
@@ -444,7 +445,6 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
                 if not k.startswith("_") and k != "index":
                     found[k][z["index"]] = z[k]
             dropped = sel.add_counts(dropped, json.loads(str(z["_dropped"])))
-    terrain.check_dem_covers(found, dem, src.path)
     if dem is not None:
         terrain.warn_coarse_dem(dem, dem_info.transform, dem_info.crs, dem_info.shape,
                                 src.gsd_m, options)

@@ -171,7 +171,7 @@ def detect_window(window: np.ndarray, origin: tuple[int, int], owned: tuple[int,
     keep = _top_per_group((rows // d).astype(np.int64) * (W // d + 1) + cols // d, texture, index, 1)
     rows, cols, texture, index = rows[keep], cols[keep], texture[keep], index[keep]
     keep = _top_per_group(_spread_cells(cols, rows, shape, options.count), texture, index,
-                          options.deeper_per_cell)
+                          options.depth)
     return {"col": cols[keep].astype(np.int64), "row": rows[keep].astype(np.int64),
             "texture": texture[keep]}
 
@@ -265,7 +265,7 @@ def _cell_pool(c: dict[str, np.ndarray], shape: tuple[int, int], options: Landma
     live = np.flatnonzero(c["texture"] > options.quality * c["texture"].max())
     cells = _spread_cells(c["col"][live], c["row"][live], shape, options.count)
     rank = _rank_per_group(cells, c["texture"][live], index[live])
-    pool = rank < options.deeper_per_cell
+    pool = rank < options.depth
     live, cells, first = live[pool], cells[pool], rank[pool] < options.candidates_per_cell
     ok = _passing(rule_failures({k: v[live[first]] for k, v in c.items()}, options, gsd),
                   int(first.sum()))
@@ -471,6 +471,7 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     found = detect_window(gray, (0, 0), (0, shape[0], 0, shape[1]), shape, options, valid)
     found.update(candidate_terrain(found["col"], found["row"], ortho.transform, ortho.crs, gsd,
                                    dem, height, options, ground_gsd_m=gsd_m))
+    check_dem_covers(found, dem, ortho.path)  # before any candidate is scored
     found.update(unscored(len(found["col"]), options))
     scored, dropped = np.zeros(len(found["col"]), bool), {}
     for _ in range(2):  # the cells' strongest, then deeper where they all failed
@@ -483,7 +484,6 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
             found[k][todo] = v
         scored |= todo
         dropped = add_counts(dropped, more)
-    check_dem_covers(found, dem, ortho.path)
     if dem is not None:
         warn_coarse_dem(dem.path, dem.transform, dem.crs, dem.data.shape, gsd_m, options)
     counts: dict = {}

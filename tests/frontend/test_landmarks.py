@@ -261,3 +261,10 @@ def test_the_selection_steps_refuse_options_not_yet_sized_for_their_frames(scene
         detect_window(gray, (0, 0), (0, 64, 0, 64), gray.shape, unsized, None)
     with pytest.raises(InputError, match="for_frames"):
         choose_landmarks({"col": np.zeros(0, int)}, (64, 64), unsized, 0.5)
+
+
+def test_the_deeper_round_reaches_at_least_the_first_rounds_depth():
+    assert LandmarkOptions().depth == 96
+    # raising the first round alone is honoured, with no second round
+    assert LandmarkOptions(candidates_per_cell=128).depth == 128
+    assert LandmarkOptions(candidates_per_cell=24, deeper_per_cell=24).depth == 24
