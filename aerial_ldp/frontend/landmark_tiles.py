@@ -47,112 +47,15 @@ from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend import landmarks as sel
 from aerial_ldp.frontend import terrain
 from aerial_ldp.frontend.database import LandmarkDatabase
-from aerial_ldp.frontend.grey_levels import stretch_of, to_gray_u8
 from aerial_ldp.frontend.resolution import blur_sigma_px
-from aerial_ldp.geo.crs import ground_pixel_m, require_metre_heights
+from aerial_ldp.geo.crs import require_metre_heights
 from aerial_ldp.geo.dem import check_dem_nodata
-from aerial_ldp.io.raster import (Raster, data_pixels, read_info, read_window, read_window_mask,
-                               to_gray)
+from aerial_ldp.io.raster import Raster, read_info, read_window, read_window_mask
 from aerial_ldp.io.atomic import atomic_path, remove_leftovers, write_json
+from aerial_ldp.frontend.ortho_source import OrthoSource
 
 __all__ = ["OrthoSource", "Tile", "plan_tiles", "build_landmarks", "serial_map"]
 
-_SAMPLE_PX = 1024  # side of the decimated read that fixes a non-uint8 ortho's grey stretch
-
-
-@dataclass(frozen=True)
-class OrthoSource:
-    """An ortho on disk, read by windows (picklable: the file is opened per read).
-
-    Attributes
-    ----------
-    path : str
-    shape : (H, W)
-    transform : affine.Affine
-    crs_wkt : str
-    block : (rows, cols)
-        The file's block (tile or strip) shape.
-    bands : int
-        Bands read: 3 (RGB -> grey) or 1.
-    stretch : (lo, hi) or None
-        Grey stretch of a non-uint8 ortho (from a decimated read), None for uint8.
-    nodata : float or None
-    masked : bool
-        The file has an alpha band or a mask band (:attr:`RasterInfo.masked`),
-        honoured with the nodata value.
-    """
-
-    path: str
-    shape: tuple[int, int]
-    transform: Affine
-    crs_wkt: str
-    block: tuple[int, int]
-    bands: int
-    stretch: tuple[float, float] | None
-    nodata: float | None = None
-    masked: bool = False
-
-    @classmethod
-    def open(cls, path) -> "OrthoSource":
-        """Read the ortho's header (and a decimated sample for the stretch).
-
-        Raises
-        ------
-        DataFileError
-            Missing or unreadable file.
-        InputError
-            An ortho without a CRS.
-        """
-        info = read_info(path, what="ortho")
-        bands = 3 if info.count >= 3 else 1
-        stretch = None
-        if info.dtype != "uint8":  # uint8 grey levels are used as they are
-            step = max(1, int(np.ceil(max(info.shape) / _SAMPLE_PX)))
-            out_shape = (-(-info.shape[0] // step), -(-info.shape[1] // step))
-            sample = read_window(info.path, (0, info.shape[0]), (0, info.shape[1]), bands=bands,
-                                 what="ortho", out_shape=out_shape)
-            # the stretch of the data, not of its nodata value (-9999, 65535) or NaN
-            valid = data_pixels(sample, info.nodata)
-            if info.masked:
-                mask = read_window_mask(info.path, (0, info.shape[0]), (0, info.shape[1]),
-                                        what="ortho", out_shape=out_shape)
-                valid = mask if valid is None else valid & mask
-            stretch = stretch_of(to_gray(sample), valid)
-        return cls(info.path, info.shape, info.transform, info.crs.to_wkt(), info.block, bands,
-                   stretch, info.nodata, info.masked)
-
-    @property
-    def gsd(self) -> float:
-        a, b, _, d, e, _ = tuple(self.transform)[:6]
-        return float(np.sqrt(abs(a * e - b * d)))
-
-    @property
-    def crs(self) -> CRS:
-        return CRS.from_wkt(self.crs_wkt)
-
-    @property
-    def gsd_m(self) -> float:
-        """Metres per pixel on the ground (:attr:`gsd` is in the CRS's units: degrees for a
-        lon/lat ortho, feet for a State Plane one); the rules in metres use this."""
-        return ground_pixel_m(self.transform, self.crs, self.shape)
-
-    def read(self, r0: int, r1: int, c0: int, c1: int, *, with_bands: bool = False):
-        """uint8 grey pixels of rows ``[r0, r1)`` and columns ``[c0, c1)``.
-
-        ``with_bands``: also the valid mask (False on nodata and where the
-        alpha or mask band says no data; None without either) and the RGB
-        (h, w, 3) (None for a grey ortho).
-        """
-        data = read_window(self.path, (r0, r1), (c0, c1), bands=self.bands, what="ortho")
-        grey = np.ascontiguousarray(to_gray_u8(to_gray(data), self.stretch))
-        if not with_bands:
-            return grey
-        valid = data_pixels(data, self.nodata)
-        if self.masked:
-            mask = read_window_mask(self.path, (r0, r1), (c0, c1), what="ortho")
-            valid = mask if valid is None else valid & mask
-        colour = np.moveaxis(data, 0, -1) if self.bands == 3 else None
-        return grey, valid, colour
 
 
 @dataclass(frozen=True)
@@ -225,15 +128,45 @@ def _dem_window(path: str, x: np.ndarray, y: np.ndarray, crs: CRS, pad_m: float,
                   info.nodata if info.nodata is not None else nodata, mask)
 
 
+def tile_file(job: TileJob, kind: str) -> Path:
+    """The work file of one tile's ``kind`` pass (``detect``, ``deeper``, ``chips``)."""
+    return Path(job.work_dir) / f"{kind}_{job.tile.name}.npz"
+
+
+def _run_pass(fn: Callable, jobs: list, kind: str, desc: str, progress: bool,
+              map_tiles: Callable) -> None:
+    """``fn`` over the ``jobs`` (each a TileJob or a tuple led by one) whose ``kind`` file
+    is not written yet, a progress bar over all of them (a resumed run skips the rest)."""
+    from tqdm import tqdm
+
+    job_of = lambda j: j if isinstance(j, TileJob) else j[0]  # noqa: E731
+    pending = [j for j in jobs if not tile_file(job_of(j), kind).exists()]
+    with tqdm(total=len(jobs), initial=len(jobs) - len(pending), unit="tile", desc=desc,
+              disable=not progress or not jobs, dynamic_ncols=True) as bar:
+        for _ in map_tiles(fn, pending):
+            bar.update(1)
+
+
+def _jobs_by_tile(jobs: list, tile_of: np.ndarray, index: np.ndarray, cols: np.ndarray,
+                  rows: np.ndarray) -> list:
+    """One ``(job, index, cols, rows)`` per tile holding some of the points ``index``
+    (``tile_of``: their tiles), for :func:`score_tile` and :func:`chip_tile`."""
+    out = []
+    for k in np.unique(tile_of):
+        idx = index[tile_of == k]
+        out.append((jobs[k], idx, cols[idx], rows[idx]))
+    return out
+
+
 def detect_tile(job: TileJob) -> str:
     """Detect, score and place one tile's candidates; writes ``detect_<tile>.npz``.
 
     Returns the file name (relative to the work directory).
     """
     src, tile, opt = job.source, job.tile, job.options
-    name = f"detect_{tile.name}.npz"
-    target = Path(job.work_dir) / name
-    if target.exists():
+    target = tile_file(job, "detect")
+    name = target.name
+    if target.exists():  # a resumed run: this tile's pass is done
         return name
     shape = src.shape
     owned = _owned(tile, sel.nms_cell_px(opt), shape)
@@ -291,9 +224,9 @@ def _halo_window(src: OrthoSource, owned: tuple[int, int, int, int],
 def score_tile(job: TileJob, index: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> str:
     """The deeper round's scores of one tile's candidates; writes ``deeper_<tile>.npz``."""
     src, tile, opt = job.source, job.tile, job.options
-    name = f"deeper_{tile.name}.npz"
-    target = Path(job.work_dir) / name
-    if target.exists():
+    target = tile_file(job, "deeper")
+    name = target.name
+    if target.exists():  # a resumed run: this tile's pass is done
         return name
     r0, r1, c0, c1 = _halo_window(src, _owned(tile, sel.nms_cell_px(opt), src.shape), opt)
     window, _, colour = src.read(r0, r1, c0, c1, with_bands=True)
@@ -306,9 +239,9 @@ def score_tile(job: TileJob, index: np.ndarray, cols: np.ndarray, rows: np.ndarr
 def chip_tile(job: TileJob, index: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> str:
     """Cut the chips of the landmarks in one tile; writes ``chips_<tile>.npz``."""
     src, tile, opt = job.source, job.tile, job.options
-    name = f"chips_{tile.name}.npz"
-    target = Path(job.work_dir) / name
-    if target.exists():
+    target = tile_file(job, "chips")
+    name = target.name
+    if target.exists():  # a resumed run: this tile's pass is done
         return name
     half = opt.chip_px // 2
     r0, r1 = int(rows.min()) - half, int(rows.max()) + half + 1
@@ -394,7 +327,6 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         Unreadable ortho or DEM, an ortho without a CRS, a DEM covering none
         of the ortho, neither DEM nor height.
     """
-    from tqdm import tqdm
 
     options = options or sel.LandmarkOptions()
     if dem is None and height is None:
@@ -414,15 +346,10 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
     tiles = plan_tiles(src.shape, src.block, options.tile_px)
     jobs = [TileJob(src, t, None if dem is None else os.fspath(dem), height, options, str(work),
                     dem_nodata) for t in tiles]
-    done = sum((work / f"detect_{t.name}.npz").exists() for t in tiles)
-    with tqdm(total=len(jobs), initial=done, unit="tile", desc="landmarks: detecting",
-              disable=not progress, dynamic_ncols=True) as bar:
-        todo = [j for j in jobs if not (work / f"detect_{j.tile.name}.npz").exists()]
-        for _ in map_tiles(detect_tile, todo):
-            bar.update(1)
+    _run_pass(detect_tile, jobs, "detect", "landmarks: detecting", progress, map_tiles)
     parts, blurs, dropped = [], [], {}
-    for t in tiles:
-        with np.load(work / f"detect_{t.name}.npz") as z:
+    for j in jobs:
+        with np.load(tile_file(j, "detect")) as z:
             parts.append({k: z[k] for k in z.files if not k.startswith("_")})
             blurs.append(float(z["_blur"]))
             dropped = sel.add_counts(dropped, json.loads(str(z["_dropped"])))
@@ -431,16 +358,12 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
     # the deeper round: the cells whose strongest candidates all failed, tile by tile
     todo = sel.to_score(found, found.pop("scored"), src.shape, options, src.gsd_m)
     tile_of = np.repeat(np.arange(len(tiles)), [len(p["col"]) for p in parts])
-    deep_jobs = [(jobs[k], np.flatnonzero(todo & (tile_of == k))) for k in np.unique(tile_of[todo])]
-    deep_jobs = [(j, idx, found["col"][idx], found["row"][idx]) for j, idx in deep_jobs]
-    done = sum((work / f"deeper_{j[0].tile.name}.npz").exists() for j in deep_jobs)
-    with tqdm(total=len(deep_jobs), initial=done, unit="tile", desc="landmarks: deeper cells",
-              disable=not progress or not deep_jobs, dynamic_ncols=True) as bar:
-        pending = [j for j in deep_jobs if not (work / f"deeper_{j[0].tile.name}.npz").exists()]
-        for _ in map_tiles(_score_tile_args, pending):
-            bar.update(1)
+    deep = np.flatnonzero(todo)
+    deep_jobs = _jobs_by_tile(jobs, tile_of[deep], deep, found["col"], found["row"])
+    _run_pass(_score_tile_args, deep_jobs, "deeper", "landmarks: deeper cells", progress,
+              map_tiles)
     for j in deep_jobs:
-        with np.load(work / f"deeper_{j[0].tile.name}.npz") as z:
+        with np.load(tile_file(j[0], "deeper")) as z:
             for k in z.files:
                 if not k.startswith("_") and k != "index":
                     found[k][z["index"]] = z[k]
@@ -453,21 +376,14 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
     chosen = {k: v[pick] for k, v in found.items()}
     n = len(pick)
     # chips, tile by tile: the landmarks of each tile in one window read
-    tile_of = _tile_index(chosen["row"], chosen["col"], tiles)
-    chip_jobs = []
-    for k in np.unique(tile_of):
-        idx = np.flatnonzero(tile_of == k)
-        chip_jobs.append((jobs[k], idx, chosen["col"][idx], chosen["row"][idx]))
-    done = sum((work / f"chips_{j[0].tile.name}.npz").exists() for j in chip_jobs)
-    with tqdm(total=len(chip_jobs), initial=done, unit="tile", desc="landmarks: cutting chips",
-              disable=not progress, dynamic_ncols=True) as bar:
-        todo = [j for j in chip_jobs if not (work / f"chips_{j[0].tile.name}.npz").exists()]
-        for _ in map_tiles(_chip_tile_args, todo):
-            bar.update(1)
+    chip_jobs = _jobs_by_tile(jobs, _tile_index(chosen["row"], chosen["col"], tiles),
+                              np.arange(n), chosen["col"], chosen["row"])
+    _run_pass(_chip_tile_args, chip_jobs, "chips", "landmarks: cutting chips", progress,
+              map_tiles)
     chips = np.lib.format.open_memmap(work / "chips.npy", mode="w+", dtype=np.uint8,
                                       shape=(n, options.chip_px, options.chip_px))
     for j in chip_jobs:
-        with np.load(work / f"chips_{j[0].tile.name}.npz") as z:
+        with np.load(tile_file(j[0], "chips")) as z:
             chips[z["index"]] = z["chips"]
     chips.flush()
     db = LandmarkDatabase(

@@ -109,12 +109,10 @@ class LDResult:
         its covariance is honest (never scaled below a priori) but few
         checks guard it against a wrong consensus.
     variance_factor : float
-        ``sigma0^2`` of the matches in the final fit (their image residuals
-        at the image-only pose, on ``2n - 6`` dof; the prior's
-        pseudo-observations are not counted: the factor scales the matches'
-        sigmas, never the prior's). With ``covariance_source``
-        ``"self_calibration"``, the camera adjustment's own (image and prior
-        rows, applied only above 1).
+        ``sigma0^2`` of the matches (image residuals at the image-only pose,
+        ``2n - 6`` dof, no prior rows: it scales the matches' sigmas, never
+        the prior's); under ``"self_calibration"`` the camera adjustment's own
+        (image and prior rows, applied only above 1).
     covariance_source : str
         What scaled ``covariance``: ``"apriori"`` (the expected errors taken
         as they are), ``"aposteriori"`` (always ``sigma0^2``: ``sigma`` not
