@@ -111,8 +111,9 @@ class LDResult:
     variance_factor : float
         ``sigma0^2`` of the matches (image residuals at the image-only pose,
         ``2n - 6`` dof, no prior rows: it scales the matches' sigmas, never
-        the prior's); under ``"self_calibration"`` the camera adjustment's own
-        (image and prior rows, applied only above 1).
+        the prior's); under ``"self_calibration"`` the camera adjustment's
+        (the image rows over their share of its redundancy, applied only
+        above 1, to the matches' sigmas).
     covariance_source : str
         What scaled ``covariance``: ``"apriori"`` (the expected errors taken
         as they are), ``"aposteriori"`` (always ``sigma0^2``: ``sigma`` not

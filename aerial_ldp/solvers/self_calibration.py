@@ -48,8 +48,9 @@ class SelfCalibration:
     covariance : (6, 6) array
         Of the pose, centre X, Y, Z then the rotation vector of a left
         perturbation (the order of :mod:`aerial_ldp.solvers.resection`),
-        marginal over the interior orientation, scaled by ``sigma0^2`` when
-        that is above 1.
+        marginal over the interior orientation; when the image observations'
+        own variance factor ``sigma0^2`` is above 1, from the adjustment with
+        their sigmas widened by ``sigma0`` (the priors' as given).
     correction : dict
         ``focal_rel``, ``principal_point_px`` (2,), ``k1``, ``k2``, ``tangential``
         (2,: p1, p2): the adjusted
@@ -57,7 +58,10 @@ class SelfCalibration:
     correction_std : dict
         ... and their standard deviations.
     sigma0 : float
-        Root of the variance factor of the image observations.
+        Root of the variance factor of the image observations: their
+        weighted residuals' sum of squares over their share of the
+        redundancy (the prior's rows excluded), at the adjustment with the
+        sigmas as given.
     """
 
     pose: Pose
@@ -72,6 +76,19 @@ class SelfCalibration:
         return {"correction": {k: r(v, 6) for k, v in self.correction.items()},
                 "std": {k: r(v, 6) for k, v in self.correction_std.items()},
                 "sigma0": round(float(self.sigma0), 4), "camera": self.camera.as_dict()}
+
+
+def _image_variance_factor(image_rows: np.ndarray, J: np.ndarray, n_img: int) -> float:
+    """The image observations' own variance factor: their weighted residuals' sum of
+    squares over their share of the redundancy, ``sum(1 - h_ii)`` over the image rows of
+    the hat matrix ``J (J^T J)^+ J^T`` (the prior's rows carry the rest, and say nothing
+    of how precise the matches are). NaN without redundancy in the image rows."""
+    U, sv, _ = np.linalg.svd(J, full_matrices=False)
+    U = U[:, sv > sv[0] * 1e-10]  # the hat matrix is U U^T over J's range
+    redundancy = float(n_img - np.sum(U[:n_img] ** 2))
+    if not redundancy > 1e-9:
+        return float("nan")
+    return float(np.sum(image_rows ** 2) / redundancy)
 
 
 def _named(q: np.ndarray) -> dict:
@@ -131,11 +148,11 @@ def resection_with_intrinsics(points_world, pixels, sigma, camera: Camera, pose:
         R = Rotation.from_rotvec(p[3:6]).as_matrix() @ R0
         return p[:3] + C0, R, q
 
-    def residuals(p):
+    def residuals(p, scale=1.0):
         C, R, q = unpack(p)
         cam = perturbed(camera, q)
         proj = cam.project(X, Pose.from_trusted(R, -R @ C))
-        r = ((proj - uv) / s[:, None]).ravel()
+        r = ((proj - uv) / (s[:, None] * scale)).ravel()
         rows = [np.nan_to_num(r, nan=1e6), q[free] / sig_q[free]]
         if pose_rows is not None:
             rows.append(np.asarray(pose_rows(R, C), dtype=float))
@@ -147,12 +164,16 @@ def resection_with_intrinsics(points_world, pixels, sigma, camera: Camera, pose:
     # not the offset from the start's
     C0, R0, _ = unpack(fit.x)
     fit = least_squares(residuals, np.r_[np.zeros(6), fit.x[6:]], x_scale="jac", method="lm")
-    C, R, q = unpack(fit.x)
-    J = fit.jac
     n_img = 2 * len(X)
-    dof = n_img - 6 - int(free.sum()) + (len(fit.fun) - n_img)  # prior rows count as observations
-    s0sq = float(np.sum(fit.fun ** 2) / dof) if dof > 0 else float("nan")
-    cov_all = np.linalg.pinv(J.T @ J) * (s0sq if s0sq > 1 else 1.0)
+    s0sq = _image_variance_factor(fit.fun[:n_img], fit.jac, n_img)
+    if s0sq > 1.0:
+        # matches less precise than they claim: their sigmas widen and the camera's and
+        # the pose's priors, as stated, weigh more (the priors' sigmas are never scaled)
+        C0, R0, _ = unpack(fit.x)
+        fit = least_squares(residuals, np.r_[np.zeros(6), fit.x[6:]], x_scale="jac",
+                            method="lm", kwargs={"scale": np.sqrt(s0sq)})
+    C, R, q = unpack(fit.x)
+    cov_all = np.linalg.pinv(fit.jac.T @ fit.jac)
     # centre first, then the left-perturbation rotation vector, as in resection
     cov = cov_all[:6, :6]
     q_std = np.zeros(7)

@@ -103,3 +103,41 @@ def test_held_exact_it_is_the_space_resection_in_the_same_parameters():
     np.testing.assert_allclose(a.pose.center, b.pose.center, atol=1e-5)
     np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-4,
                                atol=1e-6 * np.abs(b.covariance).max())
+
+
+def _with_pose_prior(k, n=8):
+    """A problem whose matches claim 0.5 px but are 1 px off, and a pose prior as stated."""
+    from scipy.spatial.transform import Rotation
+
+    X, uv, sigma, pose = _problem(k, n=n)
+    rng = np.random.default_rng(100 + k)
+    uv = uv + rng.normal(0, 0.5 * np.sqrt(3), uv.shape)
+    c_prior = pose.center + rng.normal(0, 0.3, 3)
+    r_prior = Rotation.from_rotvec(rng.normal(0, np.radians(0.2), 3)).as_matrix() @ pose.R
+
+    def rows(R, C):
+        return np.r_[(C - c_prior) / 0.3,
+                     Rotation.from_matrix(R @ r_prior.T).as_rotvec() / np.radians(0.2)]
+    return X, uv, sigma, pose, rows
+
+
+def test_the_variance_factor_is_the_matches_own_and_never_scales_the_priors():
+    # matches at 1 px that claim 0.5: their variance factor is 4, whatever the camera's and
+    # the pose's prior rows (which the old count took as observations: 2.7 on average)
+    s0sq = [resection_with_intrinsics(*_with_pose_prior(k)[:3], TRUE, _with_pose_prior(k)[3],
+                                      IntrinsicsPrior(0.01, 5.0),
+                                      pose_rows=_with_pose_prior(k)[4]).sigma0 ** 2
+            for k in range(40)]
+    assert 3.3 < np.mean(s0sq) < 4.7
+    # the covariance is that of the matches' sigmas widened by sigma0, the priors as given
+    X, uv, sigma, pose, rows = _with_pose_prior(0)
+    fit = resection_with_intrinsics(X, uv, sigma, TRUE, pose, IntrinsicsPrior(0.01, 5.0),
+                                    pose_rows=rows)
+    assert fit.sigma0 > 1
+    widened = resection_with_intrinsics(X, uv, sigma * fit.sigma0, TRUE, pose,
+                                        IntrinsicsPrior(0.01, 5.0), pose_rows=rows)
+    # (the widened matches' own factor is about 1, not exactly: the priors now weigh more)
+    assert 0.9 < widened.sigma0 < 1.1
+    np.testing.assert_allclose(fit.covariance, widened.covariance, rtol=0.05,
+                               atol=1e-4 * np.abs(widened.covariance).max())
+    np.testing.assert_allclose(fit.pose.center, widened.pose.center, atol=0.01)
