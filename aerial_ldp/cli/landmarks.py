@@ -36,6 +36,11 @@ def landmarks():
               help="Terrain height (m) when there is no DEM.")
 @click.option("--dem-nodata", type=float, default=None,
               help="DEM value meaning 'no height', for a DEM file that tags none.")
+@click.option("--ortho-nodata", "ortho_nodata", metavar="VALUE|none", default=None,
+              help="The ortho's value meaning no data (every band at it) in place of the "
+                   "file's, e.g. 0 for a mosaic's black collar; 'none': every pixel is data. "
+                   "An ortho that tags none and has no mask is refused when a collar of 0 or "
+                   "255 surrounds its data.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="Database path: OUT.gpkg + OUT.chips.npy (default, and for a .gpkg name), "
                    "or OUT.geojson + OUT.chips.npz for a .geojson name.")
@@ -86,7 +91,7 @@ def landmarks():
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="tqdm progress bars over the tiles (off with --json).")
 @json_opt
-def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_distance_px,
+def build(ortho, dem, height, dem_nodata, ortho_nodata, out, count, chip_px, feature_px, min_distance_px,
           frame_gsd_m, max_relief_m,
           relief_fill, ortho_sigma_m, dem_sigma_m, search_radius_m, max_ambiguity, permanent, stable_against,
           tile_px, workers, scheduler, progress, as_json):
@@ -110,6 +115,14 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
         # click's FloatRange lets nan and inf through
         raise click.BadParameter("must be a positive finite number of metres",
                                  param_hint="--frame-gsd-m")
+    if ortho_nodata is not None and ortho_nodata.strip().lower() == "none":
+        ortho_nodata = "none"
+    elif ortho_nodata is not None:
+        try:
+            ortho_nodata = float(ortho_nodata)
+        except ValueError:
+            raise click.BadParameter(f"must be a number or 'none', got {ortho_nodata!r}",
+                                     param_hint="--ortho-nodata") from None
     if scheduler and workers not in (None, 1):
         raise click.UsageError("give either --workers N or --scheduler ADDRESS, not both")
     path = Path(out)
@@ -127,7 +140,8 @@ def build(ortho, dem, height, dem_nodata, out, count, chip_px, feature_px, min_d
                                   ortho_sigma_m=ortho_sigma_m, dem_sigma_m=dem_sigma_m)
         with _tile_map(workers or 1, scheduler) as map_tiles:
             written, n = build_landmarks(ortho, path, dem=dem, height=height,
-                                         dem_nodata=dem_nodata, options=options,
+                                         dem_nodata=dem_nodata, ortho_nodata=ortho_nodata,
+                                         options=options,
                                          map_tiles=map_tiles, progress=progress and not as_json)
         stable = None
         if stable_against:

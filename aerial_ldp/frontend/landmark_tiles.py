@@ -288,6 +288,7 @@ def _work_dir(out: Path, fingerprint: dict) -> Path:
 
 def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
                     dem_nodata: float | None = None,
+                    ortho_nodata: float | str | None = None,
                     options: sel.LandmarkOptions | None = None,
                     map_tiles: Callable[[Callable, list], Iterable] | None = None,
                     progress: bool = True) -> tuple[Path, int]:
@@ -307,6 +308,11 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         The DEM value meaning "no height", for a DEM file that tags none (a
         file that tags none and holds -9999, -32768, -32767 or float32's
         lowest is refused without it: those would be taken for heights).
+    ortho_nodata : float, "none" or None
+        The ortho's value meaning no data in place of the file's; "none": every
+        pixel is data by its value. None: the file's, and an untagged file
+        whose data a collar of 0 or 255 surrounds is refused
+        (:meth:`OrthoSource.open`).
     options : LandmarkOptions
         With ``frame_gsd_m``, its sizes are scaled for those frames first
         (:meth:`LandmarkOptions.for_frames`).
@@ -324,8 +330,8 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
     Raises
     ------
     DataFileError, InputError
-        Unreadable ortho or DEM, an ortho without a CRS, a DEM covering none
-        of the ortho, neither DEM nor height.
+        Unreadable ortho or DEM, an ortho without a CRS, an untagged collar, a
+        DEM covering none of the ortho, neither DEM nor height.
     """
 
     options = options or sel.LandmarkOptions()
@@ -338,11 +344,12 @@ def build_landmarks(ortho, out, *, dem=None, height: float | None = None,
         check_dem_nodata(dem, dem_nodata, info=dem_info)
         require_metre_heights(dem_info.crs, f"DEM `{dem}`")
     map_tiles = map_tiles or serial_map
-    src = OrthoSource.open(ortho)
+    src = OrthoSource.open(ortho, nodata=ortho_nodata)
     frame_gsd_m, options = options.sized_for(src.gsd_m), options.for_frames(src.gsd_m)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    work = _work_dir(out, {**_fingerprint(src, dem, height, options), "dem_nodata": dem_nodata})
+    work = _work_dir(out, {**_fingerprint(src, dem, height, options), "dem_nodata": dem_nodata,
+                           "ortho_nodata": None if src.nodata is None else repr(src.nodata)})
     tiles = plan_tiles(src.shape, src.block, options.tile_px)
     jobs = [TileJob(src, t, None if dem is None else os.fspath(dem), height, options, str(work),
                     dem_nodata) for t in tiles]

@@ -8,20 +8,59 @@ Fischler & Bolles (1981), Sec. IV.E (landmarks from reference imagery).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 from affine import Affine
 from pyproj import CRS
 
 from aerial_ldp.frontend.grey_levels import stretch_of, to_gray_u8
+from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.geo.crs import ground_pixel_m
 from aerial_ldp.io.raster import (data_pixels, read_info, read_window, read_window_mask,
                                to_gray)
 
-__all__ = ["OrthoSource"]
+__all__ = ["OrthoSource", "untagged_collar"]
 
 _SAMPLE_PX = 1024  # side of the decimated read that fixes a non-uint8 ortho's grey stretch
+# an ortho that tags no nodata is refused when more of it than this is one extreme value
+# (0, or the type's largest) in regions that touch its edge: a mosaic's collar, whose edge
+# would be the strongest "corner" of every chip on it
+_COLLAR_FRACTION = 0.01
+
+
+def untagged_collar(sample: np.ndarray) -> tuple[float, float] | None:
+    """``(value, fraction)`` of the collar a decimated read of an ortho shows, or None.
+
+    The pixels whose every band holds 0 (or the integer type's largest value)
+    and that are 8-connected to the raster's edge, as a fraction of all; the
+    larger of the two if it is above 1 %. A shadow or a clipped roof at the
+    edge is rarely that large; a black or white collar around a mosaic's data
+    always is.
+
+    Parameters
+    ----------
+    sample : (C, h, w) or (h, w) array
+        The ortho's bands, decimated.
+    """
+    b = np.asarray(sample)
+    b = b[None] if b.ndim == 2 else b
+    values = [0.0]
+    if np.issubdtype(b.dtype, np.integer):
+        values.append(float(np.iinfo(b.dtype).max))
+    best = None
+    for v in values:
+        run = np.all(b == v, axis=0).astype(np.uint8)
+        if not run.any():
+            continue
+        n, labels = cv2.connectedComponents(run, connectivity=8)
+        edge = np.unique(np.r_[labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+        edge = edge[edge > 0]
+        fraction = float(np.isin(labels, edge).mean()) if len(edge) else 0.0
+        if fraction > _COLLAR_FRACTION and (best is None or fraction > best[1]):
+            best = (v, fraction)
+    return best
 
 
 @dataclass(frozen=True)
@@ -57,24 +96,49 @@ class OrthoSource:
     masked: bool = False
 
     @classmethod
-    def open(cls, path) -> "OrthoSource":
-        """Read the ortho's header (and a decimated sample for the stretch).
+    def open(cls, path, *, nodata: float | str | None = None) -> "OrthoSource":
+        """Read the ortho's header (and a decimated sample for the stretch and the collar).
+
+        Parameters
+        ----------
+        path : path
+        nodata : float, "none" or None
+            The value meaning no data (every band at it), in place of the
+            file's; ``"none"``: every pixel is data, whatever the file tags. None:
+            the file's, and a file that tags none and has no mask is refused
+            when a collar of 0 (or of the type's largest value) surrounds its
+            data (:func:`untagged_collar`).
 
         Raises
         ------
         DataFileError
-            Missing or unreadable file.
+            Missing or unreadable file; an untagged collar.
         InputError
-            An ortho without a CRS.
+            An ortho without a CRS; a ``nodata`` neither a number nor "none".
         """
         info = read_info(path, what="ortho")
+        if isinstance(nodata, str) and nodata != "none":
+            raise InputError(f"ortho nodata must be a number or 'none', got {nodata!r}")
         bands = 3 if info.count >= 3 else 1
+        step = max(1, int(np.ceil(max(info.shape) / _SAMPLE_PX)))
+        out_shape = (-(-info.shape[0] // step), -(-info.shape[1] // step))
+        check = nodata is None and info.nodata is None and not info.masked
+        if nodata is not None:
+            info = replace(info, nodata=None if nodata == "none" else float(nodata))
         stretch = None
-        if info.dtype != "uint8":  # uint8 grey levels are used as they are
-            step = max(1, int(np.ceil(max(info.shape) / _SAMPLE_PX)))
-            out_shape = (-(-info.shape[0] // step), -(-info.shape[1] // step))
+        if check or info.dtype != "uint8":
             sample = read_window(info.path, (0, info.shape[0]), (0, info.shape[1]), bands=bands,
                                  what="ortho", out_shape=out_shape)
+        if check:
+            collar = untagged_collar(sample)
+            if collar is not None:
+                value, fraction = collar
+                raise DataFileError(
+                    f"ortho `{info.path}` tags no nodata, but {100 * fraction:.1f} % of it is "
+                    f"{value:g} in regions that touch its edge (a collar of no data?), whose "
+                    f"edges would be taken for landmarks: give --ortho-nodata {value:g} (or tag "
+                    "the file), or --ortho-nodata none if they are image")
+        if info.dtype != "uint8":  # uint8 grey levels are used as they are
             # the stretch of the data, not of its nodata value (-9999, 65535) or NaN
             valid = data_pixels(sample, info.nodata)
             if info.masked:

@@ -24,6 +24,7 @@ from qgis.core import (
     QgsProcessingParameterFileDestination,
     QgsProcessingParameterNumber,
     QgsProcessingParameterRasterLayer,
+    QgsProcessingParameterString,
 )
 
 from . import layers, runner
@@ -132,6 +133,12 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
                          "ortho gets smaller, denser landmarks. Empty: the ortho's pixel."))
         add(_number("DEM_NODATA", "DEM nodata value", DOUBLE, optional=True, advanced=True,
                     help="The DEM value meaning 'no height', for a DEM file that tags none."))
+        add(_help("The ortho's value meaning no data (every band at it), e.g. 0 for a mosaic's "
+                  "black collar; 'none': every pixel is data. Empty: the file's; an ortho "
+                  "that tags none and has no mask is refused when a collar of 0 or 255 "
+                  "surrounds its data.",
+                  QgsProcessingParameterString("ORTHO_NODATA", "Ortho nodata value",
+                                               optional=True), advanced=True))
         add(_number("CHIP_PX", "Chip size (px)", INT, 129, minValue=3, advanced=True,
                     help="Chip side in ortho pixels (odd)."))
         add(_number("FEATURE_PX", "Feature patch (px)", INT, 41, minValue=3, advanced=True,
@@ -194,6 +201,9 @@ class LandmarksAlgorithm(AerialLdpAlgorithm):
         if parameters.get("DEM_NODATA") not in (None, ""):
             args += ["--dem-nodata",
                      repr(self.parameterAsDouble(parameters, "DEM_NODATA", context))]
+        ortho_nodata = self.parameterAsString(parameters, "ORTHO_NODATA", context).strip()
+        if ortho_nodata:
+            args += ["--ortho-nodata", ortho_nodata]
         if parameters.get("SEARCH_RADIUS_M") not in (None, ""):
             args += ["--search-radius-m",
                      repr(self.parameterAsDouble(parameters, "SEARCH_RADIUS_M", context))]

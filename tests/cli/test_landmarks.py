@@ -245,6 +245,31 @@ def test_landmarks_refuses_untagged_nodata_heights_and_takes_dem_nodata(tmp_path
     assert len(db) > 0 and db.xyz[:, 2].min() > -100
 
 
+def test_landmarks_refuses_an_untagged_white_collar_in_one_line_and_takes_ortho_nodata(tmp_path):
+    # an RGB mosaic inside a white (255) collar that no nodata tag marks
+    scene = make_scene(tmp_path, size=400)
+    with rasterio.open(scene.ortho_path) as src:
+        grey, profile = src.read(1), src.profile
+    rows, cols = np.mgrid[:400, :400]
+    rgb = np.where(rows + cols > 150, np.minimum(grey, 254), 255).astype(np.uint8)
+    ortho = tmp_path / "white_collar.tif"
+    with rasterio.open(ortho, "w", **{**profile, "count": 3, "photometric": "RGB",
+                                      "nodata": None}) as dst:
+        dst.write(np.stack([rgb] * 3))
+    args = ["landmarks", str(ortho), "--dem", str(scene.dem_path), "--count", "12"]
+    refused = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "a")])
+    assert refused.exit_code == 1 and "Traceback" not in refused.output
+    line, = [ln for ln in refused.output.splitlines() if ln.startswith("Error")]
+    assert f"`{ortho}` tags no nodata" in line and "--ortho-nodata 255" in line
+    done = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "b"), "--ortho-nodata",
+                                           "255", "--json"])
+    assert done.exit_code == 0, done.output
+    db = LandmarkDatabase.load(json.loads(done.output)["database"])
+    assert len(db) == 12 and not np.any(np.asarray(db.chips) == 255)
+    bad = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "c"), "--ortho-nodata", "x"])
+    assert bad.exit_code == 2 and "--ortho-nodata" in bad.output
+
+
 def test_landmarks_for_frames_finer_than_the_ortho_says_the_sizes_it_used(tmp_path):
     scene = make_scene(tmp_path, size=400, seed=2)
     args = ["landmarks", str(scene.ortho_path), "--dem", str(scene.dem_path), "--count", "400",

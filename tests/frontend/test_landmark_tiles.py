@@ -7,7 +7,7 @@ import pytest
 import rasterio
 from rasterio.transform import from_origin
 
-from aerial_ldp.errors import DataFileError
+from aerial_ldp.errors import DataFileError, InputError
 from aerial_ldp.frontend import LandmarkDatabase, LandmarkOptions, select_landmarks
 from aerial_ldp.frontend.landmark_tiles import build_landmarks, plan_tiles
 from aerial_ldp.io.raster import read_raster
@@ -216,10 +216,13 @@ def test_the_rules_in_metres_hold_in_feet_and_degrees(files, tmp_path):
     with rasterio.open(ortho) as src:
         t, w, h = calculate_default_transform(src.crs, "EPSG:4326", src.width, src.height,
                                               *src.bounds)
-        profile = {**src.profile, "crs": "EPSG:4326", "transform": t, "width": w, "height": h}
+        # the reprojected ortho's corners are no data: tagged, as gdalwarp -dstnodata does
+        # (untagged, its collar of 0 is refused: test_an_untagged_collar_is_refused_...)
+        profile = {**src.profile, "crs": "EPSG:4326", "transform": t, "width": w, "height": h,
+                   "nodata": 0}
         with rasterio.open(lonlat, "w", **profile) as dst:
             reproject(rasterio.band(src, 1), rasterio.band(dst, 1), dst_transform=t,
-                      dst_crs="EPSG:4326", resampling=Resampling.bilinear)
+                      dst_crs="EPSG:4326", resampling=Resampling.bilinear, dst_nodata=0)
     in_degrees, _ = build_landmarks(lonlat, tmp_path / "ll.gpkg", dem=dem, options=OPTIONS,
                                     progress=False)
     in_degrees = LandmarkDatabase.load(in_degrees, crs=CRS)
@@ -261,6 +264,36 @@ def test_an_alpha_or_mask_band_is_honoured_like_nodata(files, tmp_path, kind):
         cols, _ = inv * (db.xyz[:, 0], db.xyz[:, 1])
         # every chip wholly on data: its left edge right of the masked third
         assert len(db) > 20 and np.all(cols - OPTIONS.chip_px / 2 >= 300), np.sort(cols)[:5]
+
+
+def test_an_untagged_collar_is_refused_and_given_its_nodata_it_holds_no_landmark(files, tmp_path):
+    # a mosaic warped without -dstnodata: its data inside a black collar, no nodata tagged;
+    # taken as image, the collar's edge is the strongest "corner" of the chips on it
+    _, ortho, dem = files
+    with rasterio.open(ortho) as src:
+        grey, profile = src.read(1), src.profile
+    rows, cols = np.mgrid[:900, :900]
+    inside = (rows + cols > 300) & (cols - rows < 600)  # two corners cut off at 45 deg
+    path = tmp_path / "collar.tif"
+    with rasterio.open(path, "w", **{**profile, "nodata": None}) as dst:
+        dst.write(np.where(inside, np.maximum(grey, 1), 0).astype(np.uint8), 1)
+    with pytest.raises(DataFileError, match=r"collar\.tif.*tags no nodata.*is 0 in regions "
+                                            r"that touch its edge.*--ortho-nodata 0"):
+        build_landmarks(path, tmp_path / "refused.gpkg", dem=dem, options=OPTIONS,
+                        progress=False)
+    as_image = LandmarkDatabase.load(build_landmarks(
+        path, tmp_path / "image.gpkg", dem=dem, ortho_nodata="none", options=OPTIONS,
+        progress=False)[0])
+    given = LandmarkDatabase.load(build_landmarks(
+        path, tmp_path / "given.gpkg", dem=dem, ortho_nodata=0, options=OPTIONS,
+        progress=False)[0])
+    on_collar = [int(np.sum(np.any(np.asarray(db.chips) == 0, axis=(1, 2)))) for db in
+                 (as_image, given)]
+    assert on_collar[0] > 0 and on_collar[1] == 0, on_collar
+    assert len(given) > 20
+    with pytest.raises(InputError, match="a number or 'none'"):
+        build_landmarks(path, tmp_path / "bad.gpkg", dem=dem, ortho_nodata="zero",
+                        options=OPTIONS, progress=False)
 
 
 @pytest.mark.parametrize("dtype, nodata", [("float32", -9999.0), ("uint16", 65535.0),

@@ -44,8 +44,9 @@ def test_parameters_are_the_cli_options_in_upper_case_with_help(qgis):
     landmarks = qgis.run_json("help", "aerial_ldp:landmarks")["parameters"]
     assert {"ORTHO", "DEM", "OUT", "COUNT", "CHIP_PX", "FEATURE_PX", "MIN_DISTANCE_PX",
             "MAX_RELIEF_M", "SEARCH_RADIUS_M", "MAX_AMBIGUITY", "HEIGHT",
-            "DEM_NODATA", "ORTHO_SIGMA_M", "DEM_SIGMA_M", "RELIEF_FILL",
+            "DEM_NODATA", "ORTHO_NODATA", "ORTHO_SIGMA_M", "DEM_SIGMA_M", "RELIEF_FILL",
             "FRAME_GSD_M"} == set(landmarks)
+    assert landmarks["ORTHO_NODATA"]["optional"] and not landmarks["ORTHO_NODATA"]["default_value"]
     # empty: the sizes as stated, for frames of the ortho's pixel
     assert landmarks["FRAME_GSD_M"]["optional"] and landmarks["FRAME_GSD_M"]["default_value"] is None
     # empty: the library's default (3 ortho pixels), not a number the plugin made up
