@@ -25,6 +25,7 @@ from aerial_ldp.frontend.landmark_choice import (require_sized, spread_cells, to
                                                  choose_landmarks, rule_failures, to_score,
                                                  unscored)
 from aerial_ldp.frontend.landmark_options import LandmarkOptions, search_radius_of
+from aerial_ldp.frontend.ortho_source import refuse_untagged_collar
 from aerial_ldp.frontend.grey_levels import stretch_of, to_gray_u8
 from aerial_ldp.frontend.peaks import second_peak_ratio
 from aerial_ldp.frontend.resolution import blur_sigma_px
@@ -219,7 +220,8 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     InputError
         Ortho without a CRS, neither DEM nor height.
     DataFileError
-        A DEM that does not cover the ortho.
+        A DEM that does not cover the ortho; an ortho without nodata or mask
+        whose data a collar of 0 or 255 surrounds (give the Raster its ``nodata``).
 
     References
     ----------
@@ -235,6 +237,9 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     data = ortho.data
     step = max(1, int(np.ceil(max(data.shape) / 1024)))
     valid = ortho.valid()
+    if ortho.nodata is None and ortho.mask is None:
+        # as the tiled builder (OrthoSource.open): set the Raster's nodata to take it
+        refuse_untagged_collar(data[..., ::step, ::step], ortho.path)
     gray = to_gray_u8(data, stretch_of(data[::step, ::step],
                                        None if valid is None else valid[::step, ::step]))
     shape = gray.shape

@@ -21,7 +21,7 @@ from aerial_ldp.geo.crs import ground_pixel_m
 from aerial_ldp.io.raster import (data_pixels, read_info, read_window, read_window_mask,
                                to_gray)
 
-__all__ = ["OrthoSource", "untagged_collar"]
+__all__ = ["OrthoSource", "refuse_untagged_collar", "untagged_collar"]
 
 _SAMPLE_PX = 1024  # side of the decimated read that fixes a non-uint8 ortho's grey stretch
 # an ortho that tags no nodata is refused when more of it than this is one extreme value
@@ -61,6 +61,19 @@ def untagged_collar(sample: np.ndarray) -> tuple[float, float] | None:
         if fraction > _COLLAR_FRACTION and (best is None or fraction > best[1]):
             best = (v, fraction)
     return best
+
+
+def refuse_untagged_collar(sample: np.ndarray, path) -> None:
+    """Raise :class:`DataFileError` naming ``path`` and the nodata value to give when a
+    decimated read of an ortho that tags no nodata shows a collar (:func:`untagged_collar`)."""
+    collar = untagged_collar(sample)
+    if collar is not None:
+        value, fraction = collar
+        raise DataFileError(
+            f"ortho `{path}` tags no nodata, but {100 * fraction:.1f} % of it is {value:g} in "
+            "regions that touch its edge (a collar of no data?), whose edges would be taken "
+            f"for landmarks: give --ortho-nodata {value:g} (or tag the file), or --ortho-nodata "
+            "none if they are image")
 
 
 @dataclass(frozen=True)
@@ -130,14 +143,7 @@ class OrthoSource:
             sample = read_window(info.path, (0, info.shape[0]), (0, info.shape[1]), bands=bands,
                                  what="ortho", out_shape=out_shape)
         if check:
-            collar = untagged_collar(sample)
-            if collar is not None:
-                value, fraction = collar
-                raise DataFileError(
-                    f"ortho `{info.path}` tags no nodata, but {100 * fraction:.1f} % of it is "
-                    f"{value:g} in regions that touch its edge (a collar of no data?), whose "
-                    f"edges would be taken for landmarks: give --ortho-nodata {value:g} (or tag "
-                    "the file), or --ortho-nodata none if they are image")
+            refuse_untagged_collar(sample, info.path)
         if info.dtype != "uint8":  # uint8 grey levels are used as they are
             # the stretch of the data, not of its nodata value (-9999, 65535) or NaN
             valid = data_pixels(sample, info.nodata)

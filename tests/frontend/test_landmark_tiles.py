@@ -291,6 +291,13 @@ def test_an_untagged_collar_is_refused_and_given_its_nodata_it_holds_no_landmark
                  (as_image, given)]
     assert on_collar[0] > 0 and on_collar[1] == 0, on_collar
     assert len(given) > 20
+    # the whole-ortho selection refuses it too, and with the Raster's nodata is the tiled one
+    from dataclasses import replace
+
+    with pytest.raises(DataFileError, match="--ortho-nodata 0"):
+        select_landmarks(read_raster(path), read_raster(dem), options=OPTIONS)
+    _same(given, select_landmarks(replace(read_raster(path), nodata=0.0), read_raster(dem),
+                                  options=OPTIONS))
     with pytest.raises(InputError, match="a number or 'none'"):
         build_landmarks(path, tmp_path / "bad.gpkg", dem=dem, ortho_nodata="zero",
                         options=OPTIONS, progress=False)
