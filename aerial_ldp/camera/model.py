@@ -241,12 +241,19 @@ class Camera:
         x_cam = pose.transform(points_world)
         return self.project_camera(x_cam)
 
-    def project_camera(self, x_cam) -> np.ndarray:
+    def project_camera(self, x_cam, *, beyond_fold: str = "nan") -> np.ndarray:
         """(N, 2) pixels of points in the camera frame (COLMAP's ``ImgFromCam``).
 
-        NaN if z <= 0, or (distorted models) beyond the radius where the
-        distortion stops being one-to-one.
+        NaN if z <= 0. Beyond the radius where a distortion stops being
+        one-to-one (:func:`aerial_ldp.camera.lens.monotone_radius2`), where the
+        lens model means nothing: NaN with ``beyond_fold="nan"``; with
+        ``"extend"`` the radius is scaled by the radial factor at that radius
+        (continuous and monotone outwards), which says on which side of the
+        frame and how far off it a point lies: where a search for a landmark
+        a wide prior puts far off the frame may look, never a measurement.
         """
+        if beyond_fold not in ("nan", "extend"):
+            raise InputError(f"`beyond_fold` must be 'nan' or 'extend', got {beyond_fold!r}")
         x_cam = np.asarray(x_cam, dtype=float)
         z = x_cam[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -260,9 +267,12 @@ class Camera:
                 shape = xy.shape
                 flat = xy.reshape(-1, 2)
                 far = np.sum(flat * flat, axis=1) > self._max_r2
-                flat = np.column_stack(lens.distort(self._full, flat[:, 0], flat[:, 1]))
-                flat[far] = np.nan
-                xy = flat.reshape(shape)
+                out = np.column_stack(lens.distort(self._full, flat[:, 0], flat[:, 1]))
+                if beyond_fold == "extend" and far.any():
+                    out[far] = flat[far] * lens.radial(self._full, np.array([self._max_r2]))[0]
+                else:
+                    out[far] = np.nan
+                xy = out.reshape(shape)
             uv = xy * np.array([self.focal_px, self.focal_y]) + self.principal_point
         uv[z <= 0] = np.nan
         return uv
@@ -287,12 +297,21 @@ class Camera:
 
         The first-order (Jacobian) expansion of the distortion around each
         given point of the ideal image: what turns an ideal-camera homography
-        (a landmark chip's warp) into the raw frame's geometry nearby.
+        (a landmark chip's warp) into the raw frame's geometry nearby. Beyond
+        the lens's fold, the expansion of :meth:`project_camera`'s
+        ``beyond_fold="extend"`` (the radial factor at the fold, a scaling):
+        a chip warped there lands where that projection predicts it.
         """
         p = as_array(pinhole_pixels, "pinhole_pixels", (None, 2))
         ideal = self.pinhole
         xy = (p - ideal.principal_point) / ideal.focal_px
         xd, yd, j00, j01, j10, j11 = lens.distort(self._full, xy[:, 0], xy[:, 1], jacobian=True)
+        far = np.sum(xy * xy, axis=1) > self._max_r2
+        if far.any():
+            k = lens.radial(self._full, np.array([self._max_r2]))[0][0]
+            xd, yd = np.where(far, k * xy[:, 0], xd), np.where(far, k * xy[:, 1], yd)
+            j00, j11 = np.where(far, k, j00), np.where(far, k, j11)
+            j01, j10 = np.where(far, 0.0, j01), np.where(far, 0.0, j10)
         fx, fy, s = self.focal_px, self.focal_y, 1.0 / ideal.focal_px
         out = np.zeros((len(p), 3, 3))
         out[:, 0, 0], out[:, 0, 1] = fx * j00 * s, fx * j01 * s

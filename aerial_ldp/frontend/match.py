@@ -170,7 +170,9 @@ def _guide(anchors: np.ndarray, st: _State, X: np.ndarray, camera: Camera, prior
                    & (st.ambiguity[anchors] <= opt.max_ambiguity)]
     if len(good) < 6:
         return None
-    src = camera.project(X[good], prior.pose).astype(np.float64)
+    # as predict() projects them (a landmark past the lens's fold extended, not NaN)
+    uv = camera.project_camera(prior.pose.transform(X), beyond_fold="extend")
+    src = uv[good].astype(np.float64)
     dst = st.meas_base[good]
     Hm, mask = cv2.findHomography(src, dst, cv2.LMEDS)
     if Hm is None or mask is None or int(mask.sum()) < 6:
@@ -181,7 +183,7 @@ def _guide(anchors: np.ndarray, st: _State, X: np.ndarray, camera: Camera, prior
         return None
     depth = prior.pose.transform(X)[:, 2]
     d_ref = float(np.median(depth[good[mask.ravel() > 0]]))
-    r_img = np.linalg.norm(camera.project(X, prior.pose) - camera.principal_point, axis=1)
+    r_img = np.linalg.norm(uv - camera.principal_point, axis=1)
     sh = float(np.hypot(prior.sigma_center_m[0], prior.sigma_center_m[1]))
     sv = float(prior.sigma_center_m[2])
     with np.errstate(invalid="ignore"):

@@ -199,7 +199,9 @@ def _project_params(points: np.ndarray, camera: Camera, params: np.ndarray) -> n
     out = np.empty((len(params), len(points), 2))
     for k, p in enumerate(params):  # K = 13 pose perturbations, not a per-point loop
         R = rotation_from_heading_pitch_roll(p[3:])
-        out[k] = camera.project_camera((points - p[:3]) @ R.T)
+        # beyond a lens's fold a landmark is far off the frame; extended, a wide prior's
+        # search still sees where (Camera.project_camera)
+        out[k] = camera.project_camera((points - p[:3]) @ R.T, beyond_fold="extend")
     return out
 
 

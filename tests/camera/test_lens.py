@@ -112,6 +112,29 @@ def test_camera_projection_beyond_the_fold_is_nan():
     assert np.all(np.isfinite(uv[0])) and np.all(np.isnan(uv[1]))
 
 
+def test_beyond_the_fold_extended_the_projection_is_continuous_monotone_and_warps_agree():
+    # a wide prior's search must still see where a landmark lies far off the frame: past
+    # the fold (r = 0.816 here) the radius is scaled by the lens's factor at the fold
+    cam = Camera.from_colmap("SIMPLE_RADIAL", W, H, [300.0, 320.0, 240.0, -0.5])
+    r = np.linspace(0.2, 3.0, 300)
+    x_cam = np.column_stack([r, np.zeros_like(r), np.ones_like(r)])
+    strict = cam.project_camera(x_cam)
+    wide = cam.project_camera(x_cam, beyond_fold="extend")
+    inside = np.isfinite(strict[:, 0])
+    assert inside.any() and not inside.all()
+    np.testing.assert_array_equal(wide[inside], strict[inside])
+    assert np.all(np.diff(wide[:, 0]) > 0)  # outwards, never folded back
+    step = np.abs(np.diff(wide[:, 0]))
+    assert step[np.flatnonzero(~inside)[0] - 1] < 2 * step.max()  # no jump at the fold
+    # a chip warped past the fold lands where the extended projection puts it
+    ideal = cam.pinhole.project_camera(x_cam)
+    T = cam.raw_from_pinhole_affine(ideal)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", T[:, :2, :2], ideal) + T[:, :2, 2], wide,
+                               atol=1e-9)
+    with pytest.raises(InputError, match="beyond_fold"):
+        cam.project_camera(x_cam, beyond_fold="clip")
+
+
 @pytest.mark.parametrize("kwargs, key", [
     (dict(model="FISHEYE"), "model"),
     (dict(model="RADIAL", distortion=[0.1]), "distortion"),

@@ -40,6 +40,27 @@ def test_predict_covariance_matches_monte_carlo_of_the_prior():
                                np.sqrt(emp[:, [0, 1], [0, 1]]), rtol=0.06)
 
 
+def test_a_landmark_a_wide_prior_puts_past_the_lens_fold_is_still_predicted_and_windowed():
+    # a DJI lens (k3 folds it at 1.35 normalised radii) and an attitude 10 deg off: the
+    # landmarks the frame shows are predicted past the fold, where the lens model is NaN;
+    # their windows must still say where to look (before: NaN, never searched)
+    cam = Camera.from_colmap("FULL_OPENCV", 1368, 912, [914.0, 912.0, 684.0, 456.0, -0.267,
+                                                        0.112, 0.0009, 0.0001, -0.033, 0, 0, 0])
+    truth = Pose.from_center(rotation_from_heading_pitch_roll(np.radians([0.0, 40.0, 0.0])),
+                             [0.0, 0.0, 100.0])
+    rng = np.random.default_rng(7)
+    uv = np.column_stack([rng.uniform(0, 1368, 40), rng.uniform(0, 912, 40)])
+    rays = cam.bearings(uv) @ truth.R
+    X = truth.center + (-truth.center[2] / rays[:, 2])[:, None] * rays  # on the ground
+    off = NavPrior(truth.center, heading_pitch_roll(truth) + np.radians([0.0, 10.0, 10.0]),
+                   20.0, np.radians(6.0))
+    assert np.isnan(cam.project(X, off.pose)).any()  # past the fold: the lens says nothing
+    pred = predict(X, cam, off)
+    assert np.all(np.isfinite(pred.pixels)) and np.all(np.isfinite(pred.half_window))
+    # within their windows of the truth, as the prior's sigmas promise
+    assert np.all(np.abs(pred.pixels - uv) <= pred.half_window)
+
+
 def test_predict_window_scales_with_prior_sigma():
     cam = Camera(400, 400, 400.0)
     X = _points(3)
