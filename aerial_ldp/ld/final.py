@@ -48,6 +48,7 @@ from aerial_ldp.ld import _kernels
 from aerial_ldp.ld.profile import prior_rows, profile_widen
 from aerial_ldp.ld.refine import LsqFit, fit_collinearity, fitted_pose
 from aerial_ldp.ld.rivals import Rival, swap_rivals, weigh_rivals
+from aerial_ldp.ld.search import image_strata
 from aerial_ldp.camera import Pose
 from aerial_ldp.solvers.pose_uncertainty import hpr_jacobian
 from aerial_ldp.solvers.resection import projection_jacobian
@@ -71,6 +72,12 @@ MIN_SCALE_MEMBERS = 8
 # lower-tail test at 0.5 % on 2n - 6 dof (the claims are then pessimistic, as
 # on real NCC matches).
 VARIANCE_FACTOR_ALPHA = 0.005
+# ... and only when the members occupy at least this many cells of a 4 x 4 grid over
+# the frame: an error common to a cluster of members (a local offset of the reference or
+# of its DEM under them) moves them together, and the pose absorbs it (k clusters leave
+# 2k - 6 redundant observations against such errors), so a few clusters' small
+# residuals are no evidence of pessimistic claims
+SHRINK_MIN_CELLS = 6
 # The prior is used when the image-only centre agrees with it: chi-square, 3 dof, 99.9 %.
 PRIOR_GATE_CHI2 = 16.266236196238129
 
@@ -245,13 +252,14 @@ def prior_std_ratio(R: np.ndarray, C: np.ndarray, cov: np.ndarray, prior) -> flo
 
 
 def covariance_scale_of(sigma0_sq: float, dof: int, mode: str, sigma_given: bool,
-                        weak: bool) -> tuple[float, str]:
+                        weak: bool, cells: int | None = None) -> tuple[float, str]:
     """``(scale, source)``: what multiplies ``H^-1`` and what it is called.
 
     ``"variance_factor"``: ``sigma0^2`` when it is above 1; when it is below
-    1 only if significantly so (``P(chi2_dof <= dof sigma0^2) < 0.5 %``) and
-    the frame is not weak (with 4-8 redundant observations ``sigma0^2`` says
-    little); else 1. ``"auto"``: 1 with ``sigma`` given, ``sigma0^2``
+    1 only if significantly so (``P(chi2_dof <= dof sigma0^2) < 0.5 %``), the
+    frame is not weak (with 4-8 redundant observations ``sigma0^2`` says
+    little) and its members spread over at least ``SHRINK_MIN_CELLS`` cells
+    of a 4 x 4 grid over the frame (``cells``; None: not tested); else 1. ``"auto"``: 1 with ``sigma`` given, ``sigma0^2``
     without. Sources: ``"apriori"``, ``"aposteriori"``, ``"variance_factor"``.
     """
     if not math.isfinite(sigma0_sq) or dof <= 0:
@@ -262,9 +270,11 @@ def covariance_scale_of(sigma0_sq: float, dof: int, mode: str, sigma_given: bool
         return 1.0, "apriori"
     if sigma0_sq > 1.0:
         return sigma0_sq, "variance_factor"
-    if not weak and gammainc(dof / 2.0, dof * sigma0_sq / 2.0) < VARIANCE_FACTOR_ALPHA:
+    spread = cells is None or cells >= SHRINK_MIN_CELLS
+    if not weak and spread and gammainc(dof / 2.0, dof * sigma0_sq / 2.0) < VARIANCE_FACTOR_ALPHA:
         return sigma0_sq, "variance_factor"
     return 1.0, "apriori"
+
 
 
 @dataclass
@@ -354,7 +364,8 @@ def final_fit(points_world, pixels, sigma, camera, first: tuple, mask: np.ndarra
     # shrank the prior's sigmas with the matches'.
     dof = 2 * n - 6
     s0sq = cost / dof if dof > 0 else math.nan
-    scale, source = covariance_scale_of(s0sq, dof, covariance_scale, sigma_given, weak)
+    cells = len(np.unique(image_strata(pixels[mask], camera, 4)))
+    scale, source = covariance_scale_of(s0sq, dof, covariance_scale, sigma_given, weak, cells)
     prior_used, prior_d2 = False, math.nan
     if prior is not None:
         prior_d2 = 0.0

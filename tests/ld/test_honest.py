@@ -88,6 +88,32 @@ def test_a_few_close_matches_scale_their_own_sigmas_never_the_priors(noise_px, s
     assert r.std["X"] < alone.std["X"] and r.std["Y"] < alone.std["Y"]
 
 
+def test_two_clusters_agreeing_closely_are_no_evidence_of_pessimistic_claims():
+    # 10 matches in two tight clusters at opposite edges of the frame, each cluster moved
+    # by a common 1.5 px (a local offset of the reference): the pose absorbs the offsets
+    # and the residuals (0.1 px) look 100 x below the 1 px claims. Shrunk by them, the
+    # centre's std claimed a few decimetres at 1-2 m from the truth (a real soft
+    # reference's DJI frame, d^2 = 55); the members occupy 2 of the 16 cells
+    from aerial_ldp.ld.final import SHRINK_MIN_CELLS
+
+    pose = make_ldp(8, n_inliers=8, rng=3).pose_true
+    rng = np.random.default_rng(4)
+    centres = np.array([[0.12 * CAM.width, 0.4 * CAM.height], [0.9 * CAM.width, 0.6 * CAM.height]])
+    uv = np.vstack([c + rng.uniform(-100.0, 100.0, (5, 2)) for c in centres])
+    rays = CAM.bearings(uv) @ pose.R
+    X = pose.center + (-pose.center[2] / rays[:, 2])[:, None] * rays
+    shift = np.repeat(rng.normal(0, 1.5, (2, 2)), 5, axis=0)
+    pixels = CAM.project(X, pose) + shift + rng.normal(0, 0.1, (10, 2))
+    r = locate(X, pixels, CAM, sigma=1.0, rng=0)
+    assert r.ok and r.num_consensus == 10 and r.variance_factor < 0.05
+    assert r.covariance_source == "apriori"
+    # the same residuals over the frame (2n - 6 = 14 dof, 6 cells or more) do shrink it
+    assert covariance_scale_of(r.variance_factor, 14, "variance_factor", True, False,
+                               SHRINK_MIN_CELLS)[1] == "variance_factor"
+    assert covariance_scale_of(r.variance_factor, 14, "variance_factor", True, False,
+                               SHRINK_MIN_CELLS - 1) == (1.0, "apriori")
+
+
 def test_final_answer_does_not_depend_on_the_seed():
     # 2 px errors claimed as 1 px: before the fixed point the set (17-19 of 20)
     # and the centre moved with the seed by up to 2.5 std (docs/ld.md)
