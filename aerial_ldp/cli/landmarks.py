@@ -82,6 +82,8 @@ def landmarks():
 @click.option("--stable-against", "stable_against", type=click.Path(dir_okay=False), default=None,
               help="Another ortho of the place (other date, same CRS): keep the landmarks "
                    "found at their place in it.")
+@click.option("--stable-against-nodata", "stable_nodata", metavar="VALUE|none", default=None,
+              help="As --ortho-nodata, for the --stable-against ortho.")
 @click.option("--tile-px", type=click.IntRange(min=64), default=2048, show_default=True,
               help="Tile side the ortho is processed in (rounded up to its blocks); bounds memory.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
@@ -94,6 +96,7 @@ def landmarks():
 def build(ortho, dem, height, dem_nodata, ortho_nodata, out, count, chip_px, feature_px, min_distance_px,
           frame_gsd_m, max_relief_m,
           relief_fill, ortho_sigma_m, dem_sigma_m, search_radius_m, max_ambiguity, permanent, stable_against,
+          stable_nodata,
           tile_px, workers, scheduler, progress, as_json):
     """Select textured, unambiguous landmarks in ORTHO and write a database.
 
@@ -106,6 +109,7 @@ def build(ortho, dem, height, dem_nodata, ortho_nodata, out, count, chip_px, fea
 
     from aerial_ldp.frontend import LandmarkDatabase, LandmarkOptions
     from aerial_ldp.frontend.landmark_tiles import build_landmarks
+    from aerial_ldp.frontend.ortho_source import OrthoSource
     from aerial_ldp.frontend.stability import stable_against as keep_stable
     from aerial_ldp.io.raster import open_windows
 
@@ -115,14 +119,10 @@ def build(ortho, dem, height, dem_nodata, ortho_nodata, out, count, chip_px, fea
         # click's FloatRange lets nan and inf through
         raise click.BadParameter("must be a positive finite number of metres",
                                  param_hint="--frame-gsd-m")
-    if ortho_nodata is not None and ortho_nodata.strip().lower() == "none":
-        ortho_nodata = "none"
-    elif ortho_nodata is not None:
-        try:
-            ortho_nodata = float(ortho_nodata)
-        except ValueError:
-            raise click.BadParameter(f"must be a number or 'none', got {ortho_nodata!r}",
-                                     param_hint="--ortho-nodata") from None
+    ortho_nodata = _nodata_value(ortho_nodata, "--ortho-nodata")
+    stable_nodata = _nodata_value(stable_nodata, "--stable-against-nodata")
+    if stable_nodata is not None and not stable_against:
+        raise click.UsageError("--stable-against-nodata needs --stable-against")
     if scheduler and workers not in (None, 1):
         raise click.UsageError("give either --workers N or --scheduler ADDRESS, not both")
     path = Path(out)
@@ -147,6 +147,10 @@ def build(ortho, dem, height, dem_nodata, ortho_nodata, out, count, chip_px, fea
         if stable_against:
             # only the windows around the landmarks are read from the other ortho
             with open_windows(stable_against, what="other ortho") as other:
+                # its collar refused as the ortho's, its nodata replaced as the user says
+                checked = OrthoSource.open(stable_against, nodata=stable_nodata,
+                                           option="--stable-against-nodata")
+                other.nodata = checked.nodata
                 db, stable = keep_stable(LandmarkDatabase.load(written), other)
             db = db.subset(range(min(count, len(db))))
             written, n = db.save(written), len(db)
@@ -186,6 +190,19 @@ def build(ortho, dem, height, dem_nodata, ortho_nodata, out, count, chip_px, fea
                        f"dropped {stable['reasons']})")
         if note:
             click.echo(f"note: {note}")
+
+
+def _nodata_value(text: str | None, hint: str) -> float | str | None:
+    """A nodata option's value: a number, "none" (every pixel is data) or None (not given)."""
+    if text is None:
+        return None
+    if text.strip().lower() == "none":
+        return "none"
+    try:
+        return float(text)
+    except ValueError:
+        raise click.BadParameter(f"must be a number or 'none', got {text!r}",
+                                 param_hint=hint) from None
 
 
 # per rule of LandmarkOptions: what a user can change about it

@@ -63,17 +63,18 @@ def untagged_collar(sample: np.ndarray) -> tuple[float, float] | None:
     return best
 
 
-def refuse_untagged_collar(sample: np.ndarray, path) -> None:
-    """Raise :class:`DataFileError` naming ``path`` and the nodata value to give when a
-    decimated read of an ortho that tags no nodata shows a collar (:func:`untagged_collar`)."""
+def refuse_untagged_collar(sample: np.ndarray, path, option: str = "--ortho-nodata") -> None:
+    """Raise :class:`DataFileError` naming ``path`` and the nodata value to give (as
+    ``option``) when a decimated read of an ortho that tags no nodata shows a collar
+    (:func:`untagged_collar`)."""
     collar = untagged_collar(sample)
     if collar is not None:
         value, fraction = collar
         raise DataFileError(
             f"ortho `{path}` tags no nodata, but {100 * fraction:.1f} % of it is {value:g} in "
             "regions that touch its edge (a collar of no data?), whose edges would be taken "
-            f"for landmarks: give --ortho-nodata {value:g} (or tag the file), or --ortho-nodata "
-            "none if they are image")
+            f"for landmarks: give {option} {value:g} (or tag the file), or {option} none if "
+            "they are image")
 
 
 @dataclass(frozen=True)
@@ -109,7 +110,8 @@ class OrthoSource:
     masked: bool = False
 
     @classmethod
-    def open(cls, path, *, nodata: float | str | None = None) -> "OrthoSource":
+    def open(cls, path, *, nodata: float | str | None = None,
+             option: str = "--ortho-nodata") -> "OrthoSource":
         """Read the ortho's header (and a decimated sample for the stretch and the collar).
 
         Parameters
@@ -121,6 +123,8 @@ class OrthoSource:
             the file's, and a file that tags none and has no mask is refused
             when a collar of 0 (or of the type's largest value) surrounds its
             data (:func:`untagged_collar`).
+        option : str
+            The CLI option the refusal names.
 
         Raises
         ------
@@ -143,7 +147,7 @@ class OrthoSource:
             sample = read_window(info.path, (0, info.shape[0]), (0, info.shape[1]), bands=bands,
                                  what="ortho", out_shape=out_shape)
         if check:
-            refuse_untagged_collar(sample, info.path)
+            refuse_untagged_collar(sample, info.path, option)
         if info.dtype != "uint8":  # uint8 grey levels are used as they are
             # the stretch of the data, not of its nodata value (-9999, 65535) or NaN
             valid = data_pixels(sample, info.nodata)

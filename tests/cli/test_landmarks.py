@@ -119,6 +119,32 @@ def test_landmarks_stable_against_keeps_what_the_other_date_still_shows(tmp_path
     assert len(db) >= 5
 
 
+def test_landmarks_stable_against_an_untagged_collar_is_refused_and_takes_its_nodata(tmp_path):
+    # the other date's ortho covers the east half only, inside a black collar it does not tag
+    scene = make_scene(tmp_path, size=400, seed=4)
+    other = np.maximum(scene.ortho, 1).astype(np.uint8)
+    other[:, :200] = 0
+    path = tmp_path / "other_collar.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=400, height=400, count=1, dtype="uint8",
+                       crs="EPSG:32610", transform=scene.transform) as ds:
+        ds.write(other, 1)
+    args = ["landmarks", str(scene.ortho_path), "--dem", str(scene.dem_path), "--count", "30",
+            "--stable-against", str(path), "--json"]
+    refused = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "a")])
+    assert refused.exit_code == 1 and "Traceback" not in refused.output
+    assert "other_collar.tif` tags no nodata" in refused.output
+    assert "--stable-against-nodata 0" in refused.output
+    done = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "b"),
+                                           "--stable-against-nodata", "0"])
+    assert done.exit_code == 0, done.output
+    stable = json.loads(done.output)["stable_against"]
+    # the west half's landmarks are said to lie on the other ortho's no data
+    assert stable["reasons"].get("nodata in other ortho", 0) > 0 and stable["kept"] > 0
+    alone = CliRunner().invoke(cli, args[:-3] + ["--out", str(tmp_path / "c"),
+                                                 "--stable-against-nodata", "0"])
+    assert alone.exit_code == 2 and "needs --stable-against" in alone.output
+
+
 def test_landmarks_permanent_records_what_it_dropped(tmp_path):
     scene = make_scene(tmp_path, size=400, seed=4)
     args = ["landmarks", str(scene.ortho_path), "--dem", str(scene.dem_path), "--count", "40"]
