@@ -237,7 +237,8 @@ class Camera:
         return lens.undistort(self._full, x0, self._max_r2)
 
     def project(self, points_world, pose: Pose) -> np.ndarray:
-        """(N, 2) pixel positions of world points; NaN for points behind the camera."""
+        """(N, 2) pixel positions of world points; NaN for points behind the camera and
+        past a lens's fold (:meth:`project_camera`)."""
         x_cam = pose.transform(points_world)
         return self.project_camera(x_cam)
 
@@ -247,8 +248,9 @@ class Camera:
         NaN if z <= 0. Beyond the radius where a distortion stops being
         one-to-one (:func:`aerial_ldp.camera.lens.monotone_radius2`), where the
         lens model means nothing: NaN with ``beyond_fold="nan"``; with
-        ``"extend"`` the radius is scaled by the radial factor at that radius
-        (continuous and monotone outwards), which says on which side of the
+        ``"extend"`` the distortion at the fold along the point's direction,
+        scaled out by the radius over the fold's (continuous, monotone
+        outwards), which says on which side of the
         frame and how far off it a point lies: where a search for a landmark
         a wide prior puts far off the frame may look, never a measurement.
         """
@@ -269,13 +271,24 @@ class Camera:
                 far = np.sum(flat * flat, axis=1) > self._max_r2
                 out = np.column_stack(lens.distort(self._full, flat[:, 0], flat[:, 1]))
                 if beyond_fold == "extend" and far.any():
-                    out[far] = flat[far] * lens.radial(self._full, np.array([self._max_r2]))[0]
+                    out[far] = self._extended(flat[far])[0]
                 else:
                     out[far] = np.nan
                 xy = out.reshape(shape)
             uv = xy * np.array([self.focal_px, self.focal_y]) + self.principal_point
         uv[z <= 0] = np.nan
         return uv
+
+    def _extended(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distorted normalised coordinates of ``(n, 2)`` points past the fold: the
+        distortion at the fold along each point's direction, scaled out by ``r / r_fold``
+        (continuous at the fold, tangential terms included, monotone outwards), and that
+        scale ``|distorted at the fold| / r_fold``, the map's local stretch."""
+        r = np.sqrt(np.sum(xy * xy, axis=1))
+        r_fold = np.sqrt(self._max_r2)
+        u = xy * (r_fold / r)[:, None]
+        d = np.column_stack(lens.distort(self._full, u[:, 0], u[:, 1]))
+        return d * (r / r_fold)[:, None], np.linalg.norm(d, axis=1) / r_fold
 
     def cam_from_img(self, pixels) -> np.ndarray:
         """(N, 2) ideal normalised coordinates ``(x/z, y/z)`` of raw pixels (COLMAP's ``CamFromImg``)."""
@@ -298,9 +311,9 @@ class Camera:
         The first-order (Jacobian) expansion of the distortion around each
         given point of the ideal image: what turns an ideal-camera homography
         (a landmark chip's warp) into the raw frame's geometry nearby. Beyond
-        the lens's fold, the expansion of :meth:`project_camera`'s
-        ``beyond_fold="extend"`` (the radial factor at the fold, a scaling):
-        a chip warped there lands where that projection predicts it.
+        the lens's fold, the map of :meth:`project_camera`'s
+        ``beyond_fold="extend"`` with its stretch as a scaling: a chip warped
+        there lands where that projection predicts it.
         """
         p = as_array(pinhole_pixels, "pinhole_pixels", (None, 2))
         ideal = self.pinhole
@@ -308,10 +321,11 @@ class Camera:
         xd, yd, j00, j01, j10, j11 = lens.distort(self._full, xy[:, 0], xy[:, 1], jacobian=True)
         far = np.sum(xy * xy, axis=1) > self._max_r2
         if far.any():
-            k = lens.radial(self._full, np.array([self._max_r2]))[0][0]
-            xd, yd = np.where(far, k * xy[:, 0], xd), np.where(far, k * xy[:, 1], yd)
-            j00, j11 = np.where(far, k, j00), np.where(far, k, j11)
-            j01, j10 = np.where(far, 0.0, j01), np.where(far, 0.0, j10)
+            ext, k = self._extended(xy[far])
+            xd, yd = xd.copy(), yd.copy()
+            xd[far], yd[far] = ext[:, 0], ext[:, 1]
+            j00, j11, j01, j10 = j00.copy(), j11.copy(), j01.copy(), j10.copy()
+            j00[far], j11[far], j01[far], j10[far] = k, k, 0.0, 0.0
         fx, fy, s = self.focal_px, self.focal_y, 1.0 / ideal.focal_px
         out = np.zeros((len(p), 3, 3))
         out[:, 0, 0], out[:, 0, 1] = fx * j00 * s, fx * j01 * s

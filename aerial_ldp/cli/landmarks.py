@@ -138,6 +138,11 @@ def build(ortho, dem, height, dem_nodata, ortho_nodata, out, count, chip_px, fea
                                   search_radius_m=search_radius_m, max_ambiguity=max_ambiguity,
                                   permanent=permanent, tile_px=tile_px,
                                   ortho_sigma_m=ortho_sigma_m, dem_sigma_m=dem_sigma_m)
+        if stable_against:
+            # its collar refused as the ortho's, before the build rather than after it
+            with open_windows(stable_against, what="other ortho"):
+                checked = OrthoSource.open(stable_against, nodata=stable_nodata,
+                                           option="--stable-against-nodata")
         with _tile_map(workers or 1, scheduler) as map_tiles:
             written, n = build_landmarks(ortho, path, dem=dem, height=height,
                                          dem_nodata=dem_nodata, ortho_nodata=ortho_nodata,
@@ -147,10 +152,7 @@ def build(ortho, dem, height, dem_nodata, ortho_nodata, out, count, chip_px, fea
         if stable_against:
             # only the windows around the landmarks are read from the other ortho
             with open_windows(stable_against, what="other ortho") as other:
-                # its collar refused as the ortho's, its nodata replaced as the user says
-                checked = OrthoSource.open(stable_against, nodata=stable_nodata,
-                                           option="--stable-against-nodata")
-                other.nodata = checked.nodata
+                other.nodata = checked.nodata  # as the user says
                 db, stable = keep_stable(LandmarkDatabase.load(written), other)
             db = db.subset(range(min(count, len(db))))
             written, n = db.save(written), len(db)

@@ -239,7 +239,7 @@ def select_landmarks(ortho: Raster, dem: Raster | None = None, *, height: float 
     valid = ortho.valid()
     if ortho.nodata is None and ortho.mask is None:
         # as the tiled builder (OrthoSource.open): set the Raster's nodata to take it
-        refuse_untagged_collar(data[..., ::step, ::step], ortho.path)
+        refuse_untagged_collar(data[..., ::step, ::step], ortho.path, option=None)
     gray = to_gray_u8(data, stretch_of(data[::step, ::step],
                                        None if valid is None else valid[::step, ::step]))
     shape = gray.shape

@@ -63,18 +63,20 @@ def untagged_collar(sample: np.ndarray) -> tuple[float, float] | None:
     return best
 
 
-def refuse_untagged_collar(sample: np.ndarray, path, option: str = "--ortho-nodata") -> None:
-    """Raise :class:`DataFileError` naming ``path`` and the nodata value to give (as
-    ``option``) when a decimated read of an ortho that tags no nodata shows a collar
-    (:func:`untagged_collar`)."""
+def refuse_untagged_collar(sample: np.ndarray, path, option: str | None = "--ortho-nodata"
+                           ) -> None:
+    """Raise :class:`DataFileError` naming ``path`` and the nodata value to give (as the
+    CLI's ``option``; None: as a :class:`~aerial_ldp.io.raster.Raster`'s ``nodata``) when
+    a decimated read of an ortho that tags no nodata shows a collar (:func:`untagged_collar`)."""
     collar = untagged_collar(sample)
     if collar is not None:
         value, fraction = collar
+        fix = (f"give {option} {value:g} (or tag the file), or {option} none if they are image"
+               if option else f"set the Raster's nodata to {value:g} (or tag the file)")
         raise DataFileError(
-            f"ortho `{path}` tags no nodata, but {100 * fraction:.1f} % of it is {value:g} in "
-            "regions that touch its edge (a collar of no data?), whose edges would be taken "
-            f"for landmarks: give {option} {value:g} (or tag the file), or {option} none if "
-            "they are image")
+            f"ortho `{path or '(in memory)'}` tags no nodata, but {100 * fraction:.1f} % of it "
+            f"is {value:g} in regions that touch its edge (a collar of no data?), whose edges "
+            f"would be taken for landmarks: {fix}")
 
 
 @dataclass(frozen=True)

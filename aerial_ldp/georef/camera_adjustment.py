@@ -76,8 +76,8 @@ def adjust_with_camera(ld: LDResult, matches: Matches, camera: Camera, sigma: In
         c, pose = keep, sc.pose
     # LDResult's residuals are in the ideal pinhole RANSAC/LD solves in (georef.passes._solve)
     residuals = (sc.camera.undistort_pixels(uv) - sc.camera.pinhole.project(X, sc.pose))
-    # the adjustment's own figures: its sigma0 and unscaled-or-scaled covariance
-    # (resection_with_intrinsics scales by sigma0^2 above 1), and the set it settled on
+    # the adjustment's own figures: its sigma0 and covariance (resection_with_intrinsics
+    # refits with the matches' sigmas widened by sigma0 above 1), and the set it settled on
     ld = replace(ld, pose=sc.pose, center=sc.pose.center, covariance=sc.covariance,
                  std=pose_std(sc.pose, sc.covariance), residuals=residuals, consensus=c,
                  sigma0=sc.sigma0, variance_factor=sc.sigma0 ** 2,

@@ -88,7 +88,9 @@ class LDOptions:
         ``"variance_factor"`` (default): scaled when ``sigma0^2 > 1`` (the
         residuals are larger than the expected errors say), and when it is
         significantly below 1 (chi-square test, 1 % two-sided) on a frame
-        that is not weak; a priori otherwise. ``"auto"`` (paper): a priori
+        that is not weak and whose members occupy at least
+        ``final.SHRINK_MIN_CELLS`` cells of a 4 x 4 grid over the frame; a
+        priori otherwise. ``"auto"`` (paper): a priori
         when ``sigma`` is given, a posteriori otherwise; ``"apriori"`` /
         ``"aposteriori"`` force one (as
         :func:`aerial_ldp.solvers.resection.resection`).

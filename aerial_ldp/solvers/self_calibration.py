@@ -82,11 +82,12 @@ def _image_variance_factor(image_rows: np.ndarray, J: np.ndarray, n_img: int) ->
     """The image observations' own variance factor: their weighted residuals' sum of
     squares over their share of the redundancy, ``sum(1 - h_ii)`` over the image rows of
     the hat matrix ``J (J^T J)^+ J^T`` (the prior's rows carry the rest, and say nothing
-    of how precise the matches are). NaN without redundancy in the image rows."""
+    of how precise the matches are). NaN with less than one redundant image
+    observation: their residuals then say nothing of their precision."""
     U, sv, _ = np.linalg.svd(J, full_matrices=False)
-    U = U[:, sv > sv[0] * 1e-10]  # the hat matrix is U U^T over J's range
+    U = U[:, sv > sv[0] * 1e-8]  # the hat matrix is U U^T over J's range (pinv's cut)
     redundancy = float(n_img - np.sum(U[:n_img] ** 2))
-    if not redundancy > 1e-9:
+    if not redundancy >= 1.0:
         return float("nan")
     return float(np.sum(image_rows ** 2) / redundancy)
 

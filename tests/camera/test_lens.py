@@ -112,20 +112,27 @@ def test_camera_projection_beyond_the_fold_is_nan():
     assert np.all(np.isfinite(uv[0])) and np.all(np.isnan(uv[1]))
 
 
-def test_beyond_the_fold_extended_the_projection_is_continuous_monotone_and_warps_agree():
+@pytest.mark.parametrize("model, params", [
+    ("SIMPLE_RADIAL", [300.0, 320.0, 240.0, -0.5]),
+    # tangential terms too: the extension starts from the full distortion at the fold
+    ("OPENCV", [300.0, 300.0, 320.0, 240.0, -0.3, 0.02, 0.003, -0.002])])
+def test_beyond_the_fold_extended_the_projection_is_continuous_monotone_and_warps_agree(
+        model, params):
     # a wide prior's search must still see where a landmark lies far off the frame: past
-    # the fold (r = 0.816 here) the radius is scaled by the lens's factor at the fold
-    cam = Camera.from_colmap("SIMPLE_RADIAL", W, H, [300.0, 320.0, 240.0, -0.5])
+    # the fold the distortion at the fold is scaled outwards
+    cam = Camera.from_colmap(model, W, H, params)
     r = np.linspace(0.2, 3.0, 300)
-    x_cam = np.column_stack([r, np.zeros_like(r), np.ones_like(r)])
+    x_cam = np.column_stack([r, 0.3 * r, np.ones_like(r)])
     strict = cam.project_camera(x_cam)
     wide = cam.project_camera(x_cam, beyond_fold="extend")
     inside = np.isfinite(strict[:, 0])
     assert inside.any() and not inside.all()
     np.testing.assert_array_equal(wide[inside], strict[inside])
     assert np.all(np.diff(wide[:, 0]) > 0)  # outwards, never folded back
-    step = np.abs(np.diff(wide[:, 0]))
-    assert step[np.flatnonzero(~inside)[0] - 1] < 2 * step.max()  # no jump at the fold
+    step = np.linalg.norm(np.diff(wide, axis=0), axis=1)
+    first = np.flatnonzero(~inside)[0]
+    # no jump at the fold: the step across it like its neighbours'
+    assert step[first - 1] < 1.5 * max(step[first - 2], step[first])
     # a chip warped past the fold lands where the extended projection puts it
     ideal = cam.pinhole.project_camera(x_cam)
     T = cam.raw_from_pinhole_affine(ideal)

@@ -134,6 +134,7 @@ def test_landmarks_stable_against_an_untagged_collar_is_refused_and_takes_its_no
     assert refused.exit_code == 1 and "Traceback" not in refused.output
     assert "other_collar.tif` tags no nodata" in refused.output
     assert "--stable-against-nodata 0" in refused.output
+    assert not (tmp_path / "a.gpkg").exists()  # refused before the build, nothing left
     done = CliRunner().invoke(cli, args + ["--out", str(tmp_path / "b"),
                                            "--stable-against-nodata", "0"])
     assert done.exit_code == 0, done.output

@@ -294,7 +294,7 @@ def test_an_untagged_collar_is_refused_and_given_its_nodata_it_holds_no_landmark
     # the whole-ortho selection refuses it too, and with the Raster's nodata is the tiled one
     from dataclasses import replace
 
-    with pytest.raises(DataFileError, match="--ortho-nodata 0"):
+    with pytest.raises(DataFileError, match="set the Raster's nodata to 0"):
         select_landmarks(read_raster(path), read_raster(dem), options=OPTIONS)
     _same(given, select_landmarks(replace(read_raster(path), nodata=0.0), read_raster(dem),
                                   options=OPTIONS))
