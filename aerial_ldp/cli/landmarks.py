@@ -140,9 +140,8 @@ def build(ortho, dem, height, dem_nodata, ortho_nodata, out, count, chip_px, fea
                                   ortho_sigma_m=ortho_sigma_m, dem_sigma_m=dem_sigma_m)
         if stable_against:
             # its collar refused as the ortho's, before the build rather than after it
-            with open_windows(stable_against, what="other ortho"):
-                checked = OrthoSource.open(stable_against, nodata=stable_nodata,
-                                           option="--stable-against-nodata")
+            checked = OrthoSource.open(stable_against, nodata=stable_nodata,
+                                       option="--stable-against-nodata", what="other ortho")
         with _tile_map(workers or 1, scheduler) as map_tiles:
             written, n = build_landmarks(ortho, path, dem=dem, height=height,
                                          dem_nodata=dem_nodata, ortho_nodata=ortho_nodata,

@@ -171,7 +171,8 @@ def _guide(anchors: np.ndarray, st: _State, X: np.ndarray, camera: Camera, prior
     if len(good) < 6:
         return None
     # as predict() projects them (a landmark past the lens's fold extended, not NaN)
-    uv = camera.project_camera(prior.pose.transform(X), beyond_fold="extend")
+    x_cam = prior.pose.transform(X)
+    uv = camera.project_camera(x_cam, beyond_fold="extend")
     src = uv[good].astype(np.float64)
     dst = st.meas_base[good]
     Hm, mask = cv2.findHomography(src, dst, cv2.LMEDS)
@@ -181,7 +182,7 @@ def _guide(anchors: np.ndarray, st: _State, X: np.ndarray, camera: Camera, prior
     resid = np.linalg.norm(q[:, :2] / q[:, 2:3] - dst, axis=1)[mask.ravel() > 0]
     if np.median(resid) > opt.guide_max_residual_px:
         return None
-    depth = prior.pose.transform(X)[:, 2]
+    depth = x_cam[:, 2]
     d_ref = float(np.median(depth[good[mask.ravel() > 0]]))
     r_img = np.linalg.norm(uv - camera.principal_point, axis=1)
     sh = float(np.hypot(prior.sigma_center_m[0], prior.sigma_center_m[1]))

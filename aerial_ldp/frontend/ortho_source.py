@@ -113,7 +113,7 @@ class OrthoSource:
 
     @classmethod
     def open(cls, path, *, nodata: float | str | None = None,
-             option: str = "--ortho-nodata") -> "OrthoSource":
+             option: str = "--ortho-nodata", what: str = "ortho") -> "OrthoSource":
         """Read the ortho's header (and a decimated sample for the stretch and the collar).
 
         Parameters
@@ -127,6 +127,8 @@ class OrthoSource:
             data (:func:`untagged_collar`).
         option : str
             The CLI option the refusal names.
+        what : str
+            What the file is, in the messages of a missing or unreadable one.
 
         Raises
         ------
@@ -135,7 +137,7 @@ class OrthoSource:
         InputError
             An ortho without a CRS; a ``nodata`` neither a number nor "none".
         """
-        info = read_info(path, what="ortho")
+        info = read_info(path, what=what)
         if isinstance(nodata, str) and nodata != "none":
             raise InputError(f"ortho nodata must be a number or 'none', got {nodata!r}")
         bands = 3 if info.count >= 3 else 1
@@ -147,7 +149,7 @@ class OrthoSource:
         stretch = None
         if check or info.dtype != "uint8":
             sample = read_window(info.path, (0, info.shape[0]), (0, info.shape[1]), bands=bands,
-                                 what="ortho", out_shape=out_shape)
+                                 what=what, out_shape=out_shape)
         if check:
             refuse_untagged_collar(sample, info.path, option)
         if info.dtype != "uint8":  # uint8 grey levels are used as they are
@@ -155,7 +157,7 @@ class OrthoSource:
             valid = data_pixels(sample, info.nodata)
             if info.masked:
                 mask = read_window_mask(info.path, (0, info.shape[0]), (0, info.shape[1]),
-                                        what="ortho", out_shape=out_shape)
+                                        what=what, out_shape=out_shape)
                 valid = mask if valid is None else valid & mask
             stretch = stretch_of(to_gray(sample), valid)
         return cls(info.path, info.shape, info.transform, info.crs.to_wkt(), info.block, bands,

@@ -259,8 +259,9 @@ def covariance_scale_of(sigma0_sq: float, dof: int, mode: str, sigma_given: bool
     1 only if significantly so (``P(chi2_dof <= dof sigma0^2) < 0.5 %``), the
     frame is not weak (with 4-8 redundant observations ``sigma0^2`` says
     little) and its members spread over at least ``SHRINK_MIN_CELLS`` cells
-    of a 4 x 4 grid over the frame (``cells``; None: not tested); else 1. ``"auto"``: 1 with ``sigma`` given, ``sigma0^2``
-    without. Sources: ``"apriori"``, ``"aposteriori"``, ``"variance_factor"``.
+    of a 4 x 4 grid over the frame (``cells``; None: not tested); else 1.
+    ``"auto"``: 1 with ``sigma`` given, ``sigma0^2`` without. Sources:
+    ``"apriori"``, ``"aposteriori"``, ``"variance_factor"``.
     """
     if not math.isfinite(sigma0_sq) or dof <= 0:
         return 1.0, "apriori"
@@ -274,7 +275,6 @@ def covariance_scale_of(sigma0_sq: float, dof: int, mode: str, sigma_given: bool
     if not weak and spread and gammainc(dof / 2.0, dof * sigma0_sq / 2.0) < VARIANCE_FACTOR_ALPHA:
         return sigma0_sq, "variance_factor"
     return 1.0, "apriori"
-
 
 
 @dataclass
